@@ -1,0 +1,100 @@
+"""Joint limits of the Aldebaran Nao H25 V3.3, keyed by Aldebaran joint name.
+
+Source: the naoV33 URDF of ros-naoqi/nao_robot (nao_description, BSD-3), cross-checked with
+Aldebaran's "Joints" and "Motors" documentation; transcribed in
+`shared/reference/nao-v33.md` (joint table). `models/nao/nao.xml` uses the same ranges and
+`tests/test_model.py` checks that the two agree.
+
+- `JOINT_RANGE[name] = (lower, upper)` [rad]. Leg ranges are asymmetric left/right.
+  HeadPitch is further limited as a function of HeadYaw (shell collision), which MuJoCo
+  cannot express; see `HEAD_PITCH_LIMITS_DEG`.
+- `JOINT_VMAX[name]` [rad/s]: motor no-load speed at the joint. MuJoCo does not enforce it;
+  the controller rate-limits its targets (|delta q| <= vmax * dt). For a robot scaled by
+  s (topo_nao.scene.RobotPlacement.scale, Froude scaling) the matching speed is
+  vmax / sqrt(s).
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+JOINT_RANGE: Final[dict[str, tuple[float, float]]] = {
+    "HeadYaw": (-2.0857, 2.0857),
+    "HeadPitch": (-0.6720, 0.5149),
+    "LShoulderPitch": (-2.0857, 2.0857),
+    "LShoulderRoll": (-0.3142, 1.3264),
+    "LElbowYaw": (-2.0857, 2.0857),
+    "LElbowRoll": (-1.5446, -0.0349),
+    "LWristYaw": (-1.8239, 1.8239),
+    "LHand": (0.0, 1.0),
+    "RShoulderPitch": (-2.0857, 2.0857),
+    "RShoulderRoll": (-1.3264, 0.3142),
+    "RElbowYaw": (-2.0857, 2.0857),
+    "RElbowRoll": (0.0349, 1.5446),
+    "RWristYaw": (-1.8239, 1.8239),
+    "RHand": (0.0, 1.0),
+    "LHipYawPitch": (-1.1453, 0.7407),
+    "LHipRoll": (-0.3794, 0.7905),
+    "LHipPitch": (-1.5359, 0.4840),
+    "LKneePitch": (-0.0923, 2.1126),
+    "LAnklePitch": (-1.1894, 0.9226),
+    "LAnkleRoll": (-0.3978, 0.7690),
+    "RHipYawPitch": (-1.1453, 0.7407),
+    "RHipRoll": (-0.7905, 0.3794),
+    "RHipPitch": (-1.5359, 0.4840),
+    "RKneePitch": (-0.0923, 2.1126),
+    "RAnklePitch": (-1.1863, 0.9320),
+    "RAnkleRoll": (-0.7690, 0.3978),
+}
+"""Joint position range (lower, upper) [rad] per Aldebaran joint name (26 joints)."""
+
+JOINT_VMAX: Final[dict[str, float]] = {
+    "HeadYaw": 8.268,
+    "HeadPitch": 7.194,
+    "LShoulderPitch": 8.268,
+    "LShoulderRoll": 7.194,
+    "LElbowYaw": 8.268,
+    "LElbowRoll": 7.194,
+    "LWristYaw": 24.62,
+    "LHand": 8.33,
+    "RShoulderPitch": 8.268,
+    "RShoulderRoll": 7.194,
+    "RElbowYaw": 8.268,
+    "RElbowRoll": 7.194,
+    "RWristYaw": 24.62,
+    "RHand": 8.33,
+    "LHipYawPitch": 4.162,
+    "LHipRoll": 4.162,
+    "LHipPitch": 6.402,
+    "LKneePitch": 6.402,
+    "LAnklePitch": 6.402,
+    "LAnkleRoll": 4.162,
+    "RHipYawPitch": 4.162,
+    "RHipRoll": 4.162,
+    "RHipPitch": 6.402,
+    "RKneePitch": 6.402,
+    "RAnklePitch": 6.402,
+    "RAnkleRoll": 4.162,
+}
+"""Maximum joint speed [rad/s] (motor no-load speed at the joint) per Aldebaran joint name."""
+
+HEAD_PITCH_LIMITS_DEG: Final[tuple[tuple[float, float, float], ...]] = (
+    (0.0, -38.5, 29.51),
+    (27.85, -38.5, 24.18),
+    (43.32, -31.40, 21.20),
+    (51.74, -27.50, 18.91),
+    (62.45, -24.64, 17.19),
+    (87.49, -18.91, 11.46),
+    (119.52, -25.73, 18.91),
+)
+"""HeadPitch range as a function of |HeadYaw|: rows (|yaw|, pitch_min, pitch_max) [deg]
+(Aldebaran "Joints" documentation). Not enforced by MuJoCo; for a controller that moves the
+head (interpolate linearly between rows)."""
+
+JOINT_NAMES: Final[tuple[str, ...]] = tuple(JOINT_RANGE)
+"""The 26 Aldebaran joint names in the model's tree order (head, left arm, right arm, left
+leg, right leg)."""
+
+ACTUATED_JOINT_NAMES: Final[tuple[str, ...]] = tuple(n for n in JOINT_NAMES if n != "RHipYawPitch")
+"""The 25 actuated joints, in actuator order (RHipYawPitch follows LHipYawPitch through an
+equality constraint and has no actuator)."""
