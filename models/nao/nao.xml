@@ -24,19 +24,19 @@
       </default>
       <default class="arms">
         <joint damping="0.1" armature="0.003" frictionloss="0.01"/>
-        <position kp="10" kv="0.1" forcerange="-1.5 1.5" inheritrange="1"/>
+        <position kp="10" kv="0.2" forcerange="-1.5 1.5" inheritrange="1"/>
       </default>
       <default class="head">
         <joint damping="0.1" armature="0.003" frictionloss="0.01"/>
-        <position kp="5" kv="0.05" forcerange="-1.5 1.5" inheritrange="1"/>
+        <position kp="5" kv="0.15" forcerange="-1.5 1.5" inheritrange="1"/>
       </default>
       <default class="wrist">
         <joint damping="0.01" armature="0.001" frictionloss="0.002"/>
-        <position kp="1" kv="0.01" forcerange="-0.4 0.4" inheritrange="1"/>
+        <position kp="1" kv="0.03" forcerange="-0.4 0.4" inheritrange="1"/>
       </default>
       <default class="hand">
         <joint damping="0.005" armature="0.0005" frictionloss="0.001"/>
-        <position kp="0.3" kv="0.003" forcerange="-0.29 0.29" inheritrange="1"/>
+        <position kp="0.3" kv="0.012" forcerange="-0.29 0.29" inheritrange="1"/>
       </default>
 
       <!-- Collision geoms double as the visual shell (groups 0-2 are shown by default). -->
