@@ -871,6 +871,9 @@ def _desired_kernel(n1, n2, c1, c2, d, c1p, c2p, dp, tol, max_iterations):
 
 
 #: Last converged fixed point per matrix shape: (c1, c2, d, c1′, c2′, d′), the warm start.
+#: It is used only for targets within this distance of the last one (|Δc| and |Δd|/2);
+#: farther jumps start cold, which is as fast.
+_WARM_START_RADIUS = 0.05
 _warm_starts: dict[tuple[int, int], tuple[float, float, float, float, float, float]] = {}
 
 
@@ -885,7 +888,11 @@ def _normalised_desired(n1, n2, c1, c2, d, tol, max_iterations):
     """
     result = None
     warm = _warm_starts.get((n1, n2))
-    if warm is not None:
+    if warm is not None and (
+        abs(c1 - warm[0]) <= _WARM_START_RADIUS
+        and abs(c2 - warm[1]) <= _WARM_START_RADIUS
+        and abs(d - warm[2]) <= 2.0 * _WARM_START_RADIUS
+    ):
         wc1, wc2, wd, pc1, pc2, pd = warm
         result = _desired_kernel(
             n1, n2, c1, c2, d,
