@@ -928,9 +928,12 @@ def desired_writhe_matrix_info(
     bilinear splatting (which reproduces the paper's I exactly); S multiplies by w. The
     parameters (c′, d′) are corrected by the fixed point
     (c′, d′) += (c, d) − measure(T_d(c′, d′)), with measure = :func:`topology_coordinates`,
-    until measuring T_d returns the requested (c, d) within ``tol`` (≤ ~26 iterations for
-    reachable targets: c in [0.35, 0.65]², |d| <= π/4; warm-started calls need a few).
-    Σ T_d = w exactly. Results are cached per (n1, n2, c, d).
+    until measuring T_d returns the requested (c, d) within ``tol``. Measured cold-start
+    iterations for reachable targets (c in [0.35, 0.65]², |d| <= π/4): <= 26 for
+    n1, n2 >= 6, up to ~40 for 4-5 segments; with 2-3 segments in a dimension some such
+    targets are unreachable (e.g. 3×4 at |d| ≈ 0.59, c in a corner of the box).
+    Warm-started calls (c, d moving slightly) need ~8. Σ T_d = w exactly. Results are
+    cached per (n1, n2, c, d, tol, max_iterations).
 
     Single-segment chains: with n1 = 1 the matrix is one row, so c1 = ½ and d (−π/4 for
     a spread row) cannot be controlled: only c2 is matched; with n2 = 1 it is one column
