@@ -11,7 +11,8 @@ Conventions
   invariant to rigid motions and uniform scaling).
 * ``GLI(seg1, seg2)`` is paper eq. (1),
   ``1/(4π) ∫∫ (dγ1 × dγ2) · (γ1 − γ2) / |γ1 − γ2|³``, the standard Gauss linking-number
-  sign: a right-handed Hopf link of two closed polygons sums to +1.
+  sign: for two closed polygons it sums to the number of times γ2 passes through a disk
+  spanning γ1 along γ1's right-hand normal (counted −1 against it).
   Reversing either segment negates it; swapping the two segments leaves it unchanged.
 * The writhe matrix of chains ``P (n1+1, 3)`` and ``Q (n2+1, 3)`` is
   ``T[i, j] = GLI(P_i→P_{i+1}, Q_j→Q_{j+1})``, shape ``(n1, n2)``, rows = chain P
