@@ -6,9 +6,16 @@ from functools import lru_cache
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 ROBOT_FILES = {"nao": ("nao", "nao.xml"), "strand": ("strands", "strand.xml")}
 """Model kind → (folder under models/, robot MJCF file)."""
+
+DEFAULT_KEYFRAME = {"nao": "stand", "strand": "straight"}
+"""Model kind → keyframe used when a scenario gives none."""
+
+ROOT_BODY = {"nao": "torso", "strand": "root"}
+"""Model kind → name of the robot's root body in its MJCF."""
 
 
 def model_dir() -> Path:
@@ -17,7 +24,8 @@ def model_dir() -> Path:
     for candidate in (here / "models", here.parent / "models"):
         if candidate.is_dir():
             return candidate
-    raise FileNotFoundError("models/ not found next to the package")
+    raise FileNotFoundError(
+        "models/ not found; looked in " + ", ".join(str(c) for c in (here / "models", here.parent / "models")))
 
 
 def robot_file(kind: str) -> Path:
@@ -39,13 +47,31 @@ def _single_scene(kind: str) -> mujoco.MjModel:
 def joint_names(kind: str) -> set[str]:
     """Names of the robot's joints (hinges and balls; the free root joint excluded)."""
     m = _single_scene(kind)
-    return {m.joint(j).name for j in range(m.njnt) if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE}
+    return {m.joint(j).name for j in range(m.njnt) if int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_FREE)}
 
 
 def keyframe_names(kind: str) -> set[str]:
     """Names of the keyframes of the robot's single-robot scene."""
     m = _single_scene(kind)
     return {m.key(k).name for k in range(m.nkey)}
+
+
+def keyframe_qpos(kind: str, keyframe: str) -> dict[str, np.ndarray]:
+    """Joint name → its qpos block (free: 7, ball: 4, hinge: 1) in a keyframe of the
+    single-robot scene; the free joint keeps its MJCF name (``root``).
+
+    Raises:
+        KeyError: unknown keyframe; the message lists the available ones.
+    """
+    m = _single_scene(kind)
+    if keyframe not in keyframe_names(kind):
+        raise KeyError(f"No keyframe named {keyframe!r} for {kind}. Available keyframe names: {sorted(keyframe_names(kind))}")
+    width = {int(mujoco.mjtJoint.mjJNT_FREE): 7, int(mujoco.mjtJoint.mjJNT_BALL): 4}
+    qpos = m.key(keyframe).qpos
+    return {
+        m.joint(j).name: qpos[m.jnt_qposadr[j]: m.jnt_qposadr[j] + width.get(int(m.jnt_type[j]), 1)].copy()
+        for j in range(m.njnt)
+    }
 
 
 def keyframe_joint_values(kind: str, keyframe: str) -> dict[str, float]:
@@ -56,12 +82,12 @@ def keyframe_joint_values(kind: str, keyframe: str) -> dict[str, float]:
     """
     m = _single_scene(kind)
     if keyframe not in keyframe_names(kind):
-        raise KeyError(f"unknown keyframe {keyframe!r} of {kind}; available: {sorted(keyframe_names(kind))}")
+        raise KeyError(f"No keyframe named {keyframe!r} for {kind}. Available keyframe names: {sorted(keyframe_names(kind))}")
     qpos = m.key(keyframe).qpos
     return {
         m.joint(j).name: float(qpos[m.jnt_qposadr[j]])
         for j in range(m.njnt)
-        if m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+        if int(m.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     }
 
 
@@ -69,6 +95,6 @@ def keyframe_root_height(kind: str, keyframe: str) -> float:
     """Height [m] of the free root joint in a keyframe (0 for fixed-base robots)."""
     m = _single_scene(kind)
     for j in range(m.njnt):
-        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+        if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
             return float(m.key(keyframe).qpos[m.jnt_qposadr[j] + 2])
     return 0.0

@@ -22,16 +22,16 @@ A controller should scale joint speed limits by 1/sqrt(s) (see `topo_nao.nao_lim
 
 from __future__ import annotations
 
-import functools
 import math
-import pathlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from topo_nao import robots as robots_module
 from topo_nao.nao_limits import JOINT_NAMES
+from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file
 
 __all__ = [
     "RobotPlacement",
@@ -40,7 +40,6 @@ __all__ = [
     "initial_state",
     "keyframe_joint_values",
     "model_dir",
-    "nao_xml_path",
 ]
 
 _DEFAULT_KEYFRAME = "stand"
@@ -60,6 +59,7 @@ class RobotPlacement:
         scale: Uniform size factor s (> 0): lengths ∝ s, masses ∝ s³, inertias ∝ s⁵,
             actuator kp / force ranges ∝ s⁴, damping / kv ∝ s^4.5 (Froude scaling; see the
             module docstring).
+        kind: Robot kind, ``"nao"`` or ``"strand"`` (topo_nao.robots).
     """
 
     name: str
@@ -67,41 +67,20 @@ class RobotPlacement:
     y: float = 0.0
     yaw: float = 0.0
     scale: float = 1.0
+    kind: str = "nao"
 
     def __post_init__(self) -> None:
         if not self.name or "/" in self.name:
             raise ValueError(
                 f"RobotPlacement.name must be a non-empty prefix without '/', got {self.name!r}"
             )
+        if self.kind not in ROBOT_FILES:
+            raise ValueError(f"RobotPlacement.kind must be one of {sorted(ROBOT_FILES)}, got {self.kind!r}")
         if not (math.isfinite(self.scale) and self.scale > 0.0):
             raise ValueError(f"RobotPlacement.scale must be finite and > 0, got {self.scale!r}")
         for field in ("x", "y", "yaw"):
             if not math.isfinite(getattr(self, field)):
                 raise ValueError(f"RobotPlacement.{field} must be finite, got {getattr(self, field)!r}")
-
-
-def model_dir() -> pathlib.Path:
-    """Return the `models/` directory.
-
-    Looks first for an installed copy next to the package (``<package>/models``), then for
-    the source tree's ``<repo root>/models``.
-
-    Raises:
-        FileNotFoundError: neither location holds ``nao/nao.xml``.
-    """
-    package_dir = pathlib.Path(__file__).resolve().parent
-    candidates = (package_dir / "models", package_dir.parent / "models")
-    for candidate in candidates:
-        if (candidate / "nao" / "nao.xml").is_file():
-            return candidate
-    raise FileNotFoundError(
-        "models/nao/nao.xml not found; looked in " + ", ".join(str(c) for c in candidates)
-    )
-
-
-def nao_xml_path() -> pathlib.Path:
-    """Path of the single-robot model `models/nao/nao.xml`."""
-    return model_dir() / "nao" / "nao.xml"
 
 
 def _scale_robot_spec(spec: mujoco.MjSpec, s: float) -> None:
@@ -226,16 +205,15 @@ def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.00
         friction=[1.0, 0.005, 0.0001],
     )
 
-    xml_path = str(nao_xml_path())
     for index, placement in enumerate(robots):
-        child = mujoco.MjSpec.from_file(xml_path)
+        child = mujoco.MjSpec.from_file(str(robot_file(placement.kind)))
         _scale_robot_spec(child, placement.scale)
         _set_robot_contacts(child, *_contact_bits(index, len(robots)))
         half = 0.5 * placement.yaw
         frame = spec.worldbody.add_frame(
             pos=[placement.x, placement.y, 0.0], quat=[math.cos(half), 0.0, 0.0, math.sin(half)]
         )
-        frame.attach_body(child.body("torso"), placement.name + "/", "")
+        frame.attach_body(child.body(ROOT_BODY[placement.kind]), placement.name + "/", "")
     return spec
 
 
@@ -253,63 +231,45 @@ def build_scene(robots: Sequence[RobotPlacement], *, timestep: float = 0.002) ->
     return build_scene_spec(robots, timestep=timestep).compile()
 
 
-@functools.lru_cache(maxsize=1)
-def _scene_keyframes() -> dict[str, tuple[float, dict[str, float]]]:
-    """{keyframe name: (torso height [m], {joint name: value [rad]})} of models/nao/scene.xml."""
-    model = mujoco.MjModel.from_xml_path(str(model_dir() / "nao" / "scene.xml"))
-    keyframes: dict[str, tuple[float, dict[str, float]]] = {}
-    for k in range(model.nkey):
-        key = model.key(k)
-        values = {name: float(key.qpos[model.joint(name).qposadr[0]]) for name in JOINT_NAMES}
-        height = float(key.qpos[model.joint("root").qposadr[0] + 2])
-        keyframes[key.name] = (height, values)
-    return keyframes
-
-
 def keyframe_joint_values(name: str) -> dict[str, float]:
-    """Joint values of a keyframe of `models/nao/scene.xml`.
-
-    Args:
-        name: Keyframe name, e.g. ``"stand"`` or ``"crouch"``.
-
-    Returns:
-        {Aldebaran joint name: value [rad]} for all 26 joints (a fresh dict).
+    """Joint values {Aldebaran joint name: value [rad]} (all 26) of a keyframe of
+    `models/nao/scene.xml` (``"stand"``, ``"crouch"``).
 
     Raises:
         KeyError: unknown name; the message lists the available keyframe names.
     """
-    keyframes = _scene_keyframes()
-    if name not in keyframes:
-        raise KeyError(f"No keyframe named {name!r}. Available keyframe names: {sorted(keyframes)}")
-    return dict(keyframes[name][1])
+    return robots_module.keyframe_joint_values("nao", name)
 
 
 def _keyframe_height(name: str) -> float:
     """Torso height [m] of a keyframe of `models/nao/scene.xml` (robot at scale 1)."""
-    keyframe_joint_values(name)  # raises the KeyError with the names
-    return _scene_keyframes()[name][0]
+    return robots_module.keyframe_root_height("nao", name)
 
 
-def _resolve_pose(robot: str, pose: str | Mapping[str, float]) -> tuple[dict[str, float], float | None]:
-    """(joint values [rad], keyframe torso height at scale 1 [m] or None) of one pose."""
+def _resolve_pose(placement: RobotPlacement, pose: str | Mapping[str, float]) -> tuple[dict[str, np.ndarray], bool]:
+    """({joint name: qpos block}, whether the root height comes from a keyframe) of one pose."""
+    kind = placement.kind
     if isinstance(pose, str):
-        return keyframe_joint_values(pose), _keyframe_height(pose)
-    unknown = sorted(set(pose) - set(JOINT_NAMES))
+        return robots_module.keyframe_qpos(kind, pose), True
+    valid = robots_module.joint_names(kind)
+    unknown = sorted(set(pose) - valid)
     if unknown:
         raise KeyError(
-            f"robot {robot!r}: unknown joint names {unknown}. Valid joint names: {list(JOINT_NAMES)}"
+            f"robot {placement.name!r}: unknown joint names {unknown}. Valid joint names: {sorted(valid)}"
         )
-    values = keyframe_joint_values(_DEFAULT_KEYFRAME)
-    values.update({name: float(v) for name, v in pose.items()})
-    if "RHipYawPitch" in pose and "LHipYawPitch" in pose:
-        if not math.isclose(values["RHipYawPitch"], values["LHipYawPitch"], abs_tol=1e-9):
-            raise ValueError(
-                f"robot {robot!r}: RHipYawPitch ({values['RHipYawPitch']}) must equal "
-                f"LHipYawPitch ({values['LHipYawPitch']}): one motor drives both"
-            )
-    elif "RHipYawPitch" in pose:
-        values["LHipYawPitch"] = values["RHipYawPitch"]
-    return values, None
+    blocks = robots_module.keyframe_qpos(kind, robots_module.DEFAULT_KEYFRAME[kind])
+    for name, v in pose.items():
+        blocks[name] = np.array([float(v)])
+    if kind == "nao":
+        if "RHipYawPitch" in pose and "LHipYawPitch" in pose:
+            if not math.isclose(pose["RHipYawPitch"], pose["LHipYawPitch"], abs_tol=1e-9):
+                raise ValueError(
+                    f"robot {placement.name!r}: RHipYawPitch ({pose['RHipYawPitch']}) must equal "
+                    f"LHipYawPitch ({pose['LHipYawPitch']}): one motor drives both"
+                )
+        elif "RHipYawPitch" in pose:
+            blocks["LHipYawPitch"] = blocks["RHipYawPitch"].copy()
+    return blocks, False
 
 
 def initial_state(
@@ -320,20 +280,21 @@ def initial_state(
     """Initial qpos and matching ctrl for a model built by `build_scene`.
 
     Args:
-        model: Model built from `robots` (same names and scales).
+        model: Model built from `robots` (same names, kinds and scales).
         robots: The placements the model was built with.
-        keyframes: Per robot name either the name of a keyframe of `models/nao/scene.xml`
-            (``"stand"``, ``"crouch"``) or a dict {Aldebaran joint name: value [rad]}.
-            In a dict, unlisted joints take their ``"stand"`` value (arms down, straight
-            legs), and RHipYawPitch follows LHipYawPitch (giving only RHipYawPitch sets
+        keyframes: Per robot name either the name of a keyframe of its kind's single-robot
+            scene (Nao: ``"stand"``, ``"crouch"``; strand: ``"straight"``) or a dict
+            {joint name: value [rad]} of 1-dof joints. In a dict, unlisted joints take
+            their default keyframe's value (Nao: ``"stand"``, arms down, straight legs);
+            for a Nao, RHipYawPitch follows LHipYawPitch (giving only RHipYawPitch sets
             both; giving both with different values is an error). Robots missing from the
-            mapping stand in ``"stand"``.
+            mapping take their default keyframe.
 
     Returns:
         (qpos shape (model.nq,), ctrl shape (model.nu,)). Each free joint is placed at
-        (x, y, h) with the placement's yaw, where h is the keyframe's torso height times the
-        scale, or, for a dict pose, the height that puts the lowest sole point on the floor
-        (z = 0). ctrl equals the joint targets (through each actuator's joint).
+        (x, y, h) with the placement's yaw, where h is the keyframe's root height times the
+        scale, or, for a dict pose of a Nao, the height that puts the lowest sole point on
+        the floor (z = 0). ctrl equals the joint targets (through each actuator's joint).
 
     Raises:
         KeyError: an unknown robot name, keyframe name or joint name (the message lists the
@@ -351,18 +312,26 @@ def initial_state(
     heights_to_solve: list[RobotPlacement] = []
     for placement in robots:
         prefix = placement.name + "/"
-        values, height = _resolve_pose(placement.name, keyframes.get(placement.name, _DEFAULT_KEYFRAME))
-        values["RHipYawPitch"] = values["LHipYawPitch"]
-        for joint_name, value in values.items():
-            qpos[model.joint(prefix + joint_name).qposadr[0]] = value
-        root = model.joint(prefix + "root").qposadr[0]
+        pose = keyframes.get(placement.name, robots_module.DEFAULT_KEYFRAME[placement.kind])
+        blocks, from_keyframe = _resolve_pose(placement, pose)
+        if placement.kind == "nao":
+            blocks["RHipYawPitch"] = blocks["LHipYawPitch"].copy()
+        for joint_name, block in blocks.items():
+            adr = model.joint(prefix + joint_name).qposadr[0]
+            qpos[adr : adr + len(block)] = block
+        free = [j for j in range(model.njnt)
+                if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) and model.joint(j).name.startswith(prefix)]
+        if not free:
+            continue
+        root = model.jnt_qposadr[free[0]]
+        height = qpos[root + 2]
         half = 0.5 * placement.yaw
         qpos[root : root + 3] = [placement.x, placement.y, 0.0]
         qpos[root + 3 : root + 7] = [math.cos(half), 0.0, 0.0, math.sin(half)]
-        if height is None:
-            heights_to_solve.append(placement)
-        else:
+        if from_keyframe or placement.kind != "nao":
             qpos[root + 2] = height * placement.scale
+        else:
+            heights_to_solve.append(placement)
 
     if heights_to_solve:
         data = mujoco.MjData(model)
