@@ -1,0 +1,288 @@
+"""RerunRecorder: a two-Nao scene recorded to .rrd and read back with rerun.chunk.RrdReader."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import mujoco
+import numpy as np
+import pytest
+
+from topo_nao import topology
+from topo_nao.observation import FrameRecord, PairFrame, PairInfo, SceneInfo
+from topo_nao.recording import COORDINATE_NAMES, RerunRecorder, entity_path
+from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.skeleton import NAO_TREE
+
+from rerun.chunk import RrdReader
+
+ROBOTS = (RobotPlacement("a"), RobotPlacement("b", x=0.2, yaw=3.14159))
+PAIR = PairInfo("hold", ("a/l_hand-r_hand", "b/l_hand-r_hand"))
+N_FRAMES = 50
+CONTROL_DT = 0.02  # [s]
+
+
+def _frames(model: mujoco.MjModel, n_frames: int) -> list[FrameRecord]:
+    """Frames of the robots swinging their arms, with the writhe of the real skeletons."""
+    qpos0, _ = initial_state(model, ROBOTS, {})
+    data = mujoco.MjData(model)
+    names = [f"{r.name}/{node}" for r in ROBOTS for node in NAO_TREE.nodes]
+    site_ids = np.array([model.site(n).id for n in names])
+    n_nodes = len(NAO_TREE.nodes)
+    edges = np.array(NAO_TREE.edges)
+    path_a, path_b = (NAO_TREE.path(p.split("/")[1]) for p in PAIR.paths)
+    arms = [model.joint(f"{r.name}/{side}ShoulderPitch").qposadr[0] for r in ROBOTS for side in "LR"]
+    frames = []
+    for k in range(n_frames):
+        data.qpos[:] = qpos0
+        data.qpos[arms] += 0.8 * math.sin(0.2 * k)
+        mujoco.mj_forward(model, data)
+        points = data.site_xpos[site_ids].copy()
+        pa, pb = points[:n_nodes], points[n_nodes:]
+        T_all = topology.gli_matrix(pa[edges[:, 0]], pa[edges[:, 1]], pb[edges[:, 0]], pb[edges[:, 1]])
+        T = topology.path_writhe_matrix(
+            T_all, np.array(path_a.edges), np.array(path_a.signs, float),
+            np.array(path_b.edges), np.array(path_b.signs, float),
+        )  # fmt: skip
+        target = topology.TopologyCoordinates(writhe=0.5 * k / n_frames, center=(0.5, 0.45), density=0.1)
+        T_d = topology.desired_writhe_matrix(*T.shape, target.writhe, target.center, target.density)
+        tangles = np.array([
+            [topology.path_writhe_matrix(
+                T_all, np.array(NAO_TREE.path(p).edges), np.array(NAO_TREE.path(p).signs, float),
+                np.array(NAO_TREE.path(q).edges), np.array(NAO_TREE.path(q).signs, float)).sum()
+             for q in NAO_TREE.path_names]
+            for p in NAO_TREE.path_names
+        ])  # fmt: skip
+        frames.append(FrameRecord(
+            frame=k,
+            time=k * CONTROL_DT,
+            body_xpos=data.xpos.copy(),
+            body_xquat=data.xquat.copy(),
+            skeleton_points=points,
+            pairs=(PairFrame(PAIR.name, topology.topology_coordinates(T), target, T, T_d),),
+            tangles={"a|b": tangles},
+            segment_writhe={"a|b": T_all},
+            scalars={
+                "penetration_m": 0.001 * k,
+                "zmp_margin_m/a": 0.02,
+                "zmp_margin_m/b": math.nan if k % 5 == 0 else 0.03,
+                "timing_ms/control": 1.0 + 0.01 * k,
+                "timing_ms/qp": 0.4,
+            },
+            qp_status="solved",
+        ))  # fmt: skip
+    return frames
+
+
+@pytest.fixture(scope="module")
+def scene() -> SceneInfo:
+    model = build_scene(ROBOTS)
+    n_nodes = len(NAO_TREE.nodes)
+    return SceneInfo(
+        scenario="test",
+        mode="kinematic",
+        model=model,
+        robots=("a", "b"),
+        skeleton_edges={r.name: np.array(NAO_TREE.edges) for r in ROBOTS},
+        skeleton_slices={"a": (0, n_nodes), "b": (n_nodes, 2 * n_nodes)},
+        pairs=(PAIR,),
+        path_names={r.name: NAO_TREE.path_names for r in ROBOTS},
+        control_dt=CONTROL_DT,
+    )
+
+
+@pytest.fixture(scope="module")
+def frames(scene) -> list[FrameRecord]:
+    return _frames(scene.model, N_FRAMES)
+
+
+def _read(path) -> dict[str, list]:
+    """{entity path: [(is_static, record batch), ...]} of the first recording in the file."""
+    chunks = defaultdict(list)
+    for chunk in RrdReader(path).stream():
+        chunks[chunk.entity_path].append((chunk.is_static, chunk.to_record_batch()))
+    return dict(chunks)
+
+
+def _column(chunks, entity: str, column: str, *, static: bool = False) -> list:
+    """One column of an entity, concatenated over its chunks (in file order)."""
+    values = []
+    for is_static, batch in chunks.get("/" + entity, []):
+        if is_static == static and column in batch.schema.names:
+            values += batch.column(column).to_pylist()
+    return values
+
+
+def _robot_geoms(model: mujoco.MjModel) -> list[int]:
+    return [g for g in range(model.ngeom) if model.geom_bodyid[g] != 0 and model.geom_rgba[g, 3] > 0]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory, scene, frames):
+    """A recording of all frames, flushed every 16 frames (3 flushes + the close remainder)."""
+    path = tmp_path_factory.mktemp("rec") / "recording.rrd"
+    with RerunRecorder(path, recording_id="test", flush_every=16) as recorder:
+        recorder.start(scene)
+        for frame in frames:
+            recorder.log_frame(frame)
+    return path, _read(path), recorder
+
+
+def test_expected_entities_exist(recorded):
+    _, chunks, _ = recorded
+    expected = [
+        "world", "world/floor", "world/a/torso", "world/b/LForeArm", "world/a/skeleton", "world/b/skeleton",
+        *(f"topology/hold/{c}" for c in COORDINATE_NAMES),
+        "topology/hold/writhe_matrix", "topology/hold/desired_matrix",
+        entity_path("tangles", "a|b", "paths"), entity_path("tangles", "a|b", "segments"),
+        "timing/control", "timing/qp", "metrics/penetration_m", "metrics/zmp_margin_m/a", "metrics/zmp_margin_m/b",
+    ]  # fmt: skip
+    missing = [e for e in expected if "/" + e not in chunks]
+    assert not missing, f"missing entities {missing}; have {sorted(chunks)}"
+    assert not any(e.startswith("/metrics/timing") for e in chunks)
+
+
+def test_one_time_point_per_frame(recorded, frames):
+    _, chunks, _ = recorded
+    for entity in ("topology/hold/writhe", "timing/control", "metrics/zmp_margin_m/b", "world/a/torso",
+                   "world/b/skeleton", "topology/hold/writhe_matrix", entity_path("tangles", "a|b", "paths")):
+        assert _column(chunks, entity, "frame") == list(range(N_FRAMES)), entity
+    sim_time = _column(chunks, "topology/hold/writhe", "sim_time")
+    assert [t.total_seconds() for t in sim_time] == pytest.approx([f.time for f in frames])
+
+
+def test_scalars_read_back_as_logged(recorded, frames):
+    _, chunks, _ = recorded
+    writhe = [v[0] for v in _column(chunks, "topology/hold/writhe", "Scalars:scalars")]
+    assert writhe == [f.pairs[0].actual.writhe for f in frames]  # float64, exact
+    assert any(abs(w) > 1e-3 for w in writhe)
+    target = [v[0] for v in _column(chunks, "topology/hold/center_2_target", "Scalars:scalars")]
+    assert target == [f.pairs[0].target.center[1] for f in frames]
+    zmp_b = [v[0] for v in _column(chunks, "metrics/zmp_margin_m/b", "Scalars:scalars")]
+    assert [math.isnan(v) for v in zmp_b] == [k % 5 == 0 for k in range(N_FRAMES)]  # NaN kept as a gap
+
+
+def test_tensors_read_back_as_logged(recorded, frames):
+    _, chunks, _ = recorded
+    for entity, matrix_of in (
+        ("topology/hold/writhe_matrix", lambda f: f.pairs[0].writhe_matrix),
+        ("topology/hold/desired_matrix", lambda f: f.pairs[0].desired_matrix),
+        (entity_path("tangles", "a|b", "paths"), lambda f: f.tangles["a|b"]),
+        (entity_path("tangles", "a|b", "segments"), lambda f: f.segment_writhe["a|b"]),
+    ):
+        tensors = _column(chunks, entity, "Tensor:data")
+        assert len(tensors) == N_FRAMES
+        for k in (0, 17, N_FRAMES - 1):
+            (tensor,) = tensors[k]
+            expected = matrix_of(frames[k])
+            assert tensor["shape"] == list(expected.shape), entity
+            got = np.array(tensor["buffer"], dtype=np.float32).reshape(expected.shape)
+            np.testing.assert_array_equal(got, expected.astype(np.float32), err_msg=entity)
+    ranges = _column(chunks, "topology/hold/writhe_matrix", "Tensor:value_range")
+    bound = max(np.abs(frames[3].pairs[0].writhe_matrix).max(), np.abs(frames[3].pairs[0].desired_matrix).max())
+    assert ranges[3][0] == pytest.approx([-bound, bound], rel=1e-6)
+
+
+def test_static_meshes_once_per_geom(recorded, scene):
+    _, chunks, recorder = recorded
+    model = scene.model
+    geoms = _robot_geoms(model)
+    assert len(recorder.geom_entities) == len(geoms) == len(set(recorder.geom_entities))
+    for g in geoms:
+        body = model.body(model.geom_bodyid[g]).name  # "a/LForeArm"
+        geom = model.geom(g).name.split("/", 1)[1]  # "l_forearm"
+        entity = f"world/{body}/{geom}"
+        entries = chunks.get("/" + entity, [])
+        assert len(entries) == 1 and entries[0][0], f"{entity}: {len(entries)} chunks"
+        (positions,) = entries[0][1].column("Mesh3D:vertex_positions").to_pylist()
+        assert len(positions) > 8
+    mesh_entities = [e for e, entries in chunks.items()
+                     if any("Mesh3D:vertex_positions" in b.schema.names for _, b in entries)]  # fmt: skip
+    assert len(mesh_entities) == len(geoms) + 1  # + the floor
+
+
+def test_body_transforms_are_world_poses(recorded, scene, frames):
+    """Transform3D per body = MjData xpos / xquat, quaternion reordered wxyz → xyzw."""
+    _, chunks, _ = recorded
+    model = scene.model
+    body = model.body("b/LForeArm").id
+    translation = _column(chunks, "world/b/LForeArm", "Transform3D:translation")
+    quaternion = _column(chunks, "world/b/LForeArm", "Transform3D:quaternion")
+    assert len(translation) == len(quaternion) == N_FRAMES
+    k = 7
+    np.testing.assert_allclose(translation[k][0], frames[k].body_xpos[body], atol=1e-6)
+    w, x, y, z = frames[k].body_xquat[body]
+    np.testing.assert_allclose(quaternion[k][0], [x, y, z, w], atol=1e-6)
+    # a geom vertex placed by the body pose lands where MuJoCo puts the geom
+    geom = model.geom("b/l_forearm").id
+    (vertices,) = chunks["/world/b/LForeArm/l_forearm"][0][1].column("Mesh3D:vertex_positions").to_pylist()
+    center_local = np.mean(np.array(vertices), axis=0)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, frames[k].body_xquat[body])
+    center_world = rot.reshape(3, 3) @ center_local + frames[k].body_xpos[body]
+    data = mujoco.MjData(model)
+    qpos0, _ = initial_state(model, ROBOTS, {})
+    data.qpos[:] = qpos0
+    data.qpos[model.joint("b/LShoulderPitch").qposadr[0]] += 0.8 * math.sin(0.2 * k)
+    data.qpos[model.joint("b/RShoulderPitch").qposadr[0]] += 0.8 * math.sin(0.2 * k)
+    mujoco.mj_forward(model, data)
+    np.testing.assert_allclose(center_world, data.geom_xpos[geom], atol=1e-4)
+
+
+def test_skeleton_strips(recorded, scene, frames):
+    _, chunks, _ = recorded
+    strips = _column(chunks, "world/a/skeleton", "LineStrips3D:strips")
+    assert len(strips) == N_FRAMES
+    edges = scene.skeleton_edges["a"]
+    assert len(strips[5]) == len(edges)
+    np.testing.assert_allclose(strips[5][2], frames[5].skeleton_points[edges[2]], atol=1e-6)
+
+
+def test_file_is_complete_with_blueprint(recorded):
+    path, _, _ = recorded
+    reader = RrdReader(path)
+    assert len(reader.blueprints()) == 1
+    reader.store()  # needs the footer (manifest) that close() writes
+
+
+def test_close_after_interrupt_keeps_frames(tmp_path, scene, frames):
+    """An exception mid-run: close() in the finally writes every frame logged so far."""
+    path = tmp_path / "recording.rrd"
+    recorder = RerunRecorder(path, flush_every=1000)
+    logged = 0
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            recorder.start(scene)
+            for frame in frames:
+                if frame.frame == 23:
+                    raise KeyboardInterrupt
+                recorder.log_frame(frame)
+                logged += 1
+        finally:
+            recorder.close()
+    chunks = _read(path)
+    assert _column(chunks, "topology/hold/writhe", "frame") == list(range(logged)) and logged == 23
+    assert _column(chunks, "world/a/torso", "frame") == list(range(logged))
+    RrdReader(path).store()
+    recorder.close()  # idempotent
+
+
+def test_close_without_frames_or_start(tmp_path, scene):
+    started = tmp_path / "started.rrd"
+    recorder = RerunRecorder(started)
+    recorder.start(scene)
+    recorder.close()
+    assert "/world/a/torso/chest" in _read(started)
+    never = tmp_path / "never.rrd"
+    RerunRecorder(never).close()
+    assert never.is_file()
+
+
+def test_misuse_is_reported(tmp_path, scene, frames):
+    with pytest.raises(ValueError, match="flush_every"):
+        RerunRecorder(tmp_path / "x.rrd", flush_every=0)
+    recorder = RerunRecorder(tmp_path / "y.rrd")
+    with pytest.raises(RuntimeError, match="start"):
+        recorder.log_frame(frames[0])
+    recorder.close()
