@@ -242,8 +242,22 @@ def test_skeleton_strips(recorded, scene, frames):
 def test_file_is_complete_with_blueprint(recorded):
     path, _, _ = recorded
     reader = RrdReader(path)
-    assert len(reader.blueprints()) == 1
     reader.store()  # needs the footer (manifest) that close() writes
+    (blueprint,) = reader.blueprints()
+    views = {}
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            (kind,) = batch.column("ViewBlueprint:class_identifier").to_pylist()[0]
+            (name,) = batch.column("ViewBlueprint:display_name").to_pylist()[0]
+            (origin,) = batch.column("ViewBlueprint:space_origin").to_pylist()[0]
+            views[name] = (kind, origin)
+    assert views["scene"] == ("3D", "world")
+    assert views["hold: writhe"] == ("TimeSeries", "topology/hold")
+    assert views["hold: T"] == ("Tensor", "topology/hold/writhe_matrix")
+    assert views["hold: T_d"] == ("Tensor", "topology/hold/desired_matrix")
+    assert views["a|b: segments"] == ("Tensor", entity_path("tangles", "a|b", "segments"))
+    assert {"metrics", "timing [ms]", "hold: center", "hold: density [rad]", "a|b: paths"} <= set(views)
 
 
 def test_close_after_interrupt_keeps_frames(tmp_path, scene, frames):
@@ -286,3 +300,57 @@ def test_misuse_is_reported(tmp_path, scene, frames):
     with pytest.raises(RuntimeError, match="start"):
         recorder.log_frame(frames[0])
     recorder.close()
+
+
+TOY_MJCF = """
+<mujoco>
+  <asset>
+    <mesh name="tetra" vertex="0 0 0  0.1 0 0  0 0.2 0  0 0 0.3"/>
+  </asset>
+  <worldbody>
+    <geom name="ground" type="plane" size="1 1 0.1"/>
+    <body name="r/base" pos="0.1 0.2 0.3" quat="0.9 0.1 0.3 0.2">
+      <freejoint/>
+      <geom name="r/sphere" type="sphere" size="0.05"/>
+      <geom name="r/ellipsoid" type="ellipsoid" size="0.05 0.1 0.02" pos="0.2 0 0"/>
+      <geom name="r/capsule" type="capsule" size="0.03 0.1" pos="0 0.2 0" euler="0.3 0.2 0.1"/>
+      <geom name="r/cylinder" type="cylinder" size="0.04 0.07" pos="0 0 0.2"/>
+      <geom name="r/box" type="box" size="0.01 0.02 0.03" pos="0.1 0.1 0" euler="0 0.5 0"/>
+      <geom name="r/tetra" type="mesh" mesh="tetra" pos="-0.1 0 0"/>
+      <geom type="box" size="0.01 0.01 0.01" pos="0 -0.2 0"/>
+      <geom name="r/hidden" type="box" size="0.01 0.01 0.01" rgba="1 0 0 0"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_geom_meshes_match_mujoco_geoms(tmp_path):
+    """Every primitive: the static mesh in the body frame, moved by the body pose, has the
+    world bounding box of MuJoCo's geom (geom_aabb in the geom frame, rotated)."""
+    model = mujoco.MjModel.from_xml_string(TOY_MJCF)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    scene = SceneInfo("toy", "kinematic", model, ("r",), {"r": np.zeros((0, 2), int)}, {"r": (0, 0)}, (), {"r": ()}, 0.01)
+    path = tmp_path / "toy.rrd"
+    with RerunRecorder(path) as recorder:
+        recorder.start(scene)
+    chunks = _read(path)
+    body = model.body("r/base").id
+    rot_body = data.xmat[body].reshape(3, 3)
+    names = ["sphere", "ellipsoid", "capsule", "cylinder", "box", "tetra", f"geom_{model.ngeom - 2}"]
+    assert sorted(recorder.geom_entities) == sorted(f"world/r/base/{n}" for n in names)
+    for name in names:
+        geom = model.geom(f"r/{name}").id if not name.startswith("geom_") else int(name[5:])
+        (vertices,) = chunks[f"/world/r/base/{name}"][0][1].column("Mesh3D:vertex_positions").to_pylist()
+        world = np.array(vertices) @ rot_body.T + data.xpos[body]
+        # the geom's own frame: vertices back into it, then compare with its local AABB
+        local = (world - data.geom_xpos[geom]) @ data.geom_xmat[geom].reshape(3, 3)
+        center, half = model.geom_aabb[geom, :3], model.geom_aabb[geom, 3:]
+        tol = 0.05 * half.max() if model.geom_type[geom] in (2, 3, 4, 5) else 1e-6  # tessellation
+        np.testing.assert_allclose(local.min(axis=0), center - half, atol=tol, err_msg=name)
+        np.testing.assert_allclose(local.max(axis=0), center + half, atol=tol, err_msg=name)
+        (rgba,) = chunks[f"/world/r/base/{name}"][0][1].column("Mesh3D:albedo_factor").to_pylist()
+        r, g, b, a = (round(255 * c) for c in model.geom_rgba[geom])
+        assert rgba == [(r << 24) | (g << 16) | (b << 8) | a], name  # packed RGBA32
+    assert "/world/r/base/hidden" not in chunks and "/world/ground" not in chunks

@@ -105,9 +105,10 @@ def _tensor_view(name: str, origin: str) -> rrb.TensorView:
 
 
 def build_blueprint(scene: SceneInfo) -> rrb.Blueprint:
-    """Default blueprint: the 3D scene with metrics and timings on the left; per pair the
-    writhe, center and density (actual vs target) and the heat maps of T and T_d; the tree
-    tangle matrices of every robot pair in tabs."""
+    """Default blueprint, one expression: on the left the 3D scene over tabs of metrics and
+    timings; on the right one row per pair (writhe, center and density, actual vs target,
+    stacked, beside the heat maps of T and T_d, which share a symmetric value range per
+    frame) and a last row of tabs with each robot pair's path and segment tangle matrices."""
     pairs = [(p.name, entity_path("topology", p.name)) for p in scene.pairs]
     tangles = [(key, entity_path("tangles", key)) for key in _robot_pairs(scene.robots)]
     return rrb.Blueprint(
@@ -123,20 +124,23 @@ def build_blueprint(scene: SceneInfo) -> rrb.Blueprint:
             rrb.Vertical(
                 *(
                     rrb.Horizontal(
-                        rrb.TimeSeriesView(
-                            name=f"{name}: writhe", origin=origin,
-                            contents=["$origin/writhe", "$origin/writhe_target"],
-                        ),
-                        rrb.TimeSeriesView(
-                            name=f"{name}: center", origin=origin,
-                            contents=[f"$origin/{c}" for c in COORDINATE_NAMES if c.startswith("center")],
-                        ),
-                        rrb.TimeSeriesView(
-                            name=f"{name}: density [rad]", origin=origin,
-                            contents=["$origin/density", "$origin/density_target"],
+                        rrb.Vertical(
+                            rrb.TimeSeriesView(
+                                name=f"{name}: writhe", origin=origin,
+                                contents=["$origin/writhe", "$origin/writhe_target"],
+                            ),
+                            rrb.TimeSeriesView(
+                                name=f"{name}: center", origin=origin,
+                                contents=[f"$origin/{c}" for c in COORDINATE_NAMES if c.startswith("center")],
+                            ),
+                            rrb.TimeSeriesView(
+                                name=f"{name}: density [rad]", origin=origin,
+                                contents=["$origin/density", "$origin/density_target"],
+                            ),
                         ),
                         _tensor_view(f"{name}: T", f"{origin}/writhe_matrix"),
                         _tensor_view(f"{name}: T_d", f"{origin}/desired_matrix"),
+                        column_shares=[2, 1, 1],
                     )
                     for name, origin in pairs
                 ),
@@ -257,6 +261,13 @@ class _ColumnFactory:
         (strips_column,) = rr.LineStrips3D.columns(strips=[np.zeros((2, 3))])
         self._strips = strips_column.component_descriptor()
         self._strip_type = strips_column.as_arrow_array().type.value_type
+        translation_column, quaternion_column = rr.Transform3D.columns(
+            translation=np.zeros((1, 3)), quaternion=np.array([[0.0, 0.0, 0.0, 1.0]])
+        )
+        self._translation = translation_column.component_descriptor()
+        self._translation_type = translation_column.as_arrow_array().type.value_type
+        self._quaternion = quaternion_column.component_descriptor()
+        self._quaternion_type = quaternion_column.as_arrow_array().type.value_type
 
     def tensors(self, matrices: np.ndarray) -> rr.ComponentColumn:
         """One tensor per row of ``matrices`` (n, r, c), stored as float32."""
@@ -291,6 +302,20 @@ class _ColumnFactory:
     def value_ranges(self, ranges: np.ndarray) -> rr.ComponentColumn:
         """One Range1D (min, max) per row of ``ranges`` (n, 2)."""
         return rr.ComponentColumn(self._range, rr.components.ValueRangeBatch(ranges))
+
+    def poses(self, translations: np.ndarray, quaternions: np.ndarray) -> list[rr.ComponentColumn]:
+        """Transform3D translation and quaternion columns, one pose per row.
+
+        Args:
+            translations: shape (n, 3) [m], float32, a fresh array (not reused later).
+            quaternions: shape (n, 4), **xyzw** (Rerun order), float32, a fresh array.
+        """
+        translation = pa.FixedSizeListArray.from_arrays(pa.array(translations.ravel()), 3)
+        quaternion = pa.FixedSizeListArray.from_arrays(pa.array(quaternions.ravel()), 4)
+        return [
+            rr.ComponentColumn(self._translation, _ArrowBatch(translation.cast(self._translation_type))),
+            rr.ComponentColumn(self._quaternion, _ArrowBatch(quaternion.cast(self._quaternion_type))),
+        ]
 
     def strips(self, segments: np.ndarray) -> rr.ComponentColumn:
         """Line strips of two points per segment; ``segments`` (n, E, 2, 3): E strips a row."""
@@ -488,11 +513,14 @@ class RerunRecorder:
         scene = self._scene
         times = [rr.TimeColumn("sim_time", duration=self._time[:n].copy()), rr.TimeColumn("frame", sequence=self._frame[:n].copy())]
         sends: list[tuple[str, list, list]] = []
-        xpos, xquat = self._xpos[:n], self._xquat[:n]
-        for entity, body in self._bodies:
-            sends.append((entity, times, rr.Transform3D.columns(
-                translation=xpos[:, body], quaternion=xquat[:, body][:, [1, 2, 3, 0]]  # wxyz → xyzw
-            )))  # fmt: skip
+        bodies = [body for _, body in self._bodies]
+        # (nbody, n, k) float32 copies, body-major so that each body's rows are contiguous
+        xpos = np.ascontiguousarray(self._xpos[:n, bodies].transpose(1, 0, 2), dtype=np.float32)
+        xquat = np.ascontiguousarray(
+            self._xquat[:n, bodies][:, :, [1, 2, 3, 0]].transpose(1, 0, 2), dtype=np.float32
+        )  # wxyz (MuJoCo) → xyzw (Rerun)
+        for k, (entity, _) in enumerate(self._bodies):
+            sends.append((entity, times, self._columns.poses(xpos[k], xquat[k])))
         for robot in scene.robots:
             start, _ = scene.skeleton_slices[robot]
             edges = np.asarray(scene.skeleton_edges[robot], dtype=np.int64) + start
