@@ -136,7 +136,8 @@ def test_expected_entities_exist(recorded):
         *(f"topology/hold/{c}" for c in COORDINATE_NAMES),
         "topology/hold/writhe_matrix", "topology/hold/desired_matrix",
         entity_path("tangles", "a|b", "paths"), entity_path("tangles", "a|b", "segments"),
-        "timing/control", "timing/qp", "metrics/penetration_m", "metrics/zmp_margin_m/a", "metrics/zmp_margin_m/b",
+        "timing/control", "timing/qp",
+        "metrics/penetration_m", "metrics/zmp_margin_m/a", "metrics/zmp_margin_m/b",
     ]  # fmt: skip
     missing = [e for e in expected if "/" + e not in chunks]
     assert not missing, f"missing entities {missing}; have {sorted(chunks)}"
@@ -180,7 +181,8 @@ def test_tensors_read_back_as_logged(recorded, frames):
             got = np.array(tensor["buffer"], dtype=np.float32).reshape(expected.shape)
             np.testing.assert_array_equal(got, expected.astype(np.float32), err_msg=entity)
     ranges = _column(chunks, "topology/hold/writhe_matrix", "Tensor:value_range")
-    bound = max(np.abs(frames[3].pairs[0].writhe_matrix).max(), np.abs(frames[3].pairs[0].desired_matrix).max())
+    pair = frames[3].pairs[0]
+    bound = max(np.abs(pair.writhe_matrix).max(), np.abs(pair.desired_matrix).max())
     assert ranges[3][0] == pytest.approx([-bound, bound], rel=1e-6)
 
 
@@ -331,7 +333,8 @@ def test_geom_meshes_match_mujoco_geoms(tmp_path):
     model = mujoco.MjModel.from_xml_string(TOY_MJCF)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    scene = SceneInfo("toy", "kinematic", model, ("r",), {"r": np.zeros((0, 2), int)}, {"r": (0, 0)}, (), {"r": ()}, 0.01)
+    scene = SceneInfo("toy", "kinematic", model, ("r",), {"r": np.zeros((0, 2), int)}, {"r": (0, 0)},
+                      (), {"r": ()}, 0.01)  # fmt: skip
     path = tmp_path / "toy.rrd"
     with RerunRecorder(path) as recorder:
         recorder.start(scene)

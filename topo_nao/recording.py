@@ -499,11 +499,18 @@ class RerunRecorder:
     # -- sending -----------------------------------------------------------------------
 
     def flush(self) -> None:
-        """Send the buffered frames (one ``send_columns`` chunk per entity)."""
+        """Send the buffered frames (one ``send_columns`` chunk per entity).
+
+        The columns are built first (no side effect: an interrupt there leaves the window
+        to close()), then the window is emptied, then they are sent; an interrupt during
+        the sending loses the rest of that window rather than sending rows twice. Every
+        array handed to the SDK is a fresh copy: arrow wraps numpy memory without copying
+        and the SDK encodes it later on its own thread, after the buffers are reused.
+        """
         n = self._count
         if n == 0:
             return
-        sends = self._columns_of_window(n)  # pure: an interrupt here sends nothing twice
+        sends = self._columns_of_window(n)
         self._reset_window()
         rec = self._rec
         for entity, indexes, columns in sends:
@@ -511,7 +518,10 @@ class RerunRecorder:
 
     def _columns_of_window(self, n: int) -> list[tuple[str, list, list]]:
         scene = self._scene
-        times = [rr.TimeColumn("sim_time", duration=self._time[:n].copy()), rr.TimeColumn("frame", sequence=self._frame[:n].copy())]
+        times = [
+            rr.TimeColumn("sim_time", duration=self._time[:n].copy()),
+            rr.TimeColumn("frame", sequence=self._frame[:n].copy()),
+        ]
         sends: list[tuple[str, list, list]] = []
         bodies = [body for _, body in self._bodies]
         # (nbody, n, k) float32 copies, body-major so that each body's rows are contiguous
@@ -551,7 +561,8 @@ class RerunRecorder:
                     rr.TimeColumn("sim_time", duration=self._time[rows]),
                     rr.TimeColumn("frame", sequence=self._frame[rows]),
                 ]
-                sends.append((entity_path("tangles", key, what), sub_times, [self._columns.tensors(values[rows])]))
+                tensors = self._columns.tensors(values[rows])
+                sends.append((entity_path("tangles", key, what), sub_times, [tensors]))
         for name, column in self._scalars.items():
             sends.append((_scalar_entity(name), times, rr.Scalars.columns(scalars=column[:n].copy())))
         return sends
@@ -564,8 +575,8 @@ class RerunRecorder:
         h = _FLOOR_HALF_SIZE
         floor = trimesh.creation.box(extents=(2 * h, 2 * h, 0.002))
         floor.unmerge_vertices()
-        rec.log("world/floor", _mesh3d(floor, np.array([0.0, 0.0, -0.0011]), np.array([1.0, 0, 0, 0]), _FLOOR_RGBA),
-                static=True)  # fmt: skip
+        floor_mesh = _mesh3d(floor, np.array([0.0, 0.0, -0.0011]), np.array([1.0, 0.0, 0.0, 0.0]), _FLOOR_RGBA)
+        rec.log("world/floor", floor_mesh, static=True)  # top face 0.1 mm under z = 0
         ticks = np.arange(-h, h + 1e-9, _FLOOR_GRID_STEP)
         lines = [np.array([[t, -h, 0.0], [t, h, 0.0]]) for t in ticks]
         lines += [np.array([[-h, t, 0.0], [h, t, 0.0]]) for t in ticks]
@@ -589,7 +600,8 @@ class RerunRecorder:
             _, rest = self._owner(name)
             part = rest if name else f"geom_{geom}"
             entity = body_entity[body] + "/" + rr.escape_entity_path_part(part)
-            self._rec.log(entity, _mesh3d(mesh, model.geom_pos[geom], model.geom_quat[geom], rgba), static=True)
+            mesh3d = _mesh3d(mesh, model.geom_pos[geom], model.geom_quat[geom], rgba)
+            self._rec.log(entity, mesh3d, static=True)
             self.geom_entities.append(entity)
 
     def _log_static_styles(self, scene: SceneInfo) -> None:
@@ -597,8 +609,8 @@ class RerunRecorder:
         rec = self._rec
         for k, robot in enumerate(scene.robots):
             color = _ROBOT_COLORS[k % len(_ROBOT_COLORS)]
-            rec.log(entity_path("world", robot, "skeleton"),
-                    rr.LineStrips3D.from_fields(colors=[color], radii=[_SKELETON_RADIUS]), static=True)  # fmt: skip
+            style = rr.LineStrips3D.from_fields(colors=[color], radii=[_SKELETON_RADIUS])
+            rec.log(entity_path("world", robot, "skeleton"), style, static=True)
         for info in scene.pairs:
             for coordinate in COORDINATE_NAMES:
                 target = coordinate.endswith("_target")
