@@ -1,22 +1,149 @@
-"""Command-line entry point `topo-nao`."""
+"""Command-line entry point ``topo-nao``.
+
+Exit codes: 0 ran and met the scenario's success criteria; 1 ran but missed them;
+2 invalid input (message on stderr naming the file and the field); 3 aborted (diverged or
+internal failure; what was recorded so far is kept).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from pathlib import Path
 
 from topo_nao import __version__
+from topo_nao.errors import ScenarioError, TopoNaoError
+from topo_nao.skeleton import NAO_TREE, STRAND_TREE
+
+EXIT_INVALID, EXIT_ABORTED = 2, 3
+
+PATHS_HELP = (
+    "Paths are named '<from>-<to>' after two end effectors and written '<robot>/<path>' in "
+    "scenarios, e.g. 'a/l_hand-r_hand'; the order sets the direction. Nao paths: "
+    + ", ".join(NAO_TREE.path_names)
+    + f". Strand paths: {', '.join(STRAND_TREE.path_names)}."
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exit code 2 and a one-line message for bad arguments."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.exit(EXIT_INVALID)
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="topo-nao",
         description="Two Nao humanoids in MuJoCo controlled in topology coordinates "
         "(Ho, Komura, Ramamoorthy, Vijayakumar, IROS 2010).",
+        epilog=PATHS_HELP,
     )
     parser.add_argument("--version", action="version", version=f"topo-nao {__version__}")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run a scenario", description="Run a scenario and write its run "
+                         "directory (scenario.yaml, metrics.json, timeseries.csv, recording.rrd).",
+                         epilog=PATHS_HELP)
+    run.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a built-in name (holding, holding.yaml)")
+    run.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<timestamp>)")
+    run.add_argument("--mode", choices=["dynamic", "kinematic"], help="override the scenario's mode")
+    run.add_argument("--duration", type=_positive_float, help="override the simulated duration [s]")
+    run.add_argument("--seed", type=_non_negative_int, help="override the seed")
+    run.add_argument("--no-recording", action="store_true", help="do not write recording.rrd")
+    run.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    sub.add_parser("list", help="list the built-in scenarios")
+
+    validate = sub.add_parser("validate", help="check scenario files without running them")
+    validate.add_argument("scenarios", metavar="SCENARIO", nargs="+")
     return parser
+
+
+def _cmd_list() -> int:
+    from topo_nao.scenario import builtin_scenarios, load_scenario
+
+    for name, path in builtin_scenarios().items():
+        try:
+            description = load_scenario(path).description.strip().splitlines()[0]
+        except (ScenarioError, IndexError):
+            description = ""
+        print(f"{name:<16} {description}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from topo_nao.scenario import load_scenario
+
+    bad = 0
+    for arg in args.scenarios:
+        try:
+            sc = load_scenario(arg)
+        except ScenarioError as exc:
+            bad += 1
+            for line in exc.problems:
+                print(line, file=sys.stderr)
+        else:
+            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s))")
+    return EXIT_INVALID if bad else 0
+
+
+def _summary_lines(metrics: dict) -> list[str]:
+    lines = [f"status {metrics['status']}, success {metrics['success']}, "
+             f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
+             f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    for p in metrics["pairs"]:
+        if "final" in p:
+            f, t = p["final"], p["target"]
+            lines.append(f"  pair {p['name']}: w {f['writhe']:+.3f} (target {t['writhe']:+.3f}), "
+                         f"c ({f['center'][0]:.2f}, {f['center'][1]:.2f}), d {f['density']:+.2f}")
+    lines.append(f"  max penetration {metrics['max_penetration_m'] * 1e3:.1f} mm, QP fallbacks {metrics['qp']['fallback']}, "
+                 f"control frame median {metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
+    for name, c in metrics["criteria"].items():
+        mark = "ok  " if c["passed"] else "MISS"
+        lines.append(f"  [{mark}] {name}: {c['value']} (threshold {c['threshold']})")
+    return lines
+
+
+def _cmd_run(args) -> int:
+    from topo_nao.scenario import load_scenario
+    from topo_nao.simulation import run_scenario
+
+    overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
+                 if v is not None}
+    scenario = load_scenario(args.scenario, overrides)
+    say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
+                          viewer=args.viewer, log=say, progress=False if args.quiet else None)
+    if not args.quiet:
+        for line in _summary_lines(result.metrics):
+            print(line)
+        print(f"run directory: {result.out_dir}")
+    return result.exit_code
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,6 +152,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    try:
+        if args.command == "list":
+            return _cmd_list()
+        if args.command == "validate":
+            return _cmd_validate(args)
+        if args.command == "run":
+            return _cmd_run(args)
+    except ScenarioError as exc:
+        for line in exc.problems:
+            print(line, file=sys.stderr)
+        return EXIT_INVALID
+    except TopoNaoError as exc:
+        print(f"topo-nao: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("topo-nao: interrupted", file=sys.stderr)
+        return EXIT_ABORTED
     return 0
 
 

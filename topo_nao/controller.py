@@ -1,0 +1,395 @@
+"""The topology controller: one warm-started ProxQP per control frame (paper eqs. 5–9).
+
+Each frame, for the configuration q of all robots (read from MjData):
+
+    min  Σ_pairs ‖c_p (T_p + J_p Δq − T_target,p)‖² + Σ_robots μ_r ‖Δq_r‖² + ‖Δq‖²_posture
+    s.t. feet keep their pose (6 rows per foot), HipYawPitch joints equal,
+         |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the close segment pairs of the two robots,
+         CoM ground projection inside the support polygon shrunk by a margin,
+         |angular momentum about the CoM| ≤ L_max, robot–robot distances ≥ d_min,
+         joint ranges and velocity limits (box bounds on Δq)
+
+where T_target = T + gain·(T_d − T) and T_d is the desired writhe matrix of the target
+topology coordinates (eq. 3). The slack δ of eq. 8 is the weighted least-squares residual.
+Robots that are not controlled have Δq = 0. A failed solve (infeasible, not converged,
+non-finite) returns Δq = 0 ("hold the last targets") and is counted.
+
+The same controller serves both modes: kinematic synthesis integrates Δq on the
+configuration; dynamic runs add Δq to the servo targets (see simulation.py).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import mink
+import mujoco
+import numpy as np
+import proxsuite
+
+from topo_nao import topology
+from topo_nao.errors import ModelError
+from topo_nao.nao_limits import JOINT_VMAX
+from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
+from topo_nao.tasks import (
+    AngularMomentumLimit,
+    RobotDistanceLimit,
+    SupportPolygonLimit,
+    TreeWrithe,
+    WritheBoundLimit,
+    WritheTask,
+    coupling_rows,
+    joint_box,
+)
+from topo_nao.topology import TopologyCoordinates
+
+STRAND_VMAX = 4.0
+"""Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
+
+NAO_FEET = ("l_sole", "r_sole")
+"""Sites whose pose the feet rows keep (sole centres)."""
+
+NAO_SOLE_GEOMS = ("l_sole", "r_sole")
+"""Box geoms of the soles (support polygon corners)."""
+
+NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
+"""One motor drives both HipYawPitch joints: q_R = q_L."""
+
+
+@dataclass(frozen=True)
+class PairState:
+    """One controlled pair in one frame: measured and target coordinates and matrices.
+
+    Attributes:
+        name: pair name. actual, target: topology coordinates.
+        writhe_matrix, desired_matrix: T and T_d, shape (n1, n2).
+        interaction: Σ|T_ij| (c and d are undefined near 0).
+    """
+
+    name: str
+    actual: TopologyCoordinates
+    target: TopologyCoordinates
+    writhe_matrix: np.ndarray
+    desired_matrix: np.ndarray
+    interaction: float
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Outcome of one control frame.
+
+    Attributes:
+        delta_q: configuration displacement (nv,) [rad, m]; zeros on fallback.
+        solved: the QP was solved; otherwise ``status`` says why the frame fell back.
+        status: ProxQP status name or the fallback reason.
+        iterations: ProxQP iterations.
+        pairs: per controlled pair, the coordinates before the step.
+        timings_ms: ``skeleton`` (kinematics, points, Jacobians), ``writhe`` (GLI matrices,
+            coordinates, desired matrices), ``qp`` (assembly and solve), ``total``.
+        active_rows: active counts of the σ and distance rows.
+    """
+
+    delta_q: np.ndarray
+    solved: bool
+    status: str
+    iterations: int
+    pairs: tuple[PairState, ...]
+    timings_ms: dict[str, float]
+    active_rows: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass
+class _Robot:
+    config: RobotConfig
+    dofs: np.ndarray
+    root_body: int
+    joint_ids: list[int]
+
+
+class TopologyController:
+    """Builds and solves the per-frame QP for all robots of a scene.
+
+    Args:
+        model: the scene's MjModel (robots prefixed ``"<name>/"``).
+        robots: robot settings (placement is already in the model).
+        pairs: controlled path pairs.
+        constraints, settings: constraint and weight settings.
+        dt: control period [s] (velocity limits allow vmax·dt per frame).
+        initial_qpos: posture the posture term pulls toward, (nq,).
+        targets: optional soft position targets.
+        feet_feedback: correct foot pose errors (kinematic mode); dynamic runs keep the
+            feet where they are (the physics holds them).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        robots: Sequence[RobotConfig],
+        pairs: Sequence[PairConfig],
+        constraints: ConstraintConfig,
+        settings: ControllerConfig,
+        dt: float,
+        initial_qpos: np.ndarray,
+        targets: Sequence[PositionTarget] = (),
+        feet_feedback: bool = True,
+    ):
+        self.model = model
+        self.dt = float(dt)
+        self.constraints = constraints
+        self.settings = settings
+        self.feet_feedback = feet_feedback
+        self.configuration = mink.Configuration(model)
+        self.robots = {r.name: self._robot(r) for r in robots}
+        controlled = tuple(r.name for r in robots if r.controlled)
+        self.tree_writhe = TreeWrithe(model, {r.name: r.model for r in robots}, moving=controlled)
+        nv = model.nv
+
+        # Objective: writhe tasks, posture, damping, position targets.
+        self.pairs = list(pairs)
+        weight = np.sqrt(settings.writhe_weight)
+        self.writhe_tasks = [
+            WritheTask(self.tree_writhe, p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path,
+                       cost=weight * np.sqrt(p.weight), gain=settings.writhe_gain)
+            for p in self.pairs
+        ]
+        posture_cost = np.zeros(nv)
+        self.damping = np.zeros(nv)
+        self.frozen = np.ones(nv, dtype=bool)
+        for rb in self.robots.values():
+            self.damping[rb.dofs] = settings.damping * rb.config.motion_cost
+            if rb.config.controlled:
+                self.frozen[rb.dofs] = False
+                posture_cost[rb.dofs] = settings.posture_weight
+        self._sqrt_damping = np.sqrt(self.damping)
+        self._mass = np.zeros((nv, nv))
+        self.posture_task = mink.PostureTask(model, cost=posture_cost)
+        self.posture_task.set_target(np.asarray(initial_qpos, dtype=float))
+        # Keep controlled Naos' torsos upright (orientation only): leaning the whole body is a
+        # cheap way to move the arms kinematically but costly for balance in dynamic runs.
+        self.upright_tasks = []
+        for rb in self.robots.values():
+            if rb.config.controlled and rb.config.model == "nao" and settings.upright_weight > 0:
+                task = mink.FrameTask(f"{rb.config.name}/torso", "body", position_cost=0.0,
+                                      orientation_cost=settings.upright_weight)
+                self.upright_tasks.append(task)
+        self.position_targets = []
+        for t in targets:
+            task = mink.FrameTask(t.site, "site", position_cost=t.weight, orientation_cost=0.0)
+            task.set_target(mink.SE3.from_translation(np.asarray(t.position, dtype=float)))
+            self.position_targets.append((t, task))
+
+        # Equalities: feet and HipYawPitch coupling of controlled Naos.
+        self.configuration.update(np.asarray(initial_qpos, dtype=float))
+        for task in self.upright_tasks:
+            task.set_target_from_configuration(self.configuration)
+        self.feet_tasks: list[mink.FrameTask] = []
+        self.couplings: list[tuple[int, int]] = []
+        for rb in self.robots.values():
+            if not (rb.config.controlled and rb.config.model == "nao"):
+                continue
+            if constraints.feet_fixed:
+                for site in NAO_FEET:
+                    task = mink.FrameTask(f"{rb.config.name}/{site}", "site", position_cost=1.0, orientation_cost=1.0)
+                    task.set_target_from_configuration(self.configuration)
+                    self.feet_tasks.append(task)
+            self.couplings.append(tuple(model.joint(f"{rb.config.name}/{j}").id for j in NAO_COUPLED))
+
+        # Inequalities.
+        names = list(self.robots)
+        self.bound_limits = [
+            WritheBoundLimit(self.tree_writhe, names[i], names[j], sigma=constraints.sigma)
+            for i in range(len(names)) for j in range(i + 1, len(names))
+            if self.robots[names[i]].config.controlled or self.robots[names[j]].config.controlled
+        ] if constraints.sigma_all_pairs else []
+        self.balance_limits: list = []
+        for rb in self.robots.values():
+            if rb.config.controlled and rb.config.model == "nao":
+                soles = [model.geom(f"{rb.config.name}/{g}").id for g in NAO_SOLE_GEOMS]
+                self.balance_limits.append(SupportPolygonLimit(model, rb.root_body, soles, constraints.com_margin))
+                self.balance_limits.append(AngularMomentumLimit(model, rb.root_body, constraints.angular_momentum_max))
+        self.distance_limits = [
+            RobotDistanceLimit(model, self._geoms(names[i]), self._geoms(names[j]),
+                               min_distance=constraints.collision_distance)
+            for i in range(len(names)) for j in range(i + 1, len(names))
+        ]
+        self.inequality_limits = self.bound_limits + self.balance_limits + self.distance_limits
+
+        # Box bounds: joint ranges and velocity limits per dof.
+        self.vmax = np.full(nv, np.inf)
+        self.dof_limited = np.zeros(nv, dtype=bool)
+        self.dof_range = np.zeros((nv, 2))
+        for j in range(model.njnt):
+            jtype = int(model.jnt_type[j])
+            if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
+                continue
+            adr = model.jnt_dofadr[j]
+            name = model.joint(j).name.split("/", 1)[-1]
+            width = 3 if jtype == int(mujoco.mjtJoint.mjJNT_BALL) else 1
+            self.vmax[adr:adr + width] = JOINT_VMAX.get(name, STRAND_VMAX)
+            if width == 1 and model.jnt_limited[j]:
+                self.dof_limited[adr] = True
+                self.dof_range[adr] = model.jnt_range[j]
+
+        self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
+        self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
+        self._qp = proxsuite.proxqp.dense.QP(nv, self.n_eq, self.n_in, True)
+        s = self._qp.settings
+        s.eps_abs = 1e-6
+        s.eps_rel = 0.0
+        s.eps_primal_inf = 1e-8
+        s.eps_dual_inf = 1e-8
+        s.max_iter = 200
+        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        s.verbose = False
+        self._initialised = False
+        self.solved_count = 0
+        self.fallback_count = 0
+        self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
+
+    # ------------------------------------------------------------------ setup helpers
+
+    def _robot(self, config: RobotConfig) -> _Robot:
+        m = self.model
+        prefix = f"{config.name}/"
+        joints = [j for j in range(m.njnt) if m.joint(j).name.startswith(prefix)]
+        if not joints:
+            raise ModelError(f"the model has no joints of robot {config.name!r}")
+        dofs = []
+        for j in joints:
+            width = {int(mujoco.mjtJoint.mjJNT_FREE): 6, int(mujoco.mjtJoint.mjJNT_BALL): 3}.get(int(m.jnt_type[j]), 1)
+            dofs.extend(range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width))
+        root = m.body(m.jnt_bodyid[joints[0]]).id
+        return _Robot(config, np.array(sorted(dofs)), root, joints)
+
+    def _geoms(self, robot: str) -> list[int]:
+        m = self.model
+        bodies = {b for b in range(m.nbody) if m.body(b).name.startswith(f"{robot}/")}
+        return [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies and m.geom_contype[g] | m.geom_conaffinity[g]]
+
+    # ------------------------------------------------------------------ per frame
+
+    def measure(self, qpos: np.ndarray) -> dict[str, PairState]:
+        """Topology coordinates of every controlled pair at ``qpos`` (no solve)."""
+        self.configuration.update(np.asarray(qpos, dtype=float))
+        self.tree_writhe.update(self.configuration, force=True)
+        out = {}
+        for pair, task in zip(self.pairs, self.writhe_tasks):
+            T = task.writhe_matrix(self.configuration)
+            c = topology.topology_coordinates(T)
+            out[pair.name] = PairState(pair.name, c, c, T, T, topology.interaction_mass(T))
+        return out
+
+    def desired_matrix(self, pair: int, target: TopologyCoordinates) -> np.ndarray:
+        """T_d (n1, n2) of a pair for target coordinates (eq. 3), cached per target."""
+        name = self.pairs[pair].name
+        cached = self._desired_cache.get(name)
+        if cached is not None and cached[0] == target:
+            return cached[1]
+        n1, n2 = self.writhe_tasks[pair].shape
+        Td = topology.desired_writhe_matrix(n1, n2, target.writhe, target.center, target.density)
+        self._desired_cache[name] = (target, Td)
+        return Td
+
+    def solve(self, qpos: np.ndarray, targets: Mapping[str, TopologyCoordinates], t: float = 0.0) -> FrameResult:
+        """One control frame at configuration ``qpos`` (nq,) toward per-pair ``targets``.
+
+        Args:
+            qpos: current configuration of all robots.
+            targets: pair name → target topology coordinates.
+            t: time [s] (activates position targets).
+        """
+        t0 = time.perf_counter()
+        cfg = self.configuration
+        cfg.update(np.asarray(qpos, dtype=float))
+        self.tree_writhe.update(cfg, force=True)
+        t1 = time.perf_counter()
+
+        pair_states = []
+        for k, (pair, task) in enumerate(zip(self.pairs, self.writhe_tasks)):
+            T = self.tree_writhe.path_pair_matrix(*task.pair)
+            target = targets[pair.name]
+            Td = self.desired_matrix(k, target)
+            task.set_target(Td)
+            pair_states.append(PairState(pair.name, topology.topology_coordinates(T), target, T, Td,
+                                         topology.interaction_mass(T)))
+        t2 = time.perf_counter()
+
+        H, g = self._objective(t)
+        A, b = self._equalities()
+        C, lower, upper = self._inequalities()
+        box_lo, box_hi = joint_box(self.model, cfg.q, self.dt, self.vmax, self.dof_limited, self.dof_range, self.frozen)
+        delta_q, solved, status, iters = self._solve_qp(H, g, A, b, C, lower, upper, box_lo, box_hi)
+        t3 = time.perf_counter()
+
+        timings = {"skeleton": (t1 - t0) * 1e3, "writhe": (t2 - t1) * 1e3, "qp": (t3 - t2) * 1e3,
+                   "total": (t3 - t0) * 1e3}
+        active = {"sigma": sum(lim.active_count for lim in self.bound_limits),
+                  "distance": sum(min(len(lim.distances), lim.num_rows) for lim in self.distance_limits)}
+        return FrameResult(delta_q, solved, status, iters, tuple(pair_states), timings, active)
+
+    def _objective(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        cfg = self.configuration
+        if self.settings.inertia_weighted:
+            mujoco.mj_crb(self.model, cfg.data)  # composite inertias for the mass matrix
+            mujoco.mj_fullM(self.model, cfg.data, self._mass)
+            H = self._sqrt_damping[:, None] * self._mass * self._sqrt_damping[None, :]
+            H += np.diag(self.damping * 1e-3)
+        else:
+            H = np.diag(self.damping)
+        g = np.zeros(self.model.nv)
+        tasks = list(self.writhe_tasks) + [self.posture_task] + self.upright_tasks
+        tasks += [task for target, task in self.position_targets
+                  if target.start <= t and (target.end is None or t < target.end)]
+        for task in tasks:
+            Ht, gt = task.compute_qp_objective(cfg)
+            H += Ht
+            g += gt
+        return H, g
+
+    def _equalities(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if self.n_eq == 0:
+            return None, None
+        cfg = self.configuration
+        rows, rhs = [], []
+        for task in self.feet_tasks:
+            rows.append(task.compute_jacobian(cfg))
+            rhs.append(-task.compute_error(cfg) if self.feet_feedback else np.zeros(6))
+        if self.couplings:
+            A, b = coupling_rows(self.model, cfg.q, self.couplings)
+            rows.append(A)
+            rhs.append(b)
+        return np.vstack(rows), np.concatenate(rhs)
+
+    def _inequalities(self):
+        if self.n_in == 0:
+            return None, None, None
+        parts = [limit.compute_rows(self.configuration, self.dt) for limit in self.inequality_limits]
+        return (np.vstack([p.C for p in parts]), np.concatenate([p.lower for p in parts]),
+                np.concatenate([p.upper for p in parts]))
+
+    def _solve_qp(self, H, g, A, b, C, lower, upper, box_lo, box_hi):
+        nv = self.model.nv
+        fallback = np.zeros(nv)
+        arrays = [a for a in (H, g, A, b, C, lower, upper) if a is not None]
+        if not all(np.all(np.isfinite(a[np.abs(a) != np.inf])) for a in arrays) or not np.all(np.isfinite(H)):
+            self.fallback_count += 1
+            return fallback, False, "fallback: non-finite problem data", 0
+        qp = self._qp
+        if not self._initialised:
+            qp.init(H, g, A, b, C, lower, upper, box_lo, box_hi)
+            self._initialised = True
+        else:
+            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi)
+        qp.solve()
+        info = qp.results.info
+        status = info.status.name
+        x = qp.results.x
+        if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
+            self.fallback_count += 1
+            # Restart the next solve from zero rather than from a failed iterate.
+            self._initialised = False
+            return fallback, False, f"fallback: {status}", int(info.iter)
+        self.solved_count += 1
+        return x.copy(), True, status, int(info.iter)

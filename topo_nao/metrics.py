@@ -1,0 +1,266 @@
+"""What a run is judged by: penetration, balance, topology errors, timings, criteria.
+
+Meters observe MjData after each control frame and never steer the run. The
+:class:`RunMetrics` accumulator turns the per-frame observations into the
+``metrics.json`` summary (keys in DESIGN.md) and evaluates the scenario's success criteria.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import mujoco
+import numpy as np
+
+from topo_nao.tasks import point_polygon_margin, support_polygon
+from topo_nao.topology import TopologyCoordinates
+
+FALL_HEIGHT_FRACTION = 0.6
+"""A robot has fallen when its torso is below this fraction of its initial height..."""
+
+FALL_TILT_RAD = 0.6
+"""...or its torso's z axis is tilted more than this from the vertical [rad]."""
+
+WRITHE_JUMP = 0.5
+"""A per-frame |Δw| above this is the signature of a limb passing through another."""
+
+
+def robot_geoms(model: mujoco.MjModel, robot: str) -> np.ndarray:
+    """Ids of the colliding geoms of a robot (bodies named ``"<robot>/..."``)."""
+    bodies = {b for b in range(model.nbody) if model.body(b).name.startswith(f"{robot}/")}
+    return np.array([g for g in range(model.ngeom)
+                     if model.geom_bodyid[g] in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])],
+                    dtype=np.int64)
+
+
+class PenetrationMeter:
+    """Deepest robot–robot penetration [m] (≥ 0) over all geom pairs of two robots.
+
+    Uses ``mj_geomDistance`` (signed distance, negative inside) on the pairs whose bounding
+    spheres overlap; needs current geom poses (mj_kinematics).
+    """
+
+    def __init__(self, model: mujoco.MjModel, robot1: str, robot2: str):
+        self.model = model
+        g1, g2 = robot_geoms(model, robot1), robot_geoms(model, robot2)
+        self.pairs = np.array([(a, b) for a in g1 for b in g2], dtype=np.int64).reshape(-1, 2)
+        self._rsum = model.geom_rbound[self.pairs[:, 0]] + model.geom_rbound[self.pairs[:, 1]]
+        self._fromto = np.zeros(6)
+
+    def measure(self, data: mujoco.MjData) -> tuple[float, float]:
+        """(penetration depth [m] ≥ 0, minimum signed distance [m] capped at 0.05)."""
+        if len(self.pairs) == 0:
+            return 0.0, 0.05
+        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
+        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
+        closest = 0.05
+        for k in np.flatnonzero(gap < 0.05):
+            g1, g2 = self.pairs[k]
+            dist = mujoco.mj_geomDistance(self.model, data, int(g1), int(g2), 0.05, self._fromto)
+            closest = min(closest, dist)
+        return max(0.0, -closest), closest
+
+
+class NaoBalanceMeter:
+    """Torso height and tilt, foot slip, CoM and ZMP margins of one Nao.
+
+    Args:
+        model: scene model. robot: robot name. data: MjData at the initial state.
+    """
+
+    def __init__(self, model: mujoco.MjModel, robot: str, data: mujoco.MjData):
+        self.model = model
+        self.robot = robot
+        self.torso = model.body(f"{robot}/torso").id
+        self.feet = [model.site(f"{robot}/{s}").id for s in ("l_sole", "r_sole")]
+        self.soles = [model.geom(f"{robot}/{g}").id for g in ("l_sole", "r_sole")]
+        self.geoms = set(robot_geoms(model, robot).tolist())
+        self.initial_height = float(data.xpos[self.torso, 2])
+        self.initial_feet = data.site_xpos[self.feet, :2].copy()
+        self.min_height = math.inf
+        self.max_tilt = 0.0
+        self.max_slip = 0.0
+        self.fell = False
+        self._force = np.zeros(6)
+
+    def measure(self, data: mujoco.MjData, dynamic: bool) -> dict[str, float]:
+        """Observe one frame; returns the frame's torso height, tilt, CoM and ZMP margins."""
+        height = float(data.xpos[self.torso, 2])
+        tilt = float(math.acos(max(-1.0, min(1.0, data.xmat[self.torso, 8]))))
+        slip = float(np.max(np.linalg.norm(data.site_xpos[self.feet, :2] - self.initial_feet, axis=1)))
+        self.min_height = min(self.min_height, height)
+        self.max_tilt = max(self.max_tilt, tilt)
+        self.max_slip = max(self.max_slip, slip)
+        if height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD:
+            self.fell = True
+        hull = support_polygon(self.model, data, self.soles)
+        com_margin = point_polygon_margin(data.subtree_com[self.torso, :2], hull)
+        zmp_margin = self.zmp_margin(data, hull) if dynamic else math.nan
+        return {"torso_height_m": height, "tilt_rad": tilt, "foot_slip_m": slip,
+                "com_margin_m": com_margin, "zmp_margin_m": zmp_margin}
+
+    def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
+        """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
+        forces, from mj_contactForce) to the support polygon edge; NaN without floor contact."""
+        total, moment = 0.0, np.zeros(2)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            mine = c.geom1 in self.geoms or c.geom2 in self.geoms
+            other = c.geom2 if c.geom1 in self.geoms else c.geom1
+            if not mine or self.model.geom_bodyid[other] != 0:  # floor contacts only
+                continue
+            mujoco.mj_contactForce(self.model, data, i, self._force)
+            normal_world = c.frame[:3] * self._force[0]
+            fz = abs(normal_world[2])
+            total += fz
+            moment += fz * c.pos[:2]
+        if total < 1e-6:
+            return math.nan
+        return point_polygon_margin(moment / total, hull)
+
+
+def _stats(values: Sequence[float]) -> dict[str, float]:
+    if not len(values):
+        return {"median": math.nan, "p95": math.nan, "max": math.nan}
+    a = np.asarray(values, dtype=float)
+    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(np.max(a))}
+
+
+def coordinates_dict(c: TopologyCoordinates) -> dict[str, float | list[float]]:
+    return {"writhe": float(c.writhe), "center": [float(c.center[0]), float(c.center[1])],
+            "density": float(c.density)}
+
+
+class RunMetrics:
+    """Accumulates per-frame observations and summarises a run.
+
+    Args:
+        pair_names: controlled pairs. robots: robot names. timing keys are free-form.
+    """
+
+    def __init__(self, pair_names: Sequence[str], robots: Sequence[str]):
+        self.pair_names = list(pair_names)
+        self.robots = list(robots)
+        self.frames = 0
+        self.times: list[float] = []
+        self.actual: dict[str, list[TopologyCoordinates]] = {p: [] for p in pair_names}
+        self.target: dict[str, list[TopologyCoordinates]] = {p: [] for p in pair_names}
+        self.penetration: list[float] = []
+        self.timings: dict[str, list[float]] = {}
+        self.fallback_times: list[float] = []
+        self.solved = 0
+        self.fallback = 0
+        self.zmp_margins: dict[str, list[float]] = {r: [] for r in robots}
+        self.com_margins: dict[str, list[float]] = {r: [] for r in robots}
+
+    def observe(self, time: float, actual: Mapping[str, TopologyCoordinates],
+                target: Mapping[str, TopologyCoordinates], penetration: float,
+                timings_ms: Mapping[str, float], solved: bool,
+                balance: Mapping[str, Mapping[str, float]] | None = None) -> None:
+        """Record one control frame."""
+        self.frames += 1
+        self.times.append(time)
+        for p in self.pair_names:
+            self.actual[p].append(actual[p])
+            self.target[p].append(target[p])
+        self.penetration.append(penetration)
+        for k, v in timings_ms.items():
+            self.timings.setdefault(k, []).append(v)
+        if solved:
+            self.solved += 1
+        else:
+            self.fallback += 1
+            self.fallback_times.append(time)
+        for r, b in (balance or {}).items():
+            self.zmp_margins[r].append(b["zmp_margin_m"])
+            self.com_margins[r].append(b["com_margin_m"])
+
+    def writhe_series(self, pair: str) -> np.ndarray:
+        return np.array([c.writhe for c in self.actual[pair]])
+
+    def pair_summary(self, pair: str) -> dict:
+        """Final and target coordinates, errors and the largest per-frame writhe jump."""
+        if not self.actual[pair]:
+            return {"name": pair}
+        final, target = self.actual[pair][-1], self.target[pair][-1]
+        w = self.writhe_series(pair)
+        tw = np.array([c.writhe for c in self.target[pair]])
+        return {
+            "name": pair,
+            "target": coordinates_dict(target),
+            "final": coordinates_dict(final),
+            "writhe_error": float(abs(final.writhe - target.writhe)),
+            "center_error": float(max(abs(final.center[0] - target.center[0]),
+                                      abs(final.center[1] - target.center[1]))),
+            "density_error": float(abs(final.density - target.density)),
+            "max_writhe_jump": float(np.max(np.abs(np.diff(w)))) if len(w) > 1 else 0.0,
+            "max_abs_writhe": float(np.max(np.abs(w))),
+            "writhe_error_series_max": float(np.max(np.abs(w - tw))),
+        }
+
+    def tracking_error_max(self, pair: str, start: float) -> float:
+        """Largest |w − w_target| [crossings] at frames with time ≥ start."""
+        t = np.array(self.times)
+        w = self.writhe_series(pair)
+        tw = np.array([c.writhe for c in self.target[pair]])
+        sel = t >= start - 1e-9
+        return float(np.max(np.abs(w[sel] - tw[sel]))) if np.any(sel) else math.nan
+
+    def summary(self) -> dict:
+        """The metrics that do not depend on the robots' meters (merged by the caller)."""
+        pen = np.asarray(self.penetration) if self.penetration else np.zeros(1)
+        return {
+            "frames": self.frames,
+            "pairs": [self.pair_summary(p) for p in self.pair_names],
+            "max_penetration_m": float(np.max(pen)),
+            "penetration_frames": int(np.sum(pen > 1e-3)),
+            "timing_ms": {k: _stats(v) for k, v in self.timings.items()},
+            "qp": {"solved": self.solved, "fallback": self.fallback,
+                   "last_fallback_time_s": self.fallback_times[-1] if self.fallback_times else None},
+        }
+
+
+def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run: RunMetrics) -> dict[str, dict]:
+    """Evaluate a scenario's success criteria on a run's metrics.
+
+    Returns:
+        name → {"value", "threshold", "passed"} for every criterion the scenario sets.
+    """
+    out: dict[str, dict] = {}
+    pairs = metrics.get("pairs", [])
+
+    def worst(key: str, fn=max):
+        vals = [p[key] for p in pairs if key in p]
+        return fn(vals) if vals else math.nan
+
+    def add(name, value, threshold, passed):
+        out[name] = {"value": value, "threshold": threshold, "passed": bool(passed)}
+
+    for name, threshold in success.items():
+        if name == "upright":
+            fell = [r for r, v in metrics.get("robots", {}).items() if v.get("fell")]
+            add(name, not fell, threshold, (not fell) or not threshold)
+        elif name == "max_foot_slip_m":
+            v = max((r.get("max_foot_slip_m", 0.0) for r in metrics.get("robots", {}).values()), default=0.0)
+            add(name, v, threshold, v <= threshold)
+        elif name == "max_penetration_m":
+            v = metrics["max_penetration_m"]
+            add(name, v, threshold, v <= threshold)
+        elif name in ("writhe_error_max", "center_error_max", "density_error_max"):
+            v = worst(name.replace("_max", ""))
+            add(name, v, threshold, v <= threshold)
+        elif name == "writhe_min_abs":
+            v = min((abs(p["final"]["writhe"]) for p in pairs if "final" in p), default=math.nan)
+            add(name, v, threshold, v >= threshold)
+        elif name == "max_writhe_jump":
+            v = worst("max_writhe_jump")
+            add(name, v, threshold, v <= threshold)
+        elif name == "no_fallback_after":
+            last = metrics["qp"]["last_fallback_time_s"]
+            add(name, last, threshold, last is None or last < threshold)
+        elif name == "tracking_writhe_error_max":
+            start = float(success.get("tracking_start", 0.0))
+            v = max((run.tracking_error_max(p, start) for p in run.pair_names), default=math.nan)
+            add(name, v, threshold, v <= threshold)
+    return out

@@ -1,0 +1,774 @@
+"""Scenario files: schema, loading and strict validation.
+
+A scenario is a YAML mapping (loaded with the safe loader). Every problem found is reported
+as one line ``"<file>: <field path>: <what is wrong>"`` and raised together as a
+:class:`~topo_nao.errors.ScenarioError`; nothing is run from an invalid file.
+The schema, with units and defaults, is documented in ``docs/scenarios.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from topo_nao.errors import ScenarioError
+from topo_nao.skeleton import TREES
+
+MODES = ("dynamic", "kinematic")
+ROBOT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
+MAX_ROBOTS = 2
+
+
+# ----------------------------------------------------------------------------- schema
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """One robot of the scene.
+
+    Attributes:
+        name: prefix of its MJCF names and Rerun entities (``a`` → ``a/LShoulderPitch``).
+        model: model kind, ``nao`` or ``strand``.
+        x, y: placement of the root [m]; yaw: heading about +z [rad] (0 faces +x).
+        scale: uniform body scale (lengths ∝ s, masses ∝ s³).
+        keyframe: initial posture, a keyframe of the model (``stand``, ``crouch``).
+        joints: joint values overriding the keyframe [rad], by joint name.
+        controlled: whether the topology controller moves this robot.
+        motion_cost: weight of this robot's ‖Δq‖² in the QP (larger: it moves less).
+    """
+
+    name: str
+    model: str = "nao"
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+    scale: float = 1.0
+    keyframe: str = "stand"
+    joints: dict[str, float] = field(default_factory=dict)
+    controlled: bool = True
+    motion_cost: float = 1.0
+
+
+@dataclass(frozen=True)
+class PathRef:
+    """A path of one robot's skeleton, written ``"<robot>/<path>"`` (``a/l_hand-r_hand``)."""
+
+    robot: str
+    path: str
+
+    def __str__(self) -> str:
+        return f"{self.robot}/{self.path}"
+
+
+@dataclass(frozen=True)
+class CoordinateKeyframe:
+    """A target of the topology coordinates at a time.
+
+    ``from_current`` keyframes take the coordinates measured when the keyframe's time is
+    first reached (the start of a motion); otherwise writhe, center and density are given.
+    Writhe is dimensionless (crossings), center is in normalised chain coordinates
+    [0, 1]², density in [rad].
+    """
+
+    time: float
+    writhe: float | None = None
+    center: tuple[float, float] | None = None
+    density: float | None = None
+    from_current: bool = False
+
+
+@dataclass(frozen=True)
+class PairConfig:
+    """A controlled path pair: the writhe matrix of ``paths[0]`` against ``paths[1]``.
+
+    Attributes:
+        name: label used in metrics and recordings.
+        paths: the two paths (of two different robots); rows of T belong to the first.
+        weight: weight of this pair's writhe-matrix error in the QP objective.
+        schedule: keyframes of target coordinates, times increasing, linearly
+            interpolated, the last one held.
+    """
+
+    name: str
+    paths: tuple[PathRef, PathRef]
+    weight: float
+    schedule: tuple[CoordinateKeyframe, ...]
+
+
+@dataclass(frozen=True)
+class ConstraintConfig:
+    """Constraint settings of the QP.
+
+    Attributes:
+        sigma: bound on |T_ij + ΔT_ij| of controlled pairs (paper eq. 7; 0.2).
+        sigma_all_pairs: also bound every close segment pair between two robots.
+        com_margin: CoM ground projection kept this far inside the support polygon [m].
+        angular_momentum_max: bound on each robot's centroidal angular momentum
+            [kg m²/s] per axis.
+        collision_distance: minimum distance kept between the two robots' geoms [m].
+        feet_fixed: keep each foot's pose on the floor (6 rows per foot).
+    """
+
+    sigma: float = 0.2
+    sigma_all_pairs: bool = True
+    com_margin: float = 0.01
+    angular_momentum_max: float = 0.05
+    collision_distance: float = 0.005
+    feet_fixed: bool = True
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Weights and rates of the topology controller.
+
+    Attributes:
+        writhe_gain: fraction of the writhe-matrix error removed per frame (0, 1].
+        writhe_weight: weight of the writhe-matrix error (times each pair's weight).
+        posture_weight: weight pulling joints to the initial posture [1/rad].
+        damping: weight of ‖Δq‖² (times each robot's motion_cost).
+        iterations: QP solves per control frame in kinematic mode (dynamic uses one).
+        inertia_weighted: weigh ‖Δq‖² by the joint-space inertia M(q) (kinetic energy of
+            the step), so that moving the trunk and legs costs more than moving the arms.
+        upright_weight: weight keeping each controlled Nao's torso orientation [1/rad].
+    """
+
+    writhe_gain: float = 0.5
+    writhe_weight: float = 30.0
+    posture_weight: float = 0.05
+    damping: float = 1.0
+    iterations: int = 1
+    inertia_weighted: bool = True
+    upright_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class PositionTarget:
+    """A soft task moving a site toward a world point.
+
+    Attributes:
+        site: ``"<robot>/<site>"``.
+        position: target [m], shape (3,).
+        weight: task weight [1/m].
+        start, end: active from ``start`` to ``end`` [s] (``end`` None: until the end).
+    """
+
+    site: str
+    position: tuple[float, float, float]
+    weight: float = 1.0
+    start: float = 0.0
+    end: float | None = None
+
+
+@dataclass(frozen=True)
+class JointSine:
+    """Scripted partner motion of one joint: offset + amplitude·sin(2π(t−start)/period + phase).
+
+    The offset is the joint's initial value; the motion ramps in over ``ramp`` seconds.
+    Units: amplitude, phase [rad]; period, start, ramp [s].
+    """
+
+    joint: str
+    amplitude: float
+    period: float
+    phase: float = 0.0
+    start: float = 0.0
+    ramp: float = 1.0
+
+
+@dataclass(frozen=True)
+class RecordingConfig:
+    """Recording options: ``enabled`` writes recording.rrd; log every ``every``-th frame;
+    ``tree_tangles`` logs the writhe of all path pairs of the two robots each logged frame."""
+
+    enabled: bool = True
+    every: int = 1
+    tree_tangles: bool = True
+
+
+CRITERIA: dict[str, str] = {
+    "upright": "true: no robot falls (torso height and tilt stay within bounds)",
+    "max_foot_slip_m": "largest horizontal foot displacement [m] allowed",
+    "max_penetration_m": "largest robot–robot penetration depth [m] allowed",
+    "writhe_error_max": "final |w − w_target| allowed, every pair",
+    "center_error_max": "final |c − c_target| (max of both components) allowed, every pair",
+    "density_error_max": "final |d − d_target| [rad] allowed, every pair",
+    "writhe_min_abs": "final |w| required, every pair",
+    "max_writhe_jump": "largest per-frame |Δw| allowed (a pass-through jumps by ≈ 1)",
+    "no_fallback_after": "no QP fallback after this time [s]",
+    "tracking_writhe_error_max": "|w − w_target| allowed at every frame after tracking_start",
+    "tracking_start": "time [s] from which tracking_writhe_error_max applies",
+}
+"""Success criteria a scenario may set, with their meaning."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario (see docs/scenarios.md for the YAML form).
+
+    Times in [s]: ``duration`` simulated, ``physics_dt`` MuJoCo step, ``control_dt`` the
+    controller's period (a multiple of physics_dt).
+    """
+
+    name: str
+    description: str
+    mode: str
+    duration: float
+    physics_dt: float
+    control_dt: float
+    seed: int
+    robots: tuple[RobotConfig, ...]
+    pairs: tuple[PairConfig, ...]
+    constraints: ConstraintConfig
+    controller: ControllerConfig
+    targets: tuple[PositionTarget, ...]
+    partner_motion: dict[str, tuple[JointSine, ...]]
+    success: dict[str, float | bool]
+    recording: RecordingConfig
+    source: Path | None = None
+
+    def robot(self, name: str) -> RobotConfig:
+        return next(r for r in self.robots if r.name == name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain data with every default filled in (YAML-ready)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "mode": self.mode,
+            "duration": self.duration,
+            "physics_dt": self.physics_dt,
+            "control_dt": self.control_dt,
+            "seed": self.seed,
+            "robots": {r.name: _drop(asdict(r), "name") for r in self.robots},
+            "pairs": [
+                {
+                    "name": p.name,
+                    "paths": [str(p.paths[0]), str(p.paths[1])],
+                    "weight": p.weight,
+                    "schedule": [_keyframe_dict(k) for k in p.schedule],
+                }
+                for p in self.pairs
+            ],
+            "constraints": asdict(self.constraints),
+            "controller": asdict(self.controller),
+            "targets": [
+                {**asdict(t), "position": list(t.position)} for t in self.targets
+            ],
+            "partner_motion": {
+                robot: [asdict(m) for m in motions] for robot, motions in self.partner_motion.items()
+            },
+            "success": dict(self.success),
+            "recording": asdict(self.recording),
+        }
+
+
+def _drop(d: dict, key: str) -> dict:
+    d.pop(key)
+    return d
+
+
+def _keyframe_dict(k: CoordinateKeyframe) -> dict[str, Any]:
+    if k.from_current:
+        return {"time": k.time, "from_current": True}
+    return {"time": k.time, "writhe": k.writhe, "center": list(k.center), "density": k.density}
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+_MISSING = object()
+
+
+class _Reader:
+    """Walks raw YAML data, converting fields and collecting one line per problem."""
+
+    def __init__(self, file: str):
+        self.file = file
+        self.problems: list[str] = []
+
+    def error(self, path: str, message: str) -> None:
+        self.problems.append(f"{self.file}: {path}: {message}")
+
+    def mapping(self, node: Any, path: str, allowed: list[str], required: tuple[str, ...] = ()):
+        """``node`` as a dict restricted to ``allowed`` keys, or None after an error."""
+        if node is None:
+            node = {}
+        if not isinstance(node, Mapping):
+            self.error(path, f"expected a mapping with keys {allowed}, got {_show(node)}")
+            return None
+        for key in node:
+            if key not in allowed:
+                self.error(_join(path, key), f"unknown key; allowed: {', '.join(allowed)}")
+        for key in required:
+            if key not in node:
+                self.error(_join(path, key), "missing (required)")
+        return node
+
+    def number(self, node: Mapping, key: str, path: str, default: Any = _MISSING, *,
+               low: float | None = None, high: float | None = None,
+               low_open: bool = False, integer: bool = False, allow_none: bool = False):
+        """A finite number within [low, high] (``low_open``: strictly above low)."""
+        where = _join(path, key)
+        if key not in node:
+            if default is _MISSING:
+                self.error(where, "missing (required)")
+            return default
+        value = node[key]
+        if value is None and allow_none:
+            return None
+        kind = "an integer" if integer else "a number"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            integer and not float(value).is_integer()
+        ):
+            self.error(where, f"expected {kind}, got {_show(value)}")
+            return default if default is not _MISSING else None
+        if not math.isfinite(value):
+            self.error(where, f"expected a finite number, got {value}")
+            return default if default is not _MISSING else None
+        too_low = low is not None and (value <= low if low_open else value < low)
+        too_high = high is not None and value > high
+        if too_low or too_high:
+            lo = "" if low is None else (f"> {low}" if low_open else f">= {low}")
+            hi = "" if high is None else f"<= {high}"
+            self.error(where, f"{value} is out of range; allowed: {' and '.join(s for s in (lo, hi) if s)}")
+            return default if default is not _MISSING else None
+        return int(value) if integer else float(value)
+
+    def boolean(self, node: Mapping, key: str, path: str, default: bool) -> bool:
+        if key not in node:
+            return default
+        value = node[key]
+        if not isinstance(value, bool):
+            self.error(_join(path, key), f"expected true or false, got {_show(value)}")
+            return default
+        return value
+
+    def string(self, node: Mapping, key: str, path: str, default: Any = _MISSING,
+               choices: tuple[str, ...] | None = None) -> Any:
+        where = _join(path, key)
+        if key not in node:
+            if default is _MISSING:
+                self.error(where, "missing (required)")
+            return default
+        value = node[key]
+        if not isinstance(value, str):
+            self.error(where, f"expected a string, got {_show(value)}")
+            return default if default is not _MISSING else None
+        if choices is not None and value not in choices:
+            self.error(where, f"{value!r} is not allowed; allowed: {', '.join(choices)}")
+            return default if default is not _MISSING else None
+        return value
+
+    def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = _MISSING,
+               low: float | None = None, high: float | None = None):
+        where = _join(path, key)
+        if key not in node:
+            if default is _MISSING:
+                self.error(where, "missing (required)")
+            return default
+        value = node[key]
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            self.error(where, f"expected a list of {length} numbers, got {_show(value)}")
+            return None
+        items = {i: v for i, v in enumerate(value)}
+        out = [self.number(items, i, where, None, low=low, high=high) for i in range(length)]
+        return None if any(v is None for v in out) else tuple(out)
+
+    def sequence(self, node: Mapping, key: str, path: str) -> list:
+        value = node.get(key, [])
+        if value is None:
+            return []
+        if not isinstance(value, list):
+            self.error(_join(path, key), f"expected a list, got {_show(value)}")
+            return []
+        return value
+
+
+def _join(path: str, key: Any) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else str(key)
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if value is None:
+        return "nothing (null)"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _keys(cls) -> list[str]:
+    return [f.name for f in fields(cls)]
+
+
+def _read_robot(r: _Reader, name: str, node: Any, path: str,
+                joint_names: Callable[[str], set[str]], keyframes: Callable[[str], set[str]]):
+    if not ROBOT_NAME.match(str(name)):
+        r.error(path, f"robot name {name!r} must be lowercase letters/digits/_ starting with a letter")
+    node = r.mapping(node, path, [k for k in _keys(RobotConfig) if k != "name"])
+    if node is None:
+        return None
+    model = r.string(node, "model", path, "nao", tuple(TREES))
+    keyframe = r.string(node, "keyframe", path, "stand")
+    if model is not None and keyframe is not None and keyframe not in keyframes(model):
+        r.error(_join(path, "keyframe"),
+                f"unknown keyframe {keyframe!r} of model {model}; available: {sorted(keyframes(model))}")
+    joints_node = node.get("joints", {}) or {}
+    joints: dict[str, float] = {}
+    if not isinstance(joints_node, Mapping):
+        r.error(_join(path, "joints"), f"expected a mapping joint name → value [rad], got {_show(joints_node)}")
+    else:
+        valid = joint_names(model) if model else set()
+        for jn in joints_node:
+            if jn not in valid:
+                r.error(_join(_join(path, "joints"), jn),
+                        f"unknown joint of model {model}; joints: {', '.join(sorted(valid))}")
+            else:
+                v = r.number(joints_node, jn, _join(path, "joints"), None)
+                if v is not None:
+                    joints[jn] = v
+    return RobotConfig(
+        name=str(name),
+        model=model or "nao",
+        x=r.number(node, "x", path, 0.0),
+        y=r.number(node, "y", path, 0.0),
+        yaw=r.number(node, "yaw", path, 0.0, low=-2 * math.pi, high=2 * math.pi),
+        scale=r.number(node, "scale", path, 1.0, low=0.5, high=2.0),
+        keyframe=keyframe or "stand",
+        joints=joints,
+        controlled=r.boolean(node, "controlled", path, True),
+        motion_cost=r.number(node, "motion_cost", path, 1.0, low=0.0, low_open=True),
+    )
+
+
+def _read_path(r: _Reader, value: Any, where: str, robots: dict[str, RobotConfig]):
+    if not isinstance(value, str) or value.count("/") != 1:
+        r.error(where, f"expected '<robot>/<path>' such as 'a/l_hand-r_hand', got {_show(value)}")
+        return None
+    robot, path = value.split("/")
+    if robot not in robots:
+        r.error(where, f"unknown robot {robot!r}; robots: {', '.join(robots)}")
+        return None
+    tree = TREES[robots[robot].model]
+    try:
+        tree.path(path)
+    except Exception as exc:  # ModelError lists the valid names
+        r.error(where, str(exc))
+        return None
+    return PathRef(robot, path)
+
+
+def _read_keyframe(r: _Reader, node: Any, path: str):
+    node = r.mapping(node, path, ["time", "writhe", "center", "density", "from_current"], ("time",))
+    if node is None:
+        return None
+    time = r.number(node, "time", path, None, low=0.0)
+    if r.boolean(node, "from_current", path, False):
+        for key in ("writhe", "center", "density"):
+            if key in node:
+                r.error(_join(path, key), "not allowed together with from_current: true")
+        return None if time is None else CoordinateKeyframe(time=time, from_current=True)
+    writhe = r.number(node, "writhe", path, None, low=-50.0, high=50.0)
+    center = r.vector(node, "center", path, 2, None, low=0.0, high=1.0)
+    density = r.number(node, "density", path, None, low=-math.pi / 2, high=math.pi / 2)
+    if None in (time, writhe, center, density):
+        return None
+    return CoordinateKeyframe(time=time, writhe=writhe, center=center, density=density)
+
+
+def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
+    path = f"pairs[{k}]"
+    node = r.mapping(node, path, ["name", "paths", "weight", "schedule"], ("paths", "schedule"))
+    if node is None:
+        return None
+    name = r.string(node, "name", path, f"pair{k}")
+    paths_node = node.get("paths")
+    paths = None
+    if "paths" in node:
+        if not isinstance(paths_node, list) or len(paths_node) != 2:
+            r.error(_join(path, "paths"), f"expected a list of two '<robot>/<path>', got {_show(paths_node)}")
+        else:
+            paths = [_read_path(r, v, f"{path}.paths[{i}]", robots) for i, v in enumerate(paths_node)]
+            if None in paths:
+                paths = None
+            elif paths[0].robot == paths[1].robot:
+                r.error(_join(path, "paths"), "the two paths must belong to two different robots")
+                paths = None
+    weight = r.number(node, "weight", path, 1.0, low=0.0, low_open=True)
+    raw_schedule = r.sequence(node, "schedule", path)
+    if "schedule" in node and not raw_schedule:
+        r.error(_join(path, "schedule"), "needs at least one keyframe")
+    schedule = [_read_keyframe(r, kn, f"{path}.schedule[{i}]") for i, kn in enumerate(raw_schedule)]
+    times = [kf.time for kf in schedule if kf is not None]
+    for i in range(1, len(schedule)):
+        if schedule[i] is not None and schedule[i - 1] is not None and schedule[i].time <= schedule[i - 1].time:
+            r.error(f"{path}.schedule[{i}].time",
+                    f"{schedule[i].time} is not after the previous keyframe's {schedule[i - 1].time}; "
+                    "keyframe times must increase")
+    del times
+    if paths is None or None in schedule or name is None or not schedule:
+        return None
+    return PairConfig(name=name, paths=(paths[0], paths[1]), weight=weight, schedule=tuple(schedule))
+
+
+def parse_scenario(
+    data: Any,
+    file: str = "<scenario>",
+    source: Path | None = None,
+) -> Scenario:
+    """Validate raw YAML data and build a :class:`Scenario`.
+
+    Raises:
+        ScenarioError: with one line per problem.
+    """
+    from topo_nao.robots import joint_names, keyframe_names
+
+    r = _Reader(file)
+    top_keys = ["name", "description", "mode", "duration", "physics_dt", "control_dt", "seed",
+                "robots", "pairs", "constraints", "controller", "targets", "partner_motion",
+                "success", "recording"]
+    node = r.mapping(data, "", top_keys, ("duration", "robots"))
+    if node is None:
+        raise ScenarioError(r.problems)
+    stem = Path(file).stem if file != "<scenario>" else "scenario"
+    name = r.string(node, "name", "", stem)
+    description = r.string(node, "description", "", "")
+    mode = r.string(node, "mode", "", "dynamic", MODES)
+    duration = r.number(node, "duration", "", None, low=0.0, low_open=True, high=3600.0)
+    physics_dt = r.number(node, "physics_dt", "", 0.002, low=0.0, low_open=True, high=0.05)
+    control_dt = r.number(node, "control_dt", "", 0.02, low=0.0, low_open=True, high=1.0)
+    seed = r.number(node, "seed", "", 0, low=0, integer=True)
+    if physics_dt and control_dt:
+        ratio = control_dt / physics_dt
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            r.error("control_dt", f"{control_dt} must be a whole multiple of physics_dt ({physics_dt})")
+    if duration and control_dt and duration < control_dt:
+        r.error("duration", f"{duration} is shorter than one control step ({control_dt})")
+
+    robots: dict[str, RobotConfig] = {}
+    robots_node = node.get("robots")
+    if "robots" in node:
+        if not isinstance(robots_node, Mapping) or not robots_node:
+            r.error("robots", f"expected a mapping robot name → settings, got {_show(robots_node)}")
+        elif len(robots_node) > MAX_ROBOTS:
+            r.error("robots", f"{len(robots_node)} robots given; at most {MAX_ROBOTS} are supported")
+        else:
+            for rname, rnode in robots_node.items():
+                robot = _read_robot(r, rname, rnode, f"robots.{rname}", joint_names, keyframe_names)
+                if robot is not None:
+                    robots[robot.name] = robot
+
+    pairs = []
+    for k, pnode in enumerate(r.sequence(node, "pairs", "")):
+        pair = _read_pair(r, k, pnode, robots)
+        if pair is not None:
+            pairs.append(pair)
+    names = [p.name for p in pairs]
+    for dup in {n for n in names if names.count(n) > 1}:
+        r.error("pairs", f"pair name {dup!r} is used twice; names must be unique")
+
+    constraints = _read_flat(r, node, "constraints", ConstraintConfig, {
+        "sigma": dict(low=0.0, low_open=True, high=0.5),
+        "com_margin": dict(low=0.0, high=0.05),
+        "angular_momentum_max": dict(low=0.0, low_open=True),
+        "collision_distance": dict(low=0.0, high=0.1),
+    })
+    controller = _read_flat(r, node, "controller", ControllerConfig, {
+        "writhe_gain": dict(low=0.0, low_open=True, high=1.0),
+        "writhe_weight": dict(low=0.0),
+        "posture_weight": dict(low=0.0),
+        "damping": dict(low=0.0, low_open=True),
+        "iterations": dict(low=1, high=100, integer=True),
+        "upright_weight": dict(low=0.0),
+    })
+    targets = [_read_target(r, k, tnode, robots) for k, tnode in enumerate(r.sequence(node, "targets", ""))]
+    partner_motion = _read_partner_motion(r, node.get("partner_motion"), robots, joint_names)
+    success = _read_success(r, node.get("success"))
+    recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
+
+    if r.problems:
+        raise ScenarioError(r.problems)
+    return Scenario(
+        name=name, description=description, mode=mode, duration=duration,
+        physics_dt=physics_dt, control_dt=control_dt, seed=seed,
+        robots=tuple(robots.values()), pairs=tuple(pairs), constraints=constraints,
+        controller=controller, targets=tuple(t for t in targets if t is not None),
+        partner_motion=partner_motion, success=success, recording=recording, source=source,
+    )
+
+
+def _read_flat(r: _Reader, node: Mapping, key: str, cls, ranges: dict[str, dict]):
+    """A flat section of numbers and booleans with the dataclass's defaults."""
+    sub = r.mapping(node.get(key), key, _keys(cls))
+    if sub is None:
+        return cls()
+    values = {}
+    for f in fields(cls):
+        default = f.default
+        if isinstance(default, bool):
+            values[f.name] = r.boolean(sub, f.name, key, default)
+        else:
+            got = r.number(sub, f.name, key, default, **ranges.get(f.name, {}))
+            values[f.name] = default if got is None else got
+    return cls(**values)
+
+
+def _read_target(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
+    path = f"targets[{k}]"
+    node = r.mapping(node, path, _keys(PositionTarget), ("site", "position"))
+    if node is None:
+        return None
+    site = r.string(node, "site", path)
+    if site is not None:
+        robot, _, site_name = site.partition("/")
+        if robot not in robots or not site_name:
+            r.error(_join(path, "site"), f"expected '<robot>/<site>' with a robot of {list(robots)}, got {site!r}")
+        elif site_name not in TREES[robots[robot].model].nodes:
+            r.error(_join(path, "site"), f"unknown site {site_name!r}; sites: {', '.join(TREES[robots[robot].model].nodes)}")
+    position = r.vector(node, "position", path, 3)
+    weight = r.number(node, "weight", path, 1.0, low=0.0, low_open=True)
+    start = r.number(node, "start", path, 0.0, low=0.0)
+    end = r.number(node, "end", path, None, low=0.0, allow_none=True)
+    if start is not None and end is not None and end <= start:
+        r.error(_join(path, "end"), f"{end} must be after start ({start})")
+    if None in (site, position, weight, start):
+        return None
+    return PositionTarget(site=site, position=position, weight=weight, start=start, end=end)
+
+
+def _read_partner_motion(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names):
+    out: dict[str, tuple[JointSine, ...]] = {}
+    if node is None:
+        return out
+    if not isinstance(node, Mapping):
+        r.error("partner_motion", f"expected a mapping robot name → list of joint motions, got {_show(node)}")
+        return out
+    for robot, motions in node.items():
+        path = f"partner_motion.{robot}"
+        if robot not in robots:
+            r.error(path, f"unknown robot; robots: {', '.join(robots)}")
+            continue
+        if robots[robot].controlled:
+            r.error(path, "this robot is topology-controlled; scripted motion needs controlled: false")
+        if not isinstance(motions, list):
+            r.error(path, f"expected a list of joint motions, got {_show(motions)}")
+            continue
+        valid = joint_names(robots[robot].model)
+        parsed = []
+        for i, m in enumerate(motions):
+            mp = f"{path}[{i}]"
+            m = r.mapping(m, mp, _keys(JointSine), ("joint", "amplitude", "period"))
+            if m is None:
+                continue
+            joint = r.string(m, "joint", mp)
+            if joint is not None and joint not in valid:
+                r.error(_join(mp, "joint"), f"unknown joint {joint!r}; joints: {', '.join(sorted(valid))}")
+                joint = None
+            sine = dict(
+                amplitude=r.number(m, "amplitude", mp, None, low=-3.0, high=3.0),
+                period=r.number(m, "period", mp, None, low=0.0, low_open=True),
+                phase=r.number(m, "phase", mp, 0.0),
+                start=r.number(m, "start", mp, 0.0, low=0.0),
+                ramp=r.number(m, "ramp", mp, 1.0, low=0.0),
+            )
+            if joint is not None and None not in sine.values():
+                parsed.append(JointSine(joint=joint, **sine))
+        out[robot] = tuple(parsed)
+    return out
+
+
+def _read_success(r: _Reader, node: Any) -> dict[str, float | bool]:
+    node = r.mapping(node, "success", list(CRITERIA))
+    if node is None:
+        return {}
+    out: dict[str, float | bool] = {}
+    for key in node:
+        if key not in CRITERIA:
+            continue
+        if key == "upright":
+            out[key] = r.boolean(node, key, "success", True)
+        else:
+            v = r.number(node, key, "success", None, low=0.0)
+            if v is not None:
+                out[key] = v
+    if "tracking_start" in out and "tracking_writhe_error_max" not in out:
+        r.error("success.tracking_start", "only meaningful with tracking_writhe_error_max")
+    return out
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def scenario_dir() -> Path:
+    """The built-in scenarios: the installed copy first, else the repository's."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "scenarios", here.parent / "scenarios"):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError("built-in scenarios not found next to the package")
+
+
+def builtin_scenarios() -> dict[str, Path]:
+    """Built-in scenario name → file."""
+    return {p.stem: p for p in sorted(scenario_dir().glob("*.yaml")) if not p.stem.startswith("sweep")}
+
+
+def resolve_scenario_path(arg: str) -> Path:
+    """An existing path as given, else the built-in of that name (``holding``, ``holding.yaml``).
+
+    Raises:
+        ScenarioError: neither exists; lists the built-in names.
+    """
+    path = Path(arg)
+    if path.is_file():
+        return path
+    builtins = builtin_scenarios()
+    stem = path.name[:-5] if path.name.endswith(".yaml") else path.name
+    if path.parent == Path(".") and stem in builtins:
+        return builtins[stem]
+    raise ScenarioError([
+        f"{arg}: no such file, and not a built-in scenario; built-ins: {', '.join(builtins)}"
+    ])
+
+
+def load_yaml(path: Path) -> Any:
+    """Safe-load one YAML file; syntax errors become a ScenarioError naming the line."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError([f"{path}: {where}: invalid YAML: {problem}"]) from None
+
+
+def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario file (a path, or a built-in name).
+
+    Args:
+        arg: path or built-in name.
+        overrides: top-level keys replacing the file's (e.g. from command-line flags).
+
+    Raises:
+        ScenarioError: the file is missing or invalid.
+    """
+    path = resolve_scenario_path(str(arg))
+    data = load_yaml(path)
+    if overrides and isinstance(data, dict):
+        data = {**data, **overrides}
+    return parse_scenario(data, file=path.name, source=path.resolve())

@@ -1,0 +1,524 @@
+"""The run loop: schedules, control rate, dynamic and kinematic modes, outputs.
+
+Dynamic mode: MuJoCo physics at ``physics_dt``; every ``control_dt`` the controller
+reads MjData and its Δq is added to the position servos' targets (rate-limited by the QP's
+velocity bounds, clipped to the joint ranges); scripted partners follow their joint
+motions. Kinematic mode: the paper's motion synthesis — Δq is integrated on the
+configuration with no physics.
+
+A run writes ``scenario.yaml``, ``metrics.json``, ``timeseries.csv`` and (unless disabled)
+``recording.rrd`` into its run directory; results are written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from importlib import metadata
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import yaml
+
+from topo_nao import __version__, topology
+from topo_nao.controller import FrameResult, TopologyController
+from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
+from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
+from topo_nao.scenario import CoordinateKeyframe, PairConfig, Scenario
+from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.skeleton import TREES
+from topo_nao.topology import TopologyCoordinates
+
+EXIT_SUCCESS, EXIT_MISSED, EXIT_INVALID, EXIT_ABORTED = 0, 1, 2, 3
+
+
+# ----------------------------------------------------------------------------- schedules
+
+
+class CoordinateSchedule:
+    """Target topology coordinates of one pair over time (linear between keyframes).
+
+    A ``from_current`` keyframe takes the coordinates measured when its time is first
+    reached; until then the previous keyframe's value is held. After the last keyframe
+    its value is held.
+    """
+
+    def __init__(self, keyframes: Sequence[CoordinateKeyframe]):
+        self.keyframes = list(keyframes)
+        self.values: list[TopologyCoordinates | None] = [
+            None if k.from_current else TopologyCoordinates(k.writhe, tuple(k.center), k.density)
+            for k in self.keyframes
+        ]
+
+    def pending(self, t: float) -> bool:
+        """A from_current keyframe at or before ``t`` still needs its measured value."""
+        return any(v is None and k.time <= t + 1e-9 for k, v in zip(self.keyframes, self.values))
+
+    def resolve(self, t: float, measured: TopologyCoordinates) -> None:
+        """Fix every due from_current keyframe to ``measured``."""
+        for i, k in enumerate(self.keyframes):
+            if self.values[i] is None and k.time <= t + 1e-9:
+                self.values[i] = measured
+
+    def __call__(self, t: float) -> TopologyCoordinates:
+        known = [(k.time, v) for k, v in zip(self.keyframes, self.values) if v is not None]
+        if not known:
+            raise RuntimeError("schedule evaluated before its first keyframe was resolved")
+        if t <= known[0][0]:
+            return known[0][1]
+        for (t0, v0), (t1, v1) in zip(known, known[1:]):
+            if t < t1:
+                return topology.interpolate_coordinates(v0, v1, (t - t0) / (t1 - t0))
+        return known[-1][1]
+
+
+class PartnerScript:
+    """Joint targets of scripted (not topology-controlled) robots.
+
+    Each joint motion is offset + amplitude·ramp(t)·sin(2π(t − start)/period + phase),
+    offset the joint's initial value, ramp rising linearly from 0 to 1 over ``ramp`` s.
+    """
+
+    def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
+        self.entries = []
+        for robot, motions in scenario.partner_motion.items():
+            for m in motions:
+                j = model.joint(f"{robot}/{m.joint}").id
+                adr = model.jnt_qposadr[j]
+                self.entries.append((m, adr, float(qpos0[adr]), self._actuator(model, j)))
+
+    @staticmethod
+    def _actuator(model: mujoco.MjModel, joint: int) -> int:
+        for i in range(model.nu):
+            if model.actuator_trnid[i, 0] == joint:
+                return i
+        return -1
+
+    def values(self, t: float) -> list[tuple[int, int, float]]:
+        """(qpos address, actuator id or −1, value [rad]) of every scripted joint at t."""
+        out = []
+        for m, adr, offset, act in self.entries:
+            if t < m.start:
+                value = offset
+            else:
+                ramp = 1.0 if m.ramp <= 0 else min(1.0, (t - m.start) / m.ramp)
+                value = offset + m.amplitude * ramp * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
+            out.append((adr, act, value))
+        return out
+
+
+# ----------------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Outcome of a run: its metrics (as written), exit code and run directory."""
+
+    metrics: dict
+    exit_code: int
+    out_dir: Path
+
+
+def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
+    """``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = root / f"{scenario.name}-{stamp}"
+    path, k = base, 1
+    while path.exists():
+        k += 1
+        path = base.with_name(f"{base.name}-{k}")
+    return path
+
+
+def versions() -> dict[str, str]:
+    """Versions of topo-nao and the libraries that shape its results."""
+    out = {"topo_nao": __version__}
+    for key, dist in (("mujoco", "mujoco"), ("proxsuite", "proxsuite"), ("mink", "mink"),
+                      ("rerun", "rerun-sdk"), ("numpy", "numpy"), ("numba", "numba")):
+        try:
+            out[key] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[key] = "not installed"
+    return out
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and rename (never half-written)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class Simulation:
+    """One scenario, built and ready to run.
+
+    Args:
+        scenario: a validated scenario.
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = sc = scenario
+        self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
+        self.model = build_scene(self.placements, timestep=sc.physics_dt)
+        self.data = mujoco.MjData(self.model)
+        poses = {r.name: ({**_keyframe(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)
+                 for r in sc.robots}
+        qpos0, ctrl0 = initial_state(self.model, self.placements, poses)
+        self.data.qpos[:] = qpos0
+        self.data.ctrl[:] = ctrl0
+        mujoco.mj_forward(self.model, self.data)
+        self.qpos0 = qpos0.copy()
+        self.dynamic = sc.mode == "dynamic"
+        self.controller = TopologyController(
+            self.model, sc.robots, sc.pairs, sc.constraints, sc.controller, sc.control_dt, qpos0,
+            targets=sc.targets, feet_feedback=not self.dynamic)
+        self.schedules = {p.name: CoordinateSchedule(p.schedule) for p in sc.pairs}
+        self.partner = PartnerScript(self.model, sc, qpos0)
+        self.substeps = max(1, round(sc.control_dt / sc.physics_dt))
+        self.frames = round(sc.duration / sc.control_dt)
+        names = [r.name for r in sc.robots]
+        self.robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+        self.penetration = [PenetrationMeter(self.model, a, b) for a, b in self.robot_pairs]
+        self.balance = {r.name: NaoBalanceMeter(self.model, r.name, self.data) for r in sc.robots if r.model == "nao"}
+        self.metrics = RunMetrics([p.name for p in sc.pairs], names)
+        # actuator → dof of its joint; which actuators the controller drives
+        trn = self.model.actuator_trnid[:, 0]
+        self.actuator_dof = self.model.jnt_dofadr[trn]
+        moving = {r.name for r in sc.robots if r.controlled}
+        self.actuator_controlled = np.array(
+            [self.model.joint(j).name.split("/", 1)[0] in moving for j in trn], dtype=bool)
+        self.ctrl_range = self.model.actuator_ctrlrange.copy()
+        self._path_signs = self._tangle_selectors()
+        self.series: list[dict[str, float]] = []
+        self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
+
+    # ------------------------------------------------------------------ observation
+
+    def _tangle_selectors(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per robot: (E, P) sign matrices mapping segment GLIs to path writhes."""
+        sk = self.controller.tree_writhe.skeleton
+        out = {}
+        for name, rs in sk.robots.items():
+            tree = rs.tree
+            V = np.zeros((len(tree.edges), len(tree.path_names)))
+            for p, pname in enumerate(tree.path_names):
+                path = tree.path(pname)
+                V[list(path.edges), p] = path.signs
+            out[name] = V
+        return out
+
+    def scene_info(self) -> SceneInfo:
+        sk = self.controller.tree_writhe.skeleton
+        return SceneInfo(
+            scenario=self.scenario.name,
+            mode=self.scenario.mode,
+            model=self.model,
+            robots=tuple(sk.robots),
+            skeleton_edges={n: np.array(rs.tree.edges, dtype=np.int64) for n, rs in sk.robots.items()},
+            skeleton_slices={n: (rs.node_offset, rs.node_offset + len(rs.tree.nodes)) for n, rs in sk.robots.items()},
+            pairs=tuple(PairInfo(p.name, (str(p.paths[0]), str(p.paths[1]))) for p in self.scenario.pairs),
+            path_names={n: rs.tree.path_names for n, rs in sk.robots.items()},
+            control_dt=self.scenario.control_dt,
+        )
+
+    def _targets(self, t: float) -> dict[str, TopologyCoordinates]:
+        pending = [n for n, s in self.schedules.items() if s.pending(t)]
+        if pending:
+            measured = self.controller.measure(self.data.qpos)
+            for n in pending:
+                self.schedules[n].resolve(t, measured[n].actual)
+        return {n: s(t) for n, s in self.schedules.items()}
+
+    def _observe(self, k: int, t: float, result: FrameResult, physics_ms: float,
+                 recorders: Sequence[Recorder]) -> None:
+        d = self.data
+        penetration = 0.0
+        for meter in self.penetration:
+            penetration = max(penetration, meter.measure(d)[0])
+        balance = {r: meter.measure(d, self.dynamic) for r, meter in self.balance.items()}
+        timings = {"control": result.timings_ms["total"], "writhe": result.timings_ms["skeleton"] + result.timings_ms["writhe"],
+                   "qp": result.timings_ms["qp"], "physics": physics_ms}
+        actual = {p.name: p.actual for p in result.pairs}
+        target = {p.name: p.target for p in result.pairs}
+        self.metrics.observe(t, actual, target, penetration, timings, result.solved, balance)
+        row = {"time": t}
+        for p in result.pairs:
+            for label, c in (("", p.actual), ("target_", p.target)):
+                row[f"{p.name}/{label}w"] = c.writhe
+                row[f"{p.name}/{label}c1"] = c.center[0]
+                row[f"{p.name}/{label}c2"] = c.center[1]
+                row[f"{p.name}/{label}d"] = c.density
+        row["penetration_m"] = penetration
+        row["control_ms"] = result.timings_ms["total"]
+        row["qp_solved"] = int(result.solved)
+        for r, b in balance.items():
+            for key, v in b.items():
+                row[f"{r}/{key}"] = v
+        self.series.append(row)
+        if not recorders:
+            return
+        tw = self.controller.tree_writhe
+        tangles, segments = {}, {}
+        for a, b in self.robot_pairs:
+            G = tw.robot_pair_matrix(a, b)
+            segments[f"{a}|{b}"] = G
+            tangles[f"{a}|{b}"] = self._path_signs[a].T @ G @ self._path_signs[b]
+        scalars = {"penetration_m": penetration, **{f"timing_ms/{k2}": v for k2, v in timings.items()}}
+        for r, b in balance.items():
+            for key, v in b.items():
+                scalars[f"{key}/{r}"] = v
+        rec = FrameRecord(
+            frame=k, time=t, body_xpos=d.xpos.copy(), body_xquat=d.xquat.copy(),
+            skeleton_points=tw.skeleton.points.copy(),
+            pairs=tuple(PairFrame(p.name, p.actual, p.target, p.writhe_matrix, p.desired_matrix) for p in result.pairs),
+            tangles=tangles, segment_writhe=segments, scalars=scalars, qp_status=result.status)
+        for r in recorders:
+            r.log_frame(rec)
+
+    # ------------------------------------------------------------------ stepping
+
+    def _apply_dynamic(self, result: FrameResult, t_next: float) -> float:
+        m, d = self.model, self.data
+        ctrl = d.ctrl
+        dq = result.delta_q[self.actuator_dof]
+        ctrl[self.actuator_controlled] += dq[self.actuator_controlled]
+        for adr, act, value in self.partner.values(t_next):
+            if act >= 0:
+                ctrl[act] = value
+        np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1], out=ctrl)
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=self.substeps)
+        return (time.perf_counter() - t0) * 1e3
+
+    def _apply_kinematic(self, result: FrameResult, t: float, t_next: float) -> float:
+        m, d = self.model, self.data
+        mujoco.mj_integratePos(m, d.qpos, result.delta_q, 1.0)
+        for _ in range(self.scenario.controller.iterations - 1):
+            extra = self.controller.solve(d.qpos, self._targets(t), t)
+            mujoco.mj_integratePos(m, d.qpos, extra.delta_q, 1.0)
+        for adr, _act, value in self.partner.values(t_next):
+            d.qpos[adr] = value
+        t0 = time.perf_counter()
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        return (time.perf_counter() - t0) * 1e3
+
+    def run(self, recorders: Sequence[Recorder] = (), progress: Callable[[int, int], None] | None = None,
+            viewer=None) -> tuple[str, float]:
+        """Run all frames. Returns (status, wall time [s]); status is ``completed``,
+        ``diverged`` (non-finite state or MuJoCo instability) or ``aborted`` (Ctrl-C)."""
+        sc = self.scenario
+        for r in recorders:
+            r.start(self.scene_info())
+        status = "completed"
+        start = time.perf_counter()
+        physics_ms = 0.0
+        try:
+            for k in range(self.frames + 1):
+                t = k * sc.control_dt
+                result = self.controller.solve(self.data.qpos, self._targets(t), t)
+                self._observe(k, t, result, physics_ms, recorders)
+                if k == self.frames:
+                    break
+                t_next = (k + 1) * sc.control_dt
+                if self.dynamic:
+                    physics_ms = self._apply_dynamic(result, t_next)
+                else:
+                    physics_ms = self._apply_kinematic(result, t, t_next)
+                if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                    status = "diverged"
+                    break
+                if viewer is not None:
+                    viewer.sync()
+                if progress is not None:
+                    progress(k + 1, self.frames)
+        except KeyboardInterrupt:
+            status = "aborted"
+        finally:
+            for r in recorders:
+                r.close()
+        return status, time.perf_counter() - start
+
+    # ------------------------------------------------------------------ results
+
+    def results(self, status: str, wall_s: float) -> dict:
+        """metrics.json content (DESIGN.md keys and more)."""
+        sc = self.scenario
+        summary = self.metrics.summary()
+        robots = {}
+        for r in sc.robots:
+            meter = self.balance.get(r.name)
+            if meter is None:
+                robots[r.name] = {"fell": False}
+                continue
+            zmp = [v for v in self.metrics.zmp_margins[r.name] if not math.isnan(v)]
+            robots[r.name] = {
+                "fell": meter.fell,
+                "min_torso_height_m": meter.min_height,
+                "max_tilt_rad": meter.max_tilt,
+                "max_foot_slip_m": meter.max_slip,
+                "min_com_margin_m": float(np.min(self.metrics.com_margins[r.name])) if self.metrics.com_margins[r.name] else None,
+                "min_zmp_margin_m": float(np.min(zmp)) if zmp else None,
+            }
+        simulated = max(0, self.metrics.frames - 1) * sc.control_dt
+        metrics = {
+            "scenario": sc.name,
+            "mode": sc.mode,
+            "seed": sc.seed,
+            "status": status,
+            "success": False,
+            "criteria": {},
+            "duration_s": simulated,
+            "frames": summary["frames"],
+            "physics_steps": self.data.time and round(self.data.time / sc.physics_dt) if self.dynamic else 0,
+            "pairs": summary["pairs"],
+            "max_penetration_m": summary["max_penetration_m"],
+            "penetration_frames": summary["penetration_frames"],
+            "robots": robots,
+            "timing_ms": summary["timing_ms"],
+            "qp": summary["qp"],
+            "wall_s": wall_s,
+            "realtime_factor": simulated / wall_s if wall_s > 0 else None,
+            "versions": versions(),
+        }
+        criteria = evaluate_criteria(sc.success, metrics, self.metrics)
+        metrics["criteria"] = criteria
+        metrics["success"] = status == "completed" and all(c["passed"] for c in criteria.values())
+        return metrics
+
+    def write_outputs(self, out_dir: Path, metrics: dict) -> None:
+        """scenario.yaml, timeseries.csv, metrics.json (the last written last)."""
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_atomic(out_dir / "scenario.yaml", yaml.safe_dump(self.scenario.to_dict(), sort_keys=False))
+        if self.series:
+            buf = io.StringIO()
+            keys = list(self.series[0])
+            w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
+            w.writeheader()
+            for row in self.series:
+                w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
+            write_atomic(out_dir / "timeseries.csv", buf.getvalue())
+        write_atomic(out_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
+
+
+def _keyframe(kind: str, name: str) -> dict[str, float]:
+    from topo_nao.robots import keyframe_joint_values
+    return keyframe_joint_values(kind, name)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr (only on a terminal)."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label = label
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.perf_counter()
+        if done < total and now - self.last < 0.1:
+            return
+        self.last = now
+        frac = done / max(total, 1)
+        elapsed = now - self.start
+        eta = elapsed / frac - elapsed if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:4.0f} s")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: bool | None = None,
+                 viewer: bool = False, progress: bool | None = None, log=print) -> RunResult:
+    """Build, run and write out one scenario.
+
+    Args:
+        scenario: validated scenario.
+        out_dir: run directory (default ``runs/<scenario>-<timestamp>``).
+        recording: write recording.rrd (default: the scenario's recording.enabled).
+        viewer: open the MuJoCo passive viewer (needs a display).
+        progress: show a progress bar (default: when stderr is a terminal and the run is
+            longer than a couple of seconds).
+        log: where to print one-line notes (stderr-like callable).
+
+    Returns:
+        RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
+    """
+    out_dir = out_dir or default_run_dir(scenario)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sim = Simulation(scenario)
+    recorders: list[Recorder] = []
+    if recording if recording is not None else scenario.recording.enabled:
+        from topo_nao.recording import RerunRecorder
+        recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every))
+    bar = None
+    if progress or (progress is None and sys.stderr.isatty() and scenario.duration > 2.0):
+        bar = ProgressBar(scenario.name)
+    handle = None
+    if viewer:
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            log("topo-nao: --viewer: no display found (DISPLAY/WAYLAND_DISPLAY unset); running headless")
+        else:
+            import mujoco.viewer
+            handle = mujoco.viewer.launch_passive(sim.model, sim.data)
+    try:
+        status, wall = sim.run(recorders, bar, handle)
+    finally:
+        if handle is not None:
+            handle.close()
+    metrics = sim.results(status, wall)
+    sim.write_outputs(out_dir, metrics)
+    if status != "completed":
+        code = EXIT_ABORTED
+    else:
+        code = EXIT_SUCCESS if metrics["success"] else EXIT_MISSED
+    return RunResult(metrics, code, out_dir)
+
+
+class _EveryNth:
+    """Forwards every n-th frame (and always the last) to a recorder."""
+
+    def __init__(self, recorder: Recorder, every: int):
+        self.recorder = recorder
+        self.every = max(1, every)
+        self._last = None
+
+    def start(self, scene: SceneInfo) -> None:
+        self.recorder.start(scene)
+
+    def log_frame(self, frame: FrameRecord) -> None:
+        if frame.frame % self.every == 0:
+            self.recorder.log_frame(frame)
+            self._last = None
+        else:
+            self._last = frame
+
+    def close(self) -> None:
+        if self._last is not None:
+            self.recorder.log_frame(self._last)
+        self.recorder.close()

@@ -1,0 +1,468 @@
+"""QP building blocks of the topology controller, beside mink's own tasks and limits.
+
+Every block returns plain matrices. Conventions (mink's): the QP variable is the
+configuration displacement Δq (nv,) in MuJoCo's tangent space; a task's error e and
+Jacobian J ask for J Δq = −gain·e; a limit returns rows of an inequality.
+
+- :class:`TreeWrithe`: per configuration, the skeleton points and Jacobians of every robot
+  and the all-segments GLI matrix (with gradients) between two robots' trees (paper §II.C).
+  Writhe matrices of path pairs are signed sub-matrices of it.
+- :class:`WritheTask` (a mink Task): drive a pair's writhe matrix T toward T_d (eq. 8).
+- :class:`WritheBoundLimit` (a mink Limit): |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the
+  closest segment pairs between the two robots (eq. 7, extended to every close pair).
+- :class:`SupportPolygonLimit`: a robot's CoM ground projection stays inside its feet's
+  support polygon shrunk by a margin.
+- :class:`AngularMomentumLimit`: bound on a robot's centroidal angular momentum.
+- :class:`RobotDistanceLimit`: distances between two robots' geoms stay ≥ d_min.
+- :func:`joint_box`: joint ranges and velocity limits as bounds on Δq.
+- :func:`coupling_rows`: equal joints (Nao's HipYawPitch) as equality rows.
+
+Double-sided limits implement ``compute_rows`` → :class:`Rows` (l ≤ C Δq ≤ u, used by the
+controller's ProxQP); mink's one-sided ``compute_qp_inequalities`` is derived from it, so
+every limit here also works with ``mink.solve_ik``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import mink
+import mujoco
+import numpy as np
+
+from topo_nao import topology
+from topo_nao.skeleton import SkeletonPoints
+
+
+class Rows(NamedTuple):
+    """Double-sided linear rows ``lower ≤ C Δq ≤ upper``; inactive rows have ±inf bounds.
+
+    Attributes:
+        C: shape (k, nv). lower, upper: shape (k,).
+    """
+
+    C: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class DoubleSidedLimit(mink.Limit):
+    """A mink Limit defined by double-sided rows (a fixed number k of them)."""
+
+    num_rows: int
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        raise NotImplementedError
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
+        """mink's form G Δq ≤ h: the rows ``[C; −C] Δq ≤ [upper; −lower]``."""
+        C, lower, upper = self.compute_rows(configuration, dt)
+        return mink.Constraint(G=np.vstack([C, -C]), h=np.concatenate([upper, -lower]))
+
+
+# ----------------------------------------------------------------------------- writhe
+
+
+class TreeWrithe:
+    """Skeleton points, point Jacobians and all-segments GLI matrices of one configuration.
+
+    Args:
+        model: the scene's MjModel.
+        robots: robot name → model kind.
+        moving: robots whose Δq may be non-zero (their point Jacobians are computed);
+            default all.
+
+    For every pair of robots (r1, r2) in ``robots`` order, :attr:`gli` holds the matrix
+    (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
+    :attr:`gli_grad` (E_r1, E_r2, 4, 3) its gradients with respect to the segments'
+    endpoints (start, end of r1's segment, start, end of r2's).
+    """
+
+    def __init__(self, model: mujoco.MjModel, robots: dict[str, str], moving: tuple[str, ...] | None = None):
+        self.model = model
+        self.skeleton = SkeletonPoints(model, robots)
+        self.moving = tuple(robots) if moving is None else tuple(moving)
+        names = list(robots)
+        self.robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+        self.gli: dict[tuple[str, str], np.ndarray] = {}
+        self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
+        self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
+        self._qpos: np.ndarray | None = None
+
+    def update(self, configuration: mink.Configuration, force: bool = False) -> None:
+        """Recompute for ``configuration`` (skipped when its q has not changed)."""
+        q = configuration.q
+        if not force and self._qpos is not None and np.array_equal(q, self._qpos):
+            return
+        self._qpos = q.copy()
+        sk = self.skeleton
+        sk.update(configuration.data, jacobians=True, robots=self.moving)
+        pts = sk.points
+        for r1, r2 in self.robot_pairs:
+            e1, e2 = self._edges[r1], self._edges[r2]
+            T, grad = topology.gli_matrix_and_gradient(
+                pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
+            )
+            self.gli[(r1, r2)] = T
+            self.gli_grad[(r1, r2)] = grad
+
+    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray, bool]:
+        if (r1, r2) in self.gli:
+            return self.gli[(r1, r2)], self.gli_grad[(r1, r2)], False
+        return self.gli[(r2, r1)], self.gli_grad[(r2, r1)], True
+
+    def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
+        """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
+        G, _, swapped = self._oriented(robot1, robot2)
+        return G.T if swapped else G
+
+    def path_pair_matrix(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
+        """Writhe matrix (n1, n2) of path1 of robot1 (rows) against path2 of robot2.
+
+        A path segment traversed against its tree edge contributes with flipped sign:
+        T_ij = s_i s_j GLI(edge_i, edge_j) (reversing a segment negates its GLI).
+        """
+        e1, s1 = self.skeleton.path_edges(robot1, path1)
+        e2, s2 = self.skeleton.path_edges(robot2, path2)
+        G, _, swapped = self._oriented(robot1, robot2)
+        l1, l2 = e1 - self._edges[robot1][0], e2 - self._edges[robot2][0]
+        block = G[np.ix_(l2, l1)].T if swapped else G[np.ix_(l1, l2)]
+        return s1[:, None] * s2[None, :] * block
+
+    def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray) -> np.ndarray:
+        """∂GLI/∂q (K, nv) of the entries (local1[k], local2[k]) of the (robot1, robot2) matrix.
+
+        local1, local2: segment indices within each robot's tree, shape (K,).
+        """
+        sk = self.skeleton
+        G, grad, swapped = self._oriented(robot1, robot2)
+        if swapped:  # stored as (robot2, robot1): swap the endpoint blocks back
+            g = grad[local2, local1][:, [2, 3, 0, 1]]
+        else:
+            g = grad[local1, local2]
+        e1 = self._edges[robot1][local1]
+        e2 = self._edges[robot2][local2]
+        nodes = np.stack([sk.edge_starts[e1], sk.edge_ends[e1], sk.edge_starts[e2], sk.edge_ends[e2]], axis=1)
+        J = sk.jacobians[nodes]  # (K, 4, 3, nv)
+        K = len(local1)
+        return np.matmul(g.reshape(K, 1, 12), J.reshape(K, 12, -1))[:, 0, :]
+
+    def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
+        """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
+        e1, s1 = self.skeleton.path_edges(robot1, path1)
+        e2, s2 = self.skeleton.path_edges(robot2, path2)
+        l1 = np.repeat(e1 - self._edges[robot1][0], len(e2))
+        l2 = np.tile(e2 - self._edges[robot2][0], len(e1))
+        signs = np.outer(s1, s2).ravel()
+        return signs[:, None] * self.entry_jacobian(robot1, robot2, l1, l2)
+
+
+class WritheTask(mink.Task):
+    """Drive the writhe matrix of a path pair toward a desired matrix (paper eqs. 6, 8).
+
+    Error e = vec(T − T_d) (n1·n2,), Jacobian ∂vec(T)/∂q. With mink's convention the QP
+    asks J Δq = −gain·e in the weighted least-squares sense, i.e. the slack δ of eq. 8 is
+    penalised with weight ``cost``.
+
+    Args:
+        tree_writhe: the shared per-configuration writhe state (updated on demand).
+        robot1, path1, robot2, path2: the pair (rows of T belong to path1).
+        cost: weight of the writhe-matrix error (scalar).
+        gain: fraction of the error removed per step, in (0, 1].
+    """
+
+    def __init__(self, tree_writhe: TreeWrithe, robot1: str, path1: str, robot2: str, path2: str,
+                 cost: float = 1.0, gain: float = 1.0):
+        self.tree_writhe = tree_writhe
+        self.pair = (robot1, path1, robot2, path2)
+        n1 = tree_writhe.skeleton.robots[robot1].tree.path(path1).num_segments
+        n2 = tree_writhe.skeleton.robots[robot2].tree.path(path2).num_segments
+        self.shape = (n1, n2)
+        super().__init__(cost=np.full(n1 * n2, float(cost)), gain=gain)
+        self.target: np.ndarray | None = None
+
+    def set_target(self, writhe_target: np.ndarray) -> None:
+        """Desired writhe matrix T_d, shape (n1, n2)."""
+        writhe_target = np.asarray(writhe_target, dtype=float)
+        if writhe_target.shape != self.shape:
+            raise ValueError(f"target shape {writhe_target.shape} != writhe matrix shape {self.shape}")
+        self.target = writhe_target
+
+    def writhe_matrix(self, configuration: mink.Configuration) -> np.ndarray:
+        """The pair's current writhe matrix T (n1, n2)."""
+        self.tree_writhe.update(configuration)
+        return self.tree_writhe.path_pair_matrix(*self.pair)
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        if self.target is None:
+            raise mink.TargetNotSet(self.__class__.__name__)
+        return (self.writhe_matrix(configuration) - self.target).ravel()
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        self.tree_writhe.update(configuration)
+        return self.tree_writhe.path_pair_jacobian(*self.pair)
+
+
+class WritheBoundLimit(DoubleSidedLimit):
+    """|T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the segment pairs between two robots closest
+    to a pass-through (paper eq. 7).
+
+    The paper bounds the controlled pair's entries; here every segment pair of the two
+    trees is a candidate, so no limb passes through any other. GLI grows continuously
+    toward ±½ as one segment approaches passing through another, so the ``num_rows``
+    entries of largest |T| (above ``activation``·σ) are the ones that can reach the bound;
+    the other rows are inactive. Bounding by max(σ, |T_ij|) keeps the QP feasible when an
+    entry already exceeds σ (reference §5).
+    """
+
+    def __init__(self, tree_writhe: TreeWrithe, robot1: str, robot2: str, sigma: float = 0.2,
+                 num_rows: int = 48, activation: float = 0.25):
+        self.tree_writhe = tree_writhe
+        self.robots = (robot1, robot2)
+        self.sigma = float(sigma)
+        self.num_rows = int(num_rows)
+        self.activation = float(activation)
+        self.active_count = 0
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        tw = self.tree_writhe
+        tw.update(configuration)
+        r1, r2 = self.robots
+        G = tw.robot_pair_matrix(r1, r2)
+        nv = tw.model.nv
+        C = np.zeros((self.num_rows, nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        flat = np.abs(G).ravel()
+        k = min(self.num_rows, flat.size)
+        candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
+        candidates = candidates[flat[candidates] >= self.activation * self.sigma]
+        self.active_count = len(candidates)
+        if len(candidates):
+            i1, i2 = np.unravel_index(candidates, G.shape)
+            t = G[i1, i2]
+            bound = np.maximum(self.sigma, np.abs(t))
+            n = len(candidates)
+            C[:n] = tw.entry_jacobian(r1, r2, i1, i2)
+            lower[:n] = -bound - t
+            upper[:n] = bound - t
+        return Rows(C, lower, upper)
+
+
+# ----------------------------------------------------------------------------- balance
+
+
+def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (k, 2) points."""
+    pts = sorted(map(tuple, np.round(points, 12)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def support_polygon(model: mujoco.MjModel, data: mujoco.MjData, sole_geoms: list[int]) -> np.ndarray:
+    """Convex hull (m, 2) [m], counter-clockwise, of the bottom corners of box sole geoms."""
+    corners = []
+    signs = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)])
+    for g in sole_geoms:
+        half = model.geom_size[g]
+        local = signs * half
+        world = data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
+        corners.append(world[:, :2])
+    return _convex_hull_2d(np.vstack(corners))
+
+
+def polygon_halfplanes(hull: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Half-planes n_k·p ≤ b_k (outward unit normals (m, 2), offsets (m,)) of a CCW
+    polygon shrunk by ``margin`` [m]."""
+    edges = np.roll(hull, -1, axis=0) - hull
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = np.einsum("ij,ij->i", normals, hull) - margin
+    return normals, offsets
+
+
+def point_polygon_margin(point: np.ndarray, hull: np.ndarray) -> float:
+    """Signed distance [m] from a 2-D point to the edge of a CCW convex polygon
+    (positive inside): min over edges of b_k − n_k·p."""
+    normals, offsets = polygon_halfplanes(hull, 0.0)
+    return float(np.min(offsets - normals @ point))
+
+
+class SupportPolygonLimit(DoubleSidedLimit):
+    """A robot's CoM ground projection stays inside its support polygon shrunk by a margin.
+
+    Linearised with ``mj_jacSubtreeCom`` on the robot's root body (mink's ComTask follows
+    only the first robot of a model): n_k·(c + J_c Δq)_xy ≤ b_k − margin for each edge k
+    of the convex hull of the sole boxes' bottom corners. Quasi-static motions: this is
+    the ZMP condition with negligible accelerations.
+
+    Args:
+        root_body: the robot's root body id. sole_geoms: its sole box geom ids.
+        margin: [m]. num_rows: fixed row count (hull edges beyond it are dropped;
+            two rectangles give at most 8).
+    """
+
+    def __init__(self, model: mujoco.MjModel, root_body: int, sole_geoms: list[int],
+                 margin: float = 0.01, num_rows: int = 8):
+        self.model = model
+        self.root_body = root_body
+        self.sole_geoms = list(sole_geoms)
+        self.margin = float(margin)
+        self.num_rows = num_rows
+        self._jac = np.zeros((3, model.nv))
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        data = configuration.data
+        hull = support_polygon(self.model, data, self.sole_geoms)
+        normals, offsets = polygon_halfplanes(hull, self.margin)
+        mujoco.mj_jacSubtreeCom(self.model, data, self._jac, self.root_body)
+        com = data.subtree_com[self.root_body, :2]
+        m = min(len(normals), self.num_rows)
+        C = np.zeros((self.num_rows, self.model.nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        C[:m] = normals[:m] @ self._jac[:2]
+        # If the CoM is already outside an edge, only ask it not to move further out.
+        upper[:m] = np.maximum(offsets[:m] - normals[:m] @ com, 0.0)
+        return Rows(C, lower, upper)
+
+
+class AngularMomentumLimit(DoubleSidedLimit):
+    """|L_k| ≤ L_max about the robot's CoM, L = A_G(q) Δq / dt (resolved momentum control,
+    Kajita et al. 2003), A_G from ``mj_angmomMat`` on the robot's root body (3, nv).
+
+    Args:
+        root_body: robot root body id. limit: L_max [kg m²/s] per axis.
+    """
+
+    num_rows = 3
+
+    def __init__(self, model: mujoco.MjModel, root_body: int, limit: float):
+        self.model = model
+        self.root_body = root_body
+        self.limit = float(limit)
+        self._mat = np.zeros((3, model.nv))
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        mujoco.mj_angmomMat(self.model, configuration.data, self._mat, self.root_body)
+        bound = np.full(3, self.limit * dt)
+        return Rows(self._mat.copy(), -bound, bound)
+
+
+class RobotDistanceLimit(DoubleSidedLimit):
+    """Distances between the geoms of two robots stay ≥ ``min_distance`` (linearised).
+
+    For each of the ``num_rows`` closest geom pairs within ``detection_distance``
+    (mj_geomDistance), with n the unit normal from geom 1 to geom 2 and p1, p2 the
+    nearest points: d + n·(J_p2 − J_p1) Δq ≥ min_distance − slack, where the bound is
+    relaxed to keep an already-violated pair from demanding more than ``recovery`` [m]
+    per step. (mink's CollisionAvoidanceLimit divides its bound by dt, a velocity form;
+    here Δq is a displacement, so the bound is a distance.)
+    """
+
+    def __init__(self, model: mujoco.MjModel, geoms1: list[int], geoms2: list[int],
+                 min_distance: float = 0.005, detection_distance: float = 0.04,
+                 num_rows: int = 24, recovery: float = 0.005):
+        self.model = model
+        self.pairs = np.array([(g1, g2) for g1 in geoms1 for g2 in geoms2], dtype=np.int64).reshape(-1, 2)
+        self.min_distance = float(min_distance)
+        self.detection_distance = float(detection_distance)
+        self.num_rows = num_rows
+        self.recovery = float(recovery)
+        rb = model.geom_rbound
+        self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
+        self._fromto = np.zeros(6)
+        self._jac1 = np.zeros((3, model.nv))
+        self._jac2 = np.zeros((3, model.nv))
+        self.distances = np.zeros(0)
+
+    def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
+        """Indices of geom pairs whose bounding spheres are within the detection distance."""
+        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
+        return np.flatnonzero(dist < self.detection_distance)
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        model, data = self.model, configuration.data
+        C = np.zeros((self.num_rows, model.nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        found = []
+        for idx in self.nearby_pairs(data):
+            g1, g2 = self.pairs[idx]
+            d = mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.detection_distance, self._fromto)
+            if d < self.detection_distance:
+                found.append((d, int(g1), int(g2), self._fromto.copy()))
+        found.sort(key=lambda f: f[0])
+        self.distances = np.array([f[0] for f in found])
+        for row, (d, g1, g2, fromto) in enumerate(found[: self.num_rows]):
+            p1, p2 = fromto[:3], fromto[3:]
+            n = p2 - p1
+            norm = np.linalg.norm(n)
+            if norm < 1e-9:  # touching: push along the line between geom centres
+                n = data.geom_xpos[g2] - data.geom_xpos[g1]
+                norm = np.linalg.norm(n)
+            n = n / max(norm, 1e-12)
+            if d < 0:  # penetrating: fromto points the other way
+                n = -n
+            mujoco.mj_jac(model, data, self._jac1, None, p1, model.geom_bodyid[g1])
+            mujoco.mj_jac(model, data, self._jac2, None, p2, model.geom_bodyid[g2])
+            C[row] = n @ (self._jac2 - self._jac1)
+            lower[row] = min(self.min_distance - d, self.recovery)
+        return Rows(C, lower, upper)
+
+
+# ----------------------------------------------------------------------------- joints
+
+
+def joint_box(model: mujoco.MjModel, q: np.ndarray, dt: float, vmax_by_dof: np.ndarray,
+              dof_limited: np.ndarray, dof_range: np.ndarray, frozen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on Δq (nv,) from joint ranges and velocity limits.
+
+    Args:
+        q: configuration (nq,). dt: step [s].
+        vmax_by_dof: velocity limit per dof [rad/s] (inf where none).
+        dof_limited: bool (nv,), the dof's joint has a range; dof_range: (nv, 2) [rad].
+        frozen: bool (nv,), dofs that must not move (Δq = 0).
+
+    Returns:
+        (lower, upper), each (nv,): max(q_min − q, −vmax dt) ≤ Δq ≤ min(q_max − q, vmax dt);
+        a joint already outside its range may move back but not further out.
+    """
+    lower = -vmax_by_dof * dt
+    upper = vmax_by_dof * dt
+    qd = q[model.jnt_qposadr[model.dof_jntid]]
+    lim = dof_limited
+    lower[lim] = np.maximum(lower[lim], np.minimum(dof_range[lim, 0] - qd[lim], 0.0))
+    upper[lim] = np.minimum(upper[lim], np.maximum(dof_range[lim, 1] - qd[lim], 0.0))
+    lower[frozen] = 0.0
+    upper[frozen] = 0.0
+    return lower, upper
+
+
+def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Equality rows A Δq = b making joint j2 follow joint j1 (q_j2 = q_j1), also
+    correcting any present mismatch. joint_pairs: (j1, j2) joint ids; returns A (k, nv), b (k,)."""
+    A = np.zeros((len(joint_pairs), model.nv))
+    b = np.zeros(len(joint_pairs))
+    for k, (j1, j2) in enumerate(joint_pairs):
+        A[k, model.jnt_dofadr[j2]] = 1.0
+        A[k, model.jnt_dofadr[j1]] = -1.0
+        b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]
+    return A, b
