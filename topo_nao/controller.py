@@ -48,6 +48,9 @@ from topo_nao.topology import TopologyCoordinates
 STRAND_VMAX = 4.0
 """Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
 
+SEPARATION_WEIGHT = 30.0
+"""Weight [1/m] of the soft rows pushing apart geoms closer than collision_distance."""
+
 NAO_FEET = ("l_sole", "r_sole")
 """Sites whose pose the feet rows keep (sole centres)."""
 
@@ -55,6 +58,10 @@ NAO_SOLE_GEOMS = ("l_sole", "r_sole")
 """Box geoms of the soles (support polygon corners)."""
 
 NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
+
+NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
+    "HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
+"""Leg joints (their posture weight is ``leg_posture_weight``)."""
 """One motor drives both HipYawPitch joints: q_R = q_L."""
 
 
@@ -162,6 +169,9 @@ class TopologyController:
             if rb.config.controlled:
                 self.frozen[rb.dofs] = False
                 posture_cost[rb.dofs] = settings.posture_weight
+                for j in rb.joint_ids:
+                    if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
+                        posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
         self._sqrt_damping = np.sqrt(self.damping)
         self._mass = np.zeros((nv, nv))
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
@@ -240,7 +250,7 @@ class TopologyController:
         s.eps_rel = 0.0
         s.eps_primal_inf = 1e-8
         s.eps_dual_inf = 1e-8
-        s.max_iter = 200
+        s.max_iter = 100
         s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         s.verbose = False
         self._initialised = False
@@ -273,7 +283,7 @@ class TopologyController:
     def measure(self, qpos: np.ndarray) -> dict[str, PairState]:
         """Topology coordinates of every controlled pair at ``qpos`` (no solve)."""
         self.configuration.update(np.asarray(qpos, dtype=float))
-        self.tree_writhe.update(self.configuration, force=True)
+        self.tree_writhe.update(self.configuration.data, force=True)
         out = {}
         for pair, task in zip(self.pairs, self.writhe_tasks):
             T = task.writhe_matrix(self.configuration)
@@ -303,7 +313,7 @@ class TopologyController:
         t0 = time.perf_counter()
         cfg = self.configuration
         cfg.update(np.asarray(qpos, dtype=float))
-        self.tree_writhe.update(cfg, force=True)
+        self.tree_writhe.update(cfg.data, force=True)
         t1 = time.perf_counter()
 
         pair_states = []
@@ -319,6 +329,7 @@ class TopologyController:
         H, g = self._objective(t)
         A, b = self._equalities()
         C, lower, upper = self._inequalities()
+        self._add_separation(H, g)
         box_lo, box_hi = joint_box(self.model, cfg.q, self.dt, self.vmax, self.dof_limited, self.dof_range, self.frozen)
         delta_q, solved, status, iters = self._solve_qp(H, g, A, b, C, lower, upper, box_lo, box_hi)
         t3 = time.perf_counter()
@@ -347,6 +358,16 @@ class TopologyController:
             H += Ht
             g += gt
         return H, g
+
+    def _add_separation(self, H: np.ndarray, g: np.ndarray) -> None:
+        """Soft push-apart of robot geoms closer than the minimum distance (computed by the
+        distance limits of this frame): weight² ‖C Δq − wanted‖²."""
+        w2 = SEPARATION_WEIGHT**2
+        for limit in self.distance_limits:
+            C, wanted = limit.separation
+            if len(wanted):
+                H += w2 * C.T @ C
+                g -= w2 * C.T @ wanted
 
     def _equalities(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         if self.n_eq == 0:

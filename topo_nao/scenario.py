@@ -136,6 +136,8 @@ class ControllerConfig:
         inertia_weighted: weigh ‖Δq‖² by the joint-space inertia M(q) (kinetic energy of
             the step), so that moving the trunk and legs costs more than moving the arms.
         upright_weight: weight keeping each controlled Nao's torso orientation [1/rad].
+        leg_posture_weight: posture weight of the Nao's leg joints [1/rad] (legs carry
+            the balance; the arms do the holding).
     """
 
     writhe_gain: float = 0.5
@@ -145,6 +147,7 @@ class ControllerConfig:
     iterations: int = 1
     inertia_weighted: bool = True
     upright_weight: float = 1.0
+    leg_posture_weight: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -591,6 +594,7 @@ def parse_scenario(
         "damping": dict(low=0.0, low_open=True),
         "iterations": dict(low=1, high=100, integer=True),
         "upright_weight": dict(low=0.0),
+        "leg_posture_weight": dict(low=0.0),
     })
     targets = [_read_target(r, k, tnode, robots) for k, tnode in enumerate(r.sequence(node, "targets", ""))]
     partner_motion = _read_partner_motion(r, node.get("partner_motion"), robots, joint_names)

@@ -35,7 +35,7 @@ from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, eval
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.scenario import CoordinateKeyframe, PairConfig, Scenario
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
-from topo_nao.skeleton import TREES
+from topo_nao.tasks import TreeWrithe
 from topo_nao.topology import TopologyCoordinates
 
 EXIT_SUCCESS, EXIT_MISSED, EXIT_INVALID, EXIT_ABORTED = 0, 1, 2, 3
@@ -197,6 +197,14 @@ class Simulation:
         self.actuator_controlled = np.array(
             [self.model.joint(j).name.split("/", 1)[0] in moving for j in trn], dtype=bool)
         self.ctrl_range = self.model.actuator_ctrlrange.copy()
+        self.actuator_qposadr = self.model.jnt_qposadr[trn]
+        self.coupled_qposadr = [
+            (self.model.joint(f"{r.name}/LHipYawPitch").qposadr[0], self.model.joint(f"{r.name}/RHipYawPitch").qposadr[0])
+            for r in sc.robots if r.controlled and r.model == "nao"]
+        # What the run is judged by is measured on the physics state, apart from the
+        # controller's own kinematic configuration.
+        self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=())
+        self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
         self.series: list[dict[str, float]] = []
         self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
@@ -241,17 +249,23 @@ class Simulation:
     def _observe(self, k: int, t: float, result: FrameResult, physics_ms: float,
                  recorders: Sequence[Recorder]) -> None:
         d = self.data
+        ow = self.observed
+        ow.update(d, force=True)
+        pairs = []
+        for pair, planned in zip(self.scenario.pairs, result.pairs):
+            T = ow.path_pair_matrix(pair.paths[0].robot, pair.paths[0].path, pair.paths[1].robot, pair.paths[1].path)
+            pairs.append(PairFrame(pair.name, topology.topology_coordinates(T), planned.target, T, planned.desired_matrix))
         penetration = 0.0
         for meter in self.penetration:
             penetration = max(penetration, meter.measure(d)[0])
         balance = {r: meter.measure(d, self.dynamic) for r, meter in self.balance.items()}
         timings = {"control": result.timings_ms["total"], "writhe": result.timings_ms["skeleton"] + result.timings_ms["writhe"],
                    "qp": result.timings_ms["qp"], "physics": physics_ms}
-        actual = {p.name: p.actual for p in result.pairs}
-        target = {p.name: p.target for p in result.pairs}
+        actual = {p.name: p.actual for p in pairs}
+        target = {p.name: p.target for p in pairs}
         self.metrics.observe(t, actual, target, penetration, timings, result.solved, balance)
         row = {"time": t}
-        for p in result.pairs:
+        for p in pairs:
             for label, c in (("", p.actual), ("target_", p.target)):
                 row[f"{p.name}/{label}w"] = c.writhe
                 row[f"{p.name}/{label}c1"] = c.center[0]
@@ -266,10 +280,9 @@ class Simulation:
         self.series.append(row)
         if not recorders:
             return
-        tw = self.controller.tree_writhe
         tangles, segments = {}, {}
         for a, b in self.robot_pairs:
-            G = tw.robot_pair_matrix(a, b)
+            G = ow.robot_pair_matrix(a, b)
             segments[f"{a}|{b}"] = G
             tangles[f"{a}|{b}"] = self._path_signs[a].T @ G @ self._path_signs[b]
         scalars = {"penetration_m": penetration, **{f"timing_ms/{k2}": v for k2, v in timings.items()}}
@@ -278,11 +291,27 @@ class Simulation:
                 scalars[f"{key}/{r}"] = v
         rec = FrameRecord(
             frame=k, time=t, body_xpos=d.xpos.copy(), body_xquat=d.xquat.copy(),
-            skeleton_points=tw.skeleton.points.copy(),
-            pairs=tuple(PairFrame(p.name, p.actual, p.target, p.writhe_matrix, p.desired_matrix) for p in result.pairs),
+            skeleton_points=ow.skeleton.points.copy(), pairs=tuple(pairs),
             tangles=tangles, segment_writhe=segments, scalars=scalars, qp_status=result.status)
         for r in recorders:
             r.log_frame(rec)
+
+    def planned_configuration(self) -> np.ndarray:
+        """The configuration the controller plans from (nq,).
+
+        Kinematic mode: the state itself. Dynamic mode: the measured state with the
+        controlled robots' actuated joints at their servo targets — planning from the
+        targets rather than from the lagging measured joints keeps the servo lag out of
+        the loop (no integrator windup), while floating bases and scripted partners are
+        as measured.
+        """
+        q = self.data.qpos.copy()
+        if self.dynamic:
+            sel = self.actuator_controlled
+            q[self.actuator_qposadr[sel]] = self.data.ctrl[sel]
+            for left, right in self.coupled_qposadr:
+                q[right] = q[left]
+        return q
 
     # ------------------------------------------------------------------ stepping
 
@@ -297,7 +326,10 @@ class Simulation:
         np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1], out=ctrl)
         t0 = time.perf_counter()
         mujoco.mj_step(m, d, nstep=self.substeps)
-        return (time.perf_counter() - t0) * 1e3
+        elapsed = (time.perf_counter() - t0) * 1e3
+        mujoco.mj_kinematics(m, d)  # poses of the new state, for the observers
+        mujoco.mj_comPos(m, d)
+        return elapsed
 
     def _apply_kinematic(self, result: FrameResult, t: float, t_next: float) -> float:
         m, d = self.model, self.data
@@ -325,7 +357,7 @@ class Simulation:
         try:
             for k in range(self.frames + 1):
                 t = k * sc.control_dt
-                result = self.controller.solve(self.data.qpos, self._targets(t), t)
+                result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
                 self._observe(k, t, result, physics_ms, recorders)
                 if k == self.frames:
                     break

@@ -89,14 +89,18 @@ class TreeWrithe:
         self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
         self._qpos: np.ndarray | None = None
 
-    def update(self, configuration: mink.Configuration, force: bool = False) -> None:
-        """Recompute for ``configuration`` (skipped when its q has not changed)."""
-        q = configuration.q
+    def update(self, data: mujoco.MjData, force: bool = False) -> None:
+        """Recompute for the kinematics in ``data`` (skipped when its qpos has not changed).
+
+        ``data`` needs current kinematics (mj_kinematics and mj_comPos, as after
+        mj_forward, mj_step or mink's Configuration.update).
+        """
+        q = data.qpos
         if not force and self._qpos is not None and np.array_equal(q, self._qpos):
             return
         self._qpos = q.copy()
         sk = self.skeleton
-        sk.update(configuration.data, jacobians=True, robots=self.moving)
+        sk.update(data, jacobians=bool(self.moving), robots=self.moving)
         pts = sk.points
         for r1, r2 in self.robot_pairs:
             e1, e2 = self._edges[r1], self._edges[r2]
@@ -191,7 +195,7 @@ class WritheTask(mink.Task):
 
     def writhe_matrix(self, configuration: mink.Configuration) -> np.ndarray:
         """The pair's current writhe matrix T (n1, n2)."""
-        self.tree_writhe.update(configuration)
+        self.tree_writhe.update(configuration.data)
         return self.tree_writhe.path_pair_matrix(*self.pair)
 
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
@@ -200,7 +204,7 @@ class WritheTask(mink.Task):
         return (self.writhe_matrix(configuration) - self.target).ravel()
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
-        self.tree_writhe.update(configuration)
+        self.tree_writhe.update(configuration.data)
         return self.tree_writhe.path_pair_jacobian(*self.pair)
 
 
@@ -227,7 +231,7 @@ class WritheBoundLimit(DoubleSidedLimit):
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         tw = self.tree_writhe
-        tw.update(configuration)
+        tw.update(configuration.data)
         r1, r2 = self.robots
         G = tw.robot_pair_matrix(r1, r2)
         nv = tw.model.nv
@@ -370,10 +374,12 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     For each of the ``num_rows`` closest geom pairs within ``detection_distance``
     (mj_geomDistance), with n the unit normal from geom 1 to geom 2 and p1, p2 the
-    nearest points: d + n·(J_p2 − J_p1) Δq ≥ min_distance − slack, where the bound is
-    relaxed to keep an already-violated pair from demanding more than ``recovery`` [m]
-    per step. (mink's CollisionAvoidanceLimit divides its bound by dt, a velocity form;
-    here Δq is a displacement, so the bound is a distance.)
+    nearest points: n·(J_p2 − J_p1) Δq ≥ min(min_distance − d, 0). A pair already closer
+    than ``min_distance`` may not get any closer; it is pushed apart by the soft rows of
+    :attr:`separation` (C, wanted displacement [m]), so that Δq = 0 always satisfies the
+    limit and the QP stays feasible even when a limb is pinched between two others.
+    (mink's CollisionAvoidanceLimit divides its bound by dt, a velocity form; here Δq is
+    a displacement, so the bound is a distance.)
     """
 
     def __init__(self, model: mujoco.MjModel, geoms1: list[int], geoms2: list[int],
@@ -391,6 +397,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self._jac1 = np.zeros((3, model.nv))
         self._jac2 = np.zeros((3, model.nv))
         self.distances = np.zeros(0)
+        self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
 
     def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
         """Indices of geom pairs whose bounding spheres are within the detection distance."""
@@ -424,7 +431,11 @@ class RobotDistanceLimit(DoubleSidedLimit):
             mujoco.mj_jac(model, data, self._jac1, None, p1, model.geom_bodyid[g1])
             mujoco.mj_jac(model, data, self._jac2, None, p2, model.geom_bodyid[g2])
             C[row] = n @ (self._jac2 - self._jac1)
-            lower[row] = min(self.min_distance - d, self.recovery)
+            lower[row] = min(self.min_distance - d, 0.0)
+        close = self.distances[: self.num_rows] < self.min_distance
+        rows = np.flatnonzero(close)
+        wanted = np.minimum(self.min_distance - self.distances[rows], self.recovery)
+        self.separation = (C[rows].copy(), wanted)
         return Rows(C, lower, upper)
 
 
