@@ -143,11 +143,11 @@ class ControllerConfig:
     writhe_gain: float = 0.5
     writhe_weight: float = 30.0
     posture_weight: float = 0.05
-    damping: float = 1.0
+    damping: float = 3.0
     iterations: int = 1
     inertia_weighted: bool = True
     upright_weight: float = 1.0
-    leg_posture_weight: float = 1.0
+    leg_posture_weight: float = 3.0
 
 
 @dataclass(frozen=True)
