@@ -13,7 +13,7 @@ pairs:
     paths: [a/l_hand-r_hand, b/head-l_foot]
     schedule:
       - {time: 0.0, from_current: true}
-      - {time: 3.0, writhe: -0.5, center: [0.5, 0.25], density: 0.75}
+      - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
 constraints:
   sigma: 0.2
   com_margin: 0.01

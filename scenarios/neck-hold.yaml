@@ -13,9 +13,9 @@ pairs:
     paths: [a/l_hand-r_hand, b/head-l_foot]
     schedule:
       - {time: 0.0, from_current: true}
-      - {time: 3.0, writhe: -0.5, center: [0.5, 0.25], density: 0.75}
-      - {time: 4.0, writhe: -0.5, center: [0.5, 0.25], density: 0.75}
-      - {time: 8.0, writhe: -0.5, center: [0.5, 0.15], density: 0.75}
+      - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
+      - {time: 4.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
+      - {time: 8.0, writhe: -0.45, center: [0.5, 0.15], density: 0.75}
 success:
   upright: true
   max_foot_slip_m: 0.01

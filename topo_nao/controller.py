@@ -48,6 +48,9 @@ from topo_nao.topology import TopologyCoordinates
 STRAND_VMAX = 4.0
 """Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
 
+MAX_QP_ITERATIONS = 100
+"""ProxQP iteration cap per frame; warm-started frames need a handful."""
+
 SEPARATION_WEIGHT = 30.0
 """Weight [1/m] of the soft rows pushing apart geoms closer than collision_distance."""
 
@@ -150,7 +153,9 @@ class TopologyController:
         self.configuration = mink.Configuration(model)
         self.robots = {r.name: self._robot(r) for r in robots}
         controlled = tuple(r.name for r in robots if r.controlled)
-        self.tree_writhe = TreeWrithe(model, {r.name: r.model for r in robots}, moving=controlled)
+        self_pairs = tuple(sorted({p.paths[0].robot for p in pairs if p.paths[0].robot == p.paths[1].robot}))
+        self.tree_writhe = TreeWrithe(model, {r.name: r.model for r in robots}, moving=controlled,
+                                      self_pairs=self_pairs)
         nv = model.nv
 
         # Objective: writhe tasks, posture, damping, position targets.
@@ -244,21 +249,27 @@ class TopologyController:
 
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
-        self._qp = proxsuite.proxqp.dense.QP(nv, self.n_eq, self.n_in, True)
-        s = self._qp.settings
-        s.eps_abs = 1e-6
-        s.eps_rel = 0.0
-        s.eps_primal_inf = 1e-8
-        s.eps_dual_inf = 1e-8
-        s.max_iter = 100
-        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        s.verbose = False
-        self._initialised = False
+        self._qp = self._new_solver()
         self.solved_count = 0
         self.fallback_count = 0
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ setup helpers
+
+    def _new_solver(self) -> proxsuite.proxqp.dense.QP:
+        """A dense ProxQP object of this problem's fixed size, warm-starting from its
+        previous result (sizes never change: inactive rows carry infinite bounds)."""
+        qp = proxsuite.proxqp.dense.QP(self.model.nv, self.n_eq, self.n_in, True)
+        s = qp.settings
+        s.eps_abs = 1e-6
+        s.eps_rel = 0.0
+        s.eps_primal_inf = 1e-8  # the default 1e-4 declares solvable IK problems infeasible
+        s.eps_dual_inf = 1e-8
+        s.max_iter = MAX_QP_ITERATIONS
+        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        s.verbose = False
+        self._initialised = False
+        return qp
 
     def _robot(self, config: RobotConfig) -> _Robot:
         m = self.model
@@ -409,8 +420,8 @@ class TopologyController:
         x = qp.results.x
         if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
             self.fallback_count += 1
-            # Restart the next solve from zero rather than from a failed iterate.
-            self._initialised = False
+            # Start the next frame from a fresh solver, not from a failed iterate.
+            self._qp = self._new_solver()
             return fallback, False, f"fallback: {status}", int(info.iter)
         self.solved_count += 1
         return x.copy(), True, status, int(info.iter)

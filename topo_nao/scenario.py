@@ -89,7 +89,8 @@ class PairConfig:
 
     Attributes:
         name: label used in metrics and recordings.
-        paths: the two paths (of two different robots); rows of T belong to the first.
+        paths: the two paths (usually of two robots; two paths of one robot work too);
+            rows of T belong to the first.
         weight: weight of this pair's writhe-matrix error in the QP objective.
         schedule: keyframes of target coordinates, times increasing, linearly
             interpolated, the last one held.
@@ -505,8 +506,8 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
             paths = [_read_path(r, v, f"{path}.paths[{i}]", robots) for i, v in enumerate(paths_node)]
             if None in paths:
                 paths = None
-            elif paths[0].robot == paths[1].robot:
-                r.error(_join(path, "paths"), "the two paths must belong to two different robots")
+            elif paths[0].robot == paths[1].robot and set(paths[0].path.split("-")) == set(paths[1].path.split("-")):
+                r.error(_join(path, "paths"), "a path cannot be paired with itself")
                 paths = None
     weight = r.number(node, "weight", path, 1.0, low=0.0, low_open=True)
     raw_schedule = r.sequence(node, "schedule", path)

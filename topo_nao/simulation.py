@@ -203,7 +203,8 @@ class Simulation:
             for r in sc.robots if r.controlled and r.model == "nao"]
         # What the run is judged by is measured on the physics state, apart from the
         # controller's own kinematic configuration.
-        self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=())
+        self_pairs = tuple(r1 for r1, r2 in self.controller.tree_writhe.robot_pairs if r1 == r2)
+        self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=(), self_pairs=self_pairs)
         self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
         self.series: list[dict[str, float]] = []

@@ -71,19 +71,23 @@ class TreeWrithe:
         robots: robot name → model kind.
         moving: robots whose Δq may be non-zero (their point Jacobians are computed);
             default all.
+        self_pairs: robots whose own tree is also paired with itself (for path pairs
+            within one robot, e.g. an arm around its own leg).
 
-    For every pair of robots (r1, r2) in ``robots`` order, :attr:`gli` holds the matrix
+    For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
     (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
     :attr:`gli_grad` (E_r1, E_r2, 4, 3) its gradients with respect to the segments'
     endpoints (start, end of r1's segment, start, end of r2's).
     """
 
-    def __init__(self, model: mujoco.MjModel, robots: dict[str, str], moving: tuple[str, ...] | None = None):
+    def __init__(self, model: mujoco.MjModel, robots: dict[str, str], moving: tuple[str, ...] | None = None,
+                 self_pairs: tuple[str, ...] = ()):
         self.model = model
         self.skeleton = SkeletonPoints(model, robots)
         self.moving = tuple(robots) if moving is None else tuple(moving)
         names = list(robots)
         self.robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+        self.robot_pairs += [(r, r) for r in self_pairs]
         self.gli: dict[tuple[str, str], np.ndarray] = {}
         self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
         self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
