@@ -297,7 +297,7 @@ class _Reader:
         self.problems: list[str] = []
 
     def error(self, path: str, message: str) -> None:
-        self.problems.append(f"{self.file}: {path}: {message}")
+        self.problems.append(f"{self.file}: {path}: {message}" if path else f"{self.file}: {message}")
 
     def mapping(self, node: Any, path: str, allowed: list[str], required: tuple[str, ...] = ()):
         """``node`` as a dict restricted to ``allowed`` keys, or None after an error."""

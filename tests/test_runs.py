@@ -1,0 +1,144 @@
+"""End-to-end: the CLI and the built-in scenarios, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from topo_nao.scenario import builtin_scenarios
+
+CLI = [sys.executable, "-m", "topo_nao.cli"]
+METRICS_KEYS = {"scenario", "mode", "seed", "status", "success", "criteria", "duration_s", "frames",
+                "physics_steps", "pairs", "max_penetration_m", "penetration_frames", "robots", "timing_ms",
+                "qp", "wall_s", "realtime_factor", "versions"}
+
+
+def topo_nao(*args: str, timeout: float = 300, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, **(env or {})})
+
+
+@pytest.mark.parametrize("name", sorted(builtin_scenarios()))
+def test_builtin_scenario_meets_its_criteria(name, tmp_path):
+    """Each built-in scenario, at its full duration, exits 0 with every criterion passed."""
+    out = tmp_path / name
+    proc = topo_nao("run", name, "--no-recording", "--out", str(out))
+    metrics = json.loads((out / "metrics.json").read_text())
+    failed = {k: v for k, v in metrics["criteria"].items() if not v["passed"]}
+    assert proc.returncode == 0, (proc.stdout, proc.stderr, failed)
+    assert metrics["success"] and metrics["status"] == "completed" and not failed
+    assert METRICS_KEYS <= set(metrics)
+    assert metrics["criteria"], "a built-in scenario must set success criteria"
+
+
+def test_run_directory_and_recording(tmp_path):
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "run"
+    proc = topo_nao("run", "holding.yaml", "--duration", "1.0", "--out", str(out))
+    assert proc.returncode in (0, 1), proc.stderr
+    assert {p.name for p in out.iterdir()} == {"scenario.yaml", "metrics.json", "timeseries.csv", "recording.rrd"}
+    resolved = yaml.safe_load((out / "scenario.yaml").read_text())
+    assert resolved["duration"] == 1.0 and resolved["constraints"]["sigma"] == 0.2  # defaults filled in
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["frames"] == 51 and metrics["duration_s"] == pytest.approx(1.0)
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert len(rows) == 52 and rows[0].startswith("time,hold/w,hold/c1,hold/c2,hold/d,hold/target_w")
+    entities, writhe_rows = set(), 0
+    for chunk in RrdReader(out / "recording.rrd").stream():
+        entities.add(chunk.entity_path)
+        if chunk.entity_path == "/topology/hold/writhe" and not chunk.is_static:
+            writhe_rows += chunk.to_record_batch().num_rows
+    assert {"/world/a/LForeArm", "/world/b/skeleton", "/topology/hold/writhe_matrix",
+            "/topology/hold/desired_matrix", "/tangles/a\\|b/paths", "/timing/control"} <= entities
+    assert writhe_rows == 51
+
+
+def test_same_scenario_and_seed_give_the_same_metrics(tmp_path):
+    """Determinism: two runs agree (observed bit-identical here; asserted to 1e-9)."""
+    finals = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        topo_nao("run", "holding", "--duration", "2", "--no-recording", "--out", str(out))
+        finals.append(json.loads((out / "metrics.json").read_text()))
+    a, b = finals
+    assert a["pairs"][0]["final"]["writhe"] == pytest.approx(b["pairs"][0]["final"]["writhe"], abs=1e-9)
+    assert a["max_penetration_m"] == pytest.approx(b["max_penetration_m"], abs=1e-9)
+    assert a["robots"]["a"]["min_torso_height_m"] == pytest.approx(b["robots"]["a"]["min_torso_height_m"], abs=1e-9)
+
+
+def test_missed_criteria_exit_1(tmp_path):
+    scenario = yaml.safe_load(builtin_scenarios()["holding"].read_text())
+    scenario["duration"] = 0.5
+    scenario["success"] = {"writhe_min_abs": 3.0}
+    path = tmp_path / "impossible.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    proc = topo_nao("run", str(path), "--no-recording", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 1
+    assert "[MISS] writhe_min_abs" in proc.stdout
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["success"] is False
+
+
+def test_bad_input_exits_2_with_one_line_per_problem(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("duration: 1\nrobots: {a: {scale: 9}}\npairs: [{paths: [a/l_hand-r_hand, z/head-l_foot], "
+                   "schedule: [{time: 0, from_current: true}]}]\n")
+    proc = topo_nao("run", str(bad))
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "bad.yaml: robots.a.scale: 9 is out of range; allowed: >= 0.5 and <= 2.0",
+        "bad.yaml: pairs[0].paths[1]: unknown robot 'z'; robots: a",
+    ]
+    assert "Traceback" not in proc.stderr
+    proc = topo_nao("validate", str(bad), "holding")
+    assert proc.returncode == 2 and "holding: ok" in proc.stdout
+    proc = topo_nao("run", "holding", "--duration", "-1")
+    assert proc.returncode == 2 and "expected a positive number of seconds" in proc.stderr
+    proc = topo_nao("run", "no-such")
+    assert proc.returncode == 2 and "not a built-in scenario" in proc.stderr
+
+
+def test_list_and_help():
+    proc = topo_nao("list")
+    assert proc.returncode == 0
+    names = [line.split()[0] for line in proc.stdout.splitlines()]
+    assert set(builtin_scenarios()) == set(names)
+    help_text = topo_nao("--help").stdout
+    assert "l_hand-r_hand" in help_text and "run" in help_text and "validate" in help_text
+
+
+def test_viewer_without_display_says_so_and_runs_headless(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([*CLI, "run", "strands", "--duration", "0.2", "--no-recording", "--viewer",
+                           "--out", str(tmp_path / "v")], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode in (0, 1)
+    assert "no display found" in proc.stderr
+
+
+def test_ctrl_c_keeps_what_was_recorded(tmp_path):
+    """SIGINT mid-run: status "aborted", exit 3, metrics and a readable recording kept."""
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "aborted"
+    proc = subprocess.Popen([*CLI, "run", "holding", "--duration", "120", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out / "recording.rrd").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 3, (stdout, stderr)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "aborted" and metrics["frames"] > 10
+    frames = sum(c.to_record_batch().num_rows for c in RrdReader(out / "recording.rrd").stream()
+                 if c.entity_path == "/topology/hold/writhe" and not c.is_static)
+    assert frames == metrics["frames"]

@@ -1,0 +1,136 @@
+"""Scenario files: strict validation with one line per problem, defaults, built-ins."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from topo_nao.errors import ScenarioError
+from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario, resolve_scenario_path
+
+MINIMAL = {
+    "duration": 1.0,
+    "robots": {"a": {}, "b": {"x": 0.17}},
+    "pairs": [{"paths": ["a/l_hand-r_hand", "b/head-l_foot"],
+               "schedule": [{"time": 0.0, "from_current": True}]}],
+}
+
+
+def problems(data, file="holding.yaml") -> list[str]:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, file=file)
+    return info.value.problems
+
+
+def with_(**changes):
+    data = yaml.safe_load(yaml.safe_dump(MINIMAL))
+    for path, value in changes.items():
+        node = data
+        keys = path.split("__")
+        for k in keys[:-1]:
+            node = node[int(k)] if isinstance(node, list) else node[k]
+        last = keys[-1]
+        if isinstance(node, list):
+            node[int(last)] = value
+        else:
+            node[last] = value
+    return data
+
+
+def test_minimal_scenario_fills_defaults():
+    sc = parse_scenario(MINIMAL, file="mini.yaml")
+    assert sc.name == "mini" and sc.mode == "dynamic"
+    assert sc.physics_dt == 0.002 and sc.control_dt == 0.02 and sc.seed == 0
+    assert sc.constraints.sigma == 0.2
+    assert [r.name for r in sc.robots] == ["a", "b"] and sc.robot("b").x == 0.17
+    assert sc.pairs[0].name == "pair0" and str(sc.pairs[0].paths[0]) == "a/l_hand-r_hand"
+    # the dict form round-trips through the parser unchanged
+    again = parse_scenario(sc.to_dict(), file="mini.yaml")
+    assert again.to_dict() == sc.to_dict()
+
+
+def test_wrong_type_names_file_field_and_allowed_values():
+    data = with_(pairs__0__schedule=[{"time": 1.0, "writhe": "high", "center": [0.5, 0.5], "density": 0.1}])
+    assert problems(data) == ["holding.yaml: pairs[0].schedule[0].writhe: expected a number, got 'high'"]
+
+
+def test_every_problem_is_reported_once():
+    data = with_(mode="dynamc", duration=-1.0, robots={"a": {"scale": 5, "colour": "red"}, "b": {}},
+                 constraints={"sigma": 2})
+    lines = problems(data)
+    assert "holding.yaml: mode: 'dynamc' is not allowed; allowed: dynamic, kinematic" in lines
+    assert "holding.yaml: duration: -1.0 is out of range; allowed: > 0.0 and <= 3600.0" in lines
+    assert "holding.yaml: robots.a.scale: 5 is out of range; allowed: >= 0.5 and <= 2.0" in lines
+    assert any(line.startswith("holding.yaml: robots.a.colour: unknown key; allowed: model, x, y") for line in lines)
+    assert "holding.yaml: constraints.sigma: 2 is out of range; allowed: > 0.0 and <= 0.5" in lines
+    assert len(lines) == len(set(lines)) == 5
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_numbers_are_rejected(value):
+    assert problems(with_(robots={"a": {"x": value}, "b": {}})) == [
+        f"holding.yaml: robots.a.x: expected a finite number, got {value}"]
+
+
+def test_unknown_robot_and_path_names_list_the_valid_ones():
+    lines = problems(with_(pairs__0__paths=["c/l_hand-r_hand", "b/head-l_fot"]))
+    assert lines[0] == "holding.yaml: pairs[0].paths[0]: unknown robot 'c'; robots: a, b"
+    assert lines[1].startswith("holding.yaml: pairs[0].paths[1]: unknown nao path 'head-l_fot'")
+    assert "head-l_foot" in lines[1]
+
+
+def test_schedule_out_of_order():
+    data = with_(pairs__0__schedule=[{"time": 2.0, "from_current": True},
+                                     {"time": 1.0, "writhe": 0.1, "center": [0.5, 0.5], "density": 0.0}])
+    assert problems(data) == [
+        "holding.yaml: pairs[0].schedule[1].time: 1.0 is not after the previous keyframe's 2.0; keyframe times must increase"]
+
+
+def test_unknown_keyframe_joint_and_criterion():
+    data = with_(robots={"a": {"keyframe": "sit", "joints": {"LElbow": 0.1}}, "b": {}},
+                 success={"writhe_error": 0.1})
+    lines = problems(data)
+    assert lines[0] == "holding.yaml: robots.a.keyframe: unknown keyframe 'sit' of model nao; available: ['crouch', 'stand']"
+    assert lines[1].startswith("holding.yaml: robots.a.joints.LElbow: unknown joint of model nao; joints: HeadPitch")
+    assert lines[2].startswith("holding.yaml: success.writhe_error: unknown key; allowed: upright")
+
+
+def test_control_dt_must_be_a_multiple_of_physics_dt():
+    assert problems(with_(physics_dt=0.003, control_dt=0.02)) == [
+        "holding.yaml: control_dt: 0.02 must be a whole multiple of physics_dt (0.003)"]
+
+
+def test_partner_motion_needs_an_uncontrolled_robot():
+    data = with_(partner_motion={"b": [{"joint": "LHipRoll", "amplitude": 0.1, "period": 2.0}]})
+    assert problems(data) == [
+        "holding.yaml: partner_motion.b: this robot is topology-controlled; scripted motion needs controlled: false"]
+
+
+def test_invalid_yaml_and_missing_file(tmp_path: Path):
+    bad = tmp_path / "broken.yaml"
+    bad.write_text("robots: [1,\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(bad)
+    assert info.value.problems[0].startswith(f"{bad}: line ")
+    with pytest.raises(ScenarioError) as info:
+        resolve_scenario_path("no-such-scenario")
+    assert "built-ins: " in info.value.problems[0] and "holding" in info.value.problems[0]
+    not_a_mapping = tmp_path / "list.yaml"
+    not_a_mapping.write_text("- 1\n- 2\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(not_a_mapping)
+    assert info.value.problems == ["list.yaml: expected a mapping with keys ['name', 'description', 'mode', "
+                                   "'duration', 'physics_dt', 'control_dt', 'seed', 'robots', 'pairs', 'constraints', "
+                                   "'controller', 'targets', 'partner_motion', 'success', 'recording'], got a list of 2"]
+
+
+def test_builtin_names_resolve_and_validate():
+    builtins = builtin_scenarios()
+    assert {"holding", "neck-hold", "strands"} <= set(builtins)
+    assert resolve_scenario_path("holding") == resolve_scenario_path("holding.yaml") == builtins["holding"]
+    for path in builtins.values():
+        sc = load_scenario(path)
+        assert sc.description and sc.success, path
