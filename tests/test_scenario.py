@@ -134,3 +134,17 @@ def test_builtin_names_resolve_and_validate():
     for path in builtins.values():
         sc = load_scenario(path)
         assert sc.description and sc.success, path
+
+
+def test_documented_example_is_a_valid_scenario():
+    """The YAML block of docs/scenarios.md parses and lists every default correctly."""
+    from dataclasses import asdict
+
+    from topo_nao.scenario import ConstraintConfig, ControllerConfig, RecordingConfig
+
+    text = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
+    block = text.split("```yaml\n", 1)[1].split("```", 1)[0]
+    sc = parse_scenario(yaml.safe_load(block), file="scenarios.md")
+    assert asdict(sc.constraints) == asdict(ConstraintConfig())
+    assert asdict(sc.controller) == asdict(ControllerConfig())
+    assert asdict(sc.recording) == asdict(RecordingConfig())

@@ -282,7 +282,7 @@ class Simulation:
         if not recorders:
             return
         tangles, segments = {}, {}
-        for a, b in self.robot_pairs:
+        for a, b in (self.robot_pairs if self.scenario.recording.tree_tangles else ()):
             G = ow.robot_pair_matrix(a, b)
             segments[f"{a}|{b}"] = G
             tangles[f"{a}|{b}"] = self._path_signs[a].T @ G @ self._path_signs[b]
