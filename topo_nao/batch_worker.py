@@ -1,0 +1,107 @@
+"""One run of a sweep, in a process of its own.
+
+``python -m topo_nao.batch_worker RUN_DIR [--fault FAULT]`` reads ``RUN_DIR/params.json``
+(written by :mod:`topo_nao.batch`: the run's index, label, varied parameters and raw
+scenario data), validates and runs the scenario, and writes the run's outputs into RUN_DIR
+(``scenario.yaml``, ``timeseries.csv``, ``metrics.json`` last, each atomically). A problem
+that stops the run before it has metrics is written to ``RUN_DIR/error.json``
+(``{"reason": "invalid scenario" | "error", "detail": ...}``).
+
+Exit status: the run's (0 success, 1 criteria missed, 3 diverged or aborted), 2 invalid
+scenario, 4 any other exception. The process exits by itself when its parent dies, so a
+killed sweep leaves no orphaned runs.
+
+``--fault`` is a test hook (see ``TOPO_NAO_BATCH_FAULT`` in :mod:`topo_nao.batch`): ``crash``
+(SIGSEGV), ``kill`` (SIGKILL), ``exit`` (``os._exit(7)``), ``error`` (an exception),
+``hang`` (sleeps forever) — all before the scenario runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+EXIT_INVALID, EXIT_ERROR = 2, 4
+FAULTS = ("crash", "kill", "exit", "error", "hang")
+
+
+def _exit_with_parent(parent: int, period: float = 0.5) -> None:
+    """Exit at once when the process that started this one is gone (re-parented)."""
+
+    def watch() -> None:
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(70)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _inject(fault: str | None) -> None:
+    if fault == "crash":
+        os.kill(os.getpid(), signal.SIGSEGV)
+    elif fault == "kill":
+        os.kill(os.getpid(), signal.SIGKILL)
+    elif fault == "exit":
+        os._exit(7)
+    elif fault == "error":
+        raise RuntimeError("injected fault (TOPO_NAO_BATCH_FAULT)")
+    elif fault == "hang":
+        while True:
+            time.sleep(60)
+
+
+def _write_error(run_dir: Path, reason: str, detail: str) -> None:
+    from topo_nao.simulation import write_atomic
+
+    write_atomic(run_dir / "error.json", json.dumps({"reason": reason, "detail": detail}) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    fault = None
+    if "--fault" in argv:
+        i = argv.index("--fault")
+        fault = argv[i + 1]
+        del argv[i:i + 2]
+    if len(argv) != 1 or fault not in (None, *FAULTS):
+        print("usage: python -m topo_nao.batch_worker RUN_DIR [--fault "
+              + "|".join(FAULTS) + "]", file=sys.stderr)
+        return EXIT_INVALID
+    run_dir = Path(argv[0])
+    _exit_with_parent(os.getppid())
+
+    from topo_nao.errors import ScenarioError, TopoNaoError
+    from topo_nao.scenario import parse_scenario
+    from topo_nao.simulation import run_scenario
+
+    try:
+        spec = json.loads((run_dir / "params.json").read_text())
+        _inject(fault)
+        scenario = parse_scenario(spec["scenario"], file=spec["label"])
+        result = run_scenario(scenario, run_dir, progress=False,
+                              log=lambda *a: print(*a, file=sys.stderr))
+    except ScenarioError as exc:
+        print("\n".join(exc.problems), file=sys.stderr)
+        _write_error(run_dir, "invalid scenario", exc.problems[0] if exc.problems else str(exc))
+        return EXIT_INVALID
+    except TopoNaoError as exc:
+        print(f"topo-nao: {exc}", file=sys.stderr)
+        _write_error(run_dir, "invalid scenario", str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        return EXIT_INVALID
+    except Exception as exc:  # noqa: BLE001 - any failure of the run is recorded, not raised
+        traceback.print_exc()
+        _write_error(run_dir, "error", f"{type(exc).__name__}: {exc}".splitlines()[0])
+        return EXIT_ERROR
+    print(f"{spec['label']}: {result.metrics['status']}, success {result.metrics['success']}", file=sys.stderr)
+    return result.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
