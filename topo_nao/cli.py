@@ -81,7 +81,31 @@ def build_parser() -> argparse.ArgumentParser:
 
     validate = sub.add_parser("validate", help="check scenario files without running them")
     validate.add_argument("scenarios", metavar="SCENARIO", nargs="+")
+
+    batch = sub.add_parser("batch", help="run a sweep of scenario variations",
+                           description="Run every variation of a sweep file (a base scenario, a grid "
+                           "and/or random draws of its fields) in parallel and write DIR/runs/<index>-"
+                           "<params>/, DIR/summary.csv, DIR/summary.json and DIR/success.png. Exit codes: "
+                           "0 every run succeeded, 1 some run failed, 2 invalid input, 3 interrupted.")
+    batch.add_argument("sweep", metavar="SWEEP", help="a sweep file, or a built-in sweep name (sweep-holding)")
+    batch.add_argument("--workers", type=_positive_int,
+                       help="runs at a time (default: the number of cores; ray: the cluster's CPUs)")
+    batch.add_argument("--backend", choices=["local", "ray"], default="local",
+                       help="local process pool (default) or Ray (needs topo-nao[ray])")
+    batch.add_argument("--ray-address", metavar="ADDR",
+                       help="Ray cluster address (default $RAY_ADDRESS; neither: a local Ray instance)")
+    batch.add_argument("--out", type=Path, help="sweep directory (default runs/<sweep>-<timestamp>)")
+    batch.add_argument("--resume", action="store_true",
+                       help="finish the sweep in --out: skip runs whose metrics.json exists")
+    batch.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    return value
 
 
 def _cmd_list() -> int:
@@ -146,6 +170,18 @@ def _cmd_run(args) -> int:
     return result.exit_code
 
 
+def _cmd_batch(args) -> int:
+    from topo_nao.batch import load_sweep, run_sweep, summary_lines
+
+    sweep = load_sweep(args.sweep)
+    result = run_sweep(sweep, args.out, backend=args.backend, workers=args.workers,
+                       ray_address=args.ray_address, resume=args.resume,
+                       progress=False if args.quiet else None)
+    for line in summary_lines(result):
+        print(line)
+    return result.exit_code
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -159,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_validate(args)
         if args.command == "run":
             return _cmd_run(args)
+        if args.command == "batch":
+            return _cmd_batch(args)
     except ScenarioError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)
