@@ -690,7 +690,7 @@ def _kill(process: subprocess.Popen) -> None:
 def _prepare_run_dir(run_dir: Path, spec: RunSpec, label: str) -> None:
     """A clean folder holding only params.json (a rerun starts from nothing)."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in (*RUN_OUTPUTS, "metrics.json", "result.json"):
+    for name in (*RUN_OUTPUTS, "metrics.json", "result.json", ".ray-fault-died"):
         (run_dir / name).unlink(missing_ok=True)
     for tmp in run_dir.glob(".*.tmp"):
         tmp.unlink(missing_ok=True)
@@ -1242,6 +1242,7 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     for task in tasks:
         _prepare_run_dir(task.run_dir, task.spec, sweep.file.name)
     interrupted = False
+    sigterm = _term_as_interrupt()
     try:
         engine.run(tasks, done, bar.tick if bar is not None else (lambda: None))
     except KeyboardInterrupt:
@@ -1253,6 +1254,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
         finally:
             signal.signal(signal.SIGINT, previous_handler)
     finally:
+        if sigterm is not None:
+            signal.signal(signal.SIGTERM, sigterm)
         if bar is not None:
             bar.close()
         if isinstance(engine, RayBackend):
@@ -1270,6 +1273,18 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     else:
         code = EXIT_SUCCESS if summary["ok"] == summary["runs"] else EXIT_MISSED
     return SweepResult(summary, code, out_dir)
+
+
+def _term_as_interrupt():
+    """Make SIGTERM stop the sweep like Ctrl-C (main thread only); the previous handler."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        return None
 
 
 def _read_result(run_dir: Path) -> dict:
