@@ -167,6 +167,7 @@ class Simulation:
 
     def __init__(self, scenario: Scenario):
         self.scenario = sc = scenario
+        topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)

@@ -24,6 +24,10 @@ import numpy as np
 from topo_nao.errors import ModelError
 
 
+_PATH_CACHE: dict[tuple[str, str], "PathInTree"] = {}
+"""(tree kind, path name) → path; trees are module constants, so paths never change."""
+
+
 @dataclass(frozen=True)
 class PathInTree:
     """A path through a skeleton tree.
@@ -72,13 +76,18 @@ class SkeletonTree:
         Raises:
             ModelError: unknown name; the message lists the valid ones.
         """
+        cached = _PATH_CACHE.get((self.kind, name))
+        if cached is not None:
+            return cached
         ends = name.split("-")
         if len(ends) != 2 or not all(e in self.end_effectors for e in ends) or ends[0] == ends[1]:
             raise ModelError(
                 f"unknown {self.kind} path {name!r}; paths are '<from>-<to>' with two different "
                 f"end effectors of {sorted(self.end_effectors)}, e.g. {list(self.path_names)}"
             )
-        return self._path_between(self.end_effectors[ends[0]], self.end_effectors[ends[1]], name)
+        path = self._path_between(self.end_effectors[ends[0]], self.end_effectors[ends[1]], name)
+        _PATH_CACHE[(self.kind, name)] = path
+        return path
 
     def _path_between(self, start: int, goal: int, name: str) -> PathInTree:
         parent_edge = {child: (k, parent) for k, (parent, child) in enumerate(self.edges)}

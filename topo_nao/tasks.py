@@ -91,6 +91,7 @@ class TreeWrithe:
         self.gli: dict[tuple[str, str], np.ndarray] = {}
         self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
         self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
+        self._pair_cache: dict = {}
         self._qpos: np.ndarray | None = None
 
     def update(self, data: mujoco.MjData, force: bool = False) -> None:
@@ -125,18 +126,30 @@ class TreeWrithe:
         G, _, swapped = self._oriented(robot1, robot2)
         return G.T if swapped else G
 
+    def _pair_index(self, robot1: str, path1: str, robot2: str, path2: str):
+        """Cached index arrays of a path pair: local edge indices (n1,), (n2,), the
+        outer product of orientation signs (n1, n2) and its flattened entry lists."""
+        key = (robot1, path1, robot2, path2)
+        found = self._pair_cache.get(key)
+        if found is None:
+            e1, s1 = self.skeleton.path_edges(robot1, path1)
+            e2, s2 = self.skeleton.path_edges(robot2, path2)
+            l1, l2 = e1 - self._edges[robot1][0], e2 - self._edges[robot2][0]
+            signs = np.outer(s1, s2)
+            found = (l1, l2, signs, np.repeat(l1, len(l2)), np.tile(l2, len(l1)), signs.ravel()[:, None])
+            self._pair_cache[key] = found
+        return found
+
     def path_pair_matrix(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
         """Writhe matrix (n1, n2) of path1 of robot1 (rows) against path2 of robot2.
 
         A path segment traversed against its tree edge contributes with flipped sign:
         T_ij = s_i s_j GLI(edge_i, edge_j) (reversing a segment negates its GLI).
         """
-        e1, s1 = self.skeleton.path_edges(robot1, path1)
-        e2, s2 = self.skeleton.path_edges(robot2, path2)
+        l1, l2, signs, *_ = self._pair_index(robot1, path1, robot2, path2)
         G, _, swapped = self._oriented(robot1, robot2)
-        l1, l2 = e1 - self._edges[robot1][0], e2 - self._edges[robot2][0]
         block = G[np.ix_(l2, l1)].T if swapped else G[np.ix_(l1, l2)]
-        return s1[:, None] * s2[None, :] * block
+        return signs * block
 
     def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray) -> np.ndarray:
         """∂GLI/∂q (K, nv) of the entries (local1[k], local2[k]) of the (robot1, robot2) matrix.
@@ -158,12 +171,8 @@ class TreeWrithe:
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
         """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
-        e1, s1 = self.skeleton.path_edges(robot1, path1)
-        e2, s2 = self.skeleton.path_edges(robot2, path2)
-        l1 = np.repeat(e1 - self._edges[robot1][0], len(e2))
-        l2 = np.tile(e2 - self._edges[robot2][0], len(e1))
-        signs = np.outer(s1, s2).ravel()
-        return signs[:, None] * self.entry_jacobian(robot1, robot2, l1, l2)
+        *_, flat1, flat2, flat_signs = self._pair_index(robot1, path1, robot2, path2)
+        return flat_signs * self.entry_jacobian(robot1, robot2, flat1, flat2)
 
 
 class WritheTask(mink.Task):
@@ -334,11 +343,18 @@ class SupportPolygonLimit(DoubleSidedLimit):
         self.margin = float(margin)
         self.num_rows = num_rows
         self._jac = np.zeros((3, model.nv))
+        self._hull_key: np.ndarray | None = None
+        self._halfplanes: tuple[np.ndarray, np.ndarray] | None = None
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         data = configuration.data
-        hull = support_polygon(self.model, data, self.sole_geoms)
-        normals, offsets = polygon_halfplanes(hull, self.margin)
+        soles = data.geom_xpos[self.sole_geoms].ravel()
+        if self._hull_key is None or np.max(np.abs(soles - self._hull_key)) > 1e-5:
+            # the feet rarely move: recompute the hull only when a sole did
+            hull = support_polygon(self.model, data, self.sole_geoms)
+            self._halfplanes = polygon_halfplanes(hull, self.margin)
+            self._hull_key = soles.copy()
+        normals, offsets = self._halfplanes
         mujoco.mj_jacSubtreeCom(self.model, data, self._jac, self.root_body)
         com = data.subtree_com[self.root_body, :2]
         m = min(len(normals), self.num_rows)
@@ -415,32 +431,49 @@ class RobotDistanceLimit(DoubleSidedLimit):
         lower = np.full(self.num_rows, -np.inf)
         upper = np.full(self.num_rows, np.inf)
         found = []
+        fromto = self._fromto
         for idx in self.nearby_pairs(data):
             g1, g2 = self.pairs[idx]
-            d = mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.detection_distance, self._fromto)
+            d = mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.detection_distance, fromto)
             if d < self.detection_distance:
-                found.append((d, int(g1), int(g2), self._fromto.copy()))
-        found.sort(key=lambda f: f[0])
-        self.distances = np.array([f[0] for f in found])
-        for row, (d, g1, g2, fromto) in enumerate(found[: self.num_rows]):
-            p1, p2 = fromto[:3], fromto[3:]
+                found.append((d, int(g1), int(g2), *fromto))
+        found.sort()
+        found = np.array(found[: self.num_rows]).reshape(-1, 9)
+        self.distances = found[:, 0]
+        k = len(found)
+        if k:
+            g1, g2 = found[:, 1].astype(np.int64), found[:, 2].astype(np.int64)
+            p1, p2 = found[:, 3:6], found[:, 6:9]
             n = p2 - p1
-            norm = np.linalg.norm(n)
-            if norm < 1e-9:  # touching: push along the line between geom centres
-                n = data.geom_xpos[g2] - data.geom_xpos[g1]
-                norm = np.linalg.norm(n)
-            n = n / max(norm, 1e-12)
-            if d < 0:  # penetrating: fromto points the other way
-                n = -n
-            mujoco.mj_jac(model, data, self._jac1, None, p1, model.geom_bodyid[g1])
-            mujoco.mj_jac(model, data, self._jac2, None, p2, model.geom_bodyid[g2])
-            C[row] = n @ (self._jac2 - self._jac1)
-            lower[row] = min(self.min_distance - d, 0.0)
-        close = self.distances[: self.num_rows] < self.min_distance
-        rows = np.flatnonzero(close)
+            norm = np.linalg.norm(n, axis=1)
+            touching = norm < 1e-9  # no direction from the nearest points: use the geom centres
+            n[touching] = data.geom_xpos[g2[touching]] - data.geom_xpos[g1[touching]]
+            n /= np.maximum(np.linalg.norm(n, axis=1), 1e-12)[:, None]
+            n[self.distances < 0] *= -1.0  # penetrating: fromto points the other way
+            J1 = self._point_jacobians(data, model.geom_bodyid[g1], p1)
+            J2 = self._point_jacobians(data, model.geom_bodyid[g2], p2)
+            C[:k] = np.einsum("ki,kiv->kv", n, J2 - J1)
+            lower[:k] = np.minimum(self.min_distance - self.distances, 0.0)
+        rows = np.flatnonzero(self.distances < self.min_distance)
         wanted = np.minimum(self.min_distance - self.distances[rows], self.recovery)
         self.separation = (C[rows].copy(), wanted)
         return Rows(C, lower, upper)
+
+    def _point_jacobians(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Position Jacobians (k, 3, nv) of world points fixed to bodies: one mj_jacBody per
+        distinct body, then J_p = J_v − [p − x_body]× J_ω for each point."""
+        out = np.empty((len(bodies), 3, self.model.nv))
+        for b in np.unique(bodies):
+            jacp, jacr = self._jac1, self._jac2
+            mujoco.mj_jacBody(self.model, data, jacp, jacr, int(b))
+            sel = np.flatnonzero(bodies == b)
+            r = points[sel] - data.xpos[b]
+            # [r]× J_ω, row by row: (r × ω-columns)
+            cross = np.stack([r[:, 1, None] * jacr[2] - r[:, 2, None] * jacr[1],
+                              r[:, 2, None] * jacr[0] - r[:, 0, None] * jacr[2],
+                              r[:, 0, None] * jacr[1] - r[:, 1, None] * jacr[0]], axis=1)
+            out[sel] = jacp[None] - cross
+        return out
 
 
 # ----------------------------------------------------------------------------- joints
