@@ -189,7 +189,8 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
                 what = "absent" if node is None else f"not a list ({_show(node)})"
                 return f"{format_field_path(parent)} is {what} in {base_name}; cannot index it"
             if tok >= len(node):
-                return f"index {tok} is out of range; {format_field_path(parent)} has {len(node)} entries in {base_name}"
+                return (f"index {tok} is out of range; {format_field_path(parent)} has {len(node)} "
+                        f"entr{'y' if len(node) == 1 else 'ies'} in {base_name}")
             node = node[tok]
             continue
         if node is not None and not isinstance(node, Mapping):
@@ -494,9 +495,15 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
         _deep_set(base, parse_field_path(path), value)
     label = sweep.file.name
     try:
-        parse_scenario(base, file=f"{label} (base {sweep.base.name} with overrides)")
+        parse_scenario(base, file="")
     except ScenarioError as exc:
-        raise ScenarioError(exc.problems) from None
+        overridden = {path for path, _ in sweep.overrides}
+        lines = []
+        for line in exc.problems:
+            path, _, what = line.removeprefix(": ").partition(": ")
+            lines.append(f"{label}: overrides.{path}: {what}" if path in overridden
+                         else f"{label}: {path}: {what} (base {sweep.base.name} with the overrides)")
+        raise ScenarioError(lines) from None
 
     runs: list[RunSpec] = []
     problems: dict[str, list[int]] = {}
@@ -511,12 +518,18 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
                 problems.setdefault(line.removeprefix(": "), []).append(index)
         runs.append(RunSpec(index, _run_name(index, width, params, short), params, data))
     if problems:
+        grid = {path for path, _ in sweep.grid}
         lines = []
-        for what, indices in problems.items():
-            shown = ", ".join(map(str, indices[:5])) + (f", … ({len(indices)} runs)" if len(indices) > 5 else "")
-            example = runs[indices[0]].label.partition(" (")[2].rstrip(")")
-            lines.append(f"{label} (run{'s' if len(indices) > 1 else ''} {shown}"
-                         f"{'; ' + example if len(indices) == 1 and example else ''}): {what}")
+        for problem, indices in problems.items():
+            path, _, what = problem.partition(": ")
+            which = f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
+                f", … ({len(indices)} runs)" if len(indices) > 5 else "")
+            if path in params:
+                section = "grid" if path in grid else "random.ranges"
+                lines.append(f"{label}: {section}.{path}: {what} ({which})")
+            else:
+                example = runs[indices[0]].label.partition(" (")[2].rstrip(")")
+                lines.append(f"{label}: {path}: {what} ({which}{'; ' + example if example else ''})")
         raise ScenarioError(lines)
     return runs
 
@@ -704,6 +717,11 @@ class _Task:
     spec: RunSpec
     run_dir: Path
     fault: str | None
+    label: str
+
+    def prepare(self) -> None:
+        """Clear the run's folder and write its params.json (just before it starts)."""
+        _prepare_run_dir(self.run_dir, self.spec, self.label)
 
 
 class LocalBackend:
@@ -722,6 +740,7 @@ class LocalBackend:
         while pending or self.running:
             while pending and len(self.running) < self.workers:
                 task = pending.pop()
+                task.prepare()
                 self.running[task.spec.index] = (_start_worker(task.run_dir, task.fault), time.monotonic(), task)
             for index, (process, start, task) in list(self.running.items()):
                 code = process.poll()
@@ -833,6 +852,7 @@ class RayBackend:
         while pending or self.inflight:
             while pending and len(self.inflight) < self.workers:
                 task = pending.pop()
+                task.prepare()
                 params = json.loads((task.run_dir / "params.json").read_text())
                 ref = self.task.remote(params, self.timeout, task.fault, str(task.run_dir / ".ray-fault-died"))
                 self.inflight[ref] = (task, time.monotonic())
@@ -1186,6 +1206,7 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
         BatchError: the directory holds another sweep, the backend is unavailable, or
             the fault hook is malformed.
     """
+    start = time.monotonic()
     runs = expand_sweep(sweep)
     faults = parse_faults(os.environ.get(FAULT_ENV))
     plan = plan_of(sweep, runs)
@@ -1201,6 +1222,12 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
         if old is None or old.get("runs") != plan["runs"]:
             raise BatchError(f"{out_dir}: holds a different sweep (its runs or parameters differ from "
                              f"{sweep.file.name}); choose another --out")
+    if backend == "ray":  # before anything is written: a failure here leaves no directory behind
+        engine: LocalBackend | RayBackend = RayBackend(workers, sweep.timeout, sweep.retries, ray_address, log)
+    elif backend == "local":
+        engine = LocalBackend(workers or default_workers(), sweep.timeout)
+    else:
+        raise BatchError(f"--backend: {backend!r} is not a backend; backends: local, ray")
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     _write_json(plan_file, plan)
@@ -1218,17 +1245,10 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
                                             wall_s=previous.get("wall_s"), resumed=True)
             resumed.add(spec.index)
         else:
-            tasks.append(_Task(spec, run_dir, faults.get(spec.index)))
+            tasks.append(_Task(spec, run_dir, faults.get(spec.index), sweep.file.name))
     if resumed:
         log(f"{sweep.name}: resuming; {len(resumed)} of {len(runs)} runs already done")
 
-    start = time.monotonic()
-    if backend == "ray":
-        engine: LocalBackend | RayBackend = RayBackend(workers, sweep.timeout, sweep.retries, ray_address, log)
-    elif backend == "local":
-        engine = LocalBackend(workers or default_workers(), sweep.timeout)
-    else:
-        raise BatchError(f"--backend: {backend!r} is not a backend; backends: local, ray")
     bar = progress if isinstance(progress, SweepProgress) else (
         SweepProgress(len(runs), len(resumed)) if progress is not False else None)
 
@@ -1239,8 +1259,6 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
         if bar is not None:
             bar.finished(outcome, spec.name)
 
-    for task in tasks:
-        _prepare_run_dir(task.run_dir, task.spec, sweep.file.name)
     interrupted = False
     sigterm = _term_as_interrupt()
     try:
