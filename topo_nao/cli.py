@@ -98,6 +98,14 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--resume", action="store_true",
                        help="finish the sweep in --out: skip runs whose metrics.json exists")
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    bench = sub.add_parser("bench", help="measure performance against the paper and peers",
+                           description="Time the topology kernel, the control frame, mink, RRT-Connect "
+                           "(OMPL) and the physics in this process; print a table and write JSON. "
+                           "Peers come with `pip install topo-nao[bench]`; missing ones are reported "
+                           "as skipped.")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats and trials (about a minute)")
+    bench.add_argument("--json", type=Path, metavar="PATH", help="write the result as JSON to PATH")
     return parser
 
 
@@ -182,6 +190,21 @@ def _cmd_batch(args) -> int:
     return result.exit_code
 
 
+def _cmd_bench(args) -> int:
+    from topo_nao.bench import format_table, run_bench
+
+    result = run_bench(quick=args.quick, json_path=args.json)
+    print(format_table(result))
+    m = result["machine"]
+    print(f"\n{result['command']} on {m['cpu']} ({m['cores']} cores), {result['date']}, {result['wall_s']:.0f} s")
+    errors = [name for name, sec in result["sections"].items() if isinstance(sec, dict) and "error" in sec]
+    for name in errors:
+        print(f"topo-nao bench: section {name} failed: {result['sections'][name]['error']}", file=sys.stderr)
+    if args.json:
+        print(f"json: {args.json}")
+    return EXIT_ABORTED if errors else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -197,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "batch":
             return _cmd_batch(args)
+        if args.command == "bench":
+            return _cmd_bench(args)
     except ScenarioError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)
