@@ -437,3 +437,894 @@ def bench_mink_peer(quick: bool = False) -> dict:
         out[solver] = _stats_ms(samples)
         out[solver]["finite"] = bool(np.all(np.isfinite(v)))
     return out
+
+
+# ----------------------------------------------------------------------------- RRT-Connect peer
+
+ARM_JOINTS = tuple(f"{side}{j}" for side in "LR" for j in ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll"))
+"""The 8 arm joints of the reaching and re-planning problems (per robot, Aldebaran names)."""
+
+LEG_WORDS = ("Hip", "Knee", "Ankle")
+
+
+def _body_ancestors(model: mujoco.MjModel, body: int) -> set[int]:
+    out = set()
+    while body > 0:
+        out.add(body)
+        body = int(model.body_parentid[body])
+    return out
+
+
+class RobotValidityChecker:
+    """Validity of configurations of some joints of one robot, by MuJoCo collision checks.
+
+    A configuration (values of ``joints``, the rest of the scene from :meth:`set_background`)
+    is valid when
+
+    - every geom of the robot is clear of every geom of the partner: ``mj_geomDistance``
+      > ``clearance`` (bounding-sphere pre-check; pairs whose relative pose the planned
+      joints cannot change are checked once per background);
+    - with ``self_collision``, the robot's geoms that the planned joints move are clear of
+      its own other geoms, except pairs on the same or adjacent (parent–child) bodies and
+      pairs already penetrating in the reference posture (as MoveIt's "default" collisions);
+    - with ``balance``: both soles within ``foot_tolerance`` = (position [m], angle [rad])
+      of their reference poses and the robot's CoM ground projection at least
+      ``com_margin`` [m] inside the support polygon of its soles.
+
+    Args:
+        model: scene model. joints: full joint names (``a/LShoulderPitch``); a coupled
+            joint (``a/RHipYawPitch`` when ``a/LHipYawPitch`` is planned) follows its
+            master. reference_qpos: the reference posture (nq,) (self-collision filter,
+            sole poses). robot, partner: name prefixes.
+    """
+
+    def __init__(self, model: mujoco.MjModel, joints: Sequence[str], reference_qpos: np.ndarray,
+                 robot: str = "a", partner: str = "b", self_collision: bool = True,
+                 balance: bool = False, com_margin: float = 0.01,
+                 foot_tolerance: tuple[float, float] = (0.005, 0.05), clearance: float = 0.0):
+        from topo_nao.metrics import robot_geoms  # noqa: PLC0415
+
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self._fromto = np.zeros(6)
+        self.joints = list(joints)
+        ids = [model.joint(n).id for n in self.joints]
+        self.qpos_adr = model.jnt_qposadr[ids].astype(np.int64)
+        self.lower = model.jnt_range[ids, 0].copy()
+        self.upper = model.jnt_range[ids, 1].copy()
+        coupled = []
+        for i, n in enumerate(self.joints):
+            if n.endswith("/LHipYawPitch"):
+                coupled.append((i, int(model.joint(n.replace("LHipYawPitch", "RHipYawPitch")).qposadr[0])))
+        self.coupled = coupled
+        self.clearance = float(clearance)
+        # Bodies the planned joints move.
+        moving_bodies = set()
+        joint_bodies = {int(model.jnt_bodyid[j]) for j in ids}
+        for b in range(model.nbody):
+            if _body_ancestors(model, b) & joint_bodies:
+                moving_bodies.add(b)
+        if coupled:
+            rb = int(model.jnt_bodyid[model.joint(f"{robot}/RHipYawPitch").id])
+            moving_bodies |= {b for b in range(model.nbody) if rb in _body_ancestors(model, b)}
+        own, other = robot_geoms(model, robot), robot_geoms(model, partner)
+        moving = np.array([model.geom_bodyid[g] in moving_bodies for g in own])
+        pairs = np.array([(g1, g2) for g1 in own for g2 in other], dtype=np.int64).reshape(-1, 2)
+        pair_moving = np.repeat(moving, len(other))
+        self.partner_pairs = pairs[pair_moving]
+        self.static_pairs = pairs[~pair_moving]
+        self.self_pairs = np.zeros((0, 2), dtype=np.int64)
+        self.filtered_self_pairs = 0
+        self.data.qpos[:] = reference_qpos
+        mujoco.mj_kinematics(model, self.data)
+        if self_collision:
+            cand = []
+            parent = model.body_parentid
+            for i, g1 in enumerate(own):
+                for j, g2 in enumerate(own):
+                    if j <= i or not (moving[i] or moving[j]):
+                        continue
+                    b1, b2 = int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])
+                    if b1 == b2 or parent[b1] == b2 or parent[b2] == b1:
+                        continue
+                    if moving[i] and moving[j] and not self._relative(b1, b2, joint_bodies):
+                        continue
+                    cand.append((g1, g2))
+            cand = np.array(cand, dtype=np.int64).reshape(-1, 2)
+            keep = [self._distance(g1, g2) > 0.0 for g1, g2 in cand]
+            self.filtered_self_pairs = int(len(cand) - sum(keep))
+            self.self_pairs = cand[np.array(keep, dtype=bool)] if len(cand) else cand
+        self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
+        self._rsum = model.geom_rbound[self.moving_pairs[:, 0]] + model.geom_rbound[self.moving_pairs[:, 1]]
+        self.balance = balance
+        self.com_margin = float(com_margin)
+        self.foot_tolerance = (float(foot_tolerance[0]), float(foot_tolerance[1]))
+        self.sole_sites = [model.site(f"{robot}/{s}").id for s in ("l_sole", "r_sole")]
+        self.sole_geoms = [model.geom(f"{robot}/{s}").id for s in ("l_sole", "r_sole")]
+        self.sole_pos = self.data.site_xpos[self.sole_sites].copy()
+        self.sole_mat = self.data.site_xmat[self.sole_sites].reshape(-1, 3, 3).copy()
+        self.bodies = np.array([b for b in range(model.nbody) if model.body(b).name.startswith(f"{robot}/")])
+        self.body_mass = model.body_mass[self.bodies]
+        self.static_clear = True
+        self.checks = 0
+        self.set_background(reference_qpos)
+
+    def _relative(self, b1: int, b2: int, joint_bodies: set[int]) -> bool:
+        """Can a planned joint move body b1 relative to body b2?"""
+        return bool((_body_ancestors(self.model, b1) ^ _body_ancestors(self.model, b2)) & joint_bodies)
+
+    def _distance(self, g1: int, g2: int, cap: float = 0.05) -> float:
+        return mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), cap, self._fromto)
+
+    @property
+    def dimension(self) -> int:
+        return len(self.joints)
+
+    def set_background(self, qpos: np.ndarray) -> None:
+        """The rest of the scene (nq,): partner pose, the robot's unplanned joints."""
+        self.background = np.array(qpos, dtype=float)
+        self.data.qpos[:] = self.background
+        mujoco.mj_kinematics(self.model, self.data)
+        self.static_clear = self._clear(self.static_pairs)
+
+    def configure(self, values: Sequence[float]) -> mujoco.MjData:
+        """Set the planned joints to ``values`` (kinematics updated); returns the MjData."""
+        q = self.data.qpos
+        q[self.qpos_adr] = values
+        for i, adr in self.coupled:
+            q[adr] = q[self.qpos_adr[i]]
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.data
+
+    def _clear(self, pairs: np.ndarray, rsum: np.ndarray | None = None) -> bool:
+        if len(pairs) == 0:
+            return True
+        xpos = self.data.geom_xpos
+        diff = xpos[pairs[:, 0]] - xpos[pairs[:, 1]]
+        if rsum is None:
+            rsum = self.model.geom_rbound[pairs[:, 0]] + self.model.geom_rbound[pairs[:, 1]]
+        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - rsum
+        for k in np.flatnonzero(gap <= self.clearance):
+            if self._distance(pairs[k, 0], pairs[k, 1]) <= self.clearance:
+                return False
+        return True
+
+    def min_distance(self, values: Sequence[float]) -> float:
+        """Smallest signed robot–partner and checked self distance [m] (capped at 0.05)."""
+        self.configure(values)
+        pairs = np.vstack([self.moving_pairs, self.static_pairs])
+        return min((self._distance(g1, g2) for g1, g2 in pairs), default=0.05)
+
+    def balance_margins(self) -> tuple[float, float, float]:
+        """(largest sole displacement [m], largest sole rotation [rad], CoM margin [m])
+        of the configured state."""
+        from topo_nao.tasks import point_polygon_margin, support_polygon  # noqa: PLC0415
+
+        d = self.data
+        shift = float(np.max(np.linalg.norm(d.site_xpos[self.sole_sites] - self.sole_pos, axis=1)))
+        angle = 0.0
+        for k, s in enumerate(self.sole_sites):
+            R = self.sole_mat[k].T @ d.site_xmat[s].reshape(3, 3)
+            angle = max(angle, math.acos(max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))))
+        com = (self.body_mass @ d.xipos[self.bodies]) / self.body_mass.sum()
+        margin = point_polygon_margin(com[:2], support_polygon(self.model, d, self.sole_geoms))
+        return shift, angle, margin
+
+    def is_valid(self, values: Sequence[float]) -> bool:
+        """Validity of one configuration of the planned joints (see the class)."""
+        self.checks += 1
+        if not self.static_clear:
+            return False
+        self.configure(values)
+        if self.balance:
+            shift, angle, margin = self.balance_margins()
+            if shift > self.foot_tolerance[0] or angle > self.foot_tolerance[1] or margin < self.com_margin:
+                return False
+        return self._clear(self.moving_pairs, self._rsum)
+
+    def __call__(self, state) -> bool:
+        """OMPL validity callback (a RealVectorStateSpace state)."""
+        return self.is_valid([state[i] for i in range(len(self.joints))])
+
+    def values(self, qpos: np.ndarray) -> np.ndarray:
+        """The planned joints' values in a configuration (nq,)."""
+        return np.asarray(qpos)[self.qpos_adr].copy()
+
+
+class HoldWritheProbe:
+    """Writhe of the holding pair (a/l_hand-r_hand against b/head-l_foot by default) in
+    an MjData with current kinematics, via topo_nao.skeleton and topo_nao.topology."""
+
+    def __init__(self, model: mujoco.MjModel, paths: tuple[str, str] = ("a/l_hand-r_hand", "b/head-l_foot")):
+        from topo_nao.skeleton import SkeletonPoints  # noqa: PLC0415
+
+        (self.r1, self.p1), (self.r2, self.p2) = (p.split("/", 1) for p in paths)
+        self.skeleton = SkeletonPoints(model, {self.r1: "nao", self.r2: "nao"} if self.r1 != self.r2 else {self.r1: "nao"})
+
+    def __call__(self, data: mujoco.MjData) -> float:
+        sk = self.skeleton
+        sk.update(data, jacobians=False)
+        return float(topology.writhe_matrix(sk.path_points(self.r1, self.p1), sk.path_points(self.r2, self.p2)).sum())
+
+
+def _topological_goal(si, checker: RobotValidityChecker, probe: HoldWritheProbe, threshold: float,
+                      rng: np.random.Generator, deadline: list[float], tries_per_sample: int = 200):
+    """An OMPL goal region {q : |w(q)| ≥ threshold} (a GoalSampleableRegion subclass).
+
+    ``distanceGoal`` = max(0, threshold − |w|); ``sampleGoal`` draws configurations
+    uniformly in the joint ranges and returns the first of ``tries_per_sample`` that
+    passes the threshold (OMPL then discards the invalid ones); if none does, or the
+    ``deadline[0]`` (perf_counter) has passed, it returns a state outside the bounds,
+    which OMPL skips.
+    """
+    from ompl import base as ob  # noqa: PLC0415
+
+    class TopologicalGoal(ob.GoalSampleableRegion):
+        def __init__(self):
+            super().__init__(si)
+            self.setThreshold(1e-9)
+            self.samples = 0
+            self.hits = 0
+
+        def writhe(self, values) -> float:
+            return probe(checker.configure(values))
+
+        def distanceGoal(self, state) -> float:  # noqa: N802 - OMPL API
+            values = [state[i] for i in range(checker.dimension)]
+            return max(0.0, threshold - abs(self.writhe(values)))
+
+        def sampleGoal(self, state) -> None:  # noqa: N802
+            for _ in range(tries_per_sample):
+                if time.perf_counter() > deadline[0]:
+                    break
+                values = rng.uniform(checker.lower, checker.upper)
+                self.samples += 1
+                if abs(self.writhe(values)) >= threshold:
+                    self.hits += 1
+                    for i, v in enumerate(values):
+                        state[i] = float(v)
+                    return
+            for i in range(checker.dimension):
+                state[i] = float(checker.upper[i]) + 1.0
+
+        def maxSampleCount(self) -> int:  # noqa: N802
+            return 2**31 - 1
+
+        def couldSample(self) -> bool:  # noqa: N802
+            return True
+
+    return TopologicalGoal()
+
+
+_OMPL_SEED = 2010
+_ompl_seeded = False
+
+
+def _ompl():
+    """(ob, og, ou) with OMPL's log quieted and its RNG seeded once per process.
+
+    OMPL seeds all its random generators from one global seed that can be set only before
+    the first one is made; the trials of this bench are successive draws after it.
+    """
+    global _ompl_seeded
+    from ompl import base as ob, geometric as og, util as ou  # noqa: PLC0415
+
+    ou.setLogLevel(ou.LOG_NONE)
+    if not _ompl_seeded:
+        ou.RNG.setSeed(_OMPL_SEED)
+        _ompl_seeded = True
+    return ob, og, ou
+
+
+def plan_rrtconnect(checker: RobotValidityChecker, start: Sequence[float], goal: Sequence[float] | None,
+                    budget_s: float, goal_region: Callable | None = None) -> dict:
+    """One RRT-Connect query in the joint box of ``checker`` with it as validity checker.
+
+    Args:
+        start: start values (dimension,). goal: goal values, or None with ``goal_region``
+            (a callable si → OMPL goal) instead.
+        budget_s: planning time budget [s].
+
+    Returns:
+        {"solved" (exact solution), "time_ms" (wall time of setup + solve), "status",
+        "checks" (validity calls), "waypoints"}.
+    """
+    ob, og, _ = _ompl()
+    n = checker.dimension
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(checker.lower[i]))
+        bounds.setHigh(i, float(checker.upper[i]))
+    space.setBounds(bounds)
+    checks0 = checker.checks
+    t0 = time.perf_counter()
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(checker)
+    s = space.allocState()
+    for i in range(n):
+        s[i] = float(start[i])
+    keep = []
+    if goal is not None:
+        g = space.allocState()
+        for i in range(n):
+            g[i] = float(goal[i])
+        ss.setStartAndGoalStates(s, g)
+    else:
+        ss.setStartState(s)
+        region = goal_region(ss.getSpaceInformation())
+        keep.append(region)
+        ss.setGoal(region)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    status = ss.solve(float(budget_s))
+    elapsed = (time.perf_counter() - t0) * 1e3
+    solved = bool(ss.haveExactSolutionPath())
+    waypoints = int(ss.getSolutionPath().getStateCount()) if solved else 0
+    return {"solved": solved, "time_ms": round(elapsed, 3), "status": str(status),
+            "checks": checker.checks - checks0, "waypoints": waypoints}
+
+
+def _clip_into(checker: RobotValidityChecker, values: np.ndarray) -> np.ndarray:
+    return np.clip(values, checker.lower, checker.upper)
+
+
+def _nearest_valid(checker: RobotValidityChecker, values: np.ndarray, rng: np.random.Generator,
+                   radii: Sequence[float] = (0.02, 0.05, 0.1, 0.2), attempts: int = 25) -> np.ndarray | None:
+    """A valid configuration near ``values`` (MoveIt's FixStartStateCollision: random
+    samples in growing boxes around it); ``values`` itself when valid; None if none found."""
+    values = _clip_into(checker, values)
+    if checker.is_valid(values):
+        return values
+    for r in radii:
+        for _ in range(attempts):
+            cand = _clip_into(checker, values + rng.uniform(-r, r, len(values)))
+            if checker.is_valid(cand):
+                return cand
+    return None
+
+
+def _summarise(trials: list[dict], budget_s: float) -> dict:
+    ok = [t["time_ms"] for t in trials if t["solved"]]
+    return {"trials": len(trials), "success_rate": round(len(ok) / len(trials), 4) if trials else None,
+            "median_ms": _stats_ms(ok)["median"], "p95_ms": _stats_ms(ok)["p95"],
+            "median_ms_all": _stats_ms([t["time_ms"] for t in trials])["median"],
+            "budget_s": budget_s}
+
+
+class _KinematicHolding:
+    """The holding scenario in kinematic mode (the paper's motion synthesis), stepped here
+    frame by frame so that a partner motion can be imposed on robot b and every frame's
+    compute time (solve + integration) taken."""
+
+    def __init__(self):
+        from topo_nao.scenario import load_scenario  # noqa: PLC0415
+        from topo_nao.simulation import Simulation  # noqa: PLC0415
+
+        self.sim = Simulation(load_scenario("holding", {"mode": "kinematic"}))
+        self.model, self.data = self.sim.model, self.sim.data
+        self.qpos0 = self.data.qpos.copy()
+        self.k = 0
+        self.times: list[float] = []
+        self.writhe: list[float] = []
+        self.frame_ms: list[float] = []
+        self.solved: list[bool] = []
+
+    @property
+    def t(self) -> float:
+        return self.k * self.sim.scenario.control_dt
+
+    def step(self, partner: Callable[[np.ndarray, float], None] | None = None) -> None:
+        sim, m, d = self.sim, self.model, self.data
+        dt = sim.scenario.control_dt
+        t = self.t
+        t0 = time.perf_counter()
+        r = sim.controller.solve(d.qpos, sim._targets(t), t)  # noqa: SLF001
+        mujoco.mj_integratePos(m, d.qpos, r.delta_q, 1.0)
+        for _ in range(sim.scenario.controller.iterations - 1):
+            extra = sim.controller.solve(d.qpos, sim._targets(t), t)  # noqa: SLF001
+            mujoco.mj_integratePos(m, d.qpos, extra.delta_q, 1.0)
+        self.frame_ms.append((time.perf_counter() - t0) * 1e3)
+        self.times.append(t)
+        self.writhe.append(r.pairs[0].actual.writhe)
+        self.solved.append(bool(r.solved))
+        self.k += 1
+        for adr, _act, value in sim.partner.values(t + dt):
+            d.qpos[adr] = value
+        if partner is not None:
+            partner(d.qpos, t + dt)
+        mujoco.mj_kinematics(m, d)
+
+    def run_until(self, t_end: float, partner=None) -> None:
+        while self.t < t_end - 1e-9:
+            self.step(partner)
+
+
+def partner_motion(model: mujoco.MjModel, qpos0: np.ndarray, start: float, ramp: float = 0.5,
+                   sway: float = 0.02, twist: float = 0.12, swing: float = 0.4):
+    """Scripted motion of robot b (kinematic: its torso pose is set, not simulated) from
+    ``start`` [s], ramped in over ``ramp`` s: sideways sway ``sway``·sin(2πτ/2 s) [m],
+    trunk twist (yaw about the vertical) ``twist``·sin(2πτ/3 s) [rad], arms swinging in
+    opposition ±``swing``·sin(2πτ/2.5 s) [rad] at the shoulder pitch.
+
+    Returns a callable (qpos (nq,), t) that writes b's pose into qpos.
+    """
+    root = int(model.joint("b/root").qposadr[0])
+    pos0, quat0 = qpos0[root:root + 3].copy(), qpos0[root + 3:root + 7].copy()
+    arms = [(int(model.joint(f"b/{side}ShoulderPitch").qposadr[0]), sign) for side, sign in (("L", 1.0), ("R", -1.0))]
+    quat = np.zeros(4)
+
+    def apply(q: np.ndarray, t: float) -> None:
+        if t < start:
+            return
+        tau = t - start
+        f = min(1.0, tau / ramp) if ramp > 0 else 1.0
+        q[root:root + 3] = pos0 + np.array([0.0, f * sway * math.sin(2 * math.pi * tau / 2.0), 0.0])
+        yaw = f * twist * math.sin(2 * math.pi * tau / 3.0)
+        mujoco.mju_mulQuat(quat, np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]), quat0)
+        q[root + 3:root + 7] = quat
+        for adr, sign in arms:
+            q[adr] = qpos0[adr] + sign * f * swing * math.sin(2 * math.pi * tau / 2.5)
+
+    return apply
+
+
+def _robot_joints(model: mujoco.MjModel, robot: str, legs: bool) -> list[str]:
+    """Hinge joints of a robot, without the coupled RHipYawPitch (it follows LHipYawPitch)."""
+    out = []
+    for j in range(model.njnt):
+        name = model.joint(j).name
+        if not name.startswith(f"{robot}/") or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
+        if name.endswith("RHipYawPitch"):
+            continue
+        if not legs and any(w in name for w in LEG_WORDS):
+            continue
+        out.append(name)
+    return out
+
+
+def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
+    """RRT-Connect (OMPL) against the topology controller on three problems.
+
+    Validity (all problems): robot a's geoms clear of robot b's (``mj_geomDistance`` > 0),
+    a's moving geoms clear of its own other geoms (adjacent bodies and pairs touching in
+    the stand posture excepted). The controller's side comes from the holding scenario
+    run kinematically here (the paper's motion synthesis; one QP per frame), its compute
+    time per frame being solve + integration.
+
+    a. Reaching: a's 8 arm joints from the stand posture to the posture the controller
+       reached (final frame), the rest of the scene at that final state. Controller: the
+       summed frame times until its writhe first comes within 0.05 of its final value.
+    b. Re-planning: after the hold, b sways, twists and swings its arms
+       (:func:`partner_motion`); every 0.25 s (a re-planning event) RRT-Connect plans a's
+       arms from where they were at the previous event to where the controller holds them
+       now, against b's new pose. A start or goal in collision (the partner moved into the
+       arms, or the controller's soft separation is still pushing out) is first moved to a
+       nearby valid configuration (MoveIt's FixStartStateCollision), its time included.
+       The controller tracks the moving partner with one frame per 20 ms.
+    c. Whole body: a's joints (25: 26 hinges, RHipYawPitch coupled) from the stand
+       posture; valid also needs balance: both soles within 5 mm / 0.05 rad of their
+       initial poses and the CoM ground projection ≥ 1 cm inside the support polygon.
+       Simplification: the torso is fixed in the world (no floating base), so moving the
+       legs moves the feet, and the feet tolerance makes the legs a closed chain; goal
+       given only topologically, |w| ≥ ``threshold`` (a GoalSampleableRegion sampled by
+       rejection). ``upper_body`` is the same without the legs (14 joints; legs at the
+       stand posture, so the feet hold by construction; balance still checked).
+       Controller: frames until |w| ≥ threshold.
+
+    Returns:
+        {"reach", "replan", "whole_body", "upper_body"} each with success_rate and
+        median_ms (successful trials) and the controller's figures, or {"skipped": reason}.
+    """
+    try:
+        _ompl()
+    except Exception as exc:  # noqa: BLE001 - ImportError or a broken extension
+        return {"skipped": f"ompl not importable: {exc!r}"}
+    from importlib import metadata  # noqa: PLC0415
+
+    reach_trials, reach_budget = (3, 2.0) if quick else (10, 5.0)
+    events, replan_budget, event_dt = (6, 1.0, 0.25) if quick else (16, 2.0, 0.25)
+    wb_trials, wb_budget = (2, 2.0) if quick else (5, 10.0)
+    hold_time = 4.0 if quick else 6.0
+    rng = np.random.default_rng(2010)
+    out: dict = {"ompl": metadata.version("ompl"), "planner": "RRTConnect (OMPL defaults: range 20% of the "
+                 "space extent, motion checks at 1% resolution)",
+                 "validity": "mj_geomDistance > 0 for a-vs-b geom pairs and a's moving-vs-own geom pairs "
+                             "(adjacent bodies and pairs touching at stand excepted); whole body adds balance",
+                 "trials_note": "OMPL's RNG is seeded once per process (seed 2010); trials are successive draws"}
+
+    run = _KinematicHolding()
+    m = run.model
+    run.run_until(hold_time)
+    q_hold = run.data.qpos.copy()
+    ws, ms = np.array(run.writhe), np.array(run.frame_ms)
+    w_final = ws[-1]
+
+    # a. Reaching.
+    arm = [f"a/{j}" for j in ARM_JOINTS]
+    checker = RobotValidityChecker(m, arm, run.qpos0)
+    checker.set_background(q_hold)
+    start = checker.values(run.qpos0)
+    goal = _nearest_valid(checker, checker.values(q_hold), rng)
+    k_reach = int(np.argmax(np.abs(ws - w_final) <= 0.05))
+    controller_reach_ms = float(ms[:k_reach].sum())
+    reach: dict = {"dof": len(arm), "start_valid": bool(checker.is_valid(start)), "goal_valid": goal is not None,
+                   "controller": {"reach_ms": round(controller_reach_ms, 3), "frames": k_reach,
+                                  "writhe_final": round(float(w_final), 4), "hold_time_s": hold_time,
+                                  "note": "deterministic: one run"}}
+    if goal is not None and reach["start_valid"]:
+        trials = [plan_rrtconnect(checker, start, goal, reach_budget) for _ in range(reach_trials)]
+        reach.update(_summarise(trials, reach_budget))
+        reach["validity_checks_median"] = int(np.median([t["checks"] for t in trials]))
+    else:
+        reach.update({"skipped": "start or goal posture in collision"})
+    reach["ratio_rrtconnect_vs_controller"] = _ratio(reach.get("median_ms"), controller_reach_ms)
+    reach["self_pairs_checked"] = int(len(checker.self_pairs))
+    reach["self_pairs_excepted_touching_at_stand"] = checker.filtered_self_pairs
+    reach["validity_check_us"] = _time_us(lambda: checker.is_valid(start), 200, 20)["median_us"]
+    out["reach"] = reach
+
+    # c. Whole body and upper body (from the stand posture, b as in the scenario).
+    run_ws = np.abs(ws)
+    k_thr = int(np.argmax(run_ws >= threshold)) if np.any(run_ws >= threshold) else None
+    controller_wb = {"success_rate": 1.0 if k_thr is not None else 0.0,
+                     "time_ms": round(float(ms[:k_thr].sum()), 3) if k_thr is not None else None,
+                     "frames": k_thr, "note": "deterministic: one run (all 25 joints, feet and balance rows)"}
+    probe = HoldWritheProbe(m)
+    for key, legs in (("whole_body", True), ("upper_body", False)):
+        joints = _robot_joints(m, "a", legs)
+        wb = RobotValidityChecker(m, joints, run.qpos0, balance=True,
+                                  com_margin=run.sim.scenario.constraints.com_margin)
+        wb.set_background(run.qpos0)
+        start = wb.values(run.qpos0)
+        entry: dict = {"dof": len(joints), "threshold_abs_writhe": threshold, "start_valid": bool(wb.is_valid(start)),
+                       "start_writhe": round(probe(wb.configure(start)), 4)}
+        trials, samples, hits = [], 0, 0
+        for _ in range(wb_trials):
+            deadline = [0.0]
+            goals = []
+
+            def region(si, wb=wb, deadline=deadline, goals=goals):
+                g = _topological_goal(si, wb, probe, threshold, rng, deadline)
+                goals.append(g)
+                return g
+
+            deadline[0] = time.perf_counter() + wb_budget
+            trials.append(plan_rrtconnect(wb, start, None, wb_budget, goal_region=region))
+            samples += goals[0].samples
+            hits += goals[0].hits
+        entry.update(_summarise(trials, wb_budget))
+        entry["goal_samples"] = samples
+        entry["goal_samples_topological_hits"] = hits
+        entry["controller"] = controller_wb
+        out[key] = entry
+    out["whole_body"]["simplification"] = (
+        "torso fixed in the world (no floating base); the legs are in the space and the feet must stay "
+        "within 5 mm / 0.05 rad of their initial poses (a closed chain that uniform sampling almost never "
+        "meets), CoM projection >= com_margin inside the support polygon")
+    out["upper_body"]["simplification"] = "legs held at the stand posture (out of the space); balance still checked"
+
+    # b. Re-planning while the partner moves.
+    motion = partner_motion(m, q_hold, start=hold_time)
+    first_motion_frame = len(run.frame_ms)
+    event_states = [q_hold.copy()]
+    min_dist = []
+    for _ in range(events):
+        run.run_until(run.t + event_dt, motion)
+        event_states.append(run.data.qpos.copy())
+    motion_ms = np.array(run.frame_ms[first_motion_frame:])
+    motion_w = np.abs(np.array(run.writhe[first_motion_frame:]))
+    trials, fixed_start, fixed_goal, unfixable = [], 0, 0, 0
+    for k in range(1, len(event_states)):
+        checker.set_background(event_states[k])
+        min_dist.append(checker.min_distance(checker.values(event_states[k])))
+        t0 = time.perf_counter()
+        s_raw, g_raw = checker.values(event_states[k - 1]), checker.values(event_states[k])
+        s = _nearest_valid(checker, s_raw, rng)
+        g = _nearest_valid(checker, g_raw, rng)
+        fix_ms = (time.perf_counter() - t0) * 1e3
+        fixed_start += s is not None and not np.array_equal(s, _clip_into(checker, s_raw))
+        fixed_goal += g is not None and not np.array_equal(g, _clip_into(checker, g_raw))
+        if s is None or g is None:
+            unfixable += 1
+            trials.append({"solved": False, "time_ms": fix_ms, "status": "start or goal not fixable"})
+            continue
+        r = plan_rrtconnect(checker, s, g, replan_budget)
+        r["time_ms"] = round(r["time_ms"] + fix_ms, 3)
+        trials.append(r)
+    # The same events with the goal given only topologically (|w| >= threshold against b's
+    # new pose), i.e. without being handed the controller's posture.
+    topo_trials = []
+    for k in range(1, len(event_states)):
+        checker.set_background(event_states[k])
+        t0 = time.perf_counter()
+        s = _nearest_valid(checker, checker.values(event_states[k - 1]), rng)
+        fix_ms = (time.perf_counter() - t0) * 1e3
+        if s is None:
+            topo_trials.append({"solved": False, "time_ms": fix_ms, "status": "start not fixable"})
+            continue
+        deadline = [time.perf_counter() + replan_budget]
+        r = plan_rrtconnect(checker, s, None, replan_budget,
+                            goal_region=lambda si, d=deadline: _topological_goal(si, checker, probe, threshold, rng, d))
+        r["time_ms"] = round(r["time_ms"] + fix_ms, 3)
+        topo_trials.append(r)
+    frame = _stats_ms(motion_ms)
+    replan = {"dof": len(arm), "events": len(trials), "event_interval_s": event_dt, **_summarise(trials, replan_budget),
+              "starts_moved_out_of_collision": int(fixed_start), "goals_moved_out_of_collision": int(fixed_goal),
+              "unfixable": unfixable,
+              "partner_motion": "b: sway 2 cm, trunk twist 0.12 rad, arm swing 0.4 rad (kinematic)",
+              "controller": {"frame_ms": frame, "frames": int(len(motion_ms)),
+                             "min_abs_writhe": round(float(motion_w.min()), 4),
+                             "min_distance_at_events_m": round(float(min(min_dist)), 5),
+                             "solved_fraction": round(float(np.mean(run.solved[first_motion_frame:])), 4)}}
+    replan["ratio_rrtconnect_vs_frame"] = _ratio(replan["median_ms"], frame["median"], 2)
+    replan["topological_goal"] = {**_summarise(topo_trials, replan_budget), "threshold_abs_writhe": threshold}
+    replan["topological_goal"]["ratio_rrtconnect_vs_frame"] = _ratio(
+        replan["topological_goal"]["median_ms"], frame["median"], 2)
+    out["replan"] = replan
+    return out
+
+
+# ----------------------------------------------------------------------------- physics
+
+
+def bench_physics(quick: bool = False) -> dict:
+    """``mj_step`` rate of the two-robot holding scene and realtime factors of runs.
+
+    The step rate is measured from the holding state at t = 4 s (robot a holding b, feet
+    on the floor: contacts present), in blocks of 100 steps. The realtime factors are
+    those of :func:`topo_nao.simulation.run_scenario` on the dynamic holding scenario
+    (8 s; 2 s with ``quick``) written to a temporary directory, with and without the Rerun
+    recording (metrics ``realtime_factor``: simulated time over the loop's wall time).
+    """
+    from topo_nao.scenario import load_scenario  # noqa: PLC0415
+    from topo_nao.simulation import run_scenario  # noqa: PLC0415
+
+    blocks = 20 if quick else 100
+    sim, _, _ = _holding_state(4.0)
+    m = sim.model
+    d = mujoco.MjData(m)
+    mujoco.mj_copyData(d, m, sim.data)
+    mujoco.mj_step(m, d, nstep=100)
+    samples = []
+    for _ in range(blocks):
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=100)
+        samples.append((time.perf_counter() - t0) / 100)
+    step = float(np.median(samples))
+    out: dict = {"mj_step_per_s": round(1.0 / step, 1), "mj_step_us": round(step * 1e6, 2),
+                 "contacts": int(d.ncon), "timestep_s": float(m.opt.timestep),
+                 "physics_realtime_factor": round(float(m.opt.timestep) / step, 2)}
+    duration = 2.0 if quick else None
+    overrides = {"duration": duration} if duration else {}
+    with tempfile.TemporaryDirectory(prefix="topo-nao-bench-") as tmp:
+        for key, recording in (("without_recording", False), ("with_recording", True)):
+            result = run_scenario(load_scenario("holding", overrides), Path(tmp) / key, recording=recording,
+                                  progress=False, log=lambda *a, **k: None)
+            mt = result.metrics
+            out[key] = {"realtime_factor": round(mt["realtime_factor"], 3), "wall_s": round(mt["wall_s"], 3),
+                        "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"]}
+            if recording:
+                rrd = Path(tmp) / key / "recording.rrd"
+                out[key]["recording_bytes"] = rrd.stat().st_size if rrd.exists() else None
+    return out
+
+
+# ----------------------------------------------------------------------------- composition
+
+
+def _num(section: dict, *keys):
+    """section[k1][k2]... if every step exists and the leaf is a number, else None."""
+    x = section
+    for k in keys:
+        if not isinstance(x, dict) or k not in x:
+            return None
+        x = x[k]
+    return x if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+
+
+def _skip_reason(section: dict, default: str) -> str:
+    if isinstance(section, dict):
+        for key in ("skipped", "error"):
+            if key in section:
+                return str(section[key])
+    return default
+
+
+def _or_skipped(value, reason: str):
+    return value if value is not None else {"skipped": reason}
+
+
+def compose(sections: dict) -> dict:
+    """Top-level summary keys (control_frame_ms, parts_ms, ratios, rrtconnect,
+    realtime_factor, targets) from the sections' dicts."""
+    topo, frame = sections.get("topology", {}), sections.get("control_frame", {})
+    mink, rrt, phys = sections.get("mink", {}), sections.get("rrtconnect", {}), sections.get("physics", {})
+    frame_ms = _num(frame, "control_frame_ms", "median")
+    out: dict = {
+        "control_frame_ms": _or_skipped(
+            {"median": frame_ms, "p95": _num(frame, "control_frame_ms", "p95")} if frame_ms is not None else None,
+            _skip_reason(frame, "control frame not measured")),
+        "paper_ms": PAPER_FRAME_MS,
+        "parts_ms": _or_skipped(
+            {k: {"median": _num(frame, "parts_ms", k, "median"), "p95": _num(frame, "parts_ms", k, "p95")}
+             for k in ("skeleton", "writhe", "qp")} if frame_ms is not None else None,
+            _skip_reason(frame, "control frame not measured")),
+    }
+    mink_ms = _num(mink, "proxqp", "median")
+    mink_daqp = _num(mink, "daqp", "median")
+    topoly_us = _num(topo, "topoly", "median_us")
+    reach, replan = rrt.get("reach", {}), rrt.get("replan", {})
+    rrt_reason = _skip_reason(rrt, "RRT-Connect solved no trial within its budget")
+    out["ratios"] = {
+        "control_frame_vs_mink": _or_skipped(_ratio(frame_ms, mink_ms), _skip_reason(mink.get("proxqp", mink), "mink not measured")),
+        "control_frame_vs_mink_daqp": _or_skipped(_ratio(frame_ms, mink_daqp), _skip_reason(mink.get("daqp", mink), "daqp not measured")),
+        "paper_vs_control_frame": _or_skipped(_ratio(PAPER_FRAME_MS, frame_ms, 2), "control frame not measured"),
+        "rrtconnect_reach_vs_controller": _or_skipped(_num(reach, "ratio_rrtconnect_vs_controller"), rrt_reason),
+        "rrtconnect_replan_vs_frame": _or_skipped(_num(replan, "ratio_rrtconnect_vs_frame"), rrt_reason),
+        "rrtconnect_replan_topological_goal_vs_frame": _or_skipped(
+            _num(replan, "topological_goal", "ratio_rrtconnect_vs_frame"), rrt_reason),
+        "writhe_vs_topoly": _or_skipped(_ratio(_num(topo, "writhe_numba", "median_us"), topoly_us),
+                                        _skip_reason(topo.get("topoly", topo), "topoly not measured")),
+    }
+    if "skipped" in rrt or "error" in rrt:
+        out["rrtconnect"] = {k: {"skipped": rrt_reason} for k in ("reach", "replan", "whole_body")}
+    else:
+        out["rrtconnect"] = {k: {"success_rate": _num(rrt, k, "success_rate"), "median_ms": _num(rrt, k, "median_ms")}
+                             for k in ("reach", "replan", "whole_body", "upper_body")}
+        for k, v in out["rrtconnect"].items():
+            if v["median_ms"] is None:
+                v["median_ms"] = {"skipped": "no trial solved within the budget"}
+    out["realtime_factor"] = {k: _or_skipped(_num(phys, k, "realtime_factor"), _skip_reason(phys, "physics not measured"))
+                              for k in ("with_recording", "without_recording")}
+    values = {"control_frame_ms": frame_ms, "paper_speedup": _ratio(PAPER_FRAME_MS, frame_ms, 2),
+              "control_frame_vs_mink": _ratio(frame_ms, mink_ms),
+              "rrtconnect_replan_vs_frame": _num(replan, "ratio_rrtconnect_vs_frame"),
+              "realtime_factor_without_recording": _num(phys, "without_recording", "realtime_factor")}
+    out["targets"] = {}
+    for name, (op, bound) in TARGETS.items():
+        v = values[name]
+        met = None if v is None else (v <= bound if op == "<=" else v >= bound)
+        out["targets"][name] = {"target": f"{op} {bound:g}", "value": v, "met": met}
+    return out
+
+
+def _f(x, fmt: str = "{:.3g}", unit: str = "") -> str:
+    if isinstance(x, dict) or x is None:
+        return "skipped" if isinstance(x, dict) and "skipped" in x else "–"
+    return fmt.format(x) + unit
+
+
+def format_table(result: dict) -> str:
+    """The bench result as a Markdown table (as printed and as in the README)."""
+    s = result["sections"]
+    topo, frame, mink = s.get("topology", {}), s.get("control_frame", {}), s.get("mink", {})
+    rrt, phys, ratios, tg = s.get("rrtconnect", {}), s.get("physics", {}), result["ratios"], result["targets"]
+
+    def met(name):
+        t = tg[name]
+        return f"{t['target']} ({'met' if t['met'] else 'missed' if t['met'] is not None else '–'})"
+
+    def rrt_cell(entry):
+        if not isinstance(entry, dict) or "success_rate" not in entry:
+            return _skip_reason(entry, "skipped")
+        med = entry.get("median_ms")
+        return (f"{_f(med, '{:.1f}', ' ms') if med is not None else 'no solution'} "
+                f"({entry['success_rate'] * 100:.0f}% of {entry['trials']} in {entry['budget_s']:g} s)")
+
+    rows = [("Measured item", "topo-nao", "peer", "ratio", "target")]
+    rows.append(("Writhe matrix 19×19, two 20-point polylines",
+                 _f(_num(topo, "writhe_numba", "median_us"), "{:.1f}", " µs"),
+                 f"topoly.gln (total only): {_f(_num(topo, 'topoly', 'median_us'), '{:.1f}', ' µs')}",
+                 _f(ratios["writhe_vs_topoly"], "{:.3f}"), "–"))
+    rows.append(("Writhe matrix + gradient, same chains",
+                 _f(_num(topo, "writhe_gradient_numba", "median_us"), "{:.1f}", " µs"), "–", "–", "–"))
+    fm = result["control_frame_ms"]
+    rows.append(("Control frame, holding (median / p95)",
+                 f"{_f(_num(fm, 'median'), '{:.2f}')} / {_f(_num(fm, 'p95'), '{:.2f}')} ms",
+                 f"paper: {PAPER_FRAME_MS:g} ms", f"{_f(ratios['paper_vs_control_frame'], '{:.1f}')}× faster",
+                 f"{met('control_frame_ms')}; {met('paper_speedup')}"))
+    parts = result["parts_ms"]
+    if "skipped" not in parts:
+        rows.append(("… skeleton / writhe / QP (medians)",
+                     " / ".join(_f(parts[k]["median"], "{:.3f}") for k in ("skeleton", "writhe", "qp")) + " ms",
+                     "–", "–", "–"))
+    rows.append(("… whole 4 s run's frames (median, start-up included)",
+                 _f(_num(frame, "run_ms", "median"), "{:.2f}", " ms"), "–", "–", "–"))
+    rows.append(("Plain IK frame (feet, CoM, posture, limits; no topology)", "–",
+                 f"mink solve_ik proxqp: {_f(_num(mink, 'proxqp', 'median'), '{:.2f}', ' ms')}; "
+                 f"daqp: {_f(_num(mink, 'daqp', 'median'), '{:.2f}', ' ms')}",
+                 f"{_f(ratios['control_frame_vs_mink'], '{:.2f}')} (daqp {_f(ratios['control_frame_vs_mink_daqp'], '{:.2f}')})",
+                 met("control_frame_vs_mink")))
+    reach = rrt.get("reach", {})
+    rows.append(("a. Reaching, a's 8 arm joints: stand → hold",
+                 f"{_f(_num(reach, 'controller', 'reach_ms'), '{:.0f}', ' ms')} ({_f(_num(reach, 'controller', 'frames'), '{:.0f}')} frames)",
+                 f"RRT-Connect: {rrt_cell(reach)}", _f(ratios["rrtconnect_reach_vs_controller"], "{:.3f}"), "none"))
+    replan = rrt.get("replan", {})
+    rows.append(("b. Re-plan while b moves (every 0.25 s; goal = controller's posture)",
+                 f"1 frame: {_f(_num(replan, 'controller', 'frame_ms', 'median'), '{:.2f}', ' ms')}",
+                 f"RRT-Connect: {rrt_cell(replan)}", _f(ratios["rrtconnect_replan_vs_frame"], "{:.1f}"),
+                 met("rrtconnect_replan_vs_frame")))
+    rows.append(("… same events, goal only topological (abs(w) ≥ 0.4)", "1 frame",
+                 f"RRT-Connect: {rrt_cell(replan.get('topological_goal', {}))}",
+                 _f(ratios["rrtconnect_replan_topological_goal_vs_frame"], "{:.1f}"), "–"))
+    for key, label in (("whole_body", "c. Whole body, 25 joints, balance, goal abs(w) ≥ 0.4"),
+                       ("upper_body", "… upper body only, 14 joints (legs fixed)")):
+        e = rrt.get(key, {})
+        c = e.get("controller", {}) if isinstance(e, dict) else {}
+        ctrl = (f"{c.get('success_rate', 0) * 100:.0f}% (deterministic), {_f(c.get('time_ms'), '{:.0f}', ' ms')}"
+                if c else "–")
+        rows.append((label, ctrl, f"RRT-Connect: {rrt_cell(e)}", "–", "–"))
+    rows.append(("mj_step, two-robot scene with contacts",
+                 f"{_f(_num(phys, 'mj_step_per_s'), '{:,.0f}')} steps/s ({_f(_num(phys, 'contacts'), '{:.0f}')} contacts)",
+                 "–", "–", "–"))
+    rows.append(("Dynamic holding run, realtime factor",
+                 f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
+                 f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
+                 "–", "–", met("realtime_factor_without_recording")))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append("| " + " | ".join(c.ljust(widths[i]) for i, c in enumerate(r)) + " |")
+        if k == 0:
+            lines.append("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+    return "\n".join(lines)
+
+
+SECTIONS: dict[str, Callable[[bool], dict]] = {
+    "topology": bench_topology,
+    "control_frame": bench_control_frame,
+    "mink": bench_mink_peer,
+    "rrtconnect": bench_rrtconnect,
+    "physics": bench_physics,
+}
+
+
+def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None) -> dict:
+    """Run every section, compose the summary, print the table, write JSON.
+
+    Args:
+        quick: fewer repeats, trials and shorter budgets and runs (about a minute).
+        json_path: where to write the JSON result (None: not written).
+        log: one-line progress notes (default: stderr).
+
+    Returns:
+        The result: ``command``, ``quick``, ``date``, ``machine``, the summary keys of
+        :func:`compose`, ``sections`` (every section's full dict; a section that raised
+        holds {"error": message}) and ``wall_s``.
+    """
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    start = time.perf_counter()
+    sections: dict = {}
+    section_s: dict = {}
+    for name, fn in SECTIONS.items():
+        log(f"bench: {name} ...")
+        t0 = time.perf_counter()
+        try:
+            sections[name] = fn(quick)
+        except Exception as exc:  # noqa: BLE001 - one broken section must not hide the others
+            sections[name] = {"error": f"{type(exc).__name__}: {exc}"}
+        section_s[name] = round(time.perf_counter() - t0, 2)
+    result = {"command": "topo-nao bench" + (" --quick" if quick else ""), "quick": bool(quick),
+              "date": date.today().isoformat(), "machine": machine_info(), **compose(sections),
+              "sections": sections, "section_wall_s": section_s,
+              "wall_s": round(time.perf_counter() - start, 2)}
+    if json_path is not None:
+        path = Path(json_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(_jsonable(result), indent=2) + "\n")
+    return result
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    return x
