@@ -461,19 +461,14 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     def _point_jacobians(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Position Jacobians (k, 3, nv) of world points fixed to bodies: one mj_jacBody per
-        distinct body, then J_p = J_v − [p − x_body]× J_ω for each point."""
-        out = np.empty((len(bodies), 3, self.model.nv))
-        for b in np.unique(bodies):
-            jacp, jacr = self._jac1, self._jac2
-            mujoco.mj_jacBody(self.model, data, jacp, jacr, int(b))
-            sel = np.flatnonzero(bodies == b)
-            r = points[sel] - data.xpos[b]
-            # [r]× J_ω, row by row: (r × ω-columns)
-            cross = np.stack([r[:, 1, None] * jacr[2] - r[:, 2, None] * jacr[1],
-                              r[:, 2, None] * jacr[0] - r[:, 0, None] * jacr[2],
-                              r[:, 0, None] * jacr[1] - r[:, 1, None] * jacr[0]], axis=1)
-            out[sel] = jacp[None] - cross
-        return out
+        distinct body, then J_p = J_v + J_ω × (p − x_body) for all points at once."""
+        unique, inverse = np.unique(bodies, return_inverse=True)
+        jacp = np.empty((len(unique), 3, self.model.nv))
+        jacr = np.empty((len(unique), 3, self.model.nv))
+        for i, b in enumerate(unique):
+            mujoco.mj_jacBody(self.model, data, jacp[i], jacr[i], int(b))
+        r = points - data.xpos[bodies]  # (k, 3)
+        return jacp[inverse] + np.cross(jacr[inverse], r[:, :, None], axis=1)
 
 
 # ----------------------------------------------------------------------------- joints

@@ -1,0 +1,156 @@
+"""QP building blocks: rows checked against finite differences and MuJoCo's own quantities."""
+
+from __future__ import annotations
+
+import mink
+import mujoco
+import numpy as np
+import pytest
+
+from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.skeleton import NAO_TREE, STRAND_TREE
+from topo_nao.tasks import (
+    AngularMomentumLimit,
+    RobotDistanceLimit,
+    SupportPolygonLimit,
+    joint_box,
+    point_polygon_margin,
+    polygon_halfplanes,
+)
+
+PLACEMENTS = [RobotPlacement("a", 0.0, 0.0, 0.0), RobotPlacement("b", 0.26, 0.0, np.pi)]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    model = build_scene(PLACEMENTS)
+    q0, _ = initial_state(model, PLACEMENTS, {"a": {"LShoulderPitch": 0.0, "RShoulderPitch": 0.0,
+                                                     "LShoulderRoll": 0.1, "RShoulderRoll": -0.1},
+                                              "b": "stand"})
+    return model, q0
+
+
+def _geoms(model, robot):
+    bodies = {b for b in range(model.nbody) if model.body(b).name.startswith(robot + "/")}
+    return [g for g in range(model.ngeom) if model.geom_bodyid[g] in bodies and model.geom_contype[g]]
+
+
+def _moved(model, q, dv):
+    out = q.copy()
+    mujoco.mj_integratePos(model, out, dv, 1.0)
+    return out
+
+
+def test_distance_rows_match_finite_differences(scene):
+    """C Δq predicts the change of mj_geomDistance of the closest robot–robot geom pairs."""
+    model, q0 = scene
+    cfg = mink.Configuration(model)
+    cfg.update(q0)
+    limit = RobotDistanceLimit(model, _geoms(model, "a"), _geoms(model, "b"), detection_distance=0.2, num_rows=6)
+    rows = limit.compute_rows(cfg, 0.02)
+    k = int(np.sum(np.isfinite(rows.lower)))
+    assert k == 6
+    pairs = []
+    fromto = np.zeros(6)
+    for idx in limit.nearby_pairs(cfg.data):
+        g1, g2 = limit.pairs[idx]
+        d = mujoco.mj_geomDistance(model, cfg.data, int(g1), int(g2), 0.2, fromto)
+        pairs.append((d, int(g1), int(g2)))
+    pairs = sorted(pairs)[:k]
+    assert all(d > 0 for d, _, _ in pairs)  # separated: the distance is smooth here
+    before = np.array([d for d, _, _ in pairs])
+    rng = np.random.default_rng(3)
+    # Steps of ~1 mm: large against the convex solver's tolerance, small for the curvature.
+    direction = rng.normal(size=model.nv) * 1e-3
+    changes = []
+    for sign in (1.0, -1.0):  # central difference
+        cfg.update(_moved(model, q0, sign * direction))
+        changes.append([mujoco.mj_geomDistance(model, cfg.data, g1, g2, 0.2, fromto) for _, g1, g2 in pairs])
+    central = (np.array(changes[0]) - np.array(changes[1])) / 2
+    np.testing.assert_allclose(rows.C[:k] @ direction, central, atol=2e-6, rtol=0.02)
+    assert np.all(np.abs(central) > 1e-4)  # the step moved every pair measurably
+
+
+def test_com_rows_match_finite_differences_and_polygon_margin(scene):
+    model, q0 = scene
+    cfg = mink.Configuration(model)
+    cfg.update(q0)
+    root = model.body("a/torso").id
+    soles = [model.geom("a/l_sole").id, model.geom("a/r_sole").id]
+    limit = SupportPolygonLimit(model, root, soles, margin=0.01)
+    rows = limit.compute_rows(cfg, 0.02)
+    active = np.isfinite(rows.upper)
+    com0 = cfg.data.subtree_com[root, :2].copy()
+    normals, offsets = limit._halfplanes
+    # upper bounds are the CoM's distance to each shrunk edge
+    np.testing.assert_allclose(rows.upper[active], offsets - normals @ com0, atol=1e-12)
+    dv = np.random.default_rng(0).normal(size=model.nv) * 1e-5
+    cfg.update(_moved(model, q0, dv))
+    com1 = cfg.data.subtree_com[root, :2]
+    np.testing.assert_allclose(rows.C[active] @ dv, normals @ (com1 - com0), atol=1e-10, rtol=1e-3)
+
+
+def test_polygon_margin_of_a_square():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # counter-clockwise
+    assert point_polygon_margin(np.array([0.5, 0.5]), square) == pytest.approx(0.5)
+    assert point_polygon_margin(np.array([0.9, 0.5]), square) == pytest.approx(0.1)
+    assert point_polygon_margin(np.array([1.2, 0.5]), square) == pytest.approx(-0.2)
+    normals, offsets = polygon_halfplanes(square, 0.1)
+    assert np.all(normals @ np.array([0.5, 0.5]) <= offsets)
+    assert np.any(normals @ np.array([0.95, 0.5]) > offsets)
+
+
+def test_angular_momentum_rows_equal_mujoco_subtree_angular_momentum(scene):
+    model, q0 = scene
+    data = mujoco.MjData(model)
+    data.qpos[:] = q0
+    data.qvel[:] = np.random.default_rng(1).normal(size=model.nv)
+    mujoco.mj_forward(model, data)
+    mujoco.mj_subtreeVel(model, data)
+    cfg = mink.Configuration(model)
+    cfg.update(q0)
+    root = model.body("a/torso").id
+    limit = AngularMomentumLimit(model, root, limit=0.05)
+    rows = limit.compute_rows(cfg, 0.02)
+    np.testing.assert_allclose(rows.C @ data.qvel, data.subtree_angmom[root], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rows.upper, 0.05 * 0.02)
+
+
+def test_joint_box_respects_ranges_and_speeds(scene):
+    model, q0 = scene
+    nv = model.nv
+    limited = np.zeros(nv, bool)
+    ranges = np.zeros((nv, 2))
+    for j in range(model.njnt):
+        if model.jnt_type[j] == 3:
+            limited[model.jnt_dofadr[j]] = True
+            ranges[model.jnt_dofadr[j]] = model.jnt_range[j]
+    vmax = np.where(limited, 5.0, np.inf)
+    frozen = np.zeros(nv, bool)
+    frozen[38:] = True
+    q = q0.copy()
+    knee = model.joint("a/LKneePitch").qposadr[0]
+    q[knee] = model.joint("a/LKneePitch").range[1] + 0.01  # already beyond its upper limit
+    lo, hi = joint_box(model, q, 0.02, vmax, limited, ranges, frozen)
+    dof = model.joint("a/LKneePitch").dofadr[0]
+    assert hi[dof] == 0.0 and lo[dof] == pytest.approx(-0.1)  # may only move back in
+    assert np.all(lo <= 0.0) and np.all(hi >= 0.0)  # Δq = 0 is always allowed
+    assert np.all(lo[frozen] == 0.0) and np.all(hi[frozen] == 0.0)
+    assert np.all(hi[limited & ~frozen] <= 5.0 * 0.02 + 1e-12)
+    assert np.isinf(hi[0]) and np.isinf(lo[0])  # floating base: no joint range, no speed limit
+
+
+def test_skeleton_paths():
+    assert len(NAO_TREE.path_names) == 10 and len(NAO_TREE.edges) == 18
+    arms = NAO_TREE.path("l_hand-r_hand")
+    assert [NAO_TREE.nodes[n] for n in arms.nodes] == [
+        "l_hand_tip", "l_wrist", "l_elbow", "l_shoulder", "neck", "r_shoulder", "r_elbow", "r_wrist", "r_hand_tip"]
+    back = NAO_TREE.path("r_hand-l_hand")
+    assert back.nodes == arms.nodes[::-1] and back.signs == tuple(-s for s in arms.signs[::-1])
+    for name in NAO_TREE.path_names:  # consecutive nodes are joined by the listed edges
+        p = NAO_TREE.path(name)
+        for (n0, n1), e, s in zip(zip(p.nodes, p.nodes[1:]), p.edges, p.signs):
+            assert NAO_TREE.edges[e] == ((n0, n1) if s > 0 else (n1, n0))
+    assert STRAND_TREE.path("base-tip").num_segments == 8
+    with pytest.raises(Exception, match="l_hand-r_hand"):
+        NAO_TREE.path("l_hand-l_hand")
