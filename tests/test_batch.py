@@ -1,0 +1,429 @@
+"""Headless sweeps (topo_nao/batch.py): sweep files, expansion, the local and Ray backends,
+faults (crash, hang, kill, worker death), --resume, summaries, Ctrl-C and CLI exit codes.
+
+Runs are the holding scenario cut to 0.3 s with recording off; faults are injected with the
+TOPO_NAO_BATCH_FAULT test hook, so no simulator code is touched.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from topo_nao import batch
+from topo_nao.batch import (
+    BatchError,
+    classify,
+    expand_sweep,
+    format_field_path,
+    is_done,
+    load_sweep,
+    parse_faults,
+    parse_field_path,
+    read_metrics,
+    run_sweep,
+)
+from topo_nao.cli import main
+from topo_nao.errors import ScenarioError
+from topo_nao.scenario import builtin_scenarios
+
+CLI = [sys.executable, "-m", "topo_nao.cli"]
+
+BASE = """\
+name: base
+duration: 1.0
+robots:
+  a: {x: 0.0}
+  b: {x: 0.17, controlled: false}
+pairs:
+  - name: hold
+    paths: [a/l_hand-r_hand, b/head-l_foot]
+    schedule:
+      - {time: 0.0, from_current: true}
+      - {time: 1.0, writhe: -0.4, center: [0.5, 0.3], density: 0.6}
+"""
+
+# Four 0.3 s runs of holding: max_foot_slip_m 1.0 always passes, 0.0 always misses; every
+# other criterion relaxed so that the outcome does not depend on the controller's tuning.
+QUICK = """\
+base: holding
+seed: 0
+timeout: {timeout}
+overrides:
+  duration: 0.3
+  recording: {{enabled: false}}
+  success: {{writhe_min_abs: 0.0, writhe_error_max: 10.0, max_penetration_m: 1.0,
+             center_error_max: 10.0, density_error_max: 10.0}}
+grid:
+  robots.b.x: [0.16, 0.18]
+  success.max_foot_slip_m: [1.0, 0.0]
+"""
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def rows_of(out: Path) -> list[dict]:
+    with open(out / "summary.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def worker_pids(fragment: str) -> list[int]:
+    """Live batch_worker processes whose command line mentions ``fragment``."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+                state = next(line for line in (proc / "status").read_text().splitlines() if line.startswith("State"))
+            except (OSError, StopIteration):
+                continue
+            if "topo_nao.batch_worker" in cmd and fragment in cmd and "zombie" not in state:
+                pids.append(int(proc.name))
+    return pids
+
+
+# ----------------------------------------------------------------------------- sweep files
+
+
+def test_field_paths_parse_and_format():
+    assert parse_field_path("robots.b.x") == ("robots", "b", "x")
+    assert parse_field_path("pairs[0].schedule[1].center[0]") == ("pairs", 0, "schedule", 1, "center", 0)
+    for bad in ("", "robots..x", "pairs[a]", "1robots", "robots.b x", None, 3):
+        assert parse_field_path(bad) is None
+    for text in ("robots.b.x", "pairs[0].weight", "pairs[0].schedule[1].writhe"):
+        assert format_field_path(parse_field_path(text)) == text
+
+
+def test_sweep_file_problems_one_line_each(tmp_path):
+    write(tmp_path / "base.yaml", BASE)
+    sweep = write(tmp_path / "bad.yaml", """\
+base: base.yaml
+seed: -1
+timeot: 5
+overrides: {duration: 0.3, recording: {enable: false}}
+grid:
+  robots.b.z: [0.1]
+  robots.c.x: [0.1]
+  robots.b.x: 0.2
+  pairs[3].weight: [1.0]
+  "robots..x": [1]
+  robots.b.yaw: [0.1, 0.1]
+  controller.damping: [1.0]
+random:
+  samples: 0
+  ranges: {robots.b.y: [0.02, -0.02], controller.damping: [1, 2], robots.a.x: [0, a]}
+""")
+    with pytest.raises(ScenarioError) as err:
+        load_sweep(sweep)
+    assert err.value.problems == [
+        "bad.yaml: timeot: unknown key; allowed: name, description, base, seed, timeout, retries, overrides, grid, random",
+        "bad.yaml: seed: -1 is out of range; allowed: >= 0",
+        "bad.yaml: overrides.recording.enable: unknown field 'enable' of recording; fields: enabled, every, tree_tangles",
+        "bad.yaml: grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
+        "joints, controlled, motion_cost",
+        "bad.yaml: grid.robots.c.x: unknown robot 'c' in base.yaml; robots: a, b",
+        "bad.yaml: grid.robots.b.x: expected a non-empty list of values, got float 0.2",
+        "bad.yaml: grid.pairs[3].weight: index 3 is out of range; pairs has 1 entry in base.yaml",
+        "bad.yaml: grid.robots..x: not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight",
+        "bad.yaml: grid.robots.b.yaw: value 0.1 is listed twice",
+        "bad.yaml: random.samples: 0 is out of range; allowed: >= 1 and <= 100000",
+        "bad.yaml: random.ranges.robots.b.y: low 0.02 is above high -0.02",
+        "bad.yaml: random.ranges.controller.damping: controller.damping is also set by grid.controller.damping",
+        "bad.yaml: random.ranges.robots.a.x: expected [low, high] (two finite numbers), got a list of 2",
+    ]
+
+
+def test_missing_base_and_invalid_base(tmp_path):
+    with pytest.raises(ScenarioError) as err:
+        load_sweep(write(tmp_path / "s.yaml", "base: nothere\n"))
+    assert err.value.problems == ["s.yaml: base: 'nothere' is neither a file next to s.yaml nor a built-in scenario"]
+    write(tmp_path / "broken.yaml", "duration: 1\nrobots: {a: {x: q}}\n")
+    with pytest.raises(ScenarioError) as err:
+        load_sweep(write(tmp_path / "s.yaml", "base: broken.yaml\n"))
+    assert err.value.problems == ["broken.yaml: robots.a.x: expected a number, got 'q'"]
+    with pytest.raises(ScenarioError) as err:
+        load_sweep(tmp_path / "missing.yaml")
+    assert err.value.problems == [f"{tmp_path / 'missing.yaml'}: no such file, and not a built-in sweep; built-ins: sweep-holding"]
+
+
+def test_built_scenarios_are_validated_before_running(tmp_path):
+    write(tmp_path / "base.yaml", BASE)
+    sweep = load_sweep(write(tmp_path / "s.yaml", """\
+base: base.yaml
+overrides: {duration: 0.5}
+grid:
+  robots.b.yaw: [0.0, 7.0]
+  robots.b.scale: [1.0, 3.0]
+"""))
+    with pytest.raises(ScenarioError) as err:
+        expand_sweep(sweep)
+    assert err.value.problems == [
+        "s.yaml: grid.robots.b.scale: 3.0 is out of range; allowed: >= 0.5 and <= 2.0 (runs 1, 3)",
+        "s.yaml: grid.robots.b.yaw: 7.0 is out of range; allowed: >= -6.283185307179586 and <= 6.283185307179586 (runs 2, 3)",
+    ]
+    sweep = load_sweep(write(tmp_path / "s.yaml", "base: base.yaml\noverrides: {duration: -1}\n"))
+    with pytest.raises(ScenarioError) as err:
+        expand_sweep(sweep)
+    assert err.value.problems == ["s.yaml: overrides.duration: -1 is out of range; allowed: > 0.0 and <= 3600.0"]
+    sweep = load_sweep(write(tmp_path / "s.yaml", """\
+base: base.yaml
+random: {samples: 3, ranges: {robots.b.scale: [1.9, 2.2]}}
+"""))
+    with pytest.raises(ScenarioError) as err:
+        expand_sweep(sweep)
+    assert len(err.value.problems) == 1
+    assert err.value.problems[0].startswith("s.yaml: random.ranges.robots.b.scale: 2.09")
+    assert err.value.problems[0].endswith("is out of range; allowed: >= 0.5 and <= 2.0 (run 0)")
+
+
+def test_expansion_is_deterministic_grid_major(tmp_path):
+    write(tmp_path / "base.yaml", BASE)
+    text = """\
+base: base.yaml
+seed: {seed}
+overrides:
+  recording: {{enabled: false}}
+  robots: {{b: {{keyframe: stand}}}}
+  pairs[0].weight: 2.0
+grid:
+  robots.b.x: [0.16, 0.18]
+  robots.b.yaw: [-0.1, 0.1]
+random:
+  samples: 3
+  ranges: {{robots.b.y: [-0.02, 0.02], robots.a.joints.HeadYaw: [-0.1, 0.1]}}
+"""
+    sweep = load_sweep(write(tmp_path / "s.yaml", text.format(seed=7)))
+    runs = expand_sweep(sweep)
+    again = expand_sweep(load_sweep(tmp_path / "s.yaml"))
+    assert len(runs) == 2 * 2 * 3
+    assert [(r.index, r.name, r.params) for r in runs] == [(r.index, r.name, r.params) for r in again]
+    assert [r.index for r in runs] == list(range(12))
+    assert [(r.params["robots.b.x"], r.params["robots.b.yaw"]) for r in runs[::3]] == [
+        (0.16, -0.1), (0.16, 0.1), (0.18, -0.1), (0.18, 0.1)]
+    # the same three draws are combined with every grid point
+    draws = [(r.params["robots.b.y"], r.params["robots.a.joints.HeadYaw"]) for r in runs]
+    assert draws[:3] == draws[3:6] == draws[9:12] and len(set(draws[:3])) == 3
+    assert all(-0.02 <= y <= 0.02 and -0.1 <= h <= 0.1 for y, h in draws)
+    assert list(runs[0].params) == ["robots.b.x", "robots.b.yaw", "robots.b.y", "robots.a.joints.HeadYaw"]
+    assert runs[4].name.startswith("004-b.x=0.16_b.yaw=0.1_b.y=") and "HeadYaw=" in runs[4].name
+    data = runs[4].data
+    assert data["robots"]["b"] == {"x": 0.16, "controlled": False, "keyframe": "stand", "yaw": 0.1,
+                                   "y": runs[4].params["robots.b.y"]}
+    assert data["robots"]["a"]["joints"] == {"HeadYaw": runs[4].params["robots.a.joints.HeadYaw"]}
+    assert data["recording"] == {"enabled": False} and data["pairs"][0]["weight"] == 2.0
+    other = expand_sweep(load_sweep(write(tmp_path / "s.yaml", text.format(seed=8))))
+    assert [r.params for r in other] != [r.params for r in runs]
+
+
+def test_builtin_sweep_holding():
+    assert "sweep-holding" not in builtin_scenarios()  # `topo-nao list` shows scenarios only
+    sweep = load_sweep("sweep-holding")
+    runs = expand_sweep(sweep)
+    assert len(runs) >= 8
+    assert {"robots.b.x", "robots.b.yaw"} <= set(sweep.varied)
+    for run in runs:
+        assert run.data["duration"] <= 5.0 and run.data["recording"]["enabled"] is False
+
+
+def test_fault_hook_parsing():
+    assert parse_faults("2:crash, 3:hang") == {2: "crash", 3: "hang"}
+    assert parse_faults("") == {} and parse_faults(None) == {}
+    with pytest.raises(BatchError, match="TOPO_NAO_BATCH_FAULT: 'x:crash'"):
+        parse_faults("x:crash")
+
+
+def test_only_complete_metrics_count_as_done(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    assert not is_done(run)
+    (run / "metrics.json").write_text('{"status": "completed", "succ')  # half-written
+    assert read_metrics(run) is None and not is_done(run)
+    (run / "metrics.json").write_text('{"status": "aborted", "success": false}')
+    assert not is_done(run)  # an interrupted run is run again
+    (run / "metrics.json").write_text('{"status": "diverged", "success": false}')
+    assert is_done(run) and classify(0, run, 3).failure == "diverged"
+
+
+# ----------------------------------------------------------------------------- local backend
+
+
+@pytest.fixture(scope="module")
+def local_sweep(tmp_path_factory):
+    """The quick sweep with run 1 crashing (SIGSEGV) and run 2 hanging past a 10 s timeout."""
+    root = tmp_path_factory.mktemp("local")
+    sweep = write(root / "quick.yaml", QUICK.format(timeout=10))
+    out = root / "out"
+    env = {**os.environ, batch.FAULT_ENV: "1:crash,2:hang"}
+    proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120, env=env)
+    return sweep, out, proc
+
+
+def test_local_sweep_records_crash_and_timeout(local_sweep):
+    sweep, out, proc = local_sweep
+    assert proc.returncode == 1, proc.stderr
+    rows = rows_of(out)
+    assert [(r["index"], r["robots.b.x"], r["success.max_foot_slip_m"], r["status"], r["reason"], r["detail"])
+            for r in rows] == [
+        ("0", "0.16", "1.0", "ok", "", ""),
+        ("1", "0.16", "0.0", "failed", "crashed", "SIGSEGV"),
+        ("2", "0.18", "1.0", "failed", "timeout", "after 10 s"),
+        ("3", "0.18", "0.0", "failed", "criteria missed", "max_foot_slip_m"),
+    ]
+    assert rows[1]["exit_code"] == str(-signal.SIGSEGV)
+    assert rows[0]["sim_status"] == "completed" and float(rows[0]["hold.writhe_error"]) >= 0
+    assert rows[2]["sim_status"] == "" and rows[2]["writhe_error_max"] == ""
+    assert 10.0 <= float(rows[2]["wall_s"]) < 20.0
+    assert not worker_pids(str(out))  # the hanging worker was killed
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == 4 and summary["ok"] == 1 and summary["failed"] == 3
+    assert summary["success_rate"] == 0.25 and summary["complete"] is True
+    assert summary["failures"] == {"crashed": 1, "timeout": 1, "criteria missed": 1}
+    assert summary["medians"]["max_foot_slip_m"] is not None and summary["wall_s"] > 10.0
+    assert summary["by_parameter"]["robots.b.x"] == [
+        {"value": 0.16, "runs": 2, "ok": 1, "success_rate": 0.5},
+        {"value": 0.18, "runs": 2, "ok": 0, "success_rate": 0.0}]
+    assert (out / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    plan = json.loads((out / "sweep.json").read_text())
+    names = [r["name"] for r in plan["runs"]]
+    assert names == ["000-b.x=0.16_max_foot_slip_m=1", "001-b.x=0.16_max_foot_slip_m=0",
+                     "002-b.x=0.18_max_foot_slip_m=1", "003-b.x=0.18_max_foot_slip_m=0"]
+    first = out / "runs" / names[0]
+    assert {p.name for p in first.iterdir()} == {"params.json", "scenario.yaml", "timeseries.csv",
+                                                 "metrics.json", "run.log", "result.json"}
+    params = json.loads((first / "params.json").read_text())
+    assert params["params"] == {"robots.b.x": 0.16, "success.max_foot_slip_m": 1.0}
+    assert yaml.safe_load((first / "scenario.yaml").read_text())["robots"]["b"]["x"] == 0.16
+    assert json.loads((out / "runs" / names[1] / "result.json").read_text())["reason"] == "crashed"
+    assert "[4/4]" in proc.stderr and "3 failed" in proc.stderr  # progress lines (not a terminal)
+    assert "1/4 runs succeeded (success rate 25%)" in proc.stdout
+
+
+def test_resume_reruns_only_missing(local_sweep):
+    sweep, out, _ = local_sweep
+    names = [r["name"] for r in json.loads((out / "sweep.json").read_text())["runs"]]
+    (out / "runs" / names[0] / "metrics.json").unlink()
+    kept = out / "runs" / names[3]
+    stamps = {p.name: p.stat().st_mtime_ns for p in kept.iterdir()}
+    # without --resume the directory is refused
+    proc = subprocess.run([*CLI, "batch", str(sweep), "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "already holds a sweep; pass --resume" in proc.stderr
+    proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out), "--resume"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in kept.iterdir()} == stamps  # not re-run
+    rows = rows_of(out)
+    assert [(r["status"], r["reason"]) for r in rows] == [
+        ("ok", ""), ("failed", "criteria missed"), ("ok", ""), ("failed", "criteria missed")]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["resumed"] == 1 and summary["success_rate"] == 0.5
+    assert all(is_done(out / "runs" / n) for n in names)
+    assert "resuming; 1 of 4 runs already done" in proc.stderr
+    # a changed sweep is not resumed into this directory
+    changed = write(sweep.with_name("changed.yaml"), QUICK.format(timeout=10).replace("0.18]", "0.19]"))
+    with pytest.raises(BatchError, match="holds a different sweep"):
+        run_sweep(load_sweep(changed), out, resume=True, progress=False)
+
+
+def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
+    sweep = load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=30)))
+    monkeypatch.setenv(batch.FAULT_ENV, "0:kill,1:error,2:exit,3:die")
+    result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    assert result.exit_code == 1
+    assert [(r["reason"], r["detail"]) for r in rows_of(tmp_path / "out")] == [
+        ("crashed", "SIGKILL"),
+        ("error", "RuntimeError: injected fault (TOPO_NAO_BATCH_FAULT)"),
+        ("crashed", "exit code 7"),
+        ("crashed", "SIGKILL"),  # no Ray worker locally: the run's process dies
+    ]
+    assert result.summary["success_rate"] == 0.0 and result.summary["failures"] == {"crashed": 3, "error": 1}
+    assert "RuntimeError: injected fault" in next((tmp_path / "out" / "runs").glob("001-*")).joinpath("run.log").read_text()
+
+
+def test_ctrl_c_stops_cleanly(tmp_path):
+    sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
+    out = tmp_path / "out"
+    env = {**os.environ, batch.FAULT_ENV: "0:hang,1:hang"}
+    proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 60
+    while len(worker_pids(str(out))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(worker_pids(str(out))) == 2
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 3, stderr
+    assert not worker_pids(str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["complete"], summary["interrupted"], summary["not_run"], summary["finished"]) == (False, 2, 2, 0)
+    assert [r["status"] for r in rows_of(out)] == ["interrupted", "interrupted", "not run", "not run"]
+    assert "2 interrupted, 2 not run" in stdout
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
+    bad = write(tmp_path / "bad.yaml", "base: holding\ngrid: {robots.b.q: [1]}\n")
+    assert main(["batch", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("bad.yaml: grid.robots.b.q: unknown field 'q' of robots.b; fields: model,")
+    assert not (tmp_path / "o").exists()
+    assert main(["batch", str(tmp_path / "none.yaml")]) == 2
+    assert "none.yaml: no such file, and not a built-in sweep" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["batch", str(bad), "--workers", "0"])
+    assert exit_.value.code == 2
+    monkeypatch.setenv(batch.FAULT_ENV, "9:explode")
+    good = write(tmp_path / "one.yaml", QUICK.format(timeout=60).split("grid:")[0])
+    assert main(["batch", str(good), "--out", str(tmp_path / "f")]) == 2
+    assert "TOPO_NAO_BATCH_FAULT: '9:explode'" in capsys.readouterr().err
+    monkeypatch.delenv(batch.FAULT_ENV)
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the extra were not installed
+    assert main(["batch", str(good), "--backend", "ray", "--out", str(tmp_path / "r")]) == 2
+    assert "install topo-nao[ray]" in capsys.readouterr().err and not (tmp_path / "r").exists()
+    monkeypatch.delitem(sys.modules, "ray")
+    # one run that meets its criteria: exit 0
+    proc = subprocess.run([*CLI, "batch", str(good), "--out", str(tmp_path / "ok")], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "1/1 runs succeeded (success rate 100%)" in proc.stdout
+    assert [r["name"] for r in rows_of(tmp_path / "ok")] == ["000-base"]
+
+
+# ----------------------------------------------------------------------------- Ray backend
+
+
+def test_ray_local_instance_retries_dead_workers(tmp_path, monkeypatch):
+    pytest.importorskip("ray")
+    text = QUICK.format(timeout=60).replace("seed: 0", "seed: 0\nretries: 1").split("grid:")[0]
+    text += "grid:\n  robots.b.x: [0.16, 0.17, 0.18]\n"
+    sweep = load_sweep(write(tmp_path / "ray.yaml", text))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv(batch.FAULT_ENV, "1:die_once,2:die")
+    result = run_sweep(sweep, tmp_path / "out", backend="ray", workers=2, progress=False)
+    assert result.exit_code == 1
+    rows = rows_of(tmp_path / "out")
+    assert [(r["status"], r["reason"], r["detail"]) for r in rows] == [
+        ("ok", "", ""),
+        ("ok", "", ""),  # its worker died once; the retry ran it
+        ("failed", "crashed", "Ray worker died (1 retries)"),
+    ]
+    assert result.summary["backend"] == "ray" and result.summary["success_rate"] == 2 / 3
+    for row in rows[:2]:  # outputs come back from the task into the sweep directory
+        run = tmp_path / "out" / "runs" / row["name"]
+        assert is_done(run) and (run / "scenario.yaml").is_file() and (run / "run.log").is_file()
