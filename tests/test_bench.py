@@ -1,0 +1,213 @@
+"""`topo-nao bench`: the quick bench completes and writes its keys (never its timings), the
+RRT-Connect validity checker and the topological goal region against known configurations."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from topo_nao import bench
+from topo_nao.metrics import PenetrationMeter
+
+ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
+
+
+@pytest.fixture(scope="module")
+def holding():
+    """The kinematic holding run after 3 s: (run, stand qpos, hold qpos)."""
+    run = bench._KinematicHolding()
+    run.run_until(3.0)
+    return run, run.qpos0.copy(), run.data.qpos.copy()
+
+
+def _number_or_skipped(value) -> bool:
+    if isinstance(value, dict):
+        return set(value) == {"skipped"} and isinstance(value["skipped"], str) and value["skipped"]
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# ----------------------------------------------------------------------------- the whole bench
+
+
+@pytest.fixture(scope="module")
+def quick_result(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bench") / "bench.json"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.run([sys.executable, "-m", "topo_nao.cli", "bench", "--quick", "--json", str(path)],
+                          capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return json.loads(path.read_text()), proc.stdout
+
+
+def test_quick_bench_writes_the_keys(quick_result):
+    result, stdout = quick_result
+    for key in ("control_frame_ms", "paper_ms", "parts_ms", "ratios", "rrtconnect", "realtime_factor",
+                "machine", "targets", "sections", "date", "command"):
+        assert key in result, key
+    assert result["paper_ms"] == 31
+    assert result["quick"] is True
+    for k in ("median", "p95"):
+        assert _number_or_skipped(result["control_frame_ms"][k])
+    assert set(result["parts_ms"]) >= {"skeleton", "writhe", "qp"}
+    for part in result["parts_ms"].values():
+        assert _number_or_skipped(part["median"]) and _number_or_skipped(part["p95"])
+    for k in ("control_frame_vs_mink", "rrtconnect_reach_vs_controller", "rrtconnect_replan_vs_frame",
+              "writhe_vs_topoly"):
+        assert _number_or_skipped(result["ratios"][k]), (k, result["ratios"][k])
+    for k in ("reach", "replan", "whole_body"):
+        entry = result["rrtconnect"][k]
+        if set(entry) == {"skipped"}:
+            continue
+        assert _number_or_skipped(entry["success_rate"]) and _number_or_skipped(entry["median_ms"])
+    for k in ("with_recording", "without_recording"):
+        assert _number_or_skipped(result["realtime_factor"][k])
+    m = result["machine"]
+    assert m["cpu"] and m["cores"] >= 1 and "mujoco" in m["versions"]
+    assert not [n for n, s in result["sections"].items() if "error" in s]
+    assert "| Control frame, holding" in stdout
+
+
+def test_missing_peers_are_skipped_with_a_reason():
+    summary = bench.compose({"topology": {"writhe_numba": {"median_us": 20.0}, "topoly": {"skipped": "no topoly"}},
+                             "control_frame": {"control_frame_ms": {"median": 1.0, "p95": 2.0},
+                                               "parts_ms": {k: {"median": 0.1, "p95": 0.2} for k in ("skeleton", "writhe", "qp")}},
+                             "mink": {"skipped": "no mink"}, "rrtconnect": {"skipped": "ompl not importable"},
+                             "physics": {"without_recording": {"realtime_factor": 6.0}, "with_recording": {"realtime_factor": 3.0}}})
+    assert summary["ratios"]["writhe_vs_topoly"] == {"skipped": "no topoly"}
+    assert summary["ratios"]["control_frame_vs_mink"] == {"skipped": "no mink"}
+    assert summary["rrtconnect"]["reach"] == {"skipped": "ompl not importable"}
+    assert summary["ratios"]["rrtconnect_replan_vs_frame"] == {"skipped": "ompl not importable"}
+    assert summary["realtime_factor"] == {"with_recording": 3.0, "without_recording": 6.0}
+    assert summary["targets"]["control_frame_ms"]["met"] is True
+    assert summary["targets"]["control_frame_vs_mink"]["met"] is None
+
+
+# ----------------------------------------------------------------------------- validity checker
+
+
+def test_validity_checker_free_and_colliding(holding):
+    run, stand, hold = holding
+    m = run.model
+    checker = bench.RobotValidityChecker(m, ARM, stand)
+    assert checker.is_valid(checker.values(stand))  # upright, arms at the sides
+    forward = checker.values(stand)
+    forward[ARM.index("a/LShoulderPitch")] = forward[ARM.index("a/RShoulderPitch")] = 0.0
+    assert not checker.is_valid(forward)  # arms straight forward: into b, 17 cm ahead
+    assert checker.min_distance(forward) < 0
+    # The left hand folded into a's own chest: free of b, but a self collision.
+    folded = checker.values(stand)
+    folded[:4] = [1.0, -0.3, 1.0, -1.5]
+    partner_only = bench.RobotValidityChecker(m, ARM, stand, self_collision=False)
+    assert partner_only.is_valid(folded)
+    assert not checker.is_valid(folded)
+    # The controller's holding posture (it keeps ≥ 5 mm, softly) is close to free.
+    checker.set_background(hold)
+    assert checker.min_distance(checker.values(hold)) > -0.002
+
+
+def test_validity_checker_agrees_with_the_penetration_meter(holding):
+    """Robot–robot validity equals 'no a–b penetration' as metrics.PenetrationMeter sees it."""
+    run, stand, _ = holding
+    checker = bench.RobotValidityChecker(run.model, ARM, stand, self_collision=False)
+    meter = PenetrationMeter(run.model, "a", "b")
+    rng = np.random.default_rng(3)
+    invalid = 0
+    for _ in range(150):
+        x = rng.uniform(checker.lower, checker.upper)
+        valid = checker.is_valid(x)
+        _, closest = meter.measure(checker.configure(x))
+        assert valid == (closest > 0), x
+        invalid += not valid
+    assert 0 < invalid < 150
+
+
+def test_balance_validity(holding):
+    run, stand, _ = holding
+    m = run.model
+    joints = bench._robot_joints(m, "a", legs=True)
+    assert len(joints) == 25 and "a/RHipYawPitch" not in joints
+    wb = bench.RobotValidityChecker(m, joints, stand, balance=True)
+    s = wb.values(stand)
+    assert wb.is_valid(s)
+    shift, angle, margin = wb.balance_margins()
+    assert shift < 1e-9 and angle < 1e-6 and margin > 0.01
+    knee = s.copy()
+    knee[joints.index("a/LKneePitch")] += 0.2  # torso fixed: the left foot lifts off its pose
+    assert not wb.is_valid(knee)
+    assert wb.balance_margins()[0] > 0.005
+    strict = bench.RobotValidityChecker(m, joints, stand, balance=True, com_margin=0.5)
+    assert not strict.is_valid(s)  # no CoM is 50 cm inside a Nao's feet
+
+
+def test_hold_writhe_probe_matches_the_controller(holding):
+    run, _, hold = holding
+    probe = bench.HoldWritheProbe(run.model)
+    checker = bench.RobotValidityChecker(run.model, ARM, hold)
+    measured = run.sim.controller.measure(hold)["hold"].actual.writhe
+    assert probe(checker.configure(checker.values(hold))) == pytest.approx(measured, abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- goal region, planner
+
+
+def test_topological_goal_region(holding):
+    pytest.importorskip("ompl")
+    ob, og, _ = bench._ompl()
+    run, stand, hold = holding
+    checker = bench.RobotValidityChecker(run.model, ARM, stand)
+    checker.set_background(hold)
+    probe = bench.HoldWritheProbe(run.model)
+    n = checker.dimension
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(checker.lower[i]))
+        bounds.setHigh(i, float(checker.upper[i]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    deadline = [float("inf")]
+    goal = bench._topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)
+    state = space.allocState()
+
+    def put(values):
+        for i, v in enumerate(values):
+            state[i] = float(v)
+
+    w_stand = probe(checker.configure(checker.values(stand)))
+    w_hold = probe(checker.configure(checker.values(hold)))
+    assert abs(w_stand) < 0.4 <= abs(w_hold)
+    put(checker.values(stand))
+    assert goal.distanceGoal(state) == pytest.approx(0.4 - abs(w_stand), abs=1e-9)
+    assert not goal.isSatisfied(state)
+    put(checker.values(hold))
+    assert goal.distanceGoal(state) == 0.0 and goal.isSatisfied(state)
+    for _ in range(5):  # samples pass the threshold (validity is OMPL's to check)
+        goal.sampleGoal(state)
+        values = np.array([state[i] for i in range(n)])
+        if np.all(values <= checker.upper):
+            assert abs(probe(checker.configure(values))) >= 0.4
+    assert goal.hits >= 1
+    deadline[0] = 0.0  # past: the sampler gives up with a state outside the bounds (skipped)
+    goal.sampleGoal(state)
+    assert all(state[i] > checker.upper[i] for i in range(n))
+
+
+def test_rrtconnect_solves_a_short_query(holding):
+    pytest.importorskip("ompl")
+    run, stand, hold = holding
+    checker = bench.RobotValidityChecker(run.model, ARM, stand)
+    start = checker.values(stand)
+    goal = start.copy()
+    goal[ARM.index("a/LShoulderRoll")] += 0.3  # the left arm a little outward, away from b
+    assert checker.is_valid(goal)
+    r = bench.plan_rrtconnect(checker, start, goal, 2.0)
+    assert r["solved"] and r["waypoints"] >= 2 and r["checks"] > 0
+    blocked = start.copy()
+    blocked[ARM.index("a/LShoulderPitch")] = blocked[ARM.index("a/RShoulderPitch")] = 0.0  # into b
+    assert not bench.plan_rrtconnect(checker, start, blocked, 0.2)["solved"]
