@@ -427,3 +427,14 @@ def test_ray_local_instance_retries_dead_workers(tmp_path, monkeypatch):
     for row in rows[:2]:  # outputs come back from the task into the sweep directory
         run = tmp_path / "out" / "runs" / row["name"]
         assert is_done(run) and (run / "scenario.yaml").is_file() and (run / "run.log").is_file()
+
+
+def test_plot_handles_random_categorical_and_no_parameters():
+    import random
+
+    rng = random.Random(0)
+    rows = [{"robots.b.y": rng.uniform(-0.02, 0.02), "mode": rng.choice(["dynamic", "kinematic"]),
+             "status": rng.choice(["ok", "failed", "not run"]), "reason": "timeout"} for _ in range(30)]
+    for plan in ({"name": "r", "varied": ["robots.b.y", "mode"]}, {"name": "r", "varied": ["robots.b.y"]},
+                 {"name": "none", "varied": []}):
+        assert batch.plot_success(plan, rows)[:4] == b"\x89PNG"

@@ -1110,11 +1110,12 @@ def plot_success(plan: dict, rows: Sequence[dict]) -> bytes:
             ax.set_xlabel(px)
             ax.set_ylabel(py)
             ax.set_title("outcome of each run")
-            ax.legend(handles=[Line2D([], [], marker="o", ls="", color=c, label=k)
-                               for k, c in (("ok", _COLOURS["ok"]), ("criteria missed", _COLOURS["criteria missed"]),
-                                            ("crashed/timeout/error", _COLOURS["failed"]),
-                                            ("not run", _COLOURS["other"]))],
-                      fontsize=7, loc="best")
+            ax.margins(0.12)
+            fig.legend(handles=[Line2D([], [], marker="o", ls="", color=c, label=k)
+                                for k, c in (("ok", _COLOURS["ok"]), ("criteria missed", _COLOURS["criteria missed"]),
+                                             ("crashed/timeout/error", _COLOURS["failed"]),
+                                             ("not run / interrupted", _COLOURS["other"]))],
+                       fontsize=8, loc="lower center", ncol=4, frameon=False)
         else:
             values = [r[panel] for r in finished]
             distinct = sorted({json.dumps(v) for v in values}, key=lambda s: json.loads(s)
@@ -1139,12 +1140,13 @@ def plot_success(plan: dict, rows: Sequence[dict]) -> bytes:
                 ax.annotate(f"n={n}", (x, y), textcoords="offset points", xytext=(0, 6),
                             ha="center", fontsize=7)
             ax.set_ylim(-0.05, 1.12)
+            ax.margins(x=0.08)
             ax.set_xlabel(panel)
             ax.set_ylabel("success rate")
         ax.grid(alpha=0.3)
     ok = sum(r["status"] == "ok" for r in finished)
     fig.suptitle(f"{plan['name']}: {ok}/{len(finished)} runs succeeded", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07 if "scatter" in panels else 0, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
