@@ -153,6 +153,9 @@ class RunMetrics:
         self.fallback = 0
         self.zmp_margins: dict[str, list[float]] = {r: [] for r in robots}
         self.com_margins: dict[str, list[float]] = {r: [] for r in robots}
+        self._last_tangles: dict[str, np.ndarray] = {}
+        self.max_tangle_jump = 0.0
+        self.pass_through_frames = 0
 
     def observe(self, time: float, actual: Mapping[str, TopologyCoordinates],
                 target: Mapping[str, TopologyCoordinates], penetration: float,
@@ -175,6 +178,18 @@ class RunMetrics:
         for r, b in (balance or {}).items():
             self.zmp_margins[r].append(b["zmp_margin_m"])
             self.com_margins[r].append(b["com_margin_m"])
+
+    def observe_tangles(self, tangles: Mapping[str, np.ndarray]) -> None:
+        """Record one frame's writhe of every path pair of every robot pair (P1, P2) and
+        track the largest per-frame jump (a pass-through jumps by ≈ 1)."""
+        jump = 0.0
+        for key, w in tangles.items():
+            last = self._last_tangles.get(key)
+            if last is not None:
+                jump = max(jump, float(np.max(np.abs(w - last))))
+            self._last_tangles[key] = w.copy()
+        self.max_tangle_jump = max(self.max_tangle_jump, jump)
+        self.pass_through_frames += int(jump > WRITHE_JUMP)
 
     def writhe_series(self, pair: str) -> np.ndarray:
         return np.array([c.writhe for c in self.actual[pair]])
@@ -215,6 +230,8 @@ class RunMetrics:
             "pairs": [self.pair_summary(p) for p in self.pair_names],
             "max_penetration_m": float(np.max(pen)),
             "penetration_frames": int(np.sum(pen > 1e-3)),
+            "max_tangle_jump": self.max_tangle_jump,
+            "pass_through_frames": self.pass_through_frames,
             "timing_ms": {k: _stats(v) for k, v in self.timings.items()},
             "qp": {"solved": self.solved, "fallback": self.fallback,
                    "last_fallback_time_s": self.fallback_times[-1] if self.fallback_times else None},
@@ -259,6 +276,14 @@ def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run
         elif name == "no_fallback_after":
             last = metrics["qp"]["last_fallback_time_s"]
             add(name, last, threshold, last is None or last < threshold)
+        elif name == "max_tangle_jump":
+            v = metrics["max_tangle_jump"]
+            add(name, v, threshold, v <= threshold)
+        elif name in ("joint_space_min_penetration_m", "joint_space_min_tangle_jump"):
+            peer = metrics.get("comparison", {}).get("joint_space")
+            key = "max_penetration_m" if name.endswith("penetration_m") else "max_tangle_jump"
+            v = peer[key] if peer else math.nan
+            add(name, v, threshold, peer is not None and v >= threshold)
         elif name == "tracking_writhe_error_max":
             start = float(success.get("tracking_start", 0.0))
             v = max((run.tracking_error_max(p, start) for p in run.pair_names), default=math.nan)

@@ -195,6 +195,23 @@ class RecordingConfig:
     tree_tangles: bool = True
 
 
+@dataclass(frozen=True)
+class JointSpaceComparison:
+    """The peer of a topology-coordinate interpolation (paper Fig. 8): the same motion as a
+    linear interpolation of one robot's joints, run kinematically next to the main run.
+
+    Attributes:
+        robot: the robot whose joints are interpolated (the others hold still).
+        to: joint values [rad] reached at ``end`` (from: the robot's initial posture).
+        start, end: interpolation window [s].
+    """
+
+    robot: str
+    to: dict[str, float]
+    start: float
+    end: float
+
+
 CRITERIA: dict[str, str] = {
     "upright": "true: no robot falls (torso height and tilt stay within bounds)",
     "max_foot_slip_m": "largest horizontal foot displacement [m] allowed",
@@ -207,6 +224,9 @@ CRITERIA: dict[str, str] = {
     "no_fallback_after": "no QP fallback after this time [s]",
     "tracking_writhe_error_max": "|w − w_target| allowed at every frame after tracking_start",
     "tracking_start": "time [s] from which tracking_writhe_error_max applies",
+    "max_tangle_jump": "largest per-frame |Δw| allowed over all path pairs of the two robots",
+    "joint_space_min_penetration_m": "comparison: the joint-space run must penetrate at least this [m]",
+    "joint_space_min_tangle_jump": "comparison: the joint-space run must jump at least this in writhe",
 }
 """Success criteria a scenario may set, with their meaning."""
 
@@ -234,6 +254,7 @@ class Scenario:
     partner_motion: dict[str, tuple[JointSine, ...]]
     success: dict[str, float | bool]
     recording: RecordingConfig
+    comparison: JointSpaceComparison | None = None
     source: Path | None = None
 
     def robot(self, name: str) -> RobotConfig:
@@ -269,6 +290,7 @@ class Scenario:
             },
             "success": dict(self.success),
             "recording": asdict(self.recording),
+            **({"comparison": {"joint_space": asdict(self.comparison)}} if self.comparison else {}),
         }
 
 
@@ -541,7 +563,7 @@ def parse_scenario(
     r = _Reader(file)
     top_keys = ["name", "description", "mode", "duration", "physics_dt", "control_dt", "seed",
                 "robots", "pairs", "constraints", "controller", "targets", "partner_motion",
-                "success", "recording"]
+                "success", "recording", "comparison"]
     node = r.mapping(data, "", top_keys, ("duration", "robots"))
     if node is None:
         raise ScenarioError(r.problems)
@@ -601,6 +623,7 @@ def parse_scenario(
     partner_motion = _read_partner_motion(r, node.get("partner_motion"), robots, joint_names)
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
+    comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
 
     if r.problems:
         raise ScenarioError(r.problems)
@@ -609,8 +632,45 @@ def parse_scenario(
         physics_dt=physics_dt, control_dt=control_dt, seed=seed,
         robots=tuple(robots.values()), pairs=tuple(pairs), constraints=constraints,
         controller=controller, targets=tuple(t for t in targets if t is not None),
-        partner_motion=partner_motion, success=success, recording=recording, source=source,
+        partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
+        source=source,
     )
+
+
+def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
+    if node is None:
+        return None
+    node = r.mapping(node, "comparison", ["joint_space"], ("joint_space",))
+    if node is None:
+        return None
+    path = "comparison.joint_space"
+    js = r.mapping(node.get("joint_space"), path, ["robot", "to", "start", "end"], ("robot", "to", "end"))
+    if js is None:
+        return None
+    robot = r.string(js, "robot", path, None)
+    if robot is not None and robot not in robots:
+        r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
+        robot = None
+    to: dict[str, float] = {}
+    to_node = js.get("to")
+    if not isinstance(to_node, Mapping):
+        r.error(_join(path, "to"), f"expected a mapping joint name → value [rad], got {_show(to_node)}")
+    elif robot is not None:
+        valid = joint_names(robots[robot].model)
+        for jn in to_node:
+            if jn not in valid:
+                r.error(f"{path}.to.{jn}", f"unknown joint of model {robots[robot].model}; joints: {', '.join(sorted(valid))}")
+            else:
+                v = r.number(to_node, jn, _join(path, "to"), None)
+                if v is not None:
+                    to[jn] = v
+    start = r.number(js, "start", path, 0.0, low=0.0)
+    end = r.number(js, "end", path, None, low=0.0)
+    if start is not None and end is not None and end <= start:
+        r.error(_join(path, "end"), f"{end} must be after start ({start})")
+    if None in (robot, start, end):
+        return None
+    return JointSpaceComparison(robot=robot, to=to, start=start, end=end)
 
 
 def _read_flat(r: _Reader, node: Mapping, key: str, cls, ranges: dict[str, dict]):

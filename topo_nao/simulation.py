@@ -33,7 +33,7 @@ from topo_nao import __version__, topology
 from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
-from topo_nao.scenario import CoordinateKeyframe, PairConfig, Scenario
+from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
 from topo_nao.tasks import TreeWrithe
 from topo_nao.topology import TopologyCoordinates
@@ -165,8 +165,9 @@ class Simulation:
         scenario: a validated scenario.
     """
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None):
         self.scenario = sc = scenario
+        self.joint_space = joint_space
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
@@ -208,6 +209,7 @@ class Simulation:
         self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=(), self_pairs=self_pairs)
         self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
+        self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
         self.series: list[dict[str, float]] = []
         self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
 
@@ -266,6 +268,10 @@ class Simulation:
         actual = {p.name: p.actual for p in pairs}
         target = {p.name: p.target for p in pairs}
         self.metrics.observe(t, actual, target, penetration, timings, result.solved, balance)
+        segments = {f"{a}|{b}": ow.robot_pair_matrix(a, b) for a, b in self.robot_pairs}
+        tangles = {key: self._path_signs[key.split("|")[0]].T @ G @ self._path_signs[key.split("|")[1]]
+                   for key, G in segments.items()}
+        self.metrics.observe_tangles(tangles)
         row = {"time": t}
         for p in pairs:
             for label, c in (("", p.actual), ("target_", p.target)):
@@ -282,11 +288,8 @@ class Simulation:
         self.series.append(row)
         if not recorders:
             return
-        tangles, segments = {}, {}
-        for a, b in (self.robot_pairs if self.scenario.recording.tree_tangles else ()):
-            G = ow.robot_pair_matrix(a, b)
-            segments[f"{a}|{b}"] = G
-            tangles[f"{a}|{b}"] = self._path_signs[a].T @ G @ self._path_signs[b]
+        if not self.scenario.recording.tree_tangles:
+            tangles, segments = {}, {}
         scalars = {"penetration_m": penetration, **{f"timing_ms/{k2}": v for k2, v in timings.items()}}
         for r, b in balance.items():
             for key, v in b.items():
@@ -333,12 +336,39 @@ class Simulation:
         mujoco.mj_comPos(m, d)
         return elapsed
 
+    def _joint_interpolation(self, js: JointSpaceComparison) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(qpos addresses, from values, to values) of the interpolated joints."""
+        m = self.model
+        names = {**self._robot_joint_values(js.robot), **js.to}
+        adr, start, goal = [], [], []
+        for name, value in names.items():
+            a = m.joint(f"{js.robot}/{name}").qposadr[0]
+            adr.append(a)
+            start.append(self.qpos0[a])
+            goal.append(value)
+        if js.robot in {r.name for r in self.scenario.robots if r.model == "nao"} and "LHipYawPitch" in js.to:
+            adr.append(m.joint(f"{js.robot}/RHipYawPitch").qposadr[0])
+            start.append(self.qpos0[adr[-1]])
+            goal.append(js.to["LHipYawPitch"])
+        return np.array(adr), np.array(start), np.array(goal)
+
+    def _robot_joint_values(self, robot: str) -> dict[str, float]:
+        m = self.model
+        return {m.joint(j).name.split("/", 1)[1]: float(self.qpos0[m.jnt_qposadr[j]]) for j in range(m.njnt)
+                if m.joint(j).name.startswith(f"{robot}/") and int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)}
+
     def _apply_kinematic(self, result: FrameResult, t: float, t_next: float) -> float:
         m, d = self.model, self.data
-        mujoco.mj_integratePos(m, d.qpos, result.delta_q, 1.0)
-        for _ in range(self.scenario.controller.iterations - 1):
-            extra = self.controller.solve(d.qpos, self._targets(t), t)
-            mujoco.mj_integratePos(m, d.qpos, extra.delta_q, 1.0)
+        if self._joint_path is not None:  # the joint-space peer: no controller step
+            js = self.joint_space
+            s = min(1.0, max(0.0, (t_next - js.start) / (js.end - js.start)))
+            adr, start, goal = self._joint_path
+            d.qpos[adr] = start + s * (goal - start)
+        else:
+            mujoco.mj_integratePos(m, d.qpos, result.delta_q, 1.0)
+            for _ in range(self.scenario.controller.iterations - 1):
+                extra = self.controller.solve(d.qpos, self._targets(t), t)
+                mujoco.mj_integratePos(m, d.qpos, extra.delta_q, 1.0)
         for adr, _act, value in self.partner.values(t_next):
             d.qpos[adr] = value
         t0 = time.perf_counter()
@@ -384,8 +414,9 @@ class Simulation:
 
     # ------------------------------------------------------------------ results
 
-    def results(self, status: str, wall_s: float) -> dict:
-        """metrics.json content (DESIGN.md keys and more)."""
+    def results(self, status: str, wall_s: float, comparison: dict | None = None) -> dict:
+        """metrics.json content (DESIGN.md keys and more); ``comparison`` (the joint-space
+        peer's metrics, see joint_space_comparison) is included and judged when given."""
         sc = self.scenario
         summary = self.metrics.summary()
         robots = {}
@@ -424,6 +455,10 @@ class Simulation:
             "realtime_factor": simulated / wall_s if wall_s > 0 else None,
             "versions": versions(),
         }
+        metrics["max_tangle_jump"] = summary["max_tangle_jump"]
+        metrics["pass_through_frames"] = summary["pass_through_frames"]
+        if comparison is not None:
+            metrics["comparison"] = comparison
         criteria = evaluate_criteria(sc.success, metrics, self.metrics)
         metrics["criteria"] = criteria
         metrics["success"] = status == "completed" and all(c["passed"] for c in criteria.values())
@@ -526,12 +561,34 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         if handle is not None:
             handle.close()
     metrics = sim.results(status, wall)
+    if scenario.comparison is not None and status == "completed":
+        metrics = sim.results(status, wall, comparison=joint_space_comparison(scenario, metrics))
     sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
     else:
         code = EXIT_SUCCESS if metrics["success"] else EXIT_MISSED
     return RunResult(metrics, code, out_dir)
+
+
+COMPARISON_KEYS = ("max_penetration_m", "penetration_frames", "max_tangle_jump", "pass_through_frames")
+
+
+def joint_space_comparison(scenario: Scenario, topology_metrics: dict) -> dict:
+    """Run the scenario's joint-space peer (kinematic, no recording) and return
+    ``{joint_space: {...}, topology: {...}}`` with the penetration and writhe-jump metrics
+    of both runs (paper Fig. 8)."""
+    peer = Simulation(scenario, joint_space=scenario.comparison)
+    status, wall = peer.run()
+    peer_metrics = peer.results(status, wall)
+    return {
+        "joint_space": {k: peer_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(peer_metrics)},
+        "topology": {k: topology_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(topology_metrics)},
+    }
+
+
+def _max_pair_jump(metrics: dict) -> float:
+    return max((p.get("max_writhe_jump", 0.0) for p in metrics["pairs"]), default=0.0)
 
 
 class _EveryNth:
