@@ -240,7 +240,8 @@ def machine_info() -> dict:
     except AttributeError:
         affinity = os.cpu_count()
     return {"cpu": cpu, "cores": os.cpu_count(), "cores_usable": affinity,
-            "platform": platform.platform(), "python": platform.python_version(), "versions": libs}
+            "platform": platform.platform(), "python": platform.python_version(), "versions": libs,
+            "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
 
 
 # ----------------------------------------------------------------------------- control frame
@@ -994,6 +995,8 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
             samples += goals[0].samples
             hits += goals[0].hits
         entry.update(_summarise(trials, wb_budget))
+        uniform = [wb.is_valid(rng.uniform(wb.lower, wb.upper)) for _ in range(300 if quick else 3000)]
+        entry["uniform_samples_valid_fraction"] = round(float(np.mean(uniform)), 5)
         entry["goal_samples"] = samples
         entry["goal_samples_topological_hits"] = hits
         entry["controller"] = controller_wb
@@ -1095,18 +1098,29 @@ def bench_physics(quick: bool = False) -> dict:
     out: dict = {"mj_step_per_s": round(1.0 / step, 1), "mj_step_us": round(step * 1e6, 2),
                  "contacts": int(d.ncon), "timestep_s": float(m.opt.timestep),
                  "physics_realtime_factor": round(float(m.opt.timestep) / step, 2)}
-    duration = 2.0 if quick else None
+    duration, repeats = (2.0, 1) if quick else (None, 3)
     overrides = {"duration": duration} if duration else {}
+    runs: dict[str, list[dict]] = {"without_recording": [], "with_recording": []}
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-") as tmp:
-        for key, recording in (("without_recording", False), ("with_recording", True)):
-            result = run_scenario(load_scenario("holding", overrides), Path(tmp) / key, recording=recording,
-                                  progress=False, log=lambda *a, **k: None)
-            mt = result.metrics
-            out[key] = {"realtime_factor": round(mt["realtime_factor"], 3), "wall_s": round(mt["wall_s"], 3),
-                        "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"]}
-            if recording:
-                rrd = Path(tmp) / key / "recording.rrd"
-                out[key]["recording_bytes"] = rrd.stat().st_size if rrd.exists() else None
+        for i in range(repeats):  # interleaved, so that a change of machine load hits both
+            for key, recording in (("without_recording", False), ("with_recording", True)):
+                run_dir = Path(tmp) / f"{key}-{i}"
+                mt = run_scenario(load_scenario("holding", overrides), run_dir, recording=recording,
+                                  progress=False, log=lambda *a, **k: None).metrics
+                entry = {"realtime_factor": mt["realtime_factor"], "wall_s": mt["wall_s"],
+                         "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"]}
+                rrd = run_dir / "recording.rrd"
+                if rrd.exists():
+                    entry["recording_bytes"] = rrd.stat().st_size
+                runs[key].append(entry)
+    for key, entries in runs.items():
+        factors = [e["realtime_factor"] for e in entries]
+        out[key] = {"realtime_factor": round(float(np.median(factors)), 3), "runs": len(entries),
+                    "realtime_factors": [round(f, 3) for f in factors],
+                    "duration_s": entries[0]["duration_s"], "all_completed": all(e["status"] == "completed" for e in entries),
+                    "all_success": all(e["success"] for e in entries)}
+        if "recording_bytes" in entries[0]:
+            out[key]["recording_bytes"] = entries[0]["recording_bytes"]
     return out
 
 
@@ -1295,6 +1309,8 @@ def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None
     """
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     start = time.perf_counter()
+    cpu_start = time.process_time()
+    load_start = [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
     sections: dict = {}
     section_s: dict = {}
     for name, fn in SECTIONS.items():
@@ -1305,10 +1321,15 @@ def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None
         except Exception as exc:  # noqa: BLE001 - one broken section must not hide the others
             sections[name] = {"error": f"{type(exc).__name__}: {exc}"}
         section_s[name] = round(time.perf_counter() - t0, 2)
+    wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
+    machine = machine_info()
+    machine["load_average_at_start"] = load_start
+    # Below ~1: this process did not get a whole core for the time it ran (other load).
+    machine["process_cpu_over_wall"] = round(cpu / wall, 3) if wall > 0 else None
     result = {"command": "topo-nao bench" + (" --quick" if quick else ""), "quick": bool(quick),
-              "date": date.today().isoformat(), "machine": machine_info(), **compose(sections),
-              "sections": sections, "section_wall_s": section_s,
-              "wall_s": round(time.perf_counter() - start, 2)}
+              "date": date.today().isoformat(), "machine": machine, **compose(sections),
+              "sections": sections, "section_wall_s": section_s, "wall_s": round(wall, 2)}
     if json_path is not None:
         path = Path(json_path)
         path.parent.mkdir(parents=True, exist_ok=True)
