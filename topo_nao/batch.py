@@ -326,6 +326,9 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     if node is None:
         raise ScenarioError(r.problems)
     name = r.string(node, "name", "", file.stem)
+    if name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
+        r.error("name", f"{name!r} must be letters, digits, '.', '_' or '-' (it names the sweep directory)")
+        name = file.stem
     r.string(node, "description", "", "")
     seed = r.number(node, "seed", "", 0, low=0, integer=True)
     timeout = r.number(node, "timeout", "", DEFAULT_TIMEOUT, low=0.0, low_open=True)
