@@ -163,7 +163,8 @@ class TopologyController:
         weight = np.sqrt(settings.writhe_weight)
         self.writhe_tasks = [
             WritheTask(self.tree_writhe, p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path,
-                       cost=weight * np.sqrt(p.weight), gain=settings.writhe_gain)
+                       cost=weight * np.sqrt(p.weight), gain=settings.writhe_gain,
+                       writhe_cost=np.sqrt(settings.writhe_sum_weight * p.weight))
             for p in self.pairs
         ]
         posture_cost = np.zeros(nv)
@@ -242,7 +243,10 @@ class TopologyController:
             adr = model.jnt_dofadr[j]
             name = model.joint(j).name.split("/", 1)[-1]
             width = 3 if jtype == int(mujoco.mjtJoint.mjJNT_BALL) else 1
-            self.vmax[adr:adr + width] = JOINT_VMAX.get(name, STRAND_VMAX)
+            robot = self.robots.get(model.joint(j).name.split("/", 1)[0])
+            scale = robot.config.scale if robot is not None else 1.0
+            # Froude scaling (scene.py): a body s times as big moves sqrt(s) times slower.
+            self.vmax[adr:adr + width] = JOINT_VMAX.get(name, STRAND_VMAX) / np.sqrt(scale)
             if width == 1 and model.jnt_limited[j]:
                 self.dof_limited[adr] = True
                 self.dof_range[adr] = model.jnt_range[j]

@@ -131,6 +131,7 @@ class ControllerConfig:
     Attributes:
         writhe_gain: fraction of the writhe-matrix error removed per frame (0, 1].
         writhe_weight: weight of the writhe-matrix error (times each pair's weight).
+        writhe_sum_weight: weight of the total writhe's error (times each pair's weight).
         posture_weight: weight pulling joints to the initial posture [1/rad].
         damping: weight of ‖Δq‖² (times each robot's motion_cost).
         iterations: QP solves per control frame in kinematic mode (dynamic uses one).
@@ -143,6 +144,7 @@ class ControllerConfig:
 
     writhe_gain: float = 0.5
     writhe_weight: float = 30.0
+    writhe_sum_weight: float = 10.0
     posture_weight: float = 0.05
     damping: float = 3.0
     iterations: int = 1
@@ -613,6 +615,7 @@ def parse_scenario(
     controller = _read_flat(r, node, "controller", ControllerConfig, {
         "writhe_gain": dict(low=0.0, low_open=True, high=1.0),
         "writhe_weight": dict(low=0.0),
+        "writhe_sum_weight": dict(low=0.0),
         "posture_weight": dict(low=0.0),
         "damping": dict(low=0.0, low_open=True),
         "iterations": dict(low=1, high=100, integer=True),

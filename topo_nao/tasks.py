@@ -178,25 +178,29 @@ class TreeWrithe:
 class WritheTask(mink.Task):
     """Drive the writhe matrix of a path pair toward a desired matrix (paper eqs. 6, 8).
 
-    Error e = vec(T − T_d) (n1·n2,), Jacobian ∂vec(T)/∂q. With mink's convention the QP
-    asks J Δq = −gain·e in the weighted least-squares sense, i.e. the slack δ of eq. 8 is
-    penalised with weight ``cost``.
+    Error e = [vec(T − T_d); ΣT − ΣT_d] (n1·n2 + 1,), Jacobian ∂e/∂q. With mink's
+    convention the QP asks J Δq = −gain·e in the weighted least-squares sense, i.e. the
+    slack δ of eq. 8 is penalised with weight ``cost``. The last row, the writhe itself
+    (eq. 2), weighted by ``writhe_cost``, keeps the total twist driving the motion where
+    the matrix's shape alone has a flat or local optimum (a limb resting on the other
+    body).
 
     Args:
         tree_writhe: the shared per-configuration writhe state (updated on demand).
         robot1, path1, robot2, path2: the pair (rows of T belong to path1).
-        cost: weight of the writhe-matrix error (scalar).
+        cost: weight of each writhe-matrix entry's error.
+        writhe_cost: weight of the total writhe's error.
         gain: fraction of the error removed per step, in (0, 1].
     """
 
     def __init__(self, tree_writhe: TreeWrithe, robot1: str, path1: str, robot2: str, path2: str,
-                 cost: float = 1.0, gain: float = 1.0):
+                 cost: float = 1.0, gain: float = 1.0, writhe_cost: float = 0.0):
         self.tree_writhe = tree_writhe
         self.pair = (robot1, path1, robot2, path2)
         n1 = tree_writhe.skeleton.robots[robot1].tree.path(path1).num_segments
         n2 = tree_writhe.skeleton.robots[robot2].tree.path(path2).num_segments
         self.shape = (n1, n2)
-        super().__init__(cost=np.full(n1 * n2, float(cost)), gain=gain)
+        super().__init__(cost=np.append(np.full(n1 * n2, float(cost)), float(writhe_cost)), gain=gain)
         self.target: np.ndarray | None = None
 
     def set_target(self, writhe_target: np.ndarray) -> None:
@@ -214,11 +218,13 @@ class WritheTask(mink.Task):
     def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
         if self.target is None:
             raise mink.TargetNotSet(self.__class__.__name__)
-        return (self.writhe_matrix(configuration) - self.target).ravel()
+        diff = (self.writhe_matrix(configuration) - self.target).ravel()
+        return np.append(diff, diff.sum())
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         self.tree_writhe.update(configuration.data)
-        return self.tree_writhe.path_pair_jacobian(*self.pair)
+        J = self.tree_writhe.path_pair_jacobian(*self.pair)
+        return np.vstack([J, J.sum(axis=0)])
 
 
 class WritheBoundLimit(DoubleSidedLimit):
