@@ -196,7 +196,8 @@ def _cmd_bench(args) -> int:
     result = run_bench(quick=args.quick, json_path=args.json)
     print(format_table(result))
     m = result["machine"]
-    print(f"\n{result['command']} on {m['cpu']} ({m['cores']} cores), {result['date']}, {result['wall_s']:.0f} s")
+    print(f"\n{result['command']} on {m['cpu']} ({m['cores']} cores), {result['date']}, {result['wall_s']:.0f} s; "
+          f"load average at start {m['load_average_at_start']}, process CPU/wall {m['process_cpu_over_wall']}")
     errors = [name for name, sec in result["sections"].items() if isinstance(sec, dict) and "error" in sec]
     for name in errors:
         print(f"topo-nao bench: section {name} failed: {result['sections'][name]['error']}", file=sys.stderr)
