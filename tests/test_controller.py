@@ -119,7 +119,7 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
     qd = q1[model.jnt_qposadr[model.dof_jntid]]
     assert np.all(qd[limited] >= ctl.dof_range[limited, 0] - 1e-6)
     assert np.all(qd[limited] <= ctl.dof_range[limited, 1] + 1e-6)
-    assert np.all(np.abs(dq) <= ctl.vmax * ctl.dt + 1e-7)
+    assert np.all(np.abs(dq) <= ctl.vmax * ctl.dt + 2e-6)  # ProxQP eps_abs = 1e-6
     # the CoM stays inside the support polygon shrunk by the margin
     data = ctl.configuration.data
     ctl.configuration.update(q1)
