@@ -1,0 +1,77 @@
+"""The paper's remaining experiments and claims, measured (interpolation, moving partner,
+different bodies, mutual hold)."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
+from topo_nao.simulation import Simulation, joint_space_comparison
+
+
+def _run(scenario):
+    sim = Simulation(scenario)
+    status, wall = sim.run()
+    return sim, sim.results(status, wall)
+
+
+def test_interpolation_topology_route_avoids_the_pass_through_of_joint_space():
+    """Fig. 8: the joint-space line between the two keyframes penetrates (> 1 cm) and jumps
+    in writhe; the topology-coordinate route stays apart with every |Δw| < 0.5."""
+    sc = load_scenario("interpolation")
+    sim, metrics = _run(sc)
+    comparison = joint_space_comparison(sc, metrics)
+    js, topo = comparison["joint_space"], comparison["topology"]
+    assert js["max_penetration_m"] > 0.01 and js["max_tangle_jump"] > 0.5 and js["pass_through_frames"] >= 1
+    assert topo["max_penetration_m"] <= 0.005 and topo["max_tangle_jump"] < 0.5 and topo["pass_through_frames"] == 0
+    # and the topology route does arrive: the center moved up b's trunk to the neck
+    final = metrics["pairs"][0]["final"]
+    assert final["center"][1] < 0.25 and abs(final["writhe"]) > 0.4
+
+
+def test_partner_moves_while_the_hold_is_kept():
+    sc = load_scenario("partner-moves")
+    sim = Simulation(sc)
+    torso = sim.model.body("b/torso").id
+    yaws = []
+
+    class TorsoYaw:
+        def start(self, scene):
+            pass
+
+        def log_frame(self, frame):
+            w, x, y, z = frame.body_xquat[torso]
+            yaws.append(2 * math.atan2(z, w))
+
+        def close(self):
+            pass
+
+    status, wall = sim.run([TorsoYaw()])
+    metrics = sim.results(status, wall)
+    assert metrics["success"], metrics["criteria"]
+    assert max(yaws) - min(yaws) > math.radians(8)  # b's trunk really twisted
+    assert not metrics["robots"]["a"]["fell"] and not metrics["robots"]["b"]["fell"]
+
+
+@pytest.mark.parametrize("scales", [(1.25, 1.0, 0.20), (1.0, 0.8, 0.16)], ids=["a x1.25", "b x0.8"])
+def test_same_targets_work_for_a_different_body(scales):
+    """morphology.yaml, and its second case: the holding targets, no retuning."""
+    scale_a, scale_b, x_b = scales
+    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
+    data["robots"]["a"]["scale"], data["robots"]["b"]["scale"], data["robots"]["b"]["x"] = scale_a, scale_b, x_b
+    holding = yaml.safe_load(builtin_scenarios()["holding"].read_text())
+    assert data["pairs"] == holding["pairs"] and data["success"] == holding["success"]
+    assert "controller" not in data and "constraints" not in data  # nothing retuned
+    _, metrics = _run(parse_scenario(data, file="morphology.yaml"))
+    assert metrics["success"], metrics["criteria"]
+
+
+def test_mutual_hold_both_pairs_reach_their_targets():
+    _, metrics = _run(load_scenario("mutual-hold"))
+    assert metrics["success"], metrics["criteria"]
+    assert len(metrics["pairs"]) == 2 and all(abs(p["final"]["writhe"]) > 0.3 for p in metrics["pairs"])
