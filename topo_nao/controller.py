@@ -97,7 +97,8 @@ class FrameResult:
         iterations: ProxQP iterations.
         pairs: per controlled pair, the coordinates before the step.
         timings_ms: ``skeleton`` (kinematics, points, Jacobians), ``writhe`` (GLI matrices,
-            coordinates, desired matrices), ``qp`` (assembly and solve), ``total``.
+            coordinates, desired matrices), ``qp`` (= ``qp_build``, the rows of every task
+            and limit, + ``qp_solve``, ProxQP), ``total``.
         active_rows: active counts of the σ and distance rows.
     """
 
@@ -346,11 +347,12 @@ class TopologyController:
         C, lower, upper = self._inequalities()
         self._add_separation(H, g)
         box_lo, box_hi = joint_box(self.model, cfg.q, self.dt, self.vmax, self.dof_limited, self.dof_range, self.frozen)
+        t_build = time.perf_counter()
         delta_q, solved, status, iters = self._solve_qp(H, g, A, b, C, lower, upper, box_lo, box_hi)
         t3 = time.perf_counter()
 
         timings = {"skeleton": (t1 - t0) * 1e3, "writhe": (t2 - t1) * 1e3, "qp": (t3 - t2) * 1e3,
-                   "total": (t3 - t0) * 1e3}
+                   "qp_build": (t_build - t2) * 1e3, "qp_solve": (t3 - t_build) * 1e3, "total": (t3 - t0) * 1e3}
         active = {"sigma": sum(lim.active_count for lim in self.bound_limits),
                   "distance": sum(min(len(lim.distances), lim.num_rows) for lim in self.distance_limits)}
         return FrameResult(delta_q, solved, status, iters, tuple(pair_states), timings, active)
@@ -417,7 +419,7 @@ class TopologyController:
             qp.init(H, g, A, b, C, lower, upper, box_lo, box_hi)
             self._initialised = True
         else:
-            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi)
+            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi, update_preconditioner=False)
         qp.solve()
         info = qp.results.info
         status = info.status.name

@@ -436,25 +436,23 @@ class RobotDistanceLimit(DoubleSidedLimit):
         C = np.zeros((self.num_rows, model.nv))
         lower = np.full(self.num_rows, -np.inf)
         upper = np.full(self.num_rows, np.inf)
-        found = []
-        fromto = self._fromto
-        for idx in self.nearby_pairs(data):
-            g1, g2 = self.pairs[idx]
-            d = mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.detection_distance, fromto)
-            if d < self.detection_distance:
-                found.append((d, int(g1), int(g2), *fromto))
-        found.sort()
-        found = np.array(found[: self.num_rows]).reshape(-1, 9)
-        self.distances = found[:, 0]
-        k = len(found)
+        near = self.nearby_pairs(data)
+        dist = np.empty(len(near))
+        fromto = np.empty((len(near), 6))
+        for k, (g1, g2) in enumerate(self.pairs[near].tolist()):
+            dist[k] = mujoco.mj_geomDistance(model, data, g1, g2, self.detection_distance, fromto[k])
+        order = np.argsort(dist)
+        order = order[dist[order] < self.detection_distance][: self.num_rows]
+        self.distances = dist[order]
+        k = len(order)
         if k:
-            g1, g2 = found[:, 1].astype(np.int64), found[:, 2].astype(np.int64)
-            p1, p2 = found[:, 3:6], found[:, 6:9]
+            g1, g2 = self.pairs[near[order], 0], self.pairs[near[order], 1]
+            p1, p2 = fromto[order, :3], fromto[order, 3:]
             n = p2 - p1
-            norm = np.linalg.norm(n, axis=1)
+            norm = np.sqrt(np.einsum("ij,ij->i", n, n))
             touching = norm < 1e-9  # no direction from the nearest points: use the geom centres
             n[touching] = data.geom_xpos[g2[touching]] - data.geom_xpos[g1[touching]]
-            n /= np.maximum(np.linalg.norm(n, axis=1), 1e-12)[:, None]
+            n /= np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-12)[:, None]
             n[self.distances < 0] *= -1.0  # penetrating: fromto points the other way
             J1 = self._point_jacobians(data, model.geom_bodyid[g1], p1)
             J2 = self._point_jacobians(data, model.geom_bodyid[g2], p2)
@@ -471,10 +469,15 @@ class RobotDistanceLimit(DoubleSidedLimit):
         unique, inverse = np.unique(bodies, return_inverse=True)
         jacp = np.empty((len(unique), 3, self.model.nv))
         jacr = np.empty((len(unique), 3, self.model.nv))
-        for i, b in enumerate(unique):
-            mujoco.mj_jacBody(self.model, data, jacp[i], jacr[i], int(b))
+        for i, b in enumerate(unique.tolist()):
+            mujoco.mj_jacBody(self.model, data, jacp[i], jacr[i], b)
         r = points - data.xpos[bodies]  # (k, 3)
-        return jacp[inverse] + np.cross(jacr[inverse], r[:, :, None], axis=1)
+        w = jacr[inverse]  # (k, 3, nv): angular velocity per unit dof
+        out = jacp[inverse]
+        out[:, 0] += w[:, 1] * r[:, 2, None] - w[:, 2] * r[:, 1, None]
+        out[:, 1] += w[:, 2] * r[:, 0, None] - w[:, 0] * r[:, 2, None]
+        out[:, 2] += w[:, 0] * r[:, 1, None] - w[:, 1] * r[:, 0, None]
+        return out
 
 
 # ----------------------------------------------------------------------------- joints
