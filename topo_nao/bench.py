@@ -950,6 +950,8 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
     k_reach = int(np.argmax(np.abs(ws - w_final) <= 0.05))
     controller_reach_ms = float(ms[:k_reach].sum())
     reach: dict = {"dof": len(arm), "start_valid": bool(checker.is_valid(start)), "goal_valid": goal is not None,
+                   "goal_moved_out_of_collision": bool(goal is not None and not np.array_equal(
+                       goal, _clip_into(checker, checker.values(q_hold)))),
                    "controller": {"reach_ms": round(controller_reach_ms, 3), "frames": k_reach,
                                   "writhe_final": round(float(w_final), 4), "hold_time_s": hold_time,
                                   "note": "deterministic: one run"}}
