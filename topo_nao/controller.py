@@ -48,6 +48,9 @@ from topo_nao.topology import TopologyCoordinates
 STRAND_VMAX = 4.0
 """Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
 
+PRECONDITIONER_REFRESH = 50
+"""Frames between recomputations of ProxQP's preconditioner."""
+
 MAX_QP_ITERATIONS = 100
 """ProxQP iteration cap per frame; warm-started frames need a handful."""
 
@@ -274,6 +277,7 @@ class TopologyController:
         s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         s.verbose = False
         self._initialised = False
+        self._updates = 0
         return qp
 
     def _robot(self, config: RobotConfig) -> _Robot:
@@ -410,8 +414,8 @@ class TopologyController:
     def _solve_qp(self, H, g, A, b, C, lower, upper, box_lo, box_hi):
         nv = self.model.nv
         fallback = np.zeros(nv)
-        arrays = [a for a in (H, g, A, b, C, lower, upper) if a is not None]
-        if not all(np.all(np.isfinite(a[np.abs(a) != np.inf])) for a in arrays) or not np.all(np.isfinite(H)):
+        arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
+        if any(np.isnan(a).any() for a in arrays) or not np.isfinite(H).all():  # bounds may be ±inf
             self.fallback_count += 1
             return fallback, False, "fallback: non-finite problem data", 0
         qp = self._qp
@@ -419,7 +423,11 @@ class TopologyController:
             qp.init(H, g, A, b, C, lower, upper, box_lo, box_hi)
             self._initialised = True
         else:
-            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi, update_preconditioner=False)
+            # The problem changes slowly between frames: reuse the preconditioner, refreshing
+            # it now and then (recomputing it every frame costs more than the solve).
+            self._updates += 1
+            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi,
+                      update_preconditioner=self._updates % PRECONDITIONER_REFRESH == 0)
         qp.solve()
         info = qp.results.info
         status = info.status.name

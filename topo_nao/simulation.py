@@ -34,6 +34,7 @@ from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
+from topo_nao.robots import keyframe_joint_values
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
 from topo_nao.tasks import TreeWrithe
 from topo_nao.topology import TopologyCoordinates
@@ -172,7 +173,7 @@ class Simulation:
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
-        poses = {r.name: ({**_keyframe(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)
+        poses = {r.name: ({**keyframe_joint_values(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)
                  for r in sc.robots}
         qpos0, ctrl0 = initial_state(self.model, self.placements, poses)
         self.data.qpos[:] = qpos0
@@ -211,6 +212,7 @@ class Simulation:
         self._path_signs = self._tangle_selectors()
         self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
         self.series: list[dict[str, float]] = []
+        self.physics_steps = 0
         self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
 
     # ------------------------------------------------------------------ observation
@@ -332,6 +334,7 @@ class Simulation:
         t0 = time.perf_counter()
         mujoco.mj_step(m, d, nstep=self.substeps)
         elapsed = (time.perf_counter() - t0) * 1e3
+        self.physics_steps += self.substeps
         mujoco.mj_kinematics(m, d)  # poses of the new state, for the observers
         mujoco.mj_comPos(m, d)
         return elapsed
@@ -444,7 +447,7 @@ class Simulation:
             "criteria": {},
             "duration_s": simulated,
             "frames": summary["frames"],
-            "physics_steps": self.data.time and round(self.data.time / sc.physics_dt) if self.dynamic else 0,
+            "physics_steps": self.physics_steps,
             "pairs": summary["pairs"],
             "max_penetration_m": summary["max_penetration_m"],
             "penetration_frames": summary["penetration_frames"],
@@ -477,11 +480,6 @@ class Simulation:
                 w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
             write_atomic(out_dir / "timeseries.csv", buf.getvalue())
         write_atomic(out_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
-
-
-def _keyframe(kind: str, name: str) -> dict[str, float]:
-    from topo_nao.robots import keyframe_joint_values
-    return keyframe_joint_values(kind, name)
 
 
 def _jsonable(x):
