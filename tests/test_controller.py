@@ -169,3 +169,34 @@ def test_infeasible_frame_falls_back_and_next_frame_recovers(model):
     assert not ctl.solve(q_nan, target).solved
     assert ctl.fallback_count == 2
     assert ctl.solve(q0, target).solved
+
+
+def test_position_target_pulls_a_hand_toward_a_point():
+    """A soft position target (scenario `targets`) moves the site toward the point, and only
+    while it is active."""
+    from topo_nao.scenario import parse_scenario
+
+    point = [0.15, 0.1, 0.3]
+    sc = parse_scenario({
+        "mode": "kinematic", "duration": 2.0,
+        "robots": {"a": {}, "b": {"x": 0.5, "controlled": False}},
+        "targets": [{"site": "a/l_hand_tip", "position": point, "weight": 5.0, "start": 0.5}],
+    }, file="reach.yaml")
+    sim = Simulation(sc)
+    site = sim.model.site("a/l_hand_tip").id
+    distances = {}
+
+    class Distance:
+        def start(self, scene):
+            pass
+
+        def log_frame(self, frame):
+            distances[round(frame.time, 2)] = float(np.linalg.norm(sim.data.site_xpos[site] - point))
+
+        def close(self):
+            pass
+
+    status, _ = sim.run([Distance()])
+    assert status == "completed"
+    assert distances[0.5] == pytest.approx(distances[0.0], abs=1e-3)  # inactive before start
+    assert distances[2.0] < 0.3 * distances[0.5]

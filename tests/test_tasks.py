@@ -154,3 +154,29 @@ def test_skeleton_paths():
     assert STRAND_TREE.path("base-tip").num_segments == 8
     with pytest.raises(Exception, match="l_hand-r_hand"):
         NAO_TREE.path("l_hand-l_hand")
+
+
+def test_topology_task_and_limits_plug_into_mink_solve_ik(scene):
+    """WritheTask and the double-sided limits are ordinary mink Task/Limit objects."""
+    from topo_nao.tasks import TreeWrithe, WritheBoundLimit, WritheTask
+    from topo_nao.topology import desired_writhe_matrix
+
+    model, q0 = scene
+    cfg = mink.Configuration(model)
+    cfg.update(q0)
+    tw = TreeWrithe(model, {"a": "nao", "b": "nao"})
+    task = WritheTask(tw, "a", "l_hand-r_hand", "b", "head-l_foot", cost=5.0, writhe_cost=3.0)
+    task.set_target(desired_writhe_matrix(8, 6, -0.3, (0.5, 0.3), 0.6))
+    root = model.body("a/torso").id
+    from topo_nao.nao_limits import JOINT_VMAX
+
+    speeds = {f"{r}/{j}": v for r in "ab" for j, v in JOINT_VMAX.items()}
+    limits = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, speeds),
+              WritheBoundLimit(tw, "a", "b", sigma=0.2), AngularMomentumLimit(model, root, 0.05)]
+    posture = mink.PostureTask(model, cost=1e-2)
+    posture.set_target(q0)
+    before = np.linalg.norm(task.compute_error(cfg))
+    velocity = mink.solve_ik(cfg, [task, posture], 0.02, "proxqp", damping=1.0, limits=limits)
+    assert np.all(np.isfinite(velocity)) and np.abs(velocity).max() > 0
+    cfg.integrate_inplace(velocity, 0.02)
+    assert np.linalg.norm(task.compute_error(cfg)) < before
