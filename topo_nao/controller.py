@@ -179,6 +179,9 @@ class TopologyController:
             if rb.config.controlled:
                 self.frozen[rb.dofs] = False
                 posture_cost[rb.dofs] = settings.posture_weight
+                for j in rb.joint_ids:  # no posture on floating bases (as mink's PostureTask)
+                    if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
+                        posture_cost[model.jnt_dofadr[j]:model.jnt_dofadr[j] + 6] = 0.0
                 for j in rb.joint_ids:
                     if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
                         posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
@@ -231,7 +234,8 @@ class TopologyController:
                 self.balance_limits.append(AngularMomentumLimit(model, rb.root_body, constraints.angular_momentum_max))
         self.distance_limits = [
             RobotDistanceLimit(model, self._geoms(names[i]), self._geoms(names[j]),
-                               min_distance=constraints.collision_distance)
+                               min_distance=constraints.collision_distance,
+                               moving=(self.robots[names[i]].config.controlled, self.robots[names[j]].config.controlled))
             for i in range(len(names)) for j in range(i + 1, len(names))
         ]
         self.inequality_limits = self.bound_limits + self.balance_limits + self.distance_limits
@@ -257,6 +261,7 @@ class TopologyController:
 
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
+        self.active_dofs = np.flatnonzero(~self.frozen)
         self._qp = self._new_solver()
         self.solved_count = 0
         self.fallback_count = 0
@@ -267,7 +272,7 @@ class TopologyController:
     def _new_solver(self) -> proxsuite.proxqp.dense.QP:
         """A dense ProxQP object of this problem's fixed size, warm-starting from its
         previous result (sizes never change: inactive rows carry infinite bounds)."""
-        qp = proxsuite.proxqp.dense.QP(self.model.nv, self.n_eq, self.n_in, True)
+        qp = proxsuite.proxqp.dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
         s = qp.settings
         s.eps_abs = 1e-6
         s.eps_rel = 0.0
@@ -370,8 +375,12 @@ class TopologyController:
             H += np.diag(self.damping * 1e-3)
         else:
             H = np.diag(self.damping)
-        g = np.zeros(self.model.nv)
-        tasks = list(self.writhe_tasks) + [self.posture_task] + self.upright_tasks
+        # The posture task's Jacobian is the identity: add its diagonal directly rather
+        # than forming Jᵀ J for every dof.
+        w2 = self.posture_task.cost**2
+        H.flat[:: self.model.nv + 1] += w2
+        g = w2 * self.posture_task.gain * self.posture_task.compute_error(cfg)
+        tasks = list(self.writhe_tasks) + self.upright_tasks
         tasks += [task for target, task in self.position_targets
                   if target.start <= t and (target.end is None or t < target.end)]
         for task in tasks:
@@ -412,12 +421,20 @@ class TopologyController:
                 np.concatenate([p.upper for p in parts]))
 
     def _solve_qp(self, H, g, A, b, C, lower, upper, box_lo, box_hi):
+        """Solve over the moving dofs only (Δq of robots that are not controlled is 0);
+        returns (Δq (nv,), solved, status, iterations)."""
         nv = self.model.nv
         fallback = np.zeros(nv)
         arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
         if any(np.isnan(a).any() for a in arrays) or not np.isfinite(H).all():  # bounds may be ±inf
             self.fallback_count += 1
             return fallback, False, "fallback: non-finite problem data", 0
+        act = self.active_dofs
+        if len(act) < nv:
+            H, g = H[np.ix_(act, act)], g[act]
+            A = A[:, act] if A is not None else None
+            C = C[:, act] if C is not None else None
+            box_lo, box_hi = box_lo[act], box_hi[act]
         qp = self._qp
         if not self._initialised:
             qp.init(H, g, A, b, C, lower, upper, box_lo, box_hi)
@@ -438,4 +455,6 @@ class TopologyController:
             self._qp = self._new_solver()
             return fallback, False, f"fallback: {status}", int(info.iter)
         self.solved_count += 1
-        return x.copy(), True, status, int(info.iter)
+        delta_q = np.zeros(nv)
+        delta_q[act] = x
+        return delta_q, True, status, int(info.iter)

@@ -410,8 +410,9 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     def __init__(self, model: mujoco.MjModel, geoms1: list[int], geoms2: list[int],
                  min_distance: float = 0.005, detection_distance: float = 0.04,
-                 num_rows: int = 24, recovery: float = 0.005):
+                 num_rows: int = 24, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True)):
         self.model = model
+        self.moving = moving  # a side that cannot move (Δq = 0 there) needs no Jacobians
         self.pairs = np.array([(g1, g2) for g1 in geoms1 for g2 in geoms2], dtype=np.int64).reshape(-1, 2)
         self.min_distance = float(min_distance)
         self.detection_distance = float(detection_distance)
@@ -454,9 +455,10 @@ class RobotDistanceLimit(DoubleSidedLimit):
             n[touching] = data.geom_xpos[g2[touching]] - data.geom_xpos[g1[touching]]
             n /= np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-12)[:, None]
             n[self.distances < 0] *= -1.0  # penetrating: fromto points the other way
-            J1 = self._point_jacobians(data, model.geom_bodyid[g1], p1)
-            J2 = self._point_jacobians(data, model.geom_bodyid[g2], p2)
-            C[:k] = np.einsum("ki,kiv->kv", n, J2 - J1)
+            if self.moving[1]:
+                C[:k] = np.einsum("ki,kiv->kv", n, self._point_jacobians(data, model.geom_bodyid[g2], p2))
+            if self.moving[0]:
+                C[:k] -= np.einsum("ki,kiv->kv", n, self._point_jacobians(data, model.geom_bodyid[g1], p1))
             lower[:k] = np.minimum(self.min_distance - self.distances, 0.0)
         rows = np.flatnonzero(self.distances < self.min_distance)
         wanted = np.minimum(self.min_distance - self.distances[rows], self.recovery)
