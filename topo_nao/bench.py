@@ -248,18 +248,25 @@ def machine_info() -> dict:
 
 
 class _StateGrabber:
-    """A recorder (observation.Recorder protocol) that keeps the configuration the
-    controller planned from at every frame (it is called right after the frame's solve)."""
+    """A recorder (observation.Recorder protocol) that keeps, at every frame, the
+    configuration the controller planned from (it is called right after the frame's solve),
+    the measured configuration, the frame's control time [ms] and the first pair's writhe."""
 
     def __init__(self, sim):
         self.sim = sim
         self.states: list[tuple[float, np.ndarray]] = []
+        self.measured: list[np.ndarray] = []
+        self.control_ms: list[float] = []
+        self.writhe: list[float] = []
 
     def start(self, scene) -> None:
         pass
 
     def log_frame(self, frame) -> None:
         self.states.append((frame.time, self.sim.planned_configuration()))
+        self.measured.append(self.sim.data.qpos.copy())
+        self.control_ms.append(frame.scalars.get("timing_ms/control", math.nan))
+        self.writhe.append(frame.pairs[0].actual.writhe if frame.pairs else math.nan)
 
     def close(self) -> None:
         pass
@@ -462,9 +469,11 @@ class RobotValidityChecker:
     A configuration (values of ``joints``, the rest of the scene from :meth:`set_background`)
     is valid when
 
-    - every geom of the robot is clear of every geom of the partner: ``mj_geomDistance``
-      > ``clearance`` (bounding-sphere pre-check; pairs whose relative pose the planned
-      joints cannot change are checked once per background);
+    - every geom of the robot that the planned joints move is clear of every geom of the
+      partner: ``mj_geomDistance`` > ``clearance`` (after a bounding-sphere pre-check).
+      Pairs whose relative pose the planned joints cannot change (a's torso or, in an arm
+      query, its feet against b's) are the same in every configuration of a query, so they
+      are not part of validity; :attr:`static_clear` says whether they are clear;
     - with ``self_collision``, the robot's geoms that the planned joints move are clear of
       its own other geoms, except pairs on the same or adjacent (parent–child) bodies and
       pairs already penetrating in the reference posture (as MoveIt's "default" collisions);
@@ -591,10 +600,9 @@ class RobotValidityChecker:
         return True
 
     def min_distance(self, values: Sequence[float]) -> float:
-        """Smallest signed robot–partner and checked self distance [m] (capped at 0.05)."""
+        """Smallest signed distance [m] (capped at 0.05) over the pairs validity checks."""
         self.configure(values)
-        pairs = np.vstack([self.moving_pairs, self.static_pairs])
-        return min((self._distance(g1, g2) for g1, g2 in pairs), default=0.05)
+        return min((self._distance(g1, g2) for g1, g2 in self.moving_pairs), default=0.05)
 
     def balance_margins(self) -> tuple[float, float, float]:
         """(largest sole displacement [m], largest sole rotation [rad], CoM margin [m])
@@ -614,8 +622,6 @@ class RobotValidityChecker:
     def is_valid(self, values: Sequence[float]) -> bool:
         """Validity of one configuration of the planned joints (see the class)."""
         self.checks += 1
-        if not self.static_clear:
-            return False
         self.configure(values)
         if self.balance:
             shift, angle, margin = self.balance_margins()
@@ -840,35 +846,6 @@ class _KinematicHolding:
             self.step(partner)
 
 
-def partner_motion(model: mujoco.MjModel, qpos0: np.ndarray, start: float, ramp: float = 0.5,
-                   sway: float = 0.02, twist: float = 0.12, swing: float = 0.4):
-    """Scripted motion of robot b (kinematic: its torso pose is set, not simulated) from
-    ``start`` [s], ramped in over ``ramp`` s: sideways sway ``sway``·sin(2πτ/2 s) [m],
-    trunk twist (yaw about the vertical) ``twist``·sin(2πτ/3 s) [rad], arms swinging in
-    opposition ±``swing``·sin(2πτ/2.5 s) [rad] at the shoulder pitch.
-
-    Returns a callable (qpos (nq,), t) that writes b's pose into qpos.
-    """
-    root = int(model.joint("b/root").qposadr[0])
-    pos0, quat0 = qpos0[root:root + 3].copy(), qpos0[root + 3:root + 7].copy()
-    arms = [(int(model.joint(f"b/{side}ShoulderPitch").qposadr[0]), sign) for side, sign in (("L", 1.0), ("R", -1.0))]
-    quat = np.zeros(4)
-
-    def apply(q: np.ndarray, t: float) -> None:
-        if t < start:
-            return
-        tau = t - start
-        f = min(1.0, tau / ramp) if ramp > 0 else 1.0
-        q[root:root + 3] = pos0 + np.array([0.0, f * sway * math.sin(2 * math.pi * tau / 2.0), 0.0])
-        yaw = f * twist * math.sin(2 * math.pi * tau / 3.0)
-        mujoco.mju_mulQuat(quat, np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]), quat0)
-        q[root + 3:root + 7] = quat
-        for adr, sign in arms:
-            q[adr] = qpos0[adr] + sign * f * swing * math.sin(2 * math.pi * tau / 2.5)
-
-    return apply
-
-
 def _robot_joints(model: mujoco.MjModel, robot: str, legs: bool) -> list[str]:
     """Hinge joints of a robot, without the coupled RHipYawPitch (it follows LHipYawPitch)."""
     out = []
@@ -896,11 +873,11 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
     a. Reaching: a's 8 arm joints from the stand posture to the posture the controller
        reached (final frame), the rest of the scene at that final state. Controller: the
        summed frame times until its writhe first comes within 0.05 of its final value.
-    b. Re-planning: after the hold, b sways, twists and swings its arms
-       (:func:`partner_motion`); every 0.25 s (a re-planning event) RRT-Connect plans a's
-       arms from where they were at the previous event to where the controller holds them
-       now, against b's new pose. A start or goal in collision (the partner moved into the
-       arms, or the controller's soft separation is still pushing out) is first moved to a
+    b. Re-planning: in the dynamic partner-moves scenario b sways, swings its arms and
+       twists its trunk while a holds it; every 0.25 s from t = 5 s (a re-planning event)
+       RRT-Connect plans a's arms from where they were at the previous event to where the
+       controller holds them now, against b's new pose (all as measured). A start or goal
+       in collision (the partner moved into the arms, or contact) is first moved to a
        nearby valid configuration (MoveIt's FixStartStateCollision), its time included.
        The controller tracks the moving partner with one frame per 20 ms.
     c. Whole body: a's joints (25: 26 hinges, RHipYawPitch coupled) from the stand
@@ -1009,23 +986,57 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         "meets), CoM projection >= com_margin inside the support polygon")
     out["upper_body"]["simplification"] = "legs held at the stand posture (out of the space); balance still checked"
 
-    # b. Re-planning while the partner moves.
-    motion = partner_motion(m, q_hold, start=hold_time)
-    first_motion_frame = len(run.frame_ms)
-    event_states = [q_hold.copy()]
-    min_dist = []
-    for _ in range(events):
-        run.run_until(run.t + event_dt, motion)
-        event_states.append(run.data.qpos.copy())
-    motion_ms = np.array(run.frame_ms[first_motion_frame:])
-    motion_w = np.abs(np.array(run.writhe[first_motion_frame:]))
-    trials, fixed_start, fixed_goal, unfixable = [], 0, 0, 0
+    # b. Re-planning while the partner moves (the built-in partner-moves scenario).
+    out["replan"] = _bench_replan(checker, probe, threshold, rng, quick, events, event_dt, replan_budget)
+    return out
+
+
+def _bench_replan(checker: RobotValidityChecker, probe: HoldWritheProbe, threshold: float,
+                  rng: np.random.Generator, quick: bool, events: int, event_dt: float, budget_s: float) -> dict:
+    """RRT-Connect re-planning a's arms at events ``event_dt`` apart of the dynamic
+    partner-moves scenario (b sways, swings its arms, twists its trunk; a holds it).
+
+    At event k: the scene as measured at event k (b's new pose) is the background; start =
+    a's arm joints as measured at event k − 1, goal = as measured at event k (where the
+    controller now holds them). Starts and goals in collision are first moved to a nearby
+    valid configuration (:func:`_nearest_valid`), its time included. The same events are
+    also planned with the goal given only topologically (|w| ≥ threshold).
+    """
+    from topo_nao.errors import ScenarioError  # noqa: PLC0415
+    from topo_nao.scenario import load_scenario  # noqa: PLC0415
+    from topo_nao.simulation import Simulation  # noqa: PLC0415
+
+    first_event = 5.0
+    try:
+        sc = load_scenario("partner-moves")
+    except ScenarioError as exc:
+        return {"skipped": f"no partner-moves scenario: {exc}"}
+    duration = min(sc.duration, first_event + events * event_dt + 0.1)
+    sc = load_scenario("partner-moves", {"duration": duration})
+    motion_start = min((m.start for ms in sc.partner_motion.values() for m in ms), default=0.0)
+    sim = Simulation(sc)
+    grab = _StateGrabber(sim)
+    status, wall = sim.run([grab])
+    metrics = sim.results(status, wall)
+    times = np.array([t for t, _ in grab.states])
+    moving = times >= motion_start - 1e-9
+    motion_ms = np.array(grab.control_ms)[moving]
+    motion_w = np.abs(np.array(grab.writhe)[moving])
+    event_states = []
+    for k in range(events + 1):
+        i = int(np.argmin(np.abs(times - (first_event + k * event_dt))))
+        event_states.append(grab.measured[i])
+    checker.set_background(event_states[0])
+    trials, topo_trials, min_dist = [], [], []
+    fixed_start = fixed_goal = unfixable = static_contact = 0
     for k in range(1, len(event_states)):
         checker.set_background(event_states[k])
+        static_contact += not checker.static_clear
         min_dist.append(checker.min_distance(checker.values(event_states[k])))
         t0 = time.perf_counter()
         s_raw, g_raw = checker.values(event_states[k - 1]), checker.values(event_states[k])
         s = _nearest_valid(checker, s_raw, rng)
+        s_ms = (time.perf_counter() - t0) * 1e3
         g = _nearest_valid(checker, g_raw, rng)
         fix_ms = (time.perf_counter() - t0) * 1e3
         fixed_start += s is not None and not np.array_equal(s, _clip_into(checker, s_raw))
@@ -1033,41 +1044,36 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         if s is None or g is None:
             unfixable += 1
             trials.append({"solved": False, "time_ms": fix_ms, "status": "start or goal not fixable"})
-            continue
-        r = plan_rrtconnect(checker, s, g, replan_budget)
-        r["time_ms"] = round(r["time_ms"] + fix_ms, 3)
-        trials.append(r)
-    # The same events with the goal given only topologically (|w| >= threshold against b's
-    # new pose), i.e. without being handed the controller's posture.
-    topo_trials = []
-    for k in range(1, len(event_states)):
-        checker.set_background(event_states[k])
-        t0 = time.perf_counter()
-        s = _nearest_valid(checker, checker.values(event_states[k - 1]), rng)
-        fix_ms = (time.perf_counter() - t0) * 1e3
+        else:
+            r = plan_rrtconnect(checker, s, g, budget_s)
+            r["time_ms"] = round(r["time_ms"] + fix_ms, 3)
+            trials.append(r)
+        # The same event with the goal given only topologically (|w| ≥ threshold against
+        # b's new pose): not handed the controller's posture.
         if s is None:
-            topo_trials.append({"solved": False, "time_ms": fix_ms, "status": "start not fixable"})
+            topo_trials.append({"solved": False, "time_ms": s_ms, "status": "start not fixable"})
             continue
-        deadline = [time.perf_counter() + replan_budget]
-        r = plan_rrtconnect(checker, s, None, replan_budget,
+        deadline = [time.perf_counter() + budget_s]
+        r = plan_rrtconnect(checker, s, None, budget_s,
                             goal_region=lambda si, d=deadline: _topological_goal(si, checker, probe, threshold, rng, d))
-        r["time_ms"] = round(r["time_ms"] + fix_ms, 3)
+        r["time_ms"] = round(r["time_ms"] + s_ms, 3)
         topo_trials.append(r)
     frame = _stats_ms(motion_ms)
-    replan = {"dof": len(arm), "events": len(trials), "event_interval_s": event_dt, **_summarise(trials, replan_budget),
+    replan = {"dof": checker.dimension, "events": len(trials), "event_interval_s": event_dt,
+              "first_event_s": first_event, **_summarise(trials, budget_s),
               "starts_moved_out_of_collision": int(fixed_start), "goals_moved_out_of_collision": int(fixed_goal),
               "unfixable": unfixable,
-              "partner_motion": "b: sway 2 cm, trunk twist 0.12 rad, arm swing 0.4 rad (kinematic)",
-              "controller": {"frame_ms": frame, "frames": int(len(motion_ms)),
+              "events_with_unplanned_geoms_touching": static_contact,
+              "scenario": f"partner-moves (dynamic), run for {duration:g} s; b's motion from {motion_start:g} s",
+              "controller": {"frame_ms": frame, "frames": int(moving.sum()),
                              "min_abs_writhe": round(float(motion_w.min()), 4),
                              "min_distance_at_events_m": round(float(min(min_dist)), 5),
-                             "solved_fraction": round(float(np.mean(run.solved[first_motion_frame:])), 4)}}
+                             "max_penetration_m": metrics["max_penetration_m"], "status": status}}
     replan["ratio_rrtconnect_vs_frame"] = _ratio(replan["median_ms"], frame["median"], 2)
-    replan["topological_goal"] = {**_summarise(topo_trials, replan_budget), "threshold_abs_writhe": threshold}
+    replan["topological_goal"] = {**_summarise(topo_trials, budget_s), "threshold_abs_writhe": threshold}
     replan["topological_goal"]["ratio_rrtconnect_vs_frame"] = _ratio(
         replan["topological_goal"]["median_ms"], frame["median"], 2)
-    out["replan"] = replan
-    return out
+    return replan
 
 
 # ----------------------------------------------------------------------------- physics
