@@ -1263,7 +1263,7 @@ def format_table(result: dict) -> str:
                  f"{_f(_num(reach, 'controller', 'reach_ms'), '{:.0f}', ' ms')} ({_f(_num(reach, 'controller', 'frames'), '{:.0f}')} frames)",
                  f"RRT-Connect: {rrt_cell(reach)}", _f(ratios["rrtconnect_reach_vs_controller"], "{:.3f}"), "none"))
     replan = rrt.get("replan", {})
-    rows.append(("b. Re-plan while b moves (every 0.25 s; goal = controller's posture)",
+    rows.append(("b. Re-plan, partner-moves, every 0.25 s (goal: controller's posture)",
                  f"1 frame: {_f(_num(replan, 'controller', 'frame_ms', 'median'), '{:.2f}', ' ms')}",
                  f"RRT-Connect: {rrt_cell(replan)}", _f(ratios["rrtconnect_replan_vs_frame"], "{:.1f}"),
                  met("rrtconnect_replan_vs_frame")))
