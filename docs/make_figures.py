@@ -294,14 +294,17 @@ class Canvas:
 
 
 def plot_coordinates(axes, film: Film, pairs: list[str] | None = None, keys=("w", "c1", "c2", "d"),
-                     labels: dict[str, str] | None = None, style: str = "-") -> None:
+                     labels: dict[str, str] | None = None) -> None:
+    """Actual (solid) and target (dashed) coordinates; a second pair is drawn thinner on
+    top of a wide first one, so that coinciding pairs stay visible."""
     names = {"w": "writhe w", "c1": "center c1", "c2": "center c2", "d": "density d [rad]"}
     t = film.t()
     for i, pair in enumerate(pairs or list(film.coords)):
         color = COLORS[i % len(COLORS)]
         lab = (labels or {}).get(pair, pair)
         for ax, key in zip(axes, keys):
-            ax.plot(t, film.series(pair, key), style, color=color, lw=1.4, label=f"{lab}")
+            ax.plot(t, film.series(pair, key), "-", color=color, lw=3.0 if i == 0 and len(film.coords) > 1 else 1.4,
+                    label=f"{lab}")
             ax.plot(t, film.series(pair, "target_" + key), "--", color=color, lw=1.0, alpha=0.8,
                     label=f"{lab} target")
             ax.set_title(names[key], fontsize=8, pad=2)
@@ -506,10 +509,11 @@ def fig_mutual_hold(out: Path) -> dict:
     report("mutual-hold", r.metrics)
     times = [0.0, 1.5, 3.0, 8.0]
     imgs = r.film.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("mutual-hold: a holds b and b holds a, face to face, both pairs controlled at once", ["snap", "plot"])
+    cv = Canvas("mutual-hold: a holds b and b holds a, face to face, both pairs controlled at once "
+                "(the scene is symmetric: the two pairs' curves coincide)", ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, other side"])
     axes = cv.plots(4)
-    plot_coordinates(axes, r.film, style="-")
+    plot_coordinates(axes, r.film)
     axes[0].legend(fontsize=6)
     return {"mutual-hold": cv.save(out / "mutual-hold.png")}
 
