@@ -23,7 +23,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
 import argparse
 import copy
 import io
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -240,7 +239,8 @@ def report(label: str, m: dict, criteria: bool = True) -> None:
           f"QP fallbacks {m['qp']['fallback']}")
     for r, v in m["robots"].items():
         if "max_foot_slip_m" in v:
-            print(f"  robot {r}: max tilt {v['max_tilt_rad']:.3f} rad, max foot slip {1e3 * v['max_foot_slip_m']:.1f} mm, "
+            print(f"  robot {r}: max tilt {v['max_tilt_rad']:.3f} rad, "
+                  f"max foot slip {1e3 * v['max_foot_slip_m']:.1f} mm, "
                   f"min CoM margin {1e3 * v['min_com_margin_m']:.1f} mm")
     failed = [k for k, c in m["criteria"].items() if not c["passed"]]
     if failed and criteria:
@@ -348,7 +348,8 @@ def fig_strands(out: Path) -> dict:
     view2 = View(50.0, -15.0, 0.75, lookat=(0.04, 0.0, 0.3))
     times = [0.0, 1.5, 3.0, 6.0]
     imgs = f.render([(t, view) for t in times[:3]] + [(times[3], view2)])
-    cv = Canvas("strands: two 8-link chains twisted to (w, c, d) = (0.8, (0.5, 0.5), 0)  [paper Figs. 3-5]", ["snap", "plot"])
+    cv = Canvas("strands: two 8-link chains twisted to (w, c, d) = (0.8, (0.5, 0.5), 0)  [paper Figs. 3-5]",
+                ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, other side"])
     axes = cv.plots(6)
     plot_coordinates(axes[:4], f)
@@ -369,7 +370,8 @@ def fig_holding(out: Path) -> dict:
     report("holding", r.metrics)
     times = [0.0, 1.5, 3.0, 8.0]
     imgs = r.film.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("holding: a puts its arms around b's trunk (pair a/l_hand-r_hand, b/head-l_foot)  [paper Fig. 7 top]", ["snap", "plot"])
+    cv = Canvas("holding: a puts its arms around b's trunk (pair a/l_hand-r_hand, b/head-l_foot)  [paper Fig. 7 top]",
+                ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, from behind a"])
     axes = cv.plots(4)
     plot_coordinates(axes, r.film)
@@ -382,7 +384,8 @@ def fig_neck_hold(out: Path) -> dict:
     report("neck-hold", r.metrics)
     times = [4.0, 6.0, 8.0, 10.0]
     imgs = r.film.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("neck-hold: from the hold (4 s) the center moves up b's trunk to the neck (8 s)  [paper Fig. 7 bottom]", ["snap", "plot"])
+    cv = Canvas("neck-hold: from the hold (4 s) the center moves up b's trunk to the neck (8 s)  [paper Fig. 7 bottom]",
+                ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, from behind a"])
     axes = cv.plots(4)
     plot_coordinates(axes, r.film)
@@ -427,7 +430,8 @@ def fig_interpolation(out: Path) -> dict:
     else:
         times.insert(1, round(0.5 + (t_jump - 0.5) / 2, 2))
     times = sorted(times)
-    cv = Canvas("interpolation between two keyframes: topology coordinates (top) vs joint angles (middle)  [paper Fig. 8]", ["snap", "snap", "plot"])
+    cv = Canvas("interpolation between two keyframes: topology coordinates (top) vs joint angles (middle)  [paper Fig. 8]",
+                ["snap", "snap", "plot"])
     cv.snapshots(topo.film.render([(t, FRONT) for t in times]),
                  [f"topology route, t = {t:.2f} s" for t in times])
     cv.snapshots(peer.film.render([(t, FRONT) for t in times]),
@@ -460,7 +464,8 @@ def fig_partner_moves(out: Path) -> dict:
           f"{np.max(np.abs((f.series('hold', 'w') - f.series('hold', 'target_w'))[f.t() >= 3.5])):.3f}")
     times = [3.0, 6.0, 8.5, 11.0]
     imgs = f.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("partner-moves: a keeps the hold while b (not controlled) sways, swings its arms and twists from 3.5 s", ["snap", "plot"])
+    cv = Canvas("partner-moves: a keeps the hold while b (not controlled) sways, swings its arms and twists from 3.5 s",
+                ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, from behind a"])
     axes = cv.plots(4)
     plot_coordinates(axes[:2], f, keys=("w", "d"))
@@ -488,7 +493,8 @@ def fig_morphology(out: Path) -> dict:
     vb_behind = View(50.0, distance=1.0, z=0.27)
     imgs = (big.film.render([(8.0, vb_front), (8.0, vb_behind)])
             + small.film.render([(8.0, FRONT), (8.0, BEHIND)]))
-    cv = Canvas("morphology: the holding targets, no retuning, on a x1.25 (left) and on b x0.8 (right); final postures", ["snap", "plot"])
+    cv = Canvas("morphology: the holding targets, no retuning, on a x1.25 (left) and on b x0.8 (right); final postures",
+                ["snap", "plot"])
     cv.snapshots(imgs, ["a x1.25, t = 8 s", "a x1.25, from behind a", "b x0.8, t = 8 s",
                                     "b x0.8, from behind a"])
     axes = cv.plots(4)
