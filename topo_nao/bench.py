@@ -800,8 +800,8 @@ def _summarise(trials: list[dict], budget_s: float) -> dict:
 
 class _KinematicHolding:
     """The holding scenario in kinematic mode (the paper's motion synthesis), stepped here
-    frame by frame so that a partner motion can be imposed on robot b and every frame's
-    compute time (solve + integration) taken."""
+    frame by frame so that every frame's compute time (solve + integration) and writhe are
+    taken."""
 
     def __init__(self):
         from topo_nao.scenario import load_scenario  # noqa: PLC0415
@@ -820,7 +820,7 @@ class _KinematicHolding:
     def t(self) -> float:
         return self.k * self.sim.scenario.control_dt
 
-    def step(self, partner: Callable[[np.ndarray, float], None] | None = None) -> None:
+    def step(self) -> None:
         sim, m, d = self.sim, self.model, self.data
         dt = sim.scenario.control_dt
         t = self.t
@@ -837,13 +837,11 @@ class _KinematicHolding:
         self.k += 1
         for adr, _act, value in sim.partner.values(t + dt):
             d.qpos[adr] = value
-        if partner is not None:
-            partner(d.qpos, t + dt)
         mujoco.mj_kinematics(m, d)
 
-    def run_until(self, t_end: float, partner=None) -> None:
+    def run_until(self, t_end: float) -> None:
         while self.t < t_end - 1e-9:
-            self.step(partner)
+            self.step()
 
 
 def _robot_joints(model: mujoco.MjModel, robot: str, legs: bool) -> list[str]:
