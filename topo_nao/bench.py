@@ -316,14 +316,14 @@ def bench_control_frame(quick: bool = False) -> dict:
     for k in range(warm):
         t, q, targets = states[k % len(states)]
         ctrl.solve(q, targets, t)
-    parts = {"skeleton": [], "writhe": [], "qp": [], "total": []}
+    parts: dict[str, list[float]] = {}
     solved = 0
     for k in range(repeats):
         t, q, targets = states[k % len(states)]
         r = ctrl.solve(q, targets, t)
         solved += bool(r.solved)
-        for key in parts:
-            parts[key].append(r.timings_ms[key])
+        for key, value in r.timings_ms.items():
+            parts.setdefault(key, []).append(value)
     t, q, targets = states[-1]
     same = [ctrl.solve(q, targets, t).timings_ms["total"] for _ in range(max(20, repeats // 4))]
     frame = _stats_ms(parts["total"])
@@ -331,7 +331,7 @@ def bench_control_frame(quick: bool = False) -> dict:
     return {
         "scenario": f"holding (dynamic): the {len(states)} frames of t in (3, 4] s, cycled",
         "control_frame_ms": frame,
-        "parts_ms": {key: _stats_ms(parts[key]) for key in ("skeleton", "writhe", "qp")},
+        "parts_ms": {key: _stats_ms(v) for key, v in parts.items() if key != "total"},
         "same_state_ms": _stats_ms(same),
         "run_ms": {k: round(metrics["timing_ms"]["control"][k], 4) for k in ("median", "p95")},
         "solved_fraction": round(solved / repeats, 4),
@@ -1168,7 +1168,7 @@ def compose(sections: dict) -> dict:
         "paper_ms": PAPER_FRAME_MS,
         "parts_ms": _or_skipped(
             {k: {"median": _num(frame, "parts_ms", k, "median"), "p95": _num(frame, "parts_ms", k, "p95")}
-             for k in ("skeleton", "writhe", "qp")} if frame_ms is not None else None,
+             for k in frame.get("parts_ms", {})} if frame_ms is not None else None,
             _skip_reason(frame, "control frame not measured")),
     }
     mink_ms = _num(mink, "proxqp", "median")
@@ -1249,6 +1249,10 @@ def format_table(result: dict) -> str:
         rows.append(("… skeleton / writhe / QP (medians)",
                      " / ".join(_f(parts[k]["median"], "{:.3f}") for k in ("skeleton", "writhe", "qp")) + " ms",
                      "–", "–", "–"))
+        if "qp_build" in parts and "qp_solve" in parts:
+            rows.append(("… QP: building the rows / ProxQP solve (medians)",
+                         f"{_f(parts['qp_build']['median'], '{:.3f}')} / {_f(parts['qp_solve']['median'], '{:.3f}')} ms",
+                         "–", "–", "–"))
     rows.append(("… whole 4 s run's frames (median, start-up included)",
                  _f(_num(frame, "run_ms", "median"), "{:.2f}", " ms"), "–", "–", "–"))
     rows.append(("Plain IK frame (feet, CoM, posture, limits; no topology)", "–",
