@@ -35,27 +35,31 @@ def test_interpolation_topology_route_avoids_the_pass_through_of_joint_space():
 
 
 def test_partner_moves_while_the_hold_is_kept():
+    """b, scripted, sways, crouches and swings its arms with its feet planted; a keeps the
+    hold (criteria: nobody falls, penetration ≤ 5 mm, writhe error ≤ 0.15 after the hold)."""
     sc = load_scenario("partner-moves")
     sim = Simulation(sc)
     torso = sim.model.body("b/torso").id
-    yaws = []
+    hand = sim.model.body("b/LGripper").id
+    heights, hands = [], []
 
-    class TorsoYaw:
+    class Partner:
         def start(self, scene):
             pass
 
         def log_frame(self, frame):
-            w, x, y, z = frame.body_xquat[torso]
-            yaws.append(2 * math.atan2(z, w))
+            heights.append(frame.body_xpos[torso, 2])
+            hands.append(frame.body_xpos[hand].copy())
 
         def close(self):
             pass
 
-    status, wall = sim.run([TorsoYaw()])
+    status, wall = sim.run([Partner()])
     metrics = sim.results(status, wall)
     assert metrics["success"], metrics["criteria"]
-    assert max(yaws) - min(yaws) > math.radians(8)  # b's trunk really twisted
-    assert not metrics["robots"]["a"]["fell"] and not metrics["robots"]["b"]["fell"]
+    assert max(heights) - min(heights) > 0.005  # b really crouched and rose
+    assert np.ptp(np.array(hands), axis=0).max() > 0.05  # and swung its arms
+    assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
 
 
 @pytest.mark.parametrize("scales", [(1.25, 1.0, 0.20), (1.0, 0.8, 0.16)], ids=["a x1.25", "b x0.8"])

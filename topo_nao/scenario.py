@@ -173,10 +173,13 @@ class PositionTarget:
 
 @dataclass(frozen=True)
 class JointSine:
-    """Scripted partner motion of one joint: offset + amplitude·sin(2π(t−start)/period + phase).
+    """Scripted partner motion of one joint:
+    q0 + ramp(t)·(bias + amplitude·sin(2π(t−start)/period + phase)).
 
-    The offset is the joint's initial value; the motion ramps in over ``ramp`` seconds.
-    Units: amplitude, phase [rad]; period, start, ramp [s].
+    q0 is the joint's initial value; ramp(t) rises from 0 to 1 over ``ramp`` seconds after
+    ``start``; ``bias`` shifts the swing (bias = amplitude gives a one-sided motion from q0,
+    e.g. a crouch that never over-straightens the knee). Units: amplitude, bias, phase
+    [rad]; period, start, ramp [s].
     """
 
     joint: str
@@ -185,6 +188,7 @@ class JointSine:
     phase: float = 0.0
     start: float = 0.0
     ramp: float = 1.0
+    bias: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -749,6 +753,7 @@ def _read_partner_motion(r: _Reader, node: Any, robots: dict[str, RobotConfig], 
                 phase=r.number(m, "phase", mp, 0.0),
                 start=r.number(m, "start", mp, 0.0, low=0.0),
                 ramp=r.number(m, "ramp", mp, 1.0, low=0.0),
+                bias=r.number(m, "bias", mp, 0.0, low=-3.0, high=3.0),
             )
             if joint is not None and None not in sine.values():
                 parsed.append(JointSine(joint=joint, **sine))

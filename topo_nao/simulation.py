@@ -85,8 +85,8 @@ class CoordinateSchedule:
 class PartnerScript:
     """Joint targets of scripted (not topology-controlled) robots.
 
-    Each joint motion is offset + amplitude·ramp(t)·sin(2π(t − start)/period + phase),
-    offset the joint's initial value, ramp rising linearly from 0 to 1 over ``ramp`` s.
+    Each joint follows q0 + ramp(t)·(bias + amplitude·sin(2π(t − start)/period + phase)),
+    q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine).
     """
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
@@ -112,7 +112,8 @@ class PartnerScript:
                 value = offset
             else:
                 ramp = 1.0 if m.ramp <= 0 else min(1.0, (t - m.start) / m.ramp)
-                value = offset + m.amplitude * ramp * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
+                swing = m.amplitude * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
+                value = offset + ramp * (m.bias + swing)
             out.append((adr, act, value))
         return out
 
