@@ -1,7 +1,10 @@
 name: sweep-holding
 description: >-
-  The holding scenario with robot b placed 16-18 cm in front of a and turned by up to
-  ±0.2 rad (3 x 3 runs of 4 s, recording off; the hold target is reached at 3 s).
+  The holding scenario with robot b placed 18-30 cm in front of a and turned by up to
+  ±0.2 rad (4 x 3 runs of 4 s, recording off; the hold target is reached at 3 s): the
+  hold is reached out to about 26 cm, beyond that the arms fall short of the target. Closer
+  placements turned by 0.2 rad start with the feet inside each other, which topo-nao
+  rejects as an invalid placement.
 base: holding
 seed: 0
 timeout: 120
@@ -9,5 +12,5 @@ overrides:
   duration: 4.0
   recording: {enabled: false}
 grid:
-  robots.b.x: [0.16, 0.17, 0.18]
+  robots.b.x: [0.18, 0.22, 0.26, 0.30]
   robots.b.yaw: [-0.2, 0.0, 0.2]

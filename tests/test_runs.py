@@ -142,3 +142,14 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     frames = sum(c.to_record_batch().num_rows for c in RrdReader(out / "recording.rrd").stream()
                  if c.entity_path == "/topology/hold/writhe" and not c.is_static)
     assert frames == metrics["frames"]
+
+
+def test_robots_placed_inside_each_other_are_invalid_input(tmp_path):
+    """b turned 0.2 rad at 16 cm puts its heel inside a's toes: exit 2, no run directory."""
+    path = tmp_path / "overlap.yaml"
+    path.write_text("duration: 1\nrobots:\n  a: {}\n  b: {x: 0.16, yaw: 0.2, controlled: false}\n")
+    proc = topo_nao("run", str(path), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("overlap.yaml: robots: a and b overlap by 18.9 mm at the start (")
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()

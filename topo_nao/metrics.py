@@ -50,16 +50,22 @@ class PenetrationMeter:
 
     def measure(self, data: mujoco.MjData) -> tuple[float, float]:
         """(penetration depth [m] ≥ 0, minimum signed distance [m] capped at 0.05)."""
+        closest, _ = self.closest_pair(data)
+        return max(0.0, -closest), closest
+
+    def closest_pair(self, data: mujoco.MjData) -> tuple[float, tuple[int, int] | None]:
+        """(minimum signed distance [m] capped at 0.05, its geom pair or None)."""
         if len(self.pairs) == 0:
-            return 0.0, 0.05
+            return 0.05, None
         diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
         gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
-        closest = 0.05
+        closest, pair = 0.05, None
         for k in np.flatnonzero(gap < 0.05):
             g1, g2 = self.pairs[k]
             dist = mujoco.mj_geomDistance(self.model, data, int(g1), int(g2), 0.05, self._fromto)
-            closest = min(closest, dist)
-        return max(0.0, -closest), closest
+            if dist < closest:
+                closest, pair = dist, (int(g1), int(g2))
+        return closest, pair
 
 
 class NaoBalanceMeter:

@@ -32,6 +32,7 @@ import yaml
 from topo_nao import __version__, topology
 from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
+from topo_nao.errors import ScenarioError
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.robots import keyframe_joint_values
@@ -40,6 +41,9 @@ from topo_nao.tasks import TreeWrithe
 from topo_nao.topology import TopologyCoordinates
 
 EXIT_SUCCESS, EXIT_MISSED, EXIT_INVALID, EXIT_ABORTED = 0, 1, 2, 3
+
+INITIAL_OVERLAP_M = 0.001
+"""Robots overlapping by more than this [m] at the start are rejected as invalid input."""
 
 
 # ----------------------------------------------------------------------------- schedules
@@ -192,6 +196,7 @@ class Simulation:
         names = [r.name for r in sc.robots]
         self.robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
         self.penetration = [PenetrationMeter(self.model, a, b) for a, b in self.robot_pairs]
+        self._check_initial_overlap()
         self.balance = {r.name: NaoBalanceMeter(self.model, r.name, self.data) for r in sc.robots if r.model == "nao"}
         self.metrics = RunMetrics([p.name for p in sc.pairs], names)
         # actuator → dof of its joint; which actuators the controller drives
@@ -215,6 +220,23 @@ class Simulation:
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
         self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
+
+    def _check_initial_overlap(self) -> None:
+        """Robots that start inside each other are an invalid placement, not a run to judge.
+
+        Raises:
+            ScenarioError: naming the robots, the geoms and the depth.
+        """
+        problems = []
+        file = self.scenario.source.name if self.scenario.source else f"{self.scenario.name}.yaml"
+        for (a, b), meter in zip(self.robot_pairs, self.penetration):
+            dist, pair = meter.closest_pair(self.data)
+            if -dist > INITIAL_OVERLAP_M:
+                g1, g2 = (self.model.geom(g).name for g in pair)
+                problems.append(f"{file}: robots: {a} and {b} overlap by {-dist * 1e3:.1f} mm at the start "
+                                f"({g1} and {g2} intersect); place them further apart")
+        if problems:
+            raise ScenarioError(problems)
 
     # ------------------------------------------------------------------ observation
 
@@ -537,9 +559,9 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     Returns:
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
+    sim = Simulation(scenario)  # invalid placements raise before anything is written
     out_dir = out_dir or default_run_dir(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
-    sim = Simulation(scenario)
     recorders: list[Recorder] = []
     if recording if recording is not None else scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
