@@ -492,7 +492,7 @@ class RobotValidityChecker:
                  robot: str = "a", partner: str = "b", self_collision: bool = True,
                  balance: bool = False, com_margin: float = 0.01,
                  foot_tolerance: tuple[float, float] = (0.005, 0.05), clearance: float = 0.0):
-        from topo_nao.metrics import robot_geoms  # noqa: PLC0415
+        from topo_nao.robots import robot_geoms  # noqa: PLC0415
 
         self.model = model
         self.data = mujoco.MjData(model)

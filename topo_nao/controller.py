@@ -2,7 +2,8 @@
 
 Each frame, for the configuration q of all robots (read from MjData):
 
-    min  Σ_pairs ‖c_p (T_p + J_p Δq − T_target,p)‖² + Σ_robots μ_r ‖Δq_r‖² + ‖Δq‖²_posture
+    min  Σ_pairs [ c_p² ‖T_p + J_p Δq − T_target,p‖² + c_w² (Σ(T_p + J_p Δq − T_target,p))² ]
+         + μ ‖Δq‖²_M + ‖q + Δq − q_0‖²_posture + ‖torso orientation error‖²_upright
     s.t. feet keep their pose (6 rows per foot), HipYawPitch joints equal,
          |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the close segment pairs of the two robots,
          CoM ground projection inside the support polygon shrunk by a margin,
@@ -10,7 +11,9 @@ Each frame, for the configuration q of all robots (read from MjData):
          joint ranges and velocity limits (box bounds on Δq)
 
 where T_target = T + gain·(T_d − T) and T_d is the desired writhe matrix of the target
-topology coordinates (eq. 3). The slack δ of eq. 8 is the weighted least-squares residual.
+topology coordinates (eq. 3). The slack δ of eq. 8 is the weighted least-squares residual;
+the second term drives the writhe itself (eq. 2). ‖Δq‖²_M weighs the step by the joint-space
+inertia M(q) (times each robot's motion_cost): moving the trunk costs more than an arm.
 Robots that are not controlled have Δq = 0. A failed solve (infeasible, not converged,
 non-finite) returns Δq = 0 ("hold the last targets") and is counted.
 
@@ -32,6 +35,7 @@ import proxsuite
 from topo_nao import topology
 from topo_nao.errors import ModelError
 from topo_nao.nao_limits import JOINT_VMAX
+from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
 from topo_nao.tasks import (
     AngularMomentumLimit,
@@ -64,11 +68,11 @@ NAO_SOLE_GEOMS = ("l_sole", "r_sole")
 """Box geoms of the soles (support polygon corners)."""
 
 NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
+"""One motor drives both HipYawPitch joints: q_R = q_L."""
 
 NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
     "HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
-"""One motor drives both HipYawPitch joints: q_R = q_L."""
 
 
 @dataclass(frozen=True)
@@ -233,7 +237,7 @@ class TopologyController:
                 self.balance_limits.append(SupportPolygonLimit(model, rb.root_body, soles, constraints.com_margin))
                 self.balance_limits.append(AngularMomentumLimit(model, rb.root_body, constraints.angular_momentum_max))
         self.distance_limits = [
-            RobotDistanceLimit(model, self._geoms(names[i]), self._geoms(names[j]),
+            RobotDistanceLimit(model, robot_geoms(model, names[i]).tolist(), robot_geoms(model, names[j]).tolist(),
                                min_distance=constraints.collision_distance,
                                moving=(self.robots[names[i]].config.controlled, self.robots[names[j]].config.controlled))
             for i in range(len(names)) for j in range(i + 1, len(names))
@@ -297,11 +301,6 @@ class TopologyController:
             dofs.extend(range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width))
         root = m.body(m.jnt_bodyid[joints[0]]).id
         return _Robot(config, np.array(sorted(dofs)), root, joints)
-
-    def _geoms(self, robot: str) -> list[int]:
-        m = self.model
-        bodies = {b for b in range(m.nbody) if m.body(b).name.startswith(f"{robot}/")}
-        return [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies and m.geom_contype[g] | m.geom_conaffinity[g]]
 
     # ------------------------------------------------------------------ per frame
 

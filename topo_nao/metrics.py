@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import mujoco
 import numpy as np
 
+from topo_nao.robots import robot_geoms
 from topo_nao.tasks import point_polygon_margin, support_polygon
 from topo_nao.topology import TopologyCoordinates
 
@@ -24,14 +25,6 @@ FALL_TILT_RAD = 0.6
 
 WRITHE_JUMP = 0.5
 """A per-frame |Δw| above this is the signature of a limb passing through another."""
-
-
-def robot_geoms(model: mujoco.MjModel, robot: str) -> np.ndarray:
-    """Ids of the colliding geoms of a robot (bodies named ``"<robot>/..."``)."""
-    bodies = {b for b in range(model.nbody) if model.body(b).name.startswith(f"{robot}/")}
-    return np.array([g for g in range(model.ngeom)
-                     if model.geom_bodyid[g] in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])],
-                    dtype=np.int64)
 
 
 class PenetrationMeter:

@@ -98,3 +98,11 @@ def keyframe_root_height(kind: str, keyframe: str) -> float:
         if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
             return float(m.key(keyframe).qpos[m.jnt_qposadr[j] + 2])
     return 0.0
+
+
+def robot_geoms(model: mujoco.MjModel, robot: str) -> np.ndarray:
+    """Ids of the colliding geoms of a robot (bodies named ``"<robot>/..."``)."""
+    bodies = {b for b in range(model.nbody) if model.body(b).name.startswith(f"{robot}/")}
+    return np.array([g for g in range(model.ngeom)
+                     if model.geom_bodyid[g] in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])],
+                    dtype=np.int64)
