@@ -72,11 +72,11 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import ScenarioError, TopoNaoError
+from topo_nao.outputs import timestamped_dir, write_atomic
 from topo_nao.scenario import (
     CRITERIA,
     ConstraintConfig,
@@ -643,17 +643,8 @@ def classify(index: int, run_dir: Path, exit_code: int | None, *, timed_out: boo
     return RunOutcome(index, "failed", "crashed", f"exit code {exit_code}", **common)
 
 
-def _write_atomic(path: Path, data: str | bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    if isinstance(data, bytes):
-        tmp.write_bytes(data)
-    else:
-        tmp.write_text(data)
-    os.replace(tmp, path)
-
-
 def _write_json(path: Path, data: Any) -> None:
-    _write_atomic(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+    write_atomic(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
 def _json_default(x: Any):
@@ -841,9 +832,9 @@ class RayBackend:
         files = out["files"]
         for name in RUN_OUTPUTS:
             if name in files:
-                _write_atomic(task.run_dir / name, files[name])
+                write_atomic(task.run_dir / name, files[name])
         if "metrics.json" in files:
-            _write_atomic(task.run_dir / "metrics.json", files["metrics.json"])
+            write_atomic(task.run_dir / "metrics.json", files["metrics.json"])
         return classify(index, task.run_dir, out["exit_code"], timed_out=out["timed_out"],
                         timeout=self.timeout, wall_s=out["wall_s"])
 
@@ -1056,10 +1047,10 @@ def write_summary(out_dir: Path, plan: dict, rows: Sequence[dict], summary: dict
     writer.writeheader()
     for r in rows:
         writer.writerow({k: _cell(r.get(k)) for k in columns})
-    _write_atomic(out_dir / "summary.csv", buf.getvalue())
+    write_atomic(out_dir / "summary.csv", buf.getvalue())
     try:
         png = plot_success(plan, rows)
-        _write_atomic(out_dir / "success.png", png)
+        write_atomic(out_dir / "success.png", png)
     except Exception as exc:  # noqa: BLE001 - the plot is a convenience
         summary = {**summary, "plot": None, "plot_error": f"{type(exc).__name__}: {exc}"}
     _write_json(out_dir / "summary.json", summary)
@@ -1170,13 +1161,7 @@ class SweepResult:
 
 def default_sweep_dir(sweep: Sweep, root: Path = Path("runs")) -> Path:
     """``runs/<sweep>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = root / f"{sweep.name}-{stamp}"
-    path, k = base, 1
-    while path.exists():
-        k += 1
-        path = base.with_name(f"{base.name}-{k}")
-    return path
+    return timestamped_dir(sweep.name, root)
 
 
 def default_workers() -> int:

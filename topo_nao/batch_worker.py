@@ -58,7 +58,7 @@ def _inject(fault: str | None) -> None:
 
 
 def _write_error(run_dir: Path, reason: str, detail: str) -> None:
-    from topo_nao.simulation import write_atomic
+    from topo_nao.outputs import write_atomic
 
     write_atomic(run_dir / "error.json", json.dumps({"reason": reason, "detail": detail}) + "\n")
 

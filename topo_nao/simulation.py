@@ -21,7 +21,6 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.errors import ScenarioError
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
+from topo_nao.outputs import timestamped_dir, write_atomic
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.robots import keyframe_joint_values
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
@@ -136,13 +136,7 @@ class RunResult:
 
 def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
     """``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = root / f"{scenario.name}-{stamp}"
-    path, k = base, 1
-    while path.exists():
-        k += 1
-        path = base.with_name(f"{base.name}-{k}")
-    return path
+    return timestamped_dir(scenario.name, root)
 
 
 def versions() -> dict[str, str]:
@@ -155,13 +149,6 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[key] = "not installed"
     return out
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename (never half-written)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class Simulation:
