@@ -456,20 +456,7 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
     if model is not None and keyframe is not None and keyframe not in keyframes(model):
         r.error(_join(path, "keyframe"),
                 f"unknown keyframe {keyframe!r} of model {model}; available: {sorted(keyframes(model))}")
-    joints_node = node.get("joints", {}) or {}
-    joints: dict[str, float] = {}
-    if not isinstance(joints_node, Mapping):
-        r.error(_join(path, "joints"), f"expected a mapping joint name → value [rad], got {_show(joints_node)}")
-    else:
-        valid = joint_names(model) if model else set()
-        for jn in joints_node:
-            if jn not in valid:
-                r.error(_join(_join(path, "joints"), jn),
-                        f"unknown joint of model {model}; joints: {', '.join(sorted(valid))}")
-            else:
-                v = r.number(joints_node, jn, _join(path, "joints"), None)
-                if v is not None:
-                    joints[jn] = v
+    joints = _read_joint_values(r, node.get("joints", {}) or {}, _join(path, "joints"), model, joint_names)
     return RobotConfig(
         name=str(name),
         model=model or "nao",
@@ -482,6 +469,25 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
         controlled=r.boolean(node, "controlled", path, True),
         motion_cost=r.number(node, "motion_cost", path, 1.0, low=0.0, low_open=True),
     )
+
+
+def _read_joint_values(r: _Reader, node: Any, path: str, model: str | None, joint_names) -> dict[str, float]:
+    """A mapping joint name → value [rad] of a model's joints (unknown names listed)."""
+    if not isinstance(node, Mapping):
+        r.error(path, f"expected a mapping joint name → value [rad], got {_show(node)}")
+        return {}
+    if model is None:  # the model is already reported as wrong
+        return {}
+    valid = joint_names(model)
+    values: dict[str, float] = {}
+    for name in node:
+        if name not in valid:
+            r.error(_join(path, name), f"unknown joint of model {model}; joints: {', '.join(sorted(valid))}")
+            continue
+        v = r.number(node, name, path, None)
+        if v is not None:
+            values[name] = v
+    return values
 
 
 def _read_path(r: _Reader, value: Any, where: str, robots: dict[str, RobotConfig]):
@@ -658,19 +664,7 @@ def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], join
     if robot is not None and robot not in robots:
         r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
         robot = None
-    to: dict[str, float] = {}
-    to_node = js.get("to")
-    if not isinstance(to_node, Mapping):
-        r.error(_join(path, "to"), f"expected a mapping joint name → value [rad], got {_show(to_node)}")
-    elif robot is not None:
-        valid = joint_names(robots[robot].model)
-        for jn in to_node:
-            if jn not in valid:
-                r.error(f"{path}.to.{jn}", f"unknown joint of model {robots[robot].model}; joints: {', '.join(sorted(valid))}")
-            else:
-                v = r.number(to_node, jn, _join(path, "to"), None)
-                if v is not None:
-                    to[jn] = v
+    to = _read_joint_values(r, js.get("to"), _join(path, "to"), robots[robot].model if robot else None, joint_names)
     start = r.number(js, "start", path, 0.0, low=0.0)
     end = r.number(js, "end", path, None, low=0.0)
     if start is not None and end is not None and end <= start:
