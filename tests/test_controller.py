@@ -110,16 +110,16 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
     A, b = ctl._equalities()
     C, lower, upper = ctl._inequalities()
     dq = result.delta_q
-    np.testing.assert_allclose(A @ dq, b, atol=1e-5)  # feet (6 rows each) and HipYawPitch
+    np.testing.assert_allclose(A @ dq, b, atol=2e-5)  # feet (6 rows each) and HipYawPitch
     Cx = C @ dq
-    assert np.all(Cx >= lower - 1e-5) and np.all(Cx <= upper + 1e-5)  # σ, CoM, momentum, distance
+    assert np.all(Cx >= lower - 2e-5) and np.all(Cx <= upper + 2e-5)  # σ, CoM, momentum, distance
     lo, hi = ctl.frozen, None
     assert np.all(dq[ctl.frozen] == 0.0)  # b is not controlled
     limited = ctl.dof_limited & ~ctl.frozen
     qd = q1[model.jnt_qposadr[model.dof_jntid]]
-    assert np.all(qd[limited] >= ctl.dof_range[limited, 0] - 1e-6)
-    assert np.all(qd[limited] <= ctl.dof_range[limited, 1] + 1e-6)
-    assert np.all(np.abs(dq) <= ctl.vmax * ctl.dt + 2e-6)  # ProxQP eps_abs = 1e-6
+    assert np.all(qd[limited] >= ctl.dof_range[limited, 0] - 2e-5)
+    assert np.all(qd[limited] <= ctl.dof_range[limited, 1] + 2e-5)
+    assert np.all(np.abs(dq) <= ctl.vmax * ctl.dt + 2e-5)  # ProxQP eps_abs = 1e-5
     # the CoM stays inside the support polygon shrunk by the margin
     data = ctl.configuration.data
     ctl.configuration.update(q1)

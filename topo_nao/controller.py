@@ -278,7 +278,7 @@ class TopologyController:
         previous result (sizes never change: inactive rows carry infinite bounds)."""
         qp = proxsuite.proxqp.dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
         s = qp.settings
-        s.eps_abs = 1e-6
+        s.eps_abs = 1e-5  # [rad] per frame; 1e-6 costs hundreds of iterations on a scaled body
         s.eps_rel = 0.0
         s.eps_primal_inf = 1e-8  # the default 1e-4 declares solvable IK problems infeasible
         s.eps_dual_inf = 1e-8
