@@ -153,3 +153,5 @@ def test_robots_placed_inside_each_other_are_invalid_input(tmp_path):
     assert proc.stderr.startswith("overlap.yaml: robots: a and b overlap by 18.9 mm at the start (")
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out").exists()
+    proc = topo_nao("validate", str(path))
+    assert proc.returncode == 2 and "overlap by 18.9 mm" in proc.stderr

@@ -130,11 +130,13 @@ def _cmd_list() -> int:
 
 def _cmd_validate(args) -> int:
     from topo_nao.scenario import load_scenario
+    from topo_nao.simulation import Simulation
 
     bad = 0
     for arg in args.scenarios:
         try:
             sc = load_scenario(arg)
+            Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
         except ScenarioError as exc:
             bad += 1
             for line in exc.problems:
