@@ -113,13 +113,6 @@ class Film:
     def scalar(self, key: str) -> np.ndarray:
         return np.array(self.scalars[key])
 
-    def body_yaw(self, body: str) -> np.ndarray:
-        """Heading of a body about +z over time [rad], unwrapped."""
-        b = self.model.body(body).id
-        q = np.array([x[b] for x in self.xquat])
-        w, x, y, z = q.T
-        return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
     def render(self, requests: list[tuple[float, View]]) -> list[np.ndarray]:
         """RGB images (IMG_H, IMG_W, 3) of the frames nearest the requested times."""
         m = _tinted(self.model, self.scene.robots)
@@ -457,22 +450,22 @@ def fig_partner_moves(out: Path) -> dict:
     r = run(load_scenario("partner-moves"))
     report("partner-moves", r.metrics)
     f = r.film
-    yaw = np.degrees(f.body_yaw("b/torso"))
-    print(f"  b's torso yaw range {yaw.max() - yaw.min():.1f} deg; b's max tilt "
+    torso = f.model.body("b/torso").id
+    height = 1e3 * np.array([x[torso, 2] for x in f.xpos])  # b's torso height [mm]
+    print(f"  b's torso height range {height.max() - height.min():.1f} mm; b's max tilt "
           f"{np.degrees(np.nanmax(f.scalar('tilt_rad/b'))):.1f} deg, max foot slip "
-          f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.1f} mm; max |w - w_target| after 3.5 s "
+          f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.2f} mm; max |w - w_target| after 3.5 s "
           f"{np.max(np.abs((f.series('hold', 'w') - f.series('hold', 'target_w'))[f.t() >= 3.5])):.3f}")
     times = [3.0, 6.0, 8.5, 11.0]
     imgs = f.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("partner-moves: a keeps the hold while b (not controlled) sways, swings its arms and twists from 3.5 s",
-                ["snap", "plot"])
+    cv = Canvas("partner-moves: a keeps the hold while b (not controlled) sways, crouches, swings its arms "
+                "and turns its head from 3.5 s", ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, from behind a"])
     axes = cv.plots(4)
     plot_coordinates(axes[:2], f, keys=("w", "d"))
     axes[0].legend(fontsize=6)
-    axes[2].plot(f.t(), yaw - yaw[0], color="tab:purple", lw=1.4, label="torso yaw")
-    axes[2].plot(f.t(), np.degrees(f.scalar("tilt_rad/b")), color="tab:gray", lw=1.2, label="torso tilt")
-    axes[2].set_title("b's torso [deg]", fontsize=8, pad=2)
+    axes[2].plot(f.t(), height - height[0], color="tab:purple", lw=1.4, label="torso height")
+    axes[2].set_title("b's torso height change [mm]", fontsize=8, pad=2)
     axes[2].legend(fontsize=6)
     axes[3].plot(f.t(), 1e3 * f.scalar("penetration_m"), color="tab:red", lw=1.4, label="penetration")
     axes[3].plot(f.t(), 1e3 * f.scalar("foot_slip_m/b"), color="tab:brown", lw=1.2, label="b's foot slip")
