@@ -159,8 +159,17 @@ def _summary_lines(metrics: dict) -> list[str]:
                  f"control frame median {metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
     for name, c in metrics["criteria"].items():
         mark = "ok  " if c["passed"] else "MISS"
-        lines.append(f"  [{mark}] {name}: {c['value']} (threshold {c['threshold']})")
+        lines.append(f"  [{mark}] {name}: {_show_value(c['value'])} (threshold {_show_value(c['threshold'])})")
     return lines
+
+
+def _show_value(value) -> str:
+    """A criterion's value as a person reads it: 4 significant digits, 'none' for None."""
+    if value is None:
+        return "none"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
 
 
 def _cmd_run(args) -> int:

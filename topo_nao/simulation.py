@@ -17,7 +17,9 @@ import io
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -399,8 +401,12 @@ class Simulation:
         status = "completed"
         start = time.perf_counter()
         physics_ms = 0.0
+        interrupted = _StopAtFrameBoundary()
         try:
             for k in range(self.frames + 1):
+                if interrupted.requested:
+                    status = "aborted"
+                    break
                 t = k * sc.control_dt
                 result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
                 self._observe(k, t, result, physics_ms, recorders)
@@ -418,9 +424,10 @@ class Simulation:
                     viewer.sync()
                 if progress is not None:
                     progress(k + 1, self.frames)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # a second Ctrl-C, mid-frame
             status = "aborted"
         finally:
+            interrupted.restore()
             for r in recorders:
                 r.close()
         return status, time.perf_counter() - start
@@ -504,6 +511,28 @@ def _jsonable(x):
     if isinstance(x, np.bool_):
         return bool(x)
     return x
+
+
+class _StopAtFrameBoundary:
+    """While a run is on, the first Ctrl-C (SIGINT) asks it to stop after the current frame,
+    so that metrics, time series and recording end on the same frame; a second one
+    interrupts at once. Only installed in the main thread (signal handlers live there)."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
 
 
 class ProgressBar:
