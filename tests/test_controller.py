@@ -113,7 +113,6 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
     np.testing.assert_allclose(A @ dq, b, atol=2e-5)  # feet (6 rows each) and HipYawPitch
     Cx = C @ dq
     assert np.all(Cx >= lower - 2e-5) and np.all(Cx <= upper + 2e-5)  # σ, CoM, momentum, distance
-    lo, hi = ctl.frozen, None
     assert np.all(dq[ctl.frozen] == 0.0)  # b is not controlled
     limited = ctl.dof_limited & ~ctl.frozen
     qd = q1[model.jnt_qposadr[model.dof_jntid]]

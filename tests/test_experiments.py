@@ -3,9 +3,7 @@ different bodies, mutual hold)."""
 
 from __future__ import annotations
 
-import math
 
-import mujoco
 import numpy as np
 import pytest
 import yaml

@@ -58,7 +58,6 @@ def test_distance_rows_match_finite_differences(scene):
         pairs.append((d, int(g1), int(g2)))
     pairs = sorted(pairs)[:k]
     assert all(d > 0 for d, _, _ in pairs)  # separated: the distance is smooth here
-    before = np.array([d for d, _, _ in pairs])
     rng = np.random.default_rng(3)
     # Steps of ~1 mm: large against the convex solver's tolerance, small for the curvature.
     direction = rng.normal(size=model.nv) * 1e-3

@@ -30,7 +30,6 @@ import mujoco
 import numpy as np
 
 from topo_nao import robots as robots_module
-from topo_nao.nao_limits import JOINT_NAMES
 from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file
 
 __all__ = [

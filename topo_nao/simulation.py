@@ -208,7 +208,6 @@ class Simulation:
         self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
-        self.robot_series: dict[str, dict[str, list[float]]] = {r: {} for r in self.balance}
 
     def _check_initial_overlap(self) -> None:
         """Robots that start inside each other are an invalid placement, not a run to judge.
@@ -229,8 +228,9 @@ class Simulation:
 
     # ------------------------------------------------------------------ observation
 
-    def _tangle_selectors(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Per robot: (E, P) sign matrices mapping segment GLIs to path writhes."""
+    def _tangle_selectors(self) -> dict[str, np.ndarray]:
+        """Per robot, the (E, P) matrix of each canonical path's edge signs, so that the
+        path-pair writhes of robots r1, r2 are V_r1ᵀ · GLI(r1, r2) · V_r2 (P1, P2)."""
         sk = self.controller.tree_writhe.skeleton
         out = {}
         for name, rs in sk.robots.items():
