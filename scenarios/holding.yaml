@@ -24,4 +24,5 @@ success:
   writhe_min_abs: 0.3
   writhe_error_max: 0.1
   max_penetration_m: 0.005
+  max_self_penetration_m: 0.002
   no_fallback_after: 1.0

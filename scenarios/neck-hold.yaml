@@ -23,4 +23,5 @@ success:
   writhe_error_max: 0.1
   center_error_max: 0.1
   max_penetration_m: 0.005
+  max_self_penetration_m: 0.002
   no_fallback_after: 1.0

@@ -36,6 +36,7 @@ partner_motion:
 success:
   upright: true
   max_penetration_m: 0.005
+  max_self_penetration_m: 0.002
   tracking_writhe_error_max: 0.15
   tracking_start: 3.5
   writhe_min_abs: 0.3

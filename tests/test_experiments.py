@@ -77,3 +77,17 @@ def test_mutual_hold_both_pairs_reach_their_targets():
     _, metrics = _run(load_scenario("mutual-hold"))
     assert metrics["success"], metrics["criteria"]
     assert len(metrics["pairs"]) == 2 and all(abs(p["final"]["writhe"]) > 0.3 for p in metrics["pairs"])
+
+
+def test_self_distance_rows_keep_limbs_out_of_the_own_body(monkeypatch):
+    """Self-collisions are off in the physics; without the controller's self-distance rows
+    the mutual hold pitches each head into its own chest (~9 mm), with them it does not."""
+    import topo_nao.controller as controller
+
+    sc = load_scenario("mutual-hold", {"duration": 4.0})
+    _, with_rows = _run(sc)
+    monkeypatch.setattr(controller, "SELF_DISTANCE_ROWS", 0)
+    _, without_rows = _run(sc)
+    worst = lambda m: max(r["max_self_penetration_m"] for r in m["robots"].values())  # noqa: E731
+    assert worst(without_rows) > 0.005
+    assert worst(with_rows) < 0.001

@@ -58,6 +58,9 @@ PRECONDITIONER_REFRESH = 50
 MAX_QP_ITERATIONS = 100
 """ProxQP iteration cap per frame; warm-started frames need a handful."""
 
+SELF_DISTANCE_ROWS = 8
+"""Rows of each controlled Nao's self-distance limit (its closest own geom pairs)."""
+
 SEPARATION_WEIGHT = 30.0
 """Weight [1/m] of the soft rows pushing apart geoms closer than collision_distance."""
 
@@ -73,6 +76,10 @@ NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
 NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
     "HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
+
+
+def _solved(info, x: np.ndarray) -> bool:
+    return info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(x)))
 
 
 @dataclass(frozen=True)
@@ -242,6 +249,14 @@ class TopologyController:
                                moving=(self.robots[names[i]].config.controlled, self.robots[names[j]].config.controlled))
             for i in range(len(names)) for j in range(i + 1, len(names))
         ]
+        # Beyond the paper: each controlled robot's limbs keep clear of its own body too
+        # (self-collisions are off in the physics, so nothing else would stop them).
+        self.self_distance_limits = [
+            RobotDistanceLimit.within_robot(model, self.configuration.data, robot_geoms(model, name).tolist(),
+                                            min_distance=constraints.collision_distance, num_rows=SELF_DISTANCE_ROWS)
+            for name in names if self.robots[name].config.controlled and self.robots[name].config.model == "nao"
+        ]
+        self.distance_limits += self.self_distance_limits
         self.inequality_limits = self.bound_limits + self.balance_limits + self.distance_limits
 
         # Box bounds: joint ranges and velocity limits per dof.
@@ -434,26 +449,33 @@ class TopologyController:
             A = A[:, act] if A is not None else None
             C = C[:, act] if C is not None else None
             box_lo, box_hi = box_lo[act], box_hi[act]
+        problem = (H, g, A, b, C, lower, upper, box_lo, box_hi)
+        info, x = self._run_solver(problem)
+        if not _solved(info, x) and self._updates > 0:
+            # A warm-started solve can stall or report infeasibility from a poor start;
+            # every limit admits Δq = 0, so try once more from a fresh solver.
+            self._qp = self._new_solver()
+            info, x = self._run_solver(problem)
+        if not _solved(info, x):
+            self.fallback_count += 1
+            # Start the next frame from a fresh solver, not from a failed iterate.
+            self._qp = self._new_solver()
+            return fallback, False, f"fallback: {info.status.name}", int(info.iter)
+        self.solved_count += 1
+        delta_q = np.zeros(nv)
+        delta_q[act] = x
+        return delta_q, True, info.status.name, int(info.iter)
+
+    def _run_solver(self, problem: tuple) -> tuple:
+        """(info, x) of one ProxQP solve, warm-started unless the solver is fresh."""
         qp = self._qp
         if not self._initialised:
-            qp.init(H, g, A, b, C, lower, upper, box_lo, box_hi)
+            qp.init(*problem)
             self._initialised = True
         else:
             # The problem changes slowly between frames: reuse the preconditioner, refreshing
             # it now and then (recomputing it every frame costs more than the solve).
             self._updates += 1
-            qp.update(H, g, A, b, C, lower, upper, box_lo, box_hi,
-                      update_preconditioner=self._updates % PRECONDITIONER_REFRESH == 0)
+            qp.update(*problem, update_preconditioner=self._updates % PRECONDITIONER_REFRESH == 0)
         qp.solve()
-        info = qp.results.info
-        status = info.status.name
-        x = qp.results.x
-        if info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
-            self.fallback_count += 1
-            # Start the next frame from a fresh solver, not from a failed iterate.
-            self._qp = self._new_solver()
-            return fallback, False, f"fallback: {status}", int(info.iter)
-        self.solved_count += 1
-        delta_q = np.zeros(nv)
-        delta_q[act] = x
-        return delta_q, True, status, int(info.iter)
+        return qp.results.info, qp.results.x

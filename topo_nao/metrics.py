@@ -28,16 +28,20 @@ WRITHE_JUMP = 0.5
 
 
 class PenetrationMeter:
-    """Deepest robot–robot penetration [m] (≥ 0) over all geom pairs of two robots.
+    """Deepest penetration [m] (≥ 0) over geom pairs: all pairs of two robots, or given pairs
+    (one robot's :func:`~topo_nao.tasks.self_collision_pairs`).
 
     Uses ``mj_geomDistance`` (signed distance, negative inside) on the pairs whose bounding
     spheres overlap; needs current geom poses (mj_kinematics).
     """
 
-    def __init__(self, model: mujoco.MjModel, robot1: str, robot2: str):
+    def __init__(self, model: mujoco.MjModel, robot1: str = "", robot2: str = "",
+                 pairs: np.ndarray | None = None):
         self.model = model
-        g1, g2 = robot_geoms(model, robot1), robot_geoms(model, robot2)
-        self.pairs = np.array([(a, b) for a in g1 for b in g2], dtype=np.int64).reshape(-1, 2)
+        if pairs is None:
+            g1, g2 = robot_geoms(model, robot1), robot_geoms(model, robot2)
+            pairs = [(a, b) for a in g1 for b in g2]
+        self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._rsum = model.geom_rbound[self.pairs[:, 0]] + model.geom_rbound[self.pairs[:, 1]]
         self._fromto = np.zeros(6)
 
@@ -262,6 +266,9 @@ def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run
             add(name, v, threshold, v <= threshold)
         elif name == "max_penetration_m":
             v = metrics["max_penetration_m"]
+            add(name, v, threshold, v <= threshold)
+        elif name == "max_self_penetration_m":
+            v = max((r.get("max_self_penetration_m", 0.0) for r in metrics.get("robots", {}).values()), default=0.0)
             add(name, v, threshold, v <= threshold)
         elif name in ("writhe_error_max", "center_error_max", "density_error_max"):
             v = worst(name.replace("_max", ""))

@@ -222,6 +222,7 @@ CRITERIA: dict[str, str] = {
     "upright": "true: no robot falls (torso height and tilt stay within bounds)",
     "max_foot_slip_m": "largest horizontal foot displacement [m] allowed",
     "max_penetration_m": "largest robot–robot penetration depth [m] allowed",
+    "max_self_penetration_m": "largest penetration [m] of a Nao's limbs into its own body allowed",
     "writhe_error_max": "final |w − w_target| allowed, every pair",
     "center_error_max": "final |c − c_target| (max of both components) allowed, every pair",
     "density_error_max": "final |d − d_target| [rad] allowed, every pair",

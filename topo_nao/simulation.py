@@ -32,17 +32,20 @@ import yaml
 
 from topo_nao import __version__, topology
 from topo_nao.controller import FrameResult, TopologyController
-from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.errors import ScenarioError
+from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import timestamped_dir, write_atomic
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
-from topo_nao.robots import keyframe_joint_values
+from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
-from topo_nao.tasks import TreeWrithe
+from topo_nao.tasks import TreeWrithe, self_collision_pairs
 from topo_nao.topology import TopologyCoordinates
 
 EXIT_SUCCESS, EXIT_MISSED, EXIT_INVALID, EXIT_ABORTED = 0, 1, 2, 3
+
+SELF_CLEARANCE_M = 0.001
+"""Own geom pairs closer than this [m] at the start (around joints) are not judged."""
 
 INITIAL_OVERLAP_M = 0.001
 """Robots overlapping by more than this [m] at the start are rejected as invalid input."""
@@ -187,6 +190,11 @@ class Simulation:
         self.penetration = [PenetrationMeter(self.model, a, b) for a, b in self.robot_pairs]
         self._check_initial_overlap()
         self.balance = {r.name: NaoBalanceMeter(self.model, r.name, self.data) for r in sc.robots if r.model == "nao"}
+        self.self_penetration = {
+            r.name: PenetrationMeter(self.model, pairs=self_collision_pairs(
+                self.model, self.data, robot_geoms(self.model, r.name).tolist(), SELF_CLEARANCE_M))
+            for r in sc.robots if r.model == "nao"}
+        self.max_self_penetration = {name: 0.0 for name in self.self_penetration}
         self.metrics = RunMetrics([p.name for p in sc.pairs], names)
         # actuator → dof of its joint; which actuators the controller drives
         trn = self.model.actuator_trnid[:, 0]
@@ -277,6 +285,10 @@ class Simulation:
         for meter in self.penetration:
             penetration = max(penetration, meter.measure(d)[0])
         balance = {r: meter.measure(d, self.dynamic) for r, meter in self.balance.items()}
+        for r, meter in self.self_penetration.items():
+            depth = meter.measure(d)[0]
+            self.max_self_penetration[r] = max(self.max_self_penetration[r], depth)
+            balance[r]["self_penetration_m"] = depth
         timings = {"control": result.timings_ms["total"], "writhe": result.timings_ms["skeleton"] + result.timings_ms["writhe"],
                    "qp": result.timings_ms["qp"], "physics": physics_ms}
         actual = {p.name: p.actual for p in pairs}
@@ -451,6 +463,7 @@ class Simulation:
                 "min_torso_height_m": meter.min_height,
                 "max_tilt_rad": meter.max_tilt,
                 "max_foot_slip_m": meter.max_slip,
+                "max_self_penetration_m": self.max_self_penetration[r.name],
                 "min_com_margin_m": float(np.min(self.metrics.com_margins[r.name])) if self.metrics.com_margins[r.name] else None,
                 "min_zmp_margin_m": float(np.min(zmp)) if zmp else None,
             }

@@ -395,6 +395,23 @@ class AngularMomentumLimit(DoubleSidedLimit):
         return Rows(self._mat.copy(), -bound, bound)
 
 
+def self_collision_pairs(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
+                         clearance: float = 0.005) -> np.ndarray:
+    """Geom pairs (k, 2) of one robot that may collide: on neither the same nor adjacent
+    bodies, and at least ``clearance`` [m] apart in ``data`` (pairs that overlap at rest,
+    around a joint, are left out)."""
+    fromto = np.zeros(6)
+    pairs = []
+    for i, g1 in enumerate(geoms):
+        for g2 in geoms[i + 1:]:
+            b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
+            if b1 == b2 or model.body_parentid[b1] == b2 or model.body_parentid[b2] == b1:
+                continue
+            if mujoco.mj_geomDistance(model, data, int(g1), int(g2), clearance, fromto) >= clearance:
+                pairs.append((g1, g2))
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
 class RobotDistanceLimit(DoubleSidedLimit):
     """Distances between the geoms of two robots stay ≥ ``min_distance`` (linearised).
 
@@ -406,14 +423,23 @@ class RobotDistanceLimit(DoubleSidedLimit):
     limit and the QP stays feasible even when a limb is pinched between two others.
     (mink's CollisionAvoidanceLimit divides its bound by dt, a velocity form; here Δq is
     a displacement, so the bound is a distance.)
+
+    Args:
+        geoms1, geoms2: every geom of the first set is paired with every geom of the second
+            (two robots); ``pairs`` (k, 2) gives the pairs explicitly instead (see
+            :meth:`within_robot`).
+        moving: whether each side can move (a side with Δq = 0 needs no Jacobians).
     """
 
-    def __init__(self, model: mujoco.MjModel, geoms1: list[int], geoms2: list[int],
+    def __init__(self, model: mujoco.MjModel, geoms1: list[int] = (), geoms2: list[int] = (),
                  min_distance: float = 0.005, detection_distance: float = 0.04,
-                 num_rows: int = 24, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True)):
+                 num_rows: int = 24, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True),
+                 pairs: np.ndarray | None = None):
         self.model = model
-        self.moving = moving  # a side that cannot move (Δq = 0 there) needs no Jacobians
-        self.pairs = np.array([(g1, g2) for g1 in geoms1 for g2 in geoms2], dtype=np.int64).reshape(-1, 2)
+        self.moving = moving
+        if pairs is None:
+            pairs = [(g1, g2) for g1 in geoms1 for g2 in geoms2]
+        self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self.min_distance = float(min_distance)
         self.detection_distance = float(detection_distance)
         self.num_rows = num_rows
@@ -425,6 +451,14 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self._jac2 = np.zeros((3, model.nv))
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
+
+    @classmethod
+    def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
+                     clearance: float = 0.001, **kwargs) -> "RobotDistanceLimit":
+        """Self-collision avoidance of one robot over :func:`self_collision_pairs` (``data``:
+        the initial posture; pairs closer than ``clearance`` [m] there are left out, pairs
+        closer than min_distance may not get closer)."""
+        return cls(model, pairs=self_collision_pairs(model, data, geoms, clearance), **kwargs)
 
     def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
         """Indices of geom pairs whose bounding spheres are within the detection distance."""
