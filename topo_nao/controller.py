@@ -61,6 +61,13 @@ MAX_QP_ITERATIONS = 100
 SELF_DISTANCE_ROWS = 8
 """Rows of each controlled Nao's self-distance limit (its closest own geom pairs)."""
 
+SELF_DETECTION_M = 0.03
+"""Own geom pairs closer than this [m] get self-distance rows."""
+
+NAO_SWINGING_BODIES = frozenset({"Neck", "Head"} | {f"{s}{b}" for s in "LR" for b in (
+    "Shoulder", "Bicep", "Elbow", "ForeArm", "Wrist", "Gripper")})
+"""Nao bodies whose geoms are paired with the rest of the robot for self-collision rows."""
+
 SEPARATION_WEIGHT = 30.0
 """Weight [1/m] of the soft rows pushing apart geoms closer than collision_distance."""
 
@@ -253,7 +260,9 @@ class TopologyController:
         # (self-collisions are off in the physics, so nothing else would stop them).
         self.self_distance_limits = [
             RobotDistanceLimit.within_robot(model, self.configuration.data, robot_geoms(model, name).tolist(),
-                                            min_distance=constraints.collision_distance, num_rows=SELF_DISTANCE_ROWS)
+                                            movers=self._swinging_bodies(name), num_rows=SELF_DISTANCE_ROWS,
+                                            min_distance=constraints.collision_distance,
+                                            detection_distance=SELF_DETECTION_M)
             for name in names if self.robots[name].config.controlled and self.robots[name].config.model == "nao"
         ]
         self.distance_limits += self.self_distance_limits
@@ -316,6 +325,13 @@ class TopologyController:
             dofs.extend(range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width))
         root = m.body(m.jnt_bodyid[joints[0]]).id
         return _Robot(config, np.array(sorted(dofs)), root, joints)
+
+    def _swinging_bodies(self, robot: str) -> set[int]:
+        """Bodies of a Nao's arms and head: the limbs that can swing into its own body (the
+        legs carry the feet rows and a high posture weight)."""
+        m = self.model
+        return {b for b in range(m.nbody)
+                if m.body(b).name.startswith(f"{robot}/") and m.body(b).name.split("/", 1)[1] in NAO_SWINGING_BODIES}
 
     # ------------------------------------------------------------------ per frame
 

@@ -396,16 +396,19 @@ class AngularMomentumLimit(DoubleSidedLimit):
 
 
 def self_collision_pairs(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
-                         clearance: float = 0.005) -> np.ndarray:
+                         clearance: float = 0.005, movers: set[int] | None = None) -> np.ndarray:
     """Geom pairs (k, 2) of one robot that may collide: on neither the same nor adjacent
     bodies, and at least ``clearance`` [m] apart in ``data`` (pairs that overlap at rest,
-    around a joint, are left out)."""
+    around a joint, are left out). With ``movers`` (body ids), only pairs with at least one
+    geom on those bodies (e.g. the arms and head: the limbs free to swing into the body)."""
     fromto = np.zeros(6)
     pairs = []
     for i, g1 in enumerate(geoms):
         for g2 in geoms[i + 1:]:
             b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
             if b1 == b2 or model.body_parentid[b1] == b2 or model.body_parentid[b2] == b1:
+                continue
+            if movers is not None and b1 not in movers and b2 not in movers:
                 continue
             if mujoco.mj_geomDistance(model, data, int(g1), int(g2), clearance, fromto) >= clearance:
                 pairs.append((g1, g2))
@@ -454,11 +457,11 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     @classmethod
     def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
-                     clearance: float = 0.001, **kwargs) -> "RobotDistanceLimit":
+                     clearance: float = 0.001, movers: set[int] | None = None, **kwargs) -> "RobotDistanceLimit":
         """Self-collision avoidance of one robot over :func:`self_collision_pairs` (``data``:
         the initial posture; pairs closer than ``clearance`` [m] there are left out, pairs
         closer than min_distance may not get closer)."""
-        return cls(model, pairs=self_collision_pairs(model, data, geoms, clearance), **kwargs)
+        return cls(model, pairs=self_collision_pairs(model, data, geoms, clearance, movers), **kwargs)
 
     def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
         """Indices of geom pairs whose bounding spheres are within the detection distance."""
@@ -489,31 +492,38 @@ class RobotDistanceLimit(DoubleSidedLimit):
             n[touching] = data.geom_xpos[g2[touching]] - data.geom_xpos[g1[touching]]
             n /= np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-12)[:, None]
             n[self.distances < 0] *= -1.0  # penetrating: fromto points the other way
-            if self.moving[1]:
-                C[:k] = np.einsum("ki,kiv->kv", n, self._point_jacobians(data, model.geom_bodyid[g2], p2))
-            if self.moving[0]:
-                C[:k] -= np.einsum("ki,kiv->kv", n, self._point_jacobians(data, model.geom_bodyid[g1], p1))
+            sides = [(model.geom_bodyid[g2], p2, n), (model.geom_bodyid[g1], p1, -n)]
+            sides = [side for side, moves in zip(sides, self.moving[::-1]) if moves]
+            if sides:
+                bodies = np.concatenate([b for b, _, _ in sides])
+                points = np.concatenate([p for _, p, _ in sides])
+                normals = np.concatenate([d for _, _, d in sides])
+                rows = self._normal_rows(data, bodies, points, normals)
+                C[:k] = rows[:k] if len(sides) == 1 else rows[:k] + rows[k:]
             lower[:k] = np.minimum(self.min_distance - self.distances, 0.0)
         rows = np.flatnonzero(self.distances < self.min_distance)
         wanted = np.minimum(self.min_distance - self.distances[rows], self.recovery)
         self.separation = (C[rows].copy(), wanted)
         return Rows(C, lower, upper)
 
-    def _point_jacobians(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Position Jacobians (k, 3, nv) of world points fixed to bodies: one mj_jacBody per
-        distinct body, then J_p = J_v + J_ω × (p − x_body) for all points at once."""
-        unique, inverse = np.unique(bodies, return_inverse=True)
-        jacp = np.empty((len(unique), 3, self.model.nv))
-        jacr = np.empty((len(unique), 3, self.model.nv))
-        for i, b in enumerate(unique.tolist()):
-            mujoco.mj_jacBody(self.model, data, jacp[i], jacr[i], b)
-        r = points - data.xpos[bodies]  # (k, 3)
-        w = jacr[inverse]  # (k, 3, nv): angular velocity per unit dof
-        out = jacp[inverse]
-        out[:, 0] += w[:, 1] * r[:, 2, None] - w[:, 2] * r[:, 1, None]
-        out[:, 1] += w[:, 2] * r[:, 0, None] - w[:, 0] * r[:, 2, None]
-        out[:, 2] += w[:, 0] * r[:, 1, None] - w[:, 1] * r[:, 0, None]
-        return out
+    def _normal_rows(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray,
+                     normals: np.ndarray) -> np.ndarray:
+        """Rows n·J_p (k, nv) for world points p fixed to bodies: with the body Jacobian
+        (J_v, J_ω) at the body origin x, n·J_p = n·J_v + ((p − x) × n)·J_ω. One mj_jacBody
+        per distinct body."""
+        index: dict[int, int] = {}
+        inverse = [index.setdefault(b, len(index)) for b in bodies.tolist()]
+        jac = np.empty((len(index), 6, self.model.nv))
+        for b, i in index.items():
+            mujoco.mj_jacBody(self.model, data, jac[i, :3], jac[i, 3:], b)
+        r = points - data.xpos[bodies]
+        n = normals
+        coefficients = np.empty((len(bodies), 6))  # [n, r × n] (np.cross is slow on small arrays)
+        coefficients[:, :3] = n
+        coefficients[:, 3] = r[:, 1] * n[:, 2] - r[:, 2] * n[:, 1]
+        coefficients[:, 4] = r[:, 2] * n[:, 0] - r[:, 0] * n[:, 2]
+        coefficients[:, 5] = r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]
+        return np.einsum("ki,kiv->kv", coefficients, jac[inverse])
 
 
 # ----------------------------------------------------------------------------- joints
