@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import signal
@@ -61,17 +62,22 @@ def test_run_directory_and_recording(tmp_path):
     assert writhe_rows == 51
 
 
-def test_same_scenario_and_seed_give_the_same_metrics(tmp_path):
-    """Determinism: two runs agree (observed bit-identical here; asserted to 1e-9)."""
-    finals = []
+@pytest.mark.parametrize("name", ["holding", "partner-moves"])
+def test_same_scenario_and_seed_give_identical_results(name, tmp_path):
+    """Determinism: two full runs, in two processes, write identical time series and the
+    same metrics apart from timings (ProxQP's generic build, see topo_nao/solver_build.py)."""
+    outs = []
     for k in range(2):
         out = tmp_path / f"run{k}"
-        topo_nao("run", "holding", "--duration", "2", "--no-recording", "--out", str(out))
-        finals.append(json.loads((out / "metrics.json").read_text()))
-    a, b = finals
-    assert a["pairs"][0]["final"]["writhe"] == pytest.approx(b["pairs"][0]["final"]["writhe"], abs=1e-9)
-    assert a["max_penetration_m"] == pytest.approx(b["max_penetration_m"], abs=1e-9)
-    assert a["robots"]["a"]["min_torso_height_m"] == pytest.approx(b["robots"]["a"]["min_torso_height_m"], abs=1e-9)
+        topo_nao("run", name, "--no-recording", "--out", str(out))
+        outs.append(out)
+    a, b = (json.loads((o / "metrics.json").read_text()) for o in outs)
+    assert a["versions"]["proxsuite_build"] == "proxsuite_pywrap"
+    untimed = [c for c in (outs[0] / "timeseries.csv").read_text().splitlines()[0].split(",") if c != "control_ms"]
+    rows = [[{k: r[k] for k in untimed} for r in csv.DictReader((o / "timeseries.csv").open())] for o in outs]
+    assert rows[0] == rows[1]
+    for key in ("pairs", "max_penetration_m", "robots", "criteria", "qp"):
+        assert a[key] == b[key], key
 
 
 def test_missed_criteria_exit_1(tmp_path):

@@ -5,3 +5,7 @@ Coordinates", IROS 2010.
 """
 
 __version__ = "0.1.0"
+
+from topo_nao.solver_build import prefer_generic_build as _prefer_generic_build
+
+_prefer_generic_build()  # before mink imports ProxSuite: reproducible runs (solver_build.py)

@@ -37,6 +37,7 @@ from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, eval
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import timestamped_dir, write_atomic
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
+from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
 from topo_nao.tasks import TreeWrithe, self_collision_pairs
@@ -146,7 +147,7 @@ def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
 
 def versions() -> dict[str, str]:
     """Versions of topo-nao and the libraries that shape its results."""
-    out = {"topo_nao": __version__}
+    out = {"topo_nao": __version__, "proxsuite_build": proxsuite_build()}
     for key, dist in (("mujoco", "mujoco"), ("proxsuite", "proxsuite"), ("mink", "mink"),
                       ("rerun", "rerun-sdk"), ("numpy", "numpy"), ("numba", "numba")):
         try:

@@ -46,6 +46,29 @@ class Rows(NamedTuple):
     upper: np.ndarray
 
 
+class RowSlots:
+    """Keeps each selected item (a geom pair, a segment pair) in the same QP row from frame
+    to frame while it stays selected, so that a warm-started solver's multipliers still
+    belong to the rows they were computed for; new items take the rows that came free."""
+
+    def __init__(self, num_rows: int):
+        self.keys: list[int | None] = [None] * num_rows
+
+    def assign(self, keys: list[int]) -> list[int]:
+        """Row of each key (keys: at most num_rows distinct items selected this frame)."""
+        wanted = set(keys)
+        slot_of = {k: i for i, k in enumerate(self.keys) if k in wanted}
+        free = [i for i, k in enumerate(self.keys) if k not in slot_of]
+        for k in keys:
+            if k not in slot_of:
+                slot = free.pop(0)
+                slot_of[k] = slot
+        self.keys = [None] * len(self.keys)
+        for k, slot in slot_of.items():
+            self.keys[slot] = k
+        return [slot_of[k] for k in keys]
+
+
 class DoubleSidedLimit(mink.Limit):
     """A mink Limit defined by double-sided rows (a fixed number k of them)."""
 
@@ -247,6 +270,7 @@ class WritheBoundLimit(DoubleSidedLimit):
         self.num_rows = int(num_rows)
         self.activation = float(activation)
         self.active_count = 0
+        self.slots = RowSlots(self.num_rows)
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         tw = self.tree_writhe
@@ -262,14 +286,14 @@ class WritheBoundLimit(DoubleSidedLimit):
         candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
         candidates = candidates[flat[candidates] >= self.activation * self.sigma]
         self.active_count = len(candidates)
+        rows = self.slots.assign(candidates.tolist())
         if len(candidates):
             i1, i2 = np.unravel_index(candidates, G.shape)
             t = G[i1, i2]
             bound = np.maximum(self.sigma, np.abs(t))
-            n = len(candidates)
-            C[:n] = tw.entry_jacobian(r1, r2, i1, i2)
-            lower[:n] = -bound - t
-            upper[:n] = bound - t
+            C[rows] = tw.entry_jacobian(r1, r2, i1, i2)
+            lower[rows] = -bound - t
+            upper[rows] = bound - t
         return Rows(C, lower, upper)
 
 
@@ -454,6 +478,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self._jac2 = np.zeros((3, model.nv))
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
+        self.slots = RowSlots(num_rows)
 
     @classmethod
     def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
@@ -483,6 +508,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         order = order[dist[order] < self.detection_distance][: self.num_rows]
         self.distances = dist[order]
         k = len(order)
+        rows = np.array(self.slots.assign(near[order].tolist()), dtype=np.int64)
         if k:
             g1, g2 = self.pairs[near[order], 0], self.pairs[near[order], 1]
             p1, p2 = fromto[order, :3], fromto[order, 3:]
@@ -498,12 +524,12 @@ class RobotDistanceLimit(DoubleSidedLimit):
                 bodies = np.concatenate([b for b, _, _ in sides])
                 points = np.concatenate([p for _, p, _ in sides])
                 normals = np.concatenate([d for _, _, d in sides])
-                rows = self._normal_rows(data, bodies, points, normals)
-                C[:k] = rows[:k] if len(sides) == 1 else rows[:k] + rows[k:]
-            lower[:k] = np.minimum(self.min_distance - self.distances, 0.0)
-        rows = np.flatnonzero(self.distances < self.min_distance)
-        wanted = np.minimum(self.min_distance - self.distances[rows], self.recovery)
-        self.separation = (C[rows].copy(), wanted)
+                normal_rows = self._normal_rows(data, bodies, points, normals)
+                C[rows] = normal_rows[:k] if len(sides) == 1 else normal_rows[:k] + normal_rows[k:]
+            lower[rows] = np.minimum(self.min_distance - self.distances, 0.0)
+        close = np.flatnonzero(self.distances < self.min_distance)
+        wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
+        self.separation = (C[rows[close]].copy(), wanted)
         return Rows(C, lower, upper)
 
     def _normal_rows(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray,
