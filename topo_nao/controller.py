@@ -56,7 +56,11 @@ PRECONDITIONER_REFRESH = 50
 """Frames between recomputations of ProxQP's preconditioner."""
 
 MAX_QP_ITERATIONS = 50
-"""ProxQP outer and inner iteration caps per solve; warm-started frames need a handful."""
+"""ProxQP's cap on outer iterations per solve; warm-started frames need a handful."""
+
+MAX_QP_INNER_ITERATIONS = 10
+"""ProxQP's cap on inner iterations per outer one: a stalled warm start gives up after a
+few hundred iterations (a few ms) and is retried from a fresh solver."""
 
 SELF_DISTANCE_ROWS = 8
 """Rows of each controlled Nao's self-distance limit (its closest own geom pairs)."""
@@ -307,7 +311,7 @@ class TopologyController:
         s.eps_primal_inf = 1e-8  # the default 1e-4 declares solvable IK problems infeasible
         s.eps_dual_inf = 1e-8
         s.max_iter = MAX_QP_ITERATIONS
-        s.max_iter_in = MAX_QP_ITERATIONS  # a stalled warm start fails fast, then retries cold
+        s.max_iter_in = MAX_QP_INNER_ITERATIONS  # a stalled warm start fails fast, then retries cold
         s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         s.verbose = False
         self._initialised = False

@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 import yaml
 
-from topo_nao import __version__, topology
+from topo_nao import __version__, tasks, topology
 from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.errors import ScenarioError
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
@@ -168,6 +168,7 @@ class Simulation:
         self.scenario = sc = scenario
         self.joint_space = joint_space
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
+        tasks.warm_up()
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)

@@ -25,7 +25,7 @@ def prefer_generic_build() -> None:
     no_vector_units.has_AVX512F = no_vector_units.has_AVX2 = lambda: False
     sys.modules["proxsuite.instructionset"] = no_vector_units  # read by proxsuite/__init__.py
     try:
-        import proxsuite  # noqa: F401
+        import proxsuite  # noqa: F401 - loading it is the point
     finally:
         del sys.modules["proxsuite.instructionset"]
 

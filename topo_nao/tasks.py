@@ -29,6 +29,7 @@ from typing import NamedTuple
 import mink
 import mujoco
 import numpy as np
+from numba import njit
 
 from topo_nao import topology
 from topo_nao.skeleton import SkeletonPoints
@@ -263,7 +264,7 @@ class WritheBoundLimit(DoubleSidedLimit):
     """
 
     def __init__(self, tree_writhe: TreeWrithe, robot1: str, robot2: str, sigma: float = 0.2,
-                 num_rows: int = 48, activation: float = 0.25):
+                 num_rows: int = 24, activation: float = 0.25):
         self.tree_writhe = tree_writhe
         self.robots = (robot1, robot2)
         self.sigma = float(sigma)
@@ -460,7 +461,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     def __init__(self, model: mujoco.MjModel, geoms1: list[int] = (), geoms2: list[int] = (),
                  min_distance: float = 0.005, detection_distance: float = 0.04,
-                 num_rows: int = 24, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True),
+                 num_rows: int = 16, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True),
                  pairs: np.ndarray | None = None):
         self.model = model
         self.moving = moving
@@ -511,45 +512,66 @@ class RobotDistanceLimit(DoubleSidedLimit):
         rows = np.array(self.slots.assign(near[order].tolist()), dtype=np.int64)
         if k:
             g1, g2 = self.pairs[near[order], 0], self.pairs[near[order], 1]
-            p1, p2 = fromto[order, :3], fromto[order, 3:]
-            n = p2 - p1
-            norm = np.sqrt(np.einsum("ij,ij->i", n, n))
-            touching = norm < 1e-9  # no direction from the nearest points: use the geom centres
-            n[touching] = data.geom_xpos[g2[touching]] - data.geom_xpos[g1[touching]]
-            n /= np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-12)[:, None]
-            n[self.distances < 0] *= -1.0  # penetrating: fromto points the other way
-            sides = [(model.geom_bodyid[g2], p2, n), (model.geom_bodyid[g1], p1, -n)]
-            sides = [side for side, moves in zip(sides, self.moving[::-1]) if moves]
-            if sides:
-                bodies = np.concatenate([b for b, _, _ in sides])
-                points = np.concatenate([p for _, p, _ in sides])
-                normals = np.concatenate([d for _, _, d in sides])
-                normal_rows = self._normal_rows(data, bodies, points, normals)
-                C[rows] = normal_rows[:k] if len(sides) == 1 else normal_rows[:k] + normal_rows[k:]
-            lower[rows] = np.minimum(self.min_distance - self.distances, 0.0)
+            b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
+            index: dict[int, int] = {}  # one mj_jacBody per distinct body that moves
+            slots = [[index.setdefault(b, len(index)) for b in side.tolist()] if moves else [0] * k
+                     for side, moves in ((b1, self.moving[0]), (b2, self.moving[1]))]
+            jac = np.zeros((max(len(index), 1), 6, model.nv))
+            for b, i in index.items():
+                mujoco.mj_jacBody(model, data, jac[i, :3], jac[i, 3:], b)
+            _distance_rows(fromto[order], self.distances, data.geom_xpos[g1], data.geom_xpos[g2],
+                           data.xpos[b1], data.xpos[b2], jac, np.array(slots[0]), np.array(slots[1]),
+                           self.moving[0], self.moving[1], rows, self.min_distance, C, lower)
         close = np.flatnonzero(self.distances < self.min_distance)
         wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
         self.separation = (C[rows[close]].copy(), wanted)
         return Rows(C, lower, upper)
 
-    def _normal_rows(self, data: mujoco.MjData, bodies: np.ndarray, points: np.ndarray,
-                     normals: np.ndarray) -> np.ndarray:
-        """Rows n·J_p (k, nv) for world points p fixed to bodies: with the body Jacobian
-        (J_v, J_ω) at the body origin x, n·J_p = n·J_v + ((p − x) × n)·J_ω. One mj_jacBody
-        per distinct body."""
-        index: dict[int, int] = {}
-        inverse = [index.setdefault(b, len(index)) for b in bodies.tolist()]
-        jac = np.empty((len(index), 6, self.model.nv))
-        for b, i in index.items():
-            mujoco.mj_jacBody(self.model, data, jac[i, :3], jac[i, 3:], b)
-        r = points - data.xpos[bodies]
-        n = normals
-        coefficients = np.empty((len(bodies), 6))  # [n, r × n] (np.cross is slow on small arrays)
-        coefficients[:, :3] = n
-        coefficients[:, 3] = r[:, 1] * n[:, 2] - r[:, 2] * n[:, 1]
-        coefficients[:, 4] = r[:, 2] * n[:, 0] - r[:, 0] * n[:, 2]
-        coefficients[:, 5] = r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]
-        return np.einsum("ki,kiv->kv", coefficients, jac[inverse])
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels of this module, so that the first
+    control frame is not the one paying for it."""
+    z = np.zeros((1, 3))
+    _distance_rows(np.zeros((1, 6)), np.ones(1), z, z, z, z, np.zeros((1, 6, 1)), np.zeros(1, np.int64),
+                   np.zeros(1, np.int64), True, True, np.zeros(1, np.int64), 0.005, np.zeros((1, 1)), np.zeros(1))
+
+
+@njit(cache=True)
+def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac, jac1, jac2,
+                   move1, move2, rows, min_distance, C, lower):  # pragma: no cover - compiled
+    """Fill C[rows[i]] = n·(J_p2 − J_p1) and lower[rows[i]] = min(d_min − d, 0) for the k
+    selected pairs. n: unit normal from nearest point p1 to p2 (geom centres when they
+    touch; flipped when penetrating). With body Jacobians (J_v, J_ω) at the body origin x,
+    n·J_p = n·J_v + ((p − x) × n)·J_ω. jac (m, 6, nv), jac1/jac2 (k,): body rows of jac."""
+    nv = C.shape[1]
+    for i in range(fromto.shape[0]):
+        n = fromto[i, 3:6] - fromto[i, 0:3]
+        norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        if norm < 1e-9:
+            n = geom2_pos[i] - geom1_pos[i]
+            norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        n = n / max(norm, 1e-12)
+        if dist[i] < 0:
+            n = -n
+        row = np.zeros(nv)
+        for side in range(2):
+            if side == 0 and not move2 or side == 1 and not move1:
+                continue
+            sign = 1.0 if side == 0 else -1.0
+            p = fromto[i, 3:6] if side == 0 else fromto[i, 0:3]
+            r = p - (body2_pos[i] if side == 0 else body1_pos[i])
+            b = jac2[i] if side == 0 else jac1[i]
+            c = np.empty(6)
+            c[0:3] = n
+            c[3] = r[1] * n[2] - r[2] * n[1]
+            c[4] = r[2] * n[0] - r[0] * n[2]
+            c[5] = r[0] * n[1] - r[1] * n[0]
+            for a in range(6):
+                coefficient = sign * c[a]
+                for v in range(nv):
+                    row[v] += coefficient * jac[b, a, v]
+        C[rows[i]] = row
+        lower[rows[i]] = min(min_distance - dist[i], 0.0)
 
 
 # ----------------------------------------------------------------------------- joints
