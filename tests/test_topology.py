@@ -900,23 +900,22 @@ def test_desired_matrix_cold_start_needs_at_most_26_iterations():
         for c1 in np.linspace(0.35, 0.65, 3):
             for c2 in np.linspace(0.35, 0.65, 3):
                 for d in np.linspace(-math.pi / 4, math.pi / 4, 5):
-                    tp._warm_starts.clear()  # noqa: SLF001 - cold start on purpose
                     info = tp.desired_writhe_matrix_info(n1, n2, 1.0, (c1, c2), d + 1e-9)
                     assert info.converged
                     worst = max(worst, info.iterations)
     assert worst <= 26
 
 
-def test_desired_matrix_warm_start_matches_cold_start():
+def test_desired_matrix_does_not_depend_on_call_history():
+    """A pure function of its arguments: the same target gives the bit-identical matrix
+    whatever was computed before (a run's results must not depend on its process's past)."""
     path = [(0.4 + 0.01 * k, 0.6 - 0.01 * k, -0.7 + 0.05 * k) for k in range(20)]
-    warm = [tp.desired_writhe_matrix_info(8, 6, 2.0, (c1, c2), d) for c1, c2, d in path]
-    for (c1, c2, d), info in zip(path, warm):
-        tp._warm_starts.clear()  # noqa: SLF001
+    after_path = [tp.desired_writhe_matrix_info(8, 6, 2.0, (c1, c2), d) for c1, c2, d in path]
+    for (c1, c2, d), info in zip(path, after_path):
         tp._normalised_desired.cache_clear()  # noqa: SLF001
-        cold = tp.desired_writhe_matrix_info(8, 6, 2.0, (c1, c2), d)
-        assert info.converged and cold.converged
-        np.testing.assert_allclose(info.matrix, cold.matrix, atol=1e-9)
-    assert max(info.iterations for info in warm[1:]) < max(10, warm[0].iterations)
+        fresh = tp.desired_writhe_matrix_info(8, 6, 2.0, (c1, c2), d)
+        assert info.converged and fresh.converged
+        np.testing.assert_array_equal(info.matrix, fresh.matrix)
 
 
 def test_desired_matrix_unreachable_target_stops_at_cap():

@@ -1308,7 +1308,7 @@ def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None
     """Run every section, compose the summary, print the table, write JSON.
 
     Args:
-        quick: fewer repeats, trials and shorter budgets and runs (about a minute).
+        quick: fewer repeats, trials and shorter budgets and runs (about 15 s here).
         json_path: where to write the JSON result (None: not written).
         log: one-line progress notes (default: stderr).
 

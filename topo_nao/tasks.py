@@ -461,7 +461,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
     def __init__(self, model: mujoco.MjModel, geoms1: list[int] = (), geoms2: list[int] = (),
                  min_distance: float = 0.005, detection_distance: float = 0.04,
-                 num_rows: int = 16, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True),
+                 num_rows: int = 24, recovery: float = 0.005, moving: tuple[bool, bool] = (True, True),
                  pairs: np.ndarray | None = None):
         self.model = model
         self.moving = moving

@@ -871,42 +871,18 @@ def _desired_kernel(n1, n2, c1, c2, d, c1p, c2p, dp, tol, max_iterations):
         dp += ed
 
 
-#: Last converged fixed point per matrix shape: (c1, c2, d, c1′, c2′, d′), the warm start.
-#: It is used only for targets within this distance of the last one (|Δc| and |Δd|/2);
-#: farther jumps start cold, which is as fast.
-_WARM_START_RADIUS = 0.05
-_warm_starts: dict[tuple[int, int], tuple[float, float, float, float, float, float]] = {}
-
-
 @functools.lru_cache(maxsize=1024)
 def _normalised_desired(n1, n2, c1, c2, d, tol, max_iterations):
     """Unit-writhe T_d for (c, d) (read-only array) and the solve diagnostics.
 
-    The (c, d) fixed point does not depend on w (S only scales), hence the cache; a miss
-    is warm-started from the previous converged solution of the same shape (the
-    controller moves (c, d) slightly every frame) and falls back to a cold start, so a
-    converged answer does not depend on call history beyond the tolerance.
+    The (c, d) fixed point does not depend on w (S only scales), hence the cache. Every
+    solve starts cold from (c, d) itself, so the result is a pure function of the
+    arguments: warm-starting from the previous target's solution was faster but made a
+    run's result (to ~1e-12, amplified by contact dynamics) depend on what the process had
+    computed before.
     """
-    result = None
-    warm = _warm_starts.get((n1, n2))
-    if warm is not None and (
-        abs(c1 - warm[0]) <= _WARM_START_RADIUS
-        and abs(c2 - warm[1]) <= _WARM_START_RADIUS
-        and abs(d - warm[2]) <= 2.0 * _WARM_START_RADIUS
-    ):
-        wc1, wc2, wd, pc1, pc2, pd = warm
-        result = _desired_kernel(
-            n1, n2, c1, c2, d,
-            pc1 + (c1 - wc1), pc2 + (c2 - wc2), pd + (d - wd),
-            tol, max_iterations,
-        )  # fmt: skip
-        if not result[1]:
-            result = None
-    if result is None:
-        result = _desired_kernel(n1, n2, c1, c2, d, c1, c2, d, tol, max_iterations)
-    matrix, converged, iterations, residual, pc1, pc2, pd = result
-    if converged:
-        _warm_starts[(n1, n2)] = (c1, c2, d, pc1, pc2, pd)
+    matrix, converged, iterations, residual, _, _, _ = _desired_kernel(
+        n1, n2, c1, c2, d, c1, c2, d, tol, max_iterations)
     matrix.flags.writeable = False
     return matrix, bool(converged), int(iterations), float(residual)
 
