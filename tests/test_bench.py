@@ -164,12 +164,7 @@ def test_topological_goal_region(holding):
     checker.set_background(hold)
     probe = bench.HoldWritheProbe(run.model)
     n = checker.dimension
-    space = ob.RealVectorStateSpace(n)
-    bounds = ob.RealVectorBounds(n)
-    for i in range(n):
-        bounds.setLow(i, float(checker.lower[i]))
-        bounds.setHigh(i, float(checker.upper[i]))
-    space.setBounds(bounds)
+    space = bench.state_space(checker)
     ss = og.SimpleSetup(space)
     deadline = [float("inf")]
     goal = bench._topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)

@@ -723,6 +723,19 @@ def _ompl():
     return ob, og, ou
 
 
+def state_space(checker: RobotValidityChecker):
+    """OMPL real-vector space over the checker's joints, bounded by their ranges."""
+    ob, _, _ = _ompl()
+    n = checker.dimension
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(checker.lower[i]))
+        bounds.setHigh(i, float(checker.upper[i]))
+    space.setBounds(bounds)
+    return space
+
+
 def plan_rrtconnect(checker: RobotValidityChecker, start: Sequence[float], goal: Sequence[float] | None,
                     budget_s: float, goal_region: Callable | None = None) -> dict:
     """One RRT-Connect query in the joint box of ``checker`` with it as validity checker.
@@ -738,12 +751,7 @@ def plan_rrtconnect(checker: RobotValidityChecker, start: Sequence[float], goal:
     """
     ob, og, _ = _ompl()
     n = checker.dimension
-    space = ob.RealVectorStateSpace(n)
-    bounds = ob.RealVectorBounds(n)
-    for i in range(n):
-        bounds.setLow(i, float(checker.lower[i]))
-        bounds.setHigh(i, float(checker.upper[i]))
-    space.setBounds(bounds)
+    space = state_space(checker)
     checks0 = checker.checks
     t0 = time.perf_counter()
     ss = og.SimpleSetup(space)
