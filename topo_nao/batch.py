@@ -298,13 +298,17 @@ def load_sweep(arg: str | Path) -> Sweep:
     return parse_sweep(load_yaml(path), path)
 
 
+NOT_A_FIELD_PATH = "not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight"
+"""The problem line for a sweep key that is not a scenario field path."""
+
+
 def _flatten_overrides(r: _Reader, node: Mapping, prefix: tuple[Token, ...], where: str,
                        out: list[tuple[tuple[Token, ...], str, Any]]) -> None:
     for key, value in node.items():
         here = f"{where}.{key}"
         tokens = parse_field_path(key)
         if tokens is None:
-            r.error(here, "not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight")
+            r.error(here, NOT_A_FIELD_PATH)
             continue
         tokens = prefix + tokens
         if isinstance(value, Mapping) and value:
@@ -389,7 +393,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                 where = f"grid.{key}"
                 tokens = parse_field_path(key)
                 if tokens is None:
-                    r.error(where, "not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight")
+                    r.error(where, NOT_A_FIELD_PATH)
                     continue
                 if not isinstance(values, list) or not values:
                     r.error(where, f"expected a non-empty list of values, got {_show(values)}")
@@ -415,7 +419,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                 where = f"random.ranges.{key}"
                 tokens = parse_field_path(key)
                 if tokens is None:
-                    r.error(where, "not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight")
+                    r.error(where, NOT_A_FIELD_PATH)
                     continue
                 ok = (isinstance(bounds, list) and len(bounds) == 2
                       and all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)

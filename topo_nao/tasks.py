@@ -474,9 +474,6 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self.recovery = float(recovery)
         rb = model.geom_rbound
         self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
-        self._fromto = np.zeros(6)
-        self._jac1 = np.zeros((3, model.nv))
-        self._jac2 = np.zeros((3, model.nv))
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.slots = RowSlots(num_rows)
