@@ -33,12 +33,14 @@ import numpy as np
 import proxsuite
 
 from topo_nao import topology
+from topo_nao.contact import SqueezeRegulator
 from topo_nao.errors import ModelError
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
 from topo_nao.tasks import (
     AngularMomentumLimit,
+    ContactApproach,
     RobotDistanceLimit,
     SupportPolygonLimit,
     TreeWrithe,
@@ -74,6 +76,12 @@ NAO_SWINGING_BODIES = frozenset({"Neck", "Head"} | {f"{s}{b}" for s in "LR" for 
 
 SEPARATION_WEIGHT = 30.0
 """Weight [1/m] of the soft rows pushing apart geoms closer than collision_distance."""
+
+APPROACH_WEIGHT = 30.0
+"""Weight [1/m] of the soft rows closing a contact hold's limbs onto the partner."""
+
+SQUEEZE_GAIN = 0.002
+"""Integral gain [m/(N·s)] of the squeeze: planned depth per newton of force error per second."""
 
 NAO_FEET = ("l_sole", "r_sole")
 """Sites whose pose the feet rows keep (sole centres)."""
@@ -260,6 +268,22 @@ class TopologyController:
                                moving=(self.robots[names[i]].config.controlled, self.robots[names[j]].config.controlled))
             for i in range(len(names)) for j in range(i + 1, len(names))
         ]
+        # Holds with contact: the holding geoms of each robot pair close onto the partner.
+        self.squeezes: dict[tuple[str, str], SqueezeRegulator] = {}
+        self.contact_approaches: dict[tuple[str, str], ContactApproach] = {}
+        robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+        for (r1, r2), limit in zip(robot_pairs, self.distance_limits):
+            holds = [p for p in self.pairs if p.contact is not None
+                     and {p.paths[0].robot, p.paths[1].robot} == {r1, r2}]
+            if not holds:
+                continue
+            bodies = {model.body(f"{p.paths[0].robot}/{b}").id for p in holds for b in p.contact.bodies}
+            geoms = [g for g in robot_geoms(model, r1).tolist() + robot_geoms(model, r2).tolist()
+                     if int(model.geom_bodyid[g]) in bodies]
+            first = holds[0].contact
+            limit.contact = self.contact_approaches[(r1, r2)] = ContactApproach(model, geoms, max_depth=first.max_depth)
+            self.squeezes[(r1, r2)] = SqueezeRegulator(first.force, first.max_depth, SQUEEZE_GAIN,
+                                                       start=min(p.contact.start for p in holds))
         # Beyond the paper: each controlled robot's limbs keep clear of its own body too
         # (self-collisions are off in the physics, so nothing else would stop them).
         self.self_distance_limits = [
@@ -424,13 +448,31 @@ class TopologyController:
             g += gt
         return H, g
 
+    def update_contact(self, t: float, forces: Mapping[tuple[str, str], float]) -> dict[tuple[str, str], float]:
+        """Feed the measured normal force [N] between each robot pair with a contact hold
+        (key: the pair in scene order) into its squeeze regulator; returns the planned
+        depths δ [m] (None before the hold closes). Call once per frame before solve."""
+        out = {}
+        for key, regulator in self.squeezes.items():
+            depth = regulator.update(t, forces.get(key, 0.0), self.dt)
+            approach = self.contact_approaches[key]
+            approach.depth = depth if regulator.active(t) else None
+            out[key] = approach.depth
+        return out
+
     def _add_separation(self, H: np.ndarray, g: np.ndarray) -> None:
         """Soft push-apart of robot geoms closer than the minimum distance (computed by the
-        distance limits of this frame): weight² ‖C Δq − wanted‖²."""
-        w2 = SEPARATION_WEIGHT**2
+        distance limits of this frame): weight² ‖C Δq − wanted‖²; and the soft approach
+        rows of contact holds (ContactApproach), weight² of APPROACH_WEIGHT."""
         for limit in self.distance_limits:
             C, wanted = limit.separation
             if len(wanted):
+                w2 = SEPARATION_WEIGHT**2
+                H += w2 * C.T @ C
+                g -= w2 * C.T @ wanted
+            if limit.contact is not None and len(limit.contact.approach[1]):
+                C, wanted = limit.contact.approach
+                w2 = APPROACH_WEIGHT**2
                 H += w2 * C.T @ C
                 g -= w2 * C.T @ wanted
 

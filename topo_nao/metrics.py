@@ -17,11 +17,18 @@ from topo_nao.robots import robot_geoms
 from topo_nao.tasks import point_polygon_margin, support_polygon
 from topo_nao.topology import TopologyCoordinates
 
-FALL_HEIGHT_FRACTION = 0.6
-"""A robot has fallen when its torso is below this fraction of its initial height..."""
+FALL_HEIGHT_FRACTION = 0.75
+"""A robot has fallen when its torso is below this fraction of its initial height (25 %
+below its start)..."""
 
-FALL_TILT_RAD = 0.6
-"""...or its torso's z axis is tilted more than this from the vertical [rad]."""
+FALL_TILT_RAD = 0.35
+"""...or its torso's z axis is tilted more than this from the vertical [rad] (20°)."""
+
+NECK_RADIUS_M = 0.10
+"""A forearm is around a Nao's neck when its midpoint is within this horizontal distance
+[m] of the neck axis: the head sphere's radius (0.058) plus the forearm capsule's (0.025)
+plus 1.7 cm of slack. A forearm around the chest or resting out on the shoulder is
+farther (the chest box's half-width is 0.065, its corners 0.083 from the axis)."""
 
 WRITHE_JUMP = 0.5
 """A per-frame |Δw| above this is the signature of a limb passing through another."""
@@ -95,13 +102,13 @@ class NaoBalanceMeter:
         self.min_height = min(self.min_height, height)
         self.max_tilt = max(self.max_tilt, tilt)
         self.max_slip = max(self.max_slip, slip)
-        if height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD:
-            self.fell = True
+        fell = height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD
+        self.fell |= fell
         hull = support_polygon(self.model, data, self.soles)
         com_margin = point_polygon_margin(data.subtree_com[self.torso, :2], hull)
         zmp_margin = self.zmp_margin(data, hull) if dynamic else math.nan
         return {"torso_height_m": height, "tilt_rad": tilt, "foot_slip_m": slip,
-                "com_margin_m": com_margin, "zmp_margin_m": zmp_margin}
+                "com_margin_m": com_margin, "zmp_margin_m": zmp_margin, "fell": float(fell)}
 
     def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
         """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
@@ -121,6 +128,52 @@ class NaoBalanceMeter:
         if total < 1e-6:
             return math.nan
         return point_polygon_margin(moment / total, hull)
+
+
+class NeckHoldMeter:
+    """Where a holder Nao's forearms are relative to a partner Nao's neck.
+
+    In the partner's torso frame (z up the trunk), the neck axis is the line along z
+    through its ``neck`` site and the shoulder line is at the height of its shoulder sites'
+    midpoint. Per arm of the holder (left, right), each frame:
+
+    - ``wrist_height_m``: the wrist site's height above the shoulder line [m];
+    - ``forearm_radius_m``: the horizontal distance [m] of the forearm's midpoint (between
+      the elbow and wrist sites) from the neck axis;
+    - ``forearm_height_m``: that midpoint's height above the shoulder line [m].
+
+    A neck hold has both wrists at or above the shoulder line, both forearm midpoints
+    within :data:`NECK_RADIUS_M` of the neck axis and no higher than the head's centre
+    (``head_height_m`` above the shoulder line): around the neck, not over the head.
+    """
+
+    def __init__(self, model: mujoco.MjModel, holder: str, partner: str):
+        site = lambda r, n: model.site(f"{r}/{n}").id  # noqa: E731
+        self.torso = model.body(f"{partner}/torso").id
+        self.neck = site(partner, "neck")
+        self.shoulders = [site(partner, "l_shoulder"), site(partner, "r_shoulder")]
+        self.head = model.body(f"{partner}/Head").id
+        self.elbows = [site(holder, "l_elbow"), site(holder, "r_elbow")]
+        self.wrists = [site(holder, "l_wrist"), site(holder, "r_wrist")]
+        head_geom = model.geom(f"{partner}/head").id
+        self._head_offset = model.geom_pos[head_geom].copy()
+
+    def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,
+        forearm_height_m, each shape (2,) [m]; and head_height_m (scalar) [m]."""
+        R = data.xmat[self.torso].reshape(3, 3)  # partner torso frame → world
+        neck = data.site_xpos[self.neck]
+        shoulder = data.site_xpos[self.shoulders].mean(axis=0)
+        z = R[:, 2]
+        level = float(z @ shoulder)
+        head = data.xpos[self.head] + data.xmat[self.head].reshape(3, 3) @ self._head_offset
+        mid = 0.5 * (data.site_xpos[self.elbows] + data.site_xpos[self.wrists])
+        rel = mid - neck
+        radial = rel - np.outer(rel @ z, z)
+        return {"wrist_height_m": data.site_xpos[self.wrists] @ z - level,
+                "forearm_radius_m": np.linalg.norm(radial, axis=1),
+                "forearm_height_m": mid @ z - level,
+                "head_height_m": float(z @ head) - level}
 
 
 def _stats(values: Sequence[float]) -> dict[str, float]:
@@ -159,12 +212,25 @@ class RunMetrics:
         self._last_tangles: dict[str, np.ndarray] = {}
         self.max_tangle_jump = 0.0
         self.pass_through_frames = 0
+        self.contacts: dict[str, list[tuple[int, float]]] = {}
+        self.necks: dict[str, list[dict[str, np.ndarray]]] = {}
+        self.fell_at: dict[str, float] = {}
 
     def observe(self, time: float, actual: Mapping[str, TopologyCoordinates],
                 target: Mapping[str, TopologyCoordinates], penetration: float,
                 timings_ms: Mapping[str, float], solved: bool,
-                balance: Mapping[str, Mapping[str, float]] | None = None) -> None:
-        """Record one control frame."""
+                balance: Mapping[str, Mapping[str, float]] | None = None,
+                contacts: Mapping[str, tuple[int, float]] | None = None,
+                necks: Mapping[str, Mapping[str, np.ndarray]] | None = None) -> None:
+        """Record one control frame. contacts: robot pair ``"a-b"`` → (contact count, total
+        normal force [N]); necks: pair name → :meth:`NeckHoldMeter.measure`."""
+        for key, value in (contacts or {}).items():
+            self.contacts.setdefault(key, []).append(value)
+        for key, value in (necks or {}).items():
+            self.necks.setdefault(key, []).append(value)
+        for r, b in (balance or {}).items():
+            if r not in self.fell_at and b.get("fell"):
+                self.fell_at[r] = time
         self.frames += 1
         self.times.append(time)
         for p in self.pair_names:
@@ -217,6 +283,64 @@ class RunMetrics:
             "writhe_error_series_max": float(np.max(np.abs(w - tw))),
         }
 
+    def window(self, t0: float, t1: float = math.inf) -> np.ndarray:
+        """Frame indices with t0 ≤ time ≤ t1 [s]; the last frame if none is."""
+        t = np.array(self.times)
+        sel = np.flatnonzero((t >= t0 - 1e-9) & (t <= t1 + 1e-9))
+        return sel if len(sel) or not len(t) else np.array([len(t) - 1])
+
+    def window_errors(self, pair: str, t0: float, t1: float = math.inf) -> dict[str, float]:
+        """Largest coordinate errors of a pair over the frames of [t0, t1] [s], and the
+        smallest |w| there: writhe_error_max, center_error_max (max of both components),
+        density_error_max [rad], min_abs_writhe, and the window [t0, t1]."""
+        sel = self.window(t0, t1)
+        if not len(sel):
+            return {}
+        act = [self.actual[pair][i] for i in sel]
+        tgt = [self.target[pair][i] for i in sel]
+        w = np.array([c.writhe for c in act])
+        center = np.array([c.center for c in act])
+        density = np.array([c.density for c in act])
+        tw = np.array([c.writhe for c in tgt])
+        tc = np.array([c.center for c in tgt])
+        td = np.array([c.density for c in tgt])
+        return {"window_s": [float(self.times[sel[0]]), float(self.times[sel[-1]])],
+                "writhe_error_max": float(np.max(np.abs(w - tw))),
+                "center_error_max": float(np.max(np.abs(center - tc))),
+                "density_error_max": float(np.max(np.abs(density - td))),
+                "min_abs_writhe": float(np.min(np.abs(w)))}
+
+    def contact_summary(self, key: str, t0: float, t1: float = math.inf) -> dict[str, float]:
+        """Contact between a robot pair ``"a-b"`` over [t0, t1] [s]: ``fraction`` of frames
+        with at least one contact, ``mean_force_n`` and ``max_force_n`` of the total normal
+        force [N] (frames without contact count as 0 N)."""
+        series = self.contacts.get(key)
+        if not series:
+            return {"fraction": 0.0, "mean_force_n": 0.0, "max_force_n": 0.0}
+        sel = self.window(t0, t1)
+        count = np.array([series[i][0] for i in sel])
+        force = np.array([series[i][1] for i in sel])
+        return {"fraction": float(np.mean(count > 0)), "mean_force_n": float(np.mean(force)),
+                "max_force_n": float(np.max(force))}
+
+    def neck_summary(self, pair: str, t0: float, t1: float = math.inf) -> dict[str, float] | None:
+        """The worst frame of [t0, t1] for a neck hold (see NeckHoldMeter): the lowest wrist
+        above the partner's shoulder line [m], the farthest forearm midpoint from its neck
+        axis [m], the highest forearm midpoint and the head centre's height [m]; ``held``:
+        every frame of the window is a neck hold."""
+        series = self.necks.get(pair)
+        if not series:
+            return None
+        sel = self.window(t0, t1)
+        wrist = np.array([series[i]["wrist_height_m"] for i in sel])
+        radius = np.array([series[i]["forearm_radius_m"] for i in sel])
+        height = np.array([series[i]["forearm_height_m"] for i in sel])
+        head = np.array([series[i]["head_height_m"] for i in sel])
+        held = (wrist.min(axis=1) >= 0.0) & (radius.max(axis=1) <= NECK_RADIUS_M) & (height.max(axis=1) <= head)
+        return {"min_wrist_height_m": float(wrist.min()), "max_forearm_radius_m": float(radius.max()),
+                "max_forearm_height_m": float(height.max()), "head_height_m": float(head.min()),
+                "neck_radius_m": NECK_RADIUS_M, "held_fraction": float(np.mean(held)), "held": bool(held.all())}
+
     def tracking_error_max(self, pair: str, start: float) -> float:
         """Largest |w − w_target| [crossings] at frames with time ≥ start."""
         t = np.array(self.times)
@@ -241,17 +365,25 @@ class RunMetrics:
         }
 
 
-def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run: RunMetrics) -> dict[str, dict]:
+def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run: RunMetrics,
+                      contact_keys: Sequence[str] = ()) -> dict[str, dict]:
     """Evaluate a scenario's success criteria on a run's metrics.
+
+    The coordinate criteria judge the hold window (``metrics["pairs"][k]["window"]``), the
+    contact criteria ``metrics["contact"]`` of the robot pairs in ``contact_keys`` (those of
+    the pairs with a contact block; every robot pair if none has one).
 
     Returns:
         name → {"value", "threshold", "passed"} for every criterion the scenario sets.
     """
     out: dict[str, dict] = {}
     pairs = metrics.get("pairs", [])
+    windows = [p["window"] for p in pairs if p.get("window")]
+    contact = metrics.get("contact", {})
+    contacts = [contact[k] for k in (contact_keys or contact) if k in contact]
 
     def worst(key: str, fn=max):
-        vals = [p[key] for p in pairs if key in p]
+        vals = [w[key] for w in windows if key in w]
         return fn(vals) if vals else math.nan
 
     def add(name, value, threshold, passed):
@@ -271,11 +403,32 @@ def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run
             v = max((r.get("max_self_penetration_m", 0.0) for r in metrics.get("robots", {}).values()), default=0.0)
             add(name, v, threshold, v <= threshold)
         elif name in ("writhe_error_max", "center_error_max", "density_error_max"):
-            v = worst(name.replace("_max", ""))
+            v = worst(name)
             add(name, v, threshold, v <= threshold)
         elif name == "writhe_min_abs":
-            v = min((abs(p["final"]["writhe"]) for p in pairs if "final" in p), default=math.nan)
+            v = worst("min_abs_writhe", min)
             add(name, v, threshold, v >= threshold)
+        elif name in ("contact_fraction_min", "contact_force_min", "contact_force_max", "contact_peak_force_max"):
+            key, fn = {"contact_fraction_min": ("fraction", min), "contact_force_min": ("mean_force_n", min),
+                       "contact_force_max": ("mean_force_n", max),
+                       "contact_peak_force_max": ("max_force_n", max)}[name]
+            v = fn((c[key] for c in contacts), default=math.nan)
+            add(name, v, threshold, (v >= threshold) if name.endswith("_min") else (v <= threshold))
+        elif name == "neck_hold":
+            necks = [p["neck"] for p in pairs if p.get("neck")]
+            v = min((n["held_fraction"] for n in necks), default=math.nan)
+            add(name, v, threshold, bool(necks) and (all(n["held"] for n in necks) or not threshold))
+        elif name in ("frozen_min_writhe_error", "controlled_writhe_error_max"):
+            peers = metrics.get("comparison", {})
+            if name == "frozen_min_writhe_error":
+                peer = peers.get("frozen")
+                v = peer["max_writhe_error"] if peer else math.nan
+                lost = peer is not None and (v >= threshold or peer["fell"] or peer["max_penetration_m"] > 0.01)
+                add(name, v, threshold, lost)
+            else:
+                peer = peers.get("controlled")
+                v = peer["max_writhe_error"] if peer else math.nan
+                add(name, v, threshold, peer is not None and v <= threshold)
         elif name == "max_writhe_jump":
             v = worst("max_writhe_jump")
             add(name, v, threshold, v <= threshold)

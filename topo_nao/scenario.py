@@ -21,6 +21,8 @@ from topo_nao.errors import ScenarioError
 from topo_nao.skeleton import TREES
 
 MODES = ("dynamic", "kinematic")
+HOLD_SETTLE_S = 1.0
+"""Settling time [s] after the last schedule keyframe before the default hold window."""
 ROBOT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 MAX_ROBOTS = 2
 
@@ -83,6 +85,31 @@ class CoordinateKeyframe:
     from_current: bool = False
 
 
+NAO_ARM_BODIES = ("LBicep", "LElbow", "LForeArm", "LWrist", "LGripper",
+                  "RBicep", "RElbow", "RForeArm", "RWrist", "RGripper")
+"""A Nao's arm bodies below the shoulders: the default holding bodies of a contact hold."""
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """A hold with contact: from ``start`` on, the holder (the robot of the pair's first
+    path) closes the geoms of ``bodies`` onto the partner (the robot of the second path)
+    and keeps the total normal force between the two robots inside ``force``.
+
+    Attributes:
+        bodies: the holder's bodies that may touch the partner (names without prefix).
+        start: time [s] from which the hold closes (after the wrap).
+        force: (f_min, f_max) band of the squeeze [N].
+        max_depth: largest depth [m] by which the controller plans the holding geoms into
+            the partner (the servo position error that makes the squeeze).
+    """
+
+    bodies: tuple[str, ...] = NAO_ARM_BODIES
+    start: float = 3.0
+    force: tuple[float, float] = (0.5, 3.0)
+    max_depth: float = 0.02
+
+
 @dataclass(frozen=True)
 class PairConfig:
     """A controlled path pair: the writhe matrix of ``paths[0]`` against ``paths[1]``.
@@ -94,12 +121,14 @@ class PairConfig:
         weight: weight of this pair's writhe-matrix error in the QP objective.
         schedule: keyframes of target coordinates, times increasing, linearly
             interpolated, the last one held.
+        contact: optional hold with contact (the first path's robot holds the second's).
     """
 
     name: str
     paths: tuple[PathRef, PathRef]
     weight: float
     schedule: tuple[CoordinateKeyframe, ...]
+    contact: ContactConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -202,6 +231,16 @@ class RecordingConfig:
 
 
 @dataclass(frozen=True)
+class FrozenComparison:
+    """A frozen peer next to the main run: the same scenario with ``robot``'s servo targets
+    held from time ``start`` [s] on (its controller stops), to show what the controller
+    does while the partner moves. Dynamic mode only."""
+
+    robot: str
+    start: float
+
+
+@dataclass(frozen=True)
 class JointSpaceComparison:
     """The peer of a topology-coordinate interpolation (paper Fig. 8): the same motion as a
     linear interpolation of one robot's joints, run kinematically next to the main run.
@@ -234,6 +273,18 @@ CRITERIA: dict[str, str] = {
     "max_tangle_jump": "largest per-frame |Δw| allowed over all path pairs of the two robots",
     "joint_space_min_penetration_m": "comparison: the joint-space run must penetrate at least this [m]",
     "joint_space_min_tangle_jump": "comparison: the joint-space run must jump at least this in writhe",
+    "hold_window": "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule keyframe "
+                   "+ 1 s to the end; t1 null: the end)",
+    "contact_fraction_min": "share of the hold window's frames with contact between the robots of every "
+                            "pair with a contact block, at least",
+    "contact_force_min": "mean normal force [N] between them over the hold window, at least",
+    "contact_force_max": "mean normal force [N] between them over the hold window, at most",
+    "contact_peak_force_max": "largest normal force [N] between them in the hold window, at most",
+    "neck_hold": "true: every pair's holder has its arms around the partner's neck over the hold window "
+                 "(see docs/scenarios.md for the geometry)",
+    "frozen_min_writhe_error": "comparison: the frozen peer's largest writhe error after the freeze must be at "
+                               "least this (or the peer fell, or penetrated more than 1 cm)",
+    "controlled_writhe_error_max": "comparison: the main run's largest writhe error after the freeze, at most",
 }
 """Success criteria a scenario may set, with their meaning."""
 
@@ -263,6 +314,7 @@ class Scenario:
     recording: RecordingConfig
     comparison: JointSpaceComparison | None = None
     source: Path | None = None
+    frozen: FrozenComparison | None = None
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)
@@ -284,6 +336,8 @@ class Scenario:
                     "paths": [str(p.paths[0]), str(p.paths[1])],
                     "weight": p.weight,
                     "schedule": [_keyframe_dict(k) for k in p.schedule],
+                    **({"contact": {**asdict(p.contact), "bodies": list(p.contact.bodies),
+                                    "force": list(p.contact.force)}} if p.contact else {}),
                 }
                 for p in self.pairs
             ],
@@ -295,10 +349,24 @@ class Scenario:
             "partner_motion": {
                 robot: [asdict(m) for m in motions] for robot, motions in self.partner_motion.items()
             },
-            "success": dict(self.success),
+            "success": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.success.items()},
             "recording": asdict(self.recording),
-            **({"comparison": {"joint_space": asdict(self.comparison)}} if self.comparison else {}),
+            **({"comparison": {
+                **({"joint_space": asdict(self.comparison)} if self.comparison else {}),
+                **({"frozen": asdict(self.frozen)} if self.frozen else {}),
+            }} if self.comparison or self.frozen else {}),
         }
+
+    def hold_window(self) -> tuple[float, float]:
+        """The window [t0, t1] [s] the hold criteria judge: ``success.hold_window``, or from
+        the last schedule keyframe + HOLD_SETTLE_S to the end (the last frame alone if
+        that is past the end)."""
+        given = self.success.get("hold_window")
+        if given is not None:
+            t0, t1 = given
+            return float(t0), float(self.duration if t1 is None else t1)
+        last = max((k.time for p in self.pairs for k in p.schedule), default=0.0)
+        return min(last + HOLD_SETTLE_S, self.duration), self.duration
 
 
 def _drop(d: dict, key: str) -> dict:
@@ -528,7 +596,7 @@ def _read_keyframe(r: _Reader, node: Any, path: str):
 
 def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
     path = f"pairs[{k}]"
-    node = r.mapping(node, path, ["name", "paths", "weight", "schedule"], ("paths", "schedule"))
+    node = r.mapping(node, path, ["name", "paths", "weight", "schedule", "contact"], ("paths", "schedule"))
     if node is None:
         return None
     name = r.string(node, "name", path, f"pair{k}")
@@ -556,9 +624,48 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
                     f"{schedule[i].time} is not after the previous keyframe's {schedule[i - 1].time}; "
                     "keyframe times must increase")
     del times
+    contact = _read_contact(r, node.get("contact"), _join(path, "contact"), paths, robots) if "contact" in node else None
     if paths is None or None in schedule or name is None or not schedule:
         return None
-    return PairConfig(name=name, paths=(paths[0], paths[1]), weight=weight, schedule=tuple(schedule))
+    return PairConfig(name=name, paths=(paths[0], paths[1]), weight=weight, schedule=tuple(schedule),
+                      contact=contact)
+
+
+def _read_contact(r: _Reader, node: Any, path: str, paths, robots: dict[str, RobotConfig]):
+    """A pair's ``contact`` block (see ContactConfig); the holder is the first path's robot."""
+    from topo_nao.robots import body_names
+
+    node = r.mapping(node, path, _keys(ContactConfig))
+    if node is None:
+        return None
+    default = ContactConfig()
+    holder = partner = None
+    if paths is not None:
+        holder, partner = robots[paths[0].robot], robots[paths[1].robot]
+        if holder.name == partner.name:
+            r.error(path, "a contact hold needs the pair's two paths on two different robots")
+        elif not holder.controlled:
+            r.error(path, f"the holder {holder.name!r} (the first path's robot) must be controlled")
+    bodies = default.bodies
+    if "bodies" in node:
+        raw = node["bodies"]
+        if not isinstance(raw, list) or not raw or not all(isinstance(b, str) for b in raw):
+            r.error(_join(path, "bodies"), f"expected a non-empty list of body names, got {_show(raw)}")
+        else:
+            bodies = tuple(raw)
+    if holder is not None:
+        valid = body_names(holder.model)
+        for i, b in enumerate(bodies):
+            if b not in valid:
+                r.error(f"{path}.bodies[{i}]", f"unknown body {b!r} of model {holder.model}; bodies: {', '.join(sorted(valid))}")
+    start = r.number(node, "start", path, default.start, low=0.0)
+    force = r.vector(node, "force", path, 2, default.force, low=0.0, high=100.0)
+    if force is not None and force[0] > force[1]:
+        r.error(_join(path, "force"), f"[{force[0]}, {force[1]}]: the lower bound must not exceed the upper")
+    max_depth = r.number(node, "max_depth", path, default.max_depth, low=0.0, low_open=True, high=0.1)
+    if None in (start, force, max_depth):
+        return None
+    return ContactConfig(bodies=bodies, start=start, force=tuple(force), max_depth=max_depth)
 
 
 def parse_scenario(
@@ -638,6 +745,14 @@ def parse_scenario(
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
     comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
+    frozen = _read_frozen(r, node.get("comparison"), robots, mode, duration)
+    if mode == "kinematic":
+        for k, p in enumerate(pairs):
+            if p.contact is not None:
+                r.error(f"pairs[{k}].contact", "contact holds need the physics: mode must be dynamic")
+    hold_window = success.get("hold_window")
+    if hold_window is not None and duration is not None and hold_window[0] >= (hold_window[1] or duration):
+        r.error("success.hold_window", f"{list(hold_window)}: the window is empty (t0 must be before t1 and the end)")
 
     if r.problems:
         raise ScenarioError(r.problems)
@@ -647,15 +762,40 @@ def parse_scenario(
         robots=tuple(robots.values()), pairs=tuple(pairs), constraints=constraints,
         controller=controller, targets=tuple(t for t in targets if t is not None),
         partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
-        source=source,
+        source=source, frozen=frozen,
     )
+
+
+def _read_frozen(r: _Reader, node: Any, robots: dict[str, RobotConfig], mode: str | None, duration):
+    """``comparison.frozen``: {robot, start} (see FrozenComparison)."""
+    if not isinstance(node, Mapping) or "frozen" not in node:
+        return None
+    path = "comparison.frozen"
+    fz = r.mapping(node["frozen"], path, ["robot", "start"], ("robot", "start"))
+    if fz is None:
+        return None
+    robot = r.string(fz, "robot", path, None)
+    if robot is not None and robot not in robots:
+        r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
+        robot = None
+    elif robot is not None and not robots[robot].controlled:
+        r.error(_join(path, "robot"), f"robot {robot!r} is not controlled; only a controlled robot can be frozen")
+        robot = None
+    start = r.number(fz, "start", path, None, low=0.0)
+    if start is not None and duration is not None and start >= duration:
+        r.error(_join(path, "start"), f"{start} is not before the end of the run ({duration})")
+    if mode == "kinematic":
+        r.error(path, "a frozen peer needs the physics: mode must be dynamic")
+    if None in (robot, start):
+        return None
+    return FrozenComparison(robot=robot, start=start)
 
 
 def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
     if node is None:
         return None
-    node = r.mapping(node, "comparison", ["joint_space"], ("joint_space",))
-    if node is None:
+    node = r.mapping(node, "comparison", ["joint_space", "frozen"])
+    if node is None or "joint_space" not in node:
         return None
     path = "comparison.joint_space"
     js = r.mapping(node.get("joint_space"), path, ["robot", "to", "start", "end"], ("robot", "to", "end"))
@@ -764,8 +904,18 @@ def _read_success(r: _Reader, node: Any) -> dict[str, float | bool]:
     for key in node:
         if key not in CRITERIA:
             continue
-        if key == "upright":
+        if key in ("upright", "neck_hold"):
             out[key] = r.boolean(node, key, "success", True)
+        elif key == "hold_window":
+            raw = node[key]
+            if not isinstance(raw, list) or len(raw) != 2:
+                r.error("success.hold_window", f"expected [t0, t1] in seconds (t1 may be null: the end), got {_show(raw)}")
+                continue
+            items = {i: v for i, v in enumerate(raw)}
+            t0 = r.number(items, 0, "success.hold_window", None, low=0.0)
+            t1 = r.number(items, 1, "success.hold_window", None, low=0.0, allow_none=True)
+            if t0 is not None and (t1 is not None or raw[1] is None):
+                out[key] = (t0, t1)
         else:
             v = r.number(node, key, "success", None, low=0.0)
             if v is not None:

@@ -33,10 +33,11 @@ import yaml
 from topo_nao import __version__, tasks, topology
 from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.errors import ScenarioError
-from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
+from topo_nao.contact import ContactForceMeter
+from topo_nao.metrics import NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import timestamped_dir, write_atomic
-from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
+from topo_nao.scenario import CoordinateKeyframe, FrozenComparison, JointSpaceComparison, Scenario
 from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
@@ -164,9 +165,11 @@ class Simulation:
         scenario: a validated scenario.
     """
 
-    def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None):
+    def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None,
+                 frozen: FrozenComparison | None = None):
         self.scenario = sc = scenario
         self.joint_space = joint_space
+        self.frozen = frozen
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
@@ -197,6 +200,13 @@ class Simulation:
                 self.model, self.data, robot_geoms(self.model, r.name).tolist(), SELF_CLEARANCE_M))
             for r in sc.robots if r.model == "nao"}
         self.max_self_penetration = {name: 0.0 for name in self.self_penetration}
+        self.contact_meters = {(a, b): ContactForceMeter(self.model, robot_geoms(self.model, a), robot_geoms(self.model, b))
+                               for a, b in self.robot_pairs}
+        self.contacts = {key: (0, 0.0) for key in self.contact_meters}
+        kinds = {r.name: r.model for r in sc.robots}
+        self.neck_meters = {p.name: NeckHoldMeter(self.model, p.paths[0].robot, p.paths[1].robot) for p in sc.pairs
+                            if p.paths[0].robot != p.paths[1].robot
+                            and kinds[p.paths[0].robot] == kinds[p.paths[1].robot] == "nao"}
         self.metrics = RunMetrics([p.name for p in sc.pairs], names)
         # actuator → dof of its joint; which actuators the controller drives
         trn = self.model.actuator_trnid[:, 0]
@@ -204,6 +214,8 @@ class Simulation:
         moving = {r.name for r in sc.robots if r.controlled}
         self.actuator_controlled = np.array(
             [self.model.joint(j).name.split("/", 1)[0] in moving for j in trn], dtype=bool)
+        self.actuator_frozen = np.array(
+            [frozen is not None and self.model.joint(j).name.split("/", 1)[0] == frozen.robot for j in trn], dtype=bool)
         self.ctrl_range = self.model.actuator_ctrlrange.copy()
         self.actuator_qposadr = self.model.jnt_qposadr[trn]
         self.coupled_qposadr = [
@@ -295,7 +307,10 @@ class Simulation:
                    "qp": result.timings_ms["qp"], "physics": physics_ms}
         actual = {p.name: p.actual for p in pairs}
         target = {p.name: p.target for p in pairs}
-        self.metrics.observe(t, actual, target, penetration, timings, result.solved, balance)
+        contacts = {f"{a}-{b}": value for (a, b), value in self.contacts.items()}
+        necks = {name: meter.measure(d) for name, meter in self.neck_meters.items()}
+        self.metrics.observe(t, actual, target, penetration, timings, result.solved, balance,
+                             contacts=contacts, necks=necks)
         segments = {f"{a}|{b}": ow.robot_pair_matrix(a, b) for a, b in self.robot_pairs}
         tangles = {key: self._path_signs[key.split("|")[0]].T @ G @ self._path_signs[key.split("|")[1]]
                    for key, G in segments.items()}
@@ -308,6 +323,9 @@ class Simulation:
                 row[f"{p.name}/{label}c2"] = c.center[1]
                 row[f"{p.name}/{label}d"] = c.density
         row["penetration_m"] = penetration
+        for key, (count, force) in contacts.items():
+            row[f"contact/{key}/count"] = count
+            row[f"contact/{key}/force_n"] = force
         row["control_ms"] = result.timings_ms["total"]
         row["qp_solved"] = int(result.solved)
         for r, b in balance.items():
@@ -352,7 +370,10 @@ class Simulation:
         m, d = self.model, self.data
         ctrl = d.ctrl
         dq = result.delta_q[self.actuator_dof]
-        ctrl[self.actuator_controlled] += dq[self.actuator_controlled]
+        moving = self.actuator_controlled
+        if self.frozen is not None and t_next > self.frozen.start + 1e-9:
+            moving = moving & ~self.actuator_frozen  # the frozen peer: its targets stay
+        ctrl[moving] += dq[moving]
         for adr, act, value in self.partner.values(t_next):
             if act >= 0:
                 ctrl[act] = value
@@ -422,6 +443,9 @@ class Simulation:
                     status = "aborted"
                     break
                 t = k * sc.control_dt
+                if self.dynamic:  # contacts of the current state (kinematic runs have none)
+                    self.contacts = {key: meter.measure(self.data) for key, meter in self.contact_meters.items()}
+                    self.controller.update_contact(t, {key: f for key, (_, f) in self.contacts.items()})
                 result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
                 self._observe(k, t, result, physics_ms, recorders)
                 if k == self.frames:
@@ -492,9 +516,18 @@ class Simulation:
         }
         metrics["max_tangle_jump"] = summary["max_tangle_jump"]
         metrics["pass_through_frames"] = summary["pass_through_frames"]
+        t0, t1 = sc.hold_window()
+        metrics["hold_window_s"] = [t0, t1]
+        for pair in metrics["pairs"]:
+            pair["window"] = self.metrics.window_errors(pair["name"], t0, t1)
+            neck = self.metrics.neck_summary(pair["name"], t0, t1)
+            if neck is not None:
+                pair["neck"] = neck
+        metrics["contact"] = {f"{a}-{b}": self.metrics.contact_summary(f"{a}-{b}", t0, t1) for a, b in self.robot_pairs}
         if comparison is not None:
             metrics["comparison"] = comparison
-        criteria = evaluate_criteria(sc.success, metrics, self.metrics)
+        holds = sorted({"-".join(k) for k in self.controller.squeezes})
+        criteria = evaluate_criteria(sc.success, metrics, self.metrics, contact_keys=holds)
         metrics["criteria"] = criteria
         metrics["success"] = status == "completed" and all(c["passed"] for c in criteria.values())
         return metrics
@@ -613,8 +646,13 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         if handle is not None:
             handle.close()
     metrics = sim.results(status, wall)
-    if scenario.comparison is not None and status == "completed":
-        metrics = sim.results(status, wall, comparison=joint_space_comparison(scenario, metrics))
+    if status == "completed" and (scenario.comparison is not None or scenario.frozen is not None):
+        comparison = {}
+        if scenario.comparison is not None:
+            comparison |= joint_space_comparison(scenario, metrics)
+        if scenario.frozen is not None:
+            comparison |= frozen_comparison(scenario, sim)
+        metrics = sim.results(status, wall, comparison=comparison)
     sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
@@ -637,6 +675,33 @@ def joint_space_comparison(scenario: Scenario, topology_metrics: dict) -> dict:
         "joint_space": {k: peer_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(peer_metrics)},
         "topology": {k: topology_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(topology_metrics)},
     }
+
+
+def hold_after(sim: Simulation, start: float) -> dict:
+    """How a run's hold fared from ``start`` [s] to its end: max_writhe_error (largest
+    |w − w_target| over every pair), min_abs_writhe, max_penetration_m and fell (any robot
+    fell, at any time after ``start``)."""
+    run = sim.metrics
+    sel = run.window(start)
+    errors = [float(np.max(np.abs(run.writhe_series(p)[sel] - np.array([run.target[p][i].writhe for i in sel]))))
+              for p in run.pair_names]
+    abs_w = [float(np.min(np.abs(run.writhe_series(p)[sel]))) for p in run.pair_names]
+    fell = any(t >= start - 1e-9 for t in run.fell_at.values())
+    return {"from_s": start, "max_writhe_error": max(errors, default=math.nan),
+            "min_abs_writhe": min(abs_w, default=math.nan),
+            "max_penetration_m": float(np.max(np.asarray(run.penetration)[sel])), "fell": fell,
+            "robots_fell": sorted(r for r, t in run.fell_at.items() if t >= start - 1e-9)}
+
+
+def frozen_comparison(scenario: Scenario, main: Simulation) -> dict:
+    """Run the scenario's frozen peer (the robot's servo targets held from
+    ``comparison.frozen.start`` on; no recording) and return ``{frozen: {...},
+    controlled: {...}}``: :func:`hold_after` of the peer and of the main run from the freeze."""
+    fz = scenario.frozen
+    peer = Simulation(scenario, frozen=fz)
+    peer.run()
+    return {"frozen": {"robot": fz.robot, **hold_after(peer, fz.start)},
+            "controlled": hold_after(main, fz.start)}
 
 
 def _max_pair_jump(metrics: dict) -> float:

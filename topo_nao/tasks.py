@@ -477,6 +477,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.slots = RowSlots(num_rows)
+        self.contact: ContactApproach | None = None
 
     @classmethod
     def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
@@ -519,10 +520,79 @@ class RobotDistanceLimit(DoubleSidedLimit):
             _distance_rows(fromto[order], self.distances, data.geom_xpos[g1], data.geom_xpos[g2],
                            data.xpos[b1], data.xpos[b2], jac, np.array(slots[0]), np.array(slots[1]),
                            self.moving[0], self.moving[1], rows, self.min_distance, C, lower)
-        close = np.flatnonzero(self.distances < self.min_distance)
+        close = self.distances < self.min_distance
+        if self.contact is not None and k:
+            close &= self.contact.adjust(self.pairs[near[order]], self.distances, rows, C, lower)
+        close = np.flatnonzero(close)
         wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
         self.separation = (C[rows[close]].copy(), wanted)
         return Rows(C, lower, upper)
+
+
+class ContactApproach:
+    """Turns the clearance of chosen geom pairs of a :class:`RobotDistanceLimit` into an
+    approach: a holder's geoms close onto the partner and press into it by a depth δ.
+
+    While :attr:`depth` is set (δ ≥ 0 [m], from a
+    :class:`~topo_nao.contact.SqueezeRegulator`), for every selected pair with a holding
+    geom (on either side: in a mutual hold both robots hold):
+
+    - the clearance row becomes n·(J_p2 − J_p1) Δq ≥ min(−δ_max − d, 0): the planned
+      configuration may reach up to δ_max into the partner (the physics stops the arm at
+      the surface; the servo error is the squeeze), and such pairs get no push-apart;
+    - per limb of the holder (the bodies below one child of its root), the closest such
+      pair gets a soft row asking d + n·(J_p2 − J_p1) Δq = −δ, at most ``step`` [m] per
+      frame: :attr:`approach` (C (k, nv), wanted (k,)), weighed by the controller.
+
+    Every other pair keeps its clearance. With :attr:`depth` None (before the hold closes)
+    nothing changes.
+
+    Args:
+        model: the scene's MjModel. holding_geoms: the holder's geoms that may touch.
+        max_depth: δ_max [m]. step: largest approach per frame [m].
+    """
+
+    def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002):
+        self.holding = np.zeros(model.ngeom, dtype=bool)
+        self.holding[np.asarray(list(holding_geoms), dtype=np.int64)] = True
+        self.limb = np.full(model.ngeom, -1, dtype=np.int64)
+        for g in np.flatnonzero(self.holding):
+            b = int(model.geom_bodyid[g])
+            root = int(model.body_rootid[b])
+            while int(model.body_parentid[b]) != root and b != root:
+                b = int(model.body_parentid[b])
+            self.limb[g] = b
+        self.max_depth = float(max_depth)
+        self.step = float(step)
+        self.depth: float | None = None
+        self.approach: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
+        self.closest: dict[int, float] = {}
+
+    def adjust(self, pairs: np.ndarray, distances: np.ndarray, rows: np.ndarray,
+               C: np.ndarray, lower: np.ndarray) -> np.ndarray:
+        """Relax the holding pairs' rows in place; returns which selected pairs keep the
+        push-apart (bool (k,)). pairs (k, 2) geom ids, distances (k,) [m], rows (k,)."""
+        self.approach = (np.zeros((0, C.shape[1])), np.zeros(0))
+        self.closest = {}
+        keep = np.ones(len(distances), dtype=bool)
+        if self.depth is None:
+            return keep
+        first = self.holding[pairs[:, 0]]
+        holding = first | self.holding[pairs[:, 1]]
+        if not holding.any():
+            return keep
+        sel = np.flatnonzero(holding)
+        lower[rows[sel]] = np.minimum(-self.max_depth - distances[sel], 0.0)
+        keep[sel] = distances[sel] < -self.max_depth
+        for i in sel.tolist():  # distances are sorted: the first of a limb is its closest
+            limb = int(self.limb[pairs[i, 0] if first[i] else pairs[i, 1]])
+            if limb not in self.closest:
+                self.closest[limb] = i
+        picked = np.array(list(self.closest.values()), dtype=np.int64)
+        wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
+        self.approach = (C[rows[picked]].copy(), wanted)
+        self.closest = {limb: float(distances[i]) for limb, i in self.closest.items()}
+        return keep
 
 
 def warm_up() -> None:
