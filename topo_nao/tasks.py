@@ -537,9 +537,11 @@ class ContactApproach:
     :class:`~topo_nao.contact.SqueezeRegulator`), for every selected pair with a holding
     geom (on either side: in a mutual hold both robots hold):
 
-    - the clearance row becomes n·(J_p2 − J_p1) Δq ≥ min(−δ_max − d, 0): the planned
-      configuration may reach up to δ_max into the partner (the physics stops the arm at
-      the surface; the servo error is the squeeze), and such pairs get no push-apart;
+    - the clearance row becomes n·(J_p2 − J_p1) Δq ≥ min(−δ_a − d, 0) with
+      δ_a = min(δ + slack, δ_max): the planned configuration may reach up to δ_a into the
+      partner (the physics stops the arm at the surface; the servo error is the squeeze),
+      so a falling δ pulls every holding geom back out; such pairs get no push-apart
+      unless deeper than δ_a;
     - per limb of the holder (the bodies below one child of its root), the closest such
       pair gets a soft row asking d + n·(J_p2 − J_p1) Δq = −δ, at most ``step`` [m] per
       frame: :attr:`approach` (C (k, nv), wanted (k,)), weighed by the controller.
@@ -550,9 +552,11 @@ class ContactApproach:
     Args:
         model: the scene's MjModel. holding_geoms: the holder's geoms that may touch.
         max_depth: δ_max [m]. step: largest approach per frame [m].
+        slack: how much deeper than δ [m] a holding geom may be planned.
     """
 
-    def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002):
+    def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002,
+                 slack: float = 0.002):
         self.holding = np.zeros(model.ngeom, dtype=bool)
         self.holding[np.asarray(list(holding_geoms), dtype=np.int64)] = True
         self.limb = np.full(model.ngeom, -1, dtype=np.int64)
@@ -564,6 +568,7 @@ class ContactApproach:
             self.limb[g] = b
         self.max_depth = float(max_depth)
         self.step = float(step)
+        self.slack = float(slack)
         self.depth: float | None = None
         self.approach: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.closest: dict[int, float] = {}
@@ -582,8 +587,9 @@ class ContactApproach:
         if not holding.any():
             return keep
         sel = np.flatnonzero(holding)
-        lower[rows[sel]] = np.minimum(-self.max_depth - distances[sel], 0.0)
-        keep[sel] = distances[sel] < -self.max_depth
+        allowed = min(self.depth + self.slack, self.max_depth)
+        lower[rows[sel]] = np.minimum(-allowed - distances[sel], 0.0)
+        keep[sel] = distances[sel] < -allowed
         for i in sel.tolist():  # distances are sorted: the first of a limb is its closest
             limb = int(self.limb[pairs[i, 0] if first[i] else pairs[i, 1]])
             if limb not in self.closest:
