@@ -30,7 +30,6 @@ success:                      # judged over the hold window: from 1 s after the 
   contact_fraction_min: 0.8
   contact_force_min: 0.3
   contact_force_max: 5.0
-  contact_peak_force_max: 15.0
   max_penetration_m: 0.003
   max_self_penetration_m: 0.002
   max_tangle_jump: 0.5

@@ -1,7 +1,7 @@
 name: neck-hold
 description: From the holding posture, switch to holding b's neck by interpolating the topology coordinates (paper Fig. 7 bottom).
 mode: dynamic
-duration: 10.0
+duration: 12.0
 physics_dt: 0.002
 control_dt: 0.02
 seed: 0
@@ -16,12 +16,20 @@ pairs:
       - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
       - {time: 4.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
       - {time: 8.0, writhe: -0.45, center: [0.5, 0.15], density: 0.75}
-success:
+    # once the arms are up (8 s), a closes its forearms onto b's neck: the head's underside
+    contact: {start: 8.0, force: [0.5, 3.0], onto: [Head]}
+success:                      # judged over the hold window: from 1 s after the last keyframe to the end
   upright: true
   max_foot_slip_m: 0.01
+  neck_hold: true
   writhe_min_abs: 0.3
   writhe_error_max: 0.1
-  center_error_max: 0.1
-  max_penetration_m: 0.005
+  center_error_max: 0.09       # the neck measures c2 = 0.2-0.23 here; the chest, 0.28-0.32
+  density_error_max: 0.15
+  contact_fraction_min: 0.8
+  contact_force_min: 0.3
+  contact_force_max: 5.0
+  max_penetration_m: 0.003
   max_self_penetration_m: 0.002
+  max_tangle_jump: 0.5
   no_fallback_after: 1.0

@@ -281,7 +281,15 @@ class TopologyController:
             geoms = [g for g in robot_geoms(model, r1).tolist() + robot_geoms(model, r2).tolist()
                      if int(model.geom_bodyid[g]) in bodies]
             first = holds[0].contact
-            limit.contact = self.contact_approaches[(r1, r2)] = ContactApproach(model, geoms, max_depth=first.max_depth)
+            onto = None
+            if any(p.contact.onto for p in holds):
+                onto = [(g, h) for p in holds for g in geoms
+                        if model.body(model.geom_bodyid[g]).name.startswith(f"{p.paths[0].robot}/")
+                        for h in robot_geoms(model, p.paths[1].robot).tolist()
+                        if model.body(model.geom_bodyid[h]).name.split("/", 1)[1] in set(p.contact.onto)]
+                onto = [(g, h) if g in robot_geoms(model, r1) else (h, g) for g, h in onto]  # (r1 geom, r2 geom)
+            limit.contact = self.contact_approaches[(r1, r2)] = ContactApproach(
+                model, geoms, max_depth=first.max_depth, onto=onto)
             self.squeezes[(r1, r2)] = SqueezeRegulator(first.force, first.max_depth, SQUEEZE_GAIN,
                                                        start=min(p.contact.start for p in holds))
         # Beyond the paper: each controlled robot's limbs keep clear of its own body too

@@ -24,11 +24,13 @@ below its start)..."""
 FALL_TILT_RAD = 0.35
 """...or its torso's z axis is tilted more than this from the vertical [rad] (20°)."""
 
-NECK_RADIUS_M = 0.10
+NECK_RADIUS_M = 0.12
 """A forearm is around a Nao's neck when its midpoint is within this horizontal distance
-[m] of the neck axis: the head sphere's radius (0.058) plus the forearm capsule's (0.025)
-plus 1.7 cm of slack. A forearm around the chest or resting out on the shoulder is
-farther (the chest box's half-width is 0.065, its corners 0.083 from the axis)."""
+[m] of the neck axis. The neck itself is hidden between the chest box (half-width 0.065,
+corners 0.083 from the axis), the shoulder spheres (centres 0.098 out, radius 0.03) and
+the head sphere (radius 0.058): a forearm (radius 0.025) against the neck lies 0.08–0.11
+out; one resting on the outer half of a shoulder lies beyond 0.12, one around the chest
+beyond 0.15."""
 
 WRITHE_JUMP = 0.5
 """A per-frame |Δw| above this is the signature of a limb passing through another."""
@@ -312,16 +314,18 @@ class RunMetrics:
 
     def contact_summary(self, key: str, t0: float, t1: float = math.inf) -> dict[str, float]:
         """Contact between a robot pair ``"a-b"`` over [t0, t1] [s]: ``fraction`` of frames
-        with at least one contact, ``mean_force_n`` and ``max_force_n`` of the total normal
-        force [N] (frames without contact count as 0 N)."""
+        with at least one contact, ``mean_force_n``, ``p95_force_n`` and ``max_force_n`` of
+        the total normal force [N] (frames without contact count as 0 N; the force is
+        sampled once per control frame, so a new contact's one-step impulse can show in the
+        maximum)."""
         series = self.contacts.get(key)
         if not series:
-            return {"fraction": 0.0, "mean_force_n": 0.0, "max_force_n": 0.0}
+            return {"fraction": 0.0, "mean_force_n": 0.0, "p95_force_n": 0.0, "max_force_n": 0.0}
         sel = self.window(t0, t1)
         count = np.array([series[i][0] for i in sel])
         force = np.array([series[i][1] for i in sel])
         return {"fraction": float(np.mean(count > 0)), "mean_force_n": float(np.mean(force)),
-                "max_force_n": float(np.max(force))}
+                "p95_force_n": float(np.percentile(force, 95)), "max_force_n": float(np.max(force))}
 
     def neck_summary(self, pair: str, t0: float, t1: float = math.inf) -> dict[str, float] | None:
         """The worst frame of [t0, t1] for a neck hold (see NeckHoldMeter): the lowest wrist

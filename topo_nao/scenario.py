@@ -98,6 +98,8 @@ class ContactConfig:
 
     Attributes:
         bodies: the holder's bodies that may touch the partner (names without prefix).
+        onto: the partner's bodies the holder closes onto (empty: whichever is closest);
+            the holder may touch the rest of the partner too.
         start: time [s] from which the hold closes (after the wrap).
         force: (f_min, f_max) band of the squeeze [N].
         max_depth: largest depth [m] by which the controller plans the holding geoms into
@@ -105,6 +107,7 @@ class ContactConfig:
     """
 
     bodies: tuple[str, ...] = NAO_ARM_BODIES
+    onto: tuple[str, ...] = ()
     start: float = 3.0
     force: tuple[float, float] = (0.5, 3.0)
     max_depth: float = 0.02
@@ -337,7 +340,8 @@ class Scenario:
                     "weight": p.weight,
                     "schedule": [_keyframe_dict(k) for k in p.schedule],
                     **({"contact": {**asdict(p.contact), "bodies": list(p.contact.bodies),
-                                    "force": list(p.contact.force)}} if p.contact else {}),
+                                    "onto": list(p.contact.onto), "force": list(p.contact.force)}}
+                       if p.contact else {}),
                 }
                 for p in self.pairs
             ],
@@ -658,6 +662,18 @@ def _read_contact(r: _Reader, node: Any, path: str, paths, robots: dict[str, Rob
         for i, b in enumerate(bodies):
             if b not in valid:
                 r.error(f"{path}.bodies[{i}]", f"unknown body {b!r} of model {holder.model}; bodies: {', '.join(sorted(valid))}")
+    onto = ()
+    if "onto" in node:
+        raw = node["onto"]
+        if not isinstance(raw, list) or not all(isinstance(b, str) for b in raw):
+            r.error(_join(path, "onto"), f"expected a list of the partner's body names, got {_show(raw)}")
+        else:
+            onto = tuple(raw)
+            if partner is not None:
+                valid = body_names(partner.model)
+                for i, b in enumerate(onto):
+                    if b not in valid:
+                        r.error(f"{path}.onto[{i}]", f"unknown body {b!r} of model {partner.model}; bodies: {', '.join(sorted(valid))}")
     start = r.number(node, "start", path, default.start, low=0.0)
     force = r.vector(node, "force", path, 2, default.force, low=0.0, high=100.0)
     if force is not None and force[0] > force[1]:
@@ -665,7 +681,7 @@ def _read_contact(r: _Reader, node: Any, path: str, paths, robots: dict[str, Rob
     max_depth = r.number(node, "max_depth", path, default.max_depth, low=0.0, low_open=True, high=0.1)
     if None in (start, force, max_depth):
         return None
-    return ContactConfig(bodies=bodies, start=start, force=tuple(force), max_depth=max_depth)
+    return ContactConfig(bodies=bodies, onto=onto, start=start, force=tuple(force), max_depth=max_depth)
 
 
 def parse_scenario(

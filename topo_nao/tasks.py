@@ -509,24 +509,36 @@ class RobotDistanceLimit(DoubleSidedLimit):
         k = len(order)
         rows = np.array(self.slots.assign(near[order].tolist()), dtype=np.int64)
         if k:
-            g1, g2 = self.pairs[near[order], 0], self.pairs[near[order], 1]
-            b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
-            index: dict[int, int] = {}  # one mj_jacBody per distinct body that moves
-            slots = [[index.setdefault(b, len(index)) for b in side.tolist()] if moves else [0] * k
-                     for side, moves in ((b1, self.moving[0]), (b2, self.moving[1]))]
-            jac = np.zeros((max(len(index), 1), 6, model.nv))
-            for b, i in index.items():
-                mujoco.mj_jacBody(model, data, jac[i, :3], jac[i, 3:], b)
-            _distance_rows(fromto[order], self.distances, data.geom_xpos[g1], data.geom_xpos[g2],
-                           data.xpos[b1], data.xpos[b2], jac, np.array(slots[0]), np.array(slots[1]),
-                           self.moving[0], self.moving[1], rows, self.min_distance, C, lower)
+            fill_distance_rows(model, data, self.pairs[near[order]], fromto[order], self.distances, self.moving,
+                               rows, self.min_distance, C, lower)
         close = self.distances < self.min_distance
-        if self.contact is not None and k:
+        if self.contact is not None:
             close &= self.contact.adjust(self.pairs[near[order]], self.distances, rows, C, lower)
+            self.contact.approach_onto(data, self.moving)
         close = np.flatnonzero(close)
         wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
         self.separation = (C[rows[close]].copy(), wanted)
         return Rows(C, lower, upper)
+
+
+def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, fromto: np.ndarray,
+                       distances: np.ndarray, moving: tuple[bool, bool], rows: np.ndarray, min_distance: float,
+                       C: np.ndarray, lower: np.ndarray) -> None:
+    """Fill C[rows[i]] = n·(J_p2 − J_p1) (the distance's derivative) and lower[rows[i]] =
+    min(min_distance − d_i, 0) for geom pairs (k, 2) with their mj_geomDistance results
+    (fromto (k, 6), distances (k,) [m]); ``moving``: whether each side's Δq can be non-zero."""
+    k = len(pairs)
+    g1, g2 = pairs[:, 0], pairs[:, 1]
+    b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
+    index: dict[int, int] = {}  # one mj_jacBody per distinct body that moves
+    slots = [[index.setdefault(b, len(index)) for b in side.tolist()] if moves else [0] * k
+             for side, moves in ((b1, moving[0]), (b2, moving[1]))]
+    jac = np.zeros((max(len(index), 1), 6, model.nv))
+    for b, i in index.items():
+        mujoco.mj_jacBody(model, data, jac[i, :3], jac[i, 3:], b)
+    _distance_rows(fromto, distances, data.geom_xpos[g1], data.geom_xpos[g2], data.xpos[b1], data.xpos[b2],
+                   jac, np.array(slots[0], dtype=np.int64), np.array(slots[1], dtype=np.int64),
+                   moving[0], moving[1], rows, min_distance, C, lower)
 
 
 class ContactApproach:
@@ -546,8 +558,10 @@ class ContactApproach:
       pair gets a soft row asking d + n·(J_p2 − J_p1) Δq = −δ, at most ``step`` [m] per
       frame: :attr:`approach` (C (k, nv), wanted (k,)), weighed by the controller.
 
-    Every other pair keeps its clearance. With :attr:`depth` None (before the hold closes)
-    nothing changes.
+    With ``onto`` (holding geom, partner geom) pairs, the approach rows close each limb onto
+    the closest of those instead (e.g. a neck hold closes onto the head's underside), from
+    up to ``reach`` [m] away. Every other pair keeps its clearance. With :attr:`depth` None
+    (before the hold closes) nothing changes.
 
     Args:
         model: the scene's MjModel. holding_geoms: the holder's geoms that may touch.
@@ -556,7 +570,10 @@ class ContactApproach:
     """
 
     def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002,
-                 slack: float = 0.002):
+                 slack: float = 0.002, onto: np.ndarray | None = None, reach: float = 0.25):
+        self.model = model
+        self.onto = None if onto is None else np.array(onto, dtype=np.int64).reshape(-1, 2)
+        self.reach = float(reach)
         self.holding = np.zeros(model.ngeom, dtype=bool)
         self.holding[np.asarray(list(holding_geoms), dtype=np.int64)] = True
         self.limb = np.full(model.ngeom, -1, dtype=np.int64)
@@ -595,10 +612,35 @@ class ContactApproach:
             if limb not in self.closest:
                 self.closest[limb] = i
         picked = np.array(list(self.closest.values()), dtype=np.int64)
-        wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
-        self.approach = (C[rows[picked]].copy(), wanted)
         self.closest = {limb: float(distances[i]) for limb, i in self.closest.items()}
+        if self.onto is None:
+            wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
+            self.approach = (C[rows[picked]].copy(), wanted)
         return keep
+
+    def approach_onto(self, data: mujoco.MjData, moving: tuple[bool, bool]) -> None:
+        """With explicit ``onto`` pairs (holding geom, partner geom) (k, 2): the approach
+        rows close each limb onto its closest ``onto`` geom, wherever it is within
+        ``reach`` [m] (not only among the distance rows' closest pairs)."""
+        if self.onto is None or self.depth is None or not len(self.onto):
+            return
+        model = self.model
+        fromto = np.zeros((len(self.onto), 6))
+        dist = np.array([mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.reach, fromto[i])
+                         for i, (g1, g2) in enumerate(self.onto.tolist())])
+        best: dict[int, int] = {}
+        for i in np.argsort(dist).tolist():
+            limb = int(self.limb[self.onto[i, 0]] if self.holding[self.onto[i, 0]] else self.limb[self.onto[i, 1]])
+            if dist[i] < self.reach and limb not in best:
+                best[limb] = i
+        picked = np.array(list(best.values()), dtype=np.int64)
+        C = np.zeros((len(picked), model.nv))
+        if len(picked):
+            fill_distance_rows(model, data, self.onto[picked], fromto[picked], dist[picked], moving,
+                               np.arange(len(picked)), 0.0, C, np.zeros(len(picked)))
+        wanted = np.clip(-self.depth - dist[picked], -self.step, self.step)
+        self.approach = (C, wanted)
+        self.closest = {limb: float(dist[i]) for limb, i in best.items()}
 
 
 def warm_up() -> None:
