@@ -24,6 +24,8 @@ pairs:
       - {time: 0.0, from_current: true}
       - {time: 0.5, from_current: true}
       - {time: 4.0, writhe: -0.45, center: [0.5, 0.15], density: 0.75}
+    # kinematic: no forces to regulate; from 4 s a's forearms close onto b's head's underside until they touch
+    contact: {start: 4.0, onto: [Head]}
 comparison:
   joint_space:
     robot: a
@@ -31,8 +33,9 @@ comparison:
     end: 4.0
     to: {LShoulderPitch: -0.2508, LShoulderRoll: -0.1103, LElbowYaw: -1.9833, LElbowRoll: -0.4956, LWristYaw: -0.1548,
          RShoulderPitch: -0.2676, RShoulderRoll: -0.1772, RElbowYaw: 1.3598, RElbowRoll: 0.1431, RWristYaw: 0.0139}
-success:
-  center_error_max: 0.1
+success:                      # judged over the hold window: from 1 s after the last keyframe to the end
+  neck_hold: true
+  center_error_max: 0.09
   max_penetration_m: 0.005
   max_tangle_jump: 0.5
   writhe_error_max: 0.1

@@ -17,11 +17,23 @@ pairs:
     schedule:
       - {time: 0.0, from_current: true}
       - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
-success:
+    # after the wrap, a closes its arms onto b and keeps a 0.5-3 N squeeze
+    contact: {start: 3.0, force: [0.5, 3.0]}
+constraints:
+  sigma: 0.2
+  com_margin: 0.01
+  collision_distance: 0.005
+success:                      # judged over the hold window: from 1 s after the last keyframe to the end
   upright: true
   max_foot_slip_m: 0.01
   writhe_min_abs: 0.3
   writhe_error_max: 0.1
-  max_penetration_m: 0.005
+  center_error_max: 0.1
+  density_error_max: 0.15
+  contact_fraction_min: 0.8
+  contact_force_min: 0.3
+  contact_force_max: 5.0
+  max_penetration_m: 0.003
   max_self_penetration_m: 0.002
+  max_tangle_jump: 0.5
   no_fallback_after: 1.0

@@ -456,14 +456,18 @@ class TopologyController:
             g += gt
         return H, g
 
-    def update_contact(self, t: float, forces: Mapping[tuple[str, str], float]) -> dict[tuple[str, str], float]:
+    def update_contact(self, t: float, forces: Mapping[tuple[str, str], float] | None) -> dict:
         """Feed the measured normal force [N] between each robot pair with a contact hold
         (key: the pair in scene order) into its squeeze regulator; returns the planned
-        depths δ [m] (None before the hold closes). Call once per frame before solve."""
+        depths δ [m] (None before the hold closes). Call once per frame before solve.
+        ``forces`` None (kinematic synthesis, no physics): the holds close until their
+        geoms touch (δ = 0)."""
         out = {}
         for key, regulator in self.squeezes.items():
-            depth = regulator.update(t, forces.get(key, 0.0), self.dt)
+            depth = 0.0 if forces is None else regulator.update(t, forces.get(key, 0.0), self.dt)
             approach = self.contact_approaches[key]
+            if forces is None:
+                approach.slack = 0.0  # nothing to squeeze: touch, do not plan into the partner
             approach.depth = depth if regulator.active(t) else None
             out[key] = approach.depth
         return out

@@ -97,7 +97,8 @@ class PartnerScript:
     """Joint targets of scripted (not topology-controlled) robots.
 
     Each joint follows q0 + ramp(t)·(bias + amplitude·sin(2π(t − start)/period + phase)),
-    q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine).
+    q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine);
+    several motions of one joint add up.
     """
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
@@ -116,17 +117,16 @@ class PartnerScript:
         return -1
 
     def values(self, t: float) -> list[tuple[int, int, float]]:
-        """(qpos address, actuator id or −1, value [rad]) of every scripted joint at t."""
-        out = []
+        """(qpos address, actuator id or −1, value [rad]) of every scripted joint at t;
+        motions of the same joint add up (a crouch and a lean through the same hips)."""
+        out: dict[int, list] = {}
         for m, adr, offset, act in self.entries:
-            if t < m.start:
-                value = offset
-            else:
+            entry = out.setdefault(adr, [adr, act, offset])
+            if t >= m.start:
                 ramp = 1.0 if m.ramp <= 0 else min(1.0, (t - m.start) / m.ramp)
                 swing = m.amplitude * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
-                value = offset + ramp * (m.bias + swing)
-            out.append((adr, act, value))
-        return out
+                entry[2] += ramp * (m.bias + swing)
+        return [tuple(v) for v in out.values()]
 
 
 # ----------------------------------------------------------------------------- the run
@@ -446,6 +446,8 @@ class Simulation:
                 if self.dynamic:  # contacts of the current state (kinematic runs have none)
                     self.contacts = {key: meter.measure(self.data) for key, meter in self.contact_meters.items()}
                     self.controller.update_contact(t, {key: f for key, (_, f) in self.contacts.items()})
+                else:  # no forces to feel: a contact hold closes until its geoms touch
+                    self.controller.update_contact(t, None)
                 result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
                 self._observe(k, t, result, physics_ms, recorders)
                 if k == self.frames:
@@ -679,18 +681,22 @@ def joint_space_comparison(scenario: Scenario, topology_metrics: dict) -> dict:
 
 def hold_after(sim: Simulation, start: float) -> dict:
     """How a run's hold fared from ``start`` [s] to its end: max_writhe_error (largest
-    |w − w_target| over every pair), min_abs_writhe, max_penetration_m and fell (any robot
-    fell, at any time after ``start``)."""
+    |w − w_target| over every pair), min_abs_writhe, max_penetration_m, fell (any robot
+    fell, at any time after ``start``), contact_fraction per robot pair and each Nao's
+    max_foot_slip_m (over the whole run)."""
     run = sim.metrics
     sel = run.window(start)
     errors = [float(np.max(np.abs(run.writhe_series(p)[sel] - np.array([run.target[p][i].writhe for i in sel]))))
               for p in run.pair_names]
     abs_w = [float(np.min(np.abs(run.writhe_series(p)[sel]))) for p in run.pair_names]
     fell = any(t >= start - 1e-9 for t in run.fell_at.values())
+    contact = {key: run.contact_summary(key, start)["fraction"] for key in run.contacts}
     return {"from_s": start, "max_writhe_error": max(errors, default=math.nan),
             "min_abs_writhe": min(abs_w, default=math.nan),
             "max_penetration_m": float(np.max(np.asarray(run.penetration)[sel])), "fell": fell,
-            "robots_fell": sorted(r for r, t in run.fell_at.items() if t >= start - 1e-9)}
+            "robots_fell": sorted(r for r, t in run.fell_at.items() if t >= start - 1e-9),
+            "contact_fraction": contact,
+            "max_foot_slip_m": {r: m.max_slip for r, m in sim.balance.items()}}
 
 
 def frozen_comparison(scenario: Scenario, main: Simulation) -> dict:

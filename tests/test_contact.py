@@ -1,0 +1,149 @@
+"""Holds with contact: the force meter, the squeeze regulator, the approach rows, and the
+hold criteria that judge a whole window (measured on toy models and on short runs)."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from topo_nao.contact import ContactForceMeter, SqueezeRegulator
+from topo_nao.metrics import RunMetrics, evaluate_criteria
+from topo_nao.scenario import builtin_scenarios, parse_scenario
+from topo_nao.simulation import Simulation
+from topo_nao.topology import TopologyCoordinates
+from topo_nao.errors import ScenarioError
+
+BOX_ON_BOX = """
+<mujoco>
+  <option timestep="0.002"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="1 1 0.1"/>
+    <body name="lower" pos="0 0 0.05"><freejoint/>
+      <geom name="lower" type="box" size="0.05 0.05 0.05" mass="1.0"/></body>
+    <body name="upper" pos="0 0 0.1501"><freejoint/>
+      <geom name="upper" type="box" size="0.04 0.04 0.05" mass="0.5"/></body>
+    <body name="apart" pos="0.5 0 0.05"><freejoint/>
+      <geom name="apart" type="box" size="0.05 0.05 0.05" mass="1.0"/></body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_force_meter_measures_the_weight_resting_on_a_body():
+    model = mujoco.MjModel.from_xml_string(BOX_ON_BOX)
+    data = mujoco.MjData(model)
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+    geom = lambda n: [model.geom(n).id]  # noqa: E731
+    count, force = ContactForceMeter(model, geom("lower"), geom("upper")).measure(data)
+    assert count >= 1 and force == pytest.approx(0.5 * 9.81, rel=0.02)  # the upper box's weight
+    assert ContactForceMeter(model, geom("lower"), geom("apart")).measure(data) == (0, 0.0)
+    # either order of the two sides measures the same
+    assert ContactForceMeter(model, geom("upper"), geom("lower")).measure(data)[1] == pytest.approx(force)
+
+
+def test_squeeze_regulator_moves_the_depth_toward_the_force_band():
+    reg = SqueezeRegulator((0.5, 3.0), max_depth=0.01, gain=0.002, start=1.0)
+    assert reg.update(0.5, 0.0, 0.02) == 0.0 and not reg.active(0.5)  # before the hold closes
+    depths = [reg.update(1.0 + 0.02 * k, 0.0, 0.02) for k in range(50)]  # no force: press in
+    assert np.all(np.diff(depths) > 0) and depths[-1] == pytest.approx(50 * 0.002 * 1.75 * 0.02)
+    high = [reg.update(2.0 + 0.02 * k, 10.0, 0.02) for k in range(50)]  # too much: back off
+    assert np.all(np.diff(high) <= 0) and high[-1] == 0.0  # clipped at 0
+    for k in range(10_000):
+        reg.update(3.0, 0.0, 0.02)
+    assert reg.depth == 0.01  # clipped at max_depth
+
+
+def _holding(duration: float, **changes) -> dict:
+    data = yaml.safe_load(builtin_scenarios()["holding"].read_text())
+    data["duration"] = duration
+    data["recording"] = {"enabled": False}
+    for key, value in changes.items():
+        if value is None:
+            data["pairs"][0].pop(key, None)
+        else:
+            data["pairs"][0][key] = value
+    return data
+
+
+@pytest.fixture(scope="module")
+def holding_runs():
+    """holding for 6 s with and without its contact block (the hold window is 4-6 s)."""
+    out = {}
+    for label, contact in (("contact", {"start": 3.0, "force": [0.5, 3.0]}), ("clearance", None)):
+        sim = Simulation(parse_scenario(_holding(6.0, contact=contact), file="holding.yaml"))
+        status, wall = sim.run()
+        out[label] = (sim, sim.results(status, wall))
+    return out
+
+
+def test_hold_with_contact_touches_its_partner_and_the_clearance_hold_does_not(holding_runs):
+    _, touching = holding_runs["contact"]
+    _, hovering = holding_runs["clearance"]
+    c, h = touching["contact"]["a-b"], hovering["contact"]["a-b"]
+    assert c["fraction"] >= 0.8 and 0.3 <= c["mean_force_n"] <= 5.0 and touching["max_penetration_m"] < 0.003
+    assert h["fraction"] == 0.0 and h["mean_force_n"] == 0.0  # the distance rows keep it 5 mm away
+    crit = lambda m, k: m["criteria"][k]["passed"]  # noqa: E731
+    assert crit(touching, "contact_fraction_min") and crit(touching, "contact_force_min")
+    assert not crit(hovering, "contact_fraction_min") and not crit(hovering, "contact_force_min")
+    assert touching["success"] and not hovering["success"]
+
+
+def test_contact_force_feeds_back_into_the_planned_depth(holding_runs):
+    """The squeeze regulator stays inside its range and the force inside (or near) its band:
+    the planned depth is a few mm at most, not the 2 cm allowed."""
+    sim, metrics = holding_runs["contact"]
+    (key, reg), = sim.controller.squeezes.items()
+    assert key == ("a", "b") and 0.0 <= reg.depth < 0.005
+    assert metrics["contact"]["a-b"]["p95_force_n"] < 6.0
+
+
+def _run_metrics(times, writhe, target=-0.45, success=None, window=None) -> dict:
+    run = RunMetrics(["hold"], ["a", "b"])
+    tgt = TopologyCoordinates(target, (0.5, 0.3), 0.6)
+    for t, w in zip(times, writhe):
+        run.observe(t, {"hold": TopologyCoordinates(w, (0.5, 0.3), 0.6)}, {"hold": tgt}, 0.0, {}, True,
+                    contacts={"a-b": (1, 1.0)})
+    metrics = run.summary()
+    t0, t1 = window
+    metrics["pairs"][0]["window"] = run.window_errors("hold", t0, t1)
+    metrics["contact"] = {"a-b": run.contact_summary("a-b", t0, t1)}
+    return evaluate_criteria(success, metrics, run)
+
+
+def test_coordinate_criteria_judge_the_whole_window_not_the_last_frame():
+    times = np.arange(0.0, 5.0, 0.02)
+    writhe = np.full(len(times), -0.45)
+    writhe[(times > 3.0) & (times < 3.2)] = -0.2  # the hold slips for 0.2 s, then recovers
+    success = {"writhe_error_max": 0.1, "writhe_min_abs": 0.3}
+    judged = _run_metrics(times, writhe, success=success, window=(2.0, 5.0))
+    assert judged["writhe_error_max"]["value"] == pytest.approx(0.25) and not judged["writhe_error_max"]["passed"]
+    assert judged["writhe_min_abs"]["value"] == pytest.approx(0.2) and not judged["writhe_min_abs"]["passed"]
+    after = _run_metrics(times, writhe, success=success, window=(3.5, 5.0))  # the slip outside the window
+    assert after["writhe_error_max"]["passed"] and after["writhe_min_abs"]["passed"]
+
+
+def test_hold_window_and_contact_are_validated():
+    bad = _holding(8.0, contact={"start": -1.0, "force": [3.0, 0.5], "bodies": ["LWing"], "onto": "Head"})
+    bad["success"]["hold_window"] = [5.0, 4.0]
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(bad, file="holding.yaml")
+    lines = err.value.problems
+    assert any(line.startswith("holding.yaml: pairs[0].contact.bodies[0]: unknown body 'LWing' of model nao")
+               for line in lines)
+    assert any(line.startswith("holding.yaml: pairs[0].contact.onto: expected a list") for line in lines)
+    assert any(line.startswith("holding.yaml: pairs[0].contact.start: -1.0 is out of range") for line in lines)
+    assert any(line.startswith("holding.yaml: pairs[0].contact.force: [3.0, 0.5]: the lower bound") for line in lines)
+    assert any(line.startswith("holding.yaml: success.hold_window: [5.0, 4.0]: the window is empty") for line in lines)
+
+
+def test_default_hold_window_starts_after_the_last_keyframe():
+    sc = parse_scenario(_holding(8.0), file="holding.yaml")
+    assert sc.hold_window() == (4.0, 8.0)  # last keyframe 3 s + 1 s of settling
+    data = _holding(8.0)
+    data["success"]["hold_window"] = [5.0, None]
+    assert parse_scenario(data, file="holding.yaml").hold_window() == (5.0, 8.0)
+    assert math.isclose(parse_scenario(_holding(3.5), file="holding.yaml").hold_window()[0], 3.5)
