@@ -19,10 +19,6 @@ pairs:
       - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
     # after the wrap, a closes its arms onto b and keeps a 0.5-3 N squeeze
     contact: {start: 3.0, force: [0.5, 3.0]}
-constraints:
-  sigma: 0.2
-  com_margin: 0.01
-  collision_distance: 0.005
 success:                      # judged over the hold window: from 1 s after the last keyframe to the end
   upright: true
   max_foot_slip_m: 0.01

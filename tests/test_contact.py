@@ -147,3 +147,16 @@ def test_default_hold_window_starts_after_the_last_keyframe():
     data["success"]["hold_window"] = [5.0, None]
     assert parse_scenario(data, file="holding.yaml").hold_window() == (5.0, 8.0)
     assert math.isclose(parse_scenario(_holding(3.5), file="holding.yaml").hold_window()[0], 3.5)
+
+
+def test_neck_criterion_rejects_a_hold_around_the_chest(holding_runs):
+    """The trunk hold of `holding` is the neck hold's neighbouring behaviour: its wrists stay
+    below b's shoulder line and its forearms 0.15 m or more from b's neck axis, so the
+    neck_hold criterion fails on it (neck-hold itself passes it: test_runs)."""
+    _, metrics = holding_runs["contact"]
+    neck = metrics["pairs"][0]["neck"]
+    assert neck["min_wrist_height_m"] < -0.05 and neck["max_forearm_radius_m"] > 0.15
+    assert not neck["held"] and neck["held_fraction"] == 0.0
+    from topo_nao.metrics import evaluate_criteria as judge
+
+    assert not judge({"neck_hold": True}, metrics, holding_runs["contact"][0].metrics)["neck_hold"]["passed"]

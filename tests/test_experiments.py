@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
-from topo_nao.simulation import Simulation, joint_space_comparison
+from topo_nao.simulation import Simulation, frozen_comparison, joint_space_comparison
 
 
 def _run(scenario):
@@ -32,9 +32,10 @@ def test_interpolation_topology_route_avoids_the_pass_through_of_joint_space():
     assert final["center"][1] < 0.25 and abs(final["writhe"]) > 0.4
 
 
-def test_partner_moves_while_the_hold_is_kept():
-    """b, scripted, sways, crouches and swings its arms with its feet planted; a keeps the
-    hold (criteria: nobody falls, penetration ≤ 5 mm, writhe error ≤ 0.15 after the hold)."""
+def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts():
+    """b, scripted, crouches 8 cm, sways and swings its arms with its feet planted; a keeps
+    the hold in contact (the scenario's criteria), and the same run with a's targets frozen
+    from 3.5 s drifts further from the target writhe and loses contact more often."""
     sc = load_scenario("partner-moves")
     sim = Simulation(sc)
     torso = sim.model.body("b/torso").id
@@ -53,11 +54,16 @@ def test_partner_moves_while_the_hold_is_kept():
             pass
 
     status, wall = sim.run([Partner()])
-    metrics = sim.results(status, wall)
+    comparison = frozen_comparison(sc, sim)
+    metrics = sim.results(status, wall, comparison=comparison)
     assert metrics["success"], metrics["criteria"]
-    assert max(heights) - min(heights) > 0.005  # b really crouched and rose
+    assert max(heights) - min(heights) > 0.06  # b really crouched and rose
     assert np.ptp(np.array(hands), axis=0).max() > 0.05  # and swung its arms
     assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
+    frozen, controlled = comparison["frozen"], comparison["controlled"]
+    assert frozen["max_writhe_error"] > 1.5 * controlled["max_writhe_error"]
+    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.1
+    assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
 
 
 @pytest.mark.parametrize("scales", [(1.25, 1.0, 0.20), (1.0, 0.8, 0.16)], ids=["a x1.25", "b x0.8"])

@@ -434,7 +434,7 @@ def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run
                 v = peer["max_writhe_error"] if peer else math.nan
                 add(name, v, threshold, peer is not None and v <= threshold)
         elif name == "max_writhe_jump":
-            v = worst("max_writhe_jump")
+            v = max((p["max_writhe_jump"] for p in pairs if "max_writhe_jump" in p), default=math.nan)
             add(name, v, threshold, v <= threshold)
         elif name == "no_fallback_after":
             last = metrics["qp"]["last_fallback_time_s"]
