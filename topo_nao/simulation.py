@@ -336,7 +336,8 @@ class Simulation:
             return
         if not self.scenario.recording.tree_tangles:
             tangles, segments = {}, {}
-        scalars = {"penetration_m": penetration, **{f"timing_ms/{k2}": v for k2, v in timings.items()}}
+        scalars = {"penetration_m": penetration, **{f"timing_ms/{k2}": v for k2, v in timings.items()},
+                   **{f"contact_force_n/{key}": force for key, (_, force) in contacts.items()}}
         for r, b in balance.items():
             for key, v in b.items():
                 scalars[f"{key}/{r}"] = v
