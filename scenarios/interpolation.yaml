@@ -4,8 +4,17 @@ description: From holding b's trunk to holding b's neck, by topology-coordinate 
 # (kinematic runs): close in joint space, but a straight line between them sweeps a's
 # forearms through b's upper arms. The main run interpolates the topology coordinates,
 # from those measured at the first keyframe to the neck-hold target that produced the
-# second keyframe, through the controller; `comparison.joint_space` runs the joint-space
-# line between the two keyframes next to it, over the same time.
+# second keyframe, through the controller; `comparison.joint_space` is the joint-space
+# line between the two keyframes, over the same time. Four routes run in one process
+# (metrics.json comparison.<route>):
+#   joint_space              the raw line, set on the configuration (the paper's peer)
+#   joint_space_constrained  the same line as the target of a joint-tracking objective in
+#                            the controller's QP, no writhe objective and no sigma rows:
+#                            only the distance rows, feet, balance and joint limits
+#   topology_paper           the topology route with the paper's constraints only: sigma
+#                            on the controlled pair's entries (eq. 7 as written), no
+#                            robot-robot or self distance rows
+#   topology                 the main run: the full controller
 mode: kinematic
 duration: 6.0
 control_dt: 0.02
@@ -31,6 +40,14 @@ comparison:
     end: 4.0
     to: {LShoulderPitch: -0.2508, LShoulderRoll: -0.1103, LElbowYaw: -1.9833, LElbowRoll: -0.4956, LWristYaw: -0.1548,
          RShoulderPitch: -0.2676, RShoulderRoll: -0.1772, RElbowYaw: 1.3598, RElbowRoll: 0.1431, RWristYaw: 0.0139}
+  main: topology
+  peers:
+    joint_space: {line: raw}
+    joint_space_constrained:
+      line: tracked
+      overrides: {controller.writhe_weight: 0.0, controller.writhe_sum_weight: 0.0, constraints.writhe_bound: false}
+    topology_paper:
+      overrides: {constraints.sigma_all_pairs: false, constraints.robot_distance: false, constraints.self_distance: false}
 success:
   center_error_max: 0.1
   max_penetration_m: 0.005

@@ -124,7 +124,8 @@ def test_invalid_yaml_and_missing_file(tmp_path: Path):
         load_scenario(not_a_mapping)
     assert info.value.problems == ["list.yaml: expected a mapping with keys ['name', 'description', 'mode', "
                                    "'duration', 'physics_dt', 'control_dt', 'seed', 'robots', 'pairs', 'constraints', "
-                                   "'controller', 'targets', 'partner_motion', 'success', 'recording', 'comparison'], got a list of 2"]
+                                   "'controller', 'targets', 'partner_motion', 'success', 'recording', 'comparison', "
+                                   "'disturbances'], got a list of 2"]
 
 
 def test_builtin_names_resolve_and_validate():

@@ -44,6 +44,7 @@ from topo_nao.tasks import (
     TreeWrithe,
     WritheBoundLimit,
     WritheTask,
+    ZmpLimit,
     coupling_rows,
     joint_box,
 )
@@ -219,6 +220,8 @@ class TopologyController:
                 task = mink.FrameTask(f"{rb.config.name}/torso", "body", position_cost=0.0,
                                       orientation_cost=settings.upright_weight)
                 self.upright_tasks.append(task)
+        self.extra_tasks: list[mink.Task] = []
+        """More objective terms (mink Tasks), e.g. a peer run's joint-space tracking."""
         self.position_targets = []
         for t in targets:
             task = mink.FrameTask(t.site, "site", position_cost=t.weight, orientation_cost=0.0)
@@ -243,18 +246,16 @@ class TopologyController:
 
         # Inequalities.
         names = list(self.robots)
-        self.bound_limits = [
-            WritheBoundLimit(self.tree_writhe, names[i], names[j], sigma=constraints.sigma)
-            for i in range(len(names)) for j in range(i + 1, len(names))
-            if self.robots[names[i]].config.controlled or self.robots[names[j]].config.controlled
-        ] if constraints.sigma_all_pairs else []
+        self.bound_limits = self._writhe_bound_limits(names)
         self.balance_limits: list = []
         for rb in self.robots.values():
             if rb.config.controlled and rb.config.model == "nao":
                 soles = [model.geom(f"{rb.config.name}/{g}").id for g in NAO_SOLE_GEOMS]
                 self.balance_limits.append(SupportPolygonLimit(model, rb.root_body, soles, constraints.com_margin))
                 self.balance_limits.append(AngularMomentumLimit(model, rb.root_body, constraints.angular_momentum_max))
-        self.distance_limits = [
+                if constraints.zmp:
+                    self.balance_limits.append(ZmpLimit(model, rb.root_body, soles, constraints.zmp_margin))
+        self.distance_limits = [] if not constraints.robot_distance else [
             RobotDistanceLimit(model, robot_geoms(model, names[i]).tolist(), robot_geoms(model, names[j]).tolist(),
                                min_distance=constraints.collision_distance,
                                moving=(self.robots[names[i]].config.controlled, self.robots[names[j]].config.controlled))
@@ -268,7 +269,7 @@ class TopologyController:
                                             min_distance=constraints.collision_distance,
                                             detection_distance=SELF_DETECTION_M)
             for name in names if self.robots[name].config.controlled and self.robots[name].config.model == "nao"
-        ]
+        ] if constraints.self_distance else []
         self.distance_limits += self.self_distance_limits
         self.inequality_limits = self.bound_limits + self.balance_limits + self.distance_limits
 
@@ -330,6 +331,23 @@ class TopologyController:
             dofs.extend(range(m.jnt_dofadr[j], m.jnt_dofadr[j] + width))
         root = m.body(m.jnt_bodyid[joints[0]]).id
         return _Robot(config, np.array(sorted(dofs)), root, joints)
+
+    def _writhe_bound_limits(self, names: list[str]) -> list[WritheBoundLimit]:
+        """The σ rows (eq. 7): none (``writhe_bound: false``); the close segment pairs of
+        every two robots of which one is controlled (``sigma_all_pairs: true``); or the
+        entries of the controlled pairs' writhe matrices (``sigma_all_pairs: false``, the
+        paper's form)."""
+        c = self.constraints
+        if not c.writhe_bound:
+            return []
+        if not c.sigma_all_pairs:
+            pairs = [(p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path) for p in self.pairs]
+            return WritheBoundLimit.for_pairs(self.tree_writhe, pairs, sigma=c.sigma)
+        return [
+            WritheBoundLimit(self.tree_writhe, names[i], names[j], sigma=c.sigma)
+            for i in range(len(names)) for j in range(i + 1, len(names))
+            if self.robots[names[i]].config.controlled or self.robots[names[j]].config.controlled
+        ]
 
     def _swinging_bodies(self, robot: str) -> set[int]:
         """Bodies of a Nao's arms and head: the limbs that can swing into its own body (the
@@ -415,7 +433,7 @@ class TopologyController:
         w2 = self.posture_task.cost**2
         H.flat[:: self.model.nv + 1] += w2
         g = w2 * self.posture_task.gain * self.posture_task.compute_error(cfg)
-        tasks = list(self.writhe_tasks) + self.upright_tasks
+        tasks = list(self.writhe_tasks) + self.upright_tasks + self.extra_tasks
         tasks += [task for target, task in self.position_targets
                   if target.start <= t and (target.end is None or t < target.end)]
         for task in tasks:

@@ -82,6 +82,8 @@ class FrameRecord:
         scalars: named per-frame values, e.g. ``penetration_m``, ``zmp_margin_m/a``,
             ``timing_ms/control``; NaN where not defined this frame.
         qp_status: solver status or fallback reason.
+        disturbances: every scenario disturbance as (index, ``"<robot>/<body>"``, origin
+            (3,) [m] (the body's CoM), force (3,) [N], zero while it is not active).
     """
 
     frame: int
@@ -94,6 +96,7 @@ class FrameRecord:
     segment_writhe: dict[str, np.ndarray]
     scalars: dict[str, float] = field(default_factory=dict)
     qp_status: str = ""
+    disturbances: tuple = ()
 
 
 class Recorder(Protocol):

@@ -19,6 +19,8 @@ Entity paths (each part escaped with ``rr.escape_entity_path_part``, so a pair n
                                         center_1, center_2, density and each with _target
     tangles/<r1|r2>/paths               Tensor (P1, P2) per frame: path-pair writhes
     tangles/<r1|r2>/segments            Tensor (E1, E2) per frame: segment GLI matrix
+    world/disturbances/<k>              Arrows3D while disturbance k pushes: from the body's
+                                        CoM along the force, 1 cm per N (cleared after)
     timing/<name>                       Scalars: FrameRecord.scalars["timing_ms/<name>"]
     metrics/<name>                      Scalars: every other FrameRecord.scalars entry
 
@@ -71,6 +73,8 @@ _SKELETON_RADIUS = 0.004  # [m]
 _SPHERE_SUBDIVISIONS = 2
 _CAPSULE_COUNT = (16, 16)
 _CYLINDER_SECTIONS = 24
+_PUSH_M_PER_N = 0.01  # drawn arrow length per newton [m/N]
+_PUSH_COLOR = (230, 40, 40)
 
 
 def entity_path(*parts: str) -> str:
@@ -368,6 +372,7 @@ class RerunRecorder:
         self._columns = _ColumnFactory()
         self._count = 0
         self._allocated = False
+        self._pushing: set[int] = set()
 
     # -- Recorder protocol -------------------------------------------------------------
 
@@ -428,8 +433,30 @@ class RerunRecorder:
                 column = scalars[name] = np.full(self.flush_every, np.nan)
             column[k] = value
         self._count = k + 1
+        if frame.disturbances:
+            self._log_disturbances(frame)
         if self._count == self.flush_every:
             self.flush()
+
+    def _log_disturbances(self, frame: FrameRecord) -> None:
+        """Arrows of the active pushes (rare: logged directly, not buffered); an arrow is
+        cleared in the first frame its push is off."""
+        rec = self._rec
+        for k, body, origin, force in frame.disturbances:
+            active = bool(np.any(force))
+            if not active and k not in self._pushing:
+                continue
+            rec.set_time("sim_time", duration=frame.time)
+            rec.set_time("frame", sequence=frame.frame)
+            entity = entity_path("world", "disturbances", str(k))
+            if active:
+                rec.log(entity, rr.Arrows3D(origins=[origin], vectors=[np.asarray(force) * _PUSH_M_PER_N],
+                                            colors=[_PUSH_COLOR], radii=[0.004],
+                                            labels=[f"{body}: {np.linalg.norm(force):.1f} N"]))
+                self._pushing.add(k)
+            else:
+                rec.log(entity, rr.Clear(recursive=False))
+                self._pushing.discard(k)
 
     def close(self) -> None:
         """Send what is buffered, write the file's footer and close it. Idempotent."""

@@ -50,6 +50,12 @@ def joint_names(kind: str) -> set[str]:
     return {m.joint(j).name for j in range(m.njnt) if int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_FREE)}
 
 
+def body_names(kind: str) -> set[str]:
+    """Names of the robot's bodies (``torso``, ``LGripper``, …; the world excluded)."""
+    m = _single_scene(kind)
+    return {m.body(b).name for b in range(1, m.nbody)}
+
+
 def keyframe_names(kind: str) -> set[str]:
     """Names of the keyframes of the robot's single-robot scene."""
     m = _single_scene(kind)

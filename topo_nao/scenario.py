@@ -8,6 +8,8 @@ The schema, with units and defaults, is documented in ``docs/scenarios.md``.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -108,12 +110,21 @@ class ConstraintConfig:
 
     Attributes:
         sigma: bound on |T_ij + ΔT_ij| of controlled pairs (paper eq. 7; 0.2).
-        sigma_all_pairs: also bound every close segment pair between two robots.
+        sigma_all_pairs: true: bound the close segment pairs of every two robots (eq. 7
+            extended, so no limb passes through any other); false: bound the entries of
+            the controlled pairs' writhe matrices only (eq. 7 as the paper writes it).
         com_margin: CoM ground projection kept this far inside the support polygon [m].
         angular_momentum_max: bound on each robot's centroidal angular momentum
             [kg m²/s] per axis.
         collision_distance: minimum distance kept between the two robots' geoms [m].
         feet_fixed: keep each foot's pose on the floor (6 rows per foot).
+        writhe_bound: false: no σ rows at all (neither form of eq. 7).
+        robot_distance: the robot–robot distance rows (beyond the paper).
+        self_distance: each controlled Nao's self-distance rows (beyond the paper).
+        zmp: eq. 9's ZMP rows: each controlled Nao's cart-table ZMP, with the CoM
+            acceleration that Δq implies over consecutive frames, inside its support
+            polygon shrunk by ``zmp_margin`` (see tasks.ZmpLimit).
+        zmp_margin: [m].
     """
 
     sigma: float = 0.2
@@ -122,6 +133,11 @@ class ConstraintConfig:
     angular_momentum_max: float = 0.05
     collision_distance: float = 0.005
     feet_fixed: bool = True
+    writhe_bound: bool = True
+    robot_distance: bool = True
+    self_distance: bool = True
+    zmp: bool = False
+    zmp_margin: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -218,6 +234,51 @@ class JointSpaceComparison:
     end: float
 
 
+@dataclass(frozen=True)
+class Disturbance:
+    """An external push on one body (dynamic mode), through MuJoCo's ``xfrc_applied``.
+
+    Attributes:
+        body: ``"<robot>/<body>"`` (``a/torso``; body names as in the robot's MJCF).
+        force: [N], world frame, applied at the body's centre of mass, shape (3,).
+        start: [s]; duration: [s] (> 0): active for start ≤ t < start + duration,
+            at physics-step resolution.
+        torque: [N m], world frame, shape (3,).
+    """
+
+    body: str
+    force: tuple[float, float, float]
+    start: float
+    duration: float
+    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class PeerRun:
+    """A run next to the main run, in the same process, judged beside it in
+    ``metrics.json`` ``comparison.<name>`` (e.g. an ablation).
+
+    Attributes:
+        name: its key in ``comparison``.
+        line: ``none`` (the controller, as the main run), ``raw`` (the joint-space line of
+            ``comparison.joint_space`` set on the configuration, no controller step: the
+            paper's joint-space interpolation; in dynamic mode the line drives the
+            servos) or ``tracked`` (the same line as the target of a joint-tracking
+            objective in the controller's QP, with whatever constraints the scenario and
+            ``overrides`` leave on).
+        overrides: field path → value replacing the main scenario's (``constraints.zmp``,
+            ``controller.writhe_weight``, ``partner_motion``), as in a sweep's overrides.
+        scenario: the peer's scenario (the main one with the overrides applied).
+    """
+
+    name: str
+    line: str
+    overrides: tuple[tuple[str, Any], ...]
+    scenario: "Scenario"
+
+
+PEER_LINES = ("none", "raw", "tracked")
+
 CRITERIA: dict[str, str] = {
     "upright": "true: no robot falls (torso height and tilt stay within bounds)",
     "max_foot_slip_m": "largest horizontal foot displacement [m] allowed",
@@ -263,6 +324,9 @@ class Scenario:
     recording: RecordingConfig
     comparison: JointSpaceComparison | None = None
     source: Path | None = None
+    disturbances: tuple[Disturbance, ...] = ()
+    peers: tuple[PeerRun, ...] = ()
+    main_label: str = "topology"
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)
@@ -297,8 +361,19 @@ class Scenario:
             },
             "success": dict(self.success),
             "recording": asdict(self.recording),
-            **({"comparison": {"joint_space": asdict(self.comparison)}} if self.comparison else {}),
+            **({"comparison": self._comparison_dict()} if self.comparison or self.peers else {}),
+            **({"disturbances": [{**asdict(d), "force": list(d.force), "torque": list(d.torque)}
+                                 for d in self.disturbances]} if self.disturbances else {}),
         }
+
+    def _comparison_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.comparison:
+            out["joint_space"] = asdict(self.comparison)
+        if self.peers:
+            out["main"] = self.main_label
+            out["peers"] = {p.name: {"line": p.line, "overrides": {k: v for k, v in p.overrides}} for p in self.peers}
+        return out
 
 
 def _drop(d: dict, key: str) -> dict:
@@ -576,7 +651,7 @@ def parse_scenario(
     r = _Reader(file)
     top_keys = ["name", "description", "mode", "duration", "physics_dt", "control_dt", "seed",
                 "robots", "pairs", "constraints", "controller", "targets", "partner_motion",
-                "success", "recording", "comparison"]
+                "success", "recording", "comparison", "disturbances"]
     node = r.mapping(data, "", top_keys, ("duration", "robots"))
     if node is None:
         raise ScenarioError(r.problems)
@@ -622,6 +697,7 @@ def parse_scenario(
         "com_margin": dict(low=0.0, high=0.05),
         "angular_momentum_max": dict(low=0.0, low_open=True),
         "collision_distance": dict(low=0.0, high=0.1),
+        "zmp_margin": dict(low=0.0, high=0.05),
     })
     controller = _read_flat(r, node, "controller", ControllerConfig, {
         "writhe_gain": dict(low=0.0, low_open=True, high=1.0),
@@ -638,24 +714,142 @@ def parse_scenario(
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
     comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
+    disturbances = _read_disturbances(r, node, robots, mode)
+    peer_specs, main_label = _read_peer_specs(r, node.get("comparison"), comparison, mode)
 
     if r.problems:
         raise ScenarioError(r.problems)
-    return Scenario(
+    scenario = Scenario(
         name=name, description=description, mode=mode, duration=duration,
         physics_dt=physics_dt, control_dt=control_dt, seed=seed,
         robots=tuple(robots.values()), pairs=tuple(pairs), constraints=constraints,
         controller=controller, targets=tuple(t for t in targets if t is not None),
         partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
-        source=source,
+        source=source, disturbances=tuple(disturbances), main_label=main_label,
     )
+    if not peer_specs:
+        return scenario
+    peers = []
+    for peer_name, line, overrides in peer_specs:
+        data_peer = {k: v for k, v in dict(data).items() if k != "comparison"}
+        data_peer = copy.deepcopy(data_peer)
+        for path_text, value in overrides:
+            _set_field(data_peer, path_text, value)
+        try:
+            peer_scenario = parse_scenario(data_peer, file=file, source=source)
+        except ScenarioError as exc:
+            where = f"comparison.peers.{peer_name}.overrides"
+            raise ScenarioError([f"{line_}  (in {where})" for line_ in exc.problems]) from None
+        peers.append(PeerRun(peer_name, line, tuple(overrides), peer_scenario))
+    return dataclasses.replace(scenario, peers=tuple(peers))
+
+
+_FIELD_STEP = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+
+def _set_field(data: dict, path_text: str, value: Any) -> None:
+    """Set raw scenario data at a field path (``constraints.zmp``, ``pairs[0].weight``),
+    creating missing mappings; list indices must exist (IndexError otherwise)."""
+    tokens: list[str | int] = []
+    for part in path_text.split("."):
+        m = _FIELD_STEP.fullmatch(part)
+        tokens.append(m.group(1))
+        tokens.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    node: Any = data
+    for tok, nxt in zip(tokens, tokens[1:]):
+        if isinstance(tok, int):
+            node = node[tok]
+        else:
+            if not isinstance(node.get(tok), (dict, list)):
+                node[tok] = [] if isinstance(nxt, int) else {}
+            node = node[tok]
+    node[tokens[-1]] = copy.deepcopy(value)
+
+
+def _read_peer_specs(r: _Reader, node: Any, comparison, mode: str):
+    """(name, line, overrides) of ``comparison.peers`` and the main run's label.
+
+    Without ``peers``, a scenario with ``comparison.joint_space`` has one peer,
+    ``joint_space`` (the raw line), as before peers existed."""
+    if not isinstance(node, Mapping):
+        return [], "topology"
+    main = node.get("main", "topology")
+    if not isinstance(main, str) or not re.fullmatch(r"[A-Za-z0-9_]+", main):
+        r.error("comparison.main", f"expected a name (letters, digits, _), got {_show(main)}")
+        main = "topology"
+    peers_node = node.get("peers")
+    if peers_node is None:
+        return ([("joint_space", "raw", [])] if comparison is not None else []), main
+    if not isinstance(peers_node, Mapping) or not peers_node:
+        r.error("comparison.peers", f"expected a mapping peer name → {{line, overrides}}, got {_show(peers_node)}")
+        return [], main
+    out = []
+    for peer_name, spec in peers_node.items():
+        path = f"comparison.peers.{peer_name}"
+        if not isinstance(peer_name, str) or not re.fullmatch(r"[A-Za-z0-9_]+", peer_name) or peer_name == main:
+            r.error(path, f"a peer needs a name of letters, digits and _ other than the main run's ({main!r})")
+            continue
+        spec = r.mapping(spec, path, ["line", "overrides"])
+        if spec is None:
+            continue
+        line = r.string(spec, "line", path, "none", PEER_LINES)
+        if line in ("raw", "tracked") and comparison is None:
+            r.error(_join(path, "line"), f"{line!r} needs comparison.joint_space (the line's end posture)")
+            line = None
+        overrides = []
+        ov = spec.get("overrides") or {}
+        if not isinstance(ov, Mapping):
+            r.error(_join(path, "overrides"), f"expected a mapping field path → value, got {_show(ov)}")
+            continue
+        for key, value in ov.items():
+            if not isinstance(key, str) or not all(_FIELD_STEP.fullmatch(p) for p in key.split(".")):
+                r.error(_join(path, "overrides") + f".{key}", "not a field path (e.g. constraints.zmp)")
+                continue
+            if key.split(".")[0].split("[")[0] in ("comparison", "name", "mode"):
+                r.error(_join(path, "overrides") + f".{key}", "a peer keeps the main run's name, mode and comparison")
+                continue
+            overrides.append((key, value))
+        if line is not None:
+            out.append((peer_name, line, overrides))
+    return out, main
+
+
+def _read_disturbances(r: _Reader, node: Mapping, robots: dict[str, RobotConfig], mode: str) -> list[Disturbance]:
+    from topo_nao.robots import body_names
+
+    out: list[Disturbance] = []
+    raw = r.sequence(node, "disturbances", "")
+    if raw and mode != "dynamic":
+        r.error("disturbances", f"pushes need physics: mode is {mode!r}, use mode: dynamic")
+    for k, dnode in enumerate(raw):
+        path = f"disturbances[{k}]"
+        dnode = r.mapping(dnode, path, _keys(Disturbance), ("body", "force", "start", "duration"))
+        if dnode is None:
+            continue
+        body = r.string(dnode, "body", path, None)
+        if body is not None:
+            robot, _, body_name = body.partition("/")
+            if robot not in robots or not body_name:
+                r.error(_join(path, "body"), f"expected '<robot>/<body>' with a robot of {list(robots)}, got {body!r}")
+                body = None
+            elif body_name not in body_names(robots[robot].model):
+                r.error(_join(path, "body"), f"unknown body {body_name!r} of model {robots[robot].model}; "
+                                            f"bodies: {', '.join(sorted(body_names(robots[robot].model)))}")
+                body = None
+        force = r.vector(dnode, "force", path, 3, None)
+        torque = r.vector(dnode, "torque", path, 3, (0.0, 0.0, 0.0))
+        start = r.number(dnode, "start", path, None, low=0.0)
+        duration = r.number(dnode, "duration", path, None, low=0.0, low_open=True)
+        if None not in (body, force, torque, start, duration):
+            out.append(Disturbance(body=body, force=force, start=start, duration=duration, torque=torque))
+    return out
 
 
 def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
     if node is None:
         return None
-    node = r.mapping(node, "comparison", ["joint_space"], ("joint_space",))
-    if node is None:
+    node = r.mapping(node, "comparison", ["joint_space", "peers", "main"])
+    if node is None or "joint_space" not in node:
         return None
     path = "comparison.joint_space"
     js = r.mapping(node.get("joint_space"), path, ["robot", "to", "start", "end"], ("robot", "to", "end"))

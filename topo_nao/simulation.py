@@ -164,9 +164,14 @@ class Simulation:
         scenario: a validated scenario.
     """
 
-    def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None):
+    def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None, line: str = "raw"):
+        """``joint_space``: run the joint-space line of a comparison instead of the
+        controller (``line="raw"``, the paper's joint-space interpolation), or track it
+        with the controller's QP (``line="tracked"``: a joint-tracking objective toward
+        the line's point at each frame; the scenario's constraints stay on)."""
         self.scenario = sc = scenario
         self.joint_space = joint_space
+        self.line = line
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
@@ -215,7 +220,14 @@ class Simulation:
         self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=(), self_pairs=self_pairs)
         self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
-        self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
+        self._joint_path = self._joint_interpolation(joint_space) if joint_space and line == "raw" else None
+        self._line_tracking = LineTracking(self, joint_space) if joint_space and line == "tracked" else None
+        self.pushes = Pushes(self.model, sc.disturbances) if sc.disturbances else None
+        if self._joint_path is not None:  # dynamic mode: the servos of the line's joints
+            act_of_adr = {int(a): i for i, a in enumerate(self.actuator_qposadr)}
+            self._line_has_actuator = np.array([int(a) in act_of_adr for a in self._joint_path[0]])
+            self._line_actuators = np.array([act_of_adr[int(a)] for a in self._joint_path[0] if int(a) in act_of_adr],
+                                            dtype=np.int64)
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
 
@@ -308,6 +320,8 @@ class Simulation:
                 row[f"{p.name}/{label}c2"] = c.center[1]
                 row[f"{p.name}/{label}d"] = c.density
         row["penetration_m"] = penetration
+        if self.pushes is not None:
+            row["push_force_n"] = self.pushes.magnitude(t)
         row["control_ms"] = result.timings_ms["total"]
         row["qp_solved"] = int(result.solved)
         for r, b in balance.items():
@@ -325,7 +339,8 @@ class Simulation:
         rec = FrameRecord(
             frame=k, time=t, body_xpos=d.xpos.copy(), body_xquat=d.xquat.copy(),
             skeleton_points=ow.skeleton.points.copy(), pairs=tuple(pairs),
-            tangles=tangles, segment_writhe=segments, scalars=scalars, qp_status=result.status)
+            tangles=tangles, segment_writhe=segments, scalars=scalars, qp_status=result.status,
+            disturbances=self.pushes.arrows(d, t) if self.pushes is not None else ())
         for r in recorders:
             r.log_frame(rec)
 
@@ -351,14 +366,23 @@ class Simulation:
     def _apply_dynamic(self, result: FrameResult, t_next: float) -> float:
         m, d = self.model, self.data
         ctrl = d.ctrl
-        dq = result.delta_q[self.actuator_dof]
-        ctrl[self.actuator_controlled] += dq[self.actuator_controlled]
+        if self._joint_path is not None:  # the joint-space peer: the line drives the servos
+            ctrl[self._line_actuators] = self._line_point(t_next)[self._line_has_actuator]
+        else:
+            dq = result.delta_q[self.actuator_dof]
+            ctrl[self.actuator_controlled] += dq[self.actuator_controlled]
         for adr, act, value in self.partner.values(t_next):
             if act >= 0:
                 ctrl[act] = value
         np.clip(ctrl, self.ctrl_range[:, 0], self.ctrl_range[:, 1], out=ctrl)
         t0 = time.perf_counter()
-        mujoco.mj_step(m, d, nstep=self.substeps)
+        if self.pushes is None:
+            mujoco.mj_step(m, d, nstep=self.substeps)
+        else:  # one step at a time: a push starts and ends at physics-step resolution
+            for _ in range(self.substeps):
+                self.pushes.apply(d)
+                mujoco.mj_step(m, d)
+            self.pushes.clear(d)
         elapsed = (time.perf_counter() - t0) * 1e3
         self.physics_steps += self.substeps
         mujoco.mj_kinematics(m, d)  # poses of the new state, for the observers
@@ -381,6 +405,19 @@ class Simulation:
             goal.append(js.to["LHipYawPitch"])
         return np.array(adr), np.array(start), np.array(goal)
 
+    def _line_point(self, t: float) -> np.ndarray:
+        """The raw joint-space line's joint values at time ``t`` [s] (its qpos addresses)."""
+        js = self.joint_space
+        s = min(1.0, max(0.0, (t - js.start) / (js.end - js.start)))
+        adr, start, goal = self._joint_path
+        return start + s * (goal - start)
+
+    def joint_distance(self, js: JointSpaceComparison) -> float:
+        """Euclidean distance [rad] of the current configuration to the end posture of a
+        joint-space line, over the line's joints."""
+        adr, _, goal = self._joint_interpolation(js)
+        return float(np.linalg.norm(self.data.qpos[adr] - goal))
+
     def _robot_joint_values(self, robot: str) -> dict[str, float]:
         m = self.model
         return {m.joint(j).name.split("/", 1)[1]: float(self.qpos0[m.jnt_qposadr[j]]) for j in range(m.njnt)
@@ -389,10 +426,7 @@ class Simulation:
     def _apply_kinematic(self, result: FrameResult, t: float, t_next: float) -> float:
         m, d = self.model, self.data
         if self._joint_path is not None:  # the joint-space peer: no controller step
-            js = self.joint_space
-            s = min(1.0, max(0.0, (t_next - js.start) / (js.end - js.start)))
-            adr, start, goal = self._joint_path
-            d.qpos[adr] = start + s * (goal - start)
+            d.qpos[self._joint_path[0]] = self._line_point(t_next)
         else:
             mujoco.mj_integratePos(m, d.qpos, result.delta_q, 1.0)
             for _ in range(self.scenario.controller.iterations - 1):
@@ -422,6 +456,8 @@ class Simulation:
                     status = "aborted"
                     break
                 t = k * sc.control_dt
+                if self._line_tracking is not None:
+                    self._line_tracking.set_target((k + 1) * sc.control_dt)
                 result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
                 self._observe(k, t, result, physics_ms, recorders)
                 if k == self.frames:
@@ -613,8 +649,8 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         if handle is not None:
             handle.close()
     metrics = sim.results(status, wall)
-    if scenario.comparison is not None and status == "completed":
-        metrics = sim.results(status, wall, comparison=joint_space_comparison(scenario, metrics))
+    if scenario.peers and status == "completed":
+        metrics = sim.results(status, wall, comparison=run_peers(scenario, sim, metrics))
     sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
@@ -626,21 +662,125 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
 COMPARISON_KEYS = ("max_penetration_m", "penetration_frames", "max_tangle_jump", "pass_through_frames")
 
 
-def joint_space_comparison(scenario: Scenario, topology_metrics: dict) -> dict:
-    """Run the scenario's joint-space peer (kinematic, no recording) and return
-    ``{joint_space: {...}, topology: {...}}`` with the penetration and writhe-jump metrics
-    of both runs (paper Fig. 8)."""
-    peer = Simulation(scenario, joint_space=scenario.comparison)
-    status, wall = peer.run()
-    peer_metrics = peer.results(status, wall)
-    return {
-        "joint_space": {k: peer_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(peer_metrics)},
-        "topology": {k: topology_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(topology_metrics)},
-    }
+def comparison_entry(sim: Simulation, metrics: dict) -> dict:
+    """One run's ``comparison.<name>`` entry: penetration [m] and frames, the largest
+    tangle jump and pass-through frames, the controlled pairs' largest |Δw|, their final
+    coordinates (``final``: pair → {writhe, center, density}), fallen robots, and with a
+    joint-space line the final distance [rad] to its end posture (``final_joint_distance``)."""
+    entry = {k: metrics[k] for k in COMPARISON_KEYS}
+    entry["max_writhe_jump"] = _max_pair_jump(metrics)
+    entry["final"] = {p["name"]: p.get("final") for p in metrics["pairs"]}
+    entry["fell"] = [r for r, v in metrics["robots"].items() if v.get("fell")]
+    entry["status"] = metrics["status"]
+    if sim.scenario.comparison is not None or sim.joint_space is not None:
+        entry["final_joint_distance"] = sim.joint_distance(sim.joint_space or sim.scenario.comparison)
+    return entry
+
+
+def run_peers(scenario: Scenario, main: Simulation | None, main_metrics: dict) -> dict:
+    """Run the scenario's peer runs (``comparison.peers``, each in this process, without
+    recording) and return ``comparison``: ``{<peer>: entry, …, <main label>: entry}`` with
+    :func:`comparison_entry` of each (and each peer's ``line`` and ``overrides``).
+
+    A peer is the main scenario with its overrides applied (an ablation, a frozen
+    partner, …), run as the main run is, or along ``comparison.joint_space``'s line
+    (``raw``: set on the configuration; ``tracked``: through the controller's QP)."""
+    out = {}
+    for peer in scenario.peers:
+        js = scenario.comparison if peer.line != "none" else None
+        sim = Simulation(peer.scenario, joint_space=js, line=peer.line if js else "raw")
+        status, wall = sim.run()
+        entry = comparison_entry(sim, sim.results(status, wall))
+        if js is None and scenario.comparison is not None:
+            entry["final_joint_distance"] = sim.joint_distance(scenario.comparison)
+        out[peer.name] = {"line": peer.line, "overrides": dict(peer.overrides)} | entry
+    if main is not None:
+        out[scenario.main_label] = comparison_entry(main, main_metrics)
+    else:
+        out[scenario.main_label] = {k: main_metrics[k] for k in COMPARISON_KEYS} | {
+            "max_writhe_jump": _max_pair_jump(main_metrics)}
+    return out
+
+
+def joint_space_comparison(scenario: Scenario, topology_metrics: dict, main: Simulation | None = None) -> dict:
+    """The comparison of paper Fig. 8 (:func:`run_peers`; kept under its old name)."""
+    return run_peers(scenario, main, topology_metrics)
 
 
 def _max_pair_jump(metrics: dict) -> float:
     return max((p.get("max_writhe_jump", 0.0) for p in metrics["pairs"]), default=0.0)
+
+
+class Pushes:
+    """A scenario's disturbances applied through ``MjData.xfrc_applied`` (world-frame force
+    [N] and torque [N m] at each body's centre of mass), one physics step at a time.
+
+    Args:
+        model: the scene. disturbances: the scenario's ``disturbances``.
+    """
+
+    ARROW_M_PER_N = 0.01
+    """Length of a drawn force arrow per newton [m/N] (12 N: 12 cm)."""
+
+    def __init__(self, model: mujoco.MjModel, disturbances):
+        self.items = [(int(model.body(d.body).id), np.array(d.force, dtype=float), np.array(d.torque, dtype=float),
+                       d.start, d.start + d.duration, d.body) for d in disturbances]
+        self.bodies = sorted({item[0] for item in self.items})
+
+    @staticmethod
+    def _on(t: float, start: float, end: float) -> bool:
+        return start - 1e-9 <= t < end - 1e-9
+
+    def apply(self, data: mujoco.MjData) -> None:
+        """Set xfrc_applied for the physics step starting at ``data.time``."""
+        data.xfrc_applied[self.bodies] = 0.0
+        for body, force, torque, start, end, _ in self.items:
+            if self._on(data.time, start, end):
+                data.xfrc_applied[body, :3] += force
+                data.xfrc_applied[body, 3:] += torque
+
+    def clear(self, data: mujoco.MjData) -> None:
+        data.xfrc_applied[self.bodies] = 0.0
+
+    def magnitude(self, t: float) -> float:
+        """Sum of the magnitudes [N] of the forces active at ``t``."""
+        return float(sum(np.linalg.norm(f) for _, f, _, s, e, _ in self.items if self._on(t, s, e)))
+
+    def arrows(self, data: mujoco.MjData, t: float) -> tuple:
+        """(index, body name, origin (3,) [m], force (3,) [N]) of every disturbance, the force
+        zero where it is not active at ``t`` (for drawing)."""
+        return tuple((k, name, data.xipos[body].copy(), force.copy() if self._on(t, s, e) else np.zeros(3))
+                     for k, (body, force, _, s, e, name) in enumerate(self.items))
+
+
+class LineTracking:
+    """A joint-tracking objective toward the point of a joint-space line at each frame
+    (``comparison.joint_space``, the ``tracked`` peer): WEIGHT² ‖q + Δq − q_line(t)‖² over
+    the line's joints, added to the controller's QP beside its other tasks."""
+
+    WEIGHT = 10.0
+    """[1/rad]: two hundred times the posture weight; the line dominates the objective."""
+
+    def __init__(self, sim: "Simulation", js: JointSpaceComparison):
+        import mink
+
+        self.js = js
+        model = sim.model
+        self.adr, self.start, self.goal = sim._joint_interpolation(js)
+        joint_of_adr = {int(model.jnt_qposadr[j]): j for j in range(model.njnt)}
+        dofs = [int(model.jnt_dofadr[joint_of_adr[int(a)]]) for a in self.adr]
+        cost = np.zeros(model.nv)
+        cost[dofs] = self.WEIGHT
+        self.task = mink.PostureTask(model, cost=cost)
+        self.reference = sim.qpos0.copy()
+        sim.controller.extra_tasks.append(self.task)
+
+    def set_target(self, t: float) -> None:
+        """Aim at the line's point at time ``t`` [s]."""
+        js = self.js
+        s = min(1.0, max(0.0, (t - js.start) / (js.end - js.start)))
+        self.reference[self.adr] = self.start + s * (self.goal - self.start)
+        self.task.set_target(self.reference)
 
 
 class _EveryNth:

@@ -13,6 +13,8 @@ Jacobian J ask for J Δq = −gain·e; a limit returns rows of an inequality.
 - :class:`SupportPolygonLimit`: a robot's CoM ground projection stays inside its feet's
   support polygon shrunk by a margin.
 - :class:`AngularMomentumLimit`: bound on a robot's centroidal angular momentum.
+- :class:`ZmpLimit`: a robot's cart-table ZMP, with the CoM acceleration that Δq implies,
+  stays inside its support polygon (eq. 9's ZMP constraint).
 - :class:`RobotDistanceLimit`: distances between two robots' geoms stay ≥ d_min.
 - :func:`joint_box`: joint ranges and velocity limits as bounds on Δq.
 - :func:`coupling_rows`: equal joints (Nao's HipYawPitch) as equality rows.
@@ -261,10 +263,14 @@ class WritheBoundLimit(DoubleSidedLimit):
     entries of largest |T| (above ``activation``·σ) are the ones that can reach the bound;
     the other rows are inactive. Bounding by max(σ, |T_ij|) keeps the QP feasible when an
     entry already exceeds σ (reference §5).
+
+    With ``entries`` (bool (E_robot1, E_robot2)), only those segment pairs are candidates:
+    :meth:`for_pairs` gives eq. 7 as the paper writes it, the entries of the controlled
+    pairs' writhe matrices.
     """
 
     def __init__(self, tree_writhe: TreeWrithe, robot1: str, robot2: str, sigma: float = 0.2,
-                 num_rows: int = 24, activation: float = 0.25):
+                 num_rows: int = 24, activation: float = 0.25, entries: np.ndarray | None = None):
         self.tree_writhe = tree_writhe
         self.robots = (robot1, robot2)
         self.sigma = float(sigma)
@@ -272,6 +278,25 @@ class WritheBoundLimit(DoubleSidedLimit):
         self.activation = float(activation)
         self.active_count = 0
         self.slots = RowSlots(self.num_rows)
+        self.entries = None if entries is None else np.asarray(entries, dtype=bool).ravel()
+
+    @classmethod
+    def for_pairs(cls, tree_writhe: TreeWrithe, pairs: list[tuple[str, str, str, str]],
+                  sigma: float = 0.2, activation: float = 0.25) -> list["WritheBoundLimit"]:
+        """Eq. 7 as written: |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for every entry (i, j) of each
+        path pair's writhe matrix, pairs given as (robot1, path1, robot2, path2); one limit
+        per robot pair, one row per distinct segment pair (a segment shared by two paths,
+        or a pair listed twice, is bounded once)."""
+        masks: dict[tuple[str, str], np.ndarray] = {}
+        for r1, p1, r2, p2 in pairs:
+            l1, l2, *_ = tree_writhe._pair_index(r1, p1, r2, p2)
+            if (r2, r1) in masks and r1 != r2:  # orient as the first pair of these robots
+                r1, r2, l1, l2 = r2, r1, l2, l1
+            n1, n2 = len(tree_writhe._edges[r1]), len(tree_writhe._edges[r2])
+            mask = masks.setdefault((r1, r2), np.zeros((n1, n2), dtype=bool))
+            mask[np.ix_(l1, l2)] = True
+        return [cls(tree_writhe, r1, r2, sigma=sigma, num_rows=int(mask.sum()), activation=activation, entries=mask)
+                for (r1, r2), mask in masks.items()]
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         tw = self.tree_writhe
@@ -283,6 +308,8 @@ class WritheBoundLimit(DoubleSidedLimit):
         lower = np.full(self.num_rows, -np.inf)
         upper = np.full(self.num_rows, np.inf)
         flat = np.abs(G).ravel()
+        if self.entries is not None:
+            flat = np.where(self.entries, flat, -1.0)  # never a candidate
         k = min(self.num_rows, flat.size)
         candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
         candidates = candidates[flat[candidates] >= self.activation * self.sigma]
@@ -418,6 +445,84 @@ class AngularMomentumLimit(DoubleSidedLimit):
         mujoco.mj_angmomMat(self.model, configuration.data, self._mat, self.root_body)
         bound = np.full(3, self.limit * dt)
         return Rows(self._mat.copy(), -bound, bound)
+
+
+GRAVITY = 9.81
+"""[m/s²]."""
+
+
+class ZmpLimit(DoubleSidedLimit):
+    r"""Eq. 9's ZMP condition: a robot's zero-moment point stays inside its support
+    polygon shrunk by a margin, for the CoM acceleration that Δq implies.
+
+    Derivation (cart-table model, Kajita et al. 2003). With the CoM c at height z_c above
+    the sole plane, no vertical CoM acceleration and no change of the angular momentum
+    about the CoM, the moment balance about a floor point p gives the ZMP
+
+        p = c_xy − (z_c / g) c̈_xy.
+
+    The controller's frames k−1, k, k+1 are dt apart: c_{k−1} is the CoM of the previous
+    frame's configuration (kept by this limit), c_k the current one and
+    c_{k+1} ≈ c_k + J_c Δq (J_c from ``mj_jacSubtreeCom``, rows x, y). The central
+    difference c̈_k = (c_{k+1} − 2 c_k + c_{k−1}) / dt² = (J_c Δq − v_k) / dt², with
+    v_k = c_k − c_{k−1} [m per frame], makes the ZMP of frame k linear in Δq:
+
+        p_k = c_k + α v_k − α J_c Δq,      α = z_c / (g dt²)   (≈ 66 for a Nao at 50 Hz).
+
+    For each edge of the support polygon (outward normal n, offset b, shrunk by
+    ``margin``) the row is
+
+        −α n·J_c Δq ≤ b − n·(c_k + α v_k).
+
+    α is large: the rows bound the change of the CoM's per-frame displacement
+    (|Δ(J_c Δq)| ≲ margin-to-edge / α), i.e. its acceleration, to what the feet can
+    resist. When the ZMP of Δq = 0 (the CoM stopped this frame) is already outside an
+    edge, e.g. after a push, that row asks only not to move it further out
+    (upper = max(·, 0)), so Δq = 0 stays feasible. The angular-momentum term of the full
+    ZMP, −(e_z × L̇)/(m g), is left to :class:`AngularMomentumLimit`, which bounds L.
+
+    Args:
+        root_body: the robot's root body id. sole_geoms: its sole box geom ids.
+        margin: [m]. num_rows: fixed row count (two rectangles give at most 8 edges).
+    """
+
+    def __init__(self, model: mujoco.MjModel, root_body: int, sole_geoms: list[int],
+                 margin: float = 0.005, num_rows: int = 8):
+        self.model = model
+        self.root_body = root_body
+        self.sole_geoms = list(sole_geoms)
+        self.margin = float(margin)
+        self.num_rows = num_rows
+        self._jac = np.zeros((3, model.nv))
+        self.previous_com: np.ndarray | None = None
+        self.predicted: np.ndarray | None = None  # ZMP of Δq = 0 this frame, (2,) [m]
+
+    def zmp_of(self, com: np.ndarray, com_next: np.ndarray, com_previous: np.ndarray, height: float,
+               dt: float) -> np.ndarray:
+        """Cart-table ZMP (2,) [m] of frame k from the CoM at k−1, k, k+1 ((2,) each) [m]."""
+        alpha = height / (GRAVITY * dt * dt)
+        return com - alpha * (com_next - 2.0 * com + com_previous)
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        model, data = self.model, configuration.data
+        hull = support_polygon(model, data, self.sole_geoms)
+        normals, offsets = polygon_halfplanes(hull, self.margin)
+        mujoco.mj_jacSubtreeCom(model, data, self._jac, self.root_body)
+        com = data.subtree_com[self.root_body].copy()
+        sole_z = float(np.mean(data.geom_xpos[self.sole_geoms, 2] - model.geom_size[self.sole_geoms, 2]))
+        height = max(float(com[2]) - sole_z, 1e-3)
+        alpha = height / (GRAVITY * dt * dt)
+        previous = com[:2] if self.previous_com is None else self.previous_com
+        v = com[:2] - previous
+        self.previous_com = com[:2].copy()
+        self.predicted = com[:2] + alpha * v
+        m = min(len(normals), self.num_rows)
+        C = np.zeros((self.num_rows, model.nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        C[:m] = -alpha * (normals[:m] @ self._jac[:2])
+        upper[:m] = np.maximum(offsets[:m] - normals[:m] @ self.predicted, 0.0)
+        return Rows(C, lower, upper)
 
 
 def self_collision_pairs(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
