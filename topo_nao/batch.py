@@ -82,6 +82,7 @@ from topo_nao.scenario import (
     ConstraintConfig,
     ControllerConfig,
     CoordinateKeyframe,
+    Disturbance,
     JointSine,
     PositionTarget,
     RecordingConfig,
@@ -172,6 +173,8 @@ def _schema_keys(parent: tuple[Token, ...]) -> list[str] | None:
             return _names(PositionTarget)
         case ("partner_motion", str(), int()):
             return _names(JointSine)
+        case ("disturbances", int()):
+            return _names(Disturbance)
     return []
 
 
@@ -360,13 +363,15 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
 
     used: dict[tuple[Token, ...], str] = {}
 
+    checked_against = base_data  # the grid and random paths: the base with the overrides
+
     def check(tokens: tuple[Token, ...], where: str) -> bool:
         if tokens in used:
             r.error(where, f"{format_field_path(tokens)} is also set by {used[tokens]}")
             return False
         used[tokens] = where
-        if base_data is not None:
-            why = check_field_path(tokens, base_data, base_name)
+        if checked_against is not None:
+            why = check_field_path(tokens, checked_against, base_name)
             if why is not None:
                 r.error(where, why)
                 return False
@@ -382,6 +387,15 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     for tokens, where, value in flat:
         if check(tokens, where):
             overrides.append((format_field_path(tokens), value))
+    if base_data is not None and overrides:
+        # a grid may vary what the overrides add (``disturbances[0].force`` of a list
+        # that the overrides give); the base alone still judges the overrides
+        checked_against = copy.deepcopy(base_data)
+        try:
+            for path, value in overrides:
+                _deep_set(checked_against, parse_field_path(path), value)
+        except (IndexError, KeyError, TypeError, AttributeError):
+            checked_against = base_data
 
     grid: list[tuple[str, tuple]] = []
     grid_node = node.get("grid")
