@@ -453,55 +453,73 @@ GRAVITY = 9.81
 
 class ZmpLimit(DoubleSidedLimit):
     r"""Eq. 9's ZMP condition: a robot's zero-moment point stays inside its support
-    polygon shrunk by a margin, for the CoM acceleration that Δq implies.
+    polygon shrunk by a margin, for the CoM acceleration and the rate of change of the
+    centroidal angular momentum that Δq implies.
 
-    Derivation (cart-table model, Kajita et al. 2003). With the CoM c at height z_c above
-    the sole plane, no vertical CoM acceleration and no change of the angular momentum
-    about the CoM, the moment balance about a floor point p gives the ZMP
+    Derivation. With the CoM c at height z_c above the sole plane, no vertical CoM
+    acceleration, total mass m and centroidal angular momentum L, the horizontal moment
+    balance about a floor point p gives the ZMP (Kajita et al., the cart-table model with
+    the angular-momentum term)
 
-        p = c_xy − (z_c / g) c̈_xy.
+        p_x = c_x − (z_c / g) c̈_x − L̇_y / (m g),    p_y = c_y − (z_c / g) c̈_y + L̇_x / (m g),
 
-    The controller's frames k−1, k, k+1 are dt apart: c_{k−1} is the CoM of the previous
-    frame's configuration (kept by this limit), c_k the current one and
-    c_{k+1} ≈ c_k + J_c Δq (J_c from ``mj_jacSubtreeCom``, rows x, y). The central
-    difference c̈_k = (c_{k+1} − 2 c_k + c_{k−1}) / dt² = (J_c Δq − v_k) / dt², with
-    v_k = c_k − c_{k−1} [m per frame], makes the ZMP of frame k linear in Δq:
+    i.e. p = c_xy − (z_c / g) c̈_xy − S L̇ / (m g) with S = [[0, 1, 0], [−1, 0, 0]].
+    The controller's frames k−1, k, k+1 are dt apart. This limit keeps the previous
+    frame's configuration q_{k−1} (the one it was last called with), so that
 
-        p_k = c_k + α v_k − α J_c Δq,      α = z_c / (g dt²)   (≈ 66 for a Nao at 50 Hz).
+        v_k = c_k − c_{k−1}                  (CoM displacement of the last frame [m])
+        L_k = A_G(q_k) (q_k ⊖ q_{k−1}) / dt  (angular momentum of the last frame)
+        c_{k+1} ≈ c_k + J_c Δq,   L_{k+1} = A_G(q_k) Δq / dt
 
-    For each edge of the support polygon (outward normal n, offset b, shrunk by
-    ``margin``) the row is
+    with J_c from ``mj_jacSubtreeCom`` (rows x, y) and A_G from ``mj_angmomMat``. Central
+    and backward differences c̈_k = (J_c Δq − v_k)/dt², L̇_k = (L_{k+1} − L_k)/dt make the
+    ZMP linear in Δq:
 
-        −α n·J_c Δq ≤ b − n·(c_k + α v_k).
+        p_k = c_k + α v_k + S L_k / (m g dt)  −  (α J_c + S A_G / (m g dt²)) Δq,
+        α = z_c / (g dt²)   (≈ 66 for a Nao at 50 Hz).
 
-    α is large: the rows bound the change of the CoM's per-frame displacement
-    (|Δ(J_c Δq)| ≲ margin-to-edge / α), i.e. its acceleration, to what the feet can
-    resist. When the ZMP of Δq = 0 (the CoM stopped this frame) is already outside an
-    edge, e.g. after a push, that row asks only not to move it further out
-    (upper = max(·, 0)), so Δq = 0 stays feasible. The angular-momentum term of the full
-    ZMP, −(e_z × L̇)/(m g), is left to :class:`AngularMomentumLimit`, which bounds L.
+    For each edge of the support polygon (outward unit normal n, offset b, shrunk by
+    ``margin``) the row is n·p_k ≤ b:
+
+        −n·(α J_c + S A_G / (m g dt²)) Δq ≤ b − n·(c_k + α v_k + S L_k / (m g dt)).
+
+    The coefficients are large: the rows bound how much the CoM's per-frame displacement
+    and the momentum may change from one frame to the next, i.e. the accelerations, to
+    what the feet can resist. When the ZMP of "stop now" is already outside an edge
+    (after a push), that row asks only not to move it further out (upper = max(·, 0)),
+    so that Δq = 0 stays feasible. Vertical CoM acceleration is neglected (the feet rows
+    keep the robot's height nearly constant).
 
     Args:
         root_body: the robot's root body id. sole_geoms: its sole box geom ids.
         margin: [m]. num_rows: fixed row count (two rectangles give at most 8 edges).
+        angular_momentum: include the L̇ term (False: the cart-table model alone).
     """
 
     def __init__(self, model: mujoco.MjModel, root_body: int, sole_geoms: list[int],
-                 margin: float = 0.005, num_rows: int = 8):
+                 margin: float = 0.005, num_rows: int = 8, angular_momentum: bool = True):
         self.model = model
         self.root_body = root_body
         self.sole_geoms = list(sole_geoms)
         self.margin = float(margin)
         self.num_rows = num_rows
+        self.angular_momentum = angular_momentum
+        self.mass = float(model.body_subtreemass[root_body])
         self._jac = np.zeros((3, model.nv))
+        self._angmom = np.zeros((3, model.nv))
+        self._velocity = np.zeros(model.nv)
+        self.previous_qpos: np.ndarray | None = None
         self.previous_com: np.ndarray | None = None
-        self.predicted: np.ndarray | None = None  # ZMP of Δq = 0 this frame, (2,) [m]
+        self.predicted: np.ndarray | None = None  # ZMP (2,) [m] of Δq = 0 this frame
+        self.height = 0.0  # z_c [m] this frame
 
-    def zmp_of(self, com: np.ndarray, com_next: np.ndarray, com_previous: np.ndarray, height: float,
-               dt: float) -> np.ndarray:
-        """Cart-table ZMP (2,) [m] of frame k from the CoM at k−1, k, k+1 ((2,) each) [m]."""
-        alpha = height / (GRAVITY * dt * dt)
-        return com - alpha * (com_next - 2.0 * com + com_previous)
+    def zmp_matrix(self, dt: float) -> np.ndarray:
+        """∂p/∂Δq (2, nv) of the last :meth:`compute_rows` call's configuration."""
+        alpha = self.height / (GRAVITY * dt * dt)
+        M = alpha * self._jac[:2]
+        if self.angular_momentum:
+            M = M + np.array([self._angmom[1], -self._angmom[0]]) / (self.mass * GRAVITY * dt * dt)
+        return -M
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         model, data = self.model, configuration.data
@@ -510,18 +528,26 @@ class ZmpLimit(DoubleSidedLimit):
         mujoco.mj_jacSubtreeCom(model, data, self._jac, self.root_body)
         com = data.subtree_com[self.root_body].copy()
         sole_z = float(np.mean(data.geom_xpos[self.sole_geoms, 2] - model.geom_size[self.sole_geoms, 2]))
-        height = max(float(com[2]) - sole_z, 1e-3)
-        alpha = height / (GRAVITY * dt * dt)
-        previous = com[:2] if self.previous_com is None else self.previous_com
-        v = com[:2] - previous
+        self.height = max(float(com[2]) - sole_z, 1e-3)
+        alpha = self.height / (GRAVITY * dt * dt)
+        q = np.asarray(configuration.q)
+        v = np.zeros(2) if self.previous_com is None else com[:2] - self.previous_com
+        predicted = com[:2] + alpha * v
+        if self.angular_momentum:
+            mujoco.mj_angmomMat(model, data, self._angmom, self.root_body)
+            if self.previous_qpos is not None:
+                mujoco.mj_differentiatePos(model, self._velocity, dt, self.previous_qpos, q)
+                L = self._angmom @ self._velocity
+                predicted = predicted + np.array([L[1], -L[0]]) / (self.mass * GRAVITY * dt)
         self.previous_com = com[:2].copy()
-        self.predicted = com[:2] + alpha * v
+        self.previous_qpos = q.copy()
+        self.predicted = predicted
         m = min(len(normals), self.num_rows)
         C = np.zeros((self.num_rows, model.nv))
         lower = np.full(self.num_rows, -np.inf)
         upper = np.full(self.num_rows, np.inf)
-        C[:m] = -alpha * (normals[:m] @ self._jac[:2])
-        upper[:m] = np.maximum(offsets[:m] - normals[:m] @ self.predicted, 0.0)
+        C[:m] = normals[:m] @ self.zmp_matrix(dt)
+        upper[:m] = np.maximum(offsets[:m] - normals[:m] @ predicted, 0.0)
         return Rows(C, lower, upper)
 
 
