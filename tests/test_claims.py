@@ -185,3 +185,121 @@ def test_zmp_rows_in_holding_keep_the_measured_zmp_inside_with_margin():
     assert metrics["success"], metrics["criteria"]
     margins = np.array([row["a/zmp_margin_m"] for row in sim.series if np.isfinite(row["a/zmp_margin_m"])])
     assert len(margins) > 200 and margins.min() >= sim.scenario.constraints.zmp_margin
+
+
+# ----------------------------------------------------------------------------- pushes
+
+
+PUSH = {"body": "a/torso", "force": [-12.0, 0.0, 0.0], "start": 5.0, "duration": 0.2}
+
+
+def test_disturbances_are_validated_one_line_per_problem():
+    bad = [
+        {"body": "a/Tail", "force": [1.0, 0.0, 0.0], "start": 1.0, "duration": 0.2},
+        {"body": "c/torso", "force": [1.0, 0.0, 0.0], "start": 1.0, "duration": 0.2},
+        {"body": "a/torso", "force": [float("nan"), 0.0, 0.0], "start": 1.0, "duration": 0.2},
+        {"body": "a/torso", "force": [1.0, 0.0, 0.0], "start": -1.0, "duration": -0.2},
+        {"body": "a/torso", "force": [1.0, 0.0], "start": 1.0, "duration": 0.2, "torque": [0.0, 0.0, float("inf")]},
+        {"body": "a/torso", "force": [1.0, 0.0, 0.0], "start": 1.0, "duration": 0.2, "speed": 3},
+    ]
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_holding(disturbances=bad), file="push.yaml")
+    problems = info.value.problems
+    assert all(p.startswith("push.yaml: disturbances[") for p in problems), problems
+    expected = ["[0].body: unknown body 'Tail' of model nao; bodies:", "[1].body: expected '<robot>/<body>'",
+                "[2].force[0]: expected a finite number", "[3].start: -1.0 is out of range",
+                "[3].duration: -0.2 is out of range", "[4].force: expected a list of 3 numbers",
+                "[4].torque[2]: expected a finite number", "[5].speed: unknown key"]
+    for text in expected:
+        assert sum(text in p for p in problems) == 1, (text, problems)
+    assert len(problems) == len(expected)
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_holding(disturbances=[PUSH], mode="kinematic"), file="push.yaml")
+    assert info.value.problems == ["push.yaml: disturbances: pushes need physics: mode is 'kinematic', use mode: dynamic"]
+
+
+def test_validate_cli_rejects_bad_disturbances(tmp_path, capsys):
+    from topo_nao.cli import main
+
+    path = tmp_path / "push.yaml"
+    path.write_text(yaml.safe_dump(_holding(disturbances=[{**PUSH, "duration": 0.0}])))
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["push.yaml: disturbances[0].duration: 0.0 is out of range; allowed: > 0.0"]
+
+
+class _Frames:
+    def __init__(self):
+        self.frames = []
+
+    def start(self, scene):
+        pass
+
+    def log_frame(self, frame):
+        self.frames.append(frame)
+
+    def close(self):
+        pass
+
+
+def _pushed_run(force, recorders=()):
+    data = _holding(duration=0.6, recording={"enabled": False},
+                    disturbances=[{"body": "a/torso", "force": force, "start": 0.2, "duration": 0.1}])
+    sim = Simulation(parse_scenario(data, file="push.yaml"))
+    sim.run(list(recorders))
+    return sim
+
+
+def test_a_push_acts_over_its_window_through_xfrc_applied():
+    """30 N forward on a's torso for 0.1 s (3 N s on 5 kg) moves it forward by centimetres
+    against the same run unpushed; the force is on in exactly the frames of its window and
+    cleared from xfrc_applied afterwards."""
+    frames = _Frames()
+    pushed = _pushed_run([30.0, 0.0, 0.0], [frames])
+    calm = _pushed_run([0.0, 0.0, 0.0])
+    torso = pushed.model.body("a/torso").id
+    ahead = pushed.data.xpos[torso, 0] - calm.data.xpos[torso, 0]
+    assert ahead > 0.01
+    assert np.abs(pushed.data.xpos[torso, 1] - calm.data.xpos[torso, 1]) < 0.2 * ahead
+    on = [round(f.time, 3) for f in frames.frames if np.any(f.disturbances[0][3])]
+    assert on == [0.2, 0.22, 0.24, 0.26, 0.28]
+    assert [row["push_force_n"] for row in pushed.series if row["push_force_n"] > 0] == [30.0] * 5
+    assert not np.any(pushed.data.xfrc_applied)
+    k, body, origin, force = frames.frames[11].disturbances[0]
+    assert body == "a/torso" and np.allclose(force, [30.0, 0.0, 0.0])
+    np.testing.assert_allclose(origin, frames.frames[11].body_xpos[torso], atol=0.05)  # at the torso's CoM
+
+
+def test_pushes_are_drawn_as_arrows_in_the_recording(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from topo_nao.recording import RerunRecorder
+
+    path = tmp_path / "recording.rrd"
+    recorder = RerunRecorder(path, recording_id="push")
+    _pushed_run([30.0, 0.0, 0.0], [recorder])
+    vectors, cleared = [], 0
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path != "/world/disturbances/0":
+            continue
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if name.endswith("Arrows3D:vectors"):
+                vectors += [v for v in batch.column(name).to_pylist() if v]
+            if "Clear" in name:
+                cleared += 1
+    assert len(vectors) == 5 and all(np.allclose(v[0], [0.3, 0.0, 0.0]) for v in vectors)  # 1 cm per N
+    assert cleared >= 1  # the arrow is cleared when the push stops
+
+
+def test_sweep_push_varies_the_force_its_overrides_add():
+    from topo_nao.batch import expand_sweep, load_sweep
+
+    runs = expand_sweep(load_sweep("sweep-push"))
+    assert len(runs) == 48
+    forces = {tuple(r.params["disturbances[0].force"]) for r in runs}
+    for m in (6.0, 10.0, 12.0, 16.0):
+        assert {(-m, 0.0, 0.0), (m, 0.0, 0.0), (0.0, -m, 0.0), (0.0, m, 0.0)} <= forces
+    sc = parse_scenario(runs[3].data, file="sweep-push.yaml")
+    assert sc.disturbances[0].body == "a/torso" and sc.disturbances[0].start == 5.0
+    assert sc.disturbances[0].duration == 0.2 and sc.disturbances[0].force == (-12.0, 0.0, 0.0)

@@ -18,18 +18,38 @@ def _run(scenario):
     return sim, sim.results(status, wall)
 
 
-def test_interpolation_topology_route_avoids_the_pass_through_of_joint_space():
-    """Fig. 8: the joint-space line between the two keyframes penetrates (> 1 cm) and jumps
-    in writhe; the topology-coordinate route stays apart with every |Δw| < 0.5."""
+def test_interpolation_four_routes_between_the_same_keyframes():
+    """Fig. 8 with its controls, all four routes in one run (metrics.json comparison):
+
+    - joint_space, the raw line: penetrates (> 1 cm) and passes through (a jump ≈ 1);
+    - joint_space_constrained, the line tracked through the QP with the distance rows and
+      balance but no writhe objective or σ rows: nothing penetrates or passes through, but
+      it stops far from the second keyframe and loses the hold;
+    - topology_paper, σ on the controlled pair only, no distance rows: no pass-through,
+      but the volumes penetrate (the σ rows bound skeleton segments, not geoms);
+    - topology, the full route: neither, and it reaches the neck hold.
+    """
     sc = load_scenario("interpolation")
     sim, metrics = _run(sc)
-    comparison = joint_space_comparison(sc, metrics)
-    js, topo = comparison["joint_space"], comparison["topology"]
+    comparison = joint_space_comparison(sc, metrics, sim)
+    assert list(comparison) == ["joint_space", "joint_space_constrained", "topology_paper", "topology"]
+    for entry in comparison.values():
+        assert {"max_penetration_m", "pass_through_frames", "max_tangle_jump", "final_joint_distance",
+                "final"} <= set(entry)
+        assert set(entry["final"]) == {"hold"} and entry["status"] == "completed"
+    js, tracked, paper, topo = (comparison[k] for k in comparison)
     assert js["max_penetration_m"] > 0.01 and js["max_tangle_jump"] > 0.5 and js["pass_through_frames"] >= 1
+    assert js["final_joint_distance"] < 1e-9  # the raw line ends on the second keyframe
+    assert tracked["max_penetration_m"] <= 0.005 and tracked["pass_through_frames"] == 0
+    assert tracked["final_joint_distance"] > topo["final_joint_distance"] + 0.3
+    assert abs(tracked["final"]["hold"]["writhe"]) < 0.35
+    assert paper["pass_through_frames"] == 0 and paper["max_tangle_jump"] < 0.5
+    assert paper["max_penetration_m"] > 0.01
     assert topo["max_penetration_m"] <= 0.005 and topo["max_tangle_jump"] < 0.5 and topo["pass_through_frames"] == 0
     # and the topology route does arrive: the center moved up b's trunk to the neck
     final = metrics["pairs"][0]["final"]
     assert final["center"][1] < 0.25 and abs(final["writhe"]) > 0.4
+    assert topo["final"]["hold"] == final
 
 
 def test_partner_moves_while_the_hold_is_kept():
