@@ -303,3 +303,60 @@ def test_sweep_push_varies_the_force_its_overrides_add():
     sc = parse_scenario(runs[3].data, file="sweep-push.yaml")
     assert sc.disturbances[0].body == "a/torso" and sc.disturbances[0].start == 5.0
     assert sc.disturbances[0].duration == 0.2 and sc.disturbances[0].force == (-12.0, 0.0, 0.0)
+
+
+# ----------------------------------------------------------------------------- peer runs
+
+
+def _interpolation(**comparison) -> dict:
+    data = yaml.safe_load(builtin_scenarios()["interpolation"].read_text())
+    data["comparison"].update(comparison)
+    return data
+
+
+def test_peer_runs_are_validated_one_line_per_problem():
+    peers = {
+        "bad_line": {"line": "curved"},
+        "bad_value": {"overrides": {"constraints.sigma": 5.0}},
+        "bad_field": {"overrides": {"constraints.zmpp": True}},
+        "bad_index": {"overrides": {"pairs[3].weight": 2.0}},
+        "topology": {},
+    }
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_interpolation(peers=peers), file="i.yaml")
+    problems = info.value.problems
+    assert problems[:2] == [
+        "i.yaml: comparison.peers.bad_line.line: 'curved' is not allowed; allowed: none, raw, tracked",
+        "i.yaml: comparison.peers.topology: a peer needs a name of letters, digits and _ other than the main "
+        "run's ('topology')"]
+    # the overrides are judged on the scenario they make, one line each, naming the peer
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_interpolation(peers={k: v for k, v in peers.items() if k.startswith("bad_") and k != "bad_line"}),
+                       file="i.yaml")
+    assert info.value.problems == [
+        "i.yaml: comparison.peers.bad_value.overrides.constraints.sigma: 5.0 is out of range; allowed: > 0.0 and <= 0.5",
+        "i.yaml: comparison.peers.bad_field.overrides.constraints.zmpp: unknown key; allowed: sigma, sigma_all_pairs, "
+        "com_margin, angular_momentum_max, collision_distance, feet_fixed, writhe_bound, robot_distance, "
+        "self_distance, zmp, zmp_margin",
+        "i.yaml: comparison.peers.bad_index.overrides.pairs[3].weight: cannot be set on this scenario (a list index "
+        "out of range, or a path through a value that is not a mapping)"]
+    data = _interpolation(peers={"js": {"line": "raw"}})
+    del data["comparison"]["joint_space"]
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, file="i.yaml")
+    assert info.value.problems == ["i.yaml: comparison.peers.js.line: 'raw' needs comparison.joint_space "
+                                   "(the line's end posture)"]
+
+
+def test_peer_scenarios_carry_their_overrides_and_round_trip():
+    sc = load_scenario("interpolation")
+    peers = {p.name: p for p in sc.peers}
+    assert list(peers) == ["joint_space", "joint_space_constrained", "topology_paper"]
+    paper = peers["topology_paper"].scenario.constraints
+    assert not paper.sigma_all_pairs and not paper.robot_distance and not paper.self_distance and paper.writhe_bound
+    tracked = peers["joint_space_constrained"]
+    assert tracked.line == "tracked" and tracked.scenario.controller.writhe_weight == 0.0
+    assert not tracked.scenario.constraints.writhe_bound and tracked.scenario.constraints.robot_distance
+    assert sc.constraints == ConstraintConfig()  # the main run keeps every row
+    again = parse_scenario(yaml.safe_load(yaml.safe_dump(sc.to_dict(), sort_keys=False)), file="interpolation.yaml")
+    assert [(p.name, p.line, p.overrides) for p in again.peers] == [(p.name, p.line, p.overrides) for p in sc.peers]

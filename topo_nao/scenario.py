@@ -729,18 +729,29 @@ def parse_scenario(
     )
     if not peer_specs:
         return scenario
-    peers = []
+    peers, problems = [], []
     for peer_name, line, overrides in peer_specs:
-        data_peer = {k: v for k, v in dict(data).items() if k != "comparison"}
-        data_peer = copy.deepcopy(data_peer)
-        for path_text, value in overrides:
-            _set_field(data_peer, path_text, value)
+        where = f"comparison.peers.{peer_name}.overrides"
+        data_peer = copy.deepcopy({k: v for k, v in dict(data).items() if k != "comparison"})
+        try:
+            for path_text, value in overrides:
+                _set_field(data_peer, path_text, value)
+        except (IndexError, KeyError, TypeError, AttributeError):
+            problems.append(f"{file}: {where}.{path_text}: cannot be set on this scenario "
+                            "(a list index out of range, or a path through a value that is not a mapping)")
+            continue
         try:
             peer_scenario = parse_scenario(data_peer, file=file, source=source)
         except ScenarioError as exc:
-            where = f"comparison.peers.{peer_name}.overrides"
-            raise ScenarioError([f"{line_}  (in {where})" for line_ in exc.problems]) from None
+            keys = {k for k, _ in overrides}
+            for problem in exc.problems:
+                path, _, what = problem.removeprefix(f"{file}: ").partition(": ")
+                problems.append(f"{file}: {where}.{path}: {what}" if path in keys or not what
+                                else f"{file}: {where}: {path}: {what} (the scenario with these overrides)")
+            continue
         peers.append(PeerRun(peer_name, line, tuple(overrides), peer_scenario))
+    if problems:
+        raise ScenarioError(problems)
     return dataclasses.replace(scenario, peers=tuple(peers))
 
 
