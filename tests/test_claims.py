@@ -360,3 +360,22 @@ def test_peer_scenarios_carry_their_overrides_and_round_trip():
     assert sc.constraints == ConstraintConfig()  # the main run keeps every row
     again = parse_scenario(yaml.safe_load(yaml.safe_dump(sc.to_dict(), sort_keys=False)), file="interpolation.yaml")
     assert [(p.name, p.line, p.overrides) for p in again.peers] == [(p.name, p.line, p.overrides) for p in sc.peers]
+
+
+def test_a_sweep_grid_may_index_only_what_its_overrides_add(tmp_path):
+    from topo_nao.batch import load_sweep
+
+    sweep = {"base": "holding", "overrides": {"disturbances": [PUSH]},
+             "grid": {"disturbances[1].force": [[1.0, 0.0, 0.0]]}}
+    path = tmp_path / "bad-push.yaml"
+    path.write_text(yaml.safe_dump(sweep))
+    with pytest.raises(ScenarioError) as info:
+        load_sweep(path)
+    assert info.value.problems == ["bad-push.yaml: grid.disturbances[1].force: index 1 is out of range; "
+                                   "disturbances has 1 entry in holding.yaml"]
+    del sweep["overrides"]
+    path.write_text(yaml.safe_dump({**sweep, "grid": {"disturbances[0].force": [[1.0, 0.0, 0.0]]}}))
+    with pytest.raises(ScenarioError) as info:
+        load_sweep(path)
+    assert info.value.problems == ["bad-push.yaml: grid.disturbances[0].force: disturbances is absent in "
+                                   "holding.yaml; cannot index it"]
