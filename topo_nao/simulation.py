@@ -485,8 +485,8 @@ class Simulation:
     # ------------------------------------------------------------------ results
 
     def results(self, status: str, wall_s: float, comparison: dict | None = None) -> dict:
-        """metrics.json content (DESIGN.md keys and more); ``comparison`` (the joint-space
-        peer's metrics, see joint_space_comparison) is included and judged when given."""
+        """metrics.json content (DESIGN.md keys and more); ``comparison`` (the peer runs'
+        entries, see :func:`run_peers`) is included and judged when given."""
         sc = self.scenario
         summary = self.metrics.summary()
         robots = {}
