@@ -51,7 +51,7 @@ def joint_names(kind: str) -> set[str]:
 
 
 def body_names(kind: str) -> set[str]:
-    """Names of the robot's bodies (the world body excluded)."""
+    """Names of the robot's bodies (``torso``, ``LGripper``, …; the world excluded)."""
     m = _single_scene(kind)
     return {m.body(b).name for b in range(1, m.nbody)}
 

@@ -13,6 +13,8 @@ Jacobian J ask for J Δq = −gain·e; a limit returns rows of an inequality.
 - :class:`SupportPolygonLimit`: a robot's CoM ground projection stays inside its feet's
   support polygon shrunk by a margin.
 - :class:`AngularMomentumLimit`: bound on a robot's centroidal angular momentum.
+- :class:`ZmpLimit`: a robot's cart-table ZMP, with the CoM acceleration that Δq implies,
+  stays inside its support polygon (eq. 9's ZMP constraint).
 - :class:`RobotDistanceLimit`: distances between two robots' geoms stay ≥ d_min.
 - :func:`joint_box`: joint ranges and velocity limits as bounds on Δq.
 - :func:`coupling_rows`: equal joints (Nao's HipYawPitch) as equality rows.
@@ -261,10 +263,14 @@ class WritheBoundLimit(DoubleSidedLimit):
     entries of largest |T| (above ``activation``·σ) are the ones that can reach the bound;
     the other rows are inactive. Bounding by max(σ, |T_ij|) keeps the QP feasible when an
     entry already exceeds σ (reference §5).
+
+    With ``entries`` (bool (E_robot1, E_robot2)), only those segment pairs are candidates:
+    :meth:`for_pairs` gives eq. 7 as the paper writes it, the entries of the controlled
+    pairs' writhe matrices.
     """
 
     def __init__(self, tree_writhe: TreeWrithe, robot1: str, robot2: str, sigma: float = 0.2,
-                 num_rows: int = 24, activation: float = 0.25):
+                 num_rows: int = 24, activation: float = 0.25, entries: np.ndarray | None = None):
         self.tree_writhe = tree_writhe
         self.robots = (robot1, robot2)
         self.sigma = float(sigma)
@@ -272,6 +278,25 @@ class WritheBoundLimit(DoubleSidedLimit):
         self.activation = float(activation)
         self.active_count = 0
         self.slots = RowSlots(self.num_rows)
+        self.entries = None if entries is None else np.asarray(entries, dtype=bool).ravel()
+
+    @classmethod
+    def for_pairs(cls, tree_writhe: TreeWrithe, pairs: list[tuple[str, str, str, str]],
+                  sigma: float = 0.2, activation: float = 0.25) -> list["WritheBoundLimit"]:
+        """Eq. 7 as written: |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for every entry (i, j) of each
+        path pair's writhe matrix, pairs given as (robot1, path1, robot2, path2); one limit
+        per robot pair, one row per distinct segment pair (a segment shared by two paths,
+        or a pair listed twice, is bounded once)."""
+        masks: dict[tuple[str, str], np.ndarray] = {}
+        for r1, p1, r2, p2 in pairs:
+            l1, l2, *_ = tree_writhe._pair_index(r1, p1, r2, p2)
+            if (r2, r1) in masks and r1 != r2:  # orient as the first pair of these robots
+                r1, r2, l1, l2 = r2, r1, l2, l1
+            n1, n2 = len(tree_writhe._edges[r1]), len(tree_writhe._edges[r2])
+            mask = masks.setdefault((r1, r2), np.zeros((n1, n2), dtype=bool))
+            mask[np.ix_(l1, l2)] = True
+        return [cls(tree_writhe, r1, r2, sigma=sigma, num_rows=int(mask.sum()), activation=activation, entries=mask)
+                for (r1, r2), mask in masks.items()]
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         tw = self.tree_writhe
@@ -283,6 +308,8 @@ class WritheBoundLimit(DoubleSidedLimit):
         lower = np.full(self.num_rows, -np.inf)
         upper = np.full(self.num_rows, np.inf)
         flat = np.abs(G).ravel()
+        if self.entries is not None:
+            flat = np.where(self.entries, flat, -1.0)  # never a candidate
         k = min(self.num_rows, flat.size)
         candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
         candidates = candidates[flat[candidates] >= self.activation * self.sigma]
@@ -418,6 +445,110 @@ class AngularMomentumLimit(DoubleSidedLimit):
         mujoco.mj_angmomMat(self.model, configuration.data, self._mat, self.root_body)
         bound = np.full(3, self.limit * dt)
         return Rows(self._mat.copy(), -bound, bound)
+
+
+GRAVITY = 9.81
+"""[m/s²]."""
+
+
+class ZmpLimit(DoubleSidedLimit):
+    r"""Eq. 9's ZMP condition: a robot's zero-moment point stays inside its support
+    polygon shrunk by a margin, for the CoM acceleration and the rate of change of the
+    centroidal angular momentum that Δq implies.
+
+    Derivation. With the CoM c at height z_c above the sole plane, no vertical CoM
+    acceleration, total mass m and centroidal angular momentum L, the horizontal moment
+    balance about a floor point p gives the ZMP (Kajita et al., the cart-table model with
+    the angular-momentum term)
+
+        p_x = c_x − (z_c / g) c̈_x − L̇_y / (m g),    p_y = c_y − (z_c / g) c̈_y + L̇_x / (m g),
+
+    i.e. p = c_xy − (z_c / g) c̈_xy − S L̇ / (m g) with S = [[0, 1, 0], [−1, 0, 0]].
+    The controller's frames k−1, k, k+1 are dt apart. This limit keeps the previous
+    frame's configuration q_{k−1} (the one it was last called with), so that
+
+        v_k = c_k − c_{k−1}                  (CoM displacement of the last frame [m])
+        L_k = A_G(q_k) (q_k ⊖ q_{k−1}) / dt  (angular momentum of the last frame)
+        c_{k+1} ≈ c_k + J_c Δq,   L_{k+1} = A_G(q_k) Δq / dt
+
+    with J_c from ``mj_jacSubtreeCom`` (rows x, y) and A_G from ``mj_angmomMat``. Central
+    and backward differences c̈_k = (J_c Δq − v_k)/dt², L̇_k = (L_{k+1} − L_k)/dt make the
+    ZMP linear in Δq:
+
+        p_k = c_k + α v_k + S L_k / (m g dt)  −  (α J_c + S A_G / (m g dt²)) Δq,
+        α = z_c / (g dt²)   (≈ 66 for a Nao at 50 Hz).
+
+    For each edge of the support polygon (outward unit normal n, offset b, shrunk by
+    ``margin``) the row is n·p_k ≤ b:
+
+        −n·(α J_c + S A_G / (m g dt²)) Δq ≤ b − n·(c_k + α v_k + S L_k / (m g dt)).
+
+    The coefficients are large: the rows bound how much the CoM's per-frame displacement
+    and the momentum may change from one frame to the next, i.e. the accelerations, to
+    what the feet can resist. When the ZMP of "stop now" is already outside an edge
+    (after a push), that row asks only not to move it further out (upper = max(·, 0)),
+    so that Δq = 0 stays feasible. Vertical CoM acceleration is neglected (the feet rows
+    keep the robot's height nearly constant).
+
+    Args:
+        root_body: the robot's root body id. sole_geoms: its sole box geom ids.
+        margin: [m]. num_rows: fixed row count (two rectangles give at most 8 edges).
+        angular_momentum: include the L̇ term (False: the cart-table model alone).
+    """
+
+    def __init__(self, model: mujoco.MjModel, root_body: int, sole_geoms: list[int],
+                 margin: float = 0.005, num_rows: int = 8, angular_momentum: bool = True):
+        self.model = model
+        self.root_body = root_body
+        self.sole_geoms = list(sole_geoms)
+        self.margin = float(margin)
+        self.num_rows = num_rows
+        self.angular_momentum = angular_momentum
+        self.mass = float(model.body_subtreemass[root_body])
+        self._jac = np.zeros((3, model.nv))
+        self._angmom = np.zeros((3, model.nv))
+        self._velocity = np.zeros(model.nv)
+        self.previous_qpos: np.ndarray | None = None
+        self.previous_com: np.ndarray | None = None
+        self.predicted: np.ndarray | None = None  # ZMP (2,) [m] of Δq = 0 this frame
+        self.height = 0.0  # z_c [m] this frame
+
+    def zmp_matrix(self, dt: float) -> np.ndarray:
+        """∂p/∂Δq (2, nv) of the last :meth:`compute_rows` call's configuration."""
+        alpha = self.height / (GRAVITY * dt * dt)
+        M = alpha * self._jac[:2]
+        if self.angular_momentum:
+            M = M + np.array([self._angmom[1], -self._angmom[0]]) / (self.mass * GRAVITY * dt * dt)
+        return -M
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        model, data = self.model, configuration.data
+        hull = support_polygon(model, data, self.sole_geoms)
+        normals, offsets = polygon_halfplanes(hull, self.margin)
+        mujoco.mj_jacSubtreeCom(model, data, self._jac, self.root_body)
+        com = data.subtree_com[self.root_body].copy()
+        sole_z = float(np.mean(data.geom_xpos[self.sole_geoms, 2] - model.geom_size[self.sole_geoms, 2]))
+        self.height = max(float(com[2]) - sole_z, 1e-3)
+        alpha = self.height / (GRAVITY * dt * dt)
+        q = np.asarray(configuration.q)
+        v = np.zeros(2) if self.previous_com is None else com[:2] - self.previous_com
+        predicted = com[:2] + alpha * v
+        if self.angular_momentum:
+            mujoco.mj_angmomMat(model, data, self._angmom, self.root_body)
+            if self.previous_qpos is not None:
+                mujoco.mj_differentiatePos(model, self._velocity, dt, self.previous_qpos, q)
+                L = self._angmom @ self._velocity
+                predicted = predicted + np.array([L[1], -L[0]]) / (self.mass * GRAVITY * dt)
+        self.previous_com = com[:2].copy()
+        self.previous_qpos = q.copy()
+        self.predicted = predicted
+        m = min(len(normals), self.num_rows)
+        C = np.zeros((self.num_rows, model.nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        C[:m] = normals[:m] @ self.zmp_matrix(dt)
+        upper[:m] = np.maximum(offsets[:m] - normals[:m] @ predicted, 0.0)
+        return Rows(C, lower, upper)
 
 
 def self_collision_pairs(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
