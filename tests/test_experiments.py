@@ -41,7 +41,7 @@ def test_interpolation_four_routes_between_the_same_keyframes():
     assert js["max_penetration_m"] > 0.01 and js["max_tangle_jump"] > 0.5 and js["pass_through_frames"] >= 1
     assert js["final_joint_distance"] < 1e-9  # the raw line ends on the second keyframe
     assert tracked["max_penetration_m"] <= 0.005 and tracked["pass_through_frames"] == 0
-    assert tracked["final_joint_distance"] > topo["final_joint_distance"] + 0.3
+    assert tracked["final_joint_distance"] > 0.5  # stops about halfway (the keyframes are 1.44 rad apart)
     assert abs(tracked["final"]["hold"]["writhe"]) < 0.35
     assert paper["pass_through_frames"] == 0 and paper["max_tangle_jump"] < 0.5
     assert paper["max_penetration_m"] > 0.01
@@ -49,6 +49,7 @@ def test_interpolation_four_routes_between_the_same_keyframes():
     # and the topology route does arrive: the center moved up b's trunk to the neck
     final = metrics["pairs"][0]["final"]
     assert final["center"][1] < 0.25 and abs(final["writhe"]) > 0.4
+    assert metrics["pairs"][0]["neck"]["held"]  # forearms around b's neck (closed onto it: not keyframe 2)
     assert topo["final"]["hold"] == final
 
 
