@@ -14,16 +14,27 @@ from pathlib import Path
 
 from topo_nao import __version__
 from topo_nao.errors import ScenarioError, TopoNaoError
-from topo_nao.skeleton import NAO_TREE, STRAND_TREE
 
 EXIT_INVALID, EXIT_ABORTED = 2, 3
 
-PATHS_HELP = (
-    "Paths are named '<from>-<to>' after two end effectors and written '<robot>/<path>' in "
-    "scenarios, e.g. 'a/l_hand-r_hand'; the order sets the direction. Nao paths: "
-    + ", ".join(NAO_TREE.path_names)
-    + f". Strand paths: {', '.join(STRAND_TREE.path_names)}."
-)
+
+def _paths_help() -> str:
+    # imported here, not at the top: `topo-nao plot` picks MuJoCo's GL backend before
+    # anything imports mujoco (skeleton does)
+    from topo_nao.skeleton import NAO_TREE, STRAND_TREE
+
+    return ("Paths are named '<from>-<to>' after two end effectors and written '<robot>/<path>' in "
+            "scenarios, e.g. 'a/l_hand-r_hand'; the order sets the direction. Nao paths: "
+            + ", ".join(NAO_TREE.path_names)
+            + f". Strand paths: {', '.join(STRAND_TREE.path_names)}.")
+
+
+def _offscreen_gl() -> None:
+    """Offscreen rendering without a display: MUJOCO_GL=egl unless set (read by mujoco's import)."""
+    import os
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,18 +67,19 @@ def _positive_float(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    paths_help = _paths_help()
     parser = _Parser(
         prog="topo-nao",
         description="Two Nao humanoids in MuJoCo controlled in topology coordinates "
         "(Ho, Komura, Ramamoorthy, Vijayakumar, IROS 2010).",
-        epilog=PATHS_HELP,
+        epilog=paths_help,
     )
     parser.add_argument("--version", action="version", version=f"topo-nao {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     run = sub.add_parser("run", help="run a scenario", description="Run a scenario and write its run "
                          "directory (scenario.yaml, metrics.json, timeseries.csv, recording.rrd).",
-                         epilog=PATHS_HELP)
+                         epilog=paths_help)
     run.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a built-in name (holding, holding.yaml)")
     run.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<timestamp>)")
     run.add_argument("--mode", choices=["dynamic", "kinematic"], help="override the scenario's mode")
@@ -98,6 +110,29 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--resume", action="store_true",
                        help="finish the sweep in --out: skip runs whose metrics.json exists")
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    export = sub.add_parser("export", help="write a robot's joint trajectory for NAOqi (checked against the V3.3 limits)",
+                            description="Write one Nao's commanded joint angles of a run as the arguments of "
+                            "NAOqi's ALMotion.angleInterpolation (JSON: names, angleLists, timeLists, isAbsolute; "
+                            "start: the pose at t = 0) or as CSV, after checking them against every Nao V3.3 "
+                            "limit (joint ranges, velocity limits, HeadPitch(HeadYaw), the coupled HipYawPitch). "
+                            "Exit codes: 0 written (or --check: inside every limit), 1 a limit is broken "
+                            "(the first violation is named; nothing written), 2 invalid input.")
+    export.add_argument("run_dir", metavar="RUN_DIR", nargs="?", type=Path, help="a run directory of `topo-nao run`")
+    export.add_argument("--robot", default="a", help="which robot (default a)")
+    export.add_argument("--format", choices=["naoqi", "csv"], default="naoqi", help="NAOqi JSON (default) or CSV")
+    export.add_argument("--out", type=Path, metavar="FILE",
+                        help="output file (default RUN_DIR/trajectory-<robot>.json or .csv)")
+    export.add_argument("--force", action="store_true", help="write even if a limit is broken (exit 0, warning)")
+    export.add_argument("--check", type=Path, metavar="FILE",
+                        help="only check an existing trajectory file (.json NAOqi, .csv) against the limits")
+
+    plot = sub.add_parser("plot", help="draw the README-style figure of a run",
+                          description="Draw a run's figure (snapshots rendered offscreen, its topology "
+                          "coordinates against their targets, penetration, contact when recorded) from "
+                          "its run directory. Without a display set MUJOCO_GL=egl (the default here) or osmesa.")
+    plot.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
+    plot.add_argument("--out", type=Path, metavar="PNG", help="output file (default RUN_DIR/figure.png)")
 
     bench = sub.add_parser("bench", help="measure performance against the paper and peers",
                            description="Time the topology kernel, the control frame, mink, RRT-Connect "
@@ -217,7 +252,61 @@ def _cmd_bench(args) -> int:
     return EXIT_ABORTED if errors else 0
 
 
+def _cmd_export(args) -> int:
+    from topo_nao.export import read_trajectory, robot_trajectory, write_trajectory
+    from topo_nao.trajectory import check_trajectory
+
+    if args.check is not None:
+        if args.run_dir is not None:
+            print("topo-nao export: give RUN_DIR or --check FILE, not both", file=sys.stderr)
+            return EXIT_INVALID
+        traj = read_trajectory(args.check)
+        violations = check_trajectory(traj)
+        if violations:
+            print(f"{args.check}: {violations[0]}{_more(violations)}", file=sys.stderr)
+            return 1
+        print(f"{args.check}: inside every Nao V3.3 limit ({_extent(traj)})")
+        return 0
+    if args.run_dir is None:
+        print("topo-nao export: RUN_DIR (or --check FILE) is required", file=sys.stderr)
+        return EXIT_INVALID
+    traj = robot_trajectory(args.run_dir, args.robot)
+    violations = check_trajectory(traj)
+    out = args.out or args.run_dir / f"trajectory-{args.robot}.{'json' if args.format == 'naoqi' else 'csv'}"
+    if violations:
+        print(f"{args.run_dir}: robot {args.robot}: {violations[0]}{_more(violations)}", file=sys.stderr)
+        if not args.force:
+            print("topo-nao export: nothing written (--force writes it anyway)", file=sys.stderr)
+            return 1
+    write_trajectory(traj, out, args.format)
+    note = f", {len(violations)} limit violation(s) kept by --force" if violations else ", inside every Nao V3.3 limit"
+    print(f"{out}: robot {args.robot} ({_extent(traj)}){note}")
+    return 0
+
+
+def _more(violations: list) -> str:
+    return f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
+
+
+def _extent(traj) -> str:
+    keys = max(len(t) for t in traj.times)
+    end = max(float(t[-1]) for t in traj.times)
+    return f"{len(traj.names)} joints, {keys} keys, up to t = {end:.2f} s"
+
+
+def _cmd_plot(args) -> int:
+    from topo_nao.figures import plot_run
+
+    out = args.out or args.run_dir / "figure.png"
+    plot_run(args.run_dir, out)
+    print(out)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["plot"]:
+        _offscreen_gl()
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -234,6 +323,10 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_batch(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "export":
+            return _cmd_export(args)
+        if args.command == "plot":
+            return _cmd_plot(args)
     except ScenarioError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)

@@ -8,7 +8,8 @@ Each frame, for the configuration q of all robots (read from MjData):
          |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the close segment pairs of the two robots,
          CoM ground projection inside the support polygon shrunk by a margin,
          |angular momentum about the CoM| ≤ L_max, robot–robot distances ≥ d_min,
-         joint ranges and velocity limits (box bounds on Δq)
+         joint ranges and velocity limits (box bounds on Δq), the Nao's HeadPitch(HeadYaw)
+         range (a tightening of the head's box bounds, head_limit.py)
 
 where T_target = T + gain·(T_d − T) and T_d is the desired writhe matrix of the target
 topology coordinates (eq. 3). The slack δ of eq. 8 is the weighted least-squares residual;
@@ -34,6 +35,7 @@ import proxsuite
 
 from topo_nao import topology
 from topo_nao.errors import ModelError
+from topo_nao.head_limit import HeadPitchBox
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
@@ -291,6 +293,10 @@ class TopologyController:
                 self.dof_limited[adr] = True
                 self.dof_range[adr] = model.jnt_range[j]
 
+        # The V3.3 head's HeadYaw-dependent HeadPitch range, on the same box (head_limit.py).
+        self.head_limits = [HeadPitchBox(model, rb.config.name) for rb in self.robots.values()
+                            if rb.config.controlled and rb.config.model == "nao"]
+
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
         self.active_dofs = np.flatnonzero(~self.frozen)
@@ -391,6 +397,8 @@ class TopologyController:
         C, lower, upper = self._inequalities()
         self._add_separation(H, g)
         box_lo, box_hi = joint_box(self.model, cfg.q, self.dt, self.vmax, self.dof_limited, self.dof_range, self.frozen)
+        for head in self.head_limits:
+            head.tighten(cfg.q, box_lo, box_hi)
         t_build = time.perf_counter()
         delta_q, solved, status, iters = self._solve_qp(H, g, A, b, C, lower, upper, box_lo, box_hi)
         t3 = time.perf_counter()

@@ -25,3 +25,7 @@ class ModelError(TopoNaoError):
 
 class ControllerError(TopoNaoError):
     """The controller was configured inconsistently (not a failed solve: those fall back)."""
+
+
+class InputError(ScenarioError):
+    """A run directory or trajectory file that cannot be read (same one-line problems)."""

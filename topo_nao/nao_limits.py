@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Final
 
+import numpy as np
+
 JOINT_RANGE: Final[dict[str, tuple[float, float]]] = {
     "HeadYaw": (-2.0857, 2.0857),
     "HeadPitch": (-0.6720, 0.5149),
@@ -89,7 +91,41 @@ HEAD_PITCH_LIMITS_DEG: Final[tuple[tuple[float, float, float], ...]] = (
 )
 """HeadPitch range as a function of |HeadYaw|: rows (|yaw|, pitch_min, pitch_max) [deg]
 (Aldebaran "Joints" documentation). Not enforced by MuJoCo; for a controller that moves the
-head (interpolate linearly between rows)."""
+head (interpolate linearly between rows). :func:`head_pitch_range` interpolates it,
+`topo_nao.head_limit` enforces it in the controller and `topo_nao.trajectory` checks it."""
+
+_HEAD_YAW_ROWS = np.radians([row[0] for row in HEAD_PITCH_LIMITS_DEG])
+_HEAD_PITCH_MIN = np.radians([row[1] for row in HEAD_PITCH_LIMITS_DEG])
+_HEAD_PITCH_MAX = np.radians([row[2] for row in HEAD_PITCH_LIMITS_DEG])
+
+
+def head_pitch_range(head_yaw):
+    """HeadPitch range [rad] at HeadYaw ``head_yaw`` [rad] (scalar or array of any shape).
+
+    Linear in |HeadYaw| between the rows of `HEAD_PITCH_LIMITS_DEG`, held beyond the last
+    row. Returns (pitch_min, pitch_max), each of ``head_yaw``'s shape (floats for a scalar).
+    """
+    y = np.abs(np.asarray(head_yaw, dtype=float))
+    lo = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN)
+    hi = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
+    if lo.ndim == 0:
+        return float(lo), float(hi)
+    return lo, hi
+
+
+def head_yaw_breakpoints() -> tuple[float, ...]:
+    """HeadYaw values [rad] where the HeadPitch range changes slope: 0 and ± every row."""
+    rows = [float(y) for y in _HEAD_YAW_ROWS[1:]]
+    return tuple(sorted([-y for y in rows] + [0.0] + rows))
+
+
+def head_pitch_range_over(yaw_lo: float, yaw_hi: float) -> tuple[float, float]:
+    """The HeadPitch range [rad] valid at every HeadYaw in [yaw_lo, yaw_hi] [rad]:
+    (max of pitch_min, min of pitch_max) over the interval, exact for the piecewise-linear
+    limit (its extremes lie at the interval's ends or at breakpoints inside it)."""
+    ys = [yaw_lo, yaw_hi] + [b for b in head_yaw_breakpoints() if yaw_lo < b < yaw_hi]
+    lo, hi = head_pitch_range(np.array(ys))
+    return float(np.max(lo)), float(np.min(hi))
 
 JOINT_NAMES: Final[tuple[str, ...]] = tuple(JOINT_RANGE)
 """The 26 Aldebaran joint names in the model's tree order (head, left arm, right arm, left

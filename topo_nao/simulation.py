@@ -6,7 +6,8 @@ velocity bounds, clipped to the joint ranges); scripted partners follow their jo
 motions. Kinematic mode: the paper's motion synthesis — Δq is integrated on the
 configuration with no physics.
 
-A run writes ``scenario.yaml``, ``metrics.json``, ``timeseries.csv`` and (unless disabled)
+A run writes ``scenario.yaml``, ``metrics.json``, ``timeseries.csv``, ``joints.csv`` (every
+robot's joint angles per control frame, commanded and measured) and (unless disabled)
 ``recording.rrd`` into its run directory; results are written atomically.
 """
 
@@ -218,6 +219,75 @@ class Simulation:
         self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
+        self._setup_joint_log()
+
+    def _setup_joint_log(self) -> None:
+        """Columns and preallocated rows of joints.csv (see `joint_columns`)."""
+        m = self.model
+        names, meas, cmd_kind, cmd_index = [], [], [], []
+        actuator_of = {int(m.actuator_trnid[i, 0]): i for i in range(m.nu)}
+        for r in self.scenario.robots:
+            for j in range(m.njnt):
+                full = m.joint(j).name
+                if not full.startswith(f"{r.name}/"):
+                    continue
+                joint = full.split("/", 1)[1]
+                adr = int(m.jnt_qposadr[j])
+                jtype = int(m.jnt_type[j])
+                if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
+                    for k, part in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
+                        names.append(f"{r.name}/base/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                if jtype == int(mujoco.mjtJoint.mjJNT_BALL):
+                    for k, part in enumerate(("qw", "qx", "qy", "qz")):
+                        names.append(f"{r.name}/{joint}/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                # a hinge: commanded (servo target; a coupled follower takes its leader's;
+                # kinematic mode, or no servo: the configuration itself), then measured
+                act = actuator_of.get(j)
+                if act is None and joint == "RHipYawPitch":
+                    act = actuator_of.get(m.joint(f"{r.name}/LHipYawPitch").id)
+                names += [f"{r.name}/{joint}/cmd", f"{r.name}/{joint}/meas"]
+                cmd_kind.append(len(names) - 2)
+                cmd_index.append(act if (act is not None and self.dynamic) else -1 - adr)
+                meas.append(adr)
+        self.joint_columns = ["time"] + names
+        cmd_cols = np.array(cmd_kind, dtype=np.int64) + 1
+        self._joint_meas_cols = np.array([c + 1 for c, n in enumerate(names) if n not in
+                                          {names[i] for i in cmd_kind}], dtype=np.int64)
+        self._joint_meas_adr = np.array(meas, dtype=np.int64)
+        cmd_index = np.array(cmd_index, dtype=np.int64)
+        ctrl = cmd_index >= 0
+        self._joint_cmd_ctrl = (cmd_cols[ctrl], cmd_index[ctrl])
+        self._joint_cmd_qpos = (cmd_cols[~ctrl], -1 - cmd_index[~ctrl])
+        self._joint_log = np.full((self.frames + 1, len(self.joint_columns)), np.nan)
+        self._joint_rows = 0
+
+    def _log_joints(self, k: int, t: float) -> None:
+        """Row k of joints.csv: a gather into the preallocated array (no allocation)."""
+        if k >= len(self._joint_log):
+            return
+        row = self._joint_log[k]
+        row[0] = t
+        d = self.data
+        row[self._joint_meas_cols] = d.qpos[self._joint_meas_adr]
+        cols, idx = self._joint_cmd_ctrl
+        row[cols] = d.ctrl[idx]
+        cols, idx = self._joint_cmd_qpos
+        row[cols] = d.qpos[idx]
+        self._joint_rows = k + 1
+
+    def joint_table(self) -> tuple[list[str], np.ndarray]:
+        """joints.csv as (column names, rows (frames logged, columns)): ``time`` [s], then per
+        robot and joint ``<robot>/<joint>/cmd`` and ``<robot>/<joint>/meas`` [rad] (hinges;
+        joints named as NAOqi names them on a Nao, the 0–1 LHand/RHand included),
+        ``<robot>/base/{x,y,z,qw,qx,qy,qz}/meas`` [m, quaternion] for a floating base and
+        ``<robot>/<joint>/{qw,qx,qy,qz}/meas`` for a ball joint. ``cmd`` is the servo target
+        in dynamic mode (RHipYawPitch: LHipYawPitch's, its one motor) and the configuration
+        itself in kinematic mode."""
+        return list(self.joint_columns), self._joint_log[: self._joint_rows]
 
     def _check_initial_overlap(self) -> None:
         """Robots that start inside each other are an invalid placement, not a run to judge.
@@ -300,6 +370,7 @@ class Simulation:
         tangles = {key: self._path_signs[key.split("|")[0]].T @ G @ self._path_signs[key.split("|")[1]]
                    for key, G in segments.items()}
         self.metrics.observe_tangles(tangles)
+        self._log_joints(k, t)
         row = {"time": t}
         for p in pairs:
             for label, c in (("", p.actual), ("target_", p.target)):
@@ -500,7 +571,7 @@ class Simulation:
         return metrics
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
-        """scenario.yaml, timeseries.csv, metrics.json (the last written last)."""
+        """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""
         out_dir.mkdir(parents=True, exist_ok=True)
         write_atomic(out_dir / "scenario.yaml", yaml.safe_dump(self.scenario.to_dict(), sort_keys=False))
         if self.series:
@@ -511,6 +582,12 @@ class Simulation:
             for row in self.series:
                 w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
             write_atomic(out_dir / "timeseries.csv", buf.getvalue())
+        columns, rows = self.joint_table()
+        if len(rows):
+            buf = io.StringIO()
+            buf.write(",".join(columns) + "\n")
+            np.savetxt(buf, rows, fmt="%.9g", delimiter=",")
+            write_atomic(out_dir / "joints.csv", buf.getvalue())
         write_atomic(out_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
 
 
