@@ -303,7 +303,7 @@ def test_local_sweep_records_crash_and_timeout(local_sweep):
     assert names == ["000-b.x=0.16_max_foot_slip_m=1", "001-b.x=0.16_max_foot_slip_m=0",
                      "002-b.x=0.18_max_foot_slip_m=1", "003-b.x=0.18_max_foot_slip_m=0"]
     first = out / "runs" / names[0]
-    assert {p.name for p in first.iterdir()} == {"params.json", "scenario.yaml", "timeseries.csv",
+    assert {p.name for p in first.iterdir()} == {"params.json", "scenario.yaml", "timeseries.csv", "joints.csv",
                                                  "metrics.json", "run.log", "result.json"}
     params = json.loads((first / "params.json").read_text())
     assert params["params"] == {"robots.b.x": 0.16, "success.max_foot_slip_m": 1.0}

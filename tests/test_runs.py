@@ -45,7 +45,8 @@ def test_run_directory_and_recording(tmp_path):
     out = tmp_path / "run"
     proc = topo_nao("run", "holding.yaml", "--duration", "1.0", "--out", str(out))
     assert proc.returncode in (0, 1), proc.stderr
-    assert {p.name for p in out.iterdir()} == {"scenario.yaml", "metrics.json", "timeseries.csv", "recording.rrd"}
+    assert {p.name for p in out.iterdir()} == {"scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv",
+                                              "recording.rrd"}
     resolved = yaml.safe_load((out / "scenario.yaml").read_text())
     assert resolved["duration"] == 1.0 and resolved["constraints"]["sigma"] == 0.2  # defaults filled in
     metrics = json.loads((out / "metrics.json").read_text())

@@ -2,10 +2,78 @@
 
 Reproduces Ho, Komura, Ramamoorthy, Vijayakumar, "Controlling Humanoid Robots in Topology
 Coordinates", IROS 2010.
+
+The public API (imported lazily: ``import topo_nao`` loads neither MuJoCo nor numba):
+
+Scenarios
+    `load_scenario` (a built-in name or a YAML path, with overrides such as
+    ``{"duration": 2.0}``), `parse_scenario` (a scenario built in code from a dict of the
+    YAML form, docs/scenarios.md), `builtin_scenarios`, `Scenario`.
+Running
+    `run_scenario` (build, run and write a run directory: the CLI's ``topo-nao run``),
+    `Simulation` (a scenario built and ready: ``step(targets)`` one control frame at a time
+    with targets of your own, ``iter_frames()``, ``coordinates()``, ``writhe_matrices()``,
+    ``finish(out_dir)``; its ``model``, ``data`` and ``controller`` are MuJoCo's and
+    `TopologyController`'s), `TopologyController` (the per-frame QP alone:
+    ``solve(qpos, targets)`` returns Δq).
+Scenes
+    `build_scene` and `RobotPlacement` (the MuJoCo model of Naos or strands placed in a
+    world).
+Topology (pure numpy + numba, no simulator)
+    `writhe_matrix` (two polylines, (n, 3) and (m, 3) points → (n−1, m−1) Gauss linking
+    integrals), `topology_coordinates` (writhe, center, density of a writhe matrix),
+    `TopologyCoordinates`, `desired_writhe_matrix` (eqs. 3–4), `interpolate_coordinates`.
+Real robots
+    `check_trajectory` and `Trajectory` (the Nao V3.3 limits of a joint trajectory;
+    ``topo-nao export`` writes one for NAOqi), `robot_trajectory` (one Nao's trajectory of a
+    run directory).
+
+See examples/ for three short scripts that use it.
 """
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
 from topo_nao.solver_build import prefer_generic_build as _prefer_generic_build
 
 _prefer_generic_build()  # before mink imports ProxSuite: reproducible runs (solver_build.py)
+
+_EXPORTS = {
+    "load_scenario": "topo_nao.scenario",
+    "parse_scenario": "topo_nao.scenario",
+    "builtin_scenarios": "topo_nao.scenario",
+    "Scenario": "topo_nao.scenario",
+    "run_scenario": "topo_nao.simulation",
+    "Simulation": "topo_nao.simulation",
+    "RunResult": "topo_nao.simulation",
+    "TopologyController": "topo_nao.controller",
+    "FrameResult": "topo_nao.controller",
+    "build_scene": "topo_nao.scene",
+    "RobotPlacement": "topo_nao.scene",
+    "writhe_matrix": "topo_nao.topology",
+    "topology_coordinates": "topo_nao.topology",
+    "TopologyCoordinates": "topo_nao.topology",
+    "desired_writhe_matrix": "topo_nao.topology",
+    "interpolate_coordinates": "topo_nao.topology",
+    "check_trajectory": "topo_nao.trajectory",
+    "Trajectory": "topo_nao.trajectory",
+    "robot_trajectory": "topo_nao.export",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'topo_nao' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

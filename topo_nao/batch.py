@@ -101,7 +101,7 @@ DEFAULT_RETRIES = 2
 MAX_RUNS = 100_000
 FAULT_ENV = "TOPO_NAO_BATCH_FAULT"
 FAULTS = ("crash", "kill", "exit", "error", "hang", "die_once", "die")
-RUN_OUTPUTS = ("scenario.yaml", "timeseries.csv", "recording.rrd", "run.log", "error.json")
+RUN_OUTPUTS = ("scenario.yaml", "timeseries.csv", "joints.csv", "recording.rrd", "run.log", "error.json")
 """Files a run leaves besides params.json/result.json; metrics.json is handled last."""
 
 Token = str | int

@@ -102,5 +102,6 @@ class HeadPitchBox:
         a, b = legal_yaw_interval(y, p, y + lower[dy], y + upper[dy], m)
         lower[dy], upper[dy] = a - y, b - y
         plo, phi = head_pitch_range_over(a, b)
-        lower[dp] = max(lower[dp], plo + m - p)
-        upper[dp] = min(upper[dp], phi - m - p)
+        # p is inside the range over [a, b] by construction: 0 stays admitted (up to rounding)
+        lower[dp] = max(lower[dp], min(plo + m - p, 0.0))
+        upper[dp] = min(upper[dp], max(phi - m - p, 0.0))

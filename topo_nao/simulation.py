@@ -22,7 +22,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -220,6 +220,9 @@ class Simulation:
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
         self._setup_joint_log()
+        self._next_frame = 0  # the public stepping API (step)
+        self._last_physics_ms = 0.0
+        self._created = time.perf_counter()
 
     def _setup_joint_log(self) -> None:
         """Columns and preallocated rows of joints.csv (see `joint_columns`)."""
@@ -267,8 +270,9 @@ class Simulation:
 
     def _log_joints(self, k: int, t: float) -> None:
         """Row k of joints.csv: a gather into the preallocated array (no allocation)."""
-        if k >= len(self._joint_log):
-            return
+        if k >= len(self._joint_log):  # stepped beyond the duration (step): grow
+            more = np.full((len(self._joint_log), self._joint_log.shape[1]), np.nan)
+            self._joint_log = np.vstack([self._joint_log, more])
         row = self._joint_log[k]
         row[0] = t
         d = self.data
@@ -416,6 +420,82 @@ class Simulation:
             for left, right in self.coupled_qposadr:
                 q[right] = q[left]
         return q
+
+    # ------------------------------------------------------------------ public stepping
+
+    @property
+    def frame(self) -> int:
+        """Index of the next control frame `step` computes (0 before the first)."""
+        return self._next_frame
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] of the next frame (``frame · control_dt``)."""
+        return self._next_frame * self.scenario.control_dt
+
+    def step(self, targets: Mapping[str, TopologyCoordinates] | None = None) -> FrameResult:
+        """One control frame, as `run` does it: solve at the current state, record the frame
+        (time series, metrics, joints.csv), then advance by ``control_dt`` (dynamic: the servo
+        targets move by Δq and MuJoCo steps; kinematic: Δq is integrated).
+
+        Args:
+            targets: pair name → target topology coordinates for this frame; default: the
+                scenario's schedules at `time`. Pairs left out follow their schedule.
+
+        Returns:
+            The frame's `FrameResult` (Δq (nv,), QP status, per-pair coordinates before the
+            step, timings).
+
+        Raises:
+            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning).
+        """
+        sc = self.scenario
+        k = self._next_frame
+        t = k * sc.control_dt
+        goal = self._targets(t)
+        goal.update(targets or {})
+        result = self.controller.solve(self.planned_configuration(), goal, t)
+        self._observe(k, t, result, self._last_physics_ms, ())
+        t_next = (k + 1) * sc.control_dt
+        if self.dynamic:
+            self._last_physics_ms = self._apply_dynamic(result, t_next)
+        else:
+            self._last_physics_ms = self._apply_kinematic(result, t, t_next)
+        self._next_frame = k + 1
+        if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise RuntimeError(f"{sc.name}: the simulation diverged at t = {t_next:.3f} s")
+        return result
+
+    def iter_frames(self) -> Iterator[FrameResult]:
+        """`step` for every remaining frame of the scenario's duration (yields each result)."""
+        while self._next_frame < self.frames:
+            yield self.step()
+
+    def writhe_matrices(self) -> dict[str, np.ndarray]:
+        """Writhe matrix (n1, n2) of every controlled pair, measured on the current state."""
+        ow = self.observed
+        ow.update(self.data, force=True)
+        return {p.name: ow.path_pair_matrix(p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path)
+                for p in self.scenario.pairs}
+
+    def coordinates(self) -> dict[str, TopologyCoordinates]:
+        """Topology coordinates (writhe, center, density) of every controlled pair now."""
+        return {name: topology.topology_coordinates(T) for name, T in self.writhe_matrices().items()}
+
+    def finish(self, out_dir: Path | None = None) -> dict:
+        """Record the final state (solved, not applied, as `run` ends) and return metrics.json's
+        content for the frames so far (status ``completed``), judged against the scenario's
+        success criteria; written with the run directory's other files (scenario.yaml,
+        timeseries.csv, joints.csv) when ``out_dir`` is given. Call it once, at the end."""
+        sc = self.scenario
+        k = self._next_frame
+        t = k * sc.control_dt
+        result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
+        self._observe(k, t, result, self._last_physics_ms, ())  # the final state, as `run` ends
+        metrics = self.results("completed", time.perf_counter() - self._created)
+        if out_dir is not None:
+            self.write_outputs(Path(out_dir), metrics)
+        return metrics
 
     # ------------------------------------------------------------------ stepping
 

@@ -1,0 +1,70 @@
+"""The public Python API of topo_nao (its __init__) and the frame-by-frame stepping."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import topo_nao
+from topo_nao.simulation import run_scenario
+
+
+def test_import_is_light_and_every_name_resolves_with_a_docstring():
+    code = ("import sys, topo_nao; assert 'mujoco' not in sys.modules and 'numba' not in sys.modules; "
+            "topo_nao.writhe_matrix; assert 'mujoco' not in sys.modules")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+    for name in topo_nao.__all__:
+        value = getattr(topo_nao, name)
+        if name != "__version__":
+            assert (value.__doc__ or "").strip(), name
+    with pytest.raises(AttributeError):
+        topo_nao.no_such_name  # noqa: B018
+
+
+def test_stepping_is_the_run(tmp_path):
+    """Simulation.step frame by frame, then finish(), writes what run_scenario writes."""
+    scenario = topo_nao.load_scenario("holding", {"duration": 0.4})
+    sim = topo_nao.Simulation(scenario)
+    results = list(sim.iter_frames())
+    assert len(results) == sim.frames == 20 and sim.frame == 20 and sim.time == pytest.approx(0.4)
+    stepped = sim.finish(tmp_path / "stepped")
+    ran = run_scenario(scenario, tmp_path / "ran", recording=False, progress=False).metrics
+    assert stepped["frames"] == ran["frames"] == 21
+    assert stepped["pairs"][0]["final"] == ran["pairs"][0]["final"]
+    a = (tmp_path / "stepped" / "joints.csv").read_text()
+    b = (tmp_path / "ran" / "joints.csv").read_text()
+    assert a == b
+
+
+def test_own_targets_steer_the_writhe():
+    scenario = topo_nao.load_scenario("holding", {"duration": 1.0, "mode": "kinematic"})
+    pulled, held = topo_nao.Simulation(scenario), topo_nao.Simulation(scenario)
+    start = pulled.coordinates()["hold"]
+    for _ in range(25):
+        pulled.step({"hold": topo_nao.TopologyCoordinates(-0.45, (0.5, 0.3), 0.6)})
+        held.step({"hold": start})
+    assert pulled.coordinates()["hold"].writhe < start.writhe - 0.1
+    assert abs(held.coordinates()["hold"].writhe - start.writhe) < 0.03
+    T = pulled.writhe_matrices()["hold"]
+    assert T.sum() == pytest.approx(pulled.coordinates()["hold"].writhe)
+
+
+def test_topology_alone():
+    s = np.linspace(0, 1, 5)
+    a = np.column_stack([np.zeros(5), np.zeros(5), s])
+    b = np.column_stack([s - 0.5, np.full(5, 0.1), np.full(5, 0.5)])
+    T = topo_nao.writhe_matrix(a, b)
+    assert T.shape == (4, 4)
+    assert topo_nao.topology_coordinates(T).writhe == pytest.approx(T.sum())
+
+
+def test_readme_api_section_names_exist():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme.split("## API", 1)[1].split("\n## ", 1)[0]
+    for name in topo_nao.__all__:
+        if name != "__version__":
+            assert f"`{name}" in section, name

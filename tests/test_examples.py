@@ -1,0 +1,31 @@
+"""The scripts in examples/ run as a user runs them (as mink's tests run its examples)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXPECTED = {
+    "run_and_read_metrics.py": ["holding: 151 frames, success True", "inside every Nao V3.3 limit"],
+    "own_control_loop.py": ["final writhe -0.4"],
+    "writhe_of_two_curves.py": ["linking number -1.0000", "linking number -0.0000"],
+}
+
+
+def test_every_example_is_listed():
+    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_runs(name, tmp_path):
+    args = [sys.executable, str(EXAMPLES / name)]
+    if name == "run_and_read_metrics.py":
+        args.append(str(tmp_path / "holding"))
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)
+    for text in EXPECTED[name]:
+        assert text in proc.stdout, proc.stdout

@@ -1,0 +1,181 @@
+"""joints.csv, `topo-nao export` and its check of the Nao V3.3 limits, end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from topo_nao.nao_limits import ACTUATED_JOINT_NAMES, JOINT_NAMES, JOINT_RANGE, JOINT_VMAX
+from topo_nao.trajectory import check_trajectory, from_naoqi
+
+CLI = [sys.executable, "-m", "topo_nao.cli"]
+
+
+def topo_nao(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def holding(tmp_path_factory):
+    """The built-in holding run, full length (one per module)."""
+    out = tmp_path_factory.mktemp("holding") / "run"
+    proc = topo_nao("run", "holding", "--no-recording", "--quiet", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def exported(holding):
+    proc = topo_nao("export", holding, "--robot", "a")
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((holding / "trajectory-a.json").read_text())
+
+
+def _joints(run_dir):
+    lines = (run_dir / "joints.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    return header, np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
+def test_joints_csv_has_every_joint_commanded_and_measured(holding):
+    header, rows = _joints(holding)
+    metrics = json.loads((holding / "metrics.json").read_text())
+    assert rows.shape == (metrics["frames"], len(header))
+    assert np.allclose(rows[:, 0], 0.02 * np.arange(len(rows)))
+    for robot in "ab":
+        for name in JOINT_NAMES:
+            assert f"{robot}/{name}/cmd" in header and f"{robot}/{name}/meas" in header
+        assert [f"{robot}/base/{p}/meas" for p in ("x", "y", "z", "qw", "qx", "qy", "qz")] <= header
+    col = {k: i for i, k in enumerate(header)}
+    # one motor: the commanded RHipYawPitch is LHipYawPitch's; measured they differ a little
+    assert np.array_equal(rows[:, col["a/RHipYawPitch/cmd"]], rows[:, col["a/LHipYawPitch/cmd"]])
+    # the servos follow the commands, which moved (a reached around b); they lag most in
+    # the first frames (0.12 rad, a's RShoulderRoll at 0.04 s), 0.009 rad on average
+    cmd = rows[:, [col[f"a/{n}/cmd"] for n in JOINT_NAMES]]
+    meas = rows[:, [col[f"a/{n}/meas"] for n in JOINT_NAMES]]
+    assert 0 < np.abs(cmd - meas).mean() < 0.02 and np.abs(cmd - meas).max() < 0.2
+    assert np.abs(cmd[-1] - cmd[0]).max() > 0.5
+    # b is not controlled: its commands never change
+    b_cmd = rows[:, [col[f"b/{n}/cmd"] for n in JOINT_NAMES]]
+    assert np.array_equal(b_cmd, np.repeat(b_cmd[:1], len(b_cmd), axis=0))
+
+
+def test_kinematic_run_commands_are_the_configuration(tmp_path):
+    out = tmp_path / "run"
+    assert topo_nao("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording", "--quiet",
+                    "--out", out).returncode in (0, 1)
+    header, rows = _joints(out)
+    for name in ("LShoulderPitch", "HeadPitch", "RHipYawPitch"):
+        assert np.array_equal(rows[:, header.index(f"a/{name}/cmd")], rows[:, header.index(f"a/{name}/meas")])
+
+
+def test_holding_exports_inside_every_limit(holding, exported):
+    assert exported["names"] == list(ACTUATED_JOINT_NAMES) and len(exported["names"]) == 25
+    assert "RHipYawPitch" not in exported["names"] and exported["isAbsolute"] is True
+    frames = json.loads((holding / "metrics.json").read_text())["frames"]
+    for angles, times in zip(exported["angleLists"], exported["timeLists"]):
+        assert len(angles) == len(times) == frames - 1
+        assert times[0] > 0 and np.all(np.diff(times) > 0)
+    for hand in ("LHand", "RHand"):
+        values = exported["angleLists"][exported["names"].index(hand)]
+        assert 0.0 <= min(values) and max(values) <= 1.0
+    assert len(exported["start"]) == 25
+    assert check_trajectory(from_naoqi(exported)) == []
+    proc = topo_nao("export", "--check", holding / "trajectory-a.json")
+    assert proc.returncode == 0, proc.stderr
+
+
+def _edit(data: dict, joint: str, key: int, value: float) -> dict:
+    out = json.loads(json.dumps(data))
+    out["angleLists"][out["names"].index(joint)][key] = value
+    return out
+
+
+def _head_turned(data: dict) -> dict:
+    """HeadYaw turned to 1.0 rad and HeadPitch to 0.4 rad, slowly: inside both joint ranges
+    and speeds, outside the HeadPitch limit at that HeadYaw (0.314 rad)."""
+    out = json.loads(json.dumps(data))
+    n = len(out["timeLists"][0])
+    ramp = np.minimum(1.0, np.arange(1, n + 1) / 200)
+    out["angleLists"][0] = (1.0 * ramp).tolist()
+    out["angleLists"][1] = (0.4 * ramp).tolist()
+    return out
+
+
+def _coupled_apart(data: dict) -> dict:
+    out = json.loads(json.dumps(data))
+    left = out["names"].index("LHipYawPitch")
+    out["names"].append("RHipYawPitch")
+    out["angleLists"].append([v + 0.01 for v in out["angleLists"][left]])
+    out["timeLists"].append(list(out["timeLists"][left]))
+    out["start"].append(out["start"][left])
+    return out
+
+
+@pytest.mark.parametrize("case, edit, expected", [
+    ("range", lambda d: _edit(d, "LElbowRoll", 150, 0.2), ["LElbowRoll", "t = 3.020 s", "0.2000", "range",
+                                                            f"{JOINT_RANGE['LElbowRoll'][1]:.4f}"]),
+    ("velocity", lambda d: _edit(d, "RShoulderPitch", 100, d["angleLists"][8][100] + 0.3),
+     ["RShoulderPitch", "t = 2.020 s", "velocity", f"{JOINT_VMAX['RShoulderPitch']:.3f}"]),
+    ("head", _head_turned, ["HeadPitch", "head", "HeadYaw"]),
+    ("coupling", _coupled_apart, ["RHipYawPitch", "t = 0.020 s", "coupling", "LHipYawPitch"]),
+    ("times", lambda d: {**d, "timeLists": [[0.0] + t[1:] for t in d["timeLists"]]}, ["HeadYaw", "t = 0.000 s"]),
+])
+def test_an_edited_trajectory_is_refused(exported, tmp_path, case, edit, expected):
+    path = tmp_path / f"{case}.json"
+    path.write_text(json.dumps(edit(exported)))
+    proc = topo_nao("export", "--check", path)
+    assert proc.returncode == 1, (proc.stdout, proc.stderr)
+    line = proc.stderr.strip()
+    assert "\n" not in line and "Traceback" not in line
+    for text in expected:
+        assert text in line, line
+
+
+def test_export_refuses_a_run_that_breaks_a_limit(holding, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(holding, run)
+    header, rows = _joints(run)
+    rows[120, header.index("a/LShoulderRoll/cmd")] = 1.5  # beyond 1.3264
+    lines = [",".join(header)] + [",".join(f"{v:.9g}" for v in r) for r in rows]
+    (run / "joints.csv").write_text("\n".join(lines) + "\n")
+    (run / "trajectory-a.json").unlink(missing_ok=True)
+    proc = topo_nao("export", run)
+    assert proc.returncode == 1
+    assert "LShoulderRoll at t = 2.400 s: 1.5000 rad" in proc.stderr
+    assert not (run / "trajectory-a.json").exists()
+    forced = topo_nao("export", run, "--force", "--format", "csv", "--out", tmp_path / "forced.csv")
+    assert forced.returncode == 0 and (tmp_path / "forced.csv").exists()
+    assert topo_nao("export", "--check", tmp_path / "forced.csv").returncode == 1
+
+
+def test_bad_inputs_exit_2_with_one_line(holding, tmp_path):
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(holding, corrupt)
+    (corrupt / "joints.csv").write_text("time,a/HeadYaw/cmd\n0.0,zero\n")
+    (tmp_path / "bad.json").write_text('{"names": ["HeadYaw"], "angleLists": [')
+    (tmp_path / "unknown.json").write_text('{"names": ["Tail"], "angleLists": [[0.1]], "timeLists": [[1.0]]}')
+    cases = [(["export", tmp_path / "missing"], "missing"),
+             (["export", corrupt], "joints.csv"),
+             (["export", holding, "--robot", "c"], "no robot 'c'"),
+             (["export", "--check", tmp_path / "bad.json"], "not JSON"),
+             (["export", "--check", tmp_path / "unknown.json"], "names: 'Tail' is not a Nao V3.3 joint"),
+             (["export", "--check", tmp_path / "none.json"], "missing")]
+    for args, text in cases:
+        proc = topo_nao(*args)
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and text in proc.stderr, (args, proc.stderr)
+
+
+def test_strand_runs_have_nothing_to_export(tmp_path):
+    out = tmp_path / "strands"
+    assert topo_nao("run", "strands", "--duration", "0.1", "--no-recording", "--quiet", "--out", out).returncode in (0, 1)
+    header, rows = _joints(out)
+    assert "a/base/x/meas" not in header and any(k.endswith("/qw/meas") for k in header)
+    proc = topo_nao("export", out)
+    assert proc.returncode == 2 and "not a Nao" in proc.stderr

@@ -1,0 +1,96 @@
+"""The HeadYaw-dependent HeadPitch limit of the V3.3 head, in the controller (head_limit.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import topo_nao
+from topo_nao.head_limit import HeadPitchBox, legal_yaw_interval
+from topo_nao.nao_limits import HEAD_PITCH_LIMITS_DEG, JOINT_VMAX, head_pitch_range, head_pitch_range_over
+from topo_nao.scene import RobotPlacement, build_scene
+from topo_nao.trajectory import check_trajectory, from_frames
+
+
+def test_head_pitch_range_interpolates_the_table():
+    for yaw_deg, lo_deg, hi_deg in HEAD_PITCH_LIMITS_DEG:
+        for sign in (1, -1):
+            lo, hi = head_pitch_range(np.radians(sign * yaw_deg))
+            assert (lo, hi) == pytest.approx((np.radians(lo_deg), np.radians(hi_deg)))
+    (y0, lo0, hi0), (y1, lo1, hi1) = HEAD_PITCH_LIMITS_DEG[4:6]
+    lo, hi = head_pitch_range(np.radians((y0 + y1) / 2))
+    assert hi == pytest.approx(np.radians((hi0 + hi1) / 2))
+    # over an interval: the extremes at a breakpoint inside it (the peak at HeadYaw 0)
+    assert head_pitch_range_over(-0.1, 0.1)[1] == pytest.approx(head_pitch_range(0.1)[1])
+    lo, hi = head_pitch_range_over(1.4, 1.7)  # the narrowest range, at 87.49 deg, inside
+    assert (lo, hi) == pytest.approx((np.radians(-18.91), np.radians(11.46)))
+
+
+def test_box_admits_only_legal_heads_and_keeps_zero():
+    """Every (yaw + dyaw, pitch + dpitch) in the tightened box is inside the limit, for
+    random legal heads near it and velocity boxes of one control frame."""
+    model = build_scene([RobotPlacement("a", 0.0, 0.0, 0.0)])
+    box = HeadPitchBox(model, "a", margin=0.0)
+    rng = np.random.default_rng(0)
+    q = np.zeros(model.nq)
+    checked = 0
+    for _ in range(3000):
+        yaw = rng.uniform(-2.0, 2.0)
+        lo, hi = head_pitch_range(yaw)
+        pitch = hi - abs(rng.normal(0, 0.02)) if rng.random() < 0.5 else lo + abs(rng.normal(0, 0.02))
+        q[box.yaw_qpos], q[box.pitch_qpos] = yaw, pitch
+        lower = np.full(model.nv, -0.02 * 8.0)
+        upper = np.full(model.nv, 0.02 * 8.0)
+        lower[box.pitch_dof], upper[box.pitch_dof] = -0.02 * JOINT_VMAX["HeadPitch"], 0.02 * JOINT_VMAX["HeadPitch"]
+        box.tighten(q, lower, upper)
+        dy = np.linspace(lower[box.yaw_dof], upper[box.yaw_dof], 7)
+        dp = np.linspace(lower[box.pitch_dof], upper[box.pitch_dof], 7)
+        assert lower[box.yaw_dof] <= 0 <= upper[box.yaw_dof] and lower[box.pitch_dof] <= 0 <= upper[box.pitch_dof]
+        Y, P = np.meshgrid(yaw + dy, pitch + dp)
+        plo, phi = head_pitch_range(Y)
+        assert np.all(P <= phi + 1e-12) and np.all(P >= plo - 1e-12)
+        checked += 1
+    assert checked == 3000
+
+
+def test_linearised_row_would_let_the_head_through_at_a_breakpoint():
+    """Why the box and not one row about the current HeadYaw: at 0 < yaw just below the
+    27.85 deg breakpoint, the current piece's line overestimates the limit beyond it."""
+    y = np.radians(27.0)
+    hi, slope_hi = head_pitch_range(y)[1], (head_pitch_range(y + 1e-6)[1] - head_pitch_range(y)[1]) / 1e-6
+    y_next = np.radians(40.0)
+    assert hi + slope_hi * (y_next - y) > head_pitch_range(y_next)[1] + 1e-4  # the row allows too much
+    a, b = legal_yaw_interval(y, hi, y - 0.2, y + 0.2)
+    assert b == pytest.approx(y, abs=1e-9)  # the box: at the limit, yaw may only turn back
+
+
+def _pitch_forward(yaw: float, head_box: bool):
+    """a alone, kinematic, its head at ``yaw`` pulled by the posture task to pitch 0.5 rad
+    (beyond the V3.3 limit at that yaw). The self-distance rows are switched off: in the
+    primitive model the head sphere sits 3.5 mm above the chest box, and those rows alone
+    already hold HeadPitch within about 0.1 rad."""
+    sc = topo_nao.parse_scenario({"name": "head-forward", "mode": "kinematic", "duration": 0.6,
+                                  "robots": {"a": {"keyframe": "stand", "joints": {"HeadYaw": yaw}}}})
+    sim = topo_nao.Simulation(sc)
+    for limit in sim.controller.self_distance_limits:
+        limit.detection_distance = -1.0
+    if not head_box:
+        sim.controller.head_limits = []
+    goal = sim.qpos0.copy()
+    goal[sim.model.joint("a/HeadPitch").qposadr[0]] = 0.5
+    sim.controller.posture_task.set_target(goal)
+    for _ in sim.iter_frames():
+        pass
+    columns, rows = sim.joint_table()
+    names = ("HeadYaw", "HeadPitch")
+    return from_frames(names, rows[:, 0], rows[:, [columns.index(f"a/{n}/cmd") for n in names]])
+
+
+@pytest.mark.parametrize("yaw", [0.6, 1.0])
+def test_controller_keeps_the_head_inside_the_limit(yaw):
+    kept = _pitch_forward(yaw, head_box=True)
+    assert check_trajectory(kept) == []
+    assert kept.angles[1].max() > head_pitch_range(yaw)[1] - 0.05  # it did pitch up to near the limit
+    free = _pitch_forward(yaw, head_box=False)  # the nearest wrong behaviour: no head limit
+    violations = check_trajectory(free)
+    assert violations and violations[0].kind == "head" and violations[0].joint == "HeadPitch"

@@ -1,0 +1,65 @@
+"""`topo-nao plot RUN_DIR`: the figure of any run, here one of a scenario not built in."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+CLI = [sys.executable, "-m", "topo_nao.cli"]
+SCENARIO = {
+    "name": "face-to-face",
+    "description": "a facing b reaches its arms around b's trunk, b stands still (a test scenario).",
+    "mode": "kinematic",
+    "duration": 0.6,
+    "robots": {"a": {"x": 0.0, "keyframe": "stand"},
+               "b": {"x": 0.23, "yaw": 3.14159265, "keyframe": "stand", "controlled": False}},
+    "pairs": [{"name": "reach", "paths": ["a/l_hand-r_hand", "b/head-l_foot"],
+               "schedule": [{"time": 0.0, "from_current": True},
+                            {"time": 0.6, "writhe": 0.35, "center": [0.5, 0.3], "density": 0.6}]}],
+}
+
+
+def topo_nao(*args, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **(env or {})})
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("plot")
+    (root / "face-to-face.yaml").write_text(yaml.safe_dump(SCENARIO, sort_keys=False))
+    out = root / "run"
+    proc = topo_nao("run", root / "face-to-face.yaml", "--no-recording", "--quiet", "--out", out)
+    assert proc.returncode in (0, 1), proc.stderr
+    return out
+
+
+def test_plot_writes_a_png_for_a_run_not_built_in(run_dir, tmp_path):
+    png = tmp_path / "fig" / "face.png"
+    proc = topo_nao("plot", run_dir, "--out", png, env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert proc.returncode == 0, proc.stderr
+    img = np.asarray(Image.open(png).convert("RGB")).astype(float)
+    # four 320 x 240 snapshots above two rows of plots (coordinates, penetration)
+    assert img.shape[1] == 4 * 320 + 5 * 4 and img.shape[0] > 240 + 2 * 150
+    snaps = img[26 + 16: 26 + 16 + 240, 4: 4 + 320]
+    assert snaps.std() > 10  # rendered, not blank
+    plots = img[26 + 16 + 240:]
+    assert (plots < 100).mean() > 0.001  # axes and curves drawn
+
+
+def test_plot_default_path_and_bad_run_dir(run_dir, tmp_path):
+    proc = topo_nao("plot", run_dir)
+    assert proc.returncode == 0, proc.stderr
+    assert (run_dir / "figure.png").is_file()
+    missing = topo_nao("plot", tmp_path / "nothing")
+    assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "scenario.yaml").write_text((run_dir / "scenario.yaml").read_text())
+    half = topo_nao("plot", tmp_path / "half")
+    assert half.returncode == 2 and "joints.csv" in half.stderr
