@@ -68,3 +68,9 @@ def test_readme_api_section_names_exist():
     for name in topo_nao.__all__:
         if name != "__version__":
             assert f"`{name}" in section, name
+
+
+def test_a_target_for_an_unknown_pair_is_refused():
+    sim = topo_nao.Simulation(topo_nao.load_scenario("holding", {"duration": 0.1, "mode": "kinematic"}))
+    with pytest.raises(ValueError, match="no pair 'grip'"):
+        sim.step({"grip": topo_nao.TopologyCoordinates(0.0, (0.5, 0.5), 0.0)})

@@ -447,9 +447,13 @@ class Simulation:
             step, timings).
 
         Raises:
+            ValueError: a target for a pair the scenario does not have.
             RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning).
         """
         sc = self.scenario
+        unknown = set(targets or {}) - set(self.schedules)
+        if unknown:
+            raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
         k = self._next_frame
         t = k * sc.control_dt
         goal = self._targets(t)
