@@ -2,11 +2,11 @@
 
     python examples/own_control_loop.py
 
-Builds a scenario in code (robot a behind robot b, kinematic motion synthesis, no
-schedule of its own worth speaking of), then steps it frame by frame, choosing the target
-topology coordinates of the pair itself every frame: the writhe ramps from where it starts
-to -0.4 over 1.5 s, and the center and density are held. Prints the measured coordinates
-as they follow.
+Builds a scenario in code (robot a behind robot b, kinematic motion synthesis; its
+schedule only holds the coordinates measured at the start), then steps it frame by frame,
+choosing the pair's target topology coordinates itself every frame: the writhe ramps from
+where it starts to -0.4 over 1.5 s, with the center at (0.5, 0.3) and the density at 0.6.
+Prints the measured writhe as it follows.
 """
 
 import sys

@@ -53,13 +53,35 @@ def test_plot_writes_a_png_for_a_run_not_built_in(run_dir, tmp_path):
     assert (plots < 100).mean() > 0.001  # axes and curves drawn
 
 
-def test_plot_default_path_and_bad_run_dir(run_dir, tmp_path):
-    proc = topo_nao("plot", run_dir)
-    assert proc.returncode == 0, proc.stderr
-    assert (run_dir / "figure.png").is_file()
+def test_plot_default_path(run_dir, monkeypatch, capsys):
+    import topo_nao.figures
+    from topo_nao.cli import main
+
+    drawn = []
+    monkeypatch.setattr(topo_nao.figures, "plot_run", lambda run, out: drawn.append((run, out)))
+    assert main(["plot", str(run_dir)]) == 0
+    assert drawn == [(run_dir, run_dir / "figure.png")]
+
+
+def test_plot_bad_run_dir(run_dir, tmp_path):
     missing = topo_nao("plot", tmp_path / "nothing")
     assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
     (tmp_path / "half").mkdir()
     (tmp_path / "half" / "scenario.yaml").write_text((run_dir / "scenario.yaml").read_text())
     half = topo_nao("plot", tmp_path / "half")
     assert half.returncode == 2 and "joints.csv" in half.stderr
+    assert len(half.stderr.strip().splitlines()) == 1
+
+
+def test_no_gl_context_is_one_line(run_dir, monkeypatch):
+    import mujoco
+
+    import topo_nao.figures as figures
+
+    def no_context(*args, **kwargs):
+        raise RuntimeError("Failed to initialize OpenGL\nsecond line")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    film, _ = figures.film_from_run(run_dir)
+    with pytest.raises(figures.RenderError, match=r"cannot render offscreen .*\(RuntimeError: Failed to initialize OpenGL\); without"):
+        film.render([(0.0, figures.FRONT)])

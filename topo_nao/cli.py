@@ -130,7 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="draw the README-style figure of a run",
                           description="Draw a run's figure (snapshots rendered offscreen, its topology "
                           "coordinates against their targets, penetration, contact when recorded) from "
-                          "its run directory. Without a display set MUJOCO_GL=egl (the default here) or osmesa.")
+                          "its run directory. Without a display set MUJOCO_GL=egl (the default here) or osmesa. "
+                          "Exit codes: 0 written, 2 invalid input, 3 no OpenGL context for rendering.")
     plot.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
     plot.add_argument("--out", type=Path, metavar="PNG", help="output file (default RUN_DIR/figure.png)")
 
@@ -295,10 +296,14 @@ def _extent(traj) -> str:
 
 
 def _cmd_plot(args) -> int:
-    from topo_nao.figures import plot_run
+    from topo_nao.figures import RenderError, plot_run
 
     out = args.out or args.run_dir / "figure.png"
-    plot_run(args.run_dir, out)
+    try:
+        plot_run(args.run_dir, out)
+    except RenderError as exc:
+        print(f"topo-nao plot: {exc}", file=sys.stderr)
+        return EXIT_ABORTED
     print(out)
     return 0
 

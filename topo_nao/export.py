@@ -13,7 +13,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -161,10 +160,9 @@ def _read_csv(text: str) -> Trajectory:
         except ValueError:
             raise TrajectoryError(f"line {k + 2}", "not a number") from None
     table = np.array(values)
-    data = {"names": names, "timeLists": [table[:, 0].tolist()] * len(names),
-            "angleLists": [table[:, j + 1].tolist() for j in range(len(names))]}
-    if len(table) and table[0, 0] == 0.0 and not math.isnan(table[0, 0]):
-        data = {"names": names, "timeLists": [table[1:, 0].tolist()] * len(names),
-                "angleLists": [table[1:, j + 1].tolist() for j in range(len(names))],
-                "start": table[0, 1:].tolist()}
+    first = 1 if table[0, 0] == 0.0 else 0  # a row at t = 0 is the start pose
+    data = {"names": names, "timeLists": [table[first:, 0].tolist()] * len(names),
+            "angleLists": [table[first:, j + 1].tolist() for j in range(len(names))]}
+    if first:
+        data["start"] = table[0, 1:].tolist()
     return from_naoqi(data)

@@ -32,6 +32,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from topo_nao.errors import TopoNaoError  # noqa: E402
+
+
+class RenderError(TopoNaoError):
+    """No OpenGL context could be made for offscreen rendering."""
+
+
 IMG_H, IMG_W = 240, 320  # one snapshot [px]
 DPI = 100
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
@@ -111,7 +118,14 @@ class Film:
         data = mujoco.MjData(m)
         mujoco.mj_forward(m, data)  # world-fixed things (light)
         out = []
-        with mujoco.Renderer(m, IMG_H, IMG_W) as renderer:
+        try:
+            renderer = mujoco.Renderer(m, IMG_H, IMG_W)
+        except Exception as exc:  # noqa: BLE001 - any backend's failure to make a GL context
+            text = str(exc).strip().splitlines()
+            raise RenderError(f"cannot render offscreen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} "
+                              f"({type(exc).__name__}: {text[0] if text else ''}); without a display set "
+                              "MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+        with renderer:
             for t, view in requests:
                 k = self.index(t)
                 _pose(m, data, self.xpos[k], self.xquat[k])
