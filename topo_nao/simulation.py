@@ -161,8 +161,15 @@ def versions() -> dict[str, str]:
 class Simulation:
     """One scenario, built and ready to run.
 
+    Either `run` every frame (what ``topo-nao run`` does), or drive it yourself: `step`
+    one control frame at a time (optionally with targets of your own), `iter_frames`,
+    read `coordinates` and `writhe_matrices`, and `finish` for the metrics and the run
+    directory. ``model``/``data`` are the scene's MjModel/MjData, ``controller`` the
+    `TopologyController`, ``frames`` the number of control frames of the duration.
+
     Args:
         scenario: a validated scenario.
+        joint_space: run the scenario's joint-space peer instead (interpolation).
     """
 
     def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None):
