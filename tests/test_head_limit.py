@@ -68,7 +68,7 @@ def _pitch_forward(yaw: float, head_box: bool):
     """a alone, kinematic, its head at ``yaw`` pulled by the posture task to pitch 0.5 rad
     (beyond the V3.3 limit at that yaw). The self-distance rows are switched off: in the
     primitive model the head sphere sits 3.5 mm above the chest box, and those rows alone
-    already hold HeadPitch within about 0.1 rad."""
+    stop a forward pitch at about 0.1 rad."""
     sc = topo_nao.parse_scenario({"name": "head-forward", "mode": "kinematic", "duration": 0.6,
                                   "robots": {"a": {"keyframe": "stand", "joints": {"HeadYaw": yaw}}}})
     sim = topo_nao.Simulation(sc)
