@@ -6,7 +6,8 @@ velocity bounds, clipped to the joint ranges); scripted partners follow their jo
 motions. Kinematic mode: the paper's motion synthesis — Δq is integrated on the
 configuration with no physics.
 
-A run writes ``scenario.yaml``, ``metrics.json``, ``timeseries.csv`` and (unless disabled)
+A run writes ``scenario.yaml``, ``metrics.json``, ``timeseries.csv``, ``joints.csv`` (every
+robot's joint angles per control frame, commanded and measured) and (unless disabled)
 ``recording.rrd`` into its run directory; results are written atomically.
 """
 
@@ -21,7 +22,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -161,8 +162,15 @@ def versions() -> dict[str, str]:
 class Simulation:
     """One scenario, built and ready to run.
 
+    Either `run` every frame (what ``topo-nao run`` does), or drive it yourself: `step`
+    one control frame at a time (optionally with targets of your own), `iter_frames`,
+    read `coordinates` and `writhe_matrices`, and `finish` for the metrics and the run
+    directory. ``model``/``data`` are the scene's MjModel/MjData, ``controller`` the
+    `TopologyController`, ``frames`` the number of control frames of the duration.
+
     Args:
         scenario: a validated scenario.
+        joint_space: run the scenario's joint-space peer instead (interpolation).
     """
 
     def __init__(self, scenario: Scenario, joint_space: JointSpaceComparison | None = None, line: str = "raw",
@@ -243,6 +251,79 @@ class Simulation:
                                             dtype=np.int64)
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
+        self._setup_joint_log()
+        self._next_frame = 0  # the public stepping API (step)
+        self._last_physics_ms = 0.0
+        self._created = time.perf_counter()
+
+    def _setup_joint_log(self) -> None:
+        """Columns and preallocated rows of joints.csv (see `joint_columns`)."""
+        m = self.model
+        names, meas, cmd_kind, cmd_index = [], [], [], []
+        actuator_of = {int(m.actuator_trnid[i, 0]): i for i in range(m.nu)}
+        for r in self.scenario.robots:
+            for j in range(m.njnt):
+                full = m.joint(j).name
+                if not full.startswith(f"{r.name}/"):
+                    continue
+                joint = full.split("/", 1)[1]
+                adr = int(m.jnt_qposadr[j])
+                jtype = int(m.jnt_type[j])
+                if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
+                    for k, part in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
+                        names.append(f"{r.name}/base/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                if jtype == int(mujoco.mjtJoint.mjJNT_BALL):
+                    for k, part in enumerate(("qw", "qx", "qy", "qz")):
+                        names.append(f"{r.name}/{joint}/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                # a hinge: commanded (servo target; a coupled follower takes its leader's;
+                # kinematic mode, or no servo: the configuration itself), then measured
+                act = actuator_of.get(j)
+                if act is None and joint == "RHipYawPitch":
+                    act = actuator_of.get(m.joint(f"{r.name}/LHipYawPitch").id)
+                names += [f"{r.name}/{joint}/cmd", f"{r.name}/{joint}/meas"]
+                cmd_kind.append(len(names) - 2)
+                cmd_index.append(act if (act is not None and self.dynamic) else -1 - adr)
+                meas.append(adr)
+        self.joint_columns = ["time"] + names
+        cmd_cols = np.array(cmd_kind, dtype=np.int64) + 1
+        self._joint_meas_cols = np.array([c + 1 for c, n in enumerate(names) if n not in
+                                          {names[i] for i in cmd_kind}], dtype=np.int64)
+        self._joint_meas_adr = np.array(meas, dtype=np.int64)
+        cmd_index = np.array(cmd_index, dtype=np.int64)
+        ctrl = cmd_index >= 0
+        self._joint_cmd_ctrl = (cmd_cols[ctrl], cmd_index[ctrl])
+        self._joint_cmd_qpos = (cmd_cols[~ctrl], -1 - cmd_index[~ctrl])
+        self._joint_log = np.full((self.frames + 1, len(self.joint_columns)), np.nan)
+        self._joint_rows = 0
+
+    def _log_joints(self, k: int, t: float) -> None:
+        """Row k of joints.csv: a gather into the preallocated array (no allocation)."""
+        if k >= len(self._joint_log):  # stepped beyond the duration (step): grow
+            more = np.full((len(self._joint_log), self._joint_log.shape[1]), np.nan)
+            self._joint_log = np.vstack([self._joint_log, more])
+        row = self._joint_log[k]
+        row[0] = t
+        d = self.data
+        row[self._joint_meas_cols] = d.qpos[self._joint_meas_adr]
+        cols, idx = self._joint_cmd_ctrl
+        row[cols] = d.ctrl[idx]
+        cols, idx = self._joint_cmd_qpos
+        row[cols] = d.qpos[idx]
+        self._joint_rows = k + 1
+
+    def joint_table(self) -> tuple[list[str], np.ndarray]:
+        """joints.csv as (column names, rows (frames logged, columns)): ``time`` [s], then per
+        robot and joint ``<robot>/<joint>/cmd`` and ``<robot>/<joint>/meas`` [rad] (hinges;
+        joints named as NAOqi names them on a Nao, the 0–1 LHand/RHand included),
+        ``<robot>/base/{x,y,z,qw,qx,qy,qz}/meas`` [m, quaternion] for a floating base and
+        ``<robot>/<joint>/{qw,qx,qy,qz}/meas`` for a ball joint. ``cmd`` is the servo target
+        in dynamic mode (RHipYawPitch: LHipYawPitch's, its one motor) and the configuration
+        itself in kinematic mode."""
+        return list(self.joint_columns), self._joint_log[: self._joint_rows]
 
     def _check_initial_overlap(self) -> None:
         """Robots that start inside each other are an invalid placement, not a run to judge.
@@ -328,6 +409,7 @@ class Simulation:
         tangles = {key: self._path_signs[key.split("|")[0]].T @ G @ self._path_signs[key.split("|")[1]]
                    for key, G in segments.items()}
         self.metrics.observe_tangles(tangles)
+        self._log_joints(k, t)
         row = {"time": t}
         for p in pairs:
             for label, c in (("", p.actual), ("target_", p.target)):
@@ -380,6 +462,86 @@ class Simulation:
             for left, right in self.coupled_qposadr:
                 q[right] = q[left]
         return q
+
+    # ------------------------------------------------------------------ public stepping
+
+    @property
+    def frame(self) -> int:
+        """Index of the next control frame `step` computes (0 before the first)."""
+        return self._next_frame
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] of the next frame (``frame · control_dt``)."""
+        return self._next_frame * self.scenario.control_dt
+
+    def step(self, targets: Mapping[str, TopologyCoordinates] | None = None) -> FrameResult:
+        """One control frame, as `run` does it: solve at the current state, record the frame
+        (time series, metrics, joints.csv), then advance by ``control_dt`` (dynamic: the servo
+        targets move by Δq and MuJoCo steps; kinematic: Δq is integrated).
+
+        Args:
+            targets: pair name → target topology coordinates for this frame; default: the
+                scenario's schedules at `time`. Pairs left out follow their schedule.
+
+        Returns:
+            The frame's `FrameResult` (Δq (nv,), QP status, per-pair coordinates before the
+            step, timings).
+
+        Raises:
+            ValueError: a target for a pair the scenario does not have.
+            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning).
+        """
+        sc = self.scenario
+        unknown = set(targets or {}) - set(self.schedules)
+        if unknown:
+            raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
+        k = self._next_frame
+        t = k * sc.control_dt
+        goal = self._targets(t)
+        goal.update(targets or {})
+        result = self.controller.solve(self.planned_configuration(), goal, t)
+        self._observe(k, t, result, self._last_physics_ms, ())
+        t_next = (k + 1) * sc.control_dt
+        if self.dynamic:
+            self._last_physics_ms = self._apply_dynamic(result, t_next)
+        else:
+            self._last_physics_ms = self._apply_kinematic(result, t, t_next)
+        self._next_frame = k + 1
+        if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise RuntimeError(f"{sc.name}: the simulation diverged at t = {t_next:.3f} s")
+        return result
+
+    def iter_frames(self) -> Iterator[FrameResult]:
+        """`step` for every remaining frame of the scenario's duration (yields each result)."""
+        while self._next_frame < self.frames:
+            yield self.step()
+
+    def writhe_matrices(self) -> dict[str, np.ndarray]:
+        """Writhe matrix (n1, n2) of every controlled pair, measured on the current state."""
+        ow = self.observed
+        ow.update(self.data, force=True)
+        return {p.name: ow.path_pair_matrix(p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path)
+                for p in self.scenario.pairs}
+
+    def coordinates(self) -> dict[str, TopologyCoordinates]:
+        """Topology coordinates (writhe, center, density) of every controlled pair now."""
+        return {name: topology.topology_coordinates(T) for name, T in self.writhe_matrices().items()}
+
+    def finish(self, out_dir: Path | None = None) -> dict:
+        """Record the final state (solved, not applied, as `run` ends) and return metrics.json's
+        content for the frames so far (status ``completed``), judged against the scenario's
+        success criteria; written with the run directory's other files (scenario.yaml,
+        timeseries.csv, joints.csv) when ``out_dir`` is given. Call it once, at the end."""
+        sc = self.scenario
+        k = self._next_frame
+        t = k * sc.control_dt
+        result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
+        self._observe(k, t, result, self._last_physics_ms, ())  # the final state, as `run` ends
+        metrics = self.results("completed", time.perf_counter() - self._created)
+        if out_dir is not None:
+            self.write_outputs(Path(out_dir), metrics)
+        return metrics
 
     # ------------------------------------------------------------------ stepping
 
@@ -573,7 +735,7 @@ class Simulation:
         return metrics
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
-        """scenario.yaml, timeseries.csv, metrics.json (the last written last)."""
+        """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""
         out_dir.mkdir(parents=True, exist_ok=True)
         write_atomic(out_dir / "scenario.yaml", yaml.safe_dump(self.scenario.to_dict(), sort_keys=False))
         if self.series:
@@ -584,6 +746,12 @@ class Simulation:
             for row in self.series:
                 w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
             write_atomic(out_dir / "timeseries.csv", buf.getvalue())
+        columns, rows = self.joint_table()
+        if len(rows):
+            buf = io.StringIO()
+            buf.write(",".join(columns) + "\n")
+            np.savetxt(buf, rows, fmt="%.9g", delimiter=",")
+            write_atomic(out_dir / "joints.csv", buf.getvalue())
         write_atomic(out_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
 
 
