@@ -300,15 +300,133 @@ def _degenerate_cases():
 DEGENERATE = _degenerate_cases()
 
 
+SINGULAR_CASES = {
+    "coplanar crossing", "coplanar T", "shared start", "shared end", "end meets start",
+    "start meets end", "collinear overlapping", "all equal",
+}
+"""Degenerate cases whose segments share a point: the only pairs without a gradient."""
+
+
 @pytest.mark.parametrize("name", sorted(DEGENERATE))
 def test_degenerate_pairs_exactly_zero(name):
     p = DEGENERATE[name]
     assert float(tp.gli(*p)) == 0.0
-    grad = tp.gli_gradient(*p)
-    assert grad.shape == (4, 3) and np.all(grad == 0.0)
-    T, G = tp.gli_matrix_and_gradient(p[:1], p[1:2], p[2:3], p[3:4])
-    assert T[0, 0] == 0.0 and np.all(G == 0.0)
     assert tp.gli_matrix(p[:1], p[1:2], p[2:3], p[3:4])[0, 0] == 0.0
+    T, G = tp.gli_matrix_and_gradient(p[:1], p[1:2], p[2:3], p[3:4])
+    assert T[0, 0] == 0.0
+    grad = tp.gli_gradient(*p)
+    assert grad.shape == (4, 3)
+    base = name.removesuffix(" (rotated)")
+    if base in SINGULAR_CASES:  # intersecting or touching: singular, gradient 0
+        assert np.all(grad == 0.0) and np.all(G == 0.0)
+    else:  # GLI is smooth here: the true gradient, equal in the kernels
+        np.testing.assert_allclose(grad, central_differences(p), rtol=0, atol=FD_ATOL)
+        np.testing.assert_allclose(G[0, 0], grad, rtol=0, atol=1e-15)
+
+
+FD_STEP = 1e-6
+FD_ATOL = 1e-8
+"""Central differences with step h = 1e-6 [m] on pairs whose segments are >= 0.1 apart.
+Truncation error h²|∂³GLI|/6 with |∂³GLI| ≲ 1/r³ = 1e3 m⁻³: ~2e-10; rounding: GLI is
+computed to ~1e-16 absolute (the values are ~h|∇GLI| ≈ 1e-7 here), divided by 2h: ~1e-10.
+So 1e-8 [1/m] is ~50× the expected error and still 1e4–1e8 times smaller than the
+gradients checked (0.01–10 per metre; a zero gradient, the old treatment, fails)."""
+
+
+def central_differences(p, h=FD_STEP):
+    """∂GLI/∂(p1..p4) (4, 3) by central differences on each of the 12 coordinates."""
+    p = np.asarray(p, dtype=float)
+    out = np.empty((4, 3))
+    for k in range(4):
+        for x in range(3):
+            up, down = p.copy(), p.copy()
+            up[k, x] += h
+            down[k, x] -= h
+            out[k, x] = (float(tp.gli(*up)) - float(tp.gli(*down))) / (2.0 * h)
+    return out
+
+
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def parallel_pairs(rng, n):
+    """Random parallel (or antiparallel) non-touching segment pairs, (n, 4, 3), at
+    robot scale: lengths 0.05-0.3 m, 0.1-0.3 m apart."""
+    out = []
+    while len(out) < n:
+        p1 = rng.uniform(-0.3, 0.3, 3)
+        u = _unit(rng.normal(size=3))
+        p2 = p1 + rng.uniform(0.05, 0.3) * u
+        off = _unit(np.cross(u, rng.normal(size=3))) * rng.uniform(0.1, 0.3)
+        p3 = p1 + off + rng.uniform(-0.2, 0.2) * u
+        p4 = p3 + rng.choice([-1.0, 1.0]) * rng.uniform(0.05, 0.3) * u
+        out.append([p1, p2, p3, p4])
+    return np.array(out)
+
+
+def coplanar_pairs(rng, n, min_distance=0.1):
+    """Random coplanar segment pairs that do not cross, at least min_distance apart."""
+    out = []
+    while len(out) < n:
+        origin = rng.uniform(-0.3, 0.3, 3)
+        e1 = _unit(rng.normal(size=3))
+        e2 = _unit(np.cross(e1, rng.normal(size=3)))
+        uv = rng.uniform(-0.4, 0.4, size=(4, 2))
+        pts = origin + uv[:, :1] * e1 + uv[:, 1:] * e2
+        if segment_distance_lower_bound(*pts) < min_distance:
+            continue
+        if min(np.linalg.norm(pts[1] - pts[0]), np.linalg.norm(pts[3] - pts[2])) < 0.05:
+            continue
+        out.append(pts)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("family", ["parallel", "coplanar"])
+def test_gradient_matches_finite_differences_at_degenerate_pairs(family):
+    rng = np.random.default_rng(RNG_SEED + (11 if family == "parallel" else 12))
+    pairs = parallel_pairs(rng, 8) if family == "parallel" else coplanar_pairs(rng, 8)
+    for p in pairs:
+        assert relative_volume(*p) < 1e-12  # on the degenerate set: GLI is 0 here ...
+        assert float(tp.gli(*p)) == 0.0
+        grad = tp.gli_gradient(*p)
+        assert np.abs(grad).max() > 1e-2  # ... but its gradient is not
+        np.testing.assert_allclose(grad, central_differences(p), rtol=0, atol=FD_ATOL)
+        # the identities of ref §1.3 hold there too
+        assert np.abs(grad.sum(axis=0)).max() < 1e-12
+        assert np.abs(np.cross(p, grad).sum(axis=0)).max() < 1e-12
+        # and the kernels agree with the reference
+        _, G = tp.gli_matrix_and_gradient(p[:1], p[1:2], p[2:3], p[3:4])
+        np.testing.assert_allclose(G[0, 0], grad, rtol=0, atol=1e-14)
+        T, dP, dQ = tp.writhe_matrix_and_gradient(p[:2], p[2:])
+        np.testing.assert_allclose(np.concatenate([dP[0, 0], dQ[0, 0]]), grad, rtol=0, atol=1e-14)
+
+
+def test_intersecting_pairs_stay_singular():
+    # coplanar segments that cross (or touch) at random places: GLI jumps by 1 across
+    # them (no derivative), so value and gradient are 0 in the reference and the kernels
+    rng = np.random.default_rng(RNG_SEED + 13)
+    for _ in range(10):
+        origin = rng.uniform(-0.3, 0.3, 3)
+        e1 = _unit(rng.normal(size=3))
+        e2 = _unit(np.cross(e1, rng.normal(size=3)))
+        e3 = np.cross(e1, e2)
+        x = origin + rng.uniform(-0.1, 0.1) * e1  # the crossing point
+        u, v = _unit(rng.normal(size=2)), _unit(rng.normal(size=2))
+        s, t = rng.uniform(0.0, 1.0, 2)
+        s = rng.choice([s, 0.0, 1.0])  # crossing inside, or touching at an endpoint
+        la, lb = rng.uniform(0.1, 0.3, 2)
+        da, db = (u[0] * e1 + u[1] * e2) * la, (v[0] * e1 + v[1] * e2) * lb
+        p = np.array([x - s * da, x + (1 - s) * da, x - t * db, x + (1 - t) * db])
+        assert float(tp.gli(*p)) == 0.0
+        assert np.all(tp.gli_gradient(*p) == 0.0)
+        T, G = tp.gli_matrix_and_gradient(p[:1], p[1:2], p[2:3], p[3:4])
+        assert T[0, 0] == 0.0 and np.all(G == 0.0)
+        if 0.0 < s < 1.0 and 0.02 < t < 0.98:  # a real crossing: the jump that makes it singular
+            up, down = p.copy(), p.copy()
+            up[2:] += 1e-7 * e3
+            down[2:] -= 1e-7 * e3
+            assert abs(float(tp.gli(*up)) - float(tp.gli(*down))) == pytest.approx(1.0, abs=1e-5)
 
 
 def test_near_degenerate_gradient_finite_and_smooth():

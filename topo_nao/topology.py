@@ -43,6 +43,7 @@ import numpy as np
 __all__ = [
     "DEGENERACY_TOLERANCE",
     "INTERACTION_MASS_EPS",
+    "TOUCH_TOLERANCE",
     "DesiredWrithe",
     "TopologyCoordinates",
     "accumulate_point_gradient",
@@ -64,8 +65,19 @@ __all__ = [
 ]
 
 #: Relative tolerance of the degeneracy test of ref §1.2: a segment pair is degenerate
-#: (GLI := 0, gradient := 0) when |(r34 × r12)·r13| <= tol · |r12||r34||r13|.
+#: (coplanar: GLI := 0) when |(r34 × r12)·r13| <= tol · |r12||r34||r13|. A degenerate pair
+#: keeps its true, generally nonzero gradient unless it is also singular (it intersects
+#: or touches, see :data:`TOUCH_TOLERANCE`).
 DEGENERACY_TOLERANCE = 1e-12
+
+#: Relative tolerance of the touching test of a degenerate (coplanar) pair: the pair
+#: intersects or touches, and its gradient is undefined (returned as 0), when the origin
+#: lies in the closed parallelogram a, b, c, d of ref §1.1, i.e. when either of its two
+#: triangles has a Van Oosterom–Strackee denominator D <= tol · |x||y||z| (D / (|x||y||z|)
+#: = 4 cos((α+β)/2) cos(α/2) cos(β/2) > 0 for an origin outside the triangle in its plane,
+#: 0 on its boundary, < 0 inside). 1e-9 sits far above the rounding of D (~1e-15 relative)
+#: and far below any gap the robots' segments have.
+TOUCH_TOLERANCE = 1e-9
 
 #: Below this interaction mass Σ|T_ij| the center and density are undefined (ref §3):
 #: :func:`topology_coordinates` then reports center (½, ½) and density 0.
@@ -111,6 +123,30 @@ def _corners(p1, p2, p3, p4):
     return p1 - p3, p1 - p4, p2 - p4, p2 - p3
 
 
+def _triangle_denominator(x, y, z):
+    """(D, |x||y||z|) of Van Oosterom & Strackee's Ω(x, y, z) = 2 atan2(N, D) (ref §1.1)."""
+    lx, ly, lz = _norm(x), _norm(y), _norm(z)
+    d = lx * ly * lz + _dot(x, y) * lz + _dot(y, z) * lx + _dot(z, x) * ly
+    return d, lx * ly * lz
+
+
+def _singular_mask(p1, p2, p3, p4) -> np.ndarray:
+    """True where the segments intersect or touch: the only pairs without a gradient.
+
+    A pair is singular when it is degenerate (coplanar, :func:`_degenerate_mask`) and the
+    origin lies in the closed parallelogram a, b, c, d = the segments share a point. In the
+    plane this is the sign of D of the triangles (a, b, c) and (a, c, d) that split it
+    (see :data:`TOUCH_TOLERANCE`). Parallel, coplanar non-crossing, collinear disjoint and
+    zero-length pairs that do not touch are not singular: GLI is smooth there (the
+    integrand of eq. 1 is), with value 0 and a generally nonzero gradient.
+    """
+    a, b, c, d = _corners(p1, p2, p3, p4)
+    d1, s1 = _triangle_denominator(a, b, c)
+    d2, s2 = _triangle_denominator(a, c, d)
+    touching = (d1 <= TOUCH_TOLERANCE * s1) | (d2 <= TOUCH_TOLERANCE * s2)
+    return _degenerate_mask(p1, p2, p3, p4) & touching
+
+
 def gli(p1, p2, p3, p4) -> np.ndarray:
     r"""Gauss linking integral of segment p1→p2 with segment p3→p4 (paper eq. 1).
 
@@ -150,7 +186,7 @@ def _triangle_gradient_np(x, y, z):
     d = lx * ly * lz + xy * lz + yz * lx + zx * ly
     den = n * n + d * d
     k = 2.0 / np.where(den > 0.0, den, 1.0)
-    # unit vectors; a zero vector only occurs in degenerate pairs, which are masked
+    # unit vectors; a zero corner vector only occurs in singular (touching) pairs, masked
     ux = x / np.where(lx > 0.0, lx, 1.0)[..., None]
     uy = y / np.where(ly > 0.0, ly, 1.0)[..., None]
     uz = z / np.where(lz > 0.0, lz, 1.0)[..., None]
@@ -175,9 +211,19 @@ def gli_gradient(p1, p2, p3, p4) -> np.ndarray:
     Args:
         p1, p2, p3, p4: points, arrays broadcasting to shape (..., 3).
 
+    The formula needs N² + D² > 0 only, so it stays exact on the degenerate set of
+    ref §1.2 where GLI = 0 (N = 0 for both triangles): there ∂Ω/∂v = 2 ∂N/∂v / D, the
+    derivative of the solid angle across the plane of the four points, which is defined
+    (D > 0) whenever the origin lies outside the parallelogram a, b, c, d, i.e. whenever the
+    segments do not share a point. So parallel, coplanar non-crossing, collinear disjoint
+    and zero-length pairs get their true gradient (checked against central finite
+    differences in tests/test_topology.py); only intersecting or touching pairs
+    (:data:`TOUCH_TOLERANCE`), where GLI jumps by ±1, are singular.
+
     Returns:
         shape (..., 4, 3): ``[..., k, :] = ∂GLI/∂p_{k+1}`` [1/length unit]. Zero for
-        degenerate pairs (ref §1.2). The numpy reference implementation.
+        singular pairs (the segments intersect or touch), the exact gradient everywhere
+        else, degenerate pairs included. The numpy reference implementation.
     """
     p1, p2, p3, p4 = _broadcast_points(p1, p2, p3, p4)
     a, b, c, d = _corners(p1, p2, p3, p4)
@@ -185,8 +231,8 @@ def gli_gradient(p1, p2, p3, p4) -> np.ndarray:
     ga2, gc2, gd = _triangle_gradient_np(a, c, d)
     ga, gc = ga1 + ga2, gc1 + gc2
     grad = np.stack([ga + gb, gc + gd, -(ga + gd), -(gb + gc)], axis=-2) / _FOUR_PI
-    degenerate = _degenerate_mask(p1, p2, p3, p4)
-    return np.where(degenerate[..., None, None], 0.0, grad)
+    singular = _singular_mask(p1, p2, p3, p4)
+    return np.where(singular[..., None, None], 0.0, grad)
 
 
 # --------------------------------------------------------------------------------------
@@ -241,7 +287,8 @@ def _pair_gli(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z):
 
 @_jit
 def _triangle_gradient(xx, xy, xz, yx, yy, yz, zx, zy, zz):
-    """(∂Ω/∂x, ∂Ω/∂y, ∂Ω/∂z) of Ω(x,y,z) = 2 atan2(N, D) (ref §1.3), 9 floats."""
+    """(∂Ω/∂x, ∂Ω/∂y, ∂Ω/∂z) of Ω(x,y,z) = 2 atan2(N, D) (ref §1.3), 9 floats, then N, D
+    and |x||y||z| (for the value and the touching test)."""
     lx = math.sqrt(xx * xx + xy * xy + xz * xz)
     ly = math.sqrt(yx * yx + yy * yy + yz * yz)
     lz = math.sqrt(zx * zx + zy * zy + zz * zz)
@@ -271,28 +318,38 @@ def _triangle_gradient(xx, xy, xz, yx, yy, yz, zx, zy, zz):
     gzx = kd * wx - sz * zx - kn * (xx * ly + yx * lx)
     gzy = kd * wy - sz * zy - kn * (xy * ly + yy * lx)
     gzz = kd * wz - sz * zz - kn * (xz * ly + yz * lx)
-    return gxx, gxy, gxz, gyx, gyy, gyz, gzx, gzy, gzz
+    return gxx, gxy, gxz, gyx, gyy, gyz, gzx, gzy, gzz, n, d, lx * ly * lz
 
 
 @_jit
 def _pair_gli_gradient(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, out):
-    """Write ∂GLI/∂(p1, p2, p3, p4) of one pair into ``out`` (4, 3) (ref §1.3)."""
-    if _is_degenerate(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z):
-        for k in range(4):
-            out[k, 0] = 0.0
-            out[k, 1] = 0.0
-            out[k, 2] = 0.0
-        return
+    """GLI of one pair (returned, as :func:`_pair_gli`) and ∂GLI/∂(p1, p2, p3, p4) written
+    into ``out`` (4, 3) (ref §1.3), in one pass: the value reuses the triangles' N and D.
+
+    Zeros for a singular pair only (intersecting or touching, :func:`_singular_mask`);
+    degenerate pairs (value 0) get their true gradient, see :func:`gli_gradient`.
+    """
+    degenerate = _is_degenerate(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z)
     ax, ay, az = p1x - p3x, p1y - p3y, p1z - p3z
     bx, by, bz = p1x - p4x, p1y - p4y, p1z - p4z
     cx, cy, cz = p2x - p4x, p2y - p4y, p2z - p4z
     dx, dy, dz = p2x - p3x, p2y - p3y, p2z - p3z
-    a1x, a1y, a1z, gbx, gby, gbz, c1x, c1y, c1z = _triangle_gradient(
+    a1x, a1y, a1z, gbx, gby, gbz, c1x, c1y, c1z, n1, d1, s1 = _triangle_gradient(
         ax, ay, az, bx, by, bz, cx, cy, cz
     )
-    a2x, a2y, a2z, c2x, c2y, c2z, gdx, gdy, gdz = _triangle_gradient(
+    a2x, a2y, a2z, c2x, c2y, c2z, gdx, gdy, gdz, n2, d2, s2 = _triangle_gradient(
         ax, ay, az, cx, cy, cz, dx, dy, dz
     )
+    if degenerate:
+        if d1 <= TOUCH_TOLERANCE * s1 or d2 <= TOUCH_TOLERANCE * s2:  # singular
+            for k in range(4):
+                out[k, 0] = 0.0
+                out[k, 1] = 0.0
+                out[k, 2] = 0.0
+            return 0.0
+        value = 0.0
+    else:
+        value = (math.atan2(n1, d1) + math.atan2(n2, d2)) / _TWO_PI
     s = 1.0 / _FOUR_PI
     gax, gay, gaz = (a1x + a2x) * s, (a1y + a2y) * s, (a1z + a2z) * s
     gcx, gcy, gcz = (c1x + c2x) * s, (c1y + c2y) * s, (c1z + c2z) * s
@@ -302,6 +359,7 @@ def _pair_gli_gradient(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4
     out[1, 0], out[1, 1], out[1, 2] = gcx + gdx, gcy + gdy, gcz + gdz
     out[2, 0], out[2, 1], out[2, 2] = -(gax + gdx), -(gay + gdy), -(gaz + gdz)
     out[3, 0], out[3, 1], out[3, 2] = -(gbx + gcx), -(gby + gcy), -(gbz + gcz)
+    return value
 
 
 @_jit
@@ -330,8 +388,7 @@ def _gli_matrix_gradient_kernel(sa, ea, sb, eb):
         for j in range(nb):
             p3x, p3y, p3z = sb[j, 0], sb[j, 1], sb[j, 2]
             p4x, p4y, p4z = eb[j, 0], eb[j, 1], eb[j, 2]
-            out[i, j] = _pair_gli(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z)
-            _pair_gli_gradient(
+            out[i, j] = _pair_gli_gradient(
                 p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, grad[i, j]
             )
     return out, grad
@@ -366,8 +423,9 @@ def _writhe_gradient_kernel(points_a, points_b):
         for j in range(n2):
             p3x, p3y, p3z = points_b[j, 0], points_b[j, 1], points_b[j, 2]
             p4x, p4y, p4z = points_b[j + 1, 0], points_b[j + 1, 1], points_b[j + 1, 2]
-            out[i, j] = _pair_gli(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z)
-            _pair_gli_gradient(p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, g)
+            out[i, j] = _pair_gli_gradient(
+                p1x, p1y, p1z, p2x, p2y, p2z, p3x, p3y, p3z, p4x, p4y, p4z, g
+            )
             for k in range(3):
                 grad_a[i, j, 0, k] = g[0, k]
                 grad_a[i, j, 1, k] = g[1, k]
