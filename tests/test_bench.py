@@ -60,7 +60,11 @@ def test_quick_bench_writes_the_keys(quick_result):
     for k in ("control_frame_vs_mink", "rrtconnect_reach_vs_controller", "rrtconnect_replan_vs_frame",
               "writhe_vs_topoly"):
         assert _number_or_skipped(result["ratios"][k]), (k, result["ratios"][k])
-    for k in ("reach", "replan", "whole_body"):
+    assert "whole_body_constrained" in result["sections"]["rrtconnect"]
+    wbc = result["sections"]["rrtconnect"]["whole_body_constrained"]
+    assert wbc["dof"] == 31 and wbc["start_valid"] and 0.0 <= wbc["success_rate"] <= 1.0
+    assert wbc["median_ms"] is None or wbc["median_ms"] > 0
+    for k in ("reach", "replan", "whole_body", "whole_body_constrained"):
         entry = result["rrtconnect"][k]
         if set(entry) == {"skipped"}:
             continue
@@ -206,3 +210,34 @@ def test_rrtconnect_solves_a_short_query(holding):
     blocked = start.copy()
     blocked[ARM.index("a/LShoulderPitch")] = blocked[ARM.index("a/RShoulderPitch")] = 0.0  # into b
     assert not bench.plan_rrtconnect(checker, start, blocked, 0.2)["solved"]
+
+
+def test_feet_planted_constraint_projects_onto_a_crouch(holding):
+    """The constrained whole-body space: bent knees lift the soles off their poses; OMPL's
+    projection (with the analytic Jacobian) moves base, hips and ankles to put them back,
+    balanced, knees still bent: a crouch, which a torso fixed in the world cannot reach."""
+    pytest.importorskip("ompl")
+    run, stand, _ = holding
+    m = run.model
+    joints = bench._robot_joints(m, "a", True)
+    checker = bench.FloatingBaseChecker(m, joints, stand, balance=True)
+    x0 = checker.values(stand)
+    assert checker.dimension == 31 and checker.is_valid(x0)
+    assert np.abs(checker.feet_residual(x0)).max() < 1e-12
+    x = x0.copy()
+    knees = [6 + joints.index(f"a/{s}KneePitch") for s in "LR"]
+    x[knees] += 0.4
+    assert np.abs(checker.feet_residual(x)).max() > 0.01 and not checker.is_valid(x)
+    constraint = bench._feet_constraint(checker)
+    x = np.ascontiguousarray(x)
+    assert constraint.project(x)
+    assert np.abs(checker.feet_residual(x)).max() < 1e-4 and checker.is_valid(x)
+    assert np.all(x[knees] - x0[knees] > 0.15) and x[2] < -0.002  # crouched: knees bent, base lower
+    # the Jacobian against central differences on the manifold (exact there)
+    J = checker.feet_jacobian(x)
+    fd = np.empty_like(J)
+    for i in range(len(x)):
+        e = np.zeros(len(x))
+        e[i] = 1e-6
+        fd[:, i] = (checker.feet_residual(x + e) - checker.feet_residual(x - e)) / 2e-6
+    np.testing.assert_allclose(J, fd, atol=1e-4)

@@ -895,10 +895,16 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
        rejection). ``upper_body`` is the same without the legs (14 joints; legs at the
        stand posture, so the feet hold by construction; balance still checked).
        Controller: frames until |w| ≥ threshold.
+       ``whole_body_constrained`` is the same query and budget planned the way closed
+       chains are planned (OMPL's constrained planning, :func:`plan_constrained_rrtconnect`):
+       RRT-Connect on a ProjectedStateSpace whose constraint is both feet at their start
+       poses, with a's floating base added to the space (6 dofs, :data:`BASE_BOUNDS`) so
+       that the legs can move as they do under the controller; validity as above.
 
     Returns:
-        {"reach", "replan", "whole_body", "upper_body"} each with success_rate and
-        median_ms (successful trials) and the controller's figures, or {"skipped": reason}.
+        {"reach", "replan", "whole_body", "whole_body_constrained", "upper_body"} each with
+        success_rate and median_ms (successful trials) and the controller's figures, or
+        {"skipped": reason}.
     """
     try:
         _ompl()
@@ -991,10 +997,259 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         "within 5 mm / 0.05 rad of their initial poses (a closed chain that uniform sampling almost never "
         "meets), CoM projection >= com_margin inside the support polygon")
     out["upper_body"]["simplification"] = "legs held at the stand posture (out of the space); balance still checked"
+    out["whole_body_constrained"] = bench_whole_body_constrained(
+        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, wb_trials, wb_budget)
+    out["whole_body_constrained"]["controller"] = controller_wb
 
     # b. Re-planning while the partner moves (the built-in partner-moves scenario).
     out["replan"] = _bench_replan(checker, probe, threshold, rng, quick, events, event_dt, replan_budget)
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# c'. Whole body on the feet-planted manifold: OMPL's constrained planning
+# ----------------------------------------------------------------------------------------
+
+
+BASE_BOUNDS = np.array([[-0.08, 0.08], [-0.08, 0.08], [-0.12, 0.01],
+                        [-0.4, 0.4], [-0.4, 0.4], [-0.4, 0.4]])
+"""Bounds of the floating base's offset from the reference: x, y, z [m] (world frame),
+rotation vector r [rad] (body frame; torso orientation = reference ⊗ exp(r))."""
+
+
+def _right_jacobian_so3(r: np.ndarray) -> np.ndarray:
+    """J_r(r) (3, 3): body angular velocity of R0·exp([r]×) is ω = J_r(r) ṙ."""
+    theta = float(np.linalg.norm(r))
+    K = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    if theta < 1e-8:
+        return np.eye(3) - 0.5 * K
+    return (np.eye(3) - (1.0 - math.cos(theta)) / theta**2 * K
+            + (theta - math.sin(theta)) / theta**3 * (K @ K))
+
+
+class FloatingBaseChecker(RobotValidityChecker):
+    """:class:`RobotValidityChecker` whose configuration also moves the robot's floating
+    base, so that the legs can move with both feet planted (a closed chain with 5 free
+    dofs, the controller's situation) instead of being locked by a torso fixed in the world.
+
+    Values: (dx, dy, dz [m], r [rad] (3), joints...) of length 6 + len(joints); the base
+    offsets are bounded by :data:`BASE_BOUNDS`. Every geom of the robot now moves, so all
+    of its geom pairs with the partner are checked (none is static). Balance as in the
+    parent class (feet within tolerance of their reference poses, CoM margin).
+    """
+
+    def __init__(self, model: mujoco.MjModel, joints: Sequence[str], reference_qpos: np.ndarray,
+                 robot: str = "a", **kwargs):
+        super().__init__(model, joints, reference_qpos, robot=robot, **kwargs)
+        root = model.joint(f"{robot}/root")
+        self.root_qadr, self.root_dadr = int(root.qposadr[0]), int(root.dofadr[0])
+        ref = np.asarray(reference_qpos, dtype=float)
+        self.base_pos0 = ref[self.root_qadr:self.root_qadr + 3].copy()
+        self.base_quat0 = ref[self.root_qadr + 3:self.root_qadr + 7].copy()
+        self.joint_dofs = model.jnt_dofadr[[model.joint(n).id for n in self.joints]].astype(np.int64)
+        self.coupled_dofs = [(i, int(model.jnt_dofadr[model.jnt_qposadr.tolist().index(adr)]))
+                             for i, adr in self.coupled]
+        self.lower = np.concatenate([BASE_BOUNDS[:, 0], self.lower])
+        self.upper = np.concatenate([BASE_BOUNDS[:, 1], self.upper])
+        self.partner_pairs = np.vstack([self.partner_pairs, self.static_pairs])
+        self.static_pairs = np.zeros((0, 2), dtype=np.int64)
+        self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
+        self._rsum = model.geom_rbound[self.moving_pairs[:, 0]] + model.geom_rbound[self.moving_pairs[:, 1]]
+        self._quat = np.zeros(4)
+
+    @property
+    def dimension(self) -> int:
+        return 6 + len(self.joints)
+
+    def configure(self, values: Sequence[float]) -> mujoco.MjData:
+        values = np.asarray(values, dtype=float)
+        q = self.data.qpos
+        q[self.root_qadr:self.root_qadr + 3] = self.base_pos0 + values[:3]
+        self._quat[:] = self.base_quat0
+        mujoco.mju_quatIntegrate(self._quat, values[3:6], 1.0)
+        q[self.root_qadr + 3:self.root_qadr + 7] = self._quat
+        return super().configure(values[6:])
+
+    def __call__(self, state) -> bool:
+        return self.is_valid([state[i] for i in range(self.dimension)])
+
+    def values(self, qpos: np.ndarray) -> np.ndarray:
+        """Values of a configuration (nq,) whose base is at the reference (offsets 0)."""
+        return np.concatenate([np.zeros(6), np.asarray(qpos)[self.qpos_adr]])
+
+    def feet_residual(self, values: Sequence[float]) -> np.ndarray:
+        """(12,): per sole, position − reference [m] and the rotation vector of
+        R·R_refᵀ [rad] (world frame)."""
+        d = self.configure(values)
+        out = np.empty(12)
+        quat, vel = np.zeros(4), np.zeros(3)
+        for k, s in enumerate(self.sole_sites):
+            out[6 * k:6 * k + 3] = d.site_xpos[s] - self.sole_pos[k]
+            err = d.site_xmat[s].reshape(3, 3) @ self.sole_mat[k].T
+            mujoco.mju_mat2Quat(quat, err.ravel())
+            mujoco.mju_quat2Vel(vel, quat, 1.0)
+            out[6 * k + 3:6 * k + 6] = vel
+        return out
+
+    def feet_jacobian(self, values: Sequence[float]) -> np.ndarray:
+        """(12, dimension) Jacobian of :meth:`feet_residual` (the rotation rows to first
+        order in the residual: the soles' angular Jacobians)."""
+        values = np.asarray(values, dtype=float)
+        m, d = self.model, self.configure(values)
+        mujoco.mj_comPos(m, d)
+        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        Jr = _right_jacobian_so3(values[3:6])
+        out = np.empty((12, self.dimension))
+        for k, s in enumerate(self.sole_sites):
+            mujoco.mj_jacSite(m, d, jacp, jacr, s)
+            for rows, jac in ((slice(6 * k, 6 * k + 3), jacp), (slice(6 * k + 3, 6 * k + 6), jacr)):
+                out[rows, 0:3] = jac[:, self.root_dadr:self.root_dadr + 3]
+                out[rows, 3:6] = jac[:, self.root_dadr + 3:self.root_dadr + 6] @ Jr
+                cols = jac[:, self.joint_dofs].copy()
+                for i, dof in self.coupled_dofs:
+                    cols[:, i] += jac[:, dof]
+                out[rows, 6:] = cols
+        return out
+
+
+def _feet_constraint(checker: FloatingBaseChecker):
+    """An ``ompl.base.Constraint`` F(x) = feet residual (12 rows) on the checker's values."""
+    ob, _, _ = _ompl()
+
+    class FeetPlanted(ob.Constraint):
+        def __init__(self):
+            super().__init__(checker.dimension, 12)
+
+        def function(self, x, out):
+            out[:] = checker.feet_residual(x)
+
+        def jacobian(self, x, out):
+            out[:, :] = checker.feet_jacobian(x)
+
+    return FeetPlanted()
+
+
+def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[float], budget_s: float,
+                                probe: HoldWritheProbe, threshold: float, rng: np.random.Generator,
+                                tries_per_sample: int = 200, goal_sigma: float = 0.1) -> dict:
+    """RRT-Connect on OMPL's ProjectedStateSpace of the feet-planted manifold.
+
+    Ambient space: the checker's values (floating base offsets and joints) in their bounds;
+    constraint: both soles at their reference poses (:func:`_feet_constraint`, 12 rows,
+    analytic Jacobian, OMPL's projection tolerance 1e-4); validity: the checker (collisions,
+    feet tolerance, CoM margin). Goal: |w| ≥ ``threshold``, a GoalSampleableRegion that
+    draws ambient configurations (arm and head joints uniform in their ranges; base and leg
+    values from N(start, ``goal_sigma``²), clipped: uniform legs project mostly out of
+    bounds or off balance), projects them onto the manifold and returns the first of
+    ``tries_per_sample`` in bounds that passes (OMPL discards the invalid ones).
+
+    Returns:
+        as :func:`plan_rrtconnect`, plus "goal_samples" and "goal_hits".
+    """
+    ob, og, _ = _ompl()
+    n = checker.dimension
+    start = np.asarray(start, dtype=float)
+    near = np.array([True] * 6 + [any(w in j for w in LEG_WORDS) for j in checker.joints])
+    ambient = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(checker.lower[i]))
+        bounds.setHigh(i, float(checker.upper[i]))
+    ambient.setBounds(bounds)
+    constraint = _feet_constraint(checker)
+    checks0 = checker.checks
+    t0 = time.perf_counter()
+    deadline = t0 + budget_s
+    space = ob.ProjectedStateSpace(ambient, constraint)
+    si = ob.ConstrainedSpaceInformation(space)
+    ss = og.SimpleSetup(si)
+    ss.setStateValidityChecker(checker)
+    s = space.allocState()
+    s.copy([float(v) for v in start])
+    ss.setStartState(s)
+    counts = {"samples": 0, "hits": 0}
+
+    class TopologicalGoal(ob.GoalSampleableRegion):
+        def __init__(self):
+            super().__init__(si)
+            self.setThreshold(1e-9)
+
+        def distanceGoal(self, state) -> float:  # noqa: N802 - OMPL API
+            return max(0.0, threshold - abs(probe(checker.configure([state[i] for i in range(n)]))))
+
+        def sampleGoal(self, state) -> None:  # noqa: N802
+            for _ in range(tries_per_sample):
+                if time.perf_counter() > deadline:
+                    break
+                x = rng.uniform(checker.lower, checker.upper)
+                x[near] = start[near] + rng.normal(0.0, goal_sigma, int(near.sum()))
+                x = np.ascontiguousarray(np.clip(x, checker.lower, checker.upper))
+                counts["samples"] += 1
+                if not constraint.project(x) or np.any(x < checker.lower) or np.any(x > checker.upper):
+                    continue
+                if abs(probe(checker.configure(x))) >= threshold:
+                    counts["hits"] += 1
+                    state.copy([float(v) for v in x])
+                    return
+            state.copy([float(u) + 1.0 for u in checker.upper])
+
+        def maxSampleCount(self) -> int:  # noqa: N802
+            return 2**31 - 1
+
+        def couldSample(self) -> bool:  # noqa: N802
+            return True
+
+    goal = TopologicalGoal()
+    ss.setGoal(goal)
+    ss.setPlanner(og.RRTConnect(si))
+    status = ss.solve(float(budget_s))
+    elapsed = (time.perf_counter() - t0) * 1e3
+    solved = bool(ss.haveExactSolutionPath())
+    out = {"solved": solved, "time_ms": round(elapsed, 3), "status": str(status),
+           "checks": checker.checks - checks0, "waypoints": 0,
+           "goal_samples": counts["samples"], "goal_hits": counts["hits"]}
+    if solved:  # check the answer independently of OMPL: on the manifold, valid, at the goal
+        path = ss.getSolutionPath()
+        states = [[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())]
+        checks = checker.checks
+        out["waypoints"] = len(states)
+        out["path_max_feet_residual"] = float(max(np.abs(checker.feet_residual(x)).max() for x in states))
+        out["path_states_valid"] = bool(all(checker.is_valid(x) for x in states))
+        out["path_final_writhe"] = round(probe(checker.configure(states[-1])), 4)
+        checker.checks = checks
+    return out
+
+
+def bench_whole_body_constrained(model: mujoco.MjModel, qpos0: np.ndarray, com_margin: float,
+                                 probe: HoldWritheProbe, threshold: float, rng: np.random.Generator,
+                                 trials: int, budget_s: float) -> dict:
+    """Problem c on the manifold: a's 25 joints plus its floating base, both feet planted
+    (the constraint), the balance condition as validity, the same start, goal and budget
+    as ``whole_body``. {"success_rate", "median_ms", ...}."""
+    joints = _robot_joints(model, "a", True)
+    checker = FloatingBaseChecker(model, joints, qpos0, balance=True, com_margin=com_margin)
+    checker.set_background(qpos0)
+    start = checker.values(qpos0)
+    entry: dict = {"dof": checker.dimension, "joints": len(joints), "floating_base_dof": 6,
+                   "constraint": "both soles at their start poses (12 rows, analytic Jacobian), "
+                                 "ProjectedStateSpace, projection tolerance 1e-4",
+                   "manifold_dimension": checker.dimension - 12,
+                   "validity": "collisions as whole_body, feet within 5 mm / 0.05 rad, CoM >= com_margin "
+                               "inside the support polygon",
+                   "threshold_abs_writhe": threshold, "start_valid": bool(checker.is_valid(start)),
+                   "start_feet_residual": float(np.abs(checker.feet_residual(start)).max()),
+                   "base_bounds": BASE_BOUNDS.tolist()}
+    runs = [plan_constrained_rrtconnect(checker, start, budget_s, probe, threshold, rng) for _ in range(trials)]
+    entry.update(_summarise(runs, budget_s))
+    entry["goal_samples"] = int(sum(r["goal_samples"] for r in runs))
+    entry["goal_samples_projected_hits"] = int(sum(r["goal_hits"] for r in runs))
+    entry["validity_checks_median"] = int(np.median([r["checks"] for r in runs]))
+    solved = [r for r in runs if r["solved"]]
+    if solved:
+        entry["solutions_max_feet_residual"] = max(r["path_max_feet_residual"] for r in solved)
+        entry["solutions_all_states_valid"] = all(r["path_states_valid"] for r in solved)
+        entry["solutions_final_writhe"] = [r["path_final_writhe"] for r in solved]
+    return entry
 
 
 def _bench_replan(checker: RobotValidityChecker, probe: HoldWritheProbe, threshold: float,
@@ -1196,10 +1451,10 @@ def compose(sections: dict) -> dict:
                                         _skip_reason(topo.get("topoly", topo), "topoly not measured")),
     }
     if "skipped" in rrt or "error" in rrt:
-        out["rrtconnect"] = {k: {"skipped": rrt_reason} for k in ("reach", "replan", "whole_body")}
+        out["rrtconnect"] = {k: {"skipped": rrt_reason} for k in ("reach", "replan", "whole_body", "whole_body_constrained")}
     else:
         out["rrtconnect"] = {k: {"success_rate": _num(rrt, k, "success_rate"), "median_ms": _num(rrt, k, "median_ms")}
-                             for k in ("reach", "replan", "whole_body", "upper_body")}
+                             for k in ("reach", "replan", "whole_body", "whole_body_constrained", "upper_body")}
         for k, v in out["rrtconnect"].items():
             if v["median_ms"] is None:
                 v["median_ms"] = {"skipped": "no trial solved within the budget"}
@@ -1281,6 +1536,7 @@ def format_table(result: dict) -> str:
                  f"RRT-Connect: {rrt_cell(replan.get('topological_goal', {}))}",
                  _f(ratios["rrtconnect_replan_topological_goal_vs_frame"], "{:.1f}"), "–"))
     for key, label in (("whole_body", "c. Whole body, 25 joints, balance, goal abs(w) ≥ 0.4"),
+                       ("whole_body_constrained", "… same, feet-planted manifold + floating base (OMPL projected)"),
                        ("upper_body", "… upper body only, 14 joints (legs fixed)")):
         e = rrt.get(key, {})
         c = e.get("controller", {}) if isinstance(e, dict) else {}
