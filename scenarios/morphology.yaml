@@ -1,9 +1,11 @@
 name: morphology
-description: The holding targets on a different body, with no retuning - robot a scaled by 1.25 holds a standard robot b (paper §IV).
+description: The holding targets on different bodies, with no retuning - a 1.25x larger holder, a smaller partner, a long-armed short-legged holder and a holder with twice the skeleton segments (paper §IV).
 # Same topology targets, controller settings and criteria as holding.yaml. Only the
-# placement follows the bodies: a's feet are 1.25 times longer, so b stands 0.20 m in
-# front instead of 0.17 m (the feet keep the same ~1 cm gap). The test suite also runs the
-# second case, a standard a holding b scaled by 0.8 (b at 0.16 m).
+# placement follows the bodies: b stands where the feet keep holding's ~1 cm gap
+# (a's toe is 110 mm x a's leg length ahead of its ankle, b's heel 50 mm x b's behind).
+# The main run: a scaled by 1.25 (b at 0.20 m). Then each variant runs with the same
+# file, its robot fields replaced, and is judged by the same criteria
+# (metrics.json: variants.<name>, criterion "variant <name>").
 mode: dynamic
 duration: 8.0
 physics_dt: 0.002
@@ -25,3 +27,19 @@ success:
   max_penetration_m: 0.005
   max_self_penetration_m: 0.002
   no_fallback_after: 1.0
+variants:
+  b-small:
+    description: a standard a holds b scaled by 0.8
+    robots:
+      a: {scale: 1.0}
+      b: {scale: 0.8, x: 0.16}
+  long-arms:
+    description: a with 1.3x arms and 0.85x legs (trunk and head unchanged) holds a standard b
+    robots:
+      a: {scale: 1.0, proportions: {arms: 1.3, legs: 0.85}}
+      b: {x: 0.155}
+  subdivided:
+    description: a standard a whose skeleton splits every segment in two (16 segments on l_hand-r_hand instead of 8)
+    robots:
+      a: {scale: 1.0, skeleton_subdivide: 2}
+      b: {x: 0.17}

@@ -3,13 +3,14 @@ different bodies, mutual hold)."""
 
 from __future__ import annotations
 
+import csv
 
 import numpy as np
 import pytest
 import yaml
 
 from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
-from topo_nao.simulation import Simulation, joint_space_comparison
+from topo_nao.simulation import Simulation, attach_variants, joint_space_comparison, run_variants
 
 
 def _run(scenario):
@@ -60,17 +61,36 @@ def test_partner_moves_while_the_hold_is_kept():
     assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
 
 
-@pytest.mark.parametrize("scales", [(1.25, 1.0, 0.20), (1.0, 0.8, 0.16)], ids=["a x1.25", "b x0.8"])
-def test_same_targets_work_for_a_different_body(scales):
-    """morphology.yaml, and its second case: the holding targets, no retuning."""
-    scale_a, scale_b, x_b = scales
-    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
-    data["robots"]["a"]["scale"], data["robots"]["b"]["scale"], data["robots"]["b"]["x"] = scale_a, scale_b, x_b
+def test_same_targets_work_for_other_bodies(tmp_path):
+    """morphology.yaml's variants: the holding targets, no retuning, on b x0.8, a
+    long-armed short-legged holder and a holder with twice the skeleton segments; each
+    holds (its own criteria, which are holding's). The main case, a x1.25, runs in
+    tests/test_runs.py with the variants folded into its success."""
+    sc = load_scenario("morphology")
     holding = yaml.safe_load(builtin_scenarios()["holding"].read_text())
+    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
     assert data["pairs"] == holding["pairs"] and data["success"] == holding["success"]
     assert "controller" not in data and "constraints" not in data  # nothing retuned
-    _, metrics = _run(parse_scenario(data, file="morphology.yaml"))
-    assert metrics["success"], metrics["criteria"]
+    variants = {v.name: v for v in sc.variants}
+    assert set(variants) == {"b-small", "long-arms", "subdivided"}
+    for v in variants.values():  # a variant changes the bodies and placements only
+        assert v.scenario.pairs == sc.pairs and v.scenario.success == sc.success
+        assert v.scenario.controller == sc.controller and v.scenario.constraints == sc.constraints
+    assert variants["long-arms"].scenario.robot("a").proportions == {"arms": 1.3, "legs": 0.85}
+    assert variants["subdivided"].scenario.robot("a").skeleton_tree().path("l_hand-r_hand").num_segments == 16
+    results = run_variants([(v, Simulation(v.scenario)) for v in sc.variants], tmp_path)
+    for name, m in results.items():
+        assert m["status"] == "completed" and m["success"], (name, m["criteria"])
+        assert not any(r["fell"] for r in m["robots"].values())
+        assert m["pairs"][0]["writhe_error"] <= 0.1
+        rows = list(csv.DictReader((tmp_path / name / "timeseries.csv").open()))
+        window = [abs(float(r["hold/w"]) - float(r["hold/target_w"])) for r in rows if float(r["time"]) >= 3.0]
+        assert max(window) <= 0.1, name  # over the whole hold, not only at the end
+    # and one failing variant fails the run
+    metrics = {"success": True, "criteria": {}}
+    attach_variants(metrics, {"ok": {"success": True, "status": "completed"},
+                              "bad": {"success": False, "status": "completed"}})
+    assert metrics["success"] is False and metrics["criteria"]["variant bad"]["passed"] is False
 
 
 def test_mutual_hold_both_pairs_reach_their_targets():

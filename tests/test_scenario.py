@@ -124,7 +124,7 @@ def test_invalid_yaml_and_missing_file(tmp_path: Path):
         load_scenario(not_a_mapping)
     assert info.value.problems == ["list.yaml: expected a mapping with keys ['name', 'description', 'mode', "
                                    "'duration', 'physics_dt', 'control_dt', 'seed', 'robots', 'pairs', 'constraints', "
-                                   "'controller', 'targets', 'partner_motion', 'success', 'recording', 'comparison'], got a list of 2"]
+                                   "'controller', 'targets', 'partner_motion', 'success', 'recording', 'comparison', 'variants'], got a list of 2"]
 
 
 def test_builtin_names_resolve_and_validate():
@@ -148,3 +148,47 @@ def test_documented_example_is_a_valid_scenario():
     assert asdict(sc.constraints) == asdict(ConstraintConfig())
     assert asdict(sc.controller) == asdict(ControllerConfig())
     assert asdict(sc.recording) == asdict(RecordingConfig())
+
+
+def test_proportions_and_subdivision_are_validated_one_line_each():
+    data = with_(robots={"a": {"proportions": {"arms": 3.0, "legs": "short", "tail": 1.0}, "skeleton_subdivide": 5},
+                         "b": {"x": 0.17, "skeleton_subdivide": 1.5}})
+    assert sorted(problems(data)) == sorted([
+        "holding.yaml: robots.a.proportions.tail: unknown key; allowed: arms, legs, trunk, head",
+        "holding.yaml: robots.a.proportions.arms: 3.0 is out of range; allowed: >= 0.5 and <= 2.0",
+        "holding.yaml: robots.a.proportions.legs: expected a number, got 'short'",
+        "holding.yaml: robots.a.skeleton_subdivide: 5 is out of range; allowed: >= 1 and <= 4",
+        "holding.yaml: robots.b.skeleton_subdivide: expected an integer, got float 1.5",
+    ])
+    assert problems(with_(robots={"a": {"proportions": [1.3]}, "b": {}})) == [
+        "holding.yaml: robots.a.proportions: expected a mapping with keys ['arms', 'legs', 'trunk', 'head'], "
+        "got a list of 1"]
+    strands = {"duration": 1.0, "robots": {"a": {"model": "strand", "keyframe": "straight",
+                                                 "proportions": {"arms": 1.2}}}}
+    assert problems(strands) == ["holding.yaml: robots.a.proportions: proportions apply to a nao only, "
+                                 "not to model strand"]
+    sc = parse_scenario(with_(robots={"a": {"proportions": {"arms": 1.3, "legs": 0.85}, "skeleton_subdivide": 2},
+                                      "b": {"x": 0.17}}), file="x.yaml")
+    assert sc.robot("a").proportions == {"arms": 1.3, "legs": 0.85}
+    assert sc.robot("a").skeleton_tree().path("l_hand-r_hand").num_segments == 16
+    assert parse_scenario(sc.to_dict(), file="x.yaml").to_dict() == sc.to_dict()
+
+
+def test_variants_replace_robot_fields_and_report_under_their_name():
+    data = with_(variants={"long-arms": {"description": "x", "robots": {"a": {"proportions": {"arms": 1.3}}}},
+                           "fine": {"robots": {"a": {"skeleton_subdivide": 2}, "b": {"x": 0.2}}}})
+    sc = parse_scenario(data, file="m.yaml")
+    assert [v.name for v in sc.variants] == ["long-arms", "fine"]
+    assert sc.variants[0].scenario.robot("a").proportions == {"arms": 1.3} and sc.robot("a").proportions == {}
+    assert sc.variants[1].scenario.robot("b").x == 0.2 and sc.variants[1].scenario.variants == ()
+    assert parse_scenario(sc.to_dict(), file="m.yaml").to_dict() == sc.to_dict()
+    bad = with_(variants={"v": {"robots": {"a": {"proportions": {"legs": 9}}, "c": {}}},
+                          "w": {"robots": {"a": {"model": "strand"}}}, "BAD NAME": {"robots": {}}})
+    assert sorted(problems(bad)) == sorted([
+        "holding.yaml: variants.v.robots.c: unknown robot; robots: a, b",
+        "holding.yaml: variants.w.robots.a.model: a variant cannot change a robot's model",
+        "holding.yaml: variants.BAD NAME: variant name 'BAD NAME' must be lowercase letters, digits, '_', '.', '-' "
+        "(at most 32)",
+    ])
+    assert problems(with_(variants={"v": {"robots": {"a": {"proportions": {"legs": 9}}}}})) == [
+        "holding.yaml: variants.v.robots.a.proportions.legs: 9 is out of range; allowed: >= 0.5 and <= 2.0"]

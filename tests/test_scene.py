@@ -11,6 +11,7 @@ import mujoco
 
 from topo_nao.nao_limits import ACTUATED_JOINT_NAMES, JOINT_NAMES, JOINT_RANGE
 from topo_nao.scene import (
+    Proportions,
     RobotPlacement,
     build_scene,
     build_scene_spec,
@@ -327,3 +328,68 @@ def test_step_with_control_noise_no_warnings(name, model, robots, capfd) -> None
     out, err = capfd.readouterr()
     assert "WARNING" not in (out + err).upper()
     assert np.all(np.isfinite(data.qpos))
+
+
+# --- proportions (other bodies) ----------------------------------------------------------
+
+
+def _site_distance(model, a: str, b: str) -> float:
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return float(np.linalg.norm(data.site(a).xpos - data.site(b).xpos))
+
+
+def test_equal_proportions_are_the_uniform_scale() -> None:
+    """All four part factors p give exactly the uniform scale p (lengths, masses, servos)."""
+    by_parts = build_scene([RobotPlacement("a", proportions=Proportions(1.3, 1.3, 1.3, 1.3))])
+    uniform = build_scene([RobotPlacement("a", scale=1.3)])
+    for field in ("body_pos", "body_ipos", "body_mass", "body_inertia", "geom_pos", "geom_size", "site_pos",
+                  "jnt_pos", "dof_armature", "dof_damping", "dof_frictionloss", "actuator_gainprm",
+                  "actuator_biasprm", "actuator_forcerange"):
+        np.testing.assert_allclose(getattr(by_parts, field), getattr(uniform, field), rtol=1e-12, atol=1e-15,
+                                   err_msg=field)
+
+
+def test_proportions_scale_each_part_and_its_servos() -> None:
+    plain = build_scene([RobotPlacement("a")])
+    model = build_scene([RobotPlacement("a", proportions=Proportions(arms=1.3, legs=0.85))])
+    # lengths: upper arm x1.3, thigh x0.85, shoulder and hip offsets (trunk) and neck unchanged
+    for (s1, s2), f in ((("l_shoulder", "l_elbow"), 1.3), (("l_wrist", "l_hand_tip"), 1.3),
+                        (("l_hip", "l_knee"), 0.85), (("l_ankle", "l_toe"), 0.85),
+                        (("l_shoulder", "r_shoulder"), 1.0), (("l_hip", "r_hip"), 1.0), (("neck", "head_top"), 1.0)):
+        assert _site_distance(model, f"a/{s1}", f"a/{s2}") == pytest.approx(
+            f * _site_distance(plain, f"a/{s1}", f"a/{s2}"), rel=1e-9), (s1, s2)
+    assert model.body("a/LBicep").mass == pytest.approx(1.3**3 * plain.body("a/LBicep").mass)
+    assert model.body("a/LThigh").mass == pytest.approx(0.85**3 * plain.body("a/LThigh").mass)
+    assert model.body("a/torso").mass == plain.body("a/torso").mass
+    np.testing.assert_allclose(model.geom("a/l_sole").size, 0.85 * plain.geom("a/l_sole").size)
+    # servos: arm joints carry their own (Froude-scaled) subtree, leg joints the whole robot
+    ratio = model.body("a/torso").subtreemass[0] / plain.body("a/torso").subtreemass[0]
+    assert model.actuator("a/LElbowRoll").gainprm[0] == pytest.approx(1.3**4 * plain.actuator("a/LElbowRoll").gainprm[0])
+    assert model.actuator("a/LKneePitch").gainprm[0] == pytest.approx(ratio * 0.85 * 60.0)
+    assert model.actuator("a/HeadYaw").gainprm[0] == plain.actuator("a/HeadYaw").gainprm[0]
+    np.testing.assert_allclose(model.joint("a/LKneePitch").range, JOINT_RANGE["LKneePitch"])
+
+
+def test_long_armed_short_legged_robot_stands() -> None:
+    robots = [RobotPlacement("a", proportions=Proportions(arms=1.3, legs=0.85))]
+    model = build_scene(robots)
+    data = _start(model, robots, {"a": "stand"})
+    for site in ("l_sole", "r_toe", "l_heel"):  # the root height follows the shorter legs
+        assert data.site("a/" + site).xpos[2] == pytest.approx(0.0, abs=1e-5)
+    result = _simulate(model, data, robots, 3.0)
+    assert np.all(result["min_height"] >= MIN_HEIGHT_RATIO * result["start"])
+    assert np.all(result["max_tilt"] <= MAX_TILT)
+    assert result["warnings"] == [0] * len(result["warnings"])
+    # the same check does fail a body that cannot stand: 2x arms on 0.5x legs tip over
+    robots = [RobotPlacement("a", proportions=Proportions(arms=2.0, legs=0.5))]
+    model = build_scene(robots)
+    result = _simulate(model, _start(model, robots, {"a": "stand"}), robots, 3.0)
+    assert result["max_tilt"][0] > 0.5
+
+
+def test_proportions_only_for_a_nao() -> None:
+    with pytest.raises(ValueError, match="nao only"):
+        RobotPlacement("s", kind="strand", proportions=Proportions(arms=1.2))
+    with pytest.raises(ValueError, match="Proportions.legs"):
+        Proportions(legs=0.0)

@@ -137,6 +137,8 @@ def _cmd_validate(args) -> int:
         try:
             sc = load_scenario(arg)
             Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
+            for variant in sc.variants:
+                Simulation(variant.scenario)
         except ScenarioError as exc:
             bad += 1
             for line in exc.problems:

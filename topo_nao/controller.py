@@ -180,7 +180,7 @@ class TopologyController:
         self.robots = {r.name: self._robot(r) for r in robots}
         controlled = tuple(r.name for r in robots if r.controlled)
         self_pairs = tuple(sorted({p.paths[0].robot for p in pairs if p.paths[0].robot == p.paths[1].robot}))
-        self.tree_writhe = TreeWrithe(model, {r.name: r.model for r in robots}, moving=controlled,
+        self.tree_writhe = TreeWrithe(model, {r.name: r.skeleton_tree() for r in robots}, moving=controlled,
                                       self_pairs=self_pairs)
         nv = model.nv
 

@@ -18,7 +18,7 @@ from typing import Any
 import yaml
 
 from topo_nao.errors import ScenarioError
-from topo_nao.skeleton import TREES
+from topo_nao.skeleton import MAX_SUBDIVIDE, TREES, SkeletonTree, subdivided_tree
 
 MODES = ("dynamic", "kinematic")
 ROBOT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
@@ -41,6 +41,11 @@ class RobotConfig:
         joints: joint values overriding the keyframe [rad], by joint name.
         controlled: whether the topology controller moves this robot.
         motion_cost: weight of this robot's ‖Δq‖² in the QP (larger: it moves less).
+        proportions: per-part size factors of a Nao on top of ``scale``, part →
+            factor in [0.5, 2] for parts ``arms``, ``legs``, ``trunk``, ``head`` (unlisted
+            parts 1; see topo_nao.scene).
+        skeleton_subdivide: every skeleton segment split into this many (1-4): the same
+            body with k times as many segments per path (topo_nao.skeleton.subdivided_tree).
     """
 
     name: str
@@ -53,6 +58,31 @@ class RobotConfig:
     joints: dict[str, float] = field(default_factory=dict)
     controlled: bool = True
     motion_cost: float = 1.0
+    proportions: dict[str, float] = field(default_factory=dict)
+    skeleton_subdivide: int = 1
+
+    def skeleton_tree(self) -> SkeletonTree:
+        """This robot's skeleton tree (its model's, subdivided when asked)."""
+        return subdivided_tree(self.model, self.skeleton_subdivide)
+
+
+PROPORTION_PARTS = ("arms", "legs", "trunk", "head")
+"""Nao parts that ``robots.<r>.proportions`` scales (topo_nao.scene.PROPORTION_PARTS)."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One more body of the same scenario (``variants.<name>``), run after the main one
+    and judged by the same criteria.
+
+    Attributes:
+        name: its key. description: one line.
+        scenario: the whole scenario with the variant's robot fields replaced.
+    """
+
+    name: str
+    description: str
+    scenario: "Scenario"
 
 
 @dataclass(frozen=True)
@@ -263,6 +293,7 @@ class Scenario:
     recording: RecordingConfig
     comparison: JointSpaceComparison | None = None
     source: Path | None = None
+    variants: tuple[Variant, ...] = ()
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)
@@ -298,6 +329,9 @@ class Scenario:
             "success": dict(self.success),
             "recording": asdict(self.recording),
             **({"comparison": {"joint_space": asdict(self.comparison)}} if self.comparison else {}),
+            **({"variants": {v.name: {"description": v.description,
+                                      "robots": v.scenario.to_dict()["robots"]} for v in self.variants}}
+               if self.variants else {}),
         }
 
 
@@ -458,6 +492,8 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
         r.error(_join(path, "keyframe"),
                 f"unknown keyframe {keyframe!r} of model {model}; available: {sorted(keyframes(model))}")
     joints = _read_joint_values(r, node.get("joints", {}) or {}, _join(path, "joints"), model, joint_names)
+    proportions = _read_proportions(r, node, path, model)
+    subdivide = r.number(node, "skeleton_subdivide", path, 1, low=1, high=MAX_SUBDIVIDE, integer=True)
     return RobotConfig(
         name=str(name),
         model=model or "nao",
@@ -469,7 +505,30 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
         joints=joints,
         controlled=r.boolean(node, "controlled", path, True),
         motion_cost=r.number(node, "motion_cost", path, 1.0, low=0.0, low_open=True),
+        proportions=proportions,
+        skeleton_subdivide=subdivide if subdivide is not None else 1,
     )
+
+
+def _read_proportions(r: _Reader, node: Mapping, path: str, model: str | None) -> dict[str, float]:
+    """``robots.<r>.proportions``: part → factor in [0.5, 2] (a Nao only)."""
+    if "proportions" not in node:
+        return {}
+    where = _join(path, "proportions")
+    value = node["proportions"]
+    if model is not None and model != "nao":
+        r.error(where, f"proportions apply to a nao only, not to model {model}")
+        return {}
+    value = r.mapping(value, where, list(PROPORTION_PARTS))
+    if value is None:
+        return {}
+    out = {}
+    for part in PROPORTION_PARTS:
+        if part in value:
+            v = r.number(value, part, where, None, low=0.5, high=2.0)
+            if v is not None:
+                out[part] = v
+    return out
 
 
 def _read_joint_values(r: _Reader, node: Any, path: str, model: str | None, joint_names) -> dict[str, float]:
@@ -576,7 +635,7 @@ def parse_scenario(
     r = _Reader(file)
     top_keys = ["name", "description", "mode", "duration", "physics_dt", "control_dt", "seed",
                 "robots", "pairs", "constraints", "controller", "targets", "partner_motion",
-                "success", "recording", "comparison"]
+                "success", "recording", "comparison", "variants"]
     node = r.mapping(data, "", top_keys, ("duration", "robots"))
     if node is None:
         raise ScenarioError(r.problems)
@@ -638,6 +697,7 @@ def parse_scenario(
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
     comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
+    variants = () if r.problems else _read_variants(r, node.get("variants"), node, file, source)
 
     if r.problems:
         raise ScenarioError(r.problems)
@@ -647,8 +707,66 @@ def parse_scenario(
         robots=tuple(robots.values()), pairs=tuple(pairs), constraints=constraints,
         controller=controller, targets=tuple(t for t in targets if t is not None),
         partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
-        source=source,
+        source=source, variants=variants,
     )
+
+
+VARIANT_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,31}$")
+
+
+def _read_variants(r: _Reader, node: Any, data: Mapping, file: str, source: Path | None) -> tuple[Variant, ...]:
+    """``variants``: name → {description, robots: {robot: fields replacing its own}}; each
+    variant is the whole scenario with those robot fields replaced, validated as one
+    (its problems reported under ``variants.<name>``)."""
+    if node is None:
+        return ()
+    if not isinstance(node, Mapping) or not node:
+        r.error("variants", f"expected a mapping name → {{description, robots}}, got {_show(node)}")
+        return ()
+    base_robots = data.get("robots") or {}
+    out = []
+    for vname, vnode in node.items():
+        path = f"variants.{vname}"
+        if not isinstance(vname, str) or not VARIANT_NAME.match(vname):
+            r.error(path, f"variant name {vname!r} must be lowercase letters, digits, '_', '.', '-' (at most 32)")
+            continue
+        vnode = r.mapping(vnode, path, ["description", "robots"], ("robots",))
+        if vnode is None or "robots" not in vnode:
+            continue
+        description = r.string(vnode, "description", path, "")
+        overrides = vnode["robots"]
+        if not isinstance(overrides, Mapping) or not overrides:
+            r.error(_join(path, "robots"), f"expected a mapping robot → fields to replace, got {_show(overrides)}")
+            continue
+        robots = {k: dict(v or {}) for k, v in base_robots.items()}
+        ok = True
+        for rname, fields_ in overrides.items():
+            where = f"{path}.robots.{rname}"
+            if rname not in robots:
+                r.error(where, f"unknown robot; robots: {', '.join(map(str, robots))}")
+                ok = False
+            elif not isinstance(fields_, Mapping):
+                r.error(where, f"expected a mapping of robot fields, got {_show(fields_)}")
+                ok = False
+            elif "model" in fields_ and fields_["model"] != robots[rname].get("model", "nao"):
+                r.error(_join(where, "model"), "a variant cannot change a robot's model")
+                ok = False
+            else:
+                robots[rname].update(fields_)
+        if not ok:
+            continue
+        merged = {k: v for k, v in data.items() if k != "variants"}
+        merged["robots"] = robots
+        try:
+            scenario = parse_scenario(merged, file=file, source=source)
+        except ScenarioError as exc:
+            head = f"{file}: "
+            for line in exc.problems:
+                rest = line[len(head):] if line.startswith(head) else line
+                r.problems.append(f"{file}: {path}.{rest}")
+            continue
+        out.append(Variant(vname, description or "", scenario))
+    return tuple(out)
 
 
 def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):

@@ -18,6 +18,19 @@ scaled robot behaves like the original one slowed down by sqrt(s): lengths ∝ s
 inertias and armature ∝ s⁵, torques (actuator kp, force ranges, joint frictionloss) ∝ s⁴,
 damping (actuator kv, joint damping) ∝ s^4.5; joint ranges and ctrl ranges are unchanged.
 A controller should scale joint speed limits by 1/sqrt(s) (see `topo_nao.nao_limits`).
+
+Proportions (`RobotPlacement.proportions`, a Nao only) give each body part its own factor:
+``trunk`` (torso), ``head`` (Neck, Head), ``arms`` (shoulders to grippers), ``legs`` (pelvis
+links to feet), each times the uniform scale. A body is Froude-scaled by its part's factor L
+(its geoms, sites, joint anchors, children's offsets and CoM ∝ L, mass ∝ L³, inertia ∝ L⁵);
+a child's offset in its parent belongs to the parent's part (the shoulders' and hips'
+offsets are trunk dimensions). Each joint's servo is scaled as if Froude-scaled by its load:
+torque factor τ = (load mass ratio) × L with the load the distal subtree for arm and head
+joints (τ = L⁴) and the whole robot for leg joints, which carry it in stance
+(τ = (M′/M)·L_legs); kp, force ranges and frictionloss ∝ τ, kv and joint damping ∝ τ·√L
+(torque × the part's time scale √L), armature ∝ τ·L (so that kp/armature ∝ 1/L). With all
+four factors equal to p this is exactly the uniform scale p. The controller's speed limits
+follow the uniform scale only.
 """
 
 from __future__ import annotations
@@ -33,6 +46,8 @@ from topo_nao import robots as robots_module
 from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file
 
 __all__ = [
+    "PROPORTION_PARTS",
+    "Proportions",
     "RobotPlacement",
     "build_scene",
     "build_scene_spec",
@@ -44,6 +59,35 @@ __all__ = [
 _DEFAULT_KEYFRAME = "stand"
 _FLOOR_BIT = 1
 _MAX_ROBOTS = 30
+
+
+PROPORTION_PARTS = ("arms", "legs", "trunk", "head")
+"""The body parts of a Nao that `Proportions` scales separately."""
+
+_PART_ROOTS = {"Neck": "head", "LShoulder": "arms", "RShoulder": "arms", "LPelvis": "legs", "RPelvis": "legs"}
+"""Nao body → part of its whole subtree; every other body (the torso) is ``trunk``."""
+
+
+@dataclass(frozen=True)
+class Proportions:
+    """Per-part size factors of a Nao (dimensionless, > 0; scenarios allow [0.5, 2]),
+    applied on top of the uniform scale (see the module docstring)."""
+
+    arms: float = 1.0
+    legs: float = 1.0
+    trunk: float = 1.0
+    head: float = 1.0
+
+    def __post_init__(self) -> None:
+        for part in PROPORTION_PARTS:
+            v = getattr(self, part)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"Proportions.{part} must be finite and > 0, got {v!r}")
+
+    @property
+    def uniform(self) -> bool:
+        """True when every part has factor 1 (the plain model, or only a uniform scale)."""
+        return all(getattr(self, part) == 1.0 for part in PROPORTION_PARTS)
 
 
 @dataclass(frozen=True)
@@ -59,6 +103,8 @@ class RobotPlacement:
             actuator kp / force ranges ∝ s⁴, damping / kv ∝ s^4.5 (Froude scaling; see the
             module docstring).
         kind: Robot kind, ``"nao"`` or ``"strand"`` (topo_nao.robots).
+        proportions: per-part factors on top of ``scale`` (a Nao only; see the module
+            docstring).
     """
 
     name: str
@@ -67,6 +113,7 @@ class RobotPlacement:
     yaw: float = 0.0
     scale: float = 1.0
     kind: str = "nao"
+    proportions: Proportions = Proportions()
 
     def __post_init__(self) -> None:
         if not self.name or "/" in self.name:
@@ -80,43 +127,83 @@ class RobotPlacement:
         for field in ("x", "y", "yaw"):
             if not math.isfinite(getattr(self, field)):
                 raise ValueError(f"RobotPlacement.{field} must be finite, got {getattr(self, field)!r}")
+        if not isinstance(self.proportions, Proportions):
+            raise ValueError(f"RobotPlacement.proportions must be a Proportions, got {self.proportions!r}")
+        if self.kind != "nao" and not self.proportions.uniform:
+            raise ValueError(f"RobotPlacement.proportions apply to a nao only, not to kind {self.kind!r}")
 
 
-def _scale_robot_spec(spec: mujoco.MjSpec, s: float) -> None:
-    """Scale one robot's spec in place by s (Froude scaling, see the module docstring)."""
-    if s == 1.0:
-        return
-    s4, s45, s5 = s**4, s**4.5, s**5
+def _body_parts(spec: mujoco.MjSpec) -> dict[str, str]:
+    """Body name → part (``trunk``, ``head``, ``arms``, ``legs``) of a Nao spec."""
+    parts: dict[str, str] = {}
     for body in spec.bodies:
         if body.name == "world":
             continue
-        body.pos = body.pos * s
-        body.ipos = body.ipos * s
-        body.mass = body.mass * s**3
-        body.inertia = body.inertia * s5
-        body.fullinertia = body.fullinertia * s5  # NaN (unused) stays NaN
+        b, part = body, "trunk"
+        while b is not None and b.name != "world":
+            if b.name in _PART_ROOTS:
+                part = _PART_ROOTS[b.name]
+                break
+            b = b.parent
+        parts[body.name] = part
+    return parts
+
+
+def _scale_robot_spec(spec: mujoco.MjSpec, s: float, proportions: Proportions = Proportions()) -> None:
+    """Scale one robot's spec in place: uniform factor s times the per-part proportions
+    (Froude scaling per part, servos by their load; see the module docstring)."""
+    if s == 1.0 and proportions.uniform:
+        return
+    parts = _body_parts(spec) if not proportions.uniform else {}
+    factor = {name: s * getattr(proportions, part) for name, part in parts.items()}
+
+    def length(body) -> float:
+        return factor.get(body.name, s)
+
+    mass_before = sum(float(b.mass) for b in spec.bodies if b.name != "world")
+    mass_after = sum(float(b.mass) * length(b) ** 3 for b in spec.bodies if b.name != "world")
+    mass_ratio = mass_after / mass_before if mass_before > 0 else s**3
+    leg_bodies = {name for name, part in parts.items() if part == "legs"}
+    for body in spec.bodies:
+        if body.name == "world":
+            continue
+        L = length(body)
+        parent = body.parent
+        body.pos = body.pos * (length(parent) if parent is not None and parent.name != "world" else L)
+        body.ipos = body.ipos * L
+        body.mass = body.mass * L**3
+        body.inertia = body.inertia * L**5
+        body.fullinertia = body.fullinertia * L**5  # NaN (unused) stays NaN
     for geom in spec.geoms:
-        geom.pos = geom.pos * s
-        geom.size = geom.size * s
-        geom.fromto = geom.fromto * s
+        L = factor.get(geom.parent.name, s) if parts else s
+        geom.pos = geom.pos * L
+        geom.size = geom.size * L
+        geom.fromto = geom.fromto * L
     for site in spec.sites:
-        site.pos = site.pos * s
-        site.size = site.size * s
-        site.fromto = site.fromto * s
+        L = factor.get(site.parent.name, s) if parts else s
+        site.pos = site.pos * L
+        site.size = site.size * L
+        site.fromto = site.fromto * L
+    # per joint: (torque factor τ, length factor L)
+    servo: dict[str, tuple[float, float]] = {}
     for joint in spec.joints:
-        joint.pos = joint.pos * s
-        joint.armature = joint.armature * s5
-        joint.damping = joint.damping * s45
-        joint.frictionloss = joint.frictionloss * s4
+        L = factor.get(joint.parent.name, s) if parts else s
+        tau = mass_ratio * L if joint.parent.name in leg_bodies else L**4
+        servo[joint.name] = (tau, L)
+        joint.pos = joint.pos * L
+        joint.armature = joint.armature * tau * L
+        joint.damping = joint.damping * tau * math.sqrt(L)
+        joint.frictionloss = joint.frictionloss * tau
     for actuator in spec.actuators:
+        tau, L = servo.get(actuator.target, (s**4, s))
         gain = actuator.gainprm.copy()
         bias = actuator.biasprm.copy()
-        gain[0] *= s4  # kp
-        bias[1] *= s4  # -kp
-        bias[2] *= s45  # -kv
+        gain[0] *= tau  # kp
+        bias[1] *= tau  # -kp
+        bias[2] *= tau * math.sqrt(L)  # -kv
         actuator.gainprm = gain
         actuator.biasprm = bias
-        actuator.forcerange = actuator.forcerange * s4
+        actuator.forcerange = actuator.forcerange * tau
 
 
 def _contact_bits(index: int, n_robots: int) -> tuple[int, int]:
@@ -206,7 +293,7 @@ def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.00
 
     for index, placement in enumerate(robots):
         child = mujoco.MjSpec.from_file(str(robot_file(placement.kind)))
-        _scale_robot_spec(child, placement.scale)
+        _scale_robot_spec(child, placement.scale, placement.proportions)
         _set_robot_contacts(child, *_contact_bits(index, len(robots)))
         half = 0.5 * placement.yaw
         frame = spec.worldbody.add_frame(
@@ -292,8 +379,8 @@ def initial_state(
     Returns:
         (qpos shape (model.nq,), ctrl shape (model.nu,)). Each free joint is placed at
         (x, y, h) with the placement's yaw, where h is the keyframe's root height times the
-        scale, or, for a dict pose of a Nao, the height that puts the lowest sole point on
-        the floor (z = 0). ctrl equals the joint targets (through each actuator's joint).
+        scale, or, for a dict pose of a Nao or a Nao with proportions, the height that puts
+        the lowest sole point on the floor (z = 0). ctrl equals the joint targets (through each actuator's joint).
 
     Raises:
         KeyError: an unknown robot name, keyframe name or joint name (the message lists the
@@ -327,7 +414,7 @@ def initial_state(
         half = 0.5 * placement.yaw
         qpos[root : root + 3] = [placement.x, placement.y, 0.0]
         qpos[root + 3 : root + 7] = [math.cos(half), 0.0, 0.0, math.sin(half)]
-        if from_keyframe or placement.kind != "nao":
+        if (from_keyframe and placement.proportions.uniform) or placement.kind != "nao":
             qpos[root + 2] = height * placement.scale
         else:
             heights_to_solve.append(placement)

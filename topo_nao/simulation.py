@@ -39,7 +39,7 @@ from topo_nao.outputs import timestamped_dir, write_atomic
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scene import Proportions, RobotPlacement, build_scene, initial_state
 from topo_nao.tasks import TreeWrithe, self_collision_pairs
 from topo_nao.topology import TopologyCoordinates
 
@@ -169,7 +169,8 @@ class Simulation:
         self.joint_space = joint_space
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
-        self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in sc.robots]
+        self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model,
+                                          proportions=Proportions(**r.proportions)) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
         poses = {r.name: ({**keyframe_joint_values(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)
@@ -212,7 +213,7 @@ class Simulation:
         # What the run is judged by is measured on the physics state, apart from the
         # controller's own kinematic configuration.
         self_pairs = tuple(r1 for r1, r2 in self.controller.tree_writhe.robot_pairs if r1 == r2)
-        self.observed = TreeWrithe(self.model, {r.name: r.model for r in sc.robots}, moving=(), self_pairs=self_pairs)
+        self.observed = TreeWrithe(self.model, {r.name: r.skeleton_tree() for r in sc.robots}, moving=(), self_pairs=self_pairs)
         self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
         self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
@@ -591,6 +592,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
     sim = Simulation(scenario)  # invalid placements raise before anything is written
+    variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]
     out_dir = out_dir or default_run_dir(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
     recorders: list[Recorder] = []
@@ -615,12 +617,45 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     metrics = sim.results(status, wall)
     if scenario.comparison is not None and status == "completed":
         metrics = sim.results(status, wall, comparison=joint_space_comparison(scenario, metrics))
+    if variant_sims and status == "completed":
+        attach_variants(metrics, run_variants(variant_sims, out_dir / "variants"))
     sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
     else:
         code = EXIT_SUCCESS if metrics["success"] else EXIT_MISSED
     return RunResult(metrics, code, out_dir)
+
+
+VARIANT_KEYS = ("status", "success", "criteria", "pairs", "robots", "max_penetration_m", "qp", "wall_s")
+"""What ``metrics.json`` ``variants.<name>`` keeps of each variant's own metrics."""
+
+
+def run_variants(variant_sims, out_dir: Path) -> dict:
+    """Run each (Variant, Simulation) headless and write its outputs to ``out_dir/<name>``.
+
+    Returns:
+        {name: {"description", *VARIANT_KEYS}} of the variants' metrics.
+    """
+    out = {}
+    for variant, vsim in variant_sims:
+        status, wall = vsim.run()
+        m = vsim.results(status, wall)
+        vsim.write_outputs(out_dir / variant.name, m)
+        out[variant.name] = {"description": variant.description, **{k: m[k] for k in VARIANT_KEYS if k in m}}
+    return out
+
+
+def attach_variants(metrics: dict, variants: dict) -> dict:
+    """Add ``variants`` to a run's metrics, one criterion ``variant <name>`` each (its own
+    criteria all met, it completed), and fold them into ``success``. Returns ``metrics``."""
+    metrics["variants"] = variants
+    for name, v in variants.items():
+        passed = bool(v["success"]) and v["status"] == "completed"
+        metrics["criteria"][f"variant {name}"] = {"value": passed, "threshold": True, "passed": passed}
+    metrics["success"] = bool(metrics["success"]) and all(
+        c["passed"] for n, c in metrics["criteria"].items() if n.startswith("variant "))
+    return metrics
 
 
 COMPARISON_KEYS = ("max_penetration_m", "penetration_frames", "max_tangle_jump", "pass_through_frames")

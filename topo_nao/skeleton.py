@@ -24,8 +24,8 @@ import numpy as np
 from topo_nao.errors import ModelError
 
 
-_PATH_CACHE: dict[tuple[str, str], "PathInTree"] = {}
-"""(tree kind, path name) → path; trees are module constants, so paths never change."""
+_PATH_CACHE: dict[tuple[str, int, str], "PathInTree"] = {}
+"""(tree kind, subdivision, path name) → path; trees are constants, so paths never change."""
 
 
 @dataclass(frozen=True)
@@ -58,12 +58,19 @@ class SkeletonTree:
         nodes: site names (without robot prefix), one per tree node.
         edges: (parent, child) node-index pairs, one per segment.
         end_effectors: end-effector name → node index.
+        subdivide: k > 1 for a tree made by :func:`subdivided_tree`: every segment of the
+            kind's tree split into k equal segments.
+        interpolated: (node, from node, to node, t) for each node that is no model site but
+            the point (1 − t)·from + t·to of two site nodes (t in (0, 1)); its name is
+            ``"<from>><to>:<i>"``.
     """
 
     kind: str
     nodes: tuple[str, ...]
     edges: tuple[tuple[int, int], ...]
     end_effectors: dict[str, int]
+    subdivide: int = 1
+    interpolated: tuple[tuple[int, int, int, float], ...] = ()
 
     @cached_property
     def path_names(self) -> tuple[str, ...]:
@@ -76,7 +83,7 @@ class SkeletonTree:
         Raises:
             ModelError: unknown name; the message lists the valid ones.
         """
-        cached = _PATH_CACHE.get((self.kind, name))
+        cached = _PATH_CACHE.get((self.kind, self.subdivide, name))
         if cached is not None:
             return cached
         ends = name.split("-")
@@ -86,7 +93,7 @@ class SkeletonTree:
                 f"end effectors of {sorted(self.end_effectors)}, e.g. {list(self.path_names)}"
             )
         path = self._path_between(self.end_effectors[ends[0]], self.end_effectors[ends[1]], name)
-        _PATH_CACHE[(self.kind, name)] = path
+        _PATH_CACHE[(self.kind, self.subdivide, name)] = path
         return path
 
     def _path_between(self, start: int, goal: int, name: str) -> PathInTree:
@@ -157,6 +164,54 @@ STRAND_TREE = _tree(
 TREES: dict[str, SkeletonTree] = {"nao": NAO_TREE, "strand": STRAND_TREE}
 """Skeleton tree per model kind."""
 
+MAX_SUBDIVIDE = 4
+"""Largest accepted skeleton subdivision (a Nao path then has up to 4 × 10 segments)."""
+
+
+_SUBDIVIDED: dict[tuple[str, int], SkeletonTree] = {}
+
+
+def subdivided_tree(kind: str, k: int = 1) -> SkeletonTree:
+    """The skeleton tree of a model kind with every segment split into ``k`` equal ones.
+
+    A robot with ``skeleton_subdivide: k`` is the same body seen through a finer skeleton:
+    each segment parent → child becomes k segments through k − 1 interpolated nodes
+    (1 − i/k)·parent + (i/k)·child, whose Jacobians are the same blend of the two sites'
+    (exact: the points are linear in the sites). Paths keep their names and end effectors
+    and have k times as many segments (a Nao's l_hand-r_hand: 8 → 8k), so their writhe
+    matrices change shape while the writhe is unchanged (splitting a segment splits its
+    row exactly, ref §2) and center and density, normalised, nearly so.
+
+    Args:
+        kind: ``"nao"`` or ``"strand"``.
+        k: 1 (the plain tree, returned as is) to :data:`MAX_SUBDIVIDE`.
+    """
+    k = int(k)
+    if not 1 <= k <= MAX_SUBDIVIDE:
+        raise ValueError(f"skeleton subdivision must be an integer in [1, {MAX_SUBDIVIDE}], got {k}")
+    base = TREES[kind]
+    if k == 1:
+        return base
+    cached = _SUBDIVIDED.get((kind, k))
+    if cached is not None:
+        return cached
+    nodes = list(base.nodes)
+    edges: list[tuple[int, int]] = []
+    interpolated: list[tuple[int, int, int, float]] = []
+    for parent, child in base.edges:
+        chain = [parent]
+        for i in range(1, k):
+            nodes.append(f"{base.nodes[parent]}>{base.nodes[child]}:{i}")
+            interpolated.append((len(nodes) - 1, parent, child, i / k))
+            chain.append(len(nodes) - 1)
+        chain.append(child)
+        edges.extend(itertools.pairwise(chain))
+    tree = SkeletonTree(kind=kind, nodes=tuple(nodes), edges=tuple(edges),
+                        end_effectors=dict(base.end_effectors), subdivide=k,
+                        interpolated=tuple(interpolated))
+    _SUBDIVIDED[(kind, k)] = tree
+    return tree
+
 
 @dataclass(frozen=True)
 class RobotSkeleton:
@@ -184,7 +239,8 @@ class SkeletonPoints:
 
     Args:
         model: the scene's MjModel; each robot's sites are named ``"<robot>/<node>"``.
-        robots: robot name → model kind (``{"a": "nao", "b": "nao"}``).
+        robots: robot name → model kind (``{"a": "nao", "b": "nao"}``) or its SkeletonTree
+            (:func:`subdivided_tree`; interpolated nodes are computed from their sites).
 
     After :meth:`update`, ``points`` (N, 3) [m] holds all nodes of all robots, robot by
     robot in tree order, and ``jacobians`` (N, 3, nv) their position Jacobians ∂p/∂v
@@ -198,15 +254,25 @@ class SkeletonPoints:
         site_ids: list[int] = []
         starts: list[int] = []
         ends: list[int] = []
+        site_nodes: list[int] = []
+        interp: list[tuple[int, int, int, float]] = []
         for name, kind in robots.items():
-            tree = TREES[kind]
+            tree = kind if isinstance(kind, SkeletonTree) else TREES[kind]
+            kind = tree.kind
             rs = RobotSkeleton(name, tree, len(site_ids), len(starts))
             self.robots[name] = rs
-            for node in tree.nodes:
+            virtual = {v: (a, b, t) for v, a, b, t in tree.interpolated}
+            for k, node in enumerate(tree.nodes):
+                if k in virtual:
+                    a, b, t = virtual[k]
+                    interp.append((rs.node_offset + k, rs.node_offset + a, rs.node_offset + b, t))
+                    site_ids.append(site_ids[rs.node_offset + a])  # placeholder, overwritten
+                    continue
                 sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{name}/{node}")
                 if sid < 0:
                     raise ModelError(f"the model has no skeleton site '{name}/{node}' (robot {name}, kind {kind})")
                 site_ids.append(sid)
+                site_nodes.append(rs.node_offset + k)
             for parent, child in tree.edges:
                 starts.append(rs.node_offset + parent)
                 ends.append(rs.node_offset + child)
@@ -215,6 +281,12 @@ class SkeletonPoints:
         self.edge_ends = np.array(ends, dtype=np.int64)
         self.points = np.zeros((len(site_ids), 3))
         self.jacobians = np.zeros((len(site_ids), 3, model.nv))
+        self._site_node = np.zeros(len(site_ids), dtype=bool)
+        self._site_node[site_nodes] = True
+        self._interp_nodes = np.array([v for v, _, _, _ in interp], dtype=np.int64)
+        self._interp_from = np.array([a for _, a, _, _ in interp], dtype=np.int64)
+        self._interp_to = np.array([b for _, _, b, _ in interp], dtype=np.int64)
+        self._interp_t = np.array([t for _, _, _, t in interp], dtype=float)
 
     @property
     def num_nodes(self) -> int:
@@ -230,6 +302,10 @@ class SkeletonPoints:
         whose Δq is fixed to zero).
         """
         np.take(data.site_xpos, self.site_ids, axis=0, out=self.points)
+        iv, t = self._interp_nodes, self._interp_t
+        if len(iv):
+            self.points[iv] = ((1.0 - t)[:, None] * self.points[self._interp_from]
+                               + t[:, None] * self.points[self._interp_to])
         if not jacobians:
             return
         for name, rs in self.robots.items():
@@ -237,7 +313,11 @@ class SkeletonPoints:
                 continue
             for k in range(len(rs.tree.nodes)):
                 i = rs.node_offset + k
-                mujoco.mj_jacSite(self.model, data, self.jacobians[i], None, int(self.site_ids[i]))
+                if self._site_node[i]:
+                    mujoco.mj_jacSite(self.model, data, self.jacobians[i], None, int(self.site_ids[i]))
+        if len(iv):
+            self.jacobians[iv] = ((1.0 - t)[:, None, None] * self.jacobians[self._interp_from]
+                                  + t[:, None, None] * self.jacobians[self._interp_to])
 
     def path_nodes(self, robot: str, path: str) -> np.ndarray:
         """Global node indices along a path of a robot, shape (n+1,)."""

@@ -92,7 +92,7 @@ class TreeWrithe:
 
     Args:
         model: the scene's MjModel.
-        robots: robot name → model kind.
+        robots: robot name → model kind or SkeletonTree (see SkeletonPoints).
         moving: robots whose Δq may be non-zero (their point Jacobians are computed);
             default all.
         self_pairs: robots whose own tree is also paired with itself (for path pairs
@@ -104,7 +104,7 @@ class TreeWrithe:
     endpoints (start, end of r1's segment, start, end of r2's).
     """
 
-    def __init__(self, model: mujoco.MjModel, robots: dict[str, str], moving: tuple[str, ...] | None = None,
+    def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
                  self_pairs: tuple[str, ...] = ()):
         self.model = model
         self.skeleton = SkeletonPoints(model, robots)
