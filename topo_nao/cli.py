@@ -144,7 +144,8 @@ def _cmd_validate(args) -> int:
             for line in exc.problems:
                 print(line, file=sys.stderr)
         else:
-            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s))")
+            extra = f", {len(sc.variants)} variant(s)" if sc.variants else ""
+            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){extra})")
     return EXIT_INVALID if bad else 0
 
 
