@@ -1018,13 +1018,19 @@ rotation vector r [rad] (body frame; torso orientation = reference ⊗ exp(r))."
 
 
 def _right_jacobian_so3(r: np.ndarray) -> np.ndarray:
-    """J_r(r) (3, 3): body angular velocity of R0·exp([r]×) is ω = J_r(r) ṙ."""
-    theta = float(np.linalg.norm(r))
-    K = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-    if theta < 1e-8:
-        return np.eye(3) - 0.5 * K
-    return (np.eye(3) - (1.0 - math.cos(theta)) / theta**2 * K
-            + (theta - math.sin(theta)) / theta**3 * (K @ K))
+    """J_r(r) (3, 3): body angular velocity of R0·exp([r]×) is ω = J_r(r) ṙ,
+    J_r = I − (1 − cos θ)/θ² [r]× + (θ − sin θ)/θ³ [r]×² (θ = |r|)."""
+    x, y, z = float(r[0]), float(r[1]), float(r[2])
+    t2 = x * x + y * y + z * z
+    if t2 < 1e-16:
+        a, b = 0.5, 1.0 / 6.0
+    else:
+        t = math.sqrt(t2)
+        a, b = (1.0 - math.cos(t)) / t2, (t - math.sin(t)) / (t2 * t)
+    # [r]×² = r rᵀ − θ² I
+    return np.array([[1.0 + b * (x * x - t2), a * z + b * x * y, -a * y + b * x * z],
+                     [-a * z + b * x * y, 1.0 + b * (y * y - t2), a * x + b * y * z],
+                     [a * y + b * x * z, -a * x + b * y * z, 1.0 + b * (z * z - t2)]])
 
 
 class FloatingBaseChecker(RobotValidityChecker):
@@ -1040,7 +1046,9 @@ class FloatingBaseChecker(RobotValidityChecker):
 
     def __init__(self, model: mujoco.MjModel, joints: Sequence[str], reference_qpos: np.ndarray,
                  robot: str = "a", **kwargs):
+        self._configured = None
         super().__init__(model, joints, reference_qpos, robot=robot, **kwargs)
+        self._configured = None
         root = model.joint(f"{robot}/root")
         self.root_qadr, self.root_dadr = int(root.qposadr[0]), int(root.dofadr[0])
         ref = np.asarray(reference_qpos, dtype=float)
@@ -1056,13 +1064,22 @@ class FloatingBaseChecker(RobotValidityChecker):
         self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
         self._rsum = model.geom_rbound[self.moving_pairs[:, 0]] + model.geom_rbound[self.moving_pairs[:, 1]]
         self._quat = np.zeros(4)
+        self._quat_buf, self._vel_buf = np.zeros(4), np.zeros(3)
+        self._jacp, self._jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
 
     @property
     def dimension(self) -> int:
         return 6 + len(self.joints)
 
+    def set_background(self, qpos: np.ndarray) -> None:
+        self._configured = None
+        super().set_background(qpos)
+
     def configure(self, values: Sequence[float]) -> mujoco.MjData:
         values = np.asarray(values, dtype=float)
+        if self._configured is not None and np.array_equal(values, self._configured):
+            return self.data  # OMPL's projection asks F and J at the same point in turn
+        self._configured = values.copy()
         q = self.data.qpos
         q[self.root_qadr:self.root_qadr + 3] = self.base_pos0 + values[:3]
         self._quat[:] = self.base_quat0
@@ -1082,7 +1099,7 @@ class FloatingBaseChecker(RobotValidityChecker):
         R·R_refᵀ [rad] (world frame)."""
         d = self.configure(values)
         out = np.empty(12)
-        quat, vel = np.zeros(4), np.zeros(3)
+        quat, vel = self._quat_buf, self._vel_buf
         for k, s in enumerate(self.sole_sites):
             out[6 * k:6 * k + 3] = d.site_xpos[s] - self.sole_pos[k]
             err = d.site_xmat[s].reshape(3, 3) @ self.sole_mat[k].T
@@ -1097,7 +1114,7 @@ class FloatingBaseChecker(RobotValidityChecker):
         values = np.asarray(values, dtype=float)
         m, d = self.model, self.configure(values)
         mujoco.mj_comPos(m, d)
-        jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        jacp, jacr = self._jacp, self._jacr
         Jr = _right_jacobian_so3(values[3:6])
         out = np.empty((12, self.dimension))
         for k, s in enumerate(self.sole_sites):
@@ -1131,7 +1148,8 @@ def _feet_constraint(checker: FloatingBaseChecker):
 
 def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[float], budget_s: float,
                                 probe: HoldWritheProbe, threshold: float, rng: np.random.Generator,
-                                tries_per_sample: int = 200, goal_sigma: float = 0.1) -> dict:
+                                tries_per_sample: int = 200, goal_sigma: float = 0.1,
+                                prefilter_margin: float = 0.1) -> dict:
     """RRT-Connect on OMPL's ProjectedStateSpace of the feet-planted manifold.
 
     Ambient space: the checker's values (floating base offsets and joints) in their bounds;
@@ -1141,7 +1159,9 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
     draws ambient configurations (arm and head joints uniform in their ranges; base and leg
     values from N(start, ``goal_sigma``²), clipped: uniform legs project mostly out of
     bounds or off balance), projects them onto the manifold and returns the first of
-    ``tries_per_sample`` in bounds that passes (OMPL discards the invalid ones).
+    ``tries_per_sample`` in bounds that passes (OMPL discards the invalid ones). Draws
+    whose writhe before projection is below ``threshold − prefilter_margin`` are not
+    projected (the projection moves base and legs, the writhe is mostly the arms').
 
     Returns:
         as :func:`plan_rrtconnect`, plus "goal_samples" and "goal_hits".
@@ -1185,6 +1205,9 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
                 x[near] = start[near] + rng.normal(0.0, goal_sigma, int(near.sum()))
                 x = np.ascontiguousarray(np.clip(x, checker.lower, checker.upper))
                 counts["samples"] += 1
+                # the writhe is mostly the arms': filter before the (20x dearer) projection
+                if abs(probe(checker.configure(x))) < threshold - prefilter_margin:
+                    continue
                 if not constraint.project(x) or np.any(x < checker.lower) or np.any(x > checker.upper):
                     continue
                 if abs(probe(checker.configure(x))) >= threshold:
