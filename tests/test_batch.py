@@ -132,7 +132,7 @@ random:
         "bad.yaml: seed: -1 is out of range; allowed: >= 0",
         "bad.yaml: overrides.recording.enable: unknown field 'enable' of recording; fields: enabled, every, tree_tangles",
         "bad.yaml: grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
-        "joints, controlled, motion_cost",
+        "joints, controlled, motion_cost, proportions, skeleton_subdivide",
         "bad.yaml: grid.robots.c.x: unknown robot 'c' in base.yaml; robots: a, b",
         "bad.yaml: grid.robots.b.x: expected a non-empty list of values, got float 0.2",
         "bad.yaml: grid.pairs[3].weight: index 3 is out of range; pairs has 1 entry in base.yaml",
