@@ -64,6 +64,11 @@ def test_quick_bench_writes_the_keys(quick_result):
     wbc = result["sections"]["rrtconnect"]["whole_body_constrained"]
     assert wbc["dof"] == 31 and wbc["start_valid"] and 0.0 <= wbc["success_rate"] <= 1.0
     assert wbc["median_ms"] is None or wbc["median_ms"] > 0
+    assert wbc["space"] == "ProjectedStateSpace"
+    assert result["sections"]["rrtconnect"]["whole_body_constrained_atlas"]["space"] == "AtlasStateSpace"
+    for entry in (wbc, result["sections"]["rrtconnect"]["whole_body_constrained_atlas"]):
+        if entry["success_rate"]:  # a solution is on the manifold and valid, checked outside OMPL
+            assert entry["solutions_all_states_valid"] and entry["solutions_max_feet_residual"] < 1e-3
     for k in ("reach", "replan", "whole_body", "whole_body_constrained"):
         entry = result["rrtconnect"][k]
         if set(entry) == {"skipped"}:

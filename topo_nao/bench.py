@@ -900,9 +900,11 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
        RRT-Connect on a ProjectedStateSpace whose constraint is both feet at their start
        poses, with a's floating base added to the space (6 dofs, :data:`BASE_BOUNDS`) so
        that the legs can move as they do under the controller; validity as above.
+       ``whole_body_constrained_atlas``: the same on an AtlasStateSpace.
 
     Returns:
-        {"reach", "replan", "whole_body", "whole_body_constrained", "upper_body"} each with
+        {"reach", "replan", "whole_body", "whole_body_constrained",
+        "whole_body_constrained_atlas", "upper_body"} each with
         success_rate and median_ms (successful trials) and the controller's figures, or
         {"skipped": reason}.
     """
@@ -1000,6 +1002,10 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
     out["whole_body_constrained"] = bench_whole_body_constrained(
         m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, wb_trials, wb_budget)
     out["whole_body_constrained"]["controller"] = controller_wb
+    out["whole_body_constrained_atlas"] = bench_whole_body_constrained(
+        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, wb_trials, wb_budget,
+        atlas=True)
+    out["whole_body_constrained_atlas"]["controller"] = controller_wb
 
     # b. Re-planning while the partner moves (the built-in partner-moves scenario).
     out["replan"] = _bench_replan(checker, probe, threshold, rng, quick, events, event_dt, replan_budget)
@@ -1149,7 +1155,7 @@ def _feet_constraint(checker: FloatingBaseChecker):
 def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[float], budget_s: float,
                                 probe: HoldWritheProbe, threshold: float, rng: np.random.Generator,
                                 tries_per_sample: int = 200, goal_sigma: float = 0.1,
-                                prefilter_margin: float = 0.1) -> dict:
+                                prefilter_margin: float = 0.1, atlas: bool = False) -> dict:
     """RRT-Connect on OMPL's ProjectedStateSpace of the feet-planted manifold.
 
     Ambient space: the checker's values (floating base offsets and joints) in their bounds;
@@ -1180,12 +1186,14 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
     checks0 = checker.checks
     t0 = time.perf_counter()
     deadline = t0 + budget_s
-    space = ob.ProjectedStateSpace(ambient, constraint)
+    space = ob.AtlasStateSpace(ambient, constraint) if atlas else ob.ProjectedStateSpace(ambient, constraint)
     si = ob.ConstrainedSpaceInformation(space)
     ss = og.SimpleSetup(si)
     ss.setStateValidityChecker(checker)
     s = space.allocState()
     s.copy([float(v) for v in start])
+    if atlas:
+        space.anchorChart(s)
     ss.setStartState(s)
     counts = {"samples": 0, "hits": 0}
 
@@ -1245,24 +1253,27 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
 
 def bench_whole_body_constrained(model: mujoco.MjModel, qpos0: np.ndarray, com_margin: float,
                                  probe: HoldWritheProbe, threshold: float, rng: np.random.Generator,
-                                 trials: int, budget_s: float) -> dict:
+                                 trials: int, budget_s: float, atlas: bool = False) -> dict:
     """Problem c on the manifold: a's 25 joints plus its floating base, both feet planted
     (the constraint), the balance condition as validity, the same start, goal and budget
-    as ``whole_body``. {"success_rate", "median_ms", ...}."""
+    as ``whole_body``; OMPL's ProjectedStateSpace, or with ``atlas`` its AtlasStateSpace
+    (charts anchored at the start). {"success_rate", "median_ms", ...}."""
     joints = _robot_joints(model, "a", True)
     checker = FloatingBaseChecker(model, joints, qpos0, balance=True, com_margin=com_margin)
     checker.set_background(qpos0)
     start = checker.values(qpos0)
     entry: dict = {"dof": checker.dimension, "joints": len(joints), "floating_base_dof": 6,
+                   "space": "AtlasStateSpace" if atlas else "ProjectedStateSpace",
                    "constraint": "both soles at their start poses (12 rows, analytic Jacobian), "
-                                 "ProjectedStateSpace, projection tolerance 1e-4",
+                                 "projection tolerance 1e-4",
                    "manifold_dimension": checker.dimension - 12,
                    "validity": "collisions as whole_body, feet within 5 mm / 0.05 rad, CoM >= com_margin "
                                "inside the support polygon",
                    "threshold_abs_writhe": threshold, "start_valid": bool(checker.is_valid(start)),
                    "start_feet_residual": float(np.abs(checker.feet_residual(start)).max()),
                    "base_bounds": BASE_BOUNDS.tolist()}
-    runs = [plan_constrained_rrtconnect(checker, start, budget_s, probe, threshold, rng) for _ in range(trials)]
+    runs = [plan_constrained_rrtconnect(checker, start, budget_s, probe, threshold, rng, atlas=atlas)
+            for _ in range(trials)]
     entry.update(_summarise(runs, budget_s))
     entry["goal_samples"] = int(sum(r["goal_samples"] for r in runs))
     entry["goal_samples_projected_hits"] = int(sum(r["goal_hits"] for r in runs))
@@ -1477,7 +1488,8 @@ def compose(sections: dict) -> dict:
         out["rrtconnect"] = {k: {"skipped": rrt_reason} for k in ("reach", "replan", "whole_body", "whole_body_constrained")}
     else:
         out["rrtconnect"] = {k: {"success_rate": _num(rrt, k, "success_rate"), "median_ms": _num(rrt, k, "median_ms")}
-                             for k in ("reach", "replan", "whole_body", "whole_body_constrained", "upper_body")}
+                             for k in ("reach", "replan", "whole_body", "whole_body_constrained",
+                                       "whole_body_constrained_atlas", "upper_body")}
         for k, v in out["rrtconnect"].items():
             if v["median_ms"] is None:
                 v["median_ms"] = {"skipped": "no trial solved within the budget"}
@@ -1560,6 +1572,7 @@ def format_table(result: dict) -> str:
                  _f(ratios["rrtconnect_replan_topological_goal_vs_frame"], "{:.1f}"), "–"))
     for key, label in (("whole_body", "c. Whole body, 25 joints, balance, goal abs(w) ≥ 0.4"),
                        ("whole_body_constrained", "… same, feet-planted manifold + floating base (OMPL projected)"),
+                       ("whole_body_constrained_atlas", "… same, OMPL atlas"),
                        ("upper_body", "… upper body only, 14 joints (legs fixed)")):
         e = rrt.get(key, {})
         c = e.get("controller", {}) if isinstance(e, dict) else {}
