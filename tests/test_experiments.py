@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
 from topo_nao.simulation import Simulation, attach_variants, joint_space_comparison, run_variants
 
@@ -78,7 +79,13 @@ def test_same_targets_work_for_other_bodies(tmp_path):
         assert v.scenario.controller == sc.controller and v.scenario.constraints == sc.constraints
     assert variants["long-arms"].scenario.robot("a").proportions == {"arms": 1.3, "legs": 0.85}
     assert variants["subdivided"].scenario.robot("a").skeleton_tree().path("l_hand-r_hand").num_segments == 16
-    results = run_variants([(v, Simulation(v.scenario)) for v in sc.variants], tmp_path)
+    sims = [(v, Simulation(v.scenario)) for v in sc.variants]
+    long_arms = dict((v.name, sim) for v, sim in sims)["long-arms"]
+    m, vmax = long_arms.model, long_arms.controller.vmax
+    for joint, factor in (("LElbowRoll", 1.3), ("RKneePitch", 0.85), ("HeadYaw", 1.0)):
+        # Froude: each part's joints move 1/sqrt(its factor) as fast
+        assert vmax[m.joint(f"a/{joint}").dofadr[0]] == pytest.approx(JOINT_VMAX[joint] / factor**0.5)
+    results = run_variants(sims, tmp_path)
     for name, m in results.items():
         assert m["status"] == "completed" and m["success"], (name, m["criteria"])
         assert not any(r["fell"] for r in m["robots"].values())

@@ -35,6 +35,7 @@ import proxsuite
 from topo_nao import topology
 from topo_nao.errors import ModelError
 from topo_nao.nao_limits import JOINT_VMAX
+from topo_nao.scene import joint_part
 from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
 from topo_nao.tasks import (
@@ -285,6 +286,8 @@ class TopologyController:
             width = 3 if jtype == int(mujoco.mjtJoint.mjJNT_BALL) else 1
             robot = self.robots.get(model.joint(j).name.split("/", 1)[0])
             scale = robot.config.scale if robot is not None else 1.0
+            if robot is not None and robot.config.proportions:  # per part (scene.Proportions)
+                scale *= robot.config.proportions.get(joint_part(name), 1.0)
             # Froude scaling (scene.py): a body s times as big moves sqrt(s) times slower.
             self.vmax[adr:adr + width] = JOINT_VMAX.get(name, STRAND_VMAX) / np.sqrt(scale)
             if width == 1 and model.jnt_limited[j]:

@@ -29,8 +29,8 @@ torque factor τ = (load mass ratio) × L with the load the distal subtree for a
 joints (τ = L⁴) and the whole robot for leg joints, which carry it in stance
 (τ = (M′/M)·L_legs); kp, force ranges and frictionloss ∝ τ, kv and joint damping ∝ τ·√L
 (torque × the part's time scale √L), armature ∝ τ·L (so that kp/armature ∝ 1/L). With all
-four factors equal to p this is exactly the uniform scale p. The controller's speed limits
-follow the uniform scale only.
+four factors equal to p this is exactly the uniform scale p. The controller divides each
+joint's speed limit by √(s × its part's factor), the part's Froude time scale.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file
 __all__ = [
     "PROPORTION_PARTS",
     "Proportions",
+    "joint_part",
     "RobotPlacement",
     "build_scene",
     "build_scene_spec",
@@ -66,6 +67,16 @@ PROPORTION_PARTS = ("arms", "legs", "trunk", "head")
 
 _PART_ROOTS = {"Neck": "head", "LShoulder": "arms", "RShoulder": "arms", "LPelvis": "legs", "RPelvis": "legs"}
 """Nao body → part of its whole subtree; every other body (the torso) is ``trunk``."""
+
+
+_JOINT_PART_WORDS = (("Head", "head"), ("Shoulder", "arms"), ("Elbow", "arms"), ("Wrist", "arms"),
+                     ("Hand", "arms"), ("Hip", "legs"), ("Knee", "legs"), ("Ankle", "legs"))
+
+
+def joint_part(name: str) -> str:
+    """The part (``arms``, ``legs``, ``head``; ``trunk`` otherwise) whose bodies a Nao joint
+    (Aldebaran name, e.g. ``LElbowRoll``) moves, as :class:`Proportions` scales them."""
+    return next((part for word, part in _JOINT_PART_WORDS if word in name), "trunk")
 
 
 @dataclass(frozen=True)
