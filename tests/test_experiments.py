@@ -3,13 +3,15 @@ different bodies, mutual hold)."""
 
 from __future__ import annotations
 
+import csv
 
 import numpy as np
 import pytest
 import yaml
 
+from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
-from topo_nao.simulation import Simulation, frozen_comparison, joint_space_comparison
+from topo_nao.simulation import Simulation, attach_variants, frozen_comparison, joint_space_comparison, run_variants
 
 
 def _run(scenario):
@@ -87,17 +89,42 @@ def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts():
     assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
 
 
-@pytest.mark.parametrize("scales", [(1.25, 1.0, 0.20), (1.0, 0.8, 0.16)], ids=["a x1.25", "b x0.8"])
-def test_same_targets_work_for_a_different_body(scales):
-    """morphology.yaml, and its second case: the holding targets, no retuning."""
-    scale_a, scale_b, x_b = scales
-    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
-    data["robots"]["a"]["scale"], data["robots"]["b"]["scale"], data["robots"]["b"]["x"] = scale_a, scale_b, x_b
+def test_same_targets_work_for_other_bodies(tmp_path):
+    """morphology.yaml's variants: the holding targets, no retuning, on b x0.8, a
+    long-armed short-legged holder and a holder with twice the skeleton segments; each
+    holds (its own criteria, which are holding's). The main case, a x1.25, runs in
+    tests/test_runs.py with the variants folded into its success."""
+    sc = load_scenario("morphology")
     holding = yaml.safe_load(builtin_scenarios()["holding"].read_text())
+    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
     assert data["pairs"] == holding["pairs"] and data["success"] == holding["success"]
     assert "controller" not in data and "constraints" not in data  # nothing retuned
-    _, metrics = _run(parse_scenario(data, file="morphology.yaml"))
-    assert metrics["success"], metrics["criteria"]
+    variants = {v.name: v for v in sc.variants}
+    assert set(variants) == {"b-small", "long-arms", "subdivided"}
+    for v in variants.values():  # a variant changes the bodies and placements only
+        assert v.scenario.pairs == sc.pairs and v.scenario.success == sc.success
+        assert v.scenario.controller == sc.controller and v.scenario.constraints == sc.constraints
+    assert variants["long-arms"].scenario.robot("a").proportions == {"arms": 1.3, "legs": 0.85}
+    assert variants["subdivided"].scenario.robot("a").skeleton_tree().path("l_hand-r_hand").num_segments == 16
+    sims = [(v, Simulation(v.scenario)) for v in sc.variants]
+    long_arms = dict((v.name, sim) for v, sim in sims)["long-arms"]
+    m, vmax = long_arms.model, long_arms.controller.vmax
+    for joint, factor in (("LElbowRoll", 1.3), ("RKneePitch", 0.85), ("HeadYaw", 1.0)):
+        # Froude: each part's joints move 1/sqrt(its factor) as fast
+        assert vmax[m.joint(f"a/{joint}").dofadr[0]] == pytest.approx(JOINT_VMAX[joint] / factor**0.5)
+    results = run_variants(sims, tmp_path)
+    for name, m in results.items():
+        assert m["status"] == "completed" and m["success"], (name, m["criteria"])
+        assert not any(r["fell"] for r in m["robots"].values())
+        assert m["pairs"][0]["writhe_error"] <= 0.1
+        rows = list(csv.DictReader((tmp_path / name / "timeseries.csv").open()))
+        window = [abs(float(r["hold/w"]) - float(r["hold/target_w"])) for r in rows if float(r["time"]) >= 3.0]
+        assert max(window) <= 0.1, name  # over the whole hold, not only at the end
+    # and one failing variant fails the run
+    metrics = {"success": True, "criteria": {}}
+    attach_variants(metrics, {"ok": {"success": True, "status": "completed"},
+                              "bad": {"success": False, "status": "completed"}})
+    assert metrics["success"] is False and metrics["criteria"]["variant bad"]["passed"] is False
 
 
 def test_mutual_hold_both_pairs_reach_their_targets():

@@ -173,12 +173,15 @@ def _cmd_validate(args) -> int:
         try:
             sc = load_scenario(arg)
             Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
+            for variant in sc.variants:
+                Simulation(variant.scenario)
         except ScenarioError as exc:
             bad += 1
             for line in exc.problems:
                 print(line, file=sys.stderr)
         else:
-            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s))")
+            extra = f", {len(sc.variants)} variant(s)" if sc.variants else ""
+            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){extra})")
     return EXIT_INVALID if bad else 0
 
 

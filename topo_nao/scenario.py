@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from topo_nao.errors import ScenarioError
-from topo_nao.skeleton import TREES
+from topo_nao.skeleton import MAX_SUBDIVIDE, TREES, SkeletonTree, subdivided_tree
 
 MODES = ("dynamic", "kinematic")
 HOLD_SETTLE_S = 1.0
@@ -45,6 +45,11 @@ class RobotConfig:
         joints: joint values overriding the keyframe [rad], by joint name.
         controlled: whether the topology controller moves this robot.
         motion_cost: weight of this robot's ‖Δq‖² in the QP (larger: it moves less).
+        proportions: per-part size factors of a Nao on top of ``scale``, part →
+            factor in [0.5, 2] for parts ``arms``, ``legs``, ``trunk``, ``head`` (unlisted
+            parts 1; see topo_nao.scene).
+        skeleton_subdivide: every skeleton segment split into this many (1-4): the same
+            body with k times as many segments per path (topo_nao.skeleton.subdivided_tree).
     """
 
     name: str
@@ -57,6 +62,31 @@ class RobotConfig:
     joints: dict[str, float] = field(default_factory=dict)
     controlled: bool = True
     motion_cost: float = 1.0
+    proportions: dict[str, float] = field(default_factory=dict)
+    skeleton_subdivide: int = 1
+
+    def skeleton_tree(self) -> SkeletonTree:
+        """This robot's skeleton tree (its model's, subdivided when asked)."""
+        return subdivided_tree(self.model, self.skeleton_subdivide)
+
+
+PROPORTION_PARTS = ("arms", "legs", "trunk", "head")
+"""Nao parts that ``robots.<r>.proportions`` scales (topo_nao.scene.PROPORTION_PARTS)."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One more body of the same scenario (``variants.<name>``), run after the main one
+    and judged by the same criteria.
+
+    Attributes:
+        name: its key. description: one line.
+        scenario: the whole scenario with the variant's robot fields replaced.
+    """
+
+    name: str
+    description: str
+    scenario: "Scenario"
 
 
 @dataclass(frozen=True)
@@ -382,6 +412,7 @@ class Scenario:
     disturbances: tuple[Disturbance, ...] = ()
     peers: tuple[PeerRun, ...] = ()
     main_label: str = "topology"
+    variants: tuple[Variant, ...] = ()
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)
@@ -422,6 +453,9 @@ class Scenario:
             **({"comparison": self._comparison_dict()} if self.comparison or self.peers or self.frozen else {}),
             **({"disturbances": [{**asdict(d), "force": list(d.force), "torque": list(d.torque)}
                                  for d in self.disturbances]} if self.disturbances else {}),
+            **({"variants": {v.name: {"description": v.description,
+                                      "robots": v.scenario.to_dict()["robots"]} for v in self.variants}}
+               if self.variants else {}),
         }
 
     def _comparison_dict(self) -> dict[str, Any]:
@@ -604,6 +638,8 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
         r.error(_join(path, "keyframe"),
                 f"unknown keyframe {keyframe!r} of model {model}; available: {sorted(keyframes(model))}")
     joints = _read_joint_values(r, node.get("joints", {}) or {}, _join(path, "joints"), model, joint_names)
+    proportions = _read_proportions(r, node, path, model)
+    subdivide = r.number(node, "skeleton_subdivide", path, 1, low=1, high=MAX_SUBDIVIDE, integer=True)
     return RobotConfig(
         name=str(name),
         model=model or "nao",
@@ -615,7 +651,30 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
         joints=joints,
         controlled=r.boolean(node, "controlled", path, True),
         motion_cost=r.number(node, "motion_cost", path, 1.0, low=0.0, low_open=True),
+        proportions=proportions,
+        skeleton_subdivide=subdivide if subdivide is not None else 1,
     )
+
+
+def _read_proportions(r: _Reader, node: Mapping, path: str, model: str | None) -> dict[str, float]:
+    """``robots.<r>.proportions``: part → factor in [0.5, 2] (a Nao only)."""
+    if "proportions" not in node:
+        return {}
+    where = _join(path, "proportions")
+    value = node["proportions"]
+    if model is not None and model != "nao":
+        r.error(where, f"proportions apply to a nao only, not to model {model}")
+        return {}
+    value = r.mapping(value, where, list(PROPORTION_PARTS))
+    if value is None:
+        return {}
+    out = {}
+    for part in PROPORTION_PARTS:
+        if part in value:
+            v = r.number(value, part, where, None, low=0.5, high=2.0)
+            if v is not None:
+                out[part] = v
+    return out
 
 
 def _read_joint_values(r: _Reader, node: Any, path: str, model: str | None, joint_names) -> dict[str, float]:
@@ -773,7 +832,7 @@ def parse_scenario(
     r = _Reader(file)
     top_keys = ["name", "description", "mode", "duration", "physics_dt", "control_dt", "seed",
                 "robots", "pairs", "constraints", "controller", "targets", "partner_motion",
-                "success", "recording", "comparison", "disturbances"]
+                "success", "recording", "comparison", "disturbances", "variants"]
     node = r.mapping(data, "", top_keys, ("duration", "robots"))
     if node is None:
         raise ScenarioError(r.problems)
@@ -842,6 +901,7 @@ def parse_scenario(
         r.error("success.hold_window", f"{list(hold_window)}: the window is empty (t0 must be before t1 and the end)")
     disturbances = _read_disturbances(r, node, robots, mode)
     peer_specs, main_label = _read_peer_specs(r, node.get("comparison"), comparison, mode)
+    variants = () if r.problems else _read_variants(r, node.get("variants"), node, file, source)
 
     if r.problems:
         raise ScenarioError(r.problems)
@@ -852,6 +912,7 @@ def parse_scenario(
         controller=controller, targets=tuple(t for t in targets if t is not None),
         partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
         source=source, frozen=frozen, disturbances=tuple(disturbances), main_label=main_label,
+        variants=variants,
     )
     if not peer_specs:
         return scenario
@@ -1008,6 +1069,64 @@ def _read_frozen(r: _Reader, node: Any, robots: dict[str, RobotConfig], mode: st
     if None in (robot, start):
         return None
     return FrozenComparison(robot=robot, start=start)
+
+
+VARIANT_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,31}$")
+
+
+def _read_variants(r: _Reader, node: Any, data: Mapping, file: str, source: Path | None) -> tuple[Variant, ...]:
+    """``variants``: name → {description, robots: {robot: fields replacing its own}}; each
+    variant is the whole scenario with those robot fields replaced, validated as one
+    (its problems reported under ``variants.<name>``)."""
+    if node is None:
+        return ()
+    if not isinstance(node, Mapping) or not node:
+        r.error("variants", f"expected a mapping name → {{description, robots}}, got {_show(node)}")
+        return ()
+    base_robots = data.get("robots") or {}
+    out = []
+    for vname, vnode in node.items():
+        path = f"variants.{vname}"
+        if not isinstance(vname, str) or not VARIANT_NAME.match(vname):
+            r.error(path, f"variant name {vname!r} must be lowercase letters, digits, '_', '.', '-' (at most 32)")
+            continue
+        vnode = r.mapping(vnode, path, ["description", "robots"], ("robots",))
+        if vnode is None or "robots" not in vnode:
+            continue
+        description = r.string(vnode, "description", path, "")
+        overrides = vnode["robots"]
+        if not isinstance(overrides, Mapping) or not overrides:
+            r.error(_join(path, "robots"), f"expected a mapping robot → fields to replace, got {_show(overrides)}")
+            continue
+        robots = {k: dict(v or {}) for k, v in base_robots.items()}
+        ok = True
+        for rname, fields_ in overrides.items():
+            where = f"{path}.robots.{rname}"
+            if rname not in robots:
+                r.error(where, f"unknown robot; robots: {', '.join(map(str, robots))}")
+                ok = False
+            elif not isinstance(fields_, Mapping):
+                r.error(where, f"expected a mapping of robot fields, got {_show(fields_)}")
+                ok = False
+            elif "model" in fields_ and fields_["model"] != robots[rname].get("model", "nao"):
+                r.error(_join(where, "model"), "a variant cannot change a robot's model")
+                ok = False
+            else:
+                robots[rname].update(fields_)
+        if not ok:
+            continue
+        merged = {k: v for k, v in data.items() if k != "variants"}
+        merged["robots"] = robots
+        try:
+            scenario = parse_scenario(merged, file=file, source=source)
+        except ScenarioError as exc:
+            head = f"{file}: "
+            for line in exc.problems:
+                rest = line[len(head):] if line.startswith(head) else line
+                r.problems.append(f"{file}: {path}.{rest}")
+            continue
+        out.append(Variant(vname, description or "", scenario))
+    return tuple(out)
 
 
 def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
