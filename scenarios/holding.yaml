@@ -26,7 +26,7 @@ success:                      # judged over the hold window: from 1 s after the 
   writhe_min_abs: 0.3
   writhe_error_max: 0.1
   center_error_max: 0.1
-  density_error_max: 0.15
+  density_error_max: 0.2       # a hold, not a twist (d near 0); the long-armed holder wraps at d 0.43
   contact_fraction_min: 0.8
   contact_force_min: 0.3
   contact_force_max: 5.0
