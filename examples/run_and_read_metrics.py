@@ -2,7 +2,7 @@
 
     python examples/run_and_read_metrics.py [OUT_DIR]
 
-Runs `holding` (robot a puts its arms around robot b, MuJoCo physics) shortened to 3 s,
+Runs `holding` (robot a puts its arms around robot b, MuJoCo physics) shortened to 5 s,
 prints the reached topology coordinates against their targets and the success criteria
 from the metrics, then reads a's commanded joint angles from the run's joints.csv and
 checks them against every Nao V3.3 limit (what `topo-nao export` does before writing).
@@ -17,7 +17,7 @@ import topo_nao
 
 def main() -> int:
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp()) / "holding"
-    scenario = topo_nao.load_scenario("holding", {"duration": 3.0})
+    scenario = topo_nao.load_scenario("holding", {"duration": 5.0})
     result = topo_nao.run_scenario(scenario, out, recording=False, progress=False)
     m = result.metrics
     pair = m["pairs"][0]

@@ -10,7 +10,7 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXPECTED = {
-    "run_and_read_metrics.py": ["holding: 151 frames, success True", "inside every Nao V3.3 limit"],
+    "run_and_read_metrics.py": ["holding: 251 frames, success True", "inside every Nao V3.3 limit"],
     "own_control_loop.py": ["final writhe -0.4"],
     "writhe_of_two_curves.py": ["linking number -1.0000", "linking number -0.0000"],
 }
