@@ -83,10 +83,10 @@ def test_unknown_robot_and_path_names_list_the_valid_ones():
 
 
 def test_schedule_out_of_order():
-    data = with_(pairs__0__schedule=[{"time": 2.0, "from_current": True},
+    data = with_(pairs__0__schedule=[{"time": 0.0, "from_current": True}, {"time": 2.0, "from_current": True},
                                      {"time": 1.0, "writhe": 0.1, "center": [0.5, 0.5], "density": 0.0}])
     assert problems(data) == [
-        "holding.yaml: pairs[0].schedule[1].time: 1.0 is not after the previous keyframe's 2.0; keyframe times must increase"]
+        "holding.yaml: pairs[0].schedule[2].time: 1.0 is not after the previous keyframe's 2.0; keyframe times must increase"]
 
 
 def test_unknown_keyframe_joint_and_criterion():

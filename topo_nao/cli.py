@@ -1,22 +1,29 @@
 """Command-line entry point ``topo-nao``.
 
-Exit codes: 0 ran and met the scenario's success criteria; 1 ran but missed them;
-2 invalid input (message on stderr naming the file and the field); 3 aborted (diverged or
-internal failure; what was recorded so far is kept).
+Exit codes, enforced for every command in :func:`main`: 0 ran and met the scenario's
+success criteria; 1 ran but missed them (or the scenario sets none: nothing judged);
+2 invalid input (one line per problem on stderr, ``<file>: <field>: <problem>``, nothing
+written); 3 aborted (diverged, interrupted, or an internal error: one line on stderr, the
+traceback in the run or sweep directory's ``error.log``, what was recorded kept and
+``metrics.json`` saying why). No command ends in a traceback on the terminal; set
+``TOPO_NAO_TRACEBACK=1`` to also print it.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import traceback
 from pathlib import Path
 
 from topo_nao import __version__
-from topo_nao.errors import ScenarioError, TopoNaoError
+from topo_nao.errors import RunAborted, ScenarioError, TopoNaoError, one_line
 from topo_nao.skeleton import NAO_TREE, STRAND_TREE
 
 EXIT_INVALID, EXIT_ABORTED = 2, 3
+TRACEBACK_ENV = "TOPO_NAO_TRACEBACK"
 
 PATHS_HELP = (
     "Paths are named '<from>-<to>' after two end effectors and written '<robot>/<path>' in "
@@ -132,7 +139,7 @@ def _cmd_validate(args) -> int:
     from topo_nao.scenario import load_scenario
     from topo_nao.simulation import Simulation
 
-    bad = 0
+    bad = broken = 0
     for arg in args.scenarios:
         try:
             sc = load_scenario(arg)
@@ -141,15 +148,24 @@ def _cmd_validate(args) -> int:
             bad += 1
             for line in exc.problems:
                 print(line, file=sys.stderr)
+        except Exception as exc:  # noqa: BLE001 - one file's internal error does not stop the others
+            broken += 1
+            _internal_error(exc, prefix=f"{one_line(arg)}: ")
         else:
-            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s))")
-    return EXIT_INVALID if bad else 0
+            judged = "" if any(k != "tracking_start" for k in sc.success) else "; no success criteria: nothing judged, exit 1"
+            print(one_line(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){judged})"))
+    return EXIT_ABORTED if broken else (EXIT_INVALID if bad else 0)
 
 
 def _summary_lines(metrics: dict) -> list[str]:
-    lines = [f"status {metrics['status']}, success {metrics['success']}, "
+    success = "none (no criteria)" if metrics["success"] is None else metrics["success"]
+    lines = [f"status {metrics['status']}, success {success}, "
              f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
              f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    if metrics.get("reason"):
+        lines.append(f"  reason: {metrics['reason']}")
+    for warning in metrics.get("warnings", []):
+        lines.append(f"  warning: {warning}")
     for p in metrics["pairs"]:
         if "final" in p:
             f, t = p["final"], p["target"]
@@ -217,34 +233,70 @@ def _cmd_bench(args) -> int:
     return EXIT_ABORTED if errors else 0
 
 
+def _internal_error(exc: BaseException, prefix: str = "topo-nao: ") -> None:
+    """One line on stderr for an unexpected exception (the traceback only with
+    TOPO_NAO_TRACEBACK=1; a run or sweep writes it to its error.log)."""
+    text = one_line(f"{type(exc).__name__}: {exc}")[:300]
+    hint = "" if os.environ.get(TRACEBACK_ENV) else f" (set {TRACEBACK_ENV}=1 for the traceback)"
+    print(f"{prefix}internal error: {text}{hint}", file=sys.stderr)
+    if os.environ.get(TRACEBACK_ENV):
+        traceback.print_exception(exc, file=sys.stderr)
+
+
+def _dispatch(args) -> int:
+    if args.command == "list":
+        return _cmd_list()
+    if args.command == "validate":
+        return _cmd_validate(args)
+    if args.command == "run":
+        return _cmd_run(args)
+    if args.command == "batch":
+        return _cmd_batch(args)
+    if args.command == "bench":
+        return _cmd_bench(args)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; the one place where every outcome becomes its exit code
+    (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
     try:
-        if args.command == "list":
-            return _cmd_list()
-        if args.command == "validate":
-            return _cmd_validate(args)
-        if args.command == "run":
-            return _cmd_run(args)
-        if args.command == "batch":
-            return _cmd_batch(args)
-        if args.command == "bench":
-            return _cmd_bench(args)
+        return _dispatch(args)
     except ScenarioError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)
         return EXIT_INVALID
-    except TopoNaoError as exc:
+    except RunAborted as exc:
         print(f"topo-nao: {exc}", file=sys.stderr)
-        return EXIT_INVALID
+        if os.environ.get(TRACEBACK_ENV) and exc.__cause__ is not None:
+            traceback.print_exception(exc.__cause__, file=sys.stderr)
+        return EXIT_ABORTED
+    except TopoNaoError as exc:
+        print(one_line(f"topo-nao: {exc}"), file=sys.stderr)
+        return getattr(exc, "exit_code", EXIT_INVALID)
     except KeyboardInterrupt:
         print("topo-nao: interrupted", file=sys.stderr)
         return EXIT_ABORTED
-    return 0
+    except BrokenPipeError:  # stdout closed early (| head): nothing more to say
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return EXIT_ABORTED
+    except MemoryError:
+        print("topo-nao: internal error: out of memory", file=sys.stderr)
+        return EXIT_ABORTED
+    except RecursionError as exc:
+        _internal_error(exc)
+        return EXIT_ABORTED
+    except Exception as exc:  # noqa: BLE001 - the rule: an unexpected exception is exit 3, one line
+        _internal_error(exc)
+        return EXIT_ABORTED
 
 
 if __name__ == "__main__":

@@ -1,21 +1,48 @@
-"""One exception hierarchy for topo-nao; messages name the bad value and the valid ones."""
+"""One exception hierarchy for topo-nao; messages name the bad value and the valid ones.
+
+Every error carries the exit code the command line ends with (``exit_code``): 2 for
+invalid input (a file, a flag, a name, a number, an output directory), 3 for a run or
+sweep that started and was aborted.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+
+def one_line(text: str) -> str:
+    """``text`` with every character that would break or hide a line escaped
+    (``\\n`` → ``\\\\n``, other control and separator characters as ``\\xNN``/``\\uNNNN``),
+    so that one problem is always one line of output."""
+    if text.isprintable():
+        return text
+    out = []
+    for ch in text:
+        if ch.isprintable() or ch == " ":
+            out.append(ch)
+        elif ch in "\n\r\t":
+            out.append({"\n": "\\n", "\r": "\\r", "\t": "\\t"}[ch])
+        else:
+            out.append(ascii(ch)[1:-1])
+    return "".join(out)
+
 
 class TopoNaoError(Exception):
-    """Base class of every error topo-nao raises on purpose."""
+    """Base class of every error topo-nao raises on purpose (exit code 2: invalid input)."""
+
+    exit_code = 2
 
 
 class ScenarioError(TopoNaoError):
     """A scenario or sweep file is invalid.
 
     Attributes:
-        problems: one line per problem, each ``"<file>: <field path>: <what is wrong>"``.
+        problems: one line per problem, each ``"<file>: <field path>: <what is wrong>"``
+            (control characters escaped, so a problem never spans two lines).
     """
 
     def __init__(self, problems: list[str]):
-        self.problems = list(problems)
+        self.problems = [one_line(str(p)) for p in problems]
         super().__init__("\n".join(self.problems))
 
 
@@ -25,3 +52,27 @@ class ModelError(TopoNaoError):
 
 class ControllerError(TopoNaoError):
     """The controller was configured inconsistently (not a failed solve: those fall back)."""
+
+
+class OutputError(TopoNaoError):
+    """An output directory cannot be used (it is a file, cannot be created or written);
+    raised before anything is written (exit 2)."""
+
+
+class RunAborted(TopoNaoError):
+    """A run or sweep that had started stopped on an unexpected error (exit 3).
+
+    What was recorded is kept in ``out_dir``; its ``error.log`` holds the traceback and,
+    for a run, ``metrics.json`` says ``status: aborted`` with the reason.
+
+    Attributes:
+        out_dir: the run or sweep directory.
+        reason: one line, ``"<ExceptionType>: <message>"``.
+    """
+
+    exit_code = 3
+
+    def __init__(self, reason: str, out_dir: Path):
+        self.reason = one_line(reason)
+        self.out_dir = Path(out_dir)
+        super().__init__(f"aborted: {self.reason} (traceback in {self.out_dir / 'error.log'})")

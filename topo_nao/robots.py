@@ -50,6 +50,17 @@ def joint_names(kind: str) -> set[str]:
     return {m.joint(j).name for j in range(m.njnt) if int(m.jnt_type[j]) != int(mujoco.mjtJoint.mjJNT_FREE)}
 
 
+@lru_cache(maxsize=None)
+def joint_ranges(kind: str) -> dict[str, tuple[float, float]]:
+    """Hinge and slide joint name → (low, high) [rad or m]: the MJCF range, or (−∞, ∞)
+    for an unlimited joint. Ball and free joints are absent (they take no single value)."""
+    m = _single_scene(kind)
+    scalar = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    return {m.joint(j).name: ((float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1])) if m.jnt_limited[j]
+                              else (-float("inf"), float("inf")))
+            for j in range(m.njnt) if int(m.jnt_type[j]) in scalar}
+
+
 def keyframe_names(kind: str) -> set[str]:
     """Names of the keyframes of the robot's single-robot scene."""
     m = _single_scene(kind)

@@ -15,14 +15,56 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from topo_nao import safe_yaml
 from topo_nao.errors import ScenarioError
+from topo_nao.outputs import is_plain_name, plain_name
 from topo_nao.skeleton import TREES
 
 MODES = ("dynamic", "kinematic")
 ROBOT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 MAX_ROBOTS = 2
+
+# ----------------------------------------------------------------------------- limits
+# Bounds every number of a scenario is checked against (keyword arguments of
+# _Reader.number); new fields should reuse them so that no file can ask for a run that
+# overflows, takes unbounded memory or places a robot where MuJoCo resets the state.
+
+MAX_DURATION = 3600.0
+"""Longest simulated duration [s]."""
+
+MIN_PHYSICS_DT = 1e-5
+"""Smallest MuJoCo step [s]."""
+
+MAX_SUBSTEPS = 1000
+"""Most physics steps per control frame (control_dt / physics_dt)."""
+
+MAX_FRAMES = 100_000
+"""Most control frames of a run (duration / control_dt); each keeps one time-series row
+(about 2 kB for two Naos and one pair), so a run's series stays under about 200 MB."""
+
+MAX_PHYSICS_STEPS = 20_000_000
+"""Most physics steps of a run (frames × substeps)."""
+
+MAX_SEED = 2**32 - 1
+"""Largest seed (numpy's legacy seeding accepts up to 2³² − 1)."""
+
+TIME_S = dict(low=0.0, high=MAX_DURATION)
+"""A time within a run [s]."""
+
+PLACEMENT_M = dict(low=-10.0, high=10.0)
+"""A position in the world [m] (robots, targets): far beyond it MuJoCo's bounds reset the state."""
+
+WEIGHT = dict(low=0.0, low_open=True, high=1e6)
+"""A positive weight of a QP term."""
+
+GAIN = dict(low=0.0, high=1e6)
+"""A non-negative weight (0 switches the term off)."""
+
+THRESHOLD = dict(low=0.0, high=1e6)
+"""A success criterion's threshold."""
+
+COUPLED_JOINTS = {"nao": (("LHipYawPitch", "RHipYawPitch"),)}
+"""Model kind → joint pairs one motor drives (the second follows the first)."""
 
 
 # ----------------------------------------------------------------------------- schema
@@ -356,9 +398,14 @@ class _Reader:
         if value is None and allow_none:
             return None
         kind = "an integer" if integer else "a number"
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            integer and not float(value).is_integer()
-        ):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.error(where, f"expected {kind}, got {_show(value)}")
+            return default if default is not _MISSING else None
+        if isinstance(value, int) and abs(value) > 2**53:
+            self.error(where, f"{_show_int(value)} is too large; allowed: "
+                       f"{'at most ' + format(high, 'g') if high is not None else 'a number of at most 15 digits'}")
+            return default if default is not _MISSING else None
+        if integer and not float(value).is_integer():
             self.error(where, f"expected {kind}, got {_show(value)}")
             return default if default is not _MISSING else None
         if not math.isfinite(value):
@@ -398,6 +445,16 @@ class _Reader:
             return default if default is not _MISSING else None
         return value
 
+    def plain_name(self, node: Mapping, key: str, path: str, default: Any = _MISSING) -> Any:
+        """A string usable as a file or directory name (outputs.PLAIN_NAME: letters, digits,
+        '.', '_', '-', no path separator, no '..', at most 64 characters)."""
+        value = self.string(node, key, path, default)
+        if isinstance(value, str) and key in node and not is_plain_name(value):
+            self.error(_join(path, key), f"{_show(value)} is not a plain name: use letters, digits, "
+                       "'.', '_' or '-' (starting with a letter or digit, at most 64 characters)")
+            return default if default is not _MISSING else None
+        return value
+
     def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = _MISSING,
                low: float | None = None, high: float | None = None):
         where = _join(path, key)
@@ -429,9 +486,16 @@ def _join(path: str, key: Any) -> str:
     return f"{path}.{key}" if path else str(key)
 
 
+def _show_int(value: int) -> str:
+    digits = int(abs(value).bit_length() * 0.30103) + 1
+    return f"an integer of about {digits} digits" if digits > 20 else str(value)
+
+
 def _show(value: Any) -> str:
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**20:
+        return _show_int(value)
     if isinstance(value, str):
-        return repr(value)
+        return repr(value) if len(value) <= 80 else repr(value[:77]) + "..."
     if isinstance(value, Mapping):
         return "a mapping"
     if isinstance(value, list):
@@ -461,33 +525,54 @@ def _read_robot(r: _Reader, name: str, node: Any, path: str,
     return RobotConfig(
         name=str(name),
         model=model or "nao",
-        x=r.number(node, "x", path, 0.0),
-        y=r.number(node, "y", path, 0.0),
+        x=r.number(node, "x", path, 0.0, **PLACEMENT_M),
+        y=r.number(node, "y", path, 0.0, **PLACEMENT_M),
         yaw=r.number(node, "yaw", path, 0.0, low=-2 * math.pi, high=2 * math.pi),
         scale=r.number(node, "scale", path, 1.0, low=0.5, high=2.0),
         keyframe=keyframe or "stand",
         joints=joints,
         controlled=r.boolean(node, "controlled", path, True),
-        motion_cost=r.number(node, "motion_cost", path, 1.0, low=0.0, low_open=True),
+        motion_cost=r.number(node, "motion_cost", path, 1.0, low=1e-3, high=1e3),
     )
 
 
 def _read_joint_values(r: _Reader, node: Any, path: str, model: str | None, joint_names) -> dict[str, float]:
-    """A mapping joint name → value [rad] of a model's joints (unknown names listed)."""
+    """A mapping joint name → value [rad] of a model's 1-dof joints (unknown names
+    listed), each within the model's joint range.
+
+    Coupled joints (:data:`COUPLED_JOINTS`, the Nao's LHipYawPitch and RHipYawPitch, one
+    motor): a value given for one of them is set for both; both given with different
+    values is an error.
+    """
+    from topo_nao.robots import joint_ranges
+
     if not isinstance(node, Mapping):
         r.error(path, f"expected a mapping joint name → value [rad], got {_show(node)}")
         return {}
     if model is None:  # the model is already reported as wrong
         return {}
     valid = joint_names(model)
+    ranges = joint_ranges(model)
     values: dict[str, float] = {}
     for name in node:
         if name not in valid:
             r.error(_join(path, name), f"unknown joint of model {model}; joints: {', '.join(sorted(valid))}")
             continue
-        v = r.number(node, name, path, None)
+        if name not in ranges:
+            r.error(_join(path, name), f"a ball joint of model {model}; only hinge joints take a value "
+                    "(set the posture with keyframe)")
+            continue
+        lo, hi = ranges[name]
+        v = r.number(node, name, path, None, low=lo, high=hi)
         if v is not None:
             values[name] = v
+    for first, second in COUPLED_JOINTS.get(model, ()):
+        if first in values and second in values:
+            if not math.isclose(values[first], values[second], abs_tol=1e-9):
+                r.error(_join(path, second), f"{values[second]} differs from {first} ({values[first]}); "
+                        "one motor drives both: give one of them")
+        elif first in values or second in values:
+            values[first] = values[second] = values.get(first, values.get(second))
     return values
 
 
@@ -512,7 +597,7 @@ def _read_keyframe(r: _Reader, node: Any, path: str):
     node = r.mapping(node, path, ["time", "writhe", "center", "density", "from_current"], ("time",))
     if node is None:
         return None
-    time = r.number(node, "time", path, None, low=0.0)
+    time = r.number(node, "time", path, None, **TIME_S)
     if r.boolean(node, "from_current", path, False):
         for key in ("writhe", "center", "density"):
             if key in node:
@@ -531,7 +616,7 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
     node = r.mapping(node, path, ["name", "paths", "weight", "schedule"], ("paths", "schedule"))
     if node is None:
         return None
-    name = r.string(node, "name", path, f"pair{k}")
+    name = r.plain_name(node, "name", path, f"pair{k}")
     paths_node = node.get("paths")
     paths = None
     if "paths" in node:
@@ -544,7 +629,7 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
             elif paths[0].robot == paths[1].robot and set(paths[0].path.split("-")) == set(paths[1].path.split("-")):
                 r.error(_join(path, "paths"), "a path cannot be paired with itself")
                 paths = None
-    weight = r.number(node, "weight", path, 1.0, low=0.0, low_open=True)
+    weight = r.number(node, "weight", path, 1.0, **WEIGHT)
     raw_schedule = r.sequence(node, "schedule", path)
     if "schedule" in node and not raw_schedule:
         r.error(_join(path, "schedule"), "needs at least one keyframe")
@@ -556,6 +641,9 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
                     f"{schedule[i].time} is not after the previous keyframe's {schedule[i - 1].time}; "
                     "keyframe times must increase")
     del times
+    if schedule and schedule[0] is not None and schedule[0].from_current and schedule[0].time > 0:
+        r.error(f"{path}.schedule[0].time", f"a first keyframe with from_current must be at time 0, not "
+                f"{schedule[0].time:g} (there is no target before it); add {{time: 0, from_current: true}} first")
     if paths is None or None in schedule or name is None or not schedule:
         return None
     return PairConfig(name=name, paths=(paths[0], paths[1]), weight=weight, schedule=tuple(schedule))
@@ -580,20 +668,15 @@ def parse_scenario(
     node = r.mapping(data, "", top_keys, ("duration", "robots"))
     if node is None:
         raise ScenarioError(r.problems)
-    stem = Path(file).stem if file != "<scenario>" else "scenario"
-    name = r.string(node, "name", "", stem)
+    stem = plain_name(Path(file).stem, "scenario") if file not in ("<scenario>", "") else "scenario"
+    name = r.plain_name(node, "name", "", stem)
     description = r.string(node, "description", "", "")
     mode = r.string(node, "mode", "", "dynamic", MODES)
-    duration = r.number(node, "duration", "", None, low=0.0, low_open=True, high=3600.0)
-    physics_dt = r.number(node, "physics_dt", "", 0.002, low=0.0, low_open=True, high=0.05)
-    control_dt = r.number(node, "control_dt", "", 0.02, low=0.0, low_open=True, high=1.0)
-    seed = r.number(node, "seed", "", 0, low=0, integer=True)
-    if physics_dt and control_dt:
-        ratio = control_dt / physics_dt
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            r.error("control_dt", f"{control_dt} must be a whole multiple of physics_dt ({physics_dt})")
-    if duration and control_dt and duration < control_dt:
-        r.error("duration", f"{duration} is shorter than one control step ({control_dt})")
+    duration = r.number(node, "duration", "", None, low=0.0, low_open=True, high=MAX_DURATION)
+    physics_dt = r.number(node, "physics_dt", "", 0.002, low=MIN_PHYSICS_DT, high=0.05)
+    control_dt = r.number(node, "control_dt", "", 0.02, low=MIN_PHYSICS_DT, high=1.0)
+    seed = r.number(node, "seed", "", 0, low=0, high=MAX_SEED, integer=True)
+    check_time_steps(r, duration, physics_dt, control_dt)
 
     robots: dict[str, RobotConfig] = {}
     robots_node = node.get("robots")
@@ -616,27 +699,30 @@ def parse_scenario(
     names = [p.name for p in pairs]
     for dup in {n for n in names if names.count(n) > 1}:
         r.error("pairs", f"pair name {dup!r} is used twice; names must be unique")
+    if robots and len(robots) == len(robots_node) and not any(rb.controlled for rb in robots.values()):
+        r.error("robots", "no robot is controlled; the topology controller needs at least one "
+                "robot with controlled: true")
 
     constraints = _read_flat(r, node, "constraints", ConstraintConfig, {
         "sigma": dict(low=0.0, low_open=True, high=0.5),
         "com_margin": dict(low=0.0, high=0.05),
-        "angular_momentum_max": dict(low=0.0, low_open=True),
+        "angular_momentum_max": dict(low=0.0, low_open=True, high=100.0),
         "collision_distance": dict(low=0.0, high=0.1),
     })
     controller = _read_flat(r, node, "controller", ControllerConfig, {
         "writhe_gain": dict(low=0.0, low_open=True, high=1.0),
-        "writhe_weight": dict(low=0.0),
-        "writhe_sum_weight": dict(low=0.0),
-        "posture_weight": dict(low=0.0),
-        "damping": dict(low=0.0, low_open=True),
+        "writhe_weight": GAIN,
+        "writhe_sum_weight": GAIN,
+        "posture_weight": GAIN,
+        "damping": WEIGHT,
         "iterations": dict(low=1, high=100, integer=True),
-        "upright_weight": dict(low=0.0),
-        "leg_posture_weight": dict(low=0.0),
+        "upright_weight": GAIN,
+        "leg_posture_weight": GAIN,
     })
     targets = [_read_target(r, k, tnode, robots) for k, tnode in enumerate(r.sequence(node, "targets", ""))]
     partner_motion = _read_partner_motion(r, node.get("partner_motion"), robots, joint_names)
     success = _read_success(r, node.get("success"))
-    recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, integer=True)})
+    recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, high=MAX_FRAMES, integer=True)})
     comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
 
     if r.problems:
@@ -649,6 +735,33 @@ def parse_scenario(
         partner_motion=partner_motion, success=success, recording=recording, comparison=comparison,
         source=source,
     )
+
+
+def check_time_steps(r: _Reader, duration: float | None, physics_dt: float | None,
+                     control_dt: float | None) -> None:
+    """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; at least one
+    control frame, at most MAX_FRAMES, and at most MAX_PHYSICS_STEPS physics steps."""
+    substeps = None
+    if physics_dt and control_dt:
+        ratio = control_dt / physics_dt
+        if ratio > MAX_SUBSTEPS:
+            r.error("control_dt", f"{control_dt:g} is {ratio:.4g} physics steps of {physics_dt:g}; "
+                    f"at most {MAX_SUBSTEPS} per control frame")
+        elif ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            r.error("control_dt", f"{control_dt} must be a whole multiple of physics_dt ({physics_dt})")
+        else:
+            substeps = max(1, round(ratio))
+    if duration and control_dt:
+        if duration < control_dt:
+            r.error("duration", f"{duration} is shorter than one control step ({control_dt})")
+            return
+        frames = duration / control_dt
+        if frames > MAX_FRAMES:
+            r.error("duration", f"{duration:g} s at control_dt {control_dt:g} s is {frames:.0f} control "
+                    f"frames; at most {MAX_FRAMES} (a longer duration needs a longer control_dt)")
+        elif substeps is not None and frames * substeps > MAX_PHYSICS_STEPS:
+            r.error("duration", f"{duration:g} s at physics_dt {physics_dt:g} s is {frames * substeps:.0f} "
+                    f"physics steps; at most {MAX_PHYSICS_STEPS}")
 
 
 def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
@@ -666,8 +779,8 @@ def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], join
         r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
         robot = None
     to = _read_joint_values(r, js.get("to"), _join(path, "to"), robots[robot].model if robot else None, joint_names)
-    start = r.number(js, "start", path, 0.0, low=0.0)
-    end = r.number(js, "end", path, None, low=0.0)
+    start = r.number(js, "start", path, 0.0, **TIME_S)
+    end = r.number(js, "end", path, None, **TIME_S)
     if start is not None and end is not None and end <= start:
         r.error(_join(path, "end"), f"{end} must be after start ({start})")
     if None in (robot, start, end):
@@ -703,10 +816,10 @@ def _read_target(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
             r.error(_join(path, "site"), f"expected '<robot>/<site>' with a robot of {list(robots)}, got {site!r}")
         elif site_name not in TREES[robots[robot].model].nodes:
             r.error(_join(path, "site"), f"unknown site {site_name!r}; sites: {', '.join(TREES[robots[robot].model].nodes)}")
-    position = r.vector(node, "position", path, 3)
-    weight = r.number(node, "weight", path, 1.0, low=0.0, low_open=True)
-    start = r.number(node, "start", path, 0.0, low=0.0)
-    end = r.number(node, "end", path, None, low=0.0, allow_none=True)
+    position = r.vector(node, "position", path, 3, **PLACEMENT_M)
+    weight = r.number(node, "weight", path, 1.0, **WEIGHT)
+    start = r.number(node, "start", path, 0.0, **TIME_S)
+    end = r.number(node, "end", path, None, allow_none=True, **TIME_S)
     if start is not None and end is not None and end <= start:
         r.error(_join(path, "end"), f"{end} must be after start ({start})")
     if None in (site, position, weight, start):
@@ -715,6 +828,8 @@ def _read_target(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
 
 
 def _read_partner_motion(r: _Reader, node: Any, robots: dict[str, RobotConfig], joint_names):
+    from topo_nao.robots import joint_ranges
+
     out: dict[str, tuple[JointSine, ...]] = {}
     if node is None:
         return out
@@ -742,12 +857,20 @@ def _read_partner_motion(r: _Reader, node: Any, robots: dict[str, RobotConfig], 
             if joint is not None and joint not in valid:
                 r.error(_join(mp, "joint"), f"unknown joint {joint!r}; joints: {', '.join(sorted(valid))}")
                 joint = None
+            elif joint is not None and joint not in joint_ranges(robots[robot].model):
+                r.error(_join(mp, "joint"), f"{joint} is a ball joint; scripted motion needs a hinge joint")
+                joint = None
+            elif joint is not None and any(joint == second for _, second in
+                                           COUPLED_JOINTS.get(robots[robot].model, ())):
+                first = next(f for f, s2 in COUPLED_JOINTS[robots[robot].model] if s2 == joint)
+                r.error(_join(mp, "joint"), f"{joint} follows {first} (one motor drives both); script {first}")
+                joint = None
             sine = dict(
                 amplitude=r.number(m, "amplitude", mp, None, low=-3.0, high=3.0),
-                period=r.number(m, "period", mp, None, low=0.0, low_open=True),
-                phase=r.number(m, "phase", mp, 0.0),
-                start=r.number(m, "start", mp, 0.0, low=0.0),
-                ramp=r.number(m, "ramp", mp, 1.0, low=0.0),
+                period=r.number(m, "period", mp, None, low=1e-3, high=MAX_DURATION),
+                phase=r.number(m, "phase", mp, 0.0, low=-100.0, high=100.0),
+                start=r.number(m, "start", mp, 0.0, **TIME_S),
+                ramp=r.number(m, "ramp", mp, 1.0, **TIME_S),
                 bias=r.number(m, "bias", mp, 0.0, low=-3.0, high=3.0),
             )
             if joint is not None and None not in sine.values():
@@ -767,7 +890,7 @@ def _read_success(r: _Reader, node: Any) -> dict[str, float | bool]:
         if key == "upright":
             out[key] = r.boolean(node, key, "success", True)
         else:
-            v = r.number(node, key, "success", None, low=0.0)
+            v = r.number(node, key, "success", None, **(TIME_S if key == "tracking_start" else THRESHOLD))
             if v is not None:
                 out[key] = v
     if "tracking_start" in out and "tracking_writhe_error_max" not in out:
@@ -811,18 +934,9 @@ def resolve_scenario_path(arg: str) -> Path:
 
 
 def load_yaml(path: Path) -> Any:
-    """Safe-load one YAML file; syntax errors become a ScenarioError naming the line."""
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError([f"{path}: {where}: invalid YAML: {problem}"]) from None
+    """Safe-load one YAML file with limits (topo_nao.safe_yaml: UTF-8, size, depth, aliases,
+    duplicate keys); every problem becomes a one-line ScenarioError naming the line."""
+    return safe_yaml.load_yaml(path)
 
 
 def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:

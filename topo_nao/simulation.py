@@ -32,10 +32,11 @@ import yaml
 
 from topo_nao import __version__, tasks, topology
 from topo_nao.controller import FrameResult, TopologyController
-from topo_nao.errors import ScenarioError
+from topo_nao.errors import RunAborted, ScenarioError, one_line
 from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
-from topo_nao.outputs import timestamped_dir, write_atomic
+from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
+                              write_error_log)
 from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
@@ -50,6 +51,14 @@ SELF_CLEARANCE_M = 0.001
 
 INITIAL_OVERLAP_M = 0.001
 """Robots overlapping by more than this [m] at the start are rejected as invalid input."""
+
+STATE_RESET_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
+"""MuJoCo warnings after which MuJoCo resets the state to qpos0 and goes on: the run
+has diverged (the reset would otherwise pass silently as a completed run)."""
+
+FALLBACK_WARNING_FRACTION = 0.5
+"""A run whose QP fell back on more than this fraction of its frames is flagged
+(``warnings`` in metrics.json and the status line), whatever its criteria say."""
 
 
 # ----------------------------------------------------------------------------- schedules
@@ -141,7 +150,7 @@ class RunResult:
 
 
 def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
-    """``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
+    """Create ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (``-2``… if taken), exclusively."""
     return timestamped_dir(scenario.name, root)
 
 
@@ -218,6 +227,7 @@ class Simulation:
         self._joint_path = self._joint_interpolation(joint_space) if joint_space else None
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
+        self.stop_reason: str | None = None
 
     def _check_initial_overlap(self) -> None:
         """Robots that start inside each other are an invalid placement, not a run to judge.
@@ -431,8 +441,10 @@ class Simulation:
                     physics_ms = self._apply_dynamic(result, t_next)
                 else:
                     physics_ms = self._apply_kinematic(result, t, t_next)
-                if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                why = self.divergence()
+                if why is not None:
                     status = "diverged"
+                    self.stop_reason = f"{why} (t = {t_next:.3f} s)"
                     break
                 if viewer is not None:
                     viewer.sync()
@@ -441,16 +453,46 @@ class Simulation:
         except KeyboardInterrupt:  # a second Ctrl-C, mid-frame
             status = "aborted"
         finally:
+            if status == "aborted" and self.stop_reason is None:
+                self.stop_reason = "interrupted (Ctrl-C)"
             interrupted.restore()
             for r in recorders:
                 r.close()
         return status, time.perf_counter() - start
 
+    def divergence(self) -> str | None:
+        """Why the state can no longer be trusted, or None: a non-finite qpos/qvel, or a
+        MuJoCo warning after which MuJoCo reset the state (STATE_RESET_WARNINGS)."""
+        d = self.data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return "non-finite state"
+        for name, count in self.mujoco_warnings().items():
+            if name in STATE_RESET_WARNINGS:
+                return f"MuJoCo {name} (x{count}): the physics went unstable and MuJoCo reset the state"
+        return None
+
+    def mujoco_warnings(self) -> dict[str, int]:
+        """MuJoCo warning name → how often it was raised so far (only those raised)."""
+        out = {}
+        for name, w in mujoco.mjtWarning.__members__.items():
+            if name == "mjNWARNING":
+                continue
+            n = int(self.data.warning[int(w)].number)
+            if n:
+                out[name] = n
+        return out
+
     # ------------------------------------------------------------------ results
 
-    def results(self, status: str, wall_s: float, comparison: dict | None = None) -> dict:
+    def results(self, status: str, wall_s: float, comparison: dict | None = None,
+                reason: str | None = None) -> dict:
         """metrics.json content (DESIGN.md keys and more); ``comparison`` (the joint-space
-        peer's metrics, see joint_space_comparison) is included and judged when given."""
+        peer's metrics, see joint_space_comparison) is included and judged when given.
+
+        ``reason`` (default: why the run stopped) is set when status is not completed.
+        ``success`` is None when the scenario sets no criterion (nothing was judged);
+        ``warnings`` lists what went wrong whether or not a criterion asks (a robot fell,
+        the QP fell back on most frames, no criteria, MuJoCo warnings)."""
         sc = self.scenario
         summary = self.metrics.summary()
         robots = {}
@@ -496,12 +538,35 @@ class Simulation:
             metrics["comparison"] = comparison
         criteria = evaluate_criteria(sc.success, metrics, self.metrics)
         metrics["criteria"] = criteria
-        metrics["success"] = status == "completed" and all(c["passed"] for c in criteria.values())
+        metrics["judged"] = bool(criteria)
+        metrics["success"] = (status == "completed" and all(c["passed"] for c in criteria.values())) if criteria else None
+        reason = reason or self.stop_reason
+        if status != "completed":
+            metrics["reason"] = one_line(reason or status)
+        metrics["mujoco_warnings"] = self.mujoco_warnings()
+        metrics["warnings"] = self.run_warnings(metrics)
         return metrics
+
+    def run_warnings(self, metrics: dict) -> list[str]:
+        """One line per thing that went wrong in a run, whether or not a criterion asks."""
+        out = []
+        for name, robot in metrics["robots"].items():
+            if robot.get("fell"):
+                out.append(f"robot {name} fell")
+        frames = max(1, metrics["frames"])
+        fallback = metrics["qp"]["fallback"]
+        if fallback > FALLBACK_WARNING_FRACTION * frames:
+            out.append(f"the QP fell back on {fallback} of {metrics['frames']} frames ({100 * fallback / frames:.0f}%): "
+                       "the controller mostly did not move")
+        for name, n in metrics["mujoco_warnings"].items():
+            if name not in STATE_RESET_WARNINGS:
+                out.append(f"MuJoCo {name} raised {n} time(s)")
+        if not metrics["criteria"]:
+            out.append("no success criteria: nothing was judged (success: null, exit code 1)")
+        return out
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
         """scenario.yaml, timeseries.csv, metrics.json (the last written last)."""
-        out_dir.mkdir(parents=True, exist_ok=True)
         write_atomic(out_dir / "scenario.yaml", yaml.safe_dump(self.scenario.to_dict(), sort_keys=False))
         if self.series:
             buf = io.StringIO()
@@ -590,9 +655,47 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     Returns:
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
+    if out_dir is not None:
+        check_out_dir(out_dir)  # an unusable --out fails before the scene is built
     sim = Simulation(scenario)  # invalid placements raise before anything is written
-    out_dir = out_dir or default_run_dir(scenario)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = make_dir(out_dir) if out_dir is not None else default_run_dir(scenario)
+    try:
+        return _run_in(sim, scenario, out_dir, recording=recording, viewer=viewer, progress=progress, log=log)
+    except KeyboardInterrupt:  # outside the frame loop (which stops by itself)
+        _write_aborted(sim, out_dir, "interrupted (Ctrl-C)")
+        return RunResult(_read_metrics(out_dir), EXIT_ABORTED, out_dir)
+    except Exception as exc:  # noqa: BLE001 - one place turns any failure of a run into exit 3
+        write_error_log(out_dir, exc)
+        reason = one_line(f"{type(exc).__name__}: {exc}")[:300]
+        _write_aborted(sim, out_dir, f"internal error: {reason}")
+        raise RunAborted(reason, out_dir) from exc
+
+
+def _read_metrics(out_dir: Path) -> dict:
+    try:
+        return json.loads((out_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return {"status": "aborted", "success": False}
+
+
+def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
+    """metrics.json (status aborted, the reason) and what was recorded, as far as possible."""
+    try:
+        with sigint_deferred():
+            sim.write_outputs(out_dir, sim.results("aborted", 0.0, reason=reason))
+        return
+    except BaseException:  # noqa: BLE001 - the outputs themselves may be what fails
+        pass
+    try:
+        write_atomic(out_dir / "metrics.json", json.dumps(
+            {"scenario": sim.scenario.name, "status": "aborted", "reason": reason, "success": False,
+             "frames": sim.metrics.frames}, indent=2) + "\n")
+    except OSError:
+        pass
+
+
+def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, *, recording, viewer, progress, log) -> RunResult:
+    """run_scenario's body once the run directory exists."""
     recorders: list[Recorder] = []
     if recording if recording is not None else scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
@@ -614,8 +717,13 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
             handle.close()
     metrics = sim.results(status, wall)
     if scenario.comparison is not None and status == "completed":
-        metrics = sim.results(status, wall, comparison=joint_space_comparison(scenario, metrics))
-    sim.write_outputs(out_dir, metrics)
+        comparison = joint_space_comparison(scenario, metrics)
+        if comparison["joint_space"]["status"] == "aborted":  # Ctrl-C during the peer
+            status = "aborted"
+            sim.stop_reason = "interrupted (Ctrl-C) during the joint-space comparison"
+        metrics = sim.results(status, wall, comparison=comparison)
+    with sigint_deferred():  # a Ctrl-C now waits until every result file is written
+        sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
     else:
@@ -634,7 +742,8 @@ def joint_space_comparison(scenario: Scenario, topology_metrics: dict) -> dict:
     status, wall = peer.run()
     peer_metrics = peer.results(status, wall)
     return {
-        "joint_space": {k: peer_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(peer_metrics)},
+        "joint_space": {k: peer_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(peer_metrics),
+                                                                          "status": status},
         "topology": {k: topology_metrics[k] for k in COMPARISON_KEYS} | {"max_writhe_jump": _max_pair_jump(topology_metrics)},
     }
 
