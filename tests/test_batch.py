@@ -129,7 +129,7 @@ random:
         load_sweep(sweep)
     assert err.value.problems == [
         "bad.yaml: timeot: unknown key; allowed: name, description, base, seed, timeout, retries, overrides, grid, random",
-        "bad.yaml: seed: -1 is out of range; allowed: >= 0",
+        "bad.yaml: seed: -1 is out of range; allowed: >= 0 and <= 4294967295",
         "bad.yaml: overrides.recording.enable: unknown field 'enable' of recording; fields: enabled, every, tree_tangles",
         "bad.yaml: grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
         "joints, controlled, motion_cost",

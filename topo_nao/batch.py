@@ -75,8 +75,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from topo_nao.errors import ScenarioError, TopoNaoError
-from topo_nao.outputs import timestamped_dir, write_atomic
+from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
+from topo_nao.outputs import check_out_dir, make_dir, timestamped_dir, write_atomic, write_error_log
 from topo_nao.scenario import (
     CRITERIA,
     ConstraintConfig,
@@ -89,6 +89,7 @@ from topo_nao.scenario import (
     Scenario,
     _Reader,
     _show,
+    MAX_SEED,
     load_yaml,
     parse_scenario,
     resolve_scenario_path,
@@ -334,8 +335,8 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         r.error("name", f"{name!r} must be letters, digits, '.', '_' or '-' (it names the sweep directory)")
         name = file.stem
     r.string(node, "description", "", "")
-    seed = r.number(node, "seed", "", 0, low=0, integer=True)
-    timeout = r.number(node, "timeout", "", DEFAULT_TIMEOUT, low=0.0, low_open=True)
+    seed = r.number(node, "seed", "", 0, low=0, high=MAX_SEED, integer=True)
+    timeout = r.number(node, "timeout", "", DEFAULT_TIMEOUT, low=0.0, low_open=True, high=7 * 86400.0)
     retries = r.number(node, "retries", "", DEFAULT_RETRIES, low=0, high=10, integer=True)
     base_arg = r.string(node, "base", "", None)
 
@@ -359,14 +360,28 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     base_name = base_path.name if base_path else "the base scenario"
 
     used: dict[tuple[Token, ...], str] = {}
+    varied_used: dict[tuple[Token, ...], str] = {}
+    # The base with the overrides applied so far: grid and random paths are checked
+    # against it, so an override that shrinks a list cannot leave an index dangling.
+    effective = copy.deepcopy(base_data) if isinstance(base_data, dict) else None
 
-    def check(tokens: tuple[Token, ...], where: str) -> bool:
+    def check(tokens: tuple[Token, ...], where: str, varied: bool = True) -> bool:
         if tokens in used:
             r.error(where, f"{format_field_path(tokens)} is also set by {used[tokens]}")
             return False
+        if varied:
+            for other, other_where in used.items():
+                inner, outer = (other, tokens) if len(other) > len(tokens) else (tokens, other)
+                if inner[:len(outer)] == outer and (other in varied_used or outer == tokens):
+                    r.error(where, f"{format_field_path(tokens)} overlaps {format_field_path(other)} "
+                            f"({other_where}); one would replace the other")
+                    return False
         used[tokens] = where
-        if base_data is not None:
-            why = check_field_path(tokens, base_data, base_name)
+        if varied:
+            varied_used[tokens] = where
+        if effective is not None:
+            touched = varied and any(tokens[:len(o)] == o for o in used if o not in varied_used)
+            why = check_field_path(tokens, effective, base_name + (" with the overrides" if touched else ""))
             if why is not None:
                 r.error(where, why)
                 return False
@@ -380,8 +395,10 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     elif ov_node:
         _flatten_overrides(r, ov_node, (), "overrides", flat)
     for tokens, where, value in flat:
-        if check(tokens, where):
+        if check(tokens, where, varied=False):
             overrides.append((format_field_path(tokens), value))
+            if effective is not None:
+                _deep_set(effective, tokens, value)
 
     grid: list[tuple[str, tuple]] = []
     grid_node = node.get("grid")
@@ -398,11 +415,15 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                 if not isinstance(values, list) or not values:
                     r.error(where, f"expected a non-empty list of values, got {_show(values)}")
                     continue
-                seen = []
-                for v in values:
-                    if v in seen:
-                        r.error(where, f"value {v!r} is listed twice")
-                    seen.append(v)
+                if len(values) > MAX_RUNS:
+                    r.error(where, f"{len(values)} values; at most {MAX_RUNS} runs per sweep")
+                    continue
+                seen: set[str] = set()
+                for v in values:  # linear: values compared by their JSON text
+                    key = json.dumps(v, sort_keys=True, default=repr)
+                    if key in seen:
+                        r.error(where, f"value {one_line(key)[:80]} is listed twice")
+                    seen.add(key)
                 if check(tokens, where):
                     grid.append((format_field_path(tokens), tuple(values)))
 
@@ -542,16 +563,62 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
 
 
 def plan_of(sweep: Sweep, runs: Sequence[RunSpec]) -> dict:
-    """The content of ``sweep.json``: what a resumed sweep must match."""
+    """The content of ``sweep.json``: what a resumed sweep must match (PLAN_KEYS)."""
+    import hashlib
+
+    base_text = json.dumps(sweep.base_data, sort_keys=True, default=repr)
     return json.loads(json.dumps({
         "name": sweep.name,
         "sweep": str(sweep.file.resolve()),
         "base": str(sweep.base.resolve()),
+        "base_sha256": hashlib.sha256(base_text.encode()).hexdigest(),
         "seed": sweep.seed,
+        "timeout": sweep.timeout,
+        "overrides": [[p, v] for p, v in sweep.overrides],
         "varied": sweep.varied,
         "grid": [p for p, _ in sweep.grid],
         "runs": [{"index": r.index, "name": r.name, "params": r.params} for r in runs],
-    }))
+    }, default=repr))
+
+
+PLAN_KEYS = {
+    "base_sha256": "the base scenario's content differs",
+    "overrides": "the overrides differ",
+    "timeout": "the per-run timeout differs",
+    "seed": "the seed of the random draws differs",
+    "varied": "the varied fields differ",
+    "runs": "the runs differ",
+}
+"""What a resumed sweep must share with the one in its directory (everything that
+changes a run), with the words that name a difference."""
+
+
+def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
+    """Why the plan in ``plan_file`` (``old``, parsed JSON) is not ``new``; None if equal
+    in every PLAN_KEYS entry."""
+    if not isinstance(old, dict) or not isinstance(old.get("runs"), list):
+        return f"{plan_file}: not a sweep plan (corrupt or not written by topo-nao batch)"
+    for key, words in PLAN_KEYS.items():
+        if key not in old:
+            return f"{plan_file}: has no {key!r} (written by an older topo-nao); cannot tell whether it is the same sweep; choose another --out"
+        if old[key] == new[key]:
+            continue
+        detail = ""
+        if key == "runs":
+            if len(old[key]) != len(new[key]):
+                detail = f": {len(old[key])} runs there, {len(new[key])} now"
+            else:
+                k = next(i for i, (a, b) in enumerate(zip(old[key], new[key])) if a != b)
+                detail = f": run {k} is {json.dumps(old[key][k].get('params') if isinstance(old[key][k], dict) else old[key][k])[:120]} " \
+                         f"there, {json.dumps(new[key][k]['params'])[:120]} now"
+        elif key == "overrides":
+            detail = f": {json.dumps(old[key])[:160]} there, {json.dumps(new[key])[:160]} now"
+        elif key != "base_sha256":
+            detail = f": {json.dumps(old[key])[:120]} there, {json.dumps(new[key])[:120]} now"
+        else:
+            detail = f" ({old.get('base', '?')} there, {new['base']} now)"
+        return one_line(f"{plan_file}: holds a different sweep: {words}{detail}; choose another --out")
+    return None
 
 
 # ----------------------------------------------------------------------------- faults
@@ -631,10 +698,14 @@ def classify(index: int, run_dir: Path, exit_code: int | None, *, timed_out: boo
         if metrics.get("success"):
             return RunOutcome(index, "ok", **common)
         status = metrics.get("status")
+        if status == "completed" and metrics.get("success") is None:
+            return RunOutcome(index, "failed", "not judged", "the scenario sets no success criteria", **common)
         if status == "completed":
-            missed = [k for k, c in (metrics.get("criteria") or {}).items() if not c.get("passed")]
+            missed = [k for k, c in (metrics.get("criteria") or {}).items()
+                      if not (isinstance(c, dict) and c.get("passed"))]
             return RunOutcome(index, "failed", "criteria missed", ",".join(missed), **common)
-        return RunOutcome(index, "failed", str(status or "aborted"), **common)
+        return RunOutcome(index, "failed", str(status or "aborted"), one_line(str(metrics.get("reason") or ""))[:200],
+                          **common)
     if timed_out:
         return RunOutcome(index, "failed", "timeout", f"after {timeout:g} s", **common)
     try:
@@ -1164,7 +1235,7 @@ class SweepResult:
 
 
 def default_sweep_dir(sweep: Sweep, root: Path = Path("runs")) -> Path:
-    """``runs/<sweep>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
+    """Create ``runs/<sweep>-<YYYYmmdd-HHMMSS>`` (``-2``… if taken), exclusively."""
     return timestamped_dir(sweep.name, root)
 
 
@@ -1204,24 +1275,46 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     runs = expand_sweep(sweep)
     faults = parse_faults(os.environ.get(FAULT_ENV))
     plan = plan_of(sweep, runs)
-    out_dir = Path(out_dir) if out_dir is not None else default_sweep_dir(sweep)
-    plan_file = out_dir / "sweep.json"
-    if plan_file.exists():
-        if not resume:
-            raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
-        try:
-            old = json.loads(plan_file.read_text())
-        except ValueError:
-            old = None
-        if old is None or old.get("runs") != plan["runs"]:
-            raise BatchError(f"{out_dir}: holds a different sweep (its runs or parameters differ from "
-                             f"{sweep.file.name}); choose another --out")
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        check_out_dir(out_dir)
+        plan_file = out_dir / "sweep.json"
+        if plan_file.exists() or plan_file.is_symlink():
+            if not resume:
+                raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
+            try:
+                old = json.loads(plan_file.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise BatchError(one_line(f"{plan_file}: cannot be read as a sweep plan ({type(exc).__name__}: "
+                                          f"{str(exc)[:100]}); choose another --out")) from None
+            why = plan_difference(old, plan, plan_file)
+            if why is not None:
+                raise BatchError(why)
     if backend == "ray":  # before anything is written: a failure here leaves no directory behind
         engine: LocalBackend | RayBackend = RayBackend(workers, sweep.timeout, sweep.retries, ray_address, log)
     elif backend == "local":
         engine = LocalBackend(workers or default_workers(), sweep.timeout)
     else:
         raise BatchError(f"--backend: {backend!r} is not a backend; backends: local, ray")
+    try:
+        out_dir = make_dir(out_dir) if out_dir is not None else default_sweep_dir(sweep)
+    except OutputError:
+        if isinstance(engine, RayBackend):
+            engine.close()
+        raise
+    try:
+        return _run_sweep_in(sweep, runs, plan, out_dir, engine, faults, resume, progress, log, start)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure once the directory exists: exit 3, traceback kept
+        write_error_log(out_dir, exc)
+        raise RunAborted(one_line(f"{type(exc).__name__}: {exc}")[:300], out_dir) from exc
+
+
+def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, engine, faults: dict[int, str],
+                  resume: bool, progress, log, start: float) -> SweepResult:
+    """run_sweep's body once the sweep directory exists."""
+    plan_file = out_dir / "sweep.json"
     runs_dir = out_dir / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     _write_json(plan_file, plan)

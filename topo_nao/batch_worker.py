@@ -7,8 +7,9 @@ scenario data), validates and runs the scenario, and writes the run's outputs in
 that stops the run before it has metrics is written to ``RUN_DIR/error.json``
 (``{"reason": "invalid scenario" | "error", "detail": ...}``).
 
-Exit status: the run's (0 success, 1 criteria missed, 3 diverged or aborted), 2 invalid
-scenario, 4 any other exception. The process exits by itself when its parent dies, so a
+Exit status: the run's (0 success, 1 criteria missed or none set, 3 diverged or aborted,
+also by an internal error once the run had started: its metrics.json says why and
+``error.log`` holds the traceback), 2 invalid scenario, 4 any other exception. The process exits by itself when its parent dies, so a
 killed sweep leaves no orphaned runs.
 
 ``--fault`` is a test hook (see ``TOPO_NAO_BATCH_FAULT`` in :mod:`topo_nao.batch`): ``crash``
@@ -27,7 +28,7 @@ import time
 import traceback
 from pathlib import Path
 
-EXIT_INVALID, EXIT_ERROR = 2, 4
+EXIT_INVALID, EXIT_ABORTED, EXIT_ERROR = 2, 3, 4
 FAULTS = ("crash", "kill", "exit", "error", "hang")
 
 
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = Path(argv[0])
     _exit_with_parent(os.getppid())
 
-    from topo_nao.errors import ScenarioError, TopoNaoError
+    from topo_nao.errors import RunAborted, ScenarioError, TopoNaoError
     from topo_nao.scenario import parse_scenario
     from topo_nao.simulation import run_scenario
 
@@ -91,6 +92,10 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(exc.problems), file=sys.stderr)
         _write_error(run_dir, "invalid scenario", exc.problems[0] if exc.problems else str(exc))
         return EXIT_INVALID
+    except RunAborted as exc:  # metrics.json (aborted, with the reason) and error.log are written
+        print(f"topo-nao: {exc}", file=sys.stderr)
+        traceback.print_exception(exc.__cause__ or exc)
+        return EXIT_ABORTED
     except TopoNaoError as exc:
         print(f"topo-nao: {exc}", file=sys.stderr)
         _write_error(run_dir, "invalid scenario", str(exc).splitlines()[0] if str(exc) else type(exc).__name__)

@@ -37,7 +37,7 @@ from topo_nao.metrics import NaoBalanceMeter, PenetrationMeter, RunMetrics, eval
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
                               write_error_log)
-from topo_nao.scenario import CoordinateKeyframe, JointSpaceComparison, Scenario
+from topo_nao.scenario import COUPLED_JOINTS, CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import RobotPlacement, build_scene, initial_state
@@ -110,11 +110,15 @@ class PartnerScript:
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
         self.entries = []
+        coupled = {first: second for kind in COUPLED_JOINTS.values() for first, second in kind}
         for robot, motions in scenario.partner_motion.items():
             for m in motions:
                 j = model.joint(f"{robot}/{m.joint}").id
                 adr = model.jnt_qposadr[j]
                 self.entries.append((m, adr, float(qpos0[adr]), self._actuator(model, j)))
+                if m.joint in coupled:  # its follower moves with it (kinematic mode sets qpos)
+                    follower = model.jnt_qposadr[model.joint(f"{robot}/{coupled[m.joint]}").id]
+                    self.entries.append((m, follower, float(qpos0[adr]), -1))
 
     @staticmethod
     def _actuator(model: mujoco.MjModel, joint: int) -> int:
