@@ -118,17 +118,25 @@ def load_yaml(path: Path) -> Any:
 
 def parse_yaml_text(text: str, label: str) -> Any:
     """Safe-load YAML text (see :func:`load_yaml`); ``label`` names it in messages."""
-    loader = _LimitedLoader(text)
+    loader = None
     try:
+        loader = _LimitedLoader(text)  # the reader checks the characters here already
         return loader.get_single_data()
+    except yaml.reader.ReaderError as exc:
+        line = text[:exc.position].count("\n") + 1
+        raise ScenarioError([f"{label}: line {line}: invalid YAML: character #x{exc.character:04x} is not "
+                             "allowed in YAML (a control character)"]) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
         problem = getattr(exc, "problem", None) or str(exc)
         raise ScenarioError([f"{label}: {where}: invalid YAML: {problem}"]) from None
     except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
-        raise ScenarioError([f"{label}: YAML: a value cannot be read: {str(exc).splitlines()[0][:120]}"]) from None
+        what = ("an integer has more than 4300 digits" if "integer string conversion" in str(exc)
+                else (str(exc).splitlines() or [type(exc).__name__])[0][:120])
+        raise ScenarioError([f"{label}: YAML: a value cannot be read: {what}"]) from None
     except RecursionError:
         raise ScenarioError([f"{label}: YAML: nested too deeply"]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()

@@ -487,8 +487,11 @@ def _join(path: str, key: Any) -> str:
 
 
 def _show_int(value: int) -> str:
-    digits = int(abs(value).bit_length() * 0.30103) + 1
-    return f"an integer of about {digits} digits" if digits > 20 else str(value)
+    try:
+        digits = len(str(abs(value)))
+    except ValueError:  # more digits than Python converts (4300)
+        return "an integer of more than 4300 digits"
+    return f"an integer of {digits} digits" if digits > 20 else str(value)
 
 
 def _show(value: Any) -> str:

@@ -1,0 +1,505 @@
+"""Issue 14: every input ends in a clear exit (0, 1, 2 or 3), never a traceback.
+
+One test (or parametrised group) per class of bad input, then property-based fuzz tests
+that mutate the built-in scenarios and sweep and check the exit-code rule.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import io
+import json
+import os
+import re
+import signal
+import threading
+from pathlib import Path
+
+import pytest
+import yaml
+
+from topo_nao import cli
+from topo_nao.batch import BatchError, expand_sweep, load_sweep, parse_sweep, plan_difference, plan_of, run_sweep
+from topo_nao.errors import OutputError, ScenarioError, TopoNaoError
+from topo_nao.outputs import sigint_deferred, timestamped_dir
+from topo_nao.scenario import (MAX_FRAMES, MAX_SUBSTEPS, builtin_scenarios, load_scenario, load_yaml,
+                               parse_scenario, scenario_dir)
+from topo_nao.simulation import Simulation
+
+HOLDING = load_yaml(builtin_scenarios()["holding"])
+
+
+def call(*argv: str) -> tuple[int, str, str]:
+    """``topo-nao ARGV`` in this process: (exit code, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse
+            code = exc.code if isinstance(exc.code, int) else 2
+    return code, out.getvalue(), err.getvalue()
+
+
+def write(path: Path, data) -> Path:
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    elif isinstance(data, str):
+        path.write_text(data, encoding="utf-8")
+    else:
+        path.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
+    return path
+
+
+def holding(**changes) -> dict:
+    """The holding scenario (0.1 s, no recording) with top-level or dotted changes."""
+    data = copy.deepcopy(HOLDING)
+    data["duration"] = 0.1
+    data["recording"] = {"enabled": False}
+    for key, value in changes.items():
+        node, parts = data, key.split("__")
+        for p in parts[:-1]:
+            node = node[int(p)] if p.isdigit() else node.setdefault(p, {})
+        node[parts[-1]] = value
+    return data
+
+
+def assert_exit_2(code: int, err: str, *files: str) -> list[str]:
+    """Exit 2, no traceback, at least one line, every line naming the file (one of
+    ``files``: the name or the path as given)."""
+    lines = err.splitlines()
+    assert code == 2, err
+    assert "Traceback" not in err
+    assert lines and all(line.startswith(tuple(f"{f}:" for f in files)) for line in lines), lines
+    return lines
+
+
+# ----------------------------------------------------------------------------- exit-code rule
+
+
+def test_unexpected_exception_during_a_run_is_exit_3_with_error_log(tmp_path, monkeypatch):
+    def broken(self, *args, **kwargs):
+        raise ZeroDivisionError("injected")
+
+    monkeypatch.setattr(Simulation, "run", broken)
+    out = tmp_path / "run"
+    code, stdout, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", out)
+    assert code == 3
+    assert "Traceback" not in stdout + err and len(err.splitlines()) == 1, err
+    assert "ZeroDivisionError: injected" in err and str(out / "error.log") in err
+    assert "Traceback" in (out / "error.log").read_text() and "ZeroDivisionError" in (out / "error.log").read_text()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "aborted" and "ZeroDivisionError: injected" in metrics["reason"]
+    assert metrics["success"] is False
+
+
+def test_unexpected_exception_before_a_run_is_exit_3_one_line(tmp_path, monkeypatch):
+    import topo_nao.scenario
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(topo_nao.scenario, "load_scenario", broken)
+    monkeypatch.chdir(tmp_path)
+    for argv in (("run", "holding", "--no-recording"), ("validate", "holding"), ("list",)):
+        code, stdout, err = call(*argv)
+        assert code == 3, (argv, err)
+        assert "Traceback" not in stdout + err and len(err.splitlines()) == 1, err
+        assert "RuntimeError: boom\\nsecond line" in err
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+LAUGHS = "".join(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 9)}]\n" for k in range(1, 8))
+
+
+@pytest.mark.parametrize("content, problem", [
+    (b"name: caf\xe9\nduration: 1\nrobots: {a: {}}\n", "not UTF-8"),
+    ("duration: 1\nrobots: {a: {}}\ndescription: " + "[" * 2000 + "]" * 2000 + "\n", "nested deeper"),
+    ("duration: 1\nduration: 2\nrobots: {a: {}}\n", "given twice"),
+    ("duration: 1\nrobots: {a: {}}\ndescription: &x [*x]\n", "inside its own anchor"),
+    ("duration: 1\nrobots: {a: {}}\nl0: &l0 [x, x, x, x, x, x, x, x, x]\n" + LAUGHS, "expand the document"),
+    ("duration: 1\nrobots: {a: {}}\nseed: " + "9" * 400 + "\n", "too large"),
+    ("duration: 1\nrobots: {a: {}}\nseed: " + "9" * 5000 + "\n", "cannot be read"),
+    ("duration: 1.0e+400\nrobots: {a: {}}\n", "finite"),
+    ("duration: 1\nrobots: {a: {}}\n\"bad\\nkey\\u2028x\": 1\n", "bad\\nkey\\u2028x: unknown key"),
+    ("duration: 1\nrobots: {a: {}}\ndescription: '" + "x" * (1 << 20) + "'\n", "larger than"),
+    ("duration: !!python/object:os.system {}\nrobots: {a: {}}\n", "invalid YAML"),
+    ("[1, 2\n", "invalid YAML"),
+])
+def test_bad_yaml_is_one_line_exit_2(tmp_path, content, problem):
+    path = write(tmp_path / "bad.yaml", content)
+    lines = assert_exit_2(*call("validate", path)[::2], str(path), "bad.yaml")
+    assert len(lines) == 1 and problem in lines[0], lines
+
+
+def test_merge_keys_are_not_duplicates(tmp_path):
+    path = write(tmp_path / "merge.yaml", "duration: 0.1\nrobots:\n  a: &r {x: 0.0}\n  b: {<<: *r, x: 0.17, controlled: false}\n")
+    assert call("validate", path)[0] == 0
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize("changes, problem", [
+    (dict(name="../../x"), "name: '../../x' is not a plain name"),
+    (dict(name="/abs"), "not a plain name"),
+    (dict(name="a/b"), "not a plain name"),
+    (dict(name=".."), "not a plain name"),
+    (dict(pairs__0__name="ho/ld"), "pairs[0].name: 'ho/ld' is not a plain name"),
+    (dict(pairs__0__schedule=[{"time": 0.5, "from_current": True},
+                              {"time": 3.0, "writhe": -0.45, "center": [0.5, 0.3], "density": 0.6}]),
+     "pairs[0].schedule[0].time: a first keyframe with from_current must be at time 0"),
+    (dict(robots__a__controlled=False), "robots: no robot is controlled"),
+    (dict(physics_dt=1e-320), "physics_dt: 1e-320 is out of range"),
+    (dict(physics_dt=1e-5, control_dt=0.5), f"at most {MAX_SUBSTEPS} per control frame"),
+    (dict(duration=3600.0, control_dt=0.002), f"at most {MAX_FRAMES}"),
+    (dict(seed=2**40), "seed: 1099511627776 is out of range"),
+    (dict(seed=10**30), "seed: an integer of 31 digits is too large"),
+    (dict(robots__b__x=1e6), "robots.b.x: 1000000.0 is out of range"),
+    (dict(robots__a__joints={"LShoulderPitch": 10.0}), "robots.a.joints.LShoulderPitch: 10.0 is out of range"),
+    (dict(robots__a__joints={"LHipYawPitch": -0.1, "RHipYawPitch": 0.1}),
+     "robots.a.joints.RHipYawPitch: 0.1 differs from LHipYawPitch (-0.1); one motor drives both"),
+    (dict(robots__a__motion_cost=1e300), "robots.a.motion_cost: 1e+300 is out of range"),
+    (dict(controller={"writhe_weight": 1e300}), "controller.writhe_weight: 1e+300 is out of range"),
+    (dict(targets=[{"site": "a/l_hand", "position": [0, 0, 1e9]}]), "targets[0].position[2]: 1000000000.0 is out of range"),
+    (dict(recording={"every": 10**9}), "recording.every: 1000000000 is out of range"),
+])
+def test_what_running_needs_is_checked_by_validate(tmp_path, changes, problem):
+    path = write(tmp_path / "s.yaml", holding(**changes))
+    lines = assert_exit_2(*call("validate", path)[::2], "s.yaml")
+    assert any(problem in line for line in lines), lines
+
+
+def test_partner_motion_of_a_follower_or_ball_joint_is_rejected(tmp_path):
+    data = holding(partner_motion={"b": [{"joint": "RHipYawPitch", "amplitude": 0.1, "period": 2.0}]})
+    lines = assert_exit_2(*call("validate", write(tmp_path / "p.yaml", data))[::2], "p.yaml")
+    assert lines == ["p.yaml: partner_motion.b[0].joint: RHipYawPitch follows LHipYawPitch (one motor drives both); "
+                     "script LHipYawPitch"]
+    strands = load_yaml(builtin_scenarios()["strands"])
+    strands["robots"]["a"]["joints"] = {"j2": 0.3}
+    lines = assert_exit_2(*call("validate", write(tmp_path / "st.yaml", strands))[::2], "st.yaml")
+    assert "st.yaml: robots.a.joints.j2: a ball joint of model strand" in lines[0]
+
+
+def test_one_hip_yaw_pitch_sets_both_and_the_run_starts(tmp_path):
+    """LHipYawPitch alone (the issue's crash) sets RHipYawPitch too, and the scene builds."""
+    sc = parse_scenario(holding(robots__a__joints={"LHipYawPitch": -0.05}), file="h.yaml")
+    assert sc.robot("a").joints == {"LHipYawPitch": -0.05, "RHipYawPitch": -0.05}
+    sc = parse_scenario(holding(robots__a__joints={"RHipYawPitch": -0.05}), file="h.yaml")
+    assert sc.robot("a").joints == {"LHipYawPitch": -0.05, "RHipYawPitch": -0.05}
+    sim = Simulation(sc)
+    q = {n: sim.qpos0[sim.model.joint(f"a/{n}").qposadr[0]] for n in ("LHipYawPitch", "RHipYawPitch")}
+    assert q == pytest.approx({"LHipYawPitch": -0.05, "RHipYawPitch": -0.05})
+
+
+def test_large_seed_flag_is_exit_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "run"
+    code, _, err = call("run", "holding", "--seed", str(2**70), "--out", out, "--no-recording")
+    assert_exit_2(code, err, "holding.yaml")
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- outputs
+
+
+def test_run_directories_are_created_exclusively(tmp_path):
+    made: list[Path] = []
+    threads = [threading.Thread(target=lambda: made.append(timestamped_dir("same", tmp_path))) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(set(made)) == 8 and all(p.is_dir() and p.parent == tmp_path for p in made)
+
+
+@pytest.mark.parametrize("name", ["../x", "/abs", "a/b", "..", ".hidden", "a\nb", ""])
+def test_names_cannot_leave_the_output_root(tmp_path, name):
+    with pytest.raises(OutputError):
+        timestamped_dir(name, tmp_path / "runs")
+    assert not (tmp_path / "x").exists() and not Path("/abs").exists()
+
+
+def test_out_that_is_a_file_or_cannot_be_made_is_exit_2(tmp_path):
+    existing = write(tmp_path / "file", "keep me")
+    for out in (existing, existing / "sub", Path("/proc/topo-nao-cannot-write")):
+        code, _, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", out)
+        assert code == 2 and len(err.splitlines()) == 1 and err.startswith(f"topo-nao: {out}: --out:"), err
+    assert existing.read_text() == "keep me"
+    code, _, err = call("batch", "sweep-holding", "--out", existing, "--quiet")
+    assert code == 2 and err.startswith(f"topo-nao: {existing}: --out: exists and is not a directory"), err
+
+
+def test_ctrl_c_while_results_are_written_waits_for_them():
+    previous = signal.getsignal(signal.SIGINT)
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with sigint_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("written")  # reached: the interrupt waits for the block
+    assert done == ["written"]
+    assert signal.getsignal(signal.SIGINT) is previous
+
+
+# ----------------------------------------------------------------------------- faults
+
+
+@pytest.fixture(scope="module")
+def short_sim():
+    return Simulation(load_scenario("holding", {"duration": 0.1}))
+
+
+def test_mujoco_state_reset_is_divergence():
+    sim = Simulation(load_scenario("holding", {"duration": 0.1}))
+    sim.data.qvel[8] = 1e11  # MuJoCo resets the state (mjWARN_BADQVEL) at the next step
+    status, wall = sim.run()
+    assert status == "diverged" and "mjWARN_BADQVEL" in sim.stop_reason
+    metrics = sim.results(status, wall)
+    assert metrics["success"] is False and "mjWARN_BADQVEL" in metrics["reason"]
+    assert metrics["mujoco_warnings"] == {"mjWARN_BADQVEL": 1}
+
+
+def test_falls_and_fallbacks_are_reported_without_a_criterion(short_sim):
+    metrics = {"robots": {"a": {"fell": False}, "b": {"fell": True}}, "frames": 10,
+               "qp": {"fallback": 6}, "mujoco_warnings": {"mjWARN_CONTACTFULL": 2}, "criteria": {"x": {}}}
+    assert short_sim.run_warnings(metrics) == [
+        "robot b fell", "the QP fell back on 6 of 10 frames (60%): the controller mostly did not move",
+        "MuJoCo mjWARN_CONTACTFULL raised 2 time(s)"]
+    metrics.update(robots={"a": {"fell": False}}, qp={"fallback": 5}, mujoco_warnings={}, criteria={})
+    assert short_sim.run_warnings(metrics) == ["no success criteria: nothing was judged (success: null, exit code 1)"]
+
+
+def test_a_scenario_without_criteria_is_not_called_a_success(tmp_path):
+    path = write(tmp_path / "nocrit.yaml", holding(success={}))
+    code, out, err = call("validate", path)
+    assert code == 0 and "no success criteria" in out
+    run = tmp_path / "run"
+    code, out, err = call("run", path, "--out", run)
+    assert code == 1, err
+    assert "success none (no criteria)" in out and "warning: no success criteria" in out
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["success"] is None and metrics["judged"] is False and metrics["status"] == "completed"
+
+
+# ----------------------------------------------------------------------------- sweeps
+
+
+def sweep_file(tmp_path: Path, text: str, name: str = "sw.yaml") -> Path:
+    return write(tmp_path / name, "base: holding\n" + text)
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("overrides: &o {duration: *o}\n", "inside its own anchor"),
+    ("grid:\n  robots.b.x: &g [0.2, *g]\n", "inside its own anchor"),
+    ("overrides:\n  pairs[0].schedule: [{time: 0.0, from_current: true}]\ngrid:\n  pairs[0].schedule[1].writhe: [-0.4]\n",
+     "sw.yaml: grid.pairs[0].schedule[1].writhe: index 1 is out of range; pairs[0].schedule has 1 entry in "
+     "holding.yaml with the overrides"),
+    ("grid:\n  robots.b.x: [0.2]\n  robots.b: [{x: 0.3}]\n", "sw.yaml: grid.robots.b: robots.b overlaps robots.b.x"),
+    ("seed: 99999999999999999999999\n", "sw.yaml: seed: an integer of 23 digits is too large"),
+    ("name: ../up\n", "sw.yaml: name: '../up' must be letters"),
+])
+def test_bad_sweeps_are_one_line_each(tmp_path, text, problem):
+    path = sweep_file(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        expand_sweep(load_sweep(path))
+    assert any(problem in line for line in info.value.problems), info.value.problems
+    assert all("\n" not in line for line in info.value.problems)
+
+
+def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
+    import time
+
+    path = tmp_path / "big.yaml"
+    with pytest.raises(ScenarioError, match="100001 values; at most 100000"):
+        parse_sweep({"base": "holding", "grid": {"robots.b.x": list(range(100_001))}}, path)
+    start = time.perf_counter()  # 99 999 distinct values: checked for duplicates, not expanded
+    sweep = parse_sweep({"base": "holding", "grid": {"robots.b.x": [k * 1e-6 for k in range(99_999)]}}, path)
+    assert len(sweep.grid[0][1]) == 99_999 and time.perf_counter() - start < 5.0  # quadratic: hours
+    with pytest.raises(ScenarioError, match="160000 runs; at most 100000"):
+        parse_sweep({"base": "holding", "grid": {"robots.b.x": list(range(400)), "robots.b.y": list(range(400))}}, path)
+
+
+def test_resume_refuses_a_different_or_corrupt_sweep(tmp_path):
+    text = "timeout: 100\noverrides: {duration: 0.1, recording: {enabled: false}}\ngrid: {robots.b.x: [0.2, 0.22]}\n"
+    first = load_sweep(sweep_file(tmp_path, text))
+    plan = plan_of(first, expand_sweep(first))
+    out = tmp_path / "out"
+    out.mkdir()
+    for changed, words in ((text.replace("timeout: 100", "timeout: 50"), "the per-run timeout differs: 100.0 there, 50.0 now"),
+                           (text.replace("duration: 0.1", "duration: 0.2"), "the overrides differ"),
+                           (text.replace("0.22]", "0.24]"), "the runs differ: run 1 is {\"robots.b.x\": 0.22} there"),
+                           (text.replace("robots.b.x", "robots.b.y"), "the varied fields differ")):
+        (out / "sweep.json").write_text(json.dumps(plan))
+        sweep = load_sweep(sweep_file(tmp_path, changed, "other.yaml"))
+        with pytest.raises(BatchError, match=re.escape("holds a different sweep: " + words)):
+            run_sweep(sweep, out, resume=True, progress=False)
+    write(tmp_path / "base.yaml", holding(description="another base"))
+    changed = load_sweep(write(tmp_path / "b.yaml", "base: base.yaml\n" + text))
+    why = plan_difference(plan, plan_of(changed, expand_sweep(changed)), out / "sweep.json")
+    assert "holds a different sweep: the base scenario's content differs" in why
+    for corrupt in ("[1, 2]", "{not json", "{}", '{"runs": 3}'):
+        (out / "sweep.json").write_text(corrupt)
+        code, _, err = call("batch", sweep_file(tmp_path, text), "--out", out, "--resume", "--quiet")
+        assert code == 2 and len(err.splitlines()) == 1 and "sweep.json" in err, err
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]  # nothing run, nothing written
+
+
+# ----------------------------------------------------------------------------- fuzz
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+ODD_STRINGS = ["../../x", "/abs", "a/b", "a\nb", "..", "", "x" * 200, "LHipYawPitch", "a/l_hand-r_hand",
+               "stand", "nao", "strand", "dynamic", "a/l_hand", "\u2028", "caf\u00e9", "b/head-l_foot"]
+VALUES = st.one_of(
+    st.none(), st.booleans(),
+    st.integers(min_value=-3, max_value=40),
+    st.sampled_from([2**31, 2**63, 10**30, 10**400, -(10**20)]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(min_value=-1.0, max_value=1.0),
+    st.sampled_from(ODD_STRINGS),
+    st.text(max_size=8),
+    st.lists(st.one_of(st.floats(-1, 1), st.integers(-2, 2), st.sampled_from(ODD_STRINGS)), max_size=3),
+    st.dictionaries(st.sampled_from(["x", "time", "from_current", "LHipYawPitch", "writhe", "enabled", "joint"]),
+                    st.one_of(st.integers(-2, 2), st.floats(-1, 1), st.booleans()), max_size=3),
+)
+
+
+def _paths(node, prefix=()):
+    """Every (path) to a value inside ``node`` (mappings and lists)."""
+    yield prefix
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _paths(v, prefix + (i,))
+
+
+def mutate(data, draw):
+    """1-3 random edits of raw YAML data: replace a value, delete a key, add a key."""
+    data = copy.deepcopy(data)
+    for _ in range(draw(st.integers(1, 3))):
+        paths = list(_paths(data))
+        path = draw(st.sampled_from(paths[1:] or [()]))
+        if not path:
+            continue
+        parent = data
+        for k in path[:-1]:
+            parent = parent[k]
+        op = draw(st.sampled_from(["set", "set", "delete", "add"]))
+        if op == "set":
+            parent[path[-1]] = draw(VALUES)
+        elif op == "delete":
+            del parent[path[-1]]
+        elif isinstance(parent, dict):
+            parent[draw(st.sampled_from(["x", "name", "weight", "joints", "extra", "a\nb", "time", "1"]))] = draw(VALUES)
+    return data
+
+
+def _dump(data) -> str:
+    try:
+        return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    except yaml.YAMLError:
+        return "duration: [\n"
+
+
+def _files(root: Path) -> set[Path]:
+    return set(root.rglob("*"))
+
+
+SCENARIOS = {name: load_yaml(path) for name, path in builtin_scenarios().items()}
+for _d in SCENARIOS.values():  # short runs for the run fuzz
+    _d["duration"] = 0.1
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_validate_mutated_builtin_scenarios(tmp_path_factory, data):
+    name = data.draw(st.sampled_from(sorted(SCENARIOS)))
+    root = tmp_path_factory.mktemp("fuzz")
+    text = _dump(mutate(SCENARIOS[name], data.draw))
+    if data.draw(st.booleans()):  # sometimes damage the text itself
+        cut = data.draw(st.integers(0, len(text)))
+        text = text[:cut] + data.draw(st.sampled_from(["\x00", "\t", ": :", "&a *a", "- [", "\ufeff", "{{", "\n  x"])) + text[cut:]
+    path = root / "fuzzed.yaml"
+    path.write_text(text, encoding="utf-8")
+    before = _files(root)
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        code, out, err = call("validate", path)
+    finally:
+        os.chdir(cwd)
+    assert code in (0, 2), (code, err)  # validate never runs: 3 only for an internal error
+    assert "Traceback" not in out + err
+    if code == 2:
+        assert err.splitlines() and all(line.startswith(("fuzzed.yaml:", f"{path}:")) for line in err.splitlines()), err
+    assert _files(root) == before  # validate writes nothing
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
+    base = load_yaml(scenario_dir() / "sweep-holding.yaml")
+    base["overrides"]["duration"] = 0.1
+    root = tmp_path_factory.mktemp("sweep")
+    path = root / "fuzzed-sweep.yaml"
+    path.write_text(_dump(mutate(base, data.draw)), encoding="utf-8")
+    try:
+        runs = expand_sweep(load_sweep(path))
+    except ScenarioError as exc:
+        assert exc.problems and all(line.startswith(("fuzzed-sweep.yaml", f"{path}:", "holding.yaml:"))
+                                    and "\n" not in line for line in exc.problems), exc.problems
+    except TopoNaoError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert len(runs) >= 1
+    assert {p.name for p in root.iterdir()} == {"fuzzed-sweep.yaml"}
+
+
+NUMERIC_EDITS = {
+    ("robots", "b", "x"): st.floats(0.15, 0.4), ("robots", "b", "yaw"): st.floats(-0.3, 0.3),
+    ("physics_dt",): st.sampled_from([0.001, 0.002, 0.004, 0.003]), ("control_dt",): st.sampled_from([0.01, 0.02, 0.03]),
+    ("pairs", 0, "weight"): st.floats(0.1, 5.0), ("robots", "a", "scale"): st.floats(0.8, 1.3),
+    ("constraints", "sigma"): st.floats(0.05, 0.5),
+}
+"""Fields a short run varies, each mostly within what runs (sometimes a wild value)."""
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_short_runs(tmp_path_factory, data):
+    """A few real runs of lightly mutated scenarios: exit code in {0, 1, 2, 3}, no
+    traceback, nothing outside --out, nothing at all on exit 2."""
+    name = data.draw(st.sampled_from(["holding", "strands", "partner-moves"]))
+    scenario = copy.deepcopy(SCENARIOS[name])
+    edit = data.draw(st.sampled_from(sorted(NUMERIC_EDITS, key=str)))
+    value = data.draw(st.one_of(NUMERIC_EDITS[edit], NUMERIC_EDITS[edit], NUMERIC_EDITS[edit],
+                                st.sampled_from([-1.0, 1e-9, 1e9, 0.0])))
+    node = scenario
+    for k in edit[:-1]:
+        node = node.get(k) if isinstance(node, dict) else (node[k] if isinstance(node, list) and len(node) > k else None)
+        if node is None:
+            break
+    if isinstance(node, dict) or (isinstance(node, list) and isinstance(edit[-1], int)):
+        node[edit[-1]] = value
+    root = tmp_path_factory.mktemp("runfuzz")
+    path = write(root / "r.yaml", scenario)
+    out = root / "out" / "run"
+    before = _files(root)
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        code, stdout, err = call("run", path, "--duration", "0.1", "--no-recording", "--quiet", "--out", out)
+    finally:
+        os.chdir(cwd)
+    assert code in (0, 1, 2, 3) and "Traceback" not in stdout + err
+    new = _files(root) - before
+    assert all(out in p.parents or p == out or p == out.parent for p in new), new
+    if code == 2:
+        assert not new and all(line.startswith("r.yaml:") for line in err.splitlines()), err
+    else:
+        assert json.loads((out / "metrics.json").read_text())["status"] in ("completed", "diverged", "aborted")
