@@ -166,6 +166,8 @@ def test_merge_keys_are_not_duplicates(tmp_path):
     (dict(controller={"writhe_weight": 1e300}), "controller.writhe_weight: 1e+300 is out of range"),
     (dict(targets=[{"site": "a/l_hand", "position": [0, 0, 1e9]}]), "targets[0].position[2]: 1000000000.0 is out of range"),
     (dict(recording={"every": 10**9}), "recording.every: 1000000000 is out of range"),
+    (dict(pairs=HOLDING["pairs"] * 17), "pairs: 17 entries; at most 16"),
+    (dict(pairs__0__schedule=[{"time": 0.0, "from_current": True}] * 1001), "pairs[0].schedule: 1001 entries; at most 1000"),
 ])
 def test_what_running_needs_is_checked_by_validate(tmp_path, changes, problem):
     path = write(tmp_path / "s.yaml", holding(**changes))
@@ -241,6 +243,38 @@ def test_ctrl_c_while_results_are_written_waits_for_them():
             done.append("written")  # reached: the interrupt waits for the block
     assert done == ["written"]
     assert signal.getsignal(signal.SIGINT) is previous
+
+
+def test_full_disk_while_writing_results_is_exit_3_one_line(tmp_path, monkeypatch):
+    import errno
+
+    import topo_nao.simulation
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(topo_nao.simulation, "write_atomic", full)
+    code, out, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", tmp_path / "run", "--quiet")
+    assert code == 3 and len(err.splitlines()) == 1 and "No space left on device" in err, err
+    assert "Traceback" not in out + err and "Traceback" in (tmp_path / "run" / "error.log").read_text()
+
+
+def test_ctrl_c_during_the_comparison_peer_aborts_the_run(tmp_path, monkeypatch):
+    real_run = Simulation.run
+
+    def run(self, *args, **kwargs):
+        if self.joint_space is not None:  # the peer: as if Ctrl-C stopped it
+            self.stop_reason = "interrupted (Ctrl-C)"
+            return "aborted", 0.0
+        return real_run(self, *args, **kwargs)
+
+    monkeypatch.setattr(Simulation, "run", run)
+    out = tmp_path / "run"
+    code, stdout, err = call("run", "interpolation", "--duration", "0.1", "--no-recording", "--out", out)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert code == 3, err
+    assert metrics["status"] == "aborted" and "joint-space comparison" in metrics["reason"]
+    assert metrics["success"] is False and "reason: interrupted (Ctrl-C) during the joint-space comparison" in stdout
 
 
 # ----------------------------------------------------------------------------- faults
@@ -351,6 +385,9 @@ def test_resume_refuses_a_different_or_corrupt_sweep(tmp_path):
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+FUZZ_SCALE = float(os.environ.get("TOPO_NAO_FUZZ_SCALE", "1"))
+"""Multiplies the fuzz tests' example counts (e.g. TOPO_NAO_FUZZ_SCALE=20 for a long hunt)."""
+
 ODD_STRINGS = ["../../x", "/abs", "a/b", "a\nb", "..", "", "x" * 200, "LHipYawPitch", "a/l_hand-r_hand",
                "stand", "nao", "strand", "dynamic", "a/l_hand", "\u2028", "caf\u00e9", "b/head-l_foot"]
 VALUES = st.one_of(
@@ -415,7 +452,7 @@ for _d in SCENARIOS.values():  # short runs for the run fuzz
     _d["duration"] = 0.1
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(150 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_validate_mutated_builtin_scenarios(tmp_path_factory, data):
     name = data.draw(st.sampled_from(sorted(SCENARIOS)))
@@ -440,7 +477,7 @@ def test_fuzz_validate_mutated_builtin_scenarios(tmp_path_factory, data):
     assert _files(root) == before  # validate writes nothing
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(80 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
     base = load_yaml(scenario_dir() / "sweep-holding.yaml")
@@ -469,7 +506,7 @@ NUMERIC_EDITS = {
 """Fields a short run varies, each mostly within what runs (sometimes a wild value)."""
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(10 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_short_runs(tmp_path_factory, data):
     """A few real runs of lightly mutated scenarios: exit code in {0, 1, 2, 3}, no

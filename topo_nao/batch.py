@@ -76,7 +76,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
-from topo_nao.outputs import check_out_dir, make_dir, timestamped_dir, write_atomic, write_error_log
+from topo_nao.outputs import check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic, write_error_log
 from topo_nao.scenario import (
     CRITERIA,
     ConstraintConfig,
@@ -1372,7 +1372,8 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
         row["_resumed"] = row["index"] in resumed
     summary = summarise(plan, rows, wall_s=wall, backend=engine.name, workers=engine.workers,
                         interrupted=interrupted)
-    write_summary(out_dir, plan, rows, summary)
+    with sigint_deferred():  # a Ctrl-C now waits until the summary is written
+        write_summary(out_dir, plan, rows, summary)
     if interrupted:
         code = EXIT_ABORTED
     else:

@@ -19,7 +19,7 @@ import traceback
 from pathlib import Path
 
 from topo_nao import __version__
-from topo_nao.errors import RunAborted, ScenarioError, TopoNaoError, one_line
+from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
 from topo_nao.skeleton import NAO_TREE, STRAND_TREE
 
 EXIT_INVALID, EXIT_ABORTED = 2, 3
@@ -219,7 +219,12 @@ def _cmd_batch(args) -> int:
 
 def _cmd_bench(args) -> int:
     from topo_nao.bench import format_table, run_bench
+    from topo_nao.outputs import check_out_dir
 
+    if args.json is not None:  # before minutes of timing: the path must be writable
+        if args.json.is_dir():
+            raise OutputError(one_line(f"{args.json}: --json: is a directory; name a file"))
+        check_out_dir(args.json.parent, "--json")
     result = run_bench(quick=args.quick, json_path=args.json)
     print(format_table(result))
     m = result["machine"]

@@ -63,6 +63,18 @@ GAIN = dict(low=0.0, high=1e6)
 THRESHOLD = dict(low=0.0, high=1e6)
 """A success criterion's threshold."""
 
+MAX_LIST = 1000
+"""Most entries of a list in a scenario (keyframes of a schedule, ...)."""
+
+MAX_PAIRS = 16
+"""Most controlled pairs (each adds writhe-matrix rows to every frame's QP)."""
+
+MAX_TARGETS = 64
+"""Most position targets (each adds QP rows)."""
+
+MAX_MOTIONS = 64
+"""Most scripted joint motions per robot."""
+
 COUPLED_JOINTS = {"nao": (("LHipYawPitch", "RHipYawPitch"),)}
 """Model kind → joint pairs one motor drives (the second follows the first)."""
 
@@ -470,12 +482,16 @@ class _Reader:
         out = [self.number(items, i, where, None, low=low, high=high) for i in range(length)]
         return None if any(v is None for v in out) else tuple(out)
 
-    def sequence(self, node: Mapping, key: str, path: str) -> list:
+    def sequence(self, node: Mapping, key: str, path: str, max_len: int = MAX_LIST) -> list:
+        """A list of at most ``max_len`` entries (longer: one problem, nothing read)."""
         value = node.get(key, [])
         if value is None:
             return []
         if not isinstance(value, list):
             self.error(_join(path, key), f"expected a list, got {_show(value)}")
+            return []
+        if len(value) > max_len:
+            self.error(_join(path, key), f"{len(value)} entries; at most {max_len}")
             return []
         return value
 
@@ -695,7 +711,7 @@ def parse_scenario(
                     robots[robot.name] = robot
 
     pairs = []
-    for k, pnode in enumerate(r.sequence(node, "pairs", "")):
+    for k, pnode in enumerate(r.sequence(node, "pairs", "", MAX_PAIRS)):
         pair = _read_pair(r, k, pnode, robots)
         if pair is not None:
             pairs.append(pair)
@@ -722,7 +738,7 @@ def parse_scenario(
         "upright_weight": GAIN,
         "leg_posture_weight": GAIN,
     })
-    targets = [_read_target(r, k, tnode, robots) for k, tnode in enumerate(r.sequence(node, "targets", ""))]
+    targets = [_read_target(r, k, tnode, robots) for k, tnode in enumerate(r.sequence(node, "targets", "", MAX_TARGETS))]
     partner_motion = _read_partner_motion(r, node.get("partner_motion"), robots, joint_names)
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, high=MAX_FRAMES, integer=True)})
@@ -848,6 +864,9 @@ def _read_partner_motion(r: _Reader, node: Any, robots: dict[str, RobotConfig], 
             r.error(path, "this robot is topology-controlled; scripted motion needs controlled: false")
         if not isinstance(motions, list):
             r.error(path, f"expected a list of joint motions, got {_show(motions)}")
+            continue
+        if len(motions) > MAX_MOTIONS:
+            r.error(path, f"{len(motions)} joint motions; at most {MAX_MOTIONS}")
             continue
         valid = joint_names(robots[robot].model)
         parsed = []
