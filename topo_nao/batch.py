@@ -37,11 +37,13 @@ Outputs in the sweep directory ``DIR``:
   medians, wall time), ``success.png`` (success over the varied parameters).
 
 A run is *done* iff its ``metrics.json`` exists, parses and does not say ``aborted``;
-``resume`` skips done runs. Every file is written atomically (temporary file + rename).
+``resume`` skips done runs, and refuses a directory whose ``sweep.json`` differs from the
+sweep in anything that changes a run (:data:`PLAN_KEYS`) or is not a plan. Every file is
+written atomically (temporary file + rename).
 
 Each run executes in a fresh process (``python -m topo_nao.batch_worker``), so a crash, a
 hang (killed at the timeout) or a killed worker fails only that run. Failure reasons:
-``criteria missed``, ``diverged``, ``aborted``, ``crashed`` (signal or exit code),
+``criteria missed``, ``not judged`` (no criteria), ``diverged``, ``aborted``, ``crashed`` (signal or exit code),
 ``timeout``, ``invalid scenario``, ``error`` (an exception in the run); runs stopped by
 Ctrl-C are ``interrupted`` and runs never started ``not run`` (neither counts in the
 success rate).
