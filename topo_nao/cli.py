@@ -199,7 +199,13 @@ def _cmd_run(args) -> int:
     result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
                           viewer=args.viewer, log=say, progress=False if args.quiet else None)
     if not args.quiet:
-        for line in _summary_lines(result.metrics):
+        try:
+            lines = _summary_lines(result.metrics)
+        except (KeyError, TypeError, ValueError):  # the short metrics of a run stopped early
+            m = result.metrics
+            lines = [f"status {m.get('status')}, success {m.get('success')}"] + (
+                [f"  reason: {m['reason']}"] if m.get("reason") else [])
+        for line in lines:
             print(line)
         print(f"run directory: {result.out_dir}")
     return result.exit_code
