@@ -109,6 +109,16 @@ def test_unexpected_exception_before_a_run_is_exit_3_one_line(tmp_path, monkeypa
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
+@pytest.mark.parametrize("argv", [
+    ("run", "holding", "--seed", "-3"), ("run", "holding", "--seed", "9" * 5000), ("run", "holding", "--duration", "nan"),
+    ("run", "holding", "--mode", "fast"), ("batch", "sweep-holding", "--workers", "0"), ("frobnicate",), ("run",),
+    ("run", "no-such-scenario"), ("batch", "no-such-sweep"), ("validate", "a\nb.yaml"),
+])
+def test_bad_flags_and_names_are_one_line_exit_2(argv):
+    code, out, err = call(*argv)
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in out + err, err
+
+
 # ----------------------------------------------------------------------------- reading
 
 
@@ -293,6 +303,7 @@ def test_mujoco_state_reset_is_divergence():
     metrics = sim.results(status, wall)
     assert metrics["success"] is False and "mjWARN_BADQVEL" in metrics["reason"]
     assert metrics["mujoco_warnings"] == {"mjWARN_BADQVEL": 1}
+    assert "QVEL" in metrics["mujoco_messages"][0]  # kept in the results, not printed
 
 
 def test_falls_and_fallbacks_are_reported_without_a_criterion(short_sim):

@@ -37,8 +37,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with exit code 2 and a one-line message for bad arguments."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        self.print_usage(sys.stderr)
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(one_line(f"{self.prog}: error: {message} (see {self.prog} --help)") + "\n")
         sys.exit(EXIT_INVALID)
 
 

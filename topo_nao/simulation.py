@@ -232,6 +232,7 @@ class Simulation:
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
         self.stop_reason: str | None = None
+        self.mujoco_messages: list[str] = []
 
     def _check_initial_overlap(self) -> None:
         """Robots that start inside each other are an invalid placement, not a run to judge.
@@ -430,6 +431,9 @@ class Simulation:
         start = time.perf_counter()
         physics_ms = 0.0
         interrupted = _StopAtFrameBoundary()
+        previous_warning = mujoco.get_mju_user_warning()
+        # MuJoCo's warnings go into the run's results (reason, mujoco_messages), not the terminal
+        mujoco.set_mju_user_warning(lambda msg: self.mujoco_messages.append(str(msg)[:300]) if len(self.mujoco_messages) < 20 else None)
         try:
             for k in range(self.frames + 1):
                 if interrupted.requested:
@@ -457,6 +461,7 @@ class Simulation:
         except KeyboardInterrupt:  # a second Ctrl-C, mid-frame
             status = "aborted"
         finally:
+            mujoco.set_mju_user_warning(previous_warning)
             if status == "aborted" and self.stop_reason is None:
                 self.stop_reason = "interrupted (Ctrl-C)"
             interrupted.restore()
@@ -548,6 +553,7 @@ class Simulation:
         if status != "completed":
             metrics["reason"] = one_line(reason or status)
         metrics["mujoco_warnings"] = self.mujoco_warnings()
+        metrics["mujoco_messages"] = [one_line(m) for m in self.mujoco_messages]
         metrics["warnings"] = self.run_warnings(metrics)
         return metrics
 
