@@ -344,6 +344,7 @@ def sweep_file(tmp_path: Path, text: str, name: str = "sw.yaml") -> Path:
     ("grid:\n  robots.b.x: [0.2]\n  robots.b: [{x: 0.3}]\n", "sw.yaml: grid.robots.b: robots.b overlaps robots.b.x"),
     ("seed: 99999999999999999999999\n", "sw.yaml: seed: an integer of 23 digits is too large"),
     ("name: ../up\n", "sw.yaml: name: '../up' must be letters"),
+    ("grid: {robots.b.x: [1, 1.0]}\n", "sw.yaml: grid.robots.b.x: value 1.0 is listed twice"),
 ])
 def test_bad_sweeps_are_one_line_each(tmp_path, text, problem):
     path = sweep_file(tmp_path, text)
@@ -351,6 +352,11 @@ def test_bad_sweeps_are_one_line_each(tmp_path, text, problem):
         expand_sweep(load_sweep(path))
     assert any(problem in line for line in info.value.problems), info.value.problems
     assert all("\n" not in line for line in info.value.problems)
+
+
+def test_a_sweep_file_name_that_is_not_plain_still_names_a_plain_directory(tmp_path):
+    sweep = load_sweep(write(tmp_path / "my sweep (2).yaml", "base: holding\n"))
+    assert sweep.name == "my_sweep__2_"
 
 
 def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
@@ -437,8 +443,13 @@ def mutate(data, draw):
         parent = data
         for k in path[:-1]:
             parent = parent[k]
-        op = draw(st.sampled_from(["set", "set", "delete", "add"]))
-        if op == "set":
+        op = draw(st.sampled_from(["set", "set", "scale", "scale", "delete", "add"]))
+        value = parent[path[-1]]
+        if op == "scale" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            # near-valid files: a number scaled, so that many mutants pass validation and build
+            factor = draw(st.sampled_from([-1, 0, 0.5, 0.9, 1.1, 2, 10, 1e3, 1e6]))
+            parent[path[-1]] = type(value)(value * factor) if isinstance(value, float) else int(value * factor)
+        elif op in ("set", "scale"):
             parent[path[-1]] = draw(VALUES)
         elif op == "delete":
             del parent[path[-1]]

@@ -78,7 +78,8 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
-from topo_nao.outputs import check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic, write_error_log
+from topo_nao.outputs import (check_out_dir, make_dir, plain_name, sigint_deferred, timestamped_dir, write_atomic,
+                              write_error_log)
 from topo_nao.scenario import (
     CRITERIA,
     ConstraintConfig,
@@ -332,7 +333,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                                 "overrides", "grid", "random"], ("base",))
     if node is None:
         raise ScenarioError(r.problems)
-    name = r.string(node, "name", "", file.stem)
+    name = r.string(node, "name", "", plain_name(file.stem, "sweep"))
     if name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         r.error("name", f"{name!r} must be letters, digits, '.', '_' or '-' (it names the sweep directory)")
         name = file.stem
@@ -421,10 +422,10 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                     r.error(where, f"{len(values)} values; at most {MAX_RUNS} runs per sweep")
                     continue
                 seen: set[str] = set()
-                for v in values:  # linear: values compared by their JSON text
-                    key = json.dumps(v, sort_keys=True, default=repr)
+                for v in values:  # linear: values compared by their JSON text (1 and 1.0 alike)
+                    key = json.dumps(_comparable(v), sort_keys=True, default=repr)
                     if key in seen:
-                        r.error(where, f"value {one_line(key)[:80]} is listed twice")
+                        r.error(where, f"value {one_line(json.dumps(v, default=repr))[:80]} is listed twice")
                     seen.add(key)
                 if check(tokens, where):
                     grid.append((format_field_path(tokens), tuple(values)))
@@ -464,6 +465,22 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     return Sweep(name=name, file=file, base=base_path, base_data=base_data, seed=seed,
                  timeout=timeout, retries=retries, overrides=tuple(overrides), grid=tuple(grid),
                  samples=samples, ranges=tuple(ranges))
+
+
+def _comparable(value: Any) -> Any:
+    """``value`` with every number as a float (so that 1 and 1.0 compare equal as text)."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        try:
+            return float(value)
+        except OverflowError:
+            return str(value)
+    if isinstance(value, Mapping):
+        return {str(k): _comparable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_comparable(v) for v in value]
+    return repr(value)
 
 
 # ----------------------------------------------------------------------------- expansion

@@ -38,9 +38,10 @@ MIN_PHYSICS_DT = 1e-5
 MAX_SUBSTEPS = 1000
 """Most physics steps per control frame (control_dt / physics_dt)."""
 
-MAX_FRAMES = 100_000
-"""Most control frames of a run (duration / control_dt); each keeps one time-series row
-(about 2 kB for two Naos and one pair), so a run's series stays under about 200 MB."""
+MAX_FRAMES = 50_000
+"""Most control frames of a run (duration / control_dt): a run keeps about 5-7 kB per frame
+(time-series row and metric histories; measured with tracemalloc on 2 s of holding and
+mutual-hold), so a run stays under about 400 MB (50 000 frames: 1000 s at 0.02 s)."""
 
 MAX_PHYSICS_STEPS = 20_000_000
 """Most physics steps of a run (frames × substeps)."""
