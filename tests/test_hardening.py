@@ -295,7 +295,8 @@ def short_sim():
     return Simulation(load_scenario("holding", {"duration": 0.1}))
 
 
-def test_mujoco_state_reset_is_divergence():
+def test_mujoco_state_reset_is_divergence(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     sim = Simulation(load_scenario("holding", {"duration": 0.1}))
     sim.data.qvel[8] = 1e11  # MuJoCo resets the state (mjWARN_BADQVEL) at the next step
     status, wall = sim.run()
@@ -304,6 +305,7 @@ def test_mujoco_state_reset_is_divergence():
     assert metrics["success"] is False and "mjWARN_BADQVEL" in metrics["reason"]
     assert metrics["mujoco_warnings"] == {"mjWARN_BADQVEL": 1}
     assert "QVEL" in metrics["mujoco_messages"][0]  # kept in the results, not printed
+    assert list(tmp_path.iterdir()) == []  # nor logged to ./MUJOCO_LOG.TXT
 
 
 def test_falls_and_fallbacks_are_reported_without_a_criterion(short_sim):
