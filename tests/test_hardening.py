@@ -112,7 +112,8 @@ def test_unexpected_exception_before_a_run_is_exit_3_one_line(tmp_path, monkeypa
 @pytest.mark.parametrize("argv", [
     ("run", "holding", "--seed", "-3"), ("run", "holding", "--seed", "9" * 5000), ("run", "holding", "--duration", "nan"),
     ("run", "holding", "--mode", "fast"), ("batch", "sweep-holding", "--workers", "0"), ("frobnicate",), ("run",),
-    ("run", "no-such-scenario"), ("batch", "no-such-sweep"), ("validate", "a\nb.yaml"),
+    ("run", "no-such-scenario"), ("batch", "no-such-sweep"), ("validate", "a\nb.yaml"), ("validate", "x" * 5000),
+    ("batch", "x" * 5000), ("run", "holding", "--out", "x" * 5000), ("bench", "--json", "/proc"),
 ])
 def test_bad_flags_and_names_are_one_line_exit_2(argv):
     code, out, err = call(*argv)

@@ -78,7 +78,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
-from topo_nao.outputs import (check_out_dir, make_dir, plain_name, sigint_deferred, timestamped_dir, write_atomic,
+from topo_nao.outputs import (check_out_dir, is_file, make_dir, plain_name, shown_path, sigint_deferred, timestamped_dir, write_atomic,
                               write_error_log)
 from topo_nao.scenario import (
     CRITERIA,
@@ -282,14 +282,14 @@ class RunSpec:
 def resolve_sweep_path(arg: str | Path) -> Path:
     """An existing path as given, else a built-in sweep (``sweep-holding``)."""
     path = Path(arg)
-    if path.is_file():
+    if is_file(path):
         return path
     stem = path.name[:-5] if path.name.endswith(".yaml") else path.name
     builtin = scenario_dir() / f"{stem}.yaml"
-    if path.parent == Path(".") and builtin.is_file():
+    if path.parent == Path(".") and is_file(builtin):
         return builtin
     names = sorted(p.stem for p in scenario_dir().glob("sweep*.yaml"))
-    raise ScenarioError([f"{arg}: no such file, and not a built-in sweep; built-ins: {', '.join(names) or 'none'}"])
+    raise ScenarioError([f"{shown_path(arg)}: no such file, and not a built-in sweep; built-ins: {', '.join(names) or 'none'}"])
 
 
 def load_sweep(arg: str | Path) -> Sweep:
@@ -346,13 +346,13 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     base_path, base_data = None, None
     if base_arg is not None:
         candidate = file.parent / base_arg
-        if candidate.is_file():
+        if is_file(candidate):
             base_path = candidate
         else:
             try:
                 base_path = resolve_scenario_path(base_arg)
             except ScenarioError:
-                r.error("base", f"{base_arg!r} is neither a file next to {label} nor a built-in scenario")
+                r.error("base", f"{_show(base_arg)} is neither a file next to {label} nor a built-in scenario")
         if base_path is not None:
             try:
                 base_data = load_yaml(base_path)

@@ -27,6 +27,20 @@ MAX_SUFFIX = 10_000
 """Most ``-k`` suffixes tried for one timestamped name."""
 
 
+def shown_path(path: object, limit: int = 120) -> str:
+    """A path as a message shows it: one line, at most ``limit`` characters."""
+    text = one_line(str(path))
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, False where the path cannot even be looked at (too long, ...)."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def is_plain_name(name: object) -> bool:
     """Whether ``name`` is a str matching :data:`PLAIN_NAME` (and not ``.``/``..``-like)."""
     return isinstance(name, str) and bool(PLAIN_NAME.match(name)) and ".." not in name
@@ -47,17 +61,21 @@ def check_out_dir(path: Path, flag: str = "--out") -> None:
         OutputError: ``"<path>: <flag>: <problem>"``.
     """
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise OutputError(one_line(f"{path}: {flag}: exists and is not a directory"))
-    probe = path
-    while not probe.exists():
-        if probe.parent == probe:
-            break
-        probe = probe.parent
-    if probe.exists() and not probe.is_dir():
-        raise OutputError(one_line(f"{path}: {flag}: {probe} is a file, not a directory"))
-    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputError(one_line(f"{path}: {flag}: {probe} is not writable"))
+    shown = shown_path(path)
+    try:
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"{shown}: {flag}: exists and is not a directory")
+        probe = path
+        while not probe.exists():
+            if probe.parent == probe:
+                break
+            probe = probe.parent
+        if probe.exists() and not probe.is_dir():
+            raise OutputError(f"{shown}: {flag}: {shown_path(probe)} is a file, not a directory")
+        if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+            raise OutputError(f"{shown}: {flag}: {shown_path(probe)} is not writable")
+    except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
+        raise OutputError(f"{shown}: {flag}: cannot be used: {getattr(exc, 'strerror', None) or exc}") from None
 
 
 def make_dir(path: Path, flag: str = "--out") -> Path:
@@ -70,7 +88,7 @@ def make_dir(path: Path, flag: str = "--out") -> Path:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise OutputError(one_line(f"{path}: {flag}: cannot write: {exc.strerror or exc}")) from None
+        raise OutputError(f"{shown_path(path)}: {flag}: cannot write: {exc.strerror or exc}") from None
     return path
 
 

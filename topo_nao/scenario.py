@@ -17,7 +17,7 @@ from typing import Any
 
 from topo_nao import safe_yaml
 from topo_nao.errors import ScenarioError
-from topo_nao.outputs import is_plain_name, plain_name
+from topo_nao.outputs import is_file, is_plain_name, plain_name, shown_path
 from topo_nao.skeleton import TREES
 
 MODES = ("dynamic", "kinematic")
@@ -945,14 +945,14 @@ def resolve_scenario_path(arg: str) -> Path:
         ScenarioError: neither exists; lists the built-in names.
     """
     path = Path(arg)
-    if path.is_file():
+    if is_file(path):
         return path
     builtins = builtin_scenarios()
     stem = path.name[:-5] if path.name.endswith(".yaml") else path.name
     if path.parent == Path(".") and stem in builtins:
         return builtins[stem]
     raise ScenarioError([
-        f"{arg}: no such file, and not a built-in scenario; built-ins: {', '.join(builtins)}"
+        f"{shown_path(arg)}: no such file, and not a built-in scenario; built-ins: {', '.join(builtins)}"
     ])
 
 

@@ -105,20 +105,26 @@ class PartnerScript:
     """Joint targets of scripted (not topology-controlled) robots.
 
     Each joint follows q0 + ramp(t)·(bias + amplitude·sin(2π(t − start)/period + phase)),
-    q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine).
+    q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine),
+    clipped to the joint's range (in dynamic mode the servo's control range clips it too).
     """
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
         self.entries = []
+        self._ranges: list[tuple[float, float]] = []
         coupled = {first: second for kind in COUPLED_JOINTS.values() for first, second in kind}
         for robot, motions in scenario.partner_motion.items():
             for m in motions:
                 j = model.joint(f"{robot}/{m.joint}").id
                 adr = model.jnt_qposadr[j]
+                limits = (float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1])) if model.jnt_limited[j] \
+                    else (-math.inf, math.inf)
                 self.entries.append((m, adr, float(qpos0[adr]), self._actuator(model, j)))
+                self._ranges.append(limits)
                 if m.joint in coupled:  # its follower moves with it (kinematic mode sets qpos)
                     follower = model.jnt_qposadr[model.joint(f"{robot}/{coupled[m.joint]}").id]
                     self.entries.append((m, follower, float(qpos0[adr]), -1))
+                    self._ranges.append(limits)
 
     @staticmethod
     def _actuator(model: mujoco.MjModel, joint: int) -> int:
@@ -130,14 +136,14 @@ class PartnerScript:
     def values(self, t: float) -> list[tuple[int, int, float]]:
         """(qpos address, actuator id or −1, value [rad]) of every scripted joint at t."""
         out = []
-        for m, adr, offset, act in self.entries:
+        for (m, adr, offset, act), (low, high) in zip(self.entries, self._ranges):
             if t < m.start:
                 value = offset
             else:
                 ramp = 1.0 if m.ramp <= 0 else min(1.0, (t - m.start) / m.ramp)
                 swing = m.amplitude * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
                 value = offset + ramp * (m.bias + swing)
-            out.append((adr, act, value))
+            out.append((adr, act, min(high, max(low, value))))
         return out
 
 
