@@ -319,6 +319,18 @@ def test_falls_and_fallbacks_are_reported_without_a_criterion(short_sim):
     assert short_sim.run_warnings(metrics) == ["no success criteria: nothing was judged (success: null, exit code 1)"]
 
 
+def test_a_fall_is_reported_when_no_criterion_asks(tmp_path):
+    """b leans far forward (hips at -1.2 rad) and falls; holding's upright criterion removed."""
+    data = holding(robots__b__joints={"LHipPitch": -1.2}, robots__b__x=0.5, duration=1.5,
+                   success={"max_penetration_m": 0.005})
+    run = tmp_path / "run"
+    code, out, err = call("run", write(tmp_path / "fall.yaml", data), "--out", run, "--no-recording")
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["robots"]["b"]["fell"] and "robot b fell" in metrics["warnings"]
+    assert "  warning: robot b fell" in out.splitlines()
+    assert code == (0 if metrics["success"] else 1)  # the verdict is the criteria's; the fall is reported
+
+
 def test_a_scenario_without_criteria_is_not_called_a_success(tmp_path):
     path = write(tmp_path / "nocrit.yaml", holding(success={}))
     code, out, err = call("validate", path)
