@@ -387,6 +387,20 @@ def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
         parse_sweep({"base": "holding", "grid": {"robots.b.x": list(range(400)), "robots.b.y": list(range(400))}}, path)
 
 
+def test_resume_survives_corrupt_run_files(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n"))
+    out = tmp_path / "out"
+    first = run_sweep(sweep, out, workers=1, progress=False)
+    run_dir = next((out / "runs").iterdir())
+    assert first.summary["finished"] == 1
+    (run_dir / "metrics.json").write_text(json.dumps({"status": "completed", "success": False, "criteria": [1], "pairs": {"a": 1},
+                                                      "robots": [], "qp": 5, "timing_ms": "x"}))
+    (run_dir / "result.json").write_text("[]")
+    again = run_sweep(sweep, out, resume=True, progress=False)
+    assert again.exit_code == 1 and again.summary["resumed"] == 1
+    assert again.summary["failures"] == {"criteria missed": 1}
+
+
 def test_resume_refuses_a_different_or_corrupt_sweep(tmp_path):
     text = "timeout: 100\noverrides: {duration: 0.1, recording: {enabled: false}}\ngrid: {robots.b.x: [0.2, 0.22]}\n"
     first = load_sweep(sweep_file(tmp_path, text))

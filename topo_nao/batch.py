@@ -692,7 +692,7 @@ def read_metrics(run_dir: Path) -> dict | None:
         metrics = json.loads((run_dir / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    return metrics if isinstance(metrics, dict) and "status" in metrics else None
+    return metrics if isinstance(metrics, dict) and isinstance(metrics.get("status"), str) else None
 
 
 def is_done(run_dir: Path) -> bool:
@@ -720,7 +720,8 @@ def classify(index: int, run_dir: Path, exit_code: int | None, *, timed_out: boo
         if status == "completed" and metrics.get("success") is None:
             return RunOutcome(index, "failed", "not judged", "the scenario sets no success criteria", **common)
         if status == "completed":
-            missed = [k for k, c in (metrics.get("criteria") or {}).items()
+            criteria = metrics.get("criteria")
+            missed = [str(k) for k, c in (criteria.items() if isinstance(criteria, dict) else ())
                       if not (isinstance(c, dict) and c.get("passed"))]
             return RunOutcome(index, "failed", "criteria missed", ",".join(missed), **common)
         return RunOutcome(index, "failed", str(status or "aborted"), one_line(str(metrics.get("reason") or ""))[:200],
@@ -1037,8 +1038,9 @@ def key_metrics(metrics: dict | None, wall_s: float | None) -> dict[str, Any]:
     out: dict[str, Any] = {"sim_status": "", "wall_s": wall_s}
     if metrics is None:
         return out
-    pairs = metrics.get("pairs") or []
-    robots = metrics.get("robots") or {}
+    pairs = [p for p in metrics.get("pairs") or [] if isinstance(p, dict)] if isinstance(metrics.get("pairs"), list) else []
+    robots = {k: r for k, r in metrics.get("robots").items() if isinstance(r, dict)} \
+        if isinstance(metrics.get("robots"), dict) else {}
     errors = [p.get("writhe_error") for p in pairs if p.get("writhe_error") is not None]
     slips = [r.get("max_foot_slip_m") for r in robots.values() if r.get("max_foot_slip_m") is not None]
     out.update({
@@ -1047,15 +1049,24 @@ def key_metrics(metrics: dict | None, wall_s: float | None) -> dict[str, Any]:
         "max_penetration_m": metrics.get("max_penetration_m"),
         "max_foot_slip_m": max(slips) if slips else None,
         "fell": ",".join(name for name, r in robots.items() if r.get("fell")),
-        "qp_fallback": (metrics.get("qp") or {}).get("fallback"),
-        "control_ms_median": ((metrics.get("timing_ms") or {}).get("control") or {}).get("median"),
+        "qp_fallback": _get(metrics, "qp", "fallback"),
+        "control_ms_median": _get(metrics, "timing_ms", "control", "median"),
         "realtime_factor": metrics.get("realtime_factor"),
     })
     for p in pairs:
-        final = p.get("final") or {}
+        final = p.get("final") if isinstance(p.get("final"), dict) else {}
         out[f"{p.get('name')}.writhe"] = final.get("writhe")
         out[f"{p.get('name')}.writhe_error"] = p.get("writhe_error")
     return out
+
+
+def _get(data: Any, *keys: str) -> Any:
+    """``data[k1][k2]...`` or None where a level is missing or not a mapping (a corrupt file)."""
+    for key in keys:
+        if not isinstance(data, dict):
+            return None
+        data = data.get(key)
+    return data
 
 
 def _cell(value: Any) -> Any:
