@@ -78,8 +78,8 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
-from topo_nao.outputs import (check_out_dir, is_file, make_dir, plain_name, shown_path, sigint_deferred, timestamped_dir, write_atomic,
-                              write_error_log)
+from topo_nao.outputs import (check_out_dir, is_file, make_dir, plain_name, shown_path, sigint_deferred,
+                              timestamped_dir, write_atomic, write_error_log)
 from topo_nao.scenario import (
     CRITERIA,
     ConstraintConfig,
@@ -619,7 +619,8 @@ def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
         return f"{plan_file}: not a sweep plan (corrupt or not written by topo-nao batch)"
     for key, words in PLAN_KEYS.items():
         if key not in old:
-            return f"{plan_file}: has no {key!r} (written by an older topo-nao); cannot tell whether it is the same sweep; choose another --out"
+            return (f"{plan_file}: has no {key!r} (written by an older topo-nao); cannot tell whether it is "
+                    "the same sweep; choose another --out")
         if old[key] == new[key]:
             continue
         detail = ""
@@ -628,8 +629,8 @@ def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
                 detail = f": {len(old[key])} runs there, {len(new[key])} now"
             else:
                 k = next(i for i, (a, b) in enumerate(zip(old[key], new[key])) if a != b)
-                detail = f": run {k} is {json.dumps(old[key][k].get('params') if isinstance(old[key][k], dict) else old[key][k])[:120]} " \
-                         f"there, {json.dumps(new[key][k]['params'])[:120]} now"
+                was = old[key][k].get("params") if isinstance(old[key][k], dict) else old[key][k]
+                detail = f": run {k} is {json.dumps(was)[:120]} there, {json.dumps(new[key][k]['params'])[:120]} now"
         elif key == "overrides":
             detail = f": {json.dumps(old[key])[:160]} there, {json.dumps(new[key])[:160]} now"
         elif key != "base_sha256":

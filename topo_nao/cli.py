@@ -151,7 +151,8 @@ def _cmd_validate(args) -> int:
             broken += 1
             _internal_error(exc, prefix=f"{one_line(arg)}: ")
         else:
-            judged = "" if any(k != "tracking_start" for k in sc.success) else "; no success criteria: nothing judged, exit 1"
+            judged = ("" if any(k != "tracking_start" for k in sc.success)
+                      else "; no success criteria: nothing judged, exit 1")
             print(one_line(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){judged})"))
     return EXIT_ABORTED if broken else (EXIT_INVALID if bad else 0)
 

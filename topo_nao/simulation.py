@@ -439,7 +439,7 @@ class Simulation:
         interrupted = _StopAtFrameBoundary()
         previous_warning = mujoco.get_mju_user_warning()
         # MuJoCo's warnings go into the run's results (reason, mujoco_messages), not the terminal
-        mujoco.set_mju_user_warning(lambda msg: self.mujoco_messages.append(str(msg)[:300]) if len(self.mujoco_messages) < 20 else None)
+        mujoco.set_mju_user_warning(self._keep_mujoco_message)
         try:
             for k in range(self.frames + 1):
                 if interrupted.requested:
@@ -474,6 +474,11 @@ class Simulation:
             for r in recorders:
                 r.close()
         return status, time.perf_counter() - start
+
+    def _keep_mujoco_message(self, message: str) -> None:
+        """MuJoCo's warning handler during a run: the first 20 messages are kept."""
+        if len(self.mujoco_messages) < 20:
+            self.mujoco_messages.append(str(message)[:300])
 
     def divergence(self) -> str | None:
         """Why the state can no longer be trusted, or None: a non-finite qpos/qvel, or a
