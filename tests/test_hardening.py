@@ -434,6 +434,10 @@ from hypothesis import strategies as st  # noqa: E402
 FUZZ_SCALE = float(os.environ.get("TOPO_NAO_FUZZ_SCALE", "1"))
 """Multiplies the fuzz tests' example counts (e.g. TOPO_NAO_FUZZ_SCALE=20 for a long hunt)."""
 
+FUZZ_FIXED = "TOPO_NAO_FUZZ_SCALE" not in os.environ
+"""By default the fuzz tests draw the same examples every time (a CI run is repeatable);
+a hunt with TOPO_NAO_FUZZ_SCALE draws new ones."""
+
 ODD_STRINGS = ["../../x", "/abs", "a/b", "a\nb", "..", "", "x" * 200, "LHipYawPitch", "a/l_hand-r_hand",
                "stand", "nao", "strand", "dynamic", "a/l_hand", "\u2028", "caf\u00e9", "b/head-l_foot"]
 VALUES = st.one_of(
@@ -477,7 +481,10 @@ def mutate(data, draw):
         if op == "scale" and isinstance(value, (int, float)) and not isinstance(value, bool):
             # near-valid files: a number scaled, so that many mutants pass validation and build
             factor = draw(st.sampled_from([-1, 0, 0.5, 0.9, 1.1, 2, 10, 1e3, 1e6]))
-            parent[path[-1]] = type(value)(value * factor) if isinstance(value, float) else int(value * factor)
+            try:
+                parent[path[-1]] = type(value)(value * factor) if isinstance(value, float) else int(value * factor)
+            except (OverflowError, ValueError):  # a huge integer times a float, or inf × 0
+                parent[path[-1]] = value
         elif op in ("set", "scale"):
             parent[path[-1]] = draw(VALUES)
         elif op == "delete":
@@ -503,7 +510,7 @@ for _d in SCENARIOS.values():  # short runs for the run fuzz
     _d["duration"] = 0.1
 
 
-@settings(max_examples=int(150 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(150 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_validate_mutated_builtin_scenarios(tmp_path_factory, data):
     name = data.draw(st.sampled_from(sorted(SCENARIOS)))
@@ -528,7 +535,7 @@ def test_fuzz_validate_mutated_builtin_scenarios(tmp_path_factory, data):
     assert _files(root) == before  # validate writes nothing
 
 
-@settings(max_examples=int(80 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(80 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
     base = load_yaml(scenario_dir() / "sweep-holding.yaml")
@@ -557,7 +564,7 @@ NUMERIC_EDITS = {
 """Fields a short run varies, each mostly within what runs (sometimes a wild value)."""
 
 
-@settings(max_examples=int(10 * FUZZ_SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(10 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED, suppress_health_check=[HealthCheck.too_slow])
 @given(st.data())
 def test_fuzz_short_runs(tmp_path_factory, data):
     """A few real runs of lightly mutated scenarios: exit code in {0, 1, 2, 3}, no
