@@ -387,6 +387,20 @@ def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
         parse_sweep({"base": "holding", "grid": {"robots.b.x": list(range(400)), "robots.b.y": list(range(400))}}, path)
 
 
+def test_an_internal_error_in_a_sweep_is_exit_3_with_error_log(tmp_path, monkeypatch):
+    import topo_nao.batch
+
+    def broken(*args, **kwargs):
+        raise KeyError("injected")
+
+    monkeypatch.setattr(topo_nao.batch, "summary_rows", broken)
+    path = sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n")
+    out = tmp_path / "out"
+    code, stdout, err = call("batch", path, "--out", out, "--quiet", "--workers", "1")
+    assert code == 3 and len(err.splitlines()) == 1 and "KeyError: 'injected'" in err, err
+    assert "Traceback" not in stdout + err and "KeyError" in (out / "error.log").read_text()
+
+
 def test_resume_survives_corrupt_run_files(tmp_path):
     sweep = load_sweep(sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n"))
     out = tmp_path / "out"

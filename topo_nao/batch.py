@@ -1338,8 +1338,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure once the directory exists: exit 3, traceback kept
-        write_error_log(out_dir, exc)
-        raise RunAborted(one_line(f"{type(exc).__name__}: {exc}")[:300], out_dir) from exc
+        logged = write_error_log(out_dir, exc) is not None
+        raise RunAborted(one_line(f"{type(exc).__name__}: {exc}")[:300], out_dir, logged) from exc
 
 
 def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, engine, faults: dict[int, str],

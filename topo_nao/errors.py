@@ -72,7 +72,8 @@ class RunAborted(TopoNaoError):
 
     exit_code = 3
 
-    def __init__(self, reason: str, out_dir: Path):
+    def __init__(self, reason: str, out_dir: Path, logged: bool = True):
         self.reason = one_line(reason)
         self.out_dir = Path(out_dir)
-        super().__init__(f"aborted: {self.reason} (traceback in {self.out_dir / 'error.log'})")
+        where = f"traceback in {self.out_dir / 'error.log'}" if logged else f"no error.log: {self.out_dir} cannot be written"
+        super().__init__(f"aborted: {self.reason} ({where})")

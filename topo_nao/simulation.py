@@ -686,10 +686,10 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         _write_aborted(sim, out_dir, "interrupted (Ctrl-C)")
         return RunResult(_read_metrics(out_dir), EXIT_ABORTED, out_dir)
     except Exception as exc:  # noqa: BLE001 - one place turns any failure of a run into exit 3
-        write_error_log(out_dir, exc)
+        logged = write_error_log(out_dir, exc) is not None
         reason = one_line(f"{type(exc).__name__}: {exc}")[:300]
         _write_aborted(sim, out_dir, f"internal error: {reason}")
-        raise RunAborted(reason, out_dir) from exc
+        raise RunAborted(reason, out_dir, logged) from exc
 
 
 def _read_metrics(out_dir: Path) -> dict:
