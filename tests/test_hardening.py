@@ -131,7 +131,7 @@ LAUGHS = "".join(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 9)}]\n" for k in ran
     ("duration: 1\nrobots: {a: {}}\ndescription: " + "[" * 2000 + "]" * 2000 + "\n", "nested deeper"),
     ("duration: 1\nduration: 2\nrobots: {a: {}}\n", "given twice"),
     ("duration: 1\nrobots: {a: {}}\ndescription: &x [*x]\n", "inside its own anchor"),
-    ("duration: 1\nrobots: {a: {}}\nl0: &l0 [x, x, x, x, x, x, x, x, x]\n" + LAUGHS, "expand the document"),
+    ("duration: 1\nrobots: {a: {}}\nl0: &l0 [x, x, x, x, x, x, x, x, x]\n" + LAUGHS, "values once aliases are expanded"),
     ("duration: 1\nrobots: {a: {}}\nseed: " + "9" * 400 + "\n", "too large"),
     ("duration: 1\nrobots: {a: {}}\nseed: " + "9" * 5000 + "\n", "cannot be read"),
     ("duration: 1.0e+400\nrobots: {a: {}}\n", "finite"),

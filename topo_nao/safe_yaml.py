@@ -77,7 +77,7 @@ class _LimitedLoader(yaml.SafeLoader):
     def _count(self, n: int, mark) -> None:
         self._total += n
         if self._total > MAX_NODES:
-            raise ComposerError(None, None, f"aliases expand the document beyond {MAX_NODES} nodes", mark)
+            raise ComposerError(None, None, f"more than {MAX_NODES} values once aliases are expanded", mark)
 
 
 def _check_duplicate_keys(node: MappingNode) -> None:
