@@ -1,21 +1,28 @@
 """Command-line entry point ``topo-nao``.
 
-Exit codes: 0 ran and met the scenario's success criteria; 1 ran but missed them;
-2 invalid input (message on stderr naming the file and the field); 3 aborted (diverged or
-internal failure; what was recorded so far is kept).
+Exit codes, enforced for every command in :func:`main`: 0 ran and met the scenario's
+success criteria; 1 ran but missed them (or the scenario sets none: nothing judged);
+2 invalid input (one line per problem on stderr, ``<file>: <field>: <problem>``, nothing
+written); 3 aborted (diverged, interrupted, or an internal error: one line on stderr, the
+traceback in the run or sweep directory's ``error.log``, what was recorded kept and
+``metrics.json`` saying why). No command ends in a traceback on the terminal; set
+``TOPO_NAO_TRACEBACK=1`` to also print it.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+import traceback
 from pathlib import Path
 
 from topo_nao import __version__
-from topo_nao.errors import ScenarioError, TopoNaoError
+from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
 
 EXIT_INVALID, EXIT_ABORTED = 2, 3
+TRACEBACK_ENV = "TOPO_NAO_TRACEBACK"
 
 
 def _paths_help() -> str:
@@ -41,8 +48,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with exit code 2 and a one-line message for bad arguments."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        self.print_usage(sys.stderr)
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(one_line(f"{self.prog}: error: {message} (see {self.prog} --help)") + "\n")
         sys.exit(EXIT_INVALID)
 
 
@@ -168,7 +174,7 @@ def _cmd_validate(args) -> int:
     from topo_nao.scenario import load_scenario
     from topo_nao.simulation import Simulation
 
-    bad = 0
+    bad = broken = 0
     for arg in args.scenarios:
         try:
             sc = load_scenario(arg)
@@ -179,16 +185,27 @@ def _cmd_validate(args) -> int:
             bad += 1
             for line in exc.problems:
                 print(line, file=sys.stderr)
+        except Exception as exc:  # noqa: BLE001 - one file's internal error does not stop the others
+            broken += 1
+            _internal_error(exc, prefix=f"{one_line(arg)}: ")
         else:
+            judged = ("" if any(k not in ("tracking_start", "hold_window") for k in sc.success)
+                      else "; no success criteria: nothing judged, exit 1")
             extra = f", {len(sc.variants)} variant(s)" if sc.variants else ""
-            print(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){extra})")
-    return EXIT_INVALID if bad else 0
+            print(one_line(f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s)"
+                           f"{extra}{judged})"))
+    return EXIT_ABORTED if broken else (EXIT_INVALID if bad else 0)
 
 
 def _summary_lines(metrics: dict) -> list[str]:
-    lines = [f"status {metrics['status']}, success {metrics['success']}, "
+    success = "none (no criteria)" if metrics["success"] is None else metrics["success"]
+    lines = [f"status {metrics['status']}, success {success}, "
              f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
              f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    if metrics.get("reason"):
+        lines.append(f"  reason: {metrics['reason']}")
+    for warning in metrics.get("warnings", []):
+        lines.append(f"  warning: {warning}")
     for p in metrics["pairs"]:
         if "final" in p:
             f, t = p["final"], p["target"]
@@ -222,7 +239,13 @@ def _cmd_run(args) -> int:
     result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
                           viewer=args.viewer, log=say, progress=False if args.quiet else None)
     if not args.quiet:
-        for line in _summary_lines(result.metrics):
+        try:
+            lines = _summary_lines(result.metrics)
+        except (KeyError, TypeError, ValueError):  # the short metrics of a run stopped early
+            m = result.metrics
+            lines = [f"status {m.get('status')}, success {m.get('success')}"] + (
+                [f"  reason: {m['reason']}"] if m.get("reason") else [])
+        for line in lines:
             print(line)
         print(f"run directory: {result.out_dir}")
     return result.exit_code
@@ -242,7 +265,12 @@ def _cmd_batch(args) -> int:
 
 def _cmd_bench(args) -> int:
     from topo_nao.bench import format_table, run_bench
+    from topo_nao.outputs import check_out_dir
 
+    if args.json is not None:  # before minutes of timing: the path must be writable
+        if args.json.is_dir():
+            raise OutputError(one_line(f"{args.json}: --json: is a directory; name a file"))
+        check_out_dir(args.json.parent, "--json")
     result = run_bench(quick=args.quick, json_path=args.json)
     print(format_table(result))
     m = result["machine"]
@@ -311,7 +339,37 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _internal_error(exc: BaseException, prefix: str = "topo-nao: ") -> None:
+    """One line on stderr for an unexpected exception (the traceback only with
+    TOPO_NAO_TRACEBACK=1; a run or sweep writes it to its error.log)."""
+    text = one_line(f"{type(exc).__name__}: {exc}")[:300]
+    hint = "" if os.environ.get(TRACEBACK_ENV) else f" (set {TRACEBACK_ENV}=1 for the traceback)"
+    print(f"{prefix}internal error: {text}{hint}", file=sys.stderr)
+    if os.environ.get(TRACEBACK_ENV):
+        traceback.print_exception(exc, file=sys.stderr)
+
+
+def _dispatch(args) -> int:
+    if args.command == "list":
+        return _cmd_list()
+    if args.command == "validate":
+        return _cmd_validate(args)
+    if args.command == "run":
+        return _cmd_run(args)
+    if args.command == "batch":
+        return _cmd_batch(args)
+    if args.command == "bench":
+        return _cmd_bench(args)
+    if args.command == "export":
+        return _cmd_export(args)
+    if args.command == "plot":
+        return _cmd_plot(args)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; the one place where every outcome becomes its exit code
+    (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2."""
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["plot"]:
         _offscreen_gl()
@@ -321,31 +379,37 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        if args.command == "list":
-            return _cmd_list()
-        if args.command == "validate":
-            return _cmd_validate(args)
-        if args.command == "run":
-            return _cmd_run(args)
-        if args.command == "batch":
-            return _cmd_batch(args)
-        if args.command == "bench":
-            return _cmd_bench(args)
-        if args.command == "export":
-            return _cmd_export(args)
-        if args.command == "plot":
-            return _cmd_plot(args)
+        return _dispatch(args)
     except ScenarioError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)
         return EXIT_INVALID
-    except TopoNaoError as exc:
+    except RunAborted as exc:
         print(f"topo-nao: {exc}", file=sys.stderr)
-        return EXIT_INVALID
+        if os.environ.get(TRACEBACK_ENV) and exc.__cause__ is not None:
+            traceback.print_exception(exc.__cause__, file=sys.stderr)
+        return EXIT_ABORTED
+    except TopoNaoError as exc:
+        print(one_line(f"topo-nao: {exc}"), file=sys.stderr)
+        return getattr(exc, "exit_code", EXIT_INVALID)
     except KeyboardInterrupt:
         print("topo-nao: interrupted", file=sys.stderr)
         return EXIT_ABORTED
-    return 0
+    except BrokenPipeError:  # stdout closed early (| head): nothing more to say
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return EXIT_ABORTED
+    except MemoryError:
+        print("topo-nao: internal error: out of memory", file=sys.stderr)
+        return EXIT_ABORTED
+    except RecursionError as exc:
+        _internal_error(exc)
+        return EXIT_ABORTED
+    except Exception as exc:  # noqa: BLE001 - the rule: an unexpected exception is exit 3, one line
+        _internal_error(exc)
+        return EXIT_ABORTED
 
 
 if __name__ == "__main__":

@@ -33,12 +33,13 @@ import yaml
 
 from topo_nao import __version__, tasks, topology
 from topo_nao.controller import FrameResult, TopologyController
-from topo_nao.errors import ScenarioError
 from topo_nao.contact import ContactForceMeter
+from topo_nao.errors import RunAborted, ScenarioError, one_line
 from topo_nao.metrics import NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
-from topo_nao.outputs import timestamped_dir, write_atomic
-from topo_nao.scenario import CoordinateKeyframe, FrozenComparison, JointSpaceComparison, Scenario
+from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
+                              write_error_log)
+from topo_nao.scenario import COUPLED_JOINTS, CoordinateKeyframe, FrozenComparison, JointSpaceComparison, Scenario
 from topo_nao.solver_build import proxsuite_build
 from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import Proportions, RobotPlacement, build_scene, initial_state
@@ -52,6 +53,14 @@ SELF_CLEARANCE_M = 0.001
 
 INITIAL_OVERLAP_M = 0.001
 """Robots overlapping by more than this [m] at the start are rejected as invalid input."""
+
+STATE_RESET_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
+"""MuJoCo warnings after which MuJoCo resets the state to qpos0 and goes on: the run
+has diverged (the reset would otherwise pass silently as a completed run)."""
+
+FALLBACK_WARNING_FRACTION = 0.5
+"""A run whose QP fell back on more than this fraction of its frames is flagged
+(``warnings`` in metrics.json and the status line), whatever its criteria say."""
 
 
 # ----------------------------------------------------------------------------- schedules
@@ -99,16 +108,26 @@ class PartnerScript:
 
     Each joint follows q0 + ramp(t)·(bias + amplitude·sin(2π(t − start)/period + phase)),
     q0 its initial value, ramp rising linearly from 0 to 1 over ``ramp`` s (JointSine);
-    several motions of one joint add up.
+    several motions of one joint add up, and the sum is clipped to the joint's range (in
+    dynamic mode the servo's control range clips it too).
     """
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, qpos0: np.ndarray):
         self.entries = []
+        self._ranges: list[tuple[float, float]] = []
+        coupled = {first: second for kind in COUPLED_JOINTS.values() for first, second in kind}
         for robot, motions in scenario.partner_motion.items():
             for m in motions:
                 j = model.joint(f"{robot}/{m.joint}").id
                 adr = model.jnt_qposadr[j]
+                limits = (float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1])) if model.jnt_limited[j] \
+                    else (-math.inf, math.inf)
                 self.entries.append((m, adr, float(qpos0[adr]), self._actuator(model, j)))
+                self._ranges.append(limits)
+                if m.joint in coupled:  # its follower moves with it (kinematic mode sets qpos)
+                    follower = model.jnt_qposadr[model.joint(f"{robot}/{coupled[m.joint]}").id]
+                    self.entries.append((m, follower, float(qpos0[adr]), -1))
+                    self._ranges.append(limits)
 
     @staticmethod
     def _actuator(model: mujoco.MjModel, joint: int) -> int:
@@ -121,13 +140,13 @@ class PartnerScript:
         """(qpos address, actuator id or −1, value [rad]) of every scripted joint at t;
         motions of the same joint add up (a crouch and a lean through the same hips)."""
         out: dict[int, list] = {}
-        for m, adr, offset, act in self.entries:
-            entry = out.setdefault(adr, [adr, act, offset])
+        for (m, adr, offset, act), (low, high) in zip(self.entries, self._ranges):
+            entry = out.setdefault(adr, [adr, act, offset, low, high])
             if t >= m.start:
                 ramp = 1.0 if m.ramp <= 0 else min(1.0, (t - m.start) / m.ramp)
                 swing = m.amplitude * math.sin(2 * math.pi * (t - m.start) / m.period + m.phase)
                 entry[2] += ramp * (m.bias + swing)
-        return [tuple(v) for v in out.values()]
+        return [(adr, act, min(high, max(low, value))) for adr, act, value, low, high in out.values()]
 
 
 # ----------------------------------------------------------------------------- the run
@@ -143,7 +162,7 @@ class RunResult:
 
 
 def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
-    """``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (with a suffix if taken)."""
+    """Create ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (``-2``… if taken), exclusively."""
     return timestamped_dir(scenario.name, root)
 
 
@@ -252,6 +271,8 @@ class Simulation:
                                             dtype=np.int64)
         self.series: list[dict[str, float]] = []
         self.physics_steps = 0
+        self.stop_reason: str | None = None
+        self.mujoco_messages: list[str] = []
         self._setup_joint_log()
         self._next_frame = 0  # the public stepping API (step)
         self._last_physics_ms = 0.0
@@ -636,6 +657,9 @@ class Simulation:
         start = time.perf_counter()
         physics_ms = 0.0
         interrupted = _StopAtFrameBoundary()
+        previous_warning = mujoco.get_mju_user_warning()
+        # MuJoCo's warnings go into the run's results (reason, mujoco_messages), not the terminal
+        mujoco.set_mju_user_warning(self._keep_mujoco_message)
         try:
             for k in range(self.frames + 1):
                 if interrupted.requested:
@@ -658,8 +682,10 @@ class Simulation:
                     physics_ms = self._apply_dynamic(result, t_next)
                 else:
                     physics_ms = self._apply_kinematic(result, t, t_next)
-                if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                why = self.divergence()
+                if why is not None:
                     status = "diverged"
+                    self.stop_reason = f"{why} (t = {t_next:.3f} s)"
                     break
                 if viewer is not None:
                     viewer.sync()
@@ -668,16 +694,53 @@ class Simulation:
         except KeyboardInterrupt:  # a second Ctrl-C, mid-frame
             status = "aborted"
         finally:
+            mujoco.set_mju_user_warning(previous_warning)
+            if status == "aborted" and self.stop_reason is None:
+                self.stop_reason = "interrupted (Ctrl-C)"
             interrupted.restore()
             for r in recorders:
                 r.close()
         return status, time.perf_counter() - start
 
+    def _keep_mujoco_message(self, message: str) -> None:
+        """MuJoCo's warning handler during a run: the first 20 messages are kept."""
+        if len(self.mujoco_messages) < 20:
+            self.mujoco_messages.append(str(message)[:300])
+
+    def divergence(self) -> str | None:
+        """Why the state can no longer be trusted, or None: a non-finite qpos/qvel, or a
+        MuJoCo warning after which MuJoCo reset the state (STATE_RESET_WARNINGS)."""
+        d = self.data
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return "non-finite state"
+        for name, count in self.mujoco_warnings().items():
+            if name in STATE_RESET_WARNINGS:
+                return f"MuJoCo {name} (x{count}): the physics went unstable and MuJoCo reset the state"
+        return None
+
+    def mujoco_warnings(self) -> dict[str, int]:
+        """MuJoCo warning name → how often it was raised so far (only those raised)."""
+        out = {}
+        for name, w in mujoco.mjtWarning.__members__.items():
+            if name == "mjNWARNING":
+                continue
+            n = int(self.data.warning[int(w)].number)
+            if n:
+                out[name] = n
+        return out
+
     # ------------------------------------------------------------------ results
 
-    def results(self, status: str, wall_s: float, comparison: dict | None = None) -> dict:
-        """metrics.json content (DESIGN.md keys and more); ``comparison`` (the peer runs'
-        entries, see :func:`run_peers`) is included and judged when given."""
+    def results(self, status: str, wall_s: float, comparison: dict | None = None,
+                reason: str | None = None) -> dict:
+        """metrics.json content (DESIGN.md keys and more); ``comparison`` (the joint-space
+        peer runs' entries, see :func:`run_peers`, and the frozen peer's) is included and
+        judged when given.
+
+        ``reason`` (default: why the run stopped) is set when status is not completed.
+        ``success`` is None when the scenario sets no criterion (nothing was judged);
+        ``warnings`` lists what went wrong whether or not a criterion asks (a robot fell,
+        the QP fell back on most frames, no criteria, MuJoCo warnings)."""
         sc = self.scenario
         summary = self.metrics.summary()
         robots = {}
@@ -732,8 +795,33 @@ class Simulation:
         holds = sorted({"-".join(k) for k in self.controller.squeezes})
         criteria = evaluate_criteria(sc.success, metrics, self.metrics, contact_keys=holds)
         metrics["criteria"] = criteria
-        metrics["success"] = status == "completed" and all(c["passed"] for c in criteria.values())
+        metrics["judged"] = bool(criteria)
+        metrics["success"] = (status == "completed" and all(c["passed"] for c in criteria.values())) if criteria else None
+        reason = reason or self.stop_reason
+        if status != "completed":
+            metrics["reason"] = one_line(reason or status)
+        metrics["mujoco_warnings"] = self.mujoco_warnings()
+        metrics["mujoco_messages"] = [one_line(m) for m in self.mujoco_messages]
+        metrics["warnings"] = self.run_warnings(metrics)
         return metrics
+
+    def run_warnings(self, metrics: dict) -> list[str]:
+        """One line per thing that went wrong in a run, whether or not a criterion asks."""
+        out = []
+        for name, robot in metrics["robots"].items():
+            if robot.get("fell"):
+                out.append(f"robot {name} fell")
+        frames = max(1, metrics["frames"])
+        fallback = metrics["qp"]["fallback"]
+        if fallback > FALLBACK_WARNING_FRACTION * frames:
+            out.append(f"the QP fell back on {fallback} of {metrics['frames']} frames ({100 * fallback / frames:.0f}%): "
+                       "the controller mostly did not move")
+        for name, n in metrics["mujoco_warnings"].items():
+            if name not in STATE_RESET_WARNINGS:
+                out.append(f"MuJoCo {name} raised {n} time(s)")
+        if not metrics["criteria"]:
+            out.append("no success criteria: nothing was judged (success: null, exit code 1)")
+        return out
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
         """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""
@@ -832,10 +920,50 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     Returns:
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
+    if out_dir is not None:
+        check_out_dir(out_dir)  # an unusable --out fails before the scene is built
     sim = Simulation(scenario)  # invalid placements raise before anything is written
-    variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]
-    out_dir = out_dir or default_run_dir(scenario)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
+    out_dir = make_dir(out_dir) if out_dir is not None else default_run_dir(scenario)
+    try:
+        return _run_in(sim, scenario, out_dir, variant_sims, recording=recording, viewer=viewer,
+                       progress=progress, log=log)
+    except KeyboardInterrupt:  # outside the frame loop (which stops by itself)
+        _write_aborted(sim, out_dir, "interrupted (Ctrl-C)")
+        return RunResult(_read_metrics(out_dir), EXIT_ABORTED, out_dir)
+    except Exception as exc:  # noqa: BLE001 - one place turns any failure of a run into exit 3
+        logged = write_error_log(out_dir, exc) is not None
+        reason = one_line(f"{type(exc).__name__}: {exc}")[:300]
+        _write_aborted(sim, out_dir, f"internal error: {reason}")
+        raise RunAborted(reason, out_dir, logged) from exc
+
+
+def _read_metrics(out_dir: Path) -> dict:
+    try:
+        return json.loads((out_dir / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return {"status": "aborted", "success": False}
+
+
+def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
+    """metrics.json (status aborted, the reason) and what was recorded, as far as possible."""
+    try:
+        with sigint_deferred():
+            sim.write_outputs(out_dir, sim.results("aborted", 0.0, reason=reason))
+        return
+    except BaseException:  # noqa: BLE001 - the outputs themselves may be what fails
+        pass
+    try:
+        write_atomic(out_dir / "metrics.json", json.dumps(
+            {"scenario": sim.scenario.name, "status": "aborted", "reason": reason, "success": False,
+             "frames": sim.metrics.frames}, indent=2) + "\n")
+    except OSError:
+        pass
+
+
+def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, *, recording, viewer,
+            progress, log) -> RunResult:
+    """run_scenario's body once the run directory exists."""
     recorders: list[Recorder] = []
     if recording if recording is not None else scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
@@ -862,10 +990,15 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
             comparison |= run_peers(scenario, sim, metrics)
         if scenario.frozen is not None:
             comparison |= frozen_comparison(scenario, sim)
+        interrupted = [name for name, entry in comparison.items() if entry.get("status") == "aborted"]
+        if interrupted:  # Ctrl-C during a peer
+            status = "aborted"
+            sim.stop_reason = f"interrupted (Ctrl-C) during the comparison peer {interrupted[0]!r}"
         metrics = sim.results(status, wall, comparison=comparison)
     if variant_sims and status == "completed":
         attach_variants(metrics, run_variants(variant_sims, out_dir / "variants"))
-    sim.write_outputs(out_dir, metrics)
+    with sigint_deferred():  # a Ctrl-C now waits until every result file is written
+        sim.write_outputs(out_dir, metrics)
     if status != "completed":
         code = EXIT_ABORTED
     else:
@@ -978,8 +1111,8 @@ def frozen_comparison(scenario: Scenario, main: Simulation) -> dict:
     controlled: {...}}``: :func:`hold_after` of the peer and of the main run from the freeze."""
     fz = scenario.frozen
     peer = Simulation(scenario, frozen=fz)
-    peer.run()
-    return {"frozen": {"robot": fz.robot, **hold_after(peer, fz.start)},
+    status, _ = peer.run()
+    return {"frozen": {"robot": fz.robot, "status": status, **hold_after(peer, fz.start)},
             "controlled": hold_after(main, fz.start)}
 
 
