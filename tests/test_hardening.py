@@ -284,8 +284,8 @@ def test_ctrl_c_during_the_comparison_peer_aborts_the_run(tmp_path, monkeypatch)
     code, stdout, err = call("run", "interpolation", "--duration", "0.1", "--no-recording", "--out", out)
     metrics = json.loads((out / "metrics.json").read_text())
     assert code == 3, err
-    assert metrics["status"] == "aborted" and "joint-space comparison" in metrics["reason"]
-    assert metrics["success"] is False and "reason: interrupted (Ctrl-C) during the joint-space comparison" in stdout
+    assert metrics["status"] == "aborted" and "during the comparison peer 'joint_space'" in metrics["reason"]
+    assert metrics["success"] is False and "reason: interrupted (Ctrl-C) during the comparison peer" in stdout
 
 
 # ----------------------------------------------------------------------------- faults
