@@ -376,7 +376,7 @@ def test_a_sweep_grid_may_index_only_what_its_overrides_add(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_sweep(path)
     assert info.value.problems == ["bad-push.yaml: grid.disturbances[1].force: index 1 is out of range; "
-                                   "disturbances has 1 entry in holding.yaml"]
+                                   "disturbances has 1 entry in holding.yaml with the overrides"]
     del sweep["overrides"]
     path.write_text(yaml.safe_dump({**sweep, "grid": {"disturbances[0].force": [[1.0, 0.0, 0.0]]}}))
     with pytest.raises(ScenarioError) as info:
