@@ -12,8 +12,8 @@ plot RUN_DIR` uses for any run. The key numbers of each run (what README.md quot
 printed.
 
 Figures: strands (paper Figs. 3-5), holding (Fig. 7 top), neck-hold (Fig. 7 bottom),
-interpolation (Fig. 8, with its joint-space peer), partner-moves, morphology (a x1.25, and
-b x0.8), mutual-hold.
+interpolation (Fig. 8, with its three peer routes), partner-moves (with its frozen peer),
+morphology (a x1.25 and the three variants), mutual-hold.
 """
 
 from __future__ import annotations
@@ -29,12 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
 from topo_nao.figures import (BEHIND, COLORS, FRONT, Canvas, Film, View, plot_coordinates,  # noqa: E402
                               run_figure, style)
-from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario  # noqa: E402
-from topo_nao.simulation import COMPARISON_KEYS, Simulation  # noqa: E402
+from topo_nao.scenario import load_scenario  # noqa: E402
+from topo_nao.simulation import Simulation, comparison_entry, hold_after  # noqa: E402
 
 # ----------------------------------------------------------------------------- runs
 
@@ -48,8 +47,8 @@ class Run:
     wall_s: float
 
 
-def run(scenario, joint_space=None) -> Run:
-    sim = Simulation(scenario, joint_space=joint_space)
+def run(scenario, joint_space=None, line="raw", frozen=None) -> Run:
+    sim = Simulation(scenario, joint_space=joint_space, line=line, frozen=frozen)
     film = Film()
     status, wall = sim.run([film])
     if status != "completed":
@@ -57,17 +56,21 @@ def run(scenario, joint_space=None) -> Run:
     return Run(sim, film, sim.results(status, wall), status, wall)
 
 
-def morphology_case(scale_a: float, scale_b: float, x_b: float, name: str):
-    """morphology.yaml with the robots' scales and b's placement replaced (nothing else)."""
-    data = yaml.safe_load(builtin_scenarios()["morphology"].read_text())
-    data["name"] = name
-    data["robots"]["a"]["scale"], data["robots"]["b"]["scale"], data["robots"]["b"]["x"] = scale_a, scale_b, x_b
-    return parse_scenario(data, file="morphology.yaml")
-
-
 def report(label: str, m: dict, criteria: bool = True) -> None:
     """Print the numbers README.md quotes."""
     print(f"[{label}] success={m['success']} status={m['status']}")
+    for key, c in m.get("contact", {}).items():
+        print(f"  contact {key} over the hold window {m.get('hold_window_s')}: {100 * c['fraction']:.0f} % of frames, "
+              f"mean {c['mean_force_n']:.2f} N, p95 {c['p95_force_n']:.2f} N, max {c['max_force_n']:.2f} N")
+    for p in m["pairs"]:
+        w = p.get("window", {})
+        if w:
+            print(f"  pair {p['name']} over the hold window: max errors w {w['writhe_error_max']:.3f}, "
+                  f"c {w['center_error_max']:.3f}, d {w['density_error_max']:.3f}; min |w| {w['min_abs_writhe']:.3f}")
+        n = p.get("neck")
+        if n:
+            print(f"  pair {p['name']} neck: wrists >= {100 * n['min_wrist_height_m']:.1f} cm above b's shoulder line, "
+                  f"forearms <= {100 * n['max_forearm_radius_m']:.1f} cm from its neck axis, held {n['held']}")
     for p in m["pairs"]:
         f, t = p["final"], p["target"]
         print(f"  pair {p['name']}: final w={f['writhe']:+.3f} c=({f['center'][0]:.3f}, {f['center'][1]:.3f}) "
@@ -121,38 +124,38 @@ def fig_holding(out: Path) -> dict:
     r = run(load_scenario("holding"))
     report("holding", r.metrics)
     cv = run_figure(r.film, "holding: a puts its arms around b's trunk (pair a/l_hand-r_hand, b/head-l_foot)  "
-                    "[paper Fig. 7 top]", [0.0, 1.5, 3.0, 8.0], (FRONT, BEHIND), measures=False,
-                    last_caption="from behind a")
+                    "[paper Fig. 7 top]; from 3 s a closes its arms onto b (contact)", [0.0, 1.5, 3.0, 8.0],
+                    (FRONT, BEHIND), last_caption="from behind a")
     return {"holding": cv.save(out / "holding.png")}
 
 
 def fig_neck_hold(out: Path) -> dict:
     r = run(load_scenario("neck-hold"))
     report("neck-hold", r.metrics)
-    cv = run_figure(r.film, "neck-hold: from the hold (4 s) the center moves up b's trunk to the neck (8 s)  "
-                    "[paper Fig. 7 bottom]", [4.0, 6.0, 8.0, 10.0], (FRONT, BEHIND), measures=False,
-                    last_caption="from behind a")
+    cv = run_figure(r.film, "neck-hold: from the hold (4 s) the center moves up b's trunk to the neck (8 s), "
+                    "then a closes its forearms onto b's neck  [paper Fig. 7 bottom]", [4.0, 7.0, 8.5, 12.0],
+                    (FRONT, BEHIND), last_caption="from behind a")
     return {"neck-hold": cv.save(out / "neck-hold.png")}
 
 
 def fig_interpolation(out: Path) -> dict:
     sc = load_scenario("interpolation")
     topo = run(sc)
-    peer = run(sc, joint_space=sc.comparison)
-
-    def jumps(m: dict) -> dict:  # as topo_nao.simulation.joint_space_comparison
-        return {k: m[k] for k in COMPARISON_KEYS} | {
-            "max_writhe_jump": max((p["max_writhe_jump"] for p in m["pairs"]), default=0.0)}
-
-    comparison = {"joint_space": jumps(peer.metrics), "topology": jumps(topo.metrics)}
-    topo.metrics = topo.sim.results(topo.status, topo.wall_s, comparison=comparison)  # judged with its peer
+    peers = {p.name: run(p.scenario, joint_space=sc.comparison if p.line != "none" else None,
+                         line=p.line if p.line != "none" else "raw")
+             for p in sc.peers}
+    comparison = {name: comparison_entry(r.sim, r.metrics) for name, r in peers.items()}
+    comparison[sc.main_label] = comparison_entry(topo.sim, topo.metrics)
+    topo.metrics = topo.sim.results(topo.status, topo.wall_s, comparison=comparison)  # judged with its peers
     report("interpolation (topology route)", topo.metrics)
-    report("interpolation (joint-space peer)", peer.metrics, criteria=False)
+    for name, r in peers.items():
+        report(f"interpolation ({name})", r.metrics, criteria=False)
     for side, c in comparison.items():
         print(f"  comparison {side}: max penetration {1e3 * c['max_penetration_m']:.1f} mm in "
               f"{c['penetration_frames']} frames, max tangle jump {c['max_tangle_jump']:.3f}, "
-              f"pass-through frames {c['pass_through_frames']}, max |dw| of the controlled pair "
-              f"{c['max_writhe_jump']:.4f}")
+              f"pass-through frames {c['pass_through_frames']}, final joint distance "
+              f"{c.get('final_joint_distance', float('nan')):.2f} rad")
+    peer = peers["joint_space"]
     # the path pair (any of the 10 x 10) whose writhe jumps most in the joint-space run
     key = next(iter(peer.film.tangles))
     P = np.array(peer.film.tangles[key])
@@ -172,14 +175,18 @@ def fig_interpolation(out: Path) -> dict:
     else:
         times.insert(1, round(0.5 + (t_jump - 0.5) / 2, 2))
     times = sorted(times)
-    cv = Canvas("interpolation between two keyframes: topology coordinates (top) vs joint angles (middle)  [paper Fig. 8]",
+    cv = Canvas("interpolation between two keyframes: topology coordinates (top) vs joint angles (middle), "
+                "with the tracked line and the paper's constraints alone  [paper Fig. 8]",
                 ["snap", "snap", "plot"])
     cv.snapshots(topo.film.render([(t, FRONT) for t in times]),
                  [f"topology route, t = {t:.2f} s" for t in times])
     cv.snapshots(peer.film.render([(t, FRONT) for t in times]),
                  [f"joint-space line, t = {t:.2f} s" for t in times])
     axes = cv.plots(3)
-    for r, label, color in ((topo, "topology", COLORS[0]), (peer, "joint space", COLORS[3])):
+    routes = ((topo, "topology", COLORS[0]), (peer, "joint space", COLORS[3]),
+              (peers["joint_space_constrained"], "line tracked (distance rows)", COLORS[2]),
+              (peers["topology_paper"], "topology, paper's constraints", COLORS[1]))
+    for r, label, color in routes:
         axes[0].plot(r.film.t(), 1e3 * r.film.scalar("penetration_m"), color=color, lw=1.4, label=label)
         axes[1].plot(r.film.t(), r.film.series("hold", "w"), color=color, lw=1.4, label=label)
         T = np.array(r.film.tangles[key])[:, i, j]
@@ -196,28 +203,44 @@ def fig_interpolation(out: Path) -> dict:
 
 
 def fig_partner_moves(out: Path) -> dict:
-    r = run(load_scenario("partner-moves"))
+    sc = load_scenario("partner-moves")
+    r = run(sc)
+    frozen = run(sc, frozen=sc.frozen)
+    comparison = frozen_comparison_of(sc, r.sim, frozen.sim)
+    r.metrics = r.sim.results(r.status, r.wall_s, comparison=comparison)
     report("partner-moves", r.metrics)
+    for side, c in comparison.items():
+        print(f"  {side} from {c['from_s']} s: max writhe error {c['max_writhe_error']:.3f}, min |w| "
+              f"{c['min_abs_writhe']:.3f}, contact {100 * c['contact_fraction']['a-b']:.0f} % of frames, "
+              f"max penetration {1e3 * c['max_penetration_m']:.1f} mm, a's foot slip "
+              f"{1e3 * c['max_foot_slip_m']['a']:.1f} mm, fell {c['fell']}")
     f = r.film
     torso = f.model.body("b/torso").id
     height = 1e3 * np.array([x[torso, 2] for x in f.xpos])  # b's torso height [mm]
     print(f"  b's torso height range {height.max() - height.min():.1f} mm; b's max tilt "
           f"{np.degrees(np.nanmax(f.scalar('tilt_rad/b'))):.1f} deg, max foot slip "
-          f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.2f} mm; max |w - w_target| after 3.5 s "
-          f"{np.max(np.abs((f.series('hold', 'w') - f.series('hold', 'target_w'))[f.t() >= 3.5])):.3f}")
-    times = [3.0, 6.0, 8.5, 11.0]
-    imgs = f.render([(t, FRONT) for t in times[:3]] + [(times[3], BEHIND)])
-    cv = Canvas("partner-moves: a keeps the hold while b (not controlled) sways, crouches, swings its arms "
-                "and turns its head from 3.5 s", ["snap", "plot"])
-    cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times[:3]] + [f"t = {times[3]:.1f} s, from behind a"])
+          f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.2f} mm")
+    times = [3.0, 6.5, 9.5]
+    imgs = f.render([(t, FRONT) for t in times]) + frozen.film.render([(6.5, FRONT)])
+    cv = Canvas("partner-moves: a keeps the hold, in contact, while b (not controlled) crouches 8 cm, sways and "
+                "swings its arms from 3.5 s; right: the same run with a's targets frozen at 3.5 s", ["snap", "plot"])
+    cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times] + ["frozen peer, t = 6.5 s"])
     axes = cv.plots(4)
-    plot_coordinates(axes[:2], f, keys=("w", "d"))
+    for run_, label, color in ((r, "controlled", COLORS[0]), (frozen, "frozen at 3.5 s", COLORS[3])):
+        axes[0].plot(run_.film.t(), run_.film.series("hold", "w"), color=color, lw=1.4, label=label)
+        axes[1].plot(run_.film.t(), run_.film.scalar("contact_force_n/a-b"), color=color, lw=1.0, label=label)
+    axes[0].plot(f.t(), f.series("hold", "target_w"), "--", color="0.4", lw=1.0, label="target")
+    axes[0].set_title("writhe w", fontsize=8, pad=2)
     axes[0].legend(fontsize=6)
+    axes[1].set_title("normal force between a and b [N]", fontsize=8, pad=2)
+    axes[1].legend(fontsize=6)
     axes[2].plot(f.t(), height - height[0], color="tab:purple", lw=1.4, label="torso height")
     axes[2].set_title("b's torso height change [mm]", fontsize=8, pad=2)
     axes[2].legend(fontsize=6)
-    axes[3].plot(f.t(), 1e3 * f.scalar("penetration_m"), color="tab:red", lw=1.4, label="penetration")
-    axes[3].plot(f.t(), 1e3 * f.scalar("foot_slip_m/b"), color="tab:brown", lw=1.2, label="b's foot slip")
+    axes[3].plot(f.t(), 1e3 * f.scalar("penetration_m"), color="0.25", lw=1.2, label="penetration")
+    axes[3].plot(frozen.film.t(), 1e3 * frozen.film.scalar("foot_slip_m/a"), color=COLORS[3], lw=1.2,
+                 label="a's foot slip, frozen")
+    axes[3].plot(f.t(), 1e3 * f.scalar("foot_slip_m/a"), color=COLORS[0], lw=1.2, label="a's foot slip")
     axes[3].set_title("[mm]", fontsize=8, pad=2)
     axes[3].legend(fontsize=6)
     for ax in axes:
@@ -226,26 +249,30 @@ def fig_partner_moves(out: Path) -> dict:
     return {"partner-moves": cv.save(out / "partner-moves.png")}
 
 
+def frozen_comparison_of(sc, main: Simulation, peer: Simulation) -> dict:
+    """comparison.frozen / comparison.controlled, as topo_nao.simulation.frozen_comparison."""
+    return {"frozen": {"robot": sc.frozen.robot, "status": "completed", **hold_after(peer, sc.frozen.start)},
+            "controlled": hold_after(main, sc.frozen.start)}
+
+
 def fig_morphology(out: Path) -> dict:
-    big = run(morphology_case(1.25, 1.0, 0.20, "morphology"))
-    small = run(morphology_case(1.0, 0.8, 0.16, "morphology-b0.8"))
-    report("morphology a x1.25", big.metrics)
-    report("morphology b x0.8", small.metrics)
-    vb_front = View(120.0, distance=1.0, z=0.27)
-    vb_behind = View(50.0, distance=1.0, z=0.27)
-    imgs = (big.film.render([(8.0, vb_front), (8.0, vb_behind)])
-            + small.film.render([(8.0, FRONT), (8.0, BEHIND)]))
-    cv = Canvas("morphology: the holding targets, no retuning, on a x1.25 (left) and on b x0.8 (right); final postures",
-                ["snap", "plot"])
-    cv.snapshots(imgs, ["a x1.25, t = 8 s", "a x1.25, from behind a", "b x0.8, t = 8 s",
-                                    "b x0.8, from behind a"])
+    sc = load_scenario("morphology")
+    cases = [("a x1.25", run(sc))] + [(v.name, run(v.scenario)) for v in sc.variants]
+    for label, r in cases:
+        report(f"morphology {label}", r.metrics)
+    views = {"a x1.25": View(120.0, distance=1.0, z=0.27)}
+    imgs = sum((r.film.render([(8.0, views.get(label, FRONT))]) for label, r in cases), [])
+    cv = Canvas("morphology: the holding targets, no retuning, on four bodies (a x1.25; b x0.8; a with arms x1.3 "
+                "and legs x0.85; a with a subdivided skeleton); final postures", ["snap", "plot"])
+    cv.snapshots(imgs, [f"{label}, t = 8 s" for label, _ in cases])
     axes = cv.plots(4)
     names = {"w": "writhe w", "c1": "center c1", "c2": "center c2", "d": "density d [rad]"}
-    for r, label, color in ((big, "a x1.25", COLORS[0]), (small, "b x0.8", COLORS[1])):
+    for (label, r), color in zip(cases, COLORS):
         for ax, key in zip(axes, ("w", "c1", "c2", "d")):
             ax.plot(r.film.t(), r.film.series("hold", key), color=color, lw=1.4, label=label)
-            ax.plot(r.film.t(), r.film.series("hold", "target_" + key), "--", color=color, lw=1.0, alpha=0.8)
             ax.set_title(names[key], fontsize=8, pad=2)
+    for ax, key in zip(axes, ("w", "c1", "c2", "d")):
+        ax.plot(cases[0][1].film.t(), cases[0][1].film.series("hold", "target_" + key), "--", color="0.4", lw=1.0)
     for ax in axes:
         style(ax)
     axes[0].legend(fontsize=6)
@@ -256,8 +283,8 @@ def fig_mutual_hold(out: Path) -> dict:
     r = run(load_scenario("mutual-hold"))
     report("mutual-hold", r.metrics)
     cv = run_figure(r.film, "mutual-hold: a holds b and b holds a, face to face, both pairs controlled at once "
-                    "(the scene is symmetric: the two pairs' curves coincide)", [0.0, 1.5, 3.0, 8.0],
-                    (FRONT, BEHIND), measures=False)
+                    "(the scene is symmetric: the two pairs' curves coincide); both close onto the other from 3 s",
+                    [0.0, 1.5, 3.0, 8.0], (FRONT, BEHIND))
     return {"mutual-hold": cv.save(out / "mutual-hold.png")}
 
 
