@@ -1087,7 +1087,7 @@ def joint_space_comparison(scenario: Scenario, topology_metrics: dict, main: Sim
 
 def hold_after(sim: Simulation, start: float) -> dict:
     """How a run's hold fared from ``start`` [s] to its end: max_writhe_error (largest
-    |w − w_target| over every pair), min_abs_writhe, max_penetration_m, fell (any robot
+    |w − w_target| over every pair), max_center_error, max_density_error, min_abs_writhe, max_penetration_m, fell (any robot
     fell, at any time after ``start``), contact_fraction per robot pair and each Nao's
     max_foot_slip_m (over the whole run)."""
     run = sim.metrics
@@ -1095,9 +1095,12 @@ def hold_after(sim: Simulation, start: float) -> dict:
     errors = [float(np.max(np.abs(run.writhe_series(p)[sel] - np.array([run.target[p][i].writhe for i in sel]))))
               for p in run.pair_names]
     abs_w = [float(np.min(np.abs(run.writhe_series(p)[sel]))) for p in run.pair_names]
+    window = [run.window_errors(p, start) for p in run.pair_names]
     fell = any(t >= start - 1e-9 for t in run.fell_at.values())
     contact = {key: run.contact_summary(key, start)["fraction"] for key in run.contacts}
     return {"from_s": start, "max_writhe_error": max(errors, default=math.nan),
+            "max_center_error": max((w["center_error_max"] for w in window if w), default=math.nan),
+            "max_density_error": max((w["density_error_max"] for w in window if w), default=math.nan),
             "min_abs_writhe": min(abs_w, default=math.nan),
             "max_penetration_m": float(np.max(np.asarray(run.penetration)[sel])), "fell": fell,
             "robots_fell": sorted(r for r, t in run.fell_at.items() if t >= start - 1e-9),
