@@ -213,6 +213,15 @@ def _summary_lines(metrics: dict) -> list[str]:
                          f"c ({f['center'][0]:.2f}, {f['center'][1]:.2f}), d {f['density']:+.2f}")
     lines.append(f"  max penetration {metrics['max_penetration_m'] * 1e3:.1f} mm, QP fallbacks {metrics['qp']['fallback']}, "
                  f"control frame median {metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
+    window = metrics.get("hold_window_s")
+    for key, c in (metrics.get("contact") or {}).items():
+        if c.get("fraction"):
+            lines.append(f"  contact {key} over the hold window {window[0]:g}-{window[1]:g} s: "
+                         f"{100 * c['fraction']:.0f} % of frames, mean {c['mean_force_n']:.2f} N")
+    for side, c in (metrics.get("comparison") or {}).items():
+        if "max_writhe_error" in c:  # the frozen peer and the run beside it
+            lines.append(f"  {side} from {c['from_s']:g} s: max writhe error {c['max_writhe_error']:.3f}, "
+                         f"fell {c['fell']}")
     for name, c in metrics["criteria"].items():
         mark = "ok  " if c["passed"] else "MISS"
         lines.append(f"  [{mark}] {name}: {_show_value(c['value'])} (threshold {_show_value(c['threshold'])})")
