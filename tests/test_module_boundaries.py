@@ -81,3 +81,10 @@ def test_import_scanner_sees_all_import_forms(tmp_path: Path):
         encoding="utf-8",
     )
     assert imported_modules(sample) == {"rerun", "mujoco", ".", "mink"}
+
+
+def test_criteria_registry_is_plain_python():
+    """criteria.py is read by both scenario.py (validation) and metrics.py (evaluation):
+    it may import neither (nor any other topo_nao module), only the standard library."""
+    imports = imported_modules(PACKAGE / "criteria.py")
+    assert imports <= {"__future__", "math", "collections", "dataclasses", "typing"}, sorted(imports)

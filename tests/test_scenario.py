@@ -149,6 +149,10 @@ def test_documented_example_is_a_valid_scenario():
     assert asdict(sc.constraints) == asdict(ConstraintConfig())
     assert asdict(sc.controller) == asdict(ControllerConfig())
     assert asdict(sc.recording) == asdict(RecordingConfig())
+    # every criterion of the registry (what validation and evaluation read) is documented there
+    from topo_nao.criteria import REGISTRY
+
+    assert set(yaml.safe_load(block)["success"]) == set(REGISTRY)
 
 
 def test_proportions_and_subdivision_are_validated_one_line_each():

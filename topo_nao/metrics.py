@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import mujoco
 import numpy as np
 
+from topo_nao import criteria
 from topo_nao.robots import robot_geoms
 from topo_nao.tasks import point_polygon_margin, support_polygon
 from topo_nao.topology import TopologyCoordinates
@@ -371,7 +372,8 @@ class RunMetrics:
 
 def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run: RunMetrics,
                       contact_keys: Sequence[str] = ()) -> dict[str, dict]:
-    """Evaluate a scenario's success criteria on a run's metrics.
+    """Evaluate a scenario's success criteria on a run's metrics (the registry of
+    :mod:`topo_nao.criteria`).
 
     The coordinate criteria judge the hold window (``metrics["pairs"][k]["window"]``), the
     contact criteria ``metrics["contact"]`` of the robot pairs in ``contact_keys`` (those of
@@ -380,75 +382,4 @@ def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run
     Returns:
         name → {"value", "threshold", "passed"} for every criterion the scenario sets.
     """
-    out: dict[str, dict] = {}
-    pairs = metrics.get("pairs", [])
-    windows = [p["window"] for p in pairs if p.get("window")]
-    contact = metrics.get("contact", {})
-    contacts = [contact[k] for k in (contact_keys or contact) if k in contact]
-
-    def worst(key: str, fn=max):
-        vals = [w[key] for w in windows if key in w]
-        return fn(vals) if vals else math.nan
-
-    def add(name, value, threshold, passed):
-        out[name] = {"value": value, "threshold": threshold, "passed": bool(passed)}
-
-    for name, threshold in success.items():
-        if name == "upright":
-            fell = [r for r, v in metrics.get("robots", {}).items() if v.get("fell")]
-            add(name, not fell, threshold, (not fell) or not threshold)
-        elif name == "max_foot_slip_m":
-            v = max((r.get("max_foot_slip_m", 0.0) for r in metrics.get("robots", {}).values()), default=0.0)
-            add(name, v, threshold, v <= threshold)
-        elif name == "max_penetration_m":
-            v = metrics["max_penetration_m"]
-            add(name, v, threshold, v <= threshold)
-        elif name == "max_self_penetration_m":
-            v = max((r.get("max_self_penetration_m", 0.0) for r in metrics.get("robots", {}).values()), default=0.0)
-            add(name, v, threshold, v <= threshold)
-        elif name in ("writhe_error_max", "center_error_max", "density_error_max"):
-            v = worst(name)
-            add(name, v, threshold, v <= threshold)
-        elif name == "writhe_min_abs":
-            v = worst("min_abs_writhe", min)
-            add(name, v, threshold, v >= threshold)
-        elif name in ("contact_fraction_min", "contact_force_min", "contact_force_max", "contact_peak_force_max"):
-            key, fn = {"contact_fraction_min": ("fraction", min), "contact_force_min": ("mean_force_n", min),
-                       "contact_force_max": ("mean_force_n", max),
-                       "contact_peak_force_max": ("max_force_n", max)}[name]
-            v = fn((c[key] for c in contacts), default=math.nan)
-            add(name, v, threshold, (v >= threshold) if name.endswith("_min") else (v <= threshold))
-        elif name == "neck_hold":
-            necks = [p["neck"] for p in pairs if p.get("neck")]
-            v = min((n["held_fraction"] for n in necks), default=math.nan)
-            add(name, v, threshold, bool(necks) and (all(n["held"] for n in necks) or not threshold))
-        elif name in ("frozen_min_writhe_error", "controlled_writhe_error_max"):
-            peers = metrics.get("comparison", {})
-            if name == "frozen_min_writhe_error":
-                peer = peers.get("frozen")
-                v = peer["max_writhe_error"] if peer else math.nan
-                lost = peer is not None and (v >= threshold or peer["fell"] or peer["max_penetration_m"] > 0.01)
-                add(name, v, threshold, lost)
-            else:
-                peer = peers.get("controlled")
-                v = peer["max_writhe_error"] if peer else math.nan
-                add(name, v, threshold, peer is not None and v <= threshold)
-        elif name == "max_writhe_jump":
-            v = max((p["max_writhe_jump"] for p in pairs if "max_writhe_jump" in p), default=math.nan)
-            add(name, v, threshold, v <= threshold)
-        elif name == "no_fallback_after":
-            last = metrics["qp"]["last_fallback_time_s"]
-            add(name, last, threshold, last is None or last < threshold)
-        elif name == "max_tangle_jump":
-            v = metrics["max_tangle_jump"]
-            add(name, v, threshold, v <= threshold)
-        elif name in ("joint_space_min_penetration_m", "joint_space_min_tangle_jump"):
-            peer = metrics.get("comparison", {}).get("joint_space")
-            key = "max_penetration_m" if name.endswith("penetration_m") else "max_tangle_jump"
-            v = peer[key] if peer else math.nan
-            add(name, v, threshold, peer is not None and v >= threshold)
-        elif name == "tracking_writhe_error_max":
-            start = float(success.get("tracking_start", 0.0))
-            v = max((run.tracking_error_max(p, start) for p in run.pair_names), default=math.nan)
-            add(name, v, threshold, v <= threshold)
-    return out
+    return criteria.evaluate(success, criteria.Judged(metrics, success, run, tuple(contact_keys)))

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao import safe_yaml
+from topo_nao.criteria import REGISTRY
 from topo_nao.errors import ScenarioError
 from topo_nao.outputs import is_file, is_plain_name, plain_name, shown_path
 from topo_nao.skeleton import MAX_SUBDIVIDE, TREES, SkeletonTree, subdivided_tree
@@ -406,35 +407,7 @@ class PeerRun:
 
 PEER_LINES = ("none", "raw", "tracked")
 
-CRITERIA: dict[str, str] = {
-    "upright": "true: no robot falls (torso height and tilt stay within bounds)",
-    "max_foot_slip_m": "largest horizontal foot displacement [m] allowed",
-    "max_penetration_m": "largest robot–robot penetration depth [m] allowed",
-    "max_self_penetration_m": "largest penetration [m] of a Nao's limbs into its own body allowed",
-    "writhe_error_max": "final |w − w_target| allowed, every pair",
-    "center_error_max": "final |c − c_target| (max of both components) allowed, every pair",
-    "density_error_max": "final |d − d_target| [rad] allowed, every pair",
-    "writhe_min_abs": "final |w| required, every pair",
-    "max_writhe_jump": "largest per-frame |Δw| allowed (a pass-through jumps by ≈ 1)",
-    "no_fallback_after": "no QP fallback after this time [s]",
-    "tracking_writhe_error_max": "|w − w_target| allowed at every frame after tracking_start",
-    "tracking_start": "time [s] from which tracking_writhe_error_max applies",
-    "max_tangle_jump": "largest per-frame |Δw| allowed over all path pairs of the two robots",
-    "joint_space_min_penetration_m": "comparison: the joint-space run must penetrate at least this [m]",
-    "joint_space_min_tangle_jump": "comparison: the joint-space run must jump at least this in writhe",
-    "hold_window": "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule keyframe "
-                   "+ 1 s to the end; t1 null: the end)",
-    "contact_fraction_min": "share of the hold window's frames with contact between the robots of every "
-                            "pair with a contact block, at least",
-    "contact_force_min": "mean normal force [N] between them over the hold window, at least",
-    "contact_force_max": "mean normal force [N] between them over the hold window, at most",
-    "contact_peak_force_max": "largest normal force [N] between them in the hold window, at most",
-    "neck_hold": "true: every pair's holder has its arms around the partner's neck over the hold window "
-                 "(see docs/scenarios.md for the geometry)",
-    "frozen_min_writhe_error": "comparison: the frozen peer's largest writhe error after the freeze must be at "
-                               "least this (or the peer fell, or penetrated more than 1 cm)",
-    "controlled_writhe_error_max": "comparison: the main run's largest writhe error after the freeze, at most",
-}
+CRITERIA: dict[str, str] = {name: c.description for name, c in REGISTRY.items()}
 """Success criteria a scenario may set, with their meaning."""
 
 
@@ -1388,9 +1361,10 @@ def _read_success(r: _Reader, node: Any) -> dict[str, float | bool]:
     for key in node:
         if key not in CRITERIA:
             continue
-        if key in ("upright", "neck_hold"):
+        kind = REGISTRY[key].kind
+        if kind == "flag":
             out[key] = r.boolean(node, key, "success", True)
-        elif key == "hold_window":
+        elif kind == "window":
             raw = node[key]
             if not isinstance(raw, list) or len(raw) != 2:
                 r.error("success.hold_window", f"expected [t0, t1] in seconds (t1 may be null: the end), got {_show(raw)}")
@@ -1401,7 +1375,7 @@ def _read_success(r: _Reader, node: Any) -> dict[str, float | bool]:
             if t0 is not None and (t1 is not None or raw[1] is None):
                 out[key] = (t0, t1)
         else:
-            v = r.number(node, key, "success", None, **(TIME_S if key == "tracking_start" else THRESHOLD))
+            v = r.number(node, key, "success", None, **(TIME_S if kind == "time" else THRESHOLD))
             if v is not None:
                 out[key] = v
     if "tracking_start" in out and "tracking_writhe_error_max" not in out:
