@@ -1,4 +1,4 @@
-"""Headless sweeps (topo_nao/batch.py): sweep files, expansion, the local and Ray backends,
+"""Headless sweeps (topo_nao/sweep/): sweep files, expansion, the local and Ray backends,
 faults (crash, hang, kill, worker death), --resume, summaries, Ctrl-C and CLI exit codes.
 
 Runs are the holding scenario cut to 0.3 s with recording off; faults are injected with the
@@ -19,8 +19,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from topo_nao import batch
-from topo_nao.batch import (
+from topo_nao.sweep import (
+    FAULT_ENV,
     BatchError,
     classify,
     expand_sweep,
@@ -29,6 +29,7 @@ from topo_nao.batch import (
     load_sweep,
     parse_faults,
     parse_field_path,
+    plot_success,
     read_metrics,
     run_sweep,
 )
@@ -81,7 +82,7 @@ def rows_of(out: Path) -> list[dict]:
 
 
 def worker_pids(fragment: str) -> list[int]:
-    """Live batch_worker processes whose command line mentions ``fragment``."""
+    """Live sweep worker processes whose command line mentions ``fragment``."""
     pids = []
     for proc in Path("/proc").iterdir():
         if proc.name.isdigit():
@@ -90,7 +91,7 @@ def worker_pids(fragment: str) -> list[int]:
                 state = next(line for line in (proc / "status").read_text().splitlines() if line.startswith("State"))
             except (OSError, StopIteration):
                 continue
-            if "topo_nao.batch_worker" in cmd and fragment in cmd and "zombie" not in state:
+            if "topo_nao.sweep.worker" in cmd and fragment in cmd and "zombie" not in state:
                 pids.append(int(proc.name))
     return pids
 
@@ -266,7 +267,7 @@ def local_sweep(tmp_path_factory):
     root = tmp_path_factory.mktemp("local")
     sweep = write(root / "quick.yaml", QUICK.format(timeout=10))
     out = root / "out"
-    env = {**os.environ, batch.FAULT_ENV: "1:crash,2:hang"}
+    env = {**os.environ, FAULT_ENV: "1:crash,2:hang"}
     proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
                           capture_output=True, text=True, timeout=120, env=env)
     return sweep, out, proc
@@ -342,7 +343,7 @@ def test_resume_reruns_only_missing(local_sweep):
 
 def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
     sweep = load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=30)))
-    monkeypatch.setenv(batch.FAULT_ENV, "0:kill,1:error,2:exit,3:die")
+    monkeypatch.setenv(FAULT_ENV, "0:kill,1:error,2:exit,3:die")
     result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
     assert result.exit_code == 1
     assert [(r["reason"], r["detail"]) for r in rows_of(tmp_path / "out")] == [
@@ -358,7 +359,7 @@ def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
 def test_ctrl_c_stops_cleanly(tmp_path):
     sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
     out = tmp_path / "out"
-    env = {**os.environ, batch.FAULT_ENV: "0:hang,1:hang"}
+    env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
     proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 60
@@ -389,11 +390,11 @@ def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
     with pytest.raises(SystemExit) as exit_:
         main(["batch", str(bad), "--workers", "0"])
     assert exit_.value.code == 2
-    monkeypatch.setenv(batch.FAULT_ENV, "9:explode")
+    monkeypatch.setenv(FAULT_ENV, "9:explode")
     good = write(tmp_path / "one.yaml", QUICK.format(timeout=60).split("grid:")[0])
     assert main(["batch", str(good), "--out", str(tmp_path / "f")]) == 2
     assert "TOPO_NAO_BATCH_FAULT: '9:explode'" in capsys.readouterr().err
-    monkeypatch.delenv(batch.FAULT_ENV)
+    monkeypatch.delenv(FAULT_ENV)
     monkeypatch.setitem(sys.modules, "ray", None)  # as if the extra were not installed
     assert main(["batch", str(good), "--backend", "ray", "--out", str(tmp_path / "r")]) == 2
     assert "install topo-nao[ray]" in capsys.readouterr().err and not (tmp_path / "r").exists()
@@ -415,7 +416,7 @@ def test_ray_local_instance_retries_dead_workers(tmp_path, monkeypatch):
     text += "grid:\n  robots.b.x: [0.16, 0.17, 0.18]\n"
     sweep = load_sweep(write(tmp_path / "ray.yaml", text))
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    monkeypatch.setenv(batch.FAULT_ENV, "1:die_once,2:die")
+    monkeypatch.setenv(FAULT_ENV, "1:die_once,2:die")
     result = run_sweep(sweep, tmp_path / "out", backend="ray", workers=2, progress=False)
     assert result.exit_code == 1
     rows = rows_of(tmp_path / "out")
@@ -438,4 +439,15 @@ def test_plot_handles_random_categorical_and_no_parameters():
              "status": rng.choice(["ok", "failed", "not run"]), "reason": "timeout"} for _ in range(30)]
     for plan in ({"name": "r", "varied": ["robots.b.y", "mode"]}, {"name": "r", "varied": ["robots.b.y"]},
                  {"name": "none", "varied": []}):
-        assert batch.plot_success(plan, rows)[:4] == b"\x89PNG"
+        assert plot_success(plan, rows)[:4] == b"\x89PNG"
+
+
+def test_worker_refuses_bad_arguments_with_exit_2(tmp_path, capsys):
+    from topo_nao.sweep.worker import main as worker_main
+
+    assert worker_main([]) == 2
+    assert worker_main([str(tmp_path), "--fault", "explode"]) == 2
+    assert "invalid choice: 'explode'" in capsys.readouterr().err
+    assert worker_main([str(tmp_path), str(tmp_path)]) == 2
+    assert "unrecognized arguments" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing ran, nothing written

@@ -297,7 +297,7 @@ def test_pushes_are_drawn_as_arrows_in_the_recording(tmp_path):
 
 
 def test_sweep_push_varies_the_force_its_overrides_add():
-    from topo_nao.batch import expand_sweep, load_sweep
+    from topo_nao.sweep import expand_sweep, load_sweep
 
     runs = expand_sweep(load_sweep("sweep-push"))
     assert len(runs) == 48
@@ -367,7 +367,7 @@ def test_peer_scenarios_carry_their_overrides_and_round_trip():
 
 
 def test_a_sweep_grid_may_index_only_what_its_overrides_add(tmp_path):
-    from topo_nao.batch import load_sweep
+    from topo_nao.sweep import load_sweep
 
     sweep = {"base": "holding", "overrides": {"disturbances": [PUSH]},
              "grid": {"disturbances[1].force": [[1.0, 0.0, 0.0]]}}

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from topo_nao import cli
-from topo_nao.batch import BatchError, expand_sweep, load_sweep, parse_sweep, plan_difference, plan_of, run_sweep
+from topo_nao.sweep import BatchError, expand_sweep, load_sweep, parse_sweep, plan_difference, plan_of, run_sweep
 from topo_nao.errors import OutputError, ScenarioError, TopoNaoError
 from topo_nao.outputs import sigint_deferred, timestamped_dir
 from topo_nao.scenario import (MAX_FRAMES, MAX_SUBSTEPS, builtin_scenarios, load_scenario, load_yaml,
@@ -388,12 +388,12 @@ def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
 
 
 def test_an_internal_error_in_a_sweep_is_exit_3_with_error_log(tmp_path, monkeypatch):
-    import topo_nao.batch
+    import topo_nao.sweep.runner
 
     def broken(*args, **kwargs):
         raise KeyError("injected")
 
-    monkeypatch.setattr(topo_nao.batch, "summary_rows", broken)
+    monkeypatch.setattr(topo_nao.sweep.runner, "summary_rows", broken)
     path = sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n")
     out = tmp_path / "out"
     code, stdout, err = call("batch", path, "--out", out, "--quiet", "--workers", "1")

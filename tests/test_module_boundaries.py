@@ -4,6 +4,12 @@
   modules it needs, nothing else (no mujoco, mink, rerun, no other topo_nao module).
 * Only ``topo_nao/recording.py`` may import rerun; every other module talks to a recorder
   interface. All files under ``topo_nao/`` are scanned, so new modules are covered.
+* The sweep package (``topo_nao/sweep/``) sits on top: it may import scenario, simulation,
+  outputs and the rest, but no module outside it imports it except the command line
+  (``cli.py``). Inside it imports point one way, down :data:`SWEEP_ORDER`; the worker
+  (run in a process of its own) imports no other sweep module.
+* ``exit_codes.py`` imports nothing; ``errors.py`` and ``outputs.py`` import no topo_nao
+  module but the exit codes and errors (everything may use them).
 """
 
 from __future__ import annotations
@@ -16,6 +22,14 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "topo_nao"
 TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "functools", "typing"}
 RERUN_ALLOWED_IN = {"recording.py"}
+SWEEP = PACKAGE / "sweep"
+SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
+"""Sweep modules, each importing only those before it."""
+SWEEP_USERS = {"cli.py"}
+"""The modules outside the sweep package that may import it."""
+BASE_MODULES = {"exit_codes.py": set(), "errors.py": {"topo_nao.exit_codes"},
+                "outputs.py": {"topo_nao.errors", "topo_nao.exit_codes"}}
+"""Modules everything may import, and the topo_nao modules each may import itself."""
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -44,6 +58,34 @@ def imported_modules(path: Path) -> set[str]:
                 and isinstance(node.args[0].value, str)
             ):
                 names.add(node.args[0].value.split(".")[0])
+    return names
+
+
+def topo_nao_imports(path: Path, package: str | None = None) -> set[str]:
+    """Full names of the topo_nao modules ``path`` imports (anywhere in the file):
+    ``from topo_nao.sweep.schema import x`` → ``topo_nao.sweep.schema``,
+    ``from topo_nao import sweep`` → ``topo_nao.sweep``; relative imports resolved
+    against ``package`` (default: the package ``path`` lies in)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    if package is None:
+        package = ".".join(path.relative_to(PACKAGE.parent).parts[:-1])
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names if a.name.split(".")[0] == "topo_nao")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            if module.split(".")[0] != "topo_nao":
+                continue
+            names.add(module)
+            # `from topo_nao import sweep`: the names may be submodules
+            names.update(f"{module}.{a.name}" for a in node.names
+                         if (PACKAGE.parent / module.replace(".", "/") / a.name).is_dir()
+                         or (PACKAGE.parent / module.replace(".", "/") / f"{a.name}.py").is_file())
     return names
 
 
@@ -81,3 +123,58 @@ def test_import_scanner_sees_all_import_forms(tmp_path: Path):
         encoding="utf-8",
     )
     assert imported_modules(sample) == {"rerun", "mujoco", ".", "mink"}
+
+
+def _in_sweep(name: str) -> bool:
+    return name == "topo_nao.sweep" or name.startswith("topo_nao.sweep.")
+
+
+@pytest.mark.parametrize("path", [p for p in package_modules() if SWEEP not in p.parents],
+                         ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_only_the_command_line_imports_the_sweep_package(path: Path):
+    used = sorted(n for n in topo_nao_imports(path) if _in_sweep(n))
+    if path.parent == PACKAGE and path.name in SWEEP_USERS:
+        return
+    assert not used, (f"{path.relative_to(PACKAGE.parent)} imports {used}; the sweep package sits on top "
+                      f"(only {sorted(SWEEP_USERS)} may import it)")
+
+
+def test_no_module_imports_the_old_batch_modules():
+    for path in package_modules():
+        old = sorted(n for n in topo_nao_imports(path) if n in ("topo_nao.batch", "topo_nao.batch_worker"))
+        assert not old, f"{path.relative_to(PACKAGE.parent)} imports {old}; they are topo_nao.sweep now"
+
+
+def test_sweep_modules_import_one_way():
+    assert {p.stem for p in SWEEP.glob("*.py")} == {*SWEEP_ORDER, "worker", "__init__"}, (
+        "a new sweep module: add it to SWEEP_ORDER (where it sits) or to this test")
+    for k, name in enumerate(SWEEP_ORDER):
+        used = {n.removeprefix("topo_nao.sweep.") for n in topo_nao_imports(SWEEP / f"{name}.py") if _in_sweep(n)}
+        later = sorted(used - set(SWEEP_ORDER[:k]))
+        assert not later, (f"topo_nao/sweep/{name}.py imports {later}; a sweep module imports only those "
+                           f"before it in {SWEEP_ORDER}")
+    used = sorted(n for n in topo_nao_imports(SWEEP / "worker.py") if _in_sweep(n))
+    assert not used, f"topo_nao/sweep/worker.py imports {used}; the worker imports no other sweep module"
+
+
+@pytest.mark.parametrize("name", sorted(BASE_MODULES))
+def test_base_modules_import_only_the_base(name: str):
+    used = topo_nao_imports(PACKAGE / name)
+    assert used <= BASE_MODULES[name], (f"topo_nao/{name} imports {sorted(used - BASE_MODULES[name])}; "
+                                        f"allowed: {sorted(BASE_MODULES[name]) or 'no topo_nao module'}")
+
+
+def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
+    sample = tmp_path / "sample.py"
+    sample.write_text(
+        "from topo_nao import sweep, outputs\n"
+        "from . import report\n"
+        "from .schema import Sweep\n"
+        "from .. import errors\n"
+        "def f():\n"
+        "    import topo_nao.sweep.runner\n",
+        encoding="utf-8",
+    )
+    found = topo_nao_imports(sample, package="topo_nao.sweep")
+    assert found == {"topo_nao", "topo_nao.sweep", "topo_nao.outputs", "topo_nao.sweep.report",
+                     "topo_nao.sweep.schema", "topo_nao.errors", "topo_nao.sweep.runner"}

@@ -39,6 +39,7 @@ import numba
 import numpy as np
 
 from topo_nao import topology
+from topo_nao.outputs import jsonable as _jsonable
 
 PAPER_FRAME_MS = 31.0
 """The paper's time per control frame [ms] (one core of a 2.13 GHz Core2 Duo)."""
@@ -1645,17 +1646,3 @@ def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(_jsonable(result), indent=2) + "\n")
     return result
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    return x

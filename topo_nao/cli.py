@@ -20,8 +20,8 @@ from pathlib import Path
 
 from topo_nao import __version__
 from topo_nao.errors import OutputError, RunAborted, ScenarioError, TopoNaoError, one_line
+from topo_nao.exit_codes import EXIT_ABORTED, EXIT_INVALID
 
-EXIT_INVALID, EXIT_ABORTED = 2, 3
 TRACEBACK_ENV = "TOPO_NAO_TRACEBACK"
 
 
@@ -252,7 +252,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_batch(args) -> int:
-    from topo_nao.batch import load_sweep, run_sweep, summary_lines
+    from topo_nao.sweep import load_sweep, run_sweep, summary_lines
 
     sweep = load_sweep(args.sweep)
     result = run_sweep(sweep, args.out, backend=args.backend, workers=args.workers,

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from topo_nao.exit_codes import EXIT_ABORTED, EXIT_INVALID
+
 
 def one_line(text: str) -> str:
     """``text`` with every character that would break or hide a line escaped
@@ -30,7 +32,7 @@ def one_line(text: str) -> str:
 class TopoNaoError(Exception):
     """Base class of every error topo-nao raises on purpose (exit code 2: invalid input)."""
 
-    exit_code = 2
+    exit_code = EXIT_INVALID
 
 
 class ScenarioError(TopoNaoError):
@@ -63,6 +65,10 @@ class OutputError(TopoNaoError):
     raised before anything is written (exit 2)."""
 
 
+class BatchError(TopoNaoError):
+    """A sweep cannot start: its directory, backend or environment is unusable."""
+
+
 class RunAborted(TopoNaoError):
     """A run or sweep that had started stopped on an unexpected error (exit 3).
 
@@ -74,7 +80,7 @@ class RunAborted(TopoNaoError):
         reason: one line, ``"<ExceptionType>: <message>"``.
     """
 
-    exit_code = 3
+    exit_code = EXIT_ABORTED
 
     def __init__(self, reason: str, out_dir: Path, logged: bool = True):
         self.reason = one_line(reason)

@@ -1,4 +1,5 @@
-"""Run and sweep directories, and files written so that no reader sees half of one.
+"""Run and sweep directories, files written so that no reader sees half of one, and the
+JSON form of results (:func:`jsonable`, :func:`json_default`, :func:`write_json`).
 
 Directories are created exclusively (``mkdir`` without ``exist_ok``): two runs started in
 the same second get ``<name>-<stamp>`` and ``<name>-<stamp>-2``. A name that is not a
@@ -8,6 +9,8 @@ scenario or sweep can write outside its output root.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import re
 import signal
@@ -16,6 +19,9 @@ import traceback
 from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from topo_nao.errors import OutputError, one_line
 
@@ -125,6 +131,35 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     else:
         tmp.write_text(data, encoding="utf-8")
     os.replace(tmp, path)
+
+
+def jsonable(x: Any) -> Any:
+    """``x`` as plain JSON data: mappings (keys as str) and sequences recursively, numpy
+    scalars as Python numbers and bools, non-finite floats as None (JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {k if isinstance(k, str) else str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    return x
+
+
+def json_default(x: Any) -> Any:
+    """``json.dumps(default=...)``: a numpy scalar as its Python value (anything else is
+    an error, as without a default)."""
+    if hasattr(x, "item"):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def write_json(path: Path, data: Any) -> None:
+    """``data`` as indented JSON (numpy scalars as numbers), atomically."""
+    write_atomic(path, json.dumps(data, indent=2, default=json_default) + "\n")
 
 
 def write_error_log(out_dir: Path, exc: BaseException) -> Path | None:

@@ -37,6 +37,8 @@ from topo_nao.contact import ContactForceMeter
 from topo_nao.errors import RunAborted, ScenarioError, one_line
 from topo_nao.metrics import NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics, evaluate_criteria
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
+from topo_nao.exit_codes import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
+from topo_nao.outputs import jsonable as _jsonable
 from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
                               write_error_log)
 from topo_nao.scenario import COUPLED_JOINTS, CoordinateKeyframe, FrozenComparison, JointSpaceComparison, Scenario
@@ -45,8 +47,6 @@ from topo_nao.robots import keyframe_joint_values, robot_geoms
 from topo_nao.scene import Proportions, RobotPlacement, build_scene, initial_state
 from topo_nao.tasks import TreeWrithe, self_collision_pairs
 from topo_nao.topology import TopologyCoordinates
-
-EXIT_SUCCESS, EXIT_MISSED, EXIT_INVALID, EXIT_ABORTED = 0, 1, 2, 3
 
 SELF_CLEARANCE_M = 0.001
 """Own geom pairs closer than this [m] at the start (around joints) are not judged."""
@@ -842,20 +842,6 @@ class Simulation:
             np.savetxt(buf, rows, fmt="%.9g", delimiter=",")
             write_atomic(out_dir / "joints.csv", buf.getvalue())
         write_atomic(out_dir / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 class _StopAtFrameBoundary:

@@ -1,7 +1,7 @@
 """One run of a sweep, in a process of its own.
 
-``python -m topo_nao.batch_worker RUN_DIR [--fault FAULT]`` reads ``RUN_DIR/params.json``
-(written by :mod:`topo_nao.batch`: the run's index, label, varied parameters and raw
+``python -m topo_nao.sweep.worker RUN_DIR [--fault FAULT]`` reads ``RUN_DIR/params.json``
+(written by :mod:`topo_nao.sweep.backends`: the run's index, label, varied parameters and raw
 scenario data), validates and runs the scenario, and writes the run's outputs into RUN_DIR
 (``scenario.yaml``, ``timeseries.csv``, ``metrics.json`` last, each atomically). A problem
 that stops the run before it has metrics is written to ``RUN_DIR/error.json``
@@ -12,13 +12,16 @@ also by an internal error once the run had started: its metrics.json says why an
 ``error.log`` holds the traceback), 2 invalid scenario, 4 any other exception. The process exits by itself when its parent dies, so a
 killed sweep leaves no orphaned runs.
 
-``--fault`` is a test hook (see ``TOPO_NAO_BATCH_FAULT`` in :mod:`topo_nao.batch`): ``crash``
+Bad arguments: argparse's usage message on stderr, exit 2.
+
+``--fault`` is a test hook (see ``TOPO_NAO_BATCH_FAULT`` in :mod:`topo_nao.sweep`): ``crash``
 (SIGSEGV), ``kill`` (SIGKILL), ``exit`` (``os._exit(7)``), ``error`` (an exception),
 ``hang`` (sleeps forever) — all before the scenario runs.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -28,7 +31,8 @@ import time
 import traceback
 from pathlib import Path
 
-EXIT_INVALID, EXIT_ABORTED, EXIT_ERROR = 2, 3, 4
+from topo_nao.exit_codes import EXIT_ABORTED, EXIT_ERROR, EXIT_INVALID
+
 FAULTS = ("crash", "kill", "exit", "error", "hang")
 
 
@@ -64,18 +68,21 @@ def _write_error(run_dir: Path, reason: str, detail: str) -> None:
     write_atomic(run_dir / "error.json", json.dumps({"reason": reason, "detail": detail}) + "\n")
 
 
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m topo_nao.sweep.worker",
+                                     description="One run of a sweep, in a process of its own.")
+    parser.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="the run's folder, holding params.json")
+    parser.add_argument("--fault", choices=FAULTS, help="test hook: fail this way before the run")
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    fault = None
-    if "--fault" in argv:
-        i = argv.index("--fault")
-        fault = argv[i + 1]
-        del argv[i:i + 2]
-    if len(argv) != 1 or fault not in (None, *FAULTS):
-        print("usage: python -m topo_nao.batch_worker RUN_DIR [--fault "
-              + "|".join(FAULTS) + "]", file=sys.stderr)
-        return EXIT_INVALID
-    run_dir = Path(argv[0])
+    """Run the run in RUN_DIR; the exit status (module docstring)."""
+    try:
+        args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exc:  # bad arguments (argparse printed why) or --help
+        return EXIT_INVALID if exc.code else 0
+    run_dir, fault = args.run_dir, args.fault
     _exit_with_parent(os.getppid())
 
     from topo_nao.errors import RunAborted, ScenarioError, TopoNaoError

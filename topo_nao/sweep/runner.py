@@ -1,0 +1,244 @@
+"""Running a sweep: :func:`run_sweep` makes or checks the sweep directory, starts the
+backend, shows progress, stops cleanly on Ctrl-C or SIGTERM and writes the summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from topo_nao.errors import BatchError, OutputError, RunAborted, one_line
+from topo_nao.exit_codes import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
+from topo_nao.outputs import check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_error_log, write_json
+from topo_nao.sweep.backends import (FAULT_ENV, LocalBackend, RayBackend, RunOutcome, _Task, classify, is_done,
+                                     parse_faults)
+from topo_nao.sweep.expansion import expand_sweep, plan_difference, plan_of
+from topo_nao.sweep.report import SweepResult, summarise, summary_rows, write_summary
+from topo_nao.sweep.schema import RunSpec, Sweep
+
+
+# ----------------------------------------------------------------------------- progress
+
+
+class SweepProgress:
+    """Runs done, failed and the ETA on stderr: one redrawn line on a terminal, else one
+    line per finished run."""
+
+    def __init__(self, total: int, skipped: int, stream=sys.stderr, tty: bool | None = None):
+        self.total, self.skipped, self.stream = total, skipped, stream
+        self.tty = stream.isatty() if tty is None else tty
+        self.start = time.monotonic()
+        self.done = self.failed = 0
+        self.last = 0.0
+
+    def _line(self) -> str:
+        finished = self.skipped + self.done
+        frac = finished / max(self.total, 1)
+        elapsed = time.monotonic() - self.start
+        remaining = self.total - finished
+        eta = f"{elapsed / self.done * remaining:.0f} s" if self.done else "?"
+        bar = "#" * int(24 * frac)
+        return (f"[{bar:<24}] {finished}/{self.total} runs, {self.failed} failed, "
+                f"{elapsed:.0f} s elapsed, eta {eta}")
+
+    def finished(self, outcome: RunOutcome, name: str) -> None:
+        self.done += 1
+        self.failed += outcome.status != "ok"
+        if self.tty:
+            self.tick(force=True)
+        else:
+            what = "ok" if outcome.status == "ok" else outcome.failure
+            finished = self.skipped + self.done
+            elapsed = time.monotonic() - self.start
+            eta = elapsed / self.done * (self.total - finished)
+            self.stream.write(f"[{finished}/{self.total}] {name}: {what} ({outcome.wall_s or 0:.1f} s); "
+                              f"{self.failed} failed, eta {eta:.0f} s\n")
+            self.stream.flush()
+
+    def tick(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.tty and (force or now - self.last > 0.5):
+            self.last = now
+            self.stream.write("\r" + self._line() + "\033[K")
+            self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+
+# ----------------------------------------------------------------------------- the sweep
+
+
+def default_sweep_dir(sweep: Sweep, root: Path = Path("runs")) -> Path:
+    """Create ``runs/<sweep>-<YYYYmmdd-HHMMSS>`` (``-2``… if taken), exclusively."""
+    return timestamped_dir(sweep.name, root)
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "local",
+              workers: int | None = None, ray_address: str | None = None, resume: bool = False,
+              progress: SweepProgress | bool | None = None,
+              log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> SweepResult:
+    """Run every run of ``sweep`` not yet done, then write the summary.
+
+    Args:
+        sweep: a validated sweep.
+        out_dir: the sweep directory (default ``runs/<sweep>-<timestamp>``).
+        backend: ``local`` (process pool) or ``ray``.
+        workers: runs at a time (default: the cores here; Ray: the cluster's CPUs).
+        ray_address: Ray cluster address (default ``$RAY_ADDRESS``; neither: a local instance).
+        resume: finish a sweep in ``out_dir``, skipping its done runs.
+        progress: a progress display (default one on stderr; False: none).
+        log: where one-line notes go.
+
+    Returns:
+        SweepResult; exit code 0 every run succeeded, 1 some run failed, 3 interrupted.
+
+    Raises:
+        ScenarioError: a built scenario is invalid (nothing has run).
+        BatchError: the directory holds another sweep, the backend is unavailable, or
+            the fault hook is malformed.
+    """
+    start = time.monotonic()
+    runs = expand_sweep(sweep)
+    faults = parse_faults(os.environ.get(FAULT_ENV))
+    plan = plan_of(sweep, runs)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        check_out_dir(out_dir)
+        plan_file = out_dir / "sweep.json"
+        if plan_file.exists() or plan_file.is_symlink():
+            if not resume:
+                raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
+            try:
+                old = json.loads(plan_file.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise BatchError(one_line(f"{plan_file}: cannot be read as a sweep plan ({type(exc).__name__}: "
+                                          f"{str(exc)[:100]}); choose another --out")) from None
+            why = plan_difference(old, plan, plan_file)
+            if why is not None:
+                raise BatchError(why)
+    if backend == "ray":  # before anything is written: a failure here leaves no directory behind
+        engine: LocalBackend | RayBackend = RayBackend(workers, sweep.timeout, sweep.retries, ray_address, log)
+    elif backend == "local":
+        engine = LocalBackend(workers or default_workers(), sweep.timeout)
+    else:
+        raise BatchError(f"--backend: {backend!r} is not a backend; backends: local, ray")
+    try:
+        out_dir = make_dir(out_dir) if out_dir is not None else default_sweep_dir(sweep)
+    except OutputError:
+        if isinstance(engine, RayBackend):
+            engine.close()
+        raise
+    try:
+        return _run_sweep_in(sweep, runs, plan, out_dir, engine, faults, resume, progress, log, start)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any failure once the directory exists: exit 3, traceback kept
+        logged = write_error_log(out_dir, exc) is not None
+        raise RunAborted(one_line(f"{type(exc).__name__}: {exc}")[:300], out_dir, logged) from exc
+
+
+def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, engine, faults: dict[int, str],
+                  resume: bool, progress, log, start: float) -> SweepResult:
+    """run_sweep's body once the sweep directory exists."""
+    plan_file = out_dir / "sweep.json"
+    runs_dir = out_dir / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    write_json(plan_file, plan)
+    shutil.copyfile(sweep.file, out_dir / ".sweep.yaml.tmp")
+    os.replace(out_dir / ".sweep.yaml.tmp", out_dir / "sweep.yaml")
+
+    outcomes: dict[int, RunOutcome] = {}
+    resumed: set[int] = set()
+    tasks: list[_Task] = []
+    for spec in runs:
+        run_dir = runs_dir / spec.name
+        if resume and is_done(run_dir):
+            previous = _read_result(run_dir)
+            outcomes[spec.index] = classify(spec.index, run_dir, previous.get("exit_code"),
+                                            wall_s=previous.get("wall_s"), resumed=True)
+            resumed.add(spec.index)
+        else:
+            tasks.append(_Task(spec, run_dir, faults.get(spec.index), sweep.file.name))
+    if resumed:
+        log(f"{sweep.name}: resuming; {len(resumed)} of {len(runs)} runs already done")
+
+    bar = progress if isinstance(progress, SweepProgress) else (
+        SweepProgress(len(runs), len(resumed)) if progress is not False else None)
+
+    def done(outcome: RunOutcome) -> None:
+        spec = runs[outcome.index]
+        outcomes[outcome.index] = outcome
+        write_json(runs_dir / spec.name / "result.json", {**outcome.as_dict(), "backend": engine.name})
+        if bar is not None:
+            bar.finished(outcome, spec.name)
+
+    interrupted = False
+    sigterm = _term_as_interrupt()
+    try:
+        engine.run(tasks, done, bar.tick if bar is not None else (lambda: None))
+    except KeyboardInterrupt:
+        interrupted = True
+        previous_handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            for index in engine.stop():
+                outcomes[index] = RunOutcome(index, "interrupted", detail="stopped by Ctrl-C")
+        finally:
+            signal.signal(signal.SIGINT, previous_handler)
+    finally:
+        if sigterm is not None:
+            signal.signal(signal.SIGTERM, sigterm)
+        if bar is not None:
+            bar.close()
+        if isinstance(engine, RayBackend):
+            engine.close()
+    wall = time.monotonic() - start
+
+    rows = summary_rows(plan, runs_dir, outcomes, resumed)
+    summary = summarise(plan, rows, wall_s=wall, backend=engine.name, workers=engine.workers,
+                        interrupted=interrupted)
+    with sigint_deferred():  # a Ctrl-C now waits until the summary is written
+        write_summary(out_dir, plan, rows, summary)
+    if interrupted:
+        code = EXIT_ABORTED
+    else:
+        code = EXIT_SUCCESS if summary["ok"] == summary["runs"] else EXIT_MISSED
+    return SweepResult(summary, code, out_dir)
+
+
+def _term_as_interrupt():
+    """Make SIGTERM stop the sweep like Ctrl-C (main thread only); the previous handler."""
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        return None
+
+
+def _read_result(run_dir: Path) -> dict:
+    try:
+        data = json.loads((run_dir / "result.json").read_text())
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
