@@ -236,13 +236,20 @@ NOT_A_FIELD_PATH = "not a field path; write names with optional [index], e.g. ro
 """The problem line for a sweep key that is not a scenario field path."""
 
 
+def _path_of(r: _Reader, key: Any, where: str) -> tuple[Token, ...] | None:
+    """The sweep key ``key`` as a field path; None, reported at ``where``, if it is not one."""
+    tokens = parse_field_path(key)
+    if tokens is None:
+        r.error(where, NOT_A_FIELD_PATH)
+    return tokens
+
+
 def _flatten_overrides(r: _Reader, node: Mapping, prefix: tuple[Token, ...], where: str,
                        out: list[tuple[tuple[Token, ...], str, Any]]) -> None:
     for key, value in node.items():
         here = f"{where}.{key}"
-        tokens = parse_field_path(key)
+        tokens = _path_of(r, key, here)
         if tokens is None:
-            r.error(here, NOT_A_FIELD_PATH)
             continue
         tokens = prefix + tokens
         if isinstance(value, Mapping) and value:
@@ -341,9 +348,8 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         else:
             for key, values in grid_node.items():
                 where = f"grid.{key}"
-                tokens = parse_field_path(key)
+                tokens = _path_of(r, key, where)
                 if tokens is None:
-                    r.error(where, NOT_A_FIELD_PATH)
                     continue
                 if not isinstance(values, list) or not values:
                     r.error(where, f"expected a non-empty list of values, got {_show(values)}")
@@ -371,9 +377,8 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         elif isinstance(rnode, Mapping):
             for key, bounds in rnode.items():
                 where = f"random.ranges.{key}"
-                tokens = parse_field_path(key)
+                tokens = _path_of(r, key, where)
                 if tokens is None:
-                    r.error(where, NOT_A_FIELD_PATH)
                     continue
                 ok = (isinstance(bounds, list) and len(bounds) == 2
                       and all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)
