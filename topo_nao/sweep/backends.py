@@ -183,7 +183,10 @@ def _prepare_run_dir(run_dir: Path, spec: RunSpec, label: str) -> None:
 
 
 @dataclass
-class _Task:
+class RunTask:
+    """One run for a backend: its spec, its folder, the fault to inject (test hook) and
+    the sweep file's name (the label of its scenario)."""
+
     spec: RunSpec
     run_dir: Path
     fault: str | None
@@ -202,9 +205,9 @@ class LocalBackend:
 
     def __init__(self, workers: int, timeout: float, poll: float = 0.05):
         self.workers, self.timeout, self.poll = workers, timeout, poll
-        self.running: dict[int, tuple[subprocess.Popen, float, _Task]] = {}
+        self.running: dict[int, tuple[subprocess.Popen, float, RunTask]] = {}
 
-    def run(self, tasks: Iterable[_Task], done: Callable[[RunOutcome], None],
+    def run(self, tasks: Iterable[RunTask], done: Callable[[RunOutcome], None],
             tick: Callable[[], None] = lambda: None) -> None:
         pending = list(tasks)[::-1]
         while pending or self.running:
@@ -293,9 +296,9 @@ class RayBackend:
         log(f"ray: {'connected to ' + address if address else 'local instance'}, {cpus} CPUs, "
             f"{self.workers} runs in flight")
         self.task = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_ray_task)
-        self.inflight: dict[Any, tuple[_Task, float]] = {}
+        self.inflight: dict[Any, tuple[RunTask, float]] = {}
 
-    def _receive(self, task: _Task, start: float, ref) -> RunOutcome:
+    def _receive(self, task: RunTask, start: float, ref) -> RunOutcome:
         index = task.spec.index
         try:
             out = self.ray.get(ref)
@@ -314,7 +317,7 @@ class RayBackend:
         return classify(index, task.run_dir, out["exit_code"], timed_out=out["timed_out"],
                         timeout=self.timeout, wall_s=out["wall_s"])
 
-    def run(self, tasks: Iterable[_Task], done: Callable[[RunOutcome], None],
+    def run(self, tasks: Iterable[RunTask], done: Callable[[RunOutcome], None],
             tick: Callable[[], None] = lambda: None) -> None:
         pending = list(tasks)[::-1]
         # A task waits at most for all its attempts to time out, plus start-up slack.

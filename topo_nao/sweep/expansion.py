@@ -15,7 +15,7 @@ from typing import Any
 
 from topo_nao.errors import ScenarioError, one_line
 from topo_nao.scenario import parse_scenario
-from topo_nao.sweep.schema import RunSpec, Sweep, _deep_set, _fmt, parse_field_path
+from topo_nao.sweep.schema import RunSpec, Sweep, set_field, format_value, parse_field_path
 
 
 def _short_keys(paths: Sequence[str]) -> dict[str, str]:
@@ -33,7 +33,7 @@ def _short_keys(paths: Sequence[str]) -> dict[str, str]:
 
 
 def _run_name(index: int, width: int, params: Mapping[str, Any], short: Mapping[str, str]) -> str:
-    text = "_".join(f"{short[k]}={_fmt(v)}" for k, v in params.items()) or "base"
+    text = "_".join(f"{short[k]}={format_value(v)}" for k, v in params.items()) or "base"
     text = re.sub(r"[^A-Za-z0-9._=,+-]", "", text.replace("[", "").replace("]", ""))[:80]
     return f"{index:0{width}d}-{text}"
 
@@ -61,7 +61,7 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
 
     base = copy.deepcopy(sweep.base_data)
     for path, value in sweep.overrides:
-        _deep_set(base, parse_field_path(path), value)
+        set_field(base, parse_field_path(path), value)
     label = sweep.file.name
     try:
         parse_scenario(base, file="")
@@ -79,7 +79,7 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
     for index, params in enumerate(combos):
         data = copy.deepcopy(base)
         for path, value in params.items():
-            _deep_set(data, parse_field_path(path), value)
+            set_field(data, parse_field_path(path), value)
         try:
             parse_scenario(data, file="")
         except ScenarioError as exc:

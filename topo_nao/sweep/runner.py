@@ -16,7 +16,7 @@ from pathlib import Path
 from topo_nao.errors import BatchError, OutputError, RunAborted, one_line
 from topo_nao.exit_codes import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.outputs import check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_error_log, write_json
-from topo_nao.sweep.backends import (FAULT_ENV, LocalBackend, RayBackend, RunOutcome, _Task, classify, is_done,
+from topo_nao.sweep.backends import (FAULT_ENV, LocalBackend, RayBackend, RunOutcome, RunTask, classify, is_done,
                                      parse_faults)
 from topo_nao.sweep.expansion import expand_sweep, plan_difference, plan_of
 from topo_nao.sweep.report import SweepResult, summarise, summary_rows, write_summary
@@ -167,7 +167,7 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
 
     outcomes: dict[int, RunOutcome] = {}
     resumed: set[int] = set()
-    tasks: list[_Task] = []
+    tasks: list[RunTask] = []
     for spec in runs:
         run_dir = runs_dir / spec.name
         if resume and is_done(run_dir):
@@ -176,7 +176,7 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
                                             wall_s=previous.get("wall_s"), resumed=True)
             resumed.add(spec.index)
         else:
-            tasks.append(_Task(spec, run_dir, faults.get(spec.index), sweep.file.name))
+            tasks.append(RunTask(spec, run_dir, faults.get(spec.index), sweep.file.name))
     if resumed:
         log(f"{sweep.name}: resuming; {len(resumed)} of {len(runs)} runs already done")
 

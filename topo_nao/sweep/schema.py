@@ -145,7 +145,7 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
     return None
 
 
-def _deep_set(data: dict, tokens: Sequence[Token], value: Any) -> None:
+def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
     """Set ``data`` at ``tokens`` to a copy of ``value``, creating missing mappings."""
     node: Any = data
     for tok, nxt in zip(tokens, tokens[1:]):
@@ -205,7 +205,7 @@ class RunSpec:
 
     @property
     def label(self) -> str:
-        short = ", ".join(f"{k}={_fmt(v)}" for k, v in self.params.items())
+        short = ", ".join(f"{k}={format_value(v)}" for k, v in self.params.items())
         return f"run {self.index}" + (f" ({short})" if short else "")
 
 
@@ -338,7 +338,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         if check(tokens, where, varied=False):
             overrides.append((format_field_path(tokens), value))
             if effective is not None:
-                _deep_set(effective, tokens, value)
+                set_field(effective, tokens, value)
 
     grid: list[tuple[str, tuple]] = []
     grid_node = node.get("grid")
@@ -419,11 +419,12 @@ def _comparable(value: Any) -> Any:
 
 
 
-def _fmt(value: Any) -> str:
+def format_value(value: Any) -> str:
+    """A parameter value as run labels and folder names show it (``0.16``, ``true``, ``1,2``)."""
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, float):
         return f"{value:.4g}"
     if isinstance(value, (list, tuple)):
-        return ",".join(_fmt(v) for v in value)
+        return ",".join(format_value(v) for v in value)
     return str(value)
