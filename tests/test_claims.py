@@ -3,7 +3,6 @@ ZMP rows of eq. 9, pushes (disturbances), and the four routes of Fig. 8."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import mink
 import mujoco

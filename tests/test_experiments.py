@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from topo_nao.nao_limits import JOINT_VMAX
-from topo_nao.scenario import builtin_scenarios, load_scenario, parse_scenario
-from topo_nao.simulation import Simulation, attach_variants, frozen_comparison, joint_space_comparison, run_variants
+from topo_nao.scenario import builtin_scenarios, load_scenario
+from topo_nao.simulation import Simulation, attach_variants, run_variants
 
 
 def _run(scenario):
@@ -20,7 +20,8 @@ def _run(scenario):
     return sim, sim.results(status, wall)
 
 
-def test_interpolation_four_routes_between_the_same_keyframes():
+@pytest.mark.slow
+def test_interpolation_four_routes_between_the_same_keyframes(builtin_run):
     """Fig. 8 with its controls, all four routes in one run (metrics.json comparison):
 
     - joint_space, the raw line: penetrates (> 1 cm) and passes through (a jump ≈ 1);
@@ -31,13 +32,12 @@ def test_interpolation_four_routes_between_the_same_keyframes():
       but the volumes penetrate (the σ rows bound skeleton segments, not geoms);
     - topology, the full route: neither, and it reaches the neck hold.
     """
-    sc = load_scenario("interpolation")
-    sim, metrics = _run(sc)
-    comparison = joint_space_comparison(sc, metrics, sim)
+    metrics = builtin_run("interpolation").metrics  # the CLI's run, with its peers
+    comparison = metrics["comparison"]
     assert list(comparison) == ["joint_space", "joint_space_constrained", "topology_paper", "topology"]
     for entry in comparison.values():
         assert {"max_penetration_m", "pass_through_frames", "max_tangle_jump", "final_joint_distance",
-                "final"} <= set(entry)
+                "final"} <= set(entry), entry
         assert set(entry["final"]) == {"hold"} and entry["status"] == "completed"
     js, tracked, paper, topo = (comparison[k] for k in comparison)
     assert js["max_penetration_m"] > 0.01 and js["max_tangle_jump"] > 0.5 and js["pass_through_frames"] >= 1
@@ -55,40 +55,56 @@ def test_interpolation_four_routes_between_the_same_keyframes():
     assert topo["final"]["hold"] == final
 
 
-def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts():
+@pytest.mark.slow
+def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts(builtin_run):
     """b, scripted, crouches 8 cm, sways and swings its arms with its feet planted; a keeps
     the hold in contact (the scenario's criteria), and the same run with a's targets frozen
     from 3.5 s drifts further from the target writhe and loses contact more often."""
-    sc = load_scenario("partner-moves")
-    sim = Simulation(sc)
-    torso = sim.model.body("b/torso").id
-    hand = sim.model.body("b/LGripper").id
-    heights, hands = [], []
+    run = builtin_run("partner-moves")
+    metrics = run.metrics
+    assert metrics["success"], metrics["criteria"]
+    series = list(csv.DictReader((run.out / "timeseries.csv").open()))
+    heights = [float(r["b/torso_height_m"]) for r in series]
+    assert max(heights) - min(heights) > 0.06  # b really crouched and rose
+    joints = list(csv.DictReader((run.out / "joints.csv").open()))
+    for joint in ("LShoulderPitch", "RShoulderRoll"):  # and swung its arms
+        angles = [float(r[f"b/{joint}/meas"]) for r in joints]
+        assert max(angles) - min(angles) > 0.4, joint
+    assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
+    frozen, controlled = metrics["comparison"]["frozen"], metrics["comparison"]["controlled"]
+    assert frozen["status"] == "completed" and frozen["from_s"] == controlled["from_s"] == 3.5
+    assert frozen["max_writhe_error"] > 1.5 * controlled["max_writhe_error"]
+    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.1
+    assert frozen["max_foot_slip_m"]["a"] > 2 * controlled["max_foot_slip_m"]["a"]  # the frozen a is dragged
+    assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
 
-    class Partner:
+
+def test_frozen_peer_holds_its_robots_targets_from_its_start():
+    """The frozen peer's mechanism: from the freeze on, the robot's servo targets do not move."""
+    sc = load_scenario("partner-moves", {"duration": 4.0})
+    sim = Simulation(sc, frozen=sc.frozen)
+    a = sim.actuator_frozen
+    assert a.any() and not (a & ~sim.actuator_controlled).any()  # exactly a's actuators
+    targets = []
+
+    class Targets:
         def start(self, scene):
             pass
 
         def log_frame(self, frame):
-            heights.append(frame.body_xpos[torso, 2])
-            hands.append(frame.body_xpos[hand].copy())
+            targets.append((frame.time, sim.data.ctrl[a].copy()))
 
         def close(self):
             pass
 
-    status, wall = sim.run([Partner()])
-    comparison = frozen_comparison(sc, sim)
-    metrics = sim.results(status, wall, comparison=comparison)
-    assert metrics["success"], metrics["criteria"]
-    assert max(heights) - min(heights) > 0.06  # b really crouched and rose
-    assert np.ptp(np.array(hands), axis=0).max() > 0.05  # and swung its arms
-    assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
-    frozen, controlled = comparison["frozen"], comparison["controlled"]
-    assert frozen["max_writhe_error"] > 1.5 * controlled["max_writhe_error"]
-    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.1
-    assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
+    sim.run([Targets()])
+    after = [c for t, c in targets if t > 3.5 + 0.021]
+    before = [c for t, c in targets if 3.0 <= t <= 3.5]
+    assert len(after) > 10 and all(np.array_equal(c, after[0]) for c in after)
+    assert not all(np.array_equal(c, before[0]) for c in before)  # it was moving before the freeze
 
 
+@pytest.mark.slow
 def test_same_targets_work_for_other_bodies(tmp_path):
     """morphology.yaml's variants: the holding targets, no retuning, on b x0.8, a
     long-armed short-legged holder and a holder with twice the skeleton segments; each
@@ -127,12 +143,14 @@ def test_same_targets_work_for_other_bodies(tmp_path):
     assert metrics["success"] is False and metrics["criteria"]["variant bad"]["passed"] is False
 
 
-def test_mutual_hold_both_pairs_reach_their_targets():
-    _, metrics = _run(load_scenario("mutual-hold"))
+@pytest.mark.slow
+def test_mutual_hold_both_pairs_reach_their_targets(builtin_run):
+    metrics = builtin_run("mutual-hold").metrics
     assert metrics["success"], metrics["criteria"]
     assert len(metrics["pairs"]) == 2 and all(abs(p["final"]["writhe"]) > 0.3 for p in metrics["pairs"])
 
 
+@pytest.mark.slow
 def test_self_distance_rows_keep_limbs_out_of_the_own_body(monkeypatch):
     """Self-collisions are off in the physics; without the controller's self-distance rows
     the mutual hold pitches each head into its own chest (~9 mm), with them it does not."""

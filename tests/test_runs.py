@@ -26,12 +26,12 @@ def topo_nao(*args: str, timeout: float = 300, env=None) -> subprocess.Completed
                           env={**os.environ, **(env or {})})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(builtin_scenarios()))
-def test_builtin_scenario_meets_its_criteria(name, tmp_path):
+def test_builtin_scenario_meets_its_criteria(name, builtin_run):
     """Each built-in scenario, at its full duration, exits 0 with every criterion passed."""
-    out = tmp_path / name
-    proc = topo_nao("run", name, "--no-recording", "--out", str(out))
-    metrics = json.loads((out / "metrics.json").read_text())
+    run = builtin_run(name)
+    proc, metrics = run.proc, run.metrics
     failed = {k: v for k, v in metrics["criteria"].items() if not v["passed"]}
     assert proc.returncode == 0, (proc.stdout, proc.stderr, failed)
     assert metrics["success"] and metrics["status"] == "completed" and not failed
@@ -63,22 +63,22 @@ def test_run_directory_and_recording(tmp_path):
     assert writhe_rows == 51
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["holding", "partner-moves"])
-def test_same_scenario_and_seed_give_identical_results(name, tmp_path):
+def test_same_scenario_and_seed_give_identical_results(name, tmp_path, builtin_run):
     """Determinism: two full runs, in two processes, write identical time series and the
-    same metrics apart from timings (ProxQP's generic build, see topo_nao/solver_build.py)."""
-    outs = []
-    for k in range(2):
-        out = tmp_path / f"run{k}"
-        topo_nao("run", name, "--no-recording", "--out", str(out))
-        outs.append(out)
+    same metrics apart from timings (ProxQP's generic build, see topo_nao/solver_build.py);
+    partner-moves' metrics include its frozen peer's."""
+    outs = [builtin_run(name).out, tmp_path / "again"]
+    topo_nao("run", name, "--no-recording", "--out", str(outs[1]))
     a, b = (json.loads((o / "metrics.json").read_text()) for o in outs)
     assert a["versions"]["proxsuite_build"] == "proxsuite_pywrap"
     untimed = [c for c in (outs[0] / "timeseries.csv").read_text().splitlines()[0].split(",") if c != "control_ms"]
     rows = [[{k: r[k] for k in untimed} for r in csv.DictReader((o / "timeseries.csv").open())] for o in outs]
     assert rows[0] == rows[1]
-    for key in ("pairs", "max_penetration_m", "robots", "criteria", "qp"):
+    for key in ("pairs", "max_penetration_m", "robots", "criteria", "qp", "contact"):
         assert a[key] == b[key], key
+    assert a.get("comparison") == b.get("comparison")
 
 
 def test_missed_criteria_exit_1(tmp_path):

@@ -1,0 +1,45 @@
+"""Shared fixtures: each built-in scenario is run once per test session (as a user runs it,
+through the CLI, at full duration) and its run directory is shared by every test that
+judges it; the ``slow`` marker tags the tests that run whole scenarios
+(``pytest -m "not slow"`` for a quick loop)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+CLI = [sys.executable, "-m", "topo_nao.cli"]
+
+
+@dataclass(frozen=True)
+class BuiltinRun:
+    """One CLI run of a built-in scenario: its process result, run directory and metrics."""
+
+    name: str
+    proc: subprocess.CompletedProcess
+    out: Path
+    metrics: dict
+
+
+@pytest.fixture(scope="session")
+def builtin_run(tmp_path_factory):
+    """``builtin_run(name)``: the session's one run of built-in ``name``
+    (``topo-nao run NAME --no-recording --out DIR``)."""
+    cache: dict[str, BuiltinRun] = {}
+
+    def run(name: str) -> BuiltinRun:
+        if name not in cache:
+            out = tmp_path_factory.mktemp(f"builtin-{name}") / name
+            proc = subprocess.run([*CLI, "run", name, "--no-recording", "--out", str(out)],
+                                  capture_output=True, text=True, timeout=600, env=dict(os.environ))
+            metrics = json.loads((out / "metrics.json").read_text())
+            cache[name] = BuiltinRun(name, proc, out, metrics)
+        return cache[name]
+
+    return run
