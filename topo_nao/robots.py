@@ -34,6 +34,11 @@ def robot_file(kind: str) -> Path:
     return model_dir() / folder / name
 
 
+def world_file() -> Path:
+    """The world every scene is built in: options, floor, light (``models/nao/world.xml``)."""
+    return model_dir() / "nao" / "world.xml"
+
+
 def scene_file(kind: str) -> Path:
     """The single-robot scene of a model kind, holding its keyframes (``models/nao/scene.xml``)."""
     return model_dir() / ROBOT_FILES[kind][0] / "scene.xml"

@@ -3,9 +3,10 @@
 Each robot is a copy of nao.xml attached with `MjsFrame.attach_body` under the prefix
 ``"<name>/"``: joints ``a/LShoulderPitch``, actuators ``a/LShoulderPitch`` (named after
 their joints), sites ``a/l_hand_tip``, root body ``a/torso`` with free joint ``a/root``.
-The scene has one floor, one light and the physics options of `models/nao/scene.xml`
-(implicitfast, elliptic cones, impratio 10). `models/nao/scene.xml`'s keyframes are not
-attached; use `initial_state` to pose the robots.
+The scene is `models/nao/world.xml` (the physics options, the floor and the light that
+`models/nao/scene.xml` includes too: implicitfast, elliptic cones, impratio 10) with the
+robots attached. `models/nao/scene.xml`'s keyframes are not attached; use
+`initial_state` to pose the robots.
 
 Contacts: robot i (0-based, in the order given) gets contype ``2 << i`` and conaffinity
 ``1 | (bits of every other robot)``; the floor gets contype 1 and conaffinity ``bits of all
@@ -43,7 +44,7 @@ import mujoco
 import numpy as np
 
 from topo_nao import robots as robots_module
-from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file
+from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file, world_file
 
 __all__ = [
     "PROPORTION_PARTS",
@@ -257,50 +258,10 @@ def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.00
     if not (math.isfinite(timestep) and timestep > 0.0):
         raise ValueError(f"timestep must be finite and > 0 [s], got {timestep!r}")
 
-    spec = mujoco.MjSpec()
+    spec = mujoco.MjSpec.from_file(str(world_file()))  # options, floor, light: models/nao/world.xml
     spec.modelname = "topo_nao scene"
-    spec.compiler.degree = False
-    spec.compiler.autolimits = True
     spec.option.timestep = timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10.0
-    spec.stat.center = [0.0, 0.0, 0.3]
-    spec.stat.extent = 1.0
-    spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
-    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
-    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
-    spec.visual.global_.azimuth = 150.0
-    spec.visual.global_.elevation = -20.0
-
-    spec.add_texture(
-        name="groundplane",
-        type=mujoco.mjtTexture.mjTEXTURE_2D,
-        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-        mark=mujoco.mjtMark.mjMARK_EDGE,
-        rgb1=[0.2, 0.3, 0.4],
-        rgb2=[0.1, 0.2, 0.3],
-        markrgb=[0.8, 0.8, 0.8],
-        width=300,
-        height=300,
-    )
-    material = spec.add_material(name="groundplane", texuniform=True, texrepeat=[5, 5], reflectance=0.2)
-    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "groundplane"
-
-    robot_bits = sum(2 << i for i in range(len(robots)))
-    spec.worldbody.add_light(
-        pos=[0.0, 0.0, 1.5], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
-    )
-    spec.worldbody.add_geom(
-        name="floor",
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[0.0, 0.0, 0.05],
-        material="groundplane",
-        contype=_FLOOR_BIT,
-        conaffinity=robot_bits,
-        condim=3,
-        friction=[1.0, 0.005, 0.0001],
-    )
+    spec.geom("floor").conaffinity = sum(2 << i for i in range(len(robots)))  # every robot touches it
 
     for index, placement in enumerate(robots):
         child = mujoco.MjSpec.from_file(str(robot_file(placement.kind)))
