@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import proxsuite
 import pytest
 
 from topo_nao.controller import TopologyController
@@ -104,11 +105,12 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
     after = np.linalg.norm(ctl.measure(q1)["hold"].writhe_matrix - Td)
     assert after < before - 1e-4
 
-    # Rebuild this frame's rows at q0 and check the solution against them.
-    ctl.configuration.update(q0)
-    ctl.tree_writhe.update(ctl.configuration.data, force=True)
-    A, b = ctl._equalities()
-    C, lower, upper = ctl._inequalities()
+    # Rebuild this frame's problem at q0 and check the solution against its rows.
+    problem = ctl.build(q0, {"hold": target})
+    A, b, C, lower, upper = problem.A, problem.b, problem.C, problem.lower, problem.upper
+    assert A.shape == (ctl.n_eq, model.nv) and C.shape == (ctl.n_in, model.nv)
+    assert np.all(problem.box_lower <= 0.0) and np.all(problem.box_upper >= 0.0)  # Δq = 0 is always feasible
+    assert np.all(lower <= 1e-12) and np.all(upper >= -1e-12)
     dq = result.delta_q
     np.testing.assert_allclose(A @ dq, b, atol=2e-5)  # feet (6 rows each) and HipYawPitch
     Cx = C @ dq
@@ -199,3 +201,27 @@ def test_position_target_pulls_a_hand_toward_a_point():
     assert status == "completed"
     assert distances[0.5] == pytest.approx(distances[0.0], abs=1e-3)  # inactive before start
     assert distances[2.0] < 0.3 * distances[0.5]
+
+
+def test_a_failed_solve_keeps_its_problem_and_holds_the_targets(monkeypatch):
+    """As pink's NoSolutionFound: a frame that falls back returns Δq = 0 and carries the
+    problem it could not solve, for the report; the next frame solves again."""
+    model = build_scene(PLACEMENTS)
+    q0, _ = initial_state(model, PLACEMENTS, {"a": "stand", "b": "stand"})
+    ctl = _controller(model, q0)
+    target = TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)
+    assert ctl.solve(q0, {"hold": target}).failed_problem is None
+    real = ctl._run_solver
+
+    class Unsolved:
+        status = proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
+        iter = 50
+
+    monkeypatch.setattr(ctl, "_run_solver", lambda arrays: (Unsolved(), np.zeros(len(ctl.active_dofs))))
+    failed = ctl.solve(q0, {"hold": target})
+    assert not failed.solved and failed.status == "fallback: PROXQP_MAX_ITER_REACHED"
+    assert np.all(failed.delta_q == 0.0) and ctl.fallback_count == 1
+    problem = failed.failed_problem
+    assert problem is not None and problem.H.shape == (model.nv, model.nv) and problem.pairs[0].target == target
+    monkeypatch.setattr(ctl, "_run_solver", real)
+    assert ctl.solve(q0, {"hold": target}).solved

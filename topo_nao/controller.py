@@ -27,6 +27,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mink
 import mujoco
@@ -123,6 +124,36 @@ class PairState:
     interaction: float
 
 
+class FrameProblem(NamedTuple):
+    """The QP of one control frame, over Δq (nv,) [rad, m] of every dof::
+
+        min ½ Δqᵀ H Δq + gᵀ Δq   s.t.   A Δq = b,   lower ≤ C Δq ≤ upper,   box_lower ≤ Δq ≤ box_upper
+
+    built by :meth:`TopologyController.build` and solved by
+    :meth:`TopologyController.solve_problem` (which drops the dofs that cannot move: an
+    uncontrolled robot's Δq is 0). Its size is fixed for a controller (inactive rows have
+    infinite bounds), so a warm start stays valid from frame to frame.
+
+    Attributes:
+        H: (nv, nv). g: (nv,). A: (n_eq, nv) and b: (n_eq,), or None without equalities.
+        C: (n_in, nv), lower, upper: (n_in,), or None without inequalities.
+        box_lower, box_upper: (nv,). pairs: the controlled pairs' states at this frame.
+        time: [s].
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray | None
+    b: np.ndarray | None
+    C: np.ndarray | None
+    lower: np.ndarray | None
+    upper: np.ndarray | None
+    box_lower: np.ndarray
+    box_upper: np.ndarray
+    pairs: tuple[PairState, ...]
+    time: float
+
+
 @dataclass(frozen=True)
 class FrameResult:
     """Outcome of one control frame.
@@ -137,6 +168,7 @@ class FrameResult:
             coordinates, desired matrices), ``qp`` (= ``qp_build``, the rows of every task
             and limit, + ``qp_solve``, ProxQP), ``total``.
         active_rows: active counts of the σ and distance rows.
+        failed_problem: the frame's problem when it fell back (for the report), else None.
     """
 
     delta_q: np.ndarray
@@ -146,6 +178,7 @@ class FrameResult:
     pairs: tuple[PairState, ...]
     timings_ms: dict[str, float]
     active_rows: dict[str, int] = field(default_factory=dict)
+    failed_problem: FrameProblem | None = None
 
 
 @dataclass
@@ -421,14 +454,12 @@ class TopologyController:
         self._desired_cache[name] = (target, Td)
         return Td
 
-    def solve(self, qpos: np.ndarray, targets: Mapping[str, TopologyCoordinates], t: float = 0.0) -> FrameResult:
-        """One control frame at configuration ``qpos`` (nq,) toward per-pair ``targets``.
+    def build(self, qpos: np.ndarray, targets: Mapping[str, TopologyCoordinates], t: float = 0.0,
+              timings: dict[str, float] | None = None) -> FrameProblem:
+        """The QP of one control frame at configuration ``qpos`` (nq,) toward per-pair
+        ``targets`` (pair name → target coordinates) at time ``t`` [s] (position targets).
 
-        Args:
-            qpos: current configuration of all robots.
-            targets: pair name → target topology coordinates.
-            t: time [s] (activates position targets).
-        """
+        ``timings`` (optional) receives ``skeleton``, ``writhe`` and ``qp_build`` [ms]."""
         t0 = time.perf_counter()
         cfg = self.configuration
         cfg.update(np.asarray(qpos, dtype=float))
@@ -452,15 +483,31 @@ class TopologyController:
         box_lo, box_hi = joint_box(self.model, cfg.q, self.dt, self.vmax, self.dof_limited, self.dof_range, self.frozen)
         for head in self.head_limits:
             head.tighten(cfg.q, box_lo, box_hi)
-        t_build = time.perf_counter()
-        delta_q, solved, status, iters = self._solve_qp(H, g, A, b, C, lower, upper, box_lo, box_hi)
-        t3 = time.perf_counter()
+        if timings is not None:
+            timings.update(skeleton=(t1 - t0) * 1e3, writhe=(t2 - t1) * 1e3,
+                           qp_build=(time.perf_counter() - t2) * 1e3)
+        return FrameProblem(H, g, A, b, C, lower, upper, box_lo, box_hi, tuple(pair_states), float(t))
 
-        timings = {"skeleton": (t1 - t0) * 1e3, "writhe": (t2 - t1) * 1e3, "qp": (t3 - t2) * 1e3,
-                   "qp_build": (t_build - t2) * 1e3, "qp_solve": (t3 - t_build) * 1e3, "total": (t3 - t0) * 1e3}
+    def solve(self, qpos: np.ndarray, targets: Mapping[str, TopologyCoordinates], t: float = 0.0) -> FrameResult:
+        """One control frame: :meth:`build` its problem, then :meth:`solve_problem` it.
+
+        Args:
+            qpos: current configuration of all robots (nq,).
+            targets: pair name → target topology coordinates.
+            t: time [s] (activates position targets).
+        """
+        t0 = time.perf_counter()
+        timings: dict[str, float] = {}
+        problem = self.build(qpos, targets, t, timings)
+        t_build = time.perf_counter()
+        delta_q, solved, status, iters = self.solve_problem(problem)
+        t3 = time.perf_counter()
+        timings.update(qp_solve=(t3 - t_build) * 1e3, total=(t3 - t0) * 1e3)
+        timings["qp"] = timings["qp_build"] + timings["qp_solve"]
         active = {"sigma": sum(lim.active_count for lim in self.bound_limits),
                   "distance": sum(min(len(lim.distances), lim.num_rows) for lim in self.distance_limits)}
-        return FrameResult(delta_q, solved, status, iters, tuple(pair_states), timings, active)
+        return FrameResult(delta_q, solved, status, iters, problem.pairs, timings, active,
+                           failed_problem=None if solved else problem)
 
     def _objective(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.configuration
@@ -538,9 +585,12 @@ class TopologyController:
         return (np.vstack([p.C for p in parts]), np.concatenate([p.lower for p in parts]),
                 np.concatenate([p.upper for p in parts]))
 
-    def _solve_qp(self, H, g, A, b, C, lower, upper, box_lo, box_hi):
-        """Solve over the moving dofs only (Δq of robots that are not controlled is 0);
-        returns (Δq (nv,), solved, status, iterations)."""
+    def solve_problem(self, problem: FrameProblem) -> tuple[np.ndarray, bool, str, int]:
+        """Solve a frame's problem with the persistent, warm-started ProxQP over the moving
+        dofs only (Δq of robots that are not controlled is 0); returns (Δq (nv,), solved,
+        status, iterations). A failed solve (non-finite data, or not solved even from a
+        fresh solver) returns Δq = 0 and is counted as a fallback."""
+        H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
         nv = self.model.nv
         fallback = np.zeros(nv)
         arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
@@ -553,13 +603,13 @@ class TopologyController:
             A = A[:, act] if A is not None else None
             C = C[:, act] if C is not None else None
             box_lo, box_hi = box_lo[act], box_hi[act]
-        problem = (H, g, A, b, C, lower, upper, box_lo, box_hi)
-        info, x = self._run_solver(problem)
+        arrays = (H, g, A, b, C, lower, upper, box_lo, box_hi)
+        info, x = self._run_solver(arrays)
         if not _solved(info, x) and self._updates > 0:
             # A warm-started solve can stall or report infeasibility from a poor start;
             # every limit admits Δq = 0, so try once more from a fresh solver.
             self._qp = self._new_solver()
-            info, x = self._run_solver(problem)
+            info, x = self._run_solver(arrays)
         if not _solved(info, x):
             self.fallback_count += 1
             # Start the next frame from a fresh solver, not from a failed iterate.
