@@ -185,3 +185,21 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
     found = topo_nao_imports(sample, package="topo_nao.sweep")
     assert found == {"topo_nao", "topo_nao.sweep", "topo_nao.outputs", "topo_nao.sweep.report",
                      "topo_nao.sweep.schema", "topo_nao.errors", "topo_nao.sweep.runner"}
+
+
+SCENARIO = PACKAGE / "scenario"
+SCENARIO_ORDER = ["schema", "reader", "parse", "files"]
+"""The scenario package's modules, each importing only those before it."""
+SCENARIO_MAY_USE = {"topo_nao", "topo_nao.criteria", "topo_nao.errors", "topo_nao.outputs", "topo_nao.safe_yaml",
+                    "topo_nao.skeleton", "topo_nao.robots", "topo_nao.exit_codes"}
+"""What the scenario schema may build on: no simulation, controller, metrics or sweep."""
+
+
+def test_scenario_package_imports_one_way_and_nothing_above_it():
+    assert {p.stem for p in SCENARIO.glob("*.py")} == {*SCENARIO_ORDER, "__init__"}
+    for k, name in enumerate(SCENARIO_ORDER):
+        used = topo_nao_imports(SCENARIO / f"{name}.py", package="topo_nao.scenario")
+        inner = {n.removeprefix("topo_nao.scenario.") for n in used if n.startswith("topo_nao.scenario.")}
+        assert inner <= set(SCENARIO_ORDER[:k]), (name, sorted(inner - set(SCENARIO_ORDER[:k])))
+        outer = {n for n in used if not n.startswith("topo_nao.scenario")}
+        assert outer <= SCENARIO_MAY_USE, (name, sorted(outer - SCENARIO_MAY_USE))
