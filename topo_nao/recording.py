@@ -237,11 +237,13 @@ class _ArrowBatch:
 
 
 class _ColumnFactory:
-    """Builds Tensor and LineStrips3D columns of many rows directly in arrow.
+    """Builds Tensor and LineStrips3D columns of many rows directly in arrow (poses go
+    through the SDK's public ``rr.Transform3D.columns``).
 
     ``rr.Tensor.columns`` refuses a batch of tensors ("Tensors do not support batches") and
     ``rr.LineStrips3D.columns`` converts strip by strip (~0.6 µs per strip); both arrow
-    layouts are taken from one row built by the SDK itself, so they match this version.
+    layouts are taken from one row built by the SDK itself (its public ``columns`` and
+    ``ComponentColumn`` API), so they match this version.
     """
 
     def __init__(self) -> None:
@@ -265,13 +267,6 @@ class _ColumnFactory:
         (strips_column,) = rr.LineStrips3D.columns(strips=[np.zeros((2, 3))])
         self._strips = strips_column.component_descriptor()
         self._strip_type = strips_column.as_arrow_array().type.value_type
-        translation_column, quaternion_column = rr.Transform3D.columns(
-            translation=np.zeros((1, 3)), quaternion=np.array([[0.0, 0.0, 0.0, 1.0]])
-        )
-        self._translation = translation_column.component_descriptor()
-        self._translation_type = translation_column.as_arrow_array().type.value_type
-        self._quaternion = quaternion_column.component_descriptor()
-        self._quaternion_type = quaternion_column.as_arrow_array().type.value_type
 
     def tensors(self, matrices: np.ndarray) -> rr.ComponentColumn:
         """One tensor per row of ``matrices`` (n, r, c), stored as float32."""
@@ -307,19 +302,15 @@ class _ColumnFactory:
         """One Range1D (min, max) per row of ``ranges`` (n, 2)."""
         return rr.ComponentColumn(self._range, rr.components.ValueRangeBatch(ranges))
 
-    def poses(self, translations: np.ndarray, quaternions: np.ndarray) -> list[rr.ComponentColumn]:
-        """Transform3D translation and quaternion columns, one pose per row.
+    @staticmethod
+    def poses(translations: np.ndarray, quaternions: np.ndarray) -> rr.ComponentColumnList:
+        """Transform3D translation and quaternion columns, one pose per row (the SDK's own
+        batch conversion: ``rr.Transform3D.columns``).
 
         Args:
-            translations: shape (n, 3) [m], float32, a fresh array (not reused later).
-            quaternions: shape (n, 4), **xyzw** (Rerun order), float32, a fresh array.
+            translations: shape (n, 3) [m]. quaternions: shape (n, 4), **xyzw** (Rerun order).
         """
-        translation = pa.FixedSizeListArray.from_arrays(pa.array(translations.ravel()), 3)
-        quaternion = pa.FixedSizeListArray.from_arrays(pa.array(quaternions.ravel()), 4)
-        return [
-            rr.ComponentColumn(self._translation, _ArrowBatch(translation.cast(self._translation_type))),
-            rr.ComponentColumn(self._quaternion, _ArrowBatch(quaternion.cast(self._quaternion_type))),
-        ]
+        return rr.Transform3D.columns(translation=translations, quaternion=quaternions)
 
     def strips(self, segments: np.ndarray) -> rr.ComponentColumn:
         """Line strips of two points per segment; ``segments`` (n, E, 2, 3): E strips a row."""
