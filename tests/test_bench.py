@@ -82,6 +82,31 @@ def test_quick_bench_writes_the_keys(quick_result):
     assert "| Control frame, holding" in stdout
 
 
+def test_quick_bench_scaling_section(quick_result, tmp_path):
+    """sections.scaling: segments ×1/×2/×4 and 1/2/4 pairs, a table, exponents, the plot."""
+    result, stdout = quick_result
+    sc = result["sections"]["scaling"]
+    assert [v["skeleton_subdivide"] for v in sc["segments"]] == [1, 2, 4]
+    assert [v["pairs"] for v in sc["pairs"]] == [1, 2, 4]
+    seg = [v["mean_segments_per_path"] for v in sc["segments"]]
+    assert seg[1] == 2 * seg[0] and seg[2] == 4 * seg[0]  # subdivision multiplies every path
+    entries = [v["writhe_entries"] for v in sc["pairs"]]
+    assert entries[0] < entries[1] < entries[2]
+    for v in sc["segments"] + sc["pairs"]:
+        assert v["frames"] > 0 and v["control_frame_ms"]["median"] > 0 and v["status"] == "completed"
+    assert len(sc["table"]) == 5 and len(sc["table"][0]) == len(sc["table_columns"])
+    for key in ("segments", "pairs"):
+        assert _number_or_skipped(sc["exponent"][key])
+    assert os.path.getsize(sc["plot"]) > 1000 and sc["plot"].endswith("_scaling.png")
+    assert "| Scaling:" in stdout
+
+
+def test_fit_exponent_recovers_a_power_law():
+    x = [7.0, 14.0, 28.0]
+    assert bench._fit_exponent(x, [0.5 * v ** 1.5 for v in x]) == pytest.approx(1.5, abs=1e-3)
+    assert bench._fit_exponent([3.0, 3.0], [1.0, 2.0]) is None  # one distinct x: no slope
+
+
 def test_missing_peers_are_skipped_with_a_reason():
     summary = bench.compose({"topology": {"writhe_numba": {"median_us": 20.0}, "topoly": {"skipped": "no topoly"}},
                              "control_frame": {"control_frame_ms": {"median": 1.0, "p95": 2.0},

@@ -1586,6 +1586,14 @@ def format_table(result: dict) -> str:
                  f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
                  f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
                  "–", "–", met("realtime_factor_without_recording")))
+    sc = s.get("scaling", {})
+    if "exponent" in sc:
+        seg = "/".join(_f(v["control_frame_ms"]["median"], "{:.2f}") for v in sc["segments"])
+        prs = "/".join(_f(v["control_frame_ms"]["median"], "{:.2f}") for v in sc["pairs"])
+        b = sc["exponent"]
+        rows.append(("Scaling: frame vs segments per path ×1/×2/×4; vs pairs 1/2/4",
+                     f"{seg} ms (∝ n^{_f(b['segments'], '{:.2f}')}); {prs} ms (∝ n^{_f(b['pairs'], '{:.2f}')})",
+                     "–", "–", "–"))
     widths = [max(len(r[i]) for r in rows) for i in range(5)]
     lines = []
     for k, r in enumerate(rows):
@@ -1595,22 +1603,160 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+# ----------------------------------------------------------------------------- scaling
+
+SCALING_EXTRA_PAIRS = (
+    ("a/l_hand-r_hand", "b/head-r_foot"),
+    ("a/head-l_foot", "b/head-l_foot"),
+    ("a/l_hand-r_hand", "b/l_hand-r_hand"),
+)
+"""Pairs added to holding's ``hold`` for the 2- and 4-pair variants of the scaling section
+(each keeps its coordinates: a ``from_current`` schedule)."""
+
+
+def _scaling_variant(subdivide: int, n_pairs: int, duration: float, skip_s: float) -> dict:
+    """One variant of the dynamic holding run: both robots' skeletons subdivided
+    ``subdivide`` times, ``n_pairs`` controlled pairs (holding's hold first). Returns the
+    control-frame median/p95 [ms] over the frames after ``skip_s`` [s], the mean QP parts,
+    segments per path (of each pair's two paths), rows and the solved fraction."""
+    from topo_nao.scenario import load_yaml, parse_scenario, resolve_scenario_path  # noqa: PLC0415
+    from topo_nao.simulation import Simulation  # noqa: PLC0415
+
+    path = resolve_scenario_path("holding")
+    data = load_yaml(path)
+    data["duration"] = duration
+    for r in data["robots"].values():
+        r["skeleton_subdivide"] = subdivide
+    for k, (p1, p2) in enumerate(SCALING_EXTRA_PAIRS[: n_pairs - 1]):
+        data["pairs"].append({"name": f"extra{k + 1}", "paths": [p1, p2], "schedule": [{"time": 0.0, "from_current": True}]})
+    sim = Simulation(parse_scenario(data, file=path.name, source=path.resolve()))
+    sk = sim.controller.tree_writhe.skeleton
+    segments = [[len(sk.path_edges(pp.robot, pp.path)[0]) for pp in pair.paths] for pair in sim.scenario.pairs]
+    status, _wall = sim.run()
+    times = np.array(sim.metrics.times)
+    keep = times > skip_s + 1e-9
+    control = np.array(sim.metrics.timings["control"])[keep]
+    qp = np.array(sim.metrics.timings["qp"])[keep]
+    writhe = np.array(sim.metrics.timings["writhe"])[keep]
+    frames = int(np.sum(keep))
+    return {
+        "skeleton_subdivide": subdivide, "pairs": n_pairs, "status": status,
+        "segments_per_path": segments,
+        "mean_segments_per_path": float(np.mean(segments)),
+        "writhe_entries": int(sum(a * b for a, b in segments)),
+        "frames": frames,
+        "control_frame_ms": _stats_ms(control.tolist()),
+        "skeleton_writhe_ms": _stats_ms(writhe.tolist()),
+        "qp_ms": _stats_ms(qp.tolist()),
+        "solved_fraction": round(sim.metrics.solved / max(1, sim.metrics.frames), 4),
+    }
+
+
+def _fit_exponent(x: Sequence[float], y: Sequence[float]) -> float | None:
+    """Least-squares slope of log y against log x (y ∝ x^b: b); None with < 2 distinct x."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = (x > 0) & (y > 0) & np.isfinite(y)
+    if len(np.unique(x[ok])) < 2:
+        return None
+    return round(float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0]), 3)
+
+
+def bench_scaling(quick: bool = False) -> dict:
+    """How the control frame's cost grows: the dynamic holding run with its skeletons
+    subdivided ×1, ×2, ×4 (segments per path), and with 1, 2, 4 controlled pairs between
+    the two robots (:data:`SCALING_EXTRA_PAIRS`).
+
+    Each variant runs 4 s (1.5 s with ``quick``); the control-frame median is over the
+    frames after the first 1 s (0.5 s) — the start-up excluded. Holding's schedule
+    is the same in every variant: more segments or pairs, the same motion.
+
+    Returns:
+        ``segments`` and ``pairs``: lists of variant rows (see :func:`_scaling_variant`);
+        ``exponent``: {"segments": b, "pairs": b}, the fitted slope of log(median) against
+        log(mean segments per path) and log(pairs); ``table``: rows (subdivide, pairs, mean
+        segments per path, writhe entries, median [ms], p95 [ms]).
+    """
+    duration, skip = (1.5, 0.5) if quick else (4.0, 1.0)
+    factors, counts = (1, 2, 4), (1, 2, 4)
+    _scaling_variant(1, 1, 0.5, 0.0)  # warm-up: the first run in a process is slower
+    base = _scaling_variant(1, 1, duration, skip)
+    segments = [base] + [_scaling_variant(k, 1, duration, skip) for k in factors[1:]]
+    pairs = [base] + [_scaling_variant(1, n, duration, skip) for n in counts[1:]]
+    med = lambda v: v["control_frame_ms"]["median"]  # noqa: E731
+    exponent = {
+        "segments": _fit_exponent([v["mean_segments_per_path"] for v in segments], [med(v) for v in segments]),
+        "pairs": _fit_exponent([v["pairs"] for v in pairs], [med(v) for v in pairs]),
+    }
+    table = [[v["skeleton_subdivide"], v["pairs"], v["mean_segments_per_path"], v["writhe_entries"],
+              med(v), v["control_frame_ms"]["p95"]] for v in [base] + segments[1:] + pairs[1:]]
+    return {
+        "scenario": f"holding (dynamic), {duration:g} s per variant, frames after {skip:g} s",
+        "segments": segments, "pairs": pairs, "exponent": exponent,
+        "table_columns": ["skeleton_subdivide", "pairs", "mean_segments_per_path", "writhe_entries",
+                          "control_frame_median_ms", "control_frame_p95_ms"],
+        "table": table,
+    }
+
+
+def plot_scaling(section: dict, path: Path | str) -> Path:
+    """A log-log PNG of the scaling section: control-frame median [ms] against mean
+    segments per path (left) and controlled pairs (right), with the fitted exponents."""
+    import matplotlib  # noqa: PLC0415
+    import matplotlib.ticker  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    path = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for ax, key, xkey, label in ((axes[0], "segments", "mean_segments_per_path", "segments per path (mean of the pair's two)"),
+                                 (axes[1], "pairs", "pairs", "controlled pairs")):
+        rows = section[key]
+        x = np.array([r[xkey] for r in rows], float)
+        y = np.array([r["control_frame_ms"]["median"] for r in rows], float)
+        p95 = np.array([r["control_frame_ms"]["p95"] for r in rows], float)
+        ax.loglog(x, y, "o-", label="median")
+        ax.loglog(x, p95, "s--", alpha=0.6, label="p95")
+        b = section["exponent"][key]
+        if b is not None:
+            c = np.exp(np.mean(np.log(y) - b * np.log(x)))
+            ax.loglog(x, c * x ** b, ":", color="k", label=f"fit: ∝ n^{b:.2f}")
+        ax.set_xlabel(label)
+        ax.set_ylabel("control frame [ms]")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks(x)
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle("topo-nao control frame, holding (dynamic): how the cost grows", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 SECTIONS: dict[str, Callable[[bool], dict]] = {
     "topology": bench_topology,
     "control_frame": bench_control_frame,
     "mink": bench_mink_peer,
     "rrtconnect": bench_rrtconnect,
     "physics": bench_physics,
+    "scaling": bench_scaling,
 }
 
 
-def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None) -> dict:
+def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None,
+              plot_path: Path | str | None = None) -> dict:
     """Run every section, compose the summary, print the table, write JSON.
 
     Args:
         quick: fewer repeats, trials and shorter budgets and runs (about 15 s here).
         json_path: where to write the JSON result (None: not written).
         log: one-line progress notes (default: stderr).
+        plot_path: where to write the scaling section's log-log PNG (default: next to
+            the JSON, ``<json stem>_scaling.png``; none without either).
 
     Returns:
         The result: ``command``, ``quick``, ``date``, ``machine``, the summary keys of
@@ -1633,6 +1779,14 @@ def run_bench(quick: bool = False, json_path: Path | str | None = None, log=None
         section_s[name] = round(time.perf_counter() - t0, 2)
     wall = time.perf_counter() - start
     cpu = time.process_time() - cpu_start
+    if plot_path is None and json_path is not None:
+        plot_path = Path(json_path).with_name(Path(json_path).stem + "_scaling.png")
+    scaling = sections.get("scaling", {})
+    if plot_path is not None and "segments" in scaling:
+        try:
+            scaling["plot"] = str(plot_scaling(scaling, plot_path))
+        except Exception as exc:  # noqa: BLE001 - the numbers stand without the picture
+            scaling["plot"] = {"error": f"{type(exc).__name__}: {exc}"}
     machine = machine_info()
     machine["load_average_at_start"] = load_start
     # Below ~1: this process did not get a whole core for the time it ran (other load).

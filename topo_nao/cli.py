@@ -148,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                            "as skipped.")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and trials (about 15 s on a 2-core machine)")
     bench.add_argument("--json", type=Path, metavar="PATH", help="write the result as JSON to PATH")
+    bench.add_argument("--plot", type=Path, metavar="PNG",
+                       help="write the scaling section's log-log plot to PNG (default: next to the JSON, "
+                       "<stem>_scaling.png)")
     return parser
 
 
@@ -271,7 +274,11 @@ def _cmd_bench(args) -> int:
         if args.json.is_dir():
             raise OutputError(one_line(f"{args.json}: --json: is a directory; name a file"))
         check_out_dir(args.json.parent, "--json")
-    result = run_bench(quick=args.quick, json_path=args.json)
+    if args.plot is not None:
+        if args.plot.is_dir():
+            raise OutputError(one_line(f"{args.plot}: --plot: is a directory; name a file"))
+        check_out_dir(args.plot.parent, "--plot")
+    result = run_bench(quick=args.quick, json_path=args.json, plot_path=args.plot)
     print(format_table(result))
     m = result["machine"]
     print(f"\n{result['command']} on {m['cpu']} ({m['cores']} cores), {result['date']}, {result['wall_s']:.0f} s; "

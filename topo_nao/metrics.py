@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from topo_nao.robots import robot_geoms
 from topo_nao.tasks import point_polygon_margin, support_polygon
@@ -59,6 +60,25 @@ class PenetrationMeter:
         closest, _ = self.closest_pair(data)
         return max(0.0, -closest), closest
 
+    def depth(self, data: mujoco.MjData) -> float:
+        """Penetration depth [m] ≥ 0: the same number as ``measure(data)[0]``, cheaper.
+
+        A geom lies inside its bounding sphere (``geom_rbound``), so only pairs whose
+        spheres overlap (gap < 0) can intersect; ``mj_geomDistance`` is called on those
+        alone (``measure`` also scans pairs up to 5 cm apart, for the capped distance).
+        """
+        if len(self.pairs) == 0:
+            return 0.0
+        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
+        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
+        closest = 0.05
+        for k in np.flatnonzero(gap < 0.0).tolist():
+            g1, g2 = self.pairs[k]
+            dist = mujoco.mj_geomDistance(self.model, data, int(g1), int(g2), 0.05, self._fromto)
+            if dist < closest:
+                closest = dist
+        return max(0.0, -closest)
+
     def closest_pair(self, data: mujoco.MjData) -> tuple[float, tuple[int, int] | None]:
         """(minimum signed distance [m] capped at 0.05, its geom pair or None)."""
         if len(self.pairs) == 0:
@@ -95,41 +115,130 @@ class NaoBalanceMeter:
         self.max_slip = 0.0
         self.fell = False
         self._force = np.zeros(6)
+        self._mine = np.zeros(model.ngeom, dtype=bool)
+        self._mine[list(self.geoms)] = True
+        self._half = model.geom_size[self.soles].copy()
+        self._points = np.zeros((2, 2))
 
     def measure(self, data: mujoco.MjData, dynamic: bool) -> dict[str, float]:
-        """Observe one frame; returns the frame's torso height, tilt, CoM and ZMP margins."""
+        """Observe one frame; returns the frame's torso height, tilt, CoM and ZMP margins.
+
+        The support polygon and both margins come from one compiled kernel
+        (:func:`_support_margins`, the same hull and half-planes as
+        :func:`~topo_nao.tasks.support_polygon` and :func:`~topo_nao.tasks.point_polygon_margin`)."""
         height = float(data.xpos[self.torso, 2])
         tilt = float(math.acos(max(-1.0, min(1.0, data.xmat[self.torso, 8]))))
-        slip = float(np.max(np.linalg.norm(data.site_xpos[self.feet, :2] - self.initial_feet, axis=1)))
+        feet = data.site_xpos[self.feet, :2] - self.initial_feet
+        slip = max(math.sqrt(feet[0, 0] * feet[0, 0] + feet[0, 1] * feet[0, 1]),
+                   math.sqrt(feet[1, 0] * feet[1, 0] + feet[1, 1] * feet[1, 1]))
         self.min_height = min(self.min_height, height)
         self.max_tilt = max(self.max_tilt, tilt)
         self.max_slip = max(self.max_slip, slip)
         fell = height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD
         self.fell |= fell
-        hull = support_polygon(self.model, data, self.soles)
-        com_margin = point_polygon_margin(data.subtree_com[self.torso, :2], hull)
-        zmp_margin = self.zmp_margin(data, hull) if dynamic else math.nan
+        zmp = self.zmp_point(data) if dynamic else None
+        self._points[0] = data.subtree_com[self.torso, :2]
+        if zmp is not None:
+            self._points[1] = zmp
+        margins = _support_margins(data.geom_xpos[self.soles], data.geom_xmat[self.soles], self._half,
+                                   self._points[: 1 if zmp is None else 2])
+        com_margin = float(margins[0])
+        zmp_margin = float(margins[1]) if zmp is not None else math.nan
         return {"torso_height_m": height, "tilt_rad": tilt, "foot_slip_m": slip,
                 "com_margin_m": com_margin, "zmp_margin_m": zmp_margin, "fell": float(fell)}
+
+    def zmp_point(self, data: mujoco.MjData) -> np.ndarray | None:
+        """The ZMP [m] (2,): centre of pressure of the robot's floor contact forces (from
+        mj_contactForce, the contacts of the robot's geoms with world-body geoms); None
+        without floor contact."""
+        n = data.ncon
+        if n == 0:
+            return None
+        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+        mine1 = self._mine[g1]
+        other = np.where(mine1, g2, g1)
+        floor = np.flatnonzero((mine1 | self._mine[g2]) & (self.model.geom_bodyid[other] == 0))
+        if not len(floor):
+            return None
+        frame_z, pos = data.contact.frame[:n, 2], data.contact.pos[:n]
+        total, moment = 0.0, np.zeros(2)
+        for i in floor.tolist():
+            mujoco.mj_contactForce(self.model, data, i, self._force)
+            fz = abs(frame_z[i] * self._force[0])
+            total += fz
+            moment += fz * pos[i, :2]
+        if total < 1e-6:
+            return None
+        return moment / total
 
     def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
         """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
         forces, from mj_contactForce) to the support polygon edge; NaN without floor contact."""
-        total, moment = 0.0, np.zeros(2)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            mine = c.geom1 in self.geoms or c.geom2 in self.geoms
-            other = c.geom2 if c.geom1 in self.geoms else c.geom1
-            if not mine or self.model.geom_bodyid[other] != 0:  # floor contacts only
-                continue
-            mujoco.mj_contactForce(self.model, data, i, self._force)
-            normal_world = c.frame[:3] * self._force[0]
-            fz = abs(normal_world[2])
-            total += fz
-            moment += fz * c.pos[:2]
-        if total < 1e-6:
-            return math.nan
-        return point_polygon_margin(moment / total, hull)
+        zmp = self.zmp_point(data)
+        return math.nan if zmp is None else point_polygon_margin(zmp, hull)
+
+
+@njit(cache=True)
+def _support_margins(xpos, xmat, half, points):  # pragma: no cover - compiled
+    """Signed distances [m] (k,) of 2-D points (k, 2) to the edge of the support polygon
+    (positive inside): the convex hull of the bottom corners of two box soles (centres
+    xpos (2, 3), orientations xmat (2, 9), half sizes half (2, 3)). The same computation
+    as ``point_polygon_margin(p, support_polygon(...))``: corners rounded to 1e-12 m,
+    sorted, Andrew's monotone chain, then min over edges of b_k − n_k·p."""
+    pts = np.empty((8, 2))
+    c = 0
+    for g in range(2):
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                l0, l1, l2 = sx * half[g, 0], sy * half[g, 1], -half[g, 2]
+                for ax in range(2):
+                    pts[c, ax] = np.round(xpos[g, ax] + (l0 * xmat[g, 3 * ax] + l1 * xmat[g, 3 * ax + 1]
+                                                         + l2 * xmat[g, 3 * ax + 2]), 12)
+                c += 1
+    for i in range(1, 8):  # lexicographic insertion sort
+        x, y = pts[i, 0], pts[i, 1]
+        j = i - 1
+        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
+            pts[j + 1] = pts[j]
+            j -= 1
+        pts[j + 1, 0], pts[j + 1, 1] = x, y
+    hull = np.empty((17, 2))
+    h = 0
+    for i in range(8):  # lower chain
+        while h >= 2 and ((hull[h - 1, 0] - hull[h - 2, 0]) * (pts[i, 1] - hull[h - 2, 1])
+                          - (hull[h - 1, 1] - hull[h - 2, 1]) * (pts[i, 0] - hull[h - 2, 0])) <= 0:
+            h -= 1
+        hull[h] = pts[i]
+        h += 1
+    lower = h - 1
+    h2 = 0
+    up = np.empty((8, 2))
+    for i in range(7, -1, -1):
+        while h2 >= 2 and ((up[h2 - 1, 0] - up[h2 - 2, 0]) * (pts[i, 1] - up[h2 - 2, 1])
+                           - (up[h2 - 1, 1] - up[h2 - 2, 1]) * (pts[i, 0] - up[h2 - 2, 0])) <= 0:
+            h2 -= 1
+        up[h2] = pts[i]
+        h2 += 1
+    m = lower + h2 - 1
+    poly = np.empty((m, 2))
+    poly[:lower] = hull[:lower]
+    poly[lower:] = up[: h2 - 1]
+    out = np.full(points.shape[0], np.inf)
+    for k in range(m):
+        k1 = (k + 1) % m
+        ex, ey = poly[k1, 0] - poly[k, 0], poly[k1, 1] - poly[k, 1]
+        norm = np.sqrt(ey * ey + ex * ex)
+        nx, ny = ey / norm, -ex / norm
+        offset = nx * poly[k, 0] + ny * poly[k, 1]
+        for p in range(points.shape[0]):
+            out[p] = min(out[p], offset - (nx * points[p, 0] + ny * points[p, 1]))
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) this module's kernel before anything is timed."""
+    eye = np.tile(np.eye(3).ravel(), (2, 1))
+    _support_margins(np.array([[0.0, 0.05, 0.0], [0.0, -0.05, 0.0]]), eye, np.full((2, 3), 0.02), np.zeros((2, 2)))
 
 
 class NeckHoldMeter:

@@ -36,6 +36,7 @@ from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.contact import ContactForceMeter
 from topo_nao.errors import RunAborted, ScenarioError, one_line
 from topo_nao.metrics import NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics, evaluate_criteria
+from topo_nao.metrics import warm_up as metrics_warm_up
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
                               write_error_log)
@@ -205,6 +206,7 @@ class Simulation:
         self.frozen = frozen
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
+        metrics_warm_up()
         self.placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model,
                                           proportions=Proportions(**r.proportions)) for r in sc.robots]
         self.model = build_scene(self.placements, timestep=sc.physics_dt)
@@ -413,10 +415,10 @@ class Simulation:
             pairs.append(PairFrame(pair.name, topology.topology_coordinates(T), planned.target, T, planned.desired_matrix))
         penetration = 0.0
         for meter in self.penetration:
-            penetration = max(penetration, meter.measure(d)[0])
+            penetration = max(penetration, meter.depth(d))
         balance = {r: meter.measure(d, self.dynamic) for r, meter in self.balance.items()}
         for r, meter in self.self_penetration.items():
-            depth = meter.measure(d)[0]
+            depth = meter.depth(d)
             self.max_self_penetration[r] = max(self.max_self_penetration[r], depth)
             balance[r]["self_penetration_m"] = depth
         timings = {"control": result.timings_ms["total"], "writhe": result.timings_ms["skeleton"] + result.timings_ms["writhe"],
