@@ -54,6 +54,8 @@ class PenetrationMeter:
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._rsum = model.geom_rbound[self.pairs[:, 0]] + model.geom_rbound[self.pairs[:, 1]]
         self._fromto = np.zeros(6)
+        self._candidates = np.zeros(len(self.pairs), dtype=np.int64)
+        self._pair_tuples = [(int(a), int(b)) for a, b in self.pairs]
 
     def measure(self, data: mujoco.MjData) -> tuple[float, float]:
         """(penetration depth [m] ≥ 0, minimum signed distance [m] capped at 0.05)."""
@@ -69,15 +71,16 @@ class PenetrationMeter:
         """
         if len(self.pairs) == 0:
             return 0.0
-        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
-        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
+        n = _overlapping_spheres(data.geom_xpos, self.pairs, self._rsum, self._candidates)
         closest = 0.05
-        for k in np.flatnonzero(gap < 0.0).tolist():
-            g1, g2 = self.pairs[k]
-            dist = mujoco.mj_geomDistance(self.model, data, int(g1), int(g2), 0.05, self._fromto)
+        for g1, g2 in self._pairs_list(n):
+            dist = mujoco.mj_geomDistance(self.model, data, g1, g2, 0.05, self._fromto)
             if dist < closest:
                 closest = dist
         return max(0.0, -closest)
+
+    def _pairs_list(self, n: int) -> list[tuple[int, int]]:
+        return [self._pair_tuples[k] for k in self._candidates[:n].tolist()]
 
     def closest_pair(self, data: mujoco.MjData) -> tuple[float, tuple[int, int] | None]:
         """(minimum signed distance [m] capped at 0.05, its geom pair or None)."""
@@ -160,22 +163,40 @@ class NaoBalanceMeter:
         floor = np.flatnonzero((mine1 | self._mine[g2]) & (self.model.geom_bodyid[other] == 0))
         if not len(floor):
             return None
-        frame_z, pos = data.contact.frame[:n, 2], data.contact.pos[:n]
-        total, moment = 0.0, np.zeros(2)
-        for i in floor.tolist():
-            mujoco.mj_contactForce(self.model, data, i, self._force)
-            fz = abs(frame_z[i] * self._force[0])
+        frame_z = data.contact.frame[floor, 2].tolist()
+        pos = data.contact.pos[floor, :2].tolist()
+        total, mx, my = 0.0, 0.0, 0.0
+        force = self._force
+        for i, nz, (px, py) in zip(floor.tolist(), frame_z, pos):
+            mujoco.mj_contactForce(self.model, data, i, force)
+            fz = abs(nz * float(force[0]))
             total += fz
-            moment += fz * pos[i, :2]
+            mx += fz * px
+            my += fz * py
         if total < 1e-6:
             return None
-        return moment / total
+        return np.array([mx / total, my / total])
 
     def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
         """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
         forces, from mj_contactForce) to the support polygon edge; NaN without floor contact."""
         zmp = self.zmp_point(data)
         return math.nan if zmp is None else point_polygon_margin(zmp, hull)
+
+
+@njit(cache=True)
+def _overlapping_spheres(xpos, pairs, rsum, out):  # pragma: no cover - compiled
+    """Write into ``out`` the indices k of the geom pairs (K, 2) whose bounding spheres
+    overlap (|x_a − x_b| − (r_a + r_b) < 0; xpos (ngeom, 3) [m], rsum (K,) [m]); returns
+    how many."""
+    n = 0
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < 0.0:
+            out[n] = k
+            n += 1
+    return n
 
 
 @njit(cache=True)
@@ -237,6 +258,9 @@ def _support_margins(xpos, xmat, half, points):  # pragma: no cover - compiled
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) this module's kernel before anything is timed."""
+    _overlapping_spheres(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), np.zeros(1, dtype=np.int64))
+    _neck_kernel(np.zeros((8, 3)), np.tile(np.eye(3).ravel(), (2, 1)), np.zeros((2, 3)), 0, 0,
+                 np.arange(1, 7, dtype=np.int64), 1, np.zeros(3), np.zeros(7))
     eye = np.tile(np.eye(3).ravel(), (2, 1))
     _support_margins(np.array([[0.0, 0.05, 0.0], [0.0, -0.05, 0.0]]), eye, np.full((2, 3), 0.02), np.zeros((2, 2)))
 
@@ -268,10 +292,21 @@ class NeckHoldMeter:
         self.wrists = [site(holder, "l_wrist"), site(holder, "r_wrist")]
         head_geom = model.geom(f"{partner}/head").id
         self._head_offset = model.geom_pos[head_geom].copy()
+        self._site_index = np.array(self.shoulders + self.elbows + self.wrists, dtype=np.int64)
 
     def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,
-        forearm_height_m, each shape (2,) [m]; and head_height_m (scalar) [m]."""
+        forearm_height_m, each shape (2,) [m]; and head_height_m (scalar) [m].
+
+        One compiled kernel (:func:`_neck_kernel`), the computation of :meth:`measure_numpy`."""
+        out = np.empty(7)
+        _neck_kernel(data.site_xpos, data.xmat, data.xpos, self.torso, self.neck, self._site_index,
+                     self.head, self._head_offset, out)
+        return {"wrist_height_m": out[0:2], "forearm_radius_m": out[2:4], "forearm_height_m": out[4:6],
+                "head_height_m": float(out[6])}
+
+    def measure_numpy(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """:meth:`measure` in numpy (the reference the kernel is tested against)."""
         R = data.xmat[self.torso].reshape(3, 3)  # partner torso frame → world
         neck = data.site_xpos[self.neck]
         shoulder = data.site_xpos[self.shoulders].mean(axis=0)
@@ -285,6 +320,36 @@ class NeckHoldMeter:
                 "forearm_radius_m": np.linalg.norm(radial, axis=1),
                 "forearm_height_m": mid @ z - level,
                 "head_height_m": float(z @ head) - level}
+
+
+@njit(cache=True)
+def _neck_kernel(site_xpos, xmat, xpos, torso, neck, sites, head, head_offset, out):  # pragma: no cover - compiled
+    """NeckHoldMeter.measure into ``out`` (7,): wrist heights (2), forearm radii (2),
+    forearm heights (2) [m], head height [m]. ``sites``: the partner's two shoulder sites,
+    the holder's two elbow and two wrist sites."""
+    zx, zy, zz = xmat[torso, 2], xmat[torso, 5], xmat[torso, 8]  # the torso's z axis
+    s1, s2 = sites[0], sites[1]
+    shx = (site_xpos[s1, 0] + site_xpos[s2, 0]) / 2.0
+    shy = (site_xpos[s1, 1] + site_xpos[s2, 1]) / 2.0
+    shz = (site_xpos[s1, 2] + site_xpos[s2, 2]) / 2.0
+    level = zx * shx + zy * shy + zz * shz
+    for arm in range(2):
+        e, w = sites[2 + arm], sites[4 + arm]
+        mx = 0.5 * (site_xpos[e, 0] + site_xpos[w, 0])
+        my = 0.5 * (site_xpos[e, 1] + site_xpos[w, 1])
+        mz = 0.5 * (site_xpos[e, 2] + site_xpos[w, 2])
+        rx, ry, rz = mx - site_xpos[neck, 0], my - site_xpos[neck, 1], mz - site_xpos[neck, 2]
+        along = rx * zx + ry * zy + rz * zz
+        qx, qy, qz = rx - along * zx, ry - along * zy, rz - along * zz
+        out[arm] = site_xpos[w, 0] * zx + site_xpos[w, 1] * zy + site_xpos[w, 2] * zz - level
+        out[2 + arm] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        out[4 + arm] = mx * zx + my * zy + mz * zz - level
+    hz = 0.0
+    for r in range(3):
+        c = xpos[head, r] + (xmat[head, 3 * r] * head_offset[0] + xmat[head, 3 * r + 1] * head_offset[1]
+                             + xmat[head, 3 * r + 2] * head_offset[2])
+        hz += (zx, zy, zz)[r] * c
+    out[6] = hz - level
 
 
 def _stats(values: Sequence[float]) -> dict[str, float]:

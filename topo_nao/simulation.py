@@ -260,7 +260,8 @@ class Simulation:
         # What the run is judged by is measured on the physics state, apart from the
         # controller's own kinematic configuration.
         self_pairs = tuple(r1 for r1, r2 in self.controller.tree_writhe.robot_pairs if r1 == r2)
-        self.observed = TreeWrithe(self.model, {r.name: r.skeleton_tree() for r in sc.robots}, moving=(), self_pairs=self_pairs)
+        self.observed = TreeWrithe(self.model, {r.name: r.skeleton_tree() for r in sc.robots}, moving=(), self_pairs=self_pairs,
+                                   gradients=False)
         self.observed.update(self.data, force=True)
         self._path_signs = self._tangle_selectors()
         self._joint_path = self._joint_interpolation(joint_space) if joint_space and line == "raw" else None

@@ -99,6 +99,8 @@ class TreeWrithe:
             default all.
         self_pairs: robots whose own tree is also paired with itself (for path pairs
             within one robot, e.g. an arm around its own leg).
+        gradients: compute :attr:`gli_grad` (False: the values alone, with the value
+            kernel, :func:`topology.gli_matrix`: an observer that never takes Jacobians).
 
     For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
     (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
@@ -107,8 +109,9 @@ class TreeWrithe:
     """
 
     def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
-                 self_pairs: tuple[str, ...] = ()):
+                 self_pairs: tuple[str, ...] = (), gradients: bool = True):
         self.model = model
+        self.gradients = gradients  # False: GLI values only (an observer), gli_grad is empty
         self.skeleton = SkeletonPoints(model, robots)
         self.moving = tuple(robots) if moving is None else tuple(moving)
         names = list(robots)
@@ -135,6 +138,12 @@ class TreeWrithe:
         pts = sk.points
         for r1, r2 in self.robot_pairs:
             e1, e2 = self._edges[r1], self._edges[r2]
+            if not self.gradients:
+                self.gli[(r1, r2)] = topology.gli_matrix(
+                    pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                    pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
+                )
+                continue
             T, grad = topology.gli_matrix_and_gradient(
                 pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
                 pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
@@ -142,10 +151,10 @@ class TreeWrithe:
             self.gli[(r1, r2)] = T
             self.gli_grad[(r1, r2)] = grad
 
-    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray, bool]:
+    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
         if (r1, r2) in self.gli:
-            return self.gli[(r1, r2)], self.gli_grad[(r1, r2)], False
-        return self.gli[(r2, r1)], self.gli_grad[(r2, r1)], True
+            return self.gli[(r1, r2)], self.gli_grad.get((r1, r2)), False
+        return self.gli[(r2, r1)], self.gli_grad.get((r2, r1)), True
 
     def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
         """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
