@@ -97,6 +97,12 @@ class PenetrationMeter:
         return closest, pair
 
 
+BALANCE_SERIES_KEYS = ("torso_height_m", "tilt_rad", "foot_slip_m", "com_margin_m", "zmp_margin_m", "fell",
+                       "self_penetration_m")
+"""Per-Nao columns of timeseries.csv (``<robot>/<key>``): :meth:`NaoBalanceMeter.measure`'s
+keys, then the robot's self-penetration depth [m]."""
+
+
 class NaoBalanceMeter:
     """Torso height and tilt, foot slip, CoM and ZMP margins of one Nao.
 
@@ -118,8 +124,9 @@ class NaoBalanceMeter:
         self.max_slip = 0.0
         self.fell = False
         self._force = np.zeros(6)
-        self._mine = np.zeros(model.ngeom, dtype=bool)
-        self._mine[list(self.geoms)] = True
+        self._kind = np.zeros(model.ngeom, dtype=np.int8)  # 1: this robot's geom, 2: a world-body geom
+        self._kind[model.geom_bodyid == 0] = 2
+        self._kind[list(self.geoms)] = 1
         self._half = model.geom_size[self.soles].copy()
         self._points = np.zeros((2, 2))
 
@@ -157,10 +164,8 @@ class NaoBalanceMeter:
         n = data.ncon
         if n == 0:
             return None
-        g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
-        mine1 = self._mine[g1]
-        other = np.where(mine1, g2, g1)
-        floor = np.flatnonzero((mine1 | self._mine[g2]) & (self.model.geom_bodyid[other] == 0))
+        # one geom the robot's, the other the world body's: kinds 1 · 2 (2 · 2: world-world, 1 · 1: self)
+        floor = np.flatnonzero(self._kind[data.contact.geom1[:n]] * self._kind[data.contact.geom2[:n]] == 2)
         if not len(floor):
             return None
         frame_z = data.contact.frame[floor, 2].tolist()

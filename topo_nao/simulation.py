@@ -13,7 +13,6 @@ robot's joint angles per control frame, commanded and measured) and (unless disa
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 import math
@@ -36,6 +35,7 @@ from topo_nao.controller import FrameResult, TopologyController
 from topo_nao.contact import ContactForceMeter
 from topo_nao.errors import RunAborted, ScenarioError, one_line
 from topo_nao.metrics import NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics, evaluate_criteria
+from topo_nao.metrics import BALANCE_SERIES_KEYS
 from topo_nao.metrics import warm_up as metrics_warm_up
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, Recorder, SceneInfo
 from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
@@ -272,7 +272,7 @@ class Simulation:
             self._line_has_actuator = np.array([int(a) in act_of_adr for a in self._joint_path[0]])
             self._line_actuators = np.array([act_of_adr[int(a)] for a in self._joint_path[0] if int(a) in act_of_adr],
                                             dtype=np.int64)
-        self.series: list[dict[str, float]] = []
+        self._setup_series()
         self.physics_steps = 0
         self.stop_reason: str | None = None
         self.mujoco_messages: list[str] = []
@@ -280,6 +280,75 @@ class Simulation:
         self._next_frame = 0  # the public stepping API (step)
         self._last_physics_ms = 0.0
         self._created = time.perf_counter()
+
+    def _setup_series(self) -> None:
+        """Columns and preallocated rows of timeseries.csv (see `series_table`)."""
+        cols = ["time"]
+        for p in self.scenario.pairs:
+            for label in ("", "target_"):
+                cols += [f"{p.name}/{label}{c}" for c in ("w", "c1", "c2", "d")]
+        cols.append("penetration_m")
+        for a, b in self.robot_pairs:
+            cols += [f"contact/{a}-{b}/count", f"contact/{a}-{b}/force_n"]
+        if self.pushes is not None:
+            cols.append("push_force_n")
+        cols += ["control_ms", "qp_solved"]
+        for r in self.balance:
+            cols += [f"{r}/{key}" for key in BALANCE_SERIES_KEYS]
+        self.series_columns = cols
+        self._series = np.full((self.frames + 2, len(cols)), np.nan)
+        self._series_rows = 0
+
+    def _log_series(self, t: float, pairs, penetration: float, result: FrameResult,
+                    balance: Mapping[str, Mapping[str, float]]) -> None:
+        """One row of timeseries.csv, written into the preallocated array in
+        `series_columns` order."""
+        k = self._series_rows
+        if k >= len(self._series):  # stepped beyond the duration (step): grow
+            self._series = np.vstack([self._series, np.full_like(self._series, np.nan)])
+        row = self._series[k]
+        row[0] = t
+        i = 1
+        for p in pairs:
+            for c in (p.actual, p.target):
+                row[i] = c.writhe
+                row[i + 1] = c.center[0]
+                row[i + 2] = c.center[1]
+                row[i + 3] = c.density
+                i += 4
+        row[i] = penetration
+        i += 1
+        for count, force in self.contacts.values():
+            row[i] = count
+            row[i + 1] = force
+            i += 2
+        if self.pushes is not None:
+            row[i] = self.pushes.magnitude(t)
+            i += 1
+        row[i] = result.timings_ms["total"]
+        row[i + 1] = int(result.solved)
+        i += 2
+        for b in balance.values():
+            for key in BALANCE_SERIES_KEYS:
+                row[i] = b[key]
+                i += 1
+        self._series_rows = k + 1
+
+    def series_table(self) -> tuple[list[str], np.ndarray]:
+        """timeseries.csv as (column names, rows (frames observed, columns)): ``time`` [s];
+        per pair ``<pair>/{w,c1,c2,d}`` and ``<pair>/target_{w,c1,c2,d}``;
+        ``penetration_m``; per robot pair ``contact/<a>-<b>/{count,force_n}``;
+        ``push_force_n`` (with disturbances); ``control_ms``; ``qp_solved`` (0/1); per Nao
+        ``<robot>/<key>`` for :data:`BALANCE_SERIES_KEYS`."""
+        return list(self.series_columns), self._series[: self._series_rows]
+
+    @property
+    def series(self) -> list[dict[str, float]]:
+        """The time series as one dict per frame (column → value; counts and ``qp_solved``
+        as int), built from `series_table`."""
+        cols, rows = self.series_table()
+        ints = {i for i, c in enumerate(cols) if c == "qp_solved" or (c.startswith("contact/") and c.endswith("/count"))}
+        return [{c: (int(v) if i in ints else float(v)) for i, (c, v) in enumerate(zip(cols, row))} for row in rows]
 
     def _setup_joint_log(self) -> None:
         """Columns and preallocated rows of joints.csv (see `joint_columns`)."""
@@ -435,25 +504,7 @@ class Simulation:
                    for key, G in segments.items()}
         self.metrics.observe_tangles(tangles)
         self._log_joints(k, t)
-        row = {"time": t}
-        for p in pairs:
-            for label, c in (("", p.actual), ("target_", p.target)):
-                row[f"{p.name}/{label}w"] = c.writhe
-                row[f"{p.name}/{label}c1"] = c.center[0]
-                row[f"{p.name}/{label}c2"] = c.center[1]
-                row[f"{p.name}/{label}d"] = c.density
-        row["penetration_m"] = penetration
-        for key, (count, force) in contacts.items():
-            row[f"contact/{key}/count"] = count
-            row[f"contact/{key}/force_n"] = force
-        if self.pushes is not None:
-            row["push_force_n"] = self.pushes.magnitude(t)
-        row["control_ms"] = result.timings_ms["total"]
-        row["qp_solved"] = int(result.solved)
-        for r, b in balance.items():
-            for key, v in b.items():
-                row[f"{r}/{key}"] = v
-        self.series.append(row)
+        self._log_series(t, pairs, penetration, result, balance)
         if not recorders:
             return
         if not self.scenario.recording.tree_tangles:
@@ -830,13 +881,11 @@ class Simulation:
         """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""
         out_dir.mkdir(parents=True, exist_ok=True)
         write_atomic(out_dir / "scenario.yaml", yaml.safe_dump(self.scenario.to_dict(), sort_keys=False))
-        if self.series:
+        columns, rows = self.series_table()
+        if len(rows):  # CSV lines end in \r\n (the csv module's excel dialect, as before)
             buf = io.StringIO()
-            keys = list(self.series[0])
-            w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
-            w.writeheader()
-            for row in self.series:
-                w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
+            buf.write(",".join(columns) + "\r\n")
+            np.savetxt(buf, rows, fmt="%.9g", delimiter=",", newline="\r\n")
             write_atomic(out_dir / "timeseries.csv", buf.getvalue())
         columns, rows = self.joint_table()
         if len(rows):
