@@ -101,6 +101,16 @@ def test_quick_bench_scaling_section(quick_result, tmp_path):
     assert "| Scaling:" in stdout
 
 
+def test_quick_bench_observers_section(quick_result):
+    """sections.observers: the frame split into controller, physics and each observer."""
+    ob = quick_result[0]["sections"]["observers"]
+    pf = ob["per_frame_ms"]
+    for key in ("controller", "physics", "observe", "penetration", "balance", "neck", "observed_writhe", "rest"):
+        assert pf[key] > 0, key
+    assert pf["controller"] + pf["physics"] + pf["observe"] < ob["frame_ms"]  # parts of the frame
+    assert 0 < ob["observe_fraction"] < 1 and ob["realtime_factor"] > 0
+
+
 def test_fit_exponent_recovers_a_power_law():
     x = [7.0, 14.0, 28.0]
     assert bench._fit_exponent(x, [0.5 * v ** 1.5 for v in x]) == pytest.approx(1.5, abs=1e-3)

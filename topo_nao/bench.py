@@ -1586,6 +1586,12 @@ def format_table(result: dict) -> str:
                  f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
                  f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
                  "–", "–", met("realtime_factor_without_recording")))
+    ob = s.get("observers", {})
+    if "per_frame_ms" in ob:
+        pf = ob["per_frame_ms"]
+        rows.append(("Per frame outside the controller: observers / physics (holding run)",
+                     f"{_f(pf.get('observe'), '{:.3f}')} / {_f(pf.get('physics'), '{:.3f}')} ms "
+                     f"(controller {_f(pf.get('controller'), '{:.3f}')} ms)", "–", "–", "–"))
     sc = s.get("scaling", {})
     if "exponent" in sc:
         seg = "/".join(_f(v["control_frame_ms"]["median"], "{:.2f}") for v in sc["segments"])
@@ -1601,6 +1607,78 @@ def format_table(result: dict) -> str:
         if k == 0:
             lines.append("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- observers
+
+
+def _timed(obj, name: str, acc: dict, label: str) -> None:
+    """Shadow ``obj.name`` (a bound method) by a wrapper adding its wall time [s] to acc[label]."""
+    fn = getattr(obj, name)
+
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            acc[label] = acc.get(label, 0.0) + time.perf_counter() - t0
+
+    setattr(obj, name, wrapper)
+
+
+def bench_observers(quick: bool = False) -> dict:
+    """Where a dynamic holding run's frame goes outside the controller: the run (8 s; 2 s
+    with ``quick``, without recording) with each per-frame observer timed in place.
+
+    Returns:
+        ``per_frame_ms``: mean wall time per control frame [ms] of ``controller`` (solve),
+        ``physics`` (servo targets, mj_step, kinematics), ``contact_meters`` (the hold's
+        force meters, before the solve), ``observe`` (all of the measurements after it),
+        and within ``observe``: ``penetration`` (robot–robot and self), ``balance``,
+        ``neck``, ``observed_writhe`` (the measured skeleton's GLI matrices) and ``rest``
+        (coordinates, tangles, metrics, time-series and joints.csv rows); ``observe_fraction``
+        (observe / frame); ``write_outputs_ms`` (the CSVs and metrics.json, once);
+        ``realtime_factor``.
+    """
+    import tempfile as _tempfile  # noqa: PLC0415
+
+    from topo_nao.scenario import load_scenario  # noqa: PLC0415
+    from topo_nao.simulation import Simulation  # noqa: PLC0415
+
+    duration = 2.0 if quick else 8.0
+    sim = Simulation(load_scenario("holding", {"duration": duration}))
+    acc: dict[str, float] = {}
+    _timed(sim, "_observe", acc, "observe")
+    _timed(sim, "_apply_dynamic", acc, "physics")
+    _timed(sim.controller, "solve", acc, "controller")
+    _timed(sim.observed, "update", acc, "observed_writhe")
+    for m in [*sim.penetration, *sim.self_penetration.values()]:
+        _timed(m, "depth", acc, "penetration")
+    for m in sim.balance.values():
+        _timed(m, "measure", acc, "balance")
+    for m in sim.neck_meters.values():
+        _timed(m, "measure", acc, "neck")
+    for m in sim.contact_meters.values():
+        _timed(m, "measure", acc, "contact_meters")
+    status, wall = sim.run()
+    metrics = sim.results(status, wall)
+    with _tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        sim.write_outputs(Path(tmp), metrics)
+        write_ms = (time.perf_counter() - t0) * 1e3
+    n = max(1, sim.metrics.frames)
+    per = {k: round(v / n * 1e3, 4) for k, v in acc.items()}
+    inner = ("penetration", "balance", "neck", "observed_writhe")
+    per["rest"] = round(per.get("observe", 0.0) - sum(per.get(k, 0.0) for k in inner), 4)
+    frame_ms = wall / n * 1e3
+    return {
+        "scenario": f"holding (dynamic), {duration:g} s, no recording, {n} frames",
+        "per_frame_ms": per,
+        "frame_ms": round(frame_ms, 4),
+        "observe_fraction": round(per.get("observe", 0.0) / frame_ms, 4) if frame_ms > 0 else None,
+        "write_outputs_ms": round(write_ms, 2),
+        "realtime_factor": round(metrics["realtime_factor"], 3) if metrics["realtime_factor"] else None,
+    }
 
 
 # ----------------------------------------------------------------------------- scaling
@@ -1673,7 +1751,8 @@ def bench_scaling(quick: bool = False) -> dict:
     Returns:
         ``segments`` and ``pairs``: lists of variant rows (see :func:`_scaling_variant`);
         ``exponent``: {"segments": b, "pairs": b}, the fitted slope of log(median) against
-        log(mean segments per path) and log(pairs); ``table``: rows (subdivide, pairs, mean
+        log(mean segments per path) and log(pairs); ``exponent_parts``: the same for the
+        frame's skeleton + writhe and QP parts; ``table``: rows (subdivide, pairs, mean
         segments per path, writhe entries, median [ms], p95 [ms]).
     """
     duration, skip = (1.5, 0.5) if quick else (4.0, 1.0)
@@ -1687,11 +1766,14 @@ def bench_scaling(quick: bool = False) -> dict:
         "segments": _fit_exponent([v["mean_segments_per_path"] for v in segments], [med(v) for v in segments]),
         "pairs": _fit_exponent([v["pairs"] for v in pairs], [med(v) for v in pairs]),
     }
+    parts = {key: {part: _fit_exponent([v[xkey] for v in rows], [v[f"{part}_ms"]["median"] for v in rows])
+                   for part in ("skeleton_writhe", "qp")}
+             for key, xkey, rows in (("segments", "mean_segments_per_path", segments), ("pairs", "pairs", pairs))}
     table = [[v["skeleton_subdivide"], v["pairs"], v["mean_segments_per_path"], v["writhe_entries"],
               med(v), v["control_frame_ms"]["p95"]] for v in [base] + segments[1:] + pairs[1:]]
     return {
         "scenario": f"holding (dynamic), {duration:g} s per variant, frames after {skip:g} s",
-        "segments": segments, "pairs": pairs, "exponent": exponent,
+        "segments": segments, "pairs": pairs, "exponent": exponent, "exponent_parts": parts,
         "table_columns": ["skeleton_subdivide", "pairs", "mean_segments_per_path", "writhe_entries",
                           "control_frame_median_ms", "control_frame_p95_ms"],
         "table": table,
@@ -1723,10 +1805,11 @@ def plot_scaling(section: dict, path: Path | str) -> Path:
             ax.loglog(x, c * x ** b, ":", color="k", label=f"fit: ∝ n^{b:.2f}")
         ax.set_xlabel(label)
         ax.set_ylabel("control frame [ms]")
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
-            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xticks(x)
+        ax.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%.1f"))
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%.1f"))
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("topo-nao control frame, holding (dynamic): how the cost grows", fontsize=10)
@@ -1743,6 +1826,7 @@ SECTIONS: dict[str, Callable[[bool], dict]] = {
     "mink": bench_mink_peer,
     "rrtconnect": bench_rrtconnect,
     "physics": bench_physics,
+    "observers": bench_observers,
     "scaling": bench_scaling,
 }
 
