@@ -614,6 +614,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self.recovery = float(recovery)
         rb = model.geom_rbound
         self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
+        self._near = np.zeros(len(self.pairs), dtype=np.int64)
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.slots = RowSlots(num_rows)
@@ -628,10 +629,12 @@ class RobotDistanceLimit(DoubleSidedLimit):
         return cls(model, pairs=self_collision_pairs(model, data, geoms, clearance, movers), **kwargs)
 
     def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
-        """Indices of geom pairs whose bounding spheres are within the detection distance."""
-        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
-        return np.flatnonzero(dist < self.detection_distance)
+        """Indices (ascending) of geom pairs whose bounding spheres are within the detection
+        distance (a compiled scan, :func:`_spheres_within`). A pre-filter only: the rows
+        come from the exact ``mj_geomDistance`` of these pairs, which is never below the
+        spheres' gap, so a pair at the threshold's last bit cannot change them."""
+        n = _spheres_within(data.geom_xpos, self.pairs, self._rsum, self.detection_distance, self._near)
+        return self._near[:n].copy()
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         model, data = self.model, configuration.data
@@ -787,8 +790,24 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels of this module, so that the first
     control frame is not the one paying for it."""
     z = np.zeros((1, 3))
+    _spheres_within(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), 0.04, np.zeros(1, np.int64))
     _distance_rows(np.zeros((1, 6)), np.ones(1), z, z, z, z, np.zeros((1, 6, 1)), np.zeros(1, np.int64),
                    np.zeros(1, np.int64), True, True, np.zeros(1, np.int64), 0.005, np.zeros((1, 1)), np.zeros(1))
+
+
+@njit(cache=True)
+def _spheres_within(xpos, pairs, rsum, threshold, out):  # pragma: no cover - compiled
+    """Write into ``out`` the indices k (ascending) of the geom pairs (K, 2) whose bounding
+    spheres are closer than ``threshold`` [m]: |x_a − x_b| − (r_a + r_b) < threshold
+    (xpos (ngeom, 3) [m], rsum (K,) [m]); returns how many."""
+    n = 0
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < threshold:
+            out[n] = k
+            n += 1
+    return n
 
 
 @njit(cache=True)
