@@ -94,3 +94,23 @@ def test_observed_writhe_values_are_the_gradient_kernel_s(frames):
                                                 pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]])
     assert np.array_equal(ow.gli[("a", "b")], T)
     assert math.isfinite(float(np.sum(T))) and np.max(np.abs(T)) > 0
+
+
+def test_compiled_convex_hull_is_the_python_hull():
+    """tasks._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
+    rotated sole rectangles (collinear corners), integer grids (duplicates), random points."""
+    from topo_nao.tasks import _convex_hull_2d, _convex_hull_2d_py
+
+    rng = np.random.default_rng(3)
+    for t in range(600):
+        if t % 3 == 0:
+            a = rng.uniform(-np.pi, np.pi)
+            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            c = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * rng.uniform(0.01, 0.1, 2)
+            P = np.vstack([c @ R.T, c @ R.T + rng.normal(0, 0.05, 2) * (t % 2)])
+        elif t % 3 == 1:
+            P = rng.integers(-3, 4, (int(rng.integers(3, 12)), 2)).astype(float) * 0.01
+        else:
+            P = rng.normal(0, 0.1, (int(rng.integers(3, 12)), 2))
+        fast, ref = _convex_hull_2d(P), _convex_hull_2d_py(P)
+        assert fast.shape == ref.shape and np.array_equal(fast, ref), P

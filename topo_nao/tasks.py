@@ -338,7 +338,50 @@ class WritheBoundLimit(DoubleSidedLimit):
 
 
 def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (Andrew's monotone chain) of (k, 2) points."""
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (k, 2) points: the
+    compiled :func:`_hull_kernel` on the points rounded to 1e-12 (the hull's vertices are
+    input points, chosen by the same comparisons as :func:`_convex_hull_2d_py`)."""
+    pts = np.round(np.asarray(points, dtype=float), 12)
+    if len(pts) <= 2:
+        return _convex_hull_2d_py(points)
+    out = np.empty((2 * len(pts), 2))
+    m = _hull_kernel(np.ascontiguousarray(pts), out)
+    return out[:m].copy() if m else _convex_hull_2d_py(points)  # all points equal: as before
+
+
+@njit(cache=True)
+def _hull_kernel(pts, out):  # pragma: no cover - compiled
+    """Andrew's monotone chain over (k, 2) points (k ≥ 3), as :func:`_convex_hull_2d_py`:
+    lexicographic sort (stable), then the lower and upper chains, popping on cross ≤ 0.
+    Writes the counter-clockwise hull's vertices into ``out`` (≥ 2k rows); returns how many."""
+    k = pts.shape[0]
+    p = pts.copy()
+    for i in range(1, k):  # stable insertion sort by (x, y)
+        x, y = p[i, 0], p[i, 1]
+        j = i - 1
+        while j >= 0 and (p[j, 0] > x or (p[j, 0] == x and p[j, 1] > y)):
+            p[j + 1, 0], p[j + 1, 1] = p[j, 0], p[j, 1]
+            j -= 1
+        p[j + 1, 0], p[j + 1, 1] = x, y
+    chain = np.empty((k, 2))
+    m = 0
+    for half in range(2):
+        h = 0
+        for step in range(k):
+            i = step if half == 0 else k - 1 - step
+            while h >= 2 and ((chain[h - 1, 0] - chain[h - 2, 0]) * (p[i, 1] - chain[h - 2, 1])
+                              - (chain[h - 1, 1] - chain[h - 2, 1]) * (p[i, 0] - chain[h - 2, 0])) <= 0:
+                h -= 1
+            chain[h, 0], chain[h, 1] = p[i, 0], p[i, 1]
+            h += 1
+        for r in range(h - 1):  # each chain without its last point
+            out[m, 0], out[m, 1] = chain[r, 0], chain[r, 1]
+            m += 1
+    return m
+
+
+def _convex_hull_2d_py(points: np.ndarray) -> np.ndarray:
+    """:func:`_convex_hull_2d` in Python (the reference the kernel is tested against)."""
     pts = sorted(map(tuple, np.round(points, 12)))
     if len(pts) <= 2:
         return np.array(pts)
@@ -790,6 +833,7 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels of this module, so that the first
     control frame is not the one paying for it."""
     z = np.zeros((1, 3))
+    _hull_kernel(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((6, 2)))
     _spheres_within(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), 0.04, np.zeros(1, np.int64))
     _distance_rows(np.zeros((1, 6)), np.ones(1), z, z, z, z, np.zeros((1, 6, 1)), np.zeros(1, np.int64),
                    np.zeros(1, np.int64), True, True, np.zeros(1, np.int64), 0.005, np.zeros((1, 1)), np.zeros(1))
