@@ -115,8 +115,11 @@ def head_pitch_range(head_yaw):
 
 def head_yaw_breakpoints() -> tuple[float, ...]:
     """HeadYaw values [rad] where the HeadPitch range changes slope: 0 and ± every row."""
-    rows = [float(y) for y in _HEAD_YAW_ROWS[1:]]
-    return tuple(sorted([-y for y in rows] + [0.0] + rows))
+    return _HEAD_YAW_BREAKPOINTS
+
+
+_HEAD_YAW_BREAKPOINTS: Final[tuple[float, ...]] = tuple(sorted(
+    [-float(y) for y in _HEAD_YAW_ROWS[1:]] + [0.0] + [float(y) for y in _HEAD_YAW_ROWS[1:]]))
 
 
 def head_pitch_range_over(yaw_lo: float, yaw_hi: float) -> tuple[float, float]:
