@@ -1694,9 +1694,11 @@ SCALING_EXTRA_PAIRS = (
 
 def _scaling_variant(subdivide: int, n_pairs: int, duration: float, skip_s: float) -> dict:
     """One variant of the dynamic holding run: both robots' skeletons subdivided
-    ``subdivide`` times, ``n_pairs`` controlled pairs (holding's hold first). Returns the
-    control-frame median/p95 [ms] over the frames after ``skip_s`` [s], the mean QP parts,
-    segments per path (of each pair's two paths), rows and the solved fraction."""
+    ``subdivide`` times, ``n_pairs`` controlled pairs (holding's hold first), run for
+    ``duration`` s. Returns the variant's description (segments per path of each pair's
+    two paths, writhe entries, run status, solved fraction) and, under ``"_replay"``,
+    (simulation, [(t, planned configuration, targets)] of the frames after ``skip_s``)
+    for :func:`_replay_round`."""
     from topo_nao.scenario import load_yaml, parse_scenario, resolve_scenario_path  # noqa: PLC0415
     from topo_nao.simulation import Simulation  # noqa: PLC0415
 
@@ -1710,24 +1712,31 @@ def _scaling_variant(subdivide: int, n_pairs: int, duration: float, skip_s: floa
     sim = Simulation(parse_scenario(data, file=path.name, source=path.resolve()))
     sk = sim.controller.tree_writhe.skeleton
     segments = [[len(sk.path_edges(pp.robot, pp.path)[0]) for pp in pair.paths] for pair in sim.scenario.pairs]
-    status, _wall = sim.run()
-    times = np.array(sim.metrics.times)
-    keep = times > skip_s + 1e-9
-    control = np.array(sim.metrics.timings["control"])[keep]
-    qp = np.array(sim.metrics.timings["qp"])[keep]
-    writhe = np.array(sim.metrics.timings["writhe"])[keep]
-    frames = int(np.sum(keep))
+    grabber = _StateGrabber(sim)
+    status, _wall = sim.run([grabber])
+    states = [(t, q, sim._targets(t)) for t, q in grabber.states if t > skip_s + 1e-9]  # noqa: SLF001
     return {
         "skeleton_subdivide": subdivide, "pairs": n_pairs, "status": status,
         "segments_per_path": segments,
         "mean_segments_per_path": float(np.mean(segments)),
         "writhe_entries": int(sum(a * b for a, b in segments)),
-        "frames": frames,
-        "control_frame_ms": _stats_ms(control.tolist()),
-        "skeleton_writhe_ms": _stats_ms(writhe.tolist()),
-        "qp_ms": _stats_ms(qp.tolist()),
+        "frames": len(states),
         "solved_fraction": round(sim.metrics.solved / max(1, sim.metrics.frames), 4),
+        "_replay": (sim, states),
     }
+
+
+def _replay_round(variant: dict, start: int, count: int, out: dict) -> None:
+    """Solve ``count`` of a variant's recorded frames again, in order from ``start``
+    (cyclically; each warm start from the previous solve), appending the frame's total,
+    skeleton + writhe and QP times [ms] to out["control"], out["skeleton_writhe"], out["qp"]."""
+    sim, states = variant["_replay"]
+    for k in range(start, start + count):
+        t, q, targets = states[k % len(states)]
+        r = sim.controller.solve(q, targets, t)
+        out.setdefault("control", []).append(r.timings_ms["total"])
+        out.setdefault("skeleton_writhe", []).append(r.timings_ms["skeleton"] + r.timings_ms["writhe"])
+        out.setdefault("qp", []).append(r.timings_ms["qp"])
 
 
 def _fit_exponent(x: Sequence[float], y: Sequence[float]) -> float | None:
@@ -1744,9 +1753,12 @@ def bench_scaling(quick: bool = False) -> dict:
     subdivided ×1, ×2, ×4 (segments per path), and with 1, 2, 4 controlled pairs between
     the two robots (:data:`SCALING_EXTRA_PAIRS`).
 
-    Each variant runs 4 s (1.5 s with ``quick``); the control-frame median is over the
-    frames after the first 1 s (0.5 s) — the start-up excluded. Holding's schedule
-    is the same in every variant: more segments or pairs, the same motion.
+    Each variant runs 4 s (1.5 s with ``quick``) and keeps the configurations its
+    controller planned from after the first 1 s (0.5 s; the start-up excluded). These are
+    then solved again by the variant's controller, in order (warm starts as in the run),
+    in interleaved rounds of 10 frames per variant (600 solves per variant; 150 with
+    ``quick``), so that a change of the machine's load hits every variant alike.
+    Holding's schedule is the same in every variant: more segments or pairs, the same motion.
 
     Returns:
         ``segments`` and ``pairs``: lists of variant rows (see :func:`_scaling_variant`);
@@ -1755,12 +1767,24 @@ def bench_scaling(quick: bool = False) -> dict:
         frame's skeleton + writhe and QP parts; ``table``: rows (subdivide, pairs, mean
         segments per path, writhe entries, median [ms], p95 [ms]).
     """
-    duration, skip = (1.5, 0.5) if quick else (4.0, 1.0)
+    duration, skip, solves = (1.5, 0.5, 150) if quick else (4.0, 1.0, 600)
     factors, counts = (1, 2, 4), (1, 2, 4)
-    _scaling_variant(1, 1, 0.5, 0.0)  # warm-up: the first run in a process is slower
     base = _scaling_variant(1, 1, duration, skip)
     segments = [base] + [_scaling_variant(k, 1, duration, skip) for k in factors[1:]]
     pairs = [base] + [_scaling_variant(1, n, duration, skip) for n in counts[1:]]
+    variants = [base, *segments[1:], *pairs[1:]]
+    times: list[dict] = [{} for _ in variants]
+    for v in variants:  # warm-up: one pass, not timed
+        _replay_round(v, 0, len(v["_replay"][1]), {})
+    step = 10
+    for start in range(0, solves, step):
+        for v, out in zip(variants, times):
+            _replay_round(v, start, step, out)
+    for v, out in zip(variants, times):
+        v.pop("_replay")
+        v["control_frame_ms"] = _stats_ms(out["control"])
+        v["skeleton_writhe_ms"] = _stats_ms(out["skeleton_writhe"])
+        v["qp_ms"] = _stats_ms(out["qp"])
     med = lambda v: v["control_frame_ms"]["median"]  # noqa: E731
     exponent = {
         "segments": _fit_exponent([v["mean_segments_per_path"] for v in segments], [med(v) for v in segments]),
@@ -1772,7 +1796,8 @@ def bench_scaling(quick: bool = False) -> dict:
     table = [[v["skeleton_subdivide"], v["pairs"], v["mean_segments_per_path"], v["writhe_entries"],
               med(v), v["control_frame_ms"]["p95"]] for v in [base] + segments[1:] + pairs[1:]]
     return {
-        "scenario": f"holding (dynamic), {duration:g} s per variant, frames after {skip:g} s",
+        "scenario": (f"holding (dynamic), {duration:g} s per variant; its frames after {skip:g} s solved again, "
+                     f"{solves} per variant in interleaved rounds"),
         "segments": segments, "pairs": pairs, "exponent": exponent, "exponent_parts": parts,
         "table_columns": ["skeleton_subdivide", "pairs", "mean_segments_per_path", "writhe_entries",
                           "control_frame_median_ms", "control_frame_p95_ms"],
