@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from topo_nao import criteria
 from topo_nao.robots import robot_geoms
@@ -54,11 +55,33 @@ class PenetrationMeter:
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._rsum = model.geom_rbound[self.pairs[:, 0]] + model.geom_rbound[self.pairs[:, 1]]
         self._fromto = np.zeros(6)
+        self._candidates = np.zeros(len(self.pairs), dtype=np.int64)
+        self._pair_tuples = [(int(a), int(b)) for a, b in self.pairs]
 
     def measure(self, data: mujoco.MjData) -> tuple[float, float]:
         """(penetration depth [m] ≥ 0, minimum signed distance [m] capped at 0.05)."""
         closest, _ = self.closest_pair(data)
         return max(0.0, -closest), closest
+
+    def depth(self, data: mujoco.MjData) -> float:
+        """Penetration depth [m] ≥ 0: the same number as ``measure(data)[0]``, cheaper.
+
+        A geom lies inside its bounding sphere (``geom_rbound``), so only pairs whose
+        spheres overlap (gap < 0) can intersect; ``mj_geomDistance`` is called on those
+        alone (``measure`` also scans pairs up to 5 cm apart, for the capped distance).
+        """
+        if len(self.pairs) == 0:
+            return 0.0
+        n = _overlapping_spheres(data.geom_xpos, self.pairs, self._rsum, self._candidates)
+        closest = 0.05
+        for g1, g2 in self._pairs_list(n):
+            dist = mujoco.mj_geomDistance(self.model, data, g1, g2, 0.05, self._fromto)
+            if dist < closest:
+                closest = dist
+        return max(0.0, -closest)
+
+    def _pairs_list(self, n: int) -> list[tuple[int, int]]:
+        return [self._pair_tuples[k] for k in self._candidates[:n].tolist()]
 
     def closest_pair(self, data: mujoco.MjData) -> tuple[float, tuple[int, int] | None]:
         """(minimum signed distance [m] capped at 0.05, its geom pair or None)."""
@@ -73,6 +96,12 @@ class PenetrationMeter:
             if dist < closest:
                 closest, pair = dist, (int(g1), int(g2))
         return closest, pair
+
+
+BALANCE_SERIES_KEYS = ("torso_height_m", "tilt_rad", "foot_slip_m", "com_margin_m", "zmp_margin_m", "fell",
+                       "self_penetration_m")
+"""Per-Nao columns of timeseries.csv (``<robot>/<key>``): :meth:`NaoBalanceMeter.measure`'s
+keys, then the robot's self-penetration depth [m]."""
 
 
 class NaoBalanceMeter:
@@ -96,41 +125,150 @@ class NaoBalanceMeter:
         self.max_slip = 0.0
         self.fell = False
         self._force = np.zeros(6)
+        self._kind = np.zeros(model.ngeom, dtype=np.int8)  # 1: this robot's geom, 2: a world-body geom
+        self._kind[model.geom_bodyid == 0] = 2
+        self._kind[list(self.geoms)] = 1
+        self._half = model.geom_size[self.soles].copy()
+        self._points = np.zeros((2, 2))
 
     def measure(self, data: mujoco.MjData, dynamic: bool) -> dict[str, float]:
-        """Observe one frame; returns the frame's torso height, tilt, CoM and ZMP margins."""
+        """Observe one frame; returns the frame's torso height, tilt, CoM and ZMP margins.
+
+        The support polygon and both margins come from one compiled kernel
+        (:func:`_support_margins`, the same hull and half-planes as
+        :func:`~topo_nao.tasks.support_polygon` and :func:`~topo_nao.tasks.point_polygon_margin`)."""
         height = float(data.xpos[self.torso, 2])
         tilt = float(math.acos(max(-1.0, min(1.0, data.xmat[self.torso, 8]))))
-        slip = float(np.max(np.linalg.norm(data.site_xpos[self.feet, :2] - self.initial_feet, axis=1)))
+        feet = data.site_xpos[self.feet, :2] - self.initial_feet
+        slip = max(math.sqrt(feet[0, 0] * feet[0, 0] + feet[0, 1] * feet[0, 1]),
+                   math.sqrt(feet[1, 0] * feet[1, 0] + feet[1, 1] * feet[1, 1]))
         self.min_height = min(self.min_height, height)
         self.max_tilt = max(self.max_tilt, tilt)
         self.max_slip = max(self.max_slip, slip)
         fell = height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD
         self.fell |= fell
-        hull = support_polygon(self.model, data, self.soles)
-        com_margin = point_polygon_margin(data.subtree_com[self.torso, :2], hull)
-        zmp_margin = self.zmp_margin(data, hull) if dynamic else math.nan
+        zmp = self.zmp_point(data) if dynamic else None
+        self._points[0] = data.subtree_com[self.torso, :2]
+        if zmp is not None:
+            self._points[1] = zmp
+        margins = _support_margins(data.geom_xpos[self.soles], data.geom_xmat[self.soles], self._half,
+                                   self._points[: 1 if zmp is None else 2])
+        com_margin = float(margins[0])
+        zmp_margin = float(margins[1]) if zmp is not None else math.nan
         return {"torso_height_m": height, "tilt_rad": tilt, "foot_slip_m": slip,
                 "com_margin_m": com_margin, "zmp_margin_m": zmp_margin, "fell": float(fell)}
+
+    def zmp_point(self, data: mujoco.MjData) -> np.ndarray | None:
+        """The ZMP [m] (2,): centre of pressure of the robot's floor contact forces (from
+        mj_contactForce, the contacts of the robot's geoms with world-body geoms); None
+        without floor contact."""
+        n = data.ncon
+        if n == 0:
+            return None
+        # one geom the robot's, the other the world body's: kinds 1 · 2 (2 · 2: world-world, 1 · 1: self)
+        floor = np.flatnonzero(self._kind[data.contact.geom1[:n]] * self._kind[data.contact.geom2[:n]] == 2)
+        if not len(floor):
+            return None
+        frame_z = data.contact.frame[floor, 2].tolist()
+        pos = data.contact.pos[floor, :2].tolist()
+        total, mx, my = 0.0, 0.0, 0.0
+        force = self._force
+        for i, nz, (px, py) in zip(floor.tolist(), frame_z, pos):
+            mujoco.mj_contactForce(self.model, data, i, force)
+            fz = abs(nz * float(force[0]))
+            total += fz
+            mx += fz * px
+            my += fz * py
+        if total < 1e-6:
+            return None
+        return np.array([mx / total, my / total])
 
     def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
         """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
         forces, from mj_contactForce) to the support polygon edge; NaN without floor contact."""
-        total, moment = 0.0, np.zeros(2)
-        for i in range(data.ncon):
-            c = data.contact[i]
-            mine = c.geom1 in self.geoms or c.geom2 in self.geoms
-            other = c.geom2 if c.geom1 in self.geoms else c.geom1
-            if not mine or self.model.geom_bodyid[other] != 0:  # floor contacts only
-                continue
-            mujoco.mj_contactForce(self.model, data, i, self._force)
-            normal_world = c.frame[:3] * self._force[0]
-            fz = abs(normal_world[2])
-            total += fz
-            moment += fz * c.pos[:2]
-        if total < 1e-6:
-            return math.nan
-        return point_polygon_margin(moment / total, hull)
+        zmp = self.zmp_point(data)
+        return math.nan if zmp is None else point_polygon_margin(zmp, hull)
+
+
+@njit(cache=True)
+def _overlapping_spheres(xpos, pairs, rsum, out):  # pragma: no cover - compiled
+    """Write into ``out`` the indices k of the geom pairs (K, 2) whose bounding spheres
+    overlap (|x_a − x_b| − (r_a + r_b) < 0; xpos (ngeom, 3) [m], rsum (K,) [m]); returns
+    how many."""
+    n = 0
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < 0.0:
+            out[n] = k
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _support_margins(xpos, xmat, half, points):  # pragma: no cover - compiled
+    """Signed distances [m] (k,) of 2-D points (k, 2) to the edge of the support polygon
+    (positive inside): the convex hull of the bottom corners of two box soles (centres
+    xpos (2, 3), orientations xmat (2, 9), half sizes half (2, 3)). The same computation
+    as ``point_polygon_margin(p, support_polygon(...))``: corners rounded to 1e-12 m,
+    sorted, Andrew's monotone chain, then min over edges of b_k − n_k·p."""
+    pts = np.empty((8, 2))
+    c = 0
+    for g in range(2):
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                l0, l1, l2 = sx * half[g, 0], sy * half[g, 1], -half[g, 2]
+                for ax in range(2):
+                    pts[c, ax] = np.round(xpos[g, ax] + (l0 * xmat[g, 3 * ax] + l1 * xmat[g, 3 * ax + 1]
+                                                         + l2 * xmat[g, 3 * ax + 2]), 12)
+                c += 1
+    for i in range(1, 8):  # lexicographic insertion sort
+        x, y = pts[i, 0], pts[i, 1]
+        j = i - 1
+        while j >= 0 and (pts[j, 0] > x or (pts[j, 0] == x and pts[j, 1] > y)):
+            pts[j + 1] = pts[j]
+            j -= 1
+        pts[j + 1, 0], pts[j + 1, 1] = x, y
+    hull = np.empty((17, 2))
+    h = 0
+    for i in range(8):  # lower chain
+        while h >= 2 and ((hull[h - 1, 0] - hull[h - 2, 0]) * (pts[i, 1] - hull[h - 2, 1])
+                          - (hull[h - 1, 1] - hull[h - 2, 1]) * (pts[i, 0] - hull[h - 2, 0])) <= 0:
+            h -= 1
+        hull[h] = pts[i]
+        h += 1
+    lower = h - 1
+    h2 = 0
+    up = np.empty((8, 2))
+    for i in range(7, -1, -1):
+        while h2 >= 2 and ((up[h2 - 1, 0] - up[h2 - 2, 0]) * (pts[i, 1] - up[h2 - 2, 1])
+                           - (up[h2 - 1, 1] - up[h2 - 2, 1]) * (pts[i, 0] - up[h2 - 2, 0])) <= 0:
+            h2 -= 1
+        up[h2] = pts[i]
+        h2 += 1
+    m = lower + h2 - 1
+    poly = np.empty((m, 2))
+    poly[:lower] = hull[:lower]
+    poly[lower:] = up[: h2 - 1]
+    out = np.full(points.shape[0], np.inf)
+    for k in range(m):
+        k1 = (k + 1) % m
+        ex, ey = poly[k1, 0] - poly[k, 0], poly[k1, 1] - poly[k, 1]
+        norm = np.sqrt(ey * ey + ex * ex)
+        nx, ny = ey / norm, -ex / norm
+        offset = nx * poly[k, 0] + ny * poly[k, 1]
+        for p in range(points.shape[0]):
+            out[p] = min(out[p], offset - (nx * points[p, 0] + ny * points[p, 1]))
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) this module's kernel before anything is timed."""
+    _overlapping_spheres(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), np.zeros(1, dtype=np.int64))
+    _neck_kernel(np.zeros((8, 3)), np.tile(np.eye(3).ravel(), (2, 1)), np.zeros((2, 3)), 0, 0,
+                 np.arange(1, 7, dtype=np.int64), 1, np.zeros(3), np.zeros(7))
+    eye = np.tile(np.eye(3).ravel(), (2, 1))
+    _support_margins(np.array([[0.0, 0.05, 0.0], [0.0, -0.05, 0.0]]), eye, np.full((2, 3), 0.02), np.zeros((2, 2)))
 
 
 class NeckHoldMeter:
@@ -160,10 +298,21 @@ class NeckHoldMeter:
         self.wrists = [site(holder, "l_wrist"), site(holder, "r_wrist")]
         head_geom = model.geom(f"{partner}/head").id
         self._head_offset = model.geom_pos[head_geom].copy()
+        self._site_index = np.array(self.shoulders + self.elbows + self.wrists, dtype=np.int64)
 
     def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,
-        forearm_height_m, each shape (2,) [m]; and head_height_m (scalar) [m]."""
+        forearm_height_m, each shape (2,) [m]; and head_height_m (scalar) [m].
+
+        One compiled kernel (:func:`_neck_kernel`), the computation of :meth:`measure_numpy`."""
+        out = np.empty(7)
+        _neck_kernel(data.site_xpos, data.xmat, data.xpos, self.torso, self.neck, self._site_index,
+                     self.head, self._head_offset, out)
+        return {"wrist_height_m": out[0:2], "forearm_radius_m": out[2:4], "forearm_height_m": out[4:6],
+                "head_height_m": float(out[6])}
+
+    def measure_numpy(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
+        """:meth:`measure` in numpy (the reference the kernel is tested against)."""
         R = data.xmat[self.torso].reshape(3, 3)  # partner torso frame → world
         neck = data.site_xpos[self.neck]
         shoulder = data.site_xpos[self.shoulders].mean(axis=0)
@@ -177,6 +326,36 @@ class NeckHoldMeter:
                 "forearm_radius_m": np.linalg.norm(radial, axis=1),
                 "forearm_height_m": mid @ z - level,
                 "head_height_m": float(z @ head) - level}
+
+
+@njit(cache=True)
+def _neck_kernel(site_xpos, xmat, xpos, torso, neck, sites, head, head_offset, out):  # pragma: no cover - compiled
+    """NeckHoldMeter.measure into ``out`` (7,): wrist heights (2), forearm radii (2),
+    forearm heights (2) [m], head height [m]. ``sites``: the partner's two shoulder sites,
+    the holder's two elbow and two wrist sites."""
+    zx, zy, zz = xmat[torso, 2], xmat[torso, 5], xmat[torso, 8]  # the torso's z axis
+    s1, s2 = sites[0], sites[1]
+    shx = (site_xpos[s1, 0] + site_xpos[s2, 0]) / 2.0
+    shy = (site_xpos[s1, 1] + site_xpos[s2, 1]) / 2.0
+    shz = (site_xpos[s1, 2] + site_xpos[s2, 2]) / 2.0
+    level = zx * shx + zy * shy + zz * shz
+    for arm in range(2):
+        e, w = sites[2 + arm], sites[4 + arm]
+        mx = 0.5 * (site_xpos[e, 0] + site_xpos[w, 0])
+        my = 0.5 * (site_xpos[e, 1] + site_xpos[w, 1])
+        mz = 0.5 * (site_xpos[e, 2] + site_xpos[w, 2])
+        rx, ry, rz = mx - site_xpos[neck, 0], my - site_xpos[neck, 1], mz - site_xpos[neck, 2]
+        along = rx * zx + ry * zy + rz * zz
+        qx, qy, qz = rx - along * zx, ry - along * zy, rz - along * zz
+        out[arm] = site_xpos[w, 0] * zx + site_xpos[w, 1] * zy + site_xpos[w, 2] * zz - level
+        out[2 + arm] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        out[4 + arm] = mx * zx + my * zy + mz * zz - level
+    hz = 0.0
+    for r in range(3):
+        c = xpos[head, r] + (xmat[head, 3 * r] * head_offset[0] + xmat[head, 3 * r + 1] * head_offset[1]
+                             + xmat[head, 3 * r + 2] * head_offset[2])
+        hz += (zx, zy, zz)[r] * c
+    out[6] = hz - level
 
 
 def _stats(values: Sequence[float]) -> dict[str, float]:

@@ -99,6 +99,8 @@ class TreeWrithe:
             default all.
         self_pairs: robots whose own tree is also paired with itself (for path pairs
             within one robot, e.g. an arm around its own leg).
+        gradients: compute :attr:`gli_grad` (False: the values alone, with the value
+            kernel, :func:`topology.gli_matrix`: an observer that never takes Jacobians).
 
     For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
     (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
@@ -107,8 +109,9 @@ class TreeWrithe:
     """
 
     def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
-                 self_pairs: tuple[str, ...] = ()):
+                 self_pairs: tuple[str, ...] = (), gradients: bool = True):
         self.model = model
+        self.gradients = gradients  # False: GLI values only (an observer), gli_grad is empty
         self.skeleton = SkeletonPoints(model, robots)
         self.moving = tuple(robots) if moving is None else tuple(moving)
         names = list(robots)
@@ -135,6 +138,12 @@ class TreeWrithe:
         pts = sk.points
         for r1, r2 in self.robot_pairs:
             e1, e2 = self._edges[r1], self._edges[r2]
+            if not self.gradients:
+                self.gli[(r1, r2)] = topology.gli_matrix(
+                    pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                    pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
+                )
+                continue
             T, grad = topology.gli_matrix_and_gradient(
                 pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
                 pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
@@ -142,10 +151,10 @@ class TreeWrithe:
             self.gli[(r1, r2)] = T
             self.gli_grad[(r1, r2)] = grad
 
-    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray, bool]:
+    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
         if (r1, r2) in self.gli:
-            return self.gli[(r1, r2)], self.gli_grad[(r1, r2)], False
-        return self.gli[(r2, r1)], self.gli_grad[(r2, r1)], True
+            return self.gli[(r1, r2)], self.gli_grad.get((r1, r2)), False
+        return self.gli[(r2, r1)], self.gli_grad.get((r2, r1)), True
 
     def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
         """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
@@ -329,7 +338,50 @@ class WritheBoundLimit(DoubleSidedLimit):
 
 
 def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (Andrew's monotone chain) of (k, 2) points."""
+    """Counter-clockwise convex hull (Andrew's monotone chain) of (k, 2) points: the
+    compiled :func:`_hull_kernel` on the points rounded to 1e-12 (the hull's vertices are
+    input points, chosen by the same comparisons as :func:`_convex_hull_2d_py`)."""
+    pts = np.round(np.asarray(points, dtype=float), 12)
+    if len(pts) <= 2:
+        return _convex_hull_2d_py(points)
+    out = np.empty((2 * len(pts), 2))
+    m = _hull_kernel(np.ascontiguousarray(pts), out)
+    return out[:m].copy() if m else _convex_hull_2d_py(points)  # all points equal: as before
+
+
+@njit(cache=True)
+def _hull_kernel(pts, out):  # pragma: no cover - compiled
+    """Andrew's monotone chain over (k, 2) points (k ≥ 3), as :func:`_convex_hull_2d_py`:
+    lexicographic sort (stable), then the lower and upper chains, popping on cross ≤ 0.
+    Writes the counter-clockwise hull's vertices into ``out`` (≥ 2k rows); returns how many."""
+    k = pts.shape[0]
+    p = pts.copy()
+    for i in range(1, k):  # stable insertion sort by (x, y)
+        x, y = p[i, 0], p[i, 1]
+        j = i - 1
+        while j >= 0 and (p[j, 0] > x or (p[j, 0] == x and p[j, 1] > y)):
+            p[j + 1, 0], p[j + 1, 1] = p[j, 0], p[j, 1]
+            j -= 1
+        p[j + 1, 0], p[j + 1, 1] = x, y
+    chain = np.empty((k, 2))
+    m = 0
+    for half in range(2):
+        h = 0
+        for step in range(k):
+            i = step if half == 0 else k - 1 - step
+            while h >= 2 and ((chain[h - 1, 0] - chain[h - 2, 0]) * (p[i, 1] - chain[h - 2, 1])
+                              - (chain[h - 1, 1] - chain[h - 2, 1]) * (p[i, 0] - chain[h - 2, 0])) <= 0:
+                h -= 1
+            chain[h, 0], chain[h, 1] = p[i, 0], p[i, 1]
+            h += 1
+        for r in range(h - 1):  # each chain without its last point
+            out[m, 0], out[m, 1] = chain[r, 0], chain[r, 1]
+            m += 1
+    return m
+
+
+def _convex_hull_2d_py(points: np.ndarray) -> np.ndarray:
+    """:func:`_convex_hull_2d` in Python (the reference the kernel is tested against)."""
     pts = sorted(map(tuple, np.round(points, 12)))
     if len(pts) <= 2:
         return np.array(pts)
@@ -605,6 +657,7 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self.recovery = float(recovery)
         rb = model.geom_rbound
         self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
+        self._near = np.zeros(len(self.pairs), dtype=np.int64)
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.slots = RowSlots(num_rows)
@@ -619,10 +672,12 @@ class RobotDistanceLimit(DoubleSidedLimit):
         return cls(model, pairs=self_collision_pairs(model, data, geoms, clearance, movers), **kwargs)
 
     def nearby_pairs(self, data: mujoco.MjData) -> np.ndarray:
-        """Indices of geom pairs whose bounding spheres are within the detection distance."""
-        diff = data.geom_xpos[self.pairs[:, 0]] - data.geom_xpos[self.pairs[:, 1]]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rsum
-        return np.flatnonzero(dist < self.detection_distance)
+        """Indices (ascending) of geom pairs whose bounding spheres are within the detection
+        distance (a compiled scan, :func:`_spheres_within`). A pre-filter only: the rows
+        come from the exact ``mj_geomDistance`` of these pairs, which is never below the
+        spheres' gap, so a pair at the threshold's last bit cannot change them."""
+        n = _spheres_within(data.geom_xpos, self.pairs, self._rsum, self.detection_distance, self._near)
+        return self._near[:n].copy()
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
         model, data = self.model, configuration.data
@@ -778,8 +833,25 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels of this module, so that the first
     control frame is not the one paying for it."""
     z = np.zeros((1, 3))
+    _hull_kernel(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((6, 2)))
+    _spheres_within(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), 0.04, np.zeros(1, np.int64))
     _distance_rows(np.zeros((1, 6)), np.ones(1), z, z, z, z, np.zeros((1, 6, 1)), np.zeros(1, np.int64),
                    np.zeros(1, np.int64), True, True, np.zeros(1, np.int64), 0.005, np.zeros((1, 1)), np.zeros(1))
+
+
+@njit(cache=True)
+def _spheres_within(xpos, pairs, rsum, threshold, out):  # pragma: no cover - compiled
+    """Write into ``out`` the indices k (ascending) of the geom pairs (K, 2) whose bounding
+    spheres are closer than ``threshold`` [m]: |x_a − x_b| − (r_a + r_b) < threshold
+    (xpos (ngeom, 3) [m], rsum (K,) [m]); returns how many."""
+    n = 0
+    for k in range(pairs.shape[0]):
+        a, b = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < threshold:
+            out[n] = k
+            n += 1
+    return n
 
 
 @njit(cache=True)
