@@ -16,7 +16,7 @@ from numba import njit
 
 from topo_nao import criteria
 from topo_nao.robots import robot_geoms
-from topo_nao.tasks import point_polygon_margin, support_polygon
+from topo_nao.tasks import point_polygon_margin
 from topo_nao.topology import TopologyCoordinates
 
 FALL_HEIGHT_FRACTION = 0.75
