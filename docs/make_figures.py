@@ -33,7 +33,8 @@ import numpy as np  # noqa: E402
 from topo_nao.figures import (BEHIND, COLORS, FRONT, Canvas, Film, View, plot_coordinates,  # noqa: E402
                               run_figure, style)
 from topo_nao.scenario import load_scenario  # noqa: E402
-from topo_nao.simulation import Simulation, comparison_entry, hold_after  # noqa: E402
+from topo_nao.peers import comparison_entry, hold_after  # noqa: E402
+from topo_nao.simulation import Simulation  # noqa: E402
 
 # ----------------------------------------------------------------------------- runs
 
@@ -250,7 +251,7 @@ def fig_partner_moves(out: Path) -> dict:
 
 
 def frozen_comparison_of(sc, main: Simulation, peer: Simulation) -> dict:
-    """comparison.frozen / comparison.controlled, as topo_nao.simulation.frozen_comparison."""
+    """comparison.frozen / comparison.controlled, as topo_nao.peers.frozen_comparison."""
     return {"frozen": {"robot": sc.frozen.robot, "status": "completed", **hold_after(peer, sc.frozen.start)},
             "controlled": hold_after(main, sc.frozen.start)}
 

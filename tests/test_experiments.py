@@ -11,7 +11,8 @@ import yaml
 
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scenario import builtin_scenarios, load_scenario
-from topo_nao.simulation import Simulation, attach_variants, run_variants
+from topo_nao.peers import attach_variants, run_variants
+from topo_nao.simulation import Simulation
 
 
 def _run(scenario):

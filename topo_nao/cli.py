@@ -242,7 +242,7 @@ def _show_value(value) -> str:
 
 def _cmd_run(args) -> int:
     from topo_nao.scenario import load_scenario
-    from topo_nao.simulation import run_scenario
+    from topo_nao.run import run_scenario
 
     overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
                  if v is not None}

@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from topo_nao.errors import RunAborted, ScenarioError, TopoNaoError
     from topo_nao.scenario import parse_scenario
-    from topo_nao.simulation import run_scenario
+    from topo_nao.run import run_scenario
 
     try:
         spec = json.loads((run_dir / "params.json").read_text())
