@@ -160,3 +160,39 @@ def test_neck_criterion_rejects_a_hold_around_the_chest(holding_runs):
     from topo_nao.metrics import evaluate_criteria as judge
 
     assert not judge({"neck_hold": True}, metrics, holding_runs["contact"][0].metrics)["neck_hold"]["passed"]
+
+
+def test_contact_approach_relaxes_only_the_holding_pairs_and_closes_each_limb():
+    """ContactApproach.adjust on a two-Nao scene: the holding pairs' clearance rows allow
+    δ + slack of depth, every other pair keeps its row; one approach row per holder limb,
+    its closest pair, asking for −δ (at most one step per frame)."""
+    from topo_nao.robots import robot_geoms
+    from topo_nao.scene import RobotPlacement, build_scene
+    from topo_nao.tasks import ContactApproach
+
+    model = build_scene([RobotPlacement("a"), RobotPlacement("b", x=0.17)])
+    arms = {model.body(f"a/{b}").id for b in ("LForeArm", "LWrist", "RForeArm", "RWrist")}
+    holding = [g for g in robot_geoms(model, "a") if model.geom_bodyid[g] in arms]
+    other_a = next(g for g in robot_geoms(model, "a") if model.geom_bodyid[g] not in arms)
+    left, right = (next(g for g in holding if model.body(model.geom_bodyid[g]).name == f"a/{s}ForeArm") for s in "LR")
+    partner = robot_geoms(model, "b")[0]
+    approach = ContactApproach(model, holding, max_depth=0.02, step=0.002, slack=0.002)
+    pairs = np.array([[left, partner], [right, partner], [other_a, partner], [left, partner + 1]])
+    distances = np.array([0.001, 0.010, 0.001, 0.003])  # sorted per limb: left's closest is row 0
+    rows = np.arange(4)
+    C = np.arange(4 * model.nv, dtype=float).reshape(4, model.nv)
+    lower = np.minimum(0.005 - distances, 0.0)  # the clearance rows as RobotDistanceLimit sets them
+    approach.depth = None  # before the hold closes: nothing changes
+    assert approach.adjust(pairs, distances, rows, C, lower.copy()).all() and not len(approach.approach[1])
+    approach.depth = 0.003
+    new_lower = lower.copy()
+    keep = approach.adjust(pairs, distances, rows, C, new_lower)
+    allowed = 0.003 + 0.002
+    np.testing.assert_allclose(new_lower[[0, 1, 3]], np.minimum(-allowed - distances[[0, 1, 3]], 0.0))
+    assert new_lower[2] == lower[2]  # a's other geom keeps its 5 mm clearance
+    assert keep.tolist() == [False, False, True, False]  # holding pairs get no push-apart
+    C_rows, wanted = approach.approach
+    assert len(wanted) == 2  # one row per limb (left, right forearm chains), each its closest pair
+    np.testing.assert_array_equal(C_rows[0], C[0])
+    np.testing.assert_array_equal(C_rows[1], C[1])
+    np.testing.assert_allclose(wanted, [-0.002, -0.002])  # −δ − d clipped to one 2 mm step
