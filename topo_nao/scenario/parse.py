@@ -224,10 +224,29 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
                       contact=contact)
 
 
+def _read_body_names(r: _Reader, node: Mapping, key: str, path: str, robot: RobotConfig | None,
+                     default: tuple[str, ...], expected: str, allow_empty: bool) -> tuple[str, ...]:
+    """``node[key]``, a list of body names of ``robot``'s model (each checked when the robot
+    is known), or ``default`` when absent or malformed (one line per problem)."""
+    from topo_nao.robots import body_names  # the models are loaded only when a file names bodies
+
+    names = default
+    if key in node:
+        raw = node[key]
+        if not isinstance(raw, list) or (not raw and not allow_empty) or not all(isinstance(b, str) for b in raw):
+            r.error(_join(path, key), f"expected {expected}, got {_show(raw)}")
+            return default
+        names = tuple(raw)
+    if robot is not None:
+        valid = body_names(robot.model)
+        for i, b in enumerate(names):
+            if b not in valid:
+                r.error(f"{path}.{key}[{i}]", f"unknown body {b!r} of model {robot.model}; bodies: {', '.join(sorted(valid))}")
+    return names
+
+
 def _read_contact(r: _Reader, node: Any, path: str, paths, robots: dict[str, RobotConfig]):
     """A pair's ``contact`` block (see ContactConfig); the holder is the first path's robot."""
-    from topo_nao.robots import body_names
-
     node = r.mapping(node, path, _keys(ContactConfig))
     if node is None:
         return None
@@ -239,30 +258,10 @@ def _read_contact(r: _Reader, node: Any, path: str, paths, robots: dict[str, Rob
             r.error(path, "a contact hold needs the pair's two paths on two different robots")
         elif not holder.controlled:
             r.error(path, f"the holder {holder.name!r} (the first path's robot) must be controlled")
-    bodies = default.bodies
-    if "bodies" in node:
-        raw = node["bodies"]
-        if not isinstance(raw, list) or not raw or not all(isinstance(b, str) for b in raw):
-            r.error(_join(path, "bodies"), f"expected a non-empty list of body names, got {_show(raw)}")
-        else:
-            bodies = tuple(raw)
-    if holder is not None:
-        valid = body_names(holder.model)
-        for i, b in enumerate(bodies):
-            if b not in valid:
-                r.error(f"{path}.bodies[{i}]", f"unknown body {b!r} of model {holder.model}; bodies: {', '.join(sorted(valid))}")
-    onto = ()
-    if "onto" in node:
-        raw = node["onto"]
-        if not isinstance(raw, list) or not all(isinstance(b, str) for b in raw):
-            r.error(_join(path, "onto"), f"expected a list of the partner's body names, got {_show(raw)}")
-        else:
-            onto = tuple(raw)
-            if partner is not None:
-                valid = body_names(partner.model)
-                for i, b in enumerate(onto):
-                    if b not in valid:
-                        r.error(f"{path}.onto[{i}]", f"unknown body {b!r} of model {partner.model}; bodies: {', '.join(sorted(valid))}")
+    bodies = _read_body_names(r, node, "bodies", path, holder, default.bodies, "a non-empty list of body names",
+                              allow_empty=False)
+    onto = _read_body_names(r, node, "onto", path, partner, (), "a list of the partner's body names",
+                            allow_empty=True)
     start = r.number(node, "start", path, default.start, low=0.0)
     force = r.vector(node, "force", path, 2, default.force, low=0.0, high=100.0)
     if force is not None and force[0] > force[1]:
