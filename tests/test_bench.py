@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from topo_nao import bench
+from topo_nao.bench import holding, planners, scaling, validity
 from topo_nao.metrics import PenetrationMeter
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -21,7 +22,7 @@ ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
 @pytest.fixture(scope="module")
 def holding():
     """The kinematic holding run after 3 s: (run, stand qpos, hold qpos)."""
-    run = bench._KinematicHolding()
+    run = holding._KinematicHolding()
     run.run_until(3.0)
     return run, run.qpos0.copy(), run.data.qpos.copy()
 
@@ -113,8 +114,8 @@ def test_quick_bench_observers_section(quick_result):
 
 def test_fit_exponent_recovers_a_power_law():
     x = [7.0, 14.0, 28.0]
-    assert bench._fit_exponent(x, [0.5 * v ** 1.5 for v in x]) == pytest.approx(1.5, abs=1e-3)
-    assert bench._fit_exponent([3.0, 3.0], [1.0, 2.0]) is None  # one distinct x: no slope
+    assert scaling._fit_exponent(x, [0.5 * v ** 1.5 for v in x]) == pytest.approx(1.5, abs=1e-3)
+    assert scaling._fit_exponent([3.0, 3.0], [1.0, 2.0]) is None  # one distinct x: no slope
 
 
 def test_missing_peers_are_skipped_with_a_reason():
@@ -174,7 +175,7 @@ def test_validity_checker_agrees_with_the_penetration_meter(holding):
 def test_balance_validity(holding):
     run, stand, _ = holding
     m = run.model
-    joints = bench._robot_joints(m, "a", legs=True)
+    joints = validity._robot_joints(m, "a", legs=True)
     assert len(joints) == 25 and "a/RHipYawPitch" not in joints
     wb = bench.RobotValidityChecker(m, joints, stand, balance=True)
     s = wb.values(stand)
@@ -202,7 +203,7 @@ def test_hold_writhe_probe_matches_the_controller(holding):
 
 def test_topological_goal_region(holding):
     pytest.importorskip("ompl")
-    ob, og, _ = bench._ompl()
+    ob, og, _ = planners._ompl()
     run, stand, hold = holding
     checker = bench.RobotValidityChecker(run.model, ARM, stand)
     checker.set_background(hold)
@@ -211,7 +212,7 @@ def test_topological_goal_region(holding):
     space = bench.state_space(checker)
     ss = og.SimpleSetup(space)
     deadline = [float("inf")]
-    goal = bench._topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)
+    goal = planners._topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)
     state = space.allocState()
 
     def put(values):
@@ -259,7 +260,7 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
     pytest.importorskip("ompl")
     run, stand, _ = holding
     m = run.model
-    joints = bench._robot_joints(m, "a", True)
+    joints = validity._robot_joints(m, "a", True)
     checker = bench.FloatingBaseChecker(m, joints, stand, balance=True)
     x0 = checker.values(stand)
     assert checker.dimension == 31 and checker.is_valid(x0)
@@ -268,7 +269,7 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
     knees = [6 + joints.index(f"a/{s}KneePitch") for s in "LR"]
     x[knees] += 0.4
     assert np.abs(checker.feet_residual(x)).max() > 0.01 and not checker.is_valid(x)
-    constraint = bench._feet_constraint(checker)
+    constraint = planners._feet_constraint(checker)
     x = np.ascontiguousarray(x)
     assert constraint.project(x)
     assert np.abs(checker.feet_residual(x)).max() < 1e-4 and checker.is_valid(x)

@@ -1,0 +1,53 @@
+"""One control frame of an established hold and its parts, against the paper's 31 ms."""
+
+from __future__ import annotations
+
+
+from topo_nao.bench.holding import hold_frames
+from topo_nao.bench.timing import PAPER_FRAME_MS, ratio, stats_ms
+
+def bench_control_frame(quick: bool = False) -> dict:
+    """Time ``TopologyController.solve`` on the frames of an established hold.
+
+    The dynamic holding scenario is run to t = 4 s; the configurations its controller
+    planned from during the last second (the hold established, 50 frames) are kept and
+    solved again in order, cyclically, by the same controller: each warm start comes from
+    the previous frame's solution, as in the run. Also reported: one state solved
+    repeatedly (warm start from its own solution, a lower bound) and the median over all
+    frames of the 4 s run itself (metrics ``timing_ms.control``, start-up included).
+
+    Returns:
+        ``control_frame_ms`` and ``parts_ms`` (skeleton, writhe, qp) {median, p95, n} [ms],
+        ``same_state_ms``, ``run_ms``, ``paper_ms`` and ``paper_speedup`` (31 / median).
+    """
+    repeats, warm = (150, 20) if quick else (2000, 100)
+    sim, states, metrics = hold_frames()
+    ctrl = sim.controller
+    for k in range(warm):
+        t, q, targets = states[k % len(states)]
+        ctrl.solve(q, targets, t)
+    parts: dict[str, list[float]] = {}
+    solved = 0
+    for k in range(repeats):
+        t, q, targets = states[k % len(states)]
+        r = ctrl.solve(q, targets, t)
+        solved += bool(r.solved)
+        for key, value in r.timings_ms.items():
+            parts.setdefault(key, []).append(value)
+    t, q, targets = states[-1]
+    same = [ctrl.solve(q, targets, t).timings_ms["total"] for _ in range(max(20, repeats // 4))]
+    frame = stats_ms(parts["total"])
+    measured = ctrl.measure(q)
+    return {
+        "scenario": f"holding (dynamic): the {len(states)} frames of t in (3, 4] s, cycled",
+        "control_frame_ms": frame,
+        "parts_ms": {key: stats_ms(v) for key, v in parts.items() if key != "total"},
+        "same_state_ms": stats_ms(same),
+        "run_ms": {k: round(metrics["timing_ms"]["control"][k], 4) for k in ("median", "p95")},
+        "solved_fraction": round(solved / repeats, 4),
+        "state": {"t_s": t, "writhe": {n: round(p.actual.writhe, 4) for n, p in measured.items()}},
+        "paper_ms": PAPER_FRAME_MS,
+        "paper_speedup": ratio(PAPER_FRAME_MS, frame["median"], 2),
+    }
+
+
