@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from topo_nao import bench
-from topo_nao.bench import holding, planners, scaling, validity
+from topo_nao.bench import planners, scaling, validity
+from topo_nao.bench.holding import _KinematicHolding
 from topo_nao.metrics import PenetrationMeter
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -22,7 +23,7 @@ ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
 @pytest.fixture(scope="module")
 def holding():
     """The kinematic holding run after 3 s: (run, stand qpos, hold qpos)."""
-    run = holding._KinematicHolding()
+    run = _KinematicHolding()
     run.run_until(3.0)
     return run, run.qpos0.copy(), run.data.qpos.copy()
 

@@ -8,6 +8,10 @@
   outputs and the rest, but no module outside it imports it except the command line
   (``cli.py``). Inside it imports point one way, down :data:`SWEEP_ORDER`; the worker
   (run in a process of its own) imports no other sweep module.
+* The bench package (``topo_nao/bench/``) sits on top too: it measures the core (topology,
+  skeleton, tasks, controller, simulation, scenario, ...) and imports neither the sweep nor
+  the command line; only ``cli.py`` imports it. Inside it imports point one way, down
+  :data:`BENCH_ORDER`, and its ``__init__`` (``run_bench``) composes them.
 * ``exit_codes.py`` imports nothing; ``errors.py`` and ``outputs.py`` import no topo_nao
   module but the exit codes and errors (everything may use them).
 """
@@ -203,3 +207,41 @@ def test_scenario_package_imports_one_way_and_nothing_above_it():
         assert inner <= set(SCENARIO_ORDER[:k]), (name, sorted(inner - set(SCENARIO_ORDER[:k])))
         outer = {n for n in used if not n.startswith("topo_nao.scenario")}
         assert outer <= SCENARIO_MAY_USE, (name, sorted(outer - SCENARIO_MAY_USE))
+
+
+BENCH = PACKAGE / "bench"
+BENCH_ORDER = ("timing", "validity", "holding", "writhe", "frame", "mink_peer", "physics", "observers", "scaling",
+               "planners", "rrt", "report")
+"""The bench package's modules, each importing only those before it (``__init__`` imports them all)."""
+BENCH_USERS = {"cli.py"}
+"""The modules outside the bench package that may import it."""
+
+
+def _in_bench(name: str) -> bool:
+    return name == "topo_nao.bench" or name.startswith("topo_nao.bench.")
+
+
+@pytest.mark.parametrize("path", [p for p in package_modules() if BENCH not in p.parents],
+                         ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_only_the_command_line_imports_the_bench_package(path: Path):
+    used = sorted(n for n in topo_nao_imports(path) if _in_bench(n))
+    if path.parent == PACKAGE and path.name in BENCH_USERS:
+        return
+    assert not used, (f"{path.relative_to(PACKAGE.parent)} imports {used}; the bench package sits on top "
+                      f"(only {sorted(BENCH_USERS)} may import it)")
+
+
+def test_bench_modules_import_one_way_and_only_the_core():
+    assert {p.stem for p in BENCH.glob("*.py")} == {*BENCH_ORDER, "__init__"}, (
+        "a new bench module: add it to BENCH_ORDER (where it sits) or to this test")
+    for k, name in enumerate(BENCH_ORDER):
+        used = topo_nao_imports(BENCH / f"{name}.py", package="topo_nao.bench")
+        inner = {n.removeprefix("topo_nao.bench.") for n in used if _in_bench(n) and n != "topo_nao.bench"}
+        later = sorted(inner - set(BENCH_ORDER[:k]))
+        assert not later, (f"topo_nao/bench/{name}.py imports {later}; a bench module imports only those "
+                           f"before it in {BENCH_ORDER}")
+        assert "topo_nao.bench" not in used, f"topo_nao/bench/{name}.py imports the package's __init__"
+    for path in BENCH.glob("*.py"):
+        above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
+                       if _in_sweep(n) or n == "topo_nao.cli")
+        assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
