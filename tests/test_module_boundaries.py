@@ -8,9 +8,9 @@
   outputs and the rest, but no module outside it imports it except the command line
   (``cli.py``). Inside it imports point one way, down :data:`SWEEP_ORDER`; the worker
   (run in a process of its own) imports no other sweep module.
-* The bench package (``topo_nao/bench/``) sits on top too: it measures the core (topology,
-  skeleton, tasks, controller, simulation, scenario, ...) and imports neither the sweep nor
-  the command line; only ``cli.py`` imports it. Inside it imports point one way, down
+* The bench package (``topo_nao/bench/``) sits on top too (:data:`TOP_PACKAGES`): it measures
+  the core (topology, skeleton, tasks, controller, simulation, scenario, ...) and imports neither
+  the sweep nor the command line; only ``cli.py`` imports it. Inside it imports point one way, down
   :data:`BENCH_ORDER`, and its ``__init__`` (``run_bench``) composes them.
 * ``exit_codes.py`` imports nothing; ``errors.py`` and ``outputs.py`` import no topo_nao
   module but the exit codes and errors (everything may use them).
@@ -140,14 +140,20 @@ def _in_sweep(name: str) -> bool:
     return name == "topo_nao.sweep" or name.startswith("topo_nao.sweep.")
 
 
-@pytest.mark.parametrize("path", [p for p in package_modules() if SWEEP not in p.parents],
-                         ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_only_the_command_line_imports_the_sweep_package(path: Path):
-    used = sorted(n for n in topo_nao_imports(path) if _in_sweep(n))
-    if path.parent == PACKAGE and path.name in SWEEP_USERS:
+TOP_PACKAGES = {"sweep": SWEEP_USERS, "bench": {"cli.py"}}
+"""Packages that sit on top of the rest, and the modules outside each that may import it."""
+
+
+@pytest.mark.parametrize(("package", "path"), [(pkg, p) for pkg in TOP_PACKAGES for p in package_modules()
+                                               if PACKAGE / pkg not in p.parents],
+                         ids=lambda x: str(x.relative_to(PACKAGE)) if isinstance(x, Path) else x)
+def test_only_the_command_line_imports_the_top_packages(package: str, path: Path):
+    users = TOP_PACKAGES[package]
+    used = sorted(n for n in topo_nao_imports(path) if n == f"topo_nao.{package}" or n.startswith(f"topo_nao.{package}."))
+    if path.parent == PACKAGE and path.name in users:
         return
-    assert not used, (f"{path.relative_to(PACKAGE.parent)} imports {used}; the sweep package sits on top "
-                      f"(only {sorted(SWEEP_USERS)} may import it)")
+    assert not used, (f"{path.relative_to(PACKAGE.parent)} imports {used}; the {package} package sits on top "
+                      f"(only {sorted(users)} may import it)")
 
 
 def test_no_module_imports_the_old_batch_modules():
@@ -213,22 +219,10 @@ BENCH = PACKAGE / "bench"
 BENCH_ORDER = ("timing", "validity", "holding", "writhe", "frame", "mink_peer", "physics", "observers", "scaling",
                "planners", "rrt", "report")
 """The bench package's modules, each importing only those before it (``__init__`` imports them all)."""
-BENCH_USERS = {"cli.py"}
-"""The modules outside the bench package that may import it."""
 
 
 def _in_bench(name: str) -> bool:
     return name == "topo_nao.bench" or name.startswith("topo_nao.bench.")
-
-
-@pytest.mark.parametrize("path", [p for p in package_modules() if BENCH not in p.parents],
-                         ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_only_the_command_line_imports_the_bench_package(path: Path):
-    used = sorted(n for n in topo_nao_imports(path) if _in_bench(n))
-    if path.parent == PACKAGE and path.name in BENCH_USERS:
-        return
-    assert not used, (f"{path.relative_to(PACKAGE.parent)} imports {used}; the bench package sits on top "
-                      f"(only {sorted(BENCH_USERS)} may import it)")
 
 
 def test_bench_modules_import_one_way_and_only_the_core():

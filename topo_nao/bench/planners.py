@@ -204,12 +204,7 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
     n = checker.dimension
     start = np.asarray(start, dtype=float)
     near = np.array([True] * 6 + [any(w in j for w in LEG_WORDS) for j in checker.joints])
-    ambient = ob.RealVectorStateSpace(n)
-    bounds = ob.RealVectorBounds(n)
-    for i in range(n):
-        bounds.setLow(i, float(checker.lower[i]))
-        bounds.setHigh(i, float(checker.upper[i]))
-    ambient.setBounds(bounds)
+    ambient = state_space(checker)
     constraint = _feet_constraint(checker)
     checks0 = checker.checks
     t0 = time.perf_counter()
