@@ -16,6 +16,10 @@ ARM_JOINTS = tuple(f"{side}{j}" for side in "LR" for j in ("ShoulderPitch", "Sho
 
 LEG_WORDS = ("Hip", "Knee", "Ankle")
 
+SELF_PAIR_CLEARANCE = 1e-9
+"""[m] A self pair is checked when its geoms are at least this far apart in the reference
+posture (``tasks.self_collision_pairs``' clearance: apart, not touching or penetrating)."""
+
 
 def _body_ancestors(model: mujoco.MjModel, body: int) -> set[int]:
     out = set()
@@ -32,13 +36,16 @@ class RobotValidityChecker:
     is valid when
 
     - every geom of the robot that the planned joints move is clear of every geom of the
-      partner: ``mj_geomDistance`` > ``clearance`` (after a bounding-sphere pre-check).
+      partner: no penetration (signed ``mj_geomDistance`` ≥ 0), as
+      :class:`topo_nao.metrics.PenetrationMeter` scans it (bounding spheres first).
       Pairs whose relative pose the planned joints cannot change (a's torso or, in an arm
       query, its feet against b's) are the same in every configuration of a query, so they
       are not part of validity; :attr:`static_clear` says whether they are clear;
     - with ``self_collision``, the robot's geoms that the planned joints move are clear of
-      its own other geoms, except pairs on the same or adjacent (parent–child) bodies and
-      pairs already penetrating in the reference posture (as MoveIt's "default" collisions);
+      its own other geoms, over :func:`topo_nao.tasks.self_collision_pairs` (not on the
+      same or adjacent (parent–child) bodies, not already penetrating in the reference
+      posture, as MoveIt's "default" collisions) less the pairs the planned joints cannot
+      move apart;
     - with ``balance``: both soles within ``foot_tolerance`` = (position [m], angle [rad])
       of their reference poses and the robot's CoM ground projection at least
       ``com_margin`` [m] inside the support polygon of its soles.
@@ -53,12 +60,12 @@ class RobotValidityChecker:
     def __init__(self, model: mujoco.MjModel, joints: Sequence[str], reference_qpos: np.ndarray,
                  robot: str = "a", partner: str = "b", self_collision: bool = True,
                  balance: bool = False, com_margin: float = 0.01,
-                 foot_tolerance: tuple[float, float] = (0.005, 0.05), clearance: float = 0.0):
+                 foot_tolerance: tuple[float, float] = (0.005, 0.05)):
         from topo_nao.robots import robot_geoms  # noqa: PLC0415
+        from topo_nao.tasks import self_collision_pairs  # noqa: PLC0415
 
         self.model = model
         self.data = mujoco.MjData(model)
-        self._fromto = np.zeros(6)
         self.joints = list(joints)
         ids = [model.joint(n).id for n in self.joints]
         self.qpos_adr = model.jnt_qposadr[ids].astype(np.int64)
@@ -69,7 +76,6 @@ class RobotValidityChecker:
             if n.endswith("/LHipYawPitch"):
                 coupled.append((i, int(model.joint(n.replace("LHipYawPitch", "RHipYawPitch")).qposadr[0])))
         self.coupled = coupled
-        self.clearance = float(clearance)
         # Bodies the planned joints move.
         moving_bodies = set()
         joint_bodies = {int(model.jnt_bodyid[j]) for j in ids}
@@ -90,24 +96,20 @@ class RobotValidityChecker:
         self.data.qpos[:] = reference_qpos
         mujoco.mj_kinematics(model, self.data)
         if self_collision:
-            cand = []
-            parent = model.body_parentid
-            for i, g1 in enumerate(own):
-                for j, g2 in enumerate(own):
-                    if j <= i or not (moving[i] or moving[j]):
-                        continue
-                    b1, b2 = int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])
-                    if b1 == b2 or parent[b1] == b2 or parent[b2] == b1:
-                        continue
-                    if moving[i] and moving[j] and not self._relative(b1, b2, joint_bodies):
-                        continue
-                    cand.append((g1, g2))
-            cand = np.array(cand, dtype=np.int64).reshape(-1, 2)
-            keep = [self._distance(g1, g2) > 0.0 for g1, g2 in cand]
-            self.filtered_self_pairs = int(len(cand) - sum(keep))
-            self.self_pairs = cand[np.array(keep, dtype=bool)] if len(cand) else cand
-        self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
-        self._rsum = model.geom_rbound[self.moving_pairs[:, 0]] + model.geom_rbound[self.moving_pairs[:, 1]]
+            own_list, movers = [int(g) for g in own], {int(b) for b in moving_bodies}
+
+            def movable(pairs: np.ndarray) -> np.ndarray:
+                """The pairs a planned joint can move apart (not both on rigidly moved bodies)."""
+                b = model.geom_bodyid[pairs]
+                ok = [not (b1 in movers and b2 in movers) or self._relative(int(b1), int(b2), joint_bodies)
+                      for b1, b2 in b.tolist()]
+                return pairs[np.array(ok, dtype=bool)] if len(pairs) else pairs
+
+            # every candidate (any distance passes), then those not penetrating at the reference
+            candidates = movable(self_collision_pairs(model, self.data, own_list, -1.0, movers))
+            self.self_pairs = movable(self_collision_pairs(model, self.data, own_list, SELF_PAIR_CLEARANCE, movers))
+            self.filtered_self_pairs = int(len(candidates) - len(self.self_pairs))
+        self._pairs_changed()
         self.balance = balance
         self.com_margin = float(com_margin)
         self.foot_tolerance = (float(foot_tolerance[0]), float(foot_tolerance[1]))
@@ -125,8 +127,14 @@ class RobotValidityChecker:
         """Can a planned joint move body b1 relative to body b2?"""
         return bool((_body_ancestors(self.model, b1) ^ _body_ancestors(self.model, b2)) & joint_bodies)
 
-    def _distance(self, g1: int, g2: int, cap: float = 0.05) -> float:
-        return mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), cap, self._fromto)
+    def _pairs_changed(self) -> None:
+        """The penetration scans of :attr:`moving_pairs` (partner and self pairs, validity)
+        and :attr:`static_pairs` (:attr:`static_clear`)."""
+        from topo_nao.metrics import PenetrationMeter  # noqa: PLC0415
+
+        self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
+        self._moving_meter = PenetrationMeter(self.model, pairs=self.moving_pairs)
+        self._static_meter = PenetrationMeter(self.model, pairs=self.static_pairs)
 
     @property
     def dimension(self) -> int:
@@ -137,7 +145,7 @@ class RobotValidityChecker:
         self.background = np.array(qpos, dtype=float)
         self.data.qpos[:] = self.background
         mujoco.mj_kinematics(self.model, self.data)
-        self.static_clear = self._clear(self.static_pairs)
+        self.static_clear = self._static_meter.depth(self.data) == 0.0
 
     def configure(self, values: Sequence[float]) -> mujoco.MjData:
         """Set the planned joints to ``values`` (kinematics updated); returns the MjData."""
@@ -148,23 +156,10 @@ class RobotValidityChecker:
         mujoco.mj_kinematics(self.model, self.data)
         return self.data
 
-    def _clear(self, pairs: np.ndarray, rsum: np.ndarray | None = None) -> bool:
-        if len(pairs) == 0:
-            return True
-        xpos = self.data.geom_xpos
-        diff = xpos[pairs[:, 0]] - xpos[pairs[:, 1]]
-        if rsum is None:
-            rsum = self.model.geom_rbound[pairs[:, 0]] + self.model.geom_rbound[pairs[:, 1]]
-        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - rsum
-        for k in np.flatnonzero(gap <= self.clearance):
-            if self._distance(pairs[k, 0], pairs[k, 1]) <= self.clearance:
-                return False
-        return True
-
     def min_distance(self, values: Sequence[float]) -> float:
         """Smallest signed distance [m] (capped at 0.05) over the pairs validity checks."""
         self.configure(values)
-        return min((self._distance(g1, g2) for g1, g2 in self.moving_pairs), default=0.05)
+        return self._moving_meter.closest_pair(self.data)[0]
 
     def balance_margins(self) -> tuple[float, float, float]:
         """(largest sole displacement [m], largest sole rotation [rad], CoM margin [m])
@@ -189,7 +184,7 @@ class RobotValidityChecker:
             shift, angle, margin = self.balance_margins()
             if shift > self.foot_tolerance[0] or angle > self.foot_tolerance[1] or margin < self.com_margin:
                 return False
-        return self._clear(self.moving_pairs, self._rsum)
+        return self._moving_meter.depth(self.data) == 0.0
 
     def __call__(self, state) -> bool:
         """OMPL validity callback (a RealVectorStateSpace state)."""
@@ -286,8 +281,7 @@ class FloatingBaseChecker(RobotValidityChecker):
         self.upper = np.concatenate([BASE_BOUNDS[:, 1], self.upper])
         self.partner_pairs = np.vstack([self.partner_pairs, self.static_pairs])
         self.static_pairs = np.zeros((0, 2), dtype=np.int64)
-        self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
-        self._rsum = model.geom_rbound[self.moving_pairs[:, 0]] + model.geom_rbound[self.moving_pairs[:, 1]]
+        self._pairs_changed()
         self._quat = np.zeros(4)
         self._quat_buf, self._vel_buf = np.zeros(4), np.zeros(3)
         self._jacp, self._jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
