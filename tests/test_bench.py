@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from topo_nao import bench
-from topo_nao.bench import planners, scaling, validity
-from topo_nao.bench.holding import _KinematicHolding
+from topo_nao.bench import scaling
+from topo_nao.bench.holding import KinematicHolding
+from topo_nao.bench.planners import feet_constraint, ompl_modules, topological_goal
+from topo_nao.bench.validity import robot_joints
 from topo_nao.metrics import PenetrationMeter
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -23,7 +25,7 @@ ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
 @pytest.fixture(scope="module")
 def holding():
     """The kinematic holding run after 3 s: (run, stand qpos, hold qpos)."""
-    run = _KinematicHolding()
+    run = KinematicHolding()
     run.run_until(3.0)
     return run, run.qpos0.copy(), run.data.qpos.copy()
 
@@ -176,7 +178,7 @@ def test_validity_checker_agrees_with_the_penetration_meter(holding):
 def test_balance_validity(holding):
     run, stand, _ = holding
     m = run.model
-    joints = validity._robot_joints(m, "a", legs=True)
+    joints = robot_joints(m, "a", legs=True)
     assert len(joints) == 25 and "a/RHipYawPitch" not in joints
     wb = bench.RobotValidityChecker(m, joints, stand, balance=True)
     s = wb.values(stand)
@@ -204,7 +206,7 @@ def test_hold_writhe_probe_matches_the_controller(holding):
 
 def test_topological_goal_region(holding):
     pytest.importorskip("ompl")
-    ob, og, _ = planners._ompl()
+    ob, og, _ = ompl_modules()
     run, stand, hold = holding
     checker = bench.RobotValidityChecker(run.model, ARM, stand)
     checker.set_background(hold)
@@ -213,7 +215,7 @@ def test_topological_goal_region(holding):
     space = bench.state_space(checker)
     ss = og.SimpleSetup(space)
     deadline = [float("inf")]
-    goal = planners._topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)
+    goal = topological_goal(ss.getSpaceInformation(), checker, probe, 0.4, np.random.default_rng(0), deadline)
     state = space.allocState()
 
     def put(values):
@@ -261,7 +263,7 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
     pytest.importorskip("ompl")
     run, stand, _ = holding
     m = run.model
-    joints = validity._robot_joints(m, "a", True)
+    joints = robot_joints(m, "a", True)
     checker = bench.FloatingBaseChecker(m, joints, stand, balance=True)
     x0 = checker.values(stand)
     assert checker.dimension == 31 and checker.is_valid(x0)
@@ -270,7 +272,7 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
     knees = [6 + joints.index(f"a/{s}KneePitch") for s in "LR"]
     x[knees] += 0.4
     assert np.abs(checker.feet_residual(x)).max() > 0.01 and not checker.is_valid(x)
-    constraint = planners._feet_constraint(checker)
+    constraint = feet_constraint(checker)
     x = np.ascontiguousarray(x)
     assert constraint.project(x)
     assert np.abs(checker.feet_residual(x)).max() < 1e-4 and checker.is_valid(x)

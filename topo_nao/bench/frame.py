@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-
 from topo_nao.bench.holding import hold_frames
 from topo_nao.bench.timing import PAPER_FRAME_MS, ratio, stats_ms
+
 
 def bench_control_frame(quick: bool = False) -> dict:
     """Time ``TopologyController.solve`` on the frames of an established hold.
@@ -49,5 +49,3 @@ def bench_control_frame(quick: bool = False) -> dict:
         "paper_ms": PAPER_FRAME_MS,
         "paper_speedup": ratio(PAPER_FRAME_MS, frame["median"], 2),
     }
-
-

@@ -67,7 +67,7 @@ def hold_frames(hold_time: float = 4.0, last_s: float = 1.0) -> tuple:
     return sim, [f for f in frames if f[0] > hold_time - last_s + 1e-9], metrics
 
 
-class _KinematicHolding:
+class KinematicHolding:
     """The holding scenario in kinematic mode (the paper's motion synthesis), stepped here
     frame by frame (`Simulation.step`) so that every frame's compute time (the controller's
     solves: one per iteration) and writhe are taken."""

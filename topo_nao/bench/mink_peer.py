@@ -10,6 +10,7 @@ import numpy as np
 from topo_nao.bench.holding import hold_frames
 from topo_nao.bench.timing import stats_ms
 
+
 def _subtree_com_task_class():
     import mink  # noqa: PLC0415
 
@@ -111,5 +112,3 @@ def bench_mink_peer(quick: bool = False) -> dict:
         out[solver] = stats_ms(samples)
         out[solver]["finite"] = bool(np.all(np.isfinite(v)))
     return out
-
-

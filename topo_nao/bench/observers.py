@@ -61,5 +61,3 @@ def bench_observers(quick: bool = False) -> dict:
         "write_outputs_ms": round(write_ms, 2),
         "realtime_factor": round(metrics["realtime_factor"], 3) if metrics["realtime_factor"] else None,
     }
-
-

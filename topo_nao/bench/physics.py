@@ -11,6 +11,7 @@ import numpy as np
 
 from topo_nao.bench.holding import holding_state
 
+
 def bench_physics(quick: bool = False) -> dict:
     """``mj_step`` rate of the two-robot holding scene and realtime factors of runs.
 
@@ -62,5 +63,3 @@ def bench_physics(quick: bool = False) -> dict:
         if "recording_bytes" in entries[0]:
             out[key]["recording_bytes"] = entries[0]["recording_bytes"]
     return out
-
-

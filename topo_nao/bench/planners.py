@@ -11,8 +11,9 @@ import numpy as np
 from topo_nao.bench.timing import stats_ms
 from topo_nao.bench.validity import LEG_WORDS, FloatingBaseChecker, HoldWritheProbe, RobotValidityChecker
 
-def _topological_goal(si, checker: RobotValidityChecker, probe: HoldWritheProbe, threshold: float,
-                      rng: np.random.Generator, deadline: list[float], tries_per_sample: int = 200):
+
+def topological_goal(si, checker: RobotValidityChecker, probe: HoldWritheProbe, threshold: float,
+                     rng: np.random.Generator, deadline: list[float], tries_per_sample: int = 200):
     """An OMPL goal region {q : |w(q)| ≥ threshold} (a GoalSampleableRegion subclass).
 
     ``distanceGoal`` = max(0, threshold − |w|); ``sampleGoal`` draws configurations
@@ -64,7 +65,7 @@ _OMPL_SEED = 2010
 _ompl_seeded = False
 
 
-def _ompl():
+def ompl_modules():
     """(ob, og, ou) with OMPL's log quieted and its RNG seeded once per process.
 
     OMPL seeds all its random generators from one global seed that can be set only before
@@ -82,7 +83,7 @@ def _ompl():
 
 def state_space(checker: RobotValidityChecker):
     """OMPL real-vector space over the checker's joints, bounded by their ranges."""
-    ob, _, _ = _ompl()
+    ob, _, _ = ompl_modules()
     n = checker.dimension
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -106,7 +107,7 @@ def plan_rrtconnect(checker: RobotValidityChecker, start: Sequence[float], goal:
         {"solved" (exact solution), "time_ms" (wall time of setup + solve), "status",
         "checks" (validity calls), "waypoints"}.
     """
-    ob, og, _ = _ompl()
+    ob, og, _ = ompl_modules()
     n = checker.dimension
     space = state_space(checker)
     checks0 = checker.checks
@@ -163,9 +164,9 @@ def summarise_trials(trials: list[dict], budget_s: float) -> dict:
             "budget_s": budget_s}
 
 
-def _feet_constraint(checker: FloatingBaseChecker):
+def feet_constraint(checker: FloatingBaseChecker):
     """An ``ompl.base.Constraint`` F(x) = feet residual (12 rows) on the checker's values."""
-    ob, _, _ = _ompl()
+    ob, _, _ = ompl_modules()
 
     class FeetPlanted(ob.Constraint):
         def __init__(self):
@@ -187,7 +188,7 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
     """RRT-Connect on OMPL's ProjectedStateSpace of the feet-planted manifold.
 
     Ambient space: the checker's values (floating base offsets and joints) in their bounds;
-    constraint: both soles at their reference poses (:func:`_feet_constraint`, 12 rows,
+    constraint: both soles at their reference poses (:func:`feet_constraint`, 12 rows,
     analytic Jacobian, OMPL's projection tolerance 1e-4); validity: the checker (collisions,
     feet tolerance, CoM margin). Goal: |w| ≥ ``threshold``, a GoalSampleableRegion that
     draws ambient configurations (arm and head joints uniform in their ranges; base and leg
@@ -200,12 +201,12 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
     Returns:
         as :func:`plan_rrtconnect`, plus "goal_samples" and "goal_hits".
     """
-    ob, og, _ = _ompl()
+    ob, og, _ = ompl_modules()
     n = checker.dimension
     start = np.asarray(start, dtype=float)
     near = np.array([True] * 6 + [any(w in j for w in LEG_WORDS) for j in checker.joints])
     ambient = state_space(checker)
-    constraint = _feet_constraint(checker)
+    constraint = feet_constraint(checker)
     checks0 = checker.checks
     t0 = time.perf_counter()
     deadline = t0 + budget_s
@@ -272,5 +273,3 @@ def plan_constrained_rrtconnect(checker: FloatingBaseChecker, start: Sequence[fl
         out["path_final_writhe"] = round(probe(checker.configure(states[-1])), 4)
         checker.checks = checks
     return out
-
-

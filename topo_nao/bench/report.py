@@ -13,6 +13,7 @@ TARGETS = {
 }
 """What a user should see (the bench issue); the reaching ratio has no target."""
 
+
 def _num(section: dict, *keys):
     """section[k1][k2]... if every step exists and the leaf is a number, else None."""
     x = section
@@ -190,5 +191,3 @@ def format_table(result: dict) -> str:
         if k == 0:
             lines.append("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     return "\n".join(lines)
-
-

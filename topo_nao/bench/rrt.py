@@ -8,12 +8,13 @@ import time
 import mujoco
 import numpy as np
 
-from topo_nao.bench.holding import StateGrabber, _KinematicHolding
-from topo_nao.bench.planners import (_ompl, _topological_goal, clip_into, nearest_valid, plan_constrained_rrtconnect,
-                                     plan_rrtconnect, summarise_trials)
+from topo_nao.bench.holding import KinematicHolding, StateGrabber
+from topo_nao.bench.planners import (clip_into, nearest_valid, ompl_modules, plan_constrained_rrtconnect,
+                                     plan_rrtconnect, summarise_trials, topological_goal)
 from topo_nao.bench.timing import ratio, stats_ms, time_us
 from topo_nao.bench.validity import (ARM_JOINTS, BASE_BOUNDS, FloatingBaseChecker, HoldWritheProbe,
-                                     RobotValidityChecker, _robot_joints)
+                                     RobotValidityChecker, robot_joints)
+
 
 def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
     """RRT-Connect (OMPL) against the topology controller on three problems.
@@ -57,7 +58,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         {"skipped": reason}.
     """
     try:
-        _ompl()
+        ompl_modules()
     except Exception as exc:  # noqa: BLE001 - ImportError or a broken extension
         return {"skipped": f"ompl not importable: {exc!r}"}
     from importlib import metadata  # noqa: PLC0415
@@ -73,7 +74,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
                              "(adjacent bodies and pairs touching at stand excepted); whole body adds balance",
                  "trials_note": "OMPL's RNG is seeded once per process (seed 2010); trials are successive draws"}
 
-    run = _KinematicHolding()
+    run = KinematicHolding()
     m = run.model
     run.run_until(hold_time)
     q_hold = run.data.qpos.copy()
@@ -114,7 +115,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
                      "frames": k_thr, "note": "deterministic: one run (all 25 joints, feet and balance rows)"}
     probe = HoldWritheProbe(m)
     for key, legs in (("whole_body", True), ("upper_body", False)):
-        joints = _robot_joints(m, "a", legs)
+        joints = robot_joints(m, "a", legs)
         wb = RobotValidityChecker(m, joints, run.qpos0, balance=True,
                                   com_margin=run.sim.scenario.constraints.com_margin)
         wb.set_background(run.qpos0)
@@ -127,7 +128,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
             goals = []
 
             def region(si, wb=wb, deadline=deadline, goals=goals):
-                g = _topological_goal(si, wb, probe, threshold, rng, deadline)
+                g = topological_goal(si, wb, probe, threshold, rng, deadline)
                 goals.append(g)
                 return g
 
@@ -167,7 +168,7 @@ def bench_whole_body_constrained(model: mujoco.MjModel, qpos0: np.ndarray, com_m
     (the constraint), the balance condition as validity, the same start, goal and budget
     as ``whole_body``; OMPL's ProjectedStateSpace, or with ``atlas`` its AtlasStateSpace
     (charts anchored at the start). {"success_rate", "median_ms", ...}."""
-    joints = _robot_joints(model, "a", True)
+    joints = robot_joints(model, "a", True)
     checker = FloatingBaseChecker(model, joints, qpos0, balance=True, com_margin=com_margin)
     checker.set_background(qpos0)
     start = checker.values(qpos0)
@@ -259,7 +260,7 @@ def _bench_replan(checker: RobotValidityChecker, probe: HoldWritheProbe, thresho
             continue
         deadline = [time.perf_counter() + budget_s]
         r = plan_rrtconnect(checker, s, None, budget_s,
-                            goal_region=lambda si, d=deadline: _topological_goal(si, checker, probe, threshold, rng, d))
+                            goal_region=lambda si, d=deadline: topological_goal(si, checker, probe, threshold, rng, d))
         r["time_ms"] = round(r["time_ms"] + s_ms, 3)
         topo_trials.append(r)
     frame = stats_ms(motion_ms)
@@ -278,5 +279,3 @@ def _bench_replan(checker: RobotValidityChecker, probe: HoldWritheProbe, thresho
     replan["topological_goal"]["ratio_rrtconnect_vs_frame"] = ratio(
         replan["topological_goal"]["median_ms"], frame["median"], 2)
     return replan
-
-

@@ -172,4 +172,3 @@ def plot_scaling(section: dict, path: Path | str) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-

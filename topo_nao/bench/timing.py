@@ -14,6 +14,7 @@ import numpy as np
 PAPER_FRAME_MS = 31.0
 """The paper's time per control frame [ms] (one core of a 2.13 GHz Core2 Duo)."""
 
+
 def time_us(fn, repeats: int, warmup: int) -> dict:
     """Median and p95 [µs] of ``repeats`` single calls of ``fn`` after ``warmup`` calls."""
     for _ in range(warmup):

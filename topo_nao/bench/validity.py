@@ -211,7 +211,7 @@ class HoldWritheProbe:
         return float(topology.writhe_matrix(sk.path_points(self.r1, self.p1), sk.path_points(self.r2, self.p2)).sum())
 
 
-def _robot_joints(model: mujoco.MjModel, robot: str, legs: bool) -> list[str]:
+def robot_joints(model: mujoco.MjModel, robot: str, legs: bool) -> list[str]:
     """Hinge joints of a robot, without the coupled RHipYawPitch (it follows LHipYawPitch)."""
     out = []
     for j in range(model.njnt):
@@ -346,5 +346,3 @@ class FloatingBaseChecker(RobotValidityChecker):
                     cols[:, i] += jac[:, dof]
                 out[rows, 6:] = cols
         return out
-
-

@@ -12,6 +12,7 @@ import numpy as np
 from topo_nao import topology
 from topo_nao.bench.timing import time_us
 
+
 def _bench_chains(n_points: int, seed: int = 2010) -> tuple[np.ndarray, np.ndarray]:
     """Two smooth interleaved 20-point chains (a loose double helix plus noise)."""
     rng = np.random.default_rng(seed)
@@ -136,5 +137,3 @@ def _bench_desired(calls: int) -> dict:
         "mean_iterations": round(float(iterations.mean()), 2),
         "max_iterations": int(iterations.max()),
     }
-
-
