@@ -28,12 +28,32 @@ def test_import_is_light_and_every_name_resolves_with_a_docstring():
 def test_stepping_is_the_run(tmp_path):
     """Simulation.step frame by frame, then finish(), writes what run_scenario writes."""
     scenario = topo_nao.load_scenario("holding", {"duration": 0.4})
+    _stepped_equals_ran(scenario, tmp_path)
+
+
+@pytest.mark.slow
+def test_stepping_is_the_run_with_a_contact_hold(tmp_path):
+    """The same with holding's contact hold closing (from 3 s): step feeds the contact forces
+    to the controller as run does (the same time series, contact columns included)."""
+    scenario = topo_nao.load_scenario("holding", {"duration": 4.0})
+    _stepped_equals_ran(scenario, tmp_path)
+    a = (tmp_path / "stepped" / "timeseries.csv").read_text().splitlines()
+    b = (tmp_path / "ran" / "timeseries.csv").read_text().splitlines()
+    header = a[0].split(",")
+    timed = header.index("control_ms")
+    strip = lambda rows: [",".join(v for i, v in enumerate(r.split(",")) if i != timed) for r in rows]  # noqa: E731
+    assert strip(a) == strip(b)
+    assert any(float(r.split(",")[header.index("contact/a-b/force_n")]) > 0 for r in a[1:])
+
+
+def _stepped_equals_ran(scenario, tmp_path):
     sim = topo_nao.Simulation(scenario)
     results = list(sim.iter_frames())
-    assert len(results) == sim.frames == 20 and sim.frame == 20 and sim.time == pytest.approx(0.4)
+    n = round(scenario.duration / scenario.control_dt)
+    assert len(results) == sim.frames == n and sim.frame == n and sim.time == pytest.approx(scenario.duration)
     stepped = sim.finish(tmp_path / "stepped")
     ran = run_scenario(scenario, tmp_path / "ran", recording=False, progress=False).metrics
-    assert stepped["frames"] == ran["frames"] == 21
+    assert stepped["frames"] == ran["frames"] == n + 1
     assert stepped["pairs"][0]["final"] == ran["pairs"][0]["final"]
     a = (tmp_path / "stepped" / "joints.csv").read_text()
     b = (tmp_path / "ran" / "joints.csv").read_text()

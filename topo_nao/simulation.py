@@ -465,10 +465,7 @@ class Simulation:
         if unknown:
             raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
         k = self._next_frame
-        t = k * sc.control_dt
-        goal = self._targets(t)
-        goal.update(targets or {})
-        result = self.controller.solve(self.planned_configuration(), goal, t)
+        t, result = self._control_frame(k, targets)
         self._observe(k, t, result, self._last_physics_ms, ())
         t_next = (k + 1) * sc.control_dt
         if self.dynamic:
@@ -476,9 +473,27 @@ class Simulation:
         else:
             self._last_physics_ms = self._apply_kinematic(result, t, t_next)
         self._next_frame = k + 1
-        if not np.all(np.isfinite(self.data.qpos)) or self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-            raise RuntimeError(f"{sc.name}: the simulation diverged at t = {t_next:.3f} s")
+        why = self.divergence()
+        if why is not None:
+            raise RuntimeError(f"{sc.name}: the simulation diverged at t = {t_next:.3f} s: {why}")
         return result
+
+    def _control_frame(self, k: int, targets: Mapping[str, TopologyCoordinates] | None = None):
+        """The controller's part of frame ``k`` (the same in `run` and `step`): feed the
+        contact holds the current contact forces, move a tracked line's target, solve at
+        the planned configuration toward the schedules' targets (``targets`` replacing
+        some). Returns (t [s], FrameResult)."""
+        t = k * self.scenario.control_dt
+        if self.dynamic:  # contacts of the current state (kinematic runs have none)
+            self.contacts = {key: meter.measure(self.data) for key, meter in self.contact_meters.items()}
+            self.controller.update_contact(t, {key: f for key, (_, f) in self.contacts.items()})
+        else:  # no forces to feel: a contact hold closes until its geoms touch
+            self.controller.update_contact(t, None)
+        if self._line_tracking is not None:
+            self._line_tracking.set_target((k + 1) * self.scenario.control_dt)
+        goal = self._targets(t)
+        goal.update(targets or {})
+        return t, self.controller.solve(self.planned_configuration(), goal, t)
 
     def iter_frames(self) -> Iterator[FrameResult]:
         """`step` for every remaining frame of the scenario's duration (yields each result)."""
@@ -501,10 +516,8 @@ class Simulation:
         content for the frames so far (status ``completed``), judged against the scenario's
         success criteria; written with the run directory's other files (scenario.yaml,
         timeseries.csv, joints.csv) when ``out_dir`` is given. Call it once, at the end."""
-        sc = self.scenario
         k = self._next_frame
-        t = k * sc.control_dt
-        result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
+        t, result = self._control_frame(k)
         self._observe(k, t, result, self._last_physics_ms, ())  # the final state, as `run` ends
         metrics = self.results("completed", time.perf_counter() - self._created)
         if out_dir is not None:
@@ -611,15 +624,7 @@ class Simulation:
                 if interrupted.requested:
                     status = "aborted"
                     break
-                t = k * sc.control_dt
-                if self.dynamic:  # contacts of the current state (kinematic runs have none)
-                    self.contacts = {key: meter.measure(self.data) for key, meter in self.contact_meters.items()}
-                    self.controller.update_contact(t, {key: f for key, (_, f) in self.contacts.items()})
-                else:  # no forces to feel: a contact hold closes until its geoms touch
-                    self.controller.update_contact(t, None)
-                if self._line_tracking is not None:
-                    self._line_tracking.set_target((k + 1) * sc.control_dt)
-                result = self.controller.solve(self.planned_configuration(), self._targets(t), t)
+                t, result = self._control_frame(k)
                 self._observe(k, t, result, physics_ms, recorders)
                 if k == self.frames:
                     break

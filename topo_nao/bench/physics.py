@@ -22,7 +22,7 @@ def bench_physics(quick: bool = False) -> dict:
     recording (metrics ``realtime_factor``: simulated time over the loop's wall time).
     """
     from topo_nao.scenario import load_scenario  # noqa: PLC0415
-    from topo_nao.simulation import run_scenario  # noqa: PLC0415
+    from topo_nao.run import run_scenario  # noqa: PLC0415
 
     blocks = 20 if quick else 100
     sim, _, _ = holding_state(4.0)
