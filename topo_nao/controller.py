@@ -33,6 +33,7 @@ import mink
 import mujoco
 import numpy as np
 import proxsuite
+from numba import njit
 
 from topo_nao import topology
 from topo_nao.contact import SqueezeRegulator
@@ -100,6 +101,31 @@ NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
 NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
     "HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
+
+
+def _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
+    """No NaN in any of a problem's arrays (None: absent) and H finite (bounds may be ±inf):
+    one compiled pass (:func:`_no_nan`) instead of a NumPy reduction per array."""
+    for a in (g, A, b, C, lower, upper, box_lo, box_hi):
+        if a is not None and not _no_nan(a.reshape(-1)):
+            return False
+    return _all_finite(H.reshape(-1))
+
+
+@njit(cache=True)
+def _no_nan(a):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        if np.isnan(a[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _all_finite(a):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        if not np.isfinite(a[i]):
+            return False
+    return True
 
 
 def _solved(info, x: np.ndarray) -> bool:
@@ -369,6 +395,10 @@ class TopologyController:
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
         self.active_dofs = np.flatnonzero(~self.frozen)
+        act = self.active_dofs
+        contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
+        self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
+        _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
         self._qp = self._new_solver()
         self.solved_count = 0
         self.fallback_count = 0
@@ -593,13 +623,12 @@ class TopologyController:
         H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
         nv = self.model.nv
         fallback = np.zeros(nv)
-        arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
-        if any(np.isnan(a).any() for a in arrays) or not np.isfinite(H).all():  # bounds may be ±inf
+        if not _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi):  # bounds may be ±inf
             self.fallback_count += 1
             return fallback, False, "fallback: non-finite problem data", 0
-        act = self.active_dofs
-        if len(act) < nv:
-            H, g = H[np.ix_(act, act)], g[act]
+        act = self._active_slice if self._active_slice is not None else self.active_dofs
+        if len(self.active_dofs) < nv:  # a slice gives the same values as the index array, without fancy indexing
+            H, g = (H[act, act] if isinstance(act, slice) else H[np.ix_(act, act)]), g[act]
             A = A[:, act] if A is not None else None
             C = C[:, act] if C is not None else None
             box_lo, box_hi = box_lo[act], box_hi[act]

@@ -120,6 +120,9 @@ class TreeWrithe:
         self.gli: dict[tuple[str, str], np.ndarray] = {}
         self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
         self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
+        # (E_r, 2) start and end point of each of a robot's tree edges (local index)
+        self._edge_nodes = {r: np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]], axis=1)
+                            for r, e in self._edges.items()}
         self._pair_cache: dict = {}
         self._qpos: np.ndarray | None = None
 
@@ -171,7 +174,9 @@ class TreeWrithe:
             e2, s2 = self.skeleton.path_edges(robot2, path2)
             l1, l2 = e1 - self._edges[robot1][0], e2 - self._edges[robot2][0]
             signs = np.outer(s1, s2)
-            found = (l1, l2, signs, np.repeat(l1, len(l2)), np.tile(l2, len(l1)), signs.ravel()[:, None])
+            flat1, flat2 = np.repeat(l1, len(l2)), np.tile(l2, len(l1))
+            nodes = np.concatenate([self._edge_nodes[robot1][flat1], self._edge_nodes[robot2][flat2]], axis=1)
+            found = (l1, l2, signs, flat1, flat2, signs.ravel()[:, None], nodes)
             self._pair_cache[key] = found
         return found
 
@@ -186,10 +191,12 @@ class TreeWrithe:
         block = G[np.ix_(l2, l1)].T if swapped else G[np.ix_(l1, l2)]
         return signs * block
 
-    def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray) -> np.ndarray:
+    def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray,
+                       nodes: np.ndarray | None = None) -> np.ndarray:
         """∂GLI/∂q (K, nv) of the entries (local1[k], local2[k]) of the (robot1, robot2) matrix.
 
-        local1, local2: segment indices within each robot's tree, shape (K,).
+        local1, local2: segment indices within each robot's tree, shape (K,). nodes: their
+        skeleton points (K, 4), if already known (a path pair's are cached).
         """
         sk = self.skeleton
         G, grad, swapped = self._oriented(robot1, robot2)
@@ -197,17 +204,16 @@ class TreeWrithe:
             g = grad[local2, local1][:, [2, 3, 0, 1]]
         else:
             g = grad[local1, local2]
-        e1 = self._edges[robot1][local1]
-        e2 = self._edges[robot2][local2]
-        nodes = np.stack([sk.edge_starts[e1], sk.edge_ends[e1], sk.edge_starts[e2], sk.edge_ends[e2]], axis=1)
+        if nodes is None:  # (K, 4): start, end of robot1's segment, start, end of robot2's
+            nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
         J = sk.jacobians[nodes]  # (K, 4, 3, nv)
         K = len(local1)
         return np.matmul(g.reshape(K, 1, 12), J.reshape(K, 12, -1))[:, 0, :]
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
         """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
-        *_, flat1, flat2, flat_signs = self._pair_index(robot1, path1, robot2, path2)
-        return flat_signs * self.entry_jacobian(robot1, robot2, flat1, flat2)
+        *_, flat1, flat2, flat_signs, nodes = self._pair_index(robot1, path1, robot2, path2)
+        return flat_signs * self.entry_jacobian(robot1, robot2, flat1, flat2, nodes)
 
 
 class WritheTask(mink.Task):
@@ -260,6 +266,18 @@ class WritheTask(mink.Task):
         self.tree_writhe.update(configuration.data)
         J = self.tree_writhe.path_pair_jacobian(*self.pair)
         return np.vstack([J, J.sum(axis=0)])
+
+    def compute_qp_objective(self, configuration: mink.Configuration) -> mink.Objective:
+        """mink's objective (H (nv, nv), c (nv,)) from :meth:`compute_error` and
+        :meth:`compute_jacobian`, computed the same way, with one up-to-date check of the
+        shared writhe state instead of one per part."""
+        if self.target is None:
+            raise mink.TargetNotSet(self.__class__.__name__)
+        tw = self.tree_writhe
+        tw.update(configuration.data)
+        diff = (tw.path_pair_matrix(*self.pair) - self.target).ravel()
+        J = tw.path_pair_jacobian(*self.pair)
+        return self._assemble_qp(np.append(diff, diff.sum()), np.vstack([J, J.sum(axis=0)]), configuration._eye_nv)  # noqa: SLF001
 
 
 class WritheBoundLimit(DoubleSidedLimit):

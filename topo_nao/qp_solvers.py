@@ -1,0 +1,113 @@
+"""Other QP solvers on the controller's recorded frame problems (issue 13, the solver table).
+
+The controller solves every frame with a persistent, warm-started dense ProxQP
+(:meth:`topo_nao.controller.TopologyController.solve_problem`). This module records the
+:class:`~topo_nao.controller.FrameProblem` of each frame of an established hold, together
+with the controller's own Δq and solve time, and solves the same problems, one-shot, with
+every solver that ``qpsolvers`` finds installed (proxqp, daqp, quadprog, piqp, osqp,
+clarabel, …), reporting each solver's median time and the largest difference of its Δq
+from the controller's.
+
+It only measures: nothing here changes how a run solves its QPs.
+
+Hook into the bench (``topo_nao/bench.py`` is being split into a package elsewhere)::
+
+    from topo_nao.qp_solvers import bench_qp_solvers
+    sections["qp_solvers"] = bench_qp_solvers(quick)
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def reduced_problem(controller, problem) -> dict:
+    """The frame problem over the controller's moving dofs in ``qpsolvers`` form:
+    ``P`` (n, n), ``q`` (n,), ``A``/``b`` (equalities), ``G``/``h`` (the double-sided rows
+    l ≤ C Δq ≤ u as [C; −C] Δq ≤ [u; −l], infinite sides dropped), ``lb``/``ub`` (n,)."""
+    act = controller.active_dofs
+    H, g, A, b, C, lower, upper, lo, hi = problem[:9]
+    out = {"P": np.ascontiguousarray(H[np.ix_(act, act)]), "q": g[act].copy(),
+           "lb": lo[act].copy(), "ub": hi[act].copy(), "A": None, "b": None, "G": None, "h": None}
+    if A is not None:
+        out["A"], out["b"] = np.ascontiguousarray(A[:, act]), b.copy()
+    if C is not None:
+        Ca = C[:, act]
+        up, low = np.isfinite(upper), np.isfinite(lower)
+        G = np.vstack([Ca[up], -Ca[low]])
+        if len(G):
+            out["G"], out["h"] = G, np.concatenate([upper[up], -lower[low]])
+    return out
+
+
+def record_frames(quick: bool = False) -> tuple:
+    """(controller, [(problem, Δq (nv,), solve ms)]) of the frames of an established hold
+    (bench's ``_hold_frames``: the dynamic holding run's last second before t = 4 s),
+    solved in order by the run's own controller after one warm-up pass."""
+    from topo_nao import bench  # noqa: PLC0415 - the bench builds the recorded state
+
+    sim, states, _ = bench._hold_frames()  # noqa: SLF001
+    ctrl = sim.controller
+    for t, q, targets in states:  # warm-up pass: the warm starts are from the previous frame
+        ctrl.solve(q, targets, t)
+    frames = []
+    for t, q, targets in states if not quick else states[:25]:
+        problem = ctrl.build(q, targets, t)
+        t0 = time.perf_counter()
+        dq, solved, _, _ = ctrl.solve_problem(problem)
+        ms = (time.perf_counter() - t0) * 1e3
+        if solved:
+            frames.append((problem, dq, ms))
+    return ctrl, frames
+
+
+def bench_qp_solvers(quick: bool = False, solvers: list[str] | None = None, repeats: int | None = None) -> dict:
+    """Solve the recorded frame problems with each installed ``qpsolvers`` solver.
+
+    Returns ``{"frames": n, "controller_proxqp_warm_ms": median, "solvers": {name:
+    {"median_ms", "p95_ms", "max_dq_diff", "solved_fraction"}}}``: times [ms] of one
+    one-shot ``qpsolvers.solve_qp`` call on the reduced problem (conversion excluded),
+    and max |Δq − Δq_controller| [rad, m] over the frames."""
+    import qpsolvers  # noqa: PLC0415
+
+    repeats = repeats or (3 if quick else 10)
+    ctrl, frames = record_frames(quick)
+    reduced = [reduced_problem(ctrl, p) for p, _, _ in frames]
+    act = ctrl.active_dofs
+    names = solvers or sorted(qpsolvers.available_solvers)
+    out = {}
+    for name in names:
+        times, diffs, ok = [], [], 0
+        for red, (_, dq, _) in zip(reduced, frames):
+            best = np.inf
+            x = None
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                try:
+                    x = qpsolvers.solve_qp(**red, solver=name, **_settings(name))
+                except Exception:  # noqa: BLE001 - a solver that fails on a frame counts as unsolved
+                    x = None
+                best = min(best, (time.perf_counter() - t0) * 1e3)
+            times.append(best)
+            if x is not None and np.all(np.isfinite(x)):
+                ok += 1
+                diffs.append(float(np.max(np.abs(x - dq[act]))))
+        out[name] = {"median_ms": round(float(np.median(times)), 4),
+                     "p95_ms": round(float(np.percentile(times, 95)), 4),
+                     "max_dq_diff": float(max(diffs)) if diffs else None,
+                     "solved_fraction": round(ok / len(frames), 4)}
+    return {"frames": len(frames),
+            "variables": int(len(act)),
+            "controller_proxqp_warm_ms": round(float(np.median([ms for *_, ms in frames])), 4),
+            "timing": f"best of {repeats} one-shot solve_qp calls per frame, median over frames",
+            "solvers": out}
+
+
+def _settings(name: str) -> dict:
+    """Tolerances comparable to the controller's ProxQP (eps_abs 1e-5)."""
+    return {"proxqp": {"eps_abs": 1e-5, "eps_rel": 0.0},
+            "osqp": {"eps_abs": 1e-5, "eps_rel": 0.0, "max_iter": 20000, "polishing": True},
+            "piqp": {"eps_abs": 1e-5, "eps_rel": 0.0},
+            "clarabel": {}}.get(name, {})
