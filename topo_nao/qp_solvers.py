@@ -111,3 +111,74 @@ def _settings(name: str) -> dict:
             "osqp": {"eps_abs": 1e-5, "eps_rel": 0.0, "max_iter": 20000, "polishing": True},
             "piqp": {"eps_abs": 1e-5, "eps_rel": 0.0},
             "clarabel": {}}.get(name, {})
+
+
+PROXQP_VARIANTS = {
+    "controller (as run)": {},
+    "dense_backend=PrimalLDLT": {"dense_backend": "PrimalLDLT"},
+    "dense_backend=PrimalDualLDLT": {"dense_backend": "PrimalDualLDLT"},
+    "preconditioner every frame": {"refresh": 1},
+    "preconditioner never refreshed": {"refresh": 0},
+    "cold start every frame": {"cold": True},
+    "nb_iterative_refinement=1": {"settings": {"nb_iterative_refinement": 1}},
+}
+"""ProxQP call variants replayed by :func:`bench_proxqp_settings` (keys: how it differs
+from the controller's call)."""
+
+
+def bench_proxqp_settings(quick: bool = False, rounds: int | None = None) -> dict:
+    """Replay the recorded frame problems in order, warm-started, through a fresh dense
+    ProxQP per variant of :data:`PROXQP_VARIANTS` (the controller's own settings
+    otherwise), and compare each variant's Δq with the controller's own settings under the
+    same replay.
+
+    Returns ``{variant: {"median_ms", "mean_iterations", "max_dq_diff", "bit_identical"}}``
+    (median over frames of update + solve [ms], best of ``rounds`` replays)."""
+    import proxsuite  # noqa: PLC0415
+
+    from topo_nao import controller as ctl  # noqa: PLC0415
+
+    rounds = rounds or (2 if quick else 5)
+    ctrl, frames = record_frames(quick)
+    act = ctrl.active_dofs
+    problems = []
+    for p, _, _ in frames:
+        H, g, A, b, C, lower, upper, lo, hi = p[:9]
+        problems.append((H[np.ix_(act, act)], g[act], A[:, act], b, C[:, act], lower, upper, lo[act], hi[act]))
+    dense = proxsuite.proxqp.dense
+    ref = None
+    out = {}
+    for name, variant in PROXQP_VARIANTS.items():
+        best, xs, iters = None, None, None
+        for _ in range(rounds):
+            backend = getattr(dense.DenseBackend, variant.get("dense_backend", "Automatic"))
+            qp = None
+            times, sol, its = [], [], []
+            for k, prob in enumerate(problems):
+                t0 = time.perf_counter()
+                if qp is None or variant.get("cold"):
+                    qp = dense.QP(len(act), ctrl.n_eq, ctrl.n_in, True, dense.HessianType.Dense, backend)
+                    s = qp.settings
+                    s.eps_abs, s.eps_rel = 1e-5, 0.0
+                    s.eps_primal_inf = s.eps_dual_inf = 1e-8
+                    s.max_iter, s.max_iter_in = ctl.MAX_QP_ITERATIONS, ctl.MAX_QP_INNER_ITERATIONS
+                    s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                    for key, value in variant.get("settings", {}).items():
+                        setattr(s, key, value)
+                    qp.init(*prob)
+                else:
+                    refresh = variant.get("refresh", ctl.PRECONDITIONER_REFRESH)
+                    qp.update(*prob, update_preconditioner=bool(refresh) and k % refresh == 0)
+                qp.solve()
+                times.append((time.perf_counter() - t0) * 1e3)
+                sol.append(qp.results.x.copy())
+                its.append(qp.results.info.iter)
+            median = float(np.median(times))
+            if best is None or median < best:
+                best, xs, iters = median, np.array(sol), its
+        if ref is None:
+            ref = xs
+        out[name] = {"median_ms": round(best, 4), "mean_iterations": round(float(np.mean(iters)), 2),
+                     "max_dq_diff": float(np.max(np.abs(xs - ref))), "bit_identical": bool(np.array_equal(xs, ref))}
+    return {"frames": len(problems), "timing": f"update + solve per frame, median over frames, best of {rounds} replays",
+            "variants": out}
