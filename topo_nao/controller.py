@@ -37,7 +37,7 @@ from numba import njit
 
 from topo_nao import topology
 from topo_nao.contact import SqueezeRegulator
-from topo_nao.errors import ModelError
+from topo_nao.errors import ControllerError, ModelError
 from topo_nao.head_limit import HeadPitchBox
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scene import joint_part
@@ -62,6 +62,29 @@ STRAND_VMAX = 4.0
 
 PRECONDITIONER_REFRESH = 50
 """Frames between recomputations of ProxQP's preconditioner."""
+
+QP_BACKEND_ENV = "TOPO_NAO_QP_BACKEND"
+"""Environment variable choosing ProxQP's dense backend: unset or ``automatic`` (the default,
+ProxSuite's own choice: PrimalLDLT for these problems), ``primal_dual`` (PrimalDualLDLT:
+about half the solve time and iterations on the holding frames, runs reproducible, but not
+bit-for-bit the runs of the default; README "Performance")."""
+
+QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT"}
+"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members."""
+
+
+def qp_backend(value: str | None = None) -> str:
+    """The DenseBackend member name for ``value`` (default: the environment's
+    :data:`QP_BACKEND_ENV`); raises ControllerError (exit 2) for an unknown name."""
+    import os  # noqa: PLC0415
+
+    value = os.environ.get(QP_BACKEND_ENV, "automatic") if value is None else value
+    key = value.strip().lower() or "automatic"
+    if key not in QP_BACKENDS:
+        raise ControllerError(f"{QP_BACKEND_ENV}: unknown ProxQP dense backend {value!r} "
+                              f"(one of {', '.join(QP_BACKENDS)})")
+    return QP_BACKENDS[key]
+
 
 MAX_QP_ITERATIONS = 50
 """ProxQP's cap on outer iterations per solve; warm-started frames need a handful."""
@@ -398,6 +421,8 @@ class TopologyController:
         act = self.active_dofs
         contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
         self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
+        self.qp_backend = qp_backend()
+        """ProxQP's DenseBackend member name (:data:`QP_BACKEND_ENV`)."""
         _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
         self._qp = self._new_solver()
         self.solved_count = 0
@@ -409,7 +434,12 @@ class TopologyController:
     def _new_solver(self) -> proxsuite.proxqp.dense.QP:
         """A dense ProxQP object of this problem's fixed size, warm-starting from its
         previous result (sizes never change: inactive rows carry infinite bounds)."""
-        qp = proxsuite.proxqp.dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
+        dense = proxsuite.proxqp.dense
+        if self.qp_backend == "Automatic":  # the call as it always was
+            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
+        else:
+            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
+                          getattr(dense.DenseBackend, self.qp_backend))
         s = qp.settings
         s.eps_abs = 1e-5  # [rad] per frame; 1e-6 costs hundreds of iterations on a scaled body
         s.eps_rel = 0.0

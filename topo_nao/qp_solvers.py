@@ -12,8 +12,11 @@ It only measures: nothing here changes how a run solves its QPs.
 
 Hook into the bench (``topo_nao/bench.py`` is being split into a package elsewhere)::
 
-    from topo_nao.qp_solvers import bench_qp_solvers
-    sections["qp_solvers"] = bench_qp_solvers(quick)
+    from topo_nao.qp_solvers import bench_proxqp_settings, bench_qp_solvers
+    sections["qp_solvers"] = bench_qp_solvers(quick)          # other solvers, one-shot
+    sections["proxqp_settings"] = bench_proxqp_settings(quick)  # ProxQP call variants
+
+(each records its own hold frames; pass ``hold=(sim, states)`` to share the bench's).
 """
 
 from __future__ import annotations
@@ -42,13 +45,17 @@ def reduced_problem(controller, problem) -> dict:
     return out
 
 
-def record_frames(quick: bool = False) -> tuple:
-    """(controller, [(problem, Δq (nv,), solve ms)]) of the frames of an established hold
-    (bench's ``_hold_frames``: the dynamic holding run's last second before t = 4 s),
-    solved in order by the run's own controller after one warm-up pass."""
-    from topo_nao import bench  # noqa: PLC0415 - the bench builds the recorded state
+def record_frames(quick: bool = False, hold: tuple | None = None) -> tuple:
+    """(controller, [(problem, Δq (nv,), solve ms)]) of the frames of an established hold,
+    solved in order by the run's own controller after one warm-up pass.
 
-    sim, states, _ = bench._hold_frames()  # noqa: SLF001
+    hold: (simulation, [(t, q, targets)]) as the bench's ``_hold_frames`` returns them
+    (default: it is called, the dynamic holding run's last second before t = 4 s)."""
+    if hold is None:
+        from topo_nao import bench  # noqa: PLC0415 - the bench builds the recorded state
+
+        hold = bench._hold_frames()[:2]  # noqa: SLF001
+    sim, states = hold[:2]
     ctrl = sim.controller
     for t, q, targets in states:  # warm-up pass: the warm starts are from the previous frame
         ctrl.solve(q, targets, t)
@@ -63,7 +70,8 @@ def record_frames(quick: bool = False) -> tuple:
     return ctrl, frames
 
 
-def bench_qp_solvers(quick: bool = False, solvers: list[str] | None = None, repeats: int | None = None) -> dict:
+def bench_qp_solvers(quick: bool = False, solvers: list[str] | None = None, repeats: int | None = None,
+                     hold: tuple | None = None) -> dict:
     """Solve the recorded frame problems with each installed ``qpsolvers`` solver.
 
     Returns ``{"frames": n, "controller_proxqp_warm_ms": median, "solvers": {name:
@@ -73,7 +81,7 @@ def bench_qp_solvers(quick: bool = False, solvers: list[str] | None = None, repe
     import qpsolvers  # noqa: PLC0415
 
     repeats = repeats or (3 if quick else 10)
-    ctrl, frames = record_frames(quick)
+    ctrl, frames = record_frames(quick, hold)
     reduced = [reduced_problem(ctrl, p) for p, _, _ in frames]
     act = ctrl.active_dofs
     names = solvers or sorted(qpsolvers.available_solvers)
@@ -126,7 +134,7 @@ PROXQP_VARIANTS = {
 from the controller's call)."""
 
 
-def bench_proxqp_settings(quick: bool = False, rounds: int | None = None) -> dict:
+def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: tuple | None = None) -> dict:
     """Replay the recorded frame problems in order, warm-started, through a fresh dense
     ProxQP per variant of :data:`PROXQP_VARIANTS` (the controller's own settings
     otherwise), and compare each variant's Δq with the controller's own settings under the
@@ -139,7 +147,7 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None) -> dic
     from topo_nao import controller as ctl  # noqa: PLC0415
 
     rounds = rounds or (2 if quick else 5)
-    ctrl, frames = record_frames(quick)
+    ctrl, frames = record_frames(quick, hold)
     act = ctrl.active_dofs
     problems = []
     for p, _, _ in frames:

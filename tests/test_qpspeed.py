@@ -1,0 +1,133 @@
+"""Issue 13, the per-frame QP: the hot-path shortcuts give the same bits as the code they
+replace, the ProxQP backend option, and the solver table's problem conversion."""
+
+from __future__ import annotations
+
+import mink
+import numpy as np
+import pytest
+
+from topo_nao import controller as ctl
+from topo_nao.errors import ControllerError
+from topo_nao.qp_solvers import reduced_problem
+from topo_nao.scenario import ConstraintConfig, ControllerConfig, RobotConfig
+from topo_nao.scene import build_scene, initial_state
+from topo_nao.tasks import WritheTask
+
+from test_controller import PLACEMENTS, _hold_pair, _perturbed_qpos
+
+
+@pytest.fixture(scope="module")
+def setup():
+    model = build_scene(PLACEMENTS)
+    q0, _ = initial_state(model, PLACEMENTS, {"a": "stand", "b": "stand"})
+    controller = ctl.TopologyController(model, [RobotConfig("a"), RobotConfig("b", controlled=False)],
+                                        [_hold_pair()], ConstraintConfig(), ControllerConfig(), 0.02, q0)
+    return model, q0, controller
+
+
+def _reference_finite(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
+    """The NumPy check the compiled one replaced."""
+    arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
+    return not (any(np.isnan(a).any() for a in arrays) or not np.isfinite(H).all())
+
+
+def test_finite_check_agrees_with_numpy_on_nan_and_inf_anywhere():
+    rng = np.random.default_rng(0)
+    base = [rng.normal(size=(4, 4)), rng.normal(size=4), rng.normal(size=(2, 4)), rng.normal(size=2),
+            rng.normal(size=(3, 4)), np.full(3, -np.inf), np.full(3, np.inf), -np.ones(4), np.ones(4)]
+    assert ctl._finite_problem(*base)
+    cases = 0
+    for k in range(len(base)):
+        for bad in (np.nan, np.inf, -np.inf):
+            arrays = [a.copy() for a in base]
+            arrays[k].reshape(-1)[rng.integers(arrays[k].size)] = bad
+            assert ctl._finite_problem(*arrays) == _reference_finite(*arrays), (k, bad)
+            cases += not _reference_finite(*arrays)
+        arrays = list(base)
+        arrays[2] = arrays[3] = None  # absent equalities
+        assert ctl._finite_problem(*arrays)
+    assert cases == len(base) + 2  # every NaN fails, and an inf only in H
+    assert not ctl._finite_problem(base[0][:, ::-1].copy() * np.nan, *base[1:])  # also non-contiguous input
+
+
+def test_writhe_objective_is_bitwise_minks_generic_one(setup):
+    model, q0, controller = setup
+    q = _perturbed_qpos(model, seed=3)
+    cfg = mink.Configuration(model)
+    cfg.update(q)
+    task: WritheTask = controller.writhe_tasks[0]
+    task.tree_writhe.update(cfg.data, force=True)
+    task.set_target(np.zeros(task.shape) - 0.01)
+    H, c = task.compute_qp_objective(cfg)
+    H_ref, c_ref = mink.Task.compute_qp_objective(task, cfg)  # compute_error + compute_jacobian
+    assert np.array_equal(H, H_ref) and np.array_equal(c, c_ref)
+    assert np.abs(H).max() > 0
+    task.target = None
+    with pytest.raises(mink.TargetNotSet):
+        task.compute_qp_objective(cfg)
+
+
+def test_cached_nodes_give_the_same_entry_jacobian(setup):
+    model, q0, controller = setup
+    tw = controller.tree_writhe
+    cfg = mink.Configuration(model)
+    cfg.update(_perturbed_qpos(model, seed=5))
+    tw.update(cfg.data, force=True)
+    *_, flat1, flat2, signs, nodes = tw._pair_index(*controller.writhe_tasks[0].pair)
+    cached = tw.entry_jacobian("a", "b", flat1, flat2, nodes)
+    assert np.array_equal(cached, tw.entry_jacobian("a", "b", flat1, flat2))
+    swapped = tw.entry_jacobian("b", "a", flat2, flat1)  # stored as (a, b): endpoint blocks swapped back
+    assert np.allclose(swapped, cached, rtol=0, atol=1e-15)  # the same 12 terms, summed in another order
+    assert np.abs(cached).max() > 0
+
+
+def test_contiguous_active_dofs_slice_like_the_index_array(setup):
+    model, q0, controller = setup
+    act = controller.active_dofs
+    assert controller._active_slice == slice(int(act[0]), int(act[-1]) + 1)
+    M = np.arange(model.nv * model.nv, dtype=float).reshape(model.nv, model.nv)
+    assert np.array_equal(M[controller._active_slice, controller._active_slice], M[np.ix_(act, act)])
+
+
+def test_qp_backend_names(monkeypatch):
+    assert ctl.qp_backend("automatic") == "Automatic"
+    assert ctl.qp_backend(" Primal_Dual ") == "PrimalDualLDLT"
+    monkeypatch.delenv(ctl.QP_BACKEND_ENV, raising=False)
+    assert ctl.qp_backend() == "Automatic"
+    monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal")
+    assert ctl.qp_backend() == "PrimalLDLT"
+    with pytest.raises(ControllerError, match="TOPO_NAO_QP_BACKEND: unknown ProxQP dense backend 'ldl'"):
+        ctl.qp_backend("ldl")
+
+
+def test_primal_dual_backend_solves_the_same_frame_to_the_tolerance(setup, monkeypatch):
+    model, q0, controller = setup
+    from topo_nao.topology import TopologyCoordinates  # noqa: PLC0415
+
+    target = {"hold": TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)}
+    monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal_dual")
+    other = ctl.TopologyController(model, [RobotConfig("a"), RobotConfig("b", controlled=False)],
+                                   [_hold_pair()], ConstraintConfig(), ControllerConfig(), 0.02, q0)
+    assert other.qp_backend == "PrimalDualLDLT"
+    problem = other.build(q0, target)
+    dq, solved, _, _ = other.solve_problem(problem)
+    dq_ref, solved_ref, _, _ = controller.solve_problem(controller.build(q0, target))
+    assert solved and solved_ref
+    assert np.abs(dq - dq_ref).max() < 1e-3  # the same optimum, to the solvers' tolerance
+    assert np.abs(dq).max() > 1e-3
+
+
+def test_reduced_problem_keeps_the_finite_sides_of_the_rows(setup):
+    model, q0, controller = setup
+    from topo_nao.topology import TopologyCoordinates  # noqa: PLC0415
+
+    problem = controller.build(q0, {"hold": TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)})
+    red = reduced_problem(controller, problem)
+    n = len(controller.active_dofs)
+    assert red["P"].shape == (n, n) and red["A"].shape == (controller.n_eq, n)
+    finite = np.isfinite(problem.upper).sum() + np.isfinite(problem.lower).sum()
+    assert red["G"].shape == (finite, n) and np.all(np.isfinite(red["h"]))
+    dq, solved, _, _ = controller.solve_problem(problem)
+    x = dq[controller.active_dofs]
+    assert solved and np.all(red["G"] @ x <= red["h"] + 1e-4)  # the controller's Δq satisfies the converted rows
