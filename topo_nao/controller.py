@@ -302,6 +302,7 @@ class TopologyController:
                     if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
                         posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
         self._sqrt_damping = np.sqrt(self.damping)
+        self._damping_diag = np.diag(self.damping * 1e-3)  # a constant of the inertia-weighted H
         self._mass = np.zeros((nv, nv))
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
         self.posture_task.set_target(np.asarray(initial_qpos, dtype=float))
@@ -575,7 +576,7 @@ class TopologyController:
             mujoco.mj_crb(self.model, cfg.data)  # composite inertias for the mass matrix
             mujoco.mj_fullM(self.model, cfg.data, self._mass)
             H = self._sqrt_damping[:, None] * self._mass * self._sqrt_damping[None, :]
-            H += np.diag(self.damping * 1e-3)
+            H += self._damping_diag
         else:
             H = np.diag(self.damping)
         # The posture task's Jacobian is the identity: add its diagonal directly rather

@@ -734,14 +734,16 @@ def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.nda
     k = len(pairs)
     g1, g2 = pairs[:, 0], pairs[:, 1]
     b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
-    index: dict[int, int] = {}  # one mj_jacBody per distinct body that moves
-    slots = [[index.setdefault(b, len(index)) for b in side.tolist()] if moves else [0] * k
-             for side, moves in ((b1, moving[0]), (b2, moving[1]))]
-    jac = np.zeros((max(len(index), 1), 6, model.nv))
-    for b, i in index.items():
+    # one mj_jacBody per distinct body that moves (slot of each pair's body in ``jac``)
+    sides = [b for b, moves in ((b1, moving[0]), (b2, moving[1])) if moves]
+    bodies, inverse = np.unique(np.concatenate(sides), return_inverse=True) if sides else (np.zeros(0, np.int64), None)
+    slot1 = inverse[:k] if moving[0] else np.zeros(k, dtype=np.int64)
+    slot2 = (inverse[k:] if moving[0] else inverse[:k]) if moving[1] else np.zeros(k, dtype=np.int64)
+    jac = np.zeros((max(len(bodies), 1), 6, model.nv))
+    for i, b in enumerate(bodies.tolist()):
         mujoco.mj_jacBody(model, data, jac[i, :3], jac[i, 3:], b)
     _distance_rows(fromto, distances, data.geom_xpos[g1], data.geom_xpos[g2], data.xpos[b1], data.xpos[b2],
-                   jac, np.array(slots[0], dtype=np.int64), np.array(slots[1], dtype=np.int64),
+                   jac, slot1.astype(np.int64, copy=False), slot2.astype(np.int64, copy=False),
                    moving[0], moving[1], rows, min_distance, C, lower)
 
 
@@ -811,12 +813,11 @@ class ContactApproach:
         allowed = min(self.depth + self.slack, self.max_depth)
         lower[rows[sel]] = np.minimum(-allowed - distances[sel], 0.0)
         keep[sel] = distances[sel] < -allowed
-        for i in sel.tolist():  # distances are sorted: the first of a limb is its closest
-            limb = int(self.limb[pairs[i, 0] if first[i] else pairs[i, 1]])
-            if limb not in self.closest:
-                self.closest[limb] = i
-        picked = np.array(list(self.closest.values()), dtype=np.int64)
-        self.closest = {limb: float(distances[i]) for limb, i in self.closest.items()}
+        # distances are sorted: the first of a limb is its closest (limbs in order of first appearance)
+        limbs = np.where(first[sel], self.limb[pairs[sel, 0]], self.limb[pairs[sel, 1]])
+        firsts = np.sort(np.unique(limbs, return_index=True)[1])
+        picked = sel[firsts].astype(np.int64)
+        self.closest = {int(limb): float(d) for limb, d in zip(limbs[firsts].tolist(), distances[picked].tolist())}
         if self.onto is None:
             wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
             self.approach = (C[rows[picked]].copy(), wanted)
