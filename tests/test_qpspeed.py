@@ -93,6 +93,7 @@ def test_contiguous_active_dofs_slice_like_the_index_array(setup):
 def test_qp_backend_names(monkeypatch):
     assert ctl.qp_backend("automatic") == "Automatic"
     assert ctl.qp_backend(" Primal_Dual ") == "PrimalDualLDLT"
+    assert ctl.qp_backend("daqp") == "daqp"
     monkeypatch.delenv(ctl.QP_BACKEND_ENV, raising=False)
     assert ctl.qp_backend() == "Automatic"
     monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal")
@@ -101,20 +102,26 @@ def test_qp_backend_names(monkeypatch):
         ctl.qp_backend("ldl")
 
 
-def test_primal_dual_backend_solves_the_same_frame_to_the_tolerance(setup, monkeypatch):
+@pytest.mark.parametrize("backend", ["primal_dual", "daqp"])
+def test_other_backends_solve_the_same_frame_to_the_tolerance(setup, monkeypatch, backend):
     model, q0, controller = setup
     from topo_nao.topology import TopologyCoordinates  # noqa: PLC0415
 
     target = {"hold": TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)}
-    monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal_dual")
+    monkeypatch.setenv(ctl.QP_BACKEND_ENV, backend)
     other = ctl.TopologyController(model, [RobotConfig("a"), RobotConfig("b", controlled=False)],
                                    [_hold_pair()], ConstraintConfig(), ControllerConfig(), 0.02, q0)
-    assert other.qp_backend == "PrimalDualLDLT"
+    assert other.qp_backend == ctl.QP_BACKENDS[backend]
     problem = other.build(q0, target)
-    dq, solved, _, _ = other.solve_problem(problem)
+    dq, solved, status, iterations = other.solve_problem(problem)
+    assert status != "PROXQP_SOLVED" if backend == "daqp" else status == "PROXQP_SOLVED"
     dq_ref, solved_ref, _, _ = controller.solve_problem(controller.build(q0, target))
     assert solved and solved_ref
     assert np.abs(dq - dq_ref).max() < 1e-3  # the same optimum, to the solvers' tolerance
+    assert iterations > 0
+    infeasible = problem._replace(box_lower=problem.box_lower + 1.0)  # lower above upper: no solution
+    dq_bad, solved_bad, status_bad, _ = other.solve_problem(infeasible)
+    assert not solved_bad and status_bad.startswith("fallback") and not dq_bad.any()
     assert np.abs(dq).max() > 1e-3
 
 

@@ -64,17 +64,22 @@ PRECONDITIONER_REFRESH = 50
 """Frames between recomputations of ProxQP's preconditioner."""
 
 QP_BACKEND_ENV = "TOPO_NAO_QP_BACKEND"
-"""Environment variable choosing ProxQP's dense backend: unset or ``automatic`` (the default,
-ProxSuite's own choice: PrimalLDLT for these problems), ``primal_dual`` (PrimalDualLDLT:
-about half the solve time and iterations on the holding frames, runs reproducible, but not
-bit-for-bit the runs of the default; README "Performance")."""
+"""Environment variable choosing the frame QP's solver: unset or ``automatic`` (the default:
+ProxQP, dense, ProxSuite's own backend choice, PrimalLDLT for these problems),
+``primal_dual`` (ProxQP's PrimalDualLDLT backend: about half the solve time and iterations
+on the holding frames) or ``daqp`` (DAQP, a dual active-set solver, cold-started every
+frame: the exact optimum, a fraction of ProxQP's time). Both options give reproducible runs,
+but not bit-for-bit the runs of the default (README "Performance")."""
 
-QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT"}
-"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members."""
+QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT", "daqp": "daqp"}
+"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members (or DAQP)."""
+
+DAQP_INFINITY = 1e30
+"""DAQP's bound for "no bound" (it takes no inf)."""
 
 
 def qp_backend(value: str | None = None) -> str:
-    """The DenseBackend member name for ``value`` (default: the environment's
+    """The DenseBackend member name (or ``"daqp"``) for ``value`` (default: the environment's
     :data:`QP_BACKEND_ENV`); raises ControllerError (exit 2) for an unknown name."""
     import os  # noqa: PLC0415
 
@@ -436,7 +441,7 @@ class TopologyController:
         """A dense ProxQP object of this problem's fixed size, warm-starting from its
         previous result (sizes never change: inactive rows carry infinite bounds)."""
         dense = proxsuite.proxqp.dense
-        if self.qp_backend == "Automatic":  # the call as it always was
+        if self.qp_backend in ("Automatic", "daqp"):  # (DAQP keeps it for nothing)  # the call as it always was
             qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
         else:
             qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
@@ -664,6 +669,8 @@ class TopologyController:
             C = C[:, act] if C is not None else None
             box_lo, box_hi = box_lo[act], box_hi[act]
         arrays = (H, g, A, b, C, lower, upper, box_lo, box_hi)
+        if self.qp_backend == "daqp":
+            return self._solve_daqp(arrays, act)
         info, x = self._run_solver(arrays)
         if not _solved(info, x) and self._updates > 0:
             # A warm-started solve can stall or report infeasibility from a poor start;
@@ -679,6 +686,44 @@ class TopologyController:
         delta_q = np.zeros(nv)
         delta_q[act] = x
         return delta_q, True, info.status.name, int(info.iter)
+
+    def _solve_daqp(self, problem: tuple, act) -> tuple[np.ndarray, bool, str, int]:
+        """:meth:`solve_problem` with DAQP (``TOPO_NAO_QP_BACKEND=daqp``): one cold solve of
+        the reduced problem, box bounds as DAQP's simple bounds, then the double-sided rows,
+        then the equalities; a failed solve falls back to Δq = 0 (counted)."""
+        from ctypes import c_int  # noqa: PLC0415
+
+        import daqp  # noqa: PLC0415 - only with this option
+
+        H, g, A, b, C, lower, upper, box_lo, box_hi = problem
+        n = len(g)
+        n_in = 0 if C is None else len(C)
+        n_eq = 0 if A is None else len(A)
+        rows = np.zeros((n_in + n_eq, n))
+        upper_all = np.empty(n + n_in + n_eq)
+        lower_all = np.empty(n + n_in + n_eq)
+        upper_all[:n], lower_all[:n] = box_hi, box_lo
+        if n_in:
+            rows[:n_in] = C
+            upper_all[n:n + n_in], lower_all[n:n + n_in] = upper, lower
+        if n_eq:
+            rows[n_in:] = A
+            upper_all[n + n_in:] = lower_all[n + n_in:] = b
+        np.clip(upper_all, -DAQP_INFINITY, DAQP_INFINITY, out=upper_all)
+        np.clip(lower_all, -DAQP_INFINITY, DAQP_INFINITY, out=lower_all)
+        sense = np.zeros(n + n_in + n_eq, dtype=c_int)
+        sense[n + n_in:] = 5  # equality rows (DAQP's IMMUTABLE | ACTIVE)
+        x, _, exitflag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), rows,
+                                          upper_all, lower_all, sense)
+        iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+        nv = self.model.nv
+        if exitflag <= 0 or not np.all(np.isfinite(x)):
+            self.fallback_count += 1
+            return np.zeros(nv), False, f"fallback: DAQP exit flag {exitflag}", iterations
+        self.solved_count += 1
+        delta_q = np.zeros(nv)
+        delta_q[act] = x
+        return delta_q, True, "DAQP_SOLVED" if exitflag == 1 else f"DAQP_EXIT_{exitflag}", iterations
 
     def _run_solver(self, problem: tuple) -> tuple:
         """(info, x) of one ProxQP solve, warm-started unless the solver is fresh."""
