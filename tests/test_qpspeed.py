@@ -93,17 +93,24 @@ def test_contiguous_active_dofs_slice_like_the_index_array(setup):
 def test_qp_backend_names(monkeypatch):
     assert ctl.qp_backend("automatic") == "Automatic"
     assert ctl.qp_backend(" Primal_Dual ") == "PrimalDualLDLT"
-    assert ctl.qp_backend("daqp") == "daqp"
     monkeypatch.delenv(ctl.QP_BACKEND_ENV, raising=False)
     assert ctl.qp_backend() == "Automatic"
     monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal")
     assert ctl.qp_backend() == "PrimalLDLT"
     with pytest.raises(ControllerError, match="TOPO_NAO_QP_BACKEND: unknown ProxQP dense backend 'ldl'"):
         ctl.qp_backend("ldl")
+    import importlib.util  # noqa: PLC0415
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "daqp" else real(name, *a))
+    with pytest.raises(ControllerError, match="daqp is not installed"):
+        ctl.qp_backend("daqp")
 
 
 @pytest.mark.parametrize("backend", ["primal_dual", "daqp"])
 def test_other_backends_solve_the_same_frame_to_the_tolerance(setup, monkeypatch, backend):
+    if backend == "daqp":
+        pytest.importorskip("daqp")  # an optional solver (mink does not require it)
     model, q0, controller = setup
     from topo_nao.topology import TopologyCoordinates  # noqa: PLC0415
 

@@ -88,6 +88,11 @@ def qp_backend(value: str | None = None) -> str:
     if key not in QP_BACKENDS:
         raise ControllerError(f"{QP_BACKEND_ENV}: unknown ProxQP dense backend {value!r} "
                               f"(one of {', '.join(QP_BACKENDS)})")
+    if key == "daqp":
+        import importlib.util  # noqa: PLC0415
+
+        if importlib.util.find_spec("daqp") is None:
+            raise ControllerError(f"{QP_BACKEND_ENV}: daqp is not installed (pip install daqp)")
     return QP_BACKENDS[key]
 
 
