@@ -433,7 +433,7 @@ class TopologyController:
         contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
         self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
         self.qp_backend = qp_backend()
-        """ProxQP's DenseBackend member name (:data:`QP_BACKEND_ENV`)."""
+        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
         _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
         self._qp = self._new_solver()
         self.solved_count = 0
@@ -446,7 +446,7 @@ class TopologyController:
         """A dense ProxQP object of this problem's fixed size, warm-starting from its
         previous result (sizes never change: inactive rows carry infinite bounds)."""
         dense = proxsuite.proxqp.dense
-        if self.qp_backend in ("Automatic", "daqp"):  # (DAQP keeps it for nothing)  # the call as it always was
+        if self.qp_backend in ("Automatic", "daqp"):  # the call as it always was (unused with DAQP)
             qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
         else:
             qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
