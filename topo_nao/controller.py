@@ -33,10 +33,11 @@ import mink
 import mujoco
 import numpy as np
 import proxsuite
+from numba import njit
 
 from topo_nao import topology
 from topo_nao.contact import SqueezeRegulator
-from topo_nao.errors import ModelError
+from topo_nao.errors import ControllerError, ModelError
 from topo_nao.head_limit import HeadPitchBox
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scene import joint_part
@@ -61,6 +62,39 @@ STRAND_VMAX = 4.0
 
 PRECONDITIONER_REFRESH = 50
 """Frames between recomputations of ProxQP's preconditioner."""
+
+QP_BACKEND_ENV = "TOPO_NAO_QP_BACKEND"
+"""Environment variable choosing the frame QP's solver: unset or ``automatic`` (the default:
+ProxQP, dense, ProxSuite's own backend choice, PrimalLDLT for these problems),
+``primal_dual`` (ProxQP's PrimalDualLDLT backend: about half the solve time and iterations
+on the holding frames) or ``daqp`` (DAQP, a dual active-set solver, cold-started every
+frame: the exact optimum, a fraction of ProxQP's time). Both options give reproducible runs,
+but not bit-for-bit the runs of the default (README "Performance")."""
+
+QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT", "daqp": "daqp"}
+"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members (or DAQP)."""
+
+DAQP_INFINITY = 1e30
+"""DAQP's bound for "no bound" (it takes no inf)."""
+
+
+def qp_backend(value: str | None = None) -> str:
+    """The DenseBackend member name (or ``"daqp"``) for ``value`` (default: the environment's
+    :data:`QP_BACKEND_ENV`); raises ControllerError (exit 2) for an unknown name."""
+    import os  # noqa: PLC0415
+
+    value = os.environ.get(QP_BACKEND_ENV, "automatic") if value is None else value
+    key = value.strip().lower() or "automatic"
+    if key not in QP_BACKENDS:
+        raise ControllerError(f"{QP_BACKEND_ENV}: unknown ProxQP dense backend {value!r} "
+                              f"(one of {', '.join(QP_BACKENDS)})")
+    if key == "daqp":
+        import importlib.util  # noqa: PLC0415
+
+        if importlib.util.find_spec("daqp") is None:
+            raise ControllerError(f"{QP_BACKEND_ENV}: daqp is not installed (pip install daqp)")
+    return QP_BACKENDS[key]
+
 
 MAX_QP_ITERATIONS = 50
 """ProxQP's cap on outer iterations per solve; warm-started frames need a handful."""
@@ -100,6 +134,31 @@ NAO_COUPLED = ("LHipYawPitch", "RHipYawPitch")
 NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
     "HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
+
+
+def _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
+    """No NaN in any of a problem's arrays (None: absent) and H finite (bounds may be ±inf):
+    one compiled pass (:func:`_no_nan`) instead of a NumPy reduction per array."""
+    for a in (g, A, b, C, lower, upper, box_lo, box_hi):
+        if a is not None and not _no_nan(a.reshape(-1)):
+            return False
+    return _all_finite(H.reshape(-1))
+
+
+@njit(cache=True)
+def _no_nan(a):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        if np.isnan(a[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _all_finite(a):  # pragma: no cover - compiled
+    for i in range(a.shape[0]):
+        if not np.isfinite(a[i]):
+            return False
+    return True
 
 
 def _solved(info, x: np.ndarray) -> bool:
@@ -253,6 +312,7 @@ class TopologyController:
                     if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
                         posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
         self._sqrt_damping = np.sqrt(self.damping)
+        self._damping_diag = np.diag(self.damping * 1e-3)  # a constant of the inertia-weighted H
         self._mass = np.zeros((nv, nv))
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
         self.posture_task.set_target(np.asarray(initial_qpos, dtype=float))
@@ -369,6 +429,12 @@ class TopologyController:
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
         self.active_dofs = np.flatnonzero(~self.frozen)
+        act = self.active_dofs
+        contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
+        self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
+        self.qp_backend = qp_backend()
+        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
+        _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
         self._qp = self._new_solver()
         self.solved_count = 0
         self.fallback_count = 0
@@ -379,7 +445,12 @@ class TopologyController:
     def _new_solver(self) -> proxsuite.proxqp.dense.QP:
         """A dense ProxQP object of this problem's fixed size, warm-starting from its
         previous result (sizes never change: inactive rows carry infinite bounds)."""
-        qp = proxsuite.proxqp.dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
+        dense = proxsuite.proxqp.dense
+        if self.qp_backend in ("Automatic", "daqp"):  # the call as it always was (unused with DAQP)
+            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
+        else:
+            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
+                          getattr(dense.DenseBackend, self.qp_backend))
         s = qp.settings
         s.eps_abs = 1e-5  # [rad] per frame; 1e-6 costs hundreds of iterations on a scaled body
         s.eps_rel = 0.0
@@ -515,7 +586,7 @@ class TopologyController:
             mujoco.mj_crb(self.model, cfg.data)  # composite inertias for the mass matrix
             mujoco.mj_fullM(self.model, cfg.data, self._mass)
             H = self._sqrt_damping[:, None] * self._mass * self._sqrt_damping[None, :]
-            H += np.diag(self.damping * 1e-3)
+            H += self._damping_diag
         else:
             H = np.diag(self.damping)
         # The posture task's Jacobian is the identity: add its diagonal directly rather
@@ -593,17 +664,18 @@ class TopologyController:
         H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
         nv = self.model.nv
         fallback = np.zeros(nv)
-        arrays = [a for a in (H, g, A, b, C, lower, upper, box_lo, box_hi) if a is not None]
-        if any(np.isnan(a).any() for a in arrays) or not np.isfinite(H).all():  # bounds may be ±inf
+        if not _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi):  # bounds may be ±inf
             self.fallback_count += 1
             return fallback, False, "fallback: non-finite problem data", 0
-        act = self.active_dofs
-        if len(act) < nv:
-            H, g = H[np.ix_(act, act)], g[act]
+        act = self._active_slice if self._active_slice is not None else self.active_dofs
+        if len(self.active_dofs) < nv:  # a slice gives the same values as the index array, without fancy indexing
+            H, g = (H[act, act] if isinstance(act, slice) else H[np.ix_(act, act)]), g[act]
             A = A[:, act] if A is not None else None
             C = C[:, act] if C is not None else None
             box_lo, box_hi = box_lo[act], box_hi[act]
         arrays = (H, g, A, b, C, lower, upper, box_lo, box_hi)
+        if self.qp_backend == "daqp":
+            return self._solve_daqp(arrays, act)
         info, x = self._run_solver(arrays)
         if not _solved(info, x) and self._updates > 0:
             # A warm-started solve can stall or report infeasibility from a poor start;
@@ -619,6 +691,44 @@ class TopologyController:
         delta_q = np.zeros(nv)
         delta_q[act] = x
         return delta_q, True, info.status.name, int(info.iter)
+
+    def _solve_daqp(self, problem: tuple, act) -> tuple[np.ndarray, bool, str, int]:
+        """:meth:`solve_problem` with DAQP (``TOPO_NAO_QP_BACKEND=daqp``): one cold solve of
+        the reduced problem, box bounds as DAQP's simple bounds, then the double-sided rows,
+        then the equalities; a failed solve falls back to Δq = 0 (counted)."""
+        from ctypes import c_int  # noqa: PLC0415
+
+        import daqp  # noqa: PLC0415 - only with this option
+
+        H, g, A, b, C, lower, upper, box_lo, box_hi = problem
+        n = len(g)
+        n_in = 0 if C is None else len(C)
+        n_eq = 0 if A is None else len(A)
+        rows = np.zeros((n_in + n_eq, n))
+        upper_all = np.empty(n + n_in + n_eq)
+        lower_all = np.empty(n + n_in + n_eq)
+        upper_all[:n], lower_all[:n] = box_hi, box_lo
+        if n_in:
+            rows[:n_in] = C
+            upper_all[n:n + n_in], lower_all[n:n + n_in] = upper, lower
+        if n_eq:
+            rows[n_in:] = A
+            upper_all[n + n_in:] = lower_all[n + n_in:] = b
+        np.clip(upper_all, -DAQP_INFINITY, DAQP_INFINITY, out=upper_all)
+        np.clip(lower_all, -DAQP_INFINITY, DAQP_INFINITY, out=lower_all)
+        sense = np.zeros(n + n_in + n_eq, dtype=c_int)
+        sense[n + n_in:] = 5  # equality rows (DAQP's IMMUTABLE | ACTIVE)
+        x, _, exitflag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), rows,
+                                          upper_all, lower_all, sense)
+        iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+        nv = self.model.nv
+        if exitflag <= 0 or not np.all(np.isfinite(x)):
+            self.fallback_count += 1
+            return np.zeros(nv), False, f"fallback: DAQP exit flag {exitflag}", iterations
+        self.solved_count += 1
+        delta_q = np.zeros(nv)
+        delta_q[act] = x
+        return delta_q, True, "DAQP_SOLVED" if exitflag == 1 else f"DAQP_EXIT_{exitflag}", iterations
 
     def _run_solver(self, problem: tuple) -> tuple:
         """(info, x) of one ProxQP solve, warm-started unless the solver is fresh."""
