@@ -285,3 +285,16 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
         e[i] = 1e-6
         fd[:, i] = (checker.feet_residual(x + e) - checker.feet_residual(x - e)) / 2e-6
     np.testing.assert_allclose(J, fd, atol=1e-4)
+
+
+def test_quick_bench_solver_table(quick_result):
+    """sections.qp_solvers: the controller's recorded frames solved by every installed solver
+    (proxqp at least, through qpsolvers) and ProxQP's call variants, each with a time and its
+    largest difference from the controller's Δq."""
+    result, _ = quick_result
+    section = result["sections"]["qp_solvers"]
+    table = section["solvers"]
+    assert table["frames"] > 0 and "proxqp" in table["solvers"]
+    for entry in table["solvers"].values():
+        assert {"median_ms", "max_dq_diff"} <= set(entry)
+    assert section["proxqp_settings"]

@@ -9,7 +9,7 @@ import pytest
 
 from topo_nao import controller as ctl
 from topo_nao.errors import ControllerError
-from topo_nao.qp_solvers import reduced_problem
+from topo_nao.bench.solvers import reduced_problem
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, RobotConfig
 from topo_nao.scene import build_scene, initial_state
 from topo_nao.tasks import WritheTask

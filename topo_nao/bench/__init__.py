@@ -48,6 +48,7 @@ from topo_nao.bench.planners import plan_constrained_rrtconnect, plan_rrtconnect
 from topo_nao.bench.report import TARGETS, compose, format_table
 from topo_nao.bench.rrt import bench_rrtconnect
 from topo_nao.bench.scaling import bench_scaling, plot_scaling
+from topo_nao.bench.solvers import bench_solvers
 from topo_nao.bench.timing import PAPER_FRAME_MS, machine_info
 from topo_nao.bench.validity import ARM_JOINTS, FloatingBaseChecker, HoldWritheProbe, RobotValidityChecker
 from topo_nao.bench.writhe import bench_topology
@@ -67,6 +68,7 @@ SECTIONS: dict[str, Callable[[bool], dict]] = {
     "physics": bench_physics,
     "observers": bench_observers,
     "scaling": bench_scaling,
+    "qp_solvers": bench_solvers,
 }
 
 

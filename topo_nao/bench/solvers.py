@@ -10,13 +10,9 @@ from the controller's.
 
 It only measures: nothing here changes how a run solves its QPs.
 
-Hook into the bench (``topo_nao/bench.py`` is being split into a package elsewhere)::
-
-    from topo_nao.qp_solvers import bench_proxqp_settings, bench_qp_solvers
-    sections["qp_solvers"] = bench_qp_solvers(quick)          # other solvers, one-shot
-    sections["proxqp_settings"] = bench_proxqp_settings(quick)  # ProxQP call variants
-
-(each records its own hold frames; pass ``hold=(sim, states)`` to share the bench's).
+``topo-nao bench`` runs both tables as its ``qp_solvers`` section (:func:`bench_solvers`:
+``sections.qp_solvers.solvers`` and ``sections.qp_solvers.proxqp_settings``), on the
+holding frames the other sections measure (``hold_frames``).
 """
 
 from __future__ import annotations
@@ -24,6 +20,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+from topo_nao.bench.holding import hold_frames
 
 
 def reduced_problem(controller, problem) -> dict:
@@ -52,9 +50,7 @@ def record_frames(quick: bool = False, hold: tuple | None = None) -> tuple:
     hold: (simulation, [(t, q, targets)]) as the bench's ``_hold_frames`` returns them
     (default: it is called, the dynamic holding run's last second before t = 4 s)."""
     if hold is None:
-        from topo_nao import bench  # noqa: PLC0415 - the bench builds the recorded state
-
-        hold = bench._hold_frames()[:2]  # noqa: SLF001
+        hold = hold_frames()[:2]
     sim, states = hold[:2]
     ctrl = sim.controller
     for t, q, targets in states:  # warm-up pass: the warm starts are from the previous frame
@@ -190,3 +186,10 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
                      "max_dq_diff": float(np.max(np.abs(xs - ref))), "bit_identical": bool(np.array_equal(xs, ref))}
     return {"frames": len(problems), "timing": f"update + solve per frame, median over frames, best of {rounds} replays",
             "variants": out}
+
+
+def bench_solvers(quick: bool = False) -> dict:
+    """The bench section: the other solvers and the ProxQP call variants on the same
+    recorded holding frames."""
+    hold = hold_frames()[:2]
+    return {"solvers": bench_qp_solvers(quick, hold=hold), "proxqp_settings": bench_proxqp_settings(quick, hold=hold)}
