@@ -366,21 +366,11 @@ def _internal_error(exc: BaseException, prefix: str = "topo-nao: ") -> None:
 
 
 def _dispatch(args) -> int:
-    if args.command == "list":
-        return _cmd_list()
-    if args.command == "validate":
-        return _cmd_validate(args)
-    if args.command == "run":
-        return _cmd_run(args)
-    if args.command == "batch":
-        return _cmd_batch(args)
-    if args.command == "bench":
-        return _cmd_bench(args)
-    if args.command == "export":
-        return _cmd_export(args)
-    if args.command == "plot":
-        return _cmd_plot(args)
-    return 0
+    commands = {"list": lambda: _cmd_list(), "validate": lambda: _cmd_validate(args), "run": lambda: _cmd_run(args),
+                "batch": lambda: _cmd_batch(args), "bench": lambda: _cmd_bench(args),
+                "export": lambda: _cmd_export(args), "plot": lambda: _cmd_plot(args)}
+    command = commands.get(args.command)
+    return command() if command is not None else 0
 
 
 def main(argv: list[str] | None = None) -> int:

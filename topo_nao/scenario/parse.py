@@ -499,6 +499,15 @@ def _read_disturbances(r: _Reader, node: Mapping, robots: dict[str, RobotConfig]
     return out
 
 
+def _read_robot_name(r: _Reader, node: Mapping, path: str, robots: dict[str, RobotConfig]) -> str | None:
+    """``node["robot"]``: the name of one of the scenario's robots, or None (one line)."""
+    robot = r.string(node, "robot", path, None)
+    if robot is not None and robot not in robots:
+        r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
+        return None
+    return robot
+
+
 def _read_frozen(r: _Reader, node: Any, robots: dict[str, RobotConfig], mode: str | None, duration):
     """``comparison.frozen``: {robot, start} (see FrozenComparison)."""
     if not isinstance(node, Mapping) or "frozen" not in node:
@@ -507,11 +516,8 @@ def _read_frozen(r: _Reader, node: Any, robots: dict[str, RobotConfig], mode: st
     fz = r.mapping(node["frozen"], path, ["robot", "start"], ("robot", "start"))
     if fz is None:
         return None
-    robot = r.string(fz, "robot", path, None)
-    if robot is not None and robot not in robots:
-        r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
-        robot = None
-    elif robot is not None and not robots[robot].controlled:
+    robot = _read_robot_name(r, fz, path, robots)
+    if robot is not None and not robots[robot].controlled:
         r.error(_join(path, "robot"), f"robot {robot!r} is not controlled; only a controlled robot can be frozen")
         robot = None
     start = r.number(fz, "start", path, None, low=0.0)
@@ -619,10 +625,7 @@ def _read_comparison(r: _Reader, node: Any, robots: dict[str, RobotConfig], join
     js = r.mapping(node.get("joint_space"), path, ["robot", "to", "start", "end"], ("robot", "to", "end"))
     if js is None:
         return None
-    robot = r.string(js, "robot", path, None)
-    if robot is not None and robot not in robots:
-        r.error(_join(path, "robot"), f"unknown robot {robot!r}; robots: {', '.join(robots)}")
-        robot = None
+    robot = _read_robot_name(r, js, path, robots)
     to = _read_joint_values(r, js.get("to"), _join(path, "to"), robots[robot].model if robot else None, joint_names)
     start = r.number(js, "start", path, 0.0, **TIME_S)
     end = r.number(js, "end", path, None, **TIME_S)
