@@ -140,6 +140,15 @@ def test_hold_window_and_contact_are_validated():
     assert any(line.startswith("holding.yaml: success.hold_window: [5.0, 4.0]: the window is empty") for line in lines)
 
 
+def test_a_contact_hold_without_distance_rows_is_invalid():
+    data = _holding(8.0)
+    data["constraints"]["robot_distance"] = False
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(data, file="holding.yaml")
+    assert err.value.problems == ["holding.yaml: pairs[0].contact: a contact hold needs the robot-robot distance "
+                                  "rows it closes; remove constraints.robot_distance: false or the contact block"]
+
+
 def test_default_hold_window_starts_after_the_last_keyframe():
     sc = parse_scenario(_holding(8.0), file="holding.yaml")
     assert sc.hold_window() == (4.0, 8.0)  # last keyframe 3 s + 1 s of settling

@@ -370,25 +370,13 @@ class TopologyController:
         self.contact_approaches: dict[tuple[str, str], ContactApproach] = {}
         robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
         for (r1, r2), limit in zip(robot_pairs, self.distance_limits):
-            holds = [p for p in self.pairs if p.contact is not None
-                     and {p.paths[0].robot, p.paths[1].robot} == {r1, r2}]
-            if not holds:
-                continue
-            bodies = {model.body(f"{p.paths[0].robot}/{b}").id for p in holds for b in p.contact.bodies}
-            geoms = [g for g in robot_geoms(model, r1).tolist() + robot_geoms(model, r2).tolist()
-                     if int(model.geom_bodyid[g]) in bodies]
-            first = holds[0].contact
-            onto = None
-            if any(p.contact.onto for p in holds):
-                onto = [(g, h) for p in holds for g in geoms
-                        if model.body(model.geom_bodyid[g]).name.startswith(f"{p.paths[0].robot}/")
-                        for h in robot_geoms(model, p.paths[1].robot).tolist()
-                        if model.body(model.geom_bodyid[h]).name.split("/", 1)[1] in set(p.contact.onto)]
-                onto = [(g, h) if g in robot_geoms(model, r1) else (h, g) for g, h in onto]  # (r1 geom, r2 geom)
-            limit.contact = self.contact_approaches[(r1, r2)] = ContactApproach(
-                model, geoms, max_depth=first.max_depth, onto=onto)
-            self.squeezes[(r1, r2)] = SqueezeRegulator(first.force, first.max_depth, SQUEEZE_GAIN,
-                                                       start=min(p.contact.start for p in holds))
+            holds = [p for p in self.pairs if p.contact is not None and {p.paths[0].robot, p.paths[1].robot} == {r1, r2}]
+            if holds:
+                limit.contact = self.contact_approaches[(r1, r2)] = self._contact_approach(r1, holds)
+                first = holds[0].contact
+                self.squeezes[(r1, r2)] = SqueezeRegulator(first.force, first.max_depth, SQUEEZE_GAIN,
+                                                           start=min(p.contact.start for p in holds))
+
         # Beyond the paper: each controlled robot's limbs keep clear of its own body too
         # (self-collisions are off in the physics, so nothing else would stop them).
         self.self_distance_limits = [
@@ -493,6 +481,27 @@ class TopologyController:
             for i in range(len(names)) for j in range(i + 1, len(names))
             if self.robots[names[i]].config.controlled or self.robots[names[j]].config.controlled
         ]
+
+    def _contact_approach(self, r1: str, holds: list[PairConfig]) -> ContactApproach:
+        """The ContactApproach of the holds between robot ``r1`` and the other robot of
+        their pairs (in a mutual hold both robots hold): the holders' ``bodies`` may touch;
+        with ``onto``, (r1 geom, r2 geom) pairs of a holding geom and one of the partner's
+        ``onto`` bodies."""
+        model = self.model
+        geoms_of = {p.paths[k].robot: robot_geoms(model, p.paths[k].robot).tolist() for p in holds for k in (0, 1)}
+
+        def on(geoms: list[int], robot: str, bodies) -> list[int]:
+            names = {f"{robot}/{b}" for b in bodies}
+            return [g for g in geoms if model.body(model.geom_bodyid[g]).name in names]
+
+        holding, onto = [], []
+        for p in holds:
+            holder, partner = p.paths[0].robot, p.paths[1].robot
+            mine = on(geoms_of[holder], holder, p.contact.bodies)
+            holding += mine
+            targets = on(geoms_of[partner], partner, p.contact.onto)
+            onto += [(g, h) if holder == r1 else (h, g) for g in mine for h in targets]
+        return ContactApproach(model, holding, max_depth=holds[0].contact.max_depth, onto=onto or None)
 
     def _swinging_bodies(self, robot: str) -> set[int]:
         """Bodies of a Nao's arms and head: the limbs that can swing into its own body (the

@@ -349,6 +349,11 @@ def parse_scenario(
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, high=MAX_FRAMES, integer=True)})
     comparison = _read_comparison(r, node.get("comparison"), robots, joint_names, duration)
     frozen = _read_frozen(r, node.get("comparison"), robots, mode, duration)
+    if not constraints.robot_distance:
+        for k, p in enumerate(pairs):
+            if p.contact is not None:
+                r.error(f"pairs[{k}].contact", "a contact hold needs the robot-robot distance rows it closes; "
+                        "remove constraints.robot_distance: false or the contact block")
     hold_window = success.get("hold_window")
     if hold_window is not None and duration is not None and hold_window[0] >= (hold_window[1] or duration):
         r.error("success.hold_window", f"{list(hold_window)}: the window is empty (t0 must be before t1 and the end)")
