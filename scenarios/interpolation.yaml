@@ -47,9 +47,11 @@ comparison:
     joint_space: {line: raw}
     joint_space_constrained:
       line: tracked
-      overrides: {controller.writhe_weight: 0.0, controller.writhe_sum_weight: 0.0, constraints.writhe_bound: false}
+      overrides: {controller.writhe_weight: 0.0, controller.writhe_sum_weight: 0.0, constraints.writhe_bound: false,
+                  "pairs[0].contact": null}   # the peers compare routes: no closing onto b's neck
     topology_paper:
-      overrides: {constraints.sigma_all_pairs: false, constraints.robot_distance: false, constraints.self_distance: false}
+      overrides: {constraints.sigma_all_pairs: false, constraints.robot_distance: false, constraints.self_distance: false,
+                  "pairs[0].contact": null}
 success:                      # judged over the hold window: from 1 s after the last keyframe to the end
   neck_hold: true
   center_error_max: 0.09

@@ -217,7 +217,8 @@ def _read_pair(r: _Reader, k: int, node: Any, robots: dict[str, RobotConfig]):
     if schedule and schedule[0] is not None and schedule[0].from_current and schedule[0].time > 0:
         r.error(f"{path}.schedule[0].time", f"a first keyframe with from_current must be at time 0, not "
                 f"{schedule[0].time:g} (there is no target before it); add {{time: 0, from_current: true}} first")
-    contact = _read_contact(r, node.get("contact"), _join(path, "contact"), paths, robots) if "contact" in node else None
+    contact = (_read_contact(r, node["contact"], _join(path, "contact"), paths, robots)
+               if node.get("contact") is not None else None)  # contact: null, no contact hold
     if paths is None or None in schedule or name is None or not schedule:
         return None
     return PairConfig(name=name, paths=(paths[0], paths[1]), weight=weight, schedule=tuple(schedule),
@@ -378,9 +379,6 @@ def parse_scenario(
     for peer_name, line, overrides in peer_specs:
         where = f"comparison.peers.{peer_name}.overrides"
         data_peer = copy.deepcopy({k: v for k, v in dict(data).items() if k != "comparison"})
-        for pair in data_peer.get("pairs") or []:  # peers compare routes: without contact holds
-            if isinstance(pair, dict):
-                pair.pop("contact", None)
         try:
             for path_text, value in overrides:
                 _set_field(data_peer, path_text, value)
