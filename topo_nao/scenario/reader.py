@@ -18,6 +18,11 @@ from topo_nao.scenario.schema import MAX_LIST
 _MISSING = object()
 
 
+def _fallback(default: Any) -> Any:
+    """What a field reads as after a problem: its default, or None for a required field."""
+    return None if default is _MISSING else default
+
+
 class _Reader:
     """Walks raw YAML data, converting fields and collecting one line per problem."""
 
@@ -58,24 +63,24 @@ class _Reader:
         kind = "an integer" if integer else "a number"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.error(where, f"expected {kind}, got {_show(value)}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         if isinstance(value, int) and abs(value) > 2**53:
             self.error(where, f"{_show_int(value)} is too large; allowed: "
                        f"{'at most ' + format(high, 'g') if high is not None else 'a number of at most 15 digits'}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         if integer and not float(value).is_integer():
             self.error(where, f"expected {kind}, got {_show(value)}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         if not math.isfinite(value):
             self.error(where, f"expected a finite number, got {value}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         too_low = low is not None and (value <= low if low_open else value < low)
         too_high = high is not None and value > high
         if too_low or too_high:
             lo = "" if low is None else (f"> {low}" if low_open else f">= {low}")
             hi = "" if high is None else f"<= {high}"
             self.error(where, f"{value} is out of range; allowed: {' and '.join(s for s in (lo, hi) if s)}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         return int(value) if integer else float(value)
 
     def boolean(self, node: Mapping, key: str, path: str, default: bool) -> bool:
@@ -97,10 +102,10 @@ class _Reader:
         value = node[key]
         if not isinstance(value, str):
             self.error(where, f"expected a string, got {_show(value)}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         if choices is not None and value not in choices:
             self.error(where, f"{value!r} is not allowed; allowed: {', '.join(choices)}")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         return value
 
     def plain_name(self, node: Mapping, key: str, path: str, default: Any = _MISSING) -> Any:
@@ -110,7 +115,7 @@ class _Reader:
         if isinstance(value, str) and key in node and not is_plain_name(value):
             self.error(_join(path, key), f"{_show(value)} is not a plain name: use letters, digits, "
                        "'.', '_' or '-' (starting with a letter or digit, at most 64 characters)")
-            return default if default is not _MISSING else None
+            return _fallback(default)
         return value
 
     def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = _MISSING,
