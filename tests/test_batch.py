@@ -367,7 +367,8 @@ def test_ctrl_c_stops_cleanly(tmp_path):
         time.sleep(0.1)
     assert len(worker_pids(str(out))) == 2
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=30)
+    # ~4 s here at load 6 (most of it the summary's plot); generous for a loaded CI machine
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 3, stderr
     assert not worker_pids(str(out))
     summary = json.loads((out / "summary.json").read_text())
