@@ -1,7 +1,8 @@
 """Architecture rules checked on the source (STYLE.md principles 1 and 4).
 
-* ``topo_nao/topology.py`` is pure maths: it imports numpy, numba and the standard library
-  modules it needs, nothing else (no mujoco, mink, rerun, no other topo_nao module).
+* The topology package (``topo_nao/topology/``) is pure maths: its modules import numpy, numba,
+  the standard library modules they need and each other, down :data:`TOPOLOGY_ORDER`, nothing
+  else (no mujoco, mink, rerun, no other topo_nao module).
 * Only ``topo_nao/recording.py`` may import rerun; every other module talks to a recorder
   interface. All files under ``topo_nao/`` are scanned, so new modules are covered.
 * The sweep package (``topo_nao/sweep/``) sits on top: it may import scenario, simulation,
@@ -24,7 +25,10 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "topo_nao"
-TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "functools", "typing"}
+TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "functools", "typing", "topo_nao"}
+TOPOLOGY = PACKAGE / "topology"
+TOPOLOGY_ORDER = ("numerics", "reference", "kernels", "matrices", "paths", "coordinates", "desired")
+"""The topology package's modules, each importing only those before it (``__init__`` re-exports them)."""
 RERUN_ALLOWED_IN = {"recording.py"}
 SWEEP = PACKAGE / "sweep"
 SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
@@ -97,12 +101,38 @@ def package_modules() -> list[Path]:
     return sorted(PACKAGE.rglob("*.py"))
 
 
-def test_topology_imports_only_numpy_numba_and_stdlib():
-    imports = imported_modules(PACKAGE / "topology.py")
+@pytest.mark.parametrize("path", sorted(TOPOLOGY.glob("*.py")), ids=lambda p: p.name)
+def test_topology_imports_only_numpy_numba_and_stdlib(path: Path):
+    imports = imported_modules(path)
     assert imports <= TOPOLOGY_ALLOWED, (
-        f"topology.py imports {sorted(imports - TOPOLOGY_ALLOWED)}; "
+        f"topology/{path.name} imports {sorted(imports - TOPOLOGY_ALLOWED)}; "
         f"allowed: {sorted(TOPOLOGY_ALLOWED)}"
     )
+    outside = sorted(n for n in topo_nao_imports(path, package="topo_nao.topology")
+                     if not n.startswith("topo_nao.topology."))
+    assert not outside, f"topology/{path.name} imports {outside}; the topology package imports no other topo_nao module"
+
+
+def test_topology_modules_import_one_way():
+    assert {p.stem for p in TOPOLOGY.glob("*.py")} == {*TOPOLOGY_ORDER, "__init__"}, (
+        "a new topology module: add it to TOPOLOGY_ORDER (where it sits) or to this test")
+    for k, name in enumerate(TOPOLOGY_ORDER):
+        used = {n.removeprefix("topo_nao.topology.")
+                for n in topo_nao_imports(TOPOLOGY / f"{name}.py", package="topo_nao.topology")}
+        later = sorted(used - set(TOPOLOGY_ORDER[:k]))
+        assert not later, (f"topo_nao/topology/{name}.py imports {later}; a topology module imports only those "
+                           f"before it in {TOPOLOGY_ORDER}")
+
+
+def test_topology_package_keeps_its_import_surface():
+    """Every name callers import from ``topo_nao.topology`` is still there after the split."""
+    import topo_nao.topology as topology  # noqa: PLC0415
+
+    missing = [name for name in topology.__all__ if not hasattr(topology, name)]
+    assert not missing, missing
+    assert {"gli", "writhe_matrix", "gli_matrix_and_gradient", "path_writhe_matrix_and_gradient",
+            "topology_coordinates", "desired_writhe_matrix_info", "warm_up"} <= set(topology.__all__)
+    assert callable(topology.gli) and callable(topology.writhe_matrix), "a submodule shadows a function"
 
 
 @pytest.mark.parametrize("path", package_modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
