@@ -228,7 +228,7 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
 
 
 SCENARIO = PACKAGE / "scenario"
-SCENARIO_ORDER = ["schema", "reader", "parse", "files"]
+SCENARIO_ORDER = ["schema", "reader", "robot_config", "pair_config", "motion", "comparison", "parse", "files"]
 """The scenario package's modules, each importing only those before it."""
 SCENARIO_MAY_USE = {"topo_nao", "topo_nao.criteria", "topo_nao.errors", "topo_nao.outputs", "topo_nao.safe_yaml",
                     "topo_nao.skeleton", "topo_nao.robots", "topo_nao.exit_codes"}

@@ -5,9 +5,12 @@ as one line ``"<file>: <field path>: <what is wrong>"`` and raised together as a
 :class:`~topo_nao.errors.ScenarioError`; nothing is run from an invalid file.
 The schema, with units and defaults, is documented in ``docs/scenarios.md``.
 
-Modules: ``schema`` (typed values and bounds), ``reader`` (field conversion, one line per
-problem), ``parse`` (validation: data → Scenario), ``files`` (built-ins, loading). Every
-public name is importable from ``topo_nao.scenario``.
+Modules, each importing only those before it: ``schema`` (typed values and bounds),
+``reader`` (:class:`FieldReader`: field conversion, one line per problem; the sweep file
+reads with it too), ``robot_config`` (robots), ``pair_config`` (pairs, their schedules and
+contact holds), ``motion`` (targets, partner motion, pushes), ``comparison`` (joint-space
+line, frozen peer, peers), ``parse`` (the whole file: data → Scenario) and ``files``
+(built-ins, loading). Every public name is importable from ``topo_nao.scenario``.
 """
 
 from topo_nao.scenario.schema import (  # noqa: F401
@@ -51,23 +54,19 @@ from topo_nao.scenario.schema import (  # noqa: F401
     PEER_LINES,
     CRITERIA,
     Scenario,
-    _drop,
-    _keyframe_dict,
 )
 from topo_nao.scenario.reader import (  # noqa: F401
-    _Reader,
-    _show,
-    _join,
-    _keys,
-    _MISSING,
-    _show_int,
+    FieldReader,
+    MISSING,
+    show_value,
+    join_path,
+    field_names,
 )
+from topo_nao.scenario.comparison import set_field  # noqa: F401
 from topo_nao.scenario.parse import (  # noqa: F401
     parse_scenario,
     VARIANT_NAME,
     check_time_steps,
-    _read_joint_values,
-    _set_field,
 )
 from topo_nao.scenario.files import (  # noqa: F401
     scenario_dir,
@@ -121,6 +120,12 @@ __all__ = [
     'parse_scenario',
     'VARIANT_NAME',
     'check_time_steps',
+    'FieldReader',
+    'MISSING',
+    'show_value',
+    'join_path',
+    'field_names',
+    'set_field',
     'scenario_dir',
     'builtin_scenarios',
     'resolve_scenario_path',

@@ -1,5 +1,10 @@
-"""Reading raw YAML data: :class:`_Reader` converts fields and collects one line per
-problem, ``"<file>: <field path>: <what is wrong>"``."""
+"""Reading raw YAML data: :class:`FieldReader` converts fields and collects one line per
+problem, ``"<file>: <field path>: <what is wrong>"``.
+
+Public: the scenario modules and the sweep file (``topo_nao.sweep.schema``) read with it;
+:func:`show_value` describes a bad value the same way in every message, :func:`join_path`
+builds field paths (``pairs[0].weight``), :func:`field_names` lists a dataclass's keys and
+:data:`MISSING` marks a required field (no default)."""
 
 from __future__ import annotations
 
@@ -15,16 +20,24 @@ from topo_nao.scenario.schema import MAX_LIST
 # ----------------------------------------------------------------------------- reading
 
 
-_MISSING = object()
+MISSING = object()
+"""The ``default`` of a required field: absent, it is reported as ``missing (required)``."""
 
 
 def _fallback(default: Any) -> Any:
     """What a field reads as after a problem: its default, or None for a required field."""
-    return None if default is _MISSING else default
+    return None if default is MISSING else default
 
 
-class _Reader:
-    """Walks raw YAML data, converting fields and collecting one line per problem."""
+class FieldReader:
+    """Walks raw YAML data, converting fields and collecting one line per problem.
+
+    ``file`` prefixes every line (``r.error("pairs[0].weight", "...")`` →
+    ``"<file>: pairs[0].weight: ..."``); :attr:`problems` holds them in the order found.
+    Each reader method returns the converted value, or the field's default (None for a
+    required one) after reporting a problem, so that reading goes on and every problem of
+    a file is reported at once.
+    """
 
     def __init__(self, file: str):
         self.file = file
@@ -38,23 +51,23 @@ class _Reader:
         if node is None:
             node = {}
         if not isinstance(node, Mapping):
-            self.error(path, f"expected a mapping with keys {allowed}, got {_show(node)}")
+            self.error(path, f"expected a mapping with keys {allowed}, got {show_value(node)}")
             return None
         for key in node:
             if key not in allowed:
-                self.error(_join(path, key), f"unknown key; allowed: {', '.join(allowed)}")
+                self.error(join_path(path, key), f"unknown key; allowed: {', '.join(allowed)}")
         for key in required:
             if key not in node:
-                self.error(_join(path, key), "missing (required)")
+                self.error(join_path(path, key), "missing (required)")
         return node
 
-    def number(self, node: Mapping, key: str, path: str, default: Any = _MISSING, *,
+    def number(self, node: Mapping, key: str, path: str, default: Any = MISSING, *,
                low: float | None = None, high: float | None = None,
                low_open: bool = False, integer: bool = False, allow_none: bool = False):
         """A finite number within [low, high] (``low_open``: strictly above low)."""
-        where = _join(path, key)
+        where = join_path(path, key)
         if key not in node:
-            if default is _MISSING:
+            if default is MISSING:
                 self.error(where, "missing (required)")
             return default
         value = node[key]
@@ -62,14 +75,14 @@ class _Reader:
             return None
         kind = "an integer" if integer else "a number"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.error(where, f"expected {kind}, got {_show(value)}")
+            self.error(where, f"expected {kind}, got {show_value(value)}")
             return _fallback(default)
         if isinstance(value, int) and abs(value) > 2**53:
             self.error(where, f"{_show_int(value)} is too large; allowed: "
                        f"{'at most ' + format(high, 'g') if high is not None else 'a number of at most 15 digits'}")
             return _fallback(default)
         if integer and not float(value).is_integer():
-            self.error(where, f"expected {kind}, got {_show(value)}")
+            self.error(where, f"expected {kind}, got {show_value(value)}")
             return _fallback(default)
         if not math.isfinite(value):
             self.error(where, f"expected a finite number, got {value}")
@@ -88,46 +101,46 @@ class _Reader:
             return default
         value = node[key]
         if not isinstance(value, bool):
-            self.error(_join(path, key), f"expected true or false, got {_show(value)}")
+            self.error(join_path(path, key), f"expected true or false, got {show_value(value)}")
             return default
         return value
 
-    def string(self, node: Mapping, key: str, path: str, default: Any = _MISSING,
+    def string(self, node: Mapping, key: str, path: str, default: Any = MISSING,
                choices: tuple[str, ...] | None = None) -> Any:
-        where = _join(path, key)
+        where = join_path(path, key)
         if key not in node:
-            if default is _MISSING:
+            if default is MISSING:
                 self.error(where, "missing (required)")
             return default
         value = node[key]
         if not isinstance(value, str):
-            self.error(where, f"expected a string, got {_show(value)}")
+            self.error(where, f"expected a string, got {show_value(value)}")
             return _fallback(default)
         if choices is not None and value not in choices:
             self.error(where, f"{value!r} is not allowed; allowed: {', '.join(choices)}")
             return _fallback(default)
         return value
 
-    def plain_name(self, node: Mapping, key: str, path: str, default: Any = _MISSING) -> Any:
+    def plain_name(self, node: Mapping, key: str, path: str, default: Any = MISSING) -> Any:
         """A string usable as a file or directory name (outputs.PLAIN_NAME: letters, digits,
         '.', '_', '-', no path separator, no '..', at most 64 characters)."""
         value = self.string(node, key, path, default)
         if isinstance(value, str) and key in node and not is_plain_name(value):
-            self.error(_join(path, key), f"{_show(value)} is not a plain name: use letters, digits, "
+            self.error(join_path(path, key), f"{show_value(value)} is not a plain name: use letters, digits, "
                        "'.', '_' or '-' (starting with a letter or digit, at most 64 characters)")
             return _fallback(default)
         return value
 
-    def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = _MISSING,
+    def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = MISSING,
                low: float | None = None, high: float | None = None):
-        where = _join(path, key)
+        where = join_path(path, key)
         if key not in node:
-            if default is _MISSING:
+            if default is MISSING:
                 self.error(where, "missing (required)")
             return default
         value = node[key]
         if not isinstance(value, (list, tuple)) or len(value) != length:
-            self.error(where, f"expected a list of {length} numbers, got {_show(value)}")
+            self.error(where, f"expected a list of {length} numbers, got {show_value(value)}")
             return None
         items = {i: v for i, v in enumerate(value)}
         out = [self.number(items, i, where, None, low=low, high=high) for i in range(length)]
@@ -139,15 +152,16 @@ class _Reader:
         if value is None:
             return []
         if not isinstance(value, list):
-            self.error(_join(path, key), f"expected a list, got {_show(value)}")
+            self.error(join_path(path, key), f"expected a list, got {show_value(value)}")
             return []
         if len(value) > max_len:
-            self.error(_join(path, key), f"{len(value)} entries; at most {max_len}")
+            self.error(join_path(path, key), f"{len(value)} entries; at most {max_len}")
             return []
         return value
 
 
-def _join(path: str, key: Any) -> str:
+def join_path(path: str, key: Any) -> str:
+    """``path`` extended by a mapping key (``a.b``) or a list index (``a[0]``)."""
     if isinstance(key, int):
         return f"{path}[{key}]"
     return f"{path}.{key}" if path else str(key)
@@ -161,7 +175,9 @@ def _show_int(value: int) -> str:
     return f"an integer of {digits} digits" if digits > 20 else str(value)
 
 
-def _show(value: Any) -> str:
+def show_value(value: Any) -> str:
+    """A bad value as messages show it: short strings quoted, long ones and huge integers
+    abbreviated, mappings and lists by kind (``a mapping``, ``a list of 3``)."""
     if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**20:
         return _show_int(value)
     if isinstance(value, str):
@@ -175,5 +191,6 @@ def _show(value: Any) -> str:
     return f"{type(value).__name__} {value!r}"
 
 
-def _keys(cls) -> list[str]:
+def field_names(cls) -> list[str]:
+    """The field names of dataclass ``cls``: the keys its YAML section allows."""
     return [f.name for f in fields(cls)]

@@ -20,7 +20,7 @@ MAX_ROBOTS = 2
 
 # ----------------------------------------------------------------------------- limits
 # Bounds every number of a scenario is checked against (keyword arguments of
-# _Reader.number); new fields should reuse them so that no file can ask for a run that
+# FieldReader.number); new fields should reuse them so that no file can ask for a run that
 # overflows, takes unbounded memory or places a robot where MuJoCo resets the state.
 
 MAX_DURATION = 3600.0

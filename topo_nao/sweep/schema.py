@@ -27,8 +27,8 @@ from topo_nao.scenario import (
     RecordingConfig,
     RobotConfig,
     Scenario,
-    _Reader,
-    _show,
+    FieldReader,
+    show_value,
     MAX_SEED,
     load_yaml,
     parse_scenario,
@@ -120,7 +120,7 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
         here, parent = format_field_path(tokens[:k + 1]), tokens[:k]
         if isinstance(tok, int):
             if not isinstance(node, list):
-                what = "absent" if node is None else f"not a list ({_show(node)})"
+                what = "absent" if node is None else f"not a list ({show_value(node)})"
                 return f"{format_field_path(parent)} is {what} in {base_name}; cannot index it"
             if tok >= len(node):
                 return (f"index {tok} is out of range; {format_field_path(parent)} has {len(node)} "
@@ -128,7 +128,7 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
             node = node[tok]
             continue
         if node is not None and not isinstance(node, Mapping):
-            return f"{format_field_path(parent)} is {_show(node)} in {base_name}, not a mapping"
+            return f"{format_field_path(parent)} is {show_value(node)} in {base_name}, not a mapping"
         if node is not None and tok in node:
             node = node[tok]
             continue
@@ -236,7 +236,7 @@ NOT_A_FIELD_PATH = "not a field path; write names with optional [index], e.g. ro
 """The problem line for a sweep key that is not a scenario field path."""
 
 
-def _path_of(r: _Reader, key: Any, where: str) -> tuple[Token, ...] | None:
+def _path_of(r: FieldReader, key: Any, where: str) -> tuple[Token, ...] | None:
     """The sweep key ``key`` as a field path; None, reported at ``where``, if it is not one."""
     tokens = parse_field_path(key)
     if tokens is None:
@@ -244,7 +244,7 @@ def _path_of(r: _Reader, key: Any, where: str) -> tuple[Token, ...] | None:
     return tokens
 
 
-def _flatten_overrides(r: _Reader, node: Mapping, prefix: tuple[Token, ...], where: str,
+def _flatten_overrides(r: FieldReader, node: Mapping, prefix: tuple[Token, ...], where: str,
                        out: list[tuple[tuple[Token, ...], str, Any]]) -> None:
     for key, value in node.items():
         here = f"{where}.{key}"
@@ -265,7 +265,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         ScenarioError: one line per problem.
     """
     label = file.name
-    r = _Reader(label)
+    r = FieldReader(label)
     node = r.mapping(data, "", ["name", "description", "base", "seed", "timeout", "retries",
                                 "overrides", "grid", "random"], ("base",))
     if node is None:
@@ -289,7 +289,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
             try:
                 base_path = resolve_scenario_path(base_arg)
             except ScenarioError:
-                r.error("base", f"{_show(base_arg)} is neither a file next to {label} nor a built-in scenario")
+                r.error("base", f"{show_value(base_arg)} is neither a file next to {label} nor a built-in scenario")
         if base_path is not None:
             try:
                 base_data = load_yaml(base_path)
@@ -331,7 +331,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     ov_node = node.get("overrides")
     flat: list[tuple[tuple[Token, ...], str, Any]] = []
     if ov_node is not None and not isinstance(ov_node, Mapping):
-        r.error("overrides", f"expected a mapping field path → value, got {_show(ov_node)}")
+        r.error("overrides", f"expected a mapping field path → value, got {show_value(ov_node)}")
     elif ov_node:
         _flatten_overrides(r, ov_node, (), "overrides", flat)
     for tokens, where, value in flat:
@@ -344,7 +344,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
     grid_node = node.get("grid")
     if grid_node is not None:
         if not isinstance(grid_node, Mapping):
-            r.error("grid", f"expected a mapping field path → list of values, got {_show(grid_node)}")
+            r.error("grid", f"expected a mapping field path → list of values, got {show_value(grid_node)}")
         else:
             for key, values in grid_node.items():
                 where = f"grid.{key}"
@@ -352,7 +352,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                 if tokens is None:
                     continue
                 if not isinstance(values, list) or not values:
-                    r.error(where, f"expected a non-empty list of values, got {_show(values)}")
+                    r.error(where, f"expected a non-empty list of values, got {show_value(values)}")
                     continue
                 if len(values) > MAX_RUNS:
                     r.error(where, f"{len(values)} values; at most {MAX_RUNS} runs per sweep")
@@ -373,7 +373,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
         samples = r.number(rnd, "samples", "random", 0, low=1, high=MAX_RUNS, integer=True) or 0
         rnode = rnd.get("ranges")
         if "ranges" in rnd and (not isinstance(rnode, Mapping) or not rnode):
-            r.error("random.ranges", f"expected a mapping field path → [low, high], got {_show(rnode)}")
+            r.error("random.ranges", f"expected a mapping field path → [low, high], got {show_value(rnode)}")
         elif isinstance(rnode, Mapping):
             for key, bounds in rnode.items():
                 where = f"random.ranges.{key}"
@@ -384,7 +384,7 @@ def parse_sweep(data: Any, file: Path) -> Sweep:
                       and all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)
                               for b in bounds))
                 if not ok:
-                    r.error(where, f"expected [low, high] (two finite numbers), got {_show(bounds)}")
+                    r.error(where, f"expected [low, high] (two finite numbers), got {show_value(bounds)}")
                     continue
                 if bounds[0] > bounds[1]:
                     r.error(where, f"low {bounds[0]} is above high {bounds[1]}")
