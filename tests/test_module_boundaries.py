@@ -3,8 +3,10 @@
 * The topology package (``topo_nao/topology/``) is pure maths: its modules import numpy, numba,
   the standard library modules they need and each other, down :data:`TOPOLOGY_ORDER`, nothing
   else (no mujoco, mink, rerun, no other topo_nao module).
-* Only ``topo_nao/recording.py`` may import rerun; every other module talks to a recorder
-  interface. All files under ``topo_nao/`` are scanned, so new modules are covered.
+* Only the recording package (``topo_nao/recording/``) may import rerun; every other module
+  talks to a recorder interface. Inside it imports point one way, down :data:`RECORDING_ORDER`,
+  and it uses Rerun's public API only (no ``rerun._*`` module, no pyarrow layouts of its own).
+  All files under ``topo_nao/`` are scanned, so new modules are covered.
 * The sweep package (``topo_nao/sweep/``) sits on top: it may import scenario, simulation,
   outputs and the rest, but no module outside it imports it except the command line
   (``cli.py``). Inside it imports point one way, down :data:`SWEEP_ORDER`; the worker
@@ -29,7 +31,9 @@ TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "func
 TOPOLOGY = PACKAGE / "topology"
 TOPOLOGY_ORDER = ("numerics", "reference", "kernels", "matrices", "paths", "coordinates", "desired")
 """The topology package's modules, each importing only those before it (``__init__`` re-exports them)."""
-RERUN_ALLOWED_IN = {"recording.py"}
+RECORDING = PACKAGE / "recording"
+RECORDING_ORDER = ("paths", "blueprint", "geometry", "columns", "recorder")
+"""The recording package's modules, each importing only those before it (``__init__`` re-exports)."""
 SWEEP = PACKAGE / "sweep"
 SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
 """Sweep modules, each importing only those before it."""
@@ -137,11 +141,11 @@ def test_topology_package_keeps_its_import_surface():
 
 @pytest.mark.parametrize("path", package_modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_only_recording_imports_rerun(path: Path):
-    if path.name in RERUN_ALLOWED_IN and path.parent == PACKAGE:
+    if RECORDING in path.parents:
         return
     assert "rerun" not in imported_modules(path), (
         f"{path.relative_to(PACKAGE.parent)} imports rerun; only "
-        f"{sorted(RERUN_ALLOWED_IN)} may (use the recorder interface)"
+        "topo_nao/recording/ may (use the recorder interface)"
     )
 
 
@@ -269,3 +273,38 @@ def test_bench_modules_import_one_way_and_only_the_core():
         above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
                        if _in_sweep(n) or n == "topo_nao.cli")
         assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
+
+
+def test_recording_modules_import_one_way_and_use_rerun_publicly():
+    assert {p.stem for p in RECORDING.glob("*.py")} == {*RECORDING_ORDER, "__init__"}, (
+        "a new recording module: add it to RECORDING_ORDER (where it sits) or to this test")
+    for k, name in enumerate(RECORDING_ORDER):
+        path = RECORDING / f"{name}.py"
+        used = {n.removeprefix("topo_nao.recording.") for n in topo_nao_imports(path, package="topo_nao.recording")
+                if n.startswith("topo_nao.recording.")}
+        later = sorted(used - set(RECORDING_ORDER[:k]))
+        assert not later, (f"topo_nao/recording/{name}.py imports {later}; a recording module imports only those "
+                           f"before it in {RECORDING_ORDER}")
+    for path in RECORDING.glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        modules = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        modules |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+        private = sorted(m for m in modules if m != "__future__" and any(p.startswith("_") for p in m.split(".")))
+        assert not private, f"{path.relative_to(PACKAGE.parent)} imports private modules {private}"
+        assert "pyarrow" not in imported_modules(path), (
+            f"{path.relative_to(PACKAGE.parent)} imports pyarrow: build columns with Rerun's public API")
+        sdk_private = sorted({node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
+                              and isinstance(node.value, ast.Name) and node.value.id in ("rr", "rrb")
+                              and node.attr.startswith("_")})
+        assert not sdk_private, f"{path.relative_to(PACKAGE.parent)} uses private SDK names {sdk_private}"
+
+
+def test_every_package_directory_is_installed():
+    """pyproject.toml lists packages by hand: a new subpackage left out would be missing
+    from a non-editable install (the tests, run from an editable one, would not notice)."""
+    import tomllib  # noqa: PLC0415
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+                 ["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(p.parent.relative_to(PACKAGE.parent).parts) for p in PACKAGE.rglob("__init__.py")}
+    assert on_disk <= listed, f"not in pyproject.toml's packages: {sorted(on_disk - listed)}"

@@ -1,0 +1,156 @@
+"""The Rerun recorder: :class:`RerunRecorder` implements :class:`topo_nao.observation.Recorder`
+(see the package docstring for what is written where)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from topo_nao.observation import FrameRecord, SceneInfo
+from topo_nao.recording.blueprint import build_blueprint
+from topo_nao.recording.columns import FrameWindow
+from topo_nao.recording.geometry import log_geoms, log_styles, log_world
+from topo_nao.recording.paths import entity_path
+
+_PUSH_M_PER_N = 0.01  # drawn arrow length per newton [m/N]
+_PUSH_COLOR = (230, 40, 40)
+
+
+class RerunRecorder:
+    """Writes a run to a Rerun ``.rrd`` file (see the package docstring for what and where).
+
+    Args:
+        path: the ``.rrd`` file to write (its folder must exist).
+        application_id: Rerun application id (the viewer keeps one blueprint per id).
+        recording_id: Rerun recording id; None: a random one.
+        flush_every: frames buffered before they are sent to the file (≥ 1).
+
+    The file is opened by :meth:`start` (``rec.save`` with the default blueprint of the
+    scene) and completed by :meth:`close`, which sends what is buffered and writes the
+    footer; call it in a ``finally`` (or use the recorder as a context manager) so that an
+    interrupted run keeps everything logged so far. Frames flushed before a crash that
+    skips :meth:`close` stay readable too (the file then lacks its footer).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        application_id: str = "topo-nao",
+        recording_id: str | None = None,
+        flush_every: int = 200,
+    ):
+        if int(flush_every) < 1:
+            raise ValueError(f"flush_every must be >= 1 frames, got {flush_every!r}")
+        self.path = Path(path)
+        self.flush_every = int(flush_every)
+        self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        self._started = False
+        self._closed = False
+        self._scene: SceneInfo | None = None
+        self._window: FrameWindow | None = None
+        self._pushing: set[int] = set()
+
+    # -- Recorder protocol -------------------------------------------------------------
+
+    def start(self, scene: SceneInfo) -> None:
+        """Open the file with the scene's default blueprint and log the static geometry."""
+        if self._started:
+            raise RuntimeError("RerunRecorder.start() was already called")
+        if self._closed:
+            raise RuntimeError("RerunRecorder.start() after close()")
+        self._scene = scene
+        self._rec.save(self.path, default_blueprint=build_blueprint(scene))
+        self._started = True
+        model = scene.model
+        self._bodies: list[tuple[str, int]] = []  # (entity, body id) of every robot body
+        self._robot_index = {robot: k for k, robot in enumerate(scene.robots)}
+        for body in range(1, model.nbody):
+            robot, rest = self._owner(model.body(body).name)
+            if robot is not None:
+                self._bodies.append((entity_path("world", robot, rest), body))
+        log_world(self._rec)
+        body_entity = {body: entity for entity, body in self._bodies}
+        self.geom_entities: list[str] = log_geoms(self._rec, model, body_entity, self._owner)
+        log_styles(self._rec, scene)
+
+    def log_frame(self, frame: FrameRecord) -> None:
+        """Copy the frame into the buffers; send them when ``flush_every`` frames are in."""
+        if not self._started or self._closed:
+            raise RuntimeError("RerunRecorder.log_frame() needs start() first and no close()")
+        if self._window is None:
+            self._window = FrameWindow(self._scene, self._bodies, frame, self.flush_every)
+        self._window.add(frame)
+        if frame.disturbances:
+            self._log_disturbances(frame)
+        if self._window.full:
+            self.flush()
+
+    def _log_disturbances(self, frame: FrameRecord) -> None:
+        """Arrows of the active pushes (rare: logged directly, not buffered); an arrow is
+        cleared in the first frame its push is off."""
+        rec = self._rec
+        for k, body, origin, force in frame.disturbances:
+            active = bool(np.any(force))
+            if not active and k not in self._pushing:
+                continue
+            rec.set_time("sim_time", duration=frame.time)
+            rec.set_time("frame", sequence=frame.frame)
+            entity = entity_path("world", "disturbances", str(k))
+            if active:
+                rec.log(entity, rr.Arrows3D(origins=[origin], vectors=[np.asarray(force) * _PUSH_M_PER_N],
+                                            colors=[_PUSH_COLOR], radii=[0.004],
+                                            labels=[f"{body}: {np.linalg.norm(force):.1f} N"]))
+                self._pushing.add(k)
+            else:
+                rec.log(entity, rr.Clear(recursive=False))
+                self._pushing.discard(k)
+
+    def close(self) -> None:
+        """Send what is buffered, write the file's footer and close it. Idempotent."""
+        if self._closed:
+            return
+        try:
+            if not self._started:
+                self._rec.save(self.path)  # never started: still leave a valid (empty) file
+            else:
+                self.flush()
+            self._rec.flush()
+        finally:
+            self._closed = True
+            self._rec.disconnect()
+
+    def __enter__(self) -> RerunRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- helpers -----------------------------------------------------------------------
+
+    def _owner(self, name: str) -> tuple[str | None, str]:
+        """(robot, name without its prefix) of a body/geom name, (None, name) if no robot's."""
+        robot, sep, rest = name.partition("/")
+        if sep and robot in self._robot_index and rest:
+            return robot, rest
+        return None, name
+
+    def flush(self) -> None:
+        """Send the buffered frames (one ``send_columns`` chunk per entity with columns, the
+        tensors row by row).
+
+        What is sent is built first (no side effect: an interrupt there leaves the window
+        to close()), then the window is emptied, then it is sent; an interrupt during the
+        sending loses the rest of that window rather than sending rows twice. Every array
+        handed to the SDK is a fresh copy: arrow wraps numpy memory without copying and the
+        SDK encodes it later on its own thread, after the buffers are reused.
+        """
+        window = self._window
+        if window is None or window.count == 0:
+            return
+        sends = window.sends()
+        window.reset()
+        for send in sends:
+            send.send(self._rec)
