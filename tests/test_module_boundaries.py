@@ -15,8 +15,8 @@
   the core (topology, skeleton, tasks, controller, simulation, scenario, ...) and imports neither
   the sweep nor the command line; only ``cli.py`` imports it. Inside it imports point one way, down
   :data:`BENCH_ORDER`, and its ``__init__`` (``run_bench``) composes them.
-* ``exit_codes.py`` imports nothing; ``errors.py`` and ``outputs.py`` import no topo_nao
-  module but the exit codes and errors (everything may use them).
+* ``exit_codes.py`` and ``progress.py`` import nothing of topo_nao; ``errors.py`` and
+  ``outputs.py`` import no topo_nao module but the exit codes and errors (everything may use them).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
 """Sweep modules, each importing only those before it."""
 SWEEP_USERS = {"cli.py"}
 """The modules outside the sweep package that may import it."""
-BASE_MODULES = {"exit_codes.py": set(), "criteria.py": set(), "errors.py": {"topo_nao.exit_codes"},
+BASE_MODULES = {"exit_codes.py": set(), "criteria.py": set(), "progress.py": set(), "errors.py": {"topo_nao.exit_codes"},
                 "outputs.py": {"topo_nao.errors", "topo_nao.exit_codes"}}
 """Modules everything may import, and the topo_nao modules each may import itself."""
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from topo_nao.exit_codes import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.outputs import (check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_atomic,
                               write_error_log)
 from topo_nao.peers import attach_variants, frozen_comparison, run_peers, run_variants
+from topo_nao.progress import ProgressBar
 from topo_nao.scenario import Scenario
 from topo_nao.simulation import Simulation
 
@@ -35,30 +35,6 @@ class RunResult:
 def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
     """Create ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (``-2``… if taken), exclusively."""
     return timestamped_dir(scenario.name, root)
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr (only on a terminal)."""
-
-    def __init__(self, label: str, stream=sys.stderr):
-        self.label = label
-        self.stream = stream
-        self.start = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if done < total and now - self.last < 0.1:
-            return
-        self.last = now
-        frac = done / max(total, 1)
-        elapsed = now - self.start
-        eta = elapsed / frac - elapsed if frac > 0 else 0.0
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  eta {eta:4.0f} s")
-        if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: bool | None = None,

@@ -16,6 +16,7 @@ from pathlib import Path
 from topo_nao.errors import BatchError, OutputError, RunAborted, one_line
 from topo_nao.exit_codes import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.outputs import check_out_dir, make_dir, sigint_deferred, timestamped_dir, write_error_log, write_json
+from topo_nao.progress import ProgressLine, bar
 from topo_nao.sweep.backends import (FAULT_ENV, LocalBackend, RayBackend, RunOutcome, RunTask, classify, is_done,
                                      parse_faults)
 from topo_nao.sweep.expansion import expand_sweep, plan_difference, plan_of
@@ -27,24 +28,23 @@ from topo_nao.sweep.schema import RunSpec, Sweep
 
 
 class SweepProgress:
-    """Runs done, failed and the ETA on stderr: one redrawn line on a terminal, else one
-    line per finished run."""
+    """Runs done, failed and the ETA on stderr: one redrawn line on a terminal
+    (:class:`~topo_nao.progress.ProgressLine`, at most every 0.5 s), else one line per
+    finished run."""
 
     def __init__(self, total: int, skipped: int, stream=sys.stderr, tty: bool | None = None):
         self.total, self.skipped, self.stream = total, skipped, stream
         self.tty = stream.isatty() if tty is None else tty
-        self.start = time.monotonic()
+        self.line = ProgressLine(stream, interval=0.5, clear=True)
         self.done = self.failed = 0
-        self.last = 0.0
 
     def _line(self) -> str:
         finished = self.skipped + self.done
         frac = finished / max(self.total, 1)
-        elapsed = time.monotonic() - self.start
+        elapsed = time.monotonic() - self.line.start
         remaining = self.total - finished
         eta = f"{elapsed / self.done * remaining:.0f} s" if self.done else "?"
-        bar = "#" * int(24 * frac)
-        return (f"[{bar:<24}] {finished}/{self.total} runs, {self.failed} failed, "
+        return (f"{bar(frac, 24)} {finished}/{self.total} runs, {self.failed} failed, "
                 f"{elapsed:.0f} s elapsed, eta {eta}")
 
     def finished(self, outcome: RunOutcome, name: str) -> None:
@@ -55,24 +55,19 @@ class SweepProgress:
         else:
             what = "ok" if outcome.status == "ok" else outcome.failure
             finished = self.skipped + self.done
-            elapsed = time.monotonic() - self.start
+            elapsed = time.monotonic() - self.line.start
             eta = elapsed / self.done * (self.total - finished)
             self.stream.write(f"[{finished}/{self.total}] {name}: {what} ({outcome.wall_s or 0:.1f} s); "
                               f"{self.failed} failed, eta {eta:.0f} s\n")
             self.stream.flush()
 
     def tick(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if self.tty and (force or now - self.last > 0.5):
-            self.last = now
-            self.stream.write("\r" + self._line() + "\033[K")
-            self.stream.flush()
+        if self.tty and (force or self.line.due()):
+            self.line.draw(self._line(), force=True)
 
     def close(self) -> None:
         if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
+            self.line.close()
 
 
 # ----------------------------------------------------------------------------- the sweep

@@ -1,0 +1,72 @@
+"""The one progress display (topo_nao/progress.py) and its two users: a run's frame bar and
+the sweep's run line."""
+
+from __future__ import annotations
+
+import io
+
+from topo_nao.progress import ProgressBar, ProgressLine, bar
+from topo_nao.sweep.backends import RunOutcome
+from topo_nao.sweep.runner import SweepProgress
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_bar_fills_its_cells_by_the_fraction():
+    assert bar(0.0, 4) == "[    ]"
+    assert bar(0.5, 4) == "[##  ]"
+    assert bar(0.99, 4) == "[### ]"
+    assert bar(1.0, 4) == "[####]"
+
+
+def test_line_is_throttled_unless_forced_and_ends_with_a_newline():
+    clock, out = Clock(), io.StringIO()
+    line = ProgressLine(out, interval=0.5, clear=True, clock=clock)
+    line.draw("one")
+    clock.now += 0.1
+    line.draw("two")  # throttled
+    line.draw("three", force=True)
+    clock.now += 0.6
+    line.draw("four", end=True)
+    assert out.getvalue() == "\rone\033[K\rthree\033[K\rfour\033[K\n"
+
+
+def test_run_bar_draws_frames_and_the_last_one_with_a_newline():
+    out = io.StringIO()
+    progress = ProgressBar("holding", stream=out)
+    clock = Clock()
+    progress.line.clock = clock
+    progress.line.start = clock.now
+    clock.now += 1.0
+    progress(1, 4)  # drawn (the first)
+    progress(2, 4)  # within 0.1 s: skipped
+    clock.now += 1.0
+    progress(4, 4)  # the last frame: always drawn, then a newline
+    first, last = out.getvalue().split("\r")[1:]
+    assert first == f"holding [{'#' * 7:<30}]  25.0%  eta    3 s"
+    assert last == f"holding [{'#' * 30}] 100.0%  eta    0 s\n"
+
+
+def test_sweep_line_on_a_terminal_and_lines_elsewhere():
+    tty = io.StringIO()
+    progress = SweepProgress(total=3, skipped=1, stream=tty, tty=True)
+    progress.finished(RunOutcome(1, "ok", wall_s=2.0), "r1")
+    progress.finished(RunOutcome(2, "failed", reason="diverged", wall_s=1.0), "r2")
+    progress.close()
+    text = tty.getvalue()
+    assert text.endswith("\n") and text.count("\r") == 2 and text.count("\033[K") == 2
+    assert text.split("\r")[-1].startswith(f"[{'#' * 24}] 3/3 runs, 1 failed, ")
+
+    plain = io.StringIO()
+    progress = SweepProgress(total=2, skipped=0, stream=plain, tty=False)
+    progress.tick()  # no redrawn line off a terminal
+    progress.finished(RunOutcome(0, "failed", reason="timeout", wall_s=1.5), "r0")
+    progress.close()
+    (line,) = plain.getvalue().splitlines()
+    assert line.startswith("[1/2] r0: timeout (1.5 s); 1 failed, eta ")
