@@ -61,14 +61,20 @@ class FieldReader:
                 self.error(join_path(path, key), "missing (required)")
         return node
 
+    def _where(self, node: Mapping, key: str, path: str, default: Any) -> str:
+        """The field path of ``node[key]``; a required field (no default) that is absent is
+        reported as missing."""
+        where = join_path(path, key)
+        if key not in node and default is MISSING:
+            self.error(where, "missing (required)")
+        return where
+
     def number(self, node: Mapping, key: str, path: str, default: Any = MISSING, *,
                low: float | None = None, high: float | None = None,
                low_open: bool = False, integer: bool = False, allow_none: bool = False):
         """A finite number within [low, high] (``low_open``: strictly above low)."""
-        where = join_path(path, key)
+        where = self._where(node, key, path, default)
         if key not in node:
-            if default is MISSING:
-                self.error(where, "missing (required)")
             return default
         value = node[key]
         if value is None and allow_none:
@@ -107,10 +113,8 @@ class FieldReader:
 
     def string(self, node: Mapping, key: str, path: str, default: Any = MISSING,
                choices: tuple[str, ...] | None = None) -> Any:
-        where = join_path(path, key)
+        where = self._where(node, key, path, default)
         if key not in node:
-            if default is MISSING:
-                self.error(where, "missing (required)")
             return default
         value = node[key]
         if not isinstance(value, str):
@@ -133,10 +137,8 @@ class FieldReader:
 
     def vector(self, node: Mapping, key: str, path: str, length: int, default: Any = MISSING,
                low: float | None = None, high: float | None = None):
-        where = join_path(path, key)
+        where = self._where(node, key, path, default)
         if key not in node:
-            if default is MISSING:
-                self.error(where, "missing (required)")
             return default
         value = node[key]
         if not isinstance(value, (list, tuple)) or len(value) != length:
