@@ -19,7 +19,7 @@ from topo_nao.scenario.schema import (
 
 
 def read_robot(r: FieldReader, name: str, node: Any, path: str,
-                joint_names: Callable[[str], set[str]], keyframes: Callable[[str], set[str]]):
+               joint_names: Callable[[str], set[str]], keyframes: Callable[[str], set[str]]):
     if not ROBOT_NAME.match(str(name)):
         r.error(path, f"robot name {name!r} must be lowercase letters/digits/_ starting with a letter")
     node = r.mapping(node, path, [k for k in field_names(RobotConfig) if k != "name"])
