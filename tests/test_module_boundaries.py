@@ -1,9 +1,12 @@
 """Architecture rules checked on the source (STYLE.md principles 1 and 4).
 
-* ``topo_nao/topology.py`` is pure maths: it imports numpy, numba and the standard library
-  modules it needs, nothing else (no mujoco, mink, rerun, no other topo_nao module).
-* Only ``topo_nao/recording.py`` may import rerun; every other module talks to a recorder
-  interface. All files under ``topo_nao/`` are scanned, so new modules are covered.
+* The topology package (``topo_nao/topology/``) is pure maths: its modules import numpy, numba,
+  the standard library modules they need and each other, down :data:`TOPOLOGY_ORDER`, nothing
+  else (no mujoco, mink, rerun, no other topo_nao module).
+* Only the recording package (``topo_nao/recording/``) may import rerun; every other module
+  talks to a recorder interface. Inside it imports point one way, down :data:`RECORDING_ORDER`,
+  and it uses Rerun's public API only (no ``rerun._*`` module, no pyarrow layouts of its own).
+  All files under ``topo_nao/`` are scanned, so new modules are covered.
 * The sweep package (``topo_nao/sweep/``) sits on top: it may import scenario, simulation,
   outputs and the rest, but no module outside it imports it except the command line
   (``cli.py``). Inside it imports point one way, down :data:`SWEEP_ORDER`; the worker
@@ -12,8 +15,8 @@
   the core (topology, skeleton, tasks, controller, simulation, scenario, ...) and imports neither
   the sweep nor the command line; only ``cli.py`` imports it. Inside it imports point one way, down
   :data:`BENCH_ORDER`, and its ``__init__`` (``run_bench``) composes them.
-* ``exit_codes.py`` imports nothing; ``errors.py`` and ``outputs.py`` import no topo_nao
-  module but the exit codes and errors (everything may use them).
+* ``exit_codes.py`` and ``progress.py`` import nothing of topo_nao; ``errors.py`` and
+  ``outputs.py`` import no topo_nao module but the exit codes and errors (everything may use them).
 """
 
 from __future__ import annotations
@@ -24,14 +27,19 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "topo_nao"
-TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "functools", "typing"}
-RERUN_ALLOWED_IN = {"recording.py"}
+TOPOLOGY_ALLOWED = {"__future__", "numpy", "numba", "math", "dataclasses", "functools", "typing", "topo_nao"}
+TOPOLOGY = PACKAGE / "topology"
+TOPOLOGY_ORDER = ("numerics", "reference", "kernels", "matrices", "paths", "coordinates", "desired")
+"""The topology package's modules, each importing only those before it (``__init__`` re-exports them)."""
+RECORDING = PACKAGE / "recording"
+RECORDING_ORDER = ("paths", "blueprint", "geometry", "columns", "recorder")
+"""The recording package's modules, each importing only those before it (``__init__`` re-exports)."""
 SWEEP = PACKAGE / "sweep"
 SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
 """Sweep modules, each importing only those before it."""
 SWEEP_USERS = {"cli.py"}
 """The modules outside the sweep package that may import it."""
-BASE_MODULES = {"exit_codes.py": set(), "criteria.py": set(), "errors.py": {"topo_nao.exit_codes"},
+BASE_MODULES = {"exit_codes.py": set(), "criteria.py": set(), "progress.py": set(), "errors.py": {"topo_nao.exit_codes"},
                 "outputs.py": {"topo_nao.errors", "topo_nao.exit_codes"}}
 """Modules everything may import, and the topo_nao modules each may import itself."""
 
@@ -97,21 +105,47 @@ def package_modules() -> list[Path]:
     return sorted(PACKAGE.rglob("*.py"))
 
 
-def test_topology_imports_only_numpy_numba_and_stdlib():
-    imports = imported_modules(PACKAGE / "topology.py")
+@pytest.mark.parametrize("path", sorted(TOPOLOGY.glob("*.py")), ids=lambda p: p.name)
+def test_topology_imports_only_numpy_numba_and_stdlib(path: Path):
+    imports = imported_modules(path)
     assert imports <= TOPOLOGY_ALLOWED, (
-        f"topology.py imports {sorted(imports - TOPOLOGY_ALLOWED)}; "
+        f"topology/{path.name} imports {sorted(imports - TOPOLOGY_ALLOWED)}; "
         f"allowed: {sorted(TOPOLOGY_ALLOWED)}"
     )
+    outside = sorted(n for n in topo_nao_imports(path, package="topo_nao.topology")
+                     if not n.startswith("topo_nao.topology."))
+    assert not outside, f"topology/{path.name} imports {outside}; the topology package imports no other topo_nao module"
+
+
+def test_topology_modules_import_one_way():
+    assert {p.stem for p in TOPOLOGY.glob("*.py")} == {*TOPOLOGY_ORDER, "__init__"}, (
+        "a new topology module: add it to TOPOLOGY_ORDER (where it sits) or to this test")
+    for k, name in enumerate(TOPOLOGY_ORDER):
+        used = {n.removeprefix("topo_nao.topology.")
+                for n in topo_nao_imports(TOPOLOGY / f"{name}.py", package="topo_nao.topology")}
+        later = sorted(used - set(TOPOLOGY_ORDER[:k]))
+        assert not later, (f"topo_nao/topology/{name}.py imports {later}; a topology module imports only those "
+                           f"before it in {TOPOLOGY_ORDER}")
+
+
+def test_topology_package_keeps_its_import_surface():
+    """Every name callers import from ``topo_nao.topology`` is still there after the split."""
+    import topo_nao.topology as topology  # noqa: PLC0415
+
+    missing = [name for name in topology.__all__ if not hasattr(topology, name)]
+    assert not missing, missing
+    assert {"gli", "writhe_matrix", "gli_matrix_and_gradient", "path_writhe_matrix_and_gradient",
+            "topology_coordinates", "desired_writhe_matrix_info", "warm_up"} <= set(topology.__all__)
+    assert callable(topology.gli) and callable(topology.writhe_matrix), "a submodule shadows a function"
 
 
 @pytest.mark.parametrize("path", package_modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_only_recording_imports_rerun(path: Path):
-    if path.name in RERUN_ALLOWED_IN and path.parent == PACKAGE:
+    if RECORDING in path.parents:
         return
     assert "rerun" not in imported_modules(path), (
         f"{path.relative_to(PACKAGE.parent)} imports rerun; only "
-        f"{sorted(RERUN_ALLOWED_IN)} may (use the recorder interface)"
+        "topo_nao/recording/ may (use the recorder interface)"
     )
 
 
@@ -198,7 +232,7 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
 
 
 SCENARIO = PACKAGE / "scenario"
-SCENARIO_ORDER = ["schema", "reader", "parse", "files"]
+SCENARIO_ORDER = ["schema", "reader", "robot_config", "pair_config", "motion", "comparison", "parse", "files"]
 """The scenario package's modules, each importing only those before it."""
 SCENARIO_MAY_USE = {"topo_nao", "topo_nao.criteria", "topo_nao.errors", "topo_nao.outputs", "topo_nao.safe_yaml",
                     "topo_nao.skeleton", "topo_nao.robots", "topo_nao.exit_codes"}
@@ -239,3 +273,38 @@ def test_bench_modules_import_one_way_and_only_the_core():
         above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
                        if _in_sweep(n) or n == "topo_nao.cli")
         assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
+
+
+def test_recording_modules_import_one_way_and_use_rerun_publicly():
+    assert {p.stem for p in RECORDING.glob("*.py")} == {*RECORDING_ORDER, "__init__"}, (
+        "a new recording module: add it to RECORDING_ORDER (where it sits) or to this test")
+    for k, name in enumerate(RECORDING_ORDER):
+        path = RECORDING / f"{name}.py"
+        used = {n.removeprefix("topo_nao.recording.") for n in topo_nao_imports(path, package="topo_nao.recording")
+                if n.startswith("topo_nao.recording.")}
+        later = sorted(used - set(RECORDING_ORDER[:k]))
+        assert not later, (f"topo_nao/recording/{name}.py imports {later}; a recording module imports only those "
+                           f"before it in {RECORDING_ORDER}")
+    for path in RECORDING.glob("*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        modules = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
+        modules |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+        private = sorted(m for m in modules if m != "__future__" and any(p.startswith("_") for p in m.split(".")))
+        assert not private, f"{path.relative_to(PACKAGE.parent)} imports private modules {private}"
+        assert "pyarrow" not in imported_modules(path), (
+            f"{path.relative_to(PACKAGE.parent)} imports pyarrow: build columns with Rerun's public API")
+        sdk_private = sorted({node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
+                              and isinstance(node.value, ast.Name) and node.value.id in ("rr", "rrb")
+                              and node.attr.startswith("_")})
+        assert not sdk_private, f"{path.relative_to(PACKAGE.parent)} uses private SDK names {sdk_private}"
+
+
+def test_every_package_directory_is_installed():
+    """pyproject.toml lists packages by hand: a new subpackage left out would be missing
+    from a non-editable install (the tests, run from an editable one, would not notice)."""
+    import tomllib  # noqa: PLC0415
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+                 ["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(p.parent.relative_to(PACKAGE.parent).parts) for p in PACKAGE.rglob("__init__.py")}
+    assert on_disk <= listed, f"not in pyproject.toml's packages: {sorted(on_disk - listed)}"
