@@ -5,7 +5,9 @@
   else (no mujoco, mink, rerun, no other topo_nao module).
 * Only the recording package (``topo_nao/recording/``) may import rerun; every other module
   talks to a recorder interface. Inside it imports point one way, down :data:`RECORDING_ORDER`,
-  and it uses Rerun's public API only (no ``rerun._*`` module, no pyarrow layouts of its own).
+  and it uses Rerun's public API only (no ``rerun._*`` module or private SDK name); pyarrow only
+  in ``columns.py``, whose tensor column the SDK cannot batch (checked against the SDK's own
+  encoding in ``test_recording.py``).
   All files under ``topo_nao/`` are scanned, so new modules are covered.
 * The sweep package (``topo_nao/sweep/``) sits on top: it may import scenario, simulation,
   outputs and the rest, but no module outside it imports it except the command line
@@ -291,7 +293,7 @@ def test_recording_modules_import_one_way_and_use_rerun_publicly():
         modules |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
         private = sorted(m for m in modules if m != "__future__" and any(p.startswith("_") for p in m.split(".")))
         assert not private, f"{path.relative_to(PACKAGE.parent)} imports private modules {private}"
-        assert "pyarrow" not in imported_modules(path), (
+        assert path.name == "columns.py" or "pyarrow" not in imported_modules(path), (
             f"{path.relative_to(PACKAGE.parent)} imports pyarrow: build columns with Rerun's public API")
         sdk_private = sorted({node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute)
                               and isinstance(node.value, ast.Name) and node.value.id in ("rr", "rrb")

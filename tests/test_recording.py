@@ -8,6 +8,7 @@ from collections import defaultdict
 import mujoco
 import numpy as np
 import pytest
+import rerun as rr
 
 from topo_nao import topology
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, SceneInfo
@@ -357,3 +358,22 @@ def test_geom_meshes_match_mujoco_geoms(tmp_path):
         r, g, b, a = (round(255 * c) for c in model.geom_rgba[geom])
         assert rgba == [(r << 24) | (g << 16) | (b << 8) | a], name  # packed RGBA32
     assert "/world/r/base/hidden" not in chunks and "/world/ground" not in chunks
+
+
+def test_tensor_column_rows_are_the_sdks_own_encoding():
+    """The batched tensor column holds, row for row, what ``rr.Tensor.columns`` encodes for
+    each tensor alone (so the hand-assembled layout follows the installed SDK)."""
+    from topo_nao.recording.columns import TensorColumn
+
+    rng = np.random.default_rng(0)
+    matrices = rng.normal(size=(5, 3, 4))
+    ranges = np.stack([-np.abs(matrices).max(axis=(1, 2)), np.abs(matrices).max(axis=(1, 2))], axis=1)
+    column = TensorColumn()
+    data = column.tensors(matrices).as_arrow_array()
+    value_range = column.value_ranges(ranges).as_arrow_array()
+    assert len(data) == len(value_range) == 5
+    for k in range(5):
+        sdk = {c.component_descriptor().component: c.as_arrow_array()
+               for c in rr.Tensor.columns(data=matrices[k].astype(np.float32), value_range=[ranges[k]])}
+        assert data[k].equals(sdk["Tensor:data"][0]), k
+        assert value_range[k].equals(sdk["Tensor:value_range"][0]), k

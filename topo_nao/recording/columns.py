@@ -1,10 +1,13 @@
-"""A window of buffered frames and what it sends: poses, skeletons and scalars as columns
-(``rr.send_columns``), tensors row by row (``rec.log``), all through Rerun's public API.
+"""A window of buffered frames and what it sends: poses, skeletons, scalars and tensors as
+columns (``rr.send_columns``), one call per entity and window.
 
 Rerun's Python SDK builds no column of several tensors (``rr.Tensor.columns`` takes one
-tensor; a ``TensorDataBatch`` of several fails, rerun-io/rerun#8361), so each tensor row is
-its own ``rr.Tensor`` logged at its frame's time; the SDK's batcher groups the rows into
-chunks.
+tensor; a ``TensorDataBatch`` of several fails, rerun-io/rerun#8361), and a tensor built row
+by row costs ~0.3–0.9 ms in the SDK's converters (four per frame: most of a control frame).
+:class:`TensorColumn` therefore assembles the arrow column of many tensors itself, in the
+layout it reads off a one-row column built by the SDK (``rr.Tensor.columns``), and hands it
+to the public ``rr.ComponentColumn``; ``tests/test_recording.py`` checks its rows equal the
+SDK's own encoding of each tensor.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from topo_nao.observation import FrameRecord, SceneInfo
@@ -31,40 +35,66 @@ class ColumnSend:
         rr.send_columns(self.entity, self.indexes, self.columns, recording=rec)
 
 
-@dataclass(frozen=True, slots=True)
-class TensorRows:
-    """Tensors of one entity, one per row, logged at each row's time.
+Send = ColumnSend
 
-    Attributes:
-        entity: the entity path.
-        times: shape (n,), simulated time of each row [s].
-        frames: shape (n,), control-frame index of each row.
-        tensors: n ``rr.Tensor`` archetypes (float32 copies, own memory).
+
+class _ArrowBatch:
+    """A ready arrow array as a ``ComponentBatchLike`` (what ``rr.ComponentColumn`` takes)."""
+
+    def __init__(self, array: pa.Array):
+        self._array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+class TensorColumn:
+    """Columns of many float32 tensors (and value ranges) for ``rr.send_columns``.
+
+    The arrow types and component descriptors are read once off a one-row column that the
+    SDK builds itself (``rr.Tensor.columns``), so they follow the installed Rerun version.
     """
 
-    entity: str
-    times: np.ndarray
-    frames: np.ndarray
-    tensors: list
+    def __init__(self) -> None:
+        columns = {c.component_descriptor().component: c
+                   for c in rr.Tensor.columns(data=np.zeros((1, 1), np.float32), value_range=[[0.0, 1.0]])}
+        data, value_range = columns["Tensor:data"], columns["Tensor:value_range"]
+        self._data = data.component_descriptor()
+        self._range = value_range.component_descriptor()
+        tensor_type = data.as_arrow_array().type.value_type
+        self._fields = list(tensor_type)
+        self._shape_type = tensor_type.field("shape").type
+        self._names_type = tensor_type.field("names").type
+        self._buffer_type = tensor_type.field("buffer").type
+        self._f32 = [f.name for f in self._buffer_type].index("F32")
+        self._f32_code = self._buffer_type.type_codes[self._f32]
 
-    def send(self, rec: rr.RecordingStream) -> None:
-        for time, frame, tensor in zip(self.times.tolist(), self.frames.tolist(), self.tensors):
-            rec.set_time("sim_time", duration=time)
-            rec.set_time("frame", sequence=frame)
-            rec.log(self.entity, tensor)
+    def tensors(self, matrices: np.ndarray) -> rr.ComponentColumn:
+        """One tensor per row of ``matrices`` (n, r, c), stored as float32 (a copy: the SDK
+        encodes on its own thread, after the window's buffers are reused)."""
+        n, rows, cols = matrices.shape
+        size = rows * cols
+        shape = pa.ListArray.from_arrays(
+            pa.array(np.arange(0, 2 * n + 1, 2, dtype=np.int32)),
+            pa.array(np.tile(np.array([rows, cols], dtype=np.uint64), n)),
+        ).cast(self._shape_type)
+        values = pa.ListArray.from_arrays(
+            pa.array(np.arange(0, size * n + 1, size, dtype=np.int32)),
+            pa.array(np.array(matrices, dtype=np.float32).ravel()),
+        ).cast(self._buffer_type[self._f32].type)
+        children = [pa.nulls(0, type=f.type) for f in self._buffer_type]
+        children[self._f32] = values
+        buffer = pa.Array.from_buffers(
+            type=self._buffer_type, length=n, children=children,
+            buffers=[None, pa.py_buffer(np.full(n, self._f32_code, dtype=np.int8)),
+                     pa.py_buffer(np.arange(n, dtype=np.int32))],
+        )
+        data = pa.StructArray.from_arrays([shape, pa.nulls(n, type=self._names_type), buffer], fields=self._fields)
+        return rr.ComponentColumn(self._data, _ArrowBatch(data))
 
-
-Send = ColumnSend | TensorRows
-
-
-def _tensors(matrices: np.ndarray, ranges: np.ndarray | None = None) -> list:
-    """``rr.Tensor`` of each row of ``matrices`` (n, r, c) as float32, with the row's
-    ``value_range`` (n, 2) when given. Fresh copies: the SDK encodes on its own thread,
-    after the buffers are reused."""
-    values = np.array(matrices, dtype=np.float32)  # a copy
-    if ranges is None:
-        return [rr.Tensor(v) for v in values]
-    return [rr.Tensor(v, value_range=(float(lo), float(hi))) for v, (lo, hi) in zip(values, ranges)]
+    def value_ranges(self, ranges: np.ndarray) -> rr.ComponentColumn:
+        """One (min, max) value range per row of ``ranges`` (n, 2)."""
+        return rr.ComponentColumn(self._range, rr.components.ValueRangeBatch(np.asarray(ranges, dtype=np.float64)))
 
 
 def _strips(segments: np.ndarray) -> rr.ComponentColumnList:
@@ -116,6 +146,7 @@ class FrameWindow:
         self._tangles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._segments: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._scalars: dict[str, np.ndarray] = {}
+        self._tensor_column = TensorColumn()
 
     @property
     def full(self) -> bool:
@@ -173,13 +204,13 @@ class FrameWindow:
 
     def sends(self) -> list[Send]:
         """What the buffered rows send, built without side effects: one :class:`ColumnSend`
-        per entity with columns, one :class:`TensorRows` per tensor entity. Every array in
-        them is a fresh copy."""
+        per entity. Every array in them is a fresh copy."""
         n = self.count
         scene = self.scene
         time, frame = self._time[:n].copy(), self._frame[:n].copy()
         times = [rr.TimeColumn("sim_time", duration=time), rr.TimeColumn("frame", sequence=frame)]
         sends: list[Send] = []
+        tensor = self._tensor_column
         bodies = [body for _, body in self.bodies]
         # (nbody, n, k) float32 copies, body-major so that each body's rows are contiguous
         xpos = np.ascontiguousarray(self._xpos[:n, bodies].transpose(1, 0, 2), dtype=np.float32)
@@ -200,7 +231,8 @@ class FrameWindow:
             writhe, desired = self._writhe[i][:n], self._desired[i][:n]
             ranges = _symmetric_ranges(writhe, desired)
             for what, matrices in (("writhe_matrix", writhe), ("desired_matrix", desired)):
-                sends.append(TensorRows(entity_path(*base, what), time, frame, _tensors(matrices, ranges)))
+                sends.append(ColumnSend(entity_path(*base, what), times, [tensor.tensors(matrices),
+                                                                          tensor.value_ranges(ranges)]))
             for c, coordinate in enumerate(COORDINATE_NAMES):
                 sends.append(ColumnSend(entity_path(*base, coordinate), times,
                                         rr.Scalars.columns(scalars=self._coords[:n, i, c].copy())))  # fmt: skip
@@ -209,8 +241,9 @@ class FrameWindow:
                 rows = np.flatnonzero(present[:n])
                 if len(rows) == 0:
                     continue
-                sends.append(TensorRows(entity_path("tangles", key, what), time[rows], frame[rows],
-                                        _tensors(values[rows])))
+                indexes = [rr.TimeColumn("sim_time", duration=time[rows]),
+                           rr.TimeColumn("frame", sequence=frame[rows])]
+                sends.append(ColumnSend(entity_path("tangles", key, what), indexes, [tensor.tensors(values[rows])]))
         for name, column in self._scalars.items():
             sends.append(ColumnSend(scalar_entity(name), times, rr.Scalars.columns(scalars=column[:n].copy())))
         return sends
