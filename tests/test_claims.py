@@ -13,11 +13,12 @@ import yaml
 from topo_nao.controller import TopologyController
 from topo_nao.errors import ScenarioError
 from topo_nao.scenario import ConstraintConfig, builtin_scenarios, load_scenario, parse_scenario
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene, initial_state
 from topo_nao.simulation import Simulation
 from topo_nao.tasks import RobotDistanceLimit, WritheBoundLimit, ZmpLimit, polygon_halfplanes, support_polygon
 
-PLACEMENTS = [RobotPlacement("a", 0.0, 0.0, 0.0), RobotPlacement("b", 0.17, 0.0, 0.0)]
+PLACEMENTS = [RobotConfig("a"), RobotConfig("b", x=0.17)]
 
 
 def _holding(**changes) -> dict:
@@ -186,7 +187,7 @@ def test_zmp_rows_in_holding_keep_the_measured_zmp_inside_with_margin():
     status, wall = sim.run()
     metrics = sim.results(status, wall)
     assert metrics["success"], metrics["criteria"]
-    margins = np.array([row["a/zmp_margin_m"] for row in sim.series if np.isfinite(row["a/zmp_margin_m"])])
+    margins = np.array([row["a/zmp_margin_m"] for row in sim.observer.series_dicts() if np.isfinite(row["a/zmp_margin_m"])])
     assert len(margins) > 200 and margins.min() >= sim.scenario.constraints.zmp_margin
 
 
@@ -266,7 +267,7 @@ def test_a_push_acts_over_its_window_through_xfrc_applied():
     assert np.abs(pushed.data.xpos[torso, 1] - calm.data.xpos[torso, 1]) < 0.2 * ahead
     on = [round(f.time, 3) for f in frames.frames if np.any(f.disturbances[0][3])]
     assert on == [0.2, 0.22, 0.24, 0.26, 0.28]
-    assert [row["push_force_n"] for row in pushed.series if row["push_force_n"] > 0] == [30.0] * 5
+    assert [row["push_force_n"] for row in pushed.observer.series_dicts() if row["push_force_n"] > 0] == [30.0] * 5
     assert not np.any(pushed.data.xfrc_applied)
     k, body, origin, force = frames.frames[11].disturbances[0]
     assert body == "a/torso" and np.allclose(force, [30.0, 0.0, 0.0])

@@ -168,7 +168,7 @@ def test_neck_criterion_rejects_a_hold_around_the_chest(holding_runs):
     assert not neck["held"] and neck["held_fraction"] == 0.0
     from topo_nao.metrics import evaluate_criteria as judge
 
-    assert not judge({"neck_hold": True}, metrics, holding_runs["contact"][0].metrics)["neck_hold"]["passed"]
+    assert not judge({"neck_hold": True}, metrics, holding_runs["contact"][0].observer.summary())["neck_hold"]["passed"]
 
 
 def test_contact_approach_relaxes_only_the_holding_pairs_and_closes_each_limb():
@@ -176,10 +176,11 @@ def test_contact_approach_relaxes_only_the_holding_pairs_and_closes_each_limb():
     δ + slack of depth, every other pair keeps its row; one approach row per holder limb,
     its closest pair, asking for −δ (at most one step per frame)."""
     from topo_nao.robots import robot_geoms
-    from topo_nao.scene import RobotPlacement, build_scene
+    from topo_nao.scenario import RobotConfig
+    from topo_nao.scene import build_scene
     from topo_nao.tasks import ContactApproach
 
-    model = build_scene([RobotPlacement("a"), RobotPlacement("b", x=0.17)])
+    model = build_scene([RobotConfig("a"), RobotConfig("b", x=0.17)])
     arms = {model.body(f"a/{b}").id for b in ("LForeArm", "LWrist", "RForeArm", "RWrist")}
     holding = [g for g in robot_geoms(model, "a") if model.geom_bodyid[g] in arms]
     other_a = next(g for g in robot_geoms(model, "a") if model.geom_bodyid[g] not in arms)

@@ -17,12 +17,13 @@ from topo_nao.scenario import (
     RobotConfig,
     load_scenario,
 )
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene, initial_state
 from topo_nao.simulation import Simulation
 from topo_nao.tasks import TreeWrithe, point_polygon_margin, support_polygon
 from topo_nao.topology import TopologyCoordinates
 
-PLACEMENTS = [RobotPlacement("a", 0.0, 0.0, 0.0), RobotPlacement("b", 0.17, 0.0, 0.0)]
+PLACEMENTS = [RobotConfig("a"), RobotConfig("b", x=0.17)]
 
 
 @pytest.fixture(scope="module")

@@ -84,8 +84,8 @@ def test_frozen_peer_holds_its_robots_targets_from_its_start():
     """The frozen peer's mechanism: from the freeze on, the robot's servo targets do not move."""
     sc = load_scenario("partner-moves", {"duration": 4.0})
     sim = Simulation(sc, frozen=sc.frozen)
-    a = sim.actuator_frozen
-    assert a.any() and not (a & ~sim.actuator_controlled).any()  # exactly a's actuators
+    a = sim.servos.frozen
+    assert a.any() and not (a & ~sim.servos.controlled).any()  # exactly a's actuators
     targets = []
 
     class Targets:

@@ -259,12 +259,12 @@ def test_ctrl_c_while_results_are_written_waits_for_them():
 def test_full_disk_while_writing_results_is_exit_3_one_line(tmp_path, monkeypatch):
     import errno
 
-    import topo_nao.simulation
+    import topo_nao.results
 
     def full(path, data):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(topo_nao.simulation, "write_atomic", full)
+    monkeypatch.setattr(topo_nao.results, "write_atomic", full)
     code, out, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", tmp_path / "run", "--quiet")
     assert code == 3 and len(err.splitlines()) == 1 and "No space left on device" in err, err
     assert "Traceback" not in out + err and "Traceback" in (tmp_path / "run" / "error.log").read_text()
@@ -291,11 +291,6 @@ def test_ctrl_c_during_the_comparison_peer_aborts_the_run(tmp_path, monkeypatch)
 # ----------------------------------------------------------------------------- faults
 
 
-@pytest.fixture(scope="module")
-def short_sim():
-    return Simulation(load_scenario("holding", {"duration": 0.1}))
-
-
 def test_mujoco_state_reset_is_divergence(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     sim = Simulation(load_scenario("holding", {"duration": 0.1}))
@@ -307,16 +302,6 @@ def test_mujoco_state_reset_is_divergence(tmp_path, monkeypatch):
     assert metrics["mujoco_warnings"] == {"mjWARN_BADQVEL": 1}
     assert "QVEL" in metrics["mujoco_messages"][0]  # kept in the results, not printed
     assert list(tmp_path.iterdir()) == []  # nor logged to ./MUJOCO_LOG.TXT
-
-
-def test_falls_and_fallbacks_are_reported_without_a_criterion(short_sim):
-    metrics = {"robots": {"a": {"fell": False}, "b": {"fell": True}}, "frames": 10,
-               "qp": {"fallback": 6}, "mujoco_warnings": {"mjWARN_CONTACTFULL": 2}, "criteria": {"x": {}}}
-    assert short_sim.run_warnings(metrics) == [
-        "robot b fell", "the QP fell back on 6 of 10 frames (60%): the controller mostly did not move",
-        "MuJoCo mjWARN_CONTACTFULL raised 2 time(s)"]
-    metrics.update(robots={"a": {"fell": False}}, qp={"fallback": 5}, mujoco_warnings={}, criteria={})
-    assert short_sim.run_warnings(metrics) == ["no success criteria: nothing was judged (success: null, exit code 1)"]
 
 
 def test_a_fall_is_reported_when_no_criterion_asks(tmp_path):

@@ -8,7 +8,8 @@ import pytest
 import topo_nao
 from topo_nao.head_limit import HeadPitchBox, legal_yaw_interval
 from topo_nao.nao_limits import HEAD_PITCH_LIMITS_DEG, JOINT_VMAX, head_pitch_range, head_pitch_range_over
-from topo_nao.scene import RobotPlacement, build_scene
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene
 from topo_nao.trajectory import check_trajectory, from_frames
 
 
@@ -29,7 +30,7 @@ def test_head_pitch_range_interpolates_the_table():
 def test_box_admits_only_legal_heads_and_keeps_zero():
     """Every (yaw + dyaw, pitch + dpitch) in the tightened box is inside the limit, for
     random legal heads near it and velocity boxes of one control frame."""
-    model = build_scene([RobotPlacement("a", 0.0, 0.0, 0.0)])
+    model = build_scene([RobotConfig("a")])
     box = HeadPitchBox(model, "a", margin=0.0)
     rng = np.random.default_rng(0)
     q = np.zeros(model.nq)
@@ -81,7 +82,7 @@ def _pitch_forward(yaw: float, head_box: bool):
     sim.controller.posture_task.set_target(goal)
     for _ in sim.iter_frames():
         pass
-    columns, rows = sim.joint_table()
+    columns, rows = sim.observer.joint_table()
     names = ("HeadYaw", "HeadPitch")
     return from_frames(names, rows[:, 0], rows[:, [columns.index(f"a/{n}/cmd") for n in names]])
 

@@ -239,3 +239,40 @@ def test_bench_modules_import_one_way_and_only_the_core():
         above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
                        if _in_sweep(n) or n == "topo_nao.cli")
         assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
+
+
+OBSERVATION_MODULES = {
+    "observation.py": {"topo_nao.topology"},
+    "series.py": set(),
+    "metrics.py": {"topo_nao", "topo_nao.criteria", "topo_nao.robots", "topo_nao.tasks", "topo_nao.topology"},
+    "observer.py": {"topo_nao", "topo_nao.controller", "topo_nao.metrics", "topo_nao.observation", "topo_nao.robots",
+                    "topo_nao.scenario", "topo_nao.schedules", "topo_nao.series", "topo_nao.tasks",
+                    "topo_nao.topology"},
+    "results.py": {"topo_nao", "topo_nao.errors", "topo_nao.metrics", "topo_nao.observer", "topo_nao.outputs",
+                   "topo_nao.scenario", "topo_nao.series", "topo_nao.solver_build"},
+}
+"""Observation runs one way: simulation → observer → summary → results. Each of these
+modules imports only the topo_nao modules listed (none imports the simulation, the run or
+the peers that feed it); ``controller`` and ``schedules`` only for type names."""
+
+
+@pytest.mark.parametrize("name", sorted(OBSERVATION_MODULES))
+def test_observation_imports_one_way(name: str):
+    used = topo_nao_imports(PACKAGE / name)
+    assert used <= OBSERVATION_MODULES[name], (
+        f"topo_nao/{name} imports {sorted(used - OBSERVATION_MODULES[name])}; observation runs one way "
+        f"(allowed: {sorted(OBSERVATION_MODULES[name]) or 'no topo_nao module'})")
+    assert not used & {"topo_nao.simulation", "topo_nao.run", "topo_nao.peers"}
+
+
+def test_no_module_calls_private_simulation_methods():
+    """Bench, peers, run and the rest drive a Simulation through its public API (step,
+    advance, observer, results, ...), never its private methods."""
+    import re
+
+    private = re.compile(r"\b\w*sim\w*\._(?!_)\w+")
+    for path in [*package_modules(), *sorted((PACKAGE.parent / "tests").glob("*.py"))]:
+        if path.name == "simulation.py":
+            continue
+        found = private.findall(path.read_text(encoding="utf-8"))
+        assert not found, f"{path.relative_to(PACKAGE.parent)} calls {sorted(set(found))}"

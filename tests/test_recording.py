@@ -12,12 +12,13 @@ import pytest
 from topo_nao import topology
 from topo_nao.observation import FrameRecord, PairFrame, PairInfo, SceneInfo
 from topo_nao.recording import COORDINATE_NAMES, RerunRecorder, entity_path
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene, initial_state
 from topo_nao.skeleton import NAO_TREE
 
 from rerun.chunk import RrdReader
 
-ROBOTS = (RobotPlacement("a"), RobotPlacement("b", x=0.2, yaw=3.14159))
+ROBOTS = (RobotConfig("a"), RobotConfig("b", x=0.2, yaw=3.14159))
 PAIR = PairInfo("hold", ("a/l_hand-r_hand", "b/l_hand-r_hand"))
 N_FRAMES = 50
 CONTROL_DT = 0.02  # [s]

@@ -10,9 +10,9 @@ import pytest
 import mujoco
 
 from topo_nao.nao_limits import ACTUATED_JOINT_NAMES, JOINT_NAMES, JOINT_RANGE
+from topo_nao.scenario import RobotConfig
 from topo_nao.scene import (
     Proportions,
-    RobotPlacement,
     build_scene,
     build_scene_spec,
     initial_state,
@@ -26,8 +26,8 @@ SITES = (
     *(f"{side}_{point}" for side in "lr" for point in (
         "shoulder", "elbow", "wrist", "hand_tip", "hip", "knee", "ankle", "sole", "toe", "heel")),
 )
-FACE_TO_FACE = (RobotPlacement("a"), RobotPlacement("b", x=0.23, yaw=math.pi))
-ONE_BEHIND = (RobotPlacement("a"), RobotPlacement("b", x=0.17))
+FACE_TO_FACE = (RobotConfig("a"), RobotConfig("b", x=0.23, yaw=math.pi))
+ONE_BEHIND = (RobotConfig("a"), RobotConfig("b", x=0.17))
 # Standing bounds (10 s, keyframe ctrl held): min height >= 0.98 x initial, tilt <= 0.05 rad.
 # Measured: min height / initial ≈ 0.999, tilt ≈ 0.007 rad for every case below.
 MIN_HEIGHT_RATIO = 0.98
@@ -143,7 +143,7 @@ def test_contact_bits(face_model) -> None:
 
 
 def test_three_robots_get_distinct_bits() -> None:
-    robots = [RobotPlacement("a"), RobotPlacement("b", y=1.0), RobotPlacement("c", y=-1.0)]
+    robots = [RobotConfig("a"), RobotConfig("b", y=1.0), RobotConfig("c", y=-1.0)]
     model = build_scene(robots)
     chest = [model.geom(f"{r.name}/chest").id for r in robots]
     assert [int(model.geom_contype[g]) for g in chest] == [2, 4, 8]
@@ -153,13 +153,17 @@ def test_three_robots_get_distinct_bits() -> None:
 
 def test_invalid_placements() -> None:
     with pytest.raises(ValueError, match="unique"):
-        build_scene_spec([RobotPlacement("a"), RobotPlacement("a")])
+        build_scene_spec([RobotConfig("a"), RobotConfig("a")])
     with pytest.raises(ValueError, match="at least one"):
         build_scene_spec([])
-    with pytest.raises(ValueError, match="scale"):
-        RobotPlacement("a", scale=0.0)
+    with pytest.raises(ValueError, match="RobotConfig.scale must be finite and > 0"):
+        build_scene_spec([RobotConfig("a", scale=0.0)])
     with pytest.raises(ValueError, match="'/'"):
-        RobotPlacement("a/b")
+        build_scene_spec([RobotConfig("a/b")])
+    with pytest.raises(ValueError, match="RobotConfig.model must be one of"):
+        build_scene_spec([RobotConfig("a", model="tripod")])
+    with pytest.raises(ValueError, match="RobotConfig.yaw must be finite"):
+        build_scene_spec([RobotConfig("a", yaw=math.nan)])
 
 
 # --- keyframes and initial state ---------------------------------------------------------
@@ -239,7 +243,7 @@ def test_sites_in_stand_pose(face_model) -> None:
 
 
 def test_sites_in_zero_pose() -> None:
-    robots = [RobotPlacement("a")]
+    robots = [RobotConfig("a")]
     model = build_scene(robots)
     data = _start(model, robots, {"a": {name: 0.0 for name in JOINT_NAMES}})
     site = lambda name: data.site("a/" + name).xpos  # noqa: E731
@@ -282,7 +286,7 @@ def test_two_robots_stand_without_touching(robots) -> None:
 
 @pytest.mark.parametrize("scale", [1.3, 0.8])
 def test_scaled_robot_stands(scale) -> None:
-    robots = [RobotPlacement("a", scale=scale)]
+    robots = [RobotConfig("a", scale=scale)]
     model = build_scene(robots)
     assert model.body("a/torso").subtreemass[0] == pytest.approx(TOTAL_MASS * scale**3, abs=1e-3)
     assert model.actuator("a/LKneePitch").gainprm[0] == pytest.approx(60.0 * scale**4)
@@ -305,9 +309,9 @@ def test_scaled_robot_stands(scale) -> None:
 
 def _scenes():
     yield "scene.xml", mujoco.MjModel.from_xml_path(str(model_dir() / "nao" / "scene.xml")), None
-    for name, robots in (("single", [RobotPlacement("a")]), ("face_to_face", FACE_TO_FACE),
+    for name, robots in (("single", [RobotConfig("a")]), ("face_to_face", FACE_TO_FACE),
                          ("behind", ONE_BEHIND),
-                         ("scaled", [RobotPlacement("a", scale=1.3), RobotPlacement("b", x=0.5, scale=0.8)])):
+                         ("scaled", [RobotConfig("a", scale=1.3), RobotConfig("b", x=0.5, scale=0.8)])):
         yield name, build_scene(robots), robots
 
 
@@ -341,8 +345,8 @@ def _site_distance(model, a: str, b: str) -> float:
 
 def test_equal_proportions_are_the_uniform_scale() -> None:
     """All four part factors p give exactly the uniform scale p (lengths, masses, servos)."""
-    by_parts = build_scene([RobotPlacement("a", proportions=Proportions(1.3, 1.3, 1.3, 1.3))])
-    uniform = build_scene([RobotPlacement("a", scale=1.3)])
+    by_parts = build_scene([RobotConfig("a", proportions={"arms": 1.3, "legs": 1.3, "trunk": 1.3, "head": 1.3})])
+    uniform = build_scene([RobotConfig("a", scale=1.3)])
     for field in ("body_pos", "body_ipos", "body_mass", "body_inertia", "geom_pos", "geom_size", "site_pos",
                   "jnt_pos", "dof_armature", "dof_damping", "dof_frictionloss", "actuator_gainprm",
                   "actuator_biasprm", "actuator_forcerange"):
@@ -351,8 +355,8 @@ def test_equal_proportions_are_the_uniform_scale() -> None:
 
 
 def test_proportions_scale_each_part_and_its_servos() -> None:
-    plain = build_scene([RobotPlacement("a")])
-    model = build_scene([RobotPlacement("a", proportions=Proportions(arms=1.3, legs=0.85))])
+    plain = build_scene([RobotConfig("a")])
+    model = build_scene([RobotConfig("a", proportions={"arms": 1.3, "legs": 0.85})])
     # lengths: upper arm x1.3, thigh x0.85, shoulder and hip offsets (trunk) and neck unchanged
     for (s1, s2), f in ((("l_shoulder", "l_elbow"), 1.3), (("l_wrist", "l_hand_tip"), 1.3),
                         (("l_hip", "l_knee"), 0.85), (("l_ankle", "l_toe"), 0.85),
@@ -372,7 +376,7 @@ def test_proportions_scale_each_part_and_its_servos() -> None:
 
 
 def test_long_armed_short_legged_robot_stands() -> None:
-    robots = [RobotPlacement("a", proportions=Proportions(arms=1.3, legs=0.85))]
+    robots = [RobotConfig("a", proportions={"arms": 1.3, "legs": 0.85})]
     model = build_scene(robots)
     data = _start(model, robots, {"a": "stand"})
     for site in ("l_sole", "r_toe", "l_heel"):  # the root height follows the shorter legs
@@ -382,7 +386,7 @@ def test_long_armed_short_legged_robot_stands() -> None:
     assert np.all(result["max_tilt"] <= MAX_TILT)
     assert result["warnings"] == [0] * len(result["warnings"])
     # the same check does fail a body that cannot stand: 2x arms on 0.5x legs tip over
-    robots = [RobotPlacement("a", proportions=Proportions(arms=2.0, legs=0.5))]
+    robots = [RobotConfig("a", proportions={"arms": 2.0, "legs": 0.5})]
     model = build_scene(robots)
     result = _simulate(model, _start(model, robots, {"a": "stand"}), robots, 3.0)
     assert result["max_tilt"][0] > 0.5
@@ -390,6 +394,8 @@ def test_long_armed_short_legged_robot_stands() -> None:
 
 def test_proportions_only_for_a_nao() -> None:
     with pytest.raises(ValueError, match="nao only"):
-        RobotPlacement("s", kind="strand", proportions=Proportions(arms=1.2))
+        build_scene_spec([RobotConfig("s", model="strand", proportions={"arms": 1.2})])
+    with pytest.raises(ValueError, match="unknown parts"):
+        build_scene_spec([RobotConfig("a", proportions={"tail": 1.2})])
     with pytest.raises(ValueError, match="Proportions.legs"):
         Proportions(legs=0.0)

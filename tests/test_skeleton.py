@@ -7,14 +7,15 @@ import numpy as np
 import pytest
 
 from topo_nao import topology
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene, initial_state
 from topo_nao.skeleton import NAO_TREE, SkeletonPoints, subdivided_tree
 
 
 @pytest.fixture(scope="module")
 def posed():
     """Two Naos, a in a random posture (joint values within a quarter of each range)."""
-    robots = [RobotPlacement("a"), RobotPlacement("b", x=0.3)]
+    robots = [RobotConfig("a"), RobotConfig("b", x=0.3)]
     model = build_scene(robots)
     data = mujoco.MjData(model)
     data.qpos[:], _ = initial_state(model, robots, {})

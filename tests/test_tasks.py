@@ -7,7 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from topo_nao.scene import RobotPlacement, build_scene, initial_state
+from topo_nao.scenario import RobotConfig
+from topo_nao.scene import build_scene, initial_state
 from topo_nao.skeleton import NAO_TREE, STRAND_TREE
 from topo_nao.tasks import (
     AngularMomentumLimit,
@@ -18,7 +19,7 @@ from topo_nao.tasks import (
     polygon_halfplanes,
 )
 
-PLACEMENTS = [RobotPlacement("a", 0.0, 0.0, 0.0), RobotPlacement("b", 0.26, 0.0, np.pi)]
+PLACEMENTS = [RobotConfig("a"), RobotConfig("b", x=0.26, yaw=np.pi)]
 
 
 @pytest.fixture(scope="module")
@@ -179,3 +180,23 @@ def test_topology_task_and_limits_plug_into_mink_solve_ik(scene):
     assert np.all(np.isfinite(velocity)) and np.abs(velocity).max() > 0
     cfg.integrate_inplace(velocity, 0.02)
     assert np.linalg.norm(task.compute_error(cfg)) < before
+
+
+def test_compiled_convex_hull_is_the_python_hull():
+    """tasks._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
+    rotated sole rectangles (collinear corners), integer grids (duplicates), random points."""
+    from topo_nao.tasks import _convex_hull_2d, _convex_hull_2d_py
+
+    rng = np.random.default_rng(3)
+    for t in range(600):
+        if t % 3 == 0:
+            a = rng.uniform(-np.pi, np.pi)
+            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            c = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * rng.uniform(0.01, 0.1, 2)
+            P = np.vstack([c @ R.T, c @ R.T + rng.normal(0, 0.05, 2) * (t % 2)])
+        elif t % 3 == 1:
+            P = rng.integers(-3, 4, (int(rng.integers(3, 12)), 2)).astype(float) * 0.01
+        else:
+            P = rng.normal(0, 0.1, (int(rng.integers(3, 12)), 2))
+        fast, ref = _convex_hull_2d(P), _convex_hull_2d_py(P)
+        assert fast.shape == ref.shape and np.array_equal(fast, ref), P

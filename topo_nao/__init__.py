@@ -17,8 +17,8 @@ Running
     `TopologyController`'s), `TopologyController` (the per-frame QP alone:
     ``solve(qpos, targets)`` returns Δq).
 Scenes
-    `build_scene` and `RobotPlacement` (the MuJoCo model of Naos or strands placed in a
-    world).
+    `build_scene` and `RobotConfig` (the MuJoCo model of Naos or strands placed in a
+    world; one `RobotConfig` describes a robot, in a scenario and in a scene).
 Topology (pure numpy + numba, no simulator)
     `writhe_matrix` (two polylines, (n, 3) and (m, 3) points → (n−1, m−1) Gauss linking
     integrals), `topology_coordinates` (writhe, center, density of a writhe matrix),
@@ -52,7 +52,7 @@ _EXPORTS = {
     "TopologyController": "topo_nao.controller",
     "FrameResult": "topo_nao.controller",
     "build_scene": "topo_nao.scene",
-    "RobotPlacement": "topo_nao.scene",
+    "RobotConfig": "topo_nao.scenario",
     "writhe_matrix": "topo_nao.topology",
     "topology_coordinates": "topo_nao.topology",
     "TopologyCoordinates": "topo_nao.topology",

@@ -309,7 +309,7 @@ def film_from_run(run_dir: Path) -> tuple[Film, object]:
     from topo_nao.errors import InputError, ScenarioError
     from topo_nao.export import read_joints_csv
     from topo_nao.scenario import load_scenario
-    from topo_nao.scene import RobotPlacement, build_scene
+    from topo_nao.scene import build_scene
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -320,8 +320,7 @@ def film_from_run(run_dir: Path) -> tuple[Film, object]:
         scenario = load_scenario(run_dir / "scenario.yaml")
     except ScenarioError as exc:
         raise InputError(exc.problems) from None
-    placements = [RobotPlacement(r.name, r.x, r.y, r.yaw, r.scale, kind=r.model) for r in scenario.robots]
-    model = build_scene(placements, timestep=scenario.physics_dt)
+    model = build_scene(scenario.robots, timestep=scenario.physics_dt)
     header, rows = read_joints_csv(run_dir / "joints.csv")
     series_header, series = read_joints_csv(run_dir / "timeseries.csv")
 

@@ -1,8 +1,10 @@
 """What a run is judged by: penetration, balance, topology errors, timings, criteria.
 
-Meters observe MjData after each control frame and never steer the run. The
-:class:`RunMetrics` accumulator turns the per-frame observations into the
-``metrics.json`` summary (keys in DESIGN.md) and evaluates the scenario's success criteria.
+Meters observe MjData after each control frame and never steer the run; the run's
+:class:`~topo_nao.observer.RunObserver` owns them. The :class:`RunMetrics` accumulator
+keeps the per-frame observations and summarises them (the observer's ``RunSummary``,
+``metrics.json``'s keys in DESIGN.md); :func:`evaluate_criteria` judges the scenario's
+success criteria.
 """
 
 from __future__ import annotations
@@ -549,10 +551,12 @@ class RunMetrics:
         }
 
 
-def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run: RunMetrics,
+def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run,
                       contact_keys: Sequence[str] = ()) -> dict[str, dict]:
     """Evaluate a scenario's success criteria on a run's metrics (the registry of
-    :mod:`topo_nao.criteria`).
+    :mod:`topo_nao.criteria`). ``run``: what the per-frame criteria read besides the
+    metrics, ``pair_names`` and ``tracking_error_max(pair, start)`` (a
+    :class:`~topo_nao.observer.RunSummary`, or the :class:`RunMetrics` record itself).
 
     The coordinate criteria judge the hold window (``metrics["pairs"][k]["window"]``), the
     contact criteria ``metrics["contact"]`` of the robot pairs in ``contact_keys`` (those of

@@ -97,7 +97,8 @@ def hold_after(sim: Simulation, start: float) -> dict:
     |w − w_target| over every pair), max_center_error, max_density_error, min_abs_writhe, max_penetration_m, fell (any robot
     fell, at any time after ``start``), contact_fraction per robot pair and each Nao's
     max_foot_slip_m (over the whole run)."""
-    run = sim.metrics
+    summary = sim.observer.summary()
+    run = summary.history
     sel = run.window(start)
     errors = [float(np.max(np.abs(run.writhe_series(p)[sel] - np.array([run.target[p][i].writhe for i in sel]))))
               for p in run.pair_names]
@@ -112,7 +113,7 @@ def hold_after(sim: Simulation, start: float) -> dict:
             "max_penetration_m": float(np.max(np.asarray(run.penetration)[sel])), "fell": fell,
             "robots_fell": sorted(r for r, t in run.fell_at.items() if t >= start - 1e-9),
             "contact_fraction": contact,
-            "max_foot_slip_m": {r: m.max_slip for r, m in sim.balance.items()}}
+            "max_foot_slip_m": {r: s.max_foot_slip_m for r, s in summary.robots.items() if s.measured}}
 
 
 def frozen_comparison(scenario: Scenario, main: Simulation) -> dict:

@@ -113,7 +113,7 @@ def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
     try:
         write_atomic(out_dir / "metrics.json", json.dumps(
             {"scenario": sim.scenario.name, "status": "aborted", "reason": reason, "success": False,
-             "frames": sim.metrics.frames}, indent=2) + "\n")
+             "frames": sim.observer.frames}, indent=2) + "\n")
     except OSError:
         pass
 

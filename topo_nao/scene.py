@@ -14,13 +14,13 @@ robots``. So every robot touches the floor and every other robot, never itself. 
 robots this is floor 1/6, robot a 2/5, robot b 4/3. At most 30 robots fit in the 32-bit
 masks.
 
-Scaling (`RobotPlacement.scale` = s) is Froude scaling under unchanged gravity, so that a
+Scaling (`RobotConfig.scale` = s) is Froude scaling under unchanged gravity, so that a
 scaled robot behaves like the original one slowed down by sqrt(s): lengths ∝ s, masses ∝ s³,
 inertias and armature ∝ s⁵, torques (actuator kp, force ranges, joint frictionloss) ∝ s⁴,
 damping (actuator kv, joint damping) ∝ s^4.5; joint ranges and ctrl ranges are unchanged.
 A controller should scale joint speed limits by 1/sqrt(s) (see `topo_nao.nao_limits`).
 
-Proportions (`RobotPlacement.proportions`, a Nao only) give each body part its own factor:
+Proportions (`RobotConfig.proportions`, a Nao only) give each body part its own factor:
 ``trunk`` (torso), ``head`` (Neck, Head), ``arms`` (shoulders to grippers), ``legs`` (pelvis
 links to feet), each times the uniform scale. A body is Froude-scaled by its part's factor L
 (its geoms, sites, joint anchors, children's offsets and CoM ∝ L, mass ∝ L³, inertia ∝ L⁵);
@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -46,11 +47,15 @@ import numpy as np
 from topo_nao import robots as robots_module
 from topo_nao.robots import ROBOT_FILES, ROOT_BODY, model_dir, robot_file, world_file
 
+if TYPE_CHECKING:
+    from topo_nao.scenario import RobotConfig
+
 __all__ = [
     "PROPORTION_PARTS",
     "Proportions",
     "joint_part",
-    "RobotPlacement",
+    "check_robot",
+    "robot_proportions",
     "build_scene",
     "build_scene_spec",
     "initial_state",
@@ -102,47 +107,34 @@ class Proportions:
         return all(getattr(self, part) == 1.0 for part in PROPORTION_PARTS)
 
 
-@dataclass(frozen=True)
-class RobotPlacement:
-    """Where one robot stands and how big it is.
+def robot_proportions(robot: RobotConfig) -> Proportions:
+    """The per-part factors of a robot's ``proportions`` (part → factor; unlisted parts 1)."""
+    unknown = sorted(set(robot.proportions) - set(PROPORTION_PARTS))
+    if unknown:
+        raise ValueError(f"RobotConfig.proportions: unknown parts {unknown}; parts: {list(PROPORTION_PARTS)}")
+    return Proportions(**robot.proportions)
 
-    Attributes:
-        name: Prefix without the slash, e.g. ``"a"``; names become ``"a/LShoulderPitch"``.
-        x: Torso origin x in the world [m].
-        y: Torso origin y in the world [m].
-        yaw: Heading about +z [rad]; yaw 0 faces +x.
-        scale: Uniform size factor s (> 0): lengths ∝ s, masses ∝ s³, inertias ∝ s⁵,
-            actuator kp / force ranges ∝ s⁴, damping / kv ∝ s^4.5 (Froude scaling; see the
-            module docstring).
-        kind: Robot kind, ``"nao"`` or ``"strand"`` (topo_nao.robots).
-        proportions: per-part factors on top of ``scale`` (a Nao only; see the module
-            docstring).
+
+def check_robot(robot: RobotConfig) -> Proportions:
+    """Check what the scene reads of a robot (name, model, placement, scale, proportions);
+    returns its `Proportions`.
+
+    Raises:
+        ValueError: naming the field (``RobotConfig.<field> ...``).
     """
-
-    name: str
-    x: float = 0.0
-    y: float = 0.0
-    yaw: float = 0.0
-    scale: float = 1.0
-    kind: str = "nao"
-    proportions: Proportions = Proportions()
-
-    def __post_init__(self) -> None:
-        if not self.name or "/" in self.name:
-            raise ValueError(
-                f"RobotPlacement.name must be a non-empty prefix without '/', got {self.name!r}"
-            )
-        if self.kind not in ROBOT_FILES:
-            raise ValueError(f"RobotPlacement.kind must be one of {sorted(ROBOT_FILES)}, got {self.kind!r}")
-        if not (math.isfinite(self.scale) and self.scale > 0.0):
-            raise ValueError(f"RobotPlacement.scale must be finite and > 0, got {self.scale!r}")
-        for field in ("x", "y", "yaw"):
-            if not math.isfinite(getattr(self, field)):
-                raise ValueError(f"RobotPlacement.{field} must be finite, got {getattr(self, field)!r}")
-        if not isinstance(self.proportions, Proportions):
-            raise ValueError(f"RobotPlacement.proportions must be a Proportions, got {self.proportions!r}")
-        if self.kind != "nao" and not self.proportions.uniform:
-            raise ValueError(f"RobotPlacement.proportions apply to a nao only, not to kind {self.kind!r}")
+    if not robot.name or "/" in robot.name:
+        raise ValueError(f"RobotConfig.name must be a non-empty prefix without '/', got {robot.name!r}")
+    if robot.model not in ROBOT_FILES:
+        raise ValueError(f"RobotConfig.model must be one of {sorted(ROBOT_FILES)}, got {robot.model!r}")
+    if not (math.isfinite(robot.scale) and robot.scale > 0.0):
+        raise ValueError(f"RobotConfig.scale must be finite and > 0, got {robot.scale!r}")
+    for field in ("x", "y", "yaw"):
+        if not math.isfinite(getattr(robot, field)):
+            raise ValueError(f"RobotConfig.{field} must be finite, got {getattr(robot, field)!r}")
+    proportions = robot_proportions(robot)
+    if robot.model != "nao" and not proportions.uniform:
+        raise ValueError(f"RobotConfig.proportions apply to a nao only, not to model {robot.model!r}")
+    return proportions
 
 
 def _body_parts(spec: mujoco.MjSpec) -> dict[str, str]:
@@ -233,11 +225,12 @@ def _set_robot_contacts(spec: mujoco.MjSpec, contype: int, conaffinity: int) -> 
             geom.conaffinity = conaffinity
 
 
-def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.002) -> mujoco.MjSpec:
+def build_scene_spec(robots: Sequence[RobotConfig], *, timestep: float = 0.002) -> mujoco.MjSpec:
     """Build the (uncompiled) spec of a floor with the given robots.
 
     Args:
-        robots: One placement per robot; names must be unique. Robot i gets contact bit
+        robots: One `RobotConfig` per robot (its name, model, x, y, yaw, scale and
+            proportions are read); names must be unique. Robot i gets contact bit
             ``2 << i`` (see the module docstring).
         timestep: Physics time step [s].
 
@@ -245,11 +238,13 @@ def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.00
         An `mujoco.MjSpec`; call `.compile()` (or use `build_scene`) for the `MjModel`.
 
     Raises:
-        ValueError: no robots, too many robots, duplicate names, or timestep <= 0.
+        ValueError: no robots, too many robots, duplicate names, timestep <= 0, or a
+            robot field out of range (`check_robot`).
     """
     robots = list(robots)
     if not robots:
-        raise ValueError("build_scene_spec needs at least one RobotPlacement")
+        raise ValueError("build_scene_spec needs at least one RobotConfig")
+    proportions = [check_robot(r) for r in robots]
     if len(robots) > _MAX_ROBOTS:
         raise ValueError(f"at most {_MAX_ROBOTS} robots fit the contact bit masks, got {len(robots)}")
     names = [r.name for r in robots]
@@ -263,23 +258,23 @@ def build_scene_spec(robots: Sequence[RobotPlacement], *, timestep: float = 0.00
     spec.option.timestep = timestep
     spec.geom("floor").conaffinity = sum(2 << i for i in range(len(robots)))  # every robot touches it
 
-    for index, placement in enumerate(robots):
-        child = mujoco.MjSpec.from_file(str(robot_file(placement.kind)))
-        _scale_robot_spec(child, placement.scale, placement.proportions)
+    for index, robot in enumerate(robots):
+        child = mujoco.MjSpec.from_file(str(robot_file(robot.model)))
+        _scale_robot_spec(child, robot.scale, proportions[index])
         _set_robot_contacts(child, *_contact_bits(index, len(robots)))
-        half = 0.5 * placement.yaw
+        half = 0.5 * robot.yaw
         frame = spec.worldbody.add_frame(
-            pos=[placement.x, placement.y, 0.0], quat=[math.cos(half), 0.0, 0.0, math.sin(half)]
+            pos=[robot.x, robot.y, 0.0], quat=[math.cos(half), 0.0, 0.0, math.sin(half)]
         )
-        frame.attach_body(child.body(ROOT_BODY[placement.kind]), placement.name + "/", "")
+        frame.attach_body(child.body(ROOT_BODY[robot.model]), robot.name + "/", "")
     return spec
 
 
-def build_scene(robots: Sequence[RobotPlacement], *, timestep: float = 0.002) -> mujoco.MjModel:
+def build_scene(robots: Sequence[RobotConfig], *, timestep: float = 0.002) -> mujoco.MjModel:
     """Compile a floor with the given robots into an `MjModel`.
 
     Args:
-        robots: One placement per robot (see `build_scene_spec`).
+        robots: One `RobotConfig` per robot (see `build_scene_spec`).
         timestep: Physics time step [s].
 
     Returns:
@@ -304,16 +299,16 @@ def _keyframe_height(name: str) -> float:
     return robots_module.keyframe_root_height("nao", name)
 
 
-def _resolve_pose(placement: RobotPlacement, pose: str | Mapping[str, float]) -> tuple[dict[str, np.ndarray], bool]:
+def _resolve_pose(robot: RobotConfig, pose: str | Mapping[str, float]) -> tuple[dict[str, np.ndarray], bool]:
     """({joint name: qpos block}, whether the root height comes from a keyframe) of one pose."""
-    kind = placement.kind
+    kind = robot.model
     if isinstance(pose, str):
         return robots_module.keyframe_qpos(kind, pose), True
     valid = robots_module.joint_names(kind)
     unknown = sorted(set(pose) - valid)
     if unknown:
         raise KeyError(
-            f"robot {placement.name!r}: unknown joint names {unknown}. Valid joint names: {sorted(valid)}"
+            f"robot {robot.name!r}: unknown joint names {unknown}. Valid joint names: {sorted(valid)}"
         )
     blocks = robots_module.keyframe_qpos(kind, robots_module.DEFAULT_KEYFRAME[kind])
     for name, v in pose.items():
@@ -322,7 +317,7 @@ def _resolve_pose(placement: RobotPlacement, pose: str | Mapping[str, float]) ->
         if "RHipYawPitch" in pose and "LHipYawPitch" in pose:
             if not math.isclose(pose["RHipYawPitch"], pose["LHipYawPitch"], abs_tol=1e-9):
                 raise ValueError(
-                    f"robot {placement.name!r}: RHipYawPitch ({pose['RHipYawPitch']}) must equal "
+                    f"robot {robot.name!r}: RHipYawPitch ({pose['RHipYawPitch']}) must equal "
                     f"LHipYawPitch ({pose['LHipYawPitch']}): one motor drives both"
                 )
         elif "RHipYawPitch" in pose:
@@ -332,14 +327,14 @@ def _resolve_pose(placement: RobotPlacement, pose: str | Mapping[str, float]) ->
 
 def initial_state(
     model: mujoco.MjModel,
-    robots: Sequence[RobotPlacement],
+    robots: Sequence[RobotConfig],
     keyframes: Mapping[str, str | Mapping[str, float]],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Initial qpos and matching ctrl for a model built by `build_scene`.
 
     Args:
         model: Model built from `robots` (same names, kinds and scales).
-        robots: The placements the model was built with.
+        robots: The robots the model was built with.
         keyframes: Per robot name either the name of a keyframe of its kind's single-robot
             scene (Nao: ``"stand"``, ``"crouch"``; strand: ``"straight"``) or a dict
             {joint name: value [rad]} of 1-dof joints. In a dict, unlisted joints take
@@ -367,12 +362,12 @@ def initial_state(
 
     qpos = model.qpos0.copy()
     ctrl = np.zeros(model.nu)
-    heights_to_solve: list[RobotPlacement] = []
-    for placement in robots:
-        prefix = placement.name + "/"
-        pose = keyframes.get(placement.name, robots_module.DEFAULT_KEYFRAME[placement.kind])
-        blocks, from_keyframe = _resolve_pose(placement, pose)
-        if placement.kind == "nao":
+    heights_to_solve: list[RobotConfig] = []
+    for robot in robots:
+        prefix = robot.name + "/"
+        pose = keyframes.get(robot.name, robots_module.DEFAULT_KEYFRAME[robot.model])
+        blocks, from_keyframe = _resolve_pose(robot, pose)
+        if robot.model == "nao":
             blocks["RHipYawPitch"] = blocks["LHipYawPitch"].copy()
         for joint_name, block in blocks.items():
             adr = model.joint(prefix + joint_name).qposadr[0]
@@ -383,20 +378,20 @@ def initial_state(
             continue
         root = model.jnt_qposadr[free[0]]
         height = qpos[root + 2]
-        half = 0.5 * placement.yaw
-        qpos[root : root + 3] = [placement.x, placement.y, 0.0]
+        half = 0.5 * robot.yaw
+        qpos[root : root + 3] = [robot.x, robot.y, 0.0]
         qpos[root + 3 : root + 7] = [math.cos(half), 0.0, 0.0, math.sin(half)]
-        if (from_keyframe and placement.proportions.uniform) or placement.kind != "nao":
-            qpos[root + 2] = height * placement.scale
+        if (from_keyframe and robot_proportions(robot).uniform) or robot.model != "nao":
+            qpos[root + 2] = height * robot.scale
         else:
-            heights_to_solve.append(placement)
+            heights_to_solve.append(robot)
 
     if heights_to_solve:
         data = mujoco.MjData(model)
         data.qpos[:] = qpos
         mujoco.mj_kinematics(model, data)
-        for placement in heights_to_solve:
-            prefix = placement.name + "/"
+        for robot in heights_to_solve:
+            prefix = robot.name + "/"
             lowest = math.inf
             for side in "lr":  # the lowest corner of either sole box
                 geom = data.geom(prefix + f"{side}_sole")

@@ -6,18 +6,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
-
 import mujoco
 import numpy as np
 
 from topo_nao import topology
 from topo_nao.scenario import COUPLED_JOINTS, CoordinateKeyframe, JointSpaceComparison, Scenario
 from topo_nao.topology import TopologyCoordinates
-
-if TYPE_CHECKING:
-    from topo_nao.simulation import Simulation
-
 
 class CoordinateSchedule:
     """Target topology coordinates of one pair over time (linear between keyframes).
@@ -144,31 +138,72 @@ class Pushes:
                      for k, (body, force, _, s, e, name) in enumerate(self.items))
 
 
+class JointLine:
+    """The joint-space line of a comparison (``comparison.joint_space``): from the robot's
+    initial joint values to the line's ``to`` values, linear in time between its start and
+    end.
+
+    Attributes:
+        adr: qpos addresses of the line's joints (k,) (a Nao's RHipYawPitch follows
+            LHipYawPitch). start, goal: their values at the ends [rad] (k,).
+
+    Args:
+        model: the scene. qpos0: the initial configuration (nq,). js: the line.
+        robot_model: the model kind of the line's robot (``nao``, ``strand``).
+    """
+
+    def __init__(self, model: mujoco.MjModel, qpos0: np.ndarray, js: JointSpaceComparison, robot_model: str):
+        self.js = js
+        hinges = {model.joint(j).name.split("/", 1)[1]: float(qpos0[model.jnt_qposadr[j]]) for j in range(model.njnt)
+                  if model.joint(j).name.startswith(f"{js.robot}/")
+                  and int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)}
+        adr, start, goal = [], [], []
+        for name, value in {**hinges, **js.to}.items():
+            a = model.joint(f"{js.robot}/{name}").qposadr[0]
+            adr.append(a)
+            start.append(qpos0[a])
+            goal.append(value)
+        if robot_model == "nao" and "LHipYawPitch" in js.to:
+            adr.append(model.joint(f"{js.robot}/RHipYawPitch").qposadr[0])
+            start.append(qpos0[adr[-1]])
+            goal.append(js.to["LHipYawPitch"])
+        self.adr, self.start, self.goal = np.array(adr), np.array(start), np.array(goal)
+
+    def point(self, t: float) -> np.ndarray:
+        """The line's joint values [rad] at time ``t`` [s] (k,)."""
+        js = self.js
+        s = min(1.0, max(0.0, (t - js.start) / (js.end - js.start)))
+        return self.start + s * (self.goal - self.start)
+
+    def distance(self, qpos: np.ndarray) -> float:
+        """Euclidean distance [rad] of a configuration (nq,) to the line's end, over its joints."""
+        return float(np.linalg.norm(qpos[self.adr] - self.goal))
+
+
 class LineTracking:
     """A joint-tracking objective toward the point of a joint-space line at each frame
     (``comparison.joint_space``, the ``tracked`` peer): WEIGHT² ‖q + Δq − q_line(t)‖² over
-    the line's joints, added to the controller's QP beside its other tasks."""
+    the line's joints, added to the controller's QP beside its other tasks.
+
+    Args:
+        model: the scene. line: the joint-space line. qpos0: the initial configuration (nq,).
+    """
 
     WEIGHT = 10.0
     """[1/rad]: two hundred times the posture weight; the line dominates the objective."""
 
-    def __init__(self, sim: "Simulation", js: JointSpaceComparison):
+    def __init__(self, model: mujoco.MjModel, line: JointLine, qpos0: np.ndarray):
         import mink
 
-        self.js = js
-        model = sim.model
-        self.adr, self.start, self.goal = sim._joint_interpolation(js)
+        self.line = line
         joint_of_adr = {int(model.jnt_qposadr[j]): j for j in range(model.njnt)}
-        dofs = [int(model.jnt_dofadr[joint_of_adr[int(a)]]) for a in self.adr]
+        dofs = [int(model.jnt_dofadr[joint_of_adr[int(a)]]) for a in line.adr]
         cost = np.zeros(model.nv)
         cost[dofs] = self.WEIGHT
         self.task = mink.PostureTask(model, cost=cost)
-        self.reference = sim.qpos0.copy()
-        sim.controller.extra_tasks.append(self.task)
+        self.reference = qpos0.copy()
 
     def set_target(self, t: float) -> None:
         """Aim at the line's point at time ``t`` [s]."""
-        js = self.js
-        s = min(1.0, max(0.0, (t - js.start) / (js.end - js.start)))
-        self.reference[self.adr] = self.start + s * (self.goal - self.start)
+        self.reference[self.line.adr] = self.line.point(t)
         self.task.set_target(self.reference)

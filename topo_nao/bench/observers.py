@@ -1,4 +1,5 @@
-"""Where a dynamic run's frame goes outside the controller: each observer timed in place."""
+"""Where a dynamic run's frame goes outside the controller: each observer timed in place
+(through the simulation's public parts: its `RunObserver`, `advance`, the controller)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ def bench_observers(quick: bool = False) -> dict:
 
     Returns:
         ``per_frame_ms``: mean wall time per control frame [ms] of ``controller`` (solve),
-        ``physics`` (servo targets, mj_step, kinematics), ``contact_meters`` (the hold's
-        force meters, before the solve), ``observe`` (all of the measurements after it),
+        ``physics`` (`Simulation.advance`: servo targets, mj_step, kinematics), ``contact_meters`` (the hold's
+        force meters, before the solve), ``observe`` (`RunObserver.observe`: all of the measurements after it),
         and within ``observe``: ``penetration`` (robot–robot and self), ``balance``,
         ``neck``, ``observed_writhe`` (the measured skeleton's GLI matrices) and ``rest``
         (coordinates, tangles, metrics, time-series and joints.csv rows); ``observe_fraction``
@@ -30,15 +31,16 @@ def bench_observers(quick: bool = False) -> dict:
     duration = 2.0 if quick else 8.0
     sim = Simulation(load_scenario("holding", {"duration": duration}))
     acc: dict[str, float] = {}
-    time_method(sim, "_observe", acc, "observe")
-    time_method(sim, "_apply_dynamic", acc, "physics")
+    observer = sim.observer
+    time_method(observer, "observe", acc, "observe")
+    time_method(sim, "advance", acc, "physics")
     time_method(sim.controller, "solve", acc, "controller")
-    time_method(sim.observed, "update", acc, "observed_writhe")
-    for m in [*sim.penetration, *sim.self_penetration.values()]:
+    time_method(observer.observed, "update", acc, "observed_writhe")
+    for m in [*observer.penetration, *observer.self_penetration.values()]:
         time_method(m, "depth", acc, "penetration")
-    for m in sim.balance.values():
+    for m in observer.balance.values():
         time_method(m, "measure", acc, "balance")
-    for m in sim.neck_meters.values():
+    for m in observer.neck_meters.values():
         time_method(m, "measure", acc, "neck")
     for m in sim.contact_meters.values():
         time_method(m, "measure", acc, "contact_meters")
@@ -48,7 +50,7 @@ def bench_observers(quick: bool = False) -> dict:
         t0 = time.perf_counter()
         sim.write_outputs(Path(tmp), metrics)
         write_ms = (time.perf_counter() - t0) * 1e3
-    n = max(1, sim.metrics.frames)
+    n = max(1, observer.frames)
     per = {k: round(v / n * 1e3, 4) for k, v in acc.items()}
     inner = ("penetration", "balance", "neck", "observed_writhe")
     per["rest"] = round(per.get("observe", 0.0) - sum(per.get(k, 0.0) for k in inner), 4)

@@ -50,7 +50,7 @@ def _scaling_variant(subdivide: int, n_pairs: int, duration: float, skip_s: floa
         "mean_segments_per_path": float(np.mean(segments)),
         "writhe_entries": int(sum(a * b for a, b in segments)),
         "frames": len(states),
-        "solved_fraction": round(sim.metrics.solved / max(1, sim.metrics.frames), 4),
+        "solved_fraction": round(sim.observer.metrics.solved / max(1, sim.observer.frames), 4),
         "_replay": (sim, states),
     }
 

@@ -1,15 +1,13 @@
-"""The per-frame observers' fast paths give the numbers of their reference computations,
-frame by frame, on a dynamic holding run (contacts, penetration, a neck meter's arms)."""
+"""The meters of topo_nao.metrics: their fast paths give the numbers of their reference
+computations, frame by frame, on a dynamic holding run (penetration, ZMP and support
+margins, a neck meter's arms)."""
 
 from __future__ import annotations
-
-import math
 
 import mujoco
 import numpy as np
 import pytest
 
-from topo_nao import topology
 from topo_nao.metrics import NeckHoldMeter, _support_margins
 from topo_nao.scenario import load_scenario
 from topo_nao.simulation import Simulation
@@ -41,8 +39,9 @@ def frames():
     out = []
     for _ in sim.iter_frames():
         d = sim.data
-        row = {"depth": [(m.depth(d), m.measure(d)[0]) for m in [*sim.penetration, *sim.self_penetration.values()]]}
-        for meter in sim.balance.values():
+        ob = sim.observer
+        row = {"depth": [(m.depth(d), m.measure(d)[0]) for m in [*ob.penetration, *ob.self_penetration.values()]]}
+        for meter in ob.balance.values():
             hull = support_polygon(sim.model, d, meter.soles)
             com = d.subtree_com[meter.torso, :2]
             zmp, ref = meter.zmp_point(d), _zmp_reference(meter, d)
@@ -79,38 +78,3 @@ def test_neck_kernel_matches_numpy(frames):
     for fast, ref in (r["neck"] for r in rows):
         for key in ref:
             assert np.allclose(fast[key], ref[key], rtol=0, atol=1e-15), key
-
-
-def test_observed_writhe_values_are_the_gradient_kernel_s(frames):
-    """The observer's value-only GLI kernel: the same numbers as the value the gradient
-    kernel returns, on the observed (measured) skeleton."""
-    sim, _ = frames
-    ow = sim.observed
-    assert not ow.gli_grad  # the observer computes no gradients
-    sk = ow.skeleton
-    e1, e2 = ow._edges["a"], ow._edges["b"]
-    pts = sk.points
-    T, _grad = topology.gli_matrix_and_gradient(pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
-                                                pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]])
-    assert np.array_equal(ow.gli[("a", "b")], T)
-    assert math.isfinite(float(np.sum(T))) and np.max(np.abs(T)) > 0
-
-
-def test_compiled_convex_hull_is_the_python_hull():
-    """tasks._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
-    rotated sole rectangles (collinear corners), integer grids (duplicates), random points."""
-    from topo_nao.tasks import _convex_hull_2d, _convex_hull_2d_py
-
-    rng = np.random.default_rng(3)
-    for t in range(600):
-        if t % 3 == 0:
-            a = rng.uniform(-np.pi, np.pi)
-            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-            c = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * rng.uniform(0.01, 0.1, 2)
-            P = np.vstack([c @ R.T, c @ R.T + rng.normal(0, 0.05, 2) * (t % 2)])
-        elif t % 3 == 1:
-            P = rng.integers(-3, 4, (int(rng.integers(3, 12)), 2)).astype(float) * 0.01
-        else:
-            P = rng.normal(0, 0.1, (int(rng.integers(3, 12)), 2))
-        fast, ref = _convex_hull_2d(P), _convex_hull_2d_py(P)
-        assert fast.shape == ref.shape and np.array_equal(fast, ref), P

@@ -1,0 +1,131 @@
+"""The run observer (topo_nao.observer): one way from the simulation's state to the
+record, the tables, the recorder's frames and the typed summary."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from topo_nao import topology
+from topo_nao.metrics import BALANCE_SERIES_KEYS
+from topo_nao.observer import ControlFrame, RobotSummary, RunObserver, RunSummary
+from topo_nao.scenario import load_scenario
+from topo_nao.simulation import Simulation
+
+
+class _Frames:
+    """A recorder that keeps every frame it is given."""
+
+    def __init__(self):
+        self.scene = None
+        self.frames = []
+
+    def start(self, scene):
+        self.scene = scene
+
+    def log_frame(self, frame):
+        self.frames.append(frame)
+
+    def close(self):
+        pass
+
+
+@pytest.fixture(scope="module")
+def holding_run():
+    """0.5 s of dynamic holding, run with a recorder of every frame."""
+    sim = Simulation(load_scenario("holding", {"duration": 0.5}))
+    frames = _Frames()
+    status, wall = sim.run([frames])
+    return sim, frames, sim.results(status, wall)
+
+
+def test_observing_a_frame_leaves_the_state_untouched():
+    """The observer reads MjData and never writes it: every array the simulation steps
+    with is bit-identical after a frame is observed."""
+    sim = Simulation(load_scenario("holding", {"duration": 0.2}))
+    for _ in sim.iter_frames():
+        pass
+    d = sim.data
+    before = {k: getattr(d, k).copy() for k in ("qpos", "qvel", "ctrl", "act", "xfrc_applied", "qacc_warmstart")}
+    result = sim.controller.solve(sim.planned_configuration(), {"hold": sim.coordinates()["hold"]}, sim.time)
+    frames = sim.observer.frames
+    sim.observer.observe(ControlFrame(frames, sim.time, result, 0.0, sim.contacts))
+    assert sim.observer.frames == frames + 1
+    for key, value in before.items():
+        assert np.array_equal(getattr(d, key), value), key
+
+
+def test_the_recorder_logs_the_observer_s_values(holding_run):
+    """Each frame a recorder gets is made of the observation's values: its pairs are the
+    time series' coordinates and its scalars the series' penetration and balance."""
+    sim, frames, _ = holding_run
+    cols, rows = sim.observer.series_table()
+    assert len(frames.frames) >= sim.frames + 1
+    for record in frames.frames[: sim.frames + 1]:
+        row = dict(zip(cols, rows[record.frame]))
+        assert row["time"] == record.time
+        assert row["penetration_m"] == record.scalars["penetration_m"]
+        for p in record.pairs:
+            assert (row[f"{p.name}/w"], row[f"{p.name}/target_w"]) == (p.actual.writhe, p.target.writhe)
+            assert p.actual == topology.topology_coordinates(p.writhe_matrix)
+        for robot in ("a", "b"):
+            for key in BALANCE_SERIES_KEYS:
+                v = record.scalars[f"{key}/{robot}"]
+                assert row[f"{robot}/{key}"] == v or (math.isnan(v) and math.isnan(row[f"{robot}/{key}"]))
+        assert set(record.tangles) == {"a|b"} and record.tangles["a|b"].shape[0] == len(frames.scene.path_names["a"])
+
+
+def test_the_summary_is_typed_and_metrics_json_is_made_from_it(holding_run):
+    sim, _, metrics = holding_run
+    summary = sim.observer.summary()
+    assert isinstance(summary, RunSummary) and all(isinstance(r, RobotSummary) for r in summary.robots.values())
+    assert summary.frames == metrics["frames"] == sim.frames + 1
+    assert metrics["robots"] == {name: r.as_dict() for name, r in summary.robots.items()}
+    assert [p["name"] for p in metrics["pairs"]] == list(summary.pair_names) == ["hold"]
+    assert metrics["pairs"][0]["window"] == summary.pairs[0]["window"]
+    assert metrics["max_penetration_m"] == summary.max_penetration_m
+    assert summary.robots["a"].measured and summary.robots["a"].max_foot_slip_m >= 0.0
+    start = summary.hold_window[0]
+    assert summary.tracking_error_max("hold", 0.0) >= summary.tracking_error_max("hold", start) >= 0.0
+
+
+def test_a_robot_without_meters_is_summarised_as_not_fallen():
+    assert RobotSummary(fell=False).as_dict() == {"fell": False}
+
+
+def test_tables_have_a_row_per_observed_frame(holding_run):
+    sim, _, _ = holding_run
+    n = sim.observer.frames
+    cols, rows = sim.observer.series_table()
+    jcols, jrows = sim.observer.joint_table()
+    assert rows.shape == (n, len(cols)) and jrows.shape == (n, len(jcols))
+    assert cols[:2] == ["time", "hold/w"] and "contact/a-b/force_n" in cols and "b/zmp_margin_m" in cols
+    dicts = sim.observer.series_dicts()
+    assert len(dicts) == n and isinstance(dicts[0]["qp_solved"], int)
+
+
+def test_the_observer_is_built_from_the_state_alone():
+    """A RunObserver needs the model, the state and the scenario, not a Simulation: one
+    built beside a simulation measures the same coordinates."""
+    sim = Simulation(load_scenario("holding", {"duration": 0.1}))
+    observer = RunObserver(sim.model, sim.data, sim.scenario, sim.pushes)
+    assert observer.coordinates()["hold"] == sim.coordinates()["hold"]
+    assert observer.scene_info().robots == ("a", "b")
+
+
+def test_observed_writhe_values_are_the_gradient_kernel_s(holding_run):
+    """The observer's value-only GLI kernel: the same numbers as the value the gradient
+    kernel returns, on the observed (measured) skeleton."""
+    sim, _, _ = holding_run
+    ow = sim.observer.observed
+    ow.update(sim.data, force=True)
+    assert not ow.gli_grad  # the observer computes no gradients
+    sk = ow.skeleton
+    e1, e2 = ow._edges["a"], ow._edges["b"]
+    pts = sk.points
+    T, _grad = topology.gli_matrix_and_gradient(pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                                                pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]])
+    assert np.array_equal(ow.gli[("a", "b")], T)
+    assert math.isfinite(float(np.sum(T))) and np.max(np.abs(T)) > 0

@@ -1,0 +1,116 @@
+"""The per-frame tables of a run directory: ``timeseries.csv``'s preallocated rows and
+``joints.csv``'s (every robot's joint angles, commanded and measured), filled once per
+control frame without allocating, and written as CSV."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+
+class Rows:
+    """A table of float rows (NaN where unset), preallocated for ``capacity`` rows and
+    doubled when more are appended (a run stepped beyond its duration).
+
+    Args:
+        columns: column names. capacity: rows to preallocate.
+    """
+
+    def __init__(self, columns: Sequence[str], capacity: int):
+        self.columns = list(columns)
+        self._rows = np.full((max(1, capacity), len(self.columns)), np.nan)
+        self._count = 0
+
+    def append(self) -> np.ndarray:
+        """The next row (len(columns),), a view to fill in place."""
+        if self._count >= len(self._rows):
+            self._rows = np.vstack([self._rows, np.full_like(self._rows, np.nan)])
+        row = self._rows[self._count]
+        self._count += 1
+        return row
+
+    def __len__(self) -> int:
+        return self._count
+
+    def table(self) -> tuple[list[str], np.ndarray]:
+        """(column names, rows filled so far (rows, columns))."""
+        return list(self.columns), self._rows[: self._count]
+
+
+class JointLog:
+    """joints.csv: per control frame, every robot's joints, commanded and measured.
+
+    Columns: ``time`` [s], then per robot and joint ``<robot>/<joint>/cmd`` and
+    ``<robot>/<joint>/meas`` [rad] (hinges; joints named as NAOqi names them on a Nao, the
+    0–1 LHand/RHand included), ``<robot>/base/{x,y,z,qw,qx,qy,qz}/meas`` [m, quaternion] for
+    a floating base and ``<robot>/<joint>/{qw,qx,qy,qz}/meas`` for a ball joint. ``cmd`` is
+    the servo target in dynamic mode (RHipYawPitch: LHipYawPitch's, its one motor) and the
+    configuration itself in kinematic mode.
+
+    Args:
+        model: the scene. robots: robot names, in the order of the columns.
+        dynamic: commanded values are servo targets (``ctrl``), else the configuration.
+        capacity: rows to preallocate (the run's frames).
+    """
+
+    def __init__(self, model: mujoco.MjModel, robots: Sequence[str], dynamic: bool, capacity: int):
+        m = model
+        names, meas, cmd_kind, cmd_index = [], [], [], []
+        actuator_of = {int(m.actuator_trnid[i, 0]): i for i in range(m.nu)}
+        for robot in robots:
+            for j in range(m.njnt):
+                full = m.joint(j).name
+                if not full.startswith(f"{robot}/"):
+                    continue
+                joint = full.split("/", 1)[1]
+                adr = int(m.jnt_qposadr[j])
+                jtype = int(m.jnt_type[j])
+                if jtype == int(mujoco.mjtJoint.mjJNT_FREE):
+                    for k, part in enumerate(("x", "y", "z", "qw", "qx", "qy", "qz")):
+                        names.append(f"{robot}/base/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                if jtype == int(mujoco.mjtJoint.mjJNT_BALL):
+                    for k, part in enumerate(("qw", "qx", "qy", "qz")):
+                        names.append(f"{robot}/{joint}/{part}/meas")
+                        meas.append(adr + k)
+                    continue
+                # a hinge: commanded (servo target; a coupled follower takes its leader's;
+                # kinematic mode, or no servo: the configuration itself), then measured
+                act = actuator_of.get(j)
+                if act is None and joint == "RHipYawPitch":
+                    act = actuator_of.get(m.joint(f"{robot}/LHipYawPitch").id)
+                names += [f"{robot}/{joint}/cmd", f"{robot}/{joint}/meas"]
+                cmd_kind.append(len(names) - 2)
+                cmd_index.append(act if (act is not None and dynamic) else -1 - adr)
+                meas.append(adr)
+        cmd_cols = np.array(cmd_kind, dtype=np.int64) + 1
+        commanded = {names[i] for i in cmd_kind}
+        self._meas_cols = np.array([c + 1 for c, n in enumerate(names) if n not in commanded], dtype=np.int64)
+        self._meas_adr = np.array(meas, dtype=np.int64)
+        cmd_index = np.array(cmd_index, dtype=np.int64)
+        ctrl = cmd_index >= 0
+        self._cmd_ctrl = (cmd_cols[ctrl], cmd_index[ctrl])
+        self._cmd_qpos = (cmd_cols[~ctrl], -1 - cmd_index[~ctrl])
+        self.rows = Rows(["time"] + names, capacity)
+
+    def log(self, t: float, data: mujoco.MjData) -> None:
+        """One row: time ``t`` [s] and a gather of ``data``'s qpos and ctrl."""
+        row = self.rows.append()
+        row[0] = t
+        row[self._meas_cols] = data.qpos[self._meas_adr]
+        cols, idx = self._cmd_ctrl
+        row[cols] = data.ctrl[idx]
+        cols, idx = self._cmd_qpos
+        row[cols] = data.qpos[idx]
+
+
+def csv_text(columns: Sequence[str], rows: np.ndarray, newline: str = "\n") -> str:
+    """A header line and the rows as ``%.9g`` CSV, each line ending in ``newline``."""
+    buf = io.StringIO()
+    buf.write(",".join(columns) + newline)
+    np.savetxt(buf, rows, fmt="%.9g", delimiter=",", newline=newline)
+    return buf.getvalue()
