@@ -1,5 +1,5 @@
 name: partner-moves
-description: Robot a keeps its hold, in contact, while robot b (scripted) crouches 8 cm, sways from foot to foot and swings its arms into a's; a frozen peer shows what the controller adds (paper §IV).
+description: Robot a keeps its hold, in contact, while robot b (scripted) crouches forward 6 cm and nods, sways from foot to foot and swings its arms into a's; the same hold frozen loses it (paper §IV).
 mode: dynamic
 duration: 14.0
 physics_dt: 0.002
@@ -12,13 +12,22 @@ pairs:
     paths: [a/l_hand-r_hand, b/head-l_foot]
     schedule:
       - {time: 0.0, from_current: true}
-      - {time: 3.0, writhe: -0.45, center: [0.5, 0.3], density: 0.6}
+      # the center asked high on b's trunk (it settles at c2 = 0.26-0.29, the upper chest):
+      # a's left hand then rests on b's shoulder and the hold is closer to b's head end,
+      # where b's crouch and nod change the writhe most; the density is the one a reaches there
+      - {time: 3.0, writhe: -0.45, center: [0.5, 0.22], density: 0.55}
     contact: {start: 3.0, force: [0.5, 3.0]}
+controller:
+  writhe_sum_weight: 80.0   # the total writhe's row weighed 8x the default: b moves, and the writhe is judged
 partner_motion:
   # b's feet stay planted. From 3.5 s:
-  # - a crouch and rise (period 6 s; hip, knee and ankle pitch in the ratio -1 : 2 : -1 keep
-  #   the soles flat and the trunk upright): knees bent up to 1.8 rad, the torso 8 cm lower
-  #   (0.333 -> 0.254 m, just above the 25 % that counts as a fall);
+  # - a crouch forward and rise (period 6 s, two in the hold window): ankles to -1.05 rad,
+  #   knees to 1.35, hips to -0.3 (their sum 0 keeps the trunk upright): the shins lean
+  #   1.05 rad forward, the thighs 0.3 back, so b's hips and trunk move about 5 cm forward
+  #   (away from a, towards the opening between a's hands) and 6 cm down (torso 0.333 ->
+  #   0.274 m); ankles beyond -1.05 put b's shins into its soles, knees below 1.35 tip b
+  #   forward once a follows it;
+  # - a nod with the crouch (HeadPitch to 0.35 rad; beyond it the head meets the chest);
   # - a sway from foot to foot (hip and ankle roll +-0.16 rad in opposite senses, period 3 s);
   # - arm swings outward into a's arms (shoulder roll 0 -> 0.5 rad) and forward and back
   #   (shoulder pitch +-0.4 rad, period 2.5 s).
@@ -26,12 +35,13 @@ partner_motion:
   # joints are one motor, and their axes' yaw components have opposite signs
   # (models/nao/README.md). No head turn: HeadYaw moves no skeleton point or geom.
   b:
-    - {joint: LHipPitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
-    - {joint: RHipPitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
-    - {joint: LKneePitch, amplitude: 0.9, bias: 0.9, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
-    - {joint: RKneePitch, amplitude: 0.9, bias: 0.9, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
-    - {joint: LAnklePitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
-    - {joint: RAnklePitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: LHipPitch, amplitude: -0.15, bias: -0.15, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: RHipPitch, amplitude: -0.15, bias: -0.15, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: LKneePitch, amplitude: 0.675, bias: 0.675, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: RKneePitch, amplitude: 0.675, bias: 0.675, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: LAnklePitch, amplitude: -0.525, bias: -0.525, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: RAnklePitch, amplitude: -0.525, bias: -0.525, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
+    - {joint: HeadPitch, amplitude: 0.175, bias: 0.175, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
     - {joint: LHipRoll, amplitude: 0.16, period: 3.0, start: 3.5, ramp: 1.5}
     - {joint: RHipRoll, amplitude: 0.16, period: 3.0, start: 3.5, ramp: 1.5}
     - {joint: LAnkleRoll, amplitude: -0.16, period: 3.0, start: 3.5, ramp: 1.5}
@@ -56,5 +66,6 @@ success:                      # judged over the hold window: from 1 s after the 
   max_self_penetration_m: 0.002
   max_tangle_jump: 0.5
   no_fallback_after: 1.0
-  frozen_min_writhe_error: 0.12   # the peer with a's targets frozen drifts further (see README)
-  controlled_writhe_error_max: 0.1
+  frozen_min_writhe_error: 0.2    # the peer with a's targets frozen loses the hold: |w - w_target| >= 0.2
+                                  # after the freeze (or it falls, or goes 1 cm into b)
+  controlled_writhe_error_max: 0.1  # while the run itself stays within 0.1 from the freeze on
