@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from topo_nao.criteria import Judged, evaluate
 from topo_nao.nao_limits import JOINT_VMAX
 from topo_nao.scenario import builtin_scenarios, load_scenario
 from topo_nao.peers import attach_variants, run_variants
@@ -57,27 +58,38 @@ def test_interpolation_four_routes_between_the_same_keyframes(builtin_run):
 
 
 @pytest.mark.slow
-def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts(builtin_run):
-    """b, scripted, crouches 8 cm, sways and swings its arms with its feet planted; a keeps
-    the hold in contact (the scenario's criteria), and the same run with a's targets frozen
-    from 3.5 s drifts further from the target writhe and loses contact more often."""
+def test_partner_moves_a_frozen_hold_loses_while_the_controlled_one_keeps_it(builtin_run):
+    """b, scripted, crouches forward and nods, sways and swings its arms with its feet
+    planted; a keeps the hold in contact (the scenario's criteria, the issue's bar: within
+    0.1 of the target writhe from the freeze on), and the same run with a's targets frozen
+    from 3.5 s loses it (writhe error >= 0.2): the run's own hold criteria would fail on it."""
     run = builtin_run("partner-moves")
     metrics = run.metrics
     assert metrics["success"], metrics["criteria"]
     series = list(csv.DictReader((run.out / "timeseries.csv").open()))
     heights = [float(r["b/torso_height_m"]) for r in series]
-    assert max(heights) - min(heights) > 0.06  # b really crouched and rose
+    assert max(heights) - min(heights) > 0.05  # b really crouched and rose
+    assert max(float(r["b/tilt_rad"]) for r in series) < 0.2  # with its trunk upright
     joints = list(csv.DictReader((run.out / "joints.csv").open()))
+    for joint, low, high in (("LAnklePitch", -1.0, None), ("HeadPitch", None, 0.3)):  # shins forward, a nod
+        angles = [float(r[f"b/{joint}/meas"]) for r in joints]
+        assert (low is None or min(angles) < low) and (high is None or max(angles) > high), joint
     for joint in ("LShoulderPitch", "RShoulderRoll"):  # and swung its arms
         angles = [float(r[f"b/{joint}/meas"]) for r in joints]
         assert max(angles) - min(angles) > 0.4, joint
     assert metrics["robots"]["b"]["max_foot_slip_m"] < 0.005  # with its feet planted
     frozen, controlled = metrics["comparison"]["frozen"], metrics["comparison"]["controlled"]
     assert frozen["status"] == "completed" and frozen["from_s"] == controlled["from_s"] == 3.5
-    assert frozen["max_writhe_error"] > 1.5 * controlled["max_writhe_error"]
-    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.1
-    assert frozen["max_foot_slip_m"]["a"] > 2 * controlled["max_foot_slip_m"]["a"]  # the frozen a is dragged
+    assert frozen["max_writhe_error"] >= 0.2 and not frozen["fell"]  # lost by the writhe alone
     assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
+    assert frozen["contact_fraction"]["a-b"] < 0.8 <= controlled["contact_fraction"]["a-b"]  # b leaves the frozen arms
+    success = yaml.safe_load(builtin_scenarios()["partner-moves"].read_text())["success"]
+    assert frozen["min_abs_writhe"] < success["writhe_min_abs"] <= controlled["min_abs_writhe"]
+    # the run's comparison criterion, judged on the frozen peer's figures, fails
+    as_frozen = {**metrics, "comparison": {"controlled": frozen}}
+    judged = evaluate({"controlled_writhe_error_max": success["controlled_writhe_error_max"]},
+                      Judged(as_frozen, success, None))
+    assert not judged["controlled_writhe_error_max"]["passed"]
 
 
 def test_frozen_peer_holds_its_robots_targets_from_its_start():

@@ -1,0 +1,42 @@
+"""The frozen peer's criteria (topo_nao/criteria.py): when a frozen hold counts as lost,
+and the main run's bound after the freeze."""
+
+from __future__ import annotations
+
+import pytest
+
+from topo_nao.criteria import PEER_PENETRATION_LOST_M, Judged, evaluate
+
+
+def _judge(success: dict, **comparison) -> dict:
+    return evaluate(success, Judged({"comparison": comparison}, success, None))
+
+
+def _peer(error: float, fell: bool = False, penetration: float = 0.0) -> dict:
+    return {"max_writhe_error": error, "fell": fell, "max_penetration_m": penetration}
+
+
+@pytest.mark.parametrize("peer, lost", [
+    (_peer(0.25), True),                                             # drifted past the bar
+    (_peer(0.2), True),                                              # at the bar
+    (_peer(0.19), False),                                            # kept it, just
+    (_peer(0.05, fell=True), True),                                  # a robot fell
+    (_peer(0.05, penetration=PEER_PENETRATION_LOST_M + 1e-4), True),  # went through the partner
+    (_peer(0.05, penetration=PEER_PENETRATION_LOST_M), False),        # 1 cm exactly is not through
+])
+def test_a_frozen_hold_is_lost_by_its_writhe_error_a_fall_or_a_penetration(peer, lost):
+    judged = _judge({"frozen_min_writhe_error": 0.2}, frozen=peer)["frozen_min_writhe_error"]
+    assert judged["passed"] is lost and judged["value"] == peer["max_writhe_error"]
+
+
+def test_the_frozen_criteria_fail_without_a_frozen_peer():
+    judged = _judge({"frozen_min_writhe_error": 0.2, "controlled_writhe_error_max": 0.1})
+    assert not judged["frozen_min_writhe_error"]["passed"] and not judged["controlled_writhe_error_max"]["passed"]
+
+
+def test_the_controlled_bound_fails_on_a_hold_that_drifts_as_far_as_a_frozen_one():
+    success = {"frozen_min_writhe_error": 0.2, "controlled_writhe_error_max": 0.1}
+    kept = _judge(success, frozen=_peer(0.22), controlled=_peer(0.06))
+    assert kept["frozen_min_writhe_error"]["passed"] and kept["controlled_writhe_error_max"]["passed"]
+    drifted = _judge(success, frozen=_peer(0.22), controlled=_peer(0.22))
+    assert not drifted["controlled_writhe_error_max"]["passed"]
