@@ -218,25 +218,31 @@ def fig_partner_moves(out: Path) -> dict:
     f = r.film
     torso = f.model.body("b/torso").id
     height = 1e3 * np.array([x[torso, 2] for x in f.xpos])  # b's torso height [mm]
-    print(f"  b's torso height range {height.max() - height.min():.1f} mm; b's max tilt "
+    forward = 1e3 * np.array([x[torso, 0] for x in f.xpos])  # ... and its x, away from a [mm]
+    print(f"  b's torso height range {height.max() - height.min():.1f} mm, forward "
+          f"{forward.max() - forward[0]:.1f} mm; b's max tilt "
           f"{np.degrees(np.nanmax(f.scalar('tilt_rad/b'))):.1f} deg, max foot slip "
           f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.2f} mm")
     times = [3.0, 6.5, 9.5]
     imgs = f.render([(t, FRONT) for t in times]) + frozen.film.render([(6.5, FRONT)])
-    cv = Canvas("partner-moves: a keeps the hold, in contact, while b (not controlled) crouches 8 cm, sways and "
-                "swings its arms from 3.5 s; right: the same run with a's targets frozen at 3.5 s", ["snap", "plot"])
+    cv = Canvas("partner-moves: from 3.5 s b (scripted) crouches forward, nods, sways and swings its arms; a keeps "
+                "the hold in contact; right: a's targets frozen at 3.5 s lose it", ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times] + ["frozen peer, t = 6.5 s"])
     axes = cv.plots(4)
     for run_, label, color in ((r, "controlled", COLORS[0]), (frozen, "frozen at 3.5 s", COLORS[3])):
         axes[0].plot(run_.film.t(), run_.film.series("hold", "w"), color=color, lw=1.4, label=label)
         axes[1].plot(run_.film.t(), run_.film.scalar("contact_force_n/a-b"), color=color, lw=1.0, label=label)
     axes[0].plot(f.t(), f.series("hold", "target_w"), "--", color="0.4", lw=1.0, label="target")
+    after = f.t() >= sc.frozen.start
+    axes[0].plot(f.t()[after], f.series("hold", "target_w")[after] + 0.2, ":", color="0.4", lw=0.8,
+                 label="target + 0.2 (lost)")
     axes[0].set_title("writhe w", fontsize=8, pad=2)
     axes[0].legend(fontsize=6)
     axes[1].set_title("normal force between a and b [N]", fontsize=8, pad=2)
     axes[1].legend(fontsize=6)
     axes[2].plot(f.t(), height - height[0], color="tab:purple", lw=1.4, label="torso height")
-    axes[2].set_title("b's torso height change [mm]", fontsize=8, pad=2)
+    axes[2].plot(f.t(), forward - forward[0], color="tab:green", lw=1.4, label="torso forward")
+    axes[2].set_title("b's torso height and forward change [mm]", fontsize=8, pad=2)
     axes[2].legend(fontsize=6)
     axes[3].plot(f.t(), 1e3 * f.scalar("penetration_m"), color="0.25", lw=1.2, label="penetration")
     axes[3].plot(frozen.film.t(), 1e3 * frozen.film.scalar("foot_slip_m/a"), color=COLORS[3], lw=1.2,

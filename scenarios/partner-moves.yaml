@@ -1,5 +1,5 @@
 name: partner-moves
-description: Robot a keeps its hold, in contact, while robot b (scripted) crouches forward 6 cm and nods, sways from foot to foot and swings its arms into a's; the same hold frozen loses it (paper §IV).
+description: Robot a keeps its hold, in contact, while robot b (scripted) crouches forward and 6 cm down and nods, sways from foot to foot and swings its arms into a's; the same hold frozen loses it (paper §IV).
 mode: dynamic
 duration: 14.0
 physics_dt: 0.002
@@ -23,7 +23,7 @@ partner_motion:
   # b's feet stay planted. From 3.5 s:
   # - a crouch forward and rise (period 6 s, two in the hold window): ankles to -1.05 rad,
   #   knees to 1.35, hips to -0.3 (their sum 0 keeps the trunk upright): the shins lean
-  #   1.05 rad forward, the thighs 0.3 back, so b's hips and trunk move about 5 cm forward
+  #   1.05 rad forward, the thighs 0.3 back, so b's hips and trunk move 6-7.5 cm forward
   #   (away from a, towards the opening between a's hands) and 6 cm down (torso 0.333 ->
   #   0.274 m); ankles beyond -1.05 put b's shins into its soles, knees below 1.35 tip b
   #   forward once a follows it;
