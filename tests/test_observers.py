@@ -97,9 +97,9 @@ def test_observed_writhe_values_are_the_gradient_kernel_s(frames):
 
 
 def test_compiled_convex_hull_is_the_python_hull():
-    """tasks._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
+    """tasks.balance._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
     rotated sole rectangles (collinear corners), integer grids (duplicates), random points."""
-    from topo_nao.tasks import _convex_hull_2d, _convex_hull_2d_py
+    from topo_nao.tasks.balance import _convex_hull_2d, _convex_hull_2d_py
 
     rng = np.random.default_rng(3)
     for t in range(600):

@@ -1,0 +1,275 @@
+"""Writhe rows: the all-segments GLI matrices of a configuration (:class:`TreeWrithe`), the
+writhe task (eq. 8) and the σ bounds (eq. 7)."""
+
+from __future__ import annotations
+
+import mink
+import mujoco
+import numpy as np
+
+from topo_nao import topology
+from topo_nao.skeleton import SkeletonPoints
+from topo_nao.tasks.rows import DoubleSidedLimit, Rows, RowSlots
+
+
+class TreeWrithe:
+    """Skeleton points, point Jacobians and all-segments GLI matrices of one configuration.
+
+    Args:
+        model: the scene's MjModel.
+        robots: robot name → model kind or SkeletonTree (see SkeletonPoints).
+        moving: robots whose Δq may be non-zero (their point Jacobians are computed);
+            default all.
+        self_pairs: robots whose own tree is also paired with itself (for path pairs
+            within one robot, e.g. an arm around its own leg).
+        gradients: compute :attr:`gli_grad` (False: the values alone, with the value
+            kernel, :func:`topology.gli_matrix`: an observer that never takes Jacobians).
+
+    For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
+    (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
+    :attr:`gli_grad` (E_r1, E_r2, 4, 3) its gradients with respect to the segments'
+    endpoints (start, end of r1's segment, start, end of r2's).
+    """
+
+    def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
+                 self_pairs: tuple[str, ...] = (), gradients: bool = True):
+        self.model = model
+        self.gradients = gradients  # False: GLI values only (an observer), gli_grad is empty
+        self.skeleton = SkeletonPoints(model, robots)
+        self.moving = tuple(robots) if moving is None else tuple(moving)
+        names = list(robots)
+        self.robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+        self.robot_pairs += [(r, r) for r in self_pairs]
+        self.gli: dict[tuple[str, str], np.ndarray] = {}
+        self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
+        self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
+        # (E_r, 2) start and end point of each of a robot's tree edges (local index)
+        self._edge_nodes = {r: np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]], axis=1)
+                            for r, e in self._edges.items()}
+        self._pair_cache: dict = {}
+        self._qpos: np.ndarray | None = None
+
+    def update(self, data: mujoco.MjData, force: bool = False) -> None:
+        """Recompute for the kinematics in ``data`` (skipped when its qpos has not changed).
+
+        ``data`` needs current kinematics (mj_kinematics and mj_comPos, as after
+        mj_forward, mj_step or mink's Configuration.update).
+        """
+        q = data.qpos
+        if not force and self._qpos is not None and np.array_equal(q, self._qpos):
+            return
+        self._qpos = q.copy()
+        sk = self.skeleton
+        sk.update(data, jacobians=bool(self.moving), robots=self.moving)
+        pts = sk.points
+        for r1, r2 in self.robot_pairs:
+            e1, e2 = self._edges[r1], self._edges[r2]
+            if not self.gradients:
+                self.gli[(r1, r2)] = topology.gli_matrix(
+                    pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                    pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
+                )
+                continue
+            T, grad = topology.gli_matrix_and_gradient(
+                pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
+                pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
+            )
+            self.gli[(r1, r2)] = T
+            self.gli_grad[(r1, r2)] = grad
+
+    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
+        if (r1, r2) in self.gli:
+            return self.gli[(r1, r2)], self.gli_grad.get((r1, r2)), False
+        return self.gli[(r2, r1)], self.gli_grad.get((r2, r1)), True
+
+    def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
+        """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
+        G, _, swapped = self._oriented(robot1, robot2)
+        return G.T if swapped else G
+
+    def _pair_index(self, robot1: str, path1: str, robot2: str, path2: str):
+        """Cached index arrays of a path pair: local edge indices (n1,), (n2,), the
+        outer product of orientation signs (n1, n2) and its flattened entry lists."""
+        key = (robot1, path1, robot2, path2)
+        found = self._pair_cache.get(key)
+        if found is None:
+            e1, s1 = self.skeleton.path_edges(robot1, path1)
+            e2, s2 = self.skeleton.path_edges(robot2, path2)
+            l1, l2 = e1 - self._edges[robot1][0], e2 - self._edges[robot2][0]
+            signs = np.outer(s1, s2)
+            flat1, flat2 = np.repeat(l1, len(l2)), np.tile(l2, len(l1))
+            nodes = np.concatenate([self._edge_nodes[robot1][flat1], self._edge_nodes[robot2][flat2]], axis=1)
+            found = (l1, l2, signs, flat1, flat2, signs.ravel()[:, None], nodes)
+            self._pair_cache[key] = found
+        return found
+
+    def path_pair_matrix(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
+        """Writhe matrix (n1, n2) of path1 of robot1 (rows) against path2 of robot2.
+
+        A path segment traversed against its tree edge contributes with flipped sign:
+        T_ij = s_i s_j GLI(edge_i, edge_j) (reversing a segment negates its GLI).
+        """
+        l1, l2, signs, *_ = self._pair_index(robot1, path1, robot2, path2)
+        G, _, swapped = self._oriented(robot1, robot2)
+        block = G[np.ix_(l2, l1)].T if swapped else G[np.ix_(l1, l2)]
+        return signs * block
+
+    def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray,
+                       nodes: np.ndarray | None = None) -> np.ndarray:
+        """∂GLI/∂q (K, nv) of the entries (local1[k], local2[k]) of the (robot1, robot2) matrix.
+
+        local1, local2: segment indices within each robot's tree, shape (K,). nodes: their
+        skeleton points (K, 4), if already known (a path pair's are cached).
+        """
+        sk = self.skeleton
+        G, grad, swapped = self._oriented(robot1, robot2)
+        if swapped:  # stored as (robot2, robot1): swap the endpoint blocks back
+            g = grad[local2, local1][:, [2, 3, 0, 1]]
+        else:
+            g = grad[local1, local2]
+        if nodes is None:  # (K, 4): start, end of robot1's segment, start, end of robot2's
+            nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
+        J = sk.jacobians[nodes]  # (K, 4, 3, nv)
+        K = len(local1)
+        return np.matmul(g.reshape(K, 1, 12), J.reshape(K, 12, -1))[:, 0, :]
+
+    def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
+        """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
+        *_, flat1, flat2, flat_signs, nodes = self._pair_index(robot1, path1, robot2, path2)
+        return flat_signs * self.entry_jacobian(robot1, robot2, flat1, flat2, nodes)
+
+
+class WritheTask(mink.Task):
+    """Drive the writhe matrix of a path pair toward a desired matrix (paper eqs. 6, 8).
+
+    Error e = [vec(T − T_d); ΣT − ΣT_d] (n1·n2 + 1,), Jacobian ∂e/∂q. With mink's
+    convention the QP asks J Δq = −gain·e in the weighted least-squares sense, i.e. the
+    slack δ of eq. 8 is penalised with weight ``cost``. The last row, the writhe itself
+    (eq. 2), weighted by ``writhe_cost``, keeps the total twist driving the motion where
+    the matrix's shape alone has a flat or local optimum (a limb resting on the other
+    body).
+
+    Args:
+        tree_writhe: the shared per-configuration writhe state (updated on demand).
+        robot1, path1, robot2, path2: the pair (rows of T belong to path1).
+        cost: weight of each writhe-matrix entry's error.
+        writhe_cost: weight of the total writhe's error.
+        gain: fraction of the error removed per step, in (0, 1].
+    """
+
+    def __init__(self, tree_writhe: TreeWrithe, robot1: str, path1: str, robot2: str, path2: str,
+                 cost: float = 1.0, gain: float = 1.0, writhe_cost: float = 0.0):
+        self.tree_writhe = tree_writhe
+        self.pair = (robot1, path1, robot2, path2)
+        n1 = tree_writhe.skeleton.robots[robot1].tree.path(path1).num_segments
+        n2 = tree_writhe.skeleton.robots[robot2].tree.path(path2).num_segments
+        self.shape = (n1, n2)
+        super().__init__(cost=np.append(np.full(n1 * n2, float(cost)), float(writhe_cost)), gain=gain)
+        self.target: np.ndarray | None = None
+
+    def set_target(self, writhe_target: np.ndarray) -> None:
+        """Desired writhe matrix T_d, shape (n1, n2)."""
+        writhe_target = np.asarray(writhe_target, dtype=float)
+        if writhe_target.shape != self.shape:
+            raise ValueError(f"target shape {writhe_target.shape} != writhe matrix shape {self.shape}")
+        self.target = writhe_target
+
+    def writhe_matrix(self, configuration: mink.Configuration) -> np.ndarray:
+        """The pair's current writhe matrix T (n1, n2)."""
+        self.tree_writhe.update(configuration.data)
+        return self.tree_writhe.path_pair_matrix(*self.pair)
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        if self.target is None:
+            raise mink.TargetNotSet(self.__class__.__name__)
+        diff = (self.writhe_matrix(configuration) - self.target).ravel()
+        return np.append(diff, diff.sum())
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        self.tree_writhe.update(configuration.data)
+        J = self.tree_writhe.path_pair_jacobian(*self.pair)
+        return np.vstack([J, J.sum(axis=0)])
+
+    def compute_qp_objective(self, configuration: mink.Configuration) -> mink.Objective:
+        """mink's objective (H (nv, nv), c (nv,)) from :meth:`compute_error` and
+        :meth:`compute_jacobian`, computed the same way, with one up-to-date check of the
+        shared writhe state instead of one per part."""
+        if self.target is None:
+            raise mink.TargetNotSet(self.__class__.__name__)
+        tw = self.tree_writhe
+        tw.update(configuration.data)
+        diff = (tw.path_pair_matrix(*self.pair) - self.target).ravel()
+        J = tw.path_pair_jacobian(*self.pair)
+        return self._assemble_qp(np.append(diff, diff.sum()), np.vstack([J, J.sum(axis=0)]), configuration._eye_nv)  # noqa: SLF001
+
+
+class WritheBoundLimit(DoubleSidedLimit):
+    """|T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the segment pairs between two robots closest
+    to a pass-through (paper eq. 7).
+
+    The paper bounds the controlled pair's entries; here every segment pair of the two
+    trees is a candidate, so no limb passes through any other. GLI grows continuously
+    toward ±½ as one segment approaches passing through another, so the ``num_rows``
+    entries of largest |T| (above ``activation``·σ) are the ones that can reach the bound;
+    the other rows are inactive. Bounding by max(σ, |T_ij|) keeps the QP feasible when an
+    entry already exceeds σ (reference §5).
+
+    With ``entries`` (bool (E_robot1, E_robot2)), only those segment pairs are candidates:
+    :meth:`for_pairs` gives eq. 7 as the paper writes it, the entries of the controlled
+    pairs' writhe matrices.
+    """
+
+    def __init__(self, tree_writhe: TreeWrithe, robot1: str, robot2: str, sigma: float = 0.2,
+                 num_rows: int = 24, activation: float = 0.25, entries: np.ndarray | None = None):
+        self.tree_writhe = tree_writhe
+        self.robots = (robot1, robot2)
+        self.sigma = float(sigma)
+        self.num_rows = int(num_rows)
+        self.activation = float(activation)
+        self.active_count = 0
+        self.slots = RowSlots(self.num_rows)
+        self.entries = None if entries is None else np.asarray(entries, dtype=bool).ravel()
+
+    @classmethod
+    def for_pairs(cls, tree_writhe: TreeWrithe, pairs: list[tuple[str, str, str, str]],
+                  sigma: float = 0.2, activation: float = 0.25) -> list["WritheBoundLimit"]:
+        """Eq. 7 as written: |T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for every entry (i, j) of each
+        path pair's writhe matrix, pairs given as (robot1, path1, robot2, path2); one limit
+        per robot pair, one row per distinct segment pair (a segment shared by two paths,
+        or a pair listed twice, is bounded once)."""
+        masks: dict[tuple[str, str], np.ndarray] = {}
+        for r1, p1, r2, p2 in pairs:
+            l1, l2, *_ = tree_writhe._pair_index(r1, p1, r2, p2)
+            if (r2, r1) in masks and r1 != r2:  # orient as the first pair of these robots
+                r1, r2, l1, l2 = r2, r1, l2, l1
+            n1, n2 = len(tree_writhe._edges[r1]), len(tree_writhe._edges[r2])
+            mask = masks.setdefault((r1, r2), np.zeros((n1, n2), dtype=bool))
+            mask[np.ix_(l1, l2)] = True
+        return [cls(tree_writhe, r1, r2, sigma=sigma, num_rows=int(mask.sum()), activation=activation, entries=mask)
+                for (r1, r2), mask in masks.items()]
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        tw = self.tree_writhe
+        tw.update(configuration.data)
+        r1, r2 = self.robots
+        G = tw.robot_pair_matrix(r1, r2)
+        nv = tw.model.nv
+        C = np.zeros((self.num_rows, nv))
+        lower = np.full(self.num_rows, -np.inf)
+        upper = np.full(self.num_rows, np.inf)
+        flat = np.abs(G).ravel()
+        if self.entries is not None:
+            flat = np.where(self.entries, flat, -1.0)  # never a candidate
+        k = min(self.num_rows, flat.size)
+        candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
+        candidates = candidates[flat[candidates] >= self.activation * self.sigma]
+        self.active_count = len(candidates)
+        rows = self.slots.assign(candidates.tolist())
+        if len(candidates):
+            i1, i2 = np.unravel_index(candidates, G.shape)
+            t = G[i1, i2]
+            bound = np.maximum(self.sigma, np.abs(t))
+            C[rows] = tw.entry_jacobian(r1, r2, i1, i2)
+            lower[rows] = -bound - t
+            upper[rows] = bound - t
+        return Rows(C, lower, upper)
