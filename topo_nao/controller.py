@@ -416,6 +416,9 @@ class TopologyController:
 
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
+        ends = np.cumsum([0] + [limit.num_rows for limit in self.inequality_limits]).tolist()
+        self._row_blocks = list(zip(ends[:-1], ends[1:]))
+        """(first, end) row of each inequality limit in the problem's C."""
         self.active_dofs = np.flatnonzero(~self.frozen)
         act = self.active_dofs
         contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
@@ -661,9 +664,10 @@ class TopologyController:
     def _inequalities(self):
         if self.n_in == 0:
             return None, None, None
-        parts = [limit.compute_rows(self.configuration, self.dt) for limit in self.inequality_limits]
-        return (np.vstack([p.C for p in parts]), np.concatenate([p.lower for p in parts]),
-                np.concatenate([p.upper for p in parts]))
+        C, lower, upper = np.empty((self.n_in, self.model.nv)), np.empty(self.n_in), np.empty(self.n_in)
+        for limit, (a, b) in zip(self.inequality_limits, self._row_blocks):
+            limit.fill_rows(self.configuration, self.dt, C[a:b], lower[a:b], upper[a:b])
+        return C, lower, upper
 
     def solve_problem(self, problem: FrameProblem) -> tuple[np.ndarray, bool, str, int]:
         """Solve a frame's problem with the persistent, warm-started ProxQP over the moving

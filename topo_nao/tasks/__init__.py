@@ -19,9 +19,10 @@ Jacobian J ask for J Δq = −gain·e; a limit returns rows of an inequality.
 - :func:`joint_box`: joint ranges and velocity limits as bounds on Δq.
 - :func:`coupling_rows`: equal joints (Nao's HipYawPitch) as equality rows.
 
-Double-sided limits implement ``compute_rows`` → :class:`Rows` (l ≤ C Δq ≤ u, used by the
-controller's ProxQP); mink's one-sided ``compute_qp_inequalities`` is derived from it, so
-every limit here also works with ``mink.solve_ik``.
+Double-sided limits implement ``fill_rows`` (l ≤ C Δq ≤ u written into the controller's
+preallocated problem; ``compute_rows`` → :class:`Rows` in fresh arrays); mink's one-sided
+``compute_qp_inequalities`` is derived from it, so every limit here also works with
+``mink.solve_ik``.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from topo_nao.tasks.rows import DoubleSidedLimit, Rows
+from topo_nao.tasks.rows import DoubleSidedLimit
 
 
 def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
@@ -129,7 +129,8 @@ class SupportPolygonLimit(DoubleSidedLimit):
         self._hull_key: np.ndarray | None = None
         self._halfplanes: tuple[np.ndarray, np.ndarray] | None = None
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
         data = configuration.data
         soles = data.geom_xpos[self.sole_geoms].ravel()
         if self._hull_key is None or np.max(np.abs(soles - self._hull_key)) > 1e-5:
@@ -141,13 +142,12 @@ class SupportPolygonLimit(DoubleSidedLimit):
         mujoco.mj_jacSubtreeCom(self.model, data, self._jac, self.root_body)
         com = data.subtree_com[self.root_body, :2]
         m = min(len(normals), self.num_rows)
-        C = np.zeros((self.num_rows, self.model.nv))
-        lower = np.full(self.num_rows, -np.inf)
-        upper = np.full(self.num_rows, np.inf)
+        C[m:] = 0.0
+        lower[:] = -np.inf
+        upper[m:] = np.inf
         C[:m] = normals[:m] @ self._jac[:2]
         # If the CoM is already outside an edge, only ask it not to move further out.
         upper[:m] = np.maximum(offsets[:m] - normals[:m] @ com, 0.0)
-        return Rows(C, lower, upper)
 
 
 class AngularMomentumLimit(DoubleSidedLimit):
@@ -164,12 +164,13 @@ class AngularMomentumLimit(DoubleSidedLimit):
         self.model = model
         self.root_body = root_body
         self.limit = float(limit)
-        self._mat = np.zeros((3, model.nv))
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
-        mujoco.mj_angmomMat(self.model, configuration.data, self._mat, self.root_body)
-        bound = np.full(3, self.limit * dt)
-        return Rows(self._mat.copy(), -bound, bound)
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
+        mujoco.mj_angmomMat(self.model, configuration.data, C, self.root_body)
+        bound = self.limit * dt
+        lower[:] = -bound
+        upper[:] = bound
 
 
 GRAVITY = 9.81
@@ -239,14 +240,15 @@ class ZmpLimit(DoubleSidedLimit):
         self.height = 0.0  # z_c [m] this frame
 
     def zmp_matrix(self, dt: float) -> np.ndarray:
-        """∂p/∂Δq (2, nv) of the last :meth:`compute_rows` call's configuration."""
+        """∂p/∂Δq (2, nv) of the last :meth:`fill_rows` call's configuration."""
         alpha = self.height / (GRAVITY * dt * dt)
         M = alpha * self._jac[:2]
         if self.angular_momentum:
             M = M + np.array([self._angmom[1], -self._angmom[0]]) / (self.mass * GRAVITY * dt * dt)
         return -M
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
         model, data = self.model, configuration.data
         hull = support_polygon(model, data, self.sole_geoms)
         normals, offsets = polygon_halfplanes(hull, self.margin)
@@ -268,9 +270,8 @@ class ZmpLimit(DoubleSidedLimit):
         self.previous_qpos = q.copy()
         self.predicted = predicted
         m = min(len(normals), self.num_rows)
-        C = np.zeros((self.num_rows, model.nv))
-        lower = np.full(self.num_rows, -np.inf)
-        upper = np.full(self.num_rows, np.inf)
+        C[m:] = 0.0
+        lower[:] = -np.inf
+        upper[m:] = np.inf
         C[:m] = normals[:m] @ self.zmp_matrix(dt)
         upper[:m] = np.maximum(offsets[:m] - normals[:m] @ predicted, 0.0)
-        return Rows(C, lower, upper)

@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from topo_nao.tasks.rows import DoubleSidedLimit, Rows, RowSlots
+from topo_nao.compiled_mujoco import geom_distance, jac_body
+from topo_nao.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots
 
 
 def self_collision_pairs(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
@@ -66,6 +67,11 @@ class RobotDistanceLimit(DoubleSidedLimit):
         rb = model.geom_rbound
         self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
         self._near = np.zeros(len(self.pairs), dtype=np.int64)
+        self._dist = np.zeros(len(self.pairs))  # work buffers of _distance_frame
+        self._fromto = np.zeros((len(self.pairs), 6))
+        self._selected = np.zeros(num_rows, dtype=np.int64)
+        self._rows = np.zeros(num_rows, dtype=np.int64)
+        self._jac = np.zeros((max(2 * num_rows, 1), 6, model.nv))
         self.distances = np.zeros(0)
         self.separation: tuple[np.ndarray, np.ndarray] = (np.zeros((0, model.nv)), np.zeros(0))
         self.slots = RowSlots(num_rows)
@@ -87,32 +93,26 @@ class RobotDistanceLimit(DoubleSidedLimit):
         n = _spheres_within(data.geom_xpos, self.pairs, self._rsum, self.detection_distance, self._near)
         return self._near[:n].copy()
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
+        """The rows of this frame, in one compiled pass (:func:`_distance_frame`): the
+        sphere pre-filter, ``mj_geomDistance`` of the nearby pairs, the ``num_rows`` closest
+        (a stable sort), their rows (:class:`RowSlots`), one ``mj_jacBody`` per moving body
+        and the rows themselves; then the contact hold's changes and :attr:`separation`."""
         model, data = self.model, configuration.data
-        C = np.zeros((self.num_rows, model.nv))
-        lower = np.full(self.num_rows, -np.inf)
-        upper = np.full(self.num_rows, np.inf)
-        near = self.nearby_pairs(data)
-        dist = np.empty(len(near))
-        fromto = np.empty((len(near), 6))
-        for k, (g1, g2) in enumerate(self.pairs[near].tolist()):
-            dist[k] = mujoco.mj_geomDistance(model, data, g1, g2, self.detection_distance, fromto[k])
-        order = np.argsort(dist)
-        order = order[dist[order] < self.detection_distance][: self.num_rows]
-        self.distances = dist[order]
-        k = len(order)
-        rows = np.array(self.slots.assign(near[order].tolist()), dtype=np.int64)
-        if k:
-            fill_distance_rows(model, data, self.pairs[near[order]], fromto[order], self.distances, self.moving,
-                               rows, self.min_distance, C, lower)
+        k = _distance_frame(model._address, data._address, self.pairs, self._rsum, self.detection_distance,  # noqa: SLF001
+                            self.slots.slot_keys, data.geom_xpos, model.geom_bodyid, data.xpos,
+                            self.moving[0], self.moving[1], self.min_distance, self._near, self._dist, self._fromto,
+                            self._selected, self._rows, self._jac, C, lower, upper)
+        selected, rows = self._selected[:k], self._rows[:k].copy()
+        self.distances = self._dist[:k].copy()
         close = self.distances < self.min_distance
         if self.contact is not None:
-            close &= self.contact.adjust(self.pairs[near[order]], self.distances, rows, C, lower)
+            close &= self.contact.adjust(self.pairs[selected], self.distances, rows, C, lower)
             self.contact.approach_onto(data, self.moving)
         close = np.flatnonzero(close)
         wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
-        self.separation = (C[rows[close]].copy(), wanted)
-        return Rows(C, lower, upper)
+        self.separation = (C[rows[close]], wanted)
 
 
 def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, fromto: np.ndarray,
@@ -121,20 +121,11 @@ def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.nda
     """Fill C[rows[i]] = n·(J_p2 − J_p1) (the distance's derivative) and lower[rows[i]] =
     min(min_distance − d_i, 0) for geom pairs (k, 2) with their mj_geomDistance results
     (fromto (k, 6), distances (k,) [m]); ``moving``: whether each side's Δq can be non-zero."""
-    k = len(pairs)
-    g1, g2 = pairs[:, 0], pairs[:, 1]
-    b1, b2 = model.geom_bodyid[g1], model.geom_bodyid[g2]
-    # one mj_jacBody per distinct body that moves (slot of each pair's body in ``jac``)
-    sides = [b for b, moves in ((b1, moving[0]), (b2, moving[1])) if moves]
-    bodies, inverse = np.unique(np.concatenate(sides), return_inverse=True) if sides else (np.zeros(0, np.int64), None)
-    slot1 = inverse[:k] if moving[0] else np.zeros(k, dtype=np.int64)
-    slot2 = (inverse[k:] if moving[0] else inverse[:k]) if moving[1] else np.zeros(k, dtype=np.int64)
-    jac = np.zeros((max(len(bodies), 1), 6, model.nv))
-    for i, b in enumerate(bodies.tolist()):
-        mujoco.mj_jacBody(model, data, jac[i, :3], jac[i, 3:], b)
-    _distance_rows(fromto, distances, data.geom_xpos[g1], data.geom_xpos[g2], data.xpos[b1], data.xpos[b2],
-                   jac, slot1.astype(np.int64, copy=False), slot2.astype(np.int64, copy=False),
-                   moving[0], moving[1], rows, min_distance, C, lower)
+    pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+    jac = np.empty((max(2 * len(pairs), 1), 6, model.nv))
+    _fill_rows_kernel(model._address, data._address, pairs, np.ascontiguousarray(fromto, dtype=float),  # noqa: SLF001
+                      np.ascontiguousarray(distances, dtype=float), data.geom_xpos, model.geom_bodyid, data.xpos,
+                      moving[0], moving[1], np.asarray(rows, dtype=np.int64), float(min_distance), jac, C, lower)
 
 
 class ContactApproach:
@@ -221,8 +212,8 @@ class ContactApproach:
             return
         model = self.model
         fromto = np.zeros((len(self.onto), 6))
-        dist = np.array([mujoco.mj_geomDistance(model, data, int(g1), int(g2), self.reach, fromto[i])
-                         for i, (g1, g2) in enumerate(self.onto.tolist())])
+        dist = np.zeros(len(self.onto))
+        _pair_distances(model._address, data._address, self.onto, self.reach, dist, fromto)  # noqa: SLF001
         best: dict[int, int] = {}
         for i in np.argsort(dist).tolist():
             limb = int(self.limb[self.onto[i, 0]] if self.holding[self.onto[i, 0]] else self.limb[self.onto[i, 1]])
@@ -289,3 +280,93 @@ def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac
                     row[v] += coefficient * jac[b, a, v]
         C[rows[i]] = row
         lower[rows[i]] = min(min_distance - dist[i], 0.0)
+
+
+@njit(cache=True)
+def _pair_distances(m, d, pairs, distmax, dist, fromto):  # pragma: no cover - compiled
+    """dist[k] = mj_geomDistance(m, d, pairs[k, 0], pairs[k, 1], distmax, fromto[k]) for the
+    (K, 2) geom pairs (m, d: the mjModel* and mjData* addresses)."""
+    for k in range(pairs.shape[0]):
+        dist[k] = geom_distance(m, d, pairs[k, 0], pairs[k, 1], distmax, fromto[k].ctypes.data)
+
+
+@njit(cache=True)
+def _fill_rows_kernel(m, d, pairs, fromto, dist, geom_xpos, geom_body, body_xpos, move1, move2, rows,
+                      min_distance, jac, C, lower):  # pragma: no cover - compiled
+    """:func:`fill_distance_rows` compiled: one mj_jacBody per distinct moving body (into
+    ``jac`` (≥ 2k, 6, nv)), then :func:`_distance_rows` over the k pairs."""
+    k = pairs.shape[0]
+    slot_of_body = np.full(body_xpos.shape[0], -1, dtype=np.int64)
+    slot1 = np.zeros(k, dtype=np.int64)
+    slot2 = np.zeros(k, dtype=np.int64)
+    g1pos, g2pos = np.empty((k, 3)), np.empty((k, 3))
+    b1pos, b2pos = np.empty((k, 3)), np.empty((k, 3))
+    used = 0
+    for i in range(k):
+        for side in range(2):
+            g = pairs[i, side]
+            b = geom_body[g]
+            for a in range(3):
+                if side == 0:
+                    g1pos[i, a], b1pos[i, a] = geom_xpos[g, a], body_xpos[b, a]
+                else:
+                    g2pos[i, a], b2pos[i, a] = geom_xpos[g, a], body_xpos[b, a]
+            if not (move1 if side == 0 else move2):
+                continue
+            if slot_of_body[b] < 0:
+                slot_of_body[b] = used
+                jac_body(m, d, jac[used].ctypes.data, jac[used, 3:].ctypes.data, b)
+                used += 1
+            if side == 0:
+                slot1[i] = slot_of_body[b]
+            else:
+                slot2[i] = slot_of_body[b]
+    _distance_rows(fromto, dist, g1pos, g2pos, b1pos, b2pos, jac, slot1, slot2, move1, move2, rows,
+                   min_distance, C, lower)
+
+
+@njit(cache=True)
+def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_body, body_xpos, move1, move2,
+                    min_distance, near, dist, fromto, selected, rows, jac, C, lower, upper):  # pragma: no cover
+    """One frame of :meth:`RobotDistanceLimit.fill_rows`: C (num_rows, nv) zeroed, lower −inf,
+    upper +inf; the geom pairs (K, 2) whose bounding spheres are within ``detection``
+    [m] (:func:`_spheres_within`, into ``near``), their mj_geomDistance (into ``dist``,
+    ``fromto``), the num_rows closest below ``detection``, ascending (a stable insertion
+    sort), as pair indices into ``selected`` and their distances into ``dist[:k]``; their
+    rows (:func:`assign_slots` on ``slot_keys``) into ``rows``; then the rows
+    (:func:`_fill_rows_kernel`). Returns k, the number of selected pairs."""
+    num_rows = C.shape[0]
+    C[:, :] = 0.0
+    lower[:] = -np.inf
+    upper[:] = np.inf
+    n = _spheres_within(geom_xpos, pairs, rsum, detection, near)
+    for i in range(n):
+        p = near[i]
+        dist[i] = geom_distance(m, d, pairs[p, 0], pairs[p, 1], detection, fromto[i].ctypes.data)
+    order = np.arange(n)
+    for i in range(1, n):  # stable insertion sort of order by dist
+        j, o = i - 1, order[i]
+        while j >= 0 and dist[order[j]] > dist[o]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = o
+    k = 0
+    for i in range(n):
+        if k < num_rows and dist[order[i]] < detection:
+            order[k] = order[i]
+            k += 1
+    sel_fromto = np.empty((k, 6))
+    sel_dist = np.empty(k)
+    sel_pairs = np.empty((k, 2), dtype=np.int64)
+    for i in range(k):
+        selected[i] = near[order[i]]
+        sel_dist[i] = dist[order[i]]
+        sel_fromto[i] = fromto[order[i]]
+        sel_pairs[i, 0], sel_pairs[i, 1] = pairs[selected[i], 0], pairs[selected[i], 1]
+    for i in range(k):
+        dist[i] = sel_dist[i]
+    assign_slots(slot_keys, selected[:k], rows[:k])
+    if k:
+        _fill_rows_kernel(m, d, sel_pairs, sel_fromto, sel_dist, geom_xpos, geom_body, body_xpos, move1, move2,
+                          rows[:k], min_distance, jac, C, lower)
+    return k

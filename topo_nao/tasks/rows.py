@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import mink
 import numpy as np
+from numba import njit
 
 
 class Rows(NamedTuple):
@@ -23,33 +24,78 @@ class Rows(NamedTuple):
 class RowSlots:
     """Keeps each selected item (a geom pair, a segment pair) in the same QP row from frame
     to frame while it stays selected, so that a warm-started solver's multipliers still
-    belong to the rows they were computed for; new items take the rows that came free."""
+    belong to the rows they were computed for; new items take the rows that came free.
+
+    The state is :attr:`slot_keys` (num_rows,), the item (an int ≥ 0) in each row or −1
+    for none; compiled kernels update it in place with :func:`assign_slots`."""
 
     def __init__(self, num_rows: int):
-        self.keys: list[int | None] = [None] * num_rows
+        self.slot_keys = np.full(num_rows, -1, dtype=np.int64)
 
-    def assign(self, keys: list[int]) -> list[int]:
-        """Row of each key (keys: at most num_rows distinct items selected this frame)."""
-        wanted = set(keys)
-        slot_of = {k: i for i, k in enumerate(self.keys) if k in wanted}
-        free = [i for i, k in enumerate(self.keys) if k not in slot_of]
-        for k in keys:
-            if k not in slot_of:
-                slot = free.pop(0)
-                slot_of[k] = slot
-        self.keys = [None] * len(self.keys)
-        for k, slot in slot_of.items():
-            self.keys[slot] = k
-        return [slot_of[k] for k in keys]
+    @property
+    def keys(self) -> list[int | None]:
+        """The item of each row (None: free)."""
+        return [None if k < 0 else k for k in self.slot_keys.tolist()]
+
+    def assign(self, keys) -> list[int]:
+        """Row of each key (keys: at most num_rows distinct items ≥ 0 selected this frame)."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.empty(len(keys), dtype=np.int64)
+        assign_slots(self.slot_keys, keys, rows)
+        return rows.tolist()
+
+
+@njit(cache=True)
+def assign_slots(slot_keys, keys, rows):  # pragma: no cover - compiled
+    """:meth:`RowSlots.assign` in place: rows[j] is the row of keys[j] (k,); a key already
+    in a row keeps it, new keys take the free rows (unused ones, or rows whose key was not
+    selected again) in ascending order; then slot_keys (num_rows,) holds the new keys."""
+    n, k = slot_keys.shape[0], keys.shape[0]
+    kept = np.zeros(n, dtype=np.bool_)
+    for j in range(k):
+        rows[j] = -1
+    for i in range(n):
+        key = slot_keys[i]
+        if key < 0:
+            continue
+        for j in range(k):
+            if keys[j] == key:
+                kept[i] = True
+                rows[j] = i
+                break
+    free = 0
+    for j in range(k):
+        if rows[j] >= 0:
+            continue
+        while kept[free]:
+            free += 1
+        rows[j] = free
+        free += 1
+    for i in range(n):
+        slot_keys[i] = -1
+    for j in range(k):
+        slot_keys[rows[j]] = keys[j]
 
 
 class DoubleSidedLimit(mink.Limit):
-    """A mink Limit defined by double-sided rows (a fixed number k of them)."""
+    """A mink Limit defined by double-sided rows (a fixed number k of them).
+
+    Subclasses implement :meth:`fill_rows`, which writes a frame's rows into arrays it is
+    given (the controller's preallocated problem), and get :meth:`compute_rows` (fresh
+    arrays) and mink's one-sided form from it."""
 
     num_rows: int
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
+        """Write every entry of this frame's rows: C (num_rows, nv), lower, upper (num_rows,)."""
         raise NotImplementedError
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        C = np.empty((self.num_rows, configuration.model.nv))
+        lower, upper = np.empty(self.num_rows), np.empty(self.num_rows)
+        self.fill_rows(configuration, dt, C, lower, upper)
+        return Rows(C, lower, upper)
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
         """mink's form G Δq ≤ h: the rows ``[C; −C] Δq ≤ [upper; −lower]``."""

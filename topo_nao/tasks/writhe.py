@@ -9,7 +9,7 @@ import numpy as np
 
 from topo_nao import topology
 from topo_nao.skeleton import SkeletonPoints
-from topo_nao.tasks.rows import DoubleSidedLimit, Rows, RowSlots
+from topo_nao.tasks.rows import DoubleSidedLimit, RowSlots
 
 
 class TreeWrithe:
@@ -248,15 +248,15 @@ class WritheBoundLimit(DoubleSidedLimit):
         return [cls(tree_writhe, r1, r2, sigma=sigma, num_rows=int(mask.sum()), activation=activation, entries=mask)
                 for (r1, r2), mask in masks.items()]
 
-    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
         tw = self.tree_writhe
         tw.update(configuration.data)
         r1, r2 = self.robots
         G = tw.robot_pair_matrix(r1, r2)
-        nv = tw.model.nv
-        C = np.zeros((self.num_rows, nv))
-        lower = np.full(self.num_rows, -np.inf)
-        upper = np.full(self.num_rows, np.inf)
+        C[:] = 0.0
+        lower[:] = -np.inf
+        upper[:] = np.inf
         flat = np.abs(G).ravel()
         if self.entries is not None:
             flat = np.where(self.entries, flat, -1.0)  # never a candidate
@@ -272,4 +272,3 @@ class WritheBoundLimit(DoubleSidedLimit):
             C[rows] = tw.entry_jacobian(r1, r2, i1, i2)
             lower[rows] = -bound - t
             upper[rows] = bound - t
-        return Rows(C, lower, upper)
