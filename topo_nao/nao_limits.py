@@ -16,6 +16,7 @@ Aldebaran's "Joints" and "Motors" documentation; transcribed in
 
 from __future__ import annotations
 
+import bisect
 from typing import Final
 
 import numpy as np
@@ -105,12 +106,41 @@ def head_pitch_range(head_yaw):
     Linear in |HeadYaw| between the rows of `HEAD_PITCH_LIMITS_DEG`, held beyond the last
     row. Returns (pitch_min, pitch_max), each of ``head_yaw``'s shape (floats for a scalar).
     """
+    if isinstance(head_yaw, (float, int)) and not isinstance(head_yaw, bool):
+        y = abs(float(head_yaw))
+        return _interp_scalar(y, _HEAD_PITCH_MIN_LIST), _interp_scalar(y, _HEAD_PITCH_MAX_LIST)
     y = np.abs(np.asarray(head_yaw, dtype=float))
     lo = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN)
     hi = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
     if lo.ndim == 0:
         return float(lo), float(hi)
     return lo, hi
+
+
+_HEAD_YAW_LIST = _HEAD_YAW_ROWS.tolist()
+_HEAD_PITCH_MIN_LIST = _HEAD_PITCH_MIN.tolist()
+_HEAD_PITCH_MAX_LIST = _HEAD_PITCH_MAX.tolist()
+
+
+def _interp_scalar(x: float, fp: list[float]) -> float:
+    """``np.interp(x, _HEAD_YAW_ROWS, fp)`` for one float, by NumPy's own arithmetic (the
+    same float operations, so the same bits) without its per-call overhead: the
+    controller evaluates the head limit ~10 times a frame."""
+    xp = _HEAD_YAW_LIST
+    if x != x:  # NaN
+        return x
+    j = bisect.bisect_right(xp, x) - 1
+    if j < 0:
+        return fp[0]
+    if j >= len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if value != value:
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if value != value and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
 
 
 def head_yaw_breakpoints() -> tuple[float, ...]:
@@ -127,8 +157,8 @@ def head_pitch_range_over(yaw_lo: float, yaw_hi: float) -> tuple[float, float]:
     (max of pitch_min, min of pitch_max) over the interval, exact for the piecewise-linear
     limit (its extremes lie at the interval's ends or at breakpoints inside it)."""
     ys = [yaw_lo, yaw_hi] + [b for b in head_yaw_breakpoints() if yaw_lo < b < yaw_hi]
-    lo, hi = head_pitch_range(np.array(ys))
-    return float(np.max(lo)), float(np.min(hi))
+    ranges = [head_pitch_range(float(y)) for y in ys]
+    return max(lo for lo, _ in ranges), min(hi for _, hi in ranges)
 
 JOINT_NAMES: Final[tuple[str, ...]] = tuple(JOINT_RANGE)
 """The 26 Aldebaran joint names in the model's tree order (head, left arm, right arm, left

@@ -20,7 +20,9 @@ from functools import cached_property
 
 import mujoco
 import numpy as np
+from numba import njit
 
+from topo_nao.compiled_mujoco import jac_site
 from topo_nao.errors import ModelError
 
 
@@ -287,6 +289,7 @@ class SkeletonPoints:
         self._interp_from = np.array([a for _, a, _, _ in interp], dtype=np.int64)
         self._interp_to = np.array([b for _, _, b, _ in interp], dtype=np.int64)
         self._interp_t = np.array([t for _, _, _, t in interp], dtype=float)
+        self._jacobian_nodes: dict[tuple[str, ...] | None, np.ndarray] = {}
 
     @property
     def num_nodes(self) -> int:
@@ -308,13 +311,14 @@ class SkeletonPoints:
                                + t[:, None] * self.points[self._interp_to])
         if not jacobians:
             return
-        for name, rs in self.robots.items():
-            if robots is not None and name not in robots:
-                continue
-            for k in range(len(rs.tree.nodes)):
-                i = rs.node_offset + k
-                if self._site_node[i]:
-                    mujoco.mj_jacSite(self.model, data, self.jacobians[i], None, int(self.site_ids[i]))
+        key = None if robots is None else tuple(robots)
+        nodes = self._jacobian_nodes.get(key)
+        if nodes is None:  # the site nodes of the robots asked for
+            nodes = np.array([rs.node_offset + k for name, rs in self.robots.items()
+                              if robots is None or name in robots for k in range(len(rs.tree.nodes))
+                              if self._site_node[rs.node_offset + k]], dtype=np.int64)
+            self._jacobian_nodes[key] = nodes
+        _site_jacobians(self.model._address, data._address, self.site_ids, nodes, self.jacobians)  # noqa: SLF001
         if len(iv):
             self.jacobians[iv] = ((1.0 - t)[:, None, None] * self.jacobians[self._interp_from]
                                   + t[:, None, None] * self.jacobians[self._interp_to])
@@ -342,3 +346,12 @@ class SkeletonPoints:
         rs = self.robots[robot]
         p = rs.tree.path(path)
         return rs.edge_offset + np.array(p.edges, dtype=np.int64), np.array(p.signs, dtype=float)
+
+
+@njit(cache=True)
+def _site_jacobians(m, d, site_ids, nodes, jacobians):  # pragma: no cover - compiled
+    """mj_jacSite's position Jacobian (3, nv) of the site of each node in ``nodes`` into
+    ``jacobians[node]`` (m, d: the mjModel* and mjData* addresses)."""
+    for i in range(nodes.shape[0]):
+        node = nodes[i]
+        jac_site(m, d, jacobians[node].ctypes.data, 0, site_ids[node])
