@@ -16,6 +16,7 @@ from topo_nao.tasks import (
     joint_box,
     point_polygon_margin,
     polygon_halfplanes,
+    support_polygon,
 )
 
 PLACEMENTS = [RobotPlacement("a", 0.0, 0.0, 0.0), RobotPlacement("b", 0.26, 0.0, np.pi)]
@@ -80,7 +81,11 @@ def test_com_rows_match_finite_differences_and_polygon_margin(scene):
     rows = limit.compute_rows(cfg, 0.02)
     active = np.isfinite(rows.upper)
     com0 = cfg.data.subtree_com[root, :2].copy()
-    normals, offsets = limit._halfplanes
+    normals, offsets = limit.halfplanes
+    # the compiled half-planes are the Python hull's, to rounding
+    ref_normals, ref_offsets = polygon_halfplanes(support_polygon(model, cfg.data, soles), 0.01)
+    np.testing.assert_allclose(normals, ref_normals, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(offsets, ref_offsets, rtol=0, atol=1e-15)
     # upper bounds are the CoM's distance to each shrunk edge
     np.testing.assert_allclose(rows.upper[active], offsets - normals @ com0, atol=1e-12)
     dv = np.random.default_rng(0).normal(size=model.nv) * 1e-5

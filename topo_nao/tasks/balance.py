@@ -87,6 +87,55 @@ def support_polygon(model: mujoco.MjModel, data: mujoco.MjData, sole_geoms: list
     return _convex_hull_2d(np.vstack(corners))
 
 
+@njit(cache=True)
+def _support_halfplanes(geom_xpos, geom_xmat, geom_size, soles, margin, key, size, normals, offsets):  # pragma: no cover
+    """:func:`support_polygon` and :func:`polygon_halfplanes` in one compiled pass, into
+    ``normals`` (≥ 4k, 2) and ``offsets`` (≥ 4k,) for the k sole box geoms ``soles``;
+    returns the number of edges m (−1: degenerate corners, use the Python functions).
+    The feet rarely move: while no sole centre moved more than 1e-5 m from ``key``
+    (k, 3), the last half-planes (``size[0]`` of them) stand; otherwise ``key`` and
+    ``size`` are updated. Corners: x + R (±h_x, ±h_y, −h_z), rounded to 1e-12 as
+    :func:`_convex_hull_2d` does."""
+    moved = False
+    for i in range(soles.shape[0]):
+        for a in range(3):
+            d = abs(geom_xpos[soles[i], a] - key[i, a])
+            if not d <= 1e-5:  # NaN key: never computed
+                moved = True
+    if not moved:
+        return size[0]
+    k = 4 * soles.shape[0]
+    corners = np.empty((k, 2))
+    n = 0
+    for i in range(soles.shape[0]):
+        g = soles[i]
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                local0, local1, local2 = sx * geom_size[g, 0], sy * geom_size[g, 1], -geom_size[g, 2]
+                for r in range(2):
+                    corners[n, r] = geom_xpos[g, r] + (local0 * geom_xmat[g, 3 * r] + local1 * geom_xmat[g, 3 * r + 1]
+                                                       + local2 * geom_xmat[g, 3 * r + 2])
+                n += 1
+    pts = np.empty((k, 2))
+    np.round(corners, 12, pts)
+    hull = np.empty((2 * k, 2))
+    m = _hull_kernel(pts, hull)
+    if m == 0:
+        return -1
+    for e in range(m):
+        nxt = (e + 1) % m
+        n0, n1 = hull[nxt, 1] - hull[e, 1], -(hull[nxt, 0] - hull[e, 0])
+        norm = np.sqrt(n0 * n0 + n1 * n1)
+        n0, n1 = n0 / norm, n1 / norm
+        normals[e, 0], normals[e, 1] = n0, n1
+        offsets[e] = (n0 * hull[e, 0] + n1 * hull[e, 1]) - margin
+    for i in range(soles.shape[0]):
+        for a in range(3):
+            key[i, a] = geom_xpos[soles[i], a]
+    size[0] = m
+    return m
+
+
 def polygon_halfplanes(hull: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
     """Half-planes n_k·p ≤ b_k (outward unit normals (m, 2), offsets (m,)) of a CCW
     polygon shrunk by ``margin`` [m]."""
@@ -126,19 +175,30 @@ class SupportPolygonLimit(DoubleSidedLimit):
         self.margin = float(margin)
         self.num_rows = num_rows
         self._jac = np.zeros((3, model.nv))
-        self._hull_key: np.ndarray | None = None
-        self._halfplanes: tuple[np.ndarray, np.ndarray] | None = None
+        self._soles = np.array(self.sole_geoms, dtype=np.int64)
+        # the sole positions the half-planes were computed for (NaN: never), and those
+        self._hull_key = np.full((len(self._soles), 3), np.nan)
+        self._normals = np.zeros((4 * len(self._soles), 2))
+        self._offsets = np.zeros(4 * len(self._soles))
+        self._hull_size = np.zeros(1, dtype=np.int64)
+
+    @property
+    def halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The shrunk support polygon of the last frame: outward unit normals (m, 2) and
+        offsets (m,) [m] (see :func:`polygon_halfplanes`)."""
+        m = int(self._hull_size[0])
+        return self._normals[:m], self._offsets[:m]
 
     def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
                   lower: np.ndarray, upper: np.ndarray) -> None:
         data = configuration.data
-        soles = data.geom_xpos[self.sole_geoms].ravel()
-        if self._hull_key is None or np.max(np.abs(soles - self._hull_key)) > 1e-5:
-            # the feet rarely move: recompute the hull only when a sole did
-            hull = support_polygon(self.model, data, self.sole_geoms)
-            self._halfplanes = polygon_halfplanes(hull, self.margin)
-            self._hull_key = soles.copy()
-        normals, offsets = self._halfplanes
+        model = self.model
+        m = _support_halfplanes(data.geom_xpos, data.geom_xmat, model.geom_size, self._soles, self.margin,
+                                self._hull_key, self._hull_size, self._normals, self._offsets)
+        if m < 0:  # the corners are degenerate (all equal): the Python hull's answer
+            normals, offsets = polygon_halfplanes(support_polygon(model, data, self.sole_geoms), self.margin)
+        else:
+            normals, offsets = self._normals[:m], self._offsets[:m]
         mujoco.mj_jacSubtreeCom(self.model, data, self._jac, self.root_body)
         com = data.subtree_com[self.root_body, :2]
         m = min(len(normals), self.num_rows)

@@ -6,10 +6,11 @@ from __future__ import annotations
 import mink
 import mujoco
 import numpy as np
+from numba import njit
 
 from topo_nao import topology
 from topo_nao.skeleton import SkeletonPoints
-from topo_nao.tasks.rows import DoubleSidedLimit, RowSlots
+from topo_nao.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots
 
 
 class TreeWrithe:
@@ -121,22 +122,21 @@ class TreeWrithe:
         local1, local2: segment indices within each robot's tree, shape (K,). nodes: their
         skeleton points (K, 4), if already known (a path pair's are cached).
         """
-        sk = self.skeleton
-        G, grad, swapped = self._oriented(robot1, robot2)
-        if swapped:  # stored as (robot2, robot1): swap the endpoint blocks back
-            g = grad[local2, local1][:, [2, 3, 0, 1]]
-        else:
-            g = grad[local1, local2]
+        _, grad, swapped = self._oriented(robot1, robot2)
         if nodes is None:  # (K, 4): start, end of robot1's segment, start, end of robot2's
             nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
-        J = sk.jacobians[nodes]  # (K, 4, 3, nv)
-        K = len(local1)
-        return np.matmul(g.reshape(K, 1, 12), J.reshape(K, 12, -1))[:, 0, :]
+        out = np.empty((len(local1), self.model.nv))
+        _entry_jacobian(grad, np.asarray(local1, dtype=np.int64), np.asarray(local2, dtype=np.int64), swapped,
+                        nodes, self.skeleton.jacobians, _NO_SIGNS, out)
+        return out
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
         """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
         *_, flat1, flat2, flat_signs, nodes = self._pair_index(robot1, path1, robot2, path2)
-        return flat_signs * self.entry_jacobian(robot1, robot2, flat1, flat2, nodes)
+        _, grad, swapped = self._oriented(robot1, robot2)
+        out = np.empty((len(flat1), self.model.nv))
+        _entry_jacobian(grad, flat1, flat2, swapped, nodes, self.skeleton.jacobians, flat_signs[:, 0], out)
+        return out
 
 
 class WritheTask(mink.Task):
@@ -229,6 +229,7 @@ class WritheBoundLimit(DoubleSidedLimit):
         self.active_count = 0
         self.slots = RowSlots(self.num_rows)
         self.entries = None if entries is None else np.asarray(entries, dtype=bool).ravel()
+        self._entries = np.zeros(0, dtype=bool) if self.entries is None else self.entries
 
     @classmethod
     def for_pairs(cls, tree_writhe: TreeWrithe, pairs: list[tuple[str, str, str, str]],
@@ -250,25 +251,95 @@ class WritheBoundLimit(DoubleSidedLimit):
 
     def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
                   lower: np.ndarray, upper: np.ndarray) -> None:
+        """The rows of this frame in one compiled pass (:func:`_writhe_bound_rows`)."""
         tw = self.tree_writhe
         tw.update(configuration.data)
         r1, r2 = self.robots
-        G = tw.robot_pair_matrix(r1, r2)
-        C[:] = 0.0
-        lower[:] = -np.inf
-        upper[:] = np.inf
-        flat = np.abs(G).ravel()
-        if self.entries is not None:
-            flat = np.where(self.entries, flat, -1.0)  # never a candidate
-        k = min(self.num_rows, flat.size)
-        candidates = np.argpartition(-flat, k - 1)[:k] if k < flat.size else np.arange(flat.size)
-        candidates = candidates[flat[candidates] >= self.activation * self.sigma]
-        self.active_count = len(candidates)
-        rows = self.slots.assign(candidates.tolist())
-        if len(candidates):
-            i1, i2 = np.unravel_index(candidates, G.shape)
-            t = G[i1, i2]
-            bound = np.maximum(self.sigma, np.abs(t))
-            C[rows] = tw.entry_jacobian(r1, r2, i1, i2)
-            lower[rows] = -bound - t
-            upper[rows] = bound - t
+        gli, grad, swapped = tw._oriented(r1, r2)  # noqa: SLF001
+        self.active_count = _writhe_bound_rows(
+            gli, grad, swapped, self._entries, self.activation * self.sigma, self.sigma, self.slots.slot_keys,
+            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, C, lower, upper)  # noqa: SLF001
+
+
+_NO_SIGNS = np.zeros(0)
+
+
+@njit(cache=True)
+def _entry_row(grad, l1, l2, swapped, nodes, jacobians, sign, row):  # pragma: no cover - compiled
+    """row (nv,) = sign · Σ_{a, c} ∂GLI/∂x_{a,c} J[nodes[a], c] for the entry (l1, l2) of a
+    robot pair's GLI matrix: ``grad`` (E1, E2, 4, 3) (stored as (robot2, robot1) when
+    ``swapped``: the endpoint blocks are swapped back), ``nodes`` (4,) its segments'
+    skeleton points, ``jacobians`` (N, 3, nv). Summed endpoint by endpoint, axis by axis."""
+    nv = jacobians.shape[2]
+    for v in range(nv):
+        row[v] = 0.0
+    for a in range(4):
+        node = nodes[a]
+        for c in range(3):
+            w = grad[l2, l1, (a + 2) % 4, c] if swapped else grad[l1, l2, a, c]
+            for v in range(nv):
+                row[v] += w * jacobians[node, c, v]
+    if sign != 1.0:
+        for v in range(nv):
+            row[v] *= sign
+
+
+@njit(cache=True)
+def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, signs, out):  # pragma: no cover - compiled
+    """out[k] (K, nv): :func:`_entry_row` of the entries (local1[k], local2[k]) with their
+    nodes (K, 4) and signs (K,) (empty: all +1)."""
+    for k in range(local1.shape[0]):
+        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians,
+                   signs[k] if signs.shape[0] else 1.0, out[k])
+
+
+@njit(cache=True)
+def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys, edge_nodes1, edge_nodes2,
+                       jacobians, C, lower, upper):  # pragma: no cover - compiled
+    """One frame of :meth:`WritheBoundLimit.fill_rows`. The robot pair's GLI matrix G
+    (E1, E2) is ``gli`` (or its transpose, stored (E2, E1), when ``swapped``); ``entries``
+    (E1·E2,) bool, or empty for all. Candidates: the num_rows entries of largest |G_ij|
+    (ties: the lower flat index) among ``entries``, kept where |G_ij| ≥ ``threshold``, in
+    ascending flat index; each gets a row (:func:`assign_slots` on ``slot_keys``) with
+    its Jacobian and −max(σ, |G_ij|) − G_ij ≤ row·Δq ≤ max(σ, |G_ij|) − G_ij; every other
+    row is zero with infinite bounds. Returns the number of candidates."""
+    num_rows = C.shape[0]
+    e1 = gli.shape[1] if swapped else gli.shape[0]
+    e2 = gli.shape[0] if swapped else gli.shape[1]
+    size = e1 * e2
+    value = np.empty(size)
+    for i in range(e1):
+        for j in range(e2):
+            f = i * e2 + j
+            value[f] = abs(gli[j, i] if swapped else gli[i, j])
+            if entries.shape[0] and not entries[f]:
+                value[f] = -1.0  # never a candidate
+    chosen = np.zeros(size, dtype=np.bool_)
+    for _ in range(min(num_rows, size)):
+        best = -1
+        for f in range(size):
+            if not chosen[f] and (best < 0 or value[f] > value[best]):
+                best = f
+        chosen[best] = True
+    keys = np.empty(num_rows, dtype=np.int64)
+    k = 0
+    for f in range(size):
+        if chosen[f] and value[f] >= threshold:
+            keys[k] = f
+            k += 1
+    rows = np.empty(k, dtype=np.int64)
+    assign_slots(slot_keys, keys[:k], rows)
+    C[:, :] = 0.0
+    lower[:] = -np.inf
+    upper[:] = np.inf
+    nodes = np.empty(4, dtype=np.int64)
+    for n in range(k):
+        i, j = keys[n] // e2, keys[n] % e2
+        t = gli[j, i] if swapped else gli[i, j]
+        bound = max(sigma, abs(t))
+        nodes[0], nodes[1] = edge_nodes1[i, 0], edge_nodes1[i, 1]
+        nodes[2], nodes[3] = edge_nodes2[j, 0], edge_nodes2[j, 1]
+        _entry_row(grad, i, j, swapped, nodes, jacobians, 1.0, C[rows[n]])
+        lower[rows[n]] = -bound - t
+        upper[rows[n]] = bound - t
+    return k
