@@ -186,22 +186,18 @@ class ContactApproach:
         keep = np.ones(len(distances), dtype=bool)
         if self.depth is None:
             return keep
-        first = self.holding[pairs[:, 0]]
-        holding = first | self.holding[pairs[:, 1]]
-        if not holding.any():
-            return keep
-        sel = np.flatnonzero(holding)
         allowed = min(self.depth + self.slack, self.max_depth)
-        lower[rows[sel]] = np.minimum(-allowed - distances[sel], 0.0)
-        keep[sel] = distances[sel] < -allowed
-        # distances are sorted: the first of a limb is its closest (limbs in order of first appearance)
-        limbs = np.where(first[sel], self.limb[pairs[sel, 0]], self.limb[pairs[sel, 1]])
-        firsts = np.sort(np.unique(limbs, return_index=True)[1])
-        picked = sel[firsts].astype(np.int64)
-        self.closest = {int(limb): float(d) for limb, d in zip(limbs[firsts].tolist(), distances[picked].tolist())}
+        picked = np.empty(len(distances), dtype=np.int64)
+        n = _relax_holding_rows(np.ascontiguousarray(pairs, dtype=np.int64), np.asarray(distances, dtype=float),
+                                np.asarray(rows, dtype=np.int64), self.holding, self.limb, allowed, lower, keep, picked)
+        if n == 0:
+            return keep
+        picked = picked[:n]
+        limbs = np.where(self.holding[pairs[picked, 0]], self.limb[pairs[picked, 0]], self.limb[pairs[picked, 1]])
+        self.closest = dict(zip(limbs.tolist(), distances[picked].tolist()))
         if self.onto is None:
             wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
-            self.approach = (C[rows[picked]].copy(), wanted)
+            self.approach = (C[rows[picked]], wanted)
         return keep
 
     def approach_onto(self, data: mujoco.MjData, moving: tuple[bool, bool]) -> None:
@@ -370,3 +366,29 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
         _fill_rows_kernel(m, d, sel_pairs, sel_fromto, sel_dist, geom_xpos, geom_body, body_xpos, move1, move2,
                           rows[:k], min_distance, jac, C, lower)
     return k
+
+
+@njit(cache=True)
+def _relax_holding_rows(pairs, distances, rows, holding, limb, allowed, lower, keep, picked):  # pragma: no cover
+    """:meth:`ContactApproach.adjust`'s rows: for each selected pair i (pairs (k, 2), sorted
+    by distance) with a holding geom, lower[rows[i]] = min(−allowed − d_i, 0) and keep[i]
+    (the push-apart) only deeper than ``allowed`` [m]; the first pair of each limb (its
+    closest, limbs in order of first appearance) into ``picked``; returns how many."""
+    n = 0
+    for i in range(distances.shape[0]):
+        first = holding[pairs[i, 0]]
+        if not (first or holding[pairs[i, 1]]):
+            continue
+        lower[rows[i]] = min(-allowed - distances[i], 0.0)
+        keep[i] = distances[i] < -allowed
+        this = limb[pairs[i, 0]] if first else limb[pairs[i, 1]]
+        new = True
+        for j in range(n):
+            other = picked[j]
+            if (limb[pairs[other, 0]] if holding[pairs[other, 0]] else limb[pairs[other, 1]]) == this:
+                new = False
+                break
+        if new:
+            picked[n] = i
+            n += 1
+    return n

@@ -48,6 +48,11 @@ class TreeWrithe:
         self._edge_nodes = {r: np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]], axis=1)
                             for r, e in self._edges.items()}
         self._pair_cache: dict = {}
+        self.moving_nodes = np.zeros(self.skeleton.num_nodes, dtype=bool)
+        """Whether each skeleton point belongs to a moving robot (its Jacobian is computed)."""
+        for r in self.moving:
+            rs = self.skeleton.robots[r]
+            self.moving_nodes[rs.node_offset:rs.node_offset + len(rs.tree.nodes)] = True
         self._qpos: np.ndarray | None = None
 
     def update(self, data: mujoco.MjData, force: bool = False) -> None:
@@ -127,7 +132,7 @@ class TreeWrithe:
             nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
         out = np.empty((len(local1), self.model.nv))
         _entry_jacobian(grad, np.asarray(local1, dtype=np.int64), np.asarray(local2, dtype=np.int64), swapped,
-                        nodes, self.skeleton.jacobians, _NO_SIGNS, out)
+                        nodes, self.skeleton.jacobians, self.moving_nodes, _NO_SIGNS, out)
         return out
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
@@ -135,7 +140,8 @@ class TreeWrithe:
         *_, flat1, flat2, flat_signs, nodes = self._pair_index(robot1, path1, robot2, path2)
         _, grad, swapped = self._oriented(robot1, robot2)
         out = np.empty((len(flat1), self.model.nv))
-        _entry_jacobian(grad, flat1, flat2, swapped, nodes, self.skeleton.jacobians, flat_signs[:, 0], out)
+        _entry_jacobian(grad, flat1, flat2, swapped, nodes, self.skeleton.jacobians, self.moving_nodes,
+                        flat_signs[:, 0], out)
         return out
 
 
@@ -258,23 +264,27 @@ class WritheBoundLimit(DoubleSidedLimit):
         gli, grad, swapped = tw._oriented(r1, r2)  # noqa: SLF001
         self.active_count = _writhe_bound_rows(
             gli, grad, swapped, self._entries, self.activation * self.sigma, self.sigma, self.slots.slot_keys,
-            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, C, lower, upper)  # noqa: SLF001
+            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, tw.moving_nodes, C, lower, upper)  # noqa: SLF001
 
 
 _NO_SIGNS = np.zeros(0)
 
 
 @njit(cache=True)
-def _entry_row(grad, l1, l2, swapped, nodes, jacobians, sign, row):  # pragma: no cover - compiled
+def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, sign, row):  # pragma: no cover - compiled
     """row (nv,) = sign · Σ_{a, c} ∂GLI/∂x_{a,c} J[nodes[a], c] for the entry (l1, l2) of a
     robot pair's GLI matrix: ``grad`` (E1, E2, 4, 3) (stored as (robot2, robot1) when
     ``swapped``: the endpoint blocks are swapped back), ``nodes`` (4,) its segments'
-    skeleton points, ``jacobians`` (N, 3, nv). Summed endpoint by endpoint, axis by axis."""
+    skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's robot
+    moves (the others' zero Jacobians are skipped: the same sum). Summed endpoint by
+    endpoint, axis by axis."""
     nv = jacobians.shape[2]
     for v in range(nv):
         row[v] = 0.0
     for a in range(4):
         node = nodes[a]
+        if not moves[node]:  # a robot whose Δq is 0: its Jacobians are zero, never computed
+            continue
         for c in range(3):
             w = grad[l2, l1, (a + 2) % 4, c] if swapped else grad[l1, l2, a, c]
             for v in range(nv):
@@ -285,17 +295,17 @@ def _entry_row(grad, l1, l2, swapped, nodes, jacobians, sign, row):  # pragma: n
 
 
 @njit(cache=True)
-def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, signs, out):  # pragma: no cover - compiled
+def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, moves, signs, out):  # pragma: no cover - compiled
     """out[k] (K, nv): :func:`_entry_row` of the entries (local1[k], local2[k]) with their
     nodes (K, 4) and signs (K,) (empty: all +1)."""
     for k in range(local1.shape[0]):
-        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians,
+        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians, moves,
                    signs[k] if signs.shape[0] else 1.0, out[k])
 
 
 @njit(cache=True)
 def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys, edge_nodes1, edge_nodes2,
-                       jacobians, C, lower, upper):  # pragma: no cover - compiled
+                       jacobians, moves, C, lower, upper):  # pragma: no cover - compiled
     """One frame of :meth:`WritheBoundLimit.fill_rows`. The robot pair's GLI matrix G
     (E1, E2) is ``gli`` (or its transpose, stored (E2, E1), when ``swapped``); ``entries``
     (E1·E2,) bool, or empty for all. Candidates: the num_rows entries of largest |G_ij|
@@ -339,7 +349,7 @@ def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys,
         bound = max(sigma, abs(t))
         nodes[0], nodes[1] = edge_nodes1[i, 0], edge_nodes1[i, 1]
         nodes[2], nodes[3] = edge_nodes2[j, 0], edge_nodes2[j, 1]
-        _entry_row(grad, i, j, swapped, nodes, jacobians, 1.0, C[rows[n]])
+        _entry_row(grad, i, j, swapped, nodes, jacobians, moves, 1.0, C[rows[n]])
         lower[rows[n]] = -bound - t
         upper[rows[n]] = bound - t
     return k
