@@ -211,17 +211,17 @@ def test_a_failed_solve_keeps_its_problem_and_holds_the_targets(monkeypatch):
     ctl = _controller(model, q0)
     target = TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)
     assert ctl.solve(q0, {"hold": target}).failed_problem is None
-    real = ctl._run_solver
+    real = ctl.qp._run_solver
 
     class Unsolved:
         status = proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
         iter = 50
 
-    monkeypatch.setattr(ctl, "_run_solver", lambda arrays: (Unsolved(), np.zeros(len(ctl.active_dofs))))
+    monkeypatch.setattr(ctl.qp, "_run_solver", lambda arrays: (Unsolved(), np.zeros(len(ctl.active_dofs))))
     failed = ctl.solve(q0, {"hold": target})
     assert not failed.solved and failed.status == "fallback: PROXQP_MAX_ITER_REACHED"
     assert np.all(failed.delta_q == 0.0) and ctl.fallback_count == 1
     problem = failed.failed_problem
     assert problem is not None and problem.H.shape == (model.nv, model.nv) and problem.pairs[0].target == target
-    monkeypatch.setattr(ctl, "_run_solver", real)
+    monkeypatch.setattr(ctl.qp, "_run_solver", real)
     assert ctl.solve(q0, {"hold": target}).solved

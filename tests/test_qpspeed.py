@@ -85,16 +85,16 @@ def test_cached_nodes_give_the_same_entry_jacobian(setup):
 def test_contiguous_active_dofs_slice_like_the_index_array(setup):
     model, q0, controller = setup
     act = controller.active_dofs
-    assert controller._active_slice == slice(int(act[0]), int(act[-1]) + 1)
+    assert controller.qp.active_slice == slice(int(act[0]), int(act[-1]) + 1)
     M = np.arange(model.nv * model.nv, dtype=float).reshape(model.nv, model.nv)
-    assert np.array_equal(M[controller._active_slice, controller._active_slice], M[np.ix_(act, act)])
+    assert np.array_equal(M[controller.qp.active_slice, controller.qp.active_slice], M[np.ix_(act, act)])
 
 
 def test_qp_backend_names(monkeypatch):
     assert ctl.qp_backend("automatic") == "Automatic"
     assert ctl.qp_backend(" Primal_Dual ") == "PrimalDualLDLT"
     monkeypatch.delenv(ctl.QP_BACKEND_ENV, raising=False)
-    assert ctl.qp_backend() == "Automatic"
+    assert ctl.qp_backend() == "PrimalDualLDLT"  # the default
     monkeypatch.setenv(ctl.QP_BACKEND_ENV, "primal")
     assert ctl.qp_backend() == "PrimalLDLT"
     with pytest.raises(ControllerError, match="TOPO_NAO_QP_BACKEND: unknown ProxQP dense backend 'ldl'"):
@@ -107,7 +107,7 @@ def test_qp_backend_names(monkeypatch):
         ctl.qp_backend("daqp")
 
 
-@pytest.mark.parametrize("backend", ["primal_dual", "daqp"])
+@pytest.mark.parametrize("backend", ["automatic", "daqp"])
 def test_other_backends_solve_the_same_frame_to_the_tolerance(setup, monkeypatch, backend):
     if backend == "daqp":
         pytest.importorskip("daqp")  # an optional solver (mink does not require it)
@@ -145,3 +145,17 @@ def test_reduced_problem_keeps_the_finite_sides_of_the_rows(setup):
     dq, solved, _, _ = controller.solve_problem(problem)
     x = dq[controller.active_dofs]
     assert solved and np.all(red["G"] @ x <= red["h"] + 1e-4)  # the controller's Δq satisfies the converted rows
+
+
+def test_compiled_pairwise_sum_has_numpys_bits():
+    """The writhe objective's kernel sums the error as NumPy does (tasks.writhe._pairwise_sum):
+    the same bits as ``ndarray.sum`` at every size, blocks of 8 and 128 and the halving above."""
+    from topo_nao.tasks.writhe import _pairwise_sum  # noqa: PLC0415
+
+    rng = np.random.default_rng(1)
+    for n in (0, 3, 8, 41, 128, 129, 300, 1600, 4099):
+        for _ in range(20):
+            x = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6, size=n)
+            assert _pairwise_sum(x, 0, n) == x.sum(), n
+    y = rng.normal(size=50)
+    assert _pairwise_sum(y, 10, 30) == y[10:40].sum()  # an offset block

@@ -27,19 +27,28 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import mink
 import mujoco
 import numpy as np
-import proxsuite
-from numba import njit
 
 from topo_nao import topology
 from topo_nao.contact import SqueezeRegulator
-from topo_nao.errors import ControllerError, ModelError
+from topo_nao.errors import ModelError
 from topo_nao.head_limit import HeadPitchBox
 from topo_nao.nao_limits import JOINT_VMAX
+from topo_nao.qp_solve import (
+    DAQP_INFINITY,
+    MAX_QP_INNER_ITERATIONS,
+    MAX_QP_ITERATIONS,
+    PRECONDITIONER_REFRESH,
+    QP_BACKEND_ENV,
+    QP_BACKENDS,
+    FrameProblem,
+    FrameSolver,
+    _finite_problem,
+    qp_backend,
+)
 from topo_nao.scene import joint_part
 from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
@@ -57,51 +66,15 @@ from topo_nao.tasks import (
 )
 from topo_nao.topology import TopologyCoordinates
 
+__all__ = [
+    "DAQP_INFINITY", "MAX_QP_INNER_ITERATIONS", "MAX_QP_ITERATIONS", "PRECONDITIONER_REFRESH", "QP_BACKENDS",
+    "QP_BACKEND_ENV", "FrameProblem", "FrameResult", "FrameSolver", "PairState", "TopologyController",
+    "_finite_problem", "qp_backend",
+]
+"""Public names; the QP's (:mod:`topo_nao.qp_solve`) are re-exported from here."""
+
 STRAND_VMAX = 4.0
 """Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
-
-PRECONDITIONER_REFRESH = 50
-"""Frames between recomputations of ProxQP's preconditioner."""
-
-QP_BACKEND_ENV = "TOPO_NAO_QP_BACKEND"
-"""Environment variable choosing the frame QP's solver: unset or ``automatic`` (the default:
-ProxQP, dense, ProxSuite's own backend choice, PrimalLDLT for these problems),
-``primal_dual`` (ProxQP's PrimalDualLDLT backend: about half the solve time and iterations
-on the holding frames) or ``daqp`` (DAQP, a dual active-set solver, cold-started every
-frame: the exact optimum, a fraction of ProxQP's time). Both options give reproducible runs,
-but not bit-for-bit the runs of the default (README "Performance")."""
-
-QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT", "daqp": "daqp"}
-"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members (or DAQP)."""
-
-DAQP_INFINITY = 1e30
-"""DAQP's bound for "no bound" (it takes no inf)."""
-
-
-def qp_backend(value: str | None = None) -> str:
-    """The DenseBackend member name (or ``"daqp"``) for ``value`` (default: the environment's
-    :data:`QP_BACKEND_ENV`); raises ControllerError (exit 2) for an unknown name."""
-    import os  # noqa: PLC0415
-
-    value = os.environ.get(QP_BACKEND_ENV, "automatic") if value is None else value
-    key = value.strip().lower() or "automatic"
-    if key not in QP_BACKENDS:
-        raise ControllerError(f"{QP_BACKEND_ENV}: unknown ProxQP dense backend {value!r} "
-                              f"(one of {', '.join(QP_BACKENDS)})")
-    if key == "daqp":
-        import importlib.util  # noqa: PLC0415
-
-        if importlib.util.find_spec("daqp") is None:
-            raise ControllerError(f"{QP_BACKEND_ENV}: daqp is not installed (pip install daqp)")
-    return QP_BACKENDS[key]
-
-
-MAX_QP_ITERATIONS = 50
-"""ProxQP's cap on outer iterations per solve; warm-started frames need a handful."""
-
-MAX_QP_INNER_ITERATIONS = 10
-"""ProxQP's cap on inner iterations per outer one: a stalled warm start gives up after a
-few hundred iterations (a few ms) and is retried from a fresh solver."""
 
 SELF_DISTANCE_ROWS = 8
 """Rows of each controlled Nao's self-distance limit (its closest own geom pairs)."""
@@ -136,35 +109,6 @@ NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
 
 
-def _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
-    """No NaN in any of a problem's arrays (None: absent) and H finite (bounds may be ±inf):
-    one compiled pass (:func:`_no_nan`) instead of a NumPy reduction per array."""
-    for a in (g, A, b, C, lower, upper, box_lo, box_hi):
-        if a is not None and not _no_nan(a.reshape(-1)):
-            return False
-    return _all_finite(H.reshape(-1))
-
-
-@njit(cache=True)
-def _no_nan(a):  # pragma: no cover - compiled
-    for i in range(a.shape[0]):
-        if np.isnan(a[i]):
-            return False
-    return True
-
-
-@njit(cache=True)
-def _all_finite(a):  # pragma: no cover - compiled
-    for i in range(a.shape[0]):
-        if not np.isfinite(a[i]):
-            return False
-    return True
-
-
-def _solved(info, x: np.ndarray) -> bool:
-    return info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(x)))
-
-
 @dataclass(frozen=True)
 class PairState:
     """One controlled pair in one frame: measured and target coordinates and matrices.
@@ -181,36 +125,6 @@ class PairState:
     writhe_matrix: np.ndarray
     desired_matrix: np.ndarray
     interaction: float
-
-
-class FrameProblem(NamedTuple):
-    """The QP of one control frame, over Δq (nv,) [rad, m] of every dof::
-
-        min ½ Δqᵀ H Δq + gᵀ Δq   s.t.   A Δq = b,   lower ≤ C Δq ≤ upper,   box_lower ≤ Δq ≤ box_upper
-
-    built by :meth:`TopologyController.build` and solved by
-    :meth:`TopologyController.solve_problem` (which drops the dofs that cannot move: an
-    uncontrolled robot's Δq is 0). Its size is fixed for a controller (inactive rows have
-    infinite bounds), so a warm start stays valid from frame to frame.
-
-    Attributes:
-        H: (nv, nv). g: (nv,). A: (n_eq, nv) and b: (n_eq,), or None without equalities.
-        C: (n_in, nv), lower, upper: (n_in,), or None without inequalities.
-        box_lower, box_upper: (nv,). pairs: the controlled pairs' states at this frame.
-        time: [s].
-    """
-
-    H: np.ndarray
-    g: np.ndarray
-    A: np.ndarray | None
-    b: np.ndarray | None
-    C: np.ndarray | None
-    lower: np.ndarray | None
-    upper: np.ndarray | None
-    box_lower: np.ndarray
-    box_upper: np.ndarray
-    pairs: tuple[PairState, ...]
-    time: float
 
 
 @dataclass(frozen=True)
@@ -420,40 +334,26 @@ class TopologyController:
         self._row_blocks = list(zip(ends[:-1], ends[1:]))
         """(first, end) row of each inequality limit in the problem's C."""
         self.active_dofs = np.flatnonzero(~self.frozen)
-        act = self.active_dofs
-        contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
-        self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
-        self.qp_backend = qp_backend()
-        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
-        _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
-        self._qp = self._new_solver()
-        self.solved_count = 0
-        self.fallback_count = 0
+        self.qp = FrameSolver(nv, self.active_dofs, self.n_eq, self.n_in)
+        """The frame QP's solver (:mod:`topo_nao.qp_solve`)."""
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ setup helpers
 
-    def _new_solver(self) -> proxsuite.proxqp.dense.QP:
-        """A dense ProxQP object of this problem's fixed size, warm-starting from its
-        previous result (sizes never change: inactive rows carry infinite bounds)."""
-        dense = proxsuite.proxqp.dense
-        if self.qp_backend in ("Automatic", "daqp"):  # the call as it always was (unused with DAQP)
-            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
-        else:
-            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
-                          getattr(dense.DenseBackend, self.qp_backend))
-        s = qp.settings
-        s.eps_abs = 1e-5  # [rad] per frame; 1e-6 costs hundreds of iterations on a scaled body
-        s.eps_rel = 0.0
-        s.eps_primal_inf = 1e-8  # the default 1e-4 declares solvable IK problems infeasible
-        s.eps_dual_inf = 1e-8
-        s.max_iter = MAX_QP_ITERATIONS
-        s.max_iter_in = MAX_QP_INNER_ITERATIONS  # a stalled warm start fails fast, then retries cold
-        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        s.verbose = False
-        self._initialised = False
-        self._updates = 0
-        return qp
+    @property
+    def qp_backend(self) -> str:
+        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
+        return self.qp.backend
+
+    @property
+    def solved_count(self) -> int:
+        """Frames solved so far."""
+        return self.qp.solved_count
+
+    @property
+    def fallback_count(self) -> int:
+        """Frames that fell back to Δq = 0 so far."""
+        return self.qp.fallback_count
 
     def _robot(self, config: RobotConfig) -> _Robot:
         m = self.model
@@ -670,89 +570,7 @@ class TopologyController:
         return C, lower, upper
 
     def solve_problem(self, problem: FrameProblem) -> tuple[np.ndarray, bool, str, int]:
-        """Solve a frame's problem with the persistent, warm-started ProxQP over the moving
-        dofs only (Δq of robots that are not controlled is 0); returns (Δq (nv,), solved,
-        status, iterations). A failed solve (non-finite data, or not solved even from a
-        fresh solver) returns Δq = 0 and is counted as a fallback."""
-        H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
-        nv = self.model.nv
-        fallback = np.zeros(nv)
-        if not _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi):  # bounds may be ±inf
-            self.fallback_count += 1
-            return fallback, False, "fallback: non-finite problem data", 0
-        act = self._active_slice if self._active_slice is not None else self.active_dofs
-        if len(self.active_dofs) < nv:  # a slice gives the same values as the index array, without fancy indexing
-            H, g = (H[act, act] if isinstance(act, slice) else H[np.ix_(act, act)]), g[act]
-            A = A[:, act] if A is not None else None
-            C = C[:, act] if C is not None else None
-            box_lo, box_hi = box_lo[act], box_hi[act]
-        arrays = (H, g, A, b, C, lower, upper, box_lo, box_hi)
-        if self.qp_backend == "daqp":
-            return self._solve_daqp(arrays, act)
-        info, x = self._run_solver(arrays)
-        if not _solved(info, x) and self._updates > 0:
-            # A warm-started solve can stall or report infeasibility from a poor start;
-            # every limit admits Δq = 0, so try once more from a fresh solver.
-            self._qp = self._new_solver()
-            info, x = self._run_solver(arrays)
-        if not _solved(info, x):
-            self.fallback_count += 1
-            # Start the next frame from a fresh solver, not from a failed iterate.
-            self._qp = self._new_solver()
-            return fallback, False, f"fallback: {info.status.name}", int(info.iter)
-        self.solved_count += 1
-        delta_q = np.zeros(nv)
-        delta_q[act] = x
-        return delta_q, True, info.status.name, int(info.iter)
-
-    def _solve_daqp(self, problem: tuple, act) -> tuple[np.ndarray, bool, str, int]:
-        """:meth:`solve_problem` with DAQP (``TOPO_NAO_QP_BACKEND=daqp``): one cold solve of
-        the reduced problem, box bounds as DAQP's simple bounds, then the double-sided rows,
-        then the equalities; a failed solve falls back to Δq = 0 (counted)."""
-        from ctypes import c_int  # noqa: PLC0415
-
-        import daqp  # noqa: PLC0415 - only with this option
-
-        H, g, A, b, C, lower, upper, box_lo, box_hi = problem
-        n = len(g)
-        n_in = 0 if C is None else len(C)
-        n_eq = 0 if A is None else len(A)
-        rows = np.zeros((n_in + n_eq, n))
-        upper_all = np.empty(n + n_in + n_eq)
-        lower_all = np.empty(n + n_in + n_eq)
-        upper_all[:n], lower_all[:n] = box_hi, box_lo
-        if n_in:
-            rows[:n_in] = C
-            upper_all[n:n + n_in], lower_all[n:n + n_in] = upper, lower
-        if n_eq:
-            rows[n_in:] = A
-            upper_all[n + n_in:] = lower_all[n + n_in:] = b
-        np.clip(upper_all, -DAQP_INFINITY, DAQP_INFINITY, out=upper_all)
-        np.clip(lower_all, -DAQP_INFINITY, DAQP_INFINITY, out=lower_all)
-        sense = np.zeros(n + n_in + n_eq, dtype=c_int)
-        sense[n + n_in:] = 5  # equality rows (DAQP's IMMUTABLE | ACTIVE)
-        x, _, exitflag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), rows,
-                                          upper_all, lower_all, sense)
-        iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
-        nv = self.model.nv
-        if exitflag <= 0 or not np.all(np.isfinite(x)):
-            self.fallback_count += 1
-            return np.zeros(nv), False, f"fallback: DAQP exit flag {exitflag}", iterations
-        self.solved_count += 1
-        delta_q = np.zeros(nv)
-        delta_q[act] = x
-        return delta_q, True, "DAQP_SOLVED" if exitflag == 1 else f"DAQP_EXIT_{exitflag}", iterations
-
-    def _run_solver(self, problem: tuple) -> tuple:
-        """(info, x) of one ProxQP solve, warm-started unless the solver is fresh."""
-        qp = self._qp
-        if not self._initialised:
-            qp.init(*problem)
-            self._initialised = True
-        else:
-            # The problem changes slowly between frames: reuse the preconditioner, refreshing
-            # it now and then (recomputing it every frame costs more than the solve).
-            self._updates += 1
-            qp.update(*problem, update_preconditioner=self._updates % PRECONDITIONER_REFRESH == 0)
-        qp.solve()
-        return qp.results.info, qp.results.x
+        """Solve a frame's problem over the moving dofs only (Δq of robots that are not
+        controlled is 0) with :attr:`qp`; returns (Δq (nv,), solved, status, iterations).
+        A failed solve returns Δq = 0 and is counted as a fallback."""
+        return self.qp.solve(problem)

@@ -1,7 +1,7 @@
 """Other QP solvers on the controller's recorded frame problems (issue 13, the solver table).
 
-The controller solves every frame with a persistent, warm-started dense ProxQP
-(:meth:`topo_nao.controller.TopologyController.solve_problem`). This module records the
+The controller solves every frame with a persistent dense ProxQP
+(:class:`topo_nao.qp_solve.FrameSolver`). This module records the
 :class:`~topo_nao.controller.FrameProblem` of each frame of an established hold, together
 with the controller's own Δq and solve time, and solves the same problems, one-shot, with
 every solver that ``qpsolvers`` finds installed (proxqp, daqp, quadprog, piqp, osqp,
@@ -120,10 +120,12 @@ def _settings(name: str) -> dict:
 PROXQP_VARIANTS = {
     "controller (as run)": {},
     "dense_backend=PrimalLDLT": {"dense_backend": "PrimalLDLT"},
-    "dense_backend=PrimalDualLDLT": {"dense_backend": "PrimalDualLDLT"},
+    "warm start from the previous result": {"initial_guess": "WARM_START_WITH_PREVIOUS_RESULT"},
+    "former call (PrimalLDLT, warm start, preconditioner every 50 frames)": {
+        "dense_backend": "PrimalLDLT", "initial_guess": "WARM_START_WITH_PREVIOUS_RESULT", "refresh": 50},
     "preconditioner every frame": {"refresh": 1},
     "preconditioner never refreshed": {"refresh": 0},
-    "cold start every frame": {"cold": True},
+    "fresh solver every frame": {"cold": True},
     "nb_iterative_refinement=1": {"settings": {"nb_iterative_refinement": 1}},
 }
 """ProxQP call variants replayed by :func:`bench_proxqp_settings` (keys: how it differs
@@ -131,12 +133,13 @@ from the controller's call)."""
 
 
 def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: tuple | None = None) -> dict:
-    """Replay the recorded frame problems in order, warm-started, through a fresh dense
-    ProxQP per variant of :data:`PROXQP_VARIANTS` (the controller's own settings
-    otherwise), and compare each variant's Δq with the controller's own settings under the
-    same replay.
+    """Replay the recorded frame problems in order through a fresh dense ProxQP per variant
+    of :data:`PROXQP_VARIANTS` (the controller's own call otherwise: init, then update),
+    and compare each variant's Δq with the controller's own call under the same replay and
+    with each frame's exact optimum.
 
-    Returns ``{variant: {"median_ms", "mean_iterations", "max_dq_diff", "bit_identical"}}``
+    Returns ``{variant: {"median_ms", "mean_iterations", "max_dq_diff", "bit_identical",
+    "max_dq_from_optimum"}}``
     (median over frames of update + solve [ms], best of ``rounds`` replays)."""
     import proxsuite  # noqa: PLC0415
 
@@ -150,12 +153,14 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
         H, g, A, b, C, lower, upper, lo, hi = p[:9]
         problems.append((H[np.ix_(act, act)], g[act], A[:, act], b, C[:, act], lower, upper, lo[act], hi[act]))
     dense = proxsuite.proxqp.dense
+    optimum = [_optimum(prob, len(act), ctrl.n_eq, ctrl.n_in) for prob in problems]
     ref = None
     out = {}
     for name, variant in PROXQP_VARIANTS.items():
         best, xs, iters = None, None, None
         for _ in range(rounds):
-            backend = getattr(dense.DenseBackend, variant.get("dense_backend", "Automatic"))
+            backend = getattr(dense.DenseBackend, variant.get("dense_backend", ctrl.qp_backend))
+            guess = getattr(proxsuite.proxqp.InitialGuess, variant.get("initial_guess", "EQUALITY_CONSTRAINED_INITIAL_GUESS"))
             qp = None
             times, sol, its = [], [], []
             for k, prob in enumerate(problems):
@@ -166,7 +171,7 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
                     s.eps_abs, s.eps_rel = 1e-5, 0.0
                     s.eps_primal_inf = s.eps_dual_inf = 1e-8
                     s.max_iter, s.max_iter_in = ctl.MAX_QP_ITERATIONS, ctl.MAX_QP_INNER_ITERATIONS
-                    s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                    s.initial_guess = guess
                     for key, value in variant.get("settings", {}).items():
                         setattr(s, key, value)
                     qp.init(*prob)
@@ -183,9 +188,23 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
         if ref is None:
             ref = xs
         out[name] = {"median_ms": round(best, 4), "mean_iterations": round(float(np.mean(iters)), 2),
-                     "max_dq_diff": float(np.max(np.abs(xs - ref))), "bit_identical": bool(np.array_equal(xs, ref))}
+                     "max_dq_diff": float(np.max(np.abs(xs - ref))), "bit_identical": bool(np.array_equal(xs, ref)),
+                     "max_dq_from_optimum": float(np.max(np.abs(xs - np.array(optimum))))}
     return {"frames": len(problems), "timing": f"update + solve per frame, median over frames, best of {rounds} replays",
+            "optimum": "each frame solved by a fresh ProxQP to eps_abs 1e-10",
             "variants": out}
+
+
+def _optimum(problem: tuple, n: int, n_eq: int, n_in: int) -> np.ndarray:
+    """The frame's exact optimum (a fresh ProxQP, eps_abs 1e-10, no iteration caps)."""
+    import proxsuite  # noqa: PLC0415
+
+    qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in, True)
+    qp.settings.eps_abs, qp.settings.eps_rel = 1e-10, 0.0
+    qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-12
+    qp.init(*problem)
+    qp.solve()
+    return qp.results.x.copy()
 
 
 def bench_solvers(quick: bool = False) -> dict:

@@ -172,6 +172,7 @@ class WritheTask(mink.Task):
         self.shape = (n1, n2)
         super().__init__(cost=np.append(np.full(n1 * n2, float(cost)), float(writhe_cost)), gain=gain)
         self.target: np.ndarray | None = None
+        self._weighted: tuple[np.ndarray, np.ndarray] | None = None  # (W J, W e) buffers
 
     def set_target(self, writhe_target: np.ndarray) -> None:
         """Desired writhe matrix T_d, shape (n1, n2)."""
@@ -204,9 +205,21 @@ class WritheTask(mink.Task):
             raise mink.TargetNotSet(self.__class__.__name__)
         tw = self.tree_writhe
         tw.update(configuration.data)
-        diff = (tw.path_pair_matrix(*self.pair) - self.target).ravel()
-        J = tw.path_pair_jacobian(*self.pair)
-        return self._assemble_qp(np.append(diff, diff.sum()), np.vstack([J, J.sum(axis=0)]), configuration._eye_nv)  # noqa: SLF001
+        if self.lm_damping != 0.0:  # mink's Levenberg-Marquardt term: its generic assembly
+            diff = (tw.path_pair_matrix(*self.pair) - self.target).ravel()
+            J = tw.path_pair_jacobian(*self.pair)
+            return self._assemble_qp(np.append(diff, diff.sum()), np.vstack([J, J.sum(axis=0)]),
+                                     configuration._eye_nv)  # noqa: SLF001
+        l1, l2, signs, flat1, flat2, flat_signs, nodes = tw._pair_index(*self.pair)  # noqa: SLF001
+        gli, grad, swapped = tw._oriented(self.pair[0], self.pair[2])  # noqa: SLF001
+        n = len(flat1)
+        if self._weighted is None or self._weighted[0].shape != (n + 1, tw.model.nv):
+            self._weighted = (np.empty((n + 1, tw.model.nv)), np.empty(n + 1))
+        WJ, we = self._weighted
+        _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, flat_signs[:, 0], nodes, tw.skeleton.jacobians,
+                              tw.moving_nodes, self.target.reshape(-1), self.cost, float(self.gain), WJ, we)
+        # as mink's _assemble_qp: H = (W J)ᵀ (W J), c = −(W e)ᵀ (W J), e weighted by −gain
+        return mink.Objective(WJ.T @ WJ, -we @ WJ)
 
 
 class WritheBoundLimit(DoubleSidedLimit):
@@ -353,3 +366,92 @@ def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys,
         lower[rows[n]] = -bound - t
         upper[rows[n]] = bound - t
     return k
+
+
+@njit(cache=True)
+def _pairwise_block(a, start, n):  # pragma: no cover - compiled
+    """NumPy's pairwise sum of a block a[start:start + n], n ≤ 128: 8 accumulators."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[start + i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[start + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[start + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[start + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a, start, n):  # pragma: no cover - compiled
+    """NumPy's pairwise summation of a[start:start + n] (``np.add.reduce`` on a contiguous
+    float64 vector: blocks of at most 128 elements, halves above, the halves' sums added),
+    so that a compiled sum has the bits of ``a.sum()``. Iterative (an explicit stack):
+    numba's cache cannot load recursive functions."""
+    if n <= 128:
+        return _pairwise_block(a, start, n)
+    starts = np.empty(64, dtype=np.int64)
+    sizes = np.empty(64, dtype=np.int64)
+    states = np.zeros(64, dtype=np.int64)
+    values = np.empty(64)
+    depth, count = 1, 0
+    starts[0], sizes[0], states[0] = start, n, 0
+    while depth:
+        top = depth - 1
+        m = sizes[top]
+        if m <= 128:
+            values[count] = _pairwise_block(a, starts[top], m)
+            count += 1
+            depth -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if states[top] == 0:  # the first half
+            states[top] = 1
+            starts[depth], sizes[depth], states[depth] = starts[top], half, 0
+            depth += 1
+        elif states[top] == 1:  # the second half
+            states[top] = 2
+            starts[depth], sizes[depth], states[depth] = starts[top] + half, m - half, 0
+            depth += 1
+        else:  # both done: their sum
+            count -= 1
+            values[count - 1] = values[count - 1] + values[count]
+            depth -= 1
+    return values[0]
+
+
+@njit(cache=True)
+def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobians, moves, target, cost, gain,
+                          WJ, we):  # pragma: no cover - compiled
+    """A path pair's weighted writhe rows, as mink's ``_weighted_residual`` of
+    :meth:`WritheTask.compute_error` and :meth:`WritheTask.compute_jacobian` (same bits):
+    e = [vec(T − T_d); Σ vec(T − T_d)] with T_k = s_k G[flat1[k], flat2[k]], J = [∂vec(T)/∂q;
+    Σ_k ∂T_k/∂q] (summed row after row), then we = cost·(−gain·e) (K+1,) and
+    WJ = cost[:, None]·J (K+1, nv)."""
+    n = flat1.shape[0]
+    nv = WJ.shape[1]
+    diff = np.empty(n)
+    for k in range(n):
+        t = gli[flat2[k], flat1[k]] if swapped else gli[flat1[k], flat2[k]]
+        diff[k] = signs[k] * t - target[k]
+        _entry_row(grad, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, signs[k], WJ[k])
+    for v in range(nv):
+        total = 0.0
+        for k in range(n):
+            total += WJ[k, v]
+        WJ[n, v] = total
+    for k in range(n + 1):
+        e = diff[k] if k < n else _pairwise_sum(diff, 0, n)
+        we[k] = cost[k] * (-gain * e)
+        for v in range(nv):
+            WJ[k, v] = cost[k] * WJ[k, v]
