@@ -106,13 +106,20 @@ class FrameProblem(NamedTuple):
     time: float
 
 
+_ABSENT = np.zeros(0)
+
+
 def _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
     """No NaN in any of a problem's arrays (None: absent) and H finite (bounds may be ±inf):
-    one compiled pass (:func:`_no_nan`) instead of a NumPy reduction per array."""
-    for a in (g, A, b, C, lower, upper, box_lo, box_hi):
-        if a is not None and not _no_nan(a.reshape(-1)):
-            return False
-    return _all_finite(H.reshape(-1))
+    one compiled pass (:func:`_finite_arrays`) instead of a NumPy reduction per array."""
+    flat = [_ABSENT if a is None else a.reshape(-1) for a in (g, A, b, C, lower, upper, box_lo, box_hi)]
+    return _finite_arrays(H.reshape(-1), *flat)
+
+
+@njit(cache=True)
+def _finite_arrays(H, g, A, b, C, lower, upper, box_lo, box_hi):  # pragma: no cover - compiled
+    return (_all_finite(H) and _no_nan(g) and _no_nan(A) and _no_nan(b) and _no_nan(C) and _no_nan(lower)
+            and _no_nan(upper) and _no_nan(box_lo) and _no_nan(box_hi))
 
 
 @njit(cache=True)

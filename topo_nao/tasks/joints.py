@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import njit
 
 
 def joint_box(model: mujoco.MjModel, q: np.ndarray, dt: float, vmax_by_dof: np.ndarray,
@@ -20,15 +21,37 @@ def joint_box(model: mujoco.MjModel, q: np.ndarray, dt: float, vmax_by_dof: np.n
         (lower, upper), each (nv,): max(q_min − q, −vmax dt) ≤ Δq ≤ min(q_max − q, vmax dt);
         a joint already outside its range may move back but not further out.
     """
-    lower = -vmax_by_dof * dt
-    upper = vmax_by_dof * dt
-    qd = q[model.jnt_qposadr[model.dof_jntid]]
-    lim = dof_limited
-    lower[lim] = np.maximum(lower[lim], np.minimum(dof_range[lim, 0] - qd[lim], 0.0))
-    upper[lim] = np.minimum(upper[lim], np.maximum(dof_range[lim, 1] - qd[lim], 0.0))
-    lower[frozen] = 0.0
-    upper[frozen] = 0.0
+    lower, upper = np.empty(model.nv), np.empty(model.nv)
+    _joint_box(np.asarray(q, dtype=float), model.jnt_qposadr[model.dof_jntid], float(dt), vmax_by_dof, dof_limited,
+               dof_range, frozen, lower, upper)
     return lower, upper
+
+
+@njit(cache=True)
+def _np_max(a, b):  # pragma: no cover - compiled
+    """np.maximum's choice for two floats (NaN propagates; equal values give b)."""
+    return a if (a > b or a != a) else b
+
+
+@njit(cache=True)
+def _np_min(a, b):  # pragma: no cover - compiled
+    """np.minimum's choice for two floats (NaN propagates; equal values give b)."""
+    return a if (a < b or a != a) else b
+
+
+@njit(cache=True)
+def _joint_box(q, dof_qpos, dt, vmax, limited, ranges, frozen, lower, upper):  # pragma: no cover - compiled
+    """:func:`joint_box` into lower, upper (nv,), with NumPy's max/min choices (same bits);
+    dof_qpos (nv,): the qpos address of each dof's joint."""
+    for i in range(lower.shape[0]):
+        lo, hi = -vmax[i] * dt, vmax[i] * dt
+        if limited[i]:
+            qd = q[dof_qpos[i]]
+            lo = _np_max(lo, _np_min(ranges[i, 0] - qd, 0.0))
+            hi = _np_min(hi, _np_max(ranges[i, 1] - qd, 0.0))
+        if frozen[i]:
+            lo = hi = 0.0
+        lower[i], upper[i] = lo, hi
 
 
 def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
