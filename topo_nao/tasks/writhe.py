@@ -53,6 +53,11 @@ class TreeWrithe:
         for r in self.moving:
             rs = self.skeleton.robots[r]
             self.moving_nodes[rs.node_offset:rs.node_offset + len(rs.tree.nodes)] = True
+        dofs = [d for d in range(model.nv)
+                if model.joint(int(model.dof_jntid[d])).name.split("/", 1)[0] in self.moving]
+        self.moving_columns = (min(dofs), max(dofs) + 1) if dofs else (0, 0)
+        """[first, end) of the dofs the moving robots' points depend on: the other columns of
+        the entry Jacobians are zero."""
         self._qpos: np.ndarray | None = None
 
     def update(self, data: mujoco.MjData, force: bool = False) -> None:
@@ -132,7 +137,7 @@ class TreeWrithe:
             nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
         out = np.empty((len(local1), self.model.nv))
         _entry_jacobian(grad, np.asarray(local1, dtype=np.int64), np.asarray(local2, dtype=np.int64), swapped,
-                        nodes, self.skeleton.jacobians, self.moving_nodes, _NO_SIGNS, out)
+                        nodes, self.skeleton.jacobians, self.moving_nodes, self.moving_columns, _NO_SIGNS, out)
         return out
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
@@ -141,7 +146,7 @@ class TreeWrithe:
         _, grad, swapped = self._oriented(robot1, robot2)
         out = np.empty((len(flat1), self.model.nv))
         _entry_jacobian(grad, flat1, flat2, swapped, nodes, self.skeleton.jacobians, self.moving_nodes,
-                        flat_signs[:, 0], out)
+                        self.moving_columns, flat_signs[:, 0], out)
         return out
 
 
@@ -217,7 +222,8 @@ class WritheTask(mink.Task):
             self._weighted = (np.empty((n + 1, tw.model.nv)), np.empty(n + 1))
         WJ, we = self._weighted
         _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, flat_signs[:, 0], nodes, tw.skeleton.jacobians,
-                              tw.moving_nodes, self.target.reshape(-1), self.cost, float(self.gain), WJ, we)
+                              tw.moving_nodes, tw.moving_columns, self.target.reshape(-1), self.cost,
+                              float(self.gain), WJ, we)
         # as mink's _assemble_qp: H = (W J)ᵀ (W J), c = −(W e)ᵀ (W J), e weighted by −gain
         return mink.Objective(WJ.T @ WJ, -we @ WJ)
 
@@ -277,21 +283,24 @@ class WritheBoundLimit(DoubleSidedLimit):
         gli, grad, swapped = tw._oriented(r1, r2)  # noqa: SLF001
         self.active_count = _writhe_bound_rows(
             gli, grad, swapped, self._entries, self.activation * self.sigma, self.sigma, self.slots.slot_keys,
-            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, tw.moving_nodes, C, lower, upper)  # noqa: SLF001
+            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, tw.moving_nodes, tw.moving_columns,
+            C, lower, upper)  # noqa: SLF001
 
 
 _NO_SIGNS = np.zeros(0)
 
 
 @njit(cache=True)
-def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, sign, row):  # pragma: no cover - compiled
+def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, columns, sign, row):  # pragma: no cover - compiled
     """row (nv,) = sign · Σ_{a, c} ∂GLI/∂x_{a,c} J[nodes[a], c] for the entry (l1, l2) of a
     robot pair's GLI matrix: ``grad`` (E1, E2, 4, 3) (stored as (robot2, robot1) when
     ``swapped``: the endpoint blocks are swapped back), ``nodes`` (4,) its segments'
     skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's robot
-    moves (the others' zero Jacobians are skipped: the same sum). Summed endpoint by
-    endpoint, axis by axis."""
+    moves (the others' zero Jacobians are skipped: the same sum), ``columns`` (first, end)
+    the only dofs those Jacobians depend on (the rest of the row is zero). Summed endpoint
+    by endpoint, axis by axis."""
     nv = jacobians.shape[2]
+    lo, hi = columns
     for v in range(nv):
         row[v] = 0.0
     for a in range(4):
@@ -300,25 +309,25 @@ def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, sign, row):  # pr
             continue
         for c in range(3):
             w = grad[l2, l1, (a + 2) % 4, c] if swapped else grad[l1, l2, a, c]
-            for v in range(nv):
+            for v in range(lo, hi):
                 row[v] += w * jacobians[node, c, v]
     if sign != 1.0:
-        for v in range(nv):
+        for v in range(lo, hi):
             row[v] *= sign
 
 
 @njit(cache=True)
-def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, moves, signs, out):  # pragma: no cover - compiled
+def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, moves, columns, signs, out):  # pragma: no cover - compiled
     """out[k] (K, nv): :func:`_entry_row` of the entries (local1[k], local2[k]) with their
     nodes (K, 4) and signs (K,) (empty: all +1)."""
     for k in range(local1.shape[0]):
-        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians, moves,
+        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians, moves, columns,
                    signs[k] if signs.shape[0] else 1.0, out[k])
 
 
 @njit(cache=True)
 def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys, edge_nodes1, edge_nodes2,
-                       jacobians, moves, C, lower, upper):  # pragma: no cover - compiled
+                       jacobians, moves, columns, C, lower, upper):  # pragma: no cover - compiled
     """One frame of :meth:`WritheBoundLimit.fill_rows`. The robot pair's GLI matrix G
     (E1, E2) is ``gli`` (or its transpose, stored (E2, E1), when ``swapped``); ``entries``
     (E1·E2,) bool, or empty for all. Candidates: the num_rows entries of largest |G_ij|
@@ -362,7 +371,7 @@ def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys,
         bound = max(sigma, abs(t))
         nodes[0], nodes[1] = edge_nodes1[i, 0], edge_nodes1[i, 1]
         nodes[2], nodes[3] = edge_nodes2[j, 0], edge_nodes2[j, 1]
-        _entry_row(grad, i, j, swapped, nodes, jacobians, moves, 1.0, C[rows[n]])
+        _entry_row(grad, i, j, swapped, nodes, jacobians, moves, columns, 1.0, C[rows[n]])
         lower[rows[n]] = -bound - t
         upper[rows[n]] = bound - t
     return k
@@ -431,8 +440,8 @@ def _pairwise_sum(a, start, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobians, moves, target, cost, gain,
-                          WJ, we):  # pragma: no cover - compiled
+def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobians, moves, columns, target, cost,
+                          gain, WJ, we):  # pragma: no cover - compiled
     """A path pair's weighted writhe rows, as mink's ``_weighted_residual`` of
     :meth:`WritheTask.compute_error` and :meth:`WritheTask.compute_jacobian` (same bits):
     e = [vec(T − T_d); Σ vec(T − T_d)] with T_k = s_k G[flat1[k], flat2[k]], J = [∂vec(T)/∂q;
@@ -444,7 +453,7 @@ def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobi
     for k in range(n):
         t = gli[flat2[k], flat1[k]] if swapped else gli[flat1[k], flat2[k]]
         diff[k] = signs[k] * t - target[k]
-        _entry_row(grad, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, signs[k], WJ[k])
+        _entry_row(grad, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, columns, signs[k], WJ[k])
     for v in range(nv):
         total = 0.0
         for k in range(n):
