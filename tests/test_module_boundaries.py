@@ -239,3 +239,43 @@ def test_bench_modules_import_one_way_and_only_the_core():
         above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
                        if _in_sweep(n) or n == "topo_nao.cli")
         assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
+
+
+TASKS = PACKAGE / "tasks"
+TASKS_ORDER = ("rows", "joints", "writhe", "balance", "distance")
+"""The tasks package's modules (QP building blocks), each importing only those before it."""
+TASKS_MAY_USE = {"topo_nao", "topo_nao.topology", "topo_nao.skeleton", "topo_nao.compiled_mujoco", "topo_nao.errors"}
+"""What the building blocks stand on: no controller, solver, simulation or scenario."""
+CORE_LAYERS = {
+    "compiled_mujoco.py": {"topo_nao.errors"},
+    "qp_solve.py": {"topo_nao.errors"},
+    "skeleton.py": {"topo_nao.compiled_mujoco", "topo_nao.errors"},
+}
+"""Core modules below the controller and the topo_nao modules each may import."""
+
+
+def test_tasks_package_imports_one_way_and_nothing_above_it():
+    assert {p.stem for p in TASKS.glob("*.py")} == {*TASKS_ORDER, "__init__"}, (
+        "a new tasks module: add it to TASKS_ORDER (where it sits) or to this test")
+    for k, name in enumerate(TASKS_ORDER):
+        used = topo_nao_imports(TASKS / f"{name}.py", package="topo_nao.tasks")
+        inner = {n.removeprefix("topo_nao.tasks.") for n in used if n.startswith("topo_nao.tasks.")}
+        assert inner <= set(TASKS_ORDER[:k]), (f"topo_nao/tasks/{name}.py imports {sorted(inner - set(TASKS_ORDER[:k]))}; "
+                                               f"a tasks module imports only those before it in {TASKS_ORDER}")
+        outer = {n for n in used if not n.startswith("topo_nao.tasks")}
+        assert outer <= TASKS_MAY_USE, (f"topo_nao/tasks/{name}.py imports {sorted(outer - TASKS_MAY_USE)}; "
+                                        f"allowed: {sorted(TASKS_MAY_USE)}")
+
+
+@pytest.mark.parametrize("name", sorted(CORE_LAYERS))
+def test_core_layers_import_only_below_them(name: str):
+    used = topo_nao_imports(PACKAGE / name)
+    assert used <= CORE_LAYERS[name], (f"topo_nao/{name} imports {sorted(used - CORE_LAYERS[name])}; "
+                                       f"allowed: {sorted(CORE_LAYERS[name])}")
+
+
+def test_controller_sits_below_the_simulation():
+    used = topo_nao_imports(PACKAGE / "controller.py")
+    above = sorted(n for n in used if n in {"topo_nao.simulation", "topo_nao.metrics", "topo_nao.recording",
+                                            "topo_nao.run"} or _in_sweep(n) or _in_bench(n))
+    assert not above, f"topo_nao/controller.py imports {above}; the simulation uses the controller, not back"
