@@ -159,3 +159,38 @@ def test_compiled_pairwise_sum_has_numpys_bits():
             assert _pairwise_sum(x, 0, n) == x.sum(), n
     y = rng.normal(size=50)
     assert _pairwise_sum(y, 10, 30) == y[10:40].sum()  # an offset block
+
+
+@pytest.mark.slow
+def test_a_second_process_loads_the_compiled_kernels_from_numbas_cache(tmp_path):
+    """The row kernels are cached (numba ``cache=True``): a second process loads what the
+    first compiled, and the frame it solves is the first one's, bit for bit. (A recursive
+    kernel once compiled fine and segfaulted when loaded from the cache.)"""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    script = (
+        "import sys, hashlib; sys.path.insert(0, 'tests')\n"
+        "from test_controller import PLACEMENTS, _hold_pair\n"
+        "from topo_nao import tasks\n"
+        "from topo_nao.controller import TopologyController\n"
+        "from topo_nao.scenario import ConstraintConfig, ControllerConfig, RobotConfig\n"
+        "from topo_nao.scene import build_scene, initial_state\n"
+        "from topo_nao.topology import TopologyCoordinates\n"
+        "tasks.warm_up()\n"
+        "model = build_scene(PLACEMENTS)\n"
+        "q0, _ = initial_state(model, PLACEMENTS, {'a': 'stand', 'b': 'stand'})\n"
+        "c = TopologyController(model, [RobotConfig('a'), RobotConfig('b', controlled=False)], [_hold_pair()],\n"
+        "                       ConstraintConfig(), ControllerConfig(), 0.02, q0)\n"
+        "r = c.solve(q0, {'hold': TopologyCoordinates(-0.5, (0.5, 0.25), 0.75)})\n"
+        "print(r.solved, hashlib.sha256(r.delta_q.tobytes()).hexdigest())\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    runs = [subprocess.run([sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True,
+                           timeout=600) for _ in range(2)]
+    for run in runs:
+        assert run.returncode == 0, run.stderr[-2000:]
+    assert runs[0].stdout.split()[0] == "True" and runs[0].stdout == runs[1].stdout
+    assert any((tmp_path / "numba").rglob("*.nbi"))  # the second run had a cache to load

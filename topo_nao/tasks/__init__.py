@@ -39,17 +39,10 @@ from topo_nao.tasks.balance import (
     polygon_halfplanes,
     support_polygon,
 )
-from topo_nao.tasks.distance import (
-    ContactApproach,
-    RobotDistanceLimit,
-    _distance_rows,
-    _spheres_within,
-    fill_distance_rows,
-    self_collision_pairs,
-)
+from topo_nao.tasks.distance import ContactApproach, RobotDistanceLimit, fill_distance_rows, self_collision_pairs
 from topo_nao.tasks.joints import coupling_rows, joint_box
 from topo_nao.tasks.rows import DoubleSidedLimit, Rows, RowSlots
-from topo_nao.tasks.writhe import TreeWrithe, WritheBoundLimit, WritheTask
+from topo_nao.tasks.writhe import TreeWrithe, WritheBoundLimit, WritheTask, warm_up_writhe
 
 __all__ = [
     "GRAVITY", "AngularMomentumLimit", "ContactApproach", "DoubleSidedLimit", "RobotDistanceLimit", "RowSlots",
@@ -59,11 +52,31 @@ __all__ = [
 ]
 
 
+_WARM_UP_MODEL = """<mujoco><worldbody>
+  <body name="a"><freejoint/><geom name="a" type="box" size=".05 .05 .01"/></body>
+  <body name="b" pos="0 0 .03"><joint type="hinge" range="-1 1"/><geom type="capsule" size=".01 .05"/></body>
+</worldbody></mujoco>"""
+"""Two touching geoms on a free and a hinged body: enough to run every row kernel once."""
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels of this module, so that the first
-    control frame is not the one paying for it."""
-    z = np.zeros((1, 3))
+    """Compile (or load from numba's cache) the kernels of this package, so that the first
+    control frame is not the one paying for it: each kernel is run once on a two-body model
+    with the argument types the controller passes."""
+    import mink  # noqa: PLC0415
+    import mujoco  # noqa: PLC0415
+
     _hull_kernel(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((6, 2)))
-    _spheres_within(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), 0.04, np.zeros(1, np.int64))
-    _distance_rows(np.zeros((1, 6)), np.ones(1), z, z, z, z, np.zeros((1, 6, 1)), np.zeros(1, np.int64),
-                   np.zeros(1, np.int64), True, True, np.zeros(1, np.int64), 0.005, np.zeros((1, 1)), np.zeros(1))
+    model = mujoco.MjModel.from_xml_string(_WARM_UP_MODEL)
+    cfg = mink.Configuration(model)
+    cfg.update(model.qpos0)
+    limit = RobotDistanceLimit(model, [0], [1], num_rows=2)
+    limit.contact = ContactApproach(model, [0], max_depth=0.01, onto=[(0, 1)])
+    limit.contact.depth = 0.0
+    limit.compute_rows(cfg, 0.02)
+    limit.contact.onto = None
+    limit.compute_rows(cfg, 0.02)
+    SupportPolygonLimit(model, 1, [0]).compute_rows(cfg, 0.02)
+    joint_box(model, cfg.q, 0.02, np.ones(model.nv), np.ones(model.nv, dtype=bool), np.zeros((model.nv, 2)),
+              np.zeros(model.nv, dtype=bool))
+    warm_up_writhe(model.nv)

@@ -464,3 +464,22 @@ def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobi
         we[k] = cost[k] * (-gain * e)
         for v in range(nv):
             WJ[k, v] = cost[k] * WJ[k, v]
+
+
+def warm_up_writhe(nv: int) -> None:
+    """Run the writhe kernels once with the controller's argument types (compiles them or
+    loads them from numba's cache)."""
+    grad, gli = np.zeros((2, 2, 4, 3)), np.zeros((2, 2))
+    nodes = np.zeros((4, 4), dtype=np.int64)
+    flat = np.array([0, 0, 1, 1], dtype=np.int64)
+    jac, moves, columns = np.zeros((2, 3, nv)), np.ones(2, dtype=bool), (0, nv)
+    signs = np.ones((4, 1))
+    for s in (_NO_SIGNS, signs[:, 0]):
+        _entry_jacobian(grad, flat, flat, False, nodes, jac, moves, columns, s, np.empty((4, nv)))
+    edges = np.zeros((2, 2), dtype=np.int64)
+    for entries in (np.zeros(0, dtype=bool), np.ones(4, dtype=bool)):
+        C = np.empty((6, nv))
+        _writhe_bound_rows(gli, grad, False, entries, 0.05, 0.2, np.full(3, -1, dtype=np.int64), edges, edges,
+                           jac, moves, columns, C[:3], np.empty(3), np.empty(3))
+    _weighted_writhe_rows(gli, grad, False, flat, flat, signs[:, 0], nodes, jac, moves, columns, np.zeros(4),
+                          np.ones(5), 1.0, np.empty((5, nv)), np.empty(5))
