@@ -1,4 +1,4 @@
-"""The topology controller: one warm-started ProxQP per control frame (paper eqs. 5–9).
+"""The topology controller: one ProxQP per control frame (paper eqs. 5–9).
 
 Each frame, for the configuration q of all robots (read from MjData):
 
@@ -20,6 +20,10 @@ non-finite) returns Δq = 0 ("hold the last targets") and is counted.
 
 The same controller serves both modes: kinematic synthesis integrates Δq on the
 configuration; dynamic runs add Δq to the servo targets (see simulation.py).
+
+:meth:`TopologyController.build` fills one :class:`~topo_nao.qp_solve.FrameProblem` of
+fixed size (the rows come from the compiled kernels of :mod:`topo_nao.tasks`, written
+into preallocated blocks); :class:`~topo_nao.qp_solve.FrameSolver` solves it.
 """
 
 from __future__ import annotations

@@ -11,10 +11,11 @@ def bench_control_frame(quick: bool = False) -> dict:
 
     The dynamic holding scenario is run to t = 4 s; the configurations its controller
     planned from during the last second (the hold established, 50 frames) are kept and
-    solved again in order, cyclically, by the same controller: each warm start comes from
-    the previous frame's solution, as in the run. Also reported: one state solved
-    repeatedly (warm start from its own solution, a lower bound) and the median over all
-    frames of the 4 s run itself (metrics ``timing_ms.control``, start-up included).
+    solved again in order, cyclically, by the same controller (its solver's state, e.g.
+    ProxQP's preconditioner, carries over from the previous frame, as in the run). Also
+    reported: one state solved repeatedly (the same problem again, a lower bound) and the
+    median over all frames of the 4 s run itself (metrics ``timing_ms.control``, start-up
+    included).
 
     Returns:
         ``control_frame_ms`` and ``parts_ms`` (skeleton, writhe, qp) {median, p95, n} [ms],

@@ -53,7 +53,7 @@ def record_frames(quick: bool = False, hold: tuple | None = None) -> tuple:
         hold = hold_frames()[:2]
     sim, states = hold[:2]
     ctrl = sim.controller
-    for t, q, targets in states:  # warm-up pass: the warm starts are from the previous frame
+    for t, q, targets in states:  # warm-up pass: the solver's state carries over from the previous frame
         ctrl.solve(q, targets, t)
     frames = []
     for t, q, targets in states if not quick else states[:25]:
