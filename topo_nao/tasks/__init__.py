@@ -23,6 +23,13 @@ Double-sided limits implement ``fill_rows`` (l ≤ C Δq ≤ u written into the 
 preallocated problem; ``compute_rows`` → :class:`Rows` in fresh arrays); mink's one-sided
 ``compute_qp_inequalities`` is derived from it, so every limit here also works with
 ``mink.solve_ik``.
+
+Modules, by concept (each imports only those before it): ``rows`` (Rows, row slots),
+``joints`` (box bounds, coupled joints), ``writhe`` (TreeWrithe, the writhe task and σ
+bounds), ``balance`` (support polygon, angular momentum, ZMP), ``distance`` (clearances
+and contact holds). The per-frame work of each is a numba kernel over preallocated
+buffers; MuJoCo's C functions are called from them through
+:mod:`topo_nao.compiled_mujoco`.
 """
 
 from __future__ import annotations
