@@ -180,24 +180,23 @@ class ContactApproach:
     def adjust(self, pairs: np.ndarray, distances: np.ndarray, rows: np.ndarray,
                C: np.ndarray, lower: np.ndarray) -> np.ndarray:
         """Relax the holding pairs' rows in place; returns which selected pairs keep the
-        push-apart (bool (k,)). pairs (k, 2) geom ids, distances (k,) [m], rows (k,)."""
-        self.approach = (np.zeros((0, C.shape[1])), np.zeros(0))
+        push-apart (bool (k,)). pairs (k, 2) geom ids, distances (k,) [m], rows (k,).
+        One compiled pass (:func:`_relax_holding_rows`)."""
+        k = len(distances)
+        keep = np.ones(k, dtype=bool)
         self.closest = {}
-        keep = np.ones(len(distances), dtype=bool)
         if self.depth is None:
+            self.approach = (np.zeros((0, C.shape[1])), np.zeros(0))
             return keep
         allowed = min(self.depth + self.slack, self.max_depth)
-        picked = np.empty(len(distances), dtype=np.int64)
-        n = _relax_holding_rows(np.ascontiguousarray(pairs, dtype=np.int64), np.asarray(distances, dtype=float),
-                                np.asarray(rows, dtype=np.int64), self.holding, self.limb, allowed, lower, keep, picked)
-        if n == 0:
-            return keep
-        picked = picked[:n]
-        limbs = np.where(self.holding[pairs[picked, 0]], self.limb[pairs[picked, 0]], self.limb[pairs[picked, 1]])
-        self.closest = dict(zip(limbs.tolist(), distances[picked].tolist()))
-        if self.onto is None:
-            wanted = np.clip(-self.depth - distances[picked], -self.step, self.step)
-            self.approach = (C[rows[picked]], wanted)
+        picked, limbs = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+        approach_rows, wanted = np.empty((k, C.shape[1])), np.empty(k)
+        n = _relax_holding_rows(pairs, distances, rows, self.holding, self.limb, allowed, self.depth, self.step, C,
+                                lower, keep, picked, limbs, approach_rows, wanted)
+        if n:
+            self.closest = dict(zip(limbs[:n].tolist(), distances[picked[:n]].tolist()))
+        self.approach = ((approach_rows[:n], wanted[:n]) if self.onto is None
+                         else (np.zeros((0, C.shape[1])), np.zeros(0)))
         return keep
 
     def approach_onto(self, data: mujoco.MjData, moving: tuple[bool, bool]) -> None:
@@ -369,11 +368,14 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
 
 
 @njit(cache=True)
-def _relax_holding_rows(pairs, distances, rows, holding, limb, allowed, lower, keep, picked):  # pragma: no cover
+def _relax_holding_rows(pairs, distances, rows, holding, limb, allowed, depth, step, C, lower, keep, picked, limbs,
+                        approach_rows, wanted):  # pragma: no cover
     """:meth:`ContactApproach.adjust`'s rows: for each selected pair i (pairs (k, 2), sorted
     by distance) with a holding geom, lower[rows[i]] = min(−allowed − d_i, 0) and keep[i]
     (the push-apart) only deeper than ``allowed`` [m]; the first pair of each limb (its
-    closest, limbs in order of first appearance) into ``picked``; returns how many."""
+    closest, limbs in order of first appearance) into ``picked`` and its limb into
+    ``limbs``, with its approach row C[rows[i]] into ``approach_rows`` and the wanted
+    change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs."""
     n = 0
     for i in range(distances.shape[0]):
         first = holding[pairs[i, 0]]
@@ -384,11 +386,14 @@ def _relax_holding_rows(pairs, distances, rows, holding, limb, allowed, lower, k
         this = limb[pairs[i, 0]] if first else limb[pairs[i, 1]]
         new = True
         for j in range(n):
-            other = picked[j]
-            if (limb[pairs[other, 0]] if holding[pairs[other, 0]] else limb[pairs[other, 1]]) == this:
+            if limbs[j] == this:
                 new = False
                 break
         if new:
-            picked[n] = i
+            picked[n], limbs[n] = i, this
+            approach_rows[n] = C[rows[i]]
+            x = -depth - distances[i]
+            x = x if (x > -step or x != x) else -step  # np.clip's maximum, then minimum
+            wanted[n] = x if (x < step or x != x) else step
             n += 1
     return n
