@@ -65,9 +65,9 @@ from topo_nao.tasks import (
     WritheBoundLimit,
     WritheTask,
     ZmpLimit,
-    coupling_rows,
     joint_box,
 )
+from topo_nao.tasks.joints import coupling_rows_into, damped_inertia
 from topo_nao.topology import TopologyCoordinates
 
 __all__ = [
@@ -230,9 +230,10 @@ class TopologyController:
                     if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
                         posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
         self._sqrt_damping = np.sqrt(self.damping)
-        self._damping_diag = np.diag(self.damping * 1e-3)  # a constant of the inertia-weighted H
+        self._damping_diagonal = self.damping * 1e-3  # a constant of the inertia-weighted H
         self._mass = np.zeros((nv, nv))
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
+        self._posture_w2 = self.posture_task.cost**2
         self.posture_task.set_target(np.asarray(initial_qpos, dtype=float))
         # Keep controlled Naos' torsos upright (orientation only): leaning the whole body is a
         # cheap way to move the arms kinematically but costly for balance in dynamic runs.
@@ -501,14 +502,13 @@ class TopologyController:
         if self.settings.inertia_weighted:
             mujoco.mj_crb(self.model, cfg.data)  # composite inertias for the mass matrix
             mujoco.mj_fullM(self.model, cfg.data, self._mass)
-            H = self._sqrt_damping[:, None] * self._mass * self._sqrt_damping[None, :]
-            H += self._damping_diag
+            # The posture task's Jacobian is the identity: its diagonal is added directly
+            # rather than forming Jᵀ J for every dof.
+            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2)
         else:
             H = np.diag(self.damping)
-        # The posture task's Jacobian is the identity: add its diagonal directly rather
-        # than forming Jᵀ J for every dof.
-        w2 = self.posture_task.cost**2
-        H.flat[:: self.model.nv + 1] += w2
+            H.flat[:: self.model.nv + 1] += self._posture_w2
+        w2 = self._posture_w2
         g = w2 * self.posture_task.gain * self.posture_task.compute_error(cfg)
         tasks = list(self.writhe_tasks) + self.upright_tasks + self.extra_tasks
         tasks += [task for target, task in self.position_targets
@@ -555,15 +555,17 @@ class TopologyController:
         if self.n_eq == 0:
             return None, None
         cfg = self.configuration
-        rows, rhs = [], []
-        for task in self.feet_tasks:
-            rows.append(task.compute_jacobian(cfg))
-            rhs.append(-task.compute_error(cfg) if self.feet_feedback else np.zeros(6))
+        A, b = np.empty((self.n_eq, self.model.nv)), np.empty(self.n_eq)
+        for k, task in enumerate(self.feet_tasks):
+            if hasattr(task, "_error_and_jacobian"):  # mink ≥ 1.3: the frame's pose fetched once
+                error, A[6 * k:6 * k + 6] = task._error_and_jacobian(cfg)  # noqa: SLF001
+            else:
+                error, A[6 * k:6 * k + 6] = task.compute_error(cfg), task.compute_jacobian(cfg)
+            b[6 * k:6 * k + 6] = -error if self.feet_feedback else 0.0
         if self.couplings:
-            A, b = coupling_rows(self.model, cfg.q, self.couplings)
-            rows.append(A)
-            rhs.append(b)
-        return np.vstack(rows), np.concatenate(rhs)
+            n = 6 * len(self.feet_tasks)
+            coupling_rows_into(self.model, cfg.q, self.couplings, A[n:], b[n:])
+        return A, b
 
     def _inequalities(self):
         if self.n_in == 0:

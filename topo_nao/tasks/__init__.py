@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from topo_nao.skeleton import _site_jacobians
 from topo_nao.tasks.balance import (
     GRAVITY,
     AngularMomentumLimit,
@@ -47,7 +48,7 @@ from topo_nao.tasks.balance import (
     support_polygon,
 )
 from topo_nao.tasks.distance import ContactApproach, RobotDistanceLimit, fill_distance_rows, self_collision_pairs
-from topo_nao.tasks.joints import coupling_rows, joint_box
+from topo_nao.tasks.joints import coupling_rows, damped_inertia, joint_box
 from topo_nao.tasks.rows import DoubleSidedLimit, Rows, RowSlots
 from topo_nao.tasks.writhe import TreeWrithe, WritheBoundLimit, WritheTask, warm_up_writhe
 
@@ -60,7 +61,7 @@ __all__ = [
 
 
 _WARM_UP_MODEL = """<mujoco><worldbody>
-  <body name="a"><freejoint/><geom name="a" type="box" size=".05 .05 .01"/></body>
+  <body name="a"><freejoint/><geom name="a" type="box" size=".05 .05 .01"/><site name="s"/></body>
   <body name="b" pos="0 0 .03"><joint type="hinge" range="-1 1"/><geom type="capsule" size=".01 .05"/></body>
 </worldbody></mujoco>"""
 """Two touching geoms on a free and a hinged body: enough to run every row kernel once."""
@@ -87,3 +88,6 @@ def warm_up() -> None:
     joint_box(model, cfg.q, 0.02, np.ones(model.nv), np.ones(model.nv, dtype=bool), np.zeros((model.nv, 2)),
               np.zeros(model.nv, dtype=bool))
     warm_up_writhe(model.nv)
+    damped_inertia(np.eye(model.nv), np.ones(model.nv), np.ones(model.nv), np.ones(model.nv))
+    _site_jacobians(model._address, cfg.data._address, np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),  # noqa: SLF001
+                    np.zeros((1, 3, model.nv)))

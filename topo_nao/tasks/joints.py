@@ -1,4 +1,5 @@
-"""Joint rows: ranges and velocity limits as box bounds, coupled joints as equalities."""
+"""Joint-space rows and terms: ranges and velocity limits as box bounds, coupled joints as
+equalities, the inertia-weighted damping and posture diagonal of the objective."""
 
 from __future__ import annotations
 
@@ -64,3 +65,33 @@ def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[
         A[k, model.jnt_dofadr[j1]] = -1.0
         b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]
     return A, b
+
+
+def damped_inertia(mass: np.ndarray, sqrt_damping: np.ndarray, damping_diagonal: np.ndarray,
+                   posture_diagonal: np.ndarray) -> np.ndarray:
+    """The objective's joint-space block H (nv, nv): s_i M_ij s_j (the joint-space inertia
+    M (nv, nv) weighted by each dof's sqrt damping s), plus ``damping_diagonal`` and
+    ``posture_diagonal`` (nv,) on the diagonal; one compiled pass with the bits of
+    ``s[:, None] * M * s[None, :] + np.diag(d)`` followed by the diagonal's ``+= p``."""
+    H = np.empty_like(mass)
+    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, H)
+    return H
+
+
+@njit(cache=True)
+def _damped_inertia(M, s, d, p, H):  # pragma: no cover - compiled
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = (s[i] * M[i, j]) * s[j] + (d[i] if i == j else 0.0)
+        H[i, i] = H[i, i] + p[i]
+
+
+def coupling_rows_into(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]],
+                       A: np.ndarray, b: np.ndarray) -> None:
+    """:func:`coupling_rows` written into A (k, nv) and b (k,)."""
+    A[:] = 0.0
+    for k, (j1, j2) in enumerate(joint_pairs):
+        A[k, model.jnt_dofadr[j2]] = 1.0
+        A[k, model.jnt_dofadr[j1]] = -1.0
+        b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]
