@@ -94,3 +94,23 @@ def test_controller_keeps_the_head_inside_the_limit(yaw):
     free = _pitch_forward(yaw, head_box=False)  # the nearest wrong behaviour: no head limit
     violations = check_trajectory(free)
     assert violations and violations[0].kind == "head" and violations[0].joint == "HeadPitch"
+
+
+def test_compiled_tightening_has_the_python_bits():
+    """HeadPitchBox.tighten (a numba kernel) gives exactly tighten_python's bounds, zero
+    signs included, for heads inside, on and outside the limit, at and between the
+    breakpoints, with random velocity boxes."""
+    model = build_scene([RobotPlacement("a", 0.0, 0.0, 0.0)])
+    box = HeadPitchBox(model, "a")
+    rng = np.random.default_rng(3)
+    breakpoints = np.radians([0.0, 27.85, 43.32, 62.45, -27.85, -43.32])
+    for k in range(4000):
+        q = np.zeros(model.nq)
+        q[box.yaw_qpos] = rng.uniform(-2.2, 2.2) if k % 4 else rng.choice(breakpoints)
+        q[box.pitch_qpos] = rng.uniform(-0.8, 0.6)
+        lo, hi = -rng.uniform(0, 0.2, model.nv), rng.uniform(0, 0.2, model.nv)
+        fast_lo, fast_hi, ref_lo, ref_hi = lo.copy(), hi.copy(), lo.copy(), hi.copy()
+        box.tighten(q, fast_lo, fast_hi)
+        box.tighten_python(q, ref_lo, ref_hi)
+        for fast, ref in ((fast_lo, ref_lo), (fast_hi, ref_hi)):
+            assert np.array_equal(fast, ref) and np.array_equal(np.signbit(fast), np.signbit(ref)), k

@@ -28,8 +28,16 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import njit
 
-from topo_nao.nao_limits import head_pitch_range, head_pitch_range_over, head_yaw_breakpoints
+from topo_nao.nao_limits import (
+    _HEAD_PITCH_MAX,
+    _HEAD_PITCH_MIN,
+    _HEAD_YAW_ROWS,
+    head_pitch_range,
+    head_pitch_range_over,
+    head_yaw_breakpoints,
+)
 
 MARGIN_RAD = 2e-4
 """The controller keeps this far [rad] inside the limit, so that the QP's tolerance
@@ -87,7 +95,13 @@ class HeadPitchBox:
 
     def tighten(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         """Narrow ``lower``/``upper`` (nv,) [rad], the bounds on Δq, in place, at
-        configuration ``q`` (nq,)."""
+        configuration ``q`` (nq,): :meth:`tighten_python`'s arithmetic, compiled
+        (:func:`_tighten_kernel`, the same bits)."""
+        _tighten_kernel(q, self.yaw_qpos, self.pitch_qpos, self.yaw_dof, self.pitch_dof, self.margin, lower, upper,
+                        _YAW_ROWS, _PITCH_MIN, _PITCH_MAX, _BREAKPOINTS)
+
+    def tighten_python(self, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """:meth:`tighten` in Python (the reference the kernel is tested against)."""
         y, p = float(q[self.yaw_qpos]), float(q[self.pitch_qpos])
         dy, dp = self.yaw_dof, self.pitch_dof
         lo, hi = head_pitch_range(y)
@@ -105,3 +119,107 @@ class HeadPitchBox:
         # p is inside the range over [a, b] by construction: 0 stays admitted (up to rounding)
         lower[dp] = max(lower[dp], min(plo + m - p, 0.0))
         upper[dp] = min(upper[dp], max(phi - m - p, 0.0))
+
+
+_YAW_ROWS = np.ascontiguousarray(_HEAD_YAW_ROWS, dtype=float)
+_PITCH_MIN = np.ascontiguousarray(_HEAD_PITCH_MIN, dtype=float)
+_PITCH_MAX = np.ascontiguousarray(_HEAD_PITCH_MAX, dtype=float)
+_BREAKPOINTS = np.array(head_yaw_breakpoints(), dtype=float)
+
+
+@njit(cache=True)
+def _py_min(a, b):  # pragma: no cover - compiled
+    return b if b < a else a  # Python's min(a, b)
+
+
+@njit(cache=True)
+def _py_max(a, b):  # pragma: no cover - compiled
+    return b if b > a else a  # Python's max(a, b)
+
+
+@njit(cache=True)
+def _interp(x, xp, fp):  # pragma: no cover - compiled
+    """``nao_limits._interp_scalar`` (NumPy's interp arithmetic for one float)."""
+    if x != x:
+        return x
+    j = -1
+    for i in range(xp.shape[0]):  # bisect_right − 1
+        if xp[i] <= x:
+            j = i
+    if j < 0:
+        return fp[0]
+    if j >= xp.shape[0] - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if value != value:
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if value != value and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
+
+
+@njit(cache=True)
+def _range(y, xp, fmin, fmax):  # pragma: no cover - compiled
+    """``head_pitch_range`` of a float."""
+    a = abs(y)
+    return _interp(a, xp, fmin), _interp(a, xp, fmax)
+
+
+@njit(cache=True)
+def _walk(yaw, pitch, end, margin, xp, fmin, fmax, breakpoints):  # pragma: no cover - compiled
+    """``legal_yaw_interval``'s walk from yaw toward ``end``, piece by piece."""
+    direction = 1.0 if end > yaw else -1.0
+    n = breakpoints.shape[0]
+    start = yaw
+    for k in range(n + 1):  # the breakpoints strictly between, nearest first, then end
+        if k < n:
+            b = breakpoints[k] if direction > 0 else breakpoints[n - 1 - k]
+            if not ((b - yaw) * direction > 0 and (end - b) * direction > 0):
+                continue
+            stop = b
+        else:
+            stop = end
+        lo, hi = _range(stop, xp, fmin, fmax)
+        if lo + margin <= pitch <= hi - margin:
+            start = stop
+            continue
+        lo0, hi0 = _range(start, xp, fmin, fmax)
+        lo1, hi1 = lo, hi
+        s = 1.0
+        for side in range(2):
+            f0, f1, sign = (hi0 - margin, hi1 - margin, 1.0) if side == 0 else (lo0 + margin, lo1 + margin, -1.0)
+            g0, g1 = sign * (f0 - pitch), sign * (f1 - pitch)
+            if g1 < 0 <= g0:
+                s = _py_min(s, g0 / (g0 - g1))
+        return start + s * (stop - start)
+    return end
+
+
+@njit(cache=True)
+def _tighten_kernel(q, yaw_qpos, pitch_qpos, dy, dp, m, lower, upper, xp, fmin, fmax,
+                    breakpoints):  # pragma: no cover - compiled
+    """:meth:`HeadPitchBox.tighten_python` compiled, operation for operation."""
+    y, p = q[yaw_qpos], q[pitch_qpos]
+    lo, hi = _range(y, xp, fmin, fmax)
+    if not lo + m <= p <= hi - m:  # outside already: keep yaw, do not pitch further out
+        lower[dy] = 0.0
+        upper[dy] = 0.0
+        if p > hi - m:
+            upper[dp] = _py_min(upper[dp], 0.0)
+        else:
+            lower[dp] = _py_max(lower[dp], 0.0)
+        return
+    a = _walk(y, p, y + lower[dy], m, xp, fmin, fmax, breakpoints)
+    b = _walk(y, p, y + upper[dy], m, xp, fmin, fmax, breakpoints)
+    lower[dy], upper[dy] = a - y, b - y
+    plo, phi = _range(a, xp, fmin, fmax)
+    lo_b, hi_b = _range(b, xp, fmin, fmax)
+    plo, phi = _py_max(plo, lo_b), _py_min(phi, hi_b)
+    for k in range(breakpoints.shape[0]):
+        bp = breakpoints[k]
+        if a < bp < b:
+            lo_k, hi_k = _range(bp, xp, fmin, fmax)
+            plo, phi = _py_max(plo, lo_k), _py_min(phi, hi_k)
+    lower[dp] = _py_max(lower[dp], _py_min(plo + m - p, 0.0))
+    upper[dp] = _py_min(upper[dp], _py_max(phi - m - p, 0.0))
