@@ -48,6 +48,7 @@ class TreeWrithe:
         self._edge_nodes = {r: np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]], axis=1)
                             for r, e in self._edges.items()}
         self._pair_cache: dict = {}
+        self._matrix_index: dict = {}  # path pair → flat indices (n1, n2) into its stored GLI matrix
         self.moving_nodes = np.zeros(self.skeleton.num_nodes, dtype=bool)
         """Whether each skeleton point belongs to a moving robot (its Jacobian is computed)."""
         for r in self.moving:
@@ -122,8 +123,12 @@ class TreeWrithe:
         """
         l1, l2, signs, *_ = self._pair_index(robot1, path1, robot2, path2)
         G, _, swapped = self._oriented(robot1, robot2)
-        block = G[np.ix_(l2, l1)].T if swapped else G[np.ix_(l1, l2)]
-        return signs * block
+        key = (robot1, path1, robot2, path2)
+        flat = self._matrix_index.get(key)
+        if flat is None:  # where each entry lies in the stored matrix, flattened: G[ix_(l1, l2)]
+            flat = l2[None, :] * G.shape[1] + l1[:, None] if swapped else l1[:, None] * G.shape[1] + l2[None, :]
+            self._matrix_index[key] = flat
+        return signs * np.take(G, flat)
 
     def entry_jacobian(self, robot1: str, robot2: str, local1: np.ndarray, local2: np.ndarray,
                        nodes: np.ndarray | None = None) -> np.ndarray:
