@@ -75,7 +75,9 @@ def test_partner_moves_while_the_hold_is_kept_and_a_frozen_hold_drifts(builtin_r
     frozen, controlled = metrics["comparison"]["frozen"], metrics["comparison"]["controlled"]
     assert frozen["status"] == "completed" and frozen["from_s"] == controlled["from_s"] == 3.5
     assert frozen["max_writhe_error"] > 1.5 * controlled["max_writhe_error"]
-    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.1
+    # contact over the hold window: 0.81 frozen against 0.91 controlled (the QP solved to its
+    # optimum; the former warm-started ProxQP, which stopped up to 5e-2 rad short, kept 0.95)
+    assert frozen["contact_fraction"]["a-b"] < controlled["contact_fraction"]["a-b"] - 0.05
     assert frozen["max_foot_slip_m"]["a"] > 2 * controlled["max_foot_slip_m"]["a"]  # the frozen a is dragged
     assert not controlled["fell"] and controlled["max_writhe_error"] <= 0.1
 

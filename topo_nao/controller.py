@@ -48,6 +48,7 @@ from topo_nao.qp_solve import (
     PRECONDITIONER_REFRESH,
     QP_BACKEND_ENV,
     QP_BACKENDS,
+    QP_EPS_ABS,
     FrameProblem,
     FrameSolver,
     _finite_problem,
@@ -72,8 +73,8 @@ from topo_nao.topology import TopologyCoordinates
 
 __all__ = [
     "DAQP_INFINITY", "MAX_QP_INNER_ITERATIONS", "MAX_QP_ITERATIONS", "PRECONDITIONER_REFRESH", "QP_BACKENDS",
-    "QP_BACKEND_ENV", "FrameProblem", "FrameResult", "FrameSolver", "PairState", "TopologyController",
-    "_finite_problem", "qp_backend",
+    "QP_BACKEND_ENV", "QP_EPS_ABS", "FrameProblem", "FrameResult", "FrameSolver", "PairState",
+    "TopologyController", "_finite_problem", "qp_backend",
 ]
 """Public names; the QP's (:mod:`topo_nao.qp_solve`) are re-exported from here."""
 

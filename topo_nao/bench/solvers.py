@@ -168,7 +168,7 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
                 if qp is None or variant.get("cold"):
                     qp = dense.QP(len(act), ctrl.n_eq, ctrl.n_in, True, dense.HessianType.Dense, backend)
                     s = qp.settings
-                    s.eps_abs, s.eps_rel = 1e-5, 0.0
+                    s.eps_abs, s.eps_rel = ctl.QP_EPS_ABS, 0.0
                     s.eps_primal_inf = s.eps_dual_inf = 1e-8
                     s.max_iter, s.max_iter_in = ctl.MAX_QP_ITERATIONS, ctl.MAX_QP_INNER_ITERATIONS
                     s.initial_guess = guess
