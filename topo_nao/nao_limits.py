@@ -16,7 +16,6 @@ Aldebaran's "Joints" and "Motors" documentation; transcribed in
 
 from __future__ import annotations
 
-import bisect
 from typing import Final
 
 import numpy as np
@@ -129,7 +128,11 @@ def _interp_scalar(x: float, fp: list[float]) -> float:
     xp = _HEAD_YAW_LIST
     if x != x:  # NaN
         return x
-    j = bisect.bisect_right(xp, x) - 1
+    j = -1  # the last row at or below x (xp ascending)
+    for i, row in enumerate(xp):
+        if row > x:
+            break
+        j = i
     if j < 0:
         return fp[0]
     if j >= len(xp) - 1 or xp[j] == x:
