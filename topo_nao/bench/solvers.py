@@ -121,8 +121,9 @@ PROXQP_VARIANTS = {
     "controller (as run)": {},
     "dense_backend=PrimalLDLT": {"dense_backend": "PrimalLDLT"},
     "warm start from the previous result": {"initial_guess": "WARM_START_WITH_PREVIOUS_RESULT"},
-    "former call (PrimalLDLT, warm start, preconditioner every 50 frames)": {
-        "dense_backend": "PrimalLDLT", "initial_guess": "WARM_START_WITH_PREVIOUS_RESULT", "refresh": 50},
+    "former call (PrimalLDLT, warm start, preconditioner every 50 frames, eps_abs 1e-5)": {
+        "dense_backend": "PrimalLDLT", "initial_guess": "WARM_START_WITH_PREVIOUS_RESULT", "refresh": 50,
+        "settings": {"eps_abs": 1e-5}},
     "preconditioner every frame": {"refresh": 1},
     "preconditioner never refreshed": {"refresh": 0},
     "fresh solver every frame": {"cold": True},
