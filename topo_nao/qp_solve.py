@@ -208,12 +208,14 @@ class FrameSolver:
         if self.backend == "daqp":
             return self._solve_daqp(arrays)
         info, x = self._run_solver(arrays)
-        if not _solved(info, x) and self._updates > 0:
+        solved = _solved(info, x)
+        if not solved and self._updates > 0:
             # A solve from a stale preconditioner can stall or report infeasibility; every
             # limit admits Δq = 0, so try once more from a fresh solver.
             self._qp = self._new_solver()
             info, x = self._run_solver(arrays)
-        if not _solved(info, x):
+            solved = _solved(info, x)
+        if not solved:
             self.fallback_count += 1
             self._qp = self._new_solver()  # the next frame starts from a fresh solver
             return fallback, False, f"fallback: {info.status.name}", int(info.iter)

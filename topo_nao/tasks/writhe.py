@@ -59,7 +59,7 @@ class TreeWrithe:
         self.moving_columns = (min(dofs), max(dofs) + 1) if dofs else (0, 0)
         """[first, end) of the dofs the moving robots' points depend on: the other columns of
         the entry Jacobians are zero."""
-        self._qpos: np.ndarray | None = None
+        self._qpos: bytes | None = None  # the qpos of the last update, as bytes
 
     def update(self, data: mujoco.MjData, force: bool = False) -> None:
         """Recompute for the kinematics in ``data`` (skipped when its qpos has not changed).
@@ -67,10 +67,10 @@ class TreeWrithe:
         ``data`` needs current kinematics (mj_kinematics and mj_comPos, as after
         mj_forward, mj_step or mink's Configuration.update).
         """
-        q = data.qpos
-        if not force and self._qpos is not None and np.array_equal(q, self._qpos):
+        q = data.qpos.tobytes()  # the bits: cheaper to compare than np.array_equal
+        if not force and q == self._qpos:
             return
-        self._qpos = q.copy()
+        self._qpos = q
         sk = self.skeleton
         sk.update(data, jacobians=bool(self.moving), robots=self.moving)
         pts = sk.points
