@@ -17,6 +17,7 @@ from topo_nao.tasks import (
     joint_box,
     point_polygon_margin,
     polygon_halfplanes,
+    support_polygon,
 )
 
 PLACEMENTS = [RobotConfig("a"), RobotConfig("b", x=0.26, yaw=np.pi)]
@@ -81,7 +82,11 @@ def test_com_rows_match_finite_differences_and_polygon_margin(scene):
     rows = limit.compute_rows(cfg, 0.02)
     active = np.isfinite(rows.upper)
     com0 = cfg.data.subtree_com[root, :2].copy()
-    normals, offsets = limit._halfplanes
+    normals, offsets = limit.halfplanes
+    # the compiled half-planes are the Python hull's, to rounding
+    ref_normals, ref_offsets = polygon_halfplanes(support_polygon(model, cfg.data, soles), 0.01)
+    np.testing.assert_allclose(normals, ref_normals, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(offsets, ref_offsets, rtol=0, atol=1e-15)
     # upper bounds are the CoM's distance to each shrunk edge
     np.testing.assert_allclose(rows.upper[active], offsets - normals @ com0, atol=1e-12)
     dv = np.random.default_rng(0).normal(size=model.nv) * 1e-5
@@ -183,9 +188,9 @@ def test_topology_task_and_limits_plug_into_mink_solve_ik(scene):
 
 
 def test_compiled_convex_hull_is_the_python_hull():
-    """tasks._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
+    """tasks.balance._convex_hull_2d (compiled) returns exactly the Python monotone chain's hull:
     rotated sole rectangles (collinear corners), integer grids (duplicates), random points."""
-    from topo_nao.tasks import _convex_hull_2d, _convex_hull_2d_py
+    from topo_nao.tasks.balance import _convex_hull_2d, _convex_hull_2d_py
 
     rng = np.random.default_rng(3)
     for t in range(600):

@@ -1,4 +1,4 @@
-"""The topology controller: one warm-started ProxQP per control frame (paper eqs. 5–9).
+"""The topology controller: one ProxQP per control frame (paper eqs. 5–9).
 
 Each frame, for the configuration q of all robots (read from MjData):
 
@@ -20,6 +20,10 @@ non-finite) returns Δq = 0 ("hold the last targets") and is counted.
 
 The same controller serves both modes: kinematic synthesis integrates Δq on the
 configuration; dynamic runs add Δq to the servo targets (see simulation.py).
+
+:meth:`TopologyController.build` fills one :class:`~topo_nao.qp_solve.FrameProblem` of
+fixed size (the rows come from the compiled kernels of :mod:`topo_nao.tasks`, written
+into preallocated blocks); :class:`~topo_nao.qp_solve.FrameSolver` solves it.
 """
 
 from __future__ import annotations
@@ -27,19 +31,29 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import mink
 import mujoco
 import numpy as np
-import proxsuite
-from numba import njit
 
 from topo_nao import topology
 from topo_nao.contact import SqueezeRegulator
-from topo_nao.errors import ControllerError, ModelError
+from topo_nao.errors import ModelError
 from topo_nao.head_limit import HeadPitchBox
 from topo_nao.nao_limits import JOINT_VMAX
+from topo_nao.qp_solve import (
+    DAQP_INFINITY,
+    MAX_QP_INNER_ITERATIONS,
+    MAX_QP_ITERATIONS,
+    PRECONDITIONER_REFRESH,
+    QP_BACKEND_ENV,
+    QP_BACKENDS,
+    QP_EPS_ABS,
+    FrameProblem,
+    FrameSolver,
+    _finite_problem,
+    qp_backend,
+)
 from topo_nao.scene import joint_part
 from topo_nao.robots import robot_geoms
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
@@ -52,56 +66,20 @@ from topo_nao.tasks import (
     WritheBoundLimit,
     WritheTask,
     ZmpLimit,
-    coupling_rows,
     joint_box,
 )
+from topo_nao.tasks.joints import coupling_rows_into, damped_inertia
 from topo_nao.topology import TopologyCoordinates
+
+__all__ = [
+    "DAQP_INFINITY", "MAX_QP_INNER_ITERATIONS", "MAX_QP_ITERATIONS", "PRECONDITIONER_REFRESH", "QP_BACKENDS",
+    "QP_BACKEND_ENV", "QP_EPS_ABS", "FrameProblem", "FrameResult", "FrameSolver", "PairState",
+    "TopologyController", "_finite_problem", "qp_backend",
+]
+"""Public names; the QP's (:mod:`topo_nao.qp_solve`) are re-exported from here."""
 
 STRAND_VMAX = 4.0
 """Velocity limit of strand ball joints [rad/s] (no physical robot behind it)."""
-
-PRECONDITIONER_REFRESH = 50
-"""Frames between recomputations of ProxQP's preconditioner."""
-
-QP_BACKEND_ENV = "TOPO_NAO_QP_BACKEND"
-"""Environment variable choosing the frame QP's solver: unset or ``automatic`` (the default:
-ProxQP, dense, ProxSuite's own backend choice, PrimalLDLT for these problems),
-``primal_dual`` (ProxQP's PrimalDualLDLT backend: about half the solve time and iterations
-on the holding frames) or ``daqp`` (DAQP, a dual active-set solver, cold-started every
-frame: the exact optimum, a fraction of ProxQP's time). Both options give reproducible runs,
-but not bit-for-bit the runs of the default (README "Performance")."""
-
-QP_BACKENDS = {"automatic": "Automatic", "primal": "PrimalLDLT", "primal_dual": "PrimalDualLDLT", "daqp": "daqp"}
-"""Values of :data:`QP_BACKEND_ENV` → ``proxsuite.proxqp.dense.DenseBackend`` members (or DAQP)."""
-
-DAQP_INFINITY = 1e30
-"""DAQP's bound for "no bound" (it takes no inf)."""
-
-
-def qp_backend(value: str | None = None) -> str:
-    """The DenseBackend member name (or ``"daqp"``) for ``value`` (default: the environment's
-    :data:`QP_BACKEND_ENV`); raises ControllerError (exit 2) for an unknown name."""
-    import os  # noqa: PLC0415
-
-    value = os.environ.get(QP_BACKEND_ENV, "automatic") if value is None else value
-    key = value.strip().lower() or "automatic"
-    if key not in QP_BACKENDS:
-        raise ControllerError(f"{QP_BACKEND_ENV}: unknown ProxQP dense backend {value!r} "
-                              f"(one of {', '.join(QP_BACKENDS)})")
-    if key == "daqp":
-        import importlib.util  # noqa: PLC0415
-
-        if importlib.util.find_spec("daqp") is None:
-            raise ControllerError(f"{QP_BACKEND_ENV}: daqp is not installed (pip install daqp)")
-    return QP_BACKENDS[key]
-
-
-MAX_QP_ITERATIONS = 50
-"""ProxQP's cap on outer iterations per solve; warm-started frames need a handful."""
-
-MAX_QP_INNER_ITERATIONS = 10
-"""ProxQP's cap on inner iterations per outer one: a stalled warm start gives up after a
-few hundred iterations (a few ms) and is retried from a fresh solver."""
 
 SELF_DISTANCE_ROWS = 8
 """Rows of each controlled Nao's self-distance limit (its closest own geom pairs)."""
@@ -136,35 +114,6 @@ NAO_LEG_JOINTS = frozenset(f"{side}{j}" for side in "LR" for j in (
 """Leg joints (their posture weight is ``leg_posture_weight``)."""
 
 
-def _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi) -> bool:
-    """No NaN in any of a problem's arrays (None: absent) and H finite (bounds may be ±inf):
-    one compiled pass (:func:`_no_nan`) instead of a NumPy reduction per array."""
-    for a in (g, A, b, C, lower, upper, box_lo, box_hi):
-        if a is not None and not _no_nan(a.reshape(-1)):
-            return False
-    return _all_finite(H.reshape(-1))
-
-
-@njit(cache=True)
-def _no_nan(a):  # pragma: no cover - compiled
-    for i in range(a.shape[0]):
-        if np.isnan(a[i]):
-            return False
-    return True
-
-
-@njit(cache=True)
-def _all_finite(a):  # pragma: no cover - compiled
-    for i in range(a.shape[0]):
-        if not np.isfinite(a[i]):
-            return False
-    return True
-
-
-def _solved(info, x: np.ndarray) -> bool:
-    return info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and bool(np.all(np.isfinite(x)))
-
-
 @dataclass(frozen=True)
 class PairState:
     """One controlled pair in one frame: measured and target coordinates and matrices.
@@ -181,36 +130,6 @@ class PairState:
     writhe_matrix: np.ndarray
     desired_matrix: np.ndarray
     interaction: float
-
-
-class FrameProblem(NamedTuple):
-    """The QP of one control frame, over Δq (nv,) [rad, m] of every dof::
-
-        min ½ Δqᵀ H Δq + gᵀ Δq   s.t.   A Δq = b,   lower ≤ C Δq ≤ upper,   box_lower ≤ Δq ≤ box_upper
-
-    built by :meth:`TopologyController.build` and solved by
-    :meth:`TopologyController.solve_problem` (which drops the dofs that cannot move: an
-    uncontrolled robot's Δq is 0). Its size is fixed for a controller (inactive rows have
-    infinite bounds), so a warm start stays valid from frame to frame.
-
-    Attributes:
-        H: (nv, nv). g: (nv,). A: (n_eq, nv) and b: (n_eq,), or None without equalities.
-        C: (n_in, nv), lower, upper: (n_in,), or None without inequalities.
-        box_lower, box_upper: (nv,). pairs: the controlled pairs' states at this frame.
-        time: [s].
-    """
-
-    H: np.ndarray
-    g: np.ndarray
-    A: np.ndarray | None
-    b: np.ndarray | None
-    C: np.ndarray | None
-    lower: np.ndarray | None
-    upper: np.ndarray | None
-    box_lower: np.ndarray
-    box_upper: np.ndarray
-    pairs: tuple[PairState, ...]
-    time: float
 
 
 @dataclass(frozen=True)
@@ -312,9 +231,10 @@ class TopologyController:
                     if model.joint(j).name.split("/", 1)[-1] in NAO_LEG_JOINTS:
                         posture_cost[model.jnt_dofadr[j]] = settings.leg_posture_weight
         self._sqrt_damping = np.sqrt(self.damping)
-        self._damping_diag = np.diag(self.damping * 1e-3)  # a constant of the inertia-weighted H
+        self._damping_diagonal = self.damping * 1e-3  # a constant of the inertia-weighted H
         self._mass = np.zeros((nv, nv))
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
+        self._posture_w2 = self.posture_task.cost**2
         self.posture_task.set_target(np.asarray(initial_qpos, dtype=float))
         # Keep controlled Naos' torsos upright (orientation only): leaning the whole body is a
         # cheap way to move the arms kinematically but costly for balance in dynamic runs.
@@ -416,41 +336,30 @@ class TopologyController:
 
         self.n_eq = 6 * len(self.feet_tasks) + len(self.couplings)
         self.n_in = sum(limit.num_rows for limit in self.inequality_limits)
+        ends = np.cumsum([0] + [limit.num_rows for limit in self.inequality_limits]).tolist()
+        self._row_blocks = list(zip(ends[:-1], ends[1:]))
+        """(first, end) row of each inequality limit in the problem's C."""
         self.active_dofs = np.flatnonzero(~self.frozen)
-        act = self.active_dofs
-        contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
-        self._active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
-        self.qp_backend = qp_backend()
-        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
-        _finite_problem(np.zeros((1, 1)), np.zeros(1), None, None, None, None, None, np.zeros(1), np.zeros(1))  # compile
-        self._qp = self._new_solver()
-        self.solved_count = 0
-        self.fallback_count = 0
+        self.qp = FrameSolver(nv, self.active_dofs, self.n_eq, self.n_in)
+        """The frame QP's solver (:mod:`topo_nao.qp_solve`)."""
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ setup helpers
 
-    def _new_solver(self) -> proxsuite.proxqp.dense.QP:
-        """A dense ProxQP object of this problem's fixed size, warm-starting from its
-        previous result (sizes never change: inactive rows carry infinite bounds)."""
-        dense = proxsuite.proxqp.dense
-        if self.qp_backend in ("Automatic", "daqp"):  # the call as it always was (unused with DAQP)
-            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True)
-        else:
-            qp = dense.QP(len(self.active_dofs), self.n_eq, self.n_in, True, dense.HessianType.Dense,
-                          getattr(dense.DenseBackend, self.qp_backend))
-        s = qp.settings
-        s.eps_abs = 1e-5  # [rad] per frame; 1e-6 costs hundreds of iterations on a scaled body
-        s.eps_rel = 0.0
-        s.eps_primal_inf = 1e-8  # the default 1e-4 declares solvable IK problems infeasible
-        s.eps_dual_inf = 1e-8
-        s.max_iter = MAX_QP_ITERATIONS
-        s.max_iter_in = MAX_QP_INNER_ITERATIONS  # a stalled warm start fails fast, then retries cold
-        s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        s.verbose = False
-        self._initialised = False
-        self._updates = 0
-        return qp
+    @property
+    def qp_backend(self) -> str:
+        """ProxQP's DenseBackend member name, or ``"daqp"`` (:data:`QP_BACKEND_ENV`)."""
+        return self.qp.backend
+
+    @property
+    def solved_count(self) -> int:
+        """Frames solved so far."""
+        return self.qp.solved_count
+
+    @property
+    def fallback_count(self) -> int:
+        """Frames that fell back to Δq = 0 so far."""
+        return self.qp.fallback_count
 
     def _robot(self, config: RobotConfig) -> _Robot:
         m = self.model
@@ -594,14 +503,13 @@ class TopologyController:
         if self.settings.inertia_weighted:
             mujoco.mj_crb(self.model, cfg.data)  # composite inertias for the mass matrix
             mujoco.mj_fullM(self.model, cfg.data, self._mass)
-            H = self._sqrt_damping[:, None] * self._mass * self._sqrt_damping[None, :]
-            H += self._damping_diag
+            # The posture task's Jacobian is the identity: its diagonal is added directly
+            # rather than forming Jᵀ J for every dof.
+            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2)
         else:
             H = np.diag(self.damping)
-        # The posture task's Jacobian is the identity: add its diagonal directly rather
-        # than forming Jᵀ J for every dof.
-        w2 = self.posture_task.cost**2
-        H.flat[:: self.model.nv + 1] += w2
+            H.flat[:: self.model.nv + 1] += self._posture_w2
+        w2 = self._posture_w2
         g = w2 * self.posture_task.gain * self.posture_task.compute_error(cfg)
         tasks = list(self.writhe_tasks) + self.upright_tasks + self.extra_tasks
         tasks += [task for target, task in self.position_targets
@@ -648,107 +556,28 @@ class TopologyController:
         if self.n_eq == 0:
             return None, None
         cfg = self.configuration
-        rows, rhs = [], []
-        for task in self.feet_tasks:
-            rows.append(task.compute_jacobian(cfg))
-            rhs.append(-task.compute_error(cfg) if self.feet_feedback else np.zeros(6))
+        A, b = np.empty((self.n_eq, self.model.nv)), np.empty(self.n_eq)
+        for k, task in enumerate(self.feet_tasks):
+            if hasattr(task, "_error_and_jacobian"):  # mink ≥ 1.3: the frame's pose fetched once
+                error, A[6 * k:6 * k + 6] = task._error_and_jacobian(cfg)  # noqa: SLF001
+            else:
+                error, A[6 * k:6 * k + 6] = task.compute_error(cfg), task.compute_jacobian(cfg)
+            b[6 * k:6 * k + 6] = -error if self.feet_feedback else 0.0
         if self.couplings:
-            A, b = coupling_rows(self.model, cfg.q, self.couplings)
-            rows.append(A)
-            rhs.append(b)
-        return np.vstack(rows), np.concatenate(rhs)
+            n = 6 * len(self.feet_tasks)
+            coupling_rows_into(self.model, cfg.q, self.couplings, A[n:], b[n:])
+        return A, b
 
     def _inequalities(self):
         if self.n_in == 0:
             return None, None, None
-        parts = [limit.compute_rows(self.configuration, self.dt) for limit in self.inequality_limits]
-        return (np.vstack([p.C for p in parts]), np.concatenate([p.lower for p in parts]),
-                np.concatenate([p.upper for p in parts]))
+        C, lower, upper = np.empty((self.n_in, self.model.nv)), np.empty(self.n_in), np.empty(self.n_in)
+        for limit, (a, b) in zip(self.inequality_limits, self._row_blocks):
+            limit.fill_rows(self.configuration, self.dt, C[a:b], lower[a:b], upper[a:b])
+        return C, lower, upper
 
     def solve_problem(self, problem: FrameProblem) -> tuple[np.ndarray, bool, str, int]:
-        """Solve a frame's problem with the persistent, warm-started ProxQP over the moving
-        dofs only (Δq of robots that are not controlled is 0); returns (Δq (nv,), solved,
-        status, iterations). A failed solve (non-finite data, or not solved even from a
-        fresh solver) returns Δq = 0 and is counted as a fallback."""
-        H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
-        nv = self.model.nv
-        fallback = np.zeros(nv)
-        if not _finite_problem(H, g, A, b, C, lower, upper, box_lo, box_hi):  # bounds may be ±inf
-            self.fallback_count += 1
-            return fallback, False, "fallback: non-finite problem data", 0
-        act = self._active_slice if self._active_slice is not None else self.active_dofs
-        if len(self.active_dofs) < nv:  # a slice gives the same values as the index array, without fancy indexing
-            H, g = (H[act, act] if isinstance(act, slice) else H[np.ix_(act, act)]), g[act]
-            A = A[:, act] if A is not None else None
-            C = C[:, act] if C is not None else None
-            box_lo, box_hi = box_lo[act], box_hi[act]
-        arrays = (H, g, A, b, C, lower, upper, box_lo, box_hi)
-        if self.qp_backend == "daqp":
-            return self._solve_daqp(arrays, act)
-        info, x = self._run_solver(arrays)
-        if not _solved(info, x) and self._updates > 0:
-            # A warm-started solve can stall or report infeasibility from a poor start;
-            # every limit admits Δq = 0, so try once more from a fresh solver.
-            self._qp = self._new_solver()
-            info, x = self._run_solver(arrays)
-        if not _solved(info, x):
-            self.fallback_count += 1
-            # Start the next frame from a fresh solver, not from a failed iterate.
-            self._qp = self._new_solver()
-            return fallback, False, f"fallback: {info.status.name}", int(info.iter)
-        self.solved_count += 1
-        delta_q = np.zeros(nv)
-        delta_q[act] = x
-        return delta_q, True, info.status.name, int(info.iter)
-
-    def _solve_daqp(self, problem: tuple, act) -> tuple[np.ndarray, bool, str, int]:
-        """:meth:`solve_problem` with DAQP (``TOPO_NAO_QP_BACKEND=daqp``): one cold solve of
-        the reduced problem, box bounds as DAQP's simple bounds, then the double-sided rows,
-        then the equalities; a failed solve falls back to Δq = 0 (counted)."""
-        from ctypes import c_int  # noqa: PLC0415
-
-        import daqp  # noqa: PLC0415 - only with this option
-
-        H, g, A, b, C, lower, upper, box_lo, box_hi = problem
-        n = len(g)
-        n_in = 0 if C is None else len(C)
-        n_eq = 0 if A is None else len(A)
-        rows = np.zeros((n_in + n_eq, n))
-        upper_all = np.empty(n + n_in + n_eq)
-        lower_all = np.empty(n + n_in + n_eq)
-        upper_all[:n], lower_all[:n] = box_hi, box_lo
-        if n_in:
-            rows[:n_in] = C
-            upper_all[n:n + n_in], lower_all[n:n + n_in] = upper, lower
-        if n_eq:
-            rows[n_in:] = A
-            upper_all[n + n_in:] = lower_all[n + n_in:] = b
-        np.clip(upper_all, -DAQP_INFINITY, DAQP_INFINITY, out=upper_all)
-        np.clip(lower_all, -DAQP_INFINITY, DAQP_INFINITY, out=lower_all)
-        sense = np.zeros(n + n_in + n_eq, dtype=c_int)
-        sense[n + n_in:] = 5  # equality rows (DAQP's IMMUTABLE | ACTIVE)
-        x, _, exitflag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(g), rows,
-                                          upper_all, lower_all, sense)
-        iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
-        nv = self.model.nv
-        if exitflag <= 0 or not np.all(np.isfinite(x)):
-            self.fallback_count += 1
-            return np.zeros(nv), False, f"fallback: DAQP exit flag {exitflag}", iterations
-        self.solved_count += 1
-        delta_q = np.zeros(nv)
-        delta_q[act] = x
-        return delta_q, True, "DAQP_SOLVED" if exitflag == 1 else f"DAQP_EXIT_{exitflag}", iterations
-
-    def _run_solver(self, problem: tuple) -> tuple:
-        """(info, x) of one ProxQP solve, warm-started unless the solver is fresh."""
-        qp = self._qp
-        if not self._initialised:
-            qp.init(*problem)
-            self._initialised = True
-        else:
-            # The problem changes slowly between frames: reuse the preconditioner, refreshing
-            # it now and then (recomputing it every frame costs more than the solve).
-            self._updates += 1
-            qp.update(*problem, update_preconditioner=self._updates % PRECONDITIONER_REFRESH == 0)
-        qp.solve()
-        return qp.results.info, qp.results.x
+        """Solve a frame's problem over the moving dofs only (Δq of robots that are not
+        controlled is 0) with :attr:`qp`; returns (Δq (nv,), solved, status, iterations).
+        A failed solve returns Δq = 0 and is counted as a fallback."""
+        return self.qp.solve(problem)

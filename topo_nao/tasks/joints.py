@@ -1,0 +1,97 @@
+"""Joint-space rows and terms: ranges and velocity limits as box bounds, coupled joints as
+equalities, the inertia-weighted damping and posture diagonal of the objective."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numba import njit
+
+
+def joint_box(model: mujoco.MjModel, q: np.ndarray, dt: float, vmax_by_dof: np.ndarray,
+              dof_limited: np.ndarray, dof_range: np.ndarray, frozen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on Δq (nv,) from joint ranges and velocity limits.
+
+    Args:
+        q: configuration (nq,). dt: step [s].
+        vmax_by_dof: velocity limit per dof [rad/s] (inf where none).
+        dof_limited: bool (nv,), the dof's joint has a range; dof_range: (nv, 2) [rad].
+        frozen: bool (nv,), dofs that must not move (Δq = 0).
+
+    Returns:
+        (lower, upper), each (nv,): max(q_min − q, −vmax dt) ≤ Δq ≤ min(q_max − q, vmax dt);
+        a joint already outside its range may move back but not further out.
+    """
+    lower, upper = np.empty(model.nv), np.empty(model.nv)
+    _joint_box(np.asarray(q, dtype=float), model.jnt_qposadr[model.dof_jntid], float(dt), vmax_by_dof, dof_limited,
+               dof_range, frozen, lower, upper)
+    return lower, upper
+
+
+@njit(cache=True)
+def _np_max(a, b):  # pragma: no cover - compiled
+    """np.maximum's choice for two floats (NaN propagates; equal values give b)."""
+    return a if (a > b or a != a) else b
+
+
+@njit(cache=True)
+def _np_min(a, b):  # pragma: no cover - compiled
+    """np.minimum's choice for two floats (NaN propagates; equal values give b)."""
+    return a if (a < b or a != a) else b
+
+
+@njit(cache=True)
+def _joint_box(q, dof_qpos, dt, vmax, limited, ranges, frozen, lower, upper):  # pragma: no cover - compiled
+    """:func:`joint_box` into lower, upper (nv,), with NumPy's max/min choices (same bits);
+    dof_qpos (nv,): the qpos address of each dof's joint."""
+    for i in range(lower.shape[0]):
+        lo, hi = -vmax[i] * dt, vmax[i] * dt
+        if limited[i]:
+            qd = q[dof_qpos[i]]
+            lo = _np_max(lo, _np_min(ranges[i, 0] - qd, 0.0))
+            hi = _np_min(hi, _np_max(ranges[i, 1] - qd, 0.0))
+        if frozen[i]:
+            lo = hi = 0.0
+        lower[i], upper[i] = lo, hi
+
+
+def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Equality rows A Δq = b making joint j2 follow joint j1 (q_j2 = q_j1), also
+    correcting any present mismatch. joint_pairs: (j1, j2) joint ids; returns A (k, nv), b (k,)."""
+    A = np.zeros((len(joint_pairs), model.nv))
+    b = np.zeros(len(joint_pairs))
+    for k, (j1, j2) in enumerate(joint_pairs):
+        A[k, model.jnt_dofadr[j2]] = 1.0
+        A[k, model.jnt_dofadr[j1]] = -1.0
+        b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]
+    return A, b
+
+
+def damped_inertia(mass: np.ndarray, sqrt_damping: np.ndarray, damping_diagonal: np.ndarray,
+                   posture_diagonal: np.ndarray) -> np.ndarray:
+    """The objective's joint-space block H (nv, nv): s_i M_ij s_j (the joint-space inertia
+    M (nv, nv) weighted by each dof's sqrt damping s), plus ``damping_diagonal`` and
+    ``posture_diagonal`` (nv,) on the diagonal; one compiled pass with the bits of
+    ``s[:, None] * M * s[None, :] + np.diag(d)`` followed by the diagonal's ``+= p``."""
+    H = np.empty_like(mass)
+    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, H)
+    return H
+
+
+@njit(cache=True)
+def _damped_inertia(M, s, d, p, H):  # pragma: no cover - compiled
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = (s[i] * M[i, j]) * s[j] + (d[i] if i == j else 0.0)
+        H[i, i] = H[i, i] + p[i]
+
+
+def coupling_rows_into(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]],
+                       A: np.ndarray, b: np.ndarray) -> None:
+    """:func:`coupling_rows` written into A (k, nv) and b (k,)."""
+    A[:] = 0.0
+    for k, (j1, j2) in enumerate(joint_pairs):
+        A[k, model.jnt_dofadr[j2]] = 1.0
+        A[k, model.jnt_dofadr[j1]] = -1.0
+        b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]

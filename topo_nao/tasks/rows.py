@@ -1,0 +1,103 @@
+"""Double-sided QP rows and the slots that keep a selected item in the same row."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import mink
+import numpy as np
+from numba import njit
+
+
+class Rows(NamedTuple):
+    """Double-sided linear rows ``lower ≤ C Δq ≤ upper``; inactive rows have ±inf bounds.
+
+    Attributes:
+        C: shape (k, nv). lower, upper: shape (k,).
+    """
+
+    C: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class RowSlots:
+    """Keeps each selected item (a geom pair, a segment pair) in the same QP row from frame
+    to frame while it stays selected, so that a warm-started solver's multipliers still
+    belong to the rows they were computed for; new items take the rows that came free.
+
+    The state is :attr:`slot_keys` (num_rows,), the item (an int ≥ 0) in each row or −1
+    for none; compiled kernels update it in place with :func:`assign_slots`."""
+
+    def __init__(self, num_rows: int):
+        self.slot_keys = np.full(num_rows, -1, dtype=np.int64)
+
+    @property
+    def keys(self) -> list[int | None]:
+        """The item of each row (None: free)."""
+        return [None if k < 0 else k for k in self.slot_keys.tolist()]
+
+    def assign(self, keys) -> list[int]:
+        """Row of each key (keys: at most num_rows distinct items ≥ 0 selected this frame)."""
+        keys = np.asarray(keys, dtype=np.int64).reshape(-1)
+        rows = np.empty(len(keys), dtype=np.int64)
+        assign_slots(self.slot_keys, keys, rows)
+        return rows.tolist()
+
+
+@njit(cache=True)
+def assign_slots(slot_keys, keys, rows):  # pragma: no cover - compiled
+    """:meth:`RowSlots.assign` in place: rows[j] is the row of keys[j] (k,); a key already
+    in a row keeps it, new keys take the free rows (unused ones, or rows whose key was not
+    selected again) in ascending order; then slot_keys (num_rows,) holds the new keys."""
+    n, k = slot_keys.shape[0], keys.shape[0]
+    kept = np.zeros(n, dtype=np.bool_)
+    for j in range(k):
+        rows[j] = -1
+    for i in range(n):
+        key = slot_keys[i]
+        if key < 0:
+            continue
+        for j in range(k):
+            if keys[j] == key:
+                kept[i] = True
+                rows[j] = i
+                break
+    free = 0
+    for j in range(k):
+        if rows[j] >= 0:
+            continue
+        while kept[free]:
+            free += 1
+        rows[j] = free
+        free += 1
+    for i in range(n):
+        slot_keys[i] = -1
+    for j in range(k):
+        slot_keys[rows[j]] = keys[j]
+
+
+class DoubleSidedLimit(mink.Limit):
+    """A mink Limit defined by double-sided rows (a fixed number k of them).
+
+    Subclasses implement :meth:`fill_rows`, which writes a frame's rows into arrays it is
+    given (the controller's preallocated problem), and get :meth:`compute_rows` (fresh
+    arrays) and mink's one-sided form from it."""
+
+    num_rows: int
+
+    def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
+                  lower: np.ndarray, upper: np.ndarray) -> None:
+        """Write every entry of this frame's rows: C (num_rows, nv), lower, upper (num_rows,)."""
+        raise NotImplementedError
+
+    def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
+        C = np.empty((self.num_rows, configuration.model.nv))
+        lower, upper = np.empty(self.num_rows), np.empty(self.num_rows)
+        self.fill_rows(configuration, dt, C, lower, upper)
+        return Rows(C, lower, upper)
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
+        """mink's form G Δq ≤ h: the rows ``[C; −C] Δq ≤ [upper; −lower]``."""
+        C, lower, upper = self.compute_rows(configuration, dt)
+        return mink.Constraint(G=np.vstack([C, -C]), h=np.concatenate([upper, -lower]))
