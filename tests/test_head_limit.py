@@ -101,7 +101,7 @@ def test_compiled_tightening_has_the_python_bits():
     """HeadPitchBox.tighten (a numba kernel) gives exactly tighten_python's bounds, zero
     signs included, for heads inside, on and outside the limit, at and between the
     breakpoints, with random velocity boxes."""
-    model = build_scene([RobotPlacement("a", 0.0, 0.0, 0.0)])
+    model = build_scene([RobotConfig("a")])
     box = HeadPitchBox(model, "a")
     rng = np.random.default_rng(3)
     breakpoints = np.radians([0.0, 27.85, 43.32, 62.45, -27.85, -43.32])
