@@ -162,7 +162,7 @@ def test_compiled_pairwise_sum_has_numpys_bits():
 
 
 @pytest.mark.slow
-def test_a_second_process_loads_the_compiled_kernels_from_numbas_cache(tmp_path):
+def test_a_second_process_loads_the_compiled_kernels_from_numbas_cache():
     """The row kernels are cached (numba ``cache=True``): a second process loads what the
     first compiled, and the frame it solves is the first one's, bit for bit. (A recursive
     kernel once compiled fine and segfaulted when loaded from the cache.)"""
@@ -187,10 +187,12 @@ def test_a_second_process_loads_the_compiled_kernels_from_numbas_cache(tmp_path)
         "print(r.solved, hashlib.sha256(r.delta_q.tobytes()).hexdigest())\n"
     )
     root = Path(__file__).resolve().parents[1]
-    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    runs = [subprocess.run([sys.executable, "-c", script], cwd=root, env=env, capture_output=True, text=True,
+    # numba's own cache (what users get): the first process compiles whatever is not cached yet
+    # and writes it, the second loads every kernel from it
+    runs = [subprocess.run([sys.executable, "-c", script], cwd=root, capture_output=True, text=True,
                            timeout=600) for _ in range(2)]
     for run in runs:
         assert run.returncode == 0, run.stderr[-2000:]
     assert runs[0].stdout.split()[0] == "True" and runs[0].stdout == runs[1].stdout
-    assert any((tmp_path / "numba").rglob("*.nbi"))  # the second run had a cache to load
+    cached = {p.name.split(".")[0] for p in (root / "topo_nao" / "tasks" / "__pycache__").glob("*.nbi")}
+    assert {"distance", "writhe", "balance", "joints"} <= cached, cached  # the second run had kernels to load
