@@ -88,13 +88,14 @@ def test_unreadable_trajectories(data, field):
 
 
 def test_the_checks_are_pure():
-    """trajectory.py (and the limits it reads) do no I/O and import no simulator: numpy,
-    the standard library's typing helpers and topo_nao.nao_limits only."""
+    """trajectory.py (and the limits it reads) do no I/O and import no simulator: numpy
+    (numba for nao_limits' one-float interpolation, as in the topology package), the
+    standard library's typing helpers and topo_nao.nao_limits only."""
     import ast
     from pathlib import Path
 
     package = Path(__file__).resolve().parents[1] / "topo_nao"
-    allowed = {"__future__", "collections", "dataclasses", "typing", "math", "numpy", "topo_nao"}
+    allowed = {"__future__", "collections", "dataclasses", "typing", "math", "numpy", "numba", "topo_nao"}
     for name in ("trajectory.py", "nao_limits.py"):
         tree = ast.parse((package / name).read_text())
         imports = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}

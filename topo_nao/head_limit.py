@@ -37,6 +37,7 @@ from topo_nao.nao_limits import (
     head_pitch_range,
     head_pitch_range_over,
     head_yaw_breakpoints,
+    interp_one,
 )
 
 MARGIN_RAD = 2e-4
@@ -138,32 +139,10 @@ def _py_max(a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _interp(x, xp, fp):  # pragma: no cover - compiled
-    """``nao_limits._interp_scalar`` (NumPy's interp arithmetic for one float)."""
-    if x != x:
-        return x
-    j = -1
-    for i in range(xp.shape[0]):  # bisect_right − 1
-        if xp[i] <= x:
-            j = i
-    if j < 0:
-        return fp[0]
-    if j >= xp.shape[0] - 1 or xp[j] == x:
-        return fp[j]
-    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
-    value = slope * (x - xp[j]) + fp[j]
-    if value != value:
-        value = slope * (x - xp[j + 1]) + fp[j + 1]
-        if value != value and fp[j] == fp[j + 1]:
-            value = fp[j]
-    return value
-
-
-@njit(cache=True)
 def _range(y, xp, fmin, fmax):  # pragma: no cover - compiled
     """``head_pitch_range`` of a float."""
     a = abs(y)
-    return _interp(a, xp, fmin), _interp(a, xp, fmax)
+    return interp_one(a, xp, fmin), interp_one(a, xp, fmax)
 
 
 @njit(cache=True)

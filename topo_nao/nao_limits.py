@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Final
 
 import numpy as np
+from numba import njit
 
 JOINT_RANGE: Final[dict[str, tuple[float, float]]] = {
     "HeadYaw": (-2.0857, 2.0857),
@@ -107,7 +108,7 @@ def head_pitch_range(head_yaw):
     """
     if isinstance(head_yaw, (float, int)) and not isinstance(head_yaw, bool):
         y = abs(float(head_yaw))
-        return _interp_scalar(y, _HEAD_PITCH_MIN_LIST), _interp_scalar(y, _HEAD_PITCH_MAX_LIST)
+        return interp_one(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN), interp_one(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
     y = np.abs(np.asarray(head_yaw, dtype=float))
     lo = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN)
     hi = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
@@ -116,26 +117,20 @@ def head_pitch_range(head_yaw):
     return lo, hi
 
 
-_HEAD_YAW_LIST = _HEAD_YAW_ROWS.tolist()
-_HEAD_PITCH_MIN_LIST = _HEAD_PITCH_MIN.tolist()
-_HEAD_PITCH_MAX_LIST = _HEAD_PITCH_MAX.tolist()
-
-
-def _interp_scalar(x: float, fp: list[float]) -> float:
-    """``np.interp(x, _HEAD_YAW_ROWS, fp)`` for one float, by NumPy's own arithmetic (the
-    same float operations, so the same bits) without its per-call overhead: the
-    controller evaluates the head limit ~10 times a frame."""
-    xp = _HEAD_YAW_LIST
+@njit(cache=True)
+def interp_one(x, xp, fp):  # pragma: no cover - compiled
+    """``np.interp(x, xp, fp)`` for one float ``x`` (``xp`` ascending), by NumPy's own
+    arithmetic (the same float operations, so the same bits) without its per-call overhead:
+    the controller evaluates the head limit ~10 times a frame, and its kernels call this."""
     if x != x:  # NaN
         return x
-    j = -1  # the last row at or below x (xp ascending)
-    for i, row in enumerate(xp):
-        if row > x:
-            break
-        j = i
+    j = -1  # the last row at or below x
+    for i in range(xp.shape[0]):
+        if xp[i] <= x:
+            j = i
     if j < 0:
         return fp[0]
-    if j >= len(xp) - 1 or xp[j] == x:
+    if j >= xp.shape[0] - 1 or xp[j] == x:
         return fp[j]
     slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
     value = slope * (x - xp[j]) + fp[j]
