@@ -123,7 +123,7 @@ def test_fit_exponent_recovers_a_power_law():
 
 def test_missing_peers_are_skipped_with_a_reason():
     summary = bench.compose({"topology": {"writhe_numba": {"median_us": 20.0}, "topoly": {"skipped": "no topoly"}},
-                             "control_frame": {"control_frame_ms": {"median": 1.0, "p95": 2.0},
+                             "control_frame": {"control_frame_ms": {"median": 0.5, "p95": 2.0},
                                                "parts_ms": {k: {"median": 0.1, "p95": 0.2} for k in ("skeleton", "writhe", "qp")}},
                              "mink": {"skipped": "no mink"}, "rrtconnect": {"skipped": "ompl not importable"},
                              "physics": {"without_recording": {"realtime_factor": 6.0}, "with_recording": {"realtime_factor": 3.0}}})
@@ -132,8 +132,10 @@ def test_missing_peers_are_skipped_with_a_reason():
     assert summary["rrtconnect"]["reach"] == {"skipped": "ompl not importable"}
     assert summary["ratios"]["rrtconnect_replan_vs_frame"] == {"skipped": "ompl not importable"}
     assert summary["realtime_factor"] == {"with_recording": 3.0, "without_recording": 6.0}
-    assert summary["targets"]["control_frame_ms"]["met"] is True
+    assert summary["targets"]["control_frame_ms"]["met"] is True  # 0.5 ms <= 0.6
     assert summary["targets"]["control_frame_vs_mink"]["met"] is None
+    assert summary["targets"]["realtime_factor_without_recording"]["met"] is False  # 6 < 12
+    assert summary["targets"]["realtime_factor_with_recording"] == {"target": ">= 10", "value": 3.0, "met": False}
 
 
 # ----------------------------------------------------------------------------- validity checker

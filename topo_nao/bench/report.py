@@ -5,13 +5,15 @@ from __future__ import annotations
 from topo_nao.bench.timing import PAPER_FRAME_MS, ratio
 
 TARGETS = {
-    "control_frame_ms": ("<=", 1.5),
+    "control_frame_ms": ("<=", 0.6),
     "paper_speedup": (">=", 20.0),
     "control_frame_vs_mink": ("<=", 1.0),
     "rrtconnect_replan_vs_frame": (">=", 20.0),
-    "realtime_factor_without_recording": (">=", 5.0),
+    "realtime_factor_without_recording": (">=", 12.0),
+    "realtime_factor_with_recording": (">=", 10.0),
 }
-"""What a user should see (the bench issue); the reaching ratio has no target."""
+"""What a user should see (the bench issue, the frame and realtime bounds raised by the
+speed issue, #13); the reaching ratio has no target."""
 
 
 def _num(section: dict, *keys):
@@ -82,7 +84,8 @@ def compose(sections: dict) -> dict:
     values = {"control_frame_ms": frame_ms, "paper_speedup": ratio(PAPER_FRAME_MS, frame_ms, 2),
               "control_frame_vs_mink": ratio(frame_ms, mink_ms),
               "rrtconnect_replan_vs_frame": _num(replan, "ratio_rrtconnect_vs_frame"),
-              "realtime_factor_without_recording": _num(phys, "without_recording", "realtime_factor")}
+              "realtime_factor_without_recording": _num(phys, "without_recording", "realtime_factor"),
+              "realtime_factor_with_recording": _num(phys, "with_recording", "realtime_factor")}
     out["targets"] = {}
     for name, (op, bound) in TARGETS.items():
         v = values[name]
@@ -169,7 +172,7 @@ def format_table(result: dict) -> str:
     rows.append(("Dynamic holding run, realtime factor",
                  f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
                  f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
-                 "–", "–", met("realtime_factor_without_recording")))
+                 "–", "–", f"{met('realtime_factor_without_recording')}; {met('realtime_factor_with_recording')}"))
     ob = s.get("observers", {})
     if "per_frame_ms" in ob:
         pf = ob["per_frame_ms"]
