@@ -18,8 +18,9 @@ def bench_physics(quick: bool = False) -> dict:
     The step rate is measured from the holding state at t = 4 s (robot a holding b, feet
     on the floor: contacts present), in blocks of 100 steps. The realtime factors are
     those of :func:`topo_nao.simulation.run_scenario` on the dynamic holding scenario
-    (8 s; 2 s with ``quick``) written to a temporary directory, with and without the Rerun
-    recording (metrics ``realtime_factor``: simulated time over the loop's wall time).
+    (8 s; 4 s with ``quick``) written to a temporary directory, with and without the Rerun
+    recording (metrics ``realtime_factor``: simulated time over the loop's wall time), three
+    of each, interleaved: one short run's factor spreads by ±25 % on this machine.
     """
     from topo_nao.scenario import load_scenario  # noqa: PLC0415
     from topo_nao.run import run_scenario  # noqa: PLC0415
@@ -39,7 +40,7 @@ def bench_physics(quick: bool = False) -> dict:
     out: dict = {"mj_step_per_s": round(1.0 / step, 1), "mj_step_us": round(step * 1e6, 2),
                  "contacts": int(d.ncon), "timestep_s": float(m.opt.timestep),
                  "physics_realtime_factor": round(float(m.opt.timestep) / step, 2)}
-    duration, repeats = (2.0, 1) if quick else (None, 3)
+    duration, repeats = (4.0, 3) if quick else (None, 3)
     overrides = {"duration": duration} if duration else {}
     runs: dict[str, list[dict]] = {"without_recording": [], "with_recording": []}
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-") as tmp:
