@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from topo_nao.bench.holding import hold_frames
-from topo_nao.bench.timing import stats_ms
+from topo_nao.bench.timing import ratio, stats_ms
 
 
 def _subtree_com_task_class():
@@ -50,8 +50,14 @@ def bench_mink_peer(quick: bool = False) -> dict:
     topology. Solvers: proxqp (the controller's solver, here one-shot through
     qpsolvers) and daqp, where installed.
 
+    Each mink frame is timed right after the controller's frame on the same state
+    (``TopologyController.solve``), so that a change of the machine's speed, frequent on a
+    shared machine, hits both alike: ``interleaved`` holds the controller's frames and the
+    ratio of the medians per solver.
+
     Returns:
-        per solver {median, p95, n} [ms] or {"skipped": reason}; ``tasks`` (a description).
+        per solver {median, p95, n} [ms] or {"skipped": reason}; ``interleaved``
+        {``controller_ms``: {median, p95, n}, ``ratio_vs_<solver>``}; ``tasks`` (a description).
     """
     try:
         import mink  # noqa: PLC0415
@@ -97,18 +103,30 @@ def bench_mink_peer(quick: bool = False) -> dict:
                  "ConfigurationLimit + VelocityLimit; no topology",
         "nv": int(model.nv),
     }
+    ctrl = sim.controller
+    controller_samples: list[float] = []
+    interleaved: dict = {}
     for solver in ("proxqp", "daqp"):
         if solver not in qpsolvers.available_solvers:
             out[solver] = {"skipped": f"{solver} not installed for qpsolvers"}
             continue
-        samples = []
+        samples, ours = [], []
         for k in range(warm + repeats):
-            cfg.update(states[k % len(states)])
+            t, qk, targets = frames[k % len(frames)]
+            t0 = time.perf_counter()
+            ctrl.solve(qk, targets, t)
+            el_ctrl = (time.perf_counter() - t0) * 1e3
+            cfg.update(qk)
             t0 = time.perf_counter()
             v = mink.solve_ik(cfg, tasks, dt, solver, damping=1e-3, limits=limits, constraints=constraints)
             el = (time.perf_counter() - t0) * 1e3
             if k >= warm:
                 samples.append(el)
+                ours.append(el_ctrl)
         out[solver] = stats_ms(samples)
         out[solver]["finite"] = bool(np.all(np.isfinite(v)))
+        controller_samples += ours
+        interleaved[f"ratio_vs_{solver}"] = ratio(float(np.median(ours)), out[solver]["median"])
+    if controller_samples:
+        out["interleaved"] = {"controller_ms": stats_ms(controller_samples), **interleaved}
     return out

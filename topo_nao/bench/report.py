@@ -59,9 +59,15 @@ def compose(sections: dict) -> dict:
     topoly_us = _num(topo, "topoly", "median_us")
     reach, replan = rrt.get("reach", {}), rrt.get("replan", {})
     rrt_reason = _skip_reason(rrt, "RRT-Connect solved no trial within its budget")
+    # against mink: the frames timed interleaved with mink's (same moments, same states),
+    # else the two sections' medians
+    vs_mink = _num(mink, "interleaved", "ratio_vs_proxqp")
+    vs_daqp = _num(mink, "interleaved", "ratio_vs_daqp")
     out["ratios"] = {
-        "control_frame_vs_mink": _or_skipped(ratio(frame_ms, mink_ms), _skip_reason(mink.get("proxqp", mink), "mink not measured")),
-        "control_frame_vs_mink_daqp": _or_skipped(ratio(frame_ms, mink_daqp), _skip_reason(mink.get("daqp", mink), "daqp not measured")),
+        "control_frame_vs_mink": _or_skipped(vs_mink if vs_mink is not None else ratio(frame_ms, mink_ms),
+                                             _skip_reason(mink.get("proxqp", mink), "mink not measured")),
+        "control_frame_vs_mink_daqp": _or_skipped(vs_daqp if vs_daqp is not None else ratio(frame_ms, mink_daqp),
+                                                  _skip_reason(mink.get("daqp", mink), "daqp not measured")),
         "paper_vs_control_frame": _or_skipped(ratio(PAPER_FRAME_MS, frame_ms, 2), "control frame not measured"),
         "rrtconnect_reach_vs_controller": _or_skipped(_num(reach, "ratio_rrtconnect_vs_controller"), rrt_reason),
         "rrtconnect_replan_vs_frame": _or_skipped(_num(replan, "ratio_rrtconnect_vs_frame"), rrt_reason),
@@ -140,7 +146,7 @@ def format_table(result: dict) -> str:
                          "–", "–", "–"))
     rows.append(("… whole 4 s run's frames (median, start-up included)",
                  _f(_num(frame, "run_ms", "median"), "{:.2f}", " ms"), "–", "–", "–"))
-    rows.append(("Plain IK frame (feet, CoM, posture, limits; no topology)", "–",
+    rows.append(("Plain IK frame (feet, CoM, posture, limits; no topology; interleaved)", "–",
                  f"mink solve_ik proxqp: {_f(_num(mink, 'proxqp', 'median'), '{:.2f}', ' ms')}; "
                  f"daqp: {_f(_num(mink, 'daqp', 'median'), '{:.2f}', ' ms')}",
                  f"{_f(ratios['control_frame_vs_mink'], '{:.2f}')} (daqp {_f(ratios['control_frame_vs_mink_daqp'], '{:.2f}')})",
