@@ -88,7 +88,7 @@ def compose(sections: dict) -> dict:
     out["realtime_factor"] = {k: _or_skipped(_num(phys, k, "realtime_factor"), _skip_reason(phys, "physics not measured"))
                               for k in ("with_recording", "without_recording")}
     values = {"control_frame_ms": frame_ms, "paper_speedup": ratio(PAPER_FRAME_MS, frame_ms, 2),
-              "control_frame_vs_mink": ratio(frame_ms, mink_ms),
+              "control_frame_vs_mink": _num(out["ratios"], "control_frame_vs_mink"),
               "rrtconnect_replan_vs_frame": _num(replan, "ratio_rrtconnect_vs_frame"),
               "realtime_factor_without_recording": _num(phys, "without_recording", "realtime_factor"),
               "realtime_factor_with_recording": _num(phys, "with_recording", "realtime_factor")}
