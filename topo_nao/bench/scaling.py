@@ -57,7 +57,7 @@ def _scaling_variant(subdivide: int, n_pairs: int, duration: float, skip_s: floa
 
 def _replay_round(variant: dict, start: int, count: int, out: dict) -> None:
     """Solve ``count`` of a variant's recorded frames again, in order from ``start``
-    (cyclically; each warm start from the previous solve), appending the frame's total,
+    (cyclically, as in the run), appending the frame's total,
     skeleton + writhe and QP times [ms] to out["control"], out["skeleton_writhe"], out["qp"]."""
     sim, states = variant["_replay"]
     for k in range(start, start + count):
@@ -84,7 +84,7 @@ def bench_scaling(quick: bool = False) -> dict:
 
     Each variant runs 4 s (1.5 s with ``quick``) and keeps the configurations its
     controller planned from after the first 1 s (0.5 s; the start-up excluded). These are
-    then solved again by the variant's controller, in order (warm starts as in the run),
+    then solved again by the variant's controller, in order (as in the run),
     in interleaved rounds of 10 frames per variant (600 solves per variant; 150 with
     ``quick``), so that a change of the machine's load hits every variant alike.
     Holding's schedule is the same in every variant: more segments or pairs, the same motion.
