@@ -82,6 +82,44 @@ def test_cached_nodes_give_the_same_entry_jacobian(setup):
     assert np.abs(cached).max() > 0
 
 
+def test_gradients_on_demand_are_the_full_kernels_bits(setup):
+    """TreeWrithe computes every GLI value but a gradient only where a row asks: the
+    values, the gradients it computes and the rows are those of the all-pairs kernel."""
+    from topo_nao import topology  # noqa: PLC0415
+
+    model, q0, controller = setup
+    tw = controller.tree_writhe
+    cfg = mink.Configuration(model)
+    cfg.update(_perturbed_qpos(model, seed=7))
+    tw.update(cfg.data, force=True)
+    sk, (r1, r2) = tw.skeleton, tw.robot_pairs[0]
+    e1, e2 = tw._edges[r1], tw._edges[r2]
+    segments = (sk.points[sk.edge_starts[e1]], sk.points[sk.edge_ends[e1]],
+                sk.points[sk.edge_starts[e2]], sk.points[sk.edge_ends[e2]])
+    G_full, grad_full = topology.gli_matrix_and_gradient(*segments)
+    assert np.array_equal(tw.gli[(r1, r2)], G_full) and np.array_equal(tw.gli[(r1, r2)], topology.gli_matrix(*segments))
+    ready = tw.gli_grad_ready[(r1, r2)]
+    assert not ready.any()  # nothing asked for yet
+    *_, flat1, flat2, signs, nodes = tw._pair_index(*controller.writhe_tasks[0].pair)
+    J = tw.path_pair_jacobian(*controller.writhe_tasks[0].pair)
+    asked = np.zeros_like(ready)
+    asked[flat1, flat2] = True
+    assert np.array_equal(ready, asked) and 0 < ready.sum() < ready.size
+    assert np.array_equal(tw.gli_grad[(r1, r2)][ready], grad_full[ready])
+    # the rows from the full gradient, summed as _entry_row sums them
+    jac, moves = sk.jacobians, tw.moving_nodes
+    ref = np.zeros_like(J)
+    for k in range(len(flat1)):
+        for a in range(4):
+            if moves[nodes[k, a]]:
+                for c in range(3):
+                    ref[k] += grad_full[flat1[k], flat2[k], a, c] * jac[nodes[k, a], c]
+        ref[k] *= signs[k, 0]
+    assert np.array_equal(J, ref) and np.abs(J).max() > 0
+    tw.update(cfg.data, force=True)
+    assert not tw.gli_grad_ready[(r1, r2)].any()  # a new configuration: asked for again
+
+
 def test_contiguous_active_dofs_slice_like_the_index_array(setup):
     model, q0, controller = setup
     act = controller.active_dofs

@@ -1118,3 +1118,23 @@ def test_bench_topology_quick_smoke():
         assert result[key]["median_us"] > 0 and result[key]["p95_us"] >= result[key]["median_us"]
     assert result["max_abs_diff_numba_vs_numpy"]["writhe"] < 1e-13
     assert "topoly" in result and "desired_writhe_8x6" in result
+
+
+def test_tree_gli_matrix_is_gli_matrix_on_gathered_segments():
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(9, 3))
+    points[5] = points[1] + 0.5 * (points[2] - points[1])  # a point on another segment: a singular pair
+    edges_a = np.array([[0, 1], [1, 2], [1, 3], [3, 4]], dtype=np.int64)
+    edges_b = np.array([[5, 6], [6, 7], [7, 8], [2, 5]], dtype=np.int64)
+    segments = (points[edges_a[:, 0]], points[edges_a[:, 1]], points[edges_b[:, 0]], points[edges_b[:, 1]])
+    T = tp.tree_gli_matrix(points, edges_a, edges_b)
+    T_ref, grad_ref = tp.gli_matrix_and_gradient(*segments)
+    assert np.array_equal(T, tp.gli_matrix(*segments)) and np.array_equal(T, T_ref)
+    out = np.empty((4, 4, 4, 3))
+    for i, (n1, n2) in enumerate(edges_a):
+        for j, (n3, n4) in enumerate(edges_b):
+            value = tp.tree_pair_gradient(points, n1, n2, n3, n4, out[i, j])
+            assert value == T_ref[i, j]
+    assert np.array_equal(out, grad_ref)
+    with pytest.raises(ValueError, match="edges_b must have shape"):
+        tp.tree_gli_matrix(points, edges_a, edges_b + 9)

@@ -10,6 +10,7 @@ from numba import njit
 
 from topo_nao import topology
 from topo_nao.skeleton import SkeletonPoints
+from topo_nao.topology import tree_pair_gradient
 from topo_nao.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots
 
 
@@ -23,13 +24,18 @@ class TreeWrithe:
             default all.
         self_pairs: robots whose own tree is also paired with itself (for path pairs
             within one robot, e.g. an arm around its own leg).
-        gradients: compute :attr:`gli_grad` (False: the values alone, with the value
-            kernel, :func:`topology.gli_matrix`: an observer that never takes Jacobians).
+        gradients: keep :attr:`gli_grad` (False: the values alone: an observer that never
+            takes Jacobians).
 
     For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
     (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
     :attr:`gli_grad` (E_r1, E_r2, 4, 3) its gradients with respect to the segments'
-    endpoints (start, end of r1's segment, start, end of r2's).
+    endpoints (start, end of r1's segment, start, end of r2's). The values are computed for
+    every segment pair at each update (:func:`topology.tree_gli_matrix_into`), a gradient
+    only when a row first asks for it (:func:`_entry_row`, :func:`topology.tree_pair_gradient`:
+    the bits of :func:`topology.gli_matrix_and_gradient`'s): the rows use a few dozen of
+    the hundreds of entries. :attr:`gli_grad_ready` (E_r1, E_r2) bool says which entries
+    of :attr:`gli_grad` are current.
     """
 
     def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
@@ -43,10 +49,17 @@ class TreeWrithe:
         self.robot_pairs += [(r, r) for r in self_pairs]
         self.gli: dict[tuple[str, str], np.ndarray] = {}
         self.gli_grad: dict[tuple[str, str], np.ndarray] = {}
+        self.gli_grad_ready: dict[tuple[str, str], np.ndarray] = {}
         self._edges = {r: self.skeleton.robot_edges(r) for r in robots}
         # (E_r, 2) start and end point of each of a robot's tree edges (local index)
-        self._edge_nodes = {r: np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]], axis=1)
+        self._edge_nodes = {r: np.ascontiguousarray(np.stack([self.skeleton.edge_starts[e], self.skeleton.edge_ends[e]],
+                                                             axis=1), dtype=np.int64)
                             for r, e in self._edges.items()}
+        if gradients:  # buffers, filled on demand (gli_grad_ready)
+            for r1, r2 in self.robot_pairs:
+                n1, n2 = len(self._edges[r1]), len(self._edges[r2])
+                self.gli_grad[(r1, r2)] = np.zeros((n1, n2, 4, 3))
+                self.gli_grad_ready[(r1, r2)] = np.zeros((n1, n2), dtype=bool)
         self._pair_cache: dict = {}
         self._matrix_index: dict = {}  # path pair → flat indices (n1, n2) into its stored GLI matrix
         self.moving_nodes = np.zeros(self.skeleton.num_nodes, dtype=bool)
@@ -75,28 +88,21 @@ class TreeWrithe:
         sk.update(data, jacobians=bool(self.moving), robots=self.moving)
         pts = sk.points
         for r1, r2 in self.robot_pairs:
-            e1, e2 = self._edges[r1], self._edges[r2]
-            if not self.gradients:
-                self.gli[(r1, r2)] = topology.gli_matrix(
-                    pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
-                    pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
-                )
-                continue
-            T, grad = topology.gli_matrix_and_gradient(
-                pts[sk.edge_starts[e1]], pts[sk.edge_ends[e1]],
-                pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]],
-            )
-            self.gli[(r1, r2)] = T
-            self.gli_grad[(r1, r2)] = grad
+            en1, en2 = self._edge_nodes[r1], self._edge_nodes[r2]
+            G = np.empty((len(en1), len(en2)))  # a new matrix each update: callers may keep the last
+            topology.tree_gli_matrix_into(pts, en1, en2, G)
+            self.gli[(r1, r2)] = G
+            if self.gradients:
+                self.gli_grad_ready[(r1, r2)].fill(False)
 
-    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
-        if (r1, r2) in self.gli:
-            return self.gli[(r1, r2)], self.gli_grad.get((r1, r2)), False
-        return self.gli[(r2, r1)], self.gli_grad.get((r2, r1)), True
+    def _oriented(self, r1: str, r2: str) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, bool]:
+        """(GLI matrix, gradient buffer, its ready mask, swapped) as stored for the robots."""
+        key, swapped = ((r1, r2), False) if (r1, r2) in self.gli else ((r2, r1), True)
+        return self.gli[key], self.gli_grad.get(key), self.gli_grad_ready.get(key), swapped
 
     def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
         """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
-        G, _, swapped = self._oriented(robot1, robot2)
+        G, _, _, swapped = self._oriented(robot1, robot2)
         return G.T if swapped else G
 
     def _pair_index(self, robot1: str, path1: str, robot2: str, path2: str):
@@ -122,7 +128,7 @@ class TreeWrithe:
         T_ij = s_i s_j GLI(edge_i, edge_j) (reversing a segment negates its GLI).
         """
         l1, l2, signs, *_ = self._pair_index(robot1, path1, robot2, path2)
-        G, _, swapped = self._oriented(robot1, robot2)
+        G, _, _, swapped = self._oriented(robot1, robot2)
         key = (robot1, path1, robot2, path2)
         flat = self._matrix_index.get(key)
         if flat is None:  # where each entry lies in the stored matrix, flattened: G[ix_(l1, l2)]
@@ -137,21 +143,22 @@ class TreeWrithe:
         local1, local2: segment indices within each robot's tree, shape (K,). nodes: their
         skeleton points (K, 4), if already known (a path pair's are cached).
         """
-        _, grad, swapped = self._oriented(robot1, robot2)
+        _, grad, ready, swapped = self._oriented(robot1, robot2)
         if nodes is None:  # (K, 4): start, end of robot1's segment, start, end of robot2's
             nodes = np.concatenate([self._edge_nodes[robot1][local1], self._edge_nodes[robot2][local2]], axis=1)
         out = np.empty((len(local1), self.model.nv))
-        _entry_jacobian(grad, np.asarray(local1, dtype=np.int64), np.asarray(local2, dtype=np.int64), swapped,
-                        nodes, self.skeleton.jacobians, self.moving_nodes, self.moving_columns, _NO_SIGNS, out)
+        _entry_jacobian(grad, ready, self.skeleton.points, np.asarray(local1, dtype=np.int64),
+                        np.asarray(local2, dtype=np.int64), swapped, nodes, self.skeleton.jacobians,
+                        self.moving_nodes, self.moving_columns, _NO_SIGNS, out)
         return out
 
     def path_pair_jacobian(self, robot1: str, path1: str, robot2: str, path2: str) -> np.ndarray:
         """∂vec(T)/∂q (n1·n2, nv) of a path pair's writhe matrix (row-major vec)."""
         *_, flat1, flat2, flat_signs, nodes = self._pair_index(robot1, path1, robot2, path2)
-        _, grad, swapped = self._oriented(robot1, robot2)
+        _, grad, ready, swapped = self._oriented(robot1, robot2)
         out = np.empty((len(flat1), self.model.nv))
-        _entry_jacobian(grad, flat1, flat2, swapped, nodes, self.skeleton.jacobians, self.moving_nodes,
-                        self.moving_columns, flat_signs[:, 0], out)
+        _entry_jacobian(grad, ready, self.skeleton.points, flat1, flat2, swapped, nodes, self.skeleton.jacobians,
+                        self.moving_nodes, self.moving_columns, flat_signs[:, 0], out)
         return out
 
 
@@ -221,12 +228,13 @@ class WritheTask(mink.Task):
             return self._assemble_qp(np.append(diff, diff.sum()), np.vstack([J, J.sum(axis=0)]),
                                      configuration._eye_nv)  # noqa: SLF001
         l1, l2, signs, flat1, flat2, flat_signs, nodes = tw._pair_index(*self.pair)  # noqa: SLF001
-        gli, grad, swapped = tw._oriented(self.pair[0], self.pair[2])  # noqa: SLF001
+        gli, grad, ready, swapped = tw._oriented(self.pair[0], self.pair[2])  # noqa: SLF001
         n = len(flat1)
         if self._weighted is None or self._weighted[0].shape != (n + 1, tw.model.nv):
             self._weighted = (np.empty((n + 1, tw.model.nv)), np.empty(n + 1))
         WJ, we = self._weighted
-        _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, flat_signs[:, 0], nodes, tw.skeleton.jacobians,
+        _weighted_writhe_rows(gli, grad, ready, tw.skeleton.points, swapped, flat1, flat2, flat_signs[:, 0], nodes,
+                              tw.skeleton.jacobians,
                               tw.moving_nodes, tw.moving_columns, self.target.reshape(-1), self.cost,
                               float(self.gain), WJ, we)
         # as mink's _assemble_qp: H = (W J)ᵀ (W J), c = −(W e)ᵀ (W J), e weighted by −gain
@@ -285,27 +293,36 @@ class WritheBoundLimit(DoubleSidedLimit):
         tw = self.tree_writhe
         tw.update(configuration.data)
         r1, r2 = self.robots
-        gli, grad, swapped = tw._oriented(r1, r2)  # noqa: SLF001
+        gli, grad, ready, swapped = tw._oriented(r1, r2)  # noqa: SLF001
         self.active_count = _writhe_bound_rows(
-            gli, grad, swapped, self._entries, self.activation * self.sigma, self.sigma, self.slots.slot_keys,
-            tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, tw.moving_nodes, tw.moving_columns,
-            C, lower, upper)  # noqa: SLF001
+            gli, grad, ready, tw.skeleton.points, swapped, self._entries, self.activation * self.sigma, self.sigma,
+            self.slots.slot_keys, tw._edge_nodes[r1], tw._edge_nodes[r2], tw.skeleton.jacobians, tw.moving_nodes,
+            tw.moving_columns, C, lower, upper)  # noqa: SLF001
 
 
 _NO_SIGNS = np.zeros(0)
 
 
 @njit(cache=True)
-def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, columns, sign, row):  # pragma: no cover - compiled
+def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, columns, sign,
+               row):  # pragma: no cover - compiled
     """row (nv,) = sign · Σ_{a, c} ∂GLI/∂x_{a,c} J[nodes[a], c] for the entry (l1, l2) of a
     robot pair's GLI matrix: ``grad`` (E1, E2, 4, 3) (stored as (robot2, robot1) when
-    ``swapped``: the endpoint blocks are swapped back), ``nodes`` (4,) its segments'
-    skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's robot
-    moves (the others' zero Jacobians are skipped: the same sum), ``columns`` (first, end)
-    the only dofs those Jacobians depend on (the rest of the row is zero). Summed endpoint
-    by endpoint, axis by axis."""
+    ``swapped``: the endpoint blocks are swapped back), computed here from the skeleton
+    ``points`` (N, 3) where ``ready`` (E1, E2) is still False; ``nodes`` (4,) its
+    segments' skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's
+    robot moves (the others' zero Jacobians are skipped: the same sum), ``columns``
+    (first, end) the only dofs those Jacobians depend on (the rest of the row is zero).
+    Summed endpoint by endpoint, axis by axis."""
     nv = jacobians.shape[2]
     lo, hi = columns
+    s1, s2 = (l2, l1) if swapped else (l1, l2)
+    if not ready[s1, s2]:  # the stored pair's first segment: robot2's when swapped
+        if swapped:
+            tree_pair_gradient(points, nodes[2], nodes[3], nodes[0], nodes[1], grad[s1, s2])
+        else:
+            tree_pair_gradient(points, nodes[0], nodes[1], nodes[2], nodes[3], grad[s1, s2])
+        ready[s1, s2] = True
     for v in range(nv):
         row[v] = 0.0
     for a in range(4):
@@ -322,17 +339,18 @@ def _entry_row(grad, l1, l2, swapped, nodes, jacobians, moves, columns, sign, ro
 
 
 @njit(cache=True)
-def _entry_jacobian(grad, local1, local2, swapped, nodes, jacobians, moves, columns, signs, out):  # pragma: no cover - compiled
+def _entry_jacobian(grad, ready, points, local1, local2, swapped, nodes, jacobians, moves, columns, signs,
+                    out):  # pragma: no cover - compiled
     """out[k] (K, nv): :func:`_entry_row` of the entries (local1[k], local2[k]) with their
     nodes (K, 4) and signs (K,) (empty: all +1)."""
     for k in range(local1.shape[0]):
-        _entry_row(grad, local1[k], local2[k], swapped, nodes[k], jacobians, moves, columns,
+        _entry_row(grad, ready, points, local1[k], local2[k], swapped, nodes[k], jacobians, moves, columns,
                    signs[k] if signs.shape[0] else 1.0, out[k])
 
 
 @njit(cache=True)
-def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys, edge_nodes1, edge_nodes2,
-                       jacobians, moves, columns, C, lower, upper):  # pragma: no cover - compiled
+def _writhe_bound_rows(gli, grad, ready, points, swapped, entries, threshold, sigma, slot_keys, edge_nodes1,
+                       edge_nodes2, jacobians, moves, columns, C, lower, upper):  # pragma: no cover - compiled
     """One frame of :meth:`WritheBoundLimit.fill_rows`. The robot pair's GLI matrix G
     (E1, E2) is ``gli`` (or its transpose, stored (E2, E1), when ``swapped``); ``entries``
     (E1·E2,) bool, or empty for all. Candidates: the num_rows entries of largest |G_ij|
@@ -376,7 +394,7 @@ def _writhe_bound_rows(gli, grad, swapped, entries, threshold, sigma, slot_keys,
         bound = max(sigma, abs(t))
         nodes[0], nodes[1] = edge_nodes1[i, 0], edge_nodes1[i, 1]
         nodes[2], nodes[3] = edge_nodes2[j, 0], edge_nodes2[j, 1]
-        _entry_row(grad, i, j, swapped, nodes, jacobians, moves, columns, 1.0, C[rows[n]])
+        _entry_row(grad, ready, points, i, j, swapped, nodes, jacobians, moves, columns, 1.0, C[rows[n]])
         lower[rows[n]] = -bound - t
         upper[rows[n]] = bound - t
     return k
@@ -445,8 +463,8 @@ def _pairwise_sum(a, start, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobians, moves, columns, target, cost,
-                          gain, WJ, we):  # pragma: no cover - compiled
+def _weighted_writhe_rows(gli, grad, ready, points, swapped, flat1, flat2, signs, nodes, jacobians, moves, columns,
+                          target, cost, gain, WJ, we):  # pragma: no cover - compiled
     """A path pair's weighted writhe rows, as mink's ``_weighted_residual`` of
     :meth:`WritheTask.compute_error` and :meth:`WritheTask.compute_jacobian` (same bits):
     e = [vec(T − T_d); Σ vec(T − T_d)] with T_k = s_k G[flat1[k], flat2[k]], J = [∂vec(T)/∂q;
@@ -458,7 +476,8 @@ def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobi
     for k in range(n):
         t = gli[flat2[k], flat1[k]] if swapped else gli[flat1[k], flat2[k]]
         diff[k] = signs[k] * t - target[k]
-        _entry_row(grad, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, columns, signs[k], WJ[k])
+        _entry_row(grad, ready, points, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, columns, signs[k],
+                   WJ[k])
     for v in range(nv):
         total = 0.0
         for k in range(n):
@@ -474,17 +493,18 @@ def _weighted_writhe_rows(gli, grad, swapped, flat1, flat2, signs, nodes, jacobi
 def warm_up_writhe(nv: int) -> None:
     """Run the writhe kernels once with the controller's argument types (compiles them or
     loads them from numba's cache)."""
-    grad, gli = np.zeros((2, 2, 4, 3)), np.zeros((2, 2))
+    grad, gli, ready = np.zeros((2, 2, 4, 3)), np.zeros((2, 2)), np.zeros((2, 2), dtype=bool)
+    points = np.arange(6.0).reshape(2, 3)
     nodes = np.zeros((4, 4), dtype=np.int64)
     flat = np.array([0, 0, 1, 1], dtype=np.int64)
     jac, moves, columns = np.zeros((2, 3, nv)), np.ones(2, dtype=bool), (0, nv)
     signs = np.ones((4, 1))
     for s in (_NO_SIGNS, signs[:, 0]):
-        _entry_jacobian(grad, flat, flat, False, nodes, jac, moves, columns, s, np.empty((4, nv)))
+        _entry_jacobian(grad, ready, points, flat, flat, False, nodes, jac, moves, columns, s, np.empty((4, nv)))
     edges = np.zeros((2, 2), dtype=np.int64)
     for entries in (np.zeros(0, dtype=bool), np.ones(4, dtype=bool)):
         C = np.empty((6, nv))
-        _writhe_bound_rows(gli, grad, False, entries, 0.05, 0.2, np.full(3, -1, dtype=np.int64), edges, edges,
-                           jac, moves, columns, C[:3], np.empty(3), np.empty(3))
-    _weighted_writhe_rows(gli, grad, False, flat, flat, signs[:, 0], nodes, jac, moves, columns, np.zeros(4),
-                          np.ones(5), 1.0, np.empty((5, nv)), np.empty(5))
+        _writhe_bound_rows(gli, grad, ready, points, False, entries, 0.05, 0.2, np.full(3, -1, dtype=np.int64), edges,
+                           edges, jac, moves, columns, C[:3], np.empty(3), np.empty(3))
+    _weighted_writhe_rows(gli, grad, ready, points, False, flat, flat, signs[:, 0], nodes, jac, moves, columns,
+                          np.zeros(4), np.ones(5), 1.0, np.empty((5, nv)), np.empty(5))

@@ -53,11 +53,13 @@ from topo_nao.topology.desired import (
     desired_writhe_matrix,
     desired_writhe_matrix_info,
 )
+from topo_nao.topology.kernels import tree_gli_matrix_into, tree_pair_gradient
 from topo_nao.topology.matrices import (
     accumulate_point_gradient,
     accumulate_segment_gradient,
     gli_matrix,
     gli_matrix_and_gradient,
+    tree_gli_matrix,
     writhe_matrix,
     writhe_matrix_and_gradient,
 )
@@ -84,6 +86,9 @@ __all__ = [
     "path_writhe_matrix",
     "path_writhe_matrix_and_gradient",
     "topology_coordinates",
+    "tree_gli_matrix",
+    "tree_gli_matrix_into",
+    "tree_pair_gradient",
     "warm_up",
     "writhe_matrix",
     "writhe_matrix_and_gradient",
@@ -101,5 +106,7 @@ def warm_up() -> None:
     accumulate_point_gradient(T, dp, dq)
     gli_matrix(p[:-1], p[1:], q[:-1], q[1:])
     gli_matrix_and_gradient(p[:-1], p[1:], q[:-1], q[1:])
+    edges = np.array([[0, 1], [1, 2]], dtype=np.int64)
+    tree_gli_matrix(p, edges, edges)
     topology_coordinates(T)
     _desired_kernel(3, 2, 0.5, 0.5, 0.1, 0.5, 0.5, 0.1, 1e-12, 5)

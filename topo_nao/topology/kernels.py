@@ -169,6 +169,36 @@ def _gli_matrix_gradient_kernel(sa, ea, sb, eb):
 
 
 @_jit
+def tree_gli_matrix_into(points, edges_a, edges_b, out):
+    """out[i, j] (na, nb) = GLI of segment points[edges_a[i, 0]] → points[edges_a[i, 1]]
+    with points[edges_b[j, 0]] → points[edges_b[j, 1]]: :func:`_gli_matrix_kernel` on a
+    point set (N, 3) and segments as node index pairs (E, 2) (no gathered copies). No
+    checks: for callers that validated their shapes once (else :func:`tree_gli_matrix`)."""
+    for i in range(edges_a.shape[0]):
+        a0, a1 = edges_a[i, 0], edges_a[i, 1]
+        p1x, p1y, p1z = points[a0, 0], points[a0, 1], points[a0, 2]
+        p2x, p2y, p2z = points[a1, 0], points[a1, 1], points[a1, 2]
+        for j in range(edges_b.shape[0]):
+            b0, b1 = edges_b[j, 0], edges_b[j, 1]
+            out[i, j] = _pair_gli(
+                p1x, p1y, p1z, p2x, p2y, p2z,
+                points[b0, 0], points[b0, 1], points[b0, 2], points[b1, 0], points[b1, 1], points[b1, 2],
+            )  # fmt: skip
+
+
+@_jit
+def tree_pair_gradient(points, n1, n2, n3, n4, out):
+    """∂GLI/∂(p1, p2, p3, p4) (4, 3) into ``out`` of the segment pair points[n1] →
+    points[n2], points[n3] → points[n4] (:func:`_pair_gli_gradient`, the bits of
+    :func:`_gli_matrix_gradient_kernel`'s entry); returns the GLI. For compiled callers
+    that need the gradients of a few entries of a tree matrix (no checks)."""
+    return _pair_gli_gradient(
+        points[n1, 0], points[n1, 1], points[n1, 2], points[n2, 0], points[n2, 1], points[n2, 2],
+        points[n3, 0], points[n3, 1], points[n3, 2], points[n4, 0], points[n4, 1], points[n4, 2], out,
+    )  # fmt: skip
+
+
+@_jit
 def _writhe_kernel(points_a, points_b):
     n1, n2 = points_a.shape[0] - 1, points_b.shape[0] - 1
     out = np.empty((n1, n2))

@@ -13,6 +13,7 @@ from topo_nao.topology.kernels import (
     _accumulate_point_kernel,
     _gli_matrix_gradient_kernel,
     _gli_matrix_kernel,
+    tree_gli_matrix_into,
     _writhe_gradient_kernel,
     _writhe_kernel,
 )
@@ -61,6 +62,31 @@ def gli_matrix(starts_a, ends_a, starts_b, ends_b) -> np.ndarray:
     sa, ea = _check_segments(starts_a, ends_a, "a")
     sb, eb = _check_segments(starts_b, ends_b, "b")
     return _gli_matrix_kernel(sa, ea, sb, eb)
+
+
+def tree_gli_matrix(points, edges_a, edges_b, out=None) -> np.ndarray:
+    """:func:`gli_matrix` of segments given as node index pairs into one point set.
+
+    Args:
+        points: shape (N, 3), e.g. a skeleton's points.
+        edges_a, edges_b: int64 (na, 2), (nb, 2): segment ``points[e[k, 0]] → points[e[k, 1]]``.
+        out: optional float64 C-contiguous (na, nb) buffer to fill.
+
+    Returns:
+        shape (na, nb), the bits of ``gli_matrix(points[edges_a[:, 0]], points[edges_a[:, 1]],
+        points[edges_b[:, 0]], points[edges_b[:, 1]])`` (the same per-pair kernel).
+    """
+    p = _as_points(points, "points")
+    ea, eb = (np.ascontiguousarray(e, dtype=np.int64) for e in (edges_a, edges_b))
+    for name, e in (("edges_a", ea), ("edges_b", eb)):
+        if e.ndim != 2 or e.shape[1] != 2 or (e.size and (e.min() < 0 or e.max() >= len(p))):
+            raise ValueError(f"{name} must have shape (n, 2) with indices into points (N={len(p)}), got {e.shape}")
+    if out is None:
+        out = np.empty((len(ea), len(eb)))
+    elif out.shape != (len(ea), len(eb)) or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous float64 array of shape {(len(ea), len(eb))}")
+    tree_gli_matrix_into(p, ea, eb, out)
+    return out
 
 
 def gli_matrix_and_gradient(starts_a, ends_a, starts_b, ends_b):
