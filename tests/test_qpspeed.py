@@ -120,6 +120,34 @@ def test_gradients_on_demand_are_the_full_kernels_bits(setup):
     assert not tw.gli_grad_ready[(r1, r2)].any()  # a new configuration: asked for again
 
 
+@pytest.mark.parametrize("native", [True, False])
+def test_frame_rows_are_minks_frame_task_bits(setup, native):
+    """FrameRows (feet rows, torso upright objective) give the bits of mink's FrameTask,
+    on its compact path and on the fallback to the task's own methods."""
+    from topo_nao.tasks.frames import FrameRows  # noqa: PLC0415
+
+    model, q0, controller = setup
+    cfg = mink.Configuration(model)
+    cfg.update(_perturbed_qpos(model, seed=9))
+    tasks = controller.feet_tasks + controller.upright_tasks
+    assert tasks
+    for task in tasks:
+        rows = FrameRows(task, model)
+        assert rows.native  # mink's native helpers are installed here
+        rows.native = native
+        J = np.full((6, model.nv), np.nan)
+        error = rows.error_and_jacobian_into(cfg, J)
+        error_ref, J_ref = task._error_and_jacobian(cfg)
+        assert np.array_equal(error, error_ref) and np.array_equal(J, J_ref)
+        assert np.abs(error).max() > 0 and np.abs(J).max() > 0
+        rng = np.random.default_rng(1)
+        H0, g0 = rng.normal(size=(model.nv, model.nv)), rng.normal(size=model.nv)
+        H, g = H0.copy(), g0.copy()
+        rows.add_objective(cfg, H, g)
+        Ht, ct = task.compute_qp_objective(cfg)
+        assert np.array_equal(H, H0 + Ht) and np.array_equal(g, g0 + ct)
+
+
 def test_contiguous_active_dofs_slice_like_the_index_array(setup):
     model, q0, controller = setup
     act = controller.active_dofs

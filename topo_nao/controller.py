@@ -68,6 +68,7 @@ from topo_nao.tasks import (
     ZmpLimit,
     joint_box,
 )
+from topo_nao.tasks.frames import FrameRows
 from topo_nao.tasks.joints import coupling_rows_into, damped_inertia
 from topo_nao.topology import TopologyCoordinates
 
@@ -251,6 +252,9 @@ class TopologyController:
             task = mink.FrameTask(t.site, "site", position_cost=t.weight, orientation_cost=0.0)
             task.set_target(mink.SE3.from_translation(np.asarray(t.position, dtype=float)))
             self.position_targets.append((t, task))
+        self._frame_rows = {id(task): FrameRows(task, model)
+                            for task in self.upright_tasks + [task for _, task in self.position_targets]}
+        """The compact error, Jacobian and objective of the FrameTasks (tasks/frames.py)."""
 
         # Equalities: feet and HipYawPitch coupling of controlled Naos.
         self.configuration.update(np.asarray(initial_qpos, dtype=float))
@@ -266,6 +270,7 @@ class TopologyController:
                     task = mink.FrameTask(f"{rb.config.name}/{site}", "site", position_cost=1.0, orientation_cost=1.0)
                     task.set_target_from_configuration(self.configuration)
                     self.feet_tasks.append(task)
+                    self._frame_rows[id(task)] = FrameRows(task, model)
             self.couplings.append(tuple(model.joint(f"{rb.config.name}/{j}").id for j in NAO_COUPLED))
 
         # Inequalities.
@@ -514,7 +519,12 @@ class TopologyController:
         tasks = list(self.writhe_tasks) + self.upright_tasks + self.extra_tasks
         tasks += [task for target, task in self.position_targets
                   if target.start <= t and (target.end is None or t < target.end)]
-        for task in tasks:
+        frame_rows = self._frame_rows
+        for task in tasks:  # summed in this order
+            rows = frame_rows.get(id(task))
+            if rows is not None and rows.task is task:
+                rows.add_objective(cfg, H, g)
+                continue
             Ht, gt = task.compute_qp_objective(cfg)
             H += Ht
             g += gt
@@ -540,17 +550,17 @@ class TopologyController:
         """Soft push-apart of robot geoms closer than the minimum distance (computed by the
         distance limits of this frame): weight² ‖C Δq − wanted‖²; and the soft approach
         rows of contact holds (ContactApproach), weight² of APPROACH_WEIGHT."""
-        for limit in self.distance_limits:
+        for limit in self.distance_limits:  # (w² Cᵀ) C and (w² Cᵀ) wanted, w² Cᵀ formed once
             C, wanted = limit.separation
             if len(wanted):
-                w2 = SEPARATION_WEIGHT**2
-                H += w2 * C.T @ C
-                g -= w2 * C.T @ wanted
+                weighted = SEPARATION_WEIGHT**2 * C.T
+                H += weighted @ C
+                g -= weighted @ wanted
             if limit.contact is not None and len(limit.contact.approach[1]):
                 C, wanted = limit.contact.approach
-                w2 = APPROACH_WEIGHT**2
-                H += w2 * C.T @ C
-                g -= w2 * C.T @ wanted
+                weighted = APPROACH_WEIGHT**2 * C.T
+                H += weighted @ C
+                g -= weighted @ wanted
 
     def _equalities(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         if self.n_eq == 0:
@@ -558,10 +568,7 @@ class TopologyController:
         cfg = self.configuration
         A, b = np.empty((self.n_eq, self.model.nv)), np.empty(self.n_eq)
         for k, task in enumerate(self.feet_tasks):
-            if hasattr(task, "_error_and_jacobian"):  # mink ≥ 1.3: the frame's pose fetched once
-                error, A[6 * k:6 * k + 6] = task._error_and_jacobian(cfg)  # noqa: SLF001
-            else:
-                error, A[6 * k:6 * k + 6] = task.compute_error(cfg), task.compute_jacobian(cfg)
+            error = self._frame_rows[id(task)].error_and_jacobian_into(cfg, A[6 * k:6 * k + 6])
             b[6 * k:6 * k + 6] = -error if self.feet_feedback else 0.0
         if self.couplings:
             n = 6 * len(self.feet_tasks)

@@ -313,7 +313,8 @@ def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, co
     segments' skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's
     robot moves (the others' zero Jacobians are skipped: the same sum), ``columns``
     (first, end) the only dofs those Jacobians depend on (the rest of the row is zero).
-    Summed endpoint by endpoint, axis by axis."""
+    Summed endpoint by endpoint, axis by axis (each element's terms in that order; the
+    three axes of an endpoint in one pass over the row)."""
     nv = jacobians.shape[2]
     lo, hi = columns
     s1, s2 = (l2, l1) if swapped else (l1, l2)
@@ -329,10 +330,13 @@ def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, co
         node = nodes[a]
         if not moves[node]:  # a robot whose Δq is 0: its Jacobians are zero, never computed
             continue
-        for c in range(3):
-            w = grad[l2, l1, (a + 2) % 4, c] if swapped else grad[l1, l2, a, c]
-            for v in range(lo, hi):
-                row[v] += w * jacobians[node, c, v]
+        if swapped:
+            w0, w1, w2 = grad[l2, l1, (a + 2) % 4, 0], grad[l2, l1, (a + 2) % 4, 1], grad[l2, l1, (a + 2) % 4, 2]
+        else:
+            w0, w1, w2 = grad[l1, l2, a, 0], grad[l1, l2, a, 1], grad[l1, l2, a, 2]
+        jx, jy, jz = jacobians[node, 0], jacobians[node, 1], jacobians[node, 2]
+        for v in range(lo, hi):
+            row[v] = ((row[v] + w0 * jx[v]) + w1 * jy[v]) + w2 * jz[v]
     if sign != 1.0:
         for v in range(lo, hi):
             row[v] *= sign
@@ -478,11 +482,11 @@ def _weighted_writhe_rows(gli, grad, ready, points, swapped, flat1, flat2, signs
         diff[k] = signs[k] * t - target[k]
         _entry_row(grad, ready, points, flat1[k], flat2[k], swapped, nodes[k], jacobians, moves, columns, signs[k],
                    WJ[k])
-    for v in range(nv):
-        total = 0.0
-        for k in range(n):
-            total += WJ[k, v]
-        WJ[n, v] = total
+    for v in range(nv):  # the column sums, row after row (each column's terms in row order)
+        WJ[n, v] = 0.0
+    for k in range(n):
+        for v in range(nv):
+            WJ[n, v] += WJ[k, v]
     for k in range(n + 1):
         e = diff[k] if k < n else _pairwise_sum(diff, 0, n)
         we[k] = cost[k] * (-gain * e)
