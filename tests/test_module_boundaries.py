@@ -349,7 +349,7 @@ def test_no_module_calls_private_simulation_methods():
 
 
 TASKS = PACKAGE / "tasks"
-TASKS_ORDER = ("rows", "joints", "writhe", "balance", "distance")
+TASKS_ORDER = ("rows", "joints", "frames", "writhe", "balance", "distance")
 """The tasks package's modules (QP building blocks), each importing only those before it."""
 TASKS_MAY_USE = {"topo_nao", "topo_nao.topology", "topo_nao.skeleton", "topo_nao.compiled_mujoco", "topo_nao.errors"}
 """What the building blocks stand on: no controller, solver, simulation or scenario."""

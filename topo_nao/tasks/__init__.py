@@ -25,7 +25,8 @@ preallocated problem; ``compute_rows`` → :class:`Rows` in fresh arrays); mink'
 ``mink.solve_ik``.
 
 Modules, by concept (each imports only those before it): ``rows`` (Rows, row slots),
-``joints`` (box bounds, coupled joints), ``writhe`` (TreeWrithe, the writhe task and σ
+``joints`` (box bounds, coupled joints), ``frames`` (mink FrameTasks' rows with their
+look-ups done once), ``writhe`` (TreeWrithe, the writhe task and σ
 bounds), ``balance`` (support polygon, angular momentum, ZMP), ``distance`` (clearances
 and contact holds). The per-frame work of each is a numba kernel over preallocated
 buffers; MuJoCo's C functions are called from them through
