@@ -205,3 +205,24 @@ def test_compiled_convex_hull_is_the_python_hull():
             P = rng.normal(0, 0.1, (int(rng.integers(3, 12)), 2))
         fast, ref = _convex_hull_2d(P), _convex_hull_2d_py(P)
         assert fast.shape == ref.shape and np.array_equal(fast, ref), P
+
+
+def test_separation_rows_are_the_numpy_selection():
+    """The compiled push-apart rows: C[rows[close]] and min(d_min − d, recovery) of the
+    pairs closer than d_min (and kept), as the NumPy expressions they replaced."""
+    from topo_nao.tasks.distance import _ALL_KEPT, _separation_rows  # noqa: PLC0415
+
+    rng = np.random.default_rng(4)
+    C = rng.normal(size=(6, 5))
+    distances = np.array([0.001, 0.02, -0.004, 0.0049, 0.005, -0.02])
+    rows = np.array([5, 0, 3, 1, 2, 4])
+    keep = np.array([True, True, False, True, True, True])
+    for k in (_ALL_KEPT, keep):
+        close = distances < 0.005
+        if len(k):
+            close &= k
+        close = np.flatnonzero(close)
+        out, wanted = _separation_rows(distances, rows, k, 0.005, 0.006, C)
+        assert np.array_equal(out, C[rows[close]])
+        assert np.array_equal(wanted, np.minimum(0.005 - distances[close], 0.006))
+        assert len(wanted) == (4 if k is _ALL_KEPT else 3) and wanted.max() == 0.006

@@ -106,13 +106,11 @@ class RobotDistanceLimit(DoubleSidedLimit):
                             self._selected, self._rows, self._jac, C, lower, upper)
         selected, rows = self._selected[:k], self._rows[:k].copy()
         self.distances = self._dist[:k].copy()
-        close = self.distances < self.min_distance
+        keep = _ALL_KEPT
         if self.contact is not None:
-            close &= self.contact.adjust(self.pairs[selected], self.distances, rows, C, lower)
+            keep = self.contact.adjust(self.pairs[selected], self.distances, rows, C, lower)
             self.contact.approach_onto(data, self.moving)
-        close = np.flatnonzero(close)
-        wanted = np.minimum(self.min_distance - self.distances[close], self.recovery)
-        self.separation = (C[rows[close]], wanted)
+        self.separation = _separation_rows(self.distances, rows, keep, self.min_distance, self.recovery, C)
 
 
 def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, fromto: np.ndarray,
@@ -222,6 +220,30 @@ class ContactApproach:
         wanted = np.clip(-self.depth - dist[picked], -self.step, self.step)
         self.approach = (C, wanted)
         self.closest = {limb: float(dist[i]) for limb, i in best.items()}
+
+
+_ALL_KEPT = np.zeros(0, dtype=np.bool_)
+"""``keep`` of :func:`_separation_rows` when no contact hold relaxes any pair."""
+
+
+@njit(cache=True)
+def _separation_rows(distances, rows, keep, min_distance, recovery, C):  # pragma: no cover - compiled
+    """The push-apart rows of :attr:`RobotDistanceLimit.separation`: for each selected pair
+    i (ascending) closer than ``min_distance`` (and ``keep[i]``, unless ``keep`` is empty),
+    C[rows[i]] and min(min_distance − d_i, recovery) [m], in new arrays (n, nv), (n,)."""
+    n = 0
+    for i in range(distances.shape[0]):
+        if distances[i] < min_distance and (keep.shape[0] == 0 or keep[i]):
+            n += 1
+    out, wanted = np.empty((n, C.shape[1])), np.empty(n)
+    j = 0
+    for i in range(distances.shape[0]):
+        if distances[i] < min_distance and (keep.shape[0] == 0 or keep[i]):
+            out[j] = C[rows[i]]
+            w = min_distance - distances[i]
+            wanted[j] = recovery if w > recovery else w  # np.minimum(w, recovery), NaN kept
+            j += 1
+    return out, wanted
 
 
 @njit(cache=True)
