@@ -300,3 +300,18 @@ def test_quick_bench_solver_table(quick_result):
     for entry in table["solvers"].values():
         assert {"median_ms", "max_dq_diff"} <= set(entry)
     assert section["proxqp_settings"]
+
+
+def test_ratio_to_mink_is_the_interleaved_one():
+    """The mink ratio (and its target) come from the frames timed interleaved with mink's,
+    not from the two sections' medians measured seconds apart."""
+    frame = {"control_frame_ms": {"median": 0.5, "p95": 0.6},
+             "parts_ms": {k: {"median": 0.1, "p95": 0.2} for k in ("skeleton", "writhe", "qp")}}
+    mink = {"proxqp": {"median": 0.25}, "daqp": {"median": 0.2},
+            "interleaved": {"controller_ms": {"median": 0.4}, "ratio_vs_proxqp": 0.8, "ratio_vs_daqp": 1.25}}
+    summary = bench.compose({"control_frame": frame, "mink": mink})
+    assert summary["ratios"]["control_frame_vs_mink"] == 0.8  # not 0.5 / 0.25 = 2
+    assert summary["ratios"]["control_frame_vs_mink_daqp"] == 1.25
+    assert summary["targets"]["control_frame_vs_mink"] == {"target": "<= 1", "value": 0.8, "met": True}
+    del mink["interleaved"]
+    assert bench.compose({"control_frame": frame, "mink": mink})["ratios"]["control_frame_vs_mink"] == 2.0
