@@ -30,9 +30,10 @@ from a frame that another frame of the same flush has) are logged as NaN: a gap 
 plot, and every scalar entity has one row per logged frame.
 
 Frames are buffered in preallocated arrays and sent every ``flush_every`` frames and at
-:meth:`RerunRecorder.close`: poses, skeletons and scalars with ``send_columns`` (one
-chunk per entity and flush), tensors row by row with ``log`` (Rerun's Python SDK cannot
-put several tensors in one column), all through Rerun's public API. Tensors are stored as
+:meth:`RerunRecorder.close` with ``send_columns``, one chunk per entity and flush: poses,
+skeletons and scalars through the SDK's ``columns``, tensors as one arrow column in the
+SDK's own layout (``columns.TensorColumn``: the SDK converts tensors only one by one, at
+~0.3–0.9 ms each). Tensors are stored as
 float32 (display data: the exact coordinates are the float64 scalars); each frame's writhe
 and desired matrices share a symmetric ``value_range`` so that their colours compare.
 

@@ -35,9 +35,6 @@ class ColumnSend:
         rr.send_columns(self.entity, self.indexes, self.columns, recording=rec)
 
 
-Send = ColumnSend
-
-
 class _ArrowBatch:
     """A ready arrow array as a ``ComponentBatchLike`` (what ``rr.ComponentColumn`` takes)."""
 
@@ -202,14 +199,14 @@ class FrameWindow:
         for column in self._scalars.values():
             column.fill(np.nan)
 
-    def sends(self) -> list[Send]:
+    def sends(self) -> list[ColumnSend]:
         """What the buffered rows send, built without side effects: one :class:`ColumnSend`
         per entity. Every array in them is a fresh copy."""
         n = self.count
         scene = self.scene
         time, frame = self._time[:n].copy(), self._frame[:n].copy()
         times = [rr.TimeColumn("sim_time", duration=time), rr.TimeColumn("frame", sequence=frame)]
-        sends: list[Send] = []
+        sends: list[ColumnSend] = []
         tensor = self._tensor_column
         bodies = [body for _, body in self.bodies]
         # (nbody, n, k) float32 copies, body-major so that each body's rows are contiguous

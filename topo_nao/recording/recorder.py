@@ -138,8 +138,7 @@ class RerunRecorder:
         return None, name
 
     def flush(self) -> None:
-        """Send the buffered frames (one ``send_columns`` chunk per entity with columns, the
-        tensors row by row).
+        """Send the buffered frames (one ``send_columns`` chunk per entity, tensors included).
 
         What is sent is built first (no side effect: an interrupt there leaves the window
         to close()), then the window is emptied, then it is sent; an interrupt during the
