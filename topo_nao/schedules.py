@@ -144,8 +144,8 @@ class JointLine:
     end.
 
     Attributes:
-        adr: qpos addresses of the line's joints (k,) (a Nao's RHipYawPitch follows
-            LHipYawPitch). start, goal: their values at the ends [rad] (k,).
+        adr: qpos addresses of the line's joints (k,), each once (a coupled joint's
+            follower, a Nao's RHipYawPitch, gets its leader's goal). start, goal: their values at the ends [rad] (k,).
 
     Args:
         model: the scene. qpos0: the initial configuration (nq,). js: the line.
@@ -157,16 +157,16 @@ class JointLine:
         hinges = {model.joint(j).name.split("/", 1)[1]: float(qpos0[model.jnt_qposadr[j]]) for j in range(model.njnt)
                   if model.joint(j).name.startswith(f"{js.robot}/")
                   and int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)}
+        to = dict(js.to)
+        for first, second in COUPLED_JOINTS.get(robot_model, ()):  # one motor: the follower too
+            if first in to or second in to:
+                to[first] = to[second] = to.get(first, to.get(second))
         adr, start, goal = [], [], []
-        for name, value in {**hinges, **js.to}.items():
+        for name, value in {**hinges, **to}.items():
             a = model.joint(f"{js.robot}/{name}").qposadr[0]
             adr.append(a)
             start.append(qpos0[a])
             goal.append(value)
-        if robot_model == "nao" and "LHipYawPitch" in js.to:
-            adr.append(model.joint(f"{js.robot}/RHipYawPitch").qposadr[0])
-            start.append(qpos0[adr[-1]])
-            goal.append(js.to["LHipYawPitch"])
         self.adr, self.start, self.goal = np.array(adr), np.array(start), np.array(goal)
 
     def point(self, t: float) -> np.ndarray:
