@@ -115,3 +115,19 @@ def test_compiled_tightening_has_the_python_bits():
         box.tighten_python(q, ref_lo, ref_hi)
         for fast, ref in ((fast_lo, ref_lo), (fast_hi, ref_hi)):
             assert np.array_equal(fast, ref) and np.array_equal(np.signbit(fast), np.signbit(ref)), k
+
+
+def test_one_float_interpolation_is_numpys_to_the_bit():
+    """nao_limits.interp_one (compiled; the scalar head_pitch_range and the head-limit
+    kernels use it) returns np.interp's value bit for bit, on the table's rows, between
+    them, beyond them and on NaN."""
+    from topo_nao.nao_limits import _HEAD_PITCH_MAX, _HEAD_PITCH_MIN, _HEAD_YAW_ROWS, interp_one
+
+    rng = np.random.default_rng(5)
+    yaws = np.concatenate([_HEAD_YAW_ROWS, np.nextafter(_HEAD_YAW_ROWS, 0), np.nextafter(_HEAD_YAW_ROWS, 9),
+                           rng.uniform(0.0, 2.5, 20000), [0.0, 5.0]])
+    for fp in (_HEAD_PITCH_MIN, _HEAD_PITCH_MAX):
+        expected = np.interp(yaws, _HEAD_YAW_ROWS, fp)
+        got = np.array([interp_one(float(y), _HEAD_YAW_ROWS, fp) for y in yaws])
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        assert np.isnan(interp_one(float("nan"), _HEAD_YAW_ROWS, fp))

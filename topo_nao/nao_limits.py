@@ -10,7 +10,7 @@ Aldebaran's "Joints" and "Motors" documentation; transcribed in
   cannot express; see `HEAD_PITCH_LIMITS_DEG`.
 - `JOINT_VMAX[name]` [rad/s]: motor no-load speed at the joint. MuJoCo does not enforce it;
   the controller rate-limits its targets (|delta q| <= vmax * dt). For a robot scaled by
-  s (topo_nao.scene.RobotPlacement.scale, Froude scaling) the matching speed is
+  s (topo_nao.scenario.RobotConfig.scale, Froude scaling) the matching speed is
   vmax / sqrt(s).
 """
 

@@ -164,7 +164,8 @@ class Simulation:
     def joint_distance(self, js: JointSpaceComparison) -> float:
         """Euclidean distance [rad] of the current configuration to the end posture of a
         joint-space line, over the line's joints."""
-        return self._joint_line(js).distance(self.data.qpos)
+        line = self.joint_line if js is self.joint_space and self.joint_line is not None else self._joint_line(js)
+        return line.distance(self.data.qpos)
 
     def planned_configuration(self) -> np.ndarray:
         """The configuration the controller plans from (nq,).
@@ -425,11 +426,6 @@ class Simulation:
             self.scenario, self.observer.summary(), status=status, wall_s=wall_s, physics_steps=self.physics_steps,
             contact_keys=holds, comparison=comparison, reason=reason or self.stop_reason,
             mujoco_warnings=self.mujoco_warnings(), mujoco_messages=self.mujoco_messages)
-
-    @staticmethod
-    def run_warnings(metrics: dict) -> list[str]:
-        """One line per thing that went wrong in a run (:func:`topo_nao.results.run_warnings`)."""
-        return results.run_warnings(metrics)
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
         """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""

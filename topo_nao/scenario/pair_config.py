@@ -78,13 +78,11 @@ def read_pair(r: FieldReader, k: int, node: Any, robots: dict[str, RobotConfig])
     if "schedule" in node and not raw_schedule:
         r.error(join_path(path, "schedule"), "needs at least one keyframe")
     schedule = [_read_keyframe(r, kn, f"{path}.schedule[{i}]") for i, kn in enumerate(raw_schedule)]
-    times = [kf.time for kf in schedule if kf is not None]
     for i in range(1, len(schedule)):
         if schedule[i] is not None and schedule[i - 1] is not None and schedule[i].time <= schedule[i - 1].time:
             r.error(f"{path}.schedule[{i}].time",
                     f"{schedule[i].time} is not after the previous keyframe's {schedule[i - 1].time}; "
                     "keyframe times must increase")
-    del times
     if schedule and schedule[0] is not None and schedule[0].from_current and schedule[0].time > 0:
         r.error(f"{path}.schedule[0].time", f"a first keyframe with from_current must be at time 0, not "
                 f"{schedule[0].time:g} (there is no target before it); add {{time: 0, from_current: true}} first")
