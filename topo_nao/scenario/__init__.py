@@ -57,12 +57,12 @@ from topo_nao.scenario.schema import (  # noqa: F401
 )
 from topo_nao.scenario.reader import (  # noqa: F401
     FieldReader,
-    MISSING,
+    Token,
+    format_field_path,
+    parse_field_path,
+    set_field,
     show_value,
-    join_path,
-    field_names,
 )
-from topo_nao.scenario.comparison import set_field  # noqa: F401
 from topo_nao.scenario.parse import (  # noqa: F401
     parse_scenario,
     VARIANT_NAME,
@@ -121,11 +121,11 @@ __all__ = [
     'VARIANT_NAME',
     'check_time_steps',
     'FieldReader',
-    'MISSING',
-    'show_value',
-    'join_path',
-    'field_names',
+    'Token',
+    'format_field_path',
+    'parse_field_path',
     'set_field',
+    'show_value',
     'scenario_dir',
     'builtin_scenarios',
     'resolve_scenario_path',

@@ -1,14 +1,13 @@
 """Reading ``comparison``: the joint-space line, the frozen peer, the peers and their
-field-path overrides (set on raw data by :func:`set_field`)."""
+field-path overrides (set on raw data by :func:`topo_nao.scenario.reader.set_field`)."""
 
 from __future__ import annotations
 
-import copy
 import re
 from collections.abc import Mapping
 from typing import Any
 
-from topo_nao.scenario.reader import FieldReader, join_path, show_value
+from topo_nao.scenario.reader import FieldReader, join_path, parse_field_path, show_value
 from topo_nao.scenario.robot_config import read_joint_values, read_robot_name
 from topo_nao.scenario.schema import (
     FrozenComparison,
@@ -98,7 +97,7 @@ def read_peer_specs(r: FieldReader, node: Any, comparison, mode: str):
             r.error(join_path(path, "overrides"), f"expected a mapping field path → value, got {show_value(ov)}")
             continue
         for key, value in ov.items():
-            if not isinstance(key, str) or not all(_FIELD_STEP.fullmatch(p) for p in key.split(".")):
+            if parse_field_path(key) is None:
                 r.error(join_path(path, "overrides") + f".{key}", "not a field path (e.g. constraints.zmp)")
                 continue
             if key.split(".")[0].split("[")[0] in ("comparison", "name", "mode"):
@@ -108,25 +107,3 @@ def read_peer_specs(r: FieldReader, node: Any, comparison, mode: str):
         if line is not None:
             out.append((peer_name, line, overrides))
     return out, main
-
-
-_FIELD_STEP = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
-
-
-def set_field(data: dict, path_text: str, value: Any) -> None:
-    """Set raw scenario data at a field path (``constraints.zmp``, ``pairs[0].weight``),
-    creating missing mappings; list indices must exist (IndexError otherwise)."""
-    tokens: list[str | int] = []
-    for part in path_text.split("."):
-        m = _FIELD_STEP.fullmatch(part)
-        tokens.append(m.group(1))
-        tokens.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    node: Any = data
-    for tok, nxt in zip(tokens, tokens[1:]):
-        if isinstance(tok, int):
-            node = node[tok]
-        else:
-            if not isinstance(node.get(tok), (dict, list)):
-                node[tok] = [] if isinstance(nxt, int) else {}
-            node = node[tok]
-    node[tokens[-1]] = copy.deepcopy(value)

@@ -18,10 +18,10 @@ from typing import Any
 from topo_nao.criteria import REGISTRY
 from topo_nao.errors import ScenarioError
 from topo_nao.outputs import plain_name
-from topo_nao.scenario.comparison import read_comparison, read_frozen, read_peer_specs, set_field
+from topo_nao.scenario.comparison import read_comparison, read_frozen, read_peer_specs
 from topo_nao.scenario.motion import read_disturbances, read_partner_motion, read_target
 from topo_nao.scenario.pair_config import read_pair
-from topo_nao.scenario.reader import FieldReader, field_names, join_path, show_value
+from topo_nao.scenario.reader import FieldReader, field_names, join_path, parse_field_path, set_field, show_value
 from topo_nao.scenario.robot_config import read_robot
 from topo_nao.scenario.schema import (
     CRITERIA,
@@ -157,7 +157,7 @@ def parse_scenario(
         data_peer = copy.deepcopy({k: v for k, v in dict(data).items() if k != "comparison"})
         try:
             for path_text, value in overrides:
-                set_field(data_peer, path_text, value)
+                set_field(data_peer, parse_field_path(path_text), value)
         except (IndexError, KeyError, TypeError, AttributeError):
             problems.append(f"{file}: {where}.{path_text}: cannot be set on this scenario "
                             "(a list index out of range, or a path through a value that is not a mapping)")

@@ -8,8 +8,10 @@ builds field paths (``pairs[0].weight``), :func:`field_names` lists a dataclass'
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from typing import Any
 
@@ -196,3 +198,49 @@ def show_value(value: Any) -> str:
 def field_names(cls) -> list[str]:
     """The field names of dataclass ``cls``: the keys its YAML section allows."""
     return [f.name for f in fields(cls)]
+
+
+# ----------------------------------------------------------------------------- field paths
+
+Token = str | int
+"""One step of a field path: a key or a list index."""
+
+_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def parse_field_path(text: Any) -> tuple[Token, ...] | None:
+    """``"pairs[0].schedule[1].writhe"`` → ``("pairs", 0, "schedule", 1, "writhe")``;
+    None if ``text`` is not a field path (sweep grids, peers' overrides)."""
+    if not isinstance(text, str) or not text:
+        return None
+    tokens: list[Token] = []
+    for segment in text.split("."):
+        m = _SEGMENT.match(segment)
+        if m is None:
+            return None
+        tokens.append(m.group(1))
+        tokens.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return tuple(tokens)
+
+
+def format_field_path(tokens: Sequence[Token]) -> str:
+    """The text of a field path (the inverse of :func:`parse_field_path`)."""
+    out = ""
+    for t in tokens:
+        out += f"[{t}]" if isinstance(t, int) else (f".{t}" if out else t)
+    return out
+
+
+def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
+    """Set raw data at a field path to a copy of ``value``, a mapping (or list, before an
+    index) made where the path meets nothing or a scalar; list indices must exist
+    (IndexError otherwise)."""
+    node: Any = data
+    for tok, nxt in zip(tokens, tokens[1:]):
+        if isinstance(tok, int):
+            node = node[tok]
+        else:
+            if not isinstance(node.get(tok), (dict, list)):
+                node[tok] = [] if isinstance(nxt, int) else {}
+            node = node[tok]
+    node[tokens[-1]] = copy.deepcopy(value)

@@ -9,7 +9,7 @@ import copy
 import json
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,10 @@ from topo_nao.scenario import (
     RobotConfig,
     Scenario,
     FieldReader,
+    Token,
+    format_field_path,
+    parse_field_path,
+    set_field,
     show_value,
     MAX_SEED,
     load_yaml,
@@ -40,35 +44,10 @@ DEFAULT_TIMEOUT = 600.0
 DEFAULT_RETRIES = 2
 MAX_RUNS = 100_000
 
-Token = str | int
 """One step of a field path: a mapping key or a list index."""
 
 
-# ----------------------------------------------------------------------------- field paths
-
-_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
-
-
-def parse_field_path(text: Any) -> tuple[Token, ...] | None:
-    """``"pairs[0].schedule[1].writhe"`` → ``("pairs", 0, "schedule", 1, "writhe")``;
-    None if ``text`` is not a field path."""
-    if not isinstance(text, str) or not text:
-        return None
-    tokens: list[Token] = []
-    for segment in text.split("."):
-        m = _SEGMENT.match(segment)
-        if m is None:
-            return None
-        tokens.append(m.group(1))
-        tokens.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return tuple(tokens)
-
-
-def format_field_path(tokens: Sequence[Token]) -> str:
-    out = ""
-    for t in tokens:
-        out += f"[{t}]" if isinstance(t, int) else (f".{t}" if out else t)
-    return out
+# ----------------------------------------------------------------------------- field names
 
 
 def _names(cls, drop: tuple[str, ...] = ()) -> list[str]:
@@ -143,19 +122,6 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
             return f"{here} is not a field of the scenario schema ({where} has no fields)"
         node = None
     return None
-
-
-def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
-    """Set ``data`` at ``tokens`` to a copy of ``value``, creating missing mappings."""
-    node: Any = data
-    for tok, nxt in zip(tokens, tokens[1:]):
-        if isinstance(tok, int):
-            node = node[tok]
-        else:
-            if node.get(tok) is None:
-                node[tok] = [] if isinstance(nxt, int) else {}
-            node = node[tok]
-    node[tokens[-1]] = copy.deepcopy(value)
 
 
 # ----------------------------------------------------------------------------- sweep files
