@@ -66,7 +66,7 @@ class RerunRecorder:
         self._started = True
         model = scene.model
         self._bodies: list[tuple[str, int]] = []  # (entity, body id) of every robot body
-        self._robot_index = {robot: k for k, robot in enumerate(scene.robots)}
+        self._robots = frozenset(scene.robots)
         for body in range(1, model.nbody):
             robot, rest = self._owner(model.body(body).name)
             if robot is not None:
@@ -133,7 +133,7 @@ class RerunRecorder:
     def _owner(self, name: str) -> tuple[str | None, str]:
         """(robot, name without its prefix) of a body/geom name, (None, name) if no robot's."""
         robot, sep, rest = name.partition("/")
-        if sep and robot in self._robot_index and rest:
+        if sep and robot in self._robots and rest:
             return robot, rest
         return None, name
 

@@ -18,7 +18,7 @@ from topo_nao.scenario.schema import (
 )
 
 
-def read_comparison(r: FieldReader, node: Any, robots: dict[str, RobotConfig], joint_names, duration):
+def read_comparison(r: FieldReader, node: Any, robots: dict[str, RobotConfig], joint_names):
     if node is None:
         return None
     node = r.mapping(node, "comparison", ["joint_space", "frozen", "peers", "main"])

@@ -124,7 +124,7 @@ def parse_scenario(
     partner_motion = read_partner_motion(r, node.get("partner_motion"), robots, joint_names)
     success = _read_success(r, node.get("success"))
     recording = _read_flat(r, node, "recording", RecordingConfig, {"every": dict(low=1, high=MAX_FRAMES, integer=True)})
-    comparison = read_comparison(r, node.get("comparison"), robots, joint_names, duration)
+    comparison = read_comparison(r, node.get("comparison"), robots, joint_names)
     frozen = read_frozen(r, node.get("comparison"), robots, mode, duration)
     if not constraints.robot_distance:
         for k, p in enumerate(pairs):
