@@ -55,7 +55,7 @@ from topo_nao.qp_solve import (
     qp_backend,
 )
 from topo_nao.scene import joint_part
-from topo_nao.robots import robot_geoms
+from topo_nao.robots import robot_geoms, robot_pairs
 from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
 from topo_nao.tasks import (
     AngularMomentumLimit,
@@ -293,8 +293,7 @@ class TopologyController:
         # Holds with contact: the holding geoms of each robot pair close onto the partner.
         self.squeezes: dict[tuple[str, str], SqueezeRegulator] = {}
         self.contact_approaches: dict[tuple[str, str], ContactApproach] = {}
-        robot_pairs = [(names[i], names[j]) for i in range(len(names)) for j in range(i + 1, len(names))]
-        for (r1, r2), limit in zip(robot_pairs, self.distance_limits):
+        for (r1, r2), limit in zip(robot_pairs(names), self.distance_limits):
             holds = [p for p in self.pairs if p.contact is not None and {p.paths[0].robot, p.paths[1].robot} == {r1, r2}]
             if holds:
                 limit.contact = self.contact_approaches[(r1, r2)] = self._contact_approach(r1, holds)

@@ -15,6 +15,11 @@ import numpy as np
 from topo_nao.topology import TopologyCoordinates
 
 
+def robot_pair_key(robot1: str, robot2: str) -> str:
+    """The key of a robot pair in :attr:`FrameRecord.tangles` and ``segment_writhe``: ``"a|b"``."""
+    return f"{robot1}|{robot2}"
+
+
 @dataclass(frozen=True)
 class PairInfo:
     """A controlled pair: its name and the two paths, ``"<robot>/<path>"``."""

@@ -16,7 +16,7 @@ never writes it; it knows nothing of the simulation that feeds it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -25,8 +25,8 @@ import numpy as np
 
 from topo_nao import topology
 from topo_nao.metrics import BALANCE_SERIES_KEYS, NaoBalanceMeter, NeckHoldMeter, PenetrationMeter, RunMetrics
-from topo_nao.observation import FrameRecord, PairFrame, PairInfo, SceneInfo
-from topo_nao.robots import robot_geoms
+from topo_nao.observation import FrameRecord, PairFrame, PairInfo, SceneInfo, robot_pair_key
+from topo_nao.robots import robot_geoms, robot_pairs
 from topo_nao.series import JointLog, Rows
 from topo_nao.tasks import TreeWrithe, self_collision_pairs
 from topo_nao.topology import TopologyCoordinates
@@ -229,7 +229,7 @@ class RunObserver:
                    "physics": frame.physics_ms}
         contacts = {f"{a}-{b}": value for (a, b), value in frame.contacts.items()}
         necks = {name: meter.measure(d) for name, meter in self.neck_meters.items()}
-        segments = {f"{a}|{b}": ow.robot_pair_matrix(a, b) for a, b in self.robot_pairs}
+        segments = {robot_pair_key(a, b): ow.robot_pair_matrix(a, b) for a, b in self.robot_pairs}
         tangles = {key: self._path_signs[key.split("|")[0]].T @ G @ self._path_signs[key.split("|")[1]]
                    for key, G in segments.items()}
         obs = FrameObservation(
@@ -389,8 +389,3 @@ class RunObserver:
                 V[list(path.edges), p] = path.signs
             out[name] = V
         return out
-
-
-def robot_pairs(robots: Sequence[str]) -> list[tuple[str, str]]:
-    """Every unordered pair of distinct robots (a, b), in scenario order."""
-    return [(robots[i], robots[j]) for i in range(len(robots)) for j in range(i + 1, len(robots))]

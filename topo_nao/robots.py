@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
 from pathlib import Path
 
@@ -128,3 +129,8 @@ def robot_geoms(model: mujoco.MjModel, robot: str) -> np.ndarray:
     return np.array([g for g in range(model.ngeom)
                      if model.geom_bodyid[g] in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])],
                     dtype=np.int64)
+
+
+def robot_pairs(robots: Sequence[str]) -> list[tuple[str, str]]:
+    """Every unordered pair of distinct robots (a, b), in scenario order."""
+    return [(robots[i], robots[j]) for i in range(len(robots)) for j in range(i + 1, len(robots))]

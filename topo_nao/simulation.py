@@ -34,9 +34,9 @@ from topo_nao.errors import ScenarioError
 from topo_nao.metrics import PenetrationMeter
 from topo_nao.metrics import warm_up as metrics_warm_up
 from topo_nao.observation import Recorder
-from topo_nao.observer import ControlFrame, RunObserver, robot_pairs
+from topo_nao.observer import ControlFrame, RunObserver
 from topo_nao.results import STATE_RESET_WARNINGS
-from topo_nao.robots import keyframe_joint_values, robot_geoms
+from topo_nao.robots import keyframe_joint_values, robot_geoms, robot_pairs
 from topo_nao.scenario import FrozenComparison, JointSpaceComparison, Scenario
 from topo_nao.scene import build_scene, initial_state
 from topo_nao.schedules import CoordinateSchedule, JointLine, LineTracking, PartnerScript, Pushes

@@ -8,6 +8,8 @@ from collections.abc import Sequence
 
 import rerun as rr
 
+from topo_nao.observation import robot_pair_key
+
 COORDINATE_NAMES: tuple[str, ...] = (
     "writhe", "writhe_target",
     "center_1", "center_1_target",
@@ -33,4 +35,4 @@ def scalar_entity(name: str) -> str:
 
 def robot_pairs(robots: Sequence[str]) -> list[str]:
     """Keys of FrameRecord.tangles / segment_writhe: ``"a|b"`` for every robot pair, in order."""
-    return [f"{r1}|{r2}" for r1, r2 in itertools.combinations(robots, 2)]
+    return [robot_pair_key(r1, r2) for r1, r2 in itertools.combinations(robots, 2)]
