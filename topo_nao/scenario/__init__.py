@@ -58,6 +58,7 @@ from topo_nao.scenario.schema import (  # noqa: F401
 from topo_nao.scenario.reader import (  # noqa: F401
     FieldReader,
     Token,
+    field_names,
     format_field_path,
     parse_field_path,
     set_field,
@@ -122,6 +123,7 @@ __all__ = [
     'check_time_steps',
     'FieldReader',
     'Token',
+    'field_names',
     'format_field_path',
     'parse_field_path',
     'set_field',

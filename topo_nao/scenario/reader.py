@@ -195,9 +195,9 @@ def show_value(value: Any) -> str:
     return f"{type(value).__name__} {value!r}"
 
 
-def field_names(cls) -> list[str]:
-    """The field names of dataclass ``cls``: the keys its YAML section allows."""
-    return [f.name for f in fields(cls)]
+def field_names(cls, drop: tuple[str, ...] = ()) -> list[str]:
+    """The field names of dataclass ``cls`` but ``drop``: the keys its YAML section allows."""
+    return [f.name for f in fields(cls) if f.name not in drop]
 
 
 # ----------------------------------------------------------------------------- field paths

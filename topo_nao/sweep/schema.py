@@ -10,7 +10,7 @@ import json
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ from topo_nao.scenario import (
     Scenario,
     FieldReader,
     Token,
+    field_names,
     format_field_path,
     parse_field_path,
     set_field,
@@ -44,17 +45,10 @@ DEFAULT_TIMEOUT = 600.0
 DEFAULT_RETRIES = 2
 MAX_RUNS = 100_000
 
-"""One step of a field path: a mapping key or a list index."""
-
 
 # ----------------------------------------------------------------------------- field names
 
-
-def _names(cls, drop: tuple[str, ...] = ()) -> list[str]:
-    return [f.name for f in fields(cls) if f.name not in drop]
-
-
-TOP_KEYS = _names(Scenario, ("source",))
+TOP_KEYS = field_names(Scenario, ("source",))
 
 
 def _schema_keys(parent: tuple[Token, ...]) -> list[str] | None:
@@ -64,27 +58,27 @@ def _schema_keys(parent: tuple[Token, ...]) -> list[str] | None:
         case ():
             return TOP_KEYS
         case ("robots", str()):
-            return _names(RobotConfig, ("name",))
+            return field_names(RobotConfig, ("name",))
         case ("robots", str(), "joints") | ("partner_motion",):
             return None
         case ("constraints",):
-            return _names(ConstraintConfig)
+            return field_names(ConstraintConfig)
         case ("controller",):
-            return _names(ControllerConfig)
+            return field_names(ControllerConfig)
         case ("recording",):
-            return _names(RecordingConfig)
+            return field_names(RecordingConfig)
         case ("success",):
             return list(CRITERIA)
         case ("pairs", int()):
             return ["name", "paths", "weight", "schedule"]
         case ("pairs", int(), "schedule", int()):
-            return _names(CoordinateKeyframe)
+            return field_names(CoordinateKeyframe)
         case ("targets", int()):
-            return _names(PositionTarget)
+            return field_names(PositionTarget)
         case ("partner_motion", str(), int()):
-            return _names(JointSine)
+            return field_names(JointSine)
         case ("disturbances", int()):
-            return _names(Disturbance)
+            return field_names(Disturbance)
     return []
 
 
