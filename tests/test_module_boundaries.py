@@ -9,7 +9,7 @@ imports point (docs/design.md "Layout").
   the robots, the controller, the observers, the scenario (which validates against all of
   them), the loop (``sim``), the ways out (``recording``, ``export``; ``video`` above them), the
   application (``app``), the sweep, the bench and NAOqi serving (``naoqi``), and the command line
-  (``app/cli.py``) on top. Names
+  (``app/cli.py`` and its commands, ``app/commands/``) on top. Names
   used only in annotations may come from anywhere under ``if TYPE_CHECKING:`` (they never
   run). No module is part of an import circle.
 * The topology package is pure maths: numpy, numba and the standard library only.
@@ -67,7 +67,7 @@ RECORDING = PACKAGE / "recording"
 RECORDING_ORDER = ("paths", "blueprint", "geometry", "columns", "recorder")
 """The recording package's modules, each importing only those before it (``__init__`` re-exports)."""
 SWEEP = PACKAGE / "sweep"
-SWEEP_ORDER = ("schema", "expansion", "backends", "report", "runner")
+SWEEP_ORDER = ("schema", "expansion", "outcomes", "local_backend", "ray_backend", "report", "runner")
 """Sweep modules, each importing only those before it."""
 OBSERVE = PACKAGE / "observe"
 OBSERVE_ORDER = ("criteria", "records", "series", "contact", "meters", "summary", "history", "observer", "results")
@@ -158,12 +158,12 @@ def module_name(path: Path) -> str:
 
 def room(module: str) -> str | None:
     """The room of a topo_nao module name (``topo_nao.control.qp`` → ``control``,
-    ``topo_nao.app.cli`` → ``app.cli``, ``topo_nao.errors`` → ``errors``); None for the
-    package root (the public API, which every module may import)."""
+    ``topo_nao.app.cli`` and ``topo_nao.app.commands.*`` → ``app.cli``, ``topo_nao.errors`` →
+    ``errors``); None for the package root (the public API, which every module may import)."""
     parts = module.split(".")[1:]
     if not parts:
         return None
-    if parts[:2] == ["app", "cli"]:
+    if parts[:2] in (["app", "cli"], ["app", "commands"]):
         return "app.cli"
     return parts[0]
 
@@ -305,7 +305,7 @@ def _in_sweep(name: str) -> bool:
     return name == "topo_nao.sweep" or name.startswith("topo_nao.sweep.")
 
 
-TOP_PACKAGES = {"sweep": {"app/cli.py"}, "bench": {"app/cli.py"}}
+TOP_PACKAGES = {"sweep": {"app/commands/scenarios.py", "app/commands/runs.py"}, "bench": {"app/commands/bench.py"}}
 """Packages that sit on top of the rest, and the modules outside each that may import it."""
 
 
@@ -327,7 +327,8 @@ OLD_MODULES = {"topo_nao.batch", "topo_nao.batch_worker", "topo_nao.simulation",
                "topo_nao.tasks", "topo_nao.schedules", "topo_nao.observer", "topo_nao.observation",
                "topo_nao.metrics", "topo_nao.series", "topo_nao.results", "topo_nao.criteria", "topo_nao.contact",
                "topo_nao.cli", "topo_nao.run", "topo_nao.peers", "topo_nao.outputs", "topo_nao.progress",
-               "topo_nao.figures", "topo_nao.trajectory", "topo_nao.safe_yaml", "topo_nao.exit_codes"}
+               "topo_nao.figures", "topo_nao.trajectory", "topo_nao.safe_yaml", "topo_nao.exit_codes",
+               "topo_nao.sweep.backends", "topo_nao.scenario.fields"}
 """Module names that no longer exist (the sweep's old modules, and the flat modules that
 moved into the packages of issue #22)."""
 
@@ -382,18 +383,23 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
 
 
 SCENARIO = PACKAGE / "scenario"
-SCENARIO_ORDER = ["safe_yaml", "fields", "schema", "reader", "robot_config", "pair_config", "motion", "comparison",
+SCENARIO_ORDER = ["safe_yaml", "schema.fields", "schema.bounds", "schema.robots", "schema.pairs", "schema.scenario_file",
+                  "schema.sweep_file", "assembled", "reader", "robot_config", "pair_config", "motion", "comparison",
                   "timing", "parse", "files", "reference"]
-"""The scenario package's modules, each importing only those before it."""
+"""The scenario package's modules (``schema.x``: ``scenario/schema/x.py``), each importing only those before it
+(``schema/__init__.py`` imports nothing)."""
 SCENARIO_MAY_USE = {"topo_nao", "topo_nao.observe.criteria", "topo_nao.errors", "topo_nao.files",
                     "topo_nao.robots.trees", "topo_nao.robots.catalog", "topo_nao.robots.nao_limits"}
 """What the scenario schema may build on: no simulation, controller, meters or sweep."""
 
 
 def test_scenario_package_imports_one_way_and_nothing_above_it():
-    assert {p.stem for p in SCENARIO.glob("*.py")} == {*SCENARIO_ORDER, "__init__"}
+    found = {".".join(p.relative_to(SCENARIO).with_suffix("").parts) for p in SCENARIO.rglob("*.py")}
+    assert found == {*SCENARIO_ORDER, "__init__", "schema.__init__"}, sorted(found)
+    assert not topo_nao_imports(SCENARIO / "schema" / "__init__.py")
     for k, name in enumerate(SCENARIO_ORDER):
-        used = topo_nao_imports(SCENARIO / f"{name}.py", package="topo_nao.scenario")
+        path = SCENARIO.joinpath(*name.split(".")).with_suffix(".py")
+        used = topo_nao_imports(path, package=".".join(["topo_nao.scenario", *name.split(".")[:-1]]))
         inner = {n.removeprefix("topo_nao.scenario.") for n in used if n.startswith("topo_nao.scenario.")}
         assert inner <= set(SCENARIO_ORDER[:k]), (name, sorted(inner - set(SCENARIO_ORDER[:k])))
         outer = {n for n in used if not n.startswith("topo_nao.scenario")}
@@ -422,7 +428,7 @@ def test_bench_modules_import_one_way_and_only_the_core():
         assert "topo_nao.bench" not in used, f"topo_nao/bench/{name}.py imports the package's __init__"
     for path in BENCH.glob("*.py"):
         above = sorted(n for n in topo_nao_imports(path, package="topo_nao.bench")
-                       if _in_sweep(n) or n == "topo_nao.app.cli")
+                       if _in_sweep(n) or room(n) == "app.cli")
         assert not above, f"{path.relative_to(PACKAGE.parent)} imports {above}; the bench measures the core only"
 
 

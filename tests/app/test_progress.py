@@ -8,7 +8,7 @@ import io
 import pytest
 
 from topo_nao.app.progress import CompileNotice, ProgressBar, ProgressLine, bar
-from topo_nao.sweep.backends import RunOutcome
+from topo_nao.sweep.outcomes import RunOutcome
 from topo_nao.sweep.runner import SweepProgress
 
 

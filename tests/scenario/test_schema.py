@@ -1,4 +1,4 @@
-"""The declared schema (topo_nao/scenario/schema.py) and what follows from it: the JSON
+"""The declared schema (topo_nao/scenario/schema/) and what follows from it: the JSON
 Schema, the field reference of docs/scenarios.md, and the reader's rule that every input
 means what it says or is refused (issue 21: absent is not invalid; issue 24: one
 declaration). Placement relative to another robot (``robots.<r>.place``).
@@ -73,20 +73,20 @@ def test_declaration_agrees_with_the_models():
     from topo_nao.files import is_plain_name
     from topo_nao.robots.nao_limits import PROPORTION_PARTS
     from topo_nao.robots.skeleton import MAX_SUBDIVIDE, TREES
-    from topo_nao.scenario import schema
+    from topo_nao.scenario.schema import bounds, robots
 
-    assert schema.MODEL_KINDS == tuple(TREES)
-    assert schema.RobotBody.model_fields["model"].annotation.__args__ == tuple(TREES)
-    assert schema.MAX_SUBDIVIDE == MAX_SUBDIVIDE and schema.PROPORTION_KEYS == tuple(PROPORTION_PARTS)
+    assert robots.MODEL_KINDS == tuple(TREES)
+    assert robots.RobotBody.model_fields["model"].annotation.__args__ == tuple(TREES)
+    assert bounds.MAX_SUBDIVIDE == MAX_SUBDIVIDE and robots.PROPORTION_KEYS == tuple(PROPORTION_PARTS)
     for name in ["a", "run-1", "a.b", "a.", "a..b", "..", ".a", "-a", "x" * 64, "x" * 65, "a/b", "a b", "ä", "a._-"]:
-        assert (bool(re.fullmatch(schema.PLAIN_NAME_PATTERN, name)) and len(name) <= 64) == is_plain_name(name), name
+        assert (bool(re.fullmatch(bounds.PLAIN_NAME_PATTERN, name)) and len(name) <= 64) == is_plain_name(name), name
 
 
 @settings(max_examples=int(200 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED)
 @given(st.text(alphabet="ab.-_/ 0Z", max_size=70))
 def test_plain_name_pattern_is_outputs_rule(name):
     from topo_nao.files import is_plain_name
-    from topo_nao.scenario.schema import PLAIN_NAME_PATTERN
+    from topo_nao.scenario.schema.bounds import PLAIN_NAME_PATTERN
 
     assert (re.fullmatch(PLAIN_NAME_PATTERN, name) is not None and len(name) <= 64) == is_plain_name(name)
 
@@ -731,7 +731,7 @@ def test_the_declaration_is_cheap_to_import_and_help_and_list_need_no_pydantic()
     import subprocess
     import sys
 
-    code = ("import sys; import topo_nao.scenario.schema; "
+    code = ("import sys; import topo_nao.scenario.schema.scenario_file, topo_nao.scenario.schema.sweep_file; "
             "print(sorted(m for m in ('mujoco', 'numba', 'mink') if m in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "[]\n"
     for argv in (["--help"], ["list"]):

@@ -3,12 +3,12 @@
 A scenario is a YAML mapping (loaded with the safe loader). Every problem found is reported
 as one line ``"<file>: <field path>: <what is wrong>"`` and raised together as a
 :class:`~topo_nao.errors.ScenarioError`; nothing is run from an invalid file.
-The schema is declared once, in ``schema`` (types, units, ranges, defaults, descriptions);
-docs/scenarios.md's field reference and the JSON Schema (``topo-nao schema``) are
-generated from it.
+The schema is declared once, in ``schema/`` (types, units, ranges, defaults, descriptions;
+one module per section group, see its ``__init__``); docs/scenarios.md's field reference and
+the JSON Schema (``topo-nao schema``) are generated from it.
 
-Modules, each importing only those before it: ``fields`` (the declaration's building
-blocks), ``schema`` (the declared sections and files, the assembled :class:`Scenario`),
+Modules, each importing only those before it: ``safe_yaml`` (YAML read safely), ``schema/``
+(the declared sections and files), ``assembled`` (the :class:`Scenario` a run uses),
 ``reader`` (validation against the declaration, one line per problem; field paths),
 ``robot_config`` (robots: the model checks, placement), ``pair_config`` (pairs' paths and
 contact bodies), ``motion`` (targets' sites, partner motion, pushes), ``comparison``
@@ -25,14 +25,20 @@ import importlib
 
 _EXPORTS = {
     **dict.fromkeys((
-        "MODES", "HOLD_SETTLE_S", "ROBOT_NAME", "MAX_ROBOTS", "MAX_DURATION", "MIN_PHYSICS_DT", "MAX_SUBSTEPS",
-        "MAX_FRAMES", "MAX_PHYSICS_STEPS", "MAX_SEED", "TIME_S", "PLACEMENT_M", "WEIGHT", "GAIN", "THRESHOLD",
-        "MAX_LIST", "MAX_PAIRS", "MAX_TARGETS", "MAX_MOTIONS", "MAX_RUNS", "RobotConfig",
-        "RobotEntry", "Placement", "PROPORTION_KEYS", "Variant", "PathRef", "CoordinateKeyframe",
-        "NAO_ARM_BODIES", "ContactConfig", "PairConfig", "ConstraintConfig", "ControllerConfig", "PositionTarget",
-        "JointSine", "RecordingConfig", "FrozenComparison", "JointSpaceComparison", "Disturbance", "PeerRun",
-        "PEER_LINES", "CRITERIA", "Scenario", "ScenarioFile", "SweepFile", "VARIANT_NAME"),
-        "topo_nao.scenario.schema"),
+        "ROBOT_NAME", "MAX_ROBOTS", "MAX_DURATION", "MIN_PHYSICS_DT", "MAX_SUBSTEPS", "MAX_FRAMES",
+        "MAX_PHYSICS_STEPS", "MAX_SEED", "TIME_S", "PLACEMENT_M", "WEIGHT", "GAIN", "THRESHOLD", "MAX_LIST",
+        "MAX_PAIRS", "MAX_TARGETS", "MAX_MOTIONS", "MAX_RUNS", "VARIANT_NAME"),
+        "topo_nao.scenario.schema.bounds"),
+    **dict.fromkeys(("RobotConfig", "RobotEntry", "Placement", "PROPORTION_KEYS"), "topo_nao.scenario.schema.robots"),
+    **dict.fromkeys(("CoordinateKeyframe", "NAO_ARM_BODIES", "ContactConfig"), "topo_nao.scenario.schema.pairs"),
+    **dict.fromkeys((
+        "MODES", "ConstraintConfig", "ControllerConfig", "PositionTarget", "JointSine", "RecordingConfig",
+        "FrozenComparison", "JointSpaceComparison", "Disturbance", "PEER_LINES", "CRITERIA", "ScenarioFile"),
+        "topo_nao.scenario.schema.scenario_file"),
+    **dict.fromkeys(("SweepFile",), "topo_nao.scenario.schema.sweep_file"),
+    **dict.fromkeys((
+        "HOLD_SETTLE_S", "Variant", "PathRef", "PairConfig", "PeerRun", "Scenario"),
+        "topo_nao.scenario.assembled"),
     **dict.fromkeys(("Problems", "Token", "read", "declared_at", "declared_keys", "format_field_path",
                      "parse_field_path", "set_field", "show_value"), "topo_nao.scenario.reader"),
     **dict.fromkeys(("parse_scenario", "check_time_steps"), "topo_nao.scenario.parse"),

@@ -10,7 +10,8 @@ from typing import Any
 
 from topo_nao.scenario.reader import Problems, parse_field_path
 from topo_nao.scenario.robot_config import check_joint_values, check_robot_name
-from topo_nao.scenario.schema import Comparison, FrozenComparison, JointSpaceComparison, RobotConfig
+from topo_nao.scenario.schema.robots import RobotConfig
+from topo_nao.scenario.schema.scenario_file import Comparison, FrozenComparison, JointSpaceComparison
 
 
 def check_joint_space(problems: Problems, line: JointSpaceComparison | None, robots: Mapping[str, RobotConfig],

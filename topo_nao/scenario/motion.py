@@ -8,7 +8,8 @@ from collections.abc import Mapping, Sequence
 
 from topo_nao.scenario.reader import Problems
 from topo_nao.scenario.robot_config import check_robot_name
-from topo_nao.scenario.schema import Disturbance, JointSine, PositionTarget, RobotConfig
+from topo_nao.scenario.schema.robots import RobotConfig
+from topo_nao.scenario.schema.scenario_file import Disturbance, JointSine, PositionTarget
 
 
 def check_targets(problems: Problems, entries: Sequence[PositionTarget | None], robots: Mapping[str, RobotConfig],

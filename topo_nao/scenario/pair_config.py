@@ -6,9 +6,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+from topo_nao.scenario.assembled import PairConfig, PathRef
 from topo_nao.scenario.reader import Problems
 from topo_nao.scenario.robot_config import check_robot_name
-from topo_nao.scenario.schema import ContactConfig, PairConfig, PairEntry, PathRef, RobotConfig
+from topo_nao.scenario.schema.pairs import ContactConfig, PairEntry
+from topo_nao.scenario.schema.robots import RobotConfig
 
 
 def check_pairs(problems: Problems, entries: Sequence[PairEntry | None], robots: Mapping[str, RobotConfig],

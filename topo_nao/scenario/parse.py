@@ -1,4 +1,4 @@
-"""Validation: raw YAML data → :class:`~topo_nao.scenario.schema.Scenario`, every problem
+"""Validation: raw YAML data → :class:`~topo_nao.scenario.assembled.Scenario`, every problem
 one line (:class:`~topo_nao.errors.ScenarioError`), all of them in one pass, nothing run
 from an invalid file.
 
@@ -17,21 +17,15 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import ScenarioError
+from topo_nao.scenario.assembled import PeerRun, Scenario, Variant
 from topo_nao.scenario.comparison import check_frozen, check_joint_space, check_peers
 from topo_nao.scenario.motion import check_disturbances, check_motion_scale, check_partner_motion, check_targets
 from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import Problems, parse_field_path, read, set_field
 from topo_nao.scenario.robot_config import check_robot_name, check_robots
+from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
+from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
-from topo_nao.scenario.schema import (
-    MAX_FRAMES,
-    MAX_PHYSICS_STEPS,
-    MAX_SUBSTEPS,
-    PeerRun,
-    Scenario,
-    ScenarioFile,
-    Variant,
-)
 
 PLACEMENT_KEYS = ("x", "y", "yaw", "place")
 """A robot's placement: a variant giving any of them replaces all of the base robot's."""

@@ -1,4 +1,4 @@
-"""Reading raw YAML data against the declared schema (``scenario/schema.py``): every
+"""Reading raw YAML data against the declared schema (``scenario/schema/``): every
 problem one line, ``"<file>: <field path>: <what is wrong>"``, all of a file in one pass.
 
 :func:`read` validates data as a declared section (a scenario or sweep file) and turns
@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
-from topo_nao.scenario.fields import Expect, Explain, _field_adapter
+from topo_nao.scenario.schema.fields import Expect, Explain, _field_adapter
 
 
 class Problems:

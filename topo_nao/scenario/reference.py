@@ -18,12 +18,13 @@ from typing import Any, Literal
 from pydantic import BaseModel
 from pydantic_core import PydanticUndefined
 
-from topo_nao.scenario.fields import Expect, Explain
 from topo_nao.scenario.reader import (_bounds, _constraints, _is_fixed_tuple, _is_model, _unwrap, declared_keys,
                                       describe_type)
-from topo_nao.scenario.schema import ScenarioFile, SweepFile
+from topo_nao.scenario.schema.fields import Expect, Explain
+from topo_nao.scenario.schema.scenario_file import ScenarioFile
+from topo_nao.scenario.schema.sweep_file import SweepFile
 
-BEGIN = "<!-- field reference: generated from topo_nao/scenario/schema.py by `python -m topo_nao.scenario.reference`; do not edit by hand -->"
+BEGIN = "<!-- field reference: generated from topo_nao/scenario/schema/ by `python -m topo_nao.scenario.reference`; do not edit by hand -->"
 END = "<!-- end of the field reference -->"
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "scenarios.md"
 

@@ -9,7 +9,8 @@ import math
 from collections.abc import Mapping
 
 from topo_nao.scenario.reader import Problems
-from topo_nao.scenario.schema import PLACEMENT_M, Placement, RobotConfig, RobotEntry
+from topo_nao.scenario.schema.bounds import PLACEMENT_M
+from topo_nao.scenario.schema.robots import Placement, RobotConfig, RobotEntry
 
 
 def check_robots(problems: Problems, entries: Mapping[str, RobotEntry | None]) -> tuple[dict[str, RobotConfig],

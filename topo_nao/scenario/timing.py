@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from topo_nao.observe.criteria import MIN_WINDOW_FRAMES, REGISTRY
 
 if TYPE_CHECKING:
-    from topo_nao.scenario.schema import Scenario
+    from topo_nao.scenario.assembled import Scenario
 
 __all__ = ["MIN_WINDOW_FRAMES", "frames_in", "hold_window_frames", "short_window_line",
            "timing_warnings"]

@@ -22,7 +22,7 @@ Field paths address the scenario's YAML mapping: dotted names with list indices
 declared schema knows (``recording.enabled``, ``robots.b.joints.HeadYaw``). Overrides may be
 nested mappings (merged key by key) or dotted paths; an override ``null`` removes the field
 (not given: its default), e.g. ``robots.b.x: null`` before varying ``robots.b.place.*``.
-The file's fields are declared in ``topo_nao/scenario/schema.py`` (``SweepFile``;
+The file's fields are declared in ``topo_nao/scenario/schema/sweep_file.py`` (``SweepFile``;
 ``topo-nao schema --sweep`` prints its JSON Schema) and ``topo-nao validate`` checks a sweep
 file with every run's scenario. With both grid and random, every grid point is combined with every draw;
 the draws are made once from ``numpy.random.default_rng(seed)``, sample by sample, ranges
@@ -68,8 +68,9 @@ the command line imports this package):
 
 - :mod:`~topo_nao.sweep.schema`: field paths, the sweep file (:class:`Sweep`, :class:`RunSpec`);
 - :mod:`~topo_nao.sweep.expansion`: the runs of a sweep, its plan (``sweep.json``) and resume checks;
-- :mod:`~topo_nao.sweep.backends`: the fault hook, how a run ended (:class:`RunOutcome`), the
-  local process pool and Ray;
+- :mod:`~topo_nao.sweep.outcomes`: how a run ended (:class:`RunOutcome`), the fault hook;
+- :mod:`~topo_nao.sweep.local_backend`: the local process pool, a run's task and the reused worker processes;
+- :mod:`~topo_nao.sweep.ray_backend`: the runs as Ray tasks;
 - :mod:`~topo_nao.sweep.report`: the typed summary row, ``summary.csv``/``summary.json``, the plot;
 - :mod:`~topo_nao.sweep.runner`: :func:`run_sweep` (directory, progress, Ctrl-C, exit code);
 - :mod:`~topo_nao.sweep.worker`: the runs in processes of their own (imports no other sweep module).
@@ -78,7 +79,7 @@ the command line imports this package):
 from __future__ import annotations
 
 from topo_nao.errors import BatchError
-from topo_nao.sweep.backends import FAULT_ENV, RunOutcome, classify, is_done, parse_faults, read_metrics
+from topo_nao.sweep.outcomes import FAULT_ENV, RunOutcome, classify, is_done, parse_faults, read_metrics
 from topo_nao.sweep.expansion import expand_sweep, plan_difference, plan_of
 from topo_nao.sweep.report import SummaryRow, SweepResult, plot_success, summary_lines
 from topo_nao.sweep.runner import run_sweep

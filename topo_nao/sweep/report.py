@@ -1,5 +1,5 @@
 """What a sweep reports: one typed row per run (:class:`SummaryRow`, read from the run's
-``metrics.json`` and its :class:`~topo_nao.sweep.backends.RunOutcome`), ``summary.csv``,
+``metrics.json`` and its :class:`~topo_nao.sweep.outcomes.RunOutcome`), ``summary.csv``,
 ``summary.json``, ``success.png`` and the lines ``topo-nao batch`` prints.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.files import write_atomic, write_json
-from topo_nao.sweep.backends import RunOutcome, read_metrics
+from topo_nao.sweep.outcomes import RunOutcome, read_metrics
 
 MEDIAN_METRICS = ("writhe_error_max", "max_penetration_m", "max_foot_slip_m", "control_ms_median",
                   "realtime_factor", "wall_s")
@@ -105,7 +105,7 @@ class SummaryRow:
     Attributes:
         index, name: the run's index and folder name; params: its varied field paths → values.
         status: ``ok``, ``failed``, ``invalid``, ``interrupted`` or ``not run``; reason, detail, exit_code,
-            wall_s [s]: as :class:`~topo_nao.sweep.backends.RunOutcome`.
+            wall_s [s]: as :class:`~topo_nao.sweep.outcomes.RunOutcome`.
         metrics: from the run's metrics.json; None where it has none (crash, timeout, not run).
         resumed: finished in an earlier invocation (``--resume``).
     """

@@ -19,8 +19,9 @@ from topo_nao.app.outputs import check_out_dir, make_dir, timestamped_dir, write
 from topo_nao.files import write_json
 from topo_nao.app.progress import ProgressLine, bar
 from topo_nao.sim.stop_signals import STOP_SIGNALS, reason_of, stop_deferred, stops_as_interrupt
-from topo_nao.sweep.backends import (FAULT_ENV, LocalBackend, RayBackend, RunOutcome, RunTask, classify, is_done,
-                                     parse_faults)
+from topo_nao.sweep.local_backend import LocalBackend, RunTask
+from topo_nao.sweep.outcomes import FAULT_ENV, RunOutcome, classify, is_done, parse_faults
+from topo_nao.sweep.ray_backend import RayBackend
 from topo_nao.sweep.expansion import expand_sweep, plan_difference, plan_of
 from topo_nao.sweep.report import SweepResult, summarise, summary_rows, write_summary
 from topo_nao.sweep.schema import RunSpec, Sweep

@@ -12,7 +12,7 @@ names the process. A run that crashes, hangs or exits the process takes the work
 the backend records that run as failed and starts another worker for the next.
 
 ``python -m topo_nao.sweep.worker RUN_DIR [--fault FAULT]`` runs one run and exits. Each run reads ``RUN_DIR/params.json``
-(written by :mod:`topo_nao.sweep.backends`: the run's index, label, varied parameters and raw
+(written by :mod:`topo_nao.sweep.local_backend`: the run's index, label, varied parameters and raw
 scenario data), validates and runs the scenario, and writes the run's outputs into RUN_DIR
 (``scenario.yaml``, ``timeseries.csv``, ``metrics.json`` last, each atomically). A problem
 that stops the run before it has metrics is written to ``RUN_DIR/error.json``

@@ -1,4 +1,4 @@
-"""The building blocks of the declared schema (``scenario/schema.py``): the base of every
+"""The building blocks of the declared schema (``scenario/schema/``): the base of every
 section, the field types and :func:`F`, which declares a field's default, description,
 unit and range in one place.
 
@@ -124,6 +124,18 @@ def _valid_entries(value: Any, handler, info) -> Any:
 
 NamedEntries = WrapValidator(_valid_entries)
 """Metadata of a mapping name → entry: see :func:`_valid_entries`."""
+
+
+def band(message: str | None):
+    """A check of a [low, high] pair (an ``AfterValidator``): low ≤ high (``message`` says
+    it; None: "low L is above high H")."""
+    def check(pair: tuple[float, float]) -> tuple[float, float]:
+        low, high = pair
+        if low > high:
+            text = f"[{low}, {high}]: {message}" if message else f"low {low} is above high {high}"
+            raise PydanticCustomError("rule", text)
+        return pair
+    return check
 
 
 # ----------------------------------------------------------------------------- sections

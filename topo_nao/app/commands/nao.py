@@ -1,0 +1,108 @@
+"""The commands toward a Nao: ``topo-nao export`` (a run's trajectory, checked against the
+V3.3 limits), ``serve`` (the simulated Naos over NAOqi), ``play`` (a trajectory on a NAOqi
+robot) and ``dry-run`` (trajectories replayed open loop in a scene).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from topo_nao.app.commands.terminal import result_lines
+from topo_nao.errors import EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
+
+
+def export(args) -> int:
+    from topo_nao.app.outputs import make_dir
+    from topo_nao.export.formats import read_trajectory, robot_trajectory, write_trajectory
+    from topo_nao.export.trajectory import check_trajectory
+
+    if args.check is not None:
+        if args.run_dir is not None:
+            print("topo-nao export: give RUN_DIR or --check FILE, not both", file=sys.stderr)
+            return EXIT_INVALID
+        traj = read_trajectory(args.check)
+        violations = check_trajectory(traj)
+        if violations:
+            print(f"{args.check}: {violations[0]}{_more(violations)}", file=sys.stderr)
+            return EXIT_MISSED
+        print(f"{args.check}: inside every Nao V3.3 limit ({_extent(traj)})")
+        return EXIT_SUCCESS
+    if args.run_dir is None:
+        print("topo-nao export: RUN_DIR (or --check FILE) is required", file=sys.stderr)
+        return EXIT_INVALID
+    traj = robot_trajectory(args.run_dir, args.robot)
+    violations = check_trajectory(traj)
+    out = args.out or args.run_dir / f"trajectory-{args.robot}.{'json' if args.format == 'naoqi' else 'csv'}"
+    if out.is_dir():
+        raise OutputError(one_line(f"{out}: --out: is a directory; name a file"))
+    make_dir(out.parent)  # missing folders are made; one that cannot be is exit 2, one line
+    if violations:
+        print(f"{args.run_dir}: robot {args.robot}: {violations[0]}{_more(violations)}", file=sys.stderr)
+        if not args.force:
+            print("topo-nao export: nothing written (--force writes it anyway)", file=sys.stderr)
+            return EXIT_MISSED
+    write_trajectory(traj, out, args.format)
+    note = f", {len(violations)} limit violation(s) kept by --force" if violations else ", inside every Nao V3.3 limit"
+    print(f"{out}: robot {args.robot} ({_extent(traj)}){note}")
+    return EXIT_SUCCESS
+
+
+def _more(violations: list) -> str:
+    return f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
+
+
+def _extent(traj) -> str:
+    keys = max(len(t) for t in traj.times)
+    end = max(float(t[-1]) for t in traj.times)
+    return f"{len(traj.names)} joints, {keys} keys, up to t = {end:.2f} s"
+
+
+def serve(args) -> int:
+    from topo_nao.naoqi import require_qi
+    from topo_nao.scenario import load_scenario
+
+    require_qi()  # before the scene is built: one line where the extra is missing
+    from topo_nao.naoqi.server import Server, parse_listen
+
+    parse_listen(args.listen)
+    scenario = load_scenario(args.scenario)
+    robots = args.robots or [scenario.robots[0].name]
+    file = scenario.source.name if scenario.source else args.scenario
+    if args.out is not None:
+        from topo_nao.app.outputs import check_out_dir
+
+        check_out_dir(args.out)
+    server = Server(scenario, robots, file, speed=args.speed, duration=args.duration, out_dir=args.out)
+    server.listen(args.listen)
+    result = server.run(viewer=args.viewer)
+    for line in result_lines(result.metrics):
+        print(line)
+    for robot, entry in result.metrics.get("served", {}).items():
+        print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error")
+    print(f"run directory: {result.out_dir}" + (f" ({len(result.parts)} parts)" if result.parts else ""))
+    return result.exit_code
+
+
+def play(args) -> int:
+    from topo_nao.naoqi.play import play
+
+    report = play(args.file, args.url, move_to_start=args.move_to_start, force=args.force,
+                  tolerance=args.tolerance, restore_stiffness=args.restore_stiffness)
+    print(f"{args.file}: played on {args.url}: {report.joints} joints, {report.duration_s:.2f} s; start gap "
+          f"{report.start_gap_rad:.3f} rad ({report.start_gap_joint})"
+          + (", moved to the start first" if report.moved_to_start else "")
+          + f"; commanded angles at the end within {report.end_gap_rad:.2g} rad of the last keys")
+    return 0
+
+
+def dry_run(args) -> int:
+    from topo_nao.naoqi.dry_run import dry_run
+
+    say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    result = dry_run(args.scenario, args.motions, args.out, args.interpolation, log=say,
+                     progress=False if args.quiet else None)
+    if not args.quiet:
+        for line in result_lines(result.metrics):
+            print(line)
+        print(f"run directory: {result.out_dir}")
+    return result.exit_code

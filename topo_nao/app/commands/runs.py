@@ -1,0 +1,61 @@
+"""``topo-nao run`` (one scenario, its summary and run directory) and ``batch`` (a sweep)."""
+
+from __future__ import annotations
+
+import sys
+
+from topo_nao.app.commands.terminal import result_lines
+from topo_nao.errors import RunAborted
+
+
+def run(args) -> int:
+    """``topo-nao run``: the summary and the run directory on stdout; with ``--quiet`` only
+    the run directory (``dir=$(topo-nao run X --quiet)``), also when the run was aborted."""
+    from contextlib import nullcontext
+
+    from topo_nao.app.progress import CompileNotice
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+
+    overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
+                 if v is not None}
+    if args.video is not None:  # an unusable video path or a missing extra fails before the run
+        from topo_nao.video.encode import check_video_path
+        from topo_nao.video.render import DEFAULT_SIZE
+
+        check_video_path(args.video, DEFAULT_SIZE, "--video")
+    scenario = load_scenario(args.scenario, overrides)
+    say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    try:
+        with nullcontext() if args.quiet else CompileNotice():
+            result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
+                                  viewer=args.viewer, log=say, progress=False if args.quiet else None)
+    except RunAborted as exc:  # an internal error: main() says it on stderr
+        if args.quiet:
+            print(exc.out_dir)
+        raise
+    if args.quiet:
+        print(result.out_dir)
+    else:
+        for line in result_lines(result.metrics):
+            print(line)
+        print(f"run directory: {result.out_dir}")
+    if args.video is not None and (result.out_dir / "joints.csv").is_file():
+        from topo_nao.video.render import render_run
+
+        video = render_run(result.out_dir, args.video)
+        if not args.quiet:
+            print(f"video: {video.path} ({video.frames} frames, {video.bytes / 1e3:.0f} kB)")
+    return result.exit_code
+
+
+def batch(args) -> int:
+    from topo_nao.sweep import load_sweep, run_sweep, summary_lines
+
+    sweep = load_sweep(args.sweep)
+    result = run_sweep(sweep, args.out, backend=args.backend, workers=args.workers,
+                       ray_address=args.ray_address, resume=args.resume,
+                       progress=False if args.quiet else None)
+    for line in summary_lines(result):
+        print(line)
+    return result.exit_code

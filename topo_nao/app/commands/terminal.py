@@ -1,0 +1,71 @@
+"""What several commands tell the terminal: a run's summary (:func:`result_lines`) and an
+unexpected exception in one line (:func:`internal_error`; the traceback too with
+``TOPO_NAO_TRACEBACK=1``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import traceback
+
+from topo_nao.errors import one_line
+
+TRACEBACK_ENV = "TOPO_NAO_TRACEBACK"
+
+def summary_lines(metrics: dict) -> list[str]:
+    success = "none (no criteria)" if metrics["success"] is None else metrics["success"]
+    lines = [f"status {metrics['status']}, success {success}, "
+             f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
+             f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    if metrics.get("reason"):
+        lines.append(f"  reason: {metrics['reason']}")
+    for warning in metrics.get("warnings", []):
+        lines.append(f"  warning: {warning}")
+    for p in metrics["pairs"]:
+        if "final" in p:
+            f, t = p["final"], p["target"]
+            lines.append(f"  pair {p['name']}: w {f['writhe']:+.3f} (target {t['writhe']:+.3f}), "
+                         f"c ({f['center'][0]:.2f}, {f['center'][1]:.2f}), d {f['density']:+.2f}")
+    lines.append(f"  max penetration {metrics['max_penetration_m'] * 1e3:.1f} mm, QP fallbacks {metrics['qp']['fallback']}, "
+                 f"control frame median {metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
+    window = metrics.get("hold_window_s")
+    for key, c in (metrics.get("contact") or {}).items():
+        if c.get("fraction"):
+            lines.append(f"  contact {key} over the hold window {window[0]:g}-{window[1]:g} s: "
+                         f"{100 * c['fraction']:.0f} % of frames, mean {c['mean_force_n']:.2f} N")
+    for side, c in (metrics.get("comparison") or {}).items():
+        if "max_writhe_error" in c:  # the frozen peer and the run beside it
+            lines.append(f"  {side} from {c['from_s']:g} s: max writhe error {c['max_writhe_error']:.3f}, "
+                         f"fell {c['fell']}")
+    from topo_nao.observe.criteria import REGISTRY
+
+    for name, c in metrics["criteria"].items():
+        mark = "ok  " if c["passed"] else "MISS"
+        criterion = REGISTRY.get(name)
+        if c.get("note"):
+            shown = c["note"]
+        elif criterion is not None:
+            shown = criterion.shown(c["value"], c["threshold"])
+        else:  # a variant's own outcome
+            shown = "met its criteria" if c["passed"] else "missed its criteria"
+        lines.append(f"  [{mark}] {name}: {shown}")
+    return lines
+
+
+def result_lines(metrics: dict) -> list[str]:
+    try:
+        return summary_lines(metrics)
+    except (KeyError, TypeError, ValueError):  # the short metrics of a run stopped early
+        return [f"status {metrics.get('status')}, success {metrics.get('success')}"] + (
+            [f"  reason: {metrics['reason']}"] if metrics.get("reason") else [])
+
+
+def internal_error(exc: BaseException, prefix: str = "topo-nao: ") -> None:
+    """One line on stderr for an unexpected exception (the traceback only with
+    TOPO_NAO_TRACEBACK=1; a run or sweep writes it to its error.log)."""
+    text = one_line(f"{type(exc).__name__}: {exc}")[:300]
+    hint = "" if os.environ.get(TRACEBACK_ENV) else f" (set {TRACEBACK_ENV}=1 for the traceback)"
+    print(f"{prefix}internal error: {text}{hint}", file=sys.stderr)
+    if os.environ.get(TRACEBACK_ENV):
+        traceback.print_exception(exc, file=sys.stderr)

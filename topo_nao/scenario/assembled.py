@@ -1,0 +1,216 @@
+"""The scenario a run uses, assembled from a file's validated sections
+(``scenario/parse.py`` builds it): :class:`Scenario`, with its path pairs
+(:class:`PairConfig`), peer runs (:class:`PeerRun`) and variants (:class:`Variant`); written
+back as plain data or YAML (:meth:`Scenario.to_dict`, :meth:`Scenario.to_yaml`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from topo_nao.scenario.schema.pairs import ContactConfig, CoordinateKeyframe
+from topo_nao.scenario.schema.robots import Placement, RobotConfig
+from topo_nao.scenario.schema.scenario_file import (
+    ConstraintConfig,
+    ControllerConfig,
+    Disturbance,
+    FrozenComparison,
+    JointSine,
+    JointSpaceComparison,
+    PositionTarget,
+    RecordingConfig,
+)
+
+HOLD_SETTLE_S = 1.0
+"""Settling time [s] after the last schedule keyframe before the default hold window."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One more body of the same scenario (``variants.<name>``), run after the main one
+    and judged by the same criteria.
+
+    Attributes:
+        name: its key. description: one line.
+        scenario: the whole scenario with the variant's robot fields replaced.
+    """
+
+    name: str
+    description: str
+    scenario: "Scenario"
+
+
+@dataclass(frozen=True)
+class PathRef:
+    """A path of one robot's skeleton, written ``"<robot>/<path>"`` (``a/l_hand-r_hand``)."""
+
+    robot: str
+    path: str
+
+    def __str__(self) -> str:
+        return f"{self.robot}/{self.path}"
+
+
+@dataclass(frozen=True)
+class PairConfig:
+    """A controlled path pair: the writhe matrix of ``paths[0]`` against ``paths[1]``.
+
+    Attributes:
+        name: label used in metrics and recordings.
+        paths: the two paths (usually of two robots; two paths of one robot work too);
+            rows of T belong to the first.
+        weight: weight of this pair's writhe-matrix error in the QP objective.
+        schedule: keyframes of target coordinates, times increasing, linearly
+            interpolated, the last one held.
+        contact: optional hold with contact (the first path's robot holds the second's).
+    """
+
+    name: str
+    paths: tuple[PathRef, PathRef]
+    weight: float
+    schedule: tuple[CoordinateKeyframe, ...]
+    contact: ContactConfig | None = None
+
+
+@dataclass(frozen=True)
+class PeerRun:
+    """A run next to the main run, in the same process, judged beside it in
+    ``metrics.json`` ``comparison.<name>`` (e.g. an ablation).
+
+    Attributes:
+        name: its key in ``comparison``.
+        line: ``none`` (the controller, as the main run), ``raw`` (the joint-space line of
+            ``comparison.joint_space`` set on the configuration, no controller step: the
+            paper's joint-space interpolation; in dynamic mode the line drives the
+            servos) or ``tracked`` (the same line as the target of a joint-tracking
+            objective in the controller's QP, with whatever constraints the scenario and
+            ``overrides`` leave on).
+        overrides: field path → value replacing the main scenario's (``constraints.zmp``,
+            ``controller.writhe_weight``, ``partner_motion``), as in a sweep's overrides.
+        scenario: the peer's scenario (the main one with the overrides applied).
+    """
+
+    name: str
+    line: str
+    overrides: tuple[tuple[str, Any], ...]
+    scenario: "Scenario"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario (see docs/scenarios.md for the YAML form).
+
+    Times in [s]: ``duration`` simulated, ``physics_dt`` MuJoCo step, ``control_dt`` the
+    controller's period (a multiple of physics_dt). ``placements``: robot → the ``place``
+    its x, y and yaw were resolved from.
+    """
+
+    name: str
+    description: str
+    mode: str
+    duration: float
+    physics_dt: float
+    control_dt: float
+    seed: int
+    robots: tuple[RobotConfig, ...]
+    pairs: tuple[PairConfig, ...]
+    constraints: ConstraintConfig
+    controller: ControllerConfig
+    targets: tuple[PositionTarget, ...]
+    partner_motion: dict[str, tuple[JointSine, ...]]
+    success: dict[str, Any]
+    recording: RecordingConfig
+    comparison: JointSpaceComparison | None = None
+    source: Path | None = None
+    frozen: FrozenComparison | None = None
+    disturbances: tuple[Disturbance, ...] = ()
+    peers: tuple[PeerRun, ...] = ()
+    main_label: str = "topology"
+    variants: tuple[Variant, ...] = ()
+    placements: dict[str, Placement] = field(default_factory=dict)
+    motion_scale: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Per scripted robot, group name → factor of the amplitude and bias of that group's
+    ``partner_motion`` entries (1 for groups not listed)."""
+    file: str | None = None
+    """The file as the user named it (messages about the scene start with it)."""
+
+    def robot(self, name: str) -> RobotConfig:
+        return next(r for r in self.robots if r.name == name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain data with every default filled in (YAML-ready); robots
+        placed with ``place`` are written with their resolved x, y and yaw."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "mode": self.mode,
+            "duration": self.duration,
+            "physics_dt": self.physics_dt,
+            "control_dt": self.control_dt,
+            "seed": self.seed,
+            "robots": {r.name: r.model_dump(mode="json", exclude={"name"}) for r in self.robots},
+            "pairs": [
+                {
+                    "name": p.name,
+                    "paths": [str(p.paths[0]), str(p.paths[1])],
+                    "weight": p.weight,
+                    "schedule": [k.model_dump(mode="json", include=_keyframe_keys(k)) for k in p.schedule],
+                    **({"contact": p.contact.model_dump(mode="json")} if p.contact else {}),
+                }
+                for p in self.pairs
+            ],
+            "constraints": self.constraints.model_dump(mode="json"),
+            "controller": self.controller.model_dump(mode="json"),
+            "targets": [t.model_dump(mode="json") for t in self.targets],
+            "partner_motion": {robot: [m.model_dump(mode="json") for m in motions]
+                               for robot, motions in self.partner_motion.items()},
+            "success": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.success.items()},
+            "recording": self.recording.model_dump(mode="json"),
+            **({"comparison": self._comparison_dict()} if self.comparison or self.peers or self.frozen else {}),
+            **({"motion_scale": {r: dict(g) for r, g in self.motion_scale.items()}} if self.motion_scale else {}),
+            **({"disturbances": [d.model_dump(mode="json") for d in self.disturbances]} if self.disturbances else {}),
+            **({"variants": {v.name: {"description": v.description,
+                                      "robots": v.scenario.to_dict()["robots"]} for v in self.variants}}
+               if self.variants else {}),
+        }
+
+    def to_yaml(self) -> str:
+        """:meth:`to_dict` as YAML, headed by a comment naming the ``place`` each placed
+        robot's x, y and yaw come from (what a run writes to ``scenario.yaml``)."""
+        import yaml
+
+        def place(p: Placement) -> str:  # as a file may write it back (facing: true excludes yaw)
+            fields = p.model_dump(mode="json", exclude={"yaw"} if p.facing else None)
+            return yaml.safe_dump(fields, default_flow_style=True, sort_keys=False).strip()
+
+        notes = "".join(f"# robots.{name}.place: {place(p)} (resolved into its x, y and yaw below)\n"
+                        for name, p in self.placements.items())
+        return notes + yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def _comparison_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.comparison:
+            out["joint_space"] = self.comparison.model_dump(mode="json")
+        if self.frozen:
+            out["frozen"] = self.frozen.model_dump(mode="json")
+        if self.peers:
+            out["main"] = self.main_label
+            out["peers"] = {p.name: {"line": p.line, "overrides": {k: v for k, v in p.overrides}} for p in self.peers}
+        return out
+
+    def hold_window(self) -> tuple[float, float]:
+        """The window [t0, t1] [s] the hold criteria judge: ``success.hold_window``, or from
+        the last schedule keyframe + HOLD_SETTLE_S to the end (the last frame alone if
+        that is past the end)."""
+        given = self.success.get("hold_window")
+        if given is not None:
+            t0, t1 = given
+            return float(t0), float(self.duration if t1 is None else t1)
+        last = max((k.time for p in self.pairs for k in p.schedule), default=0.0)
+        return min(last + HOLD_SETTLE_S, self.duration), self.duration
+
+
+def _keyframe_keys(k: CoordinateKeyframe) -> set[str]:
+    return {"time", "from_current"} if k.from_current else {"time", "writhe", "center", "density"}

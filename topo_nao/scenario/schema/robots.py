@@ -1,0 +1,128 @@
+"""The ``robots`` section: a robot as a file gives it (:class:`RobotEntry`, placed by x,
+y, yaw or relative to another robot, :class:`Placement`) and as a run uses it
+(:class:`RobotConfig`, built in code too); what both are, :class:`RobotBody`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import Field
+
+from topo_nao.scenario.schema.bounds import (
+    ANGLE_RAD,
+    MAX_SUBDIVIDE,
+    PLACEMENT_M,
+    JointValues,
+    RobotName,
+)
+from topo_nao.scenario.schema.fields import (
+    Declared,
+    F,
+    Flag,
+    Integer,
+    Number,
+    Text,
+    Values,
+    rule,
+)
+
+MODEL_KINDS = ("nao", "strand")
+"""Robot model kinds (topo_nao.robots.skeleton.TREES; tests/scenario/test_schema.py keeps them equal)."""
+
+PROPORTION_KEYS = ("arms", "legs", "trunk", "head")
+"""The parts ``robots.<r>.proportions`` names (topo_nao.robots.nao_limits.PROPORTION_PARTS, which
+owns them; tests/scenario/test_schema.py keeps them equal: the declaration imports neither
+numpy nor numba)."""
+
+
+class Placement(Declared):
+    """``robots.<r>.place``: a robot placed relative to another instead of by x, y, yaw."""
+
+    relative_to: RobotName = F(doc="the reference robot")
+    distance: Number = F(doc="between the two robots' roots in the ground plane", unit="m", gt=0.0, le=20.0)
+    bearing: Number = F(0.0, "direction from the reference robot in its own frame (0: straight ahead, "
+                        "π/2: to its left)", unit="rad", **ANGLE_RAD)
+    facing: Flag = F(False, "true: the placed robot turns toward the reference robot's root (then no yaw)")
+    yaw: Number = F(0.0, "heading relative to the reference robot's (facing: false)", unit="rad", **ANGLE_RAD)
+
+    model_config = dict(json_schema_extra={
+        "if": {"properties": {"facing": {"const": True}}, "required": ["facing"]},
+        "then": {"properties": {"yaw": {"type": "null"}}}})
+
+    @classmethod
+    def rules(cls, raw):
+        if raw.get("facing") is True and "yaw" in raw:
+            return [rule(("yaw",), "not allowed together with facing: true (facing sets the heading)", raw["yaw"])]
+        return []
+
+
+class RobotBody(Declared):
+    """What a robot is, in a file and in a scene: model, placement, posture, body."""
+
+    model: Literal["nao", "strand"] = F("nao", "model kind")
+    x: Number = F(0.0, "root placement along the world's x axis", unit="m", **PLACEMENT_M)
+    y: Number = F(0.0, "root placement along the world's y axis", unit="m", **PLACEMENT_M)
+    yaw: Number = F(0.0, "heading about +z (0 faces +x)", unit="rad", **ANGLE_RAD)
+    scale: Number = F(1.0, "uniform body scale (lengths ∝ s, masses ∝ s³)", ge=0.5, le=2.0)
+    keyframe: Text = F("stand", "initial posture, a keyframe of the model (nao: stand, crouch; strand: "
+                       "straight, bent)")
+    joints: JointValues = F({}, "joint name → value overriding the keyframe (hinge joints, each within its "
+                            "range; the Nao's LHipYawPitch and RHipYawPitch are one motor)", unit="rad")
+    controlled: Flag = F(True, "moved by the topology controller (false: holds its pose or follows "
+                         "partner_motion)")
+    motion_cost: Number = F(1.0, "weight of this robot's step in the QP (larger: it moves less)", ge=1e-3, le=1e3)
+    proportions: Values(Literal[PROPORTION_KEYS],
+                        Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.5, le=2.0)]) = F(
+        {}, "nao only: part → size factor in [0.5, 2] on top of scale, for arms, legs, trunk, head "
+        "(unlisted parts: 1)")
+    skeleton_subdivide: Integer = F(1, "every skeleton segment split into this many (k× segments per path)",
+                                    ge=1, le=MAX_SUBDIVIDE)
+
+
+class RobotEntry(RobotBody):
+    """``robots.<name>``: one robot of the scene."""
+
+    place: Placement | None = F(None, "placement relative to another robot, instead of x, y and yaw")
+
+    essential = ("model", "controlled")
+    model_config = dict(json_schema_extra={
+        "if": {"properties": {"place": {"type": "object"}}, "required": ["place"]},
+        "then": {"properties": {"x": {"type": "null"}, "y": {"type": "null"}, "yaw": {"type": "null"}}}})
+
+    @classmethod
+    def rules(cls, raw):
+        given = [k for k in ("x", "y", "yaw") if k in raw]
+        if "place" in raw and given:
+            return [rule(("place",), f"excludes x, y and yaw ({', '.join(given)} given too); give one or the other")]
+        return []
+
+
+_ROBOT_POSITIONAL = ("name", "model", "x", "y", "yaw", "scale", "keyframe", "joints", "controlled", "motion_cost",
+                     "proportions", "skeleton_subdivide")
+
+
+class RobotConfig(RobotBody):
+    """One robot of a scene: its name (the prefix of its MJCF names and Rerun entities,
+    ``a`` → ``a/LShoulderPitch``) and its :class:`RobotBody` fields (x, y, yaw resolved
+    from ``place`` when the file placed it so)."""
+
+    name: RobotName = F(doc="the robot's name")
+
+    def __init__(self, /, *args: Any, **fields: Any):
+        """``RobotConfig("a", x=0.17)``: the name, and the other fields in the order of the
+        dataclass this was, may be given by position (a robot built in code; a file's robots
+        are read as RobotEntry, so this never runs inside a file's validation)."""
+        for key, value in zip(_ROBOT_POSITIONAL, args, strict=False):
+            if key in fields:
+                raise TypeError(f"RobotConfig got two values for {key!r}")
+            fields[key] = value
+        if len(args) > len(_ROBOT_POSITIONAL):
+            raise TypeError(f"RobotConfig takes at most {len(_ROBOT_POSITIONAL)} positional arguments")
+        super().__init__(**fields)
+
+    def skeleton_tree(self):
+        """This robot's skeleton tree (its model's, subdivided when asked)."""
+        from topo_nao.robots.trees import subdivided_tree
+
+        return subdivided_tree(self.model, self.skeleton_subdivide)

@@ -1,0 +1,157 @@
+"""A sweep's runs as Ray tasks (:class:`RayBackend`), locally or on a cluster: each task
+runs in the reused worker process of its Ray worker (:class:`~topo_nao.sweep.local_backend.WorkerProcess`,
+so that the timeout can kill it) and sends the run's outputs back as bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from topo_nao.errors import BatchError
+from topo_nao.files import write_atomic, write_json
+from topo_nao.sweep.local_backend import RUN_OUTPUTS, RUNS_PER_WORKER, RunTask, WorkerProcess
+from topo_nao.sweep.outcomes import RunOutcome, classify
+
+_RAY_WORKER: list[WorkerProcess] = []
+"""The worker process of this Ray worker process (Ray reuses its workers for later tasks,
+and so this one for later runs)."""
+
+
+def _ray_task(params: dict, timeout: float, fault: str | None, marker: str) -> dict:
+    """One run inside a Ray task: in a temporary folder on the worker's node, in the reused
+    worker process of this Ray worker (so the timeout can kill it); returns the outputs' bytes."""
+    if fault in ("die", "die_once"):
+        flag = Path(marker)
+        if fault == "die" or not flag.exists():
+            flag.parent.mkdir(parents=True, exist_ok=True)
+            flag.write_text("died\n")
+            os._exit(1)  # the Ray worker process dies: Ray retries the task
+        fault = None
+    with tempfile.TemporaryDirectory(prefix="topo-nao-run-") as tmp:
+        run_dir = Path(tmp)
+        write_json(run_dir / "params.json", params)
+        start = time.monotonic()
+        worker = _RAY_WORKER.pop() if _RAY_WORKER else None
+        if worker is None or worker.exit_code() is not None or not worker.start(run_dir, fault):
+            if worker is not None:
+                worker.kill()
+            worker = WorkerProcess(run_dir.parent)
+            worker.start(run_dir, fault)
+        code = worker.finished()
+        timed_out = False
+        while code is None:
+            if worker.exit_code() is not None:
+                code = worker.finished()
+                code = worker.exit_code() if code is None else code
+                break
+            if time.monotonic() - start > timeout:
+                timed_out = True
+                worker.kill()
+                code = worker.exit_code()
+                break
+            time.sleep(0.02)
+            code = worker.finished()
+        if worker.exit_code() is None and not timed_out and worker.runs < RUNS_PER_WORKER:
+            _RAY_WORKER.append(worker)
+        else:
+            worker.kill()
+        wall = time.monotonic() - start
+        files = {name: (run_dir / name).read_bytes()
+                 for name in (*RUN_OUTPUTS, "metrics.json") if (run_dir / name).is_file()}
+    return {"exit_code": code, "timed_out": timed_out, "wall_s": wall, "files": files,
+            "node": os.uname().nodename}
+
+
+class RayBackend:
+    """Runs as Ray tasks (``max_retries`` after a worker process died), at most
+    ``workers`` in flight (default: the cluster's CPUs)."""
+
+    name = "ray"
+
+    def __init__(self, workers: int | None, timeout: float, retries: int, address: str | None,
+                 log: Callable[[str], None] = lambda s: None):
+        try:
+            import ray
+        except ImportError:
+            raise BatchError("--backend ray: ray is not installed; install topo-nao[ray] "
+                             "(pip install 'topo-nao[ray]')") from None
+        self.ray = ray
+        self.timeout, self.retries = timeout, retries
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        kwargs: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False,
+                                      configure_logging=False)
+        if address is None and workers:
+            kwargs["num_cpus"] = workers
+        try:
+            ray.init(address=address, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - Ray raises several kinds
+            raise BatchError(f"--ray-address/RAY_ADDRESS: cannot connect to Ray at {address}: {exc}") from None
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = workers or cpus
+        log(f"ray: {'connected to ' + address if address else 'local instance'}, {cpus} CPUs, "
+            f"{self.workers} runs in flight")
+        self.task = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_ray_task)
+        self.inflight: dict[Any, tuple[RunTask, float]] = {}
+
+    def _receive(self, task: RunTask, start: float, ref) -> RunOutcome:
+        index = task.spec.index
+        try:
+            out = self.ray.get(ref)
+        except self.ray.exceptions.WorkerCrashedError:
+            return RunOutcome(index, "failed", "crashed", f"Ray worker died ({self.retries} retries)",
+                              wall_s=time.monotonic() - start)
+        except self.ray.exceptions.RayError as exc:
+            return RunOutcome(index, "failed", "error", f"{type(exc).__name__}: {str(exc).splitlines()[0]}",
+                              wall_s=time.monotonic() - start)
+        files = out["files"]
+        for name in RUN_OUTPUTS:
+            if name in files:
+                write_atomic(task.run_dir / name, files[name])
+        if "metrics.json" in files:
+            write_atomic(task.run_dir / "metrics.json", files["metrics.json"])
+        return classify(index, task.run_dir, out["exit_code"], timed_out=out["timed_out"],
+                        timeout=self.timeout, wall_s=out["wall_s"])
+
+    def run(self, tasks: Iterable[RunTask], done: Callable[[RunOutcome], None],
+            tick: Callable[[], None] = lambda: None) -> None:
+        pending = list(tasks)[::-1]
+        # A task waits at most for all its attempts to time out, plus start-up slack.
+        deadline = self.timeout * (self.retries + 1) + 120.0
+        while pending or self.inflight:
+            while pending and len(self.inflight) < self.workers:
+                task = pending.pop()
+                task.prepare()
+                params = json.loads((task.run_dir / "params.json").read_text())
+                ref = self.task.remote(params, self.timeout, task.fault, str(task.run_dir / ".ray-fault-died"))
+                self.inflight[ref] = (task, time.monotonic())
+            ready, _ = self.ray.wait(list(self.inflight), num_returns=1, timeout=0.2)
+            for ref in ready:
+                task, start = self.inflight.pop(ref)
+                done(self._receive(task, start, ref))
+            now = time.monotonic()
+            for ref, (task, start) in list(self.inflight.items()):
+                if now - start > deadline:
+                    self.ray.cancel(ref, force=True)
+                    del self.inflight[ref]
+                    done(RunOutcome(task.spec.index, "failed", "timeout",
+                                    f"after {now - start:.0f} s (Ray task never returned)", wall_s=now - start))
+            tick()
+
+    def stop(self) -> list[int]:
+        stopped = [task.spec.index for task, _ in self.inflight.values()]
+        for ref in self.inflight:
+            try:
+                self.ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - already finished or gone
+                pass
+        self.inflight.clear()
+        return stopped
+
+    def close(self) -> None:
+        self.ray.shutdown()
