@@ -383,6 +383,9 @@ def _summary_lines(metrics: dict) -> list[str]:
     lines = [f"status {metrics['status']}, success {success}, "
              f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
              f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    for p in metrics["pairs"]:
+        if p.get("not_judged") and metrics["criteria"]:
+            lines.append(f"  pair {p['name']}: not judged: {', '.join(p['not_judged'])} (no criterion sets them)")
     if metrics.get("reason"):
         lines.append(f"  reason: {metrics['reason']}")
     for warning in metrics.get("warnings", []):
@@ -415,6 +418,12 @@ def _summary_lines(metrics: dict) -> list[str]:
         else:  # a variant's own outcome
             shown = "met its criteria" if c["passed"] else "missed its criteria"
         lines.append(f"  [{mark}] {name}: {shown}")
+    if any("diagnosis" in p for p in metrics["pairs"]):
+        from topo_nao.control.diagnosis import diagnosis_line
+
+        for p in metrics["pairs"]:
+            if "diagnosis" in p:
+                lines.append(f"  diagnosis: {diagnosis_line(p['name'], p['diagnosis'])}")
     return lines
 
 

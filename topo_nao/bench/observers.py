@@ -20,7 +20,13 @@ def bench_observers(quick: bool = False) -> dict:
         and within ``observe``: ``penetration`` (robot–robot and self), ``balance``,
         ``neck``, ``observed_writhe`` (the measured skeleton's GLI matrices) and ``rest``
         (coordinates, tangles, metrics, time-series and joints.csv rows); ``observe_fraction``
-        (observe / frame); ``write_outputs_ms`` (the CSVs and metrics.json, once);
+        (observe / frame); ``diagnosis_ms_plain_and_solving_frame``: the median time of the stall
+        diagnosis (control/diagnosis.py) on a hold-window frame without and with the objective's own
+        step (solved on every STEP_EVERY-th), ``diagnosis_ms_per_window_frame`` their average
+        over a window, and ``diagnosis_fraction_of_control`` that against the run's median control
+        frame (medians: on a loaded host a preemption inside a 0.02 ms call inflates its mean far
+        more than a 3 ms frame's);
+        ``write_outputs_ms`` (the CSVs and metrics.json, once);
         ``realtime_factor``.
     """
     import tempfile as _tempfile  # noqa: PLC0415
@@ -43,6 +49,14 @@ def bench_observers(quick: bool = False) -> dict:
     for m in observer.neck_meters.values():
         time_method(m, "measure", acc, "neck")
     time_method(sim.step_contacts, "sample", acc, "contact_meters")
+    diagnosis_calls: list[float] = []  # each call's time: its median against the frame's
+    add = sim.diagnosis.add
+
+    def timed_add(*args):
+        t0 = time.perf_counter()
+        add(*args)
+        diagnosis_calls.append(time.perf_counter() - t0)
+    sim.diagnosis.add = timed_add
     status, wall = sim.run()
     metrics = sim.results(status, wall)
     with _tempfile.TemporaryDirectory() as tmp:
@@ -54,11 +68,25 @@ def bench_observers(quick: bool = False) -> dict:
     inner = ("penetration", "balance", "neck", "observed_writhe")
     per["rest"] = round(per.get("observe", 0.0) - sum(per.get(k, 0.0) for k in inner), 4)
     frame_ms = wall / n * 1e3
+    import numpy as np  # noqa: PLC0415
+
+    from topo_nao.control.diagnosis import STEP_EVERY  # noqa: PLC0415
+
+    calls = np.array(diagnosis_calls) * 1e3
+    solving = np.arange(len(calls)) % STEP_EVERY == 0  # the frames that solve the objective's own step
+    plain = float(np.median(calls[~solving])) if (~solving).any() else None
+    step = float(np.median(calls[solving])) if solving.any() else None
+    # per window frame, on average (None: a run too short for a hold window with both kinds)
+    diagnosis_ms = None if plain is None or step is None else ((STEP_EVERY - 1) * plain + step) / STEP_EVERY
+    control_ms = metrics["timing_ms"]["control"]["median"]
     return {
         "scenario": f"holding (dynamic), {duration:g} s, no recording, {n} frames",
         "per_frame_ms": per,
         "frame_ms": round(frame_ms, 4),
         "observe_fraction": round(per.get("observe", 0.0) / frame_ms, 4) if frame_ms > 0 else None,
+        "diagnosis_ms_per_window_frame": None if diagnosis_ms is None else round(diagnosis_ms, 4),
+        "diagnosis_ms_plain_and_solving_frame": [None if v is None else round(v, 4) for v in (plain, step)],
+        "diagnosis_fraction_of_control": round(diagnosis_ms / control_ms, 4) if diagnosis_ms and control_ms else None,
         "write_outputs_ms": round(write_ms, 2),
         "realtime_factor": round(metrics["realtime_factor"], 3) if metrics["realtime_factor"] else None,
     }

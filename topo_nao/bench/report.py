@@ -197,6 +197,11 @@ def format_table(result: dict) -> str:
         rows.append(("Per frame outside the controller: observers / physics (holding run)",
                      f"{_f(pf.get('observe'), '{:.3f}')} / {_f(pf.get('physics'), '{:.3f}')} ms "
                      f"(controller {_f(pf.get('controller'), '{:.3f}')} ms)", "–", "–", "–"))
+        if ob.get("diagnosis_fraction_of_control") is not None:
+            rows.append(("Stall diagnosis per hold-window frame (holding run) vs the controller's frame",
+                         f"{_f(ob.get('diagnosis_ms_per_window_frame'), '{:.3f}')} ms",
+                         f"controller {_f(pf.get('controller'), '{:.3f}')} ms",
+                         f"{_f(100 * ob['diagnosis_fraction_of_control'], '{:.2f}')} %", "≤ 2 %"))
     ev = s.get("env", {})
     if "env_step_ms" in ev:
         rows.append(("Gymnasium step, holding (the controller's action) vs the run's frame (interleaved)",

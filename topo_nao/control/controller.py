@@ -148,6 +148,8 @@ class TopologyController:
         self.qp = FrameSolver(model.nv, self.active_dofs, self.n_eq, self.n_in)
         """The frame QP's solver (:mod:`topo_nao.control.qp`)."""
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
+        self.last_problem: FrameProblem | None = None
+        """The problem of the latest :meth:`solve` (what the stall diagnosis reads, control/diagnosis.py)."""
 
     @property
     def qp_backend(self) -> str:
@@ -258,6 +260,7 @@ class TopologyController:
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
         problem = self.build(qpos, targets, t, holds, timings, yields)
+        self.last_problem = problem
         t_build = time.perf_counter()
         solution = self.solve_problem(problem)
         t3 = time.perf_counter()

@@ -32,6 +32,11 @@ the criterion's unit; ``time`` [s]; ``window`` [t0, t1] [s] (t1 null: the end)."
 MIN_WINDOW_FRAMES = 25
 """Fewest control frames a hold window must hold for its criteria to be judged (0.5 s at 50 Hz)."""
 
+HOLD_ASPECTS = ("writhe", "center", "density", "contact")
+"""The parts of a pair's hold the criteria may judge; those no criterion set judges are the
+pair's ``not_judged`` (a writhe met with the arm only resting on the partner is a hold
+whose center, density and contact nobody looked at)."""
+
 PEER_PENETRATION_LOST_M = 0.01
 """A frozen peer whose penetration exceeds this [m] has lost the hold (it went through)."""
 
@@ -82,6 +87,8 @@ class Criterion:
         measure, unit, op: how its value reads (``mean``, ``N``, ``≥``: ``mean 4.22 N ≥ 0.3``).
         show: (value, threshold) → the line's text, for criteria that do not read as
             ``measure value unit op threshold`` (flags, times).
+        judges: which part of a pair's hold it judges (one of :data:`HOLD_ASPECTS`, or
+            ``""``): what ``metrics.json`` ``pairs[k].not_judged`` leaves out.
     """
 
     name: str
@@ -93,6 +100,7 @@ class Criterion:
     unit: str = ""
     op: str = "≤"
     show: Callable[[Any, Any], str] | None = None
+    judges: str = ""
 
     def shown(self, value: Any, threshold: Any) -> str:
         """What the criterion measured, against its threshold, in words."""
@@ -207,30 +215,31 @@ REGISTRY: dict[str, Criterion] = _registry(
     Criterion("hold_window", "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule "
               "keyframe + 1 s to the end; t1 null: the end)", "window"),
     Criterion("writhe_error_max", "largest |w − w_target| over the hold window allowed, every pair",
-              judge=lambda t, j: _at_most(j.worst("writhe_error_max"), t), window=True, measure="largest"),
+              judge=lambda t, j: _at_most(j.worst("writhe_error_max"), t), window=True, measure="largest", judges="writhe"),
     Criterion("center_error_max", "largest |c − c_target| (max of both components) over the hold window "
               "allowed, every pair", judge=lambda t, j: _at_most(j.worst("center_error_max"), t), window=True,
-              measure="largest"),
+              measure="largest", judges="center"),
     Criterion("density_error_max", "largest |d − d_target| [rad] over the hold window allowed, every pair",
               judge=lambda t, j: _at_most(j.worst("density_error_max"), t), window=True, measure="largest",
-              unit="rad"),
+              unit="rad", judges="density"),
     Criterion("writhe_min_abs", "smallest |w| over the hold window required, every pair",
               judge=lambda t, j: _at_least(j.worst("min_abs_writhe", min), t), window=True, measure="smallest |w|",
-              op="≥"),
+              op="≥", judges="writhe"),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
               "of every pair with a contact block, at least", judge=_contact("fraction", min, _at_least),
-              window=True, measure="share of frames", op="≥"),
+              window=True, measure="share of frames", op="≥", judges="contact"),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
-              judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥"),
+              judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact"),
     Criterion("contact_force_max", "mean normal force [N] between them over the hold window, at most",
-              judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N"),
+              judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact"),
     Criterion("contact_p95_force_max", "95th percentile of the per-frame mean normal force [N] between them "
               "over the hold window (leaving out each push and 0.5 s after it), at most (a band's top + 1 N)",
-              judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N"),
+              judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N",
+              judges="contact"),
     Criterion("contact_peak_force_max", "largest per-frame mean normal force [N] between them over the hold "
               "window (leaving out each push and 0.5 s after it), at most (2 × a band's top)",
               judge=_contact("frame_peak_force_n", max, _at_most), window=True, measure="largest frame mean",
-              unit="N"),
+              unit="N", judges="contact"),
     Criterion("neck_hold", "true: every pair's holder has its forearms around the partner's neck over the "
               "whole hold window (see docs/scenarios.md for the geometry)", "flag", _neck_hold, window=True,
               show=_show_neck),
@@ -243,7 +252,7 @@ REGISTRY: dict[str, Criterion] = _registry(
     Criterion("no_fallback_after", "no QP fallback after this time [s]", "time", _no_fallback_after,
               show=_show_fallback),
     Criterion("tracking_writhe_error_max", "|w − w_target| allowed at every frame after tracking_start",
-              judge=_tracking, measure="largest"),
+              judge=_tracking, measure="largest", judges="writhe"),
     Criterion("tracking_start", "time [s] from which tracking_writhe_error_max applies", "time"),
     Criterion("joint_space_min_penetration_m", "comparison: the joint-space run must penetrate at least "
               "this [m]", judge=_joint_space("max_penetration_m"), measure="joint-space peer's largest", unit="m",
@@ -275,6 +284,21 @@ def evaluate(success: Mapping[str, Any], judged: Judged) -> dict[str, dict]:
         value, passed = criterion.judge(threshold, judged)
         out[name] = {"value": value, "threshold": threshold, "passed": bool(passed)}
     return out
+
+
+def not_judged(success: Mapping[str, Any], pair_robots: Sequence[str], contact_keys: Sequence[str]) -> list[str]:
+    """The :data:`HOLD_ASPECTS` of a pair (its robot pair ``"a-b"``) that no criterion of
+    ``success`` judges; contact criteria judge the pairs in ``contact_keys`` (every pair
+    when that is empty)."""
+    judged = set()
+    for name in success:
+        criterion = REGISTRY.get(name)
+        if criterion is None or not criterion.judges:
+            continue
+        if criterion.judges == "contact" and contact_keys and pair_robots not in contact_keys:
+            continue
+        judged.add(criterion.judges)
+    return [aspect for aspect in HOLD_ASPECTS if aspect not in judged]
 
 
 def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run,

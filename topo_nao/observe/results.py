@@ -16,11 +16,12 @@ import numpy as np
 
 from topo_nao import __version__
 from topo_nao.errors import one_line
-from topo_nao.observe.criteria import MIN_WINDOW_FRAMES, evaluate_criteria
+from topo_nao.observe.criteria import MIN_WINDOW_FRAMES, REGISTRY, evaluate_criteria, not_judged
 from topo_nao.observe.meters import REACH_SHARE
 from topo_nao.observe.observer import RunSummary
 from topo_nao.files import jsonable, write_atomic
 from topo_nao.observe.series import csv_text
+from topo_nao.robots.index import robot_pair_key
 from topo_nao.control.solver_build import proxsuite_build
 
 if TYPE_CHECKING:
@@ -57,7 +58,8 @@ def _installed_versions() -> dict[str, str]:
 def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s: float, physics_steps: int,
                 contact_keys: Sequence[str] = (), comparison: dict | None = None, variants: dict | None = None,
                 reason: str | None = None, mujoco_warnings: Mapping[str, int] | None = None,
-                mujoco_messages: Sequence[str] = (), scenario_warnings: Sequence[str] = ()) -> dict:
+                mujoco_messages: Sequence[str] = (), scenario_warnings: Sequence[str] = (),
+                diagnosis: Mapping[str, dict] | None = None) -> dict:
     """metrics.json content (the keys docs/design.md lists, and more) of a run's summary.
 
     ``comparison`` (the peer runs' entries) is included and judged when given, and so are
@@ -68,7 +70,12 @@ def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s:
     criterion (nothing was judged); ``warnings`` lists what went wrong whether or not a
     criterion asks (a robot fell, the QP fell back on most frames, no criteria, MuJoCo
     warnings), after ``scenario_warnings`` (what the scenario's times mean: parts starting
-    after the end, a hold window too short to judge)."""
+    after the end, a hold window too short to judge).
+
+    Every pair gets ``not_judged``: the parts of its hold (writhe, center, density, contact)
+    that no criterion judges. When a hold criterion (one of the window's, about the pairs)
+    is missed, each pair also gets its ``diagnosis`` (``diagnosis``: pair name → the
+    :meth:`~topo_nao.control.diagnosis.StallDiagnosis.summary` entry)."""
     sc = scenario
     simulated = max(0, summary.frames - 1) * sc.control_dt
     t0, t1 = summary.hold_window
@@ -103,6 +110,14 @@ def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s:
                                  window_frames=summary.hold_window_frames)
     metrics["criteria"] = criteria
     metrics["judged"] = bool(criteria)
+    order = [r.name for r in sc.robots]
+    missed_hold = any(not c["passed"] and REGISTRY[name].window and REGISTRY[name].judges
+                      for name, c in criteria.items() if name in REGISTRY)
+    for pair, entry in zip(sc.pairs, metrics["pairs"]):
+        robots = sorted({pair.paths[0].robot, pair.paths[1].robot}, key=order.index)
+        entry["not_judged"] = not_judged(sc.success, robot_pair_key(*robots) if len(robots) == 2 else "", contact_keys)
+        if missed_hold and diagnosis and pair.name in diagnosis:
+            entry["diagnosis"] = diagnosis[pair.name]
     metrics["success"] = (status == "completed" and all(c["passed"] for c in criteria.values())) if criteria else None
     if status != "completed":
         metrics["reason"] = one_line(reason or status)

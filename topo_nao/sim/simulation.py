@@ -29,6 +29,8 @@ import numpy as np
 from topo_nao import topology
 from topo_nao.control import tasks
 from topo_nao.control.controller import FrameResult, TopologyController
+from topo_nao.control import diagnosis as stall_diagnosis
+from topo_nao.control.diagnosis import StallDiagnosis
 from topo_nao.errors import ScenarioError
 from topo_nao.observe import results
 from topo_nao.control.squeeze import admittance
@@ -77,6 +79,7 @@ class Simulation:
         topology.warm_up()  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
         metrics_warm_up()
+        stall_diagnosis.warm_up()
         self.model = build_scene(sc.robots, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
         poses = {r.name: ({**keyframe_joint_values(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)
@@ -124,6 +127,9 @@ class Simulation:
             drive.bind(scene)
         self._controlled = frozenset(r.name for r in sc.robots if r.controlled)
         self.observer = RunObserver(self.model, self.data, sc)
+        self.diagnosis = StallDiagnosis(self.controller)
+        """Why a target stalls: the hold window's frames (control/diagnosis.py)."""
+        self._diagnosis_window = sc.hold_window()
         self.physics_steps = 0
         self.hold_depths: dict = {}
         """The contact holds' depths of the frame being solved (robot pair → HoldDepth or None)."""
@@ -220,6 +226,9 @@ class Simulation:
         goal = self._targets(t)
         goal.update(targets or {})
         result = self.controller.solve(self.planned_configuration(), goal, t, self.hold_depths, self.hold_yields)
+        t0, t1 = self._diagnosis_window
+        if t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
+            self.diagnosis.add(t, result, {key: c.count > 0 for key, c in self.contacts.items()})
         pushes = self.pushes
         observed = self.observer.observe(ControlFrame(
             k, t, result, self._last_physics_ms, self.contacts, push_force_n=pushes.magnitude(t) if pushes else None,
@@ -470,7 +479,7 @@ class Simulation:
             self.scenario, self.observer.summary(), status=status, wall_s=wall_s, physics_steps=self.physics_steps,
             contact_keys=holds, comparison=comparison, variants=variants, reason=reason or self.stop_reason,
             mujoco_warnings=self.mujoco_warnings(), mujoco_messages=self.mujoco_messages,
-            scenario_warnings=timing_warnings(self.scenario))
+            scenario_warnings=timing_warnings(self.scenario), diagnosis=self.diagnosis.summary())
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
         """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""

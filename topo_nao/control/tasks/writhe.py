@@ -87,6 +87,16 @@ class WritheTask(mink.Task):
         return mink.Objective(WJ.T @ WJ, -we @ WJ)
 
 
+    def writhe_gradient(self) -> np.ndarray:
+        """∇w (nv,): the gradient of the pair's total writhe (the column sums of ∂vec(T)/∂q)
+        at the configuration of the latest :meth:`compute_qp_objective`, read from its
+        weighted rows; computed afresh when they are not at hand (no objective yet, a zero
+        writhe_cost, mink's generic assembly)."""
+        if self._weighted is not None and self.cost[-1] != 0.0 and self.lm_damping == 0.0:
+            return self._weighted[0][-1] / self.cost[-1]
+        return self.tree_writhe.path_pair_jacobian(*self.pair).sum(axis=0)
+
+
 class WritheBoundLimit(DoubleSidedLimit):
     """|T_ij + ΔT_ij| ≤ max(σ, |T_ij|) for the segment pairs between two robots closest
     to a pass-through (paper eq. 7).
