@@ -85,7 +85,11 @@ def test_the_summary_is_typed_and_metrics_json_is_made_from_it(holding_run):
     assert summary.frames == metrics["frames"] == sim.frames + 1
     assert metrics["robots"] == {name: r.as_dict() for name, r in summary.robots.items()}
     assert [p["name"] for p in metrics["pairs"]] == list(summary.pair_names) == ["hold"]
-    assert metrics["pairs"][0] == summary.pairs[0].as_dict() and summary.pairs[0].window is not None
+    # metrics.json's pair is the summary's, with what the criteria do not judge (and, on a
+    # missed hold, the stall diagnosis) added by results.run_metrics
+    judged_parts = {k: v for k, v in metrics["pairs"][0].items() if k not in ("not_judged", "diagnosis")}
+    assert judged_parts == summary.pairs[0].as_dict() and summary.pairs[0].window is not None
+    assert metrics["pairs"][0]["not_judged"] == [] and "diagnosis" not in metrics["pairs"][0]  # holding judges all
     assert metrics["max_penetration_m"] == summary.max_penetration_m
     assert summary.robots["a"].measured and summary.robots["a"].max_foot_slip_m >= 0.0
     start = summary.hold_window[0]

@@ -111,8 +111,8 @@ def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s:
     metrics["criteria"] = criteria
     metrics["judged"] = bool(criteria)
     order = [r.name for r in sc.robots]
-    missed_hold = any(not c["passed"] and REGISTRY[name].window and REGISTRY[name].judges
-                      for name, c in criteria.items() if name in REGISTRY)
+    missed_hold = any(not c["passed"] and c.get("judged", True) and REGISTRY[name].window and REGISTRY[name].judges
+                      for name, c in criteria.items() if name in REGISTRY)  # a hold judged and missed
     for pair, entry in zip(sc.pairs, metrics["pairs"]):
         robots = sorted({pair.paths[0].robot, pair.paths[1].robot}, key=order.index)
         entry["not_judged"] = not_judged(sc.success, robot_pair_key(*robots) if len(robots) == 2 else "", contact_keys)
