@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 import yaml
 
-from topo_nao.control.diagnosis import ROW_FAMILIES, _count_active, diagnosis_line, objective_step, rows_at_bound
+from topo_nao.control.diagnosis import ROW_FAMILIES, _count_active, objective_step, rows_at_bound
 from topo_nao.observe.criteria import HOLD_ASPECTS, not_judged
+from topo_nao.observe.results import sign_hint, stall_words
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 
@@ -124,8 +125,11 @@ def test_a_one_armed_hold_with_the_wrong_sign_names_the_rows_that_hold_it(tmp_pa
     assert abs(diagnosis["writhe"]) < 0.1 and diagnosis["target_writhe"] == 0.3
     assert diagnosis["active_share"]["self_distance"] > 0.9 and diagnosis["active_share"]["joint_box"] > 0.9
     assert diagnosis["held_back_share"] > 0.5 and diagnosis["blocked"] == 0
-    [line] = [line for line in wrong.stdout.splitlines() if line.startswith("  diagnosis: ")]
-    assert line == "  diagnosis: " + diagnosis_line("hold", diagnosis)
+    [warning] = metrics["warnings"]  # the terminal prints it; the stall's one line
+    assert warning == ("pair hold missed writhe_error_max " f"{metrics['criteria']['writhe_error_max']['value']:.3g}"
+                       " (allowed 0.1): " + stall_words(diagnosis) + sign_hint(diagnosis))
+    [line] = [line for line in wrong.stdout.splitlines() if line.startswith("  warning: pair hold")]
+    assert line == "  warning: " + warning
     assert "writhe stalled at +0.01 (target +0.30): self distance rows active on 100 %" in line, line
     assert line.endswith("— the target sign may be reversed for these path directions"), line
 
@@ -137,5 +141,5 @@ def test_a_hold_blocked_by_the_partners_body_says_so(tmp_path):
     assert proc.returncode == 1
     diagnosis = metrics["pairs"][0]["diagnosis"]
     assert diagnosis["active_share"]["robot_distance"] > 0.9 and diagnosis["blocked_share"] > 0.5
-    [line] = [line for line in proc.stdout.splitlines() if line.startswith("  diagnosis: ")]
+    [line] = [line for line in proc.stdout.splitlines() if line.startswith("  warning: pair hold")]
     assert "robot–robot distance rows active on" in line and "blocked by b's body on" in line, line

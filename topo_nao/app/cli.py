@@ -418,12 +418,6 @@ def _summary_lines(metrics: dict) -> list[str]:
         else:  # a variant's own outcome
             shown = "met its criteria" if c["passed"] else "missed its criteria"
         lines.append(f"  [{mark}] {name}: {shown}")
-    if any("diagnosis" in p for p in metrics["pairs"]):
-        from topo_nao.control.diagnosis import diagnosis_line
-
-        for p in metrics["pairs"]:
-            if "diagnosis" in p:
-                lines.append(f"  diagnosis: {diagnosis_line(p['name'], p['diagnosis'])}")
     return lines
 
 

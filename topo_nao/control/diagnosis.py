@@ -149,12 +149,13 @@ class StallDiagnosis:
         """Pair name → its diagnosis over the frames added (metrics.json form)."""
         out = {}
         n, sampled = max(1, self.frames), max(1, self.sampled)
-        for name, _, _, partner in self.pairs:
+        for name, _, holder, partner in self.pairs:
             series = np.array(self.errors[name]).reshape(-1, 3)
             t, w, target = series.T
             error = np.abs(w - target)
             trend = float(np.polyfit(t, error, 1)[0]) if len(t) >= 2 and np.ptp(t) > 0 else None
             out[name] = {
+                "holder": holder,
                 "partner": partner,
                 "frames": self.frames,
                 "active_share": {**{f: int(c) / n for f, c in zip(FAMILIES, self.row_counts)},
@@ -204,28 +205,6 @@ def objective_step(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.nda
 
 def _NO_ROWS(nv: int) -> np.ndarray:
     return np.zeros((0, nv))
-
-
-def diagnosis_line(name: str, diagnosis: Mapping) -> str:
-    """The terminal's one line of a pair's diagnosis (its metrics.json entry), e.g.
-    ``pair hold: writhe stalled at +0.01 (target +0.30): self distance rows active on
-    100 %, ...; held back on 100 % (blocked by b's body on 0 %) — the target sign may be
-    reversed for these path directions``."""
-    w, target = diagnosis["writhe"], diagnosis["target_writhe"]
-    if w is None:
-        return f"pair {name}: no frame in the hold window to diagnose"
-    trend = diagnosis["writhe_error_trend_per_s"]
-    how = "stalled" if trend is None or abs(trend) < STALLED_TREND else ("still falling" if trend < 0 else "growing")
-    shares = sorted(((s, f) for f, s in diagnosis["active_share"].items() if s > 0), key=lambda x: -x[0])
-    rows = ", ".join(f"{FAMILY_WORDS[f]} {'on' if f == 'contact' else 'rows active on'} {100 * s:.0f} %"
-                     for s, f in shares[:3]) or "no hard row active"
-    line = f"pair {name}: writhe {how} at {w:+.2f} (target {target:+.2f}): {rows} of the window's frames"
-    if diagnosis["held_back"]:
-        line += (f"; the objective's own step would reduce the error on {100 * diagnosis['held_back_share']:.0f} %, "
-                 f"blocked by {diagnosis['partner']}'s body on {100 * diagnosis['blocked_share']:.0f} %")
-        if diagnosis["held_back_share"] >= 0.5 and (w * target <= 0 or abs(w) < 0.25 * abs(target)):
-            line += " — the target sign may be reversed for these path directions"
-    return line
 
 
 @njit(cache=True)

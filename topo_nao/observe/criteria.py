@@ -301,6 +301,16 @@ def not_judged(success: Mapping[str, Any], pair_robots: Sequence[str], contact_k
     return [aspect for aspect in HOLD_ASPECTS if aspect not in judged]
 
 
+def missed_hold_criteria(criteria: Mapping[str, Mapping]) -> list[str]:
+    """The criteria of a run's ``criteria`` (metrics.json form) that judge a pair's hold over
+    the hold window (a part of :data:`HOLD_ASPECTS`, or ``neck_hold``), were judged and were
+    missed: when there is one, each pair gets its stall diagnosis and ``warnings`` says what
+    held the hold back (:func:`topo_nao.observe.results.stall_warnings`)."""
+    return [name for name, c in criteria.items()
+            if name in REGISTRY and REGISTRY[name].window and (REGISTRY[name].judges or name == "neck_hold")
+            and not c["passed"] and c.get("judged", True)]
+
+
 def evaluate_criteria(success: Mapping[str, float | bool], metrics: Mapping, run,
                       contact_keys: Sequence[str] = (), window_frames: int | None = None) -> dict[str, dict]:
     """Evaluate a scenario's success criteria on a run's metrics (the registry of

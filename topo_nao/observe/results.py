@@ -16,7 +16,8 @@ import numpy as np
 
 from topo_nao import __version__
 from topo_nao.errors import one_line
-from topo_nao.observe.criteria import MIN_WINDOW_FRAMES, REGISTRY, evaluate_criteria, not_judged
+from topo_nao.control.diagnosis import FAMILY_WORDS, STALLED_TREND
+from topo_nao.observe.criteria import MIN_WINDOW_FRAMES, evaluate_criteria, missed_hold_criteria, not_judged
 from topo_nao.observe.meters import REACH_SHARE
 from topo_nao.observe.observer import RunSummary
 from topo_nao.files import jsonable, write_atomic
@@ -111,8 +112,7 @@ def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s:
     metrics["criteria"] = criteria
     metrics["judged"] = bool(criteria)
     order = [r.name for r in sc.robots]
-    missed_hold = any(not c["passed"] and c.get("judged", True) and REGISTRY[name].window and REGISTRY[name].judges
-                      for name, c in criteria.items() if name in REGISTRY)  # a hold judged and missed
+    missed_hold = bool(missed_hold_criteria(criteria))  # a hold judged and missed
     for pair, entry in zip(sc.pairs, metrics["pairs"]):
         robots = sorted({pair.paths[0].robot, pair.paths[1].robot}, key=order.index)
         entry["not_judged"] = not_judged(sc.success, robot_pair_key(*robots) if len(robots) == 2 else "", contact_keys)
@@ -157,41 +157,86 @@ def run_warnings(metrics: Mapping, scenario_warnings: Sequence[str] = ()) -> lis
             out.append(f"MuJoCo {name} raised {n} time(s)")
     if not metrics["criteria"]:
         out.append("no success criteria: nothing was judged (success: null, exit code 1)")
-    out += reach_warnings(metrics)
+    out += stall_warnings(metrics)
     return out
 
 
-HOLD_CRITERIA = ("writhe_error_max", "center_error_max", "density_error_max", "writhe_min_abs", "neck_hold")
-"""The criteria that judge whether a hold reached its target coordinates."""
-
-
-def reach_warnings(metrics: Mapping) -> list[str]:
-    """One line when a hold missed its target (a :data:`HOLD_CRITERIA` criterion failed):
-    what bounded each holder's reach over the hold window (its ``reach_limits`` active on
-    at least :data:`~topo_nao.observe.meters.REACH_SHARE` of the frames), and whether it
-    stayed upright."""
+def stall_warnings(metrics: Mapping) -> list[str]:
+    """When a hold missed its target (:func:`~topo_nao.observe.criteria.missed_hold_criteria`),
+    one line per pair: what held it back, from the pair's ``diagnosis`` (its writhe, the row
+    families at their bounds, whether the objective's own step was blocked by the partner's
+    body) and, for a holder with a contact block, its ``robots.<holder>.reach_limits`` (the
+    limits active on at least :data:`~topo_nao.observe.meters.REACH_SHARE` of the frames)
+    and whether it stayed upright. The one text of both (the terminal prints it as a
+    warning)."""
     missed = [f"{k} {c['value']:.3g} (allowed {c['threshold']})" if isinstance(c["value"], float) else k
-              for k, c in metrics["criteria"].items() if k in HOLD_CRITERIA and not c["passed"]]
+              for k in missed_hold_criteria(metrics["criteria"]) for c in [metrics["criteria"][k]]]
     if not missed:
         return []
-    out = []
-    for name, robot in metrics["robots"].items():
-        limits = robot.get("reach_limits")
-        if limits is None:
+    out, told = [], set()
+    for pair in metrics["pairs"]:
+        diagnosis = pair.get("diagnosis")
+        if diagnosis is None:
             continue
-        why = [f"{joint} at the end of its range on {100 * share:.0f} % of the frames"
-               for joint, share in sorted(limits["arm_joints_at_range"].items(), key=lambda kv: -kv[1])
-               if share >= REACH_SHARE]
-        for key, words in (("torso_at_tilt_bound", "its torso at the holder's tilt bound"),
-                           ("com_at_margin", "its CoM at the support polygon's margin"),
-                           ("hold_yielding", "the hold yielding to balance")):
-            if limits[key] >= REACH_SHARE:
-                why.append(f"{words} on {100 * limits[key]:.0f} %")
-        stance = "stayed upright" if not robot.get("fell") else "fell"
-        out.append(f"the hold's target was out of {name}'s reach over the hold window ({'; '.join(missed)}); "
-                   f"what limited the reach: {', '.join(why) or 'no joint range, tilt or balance bound (the posture the objective chose)'}; "
-                   f"{name} {stance}")
+        line = f"pair {pair['name']} missed {'; '.join(missed)}: {stall_words(diagnosis)}"
+        holder = diagnosis["holder"]
+        if holder not in told and metrics["robots"].get(holder, {}).get("reach_limits") is not None:
+            told.add(holder)
+            line += f"; {reach_words(holder, metrics['robots'][holder])}"
+        out.append(line + sign_hint(diagnosis))
+    for name, robot in metrics["robots"].items():  # a holder whose pairs have no diagnosis (none solved)
+        if name not in told and robot.get("reach_limits") is not None:
+            out.append(f"the hold missed {'; '.join(missed)}: {reach_words(name, robot)}")
     return out
+
+
+def stall_words(diagnosis: Mapping) -> str:
+    """A pair's diagnosis (its metrics.json entry) in words, e.g. ``writhe stalled at +0.01
+    (target +0.30): self distance rows active on 100 %, ... of the window's frames; the
+    objective's own step would reduce the error on 100 %, blocked by b's body on 0 %``."""
+    w, target = diagnosis["writhe"], diagnosis["target_writhe"]
+    if w is None:
+        return "no frame in the hold window to diagnose"
+    trend = diagnosis["writhe_error_trend_per_s"]
+    how = "stalled" if trend is None or abs(trend) < STALLED_TREND else ("still falling" if trend < 0 else "growing")
+    shares = sorted(((s, f) for f, s in diagnosis["active_share"].items() if s > 0), key=lambda x: -x[0])
+    rows = ", ".join(f"{FAMILY_WORDS[f]} {'on' if f == 'contact' else 'rows active on'} {100 * s:.0f} %"
+                     for s, f in shares[:3]) or "no hard row active"
+    words = f"writhe {how} at {w:+.2f} (target {target:+.2f}): {rows} of the window's frames"
+    if diagnosis["held_back"]:
+        words += (f"; the objective's own step would reduce the error on {100 * diagnosis['held_back_share']:.0f} %, "
+                  f"blocked by {diagnosis['partner']}'s body on {100 * diagnosis['blocked_share']:.0f} %")
+    return words
+
+
+def sign_hint(diagnosis: Mapping) -> str:
+    """`` — the target sign may be reversed ...`` when the objective's own step was held back
+    on most sampled frames with the writhe near zero or on the other side of its target."""
+    w, target = diagnosis["writhe"], diagnosis["target_writhe"]
+    if w is None or not diagnosis["held_back"] or diagnosis["held_back_share"] < 0.5:
+        return ""
+    if w * target <= 0 or abs(w) < 0.25 * abs(target):
+        return " — the target sign may be reversed for these path directions"
+    return ""
+
+
+def reach_words(name: str, robot: Mapping) -> str:
+    """What bounded a holder's reach over the hold window (its ``reach_limits`` active on at
+    least :data:`~topo_nao.observe.meters.REACH_SHARE` of the frames), and whether it stayed
+    upright."""
+    limits = robot["reach_limits"]
+    why = [f"{joint} at the end of its range on {100 * share:.0f} % of the frames"
+           for joint, share in sorted(limits["arm_joints_at_range"].items(), key=lambda kv: -kv[1])
+           if share >= REACH_SHARE]
+    for key, words in (("torso_at_tilt_bound", "its torso at the holder's tilt bound"),
+                       ("com_at_margin", "its CoM at the support polygon's margin"),
+                       ("hold_yielding", "the hold yielding to balance")):
+        if limits[key] >= REACH_SHARE:
+            why.append(f"{words} on {100 * limits[key]:.0f} %")
+    stance = "stayed upright" if not robot.get("fell") else "fell"
+    return (f"what limited {name}'s reach: "
+            f"{', '.join(why) or 'no joint range, tilt or balance bound (the posture the objective chose)'}; "
+            f"{name} {stance}")
 
 
 def write_run_dir(out_dir: Path, scenario: Scenario, series: tuple[list[str], np.ndarray],
