@@ -144,16 +144,8 @@ def test_quick_bench_observers_section(quick_result):
         assert pf[key] > 0, key
     assert pf["controller"] + pf["physics"] + pf["observe"] < ob["frame_ms"]  # parts of the frame
     assert 0 < ob["observe_fraction"] < 1 and ob["realtime_factor"] > 0
-    # the quick run (2 s) ends before holding's hold window has both kinds of frame
-    assert ob["diagnosis_fraction_of_control"] is None or 0 < ob["diagnosis_fraction_of_control"] < 1
-
-
-def test_bench_observers_times_the_stall_diagnosis():
-    """A run with a hold window (holding, 8 s: window 4-8 s): the diagnosis timed on both
-    kinds of window frame, its average against the median control frame."""
-    from topo_nao.bench.observers import bench_observers
-
-    ob = bench_observers()
+    # the stall diagnosis timed on both kinds of hold-window frame (the quick run's window:
+    # 1-2 s), its average against the median control frame
     plain, solving = ob["diagnosis_ms_plain_and_solving_frame"]
     assert 0 < plain < solving and plain <= ob["diagnosis_ms_per_window_frame"] <= solving
     assert 0 < ob["diagnosis_fraction_of_control"] < 0.5

@@ -11,7 +11,8 @@ from topo_nao.bench.timing import time_method
 
 def bench_observers(quick: bool = False) -> dict:
     """Where a dynamic holding run's frame goes outside the controller: the run (8 s; 2 s
-    with ``quick``, without recording) with each per-frame observer timed in place.
+    with ``quick``, its hold window then from 1 s so that the stall diagnosis is timed too;
+    without recording) with each per-frame observer timed in place.
 
     Returns:
         ``per_frame_ms``: mean wall time per control frame [ms] of ``controller`` (solve),
@@ -35,7 +36,11 @@ def bench_observers(quick: bool = False) -> dict:
     from topo_nao.sim.simulation import Simulation  # noqa: PLC0415
 
     duration = 2.0 if quick else 8.0
-    sim = Simulation(load_scenario("holding", {"duration": duration}))
+    overrides: dict = {"duration": duration}
+    if quick:  # holding's own window (4 s to the end) lies after a 2 s run
+        success = load_scenario("holding").success
+        overrides["success"] = {**success, "hold_window": [1.0, None]}
+    sim = Simulation(load_scenario("holding", overrides))
     acc: dict[str, float] = {}
     observer = sim.observer
     time_method(observer, "observe", acc, "observe")
