@@ -144,6 +144,11 @@ def test_quick_bench_observers_section(quick_result):
         assert pf[key] > 0, key
     assert pf["controller"] + pf["physics"] + pf["observe"] < ob["frame_ms"]  # parts of the frame
     assert 0 < ob["observe_fraction"] < 1 and ob["realtime_factor"] > 0
+    # the stall diagnosis timed on both kinds of hold-window frame (the quick run's window:
+    # 1-2 s), its average against the median control frame
+    plain, solving = ob["diagnosis_ms_plain_and_solving_frame"]
+    assert 0 < plain < solving and plain <= ob["diagnosis_ms_per_window_frame"] <= solving
+    assert 0 < ob["diagnosis_fraction_of_control"] < 0.5
 
 
 def test_fit_exponent_recovers_a_power_law():

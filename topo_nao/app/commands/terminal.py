@@ -18,6 +18,9 @@ def summary_lines(metrics: dict) -> list[str]:
     lines = [f"status {metrics['status']}, success {success}, "
              f"{metrics['duration_s']:.2f} s simulated in {metrics['wall_s']:.1f} s "
              f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
+    for p in metrics["pairs"]:
+        if p.get("not_judged") and metrics["criteria"]:
+            lines.append(f"  pair {p['name']}: not judged: {', '.join(p['not_judged'])} (no criterion sets them)")
     if metrics.get("reason"):
         lines.append(f"  reason: {metrics['reason']}")
     for warning in metrics.get("warnings", []):
