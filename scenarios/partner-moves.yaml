@@ -16,9 +16,10 @@ pairs:
       # a's left hand then rests on b's shoulder and the hold is closer to b's head end,
       # where b's crouch and nod change the writhe most; the density is the one a reaches there
       - {time: 3.0, writhe: -0.45, center: [0.5, 0.22], density: 0.55}
-    # a keeps clear of b's head: a hand resting on b's shoulder beside it is pinched against
-    # the shoulder when b nods (30-38 N, measured), so the hold never touches it
-    contact: {start: 3.0, force: [0.5, 3.0], clear: [Head]}
+    # a keeps 3 cm clear of b's head: a hand resting on b's shoulder beside it is pinched
+    # against the shoulder when b rises and nods back (up to 42 N, measured; the head's
+    # centre moves 1.9 cm as HeadPitch goes from 0.35 rad to 0), so the hold never touches it
+    contact: {start: 3.0, force: [0.5, 3.0], clear: [Head], clearance: 0.03}
 controller:
   writhe_sum_weight: 80.0   # the total writhe's row weighed 8x the default: b moves, and the writhe is judged
 partner_motion:

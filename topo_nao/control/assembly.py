@@ -313,7 +313,9 @@ def _contact_approach(model: mujoco.MjModel, r1: str, holds: list[PairConfig]) -
         targets = on(geoms_of[partner], partner, p.contact.onto)
         onto += [(g, h) if holder == r1 else (h, g) for g in mine for h in targets]
         clear += on(geoms_of[partner], partner, p.contact.clear)
-    return ContactApproach(model, holding, max_depth=holds[0].contact.max_depth, onto=onto or None, clear=clear)
+    clearance = max((p.contact.clearance or 0.0 for p in holds), default=0.0)
+    return ContactApproach(model, holding, max_depth=holds[0].contact.max_depth, onto=onto or None, clear=clear,
+                           clearance=clearance)
 
 
 def _swinging_bodies(model: mujoco.MjModel, robot: str) -> set[int]:

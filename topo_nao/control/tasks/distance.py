@@ -126,6 +126,11 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self._jac = np.zeros((max(2 * num_rows, 1), 6, model.nv))
         self.slots = RowSlots(num_rows)
         self.hold = hold
+        self._rank_offset = np.zeros(len(self.pairs))
+        if hold is not None and hold.clearance > self.min_distance:
+            # the pairs are ranked by their distance to their own bound: a pair kept clear, to the clearance
+            clear = hold.clear[self.pairs[:, 0]] | hold.clear[self.pairs[:, 1]]
+            self._rank_offset[clear] = hold.clearance - self.min_distance
 
     @classmethod
     def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
@@ -159,7 +164,8 @@ class RobotDistanceLimit(DoubleSidedLimit):
         model, data = self.model, configuration.data
         k = _distance_frame(model_pointer(model), data_pointer(data), self.pairs, self._rsum, self.detection_distance,
                             self.slots.slot_keys, data.geom_xpos, model.geom_bodyid, data.xpos,
-                            self.moving[0], self.moving[1], self.min_distance, self._near, self._dist, self._fromto,
+                            self.moving[0], self.moving[1], self.min_distance, self._rank_offset, self._near, self._dist,
+                            self._fromto,
                             self._selected, self._rows, self._jac, C, lower, upper)
         selected, rows = self._selected[:k], self._rows[:k].copy()
         distances = self._dist[:k].copy()
@@ -232,8 +238,10 @@ class ContactApproach:
     """
 
     def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002,
-                 slack: float = 0.002, onto: np.ndarray | None = None, reach: float = 0.25, clear=()):
+                 slack: float = 0.002, onto: np.ndarray | None = None, reach: float = 0.25, clear=(),
+                 clearance: float = 0.0):
         self.model = model
+        self.clearance = float(clearance)
         self.onto = None if onto is None else np.array(onto, dtype=np.int64).reshape(-1, 2)
         self.reach = float(reach)
         self.holding = np.zeros(model.ngeom, dtype=bool)
@@ -271,7 +279,7 @@ class ContactApproach:
         picked, limbs = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
         approach_rows, wanted = np.empty((k, C.shape[1])), np.empty(k)
         n = _relax_holding_rows(pairs, distances, rows, self.holding, self.clear, self.limb, allowed, hold.depth,
-                                self.step, C, lower, keep, picked, limbs, approach_rows, wanted)
+                                self.step, self.clearance, C, lower, keep, picked, limbs, approach_rows, wanted)
         approach = SoftRows(approach_rows[:n], wanted[:n]) if self.onto is None else no_soft_rows(C.shape[1])
         return keep, approach
 
@@ -424,7 +432,7 @@ def _fill_rows_kernel(m, d, pairs, fromto, dist, geom_xpos, geom_body, body_xpos
 
 @njit(cache=True)
 def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_body, body_xpos, move1, move2,
-                    min_distance, near, dist, fromto, selected, rows, jac, C, lower, upper):  # pragma: no cover
+                    min_distance, rank_offset, near, dist, fromto, selected, rows, jac, C, lower, upper):  # pragma: no cover
     """One frame of :meth:`RobotDistanceLimit.fill_rows`: C (num_rows, nv) zeroed, lower −inf,
     upper +inf; the geom pairs (K, 2) whose bounding spheres are within ``detection``
     [m] (:func:`_spheres_within`, into ``near``), their mj_geomDistance (into ``dist``,
@@ -441,9 +449,12 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
         p = near[i]
         dist[i] = geom_distance(m, d, pairs[p, 0], pairs[p, 1], detection, fromto[i].ctypes.data)
     order = np.arange(n)
-    for i in range(1, n):  # stable insertion sort of order by dist
+    key = np.empty(n)
+    for i in range(n):
+        key[i] = dist[i] - rank_offset[near[i]]
+    for i in range(1, n):  # stable insertion sort of order by distance to the pair's bound
         j, o = i - 1, order[i]
-        while j >= 0 and dist[order[j]] > dist[o]:
+        while j >= 0 and key[order[j]] > key[o]:
             order[j + 1] = order[j]
             j -= 1
         order[j + 1] = o
@@ -471,8 +482,8 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
 
 
 @njit(cache=True)
-def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, C, lower, keep, picked, limbs,
-                        approach_rows, wanted):  # pragma: no cover
+def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, clearance, C, lower, keep,
+                        picked, limbs, approach_rows, wanted):  # pragma: no cover
     """:meth:`ContactApproach.adjust`'s rows: for each selected pair i (pairs (k, 2), sorted
     by distance) with a holding geom and no ``clear`` geom, lower[rows[i]] = min(−allowed − d_i, 0) and keep[i]
     (the push-apart) only deeper than ``allowed`` [m]; the first pair of each limb (its
@@ -483,7 +494,10 @@ def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, d
     for i in range(distances.shape[0]):
         first = holding[pairs[i, 0]]
         if clear[pairs[i, 0]] or clear[pairs[i, 1]]:
-            if lower[rows[i]] == 0.0:  # closer than the clearance: move away, up to a step a frame
+            if clearance > 0.0:  # no closer than the clearance; inside it, move away by up to a step a frame
+                gap = clearance - distances[i]
+                lower[rows[i]] = gap if gap <= 0.0 else (gap if gap < step else step)
+            elif lower[rows[i]] == 0.0:  # closer than the clearance: move away, up to a step a frame
                 lower[rows[i]] = step
             continue
         if not (first or holding[pairs[i, 1]]):

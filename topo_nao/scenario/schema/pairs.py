@@ -86,6 +86,8 @@ class ContactConfig(Declared):
     clear: Annotated[tuple[Text, ...], Expect("a list of the partner's body names")] = F(
         (), "the partner's bodies the hold keeps its clearance from, never touched (e.g. [Head]: a hand "
         "resting beside it would be pinched against the shoulder)", max_length=MAX_LIST)
+    clearance: Number | None = F(None, "how far the holding geoms keep from the clear bodies; inside it they "
+                                 "move away (default: constraints.collision_distance)", unit="m", gt=0.0, le=0.035)
     start: Number = F(3.0, "from this time the holder closes onto the partner", unit="s", **TIME_S)
     force: Annotated[tuple[SqueezeForce, SqueezeForce], AfterValidator(band("the lower bound must not exceed "
                                                                             "the upper"))] = F(
@@ -96,6 +98,9 @@ class ContactConfig(Declared):
     @classmethod
     def rules(cls, raw):
         onto, clear = raw.get("onto"), raw.get("clear")
+        if raw.get("clearance") is not None and not clear:
+            return [rule(("clearance",), "needs clear: the clearance is kept from the clear bodies, and there are none",
+                         raw.get("clearance"))]
         if not (isinstance(onto, list) and isinstance(clear, list)):
             return []
         both = sorted({b for b in clear if isinstance(b, str)} & {b for b in onto if isinstance(b, str)})
