@@ -106,3 +106,63 @@ def test_contact_approach_relaxes_only_the_holding_pairs_and_closes_each_limb():
     np.testing.assert_array_equal(C_rows[0], C[0])
     np.testing.assert_array_equal(C_rows[1], C[1])
     np.testing.assert_allclose(wanted, [-0.002, -0.002])  # −δ − d clipped to one 2 mm step
+
+
+def test_a_clear_body_keeps_the_holding_geoms_at_its_clearance():
+    """ContactApproach.adjust with ``clear`` and a ``clearance`` of 3 cm: a holding geom
+    4 cm from the clear geom may approach it by 1 cm; one 1 cm from it must move 2 cm away,
+    at most one 2 mm step a frame; with no clearance (the robots' 5 mm), only the pair
+    inside the 5 mm moves away, by one step. A pair kept clear gets no approach row."""
+    from topo_nao.robots.index import robot_geoms
+    from topo_nao.scenario import RobotConfig
+    from topo_nao.robots.scene import build_scene
+    from topo_nao.control.tasks import ContactApproach
+
+    model = build_scene([RobotConfig("a"), RobotConfig("b", x=0.17)])
+    left = model.geom("a/l_hand").id
+    head = model.geom("b/head").id
+    chest = model.geom("b/chest").id
+    pairs = np.array([[left, head], [left, head], [left, chest]])
+    distances = np.array([0.04, 0.01, 0.002])
+    rows = np.arange(3)
+    C = np.ones((3, model.nv))
+    base = np.minimum(0.005 - distances, 0.0)
+    for clearance, expected in ((0.03, [-0.01, 0.002]), (0.0, [base[0], base[1]])):
+        approach = ContactApproach(model, [left], max_depth=0.02, step=0.002, slack=0.002, clear=[head],
+                                   clearance=clearance)
+        lower = base.copy()
+        keep, soft = approach.adjust(pairs, distances, rows, C, lower, approach.depth(0.0))
+        np.testing.assert_allclose(lower[:2], expected)
+        assert len(soft.wanted) == 1  # the chest pair's approach row only
+
+
+def test_pairs_kept_clear_are_ranked_by_their_distance_to_the_clearance():
+    """With fewer rows than nearby pairs, RobotDistanceLimit keeps the pairs closest to their
+    own bounds: the hand's pair with a clear geom (b's head), farther than its pair with b's
+    nearest other geom, takes the one row once the clearance makes it the nearer to its bound
+    (d − clearance < d' − 5 mm); with no clearance the nearest pair takes it."""
+    import mujoco
+    import mink
+    from topo_nao.robots.index import robot_geoms
+    from topo_nao.scenario import RobotConfig
+    from topo_nao.robots.scene import build_scene
+    from topo_nao.control.tasks import ContactApproach, RobotDistanceLimit
+
+    model = build_scene([RobotConfig("a"), RobotConfig("b", x=0.17)])
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    head, hand = model.geom("b/head").id, model.geom("a/l_hand").id
+    ft = np.zeros(6)
+    dist = {g: mujoco.mj_geomDistance(model, data, hand, g, 1.0, ft) for g in robot_geoms(model, "b")}
+    nearest = min(dist, key=dist.get)
+    assert nearest != head and dist[head] > dist[nearest]
+    clearance = dist[head] - dist[nearest] + 0.005 + 0.001
+    for clear_by, picked in ((clearance, head), (0.0, nearest)):
+        approach = ContactApproach(model, [hand], max_depth=0.02, clear=[head], clearance=clear_by)
+        limit = RobotDistanceLimit(model, [hand], list(dist), num_rows=1, moving=(True, False), min_distance=0.005,
+                                   detection_distance=max(dist.values()) + 0.01, hold=approach)
+        cfg = mink.Configuration(model)
+        cfg.update(data.qpos.copy())
+        C, lower, upper = np.zeros((1, model.nv)), np.zeros(1), np.zeros(1)
+        limit.fill_clearance_rows(cfg, 0.02, C, lower, upper)
+        assert limit.pairs[limit._selected[0]].tolist() == [hand, picked]

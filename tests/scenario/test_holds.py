@@ -26,6 +26,21 @@ def test_hold_window_and_contact_are_validated():
     assert any(line.startswith("holding.yaml: success.hold_window: [5.0, 4.0]: the window is empty") for line in lines)
 
 
+def test_a_clearance_needs_clear_bodies_and_is_read():
+    """contact.clearance is kept from the clear bodies: without any it is an error, not
+    ignored; with them it reaches the controller's hold (its distance rows)."""
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(_holding(8.0, contact={"start": 3.0, "clearance": 0.03}), file="holding.yaml")
+    assert err.value.problems == ["holding.yaml: pairs[0].contact.clearance: needs clear: the clearance is kept from "
+                                  "the clear bodies, and there are none"]
+    sc = parse_scenario(_holding(8.0, contact={"start": 3.0, "clear": ["Head"], "clearance": 0.03}), file="holding.yaml")
+    assert sc.pairs[0].contact.clearance == 0.03
+    from topo_nao import Simulation
+    sim = Simulation(sc)
+    (hold,) = sim.controller.holds.values()
+    assert hold.approach.clearance == 0.03 and hold.approach.clear.sum() == 1
+
+
 def test_a_contact_hold_without_distance_rows_is_invalid():
     data = _holding(8.0)
     data["constraints"]["robot_distance"] = False
