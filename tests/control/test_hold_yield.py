@@ -28,17 +28,6 @@ def test_a_partner_at_its_edge_by_its_own_motion_is_no_reason_to_yield():
     assert state.level == 0.0 and state.force_cap_n == math.inf and not state.open
 
 
-def test_a_partner_the_contact_holds_up_is_no_reason_to_yield():
-    """b at its edge, 10 mm of its margin given by a's hold (its ZMP without the contact
-    would be outside): a hold that yielded would let b tip; the same reading for a holder
-    (a leaning on its partner) yields fully."""
-    law = HoldYield(yield_margin=0.025, open_margin=0.01, holders=frozenset({"a"}))
-    state = law.update({"b": _reading(0.008, -0.002)}, force_n=2.0, dt=DT)
-    assert state.level == 0.0 and state.force_cap_n == math.inf and not state.open
-    state = law.update({"a": _reading(0.008, -0.002)}, force_n=2.0, dt=DT)
-    assert state.level == 1.0 and state.limiting == "a"
-
-
 def test_a_contact_that_takes_the_margin_is_capped_to_what_the_margin_allows():
     law = HoldYield(yield_margin=0.025, open_margin=0.01)
     state = law.update({"a": _reading(0.06, 0.06), "b": _reading(0.020, 0.035)}, force_n=3.0, dt=DT)

@@ -290,8 +290,7 @@ def _robot_distance_limits(model, robots, pairs, constraints, settings) -> tuple
         holds[(r1, r2)] = None if approach is None else ContactHold(
             SqueezeRegulator(contact[0].contact.force, contact[0].contact.max_depth, SQUEEZE_GAIN,
                              start=min(p.contact.start for p in contact)), approach,
-            HoldYield(settings.yield_margin, settings.open_margin, frozenset(p.paths[0].robot for p in contact))
-            if settings.hold_yield else None)
+            HoldYield(settings.yield_margin, settings.open_margin) if settings.hold_yield else None)
     return limits, holds
 
 

@@ -9,11 +9,9 @@ the contact helps, as a hold that anchors a pushed holder does). :class:`HoldYie
 those readings into the hold's :class:`YieldState`:
 
 - a level y ∈ [0, 1] that rises as a robot's worst margin (with or without the contact)
-  falls from ``yield_margin`` to ``open_margin``, weighted by how much the contact takes
-  from that robot's margin (full from :data:`SHIFT_REFERENCE_M`): a partner near its edge
-  by its own motion is no reason to let go, and neither is one the contact holds up (a
-  hold that yields lets its arms drift off, and the partner it held back tips over); for a
-  holder the shift counts either way (a holder leaning on its partner yields too);
+  falls from ``yield_margin`` to ``open_margin``, weighted by how much the contact shifts
+  that robot's ZMP (full from :data:`SHIFT_REFERENCE_M`): a partner near its edge by its
+  own motion is no reason to let go;
 - a force cap, the largest normal force that keeps each robot the contact harms
   ``yield_margin`` inside its polygon (the shift grows with the force, so
   cap = f · (free margin − yield_margin) / harm), recovering at :data:`CAP_RECOVERY_N_PER_S`;
@@ -102,13 +100,11 @@ class HoldYield:
         yield_margin: ZMP margin [m] below which the hold yields.
         open_margin: ZMP margin [m] at which it yields fully (and opens, if the contact
             harms that robot).
-        holders: the robots that hold (default: every robot read is counted as one).
     """
 
-    def __init__(self, yield_margin: float, open_margin: float, holders: frozenset[str] | None = None):
+    def __init__(self, yield_margin: float, open_margin: float):
         self.yield_margin = float(yield_margin)
         self.open_margin = float(open_margin)
-        self.holders = holders
         self.level = 0.0
         self.cap = math.inf
         self.state = YieldState()
@@ -122,8 +118,7 @@ class HoldYield:
         wanted, limiting, cap, opening = 0.0, "", math.inf, False
         for name, r in readings.items():
             level = min(1.0, max(0.0, (self.yield_margin - r.worst_margin_m) / span))
-            shift = abs(r.harm_m) if self.holders is None or name in self.holders else max(r.harm_m, 0.0)
-            level *= min(1.0, shift / SHIFT_REFERENCE_M)
+            level *= min(1.0, abs(r.harm_m) / SHIFT_REFERENCE_M)
             if level > wanted:
                 wanted, limiting = level, name
             if r.harm_m > HARM_TOLERANCE_M and r.margin_m < self.yield_margin and force_n > MIN_FORCE_N:
