@@ -249,17 +249,15 @@ class Simulation:
         return self._solve_and_observe(targets)
 
     def _comply(self, t: float) -> None:
-        """Above a hold's band, its holders' arm servo targets move toward the targets that
-        hold the measured arm joints where they are — the measured angle plus the servo error
-        that carries the arm's own weight, q + τ_bias / k_p — by
-        :func:`~topo_nao.control.squeeze.admittance`, within the servos' ranges (dynamic mode,
-        once the hold is on, with the yield on; never the targets of a robot a drive owns,
-        such as the frozen peer's after its freeze). The squeeze goes, the arm's support
-        stays: an arm let go limp would rest its weight on the partner."""
+        """Above a hold's band, its holders' arm servo targets move toward the measured arm
+        joints by :func:`~topo_nao.control.squeeze.admittance`, within the servos' ranges
+        (dynamic mode, once the hold is on, with the yield on; never the targets of a robot
+        a drive owns, such as the frozen peer's after its freeze; the ranges: a NAOqi export
+        checks them)."""
         if not self.scenario.controller.hold_yield:
             return
         owned = self.owned(t + self.scenario.control_dt)
-        ctrl, qpos, bias = self.data.ctrl, self.data.qpos, self.data.qfrc_bias
+        ctrl, qpos = self.data.ctrl, self.data.qpos
         servos = self.servos
         for key, (acts, adr, robots) in self._arm_servos.items():
             hold = self.controller.holds[key]
@@ -271,8 +269,7 @@ class Simulation:
             if beta > 0.0:
                 moving = np.array([r not in owned for r in robots], dtype=bool)
                 a, q = acts[moving], adr[moving]
-                support = qpos[q] + bias[servos.dof[a]] / self.model.actuator_gainprm[a, 0]
-                ctrl[a] = np.clip(ctrl[a] + beta * (support - ctrl[a]), servos.ctrl_range[a, 0], servos.ctrl_range[a, 1])
+                ctrl[a] = np.clip(ctrl[a] + beta * (qpos[q] - ctrl[a]), servos.ctrl_range[a, 0], servos.ctrl_range[a, 1])
 
     def advance(self, result: FrameResult) -> None:
         """The second half of `step`: apply a frame's result and move the state on by
