@@ -13,7 +13,9 @@ tables of README.md and docs/reproduction.md are made by docs/make_tables.py.
 
 Figures: strands (paper Figs. 3-5), holding (Fig. 7 top), neck-hold (Fig. 7 bottom),
 interpolation (Fig. 8, with its three peer routes), partner-moves (with its frozen peer),
-morphology (a x1.25 and the three variants), mutual-hold.
+morphology (a x1.25 and the three variants), mutual-hold; the holds of the guide
+(docs/writing-interactions.md): face-hold, one-arm-hold, b-holds-a, and the stalled
+one-arm-wrong-sign of examples/interactions/.
 """
 
 from __future__ import annotations
@@ -319,6 +321,43 @@ def fig_mutual_hold(out: Path) -> dict:
     return {"mutual-hold": cv.save(out / "mutual-hold.png")}
 
 
+def fig_face_hold(out: Path) -> dict:
+    r = run(load_scenario("face-hold"))
+    report("face-hold", r.metrics)
+    cv = run_figure(r.film, "face-hold: a puts its arms around b's trunk face to face (b placed facing a at 23 cm, "
+                    "holding's targets); from 3 s a closes its arms onto b", [0.0, 1.5, 3.0, 8.0],
+                    (View(90.0), View(-90.0)), last_caption="other side")
+    return {"face-hold": cv.save(out / "face-hold.png")}
+
+
+def fig_one_arm_hold(out: Path) -> dict:
+    r = run(load_scenario("one-arm-hold"))
+    report("one-arm-hold", r.metrics)
+    cv = run_figure(r.film, "one-arm-hold: from behind, a puts its left arm around b's chest, over its shoulder (pair a/l_hand-l_foot, "
+                    "b/head-l_foot; w -0.3, c (0.3, 0.3)); from 3 s it closes the arm onto b", [0.0, 1.5, 3.0, 8.0],
+                    (View(-120.0), View(-60.0)), last_caption="other side")
+    return {"one-arm-hold": cv.save(out / "one-arm-hold.png")}
+
+
+def fig_b_holds_a(out: Path) -> dict:
+    r = run(load_scenario("b-holds-a"))
+    report("b-holds-a", r.metrics)
+    cv = run_figure(r.film, "b-holds-a: holding with the roles swapped - b, placed 17 cm behind a, puts its arms "
+                    "around a's trunk (pair b/l_hand-r_hand, a/head-l_foot)", [0.0, 1.5, 3.0, 8.0],
+                    (FRONT, BEHIND), last_caption="from behind b")
+    return {"b-holds-a": cv.save(out / "b-holds-a.png")}
+
+
+def fig_one_arm_wrong_sign(out: Path) -> dict:
+    r = run(load_scenario(Path(__file__).resolve().parent.parent / "examples" / "interactions" /
+                          "one-arm-wrong-sign.yaml"))
+    report("one-arm-wrong-sign", r.metrics, criteria=False)
+    cv = run_figure(r.film, "one-arm-wrong-sign (examples/interactions/): one-arm-hold's target with the writhe's "
+                    "sign reversed (+0.3); the arm cannot wind that way round and the writhe stalls near 0",
+                    [0.0, 1.5, 3.0, 8.0], (View(-120.0), View(-60.0)), last_caption="other side")
+    return {"one-arm-wrong-sign": cv.save(out / "one-arm-wrong-sign.png")}
+
+
 EXPERIMENTS = {
     "strands": fig_strands,
     "holding": fig_holding,
@@ -327,6 +366,10 @@ EXPERIMENTS = {
     "partner-moves": fig_partner_moves,
     "morphology": fig_morphology,
     "mutual-hold": fig_mutual_hold,
+    "face-hold": fig_face_hold,
+    "one-arm-hold": fig_one_arm_hold,
+    "b-holds-a": fig_b_holds_a,
+    "one-arm-wrong-sign": fig_one_arm_wrong_sign,
 }
 
 

@@ -358,6 +358,8 @@ def _names_field(line: str, path: tuple) -> bool:
     path below it), or the field's name in its message."""
     where, _, message = line.partition(": ")[2].partition(": ")
     text = format_field_path(path)
+    if "place" in path[:-1] and where == format_field_path(path[:path.index("place") + 1]):
+        return True  # a placement's fields together put the robot somewhere refused: the line names the place
     return bool(re.search(rf"(^|\.){re.escape(text)}($|[.\[])", where)) or str(path[-1]) in message
 
 
@@ -403,6 +405,8 @@ def _check_absent_field(data, path, file="holding.yaml"):
     changed = {p for p in set(before) | set(after) if before.get(p, "absent") != after.get(p, "absent")}
     outside = {p for p in changed if p[:len(path)] != path and not _derived(path, p)}
     assert not outside, f"deleting {where} changed {sorted(map(format_field_path, outside))}"
+    if "place" in path:
+        return  # resolved into the robot's x, y and yaw (the scenario as run keeps no place)
     default = _documented_default(data, path, info, file)
     got = _at(deleted, path)
     if default is None or _dumped(default) in ({}, []):
@@ -413,7 +417,12 @@ def _check_absent_field(data, path, file="holding.yaml"):
 
 def _derived(path, changed) -> bool:
     """What else a field's default may change in the scenario as run: a pair's name its
-    peers' and variants' copies, a variant's robot field its variant."""
+    peers' and variants' copies, a variant's robot field its variant, a robot's placement
+    relative to another (``place``) its resolved x, y and yaw."""
+    if "place" in path:
+        robot = path[:path.index("place")]
+        if changed[:-1] == robot and changed[-1] in ("x", "y", "yaw"):
+            return True
     return changed[0] in ("variants",) and path[0] != "variants"
 
 
