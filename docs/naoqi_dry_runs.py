@@ -28,7 +28,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 BUILTINS = {"holding": ["a"], "neck-hold": ["a"], "partner-moves": ["a"], "morphology": ["a"],
-            "mutual-hold": ["a", "b"], "interpolation": ["a"]}
+            "mutual-hold": ["a", "b"], "interpolation": ["a"], "face-hold": ["a"], "one-arm-hold": ["a"],
+            "b-holds-a": ["b"]}
 """Nao built-in → its topology-controlled Naos (each exported and replayed)."""
 
 PERTURBATIONS = {
