@@ -471,7 +471,7 @@ def test_no_module_calls_private_simulation_methods():
 
 
 TASKS = PACKAGE / "control" / "tasks"
-TASKS_ORDER = ("rows", "joints", "frames", "tree_writhe", "writhe", "balance", "distance")
+TASKS_ORDER = ("rows", "joints", "frames", "tree_writhe", "writhe", "balance", "distance", "contact_approach")
 """The tasks package's modules (QP building blocks), each importing only those before it."""
 TASKS_MAY_USE = {"topo_nao", "topo_nao.topology", "topo_nao.robots.skeleton", "topo_nao.robots.native", "topo_nao.robots.index",
                  "topo_nao.robots",

@@ -18,7 +18,6 @@ into its run directory; results are written atomically.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -31,11 +30,9 @@ from topo_nao.control import tasks
 from topo_nao.control.controller import FrameResult, TopologyController
 from topo_nao.control import diagnosis as stall_diagnosis
 from topo_nao.control.diagnosis import StallDiagnosis
-from topo_nao.errors import ScenarioError
 from topo_nao.observe import results
-from topo_nao.control.squeeze import admittance
 from topo_nao.observe.contact import PairContact, StepContacts
-from topo_nao.observe.meters import HoldBalance, PenetrationMeter
+from topo_nao.observe.meters import HoldBalance
 from topo_nao.observe.meters import warm_up as metrics_warm_up
 from topo_nao.observe.observer import ControlFrame, RunObserver
 from topo_nao.observe.records import Recorder
@@ -43,17 +40,17 @@ from topo_nao.observe.results import STATE_RESET_WARNINGS
 from topo_nao.robots.catalog import keyframe_joint_values
 from topo_nao.robots import index
 from topo_nao.robots.index import robot_geoms, robot_pair_key, robot_pairs
-from topo_nao.robots.nao_limits import NAO_ARM_JOINTS, NAO_SOLE_GEOMS, is_nao
+from topo_nao.robots.nao_limits import NAO_SOLE_GEOMS, is_nao
 from topo_nao.robots.scene import build_scene, initial_state
 from topo_nao.scenario import JointSpaceComparison, Scenario
+from topo_nao.sim.arm_admittance import ArmAdmittance
 from topo_nao.sim.drives import Drive, DriveScene, ScriptedPartner, Servos
+from topo_nao.sim.initial_overlap import check_initial_overlap
 from topo_nao.sim.schedules import CoordinateSchedule, JointLine, Pushes
 from topo_nao.sim.stop_signals import StopAtFrameBoundary
 from topo_nao.scenario.timing import timing_warnings
 from topo_nao.topology import TopologyCoordinates
 
-INITIAL_OVERLAP_M = 0.001
-"""Robots overlapping by more than this [m] at the start are rejected as invalid input."""
 
 
 class Simulation:
@@ -117,9 +114,8 @@ class Simulation:
             for r in sc.robots if r.name in held and is_nao(r.model)}) if self.dynamic and held else None
         """The balance of the Naos of the contact holds (observe.meters.HoldBalance), read every frame."""
         self.servos = Servos.of(self.model, sc)
-        self._arm_servos = self._holding_arm_servos() if self.dynamic else {}
-        """Per robot pair with a contact hold, (actuator ids, qpos addresses, robot of each) of
-        its holders' arm joints: the servos the admittance relaxes (control.squeeze.admittance)."""
+        self.arm_admittance = ArmAdmittance(self.model, sc, self.servos) if self.dynamic else None
+        """The contact holds' arm admittance (sim.arm_admittance; None in kinematic mode)."""
         self.drives: tuple[Drive, ...] = (*drives, ScriptedPartner())
         """The drives, in the order they command (the scripted partners last)."""
         scene = DriveScene(self.model, sc, self.qpos0, self.servos, self.controller)
@@ -141,22 +137,6 @@ class Simulation:
         self.last_observation = None  # the observer's FrameObservation of the latest frame
         self._last_physics_ms = 0.0
         self._created = time.perf_counter()
-
-    def _holding_arm_servos(self) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        names = [r.name for r in self.scenario.robots]
-        holders: dict[tuple[str, str], set[str]] = {}
-        for p in self.scenario.pairs:
-            if p.contact is not None:
-                key = tuple(sorted((p.paths[0].robot, p.paths[1].robot), key=names.index))
-                holders.setdefault(key, set()).add(p.paths[0].robot)
-        out = {}
-        joints = [index.split_scoped(self.model.joint(j).name) for j in self.model.actuator_trnid[:, 0]]
-        for key, robots in holders.items():
-            acts = np.array([i for i, (robot, joint) in enumerate(joints) if robot in robots and joint in NAO_ARM_JOINTS
-                             and self.servos.controlled[i]], dtype=np.int64)
-            if len(acts):
-                out[key] = (acts, self.servos.qposadr[acts], np.array([joints[i][0] for i in acts]))
-        return out
 
     def joint_distance(self, js: JointSpaceComparison) -> float:
         """Euclidean distance [rad] of the current configuration to the end posture of a
@@ -249,27 +229,12 @@ class Simulation:
         return self._solve_and_observe(targets)
 
     def _comply(self, t: float) -> None:
-        """Above a hold's band, its holders' arm servo targets move toward the measured arm
-        joints by :func:`~topo_nao.control.squeeze.admittance`, within the servos' ranges
-        (dynamic mode, once the hold is on, with the yield on; never the targets of a robot
-        a drive owns, such as the frozen peer's after its freeze; the ranges: a NAOqi export
-        checks them)."""
-        if not self.scenario.controller.hold_yield:
-            return
-        owned = self.owned(t + self.scenario.control_dt)
-        ctrl, qpos = self.data.ctrl, self.data.qpos
-        servos = self.servos
-        for key, (acts, adr, robots) in self._arm_servos.items():
-            hold = self.controller.holds[key]
-            if not hold.squeeze.active(t):
-                continue
-            state = self.hold_yields.get(key)
-            top = hold.squeeze.band(state.force_cap_n if state is not None else math.inf)[1]
-            beta = admittance(self.contacts[key].force_n, top)
-            if beta > 0.0:
-                moving = np.array([r not in owned for r in robots], dtype=bool)
-                a, q = acts[moving], adr[moving]
-                ctrl[a] = np.clip(ctrl[a] + beta * (qpos[q] - ctrl[a]), servos.ctrl_range[a, 0], servos.ctrl_range[a, 1])
+        """The arm admittance of the contact holds (:mod:`topo_nao.sim.arm_admittance`), with
+        the yield on."""
+        if self.scenario.controller.hold_yield and self.arm_admittance is not None:
+            self.arm_admittance.comply(self.data, t, self.controller.holds,
+                                       {key: c.force_n for key, c in self.contacts.items()}, self.hold_yields,
+                                       self.owned(t + self.scenario.control_dt))
 
     def advance(self, result: FrameResult) -> None:
         """The second half of `step`: apply a frame's result and move the state on by
@@ -487,65 +452,3 @@ class Simulation:
         """scenario.yaml, timeseries.csv, joints.csv, metrics.json (the last written last)."""
         results.write_run_dir(out_dir, self.scenario, self.observer.series_table(), self.observer.joint_table(),
                               metrics)
-
-
-def check_initial_overlap(model: mujoco.MjModel, data: mujoco.MjData, pairs: Sequence[tuple[str, str]],
-                          file: str, placed: set[str] = frozenset()) -> None:
-    """Robots that start inside each other are an invalid placement, not a run to judge.
-    The line says how far apart their roots must be to clear it (:func:`clearing_distance`;
-    for a robot of ``placed``, the one placed with ``robots.<r>.place``, its ``distance``).
-
-    Raises:
-        ScenarioError: naming the scenario file, the robots, the geoms and the depth.
-    """
-    problems = []
-    for a, b in pairs:
-        dist, pair = PenetrationMeter(model, a, b).closest_pair(data)
-        if -dist > INITIAL_OVERLAP_M:
-            g1, g2 = (model.geom(g).name for g in pair)
-            ref, moved = (b, a) if a in placed and b not in placed else (a, b)
-            now, clear = clearing_distance(model, data, ref, moved)
-            hint = (f"robots.{moved}.place.distance: {clear:.3f} or more clears it" if moved in placed else
-                    f"{moved}'s root {clear:.3f} m or more from {ref}'s (now {now:.3f} m, along the line between "
-                    "them) clears it")
-            problems.append(f"{file}: robots: {a} and {b} overlap by {-dist * 1e3:.1f} mm at the start "
-                            f"({g1} and {g2} intersect); place them further apart: {hint}")
-    if problems:
-        raise ScenarioError(problems)
-
-
-def _root_qposadr(model: mujoco.MjModel, robot: str) -> int:
-    free = [j for j in range(model.njnt)
-            if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) and model.joint(j).name.startswith(robot + "/")]
-    return int(model.jnt_qposadr[free[0]])
-
-
-def clearing_distance(model: mujoco.MjModel, data: mujoco.MjData, ref: str, moved: str) -> tuple[float, float]:
-    """(root distance now, smallest root distance that clears the overlap) [m], both in the
-    ground plane: ``moved`` slid away from ``ref`` along the line between their roots
-    (headings kept) until their closest geoms are no more than INITIAL_OVERLAP_M inside
-    each other, to the millimetre (bisection on a copy of the state)."""
-    probe = mujoco.MjData(model)
-    probe.qpos[:] = data.qpos
-    meter = PenetrationMeter(model, ref, moved)
-    ra, rb = _root_qposadr(model, ref), _root_qposadr(model, moved)
-    origin = probe.qpos[ra:ra + 2].copy()
-    offset = probe.qpos[rb:rb + 2] - origin
-    now = float(np.hypot(*offset))
-    unit = offset / now if now > 1e-9 else np.array([1.0, 0.0])
-
-    def clears(distance: float) -> bool:
-        probe.qpos[rb:rb + 2] = origin + distance * unit
-        mujoco.mj_kinematics(model, probe)
-        return -meter.closest_pair(probe)[0] <= INITIAL_OVERLAP_M
-
-    low, high = now, now + 0.05
-    while not clears(high) and high < now + 5.0:
-        low, high = high, high + 2 * (high - low)
-    for _ in range(30):
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if clears(mid) else (mid, high)
-    clear = math.ceil(high * 1000) / 1000
-    while not clears(clear) and clear < now + 5.0:
-        clear += 0.001
-    return now, clear

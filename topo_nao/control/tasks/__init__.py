@@ -52,9 +52,9 @@ from topo_nao.control.tasks.balance import (
     polygon_halfplanes,
     support_polygon,
 )
+from topo_nao.control.tasks.contact_approach import ContactApproach
 from topo_nao.control.tasks.distance import (
     ClearanceRows,
-    ContactApproach,
     HoldDepth,
     RobotDistanceLimit,
     SoftRows,
