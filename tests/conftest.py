@@ -1,18 +1,32 @@
 """Shared fixtures: each built-in scenario is run once per test session (as a user runs it,
-through the CLI, at full duration) and its run directory is shared by every test that
-judges it; the ``slow`` marker tags the tests that run whole scenarios
-(``pytest -m "not slow"`` for a quick loop)."""
+through the CLI, at full duration; once for all xdist workers) and its run directory is
+shared by every test that judges it; the ``slow`` marker tags the tests that run whole
+scenarios, sweeps or the bench, or a run in a process of its own (``pytest -m "not slow"``
+for a quick loop)."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+    # No .pyc beside the sources, as asked, but not none at all: the suite starts well over a
+    # hundred Python processes (xdist workers, every `topo-nao` and sweep worker it runs), and
+    # each would compile every topo_nao module from source again (half of a run's start-up).
+    # They keep their bytecode in one cache outside the tree instead (read from here on by
+    # this process too, and inherited by the workers and everything they start).
+    del os.environ["PYTHONDONTWRITEBYTECODE"]
+    os.environ.setdefault("PYTHONPYCACHEPREFIX", str(Path(tempfile.gettempdir()) / f"topo-nao-pycache-{os.getuid()}"))
+    sys.dont_write_bytecode = False
+    sys.pycache_prefix = os.environ["PYTHONPYCACHEPREFIX"]
 
 if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
     # before any test module imports mujoco (it reads MUJOCO_GL once): the rendering tests of
@@ -35,14 +49,26 @@ class BuiltinRun:
 @pytest.fixture(scope="session")
 def builtin_run(tmp_path_factory):
     """``builtin_run(name)``: the session's one run of built-in ``name``
-    (``topo-nao run NAME --no-recording --out DIR``)."""
+    (``topo-nao run NAME --no-recording --out DIR``), shared by every xdist worker: the first
+    worker to ask runs it under a lock in the session's common folder, the others wait and
+    read it (the tests only read a built-in's run directory)."""
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "builtin-runs"
+    shared.mkdir(exist_ok=True)
     cache: dict[str, BuiltinRun] = {}
 
     def run(name: str) -> BuiltinRun:
         if name not in cache:
-            out = tmp_path_factory.mktemp(f"builtin-{name}") / name
-            proc = subprocess.run([*CLI, "run", name, "--no-recording", "--out", str(out)],
-                                  capture_output=True, text=True, timeout=600, env=dict(os.environ))
+            out, done = shared / name, shared / f"{name}.proc.json"
+            with open(shared / f"{name}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                if not done.is_file():
+                    proc = subprocess.run([*CLI, "run", name, "--no-recording", "--out", str(out)],
+                                          capture_output=True, text=True, timeout=600, env=dict(os.environ))
+                    done.write_text(json.dumps({"args": proc.args, "returncode": proc.returncode,
+                                                "stdout": proc.stdout, "stderr": proc.stderr}))
+                saved = json.loads(done.read_text())
+            proc = subprocess.CompletedProcess(saved["args"], saved["returncode"], saved["stdout"], saved["stderr"])
             metrics = json.loads((out / "metrics.json").read_text())
             cache[name] = BuiltinRun(name, proc, out, metrics)
         return cache[name]
@@ -64,3 +90,4 @@ def offscreen_gl():
         if os.environ.get("CI"):
             pytest.fail(f"CI must render offscreen (MUJOCO_GL={gl}): {reason}")
         pytest.skip(f"no OpenGL context for offscreen rendering (MUJOCO_GL={gl}): {reason}")
+

@@ -8,8 +8,10 @@ checked in tests/app/test_runs.py, which shares the session's runs.)"""
 from __future__ import annotations
 
 import copy
+import functools
 import importlib
 import importlib.util
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -133,6 +135,17 @@ def defined_in_source(file: Path, attributes: list[str]) -> bool:
     return len(attributes) < 2 or not isinstance(node, ast.ClassDef) or attributes[1] in names(node.body)
 
 
+@functools.cache
+def repo_file_names() -> frozenset[str]:
+    """The name of every file and folder in the working tree outside ``.venv`` and ``.git``
+    (walked once: those two hold most of the files)."""
+    names = set()
+    for folder, subfolders, files in os.walk(ROOT):
+        subfolders[:] = [d for d in subfolders if d not in (".venv", ".git")]
+        names.update(subfolders, (f for f in files if f not in (".venv", ".git")))
+    return frozenset(names)
+
+
 def missing_paths(doc: Path, text: str | None = None) -> list[str]:
     text = doc.read_text() if text is None else text
     problems = [f"{doc.relative_to(ROOT)}: {written}: no such file or folder"
@@ -145,9 +158,8 @@ def missing_paths(doc: Path, text: str | None = None) -> list[str]:
         if page.suffix == ".md" and page.exists():
             if anchor not in anchors(page.read_text() if file else text):
                 problems.append(f"{doc.relative_to(ROOT)}: {target}: no such heading")
-    repo_files = {p.name for p in ROOT.rglob("*") if ".venv" not in p.parts and ".git" not in p.parts}
     problems += [f"{doc.relative_to(ROOT)}: {name}: no such file in the repository"
-                 for name in bare_files(text) if name not in repo_files]
+                 for name in bare_files(text) if name not in repo_file_names()]
     for name in dotted_names(text):
         parts = name.split(".")
         module = next(".".join(parts[:k]) for k in range(len(parts), 0, -1) if _module_file(".".join(parts[:k])))

@@ -25,7 +25,7 @@ EXPECTED = {
     # exits 1 unless the controller's mean return beats the random policy's by 3 of its standard deviations
     "gym_random_vs_controller.py": ["controller: mean return", "random: mean return", "(required: 3)"],
 }
-SLOW = {"gym_random_vs_controller.py"}  # 15 episodes (about 15 s idle)
+SLOW = {"gym_random_vs_controller.py", "run_and_read_metrics.py"}  # 15 episodes (about 15 s idle); holding, whole
 
 
 def test_every_example_is_listed():

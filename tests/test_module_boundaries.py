@@ -25,6 +25,7 @@ imports point (docs/design.md "Layout").
 from __future__ import annotations
 
 import ast
+import functools
 import re
 from pathlib import Path
 
@@ -77,6 +78,17 @@ BASE_MODULES = {"errors.py": set(), "files.py": {"topo_nao.errors"}, "app/progre
 """Modules everything may import, and the topo_nao modules each may import itself."""
 
 
+def parsed(path: Path) -> ast.AST:
+    """The syntax tree of a source file, parsed once per version of it (many rules read each file)."""
+    stat = path.stat()
+    return _parse(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.cache
+def _parse(path: Path, _mtime_ns: int, _size: int) -> ast.AST:
+    return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+
+
 def runtime_imports(tree: ast.AST) -> list[ast.stmt]:
     """The import statements of a module that run: every one outside ``if TYPE_CHECKING:``
     blocks (function-level imports run when the function does)."""
@@ -91,7 +103,7 @@ def imported_modules(path: Path) -> set[str]:
     """Top-level names of every module imported by ``path`` (anywhere in the file),
     including relative imports (reported as '.' + module) and literal
     ``importlib.import_module("x")`` / ``__import__("x")`` calls."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    tree = parsed(path)
     names: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -122,7 +134,7 @@ def topo_nao_imports(path: Path, package: str | None = None, runtime_only: bool 
     ``from topo_nao import sweep`` → ``topo_nao.sweep``; relative imports resolved
     against ``package`` (default: the package ``path`` lies in). ``runtime_only``: leave
     out the imports under ``if TYPE_CHECKING:``."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    tree = parsed(path)
     if package is None:
         package = ".".join(path.relative_to(PACKAGE.parent).parts[:-1])
     nodes = runtime_imports(tree) if runtime_only else [n for n in ast.walk(tree)
@@ -435,7 +447,7 @@ def test_bench_modules_import_one_way_and_only_the_core():
 def test_recording_modules_import_one_way_and_use_rerun_publicly():
     _one_way(RECORDING, "topo_nao.recording", RECORDING_ORDER)
     for path in RECORDING.glob("*.py"):
-        tree = ast.parse(path.read_text(encoding="utf-8"))
+        tree = parsed(path)
         modules = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         modules |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
         private = sorted(m for m in modules if m != "__future__" and any(p.startswith("_") for p in m.split(".")))
@@ -550,7 +562,7 @@ def _private_names_of(library: str) -> set[str]:
                 names.update(n for n in dir(value) if n.startswith("_") and not n.startswith("__"))
         source = getattr(module, "__file__", None)
         if source and source.endswith(".py"):  # instance attributes: self._x = ... in the library's code
-            tree = ast.parse(Path(source).read_text(encoding="utf-8"))
+            tree = parsed(Path(source))
             names.update(n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and n.attr.startswith("_")
                          and not n.attr.startswith("__") and isinstance(n.ctx, ast.Store))
     import collections  # noqa: PLC0415
@@ -564,7 +576,7 @@ def test_private_names_of_a_library_in_one_module(library: str):
     assert library != "mujoco" or "_address" in private
     users = set()
     for path in package_modules():
-        tree = ast.parse(path.read_text(encoding="utf-8"))
+        tree = parsed(path)
         used = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr in private
                 and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))}
         used |= {a.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module

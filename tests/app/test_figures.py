@@ -41,6 +41,7 @@ def run_dir(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_plot_writes_a_png_for_a_run_not_built_in(run_dir, tmp_path):
     png = tmp_path / "fig" / "face.png"
     proc = topo_nao("plot", run_dir, "--out", png, env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
@@ -54,6 +55,7 @@ def test_plot_writes_a_png_for_a_run_not_built_in(run_dir, tmp_path):
     assert (plots < 100).mean() > 0.001  # axes and curves drawn
 
 
+@pytest.mark.slow
 def test_plot_default_path(run_dir, monkeypatch, capsys):
     import topo_nao.app.figures
     from topo_nao.app.cli import main
@@ -64,6 +66,7 @@ def test_plot_default_path(run_dir, monkeypatch, capsys):
     assert drawn == [(run_dir, run_dir / "figure.png")]
 
 
+@pytest.mark.slow
 def test_plot_bad_run_dir(run_dir, tmp_path):
     missing = topo_nao("plot", tmp_path / "nothing")
     assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
@@ -74,6 +77,7 @@ def test_plot_bad_run_dir(run_dir, tmp_path):
     assert len(half.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_no_gl_context_is_one_line(run_dir, monkeypatch):
     import mujoco
 

@@ -15,6 +15,8 @@ import yaml
 
 from topo_nao.scenario import builtin_scenarios, builtin_sweeps
 
+from cli_inputs import call  # noqa: E402
+
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 METRICS_KEYS = {"scenario", "mode", "seed", "status", "success", "criteria", "duration_s", "frames",
@@ -25,6 +27,15 @@ METRICS_KEYS = {"scenario", "mode", "seed", "status", "success", "criteria", "du
 def topo_nao(*args: str, timeout: float = 300, env=None) -> subprocess.CompletedProcess:
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout,
                           env={**os.environ, **(env or {})})
+
+
+def topo_nao_here(*args: str) -> subprocess.CompletedProcess:
+    """``topo-nao ARGS`` in this process (``cli.main``, as tests/cli_inputs.py calls it): the
+    same exit code, stdout and stderr without a new interpreter's start-up, for the checks
+    that need no process of their own (signals, the environment, the recording as a user's
+    run writes it: those run ``topo_nao``)."""
+    code, out, err = call(*args)
+    return subprocess.CompletedProcess(args, code, out, err)
 
 
 @pytest.mark.slow
@@ -40,6 +51,7 @@ def test_builtin_scenario_meets_its_criteria(name, builtin_run):
     assert metrics["criteria"], "a built-in scenario must set success criteria"
 
 
+@pytest.mark.slow
 def test_run_directory_and_recording(tmp_path):
     from rerun.chunk import RrdReader
 
@@ -88,7 +100,7 @@ def test_missed_criteria_exit_1(tmp_path):
     scenario["success"] = {"writhe_min_abs": 3.0}
     path = tmp_path / "impossible.yaml"
     path.write_text(yaml.safe_dump(scenario))
-    proc = topo_nao("run", str(path), "--no-recording", "--out", str(tmp_path / "out"))
+    proc = topo_nao_here("run", str(path), "--no-recording", "--out", str(tmp_path / "out"))
     assert proc.returncode == 1
     assert "[MISS] writhe_min_abs" in proc.stdout
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["success"] is False
@@ -98,31 +110,32 @@ def test_bad_input_exits_2_with_one_line_per_problem(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("duration: 1\nrobots: {a: {scale: 9}}\npairs: [{paths: [a/l_hand-r_hand, z/head-l_foot], "
                    "schedule: [{time: 0, from_current: true}]}]\n")
-    proc = topo_nao("run", str(bad))
+    proc = topo_nao_here("run", str(bad))
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
         f"{bad}: robots.a.scale: 9 is out of range; allowed: >= 0.5 and <= 2.0",
         f"{bad}: pairs[0].paths[1]: unknown robot 'z'; robots: a",
     ]
     assert "Traceback" not in proc.stderr
-    proc = topo_nao("validate", str(bad), "holding")
+    proc = topo_nao_here("validate", str(bad), "holding")
     assert proc.returncode == 2 and "holding: ok" in proc.stdout
-    proc = topo_nao("run", "holding", "--duration", "-1")
+    proc = topo_nao_here("run", "holding", "--duration", "-1")
     assert proc.returncode == 2 and "expected a positive number of seconds" in proc.stderr
-    proc = topo_nao("run", "no-such")
+    proc = topo_nao_here("run", "no-such")
     assert proc.returncode == 2 and "not a built-in scenario" in proc.stderr
 
 
 def test_list_and_help():
-    proc = topo_nao("list")
+    proc = topo_nao_here("list")
     assert proc.returncode == 0
     scenarios, sweeps = proc.stdout.split("\nsweeps (topo-nao batch NAME):\n")
     assert [line.split()[0] for line in scenarios.splitlines() if line] == list(builtin_scenarios())
     assert [line.split()[0] for line in sweeps.splitlines()] == list(builtin_sweeps())
-    help_text = topo_nao("--help").stdout
+    help_text = topo_nao_here("--help").stdout
     assert "l_hand-r_hand" in help_text and "run" in help_text and "validate" in help_text
 
 
+@pytest.mark.slow
 def test_viewer_without_display_says_so_and_runs_headless(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     proc = subprocess.run([*CLI, "run", "strands", "--duration", "0.2", "--no-recording", "--viewer",
@@ -131,6 +144,7 @@ def test_viewer_without_display_says_so_and_runs_headless(tmp_path):
     assert "no display found" in proc.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     """SIGINT mid-run: status "aborted", exit 3, metrics and a readable recording kept."""
     from rerun.chunk import RrdReader
@@ -152,6 +166,7 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     assert frames == metrics["frames"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_a_scheduler_stop_keeps_what_was_recorded(tmp_path, signum):
     """SIGTERM (Slurm, Kubernetes, systemd, Ray) and SIGHUP end a run as Ctrl-C does: exit 3,
@@ -179,7 +194,7 @@ def test_a_run_too_short_to_judge_its_hold_says_so_and_cannot_succeed(tmp_path):
     """strands cut to 0.3 s: its hold window is the last frame alone; its window criteria
     print 'not judged (window of 1 frames)', a warning says why, exit 1 — and validate warns
     the same of a file that is that short."""
-    proc = topo_nao("run", "strands", "--duration", "0.3", "--no-recording", "--out", str(tmp_path / "short"))
+    proc = topo_nao_here("run", "strands", "--duration", "0.3", "--no-recording", "--out", str(tmp_path / "short"))
     assert proc.returncode == 1, proc.stderr
     assert "[MISS] writhe_error_max: not judged (window of 1 frames)" in proc.stdout
     assert "warning: the hold window 0.3-0.3 s holds 1 control frame(s), fewer than 25" in proc.stdout
@@ -188,14 +203,14 @@ def test_a_run_too_short_to_judge_its_hold_says_so_and_cannot_succeed(tmp_path):
     assert metrics["criteria"]["writhe_error_max"]["judged"] is False
     short = tmp_path / "short.yaml"
     short.write_text(yaml.safe_dump({**yaml.safe_load(builtin_scenarios()["strands"].read_text()), "duration": 0.3}))
-    proc = topo_nao("validate", str(short))
+    proc = topo_nao_here("validate", str(short))
     assert proc.returncode == 0 and f"{short}: ok" in proc.stdout
     assert f"{short}: warning: the hold window 0.3-0.3 s holds 1 control frame(s)" in proc.stderr
 
 
 def test_quiet_prints_the_run_directory_and_nothing_else(tmp_path):
     out = tmp_path / "quiet"
-    proc = topo_nao("run", "strands", "--duration", "0.2", "--no-recording", "--quiet", "--out", str(out))
+    proc = topo_nao_here("run", "strands", "--duration", "0.2", "--no-recording", "--quiet", "--out", str(out))
     assert proc.returncode in (0, 1), proc.stderr
     assert proc.stdout == f"{out}\n" and proc.stderr == ""
     assert (out / "metrics.json").is_file()
@@ -205,13 +220,13 @@ def test_robots_placed_inside_each_other_are_invalid_input(tmp_path):
     """b turned 0.2 rad at 16 cm puts its heel inside a's toes: exit 2, no run directory."""
     path = tmp_path / "overlap.yaml"
     path.write_text("duration: 1\nrobots:\n  a: {}\n  b: {x: 0.16, yaw: 0.2, controlled: false}\n")
-    proc = topo_nao("run", str(path), "--out", str(tmp_path / "out"))
+    proc = topo_nao_here("run", str(path), "--out", str(tmp_path / "out"))
     assert proc.returncode == 2
     assert proc.stderr.startswith(f"{path}: robots: a and b overlap by 18.9 mm at the start (")
     assert "place them further apart: b's root 0.178 m or more from a's (now 0.160 m" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out").exists()
-    proc = topo_nao("validate", str(path))
+    proc = topo_nao_here("validate", str(path))
     assert proc.returncode == 2 and "overlap by 18.9 mm" in proc.stderr
 
 

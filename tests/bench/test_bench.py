@@ -50,6 +50,7 @@ def quick_result(tmp_path_factory):
     return json.loads(path.read_text()), proc.stdout
 
 
+@pytest.mark.slow
 def test_quick_bench_writes_the_keys(quick_result):
     result, stdout = quick_result
     for key in ("control_frame_ms", "paper_ms", "parts_ms", "ratios", "rrtconnect", "realtime_factor",
@@ -87,6 +88,7 @@ def test_quick_bench_writes_the_keys(quick_result):
     assert "| Control frame, holding" in stdout
 
 
+@pytest.mark.slow
 def test_quick_bench_scaling_section(quick_result, tmp_path):
     """sections.scaling: segments ×1/×2/×4 and 1/2/4 pairs, a table, exponents, the plot."""
     result, stdout = quick_result
@@ -106,6 +108,7 @@ def test_quick_bench_scaling_section(quick_result, tmp_path):
     assert "| Scaling:" in stdout
 
 
+@pytest.mark.slow
 def test_quick_bench_startup_section(quick_result):
     """sections.startup: fresh processes; the first run on an empty numba cache compiles
     kernels (a warm cache would report none), and the warm tiny run costs more than the
@@ -120,6 +123,7 @@ def test_quick_bench_startup_section(quick_result):
     assert "| Start-up: `topo-nao --help`" in stdout and "| First run on an empty numba cache" in stdout
 
 
+@pytest.mark.slow
 def test_quick_bench_sweep_section(quick_result):
     """sections.sweep: every run of the small sweep finished; its rate against a process per
     run is the ratio of the two measured rates."""
@@ -136,6 +140,7 @@ def test_quick_bench_sweep_section(quick_result):
     assert "| Sweep of 6 holding runs" in stdout
 
 
+@pytest.mark.slow
 def test_quick_bench_observers_section(quick_result):
     """sections.observers: the frame split into controller, physics and each observer."""
     ob = quick_result[0]["sections"]["observers"]
@@ -325,6 +330,7 @@ def test_feet_planted_constraint_projects_onto_a_crouch(holding):
     np.testing.assert_allclose(J, fd, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_quick_bench_solver_table(quick_result):
     """sections.qp_solvers: the controller's recorded frames solved by every installed solver
     (proxqp at least, through qpsolvers) and ProxQP's call variants, each with a time and its
@@ -353,6 +359,7 @@ def test_ratio_to_mink_is_the_interleaved_one():
     assert bench.compose({"control_frame": frame, "mink": mink})["ratios"]["control_frame_vs_mink"] == 2.0
 
 
+@pytest.mark.slow
 def test_quick_bench_env_section(quick_result):
     result, stdout = quick_result
     env = result["sections"]["env"]

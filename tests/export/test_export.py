@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,20 +12,24 @@ import pytest
 from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES, JOINT_NAMES, JOINT_RANGE, JOINT_VMAX
 from topo_nao.export.trajectory import check_trajectory, from_naoqi
 
-
-CLI = [sys.executable, "-m", "topo_nao.app.cli"]
+from cli_inputs import call  # noqa: E402
 
 
 def topo_nao(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=300)
+    """``topo-nao ARGS`` in this process (``cli.main``, tests/cli_inputs.py): exit code,
+    stdout and stderr as a user's command gives them, without a new interpreter's start-up."""
+    code, out, err = call(*args)
+    return subprocess.CompletedProcess(args, code, out, err)
 
 
 @pytest.fixture(scope="module")
-def holding(tmp_path_factory):
-    """The built-in holding run, full length (one per module)."""
+def holding(builtin_run, tmp_path_factory):
+    """A copy of the session's run of the built-in holding, full length (export writes
+    into the run directory; the session's run is shared)."""
+    run = builtin_run("holding")
+    assert run.proc.returncode == 0, run.proc.stderr
     out = tmp_path_factory.mktemp("holding") / "run"
-    proc = topo_nao("run", "holding", "--no-recording", "--quiet", "--out", out)
-    assert proc.returncode == 0, proc.stderr
+    shutil.copytree(run.out, out)
     return out
 
 
@@ -43,6 +46,7 @@ def _joints(run_dir):
     return header, np.loadtxt(lines[1:], delimiter=",", ndmin=2)
 
 
+@pytest.mark.slow
 def test_joints_csv_has_every_joint_commanded_and_measured(holding):
     header, rows = _joints(holding)
     metrics = json.loads((holding / "metrics.json").read_text())
@@ -75,6 +79,7 @@ def test_kinematic_run_commands_are_the_configuration(tmp_path):
         assert np.array_equal(rows[:, header.index(f"a/{name}/cmd")], rows[:, header.index(f"a/{name}/meas")])
 
 
+@pytest.mark.slow
 def test_holding_exports_inside_every_limit(holding, exported):
     assert exported["names"] == list(ACTUATED_JOINT_NAMES) and len(exported["names"]) == 25
     assert "RHipYawPitch" not in exported["names"] and exported["isAbsolute"] is True
@@ -118,6 +123,7 @@ def _coupled_apart(data: dict) -> dict:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case, edit, expected", [
     ("range", lambda d: _edit(d, "LElbowRoll", 150, 0.2), ["LElbowRoll", "t = 3.020 s", "0.2000", "range",
                                                             f"{JOINT_RANGE['LElbowRoll'][1]:.4f}"]),
@@ -138,6 +144,7 @@ def test_an_edited_trajectory_is_refused(exported, tmp_path, case, edit, expecte
         assert text in line, line
 
 
+@pytest.mark.slow
 def test_export_refuses_a_run_that_breaks_a_limit(holding, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(holding, run)
@@ -155,6 +162,7 @@ def test_export_refuses_a_run_that_breaks_a_limit(holding, tmp_path):
     assert topo_nao("export", "--check", tmp_path / "new" / "forced.csv").returncode == 1
 
 
+@pytest.mark.slow
 def test_bad_inputs_exit_2_with_one_line(holding, tmp_path):
     corrupt = tmp_path / "corrupt"
     shutil.copytree(holding, corrupt)

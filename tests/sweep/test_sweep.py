@@ -280,6 +280,7 @@ def local_sweep(tmp_path_factory):
     return sweep, out, proc
 
 
+@pytest.mark.slow
 def test_local_sweep_records_crash_and_timeout(local_sweep):
     sweep, out, proc = local_sweep
     assert proc.returncode == 1, proc.stderr
@@ -325,6 +326,7 @@ def test_local_sweep_records_crash_and_timeout(local_sweep):
     assert "1/4 runs succeeded (success rate 25%)" in proc.stdout
 
 
+@pytest.mark.slow
 def test_resume_reruns_only_missing(local_sweep):
     sweep, out, _ = local_sweep
     names = [r["name"] for r in json.loads((out / "sweep.json").read_text())["runs"]]
@@ -352,6 +354,7 @@ def test_resume_reruns_only_missing(local_sweep):
         run_sweep(load_sweep(changed), out, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
     sweep = load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=30)))
     monkeypatch.setenv(FAULT_ENV, "0:kill,1:error,2:exit,3:die")
@@ -373,6 +376,7 @@ def _ctrl_c_reaches_it() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly(tmp_path):
     sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
     out = tmp_path / "out"
@@ -395,6 +399,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     assert "2 interrupted, 2 not run" in stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum):
     """A sweep stopped by SIGTERM or SIGHUP passes SIGTERM on to its workers (they exit by
@@ -432,6 +437,7 @@ def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum
 # ----------------------------------------------------------------------------- CLI
 
 
+@pytest.mark.slow
 def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
     bad = write(tmp_path / "bad.yaml", "base: holding\ngrid: {robots.b.q: [1]}\n")
     assert main(["batch", str(bad), "--out", str(tmp_path / "o")]) == 2
@@ -463,6 +469,7 @@ def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
 # ----------------------------------------------------------------------------- Ray backend
 
 
+@pytest.mark.slow
 def test_ray_local_instance_retries_dead_workers(tmp_path, monkeypatch):
     pytest.importorskip("ray")
     text = QUICK.format(timeout=60).replace("seed: 0", "seed: 0\nretries: 1").split("grid:")[0]
@@ -529,6 +536,7 @@ def _outputs(run_dir: Path) -> dict:
             "metrics": strip(json.loads((run_dir / "metrics.json").read_text()))}
 
 
+@pytest.mark.slow
 def test_a_reused_worker_gives_the_outputs_of_a_fresh_process(tmp_path):
     """One worker runs all four runs of the quick sweep, one after another; each run's outputs
     are bit for bit those of the same run alone in a fresh process (``python -m

@@ -58,6 +58,7 @@ def test_sweep_size_is_checked_before_expansion_in_linear_time(tmp_path):
         parse_sweep({"base": "holding", "grid": {"robots.b.x": list(range(400)), "robots.b.y": list(range(400))}}, path)
 
 
+@pytest.mark.slow
 def test_an_internal_error_in_a_sweep_is_exit_3_with_error_log(tmp_path, monkeypatch):
     import topo_nao.sweep.runner
 
@@ -72,6 +73,7 @@ def test_an_internal_error_in_a_sweep_is_exit_3_with_error_log(tmp_path, monkeyp
     assert "Traceback" not in stdout + err and "KeyError" in (out / "error.log").read_text()
 
 
+@pytest.mark.slow
 def test_resume_survives_corrupt_run_files(tmp_path):
     sweep = load_sweep(sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n"))
     out = tmp_path / "out"

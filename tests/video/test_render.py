@@ -39,6 +39,7 @@ def holding_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_mp4_has_the_requested_frames_and_size(offscreen_gl, holding_run, tmp_path):
     iio = extra("imageio.v2", "the video extra (pip install 'topo-nao[video]')")
     out = tmp_path / "holding.mp4"
@@ -53,6 +54,7 @@ def test_mp4_has_the_requested_frames_and_size(offscreen_gl, holding_run, tmp_pa
     assert "13 frames, 160x120 px at 12 fps" in proc.stdout
 
 
+@pytest.mark.slow
 def test_gif_with_overlay(offscreen_gl, holding_run, tmp_path):
     from PIL import Image
 
@@ -77,6 +79,7 @@ def test_gif_with_overlay(offscreen_gl, holding_run, tmp_path):
     assert with_text[-30:, :].mean() > without[-30:, :].mean() + 30
 
 
+@pytest.mark.slow
 def test_run_with_video(offscreen_gl, tmp_path):
     out = tmp_path / "run"
     proc = topo_nao("run", "holding", "--duration", 0.4, "--no-recording", "--out", out, "--video", tmp_path / "v.gif")
@@ -88,6 +91,7 @@ def test_run_with_video(offscreen_gl, tmp_path):
     assert "video: " in proc.stdout
 
 
+@pytest.mark.slow
 def test_bad_requests_are_one_line_before_anything_runs(holding_run, tmp_path, capsys):
     from topo_nao.app.cli import main
 
