@@ -91,3 +91,17 @@ def offscreen_gl():
             pytest.fail(f"CI must render offscreen (MUJOCO_GL={gl}): {reason}")
         pytest.skip(f"no OpenGL context for offscreen rendering (MUJOCO_GL={gl}): {reason}")
 
+
+LONGEST_FIRST = ("tests/bench/test_bench.py", "tests/app/test_runs.py", "tests/sweep/test_sweep.py",
+                 "tests/sweep/test_robust_sweeps.py", "tests/experiments/test_paper.py", "tests/scenario/test_schema.py",
+                 "tests/test_module_boundaries.py", "tests/naoqi/test_serve.py", "tests/envs/test_topology_env.py",
+                 "tests/test_examples.py")
+"""The files that take longest (``--durations=0``), in that order: xdist hands out files in the
+order they are collected, so these start first and the short files fill in around them
+instead of one long file running alone at the end."""
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    root = Path(config.rootpath)
+    items.sort(key=lambda item: rank.get(Path(item.path).relative_to(root).as_posix(), len(rank)))

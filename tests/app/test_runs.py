@@ -29,6 +29,25 @@ def topo_nao(*args: str, timeout: float = 300, env=None) -> subprocess.Completed
                           env={**os.environ, **(env or {})})
 
 
+def cpu_seconds(pid: int) -> float:
+    """The CPU time [s] process ``pid`` has used so far (user + system, /proc/PID/stat)."""
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run_for_a_while(proc: subprocess.Popen, started, cpu_s: float = 2.0, timeout: float = 300.0) -> None:
+    """Wait until ``started()`` (the run has begun: its scene is built), then until the run
+    has used ``cpu_s`` more seconds of CPU: some hundred control frames of holding however
+    loaded the machine is (a fixed wall-clock wait gave a loaded machine's run a few frames)."""
+    deadline = time.time() + timeout
+    while not started() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    assert started(), "the run did not start"
+    start = cpu_seconds(proc.pid)
+    while cpu_seconds(proc.pid) - start < cpu_s and time.time() < deadline:
+        time.sleep(0.1)
+
+
 def topo_nao_here(*args: str) -> subprocess.CompletedProcess:
     """``topo-nao ARGS`` in this process (``cli.main``, as tests/cli_inputs.py calls it): the
     same exit code, stdout and stderr without a new interpreter's start-up, for the checks
@@ -152,12 +171,9 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path):
     out = tmp_path / "aborted"
     proc = subprocess.Popen([*CLI, "run", "holding", "--duration", "120", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while not (out / "recording.rrd").exists() and time.time() < deadline:
-        time.sleep(0.1)
-    time.sleep(2.0)
+    run_for_a_while(proc, (out / "recording.rrd").exists)
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 3, (stdout, stderr)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "aborted" and metrics["frames"] > 10
@@ -174,10 +190,7 @@ def test_a_scheduler_stop_keeps_what_was_recorded(tmp_path, signum):
     out = tmp_path / "stopped"
     proc = subprocess.Popen([*CLI, "run", "holding", "--duration", "600", "--no-recording", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not out.exists() and time.time() < deadline:  # made once the scene is built
-        time.sleep(0.1)
-    time.sleep(2.0)
+    run_for_a_while(proc, out.exists)  # made once the scene is built
     proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=120)
     name = signal.Signals(signum).name
