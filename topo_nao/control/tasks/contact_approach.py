@@ -34,8 +34,8 @@ class ContactApproach:
     With ``onto`` (holding geom, partner geom) pairs, the approach rows close each limb onto
     the closest of those instead (e.g. a neck hold closes onto the head's underside), from
     up to ``reach`` [m] away. Every other pair keeps its clearance; a pair with a ``clear``
-    geom (a partner body the hold never touches, such as the head) closer than the
-    clearance must move away by up to ``step`` per frame, and its push-apart row weighs
+    geom (a partner body the hold never touches, such as the head) closer than
+    ``clearance`` must move away by up to ``step`` per frame, and its push-apart row weighs
     :data:`CLEAR_WEIGHT` times more. Before the hold closes (no :class:`HoldDepth`) nothing
     changes.
 
@@ -45,6 +45,9 @@ class ContactApproach:
         slack: how much deeper than δ [m] a holding geom may be planned while the squeeze
             regulates (:meth:`depth`; a hold that only touches plans with none).
         clear: the partner's geoms no holding geom may touch.
+        clearance: how far [m] the holding geoms keep from the ``clear`` geoms: no closer
+            than it, and inside it they move away by up to ``step`` a frame (0: the limit's
+            own ``min_distance``, inside which they move away by a step).
     """
 
     def __init__(self, model: mujoco.MjModel, holding_geoms, max_depth: float, step: float = 0.002,
