@@ -42,14 +42,26 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text}")
-    return value
+def _bounded_float(what: str, high: float, bounds: str):
+    """An argparse type: a finite number in (0, high], else one line "expected <what>" (not a
+    number) or "expected <bounds>" (out of range), each with what was given."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not math.isfinite(value) or not 0 < value <= high:
+            raise argparse.ArgumentTypeError(f"expected {bounds}, got {text}")
+        return value
+
+    return parse
+
+
+_positive_float = _bounded_float("a number of seconds", math.inf, "a positive number of seconds")
+_positive_float_fps = _bounded_float("frames per second", 240.0, "0 < fps <= 240")
+_positive_angle = _bounded_float("an angle in radians", math.pi, "an angle in (0, pi] rad")
+_speed_number = _bounded_float("a positive number or max", 1000.0, "a number in (0, 1000] or max")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -218,36 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _positive_float_fps(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected frames per second, got {text!r}") from None
-    if not math.isfinite(value) or not 0 < value <= 240:
-        raise argparse.ArgumentTypeError(f"expected 0 < fps <= 240, got {text}")
-    return value
-
-
-def _positive_angle(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an angle in radians, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0 or value > math.pi:
-        raise argparse.ArgumentTypeError(f"expected an angle in (0, pi] rad, got {text}")
-    return value
-
-
 def _speed(text: str) -> float | None:
-    if text == "max":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number or max, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0 or value > 1000:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1000] or max, got {text}")
-    return value
+    return None if text == "max" else _speed_number(text)
 
 
 def _positive_int(text: str) -> int:
