@@ -120,3 +120,65 @@ def test_balance_meter_calls_a_tilted_or_sunken_torso_fallen(tilt, fraction, fal
     assert math.acos(data.xmat[torso, 8]) == pytest.approx(tilt, abs=1e-9)
     frame = meter.measure(data, dynamic=False)
     assert bool(frame.fell) is fallen and meter.fell is fallen
+
+
+def _random_geoms_model(seed: int):
+    """Two free bodies, each a box, a capsule, a cylinder or a sphere of random size."""
+    rng = np.random.default_rng(seed)
+    kinds = ["box", "capsule", "cylinder", "sphere"]
+    geoms = []
+    for _ in range(2):
+        kind = kinds[rng.integers(4)]
+        size = rng.uniform(0.01, 0.06, 3)
+        geoms.append(f'<body><freejoint/><geom type="{kind}" size="{size[0]} {size[1]} {size[2]}"/></body>')
+    return mujoco.MjModel.from_xml_string(f"<mujoco><worldbody>{''.join(geoms)}</worldbody></mujoco>")
+
+
+def test_bounding_shapes_never_exceed_the_distance_and_prune_far_pairs():
+    """The prefilter of PenetrationMeter.depth: on random poses of random box, capsule,
+    cylinder and sphere pairs, the bound of the bounding shapes (capsules when both are
+    round, else boxes) is at most mj_geomDistance (so no penetrating pair is skipped), and
+    it is tight enough to skip most pairs whose bounding spheres overlap but which are
+    more than 5 mm apart (the control: the bounding-sphere test alone skips none)."""
+    from topo_nao.observe.meters import _box_gap, _segment_distance, bounding_shapes
+
+    worst, far, pruned = np.inf, 0, 0
+    for seed in range(40):
+        model = _random_geoms_model(seed)
+        data = mujoco.MjData(model)
+        shapes = bounding_shapes(model, np.array([0, 1]))
+        rng = np.random.default_rng(100 + seed)
+        for _ in range(50):
+            for b in range(2):
+                data.qpos[7 * b:7 * b + 3] = rng.uniform(-0.06, 0.06, 3)
+                quat = rng.normal(size=4)
+                data.qpos[7 * b + 3:7 * b + 7] = quat / np.linalg.norm(quat)
+            mujoco.mj_kinematics(model, data)
+            xp, xm = data.geom_xpos, data.geom_xmat
+            if np.linalg.norm(xp[0] - xp[1]) >= model.geom_rbound[0] + model.geom_rbound[1]:
+                continue  # the bounding spheres' test skips these already
+            dist = mujoco.mj_geomDistance(model, data, 0, 1, 1.0, None)
+            s0, s1 = shapes
+            if s0[0] > 0 and s1[0] > 0:
+                bound = _segment_distance(*xp[0], xm[0, 2], xm[0, 5], xm[0, 8], s0[1], *xp[1], xm[1, 2], xm[1, 5],
+                                          xm[1, 8], s1[1]) - s0[2] - s1[2]
+            else:
+                bound = _box_gap(xp, xm, 0, 1, s0[3:6].copy(), s1[3:6].copy())
+            worst = min(worst, dist - bound)
+            if dist > 0.005:
+                far += 1
+                pruned += bound >= 1e-3
+    assert worst > -1e-12
+    assert far > 200 and pruned > 0.5 * far
+
+
+def test_penetration_groups_give_each_meter_s_depth(frames):
+    """PenetrationGroups (the observer's one pass over all its meters) gives each meter's
+    own depth, on the final state of the holding run."""
+    sim, _ = frames
+    from topo_nao.observe.meters import PenetrationGroups
+
+    ob, d = sim.observer, sim.data
+    meters = [*ob.penetration, *ob.self_penetration.values()]
+    assert list(PenetrationGroups(meters).depths(d)) == [m.measure(d)[0] for m in meters]
+    assert list(ob.depths.depths(d)) == [m.depth(d) for m in meters]

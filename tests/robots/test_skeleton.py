@@ -77,3 +77,21 @@ def test_subdivided_writhe_matrix_splits_blocks(posed):
     T = topology.writhe_matrix(plain.path_points("a", "l_hand-r_hand"), plain.path_points("b", "head-l_foot"))
     assert T_fine.shape == (16, T.shape[1]) and abs(T.sum()) > 1e-3
     np.testing.assert_allclose(T_fine[0::2] + T_fine[1::2], T, atol=1e-12)
+
+
+def test_point_and_jacobian_kernels_give_the_numpy_interpolation_bit_for_bit(posed):
+    """SkeletonPoints.update's compiled gather and interpolation (subdivided ×3: chained
+    nodes) equal the numpy expression it replaced, to the bit."""
+    model, data = posed
+    sk = SkeletonPoints(model, {"a": subdivided_tree("nao", 3), "b": "nao"})
+    sk.update(data)
+    iv, t = sk._interp_nodes, sk._interp_t
+    assert len(iv) > 0
+    points = data.site_xpos[sk.site_ids].copy()
+    points[iv] = (1.0 - t)[:, None] * points[sk._interp_from] + t[:, None] * points[sk._interp_to]
+    assert np.array_equal(sk.points, points)
+    jac = sk.jacobians.copy()
+    jac[iv] = 0.0
+    jac[iv] = (1.0 - t)[:, None, None] * jac[sk._interp_from] + t[:, None, None] * jac[sk._interp_to]
+    assert np.array_equal(sk.jacobians, jac)
+    assert np.abs(jac[iv]).max() > 0.01

@@ -47,8 +47,7 @@ def bench_observers(quick: bool = False) -> dict:
     time_method(sim, "advance", acc, "physics")
     time_method(sim.controller, "solve", acc, "controller")
     time_method(observer.observed, "update", acc, "observed_writhe")
-    for m in [*observer.penetration, *observer.self_penetration.values()]:
-        time_method(m, "depth", acc, "penetration")
+    time_method(observer.depths, "depths", acc, "penetration")
     for m in observer.balance.values():
         time_method(m, "measure", acc, "balance")
     for m in observer.neck_meters.values():

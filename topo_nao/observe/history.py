@@ -109,7 +109,9 @@ class RunMetrics:
         for key, w in tangles.items():
             last = self._last_tangles.get(key)
             if last is not None:
-                jump = max(jump, float(np.max(np.abs(w - last))))
+                change = w - last
+                np.abs(change, out=change)
+                jump = max(jump, float(change.max()))
             self._last_tangles[key] = w.copy()
         self.max_tangle_jump = max(self.max_tangle_jump, jump)
         self.pass_through_frames += int(jump > WRITHE_JUMP)

@@ -21,6 +21,7 @@ from topo_nao.observe.contact import FloorSupport, PairContact
 from topo_nao.robots import index
 from topo_nao.robots.index import robot_geoms
 from topo_nao.robots.nao_limits import NAO_FEET, NAO_SOLE_GEOMS
+from topo_nao.robots.native import contact_force, data_pointer, geom_distance, model_pointer
 from topo_nao.control.tasks import point_polygon_margin
 
 FALL_HEIGHT_FRACTION = 0.75
@@ -55,8 +56,9 @@ class PenetrationMeter:
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._rsum = model.geom_rbound[self.pairs[:, 0]] + model.geom_rbound[self.pairs[:, 1]]
         self._fromto = np.zeros(6)
-        self._candidates = np.zeros(len(self.pairs), dtype=np.int64)
-        self._pair_tuples = [(int(a), int(b)) for a, b in self.pairs]
+        self._group = np.zeros(len(self.pairs), dtype=np.int64)
+        self._depth = np.zeros(1)
+        self._shapes = bounding_shapes(model, self.pairs.ravel()).reshape(-1, 12)  # (K, 12): both geoms' shapes
 
     def measure(self, data: mujoco.MjData) -> tuple[float, float]:
         """(penetration depth [m] ≥ 0, minimum signed distance [m] capped at 0.05)."""
@@ -66,22 +68,17 @@ class PenetrationMeter:
     def depth(self, data: mujoco.MjData) -> float:
         """Penetration depth [m] ≥ 0: the same number as ``measure(data)[0]``, cheaper.
 
-        A geom lies inside its bounding sphere (``geom_rbound``), so only pairs whose
-        spheres overlap (gap < 0) can intersect; ``mj_geomDistance`` is called on those
-        alone (``measure`` also scans pairs up to 5 cm apart, for the capped distance).
+        A geom lies inside its bounding sphere (``geom_rbound``) and its bounding shapes
+        (:func:`bounding_shapes`), so only pairs whose spheres overlap and whose shapes
+        lie within :data:`BOUND_MARGIN_M` can intersect; ``mj_geomDistance`` is called on
+        those alone (``measure`` also scans pairs up to 5 cm apart, for the capped
+        distance), all in one compiled pass (:func:`_penetration_depths`).
         """
         if len(self.pairs) == 0:
             return 0.0
-        n = _overlapping_spheres(data.geom_xpos, self.pairs, self._rsum, self._candidates)
-        closest = 0.05
-        for g1, g2 in self._pairs_list(n):
-            dist = mujoco.mj_geomDistance(self.model, data, g1, g2, 0.05, self._fromto)
-            if dist < closest:
-                closest = dist
-        return max(0.0, -closest)
-
-    def _pairs_list(self, n: int) -> list[tuple[int, int]]:
-        return [self._pair_tuples[k] for k in self._candidates[:n].tolist()]
+        _penetration_depths(model_pointer(self.model), data_pointer(data), data.geom_xpos, data.geom_xmat, self.pairs,
+                            self._rsum, self._shapes, self._group, self._fromto, self._depth)
+        return float(self._depth[0])
 
     def closest_pair(self, data: mujoco.MjData) -> tuple[float, tuple[int, int] | None]:
         """(minimum signed distance [m] capped at 0.05, its geom pair or None)."""
@@ -96,6 +93,32 @@ class PenetrationMeter:
             if dist < closest:
                 closest, pair = dist, (int(g1), int(g2))
         return closest, pair
+
+
+class PenetrationGroups:
+    """Several :class:`PenetrationMeter`'s depths in one compiled pass: per meter, the
+    number its ``depth`` gives.
+
+    Args:
+        meters: the meters (of one model), in the order of :meth:`depths`.
+    """
+
+    def __init__(self, meters: Sequence[PenetrationMeter]):
+        self.model = meters[0].model if meters else None
+        self.pairs = np.concatenate([m.pairs for m in meters]) if meters else np.zeros((0, 2), dtype=np.int64)
+        self._rsum = np.concatenate([m._rsum for m in meters]) if meters else np.zeros(0)
+        self._shapes = np.concatenate([m._shapes for m in meters]) if meters else np.zeros((0, 12))
+        self._group = np.concatenate([np.full(len(m.pairs), g, dtype=np.int64) for g, m in enumerate(meters)]) \
+            if meters else np.zeros(0, dtype=np.int64)
+        self._fromto = np.zeros(6)
+        self._depths = np.zeros(len(meters))
+
+    def depths(self, data: mujoco.MjData) -> np.ndarray:
+        """Penetration depth [m] ≥ 0 of each meter (G,) (a view, overwritten by the next call)."""
+        if len(self.pairs):
+            _penetration_depths(model_pointer(self.model), data_pointer(data), data.geom_xpos, data.geom_xmat,
+                                self.pairs, self._rsum, self._shapes, self._group, self._fromto, self._depths)
+        return self._depths
 
 
 class BalanceSample(NamedTuple):
@@ -147,34 +170,38 @@ class NaoBalanceMeter:
         self._kind[model.geom_bodyid == 0] = 2
         self._kind[list(self.geoms)] = 1
         self._half = model.geom_size[self.soles].copy()
-        self._points = np.zeros((2, 2))
+        self._feet = np.array(self.feet, dtype=np.int64)
+        self._soles = np.array(self.soles, dtype=np.int64)
+        self._out = np.zeros(5)
 
-    def measure(self, data: mujoco.MjData, dynamic: bool) -> BalanceSample:
+    def measure(self, data: mujoco.MjData, dynamic: bool, contacts: tuple | None = None) -> BalanceSample:
         """Observe one frame; returns the frame's torso height, tilt, foot slip, CoM and ZMP
         margins (the ZMP's only in ``dynamic`` mode) and whether the robot fell.
+        ``contacts``: (``data.contact.geom``, ``.frame``, ``.pos``) when the caller already
+        holds them (read here otherwise).
 
-        The support polygon and both margins come from one compiled kernel
-        (:func:`_support_margins`, the same hull and half-planes as
-        :func:`~topo_nao.control.tasks.support_polygon` and :func:`~topo_nao.control.tasks.point_polygon_margin`)."""
-        height = float(data.xpos[self.torso, 2])
-        tilt = float(math.acos(max(-1.0, min(1.0, data.xmat[self.torso, 8]))))
-        feet = data.site_xpos[self.feet, :2] - self.initial_feet
-        slip = max(math.sqrt(feet[0, 0] * feet[0, 0] + feet[0, 1] * feet[0, 1]),
-                   math.sqrt(feet[1, 0] * feet[1, 0] + feet[1, 1] * feet[1, 1]))
-        self.min_height = min(self.min_height, height)
-        self.max_tilt = max(self.max_tilt, tilt)
-        self.max_slip = max(self.max_slip, slip)
+        One compiled kernel (:func:`_balance_kernel`): the support polygon and both margins
+        are the same hull and half-planes as :func:`~topo_nao.control.tasks.support_polygon`
+        and :func:`~topo_nao.control.tasks.point_polygon_margin`, the ZMP that of
+        :meth:`zmp_point`."""
+        if contacts is None:
+            c = data.contact
+            contacts = (c.geom, c.frame, c.pos)
+        out = self._out
+        _balance_kernel(model_pointer(self.model), data_pointer(data), data.ncon if dynamic else 0, *contacts,
+                        self._kind, data.xpos, data.xmat, data.site_xpos, data.subtree_com, data.geom_xpos,
+                        data.geom_xmat, self.torso, self._feet, self.initial_feet, self._soles, self._half,
+                        self._force, out)
+        height, tilt, slip = float(out[0]), float(out[1]), float(out[2])
+        if height < self.min_height:
+            self.min_height = height
+        if tilt > self.max_tilt:
+            self.max_tilt = tilt
+        if slip > self.max_slip:
+            self.max_slip = slip
         fell = height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD
         self.fell |= fell
-        zmp = self.zmp_point(data) if dynamic else None
-        self._points[0] = data.subtree_com[self.torso, :2]
-        if zmp is not None:
-            self._points[1] = zmp
-        margins = _support_margins(data.geom_xpos[self.soles], data.geom_xmat[self.soles], self._half,
-                                   self._points[: 1 if zmp is None else 2])
-        com_margin = float(margins[0])
-        zmp_margin = float(margins[1]) if zmp is not None else math.nan
-        return BalanceSample(height, tilt, slip, com_margin, zmp_margin, float(fell))
+        return BalanceSample(height, tilt, slip, float(out[3]), float(out[4]), float(fell))
 
     def zmp_point(self, data: mujoco.MjData) -> np.ndarray | None:
         """The ZMP [m] (2,): centre of pressure of the robot's floor contact forces (from
@@ -183,23 +210,12 @@ class NaoBalanceMeter:
         n = data.ncon
         if n == 0:
             return None
-        # one geom the robot's, the other the world body's: kinds 1 · 2 (2 · 2: world-world, 1 · 1: self)
-        floor = np.flatnonzero(self._kind[data.contact.geom1[:n]] * self._kind[data.contact.geom2[:n]] == 2)
-        if not len(floor):
+        c = data.contact
+        zmp = np.empty(2)
+        if not _floor_pressure_centre(model_pointer(self.model), data_pointer(data), n, c.geom, c.frame, c.pos,
+                                      self._kind, self._force, zmp):
             return None
-        frame_z = data.contact.frame[floor, 2].tolist()
-        pos = data.contact.pos[floor, :2].tolist()
-        total, mx, my = 0.0, 0.0, 0.0
-        force = self._force
-        for i, nz, (px, py) in zip(floor.tolist(), frame_z, pos):
-            mujoco.mj_contactForce(self.model, data, i, force)
-            fz = abs(nz * float(force[0]))
-            total += fz
-            mx += fz * px
-            my += fz * py
-        if total < 1e-6:
-            return None
-        return np.array([mx / total, my / total])
+        return zmp
 
     def zmp_margin(self, data: mujoco.MjData, hull: np.ndarray) -> float:
         """Signed distance [m] of the ZMP (centre of pressure of the robot's floor contact
@@ -208,19 +224,184 @@ class NaoBalanceMeter:
         return math.nan if zmp is None else point_polygon_margin(zmp, hull)
 
 
+BOUND_MARGIN_M = 1e-3
+"""A geom pair is handed to ``mj_geomDistance`` when its bounding shapes
+(:func:`bounding_shapes`) are closer than this [m]: a margin far above the rounding of
+the bound and the tolerance of MuJoCo's convex collision, so that every pair that
+penetrates is measured exactly as before (the others cannot change the depth)."""
+
+
+def bounding_shapes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
+    """Per geom (G,), (round, half length [m], radius [m], box half sizes (3,) [m]) (G, 6)
+    of two shapes in its frame that contain it: a capsule along its z axis (a capsule and a
+    cylinder their own half length and radius, a sphere (0, radius), any other geom its
+    bounding sphere (0, ``geom_rbound``)), and a box (a box its own, a capsule (r, r,
+    h + r), a cylinder (r, r, h), a sphere (r, r, r), any other its bounding sphere's).
+    ``round`` is 1.0 where the capsule is the geom itself or tighter than the box (capsule,
+    cylinder, sphere), else 0.0."""
+    out = np.zeros((len(geoms), 6))
+    for k, g in enumerate(np.asarray(geoms, dtype=np.int64)):
+        kind, size = int(model.geom_type[g]), model.geom_size[g]
+        if kind == int(mujoco.mjtGeom.mjGEOM_CAPSULE):
+            out[k] = (1.0, size[1], size[0], size[0], size[0], size[1] + size[0])
+        elif kind == int(mujoco.mjtGeom.mjGEOM_CYLINDER):
+            out[k] = (1.0, size[1], size[0], size[0], size[0], size[1])
+        elif kind == int(mujoco.mjtGeom.mjGEOM_SPHERE):
+            out[k] = (1.0, 0.0, size[0], size[0], size[0], size[0])
+        elif kind == int(mujoco.mjtGeom.mjGEOM_BOX):
+            out[k] = (0.0, 0.0, model.geom_rbound[g], size[0], size[1], size[2])
+        else:
+            r = model.geom_rbound[g]
+            out[k] = (0.0, 0.0, r, r, r, r)
+    return out
+
+
 @njit(cache=True)
-def _overlapping_spheres(xpos, pairs, rsum, out):  # pragma: no cover - compiled
-    """Write into ``out`` the indices k of the geom pairs (K, 2) whose bounding spheres
-    overlap (|x_a − x_b| − (r_a + r_b) < 0; xpos (ngeom, 3) [m], rsum (K,) [m]); returns
-    how many."""
-    n = 0
+def _box_gap(xpos, xmat, a, b, ea, eb):  # pragma: no cover - compiled
+    """A lower bound [m] on the distance between two oriented boxes (half sizes ea, eb (3,)
+    about geoms a and b: centres xpos, orientations xmat (row-major)): the largest gap of
+    their projections on the 15 separating axes (each face normal, each cross product of
+    edges; a projection on a unit axis never exceeds the distance). Negative: no axis
+    separates them."""
+    tx, ty, tz = xpos[b, 0] - xpos[a, 0], xpos[b, 1] - xpos[a, 1], xpos[b, 2] - xpos[a, 2]
+    best = -np.inf
+    for k in range(15):
+        if k < 3:
+            lx, ly, lz = xmat[a, k], xmat[a, 3 + k], xmat[a, 6 + k]
+        elif k < 6:
+            lx, ly, lz = xmat[b, k - 3], xmat[b, k], xmat[b, k + 3]
+        else:
+            i, j = (k - 6) // 3, (k - 6) % 3
+            ux, uy, uz = xmat[a, i], xmat[a, 3 + i], xmat[a, 6 + i]
+            vx, vy, vz = xmat[b, j], xmat[b, 3 + j], xmat[b, 6 + j]
+            lx, ly, lz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            norm = np.sqrt(lx * lx + ly * ly + lz * lz)
+            if norm < 1e-6:  # parallel edges: a face axis covers it
+                continue
+            lx, ly, lz = lx / norm, ly / norm, lz / norm
+        reach = 0.0
+        for i in range(3):
+            reach += ea[i] * abs(xmat[a, i] * lx + xmat[a, 3 + i] * ly + xmat[a, 6 + i] * lz)
+            reach += eb[i] * abs(xmat[b, i] * lx + xmat[b, 3 + i] * ly + xmat[b, 6 + i] * lz)
+        gap = abs(tx * lx + ty * ly + tz * lz) - reach
+        if gap > best:
+            best = gap
+    return best
+
+
+@njit(cache=True)
+def _segment_distance(ax, ay, az, ux, uy, uz, h1, bx, by, bz, vx, vy, vz, h2):  # pragma: no cover - compiled
+    """Distance [m] between the segments a + s u, s in [−h1, h1], and b + t v, t in
+    [−h2, h2] (u, v unit vectors): the clamped closest points (Ericson, Real-Time
+    Collision Detection, §5.1.9)."""
+    rx, ry, rz = ax - bx, ay - by, az - bz
+    b_ = ux * vx + uy * vy + uz * vz
+    c = ux * rx + uy * ry + uz * rz
+    f = vx * rx + vy * ry + vz * rz
+    denom = 1.0 - b_ * b_
+    s = 0.0
+    if denom > 1e-12:
+        s = min(max((b_ * f - c) / denom, -h1), h1)
+    t = b_ * s + f
+    if t < -h2 or t > h2:
+        t = min(max(t, -h2), h2)
+        s = min(max(b_ * t - c, -h1), h1)
+    dx = rx + s * ux - t * vx
+    dy = ry + s * uy - t * vy
+    dz = rz + s * uz - t * vz
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def _penetration_depths(m, d, xpos, xmat, pairs, rsum, shapes, group, fromto, out):  # pragma: no cover - compiled
+    """Deepest penetration [m] ≥ 0 per group into ``out`` (G,) over the geom pairs (K, 2)
+    (``group`` (K,): each pair's group, in 0..G−1): ``mj_geomDistance`` (m, d: the
+    mjModel* and mjData* addresses; fromto (6,) scratch) on the pairs whose bounding
+    spheres overlap (xpos (ngeom, 3) [m], rsum (K,) [m]) and whose bounding shapes
+    (``shapes`` (K, 12): each geom's :func:`bounding_shapes`; their capsules when both
+    are round, else their boxes; orientations xmat (ngeom, 9)) lie within
+    :data:`BOUND_MARGIN_M`; capped at 0.05 m (pairs not measured cannot penetrate)."""
+    for g in range(out.shape[0]):
+        out[g] = 0.05
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
-        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < 0.0:
-            out[n] = k
-            n += 1
-    return n
+        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] >= 0.0:
+            continue
+        if shapes[k, 0] > 0.0 and shapes[k, 6] > 0.0:  # both round: their capsules
+            gap = _segment_distance(xpos[a, 0], xpos[a, 1], xpos[a, 2], xmat[a, 2], xmat[a, 5], xmat[a, 8], shapes[k, 1],
+                                    xpos[b, 0], xpos[b, 1], xpos[b, 2], xmat[b, 2], xmat[b, 5], xmat[b, 8],
+                                    shapes[k, 7]) - shapes[k, 2] - shapes[k, 8]
+        else:
+            gap = _box_gap(xpos, xmat, a, b, shapes[k, 3:6], shapes[k, 9:12])
+        if gap >= BOUND_MARGIN_M:
+            continue
+        dist = geom_distance(m, d, a, b, 0.05, fromto.ctypes.data)
+        if dist < out[group[k]]:
+            out[group[k]] = dist
+    for g in range(out.shape[0]):
+        v = -out[g]
+        out[g] = v if v > 0.0 else 0.0  # max(0.0, v) as Python's max gives it (+0.0 when v is -0.0)
+
+
+@njit(cache=True)
+def _floor_pressure_centre(m, d, n, geom, frame, pos, kind, force, out):  # pragma: no cover - compiled
+    """The centre of pressure (2,) [m] into ``out`` of a robot's floor contacts among the
+    first n contacts (geom (n, 2), frame (n, 9), pos (n, 3); ``kind`` (ngeom,): 1 the
+    robot's geom, 2 a world-body geom, 0 any other): Σ |n_z f_n| p / Σ |n_z f_n| with f_n
+    from ``mj_contactForce`` (m, d: mjModel*, mjData*; force (6,) scratch). Returns False
+    (out untouched) without floor contact or under 1e-6 N in total."""
+    total, mx, my = 0.0, 0.0, 0.0
+    found = False
+    for i in range(n):
+        if kind[geom[i, 0]] * kind[geom[i, 1]] != 2:  # one geom the robot's, the other the world body's
+            continue
+        found = True
+        contact_force(m, d, i, force.ctypes.data)
+        fz = abs(frame[i, 2] * force[0])
+        total += fz
+        mx += fz * pos[i, 0]
+        my += fz * pos[i, 1]
+    if not found or total < 1e-6:
+        return False
+    out[0] = mx / total
+    out[1] = my / total
+    return True
+
+
+@njit(cache=True)
+def _balance_kernel(m, d, n, geom, frame, pos, kind, xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat,
+                    torso, feet, initial_feet, soles, half, force, out):  # pragma: no cover - compiled
+    """One frame of NaoBalanceMeter.measure into ``out`` (5,): torso height [m], tilt
+    [rad], foot slip [m], CoM margin [m], ZMP margin [m] (NaN without a ZMP: no floor
+    contact among the first n contacts, n = 0 in kinematic mode). ``torso`` body,
+    ``feet`` (2,) sites with their start (2, 2), ``soles`` (2,) box geoms of half sizes
+    (2, 3); the contact arguments as :func:`_floor_pressure_centre`'s."""
+    out[0] = xpos[torso, 2]
+    c = xmat[torso, 8]
+    c = c if c < 1.0 else 1.0  # max(-1.0, min(1.0, c)) as Python's min and max give it
+    c = c if c > -1.0 else -1.0
+    out[1] = math.acos(c)
+    fx0, fy0 = site_xpos[feet[0], 0] - initial_feet[0, 0], site_xpos[feet[0], 1] - initial_feet[0, 1]
+    fx1, fy1 = site_xpos[feet[1], 0] - initial_feet[1, 0], site_xpos[feet[1], 1] - initial_feet[1, 1]
+    s0, s1 = math.sqrt(fx0 * fx0 + fy0 * fy0), math.sqrt(fx1 * fx1 + fy1 * fy1)
+    out[2] = s1 if s1 > s0 else s0
+    points = np.empty((2, 2))
+    points[0, 0], points[0, 1] = subtree_com[torso, 0], subtree_com[torso, 1]
+    zmp = np.empty(2)
+    k = 1
+    if n > 0 and _floor_pressure_centre(m, d, n, geom, frame, pos, kind, force, zmp):
+        points[1, 0], points[1, 1] = zmp[0], zmp[1]
+        k = 2
+    sole_xpos, sole_xmat = np.empty((2, 3)), np.empty((2, 9))
+    for g in range(2):
+        for ax in range(3):
+            sole_xpos[g, ax] = geom_xpos[soles[g], ax]
+        for ax in range(9):
+            sole_xmat[g, ax] = geom_xmat[soles[g], ax]
+    margins = _support_margins(sole_xpos, sole_xmat, half, points[:k])
+    out[3] = margins[0]
+    out[4] = margins[1] if k == 2 else math.nan
 
 
 @njit(cache=True)
@@ -311,13 +492,14 @@ class ReachMeter:
         self.tilt_max, self.com_margin = float(tilt_max), float(com_margin)
         self.frames = 0
         self._arm = np.zeros(len(ids))
+        self._low = self._range[:, 0] + ARM_RANGE_TOL_RAD  # at its range: q ≤ low or q ≥ high
+        self._high = self._range[:, 1] - ARM_RANGE_TOL_RAD
         self._tilt = self._com = self._yield = 0
 
     def measure(self, data: mujoco.MjData, balance: BalanceSample, yielding: float) -> None:
         """Count one frame: the holder's balance (NaoBalanceMeter.measure) and its holds'
         largest yield level."""
-        q = data.qpos[self._adr]
-        self._arm += (q <= self._range[:, 0] + ARM_RANGE_TOL_RAD) | (q >= self._range[:, 1] - ARM_RANGE_TOL_RAD)
+        _count_at_range(data.qpos, self._adr, self._low, self._high, self._arm)
         self._tilt += balance.tilt_rad >= 0.9 * self.tilt_max
         self._com += balance.com_margin_m <= self.com_margin + 0.003
         self._yield += yielding >= 0.5
@@ -330,6 +512,15 @@ class ReachMeter:
         arms = {j: round(float(c / n), 3) for j, c in zip(self.joints, self._arm) if c / n >= 0.05}
         return {"arm_joints_at_range": arms, "torso_at_tilt_bound": round(self._tilt / n, 3),
                 "com_at_margin": round(self._com / n, 3), "hold_yielding": round(self._yield / n, 3)}
+
+
+@njit(cache=True)
+def _count_at_range(qpos, adr, low, high, counts):  # pragma: no cover - compiled
+    """counts[k] += 1 where qpos[adr[k]] ≤ low[k] or ≥ high[k] [rad]."""
+    for k in range(adr.shape[0]):
+        q = qpos[adr[k]]
+        if q <= low[k] or q >= high[k]:
+            counts[k] += 1.0
 
 
 def support_margins(xpos: np.ndarray, xmat: np.ndarray, half: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -388,13 +579,36 @@ class HoldBalance:
         return out
 
 
+_WARM_UP_MODEL = """<mujoco><worldbody>
+  <geom name="floor" type="plane" size="1 1 .1"/>
+  <body pos="0 0 .009"><freejoint/><geom name="box" type="box" size=".05 .05 .01"/><site name="s"/></body>
+  <body pos="0 0 .028"><joint type="hinge"/><geom name="capsule" type="capsule" size=".01 .05"/></body>
+</worldbody></mujoco>"""
+"""A box resting on a floor (four contacts) under a capsule: enough to run every kernel of
+this module once with the argument types of a run (MjData's contact arrays are strided)."""
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's cache) this module's kernel before anything is timed."""
-    _overlapping_spheres(np.zeros((2, 3)), np.array([[0, 1]], dtype=np.int64), np.ones(1), np.zeros(1, dtype=np.int64))
+    """Compile (or load from numba's cache) this module's kernels before anything is timed,
+    with the argument types the observer passes."""
     _neck_kernel(np.zeros((8, 3)), np.tile(np.eye(3).ravel(), (2, 1)), np.zeros((2, 3)), 0, 0,
                  np.arange(1, 7, dtype=np.int64), 1, np.zeros(3), np.zeros(7))
     eye = np.tile(np.eye(3).ravel(), (2, 1))
     _support_margins(np.array([[0.0, 0.05, 0.0], [0.0, -0.05, 0.0]]), eye, np.full((2, 3), 0.02), np.zeros((2, 2)))
+    model = mujoco.MjModel.from_xml_string(_WARM_UP_MODEL)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    PenetrationMeter(model, pairs=[(1, 2)]).depth(data)
+    meter = object.__new__(NaoBalanceMeter)  # the kernel's arguments, on this model's box as both soles
+    meter.model, meter.torso, meter.initial_height, meter.initial_feet = model, 1, 0.01, np.zeros((2, 2))
+    meter.min_height, meter.max_tilt, meter.max_slip, meter.fell = math.inf, 0.0, 0.0, False
+    meter._kind = np.array([2, 1, 0], dtype=np.int8)
+    meter._half, meter._feet, meter._soles = model.geom_size[[1, 1]].copy(), np.zeros(2, dtype=np.int64), \
+        np.ones(2, dtype=np.int64)
+    meter._force, meter._out = np.zeros(6), np.zeros(5)
+    meter.measure(data, True)
+    meter.zmp_point(data)
+    _count_at_range(data.qpos, np.zeros(1, dtype=np.int64), np.zeros(1), np.ones(1), np.zeros(1))
 
 
 class NeckHoldMeter:

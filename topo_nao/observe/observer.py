@@ -25,8 +25,8 @@ import numpy as np
 
 from topo_nao import topology
 from topo_nao.observe.contact import PairContact
-from topo_nao.observe.meters import (BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, NeckHoldMeter, PenetrationMeter,
-                                     ReachMeter)
+from topo_nao.observe.meters import (BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, NeckHoldMeter,
+                                     PenetrationGroups, PenetrationMeter, ReachMeter)
 from topo_nao.observe.history import DISTURBANCE_SETTLE_S, RunMetrics
 from topo_nao.observe.summary import ContactSummary, PairSummary, QpCounts, RobotSummary, TimingStats
 from topo_nao.observe.records import FrameRecord, PairFrame, PairInfo, SceneInfo
@@ -186,6 +186,11 @@ class RunObserver:
             r.name: PenetrationMeter(model, pairs=self_collision_pairs(
                 model, data, robot_geoms(model, r.name).tolist(), SELF_CLEARANCE_M)) for r in naos}
         self.max_self_penetration = {name: 0.0 for name in self.self_penetration}
+        self.depths = PenetrationGroups([*self.penetration, *self.self_penetration.values()])
+        """All those meters in one compiled pass: each one's depth, robot pairs first."""
+        self._pair_keys = {(a, b): robot_pair_key(a, b) for a, b in self.robot_pairs}
+        self._pair_paths = [(p.name, p.paths[0].robot, p.paths[0].path, p.paths[1].robot, p.paths[1].path)
+                            for p in sc.pairs]
         kinds = {r.name: r.model for r in sc.robots}
         self.neck_meters = {p.name: NeckHoldMeter(model, p.paths[0].robot, p.paths[1].robot) for p in sc.pairs
                             if p.paths[0].robot != p.paths[1].robot
@@ -215,18 +220,22 @@ class RunObserver:
         result = frame.result
         ow.update(d, force=True)
         pairs = []
-        for pair, planned in zip(self.scenario.pairs, result.pairs):
-            (r1, p1), (r2, p2) = ((p.robot, p.path) for p in pair.paths)
+        for (name, r1, p1, r2, p2), planned in zip(self._pair_paths, result.pairs):
             T = ow.path_pair_matrix(r1, p1, r2, p2)
-            pairs.append(PairFrame(pair.name, topology.topology_coordinates(T), planned.target, T,
-                                   planned.desired_matrix))
+            pairs.append(PairFrame(name, topology.topology_coordinates(T), planned.target, T, planned.desired_matrix))
+        depths = self.depths.depths(d).tolist()  # robot pairs', then each Nao's own
         penetration = 0.0
-        for meter in self.penetration:
-            penetration = max(penetration, meter.depth(d))
-        balance = {r: meter.measure(d, self.dynamic) for r, meter in self.balance.items()}
-        self_penetration = {r: meter.depth(d) for r, meter in self.self_penetration.items()}
+        for depth in depths[:len(self.penetration)]:
+            if depth > penetration:  # max(penetration, depth), as before
+                penetration = depth
+        c = d.contact
+        contacts_now = (c.geom, c.frame, c.pos)
+        balance = {r: meter.measure(d, self.dynamic, contacts_now) for r, meter in self.balance.items()}
+        self_penetration = dict(zip(self.self_penetration, depths[len(self.penetration):]))
+        worst = self.max_self_penetration
         for r, depth in self_penetration.items():
-            self.max_self_penetration[r] = max(self.max_self_penetration[r], depth)
+            if depth > worst[r]:
+                worst[r] = depth
         if self.reach and self._window[0] - 1e-9 <= t <= self._window[1] + 1e-9:
             for r, meter in self.reach.items():
                 level = max((y.level for key, y in frame.yields.items() if r in key), default=0.0)
@@ -234,13 +243,15 @@ class RunObserver:
         ms = result.timings_ms
         timings = {"control": ms["control"], "writhe": ms["writhe"], "qp": ms["qp"],
                    "physics": frame.physics_ms}
-        contacts = {robot_pair_key(a, b): value for (a, b), value in frame.contacts.items()}
+        keys = self._pair_keys
+        contacts = {keys.get(pair) or robot_pair_key(*pair): value for pair, value in frame.contacts.items()}
         necks = {name: meter.measure(d) for name, meter in self.neck_meters.items()}
         segments, tangles = {}, {}
+        signs = self._path_signs
         for a, b in self.robot_pairs:
-            key = robot_pair_key(a, b)
+            key = self._pair_keys[(a, b)]
             segments[key] = G = ow.robot_pair_matrix(a, b)
-            tangles[key] = self._path_signs[a].T @ G @ self._path_signs[b]
+            tangles[key] = signs[a].T @ G @ signs[b]
         obs = FrameObservation(
             frame=frame.index, time=t, pairs=tuple(pairs), penetration_m=penetration, balance=balance,
             self_penetration_m=self_penetration,
@@ -313,28 +324,22 @@ class RunObserver:
 
     def _log_series(self, obs: FrameObservation) -> None:
         """One row of timeseries.csv, in `series_table`'s column order."""
-        row = self.series.append()
-        row[0] = obs.time
-        i = 1
+        values = [obs.time]
         for p in obs.pairs:
             for c in (p.actual, p.target):
-                row[i:i + 4] = (c.writhe, c.center[0], c.center[1], c.density)
-                i += 4
-        row[i] = obs.penetration_m
-        i += 1
+                center = c.center
+                values += (c.writhe, center[0], center[1], c.density)
+        values.append(obs.penetration_m)
         for c in obs.contacts.values():
-            row[i:i + 3] = (c.count, c.force_n, c.max_sample_n)
-            i += 3
+            values += (c.count, c.force_n, c.max_sample_n)
         if obs.push_force_n is not None:
-            row[i] = obs.push_force_n
-            i += 1
-        row[i:i + 2] = (obs.timings_ms["control"], int(obs.solved))
-        i += 2
+            values.append(obs.push_force_n)
+        values += (obs.timings_ms["control"], int(obs.solved))
         for robot, sample in obs.balance.items():
-            n = len(sample)
-            row[i:i + n] = sample
-            row[i + n] = obs.self_penetration_m[robot]
-            i += n + 1
+            values += sample
+            values.append(obs.self_penetration_m[robot])
+        row = self.series.append()
+        row[:len(values)] = values
 
     def series_table(self) -> tuple[list[str], np.ndarray]:
         """timeseries.csv as (column names, rows (frames observed, columns)): ``time`` [s];

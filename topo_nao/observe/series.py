@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from topo_nao.robots import index
 from topo_nao.robots.nao_limits import COUPLED_JOINTS
@@ -101,14 +102,29 @@ class JointLog:
         self.rows = Table(["time"] + names, capacity)
 
     def log(self, t: float, data: mujoco.MjData) -> None:
-        """One row: time ``t`` [s] and a gather of ``data``'s qpos and ctrl."""
+        """One row: time ``t`` [s] and a gather of ``data``'s qpos and ctrl (one compiled
+        pass, :func:`_gather_row`)."""
         row = self.rows.append()
         row[0] = t
-        row[self._meas_cols] = data.qpos[self._meas_adr]
-        cols, idx = self._cmd_ctrl
-        row[cols] = data.ctrl[idx]
-        cols, idx = self._cmd_qpos
-        row[cols] = data.qpos[idx]
+        _gather_row(row, data.qpos, data.ctrl, self._meas_cols, self._meas_adr, *self._cmd_ctrl, *self._cmd_qpos)
+
+
+@njit(cache=True)
+def _gather_row(row, qpos, ctrl, meas_cols, meas_adr, ctrl_cols, ctrl_idx, qpos_cols, qpos_idx):  # pragma: no cover
+    """row[meas_cols] = qpos[meas_adr], row[ctrl_cols] = ctrl[ctrl_idx], row[qpos_cols] =
+    qpos[qpos_idx] (compiled)."""
+    for k in range(meas_cols.shape[0]):
+        row[meas_cols[k]] = qpos[meas_adr[k]]
+    for k in range(ctrl_cols.shape[0]):
+        row[ctrl_cols[k]] = ctrl[ctrl_idx[k]]
+    for k in range(qpos_cols.shape[0]):
+        row[qpos_cols[k]] = qpos[qpos_idx[k]]
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_gather_row` with a run's argument types."""
+    ints = np.zeros(1, dtype=np.int64)
+    _gather_row(Table(["a", "b"], 1).append(), np.zeros(2), np.zeros(1), ints, ints, ints, ints, ints, ints)
 
 
 def csv_text(columns: Sequence[str], rows: np.ndarray, newline: str = "\n") -> str:

@@ -118,11 +118,8 @@ class SkeletonPoints:
         those robots (the others' rows keep their previous values; use it for robots
         whose Δq is fixed to zero).
         """
-        np.take(data.site_xpos, self.site_ids, axis=0, out=self.points)
         iv, t = self._interp_nodes, self._interp_t
-        if len(iv):
-            self.points[iv] = ((1.0 - t)[:, None] * self.points[self._interp_from]
-                               + t[:, None] * self.points[self._interp_to])
+        _gather_points(data.site_xpos, self.site_ids, iv, self._interp_from, self._interp_to, t, self.points)
         if not jacobians:
             return
         key = None if robots is None else tuple(robots)
@@ -134,8 +131,7 @@ class SkeletonPoints:
             self._jacobian_nodes[key] = nodes
         _site_jacobians(model_pointer(self.model), data_pointer(data), self.site_ids, nodes, self.jacobians)  # noqa: SLF001
         if len(iv):
-            self.jacobians[iv] = ((1.0 - t)[:, None, None] * self.jacobians[self._interp_from]
-                                  + t[:, None, None] * self.jacobians[self._interp_to])
+            _interpolate_rows(self.jacobians, iv, self._interp_from, self._interp_to, t)
 
     def path_nodes(self, robot: str, path: str) -> np.ndarray:
         """Global node indices along a path of a robot, shape (n+1,)."""
@@ -160,6 +156,57 @@ class SkeletonPoints:
         rs = self.robots[robot]
         p = rs.tree.path(path)
         return rs.edge_offset + np.array(p.edges, dtype=np.int64), np.array(p.signs, dtype=float)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the point and Jacobian kernels of
+    :meth:`SkeletonPoints.update` with its argument types (the site Jacobians apart: they
+    need a model)."""
+    ints, t = np.zeros(1, dtype=np.int64), np.full(1, 0.5)
+    _gather_points(np.zeros((1, 3)), ints, ints, ints, ints, t, np.zeros((1, 3)))
+    _interpolate_rows(np.zeros((1, 3, 1)), ints, ints, ints, t)
+
+
+@njit(cache=True)
+def _gather_points(site_xpos, site_ids, nodes, start, end, t, points):  # pragma: no cover - compiled
+    """points[k] = site_xpos[site_ids[k]] (N, 3) [m], then each interpolated node
+    points[nodes[i]] = (1 − t[i]) points[start[i]] + t[i] points[end[i]] (in order)."""
+    for k in range(site_ids.shape[0]):
+        for ax in range(3):
+            points[k, ax] = site_xpos[site_ids[k], ax]
+    _interpolate_points(points, nodes, start, end, t)
+
+
+@njit(cache=True)
+def _interpolate_points(points, nodes, start, end, t):  # pragma: no cover - compiled
+    """points[nodes[i]] = (1 − t[i]) points[start[i]] + t[i] points[end[i]] (N, 3), every
+    right-hand side read before any node is written (as numpy's fancy assignment)."""
+    n = nodes.shape[0]
+    new = np.empty((n, 3))
+    for i in range(n):
+        w0, w1 = 1.0 - t[i], t[i]
+        for ax in range(3):
+            new[i, ax] = w0 * points[start[i], ax] + w1 * points[end[i], ax]
+    for i in range(n):
+        for ax in range(3):
+            points[nodes[i], ax] = new[i, ax]
+
+
+@njit(cache=True)
+def _interpolate_rows(jacobians, nodes, start, end, t):  # pragma: no cover - compiled
+    """jacobians[nodes[i]] = (1 − t[i]) jacobians[start[i]] + t[i] jacobians[end[i]]
+    (N, 3, nv), every right-hand side read before any node is written."""
+    n, nv = nodes.shape[0], jacobians.shape[2]
+    new = np.empty((n, 3, nv))
+    for i in range(n):
+        w0, w1 = 1.0 - t[i], t[i]
+        for ax in range(3):
+            for v in range(nv):
+                new[i, ax, v] = w0 * jacobians[start[i], ax, v] + w1 * jacobians[end[i], ax, v]
+    for i in range(n):
+        for ax in range(3):
+            for v in range(nv):
+                jacobians[nodes[i], ax, v] = new[i, ax, v]
 
 
 @njit(cache=True)

@@ -41,6 +41,7 @@ import numpy as np
 
 from topo_nao.robots.native import data_pointer, model_pointer
 from topo_nao.robots.skeleton import _site_jacobians
+from topo_nao.robots.skeleton import warm_up as warm_up_skeleton
 from topo_nao.control.tasks.balance import (
     GRAVITY,
     AngularMomentumLimit,
@@ -104,6 +105,7 @@ def warm_up() -> None:
     joint_box(model, cfg.q, 0.02, np.ones(model.nv), np.ones(model.nv, dtype=bool), np.zeros((model.nv, 2)),
               np.zeros(model.nv, dtype=bool))
     warm_up_writhe(model.nv)
+    warm_up_skeleton()
     damped_inertia(np.eye(model.nv), np.ones(model.nv), np.ones(model.nv), np.ones(model.nv))
     _site_jacobians(model_pointer(model), data_pointer(cfg.data), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),  # noqa: SLF001
                     np.zeros((1, 3, model.nv)))
