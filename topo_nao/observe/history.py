@@ -10,6 +10,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numba import njit
 
 from topo_nao.observe.meters import NECK_RADIUS_M, BalanceSample
 from topo_nao.observe.summary import ContactSummary, NeckSummary, PairSummary, QpCounts, TimingStats, WindowErrors
@@ -29,6 +30,25 @@ def _contact_tuple(value) -> tuple[int, float, float]:
         return int(value.count), float(value.force_n), float(value.max_sample_n)
     count, force, *rest = value
     return int(count), float(force), float(rest[0]) if rest else float(force)
+
+
+@njit(cache=True)
+def _largest_change(new, last):  # pragma: no cover - compiled
+    """max |new − last| over two matrices (P1, P2) of equal shape (NaN if any change is
+    NaN, as numpy's max), then last = new."""
+    out = 0.0
+    for i in range(new.shape[0]):
+        for j in range(new.shape[1]):
+            change = abs(new[i, j] - last[i, j])
+            if change > out or change != change:
+                out = change if out == out else out
+            last[i, j] = new[i, j]
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_largest_change` with a run's types."""
+    _largest_change(np.zeros((1, 1)), np.zeros((1, 1)))
 
 
 def timing_stats(values: Sequence[float]) -> TimingStats:
@@ -108,11 +128,10 @@ class RunMetrics:
         jump = 0.0
         for key, w in tangles.items():
             last = self._last_tangles.get(key)
-            if last is not None:
-                change = w - last
-                np.abs(change, out=change)
-                jump = max(jump, float(change.max()))
-            self._last_tangles[key] = w.copy()
+            if last is None or last.shape != w.shape:
+                self._last_tangles[key] = w.copy()
+                continue
+            jump = max(jump, _largest_change(w, last))  # and w copied into last
         self.max_tangle_jump = max(self.max_tangle_jump, jump)
         self.pass_through_frames += int(jump > WRITHE_JUMP)
 

@@ -39,6 +39,27 @@ the head sphere (radius 0.058): a forearm (radius 0.025) against the neck lies 0
 out; one resting on the outer half of a shoulder lies beyond 0.12, one around the chest
 beyond 0.15."""
 
+class _Views:
+    """The MjData arrays a meter reads each frame, fetched once per MjData (the bindings'
+    arrays are views of its buffers, which live as long as it does) with its and the
+    model's native addresses (:mod:`topo_nao.robots.native`)."""
+
+    __slots__ = ("data", "arrays", "pointers")
+
+    def __init__(self):
+        self.data = None
+        self.arrays: tuple = ()
+        self.pointers: tuple[int, int] = (0, 0)
+
+    def of(self, model: mujoco.MjModel, data: mujoco.MjData, names: tuple[str, ...]) -> tuple:
+        """(model address, data address, *the named arrays of data)."""
+        if data is not self.data:
+            self.data = data
+            self.pointers = (model_pointer(model), data_pointer(data))
+            self.arrays = tuple(getattr(data, n) for n in names)
+        return (*self.pointers, *self.arrays)
+
+
 class PenetrationMeter:
     """Deepest penetration [m] (≥ 0) over geom pairs: all pairs of two robots, or given pairs
     (one robot's :func:`~topo_nao.control.tasks.self_collision_pairs`).
@@ -112,12 +133,14 @@ class PenetrationGroups:
             if meters else np.zeros(0, dtype=np.int64)
         self._fromto = np.zeros(6)
         self._depths = np.zeros(len(meters))
+        self._views = _Views()
 
     def depths(self, data: mujoco.MjData) -> np.ndarray:
         """Penetration depth [m] ≥ 0 of each meter (G,) (a view, overwritten by the next call)."""
         if len(self.pairs):
-            _penetration_depths(model_pointer(self.model), data_pointer(data), data.geom_xpos, data.geom_xmat,
-                                self.pairs, self._rsum, self._shapes, self._group, self._fromto, self._depths)
+            m, d, xpos, xmat = self._views.of(self.model, data, ("geom_xpos", "geom_xmat"))
+            _penetration_depths(m, d, xpos, xmat, self.pairs, self._rsum, self._shapes, self._group, self._fromto,
+                                self._depths)
         return self._depths
 
 
@@ -143,6 +166,9 @@ class BalanceSample(NamedTuple):
 BALANCE_SERIES_KEYS = (*BalanceSample._fields, "self_penetration_m")
 """Per-Nao columns of timeseries.csv (``<robot>/<key>``): a :class:`BalanceSample`'s fields,
 then the robot's self-penetration depth [m] (its own :class:`PenetrationMeter`)."""
+
+
+_BALANCE_ARRAYS = ("xpos", "xmat", "site_xpos", "subtree_com", "geom_xpos", "geom_xmat")
 
 
 class NaoBalanceMeter:
@@ -173,6 +199,7 @@ class NaoBalanceMeter:
         self._feet = np.array(self.feet, dtype=np.int64)
         self._soles = np.array(self.soles, dtype=np.int64)
         self._out = np.zeros(5)
+        self._views = _Views()
 
     def measure(self, data: mujoco.MjData, dynamic: bool, contacts: tuple | None = None) -> BalanceSample:
         """Observe one frame; returns the frame's torso height, tilt, foot slip, CoM and ZMP
@@ -188,9 +215,9 @@ class NaoBalanceMeter:
             c = data.contact
             contacts = (c.geom, c.frame, c.pos)
         out = self._out
-        _balance_kernel(model_pointer(self.model), data_pointer(data), data.ncon if dynamic else 0, *contacts,
-                        self._kind, data.xpos, data.xmat, data.site_xpos, data.subtree_com, data.geom_xpos,
-                        data.geom_xmat, self.torso, self._feet, self.initial_feet, self._soles, self._half,
+        m, d, xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat = self._views.of(self.model, data, _BALANCE_ARRAYS)
+        _balance_kernel(m, d, data.ncon if dynamic else 0, *contacts, self._kind, xpos, xmat, site_xpos, subtree_com,
+                        geom_xpos, geom_xmat, self.torso, self._feet, self.initial_feet, self._soles, self._half,
                         self._force, out)
         height, tilt, slip = float(out[0]), float(out[1]), float(out[2])
         if height < self.min_height:
@@ -257,12 +284,12 @@ def bounding_shapes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _box_gap(xpos, xmat, a, b, ea, eb):  # pragma: no cover - compiled
+def _box_gap(xpos, xmat, a, b, ea, eb, enough=np.inf):  # pragma: no cover - compiled
     """A lower bound [m] on the distance between two oriented boxes (half sizes ea, eb (3,)
     about geoms a and b: centres xpos, orientations xmat (row-major)): the largest gap of
     their projections on the 15 separating axes (each face normal, each cross product of
-    edges; a projection on a unit axis never exceeds the distance). Negative: no axis
-    separates them."""
+    edges; a projection on a unit axis never exceeds the distance), or the first gap of at
+    least ``enough`` [m] found. Negative: no axis separates them."""
     tx, ty, tz = xpos[b, 0] - xpos[a, 0], xpos[b, 1] - xpos[a, 1], xpos[b, 2] - xpos[a, 2]
     best = -np.inf
     for k in range(15):
@@ -286,6 +313,8 @@ def _box_gap(xpos, xmat, a, b, ea, eb):  # pragma: no cover - compiled
         gap = abs(tx * lx + ty * ly + tz * lz) - reach
         if gap > best:
             best = gap
+            if best >= enough:  # far enough apart: the other axes cannot lower the bound
+                return best
     return best
 
 
@@ -333,7 +362,7 @@ def _penetration_depths(m, d, xpos, xmat, pairs, rsum, shapes, group, fromto, ou
                                     xpos[b, 0], xpos[b, 1], xpos[b, 2], xmat[b, 2], xmat[b, 5], xmat[b, 8],
                                     shapes[k, 7]) - shapes[k, 2] - shapes[k, 8]
         else:
-            gap = _box_gap(xpos, xmat, a, b, shapes[k, 3:6], shapes[k, 9:12])
+            gap = _box_gap(xpos, xmat, a, b, shapes[k, 3:6], shapes[k, 9:12], BOUND_MARGIN_M)
         if gap >= BOUND_MARGIN_M:
             continue
         dist = geom_distance(m, d, a, b, 0.05, fromto.ctypes.data)
@@ -605,7 +634,7 @@ def warm_up() -> None:
     meter._kind = np.array([2, 1, 0], dtype=np.int8)
     meter._half, meter._feet, meter._soles = model.geom_size[[1, 1]].copy(), np.zeros(2, dtype=np.int64), \
         np.ones(2, dtype=np.int64)
-    meter._force, meter._out = np.zeros(6), np.zeros(5)
+    meter._force, meter._out, meter._views = np.zeros(6), np.zeros(5), _Views()
     meter.measure(data, True)
     meter.zmp_point(data)
     _count_at_range(data.qpos, np.zeros(1, dtype=np.int64), np.zeros(1), np.ones(1), np.zeros(1))
@@ -639,6 +668,8 @@ class NeckHoldMeter:
         head_geom = index.geom_id(model, partner, "head")
         self._head_offset = model.geom_pos[head_geom].copy()
         self._site_index = np.array(self.shoulders + self.elbows + self.wrists, dtype=np.int64)
+        self.model = model
+        self._views = _Views()
 
     def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,
@@ -646,8 +677,8 @@ class NeckHoldMeter:
 
         One compiled kernel (:func:`_neck_kernel`), the computation of :meth:`measure_numpy`."""
         out = np.empty(7)
-        _neck_kernel(data.site_xpos, data.xmat, data.xpos, self.torso, self.neck, self._site_index,
-                     self.head, self._head_offset, out)
+        _, _, site_xpos, xmat, xpos = self._views.of(self.model, data, ("site_xpos", "xmat", "xpos"))
+        _neck_kernel(site_xpos, xmat, xpos, self.torso, self.neck, self._site_index, self.head, self._head_offset, out)
         return {"wrist_height_m": out[0:2], "forearm_radius_m": out[2:4], "forearm_height_m": out[4:6],
                 "head_height_m": float(out[6])}
 

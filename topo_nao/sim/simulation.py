@@ -34,6 +34,7 @@ from topo_nao.observe import results
 from topo_nao.observe.contact import PairContact, StepContacts
 from topo_nao.observe.meters import HoldBalance
 from topo_nao.observe.meters import warm_up as metrics_warm_up
+from topo_nao.observe.history import warm_up as history_warm_up
 from topo_nao.observe.series import warm_up as series_warm_up
 from topo_nao.observe.observer import ControlFrame, RunObserver
 from topo_nao.observe.records import Recorder
@@ -78,6 +79,7 @@ class Simulation:
         tasks.warm_up()
         metrics_warm_up()
         series_warm_up()
+        history_warm_up()
         stall_diagnosis.warm_up()
         self.model = build_scene(sc.robots, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
