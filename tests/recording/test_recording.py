@@ -379,3 +379,34 @@ def test_tensor_column_rows_are_the_sdks_own_encoding():
                for c in rr.Tensor.columns(data=matrices[k].astype(np.float32), value_range=[ranges[k]])}
         assert data[k].equals(sdk["Tensor:data"][0]), k
         assert value_range[k].equals(sdk["Tensor:value_range"][0]), k
+
+
+def test_transform_columns_are_the_sdks_own_encoding():
+    """The pose columns built straight in arrow hold what ``rr.Transform3D.columns``
+    encodes for the same translations and quaternions, row for row."""
+    from topo_nao.recording.columns import TransformColumns
+
+    rng = np.random.default_rng(1)
+    translation = rng.normal(size=(6, 3)).astype(np.float32)
+    quaternion = rng.normal(size=(6, 4)).astype(np.float32)
+    ours = TransformColumns().columns(translation.copy(), quaternion.copy())
+    sdk = rr.Transform3D.columns(translation=translation, quaternion=quaternion)
+    assert [c.component_descriptor() for c in ours] == [c.component_descriptor() for c in sdk]
+    for mine, theirs in zip(ours, sdk):
+        assert mine.as_arrow_array().equals(theirs.as_arrow_array())
+
+
+def test_a_recorded_run_imports_no_pyarrow_compute(tmp_path):
+    """The recorder builds its columns without ``pyarrow.compute`` (~0.15 s to import: a
+    tenth of a short run); the control: the SDK's own tensor column imports it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, pathlib; from topo_nao.scenario import load_scenario; "
+            "from topo_nao.sim.simulation import Simulation; from topo_nao.recording.recorder import RerunRecorder; "
+            "sim = Simulation(load_scenario('holding', {'duration': 0.2})); "
+            f"sim.run([RerunRecorder(pathlib.Path({str(tmp_path / 'r.rrd')!r}), flush_every=3)]); "
+            "before = 'pyarrow.compute' in sys.modules; import numpy as np, rerun as rr; "
+            "rr.Tensor.columns(data=np.zeros((1, 1), np.float32)); print(before, 'pyarrow.compute' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True"]

@@ -53,12 +53,18 @@ class TensorColumn:
     """
 
     def __init__(self) -> None:
-        columns = {c.component_descriptor().component: c
-                   for c in rr.Tensor.columns(data=np.zeros((1, 1), np.float32), value_range=[[0.0, 1.0]])}
-        data, value_range = columns["Tensor:data"], columns["Tensor:value_range"]
-        self._data = data.component_descriptor()
-        self._range = value_range.component_descriptor()
-        tensor_type = data.as_arrow_array().type.value_type
+        try:  # the SDK's own arrow type of a tensor and its components' descriptors
+            from rerun.encodings.tensor_data import TensorDataBatch  # noqa: PLC0415
+
+            tensor_type = TensorDataBatch._ARROW_DATATYPE  # noqa: SLF001
+            self._data, self._range = rr.Tensor.descriptor_data(), rr.Tensor.descriptor_value_range()
+        except (ImportError, AttributeError):  # read off a one-row column the SDK builds (imports pyarrow.compute, ~0.15 s)
+            columns = {c.component_descriptor().component: c
+                       for c in rr.Tensor.columns(data=np.zeros((1, 1), np.float32), value_range=[[0.0, 1.0]])}
+            data, value_range = columns["Tensor:data"], columns["Tensor:value_range"]
+            self._data = data.component_descriptor()
+            self._range = value_range.component_descriptor()
+            tensor_type = data.as_arrow_array().type.value_type
         self._fields = list(tensor_type)
         self._shape_type = tensor_type.field("shape").type
         self._names_type = tensor_type.field("names").type
@@ -68,17 +74,18 @@ class TensorColumn:
 
     def tensors(self, matrices: np.ndarray) -> rr.ComponentColumn:
         """One tensor per row of ``matrices`` (n, r, c), stored as float32 (a copy: the SDK
-        encodes on its own thread, after the window's buffers are reused)."""
+        encodes on its own thread, after the window's buffers are reused). The arrays are
+        built in their final types (no ``cast``: that would import ``pyarrow.compute``)."""
         n, rows, cols = matrices.shape
         size = rows * cols
         shape = pa.ListArray.from_arrays(
             pa.array(np.arange(0, 2 * n + 1, 2, dtype=np.int32)),
-            pa.array(np.tile(np.array([rows, cols], dtype=np.uint64), n)),
-        ).cast(self._shape_type)
+            pa.array(np.tile(np.array([rows, cols], dtype=np.uint64), n)), type=self._shape_type,
+        )
         values = pa.ListArray.from_arrays(
             pa.array(np.arange(0, size * n + 1, size, dtype=np.int32)),
-            pa.array(np.array(matrices, dtype=np.float32).ravel()),
-        ).cast(self._buffer_type[self._f32].type)
+            pa.array(np.array(matrices, dtype=np.float32).ravel()), type=self._buffer_type[self._f32].type,
+        )
         children = [pa.nulls(0, type=f.type) for f in self._buffer_type]
         children[self._f32] = values
         buffer = pa.Array.from_buffers(
@@ -92,6 +99,30 @@ class TensorColumn:
     def value_ranges(self, ranges: np.ndarray) -> rr.ComponentColumn:
         """One (min, max) value range per row of ``ranges`` (n, 2)."""
         return rr.ComponentColumn(self._range, rr.components.ValueRangeBatch(np.asarray(ranges, dtype=np.float64)))
+
+
+class TransformColumns:
+    """Translation and quaternion columns of ``rr.Transform3D`` built straight in their
+    arrow types (the SDK's ``Transform3D.columns`` spends ~0.5 ms a call in its converters,
+    once per body and window); the SDK's own columns where its types cannot be read."""
+
+    def __init__(self) -> None:
+        try:
+            from rerun.components import RotationQuatBatch, Translation3DBatch  # noqa: PLC0415
+
+            self._types = (Translation3DBatch._ARROW_DATATYPE, RotationQuatBatch._ARROW_DATATYPE)  # noqa: SLF001
+            self._descriptors = (rr.Transform3D.descriptor_translation(), rr.Transform3D.descriptor_quaternion())
+        except (ImportError, AttributeError):
+            self._types = None
+
+    def columns(self, translation: np.ndarray, quaternion: np.ndarray) -> list:
+        """One pose per row: translation (n, 3) [m], quaternion (n, 4) xyzw, float32 (the
+        arrays are wrapped, not copied: hand over copies)."""
+        if self._types is None:
+            return rr.Transform3D.columns(translation=translation, quaternion=quaternion)
+        return [rr.ComponentColumn(descriptor, _ArrowBatch(pa.FixedSizeListArray.from_arrays(
+                    pa.array(np.ravel(values)), type=arrow_type)))
+                for descriptor, arrow_type, values in zip(self._descriptors, self._types, (translation, quaternion))]
 
 
 def _strips(segments: np.ndarray) -> rr.ComponentColumnList:
@@ -144,6 +175,7 @@ class FrameWindow:
         self._segments: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._scalars: dict[str, np.ndarray] = {}
         self._tensor_column = TensorColumn()
+        self._transforms = TransformColumns()
 
     @property
     def full(self) -> bool:
@@ -215,7 +247,7 @@ class FrameWindow:
             self._xquat[:n, bodies][:, :, [1, 2, 3, 0]].transpose(1, 0, 2), dtype=np.float32
         )  # wxyz (MuJoCo) → xyzw (Rerun)
         for k, (entity, _) in enumerate(self.bodies):
-            sends.append(ColumnSend(entity, times, rr.Transform3D.columns(translation=xpos[k], quaternion=xquat[k])))
+            sends.append(ColumnSend(entity, times, self._transforms.columns(xpos[k], xquat[k])))
         for robot in scene.robots:
             start, _ = scene.skeleton_slices[robot]
             edges = np.asarray(scene.skeleton_edges[robot], dtype=np.int64) + start

@@ -3,6 +3,7 @@ geom (in its body's frame) and the per-entity styles (skeleton colours, series n
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import mujoco
@@ -27,32 +28,38 @@ _CYLINDER_SECTIONS = 24
 
 def _geom_mesh(model: mujoco.MjModel, geom: int) -> trimesh.Trimesh | None:
     """Display mesh of one geom in its own frame, or None for types not drawn (planes,
-    height fields, SDFs)."""
-    kind = model.geom_type[geom]
-    size = model.geom_size[geom]
-    G = mujoco.mjtGeom
-    if kind == G.mjGEOM_SPHERE:
-        return trimesh.creation.icosphere(subdivisions=_SPHERE_SUBDIVISIONS, radius=size[0])
-    if kind == G.mjGEOM_ELLIPSOID:
-        mesh = trimesh.creation.icosphere(subdivisions=_SPHERE_SUBDIVISIONS, radius=1.0)
-        mesh.apply_scale(size[:3])
-        return mesh
-    if kind == G.mjGEOM_CAPSULE:
-        return trimesh.creation.capsule(height=2.0 * size[1], radius=size[0], count=_CAPSULE_COUNT)
-    if kind == G.mjGEOM_CYLINDER:
-        mesh = trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1], sections=_CYLINDER_SECTIONS)
-        mesh.unmerge_vertices()  # flat caps: one normal per face corner
-        return mesh
-    if kind == G.mjGEOM_BOX:
-        mesh = trimesh.creation.box(extents=2.0 * size[:3])
-        mesh.unmerge_vertices()
-        return mesh
-    if kind == G.mjGEOM_MESH:
+    height fields, SDFs). Primitive shapes are made once per type and size (a scene's two
+    Naos share theirs; so do the runs of one process): callers must not change them."""
+    kind = int(model.geom_type[geom])
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
         mesh_id = model.geom_dataid[geom]
         v0, nv = model.mesh_vertadr[mesh_id], model.mesh_vertnum[mesh_id]
         f0, nf = model.mesh_faceadr[mesh_id], model.mesh_facenum[mesh_id]
         return trimesh.Trimesh(model.mesh_vert[v0 : v0 + nv], model.mesh_face[f0 : f0 + nf], process=False)
-    return None
+    return _primitive_mesh(kind, tuple(float(x) for x in model.geom_size[geom]))
+
+
+@functools.lru_cache(maxsize=512)
+def _primitive_mesh(kind: int, size: tuple[float, float, float]) -> trimesh.Trimesh | None:
+    """The display mesh of a primitive geom type of MuJoCo's ``size`` (or None)."""
+    G = mujoco.mjtGeom
+    if kind == G.mjGEOM_SPHERE:
+        mesh = trimesh.creation.icosphere(subdivisions=_SPHERE_SUBDIVISIONS, radius=size[0])
+    elif kind == G.mjGEOM_ELLIPSOID:
+        mesh = trimesh.creation.icosphere(subdivisions=_SPHERE_SUBDIVISIONS, radius=1.0)
+        mesh.apply_scale(size[:3])
+    elif kind == G.mjGEOM_CAPSULE:
+        mesh = trimesh.creation.capsule(height=2.0 * size[1], radius=size[0], count=_CAPSULE_COUNT)
+    elif kind == G.mjGEOM_CYLINDER:
+        mesh = trimesh.creation.cylinder(radius=size[0], height=2.0 * size[1], sections=_CYLINDER_SECTIONS)
+        mesh.unmerge_vertices()  # flat caps: one normal per face corner
+    elif kind == G.mjGEOM_BOX:
+        mesh = trimesh.creation.box(extents=2.0 * np.asarray(size[:3]))
+        mesh.unmerge_vertices()
+    else:
+        return None
+    mesh.vertex_normals  # noqa: B018 - computed once, with the mesh
+    return mesh
 
 
 def _geom_rgba(model: mujoco.MjModel, geom: int) -> np.ndarray:
