@@ -10,10 +10,9 @@ import json
 import math
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from topo_nao.errors import one_line
 
@@ -58,16 +57,19 @@ def write_atomic(path: Path, data: str | bytes) -> None:
 
 def jsonable(x: Any) -> Any:
     """``x`` as plain JSON data: mappings (keys as str) and sequences recursively, numpy
-    scalars as Python numbers and bools, non-finite floats as None (JSON has no NaN)."""
+    scalars as Python numbers and bools, non-finite floats as None (JSON has no NaN).
+    numpy is not imported here: a process that never imported it holds no numpy scalar
+    (the command line's light commands stay light)."""
     if isinstance(x, dict):
         return {k if isinstance(k, str) else str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
+    np = sys.modules.get("numpy")
+    if isinstance(x, bool) or (np is not None and isinstance(x, np.bool_)):
         return bool(x)
-    if isinstance(x, np.integer):
+    if np is not None and isinstance(x, np.integer):
         return int(x)
-    if isinstance(x, (float, np.floating)):
+    if isinstance(x, float) or (np is not None and isinstance(x, np.floating)):
         return float(x) if math.isfinite(float(x)) else None
     return x
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from topo_nao.bench.holding import hold_frames
+from topo_nao.bench.holding import hold_frames, run_control_ms
 from topo_nao.bench.timing import PAPER_FRAME_MS, ratio, stats_ms
 
 
@@ -15,12 +15,15 @@ def bench_control_frame(quick: bool = False) -> dict:
     ProxQP's preconditioner, carries over from the previous frame, as in the run). Also
     reported: one state solved repeatedly (the same problem again, a lower bound) and the
     median over all frames of the 4 s run itself (metrics ``timing_ms.control``, start-up
-    included).
+    included), and the run's own solve time of the same 50 frames, in place (between the
+    physics and the observer), against this replay: ``in_run_vs_replay`` (#23: ≤ 1.15).
 
     Returns:
         ``control_frame_ms`` and ``parts_ms`` (skeleton, topology, writhe = their sum,
         qp_build, qp_solve, qp = their sum) {median, p95, n} [ms],
-        ``same_state_ms``, ``run_ms``, ``paper_ms`` and ``paper_speedup`` (31 / median).
+        ``same_state_ms``, ``run_ms``, ``in_run_ms`` (the same frames in the run),
+        ``in_run_vs_replay`` (its median over ``control_frame_ms``'s), ``paper_ms`` and
+        ``paper_speedup`` (31 / median).
     """
     repeats, warm = (150, 20) if quick else (2000, 100)
     sim, states, metrics = hold_frames()
@@ -39,6 +42,7 @@ def bench_control_frame(quick: bool = False) -> dict:
     t, q, targets, holds = states[-1]
     same = [ctrl.solve(q, targets, t, holds).timings_ms["control"] for _ in range(max(20, repeats // 4))]
     frame = stats_ms(parts["control"])
+    in_run = stats_ms(run_control_ms())
     measured = ctrl.measure(q)
     return {
         "scenario": f"holding (dynamic): the {len(states)} frames of t in (3, 4] s, cycled",
@@ -46,6 +50,8 @@ def bench_control_frame(quick: bool = False) -> dict:
         "parts_ms": {key: stats_ms(v) for key, v in parts.items() if key != "control"},
         "same_state_ms": stats_ms(same),
         "run_ms": {k: round(metrics["timing_ms"]["control"][k], 4) for k in ("median", "p95")},
+        "in_run_ms": in_run,
+        "in_run_vs_replay": ratio(in_run["median"], frame["median"], 3),
         "solved_fraction": round(solved / repeats, 4),
         "state": {"t_s": t, "writhe": {n: round(p.actual.writhe, 4) for n, p in measured.items()}},
         "paper_ms": PAPER_FRAME_MS,

@@ -61,7 +61,18 @@ def holding_state(hold_time: float) -> tuple:
     grabber = StateGrabber(sim)
     status, wall = sim.run([grabber])
     metrics = sim.results(status, wall)
+    _RUN_CONTROL_MS[hold_time] = [(t, ms) for (t, _), ms in zip(grabber.states, grabber.control_ms)]
     return sim, grabber.frames_after(-math.inf), metrics
+
+
+_RUN_CONTROL_MS: dict[float, list[tuple[float, float]]] = {}
+
+
+def run_control_ms(hold_time: float = 4.0, last_s: float = 1.0) -> list[float]:
+    """The control time [ms] the run of :func:`holding_state` measured at each of the frames
+    :func:`hold_frames` returns (its solve in place, between the physics and the observer)."""
+    holding_state(hold_time)
+    return [ms for t, ms in _RUN_CONTROL_MS[hold_time] if t > hold_time - last_s + 1e-9]
 
 
 def hold_frames(hold_time: float = 4.0, last_s: float = 1.0) -> tuple:

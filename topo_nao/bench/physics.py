@@ -20,7 +20,9 @@ def bench_physics(quick: bool = False) -> dict:
     those of :func:`topo_nao.app.run.run_scenario` on the dynamic holding scenario
     (8 s; 4 s with ``quick``) written to a temporary directory, with and without the Rerun
     recording (metrics ``realtime_factor``: simulated time over the loop's wall time), three
-    of each, interleaved: one short run's factor spreads by ±25 % on this machine.
+    of each, interleaved: one short run's factor spreads by ±25 % on this machine;
+    ``recording_ms_per_frame``, the median over the pairs of a recorded run's wall time per
+    control frame over that of the unrecorded run before it (#23: ≤ 0.1 ms).
     """
     from topo_nao.scenario import load_scenario  # noqa: PLC0415
     from topo_nao.app.run import run_scenario  # noqa: PLC0415
@@ -50,11 +52,16 @@ def bench_physics(quick: bool = False) -> dict:
                 mt = run_scenario(load_scenario("holding", overrides), run_dir, recording=recording,
                                   progress=False, log=lambda *a, **k: None).metrics
                 entry = {"realtime_factor": mt["realtime_factor"], "wall_s": mt["wall_s"],
-                         "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"]}
+                         "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"],
+                         "frame_ms": mt["wall_s"] / max(1, mt["frames"]) * 1e3}
                 rrd = run_dir / "recording.rrd"
                 if rrd.exists():
                     entry["recording_bytes"] = rrd.stat().st_size
                 runs[key].append(entry)
+    # the recording's cost per control frame: each recorded run against the unrecorded one
+    # before it (the same moment's load), its start (blueprint, meshes) and close included
+    extra = [w["frame_ms"] - wo["frame_ms"] for wo, w in zip(runs["without_recording"], runs["with_recording"])]
+    out["recording_ms_per_frame"] = round(float(np.median(extra)), 4)
     for key, entries in runs.items():
         factors = [e["realtime_factor"] for e in entries]
         out[key] = {"realtime_factor": round(float(np.median(factors)), 3), "runs": len(entries),

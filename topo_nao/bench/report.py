@@ -12,14 +12,20 @@ TARGETS = {
     "realtime_factor_without_recording": (">=", 12.0),
     "realtime_factor_with_recording": (">=", 10.0),
     "env_step_vs_run_step": ("<=", 1.3),
+    "env_step_vs_frame": ("<=", 1.3),
+    "controller_in_run_vs_replay": ("<=", 1.15),
+    "observers_ms_per_frame": ("<=", 0.12),
+    "recording_ms_per_frame": ("<=", 0.1),
     "cli_help_s": ("<=", 0.3),
     "first_run_compile_s": ("<=", 10.0),
     "tiny_run_s": ("<=", 1.2),
     "sweep_vs_process_per_run": (">=", 2.0),
 }
 """What a user should see (the bench issue, the frame and realtime bounds raised by the
-speed issue, #13; the Gymnasium step, #26; start-up and sweep throughput, #23: a sweep's
-reused workers at least twice the runs per core-minute of a process per run); the
+speed issue, #13; the Gymnasium step, #26, against the run's whole step and against the
+control frame plus its physics; start-up and sweep throughput, #23: a sweep's reused
+workers at least twice the runs per core-minute of a process per run; the controller in a
+run against its replay, the observers' and the recording's cost per frame, #23); the
 reaching ratio has no target."""
 
 
@@ -100,6 +106,10 @@ def compose(sections: dict) -> dict:
               "realtime_factor_without_recording": _num(phys, "without_recording", "realtime_factor"),
               "realtime_factor_with_recording": _num(phys, "with_recording", "realtime_factor"),
               "env_step_vs_run_step": _num(sections.get("env", {}), "ratio_vs_run_step"),
+              "env_step_vs_frame": _num(sections.get("env", {}), "ratio_vs_frame"),
+              "controller_in_run_vs_replay": _num(frame, "in_run_vs_replay"),
+              "observers_ms_per_frame": _num(sections.get("observers", {}), "per_frame_ms", "observe"),
+              "recording_ms_per_frame": _num(phys, "recording_ms_per_frame"),
               "cli_help_s": _num(sections.get("startup", {}), "cli_help_s"),
               "first_run_compile_s": _num(sections.get("startup", {}), "first_run_compile_s"),
               "tiny_run_s": _num(sections.get("startup", {}), "tiny_run_s"),
@@ -158,6 +168,10 @@ def format_table(result: dict) -> str:
                          "–", "–", "–"))
     rows.append(("… whole 4 s run's frames (median, start-up included)",
                  _f(_num(frame, "run_ms", "median"), "{:.2f}", " ms"), "–", "–", "–"))
+    rows.append(("… the same 50 frames solved in the run (median) vs their replay above",
+                 _f(_num(frame, "in_run_ms", "median"), "{:.2f}", " ms"),
+                 f"replay: {_f(_num(fm, 'median'), '{:.2f}', ' ms')}",
+                 _f(_num(frame, "in_run_vs_replay"), "{:.2f}"), met("controller_in_run_vs_replay")))
     rows.append(("Plain IK frame (feet, CoM, posture, limits; no topology; interleaved)", "–",
                  f"mink solve_ik proxqp: {_f(_num(mink, 'proxqp', 'median'), '{:.2f}', ' ms')}; "
                  f"daqp: {_f(_num(mink, 'daqp', 'median'), '{:.2f}', ' ms')}",
@@ -191,12 +205,15 @@ def format_table(result: dict) -> str:
                  f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
                  f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
                  "–", "–", f"{met('realtime_factor_without_recording')}; {met('realtime_factor_with_recording')}"))
+    rows.append(("… the recording per control frame (each recorded run over the unrecorded one before it)",
+                 _f(_num(phys, "recording_ms_per_frame"), "{:.3f}", " ms"), "–", "–", met("recording_ms_per_frame")))
     ob = s.get("observers", {})
     if "per_frame_ms" in ob:
         pf = ob["per_frame_ms"]
         rows.append(("Per frame outside the controller: observers / physics (holding run)",
                      f"{_f(pf.get('observe'), '{:.3f}')} / {_f(pf.get('physics'), '{:.3f}')} ms "
-                     f"(controller {_f(pf.get('controller'), '{:.3f}')} ms)", "–", "–", "–"))
+                     f"(controller {_f(pf.get('controller'), '{:.3f}')} ms)", "–",
+                     _f(ratio(pf.get("observe"), pf.get("physics")), "{:.2f}"), met("observers_ms_per_frame")))
         if ob.get("diagnosis_fraction_of_control") is not None:
             rows.append(("Stall diagnosis per hold-window frame (holding run) vs the controller's frame",
                          f"{_f(ob.get('diagnosis_ms_per_window_frame'), '{:.3f}')} ms",
@@ -209,7 +226,7 @@ def format_table(result: dict) -> str:
                      f"Simulation.step: {_f(_num(ev, 'run_step_ms', 'median'), '{:.2f}')} ms (its solve + physics: "
                      f"{_f(_num(ev, 'frame_ms', 'median'), '{:.2f}')} ms)",
                      f"{_f(_num(ev, 'ratio_vs_run_step'), '{:.2f}')} ({_f(_num(ev, 'ratio_vs_frame'), '{:.2f}')} vs solve + physics)",
-                     met("env_step_vs_run_step")))
+                     f"{met('env_step_vs_run_step')}; {met('env_step_vs_frame')}"))
     elif ev:
         rows.append(("Gymnasium step, holding", _skip_reason(ev, "skipped"), "–", "–", met("env_step_vs_run_step")))
     sc = s.get("scaling", {})
