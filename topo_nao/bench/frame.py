@@ -22,7 +22,10 @@ def bench_control_frame(quick: bool = False) -> dict:
         ``control_frame_ms`` and ``parts_ms`` (skeleton, topology, writhe = their sum,
         qp_build, qp_solve, qp = their sum) {median, p95, n} [ms],
         ``same_state_ms``, ``run_ms``, ``in_run_ms`` (the same frames in the run),
-        ``in_run_vs_replay`` (its median over ``control_frame_ms``'s), ``paper_ms`` and
+        ``in_run_vs_replay`` (its median over ``control_frame_ms``'s), ``after_physics_ms``
+        (the replay with a frame's 10 physics steps of a copy of the scene before each solve)
+        and ``after_physics_vs_replay`` (what the physics alone does to the controller's
+        caches), ``paper_ms`` and
         ``paper_speedup`` (31 / median).
     """
     repeats, warm = (150, 20) if quick else (2000, 100)
@@ -39,6 +42,18 @@ def bench_control_frame(quick: bool = False) -> dict:
         solved += bool(r.solved)
         for key, value in r.timings_ms.items():
             parts.setdefault(key, []).append(value)
+    # the same replay with 10 physics steps of the scene (a frame's) between the solves:
+    # what the run's physics does to the controller's caches (#23's in-run ratio)
+    import mujoco  # noqa: PLC0415
+
+    data = mujoco.MjData(sim.model)
+    mujoco.mj_copyData(data, sim.model, sim.data)
+    after = []
+    for k in range(repeats // 2):
+        t, q, targets, holds = states[k % len(states)]
+        mujoco.mj_step(sim.model, data, nstep=10)
+        after.append(ctrl.solve(q, targets, t, holds).timings_ms["control"])
+    after_physics = stats_ms(after)
     t, q, targets, holds = states[-1]
     same = [ctrl.solve(q, targets, t, holds).timings_ms["control"] for _ in range(max(20, repeats // 4))]
     frame = stats_ms(parts["control"])
@@ -52,6 +67,8 @@ def bench_control_frame(quick: bool = False) -> dict:
         "run_ms": {k: round(metrics["timing_ms"]["control"][k], 4) for k in ("median", "p95")},
         "in_run_ms": in_run,
         "in_run_vs_replay": ratio(in_run["median"], frame["median"], 3),
+        "after_physics_ms": after_physics,
+        "after_physics_vs_replay": ratio(after_physics["median"], frame["median"], 3),
         "solved_fraction": round(solved / repeats, 4),
         "state": {"t_s": t, "writhe": {n: round(p.actual.writhe, 4) for n, p in measured.items()}},
         "paper_ms": PAPER_FRAME_MS,

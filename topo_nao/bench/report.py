@@ -135,7 +135,9 @@ def format_table(result: dict) -> str:
     rrt, phys, ratios, tg = s.get("rrtconnect", {}), s.get("physics", {}), result["ratios"], result["targets"]
 
     def met(name):
-        t = tg[name]
+        t = tg.get(name)
+        if t is None:  # a result stored before this target existed
+            return f"{TARGETS[name][0]} {TARGETS[name][1]:g} (–)"
         return f"{t['target']} ({'met' if t['met'] else 'missed' if t['met'] is not None else '–'})"
 
     def rrt_cell(entry):

@@ -28,7 +28,6 @@ import numpy as np
 from topo_nao import topology
 from topo_nao.control import tasks
 from topo_nao.control.controller import FrameResult, TopologyController
-from topo_nao.control import diagnosis as stall_diagnosis
 from topo_nao.control.diagnosis import StallDiagnosis
 from topo_nao.observe import results
 from topo_nao.observe.contact import PairContact, StepContacts
@@ -75,12 +74,11 @@ class Simulation:
 
     def __init__(self, scenario: Scenario, drives: Sequence[Drive] = ()):
         self.scenario = sc = scenario
-        topology.warm_up()  # compile (or load) the numba kernels before anything is timed
+        topology.warm_up(run_only=True)  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
         metrics_warm_up()
         series_warm_up()
         history_warm_up()
-        stall_diagnosis.warm_up()
         self.model = build_scene(sc.robots, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
         poses = {r.name: ({**keyframe_joint_values(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)

@@ -95,9 +95,17 @@ __all__ = [
 ]
 
 
-def warm_up() -> None:
+def warm_up(run_only: bool = False) -> None:
     """Compile (or load from numba's on-disk cache) every kernel once, so that the first
-    control frame does not pay for it. Cheap to call again."""
+    control frame does not pay for it. Cheap to call again. ``run_only``: only the kernels
+    a run uses (the tree matrices, the coordinates, the desired matrix; not the polyline
+    functions of the public API, ~10 % of a cold start's compile)."""
+    if run_only:
+        p = np.arange(9.0).reshape(3, 3) ** 1.5
+        edges = np.array([[0, 1], [1, 2]], dtype=np.int64)
+        topology_coordinates(tree_gli_matrix(p, edges, edges))
+        _desired_kernel(3, 2, 0.5, 0.5, 0.1, 0.5, 0.5, 0.1, 1e-12, 5)
+        return
     rng = np.random.default_rng(0)
     p = rng.normal(size=(3, 3))
     q = rng.normal(size=(4, 3))
