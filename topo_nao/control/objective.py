@@ -1,7 +1,7 @@
 """The soft terms of a frame's QP: the objective ½ Δqᵀ H Δq + gᵀ Δq.
 
     H, g = Σ tasks (mink's convention: each asks J Δq = −gain·e, weighted by its cost)
-           + μ ‖Δq‖²_(M + cI) (the damping, weighted by the joint-space inertia M(q) with a floor)
+           + μ ‖Δq‖²_M (the damping, weighted by the joint-space inertia M(q), its diagonal at least c)
            + weight² ‖C Δq − wanted‖² of the soft rows the distance limits return
 
 :class:`Objective` holds the tasks (writhe tasks, posture, torso upright, position
@@ -30,14 +30,15 @@ APPROACH_WEIGHT = 30.0
 """Weight [1/m] of the soft rows closing a contact hold's limbs onto the partner."""
 
 INERTIA_FLOOR = 0.05
-"""Joint inertia [kg m²] added to every dof's diagonal of the inertia-weighted damping,
-μ ‖Δq‖²_(M + c I). M alone gives a Nao's arm joints 0.003–0.02 kg m² against the trunk's
+"""The least joint inertia [kg m²] the inertia-weighted damping weighs a dof with: each
+diagonal entry of μ ‖Δq‖²_M is raised to at least μ c (the trunk's, 0.1–1 kg m², are left
+as they are). M alone gives a Nao's arm joints 0.003–0.02 kg m² against the trunk's
 0.1–1, so the arms were damped about 100 times less than the writhe rows asked of them
 and their servo targets swung back and forth from one frame to the next (a period-2
 oscillation: in ``partner-moves`` the second difference of a's arm targets averaged
 45 mrad, up to 0.37 rad, and the hands chattered on the partner, frame peaks up to 8 N).
-With the floor the arms move as if they weighed at least c, while moving the trunk still
-costs more (docs/holding.md, "Damping the arms")."""
+With the floor the arms move as if they weighed at least c, while moving the trunk costs
+what it did (docs/holding.md, "Damping the arms")."""
 
 
 @dataclass
@@ -67,7 +68,7 @@ class Objective:
     def __post_init__(self) -> None:
         self._posture_w2 = self.posture_task.cost**2
         self._sqrt_damping = np.sqrt(self.damping)
-        self._damping_diagonal = self.damping * INERTIA_FLOOR  # μ c on the diagonal: H_damp = D½ (M + c I) D½
+        self._damping_diagonal = self.damping * 1e-3  # a constant of the inertia-weighted H
         self._mass = np.zeros((len(self.damping), len(self.damping)))
 
     def tasks_at(self, t: float) -> list[mink.Task]:
@@ -85,7 +86,7 @@ class Objective:
             mujoco.mj_fullM(model, cfg.data, self._mass)
             # The posture task's Jacobian is the identity: its diagonal is added directly
             # rather than forming Jᵀ J for every dof.
-            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2)
+            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2, INERTIA_FLOOR)
         else:
             H = np.diag(self.damping)
             H.flat[:: model.nv + 1] += self._posture_w2

@@ -106,6 +106,6 @@ def warm_up() -> None:
               np.zeros(model.nv, dtype=bool))
     warm_up_writhe(model.nv)
     warm_up_skeleton()
-    damped_inertia(np.eye(model.nv), np.ones(model.nv), np.ones(model.nv), np.ones(model.nv))
+    damped_inertia(np.eye(model.nv), np.ones(model.nv), np.ones(model.nv), np.ones(model.nv), 0.05)
     _site_jacobians(model_pointer(model), data_pointer(cfg.data), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64),  # noqa: SLF001
                     np.zeros((1, 3, model.nv)))

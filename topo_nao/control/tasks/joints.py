@@ -68,22 +68,27 @@ def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[
 
 
 def damped_inertia(mass: np.ndarray, sqrt_damping: np.ndarray, damping_diagonal: np.ndarray,
-                   posture_diagonal: np.ndarray) -> np.ndarray:
+                   posture_diagonal: np.ndarray, inertia_floor: float = 0.0) -> np.ndarray:
     """The objective's joint-space block H (nv, nv): s_i M_ij s_j (the joint-space inertia
-    M (nv, nv) weighted by each dof's sqrt damping s), plus ``damping_diagonal`` and
-    ``posture_diagonal`` (nv,) on the diagonal; one compiled pass with the bits of
-    ``s[:, None] * M * s[None, :] + np.diag(d)`` followed by the diagonal's ``+= p``."""
+    M (nv, nv) weighted by each dof's sqrt damping s), plus ``damping_diagonal`` d and
+    ``posture_diagonal`` p (nv,) on the diagonal; one compiled pass with the bits of
+    ``s[:, None] * M * s[None, :] + np.diag(d)``, each diagonal entry then raised to at
+    least s_i² ``inertia_floor`` [kg m²] (a dof weighed as if its inertia were at least
+    that), then ``+= p``."""
     H = np.empty_like(mass)
-    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, H)
+    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, float(inertia_floor), H)
     return H
 
 
 @njit(cache=True)
-def _damped_inertia(M, s, d, p, H):  # pragma: no cover - compiled
+def _damped_inertia(M, s, d, p, floor, H):  # pragma: no cover - compiled
     n = M.shape[0]
     for i in range(n):
         for j in range(n):
             H[i, j] = (s[i] * M[i, j]) * s[j] + (d[i] if i == j else 0.0)
+        least = (s[i] * s[i]) * floor
+        if H[i, i] < least:
+            H[i, i] = least
         H[i, i] = H[i, i] + p[i]
 
 
