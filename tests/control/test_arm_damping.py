@@ -30,7 +30,7 @@ def test_the_arms_targets_do_not_swing_from_frame_to_frame(monkeypatch):
     swing = _arm_target_swing_mrad(1.0, 3.0)
     monkeypatch.setattr(objective, "INERTIA_FLOOR", 1e-3)  # the control: M(q) almost alone
     swing_without_floor = _arm_target_swing_mrad(1.0, 3.0)
-    # measured: 0.16 mrad with the floor, 1.6 mrad without (holding, a reaching for b)
+    # measured: 0.13 mrad with the floor, 1.6 mrad without (holding, a reaching for b)
     assert swing < 0.5
     assert swing_without_floor > 1.0
     assert swing_without_floor > 5 * swing

@@ -35,7 +35,7 @@ diagonal entry of μ ‖Δq‖²_M is raised to at least μ c (the trunk's, 0.1�
 as they are). M alone gives a Nao's arm joints 0.003–0.02 kg m² against the trunk's
 0.1–1, so the arms were damped about 100 times less than the writhe rows asked of them
 and their servo targets swung back and forth from one frame to the next (a period-2
-oscillation: in ``partner-moves`` the second difference of a's arm targets averaged
+oscillation: in the former ``partner-moves`` the second difference of a's arm targets averaged
 45 mrad, up to 0.37 rad, and the hands chattered on the partner, frame peaks up to 8 N).
 With the floor the arms move as if they weighed at least c, while moving the trunk costs
 what it did (docs/holding.md, "Damping the arms")."""
