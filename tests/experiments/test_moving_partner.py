@@ -8,7 +8,6 @@ import copy
 
 import pytest
 
-import topo_nao.control.objective as objective
 
 from topo_nao.scenario import builtin_scenarios, load_yaml, parse_scenario
 from topo_nao.sim.simulation import Simulation
@@ -30,7 +29,7 @@ frozen peer stayed up. (That spread is gone from the sweep, since legs crouched 
 b's foot; the draw stays the yield's control.)"""
 
 
-def _draw(hold_yield: bool) -> dict:
+def _draw(hold_yield: bool, inertia_floor: float | None = None) -> dict:
     data = load_yaml(builtin_scenarios()["partner-moves"])
     for motion in data["partner_motion"]["b"]:
         if motion.get("group") == "crouch":
@@ -44,19 +43,18 @@ def _draw(hold_yield: bool) -> dict:
     data["success"].pop("frozen_min_writhe_error")
     data.setdefault("controller", {})["hold_yield"] = hold_yield
     sim = Simulation(parse_scenario(data, file="partner-moves.yaml"))
+    if inertia_floor is not None:
+        sim.controller.objective.inertia_floor = inertia_floor
     return sim.results(*sim.run())
 
 
 @pytest.mark.slow
-def test_without_the_yield_and_the_arm_damping_the_falling_draw_falls_again(monkeypatch):
+def test_without_the_yield_and_the_arm_damping_the_falling_draw_falls_again():
     """The same draw (b's former crouch 0.82 × on the left and 1.09 × on the right, b placed
     18 cm in front and turned 0.09 rad), as built and with both measures off: the hold's
     balance measures (``controller.hold_yield: false``: no yield, force cap, arm admittance,
-    slow legs or tilt bound) and the arm damping's floor (``INERTIA_FLOOR`` back to
-    0.001 kg m²). As built nobody falls; with neither, both robots do, while in the sweep its
+    slow legs or tilt bound) and the arm damping's floor (``objective.inertia_floor`` 0). As built nobody falls; with neither, both robots do, while in the sweep its
     frozen peer stays up. Measured: either measure alone keeps both up (docs/holding.md)."""
-    held = _draw(True)
-    monkeypatch.setattr(objective, "INERTIA_FLOOR", 1e-3)
-    control = _draw(False)
+    held, control = _draw(True), _draw(False, inertia_floor=0.0)
     assert not any(r["fell"] for r in held["robots"].values())
     assert control["robots"]["a"]["fell"] and control["robots"]["b"]["fell"]

@@ -54,6 +54,8 @@ class Objective:
         position_targets: (target, mink FrameTask) of the scenario's position targets.
         frame_rows: the compact rows of those FrameTasks (:class:`FrameRows`), by id(task).
         extra_tasks: more mink Tasks, summed after the others (e.g. a tracked line).
+        inertia_floor: the least joint inertia [kg m²] of the damping (:data:`INERTIA_FLOOR`
+            for servo-driven runs; 0 in kinematic synthesis, where no servo loop swings).
     """
 
     writhe_tasks: list[WritheTask]
@@ -64,6 +66,7 @@ class Objective:
     position_targets: list[tuple]
     frame_rows: dict[int, FrameRows]
     extra_tasks: list[mink.Task] = field(default_factory=list)
+    inertia_floor: float = INERTIA_FLOOR
 
     def __post_init__(self) -> None:
         self._posture_w2 = self.posture_task.cost**2
@@ -86,7 +89,8 @@ class Objective:
             mujoco.mj_fullM(model, cfg.data, self._mass)
             # The posture task's Jacobian is the identity: its diagonal is added directly
             # rather than forming Jᵀ J for every dof.
-            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2, INERTIA_FLOOR)
+            H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2,
+                               self.inertia_floor)
         else:
             H = np.diag(self.damping)
             H.flat[:: model.nv + 1] += self._posture_w2
