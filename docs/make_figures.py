@@ -239,7 +239,7 @@ def fig_partner_moves(out: Path) -> dict:
           f"{1e3 * np.nanmax(f.scalar('foot_slip_m/b')):.2f} mm")
     times = [3.0, 6.5, 9.5]
     imgs = f.render([(t, FRONT) for t in times]) + frozen.film.render([(6.5, FRONT)])
-    cv = Canvas("partner-moves: from 3.5 s b (scripted) squats, nods, sways and swings its arms; a keeps "
+    cv = Canvas("partner-moves: from 3.5 s b (scripted) crouches forward, nods, sways and swings its arms; a keeps "
                 "the hold in contact; right: a's targets frozen at 3.5 s lose it", ["snap", "plot"])
     cv.snapshots(imgs, [f"t = {t:.1f} s" for t in times] + ["frozen peer, t = 6.5 s"])
     axes = cv.plots(4)

@@ -1,13 +1,12 @@
 """The figures and tables of docs/holding.md: the moving partner with its controls, and b's
-knee target over 1.6-1.8 rad.
+knee target over 1.2-1.5 rad.
 
     python docs/make_holding_figures.py [--out docs/img]
 
 Runs `partner-moves` (controlled, its frozen peer, and the yield switched off) and prints the
 figures the page quotes; draws `holding-partner-moves.png` (writhe error, contact force per
 frame, a's tilt and b's ZMP margin over time, the three runs). Then runs the knee grid (b's
-knee target 1.6-1.8 rad, its hip and ankle as built) and b alone (a 1 m behind it) at the
-grid's neighbours 1.5 and 1.85 rad, and prints one line each.
+knee target 1.2, 1.3, 1.4, 1.5 rad, its hip and ankle as built) and prints one line each.
 About 4 min on this shared 2-core machine.
 """
 
@@ -21,14 +20,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-KNEES = (1.6, 1.65, 1.7, 1.75, 1.8)
-"""b's knee target [rad] at the bottom of its squat (bias + amplitude; the built-in: 1.8, its
-hips and ankles at -0.9: below it b's trunk leans forward by the difference)."""
-
-ALONE_KNEES = (1.5, 1.85)
-"""The grid's neighbours, run with b alone: at 1.5 b's trunk leans 0.3 rad forward by its own
-motion, at 1.85 its torso goes down to 0.75 of its height (where the balance meter counts
-a fall)."""
+KNEES = (1.2, 1.3, 1.4, 1.5)
+"""b's knee target [rad] at the bottom of its crouch (bias + amplitude; the built-in: 1.35)."""
 
 
 def _scenario(label: str, knee: float | None = None):
@@ -42,9 +35,6 @@ def _scenario(label: str, knee: float | None = None):
             data["success"].pop(key)
     if label == "yield off":
         data.setdefault("controller", {})["hold_yield"] = False
-    if label == "b alone":
-        data["robots"]["a"]["x"] = -0.83
-        data["success"] = {"upright": True, "max_foot_slip_m": 0.01, "max_self_penetration_m": 0.002}
     if knee is not None:
         for motion in data["partner_motion"]["b"]:
             if motion["joint"] in ("LKneePitch", "RKneePitch"):
@@ -69,10 +59,6 @@ def _run(job: tuple[str, float | None]) -> dict:
 
 def _line(r: dict) -> str:
     m = r["metrics"]
-    if r["label"] == "b alone":
-        b = m["robots"]["b"]
-        return (f"{r['label']:>10} knee {r['knee']:.2f}: b's lowest torso {b['min_torso_height_m']:.4f} m, "
-                f"largest tilt {b['max_tilt_rad']:.3f} rad, fell {b['fell']}")
     c = m["contact"]["a-b"]
     fell = [name for name, robot in m["robots"].items() if robot["fell"]]
     t = r["time"] >= 3.5
@@ -89,8 +75,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "img")
     args = parser.parse_args()
-    jobs = ([("controlled", None), ("frozen", None), ("yield off", None)] + [("controlled", k) for k in KNEES]
-            + [("b alone", k) for k in ALONE_KNEES])
+    jobs = [("controlled", None), ("frozen", None), ("yield off", None)] + [("controlled", k) for k in KNEES]
     with ProcessPoolExecutor(2) as pool:
         runs = list(pool.map(_run, jobs))
     for r in runs:

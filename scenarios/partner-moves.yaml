@@ -1,5 +1,5 @@
 name: partner-moves
-description: Robot a keeps its hold, in contact, while robot b (scripted) squats 7.7 cm down and rises, nods, sways from foot to foot and swings its arms into a's; the same hold frozen loses it (paper §IV).
+description: Robot a keeps its hold, in contact, while robot b (scripted) crouches forward and 6 cm down and nods, sways from foot to foot and swings its arms into a's; the same hold frozen loses it (paper §IV).
 mode: dynamic
 duration: 14.0
 physics_dt: 0.002
@@ -24,11 +24,12 @@ controller:
   writhe_sum_weight: 80.0   # the total writhe's row weighed 8x the default: b moves, and the writhe is judged
 partner_motion:
   # b's feet stay planted. From 3.5 s:
-  # - a squat and rise (period 6 s, two in the hold window): ankles to -0.9 rad, knees to
-  #   1.8, hips to -0.9 (their sum 0 keeps the trunk upright; shins and thighs lean by the
-  #   same angle, so the hips stay above the ankles and b's CoM over its feet): b goes 7.7 cm
-  #   down (torso 0.333 -> 0.254 m, 0.76 of its height; below 0.75 counts as a fall) and
-  #   through a's arms, which must come down with it;
+  # - a crouch forward and rise (period 6 s, two in the hold window): ankles to -1.05 rad,
+  #   knees to 1.35, hips to -0.3 (their sum 0 keeps the trunk upright): the shins lean
+  #   1.05 rad forward, the thighs 0.3 back, so b's hips and trunk move 6-7.5 cm forward
+  #   (away from a, towards the opening between a's hands) and 6 cm down (torso 0.333 ->
+  #   0.274 m); ankles beyond -1.05 put b's shins into its soles, knees below 1.35 tip b
+  #   forward once a follows it;
   # - a nod with the crouch (HeadPitch to 0.35 rad; beyond it the head meets the chest);
   # - a sway from foot to foot (hip and ankle roll +-0.16 rad in opposite senses, period 3 s);
   # - arm swings outward into a's arms (shoulder roll 0 -> 0.5 rad) and forward and back
@@ -37,18 +38,17 @@ partner_motion:
   # side's sway, each arm): motion_scale scales a whole group (scenarios/sweep-robust-partner.yaml).
   # The two legs crouch as one group: with the feet planted they are one closed chain, and
   # crouched by different factors they roll the pelvis and drag a foot (b alone, 0.81 and
-  # 0.96: 12 mm of slip); and this squat is already b's deepest (a deeper one takes its
-  # torso below 0.75 of its height, where the balance meter counts a fall).
+  # 0.96: 12 mm of slip); and this crouch is already b's deepest (ankles at -1.05 rad).
   # No trunk twist: a Nao cannot yaw its trunk with both feet planted - its two HipYawPitch
   # joints are one motor, and their axes' yaw components have opposite signs
   # (models/nao/README.md). No head turn: HeadYaw moves no skeleton point or geom.
   b:
-    - {joint: LHipPitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
-    - {joint: RHipPitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
-    - {joint: LKneePitch, amplitude: 0.9, bias: 0.9, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
-    - {joint: RKneePitch, amplitude: 0.9, bias: 0.9, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
-    - {joint: LAnklePitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
-    - {joint: RAnklePitch, amplitude: -0.45, bias: -0.45, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: LHipPitch, amplitude: -0.15, bias: -0.15, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: RHipPitch, amplitude: -0.15, bias: -0.15, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: LKneePitch, amplitude: 0.675, bias: 0.675, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: RKneePitch, amplitude: 0.675, bias: 0.675, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: LAnklePitch, amplitude: -0.525, bias: -0.525, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
+    - {joint: RAnklePitch, amplitude: -0.525, bias: -0.525, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0, group: crouch}
     - {joint: HeadPitch, amplitude: 0.175, bias: 0.175, period: 6.0, phase: -1.5708, start: 3.5, ramp: 2.0}
     - {joint: LHipRoll, amplitude: 0.16, period: 3.0, start: 3.5, ramp: 1.5, group: sway_left}
     - {joint: RHipRoll, amplitude: 0.16, period: 3.0, start: 3.5, ramp: 1.5, group: sway_right}
@@ -78,6 +78,6 @@ success:                      # judged over the hold window: from 1 s after the 
   max_tangle_jump: 0.5
   no_fallback_after: 1.0
   frozen_min_writhe_error: 0.19   # the peer with a's targets frozen loses the hold: |w - w_target| >= 0.19
-                                  # after the freeze (or it falls, or goes 1 cm into b); measured 0.207
-                                  # (0.198 with the former forward crouch; 0.219 before the head clearance)
+                                  # after the freeze (or it falls, or goes 1 cm into b); measured 0.198
+                                  # (0.219 while a's hand rested against b's head, before the clearance)
   controlled_writhe_error_max: 0.1  # while the run itself stays within 0.1 from the freeze on

@@ -2,11 +2,10 @@ name: sweep-robust-partner
 description: >-
   partner-moves over a random spread of b's motion and placement, each run with its frozen
   peer (issue 20): each group of b's joints that move together scaled by its own factor
-  (motion_scale) - the squat of both legs (hip, knee and ankle with their bias, so the
+  (motion_scale) - the crouch of both legs (hip, knee and ankle with their bias, so the
   trunk stays upright) in 0.8-1.0, each side's sway and each arm in 0.8-1.2 - and b placed
-  ±2 cm in x and y and turned ±0.1 rad. The squat stops at the built-in's: deeper, b's
-  torso goes below 0.75 of its height, which the balance meter counts as a fall; and the
-  legs crouch by one factor, since
+  ±2 cm in x and y and turned ±0.1 rad. The crouch stops at the built-in's: its ankles are
+  at -1.05 rad, where b's shins meet its soles; and the legs crouch by one factor, since
   two legs crouching by different factors with their feet planted drag a foot (the control,
   b alone: sweep-robust-partner-alone). Draws that put the robots' feet inside each other
   are rejected as invalid and not counted. The criterion frozen_min_writhe_error is

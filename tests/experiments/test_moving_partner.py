@@ -1,6 +1,5 @@
-"""The moving partner (issue 20): a draw of an earlier robust partner sweep whose partner
-the holder used to push over, held as built and with the two measures that keep it up
-switched off (the control): the hold's yield to balance and the arm damping's floor."""
+"""The moving partner (issue 20): a draw of the robust partner sweep whose partner the
+holder used to push over, held with the yield and without it (the control)."""
 
 from __future__ import annotations
 
@@ -8,14 +7,8 @@ import copy
 
 import pytest
 
-
 from topo_nao.scenario import builtin_scenarios, load_yaml, parse_scenario
 from topo_nao.sim.simulation import Simulation
-
-FORMER_CROUCH = {"HipPitch": -0.15, "KneePitch": 0.675, "AnklePitch": -0.525}
-"""The crouch partner-moves had then (amplitude = bias [rad]; bottom: hips -0.3, knees 1.35,
-ankles -1.05): the shins lean 1.05 rad forward and the thighs 0.3 back, so b's trunk moves
-6-7.5 cm away from a and 6 cm down. (The built-in squats now: docs/holding.md.)"""
 
 FALLING_DRAW = {
     "legs": {"crouch_left": 0.8162042844753739, "crouch_right": 1.0928024782626242},
@@ -29,11 +22,10 @@ frozen peer stayed up. (That spread is gone from the sweep, since legs crouched 
 b's foot; the draw stays the yield's control.)"""
 
 
-def _draw(hold_yield: bool, inertia_floor: float | None = None) -> dict:
+def _draw(hold_yield: bool) -> dict:
     data = load_yaml(builtin_scenarios()["partner-moves"])
     for motion in data["partner_motion"]["b"]:
         if motion.get("group") == "crouch":
-            motion["amplitude"] = motion["bias"] = FORMER_CROUCH[motion["joint"][1:]]
             motion["group"] = "crouch_left" if motion["joint"].startswith("L") else "crouch_right"
     data["motion_scale"] = {"b": {**FALLING_DRAW["legs"], **FALLING_DRAW["motion_scale"]}}
     data["robots"]["b"].update(FALLING_DRAW["robots.b"])
@@ -43,18 +35,16 @@ def _draw(hold_yield: bool, inertia_floor: float | None = None) -> dict:
     data["success"].pop("frozen_min_writhe_error")
     data.setdefault("controller", {})["hold_yield"] = hold_yield
     sim = Simulation(parse_scenario(data, file="partner-moves.yaml"))
-    if inertia_floor is not None:
-        sim.controller.objective.inertia_floor = inertia_floor
     return sim.results(*sim.run())
 
 
 @pytest.mark.slow
-def test_without_the_yield_and_the_arm_damping_the_falling_draw_falls_again():
-    """The same draw (b's former crouch 0.82 × on the left and 1.09 × on the right, b placed
-    18 cm in front and turned 0.09 rad), as built and with both measures off: the hold's
-    balance measures (``controller.hold_yield: false``: no yield, force cap, arm admittance,
-    slow legs or tilt bound) and the arm damping's floor (``objective.inertia_floor`` 0). As built nobody falls; with neither, both robots do, while in the sweep its
-    frozen peer stays up. Measured: either measure alone keeps both up (docs/holding.md)."""
-    held, control = _draw(True), _draw(False, inertia_floor=0.0)
+def test_with_the_yield_off_the_falling_draw_falls_again():
+    """The same draw (b's crouch 0.82 × on the left and 1.09 × on the right, b placed 18 cm
+    in front and turned 0.09 rad), with the hold's balance measures (yield, force cap, arm admittance, slow
+    legs, tilt bound) on and off: on, nobody falls; off (``controller.hold_yield: false``),
+    both robots do (measured: p95 contact force 34 N), while in the sweep its frozen peer
+    stays up."""
+    held, control = _draw(True), _draw(False)
     assert not any(r["fell"] for r in held["robots"].values())
     assert control["robots"]["a"]["fell"] and control["robots"]["b"]["fell"]

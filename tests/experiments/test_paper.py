@@ -60,7 +60,7 @@ def test_interpolation_four_routes_between_the_same_keyframes(builtin_run):
 
 @pytest.mark.slow
 def test_partner_moves_a_frozen_hold_loses_while_the_controlled_one_keeps_it(builtin_run):
-    """b, scripted, squats and nods, sways and swings its arms with its feet
+    """b, scripted, crouches forward and nods, sways and swings its arms with its feet
     planted; a keeps the hold in contact (the scenario's criteria, the issue's bar: within
     0.1 of the target writhe from the freeze on), and the same run with a's targets frozen
     from 3.5 s loses it (writhe error >= 0.19): the run's own hold criteria would fail on it."""
@@ -69,10 +69,10 @@ def test_partner_moves_a_frozen_hold_loses_while_the_controlled_one_keeps_it(bui
     assert metrics["success"], metrics["criteria"]
     series = list(csv.DictReader((run.out / "timeseries.csv").open()))
     heights = [float(r["b/torso_height_m"]) for r in series]
-    assert max(heights) - min(heights) > 0.07  # b really squatted and rose
+    assert max(heights) - min(heights) > 0.05  # b really crouched and rose
     assert max(float(r["b/tilt_rad"]) for r in series) < 0.2  # with its trunk upright
     joints = list(csv.DictReader((run.out / "joints.csv").open()))
-    for joint, low, high in (("LAnklePitch", -0.8, None), ("HeadPitch", None, 0.3)):  # a squat, a nod
+    for joint, low, high in (("LAnklePitch", -1.0, None), ("HeadPitch", None, 0.3)):  # shins forward, a nod
         angles = [float(r[f"b/{joint}/meas"]) for r in joints]
         assert (low is None or min(angles) < low) and (high is None or max(angles) > high), joint
     for joint in ("LShoulderPitch", "RShoulderRoll"):  # and swung its arms

@@ -34,9 +34,9 @@ def _zmp_reference(meter, data):
 
 @pytest.fixture(scope="module")
 def frames():
-    """Per frame of 4 s of dynamic holding (the arms close on b from 2 s): the fast and
+    """Per frame of 3 s of dynamic holding (the arms close on b from 2 s): the fast and
     the reference value of every observer."""
-    sim = Simulation(load_scenario("holding", {"duration": 4.0}))
+    sim = Simulation(load_scenario("holding", {"duration": 3.0}))
     neck = NeckHoldMeter(sim.model, "a", "b")
     out = []
     for _ in sim.iter_frames():

@@ -221,7 +221,7 @@ def _objective(model, robots, naos, tree_writhe, pairs, settings, initial_qpos, 
         position_targets.append((t, task))
     frame_rows = {id(task): FrameRows(task, model) for task in upright_tasks + [task for _, task in position_targets]}
     return Objective(writhe_tasks, posture_task, damping, settings.inertia_weighted, upright_tasks, position_targets,
-                     frame_rows)
+                     frame_rows, inertia_floor=settings.inertia_floor)
 
 
 def _equalities(model, configuration, naos, constraints) -> Equalities:

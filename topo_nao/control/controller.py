@@ -115,8 +115,6 @@ class TopologyController:
         targets: optional soft position targets.
         feet_feedback: correct foot pose errors (kinematic mode); dynamic runs keep the
             feet where they are (the physics holds them).
-        inertia_floor: the damping's least joint inertia [kg m²] (None: the objective's
-            default, :data:`~topo_nao.control.objective.INERTIA_FLOOR`).
 
     Its parts (:class:`~topo_nao.control.assembly.ControllerParts`): ``robots``, ``pairs``,
     ``tree_writhe``, ``objective`` (the tasks; ``objective.extra_tasks`` takes more),
@@ -134,7 +132,6 @@ class TopologyController:
         initial_qpos: np.ndarray,
         targets: Sequence[PositionTarget] = (),
         feet_feedback: bool = True,
-        inertia_floor: float | None = None,
     ):
         self.model = model
         self.dt = float(dt)
@@ -146,8 +143,6 @@ class TopologyController:
         self.robots, self.pairs, self.tree_writhe = parts.robots, parts.pairs, parts.tree_writhe
         self.objective, self.equalities, self.inequalities = parts.objective, parts.equalities, parts.inequalities
         self.box, self.holds, self.hold_tasks = parts.box, parts.holds, parts.hold_tasks
-        if inertia_floor is not None:
-            self.objective.inertia_floor = float(inertia_floor)
         self.n_eq, self.n_in = self.equalities.num_rows, self.inequalities.num_rows
         self.active_dofs = np.flatnonzero(~self.box.frozen)
         self.qp = FrameSolver(model.nv, self.active_dofs, self.n_eq, self.n_in)

@@ -1,7 +1,7 @@
 """The soft terms of a frame's QP: the objective ½ Δqᵀ H Δq + gᵀ Δq.
 
     H, g = Σ tasks (mink's convention: each asks J Δq = −gain·e, weighted by its cost)
-           + μ ‖Δq‖²_M (the damping, weighted by the joint-space inertia M(q), its diagonal at least c)
+           + μ ‖Δq‖²_M (the damping, weighted by the joint-space inertia M(q), optionally floored)
            + weight² ‖C Δq − wanted‖² of the soft rows the distance limits return
 
 :class:`Objective` holds the tasks (writhe tasks, posture, torso upright, position
@@ -29,18 +29,6 @@ SEPARATION_WEIGHT = 30.0
 APPROACH_WEIGHT = 30.0
 """Weight [1/m] of the soft rows closing a contact hold's limbs onto the partner."""
 
-INERTIA_FLOOR = 0.05
-"""The least joint inertia [kg m²] the inertia-weighted damping weighs a dof with: each
-diagonal entry of μ ‖Δq‖²_M is raised to at least μ c (the trunk's, 0.1–1 kg m², are left
-as they are). M alone gives a Nao's arm joints 0.003–0.02 kg m² against the trunk's
-0.1–1, so the arms were damped about 100 times less than the writhe rows asked of them
-and their servo targets swung back and forth from one frame to the next (a period-2
-oscillation: in the former ``partner-moves`` the second difference of a's arm targets averaged
-45 mrad, up to 0.37 rad, and the hands chattered on the partner, frame peaks up to 8 N).
-With the floor the arms move as if they weighed at least c, while moving the trunk costs
-what it did (docs/holding.md, "Damping the arms")."""
-
-
 @dataclass
 class Objective:
     """The tasks of a controller and the joint-space terms of its objective.
@@ -54,8 +42,9 @@ class Objective:
         position_targets: (target, mink FrameTask) of the scenario's position targets.
         frame_rows: the compact rows of those FrameTasks (:class:`FrameRows`), by id(task).
         extra_tasks: more mink Tasks, summed after the others (e.g. a tracked line).
-        inertia_floor: the least joint inertia [kg m²] of the damping (:data:`INERTIA_FLOOR`
-            for servo-driven runs; 0 in kinematic synthesis, where no servo loop swings).
+        inertia_floor: the least joint inertia c [kg m²] the damping weighs a dof with: each
+            diagonal entry of μ M is raised to at least μ c (``controller.inertia_floor``;
+            0: M alone; docs/holding.md, "Damping the arms").
     """
 
     writhe_tasks: list[WritheTask]
@@ -66,7 +55,7 @@ class Objective:
     position_targets: list[tuple]
     frame_rows: dict[int, FrameRows]
     extra_tasks: list[mink.Task] = field(default_factory=list)
-    inertia_floor: float = INERTIA_FLOOR
+    inertia_floor: float = 0.0
 
     def __post_init__(self) -> None:
         self._posture_w2 = self.posture_task.cost**2

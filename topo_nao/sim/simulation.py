@@ -91,8 +91,7 @@ class Simulation:
         self.dynamic = sc.mode == "dynamic"
         self.controller = TopologyController(
             self.model, sc.robots, sc.pairs, sc.constraints, sc.controller, sc.control_dt, qpos0,
-            targets=sc.targets, feet_feedback=not self.dynamic,
-            inertia_floor=None if self.dynamic else 0.0)  # kinematic synthesis has no servo loop to swing
+            targets=sc.targets, feet_feedback=not self.dynamic)
         self.schedules = {p.name: CoordinateSchedule(p.schedule) for p in sc.pairs}
         self.pushes = Pushes(self.model, sc.disturbances) if sc.disturbances else None
         self.substeps = max(1, round(sc.control_dt / sc.physics_dt))

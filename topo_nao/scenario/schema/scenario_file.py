@@ -109,6 +109,10 @@ class ControllerConfig(Declared):
     damping: Number = F(3.0, "weight of the step ‖Δq‖² (times each robot's motion_cost)", **WEIGHT)
     iterations: Integer = F(1, "QP solves per control frame in kinematic mode (dynamic uses one)", ge=1, le=100)
     inertia_weighted: Flag = F(True, "weigh the step by the joint-space inertia M(q) (its kinetic energy)")
+    inertia_floor: Number = F(0.0, "the least joint inertia the inertia-weighted step weighs a dof with (0: M alone); "
+                              "0.05 stops the arms' targets swinging from frame to frame but, measured, makes a "
+                              "holder too slow to yield to a partner at its toe edge (docs/holding.md)",
+                              unit="kg m²", ge=0.0, le=1.0)
     upright_weight: Number = F(1.0, "weight keeping each controlled Nao's torso orientation", unit="1/rad", **GAIN)
     leg_posture_weight: Number = F(3.0, "posture weight of the Nao's leg joints (the legs carry the balance)",
                                    unit="1/rad", **GAIN)
