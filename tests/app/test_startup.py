@@ -73,3 +73,21 @@ def test_the_command_line_compiles_at_numba_opt_1_unless_the_environment_says_ot
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**env, "NUMBA_OPT": "2"}, timeout=120)
     assert out.stdout.split()[-2:] == ["2", "2"]
+
+
+def test_list_reads_each_description_as_the_whole_file_s_parse_gives_it(tmp_path):
+    """`topo-nao list` parses only the top-level ``description`` entry of each built-in:
+    the first line it prints is that of the whole file's parse, for every built-in and for a
+    folded multi-line description followed by other keys (the control: a key that only
+    looks like it, indented, is not taken)."""
+    from topo_nao.app.commands.scenarios import _top_level_entry
+    from topo_nao.scenario.files import builtin_scenarios, builtin_sweeps
+    from topo_nao.scenario.safe_yaml import load_yaml, parse_yaml_text
+
+    for path in [*builtin_scenarios().values(), *builtin_sweeps().values()]:
+        whole = str(load_yaml(path).get("description", "")).strip().splitlines()[0]
+        part = parse_yaml_text(_top_level_entry(path.read_text(), "description"), "x")["description"]
+        assert str(part).strip().splitlines()[0] == whole, path
+    text = "name: x\nrobots:\n  description: not this\ndescription: >\n  first part\n\n  second\nmode: dynamic\n"
+    assert parse_yaml_text(_top_level_entry(text, "description"), "x") == {"description": "first part\nsecond\n"}
+    assert _top_level_entry("name: x\n  description: no\n", "description") is None

@@ -13,13 +13,18 @@ from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_SUCCESS, OutputErro
 
 def list_builtins(args=None) -> int:
     """``topo-nao list``: the built-in scenarios and sweeps, one per line, name first."""
-    from topo_nao.scenario.files import builtin_scenarios, builtin_sweeps, load_yaml
+    from topo_nao.scenario.files import builtin_scenarios, builtin_sweeps
+    from topo_nao.scenario.safe_yaml import parse_yaml_text
 
     def description(path: Path) -> str:
+        """The first line of the file's top-level ``description``: only that entry is
+        parsed (the whole file cost ~50 ms in the pure-Python YAML reader, 20 files a list)."""
         try:
-            text = load_yaml(path).get("description", "")
-            return str(text).strip().splitlines()[0]
-        except (ScenarioError, AttributeError, IndexError):
+            text = _top_level_entry(path.read_text(encoding="utf-8"), "description")
+            if text is None:
+                return ""
+            return str(parse_yaml_text(text, str(path)).get("description", "")).strip().splitlines()[0]
+        except (OSError, UnicodeDecodeError, ScenarioError, AttributeError, IndexError):
             return ""
 
     for name, path in builtin_scenarios().items():  # one per line, name first (scripts read it)
@@ -28,6 +33,19 @@ def list_builtins(args=None) -> int:
     for name, path in builtin_sweeps().items():
         print(f"{name:<16} {description(path)}")
     return EXIT_SUCCESS
+
+
+def _top_level_entry(text: str, key: str) -> str | None:
+    """The lines of a YAML mapping's top-level entry ``key:`` (its line and the indented
+    or blank lines after it, up to the next top-level line), or None without one."""
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith(f"{key}:"):
+            end = i + 1
+            while end < len(lines) and (not lines[end].strip() or lines[end][0] in " \t"):
+                end += 1
+            return "\n".join(lines[i:end]) + "\n"
+    return None
 
 
 def _is_sweep(arg: str) -> bool:
