@@ -60,21 +60,6 @@ def test_proxsuite_loads_its_generic_build_when_first_imported():
     assert out.stdout.strip() == "proxsuite_pywrap"
 
 
-def test_the_command_line_compiles_at_numba_opt_1_unless_the_environment_says_otherwise():
-    """`topo-nao` sets NUMBA_OPT (app/cli.py NUMBA_OPT_LEVEL) for its process and the workers it
-    starts, and leaves a value the user set alone (the control)."""
-    import os
-
-    code = ("import os, sys; from topo_nao.app.cli import main; main(['list']); import numba; "
-            "print(os.environ['NUMBA_OPT'], int(numba.config.OPT))")
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert out.stdout.split()[-2:] == ["1", "1"]
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**env, "NUMBA_OPT": "2"}, timeout=120)
-    assert out.stdout.split()[-2:] == ["2", "2"]
-
-
 def test_list_reads_each_description_as_the_whole_file_s_parse_gives_it(tmp_path):
     """`topo-nao list` parses only the top-level ``description`` entry of each built-in:
     the first line it prints is that of the whole file's parse, for every built-in and for a

@@ -32,21 +32,6 @@ def _no_gl() -> None:
     os.environ.setdefault("MUJOCO_GL", "disable")
 
 
-NUMBA_OPT_LEVEL = "1"
-"""LLVM's optimisation level for the numba kernels compiled by the command line's processes
-(``NUMBA_OPT``, numba's default 3), unless the environment sets one: level 1 halves a cold
-start's compile (33 s against 62 s, back to back on this 2-core host at load 4) and gives
-every built-in's outputs bit for bit (no fast-math either way: LLVM may not reorder float
-operations at any level); the control frame against mink's was not measurably slower
-(docs/performance.md)."""
-
-
-def _quick_compile() -> None:
-    """NUMBA_OPT=:data:`NUMBA_OPT_LEVEL` unless set (read by numba's import; a sweep's
-    workers inherit it)."""
-    os.environ.setdefault("NUMBA_OPT", NUMBA_OPT_LEVEL)
-
-
 def _dispatch(args) -> int:
     """Run the command ``args`` names (its module in ``app/commands/``); its exit code."""
     from topo_nao.app.commands import bench, nao, runs, scenarios, views
@@ -63,7 +48,6 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; the one place where every outcome becomes its exit code
     (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2."""
     argv = sys.argv[1:] if argv is None else argv
-    _quick_compile()
     if argv[:1] in (["plot"], ["render"]) or (argv[:1] == ["run"] and any(a == "--video" or a.startswith("--video=")
                                                                           for a in argv)):
         _offscreen_gl()

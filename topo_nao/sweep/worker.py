@@ -102,7 +102,6 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # bad arguments (argparse printed why) or --help
         return EXIT_INVALID if exc.code else EXIT_SUCCESS
     _exit_with_parent(os.getppid())
-    os.environ.setdefault("NUMBA_OPT", "1")  # as the command line's processes (app/cli.py, NUMBA_OPT_LEVEL)
     if args.serve is not None:
         return _serve()
     return _one_run(args.run_dir, args.fault)[0]
