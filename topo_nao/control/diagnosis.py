@@ -26,6 +26,7 @@ one (docs/scenarios.md).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
@@ -247,7 +248,7 @@ def _cholesky(M, n):  # pragma: no cover - compiled
             d -= M[j, k] * M[j, k]
         if not d > 1e-300:
             return False
-        d = np.sqrt(d)
+        d = math.sqrt(d)
         M[j, j] = d
         for i in range(j + 1, n):
             v = M[i, j]
@@ -281,7 +282,9 @@ def _equality_step(H, g, A, b, active, out):  # pragma: no cover - compiled
         for k in range(r):
             v -= L[r, k] * u[k]
         u[r] = v / L[r, r]
-    lam = np.zeros(m)
+    lam = np.empty(m)
+    for r in range(m):
+        lam[r] = 0.0
     if m > 0:
         S = np.empty((m, m))
         rhs = np.empty(m)

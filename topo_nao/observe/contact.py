@@ -40,8 +40,9 @@ def _sample_contacts(m, d, n, geom, frame, pos, robot_of_geom, pair_of, pairs, f
     summed), [6:9] its moment about the world origin (summed). ``floor`` (R, 3) += per
     robot: Σ f_z, Σ f_z p_x, Σ f_z p_y of its floor contacts."""
     P = pairs.shape[0]
-    count = np.zeros(P)
-    normal = np.zeros(P)
+    count, normal = np.empty(P), np.empty(P)
+    for p in range(P):
+        count[p], normal[p] = 0.0, 0.0
     for i in range(n):
         r1, r2 = robot_of_geom[geom[i, 0]], robot_of_geom[geom[i, 1]]
         if r1 == -2 or r2 == -2 or r1 == r2:

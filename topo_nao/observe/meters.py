@@ -302,7 +302,7 @@ def _box_gap(xpos, xmat, a, b, ea, eb, enough=np.inf):  # pragma: no cover - com
             ux, uy, uz = xmat[a, i], xmat[a, 3 + i], xmat[a, 6 + i]
             vx, vy, vz = xmat[b, j], xmat[b, 3 + j], xmat[b, 6 + j]
             lx, ly, lz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-            norm = np.sqrt(lx * lx + ly * ly + lz * lz)
+            norm = math.sqrt(lx * lx + ly * ly + lz * lz)
             if norm < 1e-6:  # parallel edges: a face axis covers it
                 continue
             lx, ly, lz = lx / norm, ly / norm, lz / norm
@@ -318,6 +318,12 @@ def _box_gap(xpos, xmat, a, b, ea, eb, enough=np.inf):  # pragma: no cover - com
     return best
 
 
+@njit(cache=True, inline="always")
+def _clamp(x, h):  # pragma: no cover - compiled
+    """x clamped to [−h, h]."""
+    return -h if x < -h else (h if x > h else x)
+
+
 @njit(cache=True)
 def _segment_distance(ax, ay, az, ux, uy, uz, h1, bx, by, bz, vx, vy, vz, h2):  # pragma: no cover - compiled
     """Distance [m] between the segments a + s u, s in [−h1, h1], and b + t v, t in
@@ -330,15 +336,15 @@ def _segment_distance(ax, ay, az, ux, uy, uz, h1, bx, by, bz, vx, vy, vz, h2):  
     denom = 1.0 - b_ * b_
     s = 0.0
     if denom > 1e-12:
-        s = min(max((b_ * f - c) / denom, -h1), h1)
+        s = _clamp((b_ * f - c) / denom, h1)
     t = b_ * s + f
     if t < -h2 or t > h2:
-        t = min(max(t, -h2), h2)
-        s = min(max(b_ * t - c, -h1), h1)
+        t = _clamp(t, h2)
+        s = _clamp(b_ * t - c, h1)
     dx = rx + s * ux - t * vx
     dy = ry + s * uy - t * vy
     dz = rz + s * uz - t * vz
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @njit(cache=True)
@@ -355,7 +361,7 @@ def _penetration_depths(m, d, xpos, xmat, pairs, rsum, shapes, group, fromto, ou
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
-        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] >= 0.0:
+        if math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] >= 0.0:
             continue
         if shapes[k, 0] > 0.0 and shapes[k, 6] > 0.0:  # both round: their capsules
             gap = _segment_distance(xpos[a, 0], xpos[a, 1], xpos[a, 2], xmat[a, 2], xmat[a, 5], xmat[a, 8], shapes[k, 1],
@@ -480,15 +486,18 @@ def _support_margins(xpos, xmat, half, points):  # pragma: no cover - compiled
         poly[k, 0], poly[k, 1] = hull[k, 0], hull[k, 1]
     for k in range(h2 - 1):
         poly[lower + k, 0], poly[lower + k, 1] = up[k, 0], up[k, 1]
-    out = np.full(points.shape[0], np.inf)
+    out = np.empty(points.shape[0])
+    for p in range(points.shape[0]):
+        out[p] = np.inf
     for k in range(m):
         k1 = (k + 1) % m
         ex, ey = poly[k1, 0] - poly[k, 0], poly[k1, 1] - poly[k, 1]
-        norm = np.sqrt(ey * ey + ex * ex)
+        norm = math.sqrt(ey * ey + ex * ex)
         nx, ny = ey / norm, -ex / norm
         offset = nx * poly[k, 0] + ny * poly[k, 1]
         for p in range(points.shape[0]):
-            out[p] = min(out[p], offset - (nx * points[p, 0] + ny * points[p, 1]))
+            margin = offset - (nx * points[p, 0] + ny * points[p, 1])
+            out[p] = margin if margin < out[p] else out[p]  # min(out[p], margin)
     return out
 
 
@@ -719,7 +728,7 @@ def _neck_kernel(site_xpos, xmat, xpos, torso, neck, sites, head, head_offset, o
         along = rx * zx + ry * zy + rz * zz
         qx, qy, qz = rx - along * zx, ry - along * zy, rz - along * zz
         out[arm] = site_xpos[w, 0] * zx + site_xpos[w, 1] * zy + site_xpos[w, 2] * zz - level
-        out[2 + arm] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        out[2 + arm] = math.sqrt(qx * qx + qy * qy + qz * qz)
         out[4 + arm] = mx * zx + my * zy + mz * zz - level
     hz = 0.0
     for r in range(3):

@@ -60,13 +60,15 @@ def _splat_kernel(n1, n2, c1p, c2p, dp, out):
         i0 = 0
         fx = 0.0
         if n1 >= 2:
-            big_x = min(max(n1 * u - 0.5, 0.0), n1 - 1.0)
+            big_x = n1 * u - 0.5
+            big_x = min(0.0 if 0.0 > big_x else big_x, n1 - 1.0)  # min(max(·, 0), n1 − 1); max as a test
             i0 = min(int(math.floor(big_x)), n1 - 2)
             fx = big_x - i0
         j0 = 0
         fy = 0.0
         if n2 >= 2:
-            big_y = min(max(n2 * v - 0.5, 0.0), n2 - 1.0)
+            big_y = n2 * v - 0.5
+            big_y = min(0.0 if 0.0 > big_y else big_y, n2 - 1.0)
             j0 = min(int(math.floor(big_y)), n2 - 2)
             fy = big_y - j0
         out[i0, j0] += m * (1.0 - fx) * (1.0 - fy)
@@ -99,7 +101,9 @@ def _desired_kernel(n1, n2, c1, c2, d, c1p, c2p, dp, tol, max_iterations):
         e1 = c1 - m1 if use_c1 else 0.0
         e2 = c2 - m2 if use_c2 else 0.0
         ed = _fold_density(d - md) if use_d else 0.0
-        residual = max(abs(e1), max(abs(e2), abs(ed)))
+        a1, a2, ad = abs(e1), abs(e2), abs(ed)
+        inner = ad if ad > a2 else a2  # max(a1, max(a2, ad)), as numba's max selects
+        residual = inner if inner > a1 else a1
         if residual < best_residual:
             best_residual = residual
             for i in range(n1):  # element by element: an array assignment costs ~4 s of compile

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mink
 import mujoco
 import numpy as np
@@ -125,7 +127,7 @@ def _support_halfplanes(geom_xpos, geom_xmat, geom_size, soles, margin, key, siz
     for e in range(m):
         nxt = (e + 1) % m
         n0, n1 = hull[nxt, 1] - hull[e, 1], -(hull[nxt, 0] - hull[e, 0])
-        norm = np.sqrt(n0 * n0 + n1 * n1)
+        norm = math.sqrt(n0 * n0 + n1 * n1)
         n0, n1 = n0 / norm, n1 / norm
         normals[e, 0], normals[e, 1] = n0, n1
         offsets[e] = (n0 * hull[e, 0] + n1 * hull[e, 1]) - margin

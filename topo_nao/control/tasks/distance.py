@@ -10,6 +10,7 @@ hold. The controller weighs those into its objective; nothing is left on the obj
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import mink
@@ -241,7 +242,7 @@ def _spheres_within(xpos, pairs, rsum, threshold, out):  # pragma: no cover - co
     for k in range(pairs.shape[0]):
         a, b = pairs[k, 0], pairs[k, 1]
         dx, dy, dz = xpos[a, 0] - xpos[b, 0], xpos[a, 1] - xpos[b, 1], xpos[a, 2] - xpos[b, 2]
-        if np.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < threshold:
+        if math.sqrt(dx * dx + dy * dy + dz * dz) - rsum[k] < threshold:
             out[n] = k
             n += 1
     return n
@@ -255,35 +256,40 @@ def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac
     touch; flipped when penetrating). With body Jacobians (J_v, J_ω) at the body origin x,
     n·J_p = n·J_v + ((p − x) × n)·J_ω. jac (m, 6, nv), jac1/jac2 (k,): body rows of jac."""
     nv = C.shape[1]
-    for i in range(fromto.shape[0]):
-        n = fromto[i, 3:6] - fromto[i, 0:3]
-        norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    row, c = np.empty(nv), np.empty(6)
+    for i in range(fromto.shape[0]):  # scalar by scalar: no array expressions (cold-start compile)
+        n0, n1, n2 = fromto[i, 3] - fromto[i, 0], fromto[i, 4] - fromto[i, 1], fromto[i, 5] - fromto[i, 2]
+        norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         if norm < 1e-9:
-            n = geom2_pos[i] - geom1_pos[i]
-            norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-        n = n / max(norm, 1e-12)
+            n0, n1, n2 = geom2_pos[i, 0] - geom1_pos[i, 0], geom2_pos[i, 1] - geom1_pos[i, 1], geom2_pos[i, 2] - geom1_pos[i, 2]
+            norm = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        scale = 1e-12 if 1e-12 > norm else norm  # max(norm, 1e-12)
+        n0, n1, n2 = n0 / scale, n1 / scale, n2 / scale
         if dist[i] < 0:
-            n = -n
-        row = np.zeros(nv)
+            n0, n1, n2 = -n0, -n1, -n2
+        for v in range(nv):
+            row[v] = 0.0
         for side in range(2):
             if side == 0 and not move2 or side == 1 and not move1:
                 continue
             sign = 1.0 if side == 0 else -1.0
-            p = fromto[i, 3:6] if side == 0 else fromto[i, 0:3]
-            r = p - (body2_pos[i] if side == 0 else body1_pos[i])
+            if side == 0:
+                r0, r1, r2 = fromto[i, 3] - body2_pos[i, 0], fromto[i, 4] - body2_pos[i, 1], fromto[i, 5] - body2_pos[i, 2]
+            else:
+                r0, r1, r2 = fromto[i, 0] - body1_pos[i, 0], fromto[i, 1] - body1_pos[i, 1], fromto[i, 2] - body1_pos[i, 2]
             b = jac2[i] if side == 0 else jac1[i]
-            c = np.empty(6)
-            c[0], c[1], c[2] = n[0], n[1], n[2]
-            c[3] = r[1] * n[2] - r[2] * n[1]
-            c[4] = r[2] * n[0] - r[0] * n[2]
-            c[5] = r[0] * n[1] - r[1] * n[0]
+            c[0], c[1], c[2] = n0, n1, n2
+            c[3] = r1 * n2 - r2 * n1
+            c[4] = r2 * n0 - r0 * n2
+            c[5] = r0 * n1 - r1 * n0
             for a in range(6):
                 coefficient = sign * c[a]
                 for v in range(nv):
                     row[v] += coefficient * jac[b, a, v]
         for v in range(nv):
             C[rows[i], v] = row[v]
-        lower[rows[i]] = min(min_distance - dist[i], 0.0)
+        gap = min_distance - dist[i]
+        lower[rows[i]] = 0.0 if 0.0 < gap else gap  # min(gap, 0.0)
 
 
 @njit(cache=True)
@@ -300,9 +306,12 @@ def _fill_rows_kernel(m, d, pairs, fromto, dist, geom_xpos, geom_body, body_xpos
     """:func:`fill_distance_rows` compiled: one mj_jacBody per distinct moving body (into
     ``jac`` (≥ 2k, 6, nv)), then :func:`_distance_rows` over the k pairs."""
     k = pairs.shape[0]
-    slot_of_body = np.full(body_xpos.shape[0], -1, dtype=np.int64)
-    slot1 = np.zeros(k, dtype=np.int64)
-    slot2 = np.zeros(k, dtype=np.int64)
+    slot_of_body = np.empty(body_xpos.shape[0], dtype=np.int64)
+    for b in range(body_xpos.shape[0]):
+        slot_of_body[b] = -1
+    slot1, slot2 = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+    for i in range(k):
+        slot1[i], slot2[i] = 0, 0
     g1pos, g2pos = np.empty((k, 3)), np.empty((k, 3))
     b1pos, b2pos = np.empty((k, 3)), np.empty((k, 3))
     used = 0
@@ -340,14 +349,20 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
     rows (:func:`assign_slots` on ``slot_keys``) into ``rows``; then the rows
     (:func:`_fill_rows_kernel`). Returns k, the number of selected pairs."""
     num_rows = C.shape[0]
-    C[:, :] = 0.0
-    lower[:] = -np.inf
-    upper[:] = np.inf
+    for r in range(num_rows):  # element loops: no array-wide assignment (cold-start compile)
+        for v in range(C.shape[1]):
+            C[r, v] = 0.0
+    for r in range(lower.shape[0]):
+        lower[r] = -np.inf
+    for r in range(upper.shape[0]):
+        upper[r] = np.inf
     n = _spheres_within(geom_xpos, pairs, rsum, detection, near)
     for i in range(n):
         p = near[i]
         dist[i] = geom_distance(m, d, pairs[p, 0], pairs[p, 1], detection, fromto[i].ctypes.data)
-    order = np.arange(n)
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[i] = i
     key = np.empty(n)
     for i in range(n):
         key[i] = dist[i] - rank_offset[near[i]]

@@ -51,7 +51,9 @@ def assign_slots(slot_keys, keys, rows):  # pragma: no cover - compiled
     in a row keeps it, new keys take the free rows (unused ones, or rows whose key was not
     selected again) in ascending order; then slot_keys (num_rows,) holds the new keys."""
     n, k = slot_keys.shape[0], keys.shape[0]
-    kept = np.zeros(n, dtype=np.bool_)
+    kept = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        kept[j] = False
     for j in range(k):
         rows[j] = -1
     for i in range(n):

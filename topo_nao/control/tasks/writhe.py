@@ -177,8 +177,10 @@ def _writhe_bound_rows(gli, grad, ready, points, swapped, entries, threshold, si
             value[f] = abs(gli[j, i] if swapped else gli[i, j])
             if entries.shape[0] and not entries[f]:
                 value[f] = -1.0  # never a candidate
-    chosen = np.zeros(size, dtype=np.bool_)
-    for _ in range(min(num_rows, size)):
+    chosen = np.empty(size, dtype=np.bool_)
+    for f in range(size):
+        chosen[f] = False
+    for _ in range(size if size < num_rows else num_rows):  # min(num_rows, size)
         best = -1
         for f in range(size):
             if not chosen[f] and (best < 0 or value[f] > value[best]):
@@ -192,14 +194,19 @@ def _writhe_bound_rows(gli, grad, ready, points, swapped, entries, threshold, si
             k += 1
     rows = np.empty(k, dtype=np.int64)
     assign_slots(slot_keys, keys[:k], rows)
-    C[:, :] = 0.0
-    lower[:] = -np.inf
-    upper[:] = np.inf
+    for r in range(C.shape[0]):  # element loops: no array-wide assignment (cold-start compile)
+        for v in range(C.shape[1]):
+            C[r, v] = 0.0
+    for r in range(lower.shape[0]):
+        lower[r] = -np.inf
+    for r in range(upper.shape[0]):
+        upper[r] = np.inf
     nodes = np.empty(4, dtype=np.int64)
     for n in range(k):
         i, j = keys[n] // e2, keys[n] % e2
         t = gli[j, i] if swapped else gli[i, j]
-        bound = max(sigma, abs(t))
+        size_t = abs(t)
+        bound = size_t if size_t > sigma else sigma  # max(sigma, abs(t))
         nodes[0], nodes[1] = edge_nodes1[i, 0], edge_nodes1[i, 1]
         nodes[2], nodes[3] = edge_nodes2[j, 0], edge_nodes2[j, 1]
         _entry_row(grad, ready, points, i, j, swapped, nodes, jacobians, moves, columns, 1.0, C[rows[n]])
@@ -241,7 +248,9 @@ def _pairwise_sum(a, start, n):  # pragma: no cover - compiled
         return _pairwise_block(a, start, n)
     starts = np.empty(64, dtype=np.int64)
     sizes = np.empty(64, dtype=np.int64)
-    states = np.zeros(64, dtype=np.int64)
+    states = np.empty(64, dtype=np.int64)
+    for i in range(64):
+        states[i] = 0
     values = np.empty(64)
     depth, count = 1, 0
     starts[0], sizes[0], states[0] = start, n, 0
