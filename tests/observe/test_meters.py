@@ -182,3 +182,22 @@ def test_penetration_groups_give_each_meter_s_depth(frames):
     meters = [*ob.penetration, *ob.self_penetration.values()]
     assert list(PenetrationGroups(meters).depths(d)) == [m.measure(d)[0] for m in meters]
     assert list(ob.depths.depths(d)) == [m.depth(d) for m in meters]
+
+
+@pytest.mark.parametrize("scale, trunk, radius", [(1.0, 1.0, 0.12), (1.05, 1.0, 0.126), (0.9, 1.0, 0.108),
+                                                  (1.0, 1.2, 0.144)])
+def test_the_neck_radius_grows_with_the_partner_s_shoulders(scale, trunk, radius):
+    """NeckHoldMeter judges the forearms against NECK_RADIUS_M (0.12 m) times the partner's
+    shoulder offset over a plain Nao's 0.098 m: exactly 0.12 m for a plain partner, 5 %
+    more for one scaled ×1.05, and with a trunk 1.2 times as wide (the shoulders belong to
+    the trunk), 20 % more; the holder's size does not enter."""
+    from topo_nao.robots.scene import build_scene
+    from topo_nao.scenario import RobotConfig
+
+    model = build_scene([RobotConfig("a", scale=1.1),
+                         RobotConfig("b", x=0.17, scale=scale, proportions={"trunk": trunk})])
+    meter = NeckHoldMeter(model, "a", "b")
+    assert meter.shoulder_offset_m == pytest.approx(0.098 * scale * trunk, abs=1e-12)
+    assert meter.radius_m == pytest.approx(radius, abs=1e-12)
+    if scale == 1.0 and trunk == 1.0:
+        assert meter.radius_m == 0.12  # the plain partner's radius, bit for bit

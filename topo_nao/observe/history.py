@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numba import njit
 
-from topo_nao.observe.meters import NECK_RADIUS_M, BalanceSample
+from topo_nao.observe.meters import BalanceSample
 from topo_nao.observe.summary import ContactSummary, NeckSummary, PairSummary, QpCounts, TimingStats, WindowErrors
 from topo_nao.topology import TopologyCoordinates
 
@@ -224,9 +224,10 @@ class RunMetrics:
         radius = np.array([series[i]["forearm_radius_m"] for i in sel])
         height = np.array([series[i]["forearm_height_m"] for i in sel])
         head = np.array([series[i]["head_height_m"] for i in sel])
-        held = (wrist.min(axis=1) >= 0.0) & (radius.max(axis=1) <= NECK_RADIUS_M) & (height.max(axis=1) <= head)
+        limit = float(series[0]["neck_radius_m"])  # the meter's radius, scaled to the partner
+        held = (wrist.min(axis=1) >= 0.0) & (radius.max(axis=1) <= limit) & (height.max(axis=1) <= head)
         return NeckSummary(float(wrist.min()), float(radius.max()), float(height.max()), float(head.min()),
-                           NECK_RADIUS_M, float(np.mean(held)), bool(held.all()))
+                           limit, float(np.mean(held)), bool(held.all()))
 
     def window_max_tilt(self, robot: str, t0: float, t1: float = math.inf) -> float | None:
         """Largest torso tilt [rad] of a Nao over the frames of [t0, t1] [s] (None: not measured)."""

@@ -33,11 +33,19 @@ FALL_TILT_RAD = 0.35
 
 NECK_RADIUS_M = 0.12
 """A forearm is around a Nao's neck when its midpoint is within this horizontal distance
-[m] of the neck axis. The neck itself is hidden between the chest box (half-width 0.065,
-corners 0.083 from the axis), the shoulder spheres (centres 0.098 out, radius 0.03) and
-the head sphere (radius 0.058): a forearm (radius 0.025) against the neck lies 0.08–0.11
-out; one resting on the outer half of a shoulder lies beyond 0.12, one around the chest
-beyond 0.15."""
+[m] of the neck axis (of a Nao of the plain size; :class:`NeckHoldMeter` scales it with
+the partner's shoulders, see :data:`NAO_SHOULDER_OFFSET_M`). The neck itself is hidden
+between the chest box (half-width 0.065, corners 0.083 from the axis), the shoulder
+spheres (centres 0.098 out, radius 0.03) and the head sphere (radius 0.058): a forearm
+(radius 0.025) against the neck lies 0.08–0.11 out; one resting on the outer half of a
+shoulder lies beyond 0.12, one around the chest beyond 0.15."""
+
+NAO_SHOULDER_OFFSET_M = 0.098
+"""Horizontal distance [m] of a plain Nao's shoulder joints from its neck axis (the
+``LShoulder`` and ``RShoulder`` bodies at y = ±0.098 in the torso frame). The neck, the
+shoulders and the head of a partner scaled by s (or with its trunk's proportions) are s
+times as far out, so the radius judged is :data:`NECK_RADIUS_M` × (the partner's shoulder
+offset / this)."""
 
 class _Views:
     """The MjData arrays a meter reads each frame, fetched once per MjData (the bindings'
@@ -662,8 +670,10 @@ class NeckHoldMeter:
     - ``forearm_height_m``: that midpoint's height above the shoulder line [m].
 
     A neck hold has both wrists at or above the shoulder line, both forearm midpoints
-    within :data:`NECK_RADIUS_M` of the neck axis and no higher than the head's centre
-    (``head_height_m`` above the shoulder line): around the neck, not over the head.
+    within ``radius_m`` of the neck axis (:data:`NECK_RADIUS_M` scaled by the partner's
+    shoulder offset over :data:`NAO_SHOULDER_OFFSET_M`: a larger partner's neck is wider)
+    and no higher than the head's centre (``head_height_m`` above the shoulder line):
+    around the neck, not over the head.
     """
 
     def __init__(self, model: mujoco.MjModel, holder: str, partner: str):
@@ -679,6 +689,8 @@ class NeckHoldMeter:
         self._site_index = np.array(self.shoulders + self.elbows + self.wrists, dtype=np.int64)
         self.model = model
         self._views = _Views()
+        self.shoulder_offset_m = _shoulder_offset(model, self.torso, self.neck, self.shoulders)
+        self.radius_m = NECK_RADIUS_M * (self.shoulder_offset_m / NAO_SHOULDER_OFFSET_M)
 
     def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,
@@ -689,7 +701,7 @@ class NeckHoldMeter:
         _, _, site_xpos, xmat, xpos = self._views.of(self.model, data, ("site_xpos", "xmat", "xpos"))
         _neck_kernel(site_xpos, xmat, xpos, self.torso, self.neck, self._site_index, self.head, self._head_offset, out)
         return {"wrist_height_m": out[0:2], "forearm_radius_m": out[2:4], "forearm_height_m": out[4:6],
-                "head_height_m": float(out[6])}
+                "head_height_m": float(out[6]), "neck_radius_m": self.radius_m}
 
     def measure_numpy(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """:meth:`measure` in numpy (the reference the kernel is tested against)."""
@@ -705,7 +717,19 @@ class NeckHoldMeter:
         return {"wrist_height_m": data.site_xpos[self.wrists] @ z - level,
                 "forearm_radius_m": np.linalg.norm(radial, axis=1),
                 "forearm_height_m": mid @ z - level,
-                "head_height_m": float(z @ head) - level}
+                "head_height_m": float(z @ head) - level, "neck_radius_m": self.radius_m}
+
+
+def _shoulder_offset(model: mujoco.MjModel, torso: int, neck: int, shoulders: Sequence[int]) -> float:
+    """Mean horizontal distance [m] of a Nao's two shoulder sites from its neck axis, in its
+    torso frame at the model's reference configuration (the sites sit on the shoulder
+    joints' axes and the neck site on the head joints', so no joint angle moves them in
+    that frame)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    R = data.xmat[torso].reshape(3, 3)
+    rel = (data.site_xpos[list(shoulders)] - data.site_xpos[neck]) @ R  # rows in the torso frame
+    return float(np.mean(np.hypot(rel[:, 0], rel[:, 1])))
 
 
 @njit(cache=True)
