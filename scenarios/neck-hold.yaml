@@ -18,15 +18,19 @@ pairs:
       - {time: 8.0, writhe: -0.45, center: [0.5, 0.15], density: 0.75}
     # once the arms are up (8 s), a closes its forearms onto b's neck: the head's underside;
     # the forearms come to rest on b's shoulders, and a Nao's forearm and hand weigh about
-    # 2.4 N (0.25 kg), so the band allows the two of them resting: 1-5 N
-    contact: {start: 8.0, force: [1.0, 5.0], onto: [Head]}
+    # 2.4 N (0.25 kg), so the band allows the two of them resting: 1-5 N. The forearms close
+    # from the trunk wrap's height, 3-8 cm out, so they approach at 0.2 m/s (a trunk hold's
+    # 0.1 m/s left a's right forearm arriving up to 0.6 s after the window opens on 5 of 65
+    # draws of the reach envelope, docs/holding.md "The neck hold's reach")
+    contact: {start: 8.0, force: [1.0, 5.0], onto: [Head], approach_speed: 0.2}
 success:                      # judged over the hold window: from 1 s after the last keyframe to the end
   upright: true
   max_foot_slip_m: 0.01
   neck_hold: true
   writhe_min_abs: 0.3
   writhe_error_max: 0.1
-  center_error_max: 0.09       # the neck measures c2 = 0.2-0.23 here; the chest, 0.28-0.32
+  center_error_max: 0.1        # a neck hold's c2 grows with the partner's size: 0.214 (x0.9) to 0.247 (x1.1);
+                               # a chest hold's 0.303-0.343 (docs/holding.md "The neck hold's reach")
   density_error_max: 0.15
   contact_fraction_min: 0.8
   contact_force_min: 0.3

@@ -166,3 +166,34 @@ def test_pairs_kept_clear_are_ranked_by_their_distance_to_the_clearance():
         C, lower, upper = np.zeros((1, model.nv)), np.zeros(1), np.zeros(1)
         limit.fill_clearance_rows(cfg, 0.02, C, lower, upper)
         assert limit.pairs[limit._selected[0]].tolist() == [hand, picked]
+
+
+@pytest.mark.parametrize("speed, control_dt, step", [(None, 0.02, 0.002), (0.2, 0.02, 0.004), (0.2, 0.01, 0.002)])
+def test_the_approach_closes_at_most_approach_speed_times_control_dt_a_frame(speed, control_dt, step):
+    """contact.approach_speed [m/s] (default 0.1) times the control period is the largest
+    approach a frame of each limb's approach row (and a clear body's move-away)."""
+    contact = {"start": 3.0, "force": [4.0, 5.0]} | ({} if speed is None else {"approach_speed": speed})
+    data = _holding(1.0, contact=contact) | {"control_dt": control_dt}
+    sim = Simulation(parse_scenario(data, file="holding.yaml"))
+    assert sim.controller.holds[("a", "b")].approach.step == step
+
+
+def test_a_neck_hold_s_approach_rows_ask_at_most_the_step():
+    """neck-hold (approach_speed 0.2 m/s) on the frame its hold closes: each limb's row onto
+    b's head asks a change of its distance within ±4 mm, and the limbs still 4 mm or more
+    from the head are asked the whole 4 mm."""
+    import yaml as _yaml
+    from topo_nao.scenario import builtin_scenarios
+
+    data = _yaml.safe_load(builtin_scenarios()["neck-hold"].read_text())
+    data.update(duration=8.04, recording={"enabled": False})
+    sim = Simulation(parse_scenario(data, file="neck-hold.yaml"))
+    while sim.time < 8.02 - 1e-9:  # the frame at 8 s closed the hold
+        sim.step()
+    approach = sim.controller.holds[("a", "b")].approach
+    assert approach.step == pytest.approx(0.004, abs=1e-15)
+    rows = approach.approach_onto(sim.data, (True, False), sim.hold_depths[("a", "b")])
+    assert len(rows.wanted) == 2 and np.all(np.abs(rows.wanted) <= 0.004 + 1e-15)
+    wanted = rows.wanted
+    far = wanted[wanted <= -0.004 + 1e-15]
+    assert len(far) >= 1  # a forearm still closing at full speed when the hold closes

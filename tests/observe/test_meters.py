@@ -184,20 +184,21 @@ def test_penetration_groups_give_each_meter_s_depth(frames):
     assert list(ob.depths.depths(d)) == [m.depth(d) for m in meters]
 
 
-@pytest.mark.parametrize("scale, trunk, radius", [(1.0, 1.0, 0.12), (1.05, 1.0, 0.126), (0.9, 1.0, 0.108),
-                                                  (1.0, 1.2, 0.144)])
-def test_the_neck_radius_grows_with_the_partner_s_shoulders(scale, trunk, radius):
-    """NeckHoldMeter judges the forearms against NECK_RADIUS_M (0.12 m) times the partner's
-    shoulder offset over a plain Nao's 0.098 m: exactly 0.12 m for a plain partner, 5 %
-    more for one scaled ×1.05, and with a trunk 1.2 times as wide (the shoulders belong to
-    the trunk), 20 % more; the holder's size does not enter."""
+@pytest.mark.parametrize("holder, scale, trunk, radius", [(1.0, 1.0, 1.0, 0.12), (1.0, 1.05, 1.0, 0.1249),
+                                                          (1.0, 0.9, 1.0, 0.1102), (1.0, 1.0, 1.2, 0.1396),
+                                                          (1.1, 1.0, 1.0, 0.1222)])
+def test_the_neck_radius_is_the_partner_s_shoulders_and_the_holder_s_forearm(holder, scale, trunk, radius):
+    """NeckHoldMeter judges the forearms against the partner's shoulder offset from its neck
+    axis (0.098 m times its scale, times its trunk's proportion: the shoulders belong to the
+    trunk) plus 0.022 m times the holder's forearm radius over a plain Nao's 0.025 m:
+    exactly 0.12 m for two plain Naos."""
     from topo_nao.robots.scene import build_scene
     from topo_nao.scenario import RobotConfig
 
-    model = build_scene([RobotConfig("a", scale=1.1),
+    model = build_scene([RobotConfig("a", scale=holder),
                          RobotConfig("b", x=0.17, scale=scale, proportions={"trunk": trunk})])
     meter = NeckHoldMeter(model, "a", "b")
     assert meter.shoulder_offset_m == pytest.approx(0.098 * scale * trunk, abs=1e-12)
     assert meter.radius_m == pytest.approx(radius, abs=1e-12)
-    if scale == 1.0 and trunk == 1.0:
-        assert meter.radius_m == 0.12  # the plain partner's radius, bit for bit
+    if (holder, scale, trunk) == (1.0, 1.0, 1.0):
+        assert meter.radius_m == 0.12  # two plain Naos: bit for bit

@@ -1,6 +1,6 @@
-"""The four robustness sweeps of the holds (issue 20) and the partner's control (b alone),
-each run as a 3-run version: the same sweep file with 3 draws and a shorter duration,
-through the same runner; what summary.json and summary.csv then say about falls, their
+"""The robustness sweeps of the holds (issue 20: the four, and the neck hold's reach
+envelope) and the partner's control (b alone), each run as a 3-run version: the same sweep
+file with 3 draws and a shorter duration, through the same runner; what summary.json and summary.csv then say about falls, their
 cause, invalid draws and contact forces. The full sweeps are for the docs (docs/holding.md)
 and whoever checks them."""
 
@@ -17,7 +17,7 @@ from topo_nao.sweep import load_sweep, run_sweep
 from topo_nao.sweep.schema import resolve_sweep_path
 
 SHORTER = {"sweep-robust-partner": 6.0, "sweep-robust-partner-alone": 6.0, "sweep-robust-holding": 6.0,
-           "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0}
+           "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0, "sweep-robust-neck-reach": 11.0}
 """Each sweep's duration in its 3-run version [s]: the hold window and the push kept in."""
 
 

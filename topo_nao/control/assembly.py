@@ -127,10 +127,12 @@ def robot_dofs(model: mujoco.MjModel, config: RobotConfig) -> RobotDofs:
 
 def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: Sequence[RobotConfig],
              pairs: Sequence[PairConfig], constraints: ConstraintConfig, settings: ControllerConfig,
-             initial_qpos: np.ndarray, targets: Sequence[PositionTarget] = ()) -> ControllerParts:
+             initial_qpos: np.ndarray, targets: Sequence[PositionTarget] = (), *, dt: float) -> ControllerParts:
     """The tasks and limits of a controller for ``robots`` of the scene ``model`` (see the
     module); ``configuration`` is the controller's mink Configuration (set to
-    ``initial_qpos`` here: the feet and upright targets are the initial poses)."""
+    ``initial_qpos`` here: the feet and upright targets are the initial poses); ``dt`` the
+    control period [s] (a contact hold's approach closes at most ``approach_speed`` · dt a
+    frame)."""
     by_name = {r.name: robot_dofs(model, r) for r in robots}
     controlled = tuple(r.name for r in robots if r.controlled)
     naos = [rb for rb in by_name.values() if rb.config.controlled and is_nao(rb.config.model)]
@@ -145,7 +147,7 @@ def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: S
         task.set_target_from_configuration(configuration)
     equalities = _equalities(model, configuration, naos, constraints)
     names = list(by_name)
-    robot_distance_limits, holds = _robot_distance_limits(model, by_name, pairs, constraints, settings)
+    robot_distance_limits, holds = _robot_distance_limits(model, by_name, pairs, constraints, settings, dt)
     self_distance_limits = [
         RobotDistanceLimit.within_robot(model, configuration.data, robot_geoms(model, rb.config.name).tolist(),
                                         movers=_swinging_bodies(model, rb.config.name), num_rows=SELF_DISTANCE_ROWS,
@@ -273,7 +275,7 @@ def _balance_limits(model, naos, constraints, pairs) -> list:
     return limits
 
 
-def _robot_distance_limits(model, robots, pairs, constraints, settings) -> tuple[list[RobotDistanceLimit], dict]:
+def _robot_distance_limits(model, robots, pairs, constraints, settings, dt) -> tuple[list[RobotDistanceLimit], dict]:
     """One distance limit per robot pair (``robot_distance``), and per pair its contact
     hold (None for a pair that holds without contact), yielding to both robots' balance
     unless ``hold_yield`` is off."""
@@ -282,7 +284,7 @@ def _robot_distance_limits(model, robots, pairs, constraints, settings) -> tuple
     limits, holds = [], {}
     for r1, r2 in robot_pairs(list(robots)):
         contact = [p for p in pairs if p.contact is not None and {p.paths[0].robot, p.paths[1].robot} == {r1, r2}]
-        approach = _contact_approach(model, r1, contact) if contact else None
+        approach = _contact_approach(model, r1, contact, dt) if contact else None
         limits.append(RobotDistanceLimit(model, robot_geoms(model, r1).tolist(), robot_geoms(model, r2).tolist(),
                                          min_distance=constraints.collision_distance,
                                          moving=(robots[r1].config.controlled, robots[r2].config.controlled),
@@ -294,11 +296,12 @@ def _robot_distance_limits(model, robots, pairs, constraints, settings) -> tuple
     return limits, holds
 
 
-def _contact_approach(model: mujoco.MjModel, r1: str, holds: list[PairConfig]) -> ContactApproach:
+def _contact_approach(model: mujoco.MjModel, r1: str, holds: list[PairConfig], dt: float) -> ContactApproach:
     """The ContactApproach of the holds between robot ``r1`` and the other robot of
     their pairs (in a mutual hold both robots hold): the holders' ``bodies`` may touch;
     with ``onto``, (r1 geom, r2 geom) pairs of a holding geom and one of the partner's
-    ``onto`` bodies."""
+    ``onto`` bodies; the first hold's ``max_depth`` and ``approach_speed`` (times the
+    control period ``dt`` [s]: the largest approach a frame)."""
     geoms_of = {p.paths[k].robot: robot_geoms(model, p.paths[k].robot).tolist() for p in holds for k in (0, 1)}
 
     def on(geoms: list[int], robot: str, bodies) -> list[int]:
@@ -315,7 +318,7 @@ def _contact_approach(model: mujoco.MjModel, r1: str, holds: list[PairConfig]) -
         clear += on(geoms_of[partner], partner, p.contact.clear)
     clearance = max((p.contact.clearance or 0.0 for p in holds), default=0.0)
     return ContactApproach(model, holding, max_depth=holds[0].contact.max_depth, onto=onto or None, clear=clear,
-                           clearance=clearance)
+                           clearance=clearance, step=holds[0].contact.approach_speed * dt)
 
 
 def _swinging_bodies(model: mujoco.MjModel, robot: str) -> set[int]:

@@ -139,7 +139,8 @@ class TopologyController:
         self.settings = settings
         self.feet_feedback = feet_feedback
         self.configuration = mink.Configuration(model)
-        parts = assemble(model, self.configuration, robots, pairs, constraints, settings, initial_qpos, targets)
+        parts = assemble(model, self.configuration, robots, pairs, constraints, settings, initial_qpos, targets,
+                         dt=self.dt)
         self.robots, self.pairs, self.tree_writhe = parts.robots, parts.pairs, parts.tree_writhe
         self.objective, self.equalities, self.inequalities = parts.objective, parts.equalities, parts.inequalities
         self.box, self.holds, self.hold_tasks = parts.box, parts.holds, parts.hold_tasks

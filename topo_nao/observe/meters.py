@@ -32,20 +32,24 @@ FALL_TILT_RAD = 0.35
 """...or its torso's z axis is tilted more than this from the vertical [rad] (20°)."""
 
 NECK_RADIUS_M = 0.12
-"""A forearm is around a Nao's neck when its midpoint is within this horizontal distance
-[m] of the neck axis (of a Nao of the plain size; :class:`NeckHoldMeter` scales it with
-the partner's shoulders, see :data:`NAO_SHOULDER_OFFSET_M`). The neck itself is hidden
-between the chest box (half-width 0.065, corners 0.083 from the axis), the shoulder
-spheres (centres 0.098 out, radius 0.03) and the head sphere (radius 0.058): a forearm
-(radius 0.025) against the neck lies 0.08–0.11 out; one resting on the outer half of a
-shoulder lies beyond 0.12, one around the chest beyond 0.15."""
+"""A forearm is around a plain Nao's neck when its midpoint is within this horizontal
+distance [m] of the neck axis. The neck itself is hidden between the chest box (half-width
+0.065, corners 0.083 from the axis), the shoulder spheres (centres 0.098 out, radius 0.03)
+and the head sphere (radius 0.058): a forearm (radius 0.025) against the neck lies
+0.08–0.11 out; one resting on the outer half of a shoulder lies beyond 0.12 (the shoulder's
+centre, 0.098, and 0.022 of the forearm's own thickness), one around the chest beyond 0.15.
+For Naos of other sizes :class:`NeckHoldMeter` takes the partner's shoulder offset and the
+holder's forearm radius from the model (:data:`NAO_SHOULDER_OFFSET_M`,
+:data:`NAO_FOREARM_RADIUS_M`)."""
 
 NAO_SHOULDER_OFFSET_M = 0.098
-"""Horizontal distance [m] of a plain Nao's shoulder joints from its neck axis (the
-``LShoulder`` and ``RShoulder`` bodies at y = ±0.098 in the torso frame). The neck, the
-shoulders and the head of a partner scaled by s (or with its trunk's proportions) are s
-times as far out, so the radius judged is :data:`NECK_RADIUS_M` × (the partner's shoulder
-offset / this)."""
+"""Horizontal distance [m] of a plain Nao's shoulder joints (its shoulder spheres' centres)
+from its neck axis: the ``LShoulder`` and ``RShoulder`` bodies at y = ±0.098 in the torso
+frame."""
+
+NAO_FOREARM_RADIUS_M = 0.025
+"""Radius [m] of a plain Nao's forearm capsules (``l_forearm``, ``r_forearm``)."""
+
 
 class _Views:
     """The MjData arrays a meter reads each frame, fetched once per MjData (the bindings'
@@ -670,10 +674,11 @@ class NeckHoldMeter:
     - ``forearm_height_m``: that midpoint's height above the shoulder line [m].
 
     A neck hold has both wrists at or above the shoulder line, both forearm midpoints
-    within ``radius_m`` of the neck axis (:data:`NECK_RADIUS_M` scaled by the partner's
-    shoulder offset over :data:`NAO_SHOULDER_OFFSET_M`: a larger partner's neck is wider)
-    and no higher than the head's centre (``head_height_m`` above the shoulder line):
-    around the neck, not over the head.
+    within ``radius_m`` of the neck axis and no higher than the head's centre
+    (``head_height_m`` above the shoulder line): around the neck, not over the head.
+    ``radius_m`` = the partner's shoulder offset from its neck axis + 0.022 m × the
+    holder's forearm radius / 0.025 m (:data:`NECK_RADIUS_M` for two plain Naos): the
+    shoulders are the partner's, the forearm's thickness the holder's.
     """
 
     def __init__(self, model: mujoco.MjModel, holder: str, partner: str):
@@ -690,7 +695,10 @@ class NeckHoldMeter:
         self.model = model
         self._views = _Views()
         self.shoulder_offset_m = _shoulder_offset(model, self.torso, self.neck, self.shoulders)
-        self.radius_m = NECK_RADIUS_M * (self.shoulder_offset_m / NAO_SHOULDER_OFFSET_M)
+        forearm = float(model.geom_size[index.geom_id(model, holder, "l_forearm"), 0])
+        # o_partner + 0.022 m · r_forearm / 0.025 m, written so that plain Naos give 0.12 exactly
+        self.radius_m = (NECK_RADIUS_M + (self.shoulder_offset_m - NAO_SHOULDER_OFFSET_M)
+                         + (NECK_RADIUS_M - NAO_SHOULDER_OFFSET_M) * (forearm / NAO_FOREARM_RADIUS_M - 1.0))
 
     def measure(self, data: mujoco.MjData) -> dict[str, np.ndarray]:
         """Per arm (left, right) of the holder: wrist_height_m, forearm_radius_m,

@@ -94,6 +94,10 @@ class ContactConfig(Declared):
         (0.5, 3.0), "band [f_min, f_max] of the total normal force between the two robots", unit="N")
     max_depth: Number = F(0.02, "largest depth the controller plans the holding geoms into the partner "
                           "(the servo error that squeezes)", unit="m", gt=0.0, le=0.1)
+    approach_speed: Number = F(0.1, "how fast each limb's approach row closes its holding geoms onto the "
+                               "partner (and a clear body's pairs move apart), at most this times control_dt "
+                               "a frame; a neck hold closes from farther away than a trunk hold",
+                               unit="m/s", gt=0.0, le=1.0)
 
     @classmethod
     def rules(cls, raw):
