@@ -224,7 +224,7 @@ class RunMetrics:
         radius = np.array([series[i]["forearm_radius_m"] for i in sel])
         height = np.array([series[i]["forearm_height_m"] for i in sel])
         head = np.array([series[i]["head_height_m"] for i in sel])
-        limit = float(series[0]["neck_radius_m"])  # the meter's radius, scaled to the partner
+        limit = float(series[0]["neck_radius_m"])  # the meter's radius: the partner's shoulders, the holder's forearm
         held = (wrist.min(axis=1) >= 0.0) & (radius.max(axis=1) <= limit) & (height.max(axis=1) <= head)
         return NeckSummary(float(wrist.min()), float(radius.max()), float(height.max()), float(head.min()),
                            limit, float(np.mean(held)), bool(held.all()))
