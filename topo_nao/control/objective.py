@@ -29,6 +29,7 @@ SEPARATION_WEIGHT = 30.0
 APPROACH_WEIGHT = 30.0
 """Weight [1/m] of the soft rows closing a contact hold's limbs onto the partner."""
 
+
 @dataclass
 class Objective:
     """The tasks of a controller and the joint-space terms of its objective.
