@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from topo_nao.robots.native import data_pointer, geom_distance, jac_body, model_pointer
-from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots
+from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots, clear_rows
 
 
 class SoftRows(NamedTuple):
@@ -349,13 +349,7 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
     rows (:func:`assign_slots` on ``slot_keys``) into ``rows``; then the rows
     (:func:`_fill_rows_kernel`). Returns k, the number of selected pairs."""
     num_rows = C.shape[0]
-    for r in range(num_rows):  # element loops: no array-wide assignment (cold-start compile)
-        for v in range(C.shape[1]):
-            C[r, v] = 0.0
-    for r in range(lower.shape[0]):
-        lower[r] = -np.inf
-    for r in range(upper.shape[0]):
-        upper[r] = np.inf
+    clear_rows(C, lower, upper)
     n = _spheres_within(geom_xpos, pairs, rsum, detection, near)
     for i in range(n):
         p = near[i]

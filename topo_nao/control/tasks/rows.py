@@ -46,6 +46,20 @@ class RowSlots:
 
 
 @njit(cache=True)
+def clear_rows(C, lower, upper):  # pragma: no cover - compiled
+    """C (num_rows, nv) to 0, lower to −inf and upper to +inf, in place: a limit's rows
+    before a frame fills them (element loops: no array-wide assignment, for the cold-start
+    compile)."""
+    for r in range(C.shape[0]):
+        for v in range(C.shape[1]):
+            C[r, v] = 0.0
+    for r in range(lower.shape[0]):
+        lower[r] = -np.inf
+    for r in range(upper.shape[0]):
+        upper[r] = np.inf
+
+
+@njit(cache=True)
 def assign_slots(slot_keys, keys, rows):  # pragma: no cover - compiled
     """:meth:`RowSlots.assign` in place: rows[j] is the row of keys[j] (k,); a key already
     in a row keeps it, new keys take the free rows (unused ones, or rows whose key was not

@@ -7,7 +7,7 @@ import mink
 import numpy as np
 from numba import njit
 
-from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots
+from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots, clear_rows
 from topo_nao.control.tasks.tree_writhe import _NO_SIGNS, TreeWrithe, _entry_jacobian, _entry_row
 
 
@@ -194,13 +194,7 @@ def _writhe_bound_rows(gli, grad, ready, points, swapped, entries, threshold, si
             k += 1
     rows = np.empty(k, dtype=np.int64)
     assign_slots(slot_keys, keys[:k], rows)
-    for r in range(C.shape[0]):  # element loops: no array-wide assignment (cold-start compile)
-        for v in range(C.shape[1]):
-            C[r, v] = 0.0
-    for r in range(lower.shape[0]):
-        lower[r] = -np.inf
-    for r in range(upper.shape[0]):
-        upper[r] = np.inf
+    clear_rows(C, lower, upper)
     nodes = np.empty(4, dtype=np.int64)
     for n in range(k):
         i, j = keys[n] // e2, keys[n] % e2
