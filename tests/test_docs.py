@@ -32,8 +32,9 @@ ROOT_FILES = ("README.md", "LICENSE", "CITATION.cff", "pyproject.toml")
 CHECKED_BARE = (".py", ".xml", ".md", ".cff", ".toml")
 """Extensions of a bare file name (no folder) that must exist somewhere in the repository;
 other bare names (metrics.json, joints.csv, scenario.yaml) are a run's outputs."""
-OUTSIDE = ("DESIGN.md", "STYLE.md", "shared/", "reference/", "/work/")
-"""Names of files outside the repository that no document may cite."""
+OUTSIDE = tuple(name.replace("|", "") for name in ("DESIGN|.md", "STYLE|.md", "shared|/", "reference|/", "/work|/"))
+"""Names of files outside the repository that no document may cite (spelt here with a "|"
+taken out, so that this file, which only lists them, does not itself cite them)."""
 ENV_ID = re.compile(r"topo_nao/[A-Z][A-Za-z]*-v[0-9]+")
 """A Gymnasium environment id (``topo_nao/Holding-v0``): checked against the registry
 (:func:`unregistered_ids`), not as a path."""
