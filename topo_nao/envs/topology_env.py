@@ -28,6 +28,7 @@ import numpy as np
 from gymnasium import spaces
 
 from topo_nao.errors import ScenarioError
+from topo_nao.observe.meters import BalanceSample
 from topo_nao.robots import index
 
 ACTIONS = ("joints", "targets")
@@ -80,6 +81,10 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+_BALANCE_FIELDS = tuple(BalanceSample._fields.index(k) for k in BALANCE_KEYS)
+"""Where each of :data:`BALANCE_KEYS` lies in a `BalanceSample`."""
+
+
 def _fold(angle: float) -> float:
     """An angle difference [rad] folded into [−π/2, π/2] (the density is defined modulo π)."""
     return angle - math.pi * math.floor(angle / math.pi + 0.5)
@@ -102,6 +107,10 @@ class TopologyEnv(gym.Env):
         render_mode: ``rgb_array`` (offscreen, the video's front camera) or ``human``
             (MuJoCo's viewer; offered only where a display exists).
         render_size: (width, height) [px] of ``rgb_array`` frames (default 640×480).
+        keep_run: keep the episode's run record (metrics, time series, joints), so that
+            ``env.sim.finish(out_dir)`` writes it as a run directory. Off by default: a step
+            then measures only what it returns (the observer's ``records=False``; the same
+            observation, reward and info).
 
     Raises:
         ScenarioError: an invalid scenario, range or robot (one line per problem).
@@ -112,7 +121,7 @@ class TopologyEnv(gym.Env):
     def __init__(self, scenario: Any = "holding", *, robots: Sequence[str] | None = None, action: str = "joints",
                  ranges: Mapping[str, Sequence[float]] | None = None, duration: float | None = None,
                  reward_weights: Mapping[str, float] | None = None, render_mode: str | None = None,
-                 render_size: tuple[int, int] = (640, 480)):
+                 render_size: tuple[int, int] = (640, 480), keep_run: bool = False):
         from topo_nao.scenario import Scenario, load_scenario, load_yaml, parse_field_path, resolve_scenario_path
 
         if action not in ACTIONS:
@@ -134,6 +143,7 @@ class TopologyEnv(gym.Env):
         self.action_mode = action
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
+        self.keep_run = bool(keep_run)
         self.duration = float(duration) if duration is not None else base.duration
         self.weights = {**REWARD_WEIGHTS, **(reward_weights or {})}
         unknown = set(self.weights) - set(REWARD_WEIGHTS)
@@ -168,6 +178,11 @@ class TopologyEnv(gym.Env):
         self._build(base)  # the spaces come from the base scenario's shapes
         self.observation_space = self._observation_space()
         self.action_space = self._action_space()
+        space = self.observation_space
+        self._target_low, self._target_high = space["targets"].low, space["targets"].high
+        # float64, as the float32 bounds promote against the float64 measurements
+        self._balance_low = space["balance"].low.astype(np.float64)
+        self._balance_high = space["balance"].high.astype(np.float64)
 
     # ------------------------------------------------------------------ scenario and simulation
 
@@ -201,7 +216,8 @@ class TopologyEnv(gym.Env):
         self.scenario = scenario
         drive = JointIncrementDrive(self.robots)
         # joints: the drive owns the robots and writes the action; targets: the controller moves them
-        self.sim = sim = Simulation(scenario, drives=[drive] if self.action_mode == "joints" else [])
+        self.sim = sim = Simulation(scenario, drives=[drive] if self.action_mode == "joints" else [],
+                                    records=self.keep_run)
         if self.action_mode != "joints":
             drive.bind(_scene_of(sim))  # its actuators and limits name the action space only
         if self.action_mode == "joints" and len(drive.actuators) == 0:
@@ -262,23 +278,30 @@ class TopologyEnv(gym.Env):
         obs = self.sim.last_observation
         d = self.sim.data
         f32 = np.float32
+        n = len(self.pair_names)
         coords = np.array([[p.actual.writhe, *p.actual.center, p.actual.density] for p in obs.pairs], f32)
         targets = np.array([[p.target.writhe, *p.target.center, p.target.density] for p in obs.pairs], f32)
-        bounds = self.observation_space["targets"]
+        q, v = d.qpos[self._qposadr], d.qvel[self._dofs]  # copies
+        # nan_to_num: a diverged state (the step that ends the episode) stays inside the space
+        if not np.isfinite(q).all():
+            q = np.nan_to_num(q)
+        if not np.isfinite(v).all():
+            v = np.nan_to_num(v)
+        contact = np.array([obs.contacts[k].force_n for k in self.robot_pair_keys], np.float64)
+        penetration = np.array([obs.penetration_m] + [obs.self_penetration_m[r] for r in self.naos], np.float64)
+        balance = np.array([[obs.balance[r][i] for i in _BALANCE_FIELDS] for r in self.naos],
+                           np.float64).reshape(len(self.naos), len(BALANCE_KEYS))
+        if not np.isfinite(balance).all():  # a ZMP the meter cannot place: 0
+            balance = np.nan_to_num(balance, nan=0.0)
         out = {
             "time": np.array([min(obs.time, self.duration)], f32),
-            "coordinates": coords.reshape(len(self.pair_names), 4),
-            "targets": np.clip(targets.reshape(len(self.pair_names), 4), bounds.low, bounds.high),
-            # nan_to_num: a diverged state (the step that ends the episode) stays inside the space
-            "joint_pos": np.clip(np.nan_to_num(d.qpos[self._qposadr]), self._joint_low, self._joint_high).astype(f32),
-            "joint_vel": np.clip(np.nan_to_num(d.qvel[self._dofs]), -JOINT_VEL_BOUND, JOINT_VEL_BOUND).astype(f32),
-            "contact_force": np.clip([obs.contacts[k].force_n for k in self.robot_pair_keys], 0.0, FORCE_BOUND).astype(f32),
-            "penetration": np.clip([obs.penetration_m] + [obs.self_penetration_m[r] for r in self.naos],
-                                   0.0, PENETRATION_BOUND).astype(f32),
-            "balance": np.clip(np.nan_to_num(np.array([[getattr(obs.balance[r], k) for k in BALANCE_KEYS] for r in self.naos],
-                                                      np.float64).reshape(len(self.naos), len(BALANCE_KEYS)), nan=0.0),
-                               self.observation_space["balance"].low, self.observation_space["balance"].high
-                               ).astype(f32),
+            "coordinates": coords.reshape(n, 4),
+            "targets": np.clip(targets.reshape(n, 4), self._target_low, self._target_high),
+            "joint_pos": np.clip(q, self._joint_low, self._joint_high).astype(f32),
+            "joint_vel": np.clip(v, -JOINT_VEL_BOUND, JOINT_VEL_BOUND).astype(f32),
+            "contact_force": np.clip(contact, 0.0, FORCE_BOUND).astype(f32),
+            "penetration": np.clip(penetration, 0.0, PENETRATION_BOUND).astype(f32),
+            "balance": np.clip(balance, self._balance_low, self._balance_high).astype(f32),
         }
         for p in obs.pairs:
             out[f"writhe_matrix/{p.name}"] = np.clip(p.writhe_matrix, -0.5, 0.5).astype(f32)

@@ -167,13 +167,20 @@ class RunObserver:
     Args:
         model, data: the scene and its MjData at the initial state (read, never written).
         scenario: the scenario (robots, pairs, mode, duration, hold window, recording).
-
+        records: keep the run's record (metrics, time series, joint log, with the neck and
+            reach meters and the robot pairs' tangles they need). False: `observe` measures
+            only the frame's values that a caller reads from the :class:`FrameObservation`
+            (the pairs' coordinates and matrices, the penetrations, the balance, the
+            contacts; ``necks``, ``tangles`` and ``segment_writhe`` empty), the same values
+            as with the record; `summary` and the tables then raise (a Gymnasium step,
+            :mod:`topo_nao.envs`, which returns those values alone).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario):
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, records: bool = True):
         sc = scenario
         self.model, self.data = model, data
         self.scenario = sc
+        self.records = bool(records)
         self.dynamic = sc.mode == "dynamic"
         self.pushes = bool(sc.disturbances)
         """Whether the scenario pushes (timeseries.csv then has a push_force_n column)."""
@@ -194,22 +201,25 @@ class RunObserver:
         kinds = {r.name: r.model for r in sc.robots}
         self.neck_meters = {p.name: NeckHoldMeter(model, p.paths[0].robot, p.paths[1].robot) for p in sc.pairs
                             if p.paths[0].robot != p.paths[1].robot
-                            and is_nao(kinds[p.paths[0].robot]) and is_nao(kinds[p.paths[1].robot])}
+                            and is_nao(kinds[p.paths[0].robot]) and is_nao(kinds[p.paths[1].robot])
+                            } if self.records else {}
         holders = {p.paths[0].robot for p in sc.pairs if p.contact is not None}
         self.reach = {r.name: ReachMeter(model, r.name, sc.constraints.tilt_max, sc.constraints.com_margin)
-                      for r in naos if r.controlled and r.name in holders}
+                      for r in naos if r.controlled and r.name in holders} if self.records else {}
         """Per holder Nao, what bounds its reach over the hold window (ReachMeter)."""
         self._window = sc.hold_window()
-        self.metrics = RunMetrics([p.name for p in sc.pairs], names)
+        self.metrics = RunMetrics([p.name for p in sc.pairs], names) if self.records else None
         # the writhe measured on the physics state, apart from the controller's own configuration
+        # (without the record: the controlled pairs' entries alone, no robot-pair tangles)
         self_pairs = tuple(sorted({p.paths[0].robot for p in sc.pairs if p.paths[0].robot == p.paths[1].robot}))
         self.observed = TreeWrithe(model, {r.name: r.skeleton_tree() for r in sc.robots}, moving=(),
-                                   self_pairs=self_pairs, gradients=False)
+                                   self_pairs=self_pairs, gradients=False,
+                                   only_paths=None if self.records else tuple(path[1:] for path in self._pair_paths))
         self.observed.update(data, force=True)
         self._path_signs = self._tangle_selectors()
         frames = round(sc.duration / sc.control_dt)
-        self.series = Table(self._series_columns(), frames + 2)
-        self.joints = JointLog(model, names, self.dynamic, frames + 1)
+        self.series = Table(self._series_columns(), frames + 2) if self.records else None
+        self.joints = JointLog(model, names, self.dynamic, frames + 1) if self.records else None
 
     # ------------------------------------------------------------------ per frame
 
@@ -236,15 +246,21 @@ class RunObserver:
         for r, depth in self_penetration.items():
             if depth > worst[r]:
                 worst[r] = depth
-        if self.reach and self._window[0] - 1e-9 <= t <= self._window[1] + 1e-9:
-            for r, meter in self.reach.items():
-                level = max((y.level for key, y in frame.yields.items() if r in key), default=0.0)
-                meter.measure(d, balance[r], level)
         ms = result.timings_ms
         timings = {"control": ms["control"], "writhe": ms["writhe"], "qp": ms["qp"],
                    "physics": frame.physics_ms}
         keys = self._pair_keys
         contacts = {keys.get(pair) or robot_pair_key(*pair): value for pair, value in frame.contacts.items()}
+        if not self.records:  # the frame's values alone
+            return FrameObservation(
+                frame=frame.index, time=t, pairs=tuple(pairs), penetration_m=penetration, balance=balance,
+                self_penetration_m=self_penetration, timings_ms=timings, contacts=contacts, necks={}, tangles={},
+                segment_writhe={}, push_force_n=frame.push_force_n, solved=result.solved, qp_status=result.status,
+                disturbances=frame.disturbances)
+        if self.reach and self._window[0] - 1e-9 <= t <= self._window[1] + 1e-9:
+            for r, meter in self.reach.items():
+                level = max((y.level for key, y in frame.yields.items() if r in key), default=0.0)
+                meter.measure(d, balance[r], level)
         necks = {name: meter.measure(d) for name, meter in self.neck_meters.items()}
         segments, tangles = {}, {}
         signs = self._path_signs
@@ -302,7 +318,14 @@ class RunObserver:
     @property
     def frames(self) -> int:
         """Frames observed so far."""
-        return self.metrics.frames
+        return self._record().frames
+
+    def _record(self) -> RunMetrics:
+        """The run's record; a clear error for an observer made without it."""
+        if not self.records:
+            raise RuntimeError("this observer keeps no run record (records=False): no summary, time series or joint "
+                               "log; make it with records=True (a Gymnasium environment: keep_run=True)")
+        return self.metrics
 
     # ------------------------------------------------------------------ tables
 
@@ -349,6 +372,7 @@ class RunObserver:
         single-step normal force [N]);
         ``push_force_n`` (with disturbances); ``control_ms``; ``qp_solved`` (0/1); per Nao
         ``<robot>/<key>`` for :data:`~topo_nao.observe.meters.BALANCE_SERIES_KEYS`."""
+        self._record()
         return self.series.table()
 
     def series_dicts(self) -> list[dict[str, float]]:
@@ -360,13 +384,14 @@ class RunObserver:
 
     def joint_table(self) -> tuple[list[str], np.ndarray]:
         """joints.csv as (column names, rows (frames logged, columns)); see `JointLog`."""
+        self._record()
         return self.joints.rows.table()
 
     # ------------------------------------------------------------------ summary
 
     def summary(self) -> RunSummary:
         """The run so far, summarised over its frames and the scenario's hold window."""
-        m = self.metrics
+        m = self._record()
         t0, t1 = self.scenario.hold_window()
         robots = {}
         holders = {p.paths[0].robot for p in self.scenario.pairs if p.contact is not None}

@@ -52,6 +52,8 @@ from topo_nao.sim.stop_signals import StopAtFrameBoundary
 from topo_nao.scenario.timing import timing_warnings
 from topo_nao.topology import TopologyCoordinates
 
+_RESET_WARNING_IDS = np.array([int(mujoco.mjtWarning.__members__[name]) for name in STATE_RESET_WARNINGS])
+"""Indices of :data:`~topo_nao.observe.results.STATE_RESET_WARNINGS` in MjData's warning counters."""
 
 
 class Simulation:
@@ -70,9 +72,12 @@ class Simulation:
             robots they own (e.g. ``RawJointLine(sc.comparison)``, the paper's joint-space
             interpolation, or ``FrozenRobot(sc.frozen)``); the scenario's scripted partners
             are driven after them (``drives`` then lists them all).
+        records: whether the observer keeps the run's record (metrics, time series, joint
+            log: what `finish`, `results` and `write_outputs` need); False: it measures
+            only each frame's `last_observation` (:class:`~topo_nao.observe.observer.RunObserver`).
     """
 
-    def __init__(self, scenario: Scenario, drives: Sequence[Drive] = ()):
+    def __init__(self, scenario: Scenario, drives: Sequence[Drive] = (), records: bool = True):
         self.scenario = sc = scenario
         topology.warm_up(run_only=True)  # compile (or load) the numba kernels before anything is timed
         tasks.warm_up()
@@ -124,7 +129,7 @@ class Simulation:
         for drive in self.drives:
             drive.bind(scene)
         self._controlled = frozenset(r.name for r in sc.robots if r.controlled)
-        self.observer = RunObserver(self.model, self.data, sc)
+        self.observer = RunObserver(self.model, self.data, sc, records=records)
         self.diagnosis = StallDiagnosis(self.controller)
         """Why a target stalls: the hold window's frames (control/diagnosis.py)."""
         self._diagnosis_window = sc.hold_window()
@@ -416,8 +421,10 @@ class Simulation:
         """Why the state can no longer be trusted, or None: a non-finite qpos/qvel, or a
         MuJoCo warning after which MuJoCo reset the state (STATE_RESET_WARNINGS)."""
         d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             return "non-finite state"
+        if not d.warning.number[_RESET_WARNING_IDS].any():  # the usual frame: one read of the counters
+            return None
         for name, count in self.mujoco_warnings().items():
             if name in STATE_RESET_WARNINGS:
                 return f"MuJoCo {name} (x{count}): the physics went unstable and MuJoCo reset the state"

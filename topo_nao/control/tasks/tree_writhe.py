@@ -28,6 +28,10 @@ class TreeWrithe:
             within one robot, e.g. an arm around its own leg).
         gradients: keep :attr:`gli_grad` (False: the values alone: an observer that never
             takes Jacobians).
+        only_paths: path pairs (robot1, path1, robot2, path2): each update computes only
+            their segment pairs' GLIs (the same entries, bit for bit, as the whole
+            matrices'), for a reader of :meth:`path_pair_matrix` alone (no
+            :meth:`robot_pair_matrix`, no gradients). Default: every segment pair.
 
     For every pair of different robots (r1, r2) in ``robots`` order (and every self pair), :attr:`gli` holds the matrix
     (E_r1, E_r2) of GLIs of every segment of r1 with every segment of r2 and
@@ -41,7 +45,10 @@ class TreeWrithe:
     """
 
     def __init__(self, model: mujoco.MjModel, robots: dict, moving: tuple[str, ...] | None = None,
-                 self_pairs: tuple[str, ...] = (), gradients: bool = True):
+                 self_pairs: tuple[str, ...] = (), gradients: bool = True,
+                 only_paths: tuple[tuple[str, str, str, str], ...] | None = None):
+        if only_paths is not None and gradients:
+            raise ValueError("only_paths computes GLI values alone: pass gradients=False")
         self.model = model
         self.gradients = gradients  # False: GLI values only (an observer), gli_grad is empty
         self.skeleton = SkeletonPoints(model, robots)
@@ -74,6 +81,21 @@ class TreeWrithe:
         """[first, end) of the dofs the moving robots' points depend on: the other columns of
         the entry Jacobians are zero."""
         self._qpos: bytes | None = None  # the qpos of the last update, as bytes
+        self.only_paths = None if only_paths is None else tuple(only_paths)
+        self._path_gli: dict = {}
+        """With ``only_paths``: path pair → (its segments' start and end nodes as stored,
+        (n, 2) twice: robot2's first when the robots are stored the other way round, its
+        GLI buffer, whether swapped)."""
+        stored = set(self.robot_pairs)
+        for r1, p1, r2, p2 in self.only_paths or ():
+            l1, l2, *_ = self._pair_index(r1, p1, r2, p2)
+            swapped = (r1, r2) not in stored
+            if swapped and (r2, r1) not in stored:
+                raise ValueError(f"only_paths: no matrix of robots {r1!r} and {r2!r} (a self pair needs self_pairs)")
+            first, second = (self._edge_nodes[r2][l2], self._edge_nodes[r1][l1]) if swapped else \
+                (self._edge_nodes[r1][l1], self._edge_nodes[r2][l2])
+            first, second = np.ascontiguousarray(first), np.ascontiguousarray(second)
+            self._path_gli[(r1, p1, r2, p2)] = (first, second, np.empty((len(first), len(second))), swapped)
 
     def update(self, data: mujoco.MjData, force: bool = False) -> None:
         """Recompute for the kinematics in ``data`` (skipped when its qpos has not changed).
@@ -88,6 +110,10 @@ class TreeWrithe:
         sk = self.skeleton
         sk.update(data, jacobians=bool(self.moving), robots=self.moving)
         pts = sk.points
+        if self.only_paths is not None:  # the listed path pairs' entries alone
+            for first, second, G, _ in self._path_gli.values():
+                topology.tree_gli_matrix_into(pts, first, second, G)
+            return
         for r1, r2 in self.robot_pairs:
             en1, en2 = self._edge_nodes[r1], self._edge_nodes[r2]
             G = np.empty((len(en1), len(en2)))  # a new matrix each update: callers may keep the last
@@ -103,6 +129,8 @@ class TreeWrithe:
 
     def robot_pair_matrix(self, robot1: str, robot2: str) -> np.ndarray:
         """All-segments GLI matrix (E_robot1, E_robot2), tree edges oriented parent → child."""
+        if self.only_paths is not None:
+            raise RuntimeError("this TreeWrithe computes only its path pairs (only_paths): no robot-pair matrix")
         G, _, _, swapped = self._oriented(robot1, robot2)
         return G.T if swapped else G
 
@@ -129,8 +157,11 @@ class TreeWrithe:
         T_ij = s_i s_j GLI(edge_i, edge_j) (reversing a segment negates its GLI).
         """
         l1, l2, signs, *_ = self._pair_index(robot1, path1, robot2, path2)
-        G, _, _, swapped = self._oriented(robot1, robot2)
         key = (robot1, path1, robot2, path2)
+        if self.only_paths is not None:
+            _, _, G, swapped = self._path_gli[key]
+            return signs * (G.T if swapped else G)
+        G, _, _, swapped = self._oriented(robot1, robot2)
         flat = self._matrix_index.get(key)
         if flat is None:  # where each entry lies in the stored matrix, flattened: G[ix_(l1, l2)]
             flat = l2[None, :] * G.shape[1] + l1[:, None] if swapped else l1[:, None] * G.shape[1] + l2[None, :]
