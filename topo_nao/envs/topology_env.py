@@ -178,11 +178,7 @@ class TopologyEnv(gym.Env):
         self._build(base)  # the spaces come from the base scenario's shapes
         self.observation_space = self._observation_space()
         self.action_space = self._action_space()
-        space = self.observation_space
-        self._target_low, self._target_high = space["targets"].low, space["targets"].high
-        # float64, as the float32 bounds promote against the float64 measurements
-        self._balance_low = space["balance"].low.astype(np.float64)
-        self._balance_high = space["balance"].high.astype(np.float64)
+        self._vector_bounds()
 
     # ------------------------------------------------------------------ scenario and simulation
 
@@ -279,33 +275,59 @@ class TopologyEnv(gym.Env):
         d = self.sim.data
         f32 = np.float32
         n = len(self.pair_names)
-        coords = np.array([[p.actual.writhe, *p.actual.center, p.actual.density] for p in obs.pairs], f32)
-        targets = np.array([[p.target.writhe, *p.target.center, p.target.density] for p in obs.pairs], f32)
-        q, v = d.qpos[self._qposadr], d.qvel[self._dofs]  # copies
-        # nan_to_num: a diverged state (the step that ends the episode) stays inside the space
-        if not np.isfinite(q).all():
-            q = np.nan_to_num(q)
-        if not np.isfinite(v).all():
-            v = np.nan_to_num(v)
-        contact = np.array([obs.contacts[k].force_n for k in self.robot_pair_keys], np.float64)
-        penetration = np.array([obs.penetration_m] + [obs.self_penetration_m[r] for r in self.naos], np.float64)
-        balance = np.array([[obs.balance[r][i] for i in _BALANCE_FIELDS] for r in self.naos],
-                           np.float64).reshape(len(self.naos), len(BALANCE_KEYS))
-        if not np.isfinite(balance).all():  # a ZMP the meter cannot place: 0
-            balance = np.nan_to_num(balance, nan=0.0)
+        coordinates = [[c.writhe, *c.center, c.density] for c in (p.actual for p in obs.pairs)]
+        targets = [[c.writhe, *c.center, c.density] for c in (p.target for p in obs.pairs)]
+        pairs = np.array(coordinates + targets, f32).reshape(2, n, 4)  # measured, then the targets
+        # the joints, the contact forces, the penetrations and the balance in one vector
+        # (the slices of :meth:`_vector_bounds`), clipped to their bounds at once
+        balance = obs.balance
+        x = np.concatenate((d.qpos[self._qposadr], d.qvel[self._dofs], np.array(
+            [obs.contacts[k].force_n for k in self.robot_pair_keys] + [obs.penetration_m]
+            + [obs.self_penetration_m[r] for r in self.naos]
+            + [balance[r][i] for r in self.naos for i in _BALANCE_FIELDS], np.float64)))
+        if not np.isfinite(x).all():
+            # a diverged state (the step that ends the episode) stays inside the space; a
+            # ZMP the meter cannot place: 0 (NaN forces and penetrations stay NaN)
+            x[self._finite_only] = np.nan_to_num(x[self._finite_only])
+        y = np.clip(x, self._vector_low, self._vector_high).astype(f32)
+        sl = self._slices
         out = {
             "time": np.array([min(obs.time, self.duration)], f32),
-            "coordinates": coords.reshape(n, 4),
-            "targets": np.clip(targets.reshape(n, 4), self._target_low, self._target_high),
-            "joint_pos": np.clip(q, self._joint_low, self._joint_high).astype(f32),
-            "joint_vel": np.clip(v, -JOINT_VEL_BOUND, JOINT_VEL_BOUND).astype(f32),
-            "contact_force": np.clip(contact, 0.0, FORCE_BOUND).astype(f32),
-            "penetration": np.clip(penetration, 0.0, PENETRATION_BOUND).astype(f32),
-            "balance": np.clip(balance, self._balance_low, self._balance_high).astype(f32),
+            "coordinates": pairs[0],
+            "targets": np.clip(pairs[1], self._target_low, self._target_high),
+            "joint_pos": y[sl["joint_pos"]],
+            "joint_vel": y[sl["joint_vel"]],
+            "contact_force": y[sl["contact_force"]],
+            "penetration": y[sl["penetration"]],
+            "balance": y[sl["balance"]].reshape(len(self.naos), len(BALANCE_KEYS)),
         }
         for p in obs.pairs:
             out[f"writhe_matrix/{p.name}"] = np.clip(p.writhe_matrix, -0.5, 0.5).astype(f32)
         return out
+
+    def _vector_bounds(self) -> None:
+        """The slices of `_observation`'s vector (joint positions, velocities, contact
+        forces, penetrations, balance), their bounds (float64, as the float32 bounds of the
+        balance promote against the float64 measurements) and the entries a non-finite
+        value is replaced in (``np.nan_to_num``: the joints and the balance)."""
+        space = self.observation_space
+        parts = [("joint_pos", self._joint_low, self._joint_high, True),
+                 ("joint_vel", -JOINT_VEL_BOUND, JOINT_VEL_BOUND, True),
+                 ("contact_force", 0.0, FORCE_BOUND, False),
+                 ("penetration", 0.0, PENETRATION_BOUND, False),
+                 ("balance", space["balance"].low.ravel(), space["balance"].high.ravel(), True)]
+        self._slices, low, high, finite_only = {}, [], [], []
+        at = 0
+        for key, lo, hi, replace in parts:
+            size = int(np.prod(space[key].shape))
+            self._slices[key] = slice(at, at + size)
+            low.append(np.broadcast_to(np.asarray(lo, np.float64), (size,)))
+            high.append(np.broadcast_to(np.asarray(hi, np.float64), (size,)))
+            finite_only.append(np.full(size, replace))
+            at += size
+        self._vector_low, self._vector_high = np.concatenate(low), np.concatenate(high)
+        self._finite_only = np.concatenate(finite_only)
+        self._target_low, self._target_high = space["targets"].low, space["targets"].high
 
     def reward_terms(self, fell: bool) -> dict[str, float]:
         """The unweighted reward terms of the latest frame (docs/gymnasium.md):

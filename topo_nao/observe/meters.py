@@ -613,15 +613,15 @@ class HoldBalance:
                 nan2 = np.full(2, math.nan)
                 out[name] = BalanceReading(-math.inf, -math.inf, 0.0, nan2, nan2)
                 continue
-            force, moment = np.zeros(3), np.zeros(3)
+            moment_x = moment_y = 0.0  # of the contact forces on this robot (the x and y the ZMP needs)
             for (a, b), c in contacts.items():
                 sign = 1.0 if b == name else -1.0 if a == name else 0.0
-                force += sign * c.force
-                moment += sign * c.moment
+                moment_x += sign * c.moment[0]
+                moment_y += sign * c.moment[1]
             mg = self.mass[name] * GRAVITY
             p = support.cop
             rz = support.vertical_n
-            free = np.array([(p[0] * rz - moment[1]) / mg, (p[1] * rz + moment[0]) / mg])
+            free = np.array([(p[0] * rz - moment_y) / mg, (p[1] * rz + moment_x) / mg])
             self._points[0], self._points[1] = p, free
             margins = _support_margins(data.geom_xpos[soles], data.geom_xmat[soles], self._half[name], self._points)
             margin, free_margin = float(margins[0]), float(margins[1])

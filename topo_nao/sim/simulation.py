@@ -214,7 +214,7 @@ class Simulation:
         goal.update(targets or {})
         result = self.controller.solve(self.planned_configuration(), goal, t, self.hold_depths, self.hold_yields)
         t0, t1 = self._diagnosis_window
-        if t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
+        if self.observer.records and t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
             self.diagnosis.add(t, result, {key: c.count > 0 for key, c in self.contacts.items()})
         pushes = self.pushes
         observed = self.observer.observe(ControlFrame(
