@@ -147,3 +147,51 @@ def test_density_error_is_folded():
 
     assert _fold(math.pi - 0.1) == pytest.approx(-0.1)
     assert _fold(0.3) == pytest.approx(0.3)
+
+
+def _same(x, y) -> bool:
+    """x and y equal to the bit (dicts in order, arrays by dtype, shape and bytes)."""
+    if isinstance(x, dict):
+        return isinstance(y, dict) and list(x) == list(y) and all(_same(x[k], y[k]) for k in x)
+    if isinstance(x, np.ndarray):
+        return isinstance(y, np.ndarray) and x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+    return type(x) is type(y) and (x == y or (x != x and y != y))
+
+
+def test_a_step_returns_the_same_without_the_run_record(tmp_path):
+    """The default environment measures only what a step returns (keep_run=False: the
+    observer keeps no run record); with keep_run=True it keeps the record as a run does.
+    Observation, reward, flags and info are the same, bit for bit, step by step, for the
+    same seed and actions (the controller's and random ones, into the contact); only the
+    recording environment can write the episode as a run directory."""
+    lean, full = TopologyEnv("holding", duration=0.6), TopologyEnv("holding", duration=0.6, keep_run=True)
+    first = [env.reset(seed=1) for env in (lean, full)]
+    assert _same(first[0][0], first[1][0]) and _same(first[0][1], first[1][1])
+    rng = np.random.default_rng(0)
+    for k in range(lean.frames):
+        action = lean.controller_action() if k % 3 else rng.uniform(-0.3, 0.3, lean.action_space.shape)
+        ours, theirs = lean.step(action), full.step(action)
+        assert all(_same(a, b) for a, b in zip(ours, theirs)), f"step {k}"
+    assert lean.sim.observer.metrics is None and full.sim.observer.frames == lean.frames + 1
+    with pytest.raises(RuntimeError, match="keep_run=True"):
+        lean.sim.finish(tmp_path / "lean")
+    metrics = full.sim.finish(tmp_path / "full")
+    assert metrics["frames"] == lean.frames + 2  # the reset's frame, the steps' and finish's
+    assert (tmp_path / "full" / "timeseries.csv").is_file()
+
+
+def test_a_diverged_state_stays_inside_the_observation_space():
+    """The step that ends an episode on a diverged state: NaN joints read as 0, infinite
+    velocities as the bound; the observation is still inside the space. Stepped on, MuJoCo
+    resets the state and says so in its warning counters: the episode ends, with the reason."""
+    env = TopologyEnv("holding", duration=0.1)
+    env.reset(seed=0)
+    d = env.sim.data
+    d.qpos[env._qposadr[0]] = math.nan
+    d.qvel[env._dofs[1]] = -math.inf
+    obs = env._observation()
+    assert obs["joint_pos"][0] == 0.0 and obs["joint_vel"][1] == -100.0
+    assert env.observation_space.contains(obs)
+    obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert terminated and info["diverged"].startswith("MuJoCo mjWARN_BADQPOS (x1)")
+    assert env.observation_space.contains(obs)

@@ -134,3 +134,42 @@ def test_observed_writhe_values_are_the_gradient_kernel_s(holding_run):
                                                 pts[sk.edge_starts[e2]], pts[sk.edge_ends[e2]])
     assert np.array_equal(ow.gli[("a", "b")], T)
     assert math.isfinite(float(np.sum(T))) and np.max(np.abs(T)) > 0
+
+
+@pytest.mark.parametrize("name", ["holding", "mutual-hold"])
+def test_an_observer_without_the_record_measures_the_same_frame(name):
+    """``records=False`` (what a Gymnasium step uses): every frame value a caller reads is
+    the full observer's, bit for bit — the pairs' coordinates and writhe matrices (computed
+    over the pairs' own segments; mutual-hold's b_holds_a is stored as (a, b), the other way
+    round), penetrations, balance, contacts — while nothing of the run's record is kept."""
+    sim = Simulation(load_scenario(name, {"duration": 0.5}))
+    lean = RunObserver(sim.model, sim.data, sim.scenario, records=False)
+    full_observe, seen = sim.observer.observe, []
+
+    def both(frame):
+        seen.append((full_observe(frame), lean.observe(frame)))
+        return seen[-1][0]
+
+    sim.observer.observe = both
+    for _ in range(20):
+        sim.step()
+    assert len(seen) == 20
+    for full, part in seen:
+        assert [p.name for p in part.pairs] == [p.name for p in full.pairs]
+        for p, q in zip(full.pairs, part.pairs):
+            assert p.writhe_matrix.tobytes() == q.writhe_matrix.tobytes()
+            assert p.actual == q.actual and p.target == q.target
+            assert p.desired_matrix is q.desired_matrix
+        assert part.penetration_m == full.penetration_m and part.self_penetration_m == full.self_penetration_m
+        assert list(part.balance) == list(full.balance) and part.contacts == full.contacts
+        assert np.array_equal(np.array(list(part.balance.values())), np.array(list(full.balance.values())),
+                              equal_nan=True)  # a ZMP the meter cannot place is NaN in both
+        assert part.timings_ms == full.timings_ms and (part.time, part.frame) == (full.time, full.frame)
+        assert part.necks == part.tangles == part.segment_writhe == {} and full.tangles
+    assert max(abs(p.actual.writhe) for _, part in seen for p in part.pairs) > 0.1  # a writhe that moved
+    with pytest.raises(RuntimeError, match="records=False"):
+        lean.summary()
+    with pytest.raises(RuntimeError, match="records=False"):
+        lean.series_table()
+    with pytest.raises(RuntimeError, match="only_paths"):
+        lean.observed.robot_pair_matrix("a", "b")
