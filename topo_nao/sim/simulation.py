@@ -129,6 +129,8 @@ class Simulation:
         for drive in self.drives:
             drive.bind(scene)
         self._controlled = frozenset(r.name for r in sc.robots if r.controlled)
+        self._moving_servos: dict[frozenset[str], np.ndarray] = {}
+        """Owned robots → which servos (nu,) bool Δq moves (`_apply_dynamic`)."""
         self.observer = RunObserver(self.model, self.data, sc, records=records)
         self.diagnosis = StallDiagnosis(self.controller)
         """Why a target stalls: the hold window's frames (control/diagnosis.py)."""
@@ -316,7 +318,10 @@ class Simulation:
         m, d, servos = self.model, self.data, self.servos
         ctrl = d.ctrl
         owned = self.owned(t_next) & self._controlled
-        moving = servos.controlled & ~servos.of_robots(owned) if owned else servos.controlled
+        moving = self._moving_servos.get(owned)
+        if moving is None:  # the servos of the controlled robots no drive owns, once per set of owners
+            moving = self._moving_servos[owned] = servos.controlled & ~servos.of_robots(owned) if owned \
+                else servos.controlled
         if moving.any():  # Δq moves the servos of the controlled robots no drive owns
             dq = result.delta_q[servos.dof]
             ctrl[moving] += dq[moving]
