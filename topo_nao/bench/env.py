@@ -9,7 +9,9 @@ import numpy as np
 ENV_TARGET_RATIO = 1.3
 """An environment step may cost at most this times the run's frame it wraps (#26): the
 control frame, its physics and the observer's measurement of it (`Simulation.step`), which
-the observation and the reward are made from."""
+the observation and the reward are made from; and at most this times the control frame and
+its physics alone (``ratio_vs_frame``: the environment's observer measures only what a step
+returns, no run record)."""
 ROUND = 10
 """Steps per round of the interleaving."""
 
@@ -26,9 +28,10 @@ def bench_env(quick: bool = False) -> dict:
         observer, physics, the observation and the reward); ``frame_ms``: the run's control
         frame plus its physics (the peer's `FrameResult` total plus its physics time), and
         ``run_step_ms`` the peer's whole `Simulation.step` (the observer included);
-        ``ratio_vs_run_step`` (judged against :data:`ENV_TARGET_RATIO`) and ``ratio_vs_frame``
-        (against the solve and the physics alone: the observer's measurements, ~0.5–1 ms a
-        frame here, are on top of it);
+        ``ratio_vs_run_step`` and ``ratio_vs_frame`` (against the solve and the physics
+        alone: the measurements the observation is made of and the loop's own work, the
+        contact holds' balance and the schedules, are on top of it), both judged against
+        :data:`ENV_TARGET_RATIO`;
         ``steps`` per episode and ``episodes``. Skipped without gymnasium.
     """
     try:

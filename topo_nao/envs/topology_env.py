@@ -8,7 +8,8 @@ increments to the robots' servo targets in place of the controller's Δq (or, wi
 ``action="targets"``, no drive: the controller solves toward the policy's (w, c, d) targets
 and its Δq is applied), and the state advances by ``control_dt``. The observation,
 the reward terms and the termination come from the observer's measurement of the frame
-(the same meters as ``metrics.json``). docs/gymnasium.md documents the spaces and the reward.
+(the same meters as ``metrics.json``; without the run's record unless ``keep_run``: a step
+computes what it returns). docs/gymnasium.md documents the spaces and the reward.
 """
 
 from __future__ import annotations
