@@ -7,7 +7,8 @@ observed writhe (the measured skeleton's GLI matrices), robot–robot and self p
 each Nao's balance and ZMP, the neck holds — and returns the frame's values as a
 :class:`FrameObservation`; from those same values it keeps the run's record
 (:class:`~topo_nao.observe.history.RunMetrics`), the rows of ``timeseries.csv`` and ``joints.csv``
-and, on request, what a recorder logs (:class:`~topo_nao.observe.records.FrameRecord`). At the
+and, on request, what a recorder logs (:class:`~topo_nao.observe.records.FrameRecord`) —
+or, made with ``records=False`` (a Gymnasium step), the frame's values alone. At the
 end :meth:`RunObserver.summary` returns a typed :class:`RunSummary`, which metrics.json and
 the success criteria are made from (:mod:`topo_nao.observe.results`). The observer reads MjData and
 never writes it; it knows nothing of the simulation that feeds it.
