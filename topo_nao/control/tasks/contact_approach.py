@@ -35,8 +35,9 @@ class ContactApproach:
     the closest of those instead (e.g. a neck hold closes onto the head's underside), from
     up to ``reach`` [m] away. Every other pair keeps its clearance; a pair with a ``clear``
     geom (a partner body the hold never touches, such as the head) closer than
-    ``clearance`` must move away by up to ``step`` per frame, and its push-apart row weighs
-    :data:`CLEAR_WEIGHT` times more. Before the hold closes (no :class:`HoldDepth`) nothing
+    ``clearance`` must move out of it within the frame (not by one ``step``: the partner
+    moves too, a Nao's head up to 3 mm a frame as it rises from a crouch and lifts its nod),
+    and its push-apart row weighs :data:`CLEAR_WEIGHT` times more. Before the hold closes (no :class:`HoldDepth`) nothing
     changes.
 
     Args:
@@ -46,7 +47,7 @@ class ContactApproach:
             regulates (:meth:`depth`; a hold that only touches plans with none).
         clear: the partner's geoms no holding geom may touch.
         clearance: how far [m] the holding geoms keep from the ``clear`` geoms: no closer
-            than it, and inside it they move away by up to ``step`` a frame (0: the limit's
+            than it, and inside it they move out of it within the frame (0: the limit's
             own ``min_distance``, inside which they move away by a step).
     """
 
@@ -129,14 +130,15 @@ def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, d
     (the push-apart) only deeper than ``allowed`` [m]; the first pair of each limb (its
     closest, limbs in order of first appearance) into ``picked`` and its limb into
     ``limbs``, with its approach row C[rows[i]] into ``approach_rows`` and the wanted
-    change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs."""
+    change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs. A
+    pair with a ``clear`` geom gets lower[rows[i]] = clearance − d_i (out of the clearance
+    within the frame), or one ``step`` inside the limit's own distance when ``clearance`` is 0."""
     n = 0
     for i in range(distances.shape[0]):
         first = holding[pairs[i, 0]]
         if clear[pairs[i, 0]] or clear[pairs[i, 1]]:
-            if clearance > 0.0:  # no closer than the clearance; inside it, move away by up to a step a frame
-                gap = clearance - distances[i]
-                lower[rows[i]] = gap if gap <= 0.0 else (gap if gap < step else step)
+            if clearance > 0.0:  # no closer than the clearance; inside it, out of it within the frame
+                lower[rows[i]] = clearance - distances[i]
             elif lower[rows[i]] == 0.0:  # closer than the clearance: move away, up to a step a frame
                 lower[rows[i]] = step
             continue
