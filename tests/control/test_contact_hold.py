@@ -112,8 +112,9 @@ def test_a_clear_body_keeps_the_holding_geoms_at_its_clearance():
     """ContactApproach.adjust with ``clear`` and a ``clearance`` of 3 cm: a holding geom
     4 cm from the clear geom may approach it by 1 cm; one 1 cm from it must move the 2 cm
     out of it within the frame (not one 2 mm step: the partner's head moves up to 3 mm a
-    frame toward the hand); with no clearance (the robots' 5 mm), only the pair inside the
-    5 mm moves away, by one step. A pair kept clear gets no approach row."""
+    frame toward the hand), or by one 2 mm step while the hold yields to a robot's balance;
+    with no clearance (the robots' 5 mm), only the pair inside the 5 mm moves away, by one
+    step. A pair kept clear gets no approach row."""
     from topo_nao.robots.index import robot_geoms
     from topo_nao.scenario import RobotConfig
     from topo_nao.robots.scene import build_scene
@@ -128,11 +129,12 @@ def test_a_clear_body_keeps_the_holding_geoms_at_its_clearance():
     rows = np.arange(3)
     C = np.ones((3, model.nv))
     base = np.minimum(0.005 - distances, 0.0)
-    for clearance, expected in ((0.03, [-0.01, 0.02]), (0.0, [base[0], base[1]])):
+    for clearance, yielding, expected in ((0.03, False, [-0.01, 0.02]), (0.03, True, [-0.01, 0.002]),
+                                          (0.0, False, [base[0], base[1]])):
         approach = ContactApproach(model, [left], max_depth=0.02, step=0.002, slack=0.002, clear=[head],
                                    clearance=clearance)
         lower = base.copy()
-        keep, soft = approach.adjust(pairs, distances, rows, C, lower, approach.depth(0.0))
+        keep, soft = approach.adjust(pairs, distances, rows, C, lower, approach.depth(0.0, yielding=yielding))
         np.testing.assert_allclose(lower[:2], expected)
         assert len(soft.wanted) == 1  # the chest pair's approach row only
 

@@ -130,5 +130,6 @@ def hold_depths(holds: Mapping[tuple[str, str], ContactHold], t: float,
         yields[key] = state
         depth = 0.0 if forces is None else hold.squeeze.update(t, forces.get(key, 0.0), dt, cap=state.force_cap_n,
                                                                open_hold=state.open)
-        depths[key] = hold.approach.depth(depth, touch_only=forces is None) if hold.squeeze.active(t) else None
+        depths[key] = (hold.approach.depth(depth, touch_only=forces is None, yielding=state.level > 0.0)
+                       if hold.squeeze.active(t) else None)
     return depths, yields

@@ -5,6 +5,8 @@ into it by the squeeze's depth), and keeps them clear of the partner's ``clear``
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 from numba import njit
@@ -36,8 +38,10 @@ class ContactApproach:
     up to ``reach`` [m] away. Every other pair keeps its clearance; a pair with a ``clear``
     geom (a partner body the hold never touches, such as the head) closer than
     ``clearance`` must move out of it within the frame (not by one ``step``: the partner
-    moves too, a Nao's head up to 3 mm a frame as it rises from a crouch and lifts its nod),
-    and its push-apart row weighs :data:`CLEAR_WEIGHT` times more. Before the hold closes (no :class:`HoldDepth`) nothing
+    moves too, a Nao's head up to 3 mm a frame as it rises from a crouch and lifts its nod)
+    — but by one ``step`` while the hold yields to a robot's balance (a hand jumping off a
+    partner near its edge can drop it) —, and its push-apart row weighs
+    :data:`CLEAR_WEIGHT` times more. Before the hold closes (no :class:`HoldDepth`) nothing
     changes.
 
     Args:
@@ -74,10 +78,11 @@ class ContactApproach:
         self.step = float(step)
         self.slack = float(slack)
 
-    def depth(self, depth: float, touch_only: bool = False) -> HoldDepth:
+    def depth(self, depth: float, touch_only: bool = False, yielding: bool = False) -> HoldDepth:
         """This frame's :class:`HoldDepth` for a planned depth δ [m]; ``touch_only`` (no
-        force to feel, kinematic synthesis): plan with no slack, touch and do not press."""
-        return HoldDepth(float(depth), 0.0 if touch_only else self.slack)
+        force to feel, kinematic synthesis): plan with no slack, touch and do not press;
+        ``yielding``: the hold yields to a robot's balance this frame."""
+        return HoldDepth(float(depth), 0.0 if touch_only else self.slack, bool(yielding))
 
     def adjust(self, pairs: np.ndarray, distances: np.ndarray, rows: np.ndarray,
                C: np.ndarray, lower: np.ndarray, hold: HoldDepth | None) -> tuple[np.ndarray, SoftRows]:
@@ -92,8 +97,9 @@ class ContactApproach:
         allowed = min(hold.depth + hold.slack, self.max_depth)
         picked, limbs = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
         approach_rows, wanted = np.empty((k, C.shape[1])), np.empty(k)
+        escape = self.step if hold.yielding else math.inf
         n = _relax_holding_rows(pairs, distances, rows, self.holding, self.clear, self.limb, allowed, hold.depth,
-                                self.step, self.clearance, C, lower, keep, picked, limbs, approach_rows, wanted)
+                                self.step, escape, self.clearance, C, lower, keep, picked, limbs, approach_rows, wanted)
         approach = SoftRows(approach_rows[:n], wanted[:n]) if self.onto is None else no_soft_rows(C.shape[1])
         return keep, approach
 
@@ -123,7 +129,7 @@ class ContactApproach:
 
 
 @njit(cache=True)
-def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, clearance, C, lower, keep,
+def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, escape, clearance, C, lower, keep,
                         picked, limbs, approach_rows, wanted):  # pragma: no cover
     """:meth:`ContactApproach.adjust`'s rows: for each selected pair i (pairs (k, 2), sorted
     by distance) with a holding geom and no ``clear`` geom, lower[rows[i]] = min(−allowed − d_i, 0) and keep[i]
@@ -131,14 +137,15 @@ def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, d
     closest, limbs in order of first appearance) into ``picked`` and its limb into
     ``limbs``, with its approach row C[rows[i]] into ``approach_rows`` and the wanted
     change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs. A
-    pair with a ``clear`` geom gets lower[rows[i]] = clearance − d_i (out of the clearance
-    within the frame), or one ``step`` inside the limit's own distance when ``clearance`` is 0."""
+    pair with a ``clear`` geom gets lower[rows[i]] = min(clearance − d_i, escape) (out of the clearance
+    by up to ``escape`` [m]), or one ``step`` inside the limit's own distance when ``clearance`` is 0."""
     n = 0
     for i in range(distances.shape[0]):
         first = holding[pairs[i, 0]]
         if clear[pairs[i, 0]] or clear[pairs[i, 1]]:
-            if clearance > 0.0:  # no closer than the clearance; inside it, out of it within the frame
-                lower[rows[i]] = clearance - distances[i]
+            if clearance > 0.0:  # no closer than the clearance; inside it, out of it by up to `escape` a frame
+                gap = clearance - distances[i]
+                lower[rows[i]] = gap if gap < escape else escape
             elif lower[rows[i]] == 0.0:  # closer than the clearance: move away, up to a step a frame
                 lower[rows[i]] = step
             continue

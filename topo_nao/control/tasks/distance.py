@@ -45,10 +45,14 @@ class HoldDepth(NamedTuple):
         depth: δ [m], from the squeeze regulator (:mod:`topo_nao.control.squeeze`); below
             zero the holding geoms are planned that far off the partner's surface.
         slack: how much deeper than δ a holding geom may be planned [m] (0: touch only).
+        yielding: the hold yields to a robot's balance this frame
+            (:mod:`topo_nao.control.hold_yield`): a holding geom inside a clear body's
+            clearance then moves out by one approach step a frame, not the whole gap.
     """
 
     depth: float
     slack: float
+    yielding: bool = False
 
 
 class ClearanceRows(NamedTuple):
