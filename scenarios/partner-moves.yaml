@@ -78,6 +78,6 @@ success:                      # judged over the hold window: from 1 s after the 
   max_tangle_jump: 0.5
   no_fallback_after: 1.0
   frozen_min_writhe_error: 0.19   # the peer with a's targets frozen loses the hold: |w - w_target| >= 0.19
-                                  # after the freeze (or it falls, or goes 1 cm into b); measured 0.198
+                                  # after the freeze (or it falls, or goes 1 cm into b); measured 0.200
                                   # (0.219 while a's hand rested against b's head, before the clearance)
   controlled_writhe_error_max: 0.1  # while the run itself stays within 0.1 from the freeze on
