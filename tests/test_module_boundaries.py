@@ -71,7 +71,8 @@ SWEEP = PACKAGE / "sweep"
 SWEEP_ORDER = ("schema", "expansion", "outcomes", "local_backend", "ray_backend", "report", "runner")
 """Sweep modules, each importing only those before it."""
 OBSERVE = PACKAGE / "observe"
-OBSERVE_ORDER = ("criteria", "records", "series", "contact", "meters", "summary", "history", "observer", "results")
+OBSERVE_ORDER = ("criteria", "records", "series", "contact", "penetration", "neck", "meters", "summary", "history", "observer",
+                 "results")
 """Observation runs one way: meters → record → observer → summary → results."""
 BASE_MODULES = {"errors.py": set(), "files.py": {"topo_nao.errors"}, "app/progress.py": set(),
                 "observe/criteria.py": set()}

@@ -17,7 +17,7 @@ from topo_nao.bench import scaling
 from topo_nao.bench.holding import KinematicHolding
 from topo_nao.bench.planners import feet_constraint, ompl_modules, topological_goal
 from topo_nao.bench.validity import robot_joints
-from topo_nao.observe.meters import PenetrationMeter
+from topo_nao.observe.penetration import PenetrationMeter
 
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -203,7 +203,7 @@ def test_validity_checker_free_and_colliding(holding):
 
 
 def test_validity_checker_agrees_with_the_penetration_meter(holding):
-    """Robot–robot validity equals 'no a–b penetration' as metrics.PenetrationMeter sees it."""
+    """Robot–robot validity equals 'no a–b penetration' as observe.penetration.PenetrationMeter sees it."""
     run, stand, _ = holding
     checker = bench.RobotValidityChecker(run.model, ARM, stand, self_collision=False)
     meter = PenetrationMeter(run.model, "a", "b")

@@ -10,7 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from topo_nao.observe.meters import NeckHoldMeter, _support_margins
+from topo_nao.observe.meters import _support_margins
+from topo_nao.observe.neck import NeckHoldMeter
 from topo_nao.scenario import load_scenario
 from topo_nao.sim.simulation import Simulation
 from topo_nao.control.tasks import point_polygon_margin, support_polygon
@@ -140,7 +141,7 @@ def test_bounding_shapes_never_exceed_the_distance_and_prune_far_pairs():
     round, else boxes) is at most mj_geomDistance (so no penetrating pair is skipped), and
     it is tight enough to skip most pairs whose bounding spheres overlap but which are
     more than 5 mm apart (the control: the bounding-sphere test alone skips none)."""
-    from topo_nao.observe.meters import _box_gap, _segment_distance, bounding_shapes
+    from topo_nao.observe.penetration import _box_gap, _segment_distance, bounding_shapes
 
     worst, far, pruned = np.inf, 0, 0
     for seed in range(40):
@@ -176,7 +177,7 @@ def test_penetration_groups_give_each_meter_s_depth(frames):
     """PenetrationGroups (the observer's one pass over all its meters) gives each meter's
     own depth, on the final state of the holding run."""
     sim, _ = frames
-    from topo_nao.observe.meters import PenetrationGroups
+    from topo_nao.observe.penetration import PenetrationGroups
 
     ob, d = sim.observer, sim.data
     meters = [*ob.penetration, *ob.self_penetration.values()]

@@ -37,7 +37,7 @@ class RobotValidityChecker:
 
     - every geom of the robot that the planned joints move is clear of every geom of the
       partner: no penetration (signed ``mj_geomDistance`` ≥ 0), as
-      :class:`topo_nao.observe.meters.PenetrationMeter` scans it (bounding spheres first).
+      :class:`topo_nao.observe.penetration.PenetrationMeter` scans it (bounding spheres first).
       Pairs whose relative pose the planned joints cannot change (a's torso or, in an arm
       query, its feet against b's) are the same in every configuration of a query, so they
       are not part of validity; :attr:`static_clear` says whether they are clear;
@@ -134,7 +134,7 @@ class RobotValidityChecker:
     def _pairs_changed(self) -> None:
         """The penetration scans of :attr:`moving_pairs` (partner and self pairs, validity)
         and :attr:`static_pairs` (:attr:`static_clear`)."""
-        from topo_nao.observe.meters import PenetrationMeter  # noqa: PLC0415
+        from topo_nao.observe.penetration import PenetrationMeter  # noqa: PLC0415
 
         self.moving_pairs = np.vstack([self.partner_pairs, self.self_pairs])
         self._moving_meter = PenetrationMeter(self.model, pairs=self.moving_pairs)

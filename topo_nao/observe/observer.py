@@ -26,8 +26,9 @@ import numpy as np
 
 from topo_nao import topology
 from topo_nao.observe.contact import PairContact
-from topo_nao.observe.meters import (BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, NeckHoldMeter,
-                                     PenetrationGroups, PenetrationMeter, ReachMeter)
+from topo_nao.observe.meters import BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, ReachMeter
+from topo_nao.observe.neck import NeckHoldMeter
+from topo_nao.observe.penetration import PenetrationGroups, PenetrationMeter
 from topo_nao.observe.history import DISTURBANCE_SETTLE_S, RunMetrics
 from topo_nao.observe.summary import ContactSummary, PairSummary, QpCounts, RobotSummary, TimingStats
 from topo_nao.observe.records import FrameRecord, PairFrame, PairInfo, SceneInfo
@@ -87,7 +88,7 @@ class FrameObservation:
         self_penetration_m: per Nao, its deepest penetration into its own body [m] (≥ 0).
         timings_ms: ``control``, ``writhe``, ``qp``, ``physics`` [ms].
         contacts: per robot pair ``"a-b"``, its :class:`~topo_nao.observe.contact.PairContact`.
-        necks: per neck-judged pair, :meth:`~topo_nao.observe.meters.NeckHoldMeter.measure`.
+        necks: per neck-judged pair, :meth:`~topo_nao.observe.neck.NeckHoldMeter.measure`.
         tangles: per robot pair ``"a-b"``, the path-pair writhes (P1, P2).
         segment_writhe: per robot pair ``"a-b"``, the all-segments GLI matrix (E1, E2).
         push_force_n: total disturbance force [N] at ``time`` (None without disturbances).

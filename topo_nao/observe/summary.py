@@ -42,7 +42,7 @@ class WindowErrors:
 
 @dataclass(frozen=True)
 class NeckSummary:
-    """The worst frame of a window for a neck hold (:class:`~topo_nao.observe.meters.NeckHoldMeter`)
+    """The worst frame of a window for a neck hold (:class:`~topo_nao.observe.neck.NeckHoldMeter`)
     [m]: the lowest wrist above the partner's shoulder line, the farthest forearm midpoint
     from its neck axis, the highest forearm midpoint, the head centre's height; the radius
     judged; the share of frames that are a neck hold, and whether every one is."""

@@ -67,3 +67,24 @@ jac_site = types.ExternalFunction("mj_jacSite", types.void(_ptr, _ptr, _ptr, _pt
 contact_force = types.ExternalFunction("mj_contactForce", types.void(_ptr, _ptr, _int, _ptr))
 """mj_contactForce(m, d, contact id, result (6,)): the contact's force and torque in its
 own frame (normal first): the force on the contact's second geom."""
+
+
+class DataViews:
+    """The MjData arrays a meter reads each frame, fetched once per MjData (the bindings'
+    arrays are views of its buffers, which live as long as it does) with its and the
+    model's native addresses (:func:`model_pointer`, :func:`data_pointer`)."""
+
+    __slots__ = ("data", "arrays", "pointers")
+
+    def __init__(self):
+        self.data = None
+        self.arrays: tuple = ()
+        self.pointers: tuple[int, int] = (0, 0)
+
+    def of(self, model: mujoco.MjModel, data: mujoco.MjData, names: tuple[str, ...]) -> tuple:
+        """(model address, data address, *the named arrays of data)."""
+        if data is not self.data:
+            self.data = data
+            self.pointers = (model_pointer(model), data_pointer(data))
+            self.arrays = tuple(getattr(data, n) for n in names)
+        return (*self.pointers, *self.arrays)

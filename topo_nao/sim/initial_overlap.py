@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from topo_nao.errors import ScenarioError
-from topo_nao.observe.meters import PenetrationMeter
+from topo_nao.observe.penetration import PenetrationMeter
 
 INITIAL_OVERLAP_M = 0.001
 """Robots overlapping by more than this [m] at the start are rejected as invalid input."""
