@@ -129,16 +129,17 @@ class ContactApproach:
 
 
 @njit(cache=True)
-def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, escape, clearance, C, lower, keep,
-                        picked, limbs, approach_rows, wanted):  # pragma: no cover
+def _relax_holding_rows(pairs, distances, rows, holding, clear, limb, allowed, depth, step, escape, clearance, C,
+                        lower, keep, picked, limbs, approach_rows, wanted):  # pragma: no cover
     """:meth:`ContactApproach.adjust`'s rows: for each selected pair i (pairs (k, 2), sorted
     by distance) with a holding geom and no ``clear`` geom, lower[rows[i]] = min(−allowed − d_i, 0) and keep[i]
     (the push-apart) only deeper than ``allowed`` [m]; the first pair of each limb (its
     closest, limbs in order of first appearance) into ``picked`` and its limb into
     ``limbs``, with its approach row C[rows[i]] into ``approach_rows`` and the wanted
-    change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs. A
-    pair with a ``clear`` geom gets lower[rows[i]] = min(clearance − d_i, escape) (out of the clearance
-    by up to ``escape`` [m]), or one ``step`` inside the limit's own distance when ``clearance`` is 0."""
+    change clip(−depth − d_i, −step, step) into ``wanted``; returns how many limbs. A pair
+    with a ``clear`` geom gets lower[rows[i]] = min(clearance − d_i, escape) (out of the
+    clearance by up to ``escape`` [m] a frame), or one ``step`` inside the limit's own
+    distance when ``clearance`` is 0."""
     n = 0
     for i in range(distances.shape[0]):
         first = holding[pairs[i, 0]]
