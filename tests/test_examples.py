@@ -16,6 +16,8 @@ import yaml
 from topo_nao.scenario import builtin_scenarios, load_scenario
 from topo_nao.sweep import load_sweep, run_sweep
 
+from cli_inputs import call  # noqa: E402
+
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXPECTED = {
@@ -57,7 +59,6 @@ def test_example_runs(name, tmp_path):
 ROOT = Path(__file__).resolve().parents[1]
 GUIDE = ROOT / "docs" / "writing-interactions.md"
 INTERACTIONS = EXAMPLES / "interactions"
-CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 BLOCK = re.compile(r"^```yaml\n(.*?)^```$", re.S | re.M)
 
 
@@ -70,9 +71,11 @@ def _is_sweep(text: str) -> bool:
 
 
 def _run(name: str, tmp_path: Path) -> tuple[subprocess.CompletedProcess, dict]:
+    """``topo-nao run`` of the guide's scenario ``name`` in this process (``cli.main``: the
+    exit code, stdout and stderr a user's process gives, without an interpreter's start-up)."""
     out = tmp_path / name
-    proc = subprocess.run([*CLI, "run", str(INTERACTIONS / f"{name}.yaml"), "--no-recording", "--out", str(out)],
-                          capture_output=True, text=True, timeout=900)
+    args = ("run", str(INTERACTIONS / f"{name}.yaml"), "--no-recording", "--out", str(out))
+    proc = subprocess.CompletedProcess(args, *call(*args))
     return proc, json.loads((out / "metrics.json").read_text())
 
 
@@ -141,7 +144,7 @@ def test_the_guides_sweep_runs(tmp_path):
     data["overrides"]["duration"] = 5.0
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    result = run_sweep(load_sweep(path), tmp_path / "out", workers=2, progress=False)
+    result = run_sweep(load_sweep(path), tmp_path / "out", workers=1, progress=False)  # one process start
     assert result.summary["runs"] == 2 and result.summary["not_run"] == 0
 
 

@@ -1,13 +1,13 @@
-"""`topo-nao bench`: the quick bench completes and writes its keys (never its timings), the
-RRT-Connect validity checker and the topological goal region against known configurations."""
+"""`topo-nao bench`: the quick bench (made smaller still, :data:`SMALLER`) completes and
+writes its keys (never its timings), the RRT-Connect validity checker and the topological
+goal region against known configurations."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
-import subprocess
-import sys
+from functools import partial
 
 import numpy as np
 import pytest
@@ -18,6 +18,8 @@ from topo_nao.bench.holding import KinematicHolding
 from topo_nao.bench.planners import feet_constraint, ompl_modules, topological_goal
 from topo_nao.bench.validity import robot_joints
 from topo_nao.observe.penetration import PenetrationMeter
+
+from cli_inputs import call  # noqa: E402
 
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -40,14 +42,28 @@ def _number_or_skipped(value) -> bool:
 # ----------------------------------------------------------------------------- the whole bench
 
 
+SMALLER = {"startup": partial(bench.bench_startup, repeats=2),
+           "sweep": partial(bench.bench_sweep, runs=2, alone_repeats=1),
+           "physics": partial(bench.bench_physics, repeats=1)}
+"""The sections of ``--quick`` whose counts the suite makes smaller (these tests check what the
+bench writes, not how fast anything is): two processes of each kind at start-up, a sweep of 2
+runs beside 1 run alone, one run of each kind of physics. Budgets, durations and every
+other section are ``--quick``'s (RRT-Connect's two trials too: at 2 s the constrained
+whole-body problem is solved in some trials and not others, and a solved one is checked)."""
+
+
 @pytest.fixture(scope="module")
 def quick_result(tmp_path_factory):
+    """``topo-nao bench --quick --json PATH`` in this process (``cli.main``; its sections'
+    processes are fresh ones), with :data:`SMALLER`: (the JSON, stdout)."""
     path = tmp_path_factory.mktemp("bench") / "bench.json"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.run([sys.executable, "-m", "topo_nao.app.cli", "bench", "--quick", "--json", str(path)],
-                          capture_output=True, text=True, timeout=1200, env=env)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    return json.loads(path.read_text()), proc.stdout
+    with pytest.MonkeyPatch.context() as mp:
+        for name, section in SMALLER.items():
+            assert name in bench.SECTIONS, name
+            mp.setitem(bench.SECTIONS, name, section)
+        code, stdout, stderr = call("bench", "--quick", "--json", str(path))
+    assert code == 0, stderr[-4000:]
+    return json.loads(path.read_text()), stdout
 
 
 @pytest.mark.slow
@@ -71,6 +87,7 @@ def test_quick_bench_writes_the_keys(quick_result):
     assert wbc["dof"] == 31 and wbc["start_valid"] and 0.0 <= wbc["success_rate"] <= 1.0
     assert wbc["median_ms"] is None or wbc["median_ms"] > 0
     assert wbc["space"] == "ProjectedStateSpace"
+    assert result["sections"]["physics"]["with_recording"]["runs"] == 1  # SMALLER's count
     assert result["sections"]["rrtconnect"]["whole_body_constrained_atlas"]["space"] == "AtlasStateSpace"
     for entry in (wbc, result["sections"]["rrtconnect"]["whole_body_constrained_atlas"]):
         if entry["success_rate"]:  # a solution is on the manifold and valid, checked outside OMPL
@@ -115,7 +132,7 @@ def test_quick_bench_startup_section(quick_result):
     interpreter's start and less than the cold run."""
     result, stdout = quick_result
     st = result["sections"]["startup"]
-    assert st["repeats"] == 3 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
+    assert st["repeats"] == 2 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
     assert st["first_run_kernels"] > 0 and 0 < st["first_run_compile_s"] < st["first_run_wall_s"]
     assert st["python_start_s"] < st["tiny_run_s"] < st["first_run_wall_s"]
     for name in ("cli_help_s", "first_run_compile_s", "tiny_run_s"):
@@ -129,15 +146,15 @@ def test_quick_bench_sweep_section(quick_result):
     run is the ratio of the two measured rates."""
     result, stdout = quick_result
     sw = result["sections"]["sweep"]
-    assert sw["runs"] == sw["finished"] == 6 and sw["workers"] == 1
+    assert sw["runs"] == sw["finished"] == 2 and sw["workers"] == 1 and sw["process_per_run"]["runs"] == 1
     # the rates are rounded to 0.01, the wall times to 0.001 s
-    assert sw["runs_per_core_minute"] == pytest.approx(6 / (sw["sweep_wall_s"] / 60), rel=1e-3, abs=0.006)
+    assert sw["runs_per_core_minute"] == pytest.approx(2 / (sw["sweep_wall_s"] / 60), rel=1e-3, abs=0.006)
     alone = sw["process_per_run"]
     assert alone["runs_per_core_minute"] == pytest.approx(60 / alone["run_wall_s"], rel=1e-3, abs=0.006)
     assert sw["vs_process_per_run"] == pytest.approx(sw["runs_per_core_minute"] / alone["runs_per_core_minute"],
                                                      rel=1e-2)
     assert result["targets"]["sweep_vs_process_per_run"]["value"] == sw["vs_process_per_run"]
-    assert "| Sweep of 6 holding runs" in stdout
+    assert "| Sweep of 2 holding runs" in stdout
 
 
 @pytest.mark.slow

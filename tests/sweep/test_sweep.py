@@ -271,9 +271,11 @@ def test_only_complete_metrics_count_as_done(tmp_path):
 
 @pytest.fixture(scope="module")
 def local_sweep(tmp_path_factory):
-    """The quick sweep with run 1 crashing (SIGSEGV) and run 2 hanging past a 30 s timeout."""
+    """The quick sweep with run 1 crashing (SIGSEGV) and run 2 hanging past a 20 s timeout
+    (the suite waits it out: a real 0.6 s run, its worker's start included, takes 2-3 s here,
+    6-8 s at load 5, and took 10+ s at load 17)."""
     root = tmp_path_factory.mktemp("local")
-    sweep = write(root / "quick.yaml", QUICK.format(timeout=30))  # a real 0.6 s run took 10+ s at load 17
+    sweep = write(root / "quick.yaml", QUICK.format(timeout=20))
     out = root / "out"
     env = {**os.environ, FAULT_ENV: "1:crash,2:hang"}
     proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
@@ -290,20 +292,20 @@ def test_local_sweep_records_crash_and_timeout(local_sweep):
             for r in rows] == [
         ("0", "0.16", "1.0", "ok", "", ""),
         ("1", "0.16", "0.0", "failed", "crashed", "SIGSEGV"),
-        ("2", "0.18", "1.0", "failed", "timeout", "after 30 s"),
+        ("2", "0.18", "1.0", "failed", "timeout", "after 20 s"),
         ("3", "0.18", "0.0", "failed", "criteria missed", "max_foot_slip_m"),
     ]
     assert rows[1]["exit_code"] == str(-signal.SIGSEGV)
     assert rows[0]["sim_status"] == "completed" and float(rows[0]["hold.writhe_error"]) >= 0
     assert rows[2]["sim_status"] == "" and rows[2]["writhe_error_max"] == ""
-    assert 30.0 <= float(rows[2]["wall_s"]) < 40.0
+    assert 20.0 <= float(rows[2]["wall_s"]) < 30.0
     assert not worker_pids(str(out))  # the hanging worker was killed
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 4 and summary["ok"] == 1 and summary["failed"] == 3
     assert summary["success_rate"] == 0.25 and summary["complete"] is True
     assert summary["failures"] == {"crashed": 1, "timeout": 1, "criteria missed": 1}
-    assert summary["medians"]["max_foot_slip_m"] is not None and summary["wall_s"] > 30.0
+    assert summary["medians"]["max_foot_slip_m"] is not None and summary["wall_s"] > 20.0
     # 4 finished runs (failed ones included) per minute of wall time per worker
     assert summary["workers"] == 2 and summary["runs_per_core_minute"] == 4 / (summary["wall_s"] / 60) / 2
     assert f"{summary['runs_per_core_minute']:.1f} runs per core-minute" in proc.stdout
@@ -350,7 +352,7 @@ def test_resume_reruns_only_missing(local_sweep):
     assert all(is_done(out / "runs" / n) for n in names)
     assert "resuming; 1 of 4 runs already done" in proc.stderr
     # a changed sweep is not resumed into this directory
-    changed = write(sweep.with_name("changed.yaml"), QUICK.format(timeout=30).replace("0.18]", "0.19]"))
+    changed = write(sweep.with_name("changed.yaml"), QUICK.format(timeout=20).replace("0.18]", "0.19]"))
     with pytest.raises(BatchError, match="holds a different sweep"):
         run_sweep(load_sweep(changed), out, resume=True, progress=False)
 
@@ -429,7 +431,8 @@ def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum
     for log in logs:
         assert "topo-nao: stopped by SIGTERM" in log.read_text()  # the worker's own exit, not a SIGKILL
     assert all(r["detail"] == f"stopped by {name}" for r in rows_of(out)[:2])
-    resumed = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out), "--resume"],
+    # resumed on one worker (one process start fewer; what is left is run either way)
+    resumed = subprocess.run([*CLI, "batch", str(sweep), "--workers", "1", "--out", str(out), "--resume"],
                              capture_output=True, text=True, timeout=300)
     summary = json.loads((out / "summary.json").read_text())
     assert resumed.returncode == 1 and summary["complete"] and summary["finished"] == 4, resumed.stderr

@@ -12,15 +12,15 @@ import numpy as np
 from topo_nao.bench.holding import holding_state
 
 
-def bench_physics(quick: bool = False) -> dict:
+def bench_physics(quick: bool = False, *, repeats: int = 3) -> dict:
     """``mj_step`` rate of the two-robot holding scene and realtime factors of runs.
 
     The step rate is measured from the holding state at t = 4 s (robot a holding b, feet
     on the floor: contacts present), in blocks of 100 steps. The realtime factors are
     those of :func:`topo_nao.app.run.run_scenario` on the dynamic holding scenario
     (8 s; 4 s with ``quick``) written to a temporary directory, with and without the Rerun
-    recording (metrics ``realtime_factor``: simulated time over the loop's wall time), three
-    of each, interleaved: one short run's factor spreads by ±25 % on this machine;
+    recording (metrics ``realtime_factor``: simulated time over the loop's wall time),
+    ``repeats`` (three) of each, interleaved: one short run's factor spreads by ±25 % on this machine;
     ``recording_ms_per_frame``, the median over the pairs of a recorded run's wall time per
     control frame over that of the unrecorded run before it (#23: ≤ 0.1 ms).
     """
@@ -42,7 +42,7 @@ def bench_physics(quick: bool = False) -> dict:
     out: dict = {"mj_step_per_s": round(1.0 / step, 1), "mj_step_us": round(step * 1e6, 2),
                  "contacts": int(d.ncon), "timestep_s": float(m.opt.timestep),
                  "physics_realtime_factor": round(float(m.opt.timestep) / step, 2)}
-    duration, repeats = (4.0, 3) if quick else (None, 3)
+    duration = 4.0 if quick else None
     overrides = {"duration": duration} if duration else {}
     runs: dict[str, list[dict]] = {"without_recording": [], "with_recording": []}
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-") as tmp:

@@ -36,7 +36,7 @@ def _median(samples: Sequence[float]) -> float:
     return round(float(np.median(samples)), 4)
 
 
-def bench_startup(quick: bool = False) -> dict:
+def bench_startup(quick: bool = False, *, repeats: int | None = None) -> dict:
     """Start-up times [s], medians of fresh processes.
 
     ``python_start_s`` (the interpreter alone), ``cli_help_s`` (``topo-nao --help``) and
@@ -44,9 +44,9 @@ def bench_startup(quick: bool = False) -> dict:
     (:data:`TINY_RUN`) once with ``NUMBA_CACHE_DIR`` an empty folder: ``first_run_compile_s``
     is the compile time its CompileNotice reports (every kernel the run uses, compiled and
     cached), ``first_run_wall_s`` the whole process; then ``tiny_run_s``, the same run warm
-    (the cache just filled), ``repeats`` times.
+    (the cache just filled), ``repeats`` times (default 5; 3 with ``quick``).
     """
-    repeats = 3 if quick else 5
+    repeats = repeats or (3 if quick else 5)
     python, help_, list_ = [], [], []
     for _ in range(repeats):  # in turns: a change of machine load hits all three
         python.append(wall_s([sys.executable, "-c", "pass"])[0])

@@ -24,12 +24,14 @@ def _sweep_file(path: Path, runs: int) -> Path:
     return path
 
 
-def bench_sweep(quick: bool = False) -> dict:
+def bench_sweep(quick: bool = False, *, runs: int | None = None, alone_repeats: int | None = None) -> dict:
     """``runs_per_core_minute`` of a sweep of holding runs (6; 12 without ``quick``) on one
     worker, and the same for a process per run: 60 s over the median wall time of
     ``topo-nao run holding --duration 1 --no-recording`` (2 of them; 3). ``vs_process_per_run``
-    is their ratio, measured in the same call."""
-    runs, alone_repeats = (6, 2) if quick else (12, 3)
+    is their ratio, measured in the same call. ``runs`` and ``alone_repeats`` set the two
+    counts instead."""
+    runs = runs or (6 if quick else 12)
+    alone_repeats = alone_repeats or (2 if quick else 3)
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-sweep-") as tmp:
         root = Path(tmp)
         alone = [wall_s([*CLI, "run", "holding", "--duration", f"{SWEEP_DURATION_S:g}", "--no-recording", "--quiet",
