@@ -11,6 +11,7 @@ import pytest
 import yaml
 from PIL import Image
 
+from cli_inputs import call  # noqa: E402
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 SCENARIO = {
@@ -36,8 +37,8 @@ def run_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("plot")
     (root / "face-to-face.yaml").write_text(yaml.safe_dump(SCENARIO, sort_keys=False))
     out = root / "run"
-    proc = topo_nao("run", root / "face-to-face.yaml", "--no-recording", "--quiet", "--out", out)
-    assert proc.returncode in (0, 1), proc.stderr
+    code, _, err = call("run", root / "face-to-face.yaml", "--no-recording", "--quiet", "--out", out)  # in process
+    assert code in (0, 1), err
     return out
 
 
@@ -68,13 +69,14 @@ def test_plot_default_path(run_dir, monkeypatch, capsys):
 
 @pytest.mark.slow
 def test_plot_bad_run_dir(run_dir, tmp_path):
-    missing = topo_nao("plot", tmp_path / "nothing")
-    assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
+    """The messages, through cli.main in this process (the exit code and stderr a process gives)."""
+    code, _, err = call("plot", tmp_path / "nothing")
+    assert code == 2 and len(err.strip().splitlines()) == 1
     (tmp_path / "half").mkdir()
     (tmp_path / "half" / "scenario.yaml").write_text((run_dir / "scenario.yaml").read_text())
-    half = topo_nao("plot", tmp_path / "half")
-    assert half.returncode == 2 and "joints.csv" in half.stderr
-    assert len(half.stderr.strip().splitlines()) == 1
+    code, _, err = call("plot", tmp_path / "half")
+    assert code == 2 and "joints.csv" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.slow

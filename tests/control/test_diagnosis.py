@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,7 +14,7 @@ from topo_nao.control.diagnosis import ROW_FAMILIES, _count_active, objective_st
 from topo_nao.observe.criteria import HOLD_ASPECTS, not_judged
 from topo_nao.observe.results import sign_hint, stall_words
 
-CLI = [sys.executable, "-m", "topo_nao.app.cli"]
+from cli_inputs import call  # noqa: E402
 
 
 def test_objective_step_is_the_equality_constrained_minimiser():
@@ -101,8 +100,8 @@ def _one_arm(tmp_path, name, writhe, facing=False):
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data))
     out = tmp_path / name
-    proc = subprocess.run([*CLI, "run", str(path), "--no-recording", "--out", str(out)], capture_output=True,
-                          text=True, timeout=900)
+    args = ("run", str(path), "--no-recording", "--out", str(out))
+    proc = subprocess.CompletedProcess(args, *call(*args))  # in this process: the same exit code and stdout
     return proc, json.loads((out / "metrics.json").read_text())
 
 

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 import yaml
 
+from cli_inputs import call  # noqa: E402
+
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,7 +28,8 @@ def topo_nao(*args: str) -> subprocess.CompletedProcess:
 def export(builtin_run, tmp_path_factory):
     run = builtin_run("holding")
     out = tmp_path_factory.mktemp("dry") / "trajectory-a.json"
-    assert topo_nao("export", str(run.out), "--robot", "a", "--out", str(out)).returncode == 0
+    code, _, err = call("export", str(run.out), "--robot", "a", "--out", str(out))  # in process
+    assert code == 0, err
     return run, out
 
 

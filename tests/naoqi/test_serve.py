@@ -27,6 +27,7 @@ qi = pytest.importorskip("qi", reason="libqi's Python bindings (qi) are not inst
 
 from topo_nao.robots.nao_limits import JOINT_RANGE, JOINT_VMAX  # noqa: E402
 from topo_nao.naoqi import names as naoqi_names  # noqa: E402
+from cli_inputs import call  # noqa: E402
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "naoqi.md"
@@ -94,9 +95,8 @@ def holding_export(builtin_run, tmp_path_factory):
     """holding's closed-loop run and its export of a (NAOqi JSON)."""
     run = builtin_run("holding")
     out = tmp_path_factory.mktemp("export") / "trajectory-a.json"
-    proc = subprocess.run([*CLI, "export", str(run.out), "--robot", "a", "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    code, _, err = call("export", str(run.out), "--robot", "a", "--out", str(out))  # in process
+    assert code == 0, err
     return run, out
 
 

@@ -11,6 +11,8 @@ import sys
 import numpy as np
 import pytest
 
+from cli_inputs import call  # noqa: E402
+
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 GL_ENV = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 
@@ -34,8 +36,8 @@ def topo_nao(*args, env=None) -> subprocess.CompletedProcess:
 def holding_run(tmp_path_factory):
     """The holding scenario, its first second (51 control frames)."""
     out = tmp_path_factory.mktemp("video") / "holding"
-    proc = topo_nao("run", "holding", "--duration", 1.0, "--no-recording", "--quiet", "--out", out)
-    assert proc.returncode in (0, 1), proc.stderr
+    code, _, err = call("run", "holding", "--duration", 1.0, "--no-recording", "--quiet", "--out", out)  # in process
+    assert code in (0, 1), err
     return out
 
 
