@@ -1,6 +1,6 @@
 """Shared fixtures: each built-in scenario is run once per test session (as a user runs it,
-through the CLI, at full duration; once for all xdist workers) and its run directory is
-shared by every test that judges it; the ``slow`` marker tags the tests that run whole
+through the CLI's ``main``, at full duration; once for all xdist workers) and its run directory
+is shared by every test that judges it; the ``slow`` marker tags the tests that run whole
 scenarios, sweeps or the bench, or a run in a process of its own (``pytest -m "not slow"``
 for a quick loop)."""
 
@@ -51,7 +51,11 @@ def builtin_run(tmp_path_factory):
     """``builtin_run(name)``: the session's one run of built-in ``name``
     (``topo-nao run NAME --no-recording --out DIR``), shared by every xdist worker: the first
     worker to ask runs it under a lock in the session's common folder, the others wait and
-    read it (the tests only read a built-in's run directory)."""
+    read it (the tests only read a built-in's run directory). It runs in that worker's
+    process (``cli.main``: the exit code, stdout and stderr of a process, without an
+    interpreter's start-up); the determinism test runs it again in a fresh process."""
+    from cli_inputs import call  # noqa: PLC0415 - tests/ is on the path once the session runs
+
     base = tmp_path_factory.getbasetemp()
     shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "builtin-runs"
     shared.mkdir(exist_ok=True)
@@ -63,10 +67,10 @@ def builtin_run(tmp_path_factory):
             with open(shared / f"{name}.lock", "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
                 if not done.is_file():
-                    proc = subprocess.run([*CLI, "run", name, "--no-recording", "--out", str(out)],
-                                          capture_output=True, text=True, timeout=600, env=dict(os.environ))
-                    done.write_text(json.dumps({"args": proc.args, "returncode": proc.returncode,
-                                                "stdout": proc.stdout, "stderr": proc.stderr}))
+                    args = ["run", name, "--no-recording", "--out", str(out)]
+                    code, stdout, stderr = call(*args)
+                    done.write_text(json.dumps({"args": ["topo-nao", *args], "returncode": code,
+                                                "stdout": stdout, "stderr": stderr}))
                 saved = json.loads(done.read_text())
             proc = subprocess.CompletedProcess(saved["args"], saved["returncode"], saved["stdout"], saved["stderr"])
             metrics = json.loads((out / "metrics.json").read_text())

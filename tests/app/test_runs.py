@@ -98,8 +98,9 @@ def test_run_directory_and_recording(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["holding", "partner-moves"])
 def test_same_scenario_and_seed_give_identical_results(name, tmp_path, builtin_run):
-    """Determinism: two full runs, in two processes, write identical time series and the
-    same metrics apart from timings (ProxQP's generic build, see topo_nao/solver_build.py);
+    """Determinism: two full runs, in two processes (the session's, in the process of the
+    test worker that ran it first, after whatever that worker ran before; this one in a
+    fresh process), write identical time series and the same metrics apart from timings (ProxQP's generic build, see topo_nao/solver_build.py);
     partner-moves' metrics include its frozen peer's."""
     outs = [builtin_run(name).out, tmp_path / "again"]
     topo_nao("run", name, "--no-recording", "--out", str(outs[1]))
