@@ -505,6 +505,19 @@ def test_a_name_given_with_nothing_is_the_entry_with_every_default():
     assert _outcome(_holding(robots__a__joints={"HeadYaw": None})) == _outcome(SCENARIOS["holding"])
 
 
+@pytest.fixture
+def base_read_once(monkeypatch):
+    """The sweep tests below parse one sweep some fifty times over: its base scenario's file
+    is read and parsed as YAML once (each parse gets a copy of it, as from the file); the
+    base's validation, the sweep's reading and every run's expansion are done each time."""
+    import functools
+
+    import topo_nao.sweep.schema as sweep_schema
+
+    read = functools.lru_cache(maxsize=None)(sweep_schema.load_yaml)
+    monkeypatch.setattr(sweep_schema, "load_yaml", lambda path, label=None: copy.deepcopy(read(path, label)))
+
+
 def _sweep_outcome(data, tmp_path):
     try:
         sweep = parse_sweep(data, tmp_path / "sweep.yaml")
@@ -517,7 +530,7 @@ def _sweep_outcome(data, tmp_path):
 
 
 @pytest.mark.parametrize("name", sorted(SWEEPS))
-def test_every_field_of_every_builtin_sweep_absent_or_null(name, tmp_path):
+def test_every_field_of_every_builtin_sweep_absent_or_null(name, tmp_path, base_read_once):
     data = SWEEPS[name]
     original = _sweep_outcome(data, tmp_path)
     assert isinstance(original, dict)
@@ -543,7 +556,7 @@ def test_every_field_of_every_builtin_sweep_absent_or_null(name, tmp_path):
 
 
 @pytest.mark.parametrize("name", sorted(SWEEPS))
-def test_every_section_and_entry_of_every_builtin_sweep_given_as_null_or_a_scalar(name, tmp_path):
+def test_every_section_and_entry_of_every_builtin_sweep_given_as_null_or_a_scalar(name, tmp_path, base_read_once):
     """A mapping or list of a built-in sweep, or an entry of one of its lists (an
     override's disturbances[0]), given as null or a string: a sweep that validates or a
     refusal naming it, never an exception (overrides.disturbances: [null] under a grid on
