@@ -37,8 +37,18 @@ from topo_nao.app.cli import main
 from topo_nao.errors import ScenarioError
 from topo_nao.scenario import builtin_scenarios
 
+from cli_inputs import call  # noqa: E402
+
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
+
+
+def batch_here(*args: str) -> subprocess.CompletedProcess:
+    """``topo-nao batch ARGS`` through cli.main in this process: its exit code, stdout and
+    stderr lines (the runs are in worker processes as always). The progress lines and the
+    signal tests need the command as a process of its own."""
+    code, out, err = call("batch", *args)
+    return subprocess.CompletedProcess(["topo-nao", "batch", *args], code, out, err)
 
 BASE = """\
 name: base
@@ -278,6 +288,7 @@ def local_sweep(tmp_path_factory):
     sweep = write(root / "quick.yaml", QUICK.format(timeout=20))
     out = root / "out"
     env = {**os.environ, FAULT_ENV: "1:crash,2:hang"}
+    # a process of its own: the progress lines it checks are written to the process's stderr
     proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
                           capture_output=True, text=True, timeout=120, env=env)
     return sweep, out, proc
@@ -337,10 +348,9 @@ def test_resume_reruns_only_missing(local_sweep):
     kept = out / "runs" / names[3]
     stamps = {p.name: p.stat().st_mtime_ns for p in kept.iterdir()}
     # without --resume the directory is refused
-    proc = subprocess.run([*CLI, "batch", str(sweep), "--out", str(out)], capture_output=True, text=True)
+    proc = batch_here(str(sweep), "--out", str(out))
     assert proc.returncode == 2 and "already holds a sweep; pass --resume" in proc.stderr
-    proc = subprocess.run([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out), "--resume"],
-                          capture_output=True, text=True, timeout=120)
+    proc = batch_here(str(sweep), "--workers", "2", "--out", str(out), "--resume")
     assert proc.returncode == 1, proc.stderr
     assert {p.name: p.stat().st_mtime_ns for p in kept.iterdir()} == stamps  # not re-run
     rows = rows_of(out)
@@ -463,8 +473,7 @@ def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
     assert "install topo-nao[ray]" in capsys.readouterr().err and not (tmp_path / "r").exists()
     monkeypatch.delitem(sys.modules, "ray")
     # one run that meets its criteria: exit 0
-    proc = subprocess.run([*CLI, "batch", str(good), "--out", str(tmp_path / "ok")], capture_output=True,
-                          text=True, timeout=120)
+    proc = batch_here(str(good), "--out", str(tmp_path / "ok"))
     assert proc.returncode == 0, proc.stderr
     assert "1/1 runs succeeded (success rate 100%)" in proc.stdout
     assert [r["name"] for r in rows_of(tmp_path / "ok")] == ["000-base"]
