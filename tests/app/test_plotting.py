@@ -91,3 +91,28 @@ def test_every_panel_of_a_run_figure_names_its_unit(monkeypatch, tmp_path):
     bound = next(line for line in pen.get_lines() if line.get_label().startswith("criterion: robot–robot"))
     assert np.allclose(bound.get_ydata(), 3.0)  # 0.003 m drawn in mm
     plt.close(cv.fig)
+
+
+def test_every_panel_of_a_sweeps_success_plot_is_titled_with_its_unit(monkeypatch):
+    """success.png (sweep/report.plot_success): the suptitle gives the rate; each visible
+    panel has a title in words and both axis labels, a numeric field's axis its unit, and
+    the rates' axis says they are shares of runs."""
+    from matplotlib.figure import Figure
+
+    from topo_nao.sweep.report import plot_success
+
+    figures = []
+    original = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figures.append(self), original(self, *a, **k))[1])
+    rows = [{"robots.b.x": 0.15 + 0.002 * k, "robots.b.yaw": -0.1 + 0.01 * k, "status": "ok" if k % 3 else "failed",
+             "reason": "" if k % 3 else "criteria"} for k in range(20)]
+    assert plot_success({"name": "s", "varied": ["robots.b.x", "robots.b.yaw"]}, rows)[:4] == b"\x89PNG"
+    (fig,) = figures
+    assert fig._suptitle.get_text() == "s: 13/20 runs succeeded"
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 3  # the outcome of each run, then the rate over each field
+    for ax in panels:
+        assert ax.get_title() and ax.get_xlabel() and ax.get_ylabel()
+    assert [ax.get_xlabel() for ax in panels] == ["b's x position [m]", "b's x position [m]", "b's heading (yaw) [rad]"]
+    assert panels[0].get_ylabel() == "b's heading (yaw) [rad]"
+    assert {ax.get_ylabel() for ax in panels[1:]} == {"success rate (share of runs)"}
