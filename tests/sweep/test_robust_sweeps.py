@@ -56,3 +56,40 @@ def test_a_three_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path
     assert s["contact_forces"]["p95_force_n"]["max"] == pytest.approx(max(forces)) if forces else True
     peaks = [float(r["frame_peak_force_n"]) for r in counted]
     assert all(p >= q for p, q in zip(peaks, forces))
+
+
+def _metrics(fell: tuple[str, ...], frozen_fell: bool | None, p95: float, peak: float) -> dict:
+    """A metrics.json's entries the sweep summary reads: robots a and b, the frozen peer (None: none)."""
+    data = {"status": "completed", "robots": {r: {"fell": r in fell, "max_foot_slip_m": 0.001} for r in "ab"},
+            "contact": {"a-b": {"p95_force_n": p95, "frame_peak_force_n": peak}}, "pairs": []}
+    if frozen_fell is not None:
+        data["comparison"] = {"frozen": {"fell": frozen_fell}}
+    return data
+
+
+def test_the_summary_counts_falls_and_tells_apart_those_the_controller_caused(tmp_path):
+    """The 3-run sweeps above end with nobody falling, so this checks the bookkeeping with
+    falls: from metrics.json entries (KeyMetrics.read, as summary_rows reads them) a run that
+    fell while its frozen peer stood is controller-caused, one whose peer fell too is a fall
+    but not caused, an invalid draw is neither; without frozen peers the cause is None; the
+    terminal summary names the runs that fell."""
+    from topo_nao.sweep.report import KeyMetrics, SummaryRow, SweepResult, summarise, summary_lines
+
+    plan = {"name": "s", "sweep": "s.yaml", "base": "partner-moves", "seed": 0, "varied": ["robots.b.x"], "grid": []}
+    cases = [("000-a", "failed", _metrics(("b",), False, 3.0, 9.0)),
+             ("001-b", "failed", _metrics(("a", "b"), True, 4.5, 7.0)),
+             ("002-c", "ok", _metrics((), False, 2.0, 3.0)), ("003-d", "invalid", None)]
+    rows = [SummaryRow(k, name, {"robots.b.x": 0.17}, status, metrics=None if m is None else KeyMetrics.read(m))
+            for k, (name, status, m) in enumerate(cases)]
+    s = summarise(plan, rows, wall_s=10.0, backend="local", workers=2, interrupted=False)
+    assert (s["falls"], s["fallen_runs"], s["controller_caused_falls"], s["invalid"]) == (2, ["000-a", "001-b"], 1, 1)
+    assert s["contact_forces"]["p95_force_n"] == {"median": 3.0, "max": 4.5}
+    assert s["contact_forces"]["frame_peak_force_n"]["max"] == 9.0
+    assert [(r.columns()["fell"], r.columns()["controller_caused_fall"]) for r in rows[:3]] == [
+        ("b", True), ("a,b", False), ("", False)]
+    line = next(x for x in summary_lines(SweepResult(s, 1, tmp_path)) if x.startswith("  falls"))
+    assert line == "  falls: 2, controller-caused (its frozen peer stayed up): 1 — 000-a, 001-b"
+    alone = [SummaryRow(0, "000-a", {"robots.b.x": 0.17}, "failed",
+                        metrics=KeyMetrics.read(_metrics(("b",), None, 0.0, 0.0)))]
+    s = summarise(plan, alone, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert (s["falls"], s["controller_caused_falls"]) == (1, None)
