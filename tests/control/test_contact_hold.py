@@ -139,6 +139,35 @@ def test_a_clear_body_keeps_the_holding_geoms_at_its_clearance():
         assert len(soft.wanted) == 1  # the chest pair's approach row only
 
 
+def test_a_frame_whose_hold_yields_tells_the_clear_rows_so():
+    """squeeze.hold_depths hands the yield to the distance rows: with both robots well
+    inside their polygons the frame's HoldDepth is not yielding (a hand inside the head's
+    clearance leaves it within the frame); with b at its edge because of the contact it is
+    (the hand leaves by one step)."""
+    from topo_nao.control.hold_yield import BalanceReading, HoldYield
+    from topo_nao.control.squeeze import ContactHold, SqueezeRegulator, hold_depths
+    from topo_nao.control.tasks import ContactApproach
+    from topo_nao.robots.scene import build_scene
+    from topo_nao.scenario import RobotConfig
+
+    model = build_scene([RobotConfig("a"), RobotConfig("b", x=0.17)])
+    hold = ContactHold(SqueezeRegulator((0.5, 3.0), 0.02, 0.002, start=0.0),
+                       ContactApproach(model, [model.geom("a/l_hand").id], max_depth=0.02,
+                                       clear=[model.geom("b/head").id], clearance=0.03),
+                       HoldYield(yield_margin=0.025, open_margin=0.01))
+    key = ("a", "b")
+
+    def reading(margin, free):
+        return BalanceReading(margin, free, free - margin, np.zeros(2), np.zeros(2))
+
+    calm = {"a": reading(0.06, 0.06), "b": reading(0.05, 0.05)}
+    depths, yields = hold_depths({key: hold}, 1.0, {key: 2.0}, 0.02, calm)
+    assert yields[key].level == 0.0 and depths[key].yielding is False
+    edge = {"a": reading(0.06, 0.06), "b": reading(0.015, 0.035)}  # the contact takes 20 mm of b's margin
+    depths, yields = hold_depths({key: hold}, 1.02, {key: 2.0}, 0.02, edge)
+    assert yields[key].level > 0.0 and depths[key].yielding is True
+
+
 def test_pairs_kept_clear_are_ranked_by_their_distance_to_the_clearance():
     """With fewer rows than nearby pairs, RobotDistanceLimit keeps the pairs closest to their
     own bounds: the hand's pair with a clear geom (b's head), farther than its pair with b's
