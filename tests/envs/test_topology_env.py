@@ -178,6 +178,8 @@ def test_a_step_returns_the_same_without_the_run_record(tmp_path):
     metrics = full.sim.finish(tmp_path / "full")
     assert metrics["frames"] == lean.frames + 2  # the reset's frame, the steps' and finish's
     assert (tmp_path / "full" / "timeseries.csv").is_file()
+    with pytest.raises(ValueError, match="keep_run: 'no'; True or False"):  # not read as truthy
+        TopologyEnv("holding", keep_run="no")
 
 
 def test_a_diverged_state_stays_inside_the_observation_space():

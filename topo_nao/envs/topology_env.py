@@ -131,6 +131,8 @@ class TopologyEnv(gym.Env):
             raise ValueError("render_mode 'human' needs a display (DISPLAY or WAYLAND_DISPLAY); use 'rgb_array'")
         if render_mode is not None and render_mode not in ("rgb_array", "human"):
             raise ValueError(f"render_mode: {render_mode!r}; one of {', '.join(self.metadata['render_modes'])}")
+        if not isinstance(keep_run, bool):
+            raise ValueError(f"keep_run: {keep_run!r}; True or False")
         if isinstance(scenario, Scenario):
             self._label = f"{scenario.name}.yaml"
             self._data = None  # no YAML data to draw ranges into
@@ -144,7 +146,7 @@ class TopologyEnv(gym.Env):
         self.action_mode = action
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
-        self.keep_run = bool(keep_run)
+        self.keep_run = keep_run
         self.duration = float(duration) if duration is not None else base.duration
         self.weights = {**REWARD_WEIGHTS, **(reward_weights or {})}
         unknown = set(self.weights) - set(REWARD_WEIGHTS)
