@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from topo_nao.control.squeeze import OPEN_DEPTH_M, OVER_FORCE_GAIN, RETREAT_DEPTH_M, SqueezeRegulator
+from topo_nao.control.squeeze import OPEN_DEPTH_M, OVER_FORCE_GAIN, RETREAT_DEPTH_M, SqueezeRegulator, admittance
 
 
 def test_squeeze_regulator_moves_the_depth_toward_the_force_band():
@@ -24,3 +24,19 @@ def test_squeeze_regulator_moves_the_depth_toward_the_force_band():
     for k in range(10_000):
         reg.update(3.0, 0.0, 0.02)
     assert reg.depth == 0.01  # clipped at max_depth
+
+
+@pytest.mark.parametrize("top", [0.5, 3.0, 5.0])
+def test_the_admittance_brings_a_force_proportional_to_the_servo_error_back_to_the_band_top(top):
+    """With f = k_p e (the force is the servo error), moving the targets by β of the error
+    leaves (1 − β) f: exactly the band's top for every force above it, nothing below it.
+    The share (f − f_top) / f_top (this function before) overshoots: at twice the top it
+    takes the whole error, and the force falls to 0, under the band."""
+    for force in np.linspace(0.0, 6.0 * top, 61):
+        beta = admittance(float(force), top)
+        assert 0.0 <= beta < 1.0
+        if force <= top:
+            assert beta == 0.0
+        else:
+            assert (1.0 - beta) * force == pytest.approx(top, rel=1e-12)
+    assert admittance(1.0, 0.0) == 1.0 and admittance(0.0, 0.0) == 0.0  # a cap of 0: give the arm way fully

@@ -44,12 +44,15 @@ faster than it closes (an admittance on the contact normal)."""
 def admittance(force: float, top: float) -> float:
     """The share β ∈ [0, 1] by which a holder's arm servo targets move toward the measured
     arm joints this frame, for the frame's mean normal force [N] and the band's top [N]:
-    β = clip((f − f_top) / f_top, 0, 1). Above its band the hold stops pressing where the
-    partner pushed the arm; it follows the partner instead of springing back against it
-    (the servo error, which is the force, shrinks by β)."""
-    if top <= 0.0:
-        return 1.0 if force > 0.0 else 0.0
-    return min(1.0, max(0.0, (force - top) / top))
+    β = max(0, (f − f_top) / f). Above its band the hold stops pressing where the
+    partner pushed the arm; it follows the partner instead of springing back against it.
+    The servo error is the force (f ∝ the error), and moving the targets by β of the error
+    scales it by 1 − β = f_top / f: the force comes back to the band's top, not below it (a
+    larger share overshoots to under the band, the squeeze closes again, and the force
+    alternates frame by frame)."""
+    if force <= top:
+        return 0.0
+    return 1.0 if top <= 0.0 else (force - top) / force
 
 
 class SqueezeRegulator:
