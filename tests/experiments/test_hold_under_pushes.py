@@ -15,8 +15,8 @@ from scenario_data import holding as _holding  # noqa: E402
 @pytest.mark.parametrize("force", [
     pytest.param([-12.0, 0.0, 0.0], id="front", marks=pytest.mark.xfail(strict=True, reason=(
         "issue 20, open: pushed backward, a tips onto its heel edge; with the yield a returns upright "
-        "(ZMP margin 60-79 mm from 6.2 s) but the hold misses its writhe (error 0.155, |w| 0.295), its "
-        "contact (fraction 0.72: the capped squeeze re-closes slowly) and a's tilt (0.155 rad, the push's); "
+        "(ZMP margin 60-79 mm from 6.2 s) but the hold misses its writhe (error 0.153, |w| 0.297), its "
+        "contact (fraction 0.62: the capped squeeze re-closes slowly) and a's tilt (0.155 rad, the push's); "
         "without it (hold_yield: false) every criterion is met with a resting on its heel edge, ZMP margin "
         "0 mm, for the rest of the run (docs/holding.md)"))),
     pytest.param([12.0, 0.0, 0.0], id="back"),
