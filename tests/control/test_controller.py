@@ -108,6 +108,10 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
 
     # Rebuild this frame's problem at q0 and check the solution against its rows.
     problem = ctl.build(q0, {"hold": target})
+    first, end = ctl.columns
+    assert (first, end) == (0, model.nv // 2)  # a's dofs alone: b is not controlled
+    assert problem.A.shape == (ctl.n_eq, end - first) and problem.C.shape == (ctl.n_in, end - first)
+    problem = problem.over_every_dof(model.nv)
     A, b, C, lower, upper = problem.A, problem.b, problem.C, problem.lower, problem.upper
     assert A.shape == (ctl.n_eq, model.nv) and C.shape == (ctl.n_in, model.nv)
     assert np.all(problem.box_lower <= 0.0) and np.all(problem.box_upper >= 0.0)  # Δq = 0 is always feasible
@@ -224,6 +228,7 @@ def test_a_failed_solve_keeps_its_problem_and_holds_the_targets(monkeypatch):
     assert not failed.solved and failed.status == "fallback: PROXQP_MAX_ITER_REACHED"
     assert np.all(failed.delta_q == 0.0) and ctl.fallback_count == 1
     problem = failed.failed_problem
-    assert problem is not None and problem.H.shape == (model.nv, model.nv) and problem.pairs[0].target == target
+    n = ctl.columns[1] - ctl.columns[0]
+    assert problem is not None and problem.H.shape == (n, n) and problem.pairs[0].target == target
     monkeypatch.setattr(ctl.qp, "_run_solver", real)
     assert ctl.solve(q0, {"hold": target}).solved

@@ -43,9 +43,10 @@ def test_finite_check_agrees_with_numpy_on_nan_and_inf_anywhere():
 
 def test_contiguous_active_dofs_slice_like_the_index_array(setup):
     model, q0, controller = setup
-    act = controller.active_dofs
+    act = controller.active_dofs - controller.columns[0]
     assert controller.qp.active_slice == slice(int(act[0]), int(act[-1]) + 1)
-    M = np.arange(model.nv * model.nv, dtype=float).reshape(model.nv, model.nv)
+    n = controller.columns[1] - controller.columns[0]
+    M = np.arange(n * n, dtype=float).reshape(n, n)
     assert np.array_equal(M[controller.qp.active_slice, controller.qp.active_slice], M[np.ix_(act, act)])
 
 

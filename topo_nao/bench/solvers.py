@@ -28,14 +28,13 @@ def reduced_problem(controller, problem) -> dict:
     """The frame problem over the controller's moving dofs in ``qpsolvers`` form:
     ``P`` (n, n), ``q`` (n,), ``A``/``b`` (equalities), ``G``/``h`` (the double-sided rows
     l ≤ C Δq ≤ u as [C; −C] Δq ≤ [u; −l], infinite sides dropped), ``lb``/``ub`` (n,)."""
-    act = controller.active_dofs
-    H, g, A, b, C, lower, upper, lo, hi = problem[:9]
-    out = {"P": np.ascontiguousarray(H[np.ix_(act, act)]), "q": g[act].copy(),
-           "lb": lo[act].copy(), "ub": hi[act].copy(), "A": None, "b": None, "G": None, "h": None}
+    H, g, A, b, C, lower, upper, lo, hi = controller.qp.reduce(problem)
+    out = {"P": np.ascontiguousarray(H), "q": g.copy(),
+           "lb": lo.copy(), "ub": hi.copy(), "A": None, "b": None, "G": None, "h": None}
     if A is not None:
-        out["A"], out["b"] = np.ascontiguousarray(A[:, act]), b.copy()
+        out["A"], out["b"] = np.ascontiguousarray(A), b.copy()
     if C is not None:
-        Ca = C[:, act]
+        Ca = C
         up, low = np.isfinite(upper), np.isfinite(lower)
         G = np.vstack([Ca[up], -Ca[low]])
         if len(G):
@@ -151,8 +150,7 @@ def bench_proxqp_settings(quick: bool = False, rounds: int | None = None, hold: 
     act = ctrl.active_dofs
     problems = []
     for p, _, _ in frames:
-        H, g, A, b, C, lower, upper, lo, hi = p[:9]
-        problems.append((H[np.ix_(act, act)], g[act], A[:, act], b, C[:, act], lower, upper, lo[act], hi[act]))
+        problems.append(tuple(np.array(a) if a is not None else None for a in ctrl.qp.reduce(p)))
     dense = proxsuite.proxqp.dense
     optimum = [_optimum(prob, len(act), ctrl.n_eq, ctrl.n_in) for prob in problems]
     ref = None

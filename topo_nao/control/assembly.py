@@ -100,6 +100,9 @@ class ControllerParts:
         holds: robot pair (scene order) → its :class:`~topo_nao.control.squeeze.ContactHold`.
         hold_tasks: robot pair → the indices of the writhe tasks of its contact holds (their
             gain follows the hold's yield).
+        columns: (first, end), the dofs the QP's rows are formed over: from the first to
+            the last dof of the controlled robots (the others' Δq is 0; every dof when none
+            is controlled).
     """
 
     robots: dict[str, RobotDofs]
@@ -111,6 +114,7 @@ class ControllerParts:
     box: JointBox
     holds: dict[tuple[str, str], ContactHold]
     hold_tasks: dict[tuple[str, str], list[int]]
+    columns: tuple[int, int]
 
 
 def robot_dofs(model: mujoco.MjModel, config: RobotConfig) -> RobotDofs:
@@ -135,6 +139,7 @@ def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: S
     frame)."""
     by_name = {r.name: robot_dofs(model, r) for r in robots}
     controlled = tuple(r.name for r in robots if r.controlled)
+    columns = moving_columns(model, by_name)
     naos = [rb for rb in by_name.values() if rb.config.controlled and is_nao(rb.config.model)]
     """The controlled Naos: feet, coupling, balance, upright, self distance and head limit."""
     self_pairs = tuple(sorted({p.paths[0].robot for p in pairs if p.paths[0].robot == p.paths[1].robot}))
@@ -142,10 +147,12 @@ def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: S
                              self_pairs=self_pairs)
     pairs = list(pairs)
     objective = _objective(model, by_name, naos, tree_writhe, pairs, settings, initial_qpos, targets)
+    objective.columns = columns
     configuration.update(np.asarray(initial_qpos, dtype=float))
     for task in objective.upright_tasks:
         task.set_target_from_configuration(configuration)
     equalities = _equalities(model, configuration, naos, constraints)
+    equalities.columns = columns
     names = list(by_name)
     robot_distance_limits, holds = _robot_distance_limits(model, by_name, pairs, constraints, settings, dt)
     self_distance_limits = [
@@ -160,7 +167,8 @@ def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: S
         balance_limits=_balance_limits(model, naos, constraints, pairs if settings.hold_yield else ()),
         robot_distance_limits=robot_distance_limits,
         self_distance_limits=self_distance_limits,
-        holds={pair: k for k, (pair, hold) in enumerate(holds.items()) if hold is not None})
+        holds={pair: k for k, (pair, hold) in enumerate(holds.items()) if hold is not None},
+        columns=columns)
     box = _joint_box(model, by_name)
     box.head_limits = [HeadPitchBox(model, rb.config.name) for rb in naos]
     box.stances = _stances(model, naos, pairs) if settings.hold_yield else []
@@ -168,8 +176,18 @@ def assemble(model: mujoco.MjModel, configuration: mink.Configuration, robots: S
     hold_tasks = {key: [k for k, p in enumerate(pairs) if p.contact is not None
                         and {p.paths[0].robot, p.paths[1].robot} == set(key)]
                   for key, hold in holds.items() if hold is not None}
+    if columns != (0, model.nv) and tuple(tree_writhe.moving_columns) != columns:
+        raise ModelError(f"the writhe rows' moving dofs {tree_writhe.moving_columns} are not the QP's {columns}")
     return ControllerParts(by_name, pairs, tree_writhe, objective, equalities, inequalities, box,
-                           {pair: hold for pair, hold in holds.items() if hold is not None}, hold_tasks)
+                           {pair: hold for pair, hold in holds.items() if hold is not None}, hold_tasks, columns)
+
+
+def moving_columns(model: mujoco.MjModel, robots: dict[str, RobotDofs]) -> tuple[int, int]:
+    """(first, end): from the first to the last dof of the controlled robots, the columns
+    every row of the frame's QP is formed over (the other dofs' Δq is 0: their columns are
+    zero or never used); (0, nv) when no robot is controlled."""
+    dofs = [int(d) for rb in robots.values() if rb.config.controlled for d in rb.dofs]
+    return (min(dofs), max(dofs) + 1) if dofs else (0, int(model.nv))
 
 
 def _stances(model, naos, pairs) -> list[tuple[np.ndarray, float]]:

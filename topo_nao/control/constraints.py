@@ -42,11 +42,14 @@ class Equalities:
         feet_tasks: mink FrameTasks of the controlled Naos' sole sites (targets set once).
         couplings: (leader, follower) joint ids.
         frame_rows: the compact rows of the feet tasks, by id(task).
+        columns: (first, end), the dofs the rows are formed over (the moving robots');
+            None: every dof.
     """
 
     feet_tasks: list[mink.FrameTask]
     couplings: list[tuple[int, int]]
     frame_rows: dict[int, FrameRows]
+    columns: tuple[int, int] | None = None
 
     @property
     def num_rows(self) -> int:
@@ -54,18 +57,21 @@ class Equalities:
 
     def rows(self, model: mujoco.MjModel, configuration: mink.Configuration,
              feet_feedback: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """(A (n_eq, nv), b (n_eq,)) at the configuration's kinematics, or (None, None)."""
+        """(A (n_eq, n), b (n_eq,)) at the configuration's kinematics over the n dofs of
+        :attr:`columns` (every dof without), or (None, None)."""
         n_eq = self.num_rows
         if n_eq == 0:
             return None, None
         cfg = configuration
-        A, b = np.empty((n_eq, model.nv)), np.empty(n_eq)
+        first, end = (0, model.nv) if self.columns is None else self.columns
+        columns = None if end - first == model.nv else (first, end)
+        A, b = np.empty((n_eq, end - first)), np.empty(n_eq)
         for k, task in enumerate(self.feet_tasks):
-            error = self.frame_rows[id(task)].error_and_jacobian_into(cfg, A[6 * k:6 * k + 6])
+            error = self.frame_rows[id(task)].error_and_jacobian_into(cfg, A[6 * k:6 * k + 6], columns)
             b[6 * k:6 * k + 6] = -error if feet_feedback else 0.0
         if self.couplings:
             n = 6 * len(self.feet_tasks)
-            coupling_rows_into(model, cfg.q, self.couplings, A[n:], b[n:])
+            coupling_rows_into(model, cfg.q, self.couplings, A[n:], b[n:], first)
         return A, b
 
 
@@ -74,7 +80,8 @@ class InequalityRows:
     """One frame's inequality rows and what the limits measured while filling them.
 
     Attributes:
-        C: (n_in, nv), lower, upper: (n_in,); None without inequalities.
+        C: (n_in, n) over the n dofs of the limits' columns, lower, upper: (n_in,); None
+            without inequalities.
         clearances: per distance limit (in order), the soft rows of its distances.
         active_sigma, active_distance: how many σ and distance rows are active.
     """
@@ -104,11 +111,16 @@ class Inequalities:
     robot_distance_limits: list[RobotDistanceLimit]
     self_distance_limits: list[RobotDistanceLimit]
     holds: dict[tuple[str, str], int]
+    columns: tuple[int, int] | None = None
+    """(first, end), the dofs every limit's rows are formed over (each limit's ``columns``);
+    None: every dof."""
 
     def __post_init__(self) -> None:
         ends = np.cumsum([0] + [limit.num_rows for limit in self.limits]).tolist()
         self.blocks = list(zip(ends[:-1], ends[1:]))
         """(first, end) row of each limit in the problem's C."""
+        for limit in self.limits:
+            limit.columns = self.columns
 
     @property
     def distance_limits(self) -> list[RobotDistanceLimit]:
@@ -131,7 +143,8 @@ class Inequalities:
         n_in = self.num_rows
         if n_in == 0:
             return InequalityRows(None, None, None, (), 0, 0)
-        C, lower, upper = np.empty((n_in, configuration.model.nv)), np.empty(n_in), np.empty(n_in)
+        first, end = (0, configuration.model.nv) if self.columns is None else self.columns
+        C, lower, upper = np.empty((n_in, end - first)), np.empty(n_in), np.empty(n_in)
         depth_of = {k: hold_depths.get(pair) for pair, k in self.holds.items()}
         sigma = distance = 0
         clearances = []

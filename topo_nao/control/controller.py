@@ -45,7 +45,7 @@ import numpy as np
 from topo_nao import topology
 from topo_nao.control.assembly import assemble
 from topo_nao.control.objective import add_soft_rows
-from topo_nao.control.qp import FrameProblem, FrameSolver, QpSolution
+from topo_nao.control.qp import QP_BACKENDS, FrameProblem, FrameSolver, QpSolution
 from topo_nao.control.hold_yield import BalanceReading, YieldState
 from topo_nao.control.squeeze import hold_depths
 from topo_nao.control.tasks import HoldDepth
@@ -146,11 +146,33 @@ class TopologyController:
         self.box, self.holds, self.hold_tasks = parts.box, parts.holds, parts.hold_tasks
         self.n_eq, self.n_in = self.equalities.num_rows, self.inequalities.num_rows
         self.active_dofs = np.flatnonzero(~self.box.frozen)
-        self.qp = FrameSolver(model.nv, self.active_dofs, self.n_eq, self.n_in)
+        self.columns = parts.columns
+        """(first, end): the dofs every row of the frame's problem is formed over
+        (:attr:`FrameProblem.columns <topo_nao.control.qp.FrameProblem>`)."""
+        self.qp = FrameSolver(model.nv, self.active_dofs, self.n_eq, self.n_in, columns=self.columns)
         """The frame QP's solver (:mod:`topo_nao.control.qp`)."""
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
         self.last_problem: FrameProblem | None = None
         """The problem of the latest :meth:`solve` (what the stall diagnosis reads, control/diagnosis.py)."""
+
+    def set_columns(self, columns: tuple[int, int] | None) -> None:
+        """Form the frame's rows over the dofs ``columns`` (first, end) from now on (None:
+        every dof of the model, the form before #23; the default is the controlled robots'
+        span, :func:`~topo_nao.control.assembly.moving_columns`), with a fresh solver. The
+        values over the moving dofs are the same either way (tests/control/test_columns.py)."""
+        nv = self.model.nv
+        columns = (0, nv) if columns is None else (int(columns[0]), int(columns[1]))
+        if len(self.active_dofs) and not (columns[0] <= self.active_dofs[0] and self.active_dofs[-1] < columns[1]):
+            raise ValueError(f"columns {columns} leave out moving dofs")
+        part = None if columns == (0, nv) else columns
+        self.columns = columns
+        self.objective.columns = part
+        self.equalities.columns = part
+        self.inequalities.columns = part
+        for limit in self.inequalities.limits:
+            limit.columns = part
+        key = next(k for k, member in QP_BACKENDS.items() if member == self.qp.backend)
+        self.qp = FrameSolver(nv, self.active_dofs, self.n_eq, self.n_in, backend=key, columns=columns)
 
     @property
     def qp_backend(self) -> str:
@@ -241,11 +263,14 @@ class TopologyController:
         rows = self.inequalities.rows(cfg, self.dt, holds or {})
         add_soft_rows(H, g, rows.clearances)
         box_lo, box_hi = self.box.bounds(self.model, cfg.q, self.dt, t)
+        first, end = self.columns
+        if end - first != self.model.nv:
+            box_lo, box_hi = box_lo[first:end], box_hi[first:end]
         if timings is not None:
             timings.update(skeleton=(t1 - t0) * 1e3, topology=(t2 - t1) * 1e3, writhe=(t2 - t0) * 1e3,
                            qp_build=(time.perf_counter() - t2) * 1e3)
         return FrameProblem(H, g, A, b, rows.C, rows.lower, rows.upper, box_lo, box_hi, tuple(pair_states), float(t),
-                            {"sigma": rows.active_sigma, "distance": rows.active_distance})
+                            {"sigma": rows.active_sigma, "distance": rows.active_distance}, self.columns)
 
     def solve(self, qpos: np.ndarray, targets: Mapping[str, TopologyCoordinates], t: float = 0.0,
               holds: Mapping[tuple[str, str], HoldDepth | None] | None = None,

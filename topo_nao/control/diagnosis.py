@@ -92,7 +92,10 @@ class StallDiagnosis:
         for kind, (a, b) in zip(kinds, ineq.blocks):
             self.row_family[a:b] = kind
         self.active_dofs = np.asarray(controller.active_dofs, dtype=np.int64)
-        self._step = np.zeros(controller.model.nv)
+        self.columns = tuple(controller.columns)
+        """(first, end): the dofs the frame problems' columns are (``FrameProblem.columns``)."""
+        self._local_active = self.active_dofs - self.columns[0]
+        self._step = np.zeros(self.columns[1] - self.columns[0])
         self.pairs = [(pair.name, task, pair.paths[0].robot, pair.paths[1].robot)
                       for pair, task in zip(controller.pairs, controller.objective.writhe_tasks)]
         self.frames = 0
@@ -117,10 +120,12 @@ class StallDiagnosis:
             self.unsolved += 1
             return
         dq = result.delta_q
-        C = _NO_ROWS(len(dq)) if problem.C is None else problem.C
+        first, end = self.columns
+        dq_columns = dq[first:end]  # the problem's columns (Δq is 0 outside them)
+        C = _NO_ROWS(len(dq_columns)) if problem.C is None else problem.C
         lower = _NO_BOUNDS if problem.C is None else problem.lower
         upper = _NO_BOUNDS if problem.C is None else problem.upper
-        mask = _count_active(C, lower, upper, problem.box_lower, problem.box_upper, dq, self.active_dofs,
+        mask = _count_active(C, lower, upper, problem.box_lower, problem.box_upper, dq_columns, self._local_active,
                              self.row_family, self.row_counts)
         sample = (self.frames - 1) % STEP_EVERY == 0
         self.sampled += sample
@@ -139,8 +144,8 @@ class StallDiagnosis:
             if taken >= BLOCKED_RATIO * abs(error):
                 continue  # the step itself removes a tenth of the error: not held back
             if free is None:
-                free = objective_step(problem.H, problem.g, problem.A, problem.b, self.active_dofs, self._step)
-            own = toward * float(gradient @ free)
+                free = objective_step(problem.H, problem.g, problem.A, problem.b, self._local_active, self._step)
+            own = toward * float(gradient[first:end] @ free)
             if own > MIN_REDUCTION and taken < BLOCKED_RATIO * own:
                 self.held[name] += 1
                 if mask & PARTNER_MASK:

@@ -46,6 +46,8 @@ class Objective:
         inertia_floor: the least joint inertia c [kg m²] the damping weighs a dof with: each
             diagonal entry of μ M is raised to at least μ c (``controller.inertia_floor``;
             0: M alone; docs/holding.md, "Damping the arms").
+        columns: (first, end), the dofs H and g are formed over (the moving robots'; the
+            others' Δq is 0); None: every dof.
     """
 
     writhe_tasks: list[WritheTask]
@@ -57,6 +59,7 @@ class Objective:
     frame_rows: dict[int, FrameRows]
     extra_tasks: list[mink.Task] = field(default_factory=list)
     inertia_floor: float = 0.0
+    columns: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         self._posture_w2 = self.posture_task.cost**2
@@ -71,28 +74,38 @@ class Objective:
                         if target.start <= t and (target.end is None or t < target.end)]
 
     def compute(self, model: mujoco.MjModel, configuration: mink.Configuration, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(H (nv, nv), g (nv,)) of the tasks and joint-space terms at the configuration's
-        kinematics (its writhe tasks' targets set for this frame)."""
+        """(H (n, n), g (n,)) of the tasks and joint-space terms at the configuration's
+        kinematics (its writhe tasks' targets set for this frame), over the dofs of
+        :attr:`columns` (n of them; every dof, nv, without)."""
         cfg = configuration
+        first, end = (0, model.nv) if self.columns is None else self.columns
+        columns = None if end - first == model.nv else (first, end)
         if self.inertia_weighted:
             mujoco.mj_crb(model, cfg.data)  # composite inertias for the mass matrix
             mujoco.mj_fullM(model, cfg.data, self._mass)
             # The posture task's Jacobian is the identity: its diagonal is added directly
             # rather than forming Jᵀ J for every dof.
             H = damped_inertia(self._mass, self._sqrt_damping, self._damping_diagonal, self._posture_w2,
-                               self.inertia_floor)
+                               self.inertia_floor, columns)
         else:
-            H = np.diag(self.damping)
-            H.flat[:: model.nv + 1] += self._posture_w2
+            H = np.diag(self.damping[first:end])
+            H.flat[:: end - first + 1] += self._posture_w2[first:end]
         w2 = self._posture_w2
         g = w2 * self.posture_task.gain * self.posture_task.compute_error(cfg)
+        if columns is not None:
+            g = g[first:end].copy()
         frame_rows = self.frame_rows
         for task in self.tasks_at(t):  # summed in this order
             rows = frame_rows.get(id(task))
             if rows is not None and rows.task is task:
-                rows.add_objective(cfg, H, g)
+                rows.add_objective(cfg, H, g, columns)
+                continue
+            if isinstance(task, WritheTask):
+                task.add_objective(cfg, H, g, columns)
                 continue
             Ht, gt = task.compute_qp_objective(cfg)
+            if columns is not None:
+                Ht, gt = Ht[first:end, first:end], gt[first:end]
             H += Ht
             g += gt
         return H, g

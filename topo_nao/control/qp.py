@@ -79,21 +79,24 @@ def qp_backend(value: str | None = None) -> str:
 
 
 class FrameProblem(NamedTuple):
-    """The QP of one control frame, over Δq (nv,) [rad, m] of every dof::
+    """The QP of one control frame, over Δq (n,) [rad, m] of the dofs ``columns``::
 
         min ½ Δqᵀ H Δq + gᵀ Δq   s.t.   A Δq = b,   lower ≤ C Δq ≤ upper,   box_lower ≤ Δq ≤ box_upper
 
     built by :meth:`TopologyController.build <topo_nao.control.controller.TopologyController.build>`
-    and solved by :class:`FrameSolver` (which drops the dofs that cannot move: an
-    uncontrolled robot's Δq is 0). Its size is fixed for a controller (inactive rows have
-    infinite bounds), so the solver's workspace stays valid from frame to frame.
+    over the dofs from the first to the last of the controlled robots (the others' Δq is 0:
+    their columns are never formed) and solved by :class:`FrameSolver` (which drops any
+    dof in between that cannot move). Its size is fixed for a controller (inactive rows
+    have infinite bounds), so the solver's workspace stays valid from frame to frame.
 
     Attributes:
-        H: (nv, nv). g: (nv,). A: (n_eq, nv) and b: (n_eq,), or None without equalities.
-        C: (n_in, nv), lower, upper: (n_in,), or None without inequalities.
-        box_lower, box_upper: (nv,). pairs: the controlled pairs' states at this frame.
+        H: (n, n). g: (n,). A: (n_eq, n) and b: (n_eq,), or None without equalities.
+        C: (n_in, n), lower, upper: (n_in,), or None without inequalities.
+        box_lower, box_upper: (n,). pairs: the controlled pairs' states at this frame.
         time: [s]. active_rows: how many σ and distance rows are active (``sigma``,
         ``distance``; the others have infinite bounds).
+        columns: (first, end): the dofs first … end − 1 the arrays' columns are (n =
+            end − first); None: every dof of the model.
     """
 
     H: np.ndarray
@@ -108,6 +111,31 @@ class FrameProblem(NamedTuple):
     pairs: tuple
     time: float
     active_rows: Mapping[str, int] = MappingProxyType({})
+    columns: tuple[int, int] | None = None
+
+    def column_range(self) -> tuple[int, int]:
+        """(first, end) of :attr:`columns`, (0, n) when None."""
+        return (0, len(self.g)) if self.columns is None else self.columns
+
+    def over_every_dof(self, nv: int) -> FrameProblem:
+        """The same problem over all nv dofs of the model (zero rows and columns and a zero
+        box outside :attr:`columns`): the form to compare with a full build."""
+        first, end = self.column_range()
+        if first == 0 and end == nv:
+            return self
+        H = np.zeros((nv, nv))
+        H[first:end, first:end] = self.H
+        g, lo, hi = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+        g[first:end], lo[first:end], hi[first:end] = self.g, self.box_lower, self.box_upper
+
+        def widen(M):
+            if M is None:
+                return None
+            out = np.zeros((M.shape[0], nv))
+            out[:, first:end] = M
+            return out
+
+        return self._replace(H=H, g=g, A=widen(self.A), C=widen(self.C), box_lower=lo, box_upper=hi, columns=None)
 
 
 class QpSolution(NamedTuple):
@@ -159,6 +187,14 @@ def _all_finite(a):  # pragma: no cover - compiled
     return True
 
 
+def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """Ascending indices as a slice when they are contiguous (the same elements, no fancy
+    indexing), else the indices."""
+    if len(indices) and int(indices[-1]) - int(indices[0]) + 1 == len(indices):
+        return slice(int(indices[0]), int(indices[-1]) + 1)
+    return indices
+
+
 def _solved(info, x: np.ndarray) -> bool:
     return info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and _all_finite(x)
 
@@ -170,15 +206,21 @@ class FrameSolver:
         nv: dofs of the model. active_dofs: the dofs that may move (ascending).
         n_eq, n_in: the problems' fixed equality and inequality row counts.
         backend: a :func:`qp_backend` value (default: the environment's choice).
+        columns: (first, end), the dofs the problems' arrays are over (:class:`FrameProblem`);
+            default every dof.
     """
 
-    def __init__(self, nv: int, active_dofs: np.ndarray, n_eq: int, n_in: int, backend: str | None = None):
+    def __init__(self, nv: int, active_dofs: np.ndarray, n_eq: int, n_in: int, backend: str | None = None,
+                 columns: tuple[int, int] | None = None):
         self.nv = int(nv)
         self.active_dofs = np.asarray(active_dofs, dtype=np.int64)
-        act = self.active_dofs
-        contiguous = len(act) > 0 and int(act[-1]) - int(act[0]) + 1 == len(act)
-        self.active_slice = slice(int(act[0]), int(act[-1]) + 1) if contiguous else None
-        """The active dofs as a slice when they are contiguous (same values, no fancy indexing)."""
+        self.columns = (0, self.nv) if columns is None else (int(columns[0]), int(columns[1]))
+        self.local_active = self.active_dofs - self.columns[0]
+        """The active dofs as indices into the problems' columns."""
+        self.active_slice = _as_slice(self.local_active)
+        """The active dofs as a slice of the problems' columns when they are contiguous
+        (same values, no fancy indexing), else their indices."""
+        self._width = self.columns[1] - self.columns[0]
         self.n_eq, self.n_in = int(n_eq), int(n_in)
         self.backend = qp_backend(backend)
         """ProxQP's DenseBackend member name, or ``"daqp"``."""
@@ -209,10 +251,15 @@ class FrameSolver:
 
     def reduce(self, problem: FrameProblem) -> tuple:
         """The problem's arrays (H, g, A, b, C, lower, upper, box_lower, box_upper) over the
-        active dofs (the full arrays when every dof moves)."""
+        active dofs (the arrays themselves when every dof of its columns moves). A problem
+        over every dof of the model (``columns`` None, e.g. widened by
+        :meth:`FrameProblem.over_every_dof`) is reduced as well."""
         H, g, A, b, C, lower, upper, box_lo, box_hi = problem[:9]
-        if len(self.active_dofs) < self.nv:
-            act = self.active_slice if self.active_slice is not None else self.active_dofs
+        if len(g) == self._width:
+            act, moving = self.active_slice, self.local_active
+        else:  # over every dof of the model
+            act, moving = _as_slice(self.active_dofs), self.active_dofs
+        if len(moving) < len(g):
             H, g = (H[act, act] if isinstance(act, slice) else H[np.ix_(act, act)]), g[act]
             A = A[:, act] if A is not None else None
             C = C[:, act] if C is not None else None

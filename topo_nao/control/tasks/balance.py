@@ -208,10 +208,11 @@ class SupportPolygonLimit(DoubleSidedLimit):
         mujoco.mj_jacSubtreeCom(self.model, data, self._jac, self.root_body)
         com = data.subtree_com[self.root_body, :2]
         m = min(len(normals), self.num_rows)
+        first, end = self.column_range(model.nv)
         C[m:] = 0.0
         lower[:] = -np.inf
         upper[m:] = np.inf
-        C[:m] = normals[:m] @ self._jac[:2]
+        C[:m] = normals[:m] @ self._jac[:2, first:end]
         # If the CoM is already outside an edge, ask it back in by at most COM_RECOVERY_M a
         # frame: "no further out" alone lets a steady pull creep out by the rows'
         # linearisation error, a fraction of a millimetre a frame (tests/control).
@@ -233,10 +234,16 @@ class AngularMomentumLimit(DoubleSidedLimit):
         self.model = model
         self.root_body = root_body
         self.limit = float(limit)
+        self._angmom = np.zeros((3, model.nv))
 
     def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
                   lower: np.ndarray, upper: np.ndarray) -> int:
-        mujoco.mj_angmomMat(self.model, configuration.data, C, self.root_body)
+        first, end = self.column_range(self.model.nv)
+        if end - first == self.model.nv:
+            mujoco.mj_angmomMat(self.model, configuration.data, C, self.root_body)
+        else:  # MuJoCo writes every dof's column: the moving ones are kept
+            mujoco.mj_angmomMat(self.model, configuration.data, self._angmom, self.root_body)
+            C[:] = self._angmom[:, first:end]
         bound = self.limit * dt
         lower[:] = -bound
         upper[:] = bound
@@ -340,10 +347,11 @@ class ZmpLimit(DoubleSidedLimit):
         self.previous_qpos = q.copy()
         self.predicted = predicted
         m = min(len(normals), self.num_rows)
+        first, end = self.column_range(model.nv)
         C[m:] = 0.0
         lower[:] = -np.inf
         upper[m:] = np.inf
-        C[:m] = normals[:m] @ self.zmp_matrix(dt)
+        C[:m] = normals[:m] @ self.zmp_matrix(dt)[:, first:end]
         upper[:m] = np.maximum(offsets[:m] - normals[:m] @ predicted, 0.0)
         return self.num_rows
 
@@ -379,7 +387,8 @@ class TiltLimit(DoubleSidedLimit):
         mujoco.mj_jacBody(self.model, data, self._jacp, self._jacr, self.body)
         R = data.xmat[self.body]
         zx, zy, zz = R[2], R[5], R[8]
-        J = self._jacr
+        first, end = self.column_range(self.model.nv)
+        J = self._jacr[:, first:end]
         C[0] = zz * J[1] - zy * J[2]
         C[1] = zx * J[2] - zz * J[0]
         s = self.bound

@@ -103,11 +103,13 @@ class ContactApproach:
         approach = SoftRows(approach_rows[:n], wanted[:n]) if self.onto is None else no_soft_rows(C.shape[1])
         return keep, approach
 
-    def approach_onto(self, data: mujoco.MjData, moving: tuple[bool, bool], hold: HoldDepth | None) -> SoftRows | None:
+    def approach_onto(self, data: mujoco.MjData, moving: tuple[bool, bool], hold: HoldDepth | None,
+                      columns: tuple[int, int] | None = None) -> SoftRows | None:
         """With explicit ``onto`` pairs (holding geom, partner geom) (k, 2): the approach
         rows that close each limb onto its closest ``onto`` geom, wherever it is within
-        ``reach`` [m] (not only among the distance rows' closest pairs); None without
-        ``onto`` pairs or before the hold closes (``hold`` None)."""
+        ``reach`` [m] (not only among the distance rows' closest pairs), over the dofs
+        ``columns`` (first, end) (None: every dof); None without ``onto`` pairs or before
+        the hold closes (``hold`` None)."""
         if self.onto is None or hold is None or not len(self.onto):
             return None
         model = self.model
@@ -120,10 +122,11 @@ class ContactApproach:
             if dist[i] < self.reach and limb not in best:
                 best[limb] = i
         picked = np.array(list(best.values()), dtype=np.int64)
-        C = np.zeros((len(picked), model.nv))
+        first, end = (0, model.nv) if columns is None else columns
+        C = np.zeros((len(picked), end - first))
         if len(picked):
             fill_distance_rows(model, data, self.onto[picked], fromto[picked], dist[picked], moving,
-                               np.arange(len(picked)), 0.0, C, np.zeros(len(picked)))
+                               np.arange(len(picked)), 0.0, C, np.zeros(len(picked)), first)
         wanted = np.clip(-hold.depth - dist[picked], -self.step, self.step)
         return SoftRows(C, wanted)
 

@@ -174,13 +174,13 @@ class RobotDistanceLimit(DoubleSidedLimit):
                             self.slots.slot_keys, data.geom_xpos, model.geom_bodyid, data.xpos,
                             self.moving[0], self.moving[1], self.min_distance, self._rank_offset, self._near, self._dist,
                             self._fromto,
-                            self._selected, self._rows, self._jac, C, lower, upper)
+                            self._selected, self._rows, self._jac, self.column_range(model.nv)[0], C, lower, upper)
         selected, rows = self._selected[:k], self._rows[:k].copy()
         distances = self._dist[:k].copy()
-        keep, approach = _ALL_KEPT, no_soft_rows(model.nv)
+        keep, approach = _ALL_KEPT, no_soft_rows(C.shape[1])
         if self.hold is not None:
             keep, approach = self.hold.adjust(self.pairs[selected], distances, rows, C, lower, hold)
-            onto = self.hold.approach_onto(data, self.moving, hold)
+            onto = self.hold.approach_onto(data, self.moving, hold, self.column_range(model.nv))
             approach = onto if onto is not None else approach
         separation = SoftRows(*_separation_rows(distances, rows, keep, self.min_distance, self.recovery, C))
         if self.hold is not None and self.hold.clear_any and len(separation.wanted):
@@ -196,15 +196,17 @@ class RobotDistanceLimit(DoubleSidedLimit):
 
 def fill_distance_rows(model: mujoco.MjModel, data: mujoco.MjData, pairs: np.ndarray, fromto: np.ndarray,
                        distances: np.ndarray, moving: tuple[bool, bool], rows: np.ndarray, min_distance: float,
-                       C: np.ndarray, lower: np.ndarray) -> None:
+                       C: np.ndarray, lower: np.ndarray, first_column: int = 0) -> None:
     """Fill C[rows[i]] = n·(J_p2 − J_p1) (the distance's derivative) and lower[rows[i]] =
     min(min_distance − d_i, 0) for geom pairs (k, 2) with their mj_geomDistance results
-    (fromto (k, 6), distances (k,) [m]); ``moving``: whether each side's Δq can be non-zero."""
+    (fromto (k, 6), distances (k,) [m]); ``moving``: whether each side's Δq can be non-zero;
+    C's columns are the dofs from ``first_column`` on (C (·, nv) from 0: every dof)."""
     pairs = np.ascontiguousarray(pairs, dtype=np.int64)
     jac = np.empty((max(2 * len(pairs), 1), 6, model.nv))
     _fill_rows_kernel(model_pointer(model), data_pointer(data), pairs, np.ascontiguousarray(fromto, dtype=float),  # noqa: SLF001
                       np.ascontiguousarray(distances, dtype=float), data.geom_xpos, model.geom_bodyid, data.xpos,
-                      moving[0], moving[1], np.asarray(rows, dtype=np.int64), float(min_distance), jac, C, lower)
+                      moving[0], moving[1], np.asarray(rows, dtype=np.int64), float(min_distance), int(first_column), jac,
+                      C, lower)
 
 
 CLEAR_WEIGHT = 10.0
@@ -254,11 +256,12 @@ def _spheres_within(xpos, pairs, rsum, threshold, out):  # pragma: no cover - co
 
 @njit(cache=True)
 def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac, jac1, jac2,
-                   move1, move2, rows, min_distance, C, lower):  # pragma: no cover - compiled
+                   move1, move2, rows, min_distance, base, C, lower):  # pragma: no cover - compiled
     """Fill C[rows[i]] = n·(J_p2 − J_p1) and lower[rows[i]] = min(d_min − d, 0) for the k
     selected pairs. n: unit normal from nearest point p1 to p2 (geom centres when they
     touch; flipped when penetrating). With body Jacobians (J_v, J_ω) at the body origin x,
-    n·J_p = n·J_v + ((p − x) × n)·J_ω. jac (m, 6, nv), jac1/jac2 (k,): body rows of jac."""
+    n·J_p = n·J_v + ((p − x) × n)·J_ω. jac (m, 6, nv), jac1/jac2 (k,): body rows of jac;
+    C's columns are the dofs base, base + 1, … (C (num_rows, w): the moving dofs alone)."""
     nv = C.shape[1]
     row, c = np.empty(nv), np.empty(6)
     for i in range(fromto.shape[0]):  # scalar by scalar: no array expressions (cold-start compile)
@@ -289,7 +292,7 @@ def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac
             for a in range(6):
                 coefficient = sign * c[a]
                 for v in range(nv):
-                    row[v] += coefficient * jac[b, a, v]
+                    row[v] += coefficient * jac[b, a, base + v]
         for v in range(nv):
             C[rows[i], v] = row[v]
         gap = min_distance - dist[i]
@@ -306,7 +309,7 @@ def _pair_distances(m, d, pairs, distmax, dist, fromto):  # pragma: no cover - c
 
 @njit(cache=True)
 def _fill_rows_kernel(m, d, pairs, fromto, dist, geom_xpos, geom_body, body_xpos, move1, move2, rows,
-                      min_distance, jac, C, lower):  # pragma: no cover - compiled
+                      min_distance, base, jac, C, lower):  # pragma: no cover - compiled
     """:func:`fill_distance_rows` compiled: one mj_jacBody per distinct moving body (into
     ``jac`` (≥ 2k, 6, nv)), then :func:`_distance_rows` over the k pairs."""
     k = pairs.shape[0]
@@ -339,19 +342,21 @@ def _fill_rows_kernel(m, d, pairs, fromto, dist, geom_xpos, geom_body, body_xpos
             else:
                 slot2[i] = slot_of_body[b]
     _distance_rows(fromto, dist, g1pos, g2pos, b1pos, b2pos, jac, slot1, slot2, move1, move2, rows,
-                   min_distance, C, lower)
+                   min_distance, base, C, lower)
 
 
 @njit(cache=True)
 def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_body, body_xpos, move1, move2,
-                    min_distance, rank_offset, near, dist, fromto, selected, rows, jac, C, lower, upper):  # pragma: no cover
+                    min_distance, rank_offset, near, dist, fromto, selected, rows, jac, base, C, lower,
+                    upper):  # pragma: no cover
     """One frame of :meth:`RobotDistanceLimit.fill_rows`: C (num_rows, nv) zeroed, lower −inf,
     upper +inf; the geom pairs (K, 2) whose bounding spheres are within ``detection``
     [m] (:func:`_spheres_within`, into ``near``), their mj_geomDistance (into ``dist``,
     ``fromto``), the num_rows closest below ``detection``, ascending (a stable insertion
     sort), as pair indices into ``selected`` and their distances into ``dist[:k]``; their
     rows (:func:`assign_slots` on ``slot_keys``) into ``rows``; then the rows
-    (:func:`_fill_rows_kernel`). Returns k, the number of selected pairs."""
+    (:func:`_fill_rows_kernel`, C's columns the dofs from ``base`` on). Returns k, the
+    number of selected pairs."""
     num_rows = C.shape[0]
     clear_rows(C, lower, upper)
     n = _spheres_within(geom_xpos, pairs, rsum, detection, near)
@@ -389,5 +394,5 @@ def _distance_frame(m, d, pairs, rsum, detection, slot_keys, geom_xpos, geom_bod
     assign_slots(slot_keys, selected[:k], rows[:k])
     if k:
         _fill_rows_kernel(m, d, sel_pairs, sel_fromto, sel_dist, geom_xpos, geom_body, body_xpos, move1, move2,
-                          rows[:k], min_distance, jac, C, lower)
+                          rows[:k], min_distance, base, jac, C, lower)
     return k

@@ -53,12 +53,19 @@ class FrameRows:
         self._world_jacobian = np.empty((6, model.nv))  # MuJoCo's (translation; rotation)
         self._local_jacobian = np.empty((6, model.nv))  # the same in the frame (mink's body Jacobian)
         self._weighted = np.empty((6, model.nv))
+        self._jacobian = np.empty((6, model.nv))  # the whole Jacobian, when ``out`` holds some columns
         self.native = _MINK_NATIVE is not None and hasattr(task, "_error_and_jacobian")
         """Whether the compact path runs (else the task's own methods)."""
 
-    def error_and_jacobian_into(self, configuration: mink.Configuration, out: np.ndarray) -> np.ndarray:
+    def error_and_jacobian_into(self, configuration: mink.Configuration, out: np.ndarray,
+                                columns: tuple[int, int] | None = None) -> np.ndarray:
         """The task's error (returned, (6,)) and Jacobian (written into ``out`` (6, nv)) at
-        the configuration's kinematics: the bits of ``task._error_and_jacobian``."""
+        the configuration's kinematics: the bits of ``task._error_and_jacobian``. With
+        ``columns`` (first, end), ``out`` (6, end − first) gets those dofs' columns."""
+        if columns is not None and columns[1] - columns[0] != self.model.nv:
+            error = self.error_and_jacobian_into(configuration, self._jacobian)
+            out[:] = self._jacobian[:, columns[0]:columns[1]]
+            return error
         task = self.task
         if not self.native:
             if hasattr(task, "_error_and_jacobian"):
@@ -79,19 +86,24 @@ class FrameRows:
         np.matmul(-native.se3_jlog(native.se3_inverse_multiply(target, frame)), self._local_jacobian, out=out)
         return error
 
-    def add_objective(self, configuration: mink.Configuration, H: np.ndarray, g: np.ndarray) -> None:
+    def add_objective(self, configuration: mink.Configuration, H: np.ndarray, g: np.ndarray,
+                      columns: tuple[int, int] | None = None) -> None:
         """H += the task's objective H_t (nv, nv), g += its c_t (nv,): the bits of
         ``Ht, ct = task.compute_qp_objective(configuration); H += Ht; g += ct`` (mink's
-        ``_assemble_qp``)."""
+        ``_assemble_qp``); with ``columns`` (first, end), of those dofs' block alone
+        (H (end − first, end − first), g (end − first,)), formed over them alone."""
         task = self.task
+        first, end = (0, self.model.nv) if columns is None else columns
         if not self.native or task.lm_damping != 0.0:  # mink's generic assembly
             Ht, ct = task.compute_qp_objective(configuration)
-            H += Ht
-            g += ct
+            H += Ht[first:end, first:end]
+            g += ct[first:end]
             return
         J = self._weighted
         error = self.error_and_jacobian_into(configuration, J)
         weighted_error = task.cost * (-task.gain * error)
         np.multiply(task.cost[:, None], J, out=J)
+        if end - first != self.model.nv:
+            J = J[:, first:end]
         H += J.T @ J
         g += -weighted_error @ J

@@ -68,35 +68,42 @@ def coupling_rows(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[
 
 
 def damped_inertia(mass: np.ndarray, sqrt_damping: np.ndarray, damping_diagonal: np.ndarray,
-                   posture_diagonal: np.ndarray, inertia_floor: float = 0.0) -> np.ndarray:
+                   posture_diagonal: np.ndarray, inertia_floor: float = 0.0,
+                   columns: tuple[int, int] | None = None) -> np.ndarray:
     """The objective's joint-space block H (nv, nv): s_i M_ij s_j (the joint-space inertia
     M (nv, nv) weighted by each dof's sqrt damping s), plus ``damping_diagonal`` d and
     ``posture_diagonal`` p (nv,) on the diagonal; one compiled pass with the bits of
     ``s[:, None] * M * s[None, :] + np.diag(d)``, each diagonal entry then raised to at
     least s_i² ``inertia_floor`` [kg m²] (a dof weighed as if its inertia were at least
-    that), then ``+= p``."""
-    H = np.empty_like(mass)
-    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, float(inertia_floor), H)
+    that), then ``+= p``. With ``columns`` (first, end), only the block of those dofs,
+    (end − first, end − first)."""
+    first, end = (0, mass.shape[0]) if columns is None else columns
+    H = np.empty((end - first, end - first))
+    _damped_inertia(mass, sqrt_damping, damping_diagonal, posture_diagonal, float(inertia_floor), first, H)
     return H
 
 
 @njit(cache=True)
-def _damped_inertia(M, s, d, p, floor, H):  # pragma: no cover - compiled
-    n = M.shape[0]
-    for i in range(n):
-        for j in range(n):
-            H[i, j] = (s[i] * M[i, j]) * s[j] + (d[i] if i == j else 0.0)
+def _damped_inertia(M, s, d, p, floor, first, H):  # pragma: no cover - compiled
+    """H (n, n) = the block of dofs first … first + n − 1 of :func:`damped_inertia`'s matrix."""
+    n = H.shape[0]
+    for r in range(n):
+        i = first + r
+        for c in range(n):
+            j = first + c
+            H[r, c] = (s[i] * M[i, j]) * s[j] + (d[i] if i == j else 0.0)
         least = (s[i] * s[i]) * floor
-        if H[i, i] < least:
-            H[i, i] = least
-        H[i, i] = H[i, i] + p[i]
+        if H[r, r] < least:
+            H[r, r] = least
+        H[r, r] = H[r, r] + p[i]
 
 
 def coupling_rows_into(model: mujoco.MjModel, q: np.ndarray, joint_pairs: list[tuple[int, int]],
-                       A: np.ndarray, b: np.ndarray) -> None:
-    """:func:`coupling_rows` written into A (k, nv) and b (k,)."""
+                       A: np.ndarray, b: np.ndarray, first_column: int = 0) -> None:
+    """:func:`coupling_rows` written into A (k, w) and b (k,), A's columns the dofs from
+    ``first_column`` on (w = nv from 0: every dof)."""
     A[:] = 0.0
     for k, (j1, j2) in enumerate(joint_pairs):
-        A[k, model.jnt_dofadr[j2]] = 1.0
-        A[k, model.jnt_dofadr[j1]] = -1.0
+        A[k, model.jnt_dofadr[j2] - first_column] = 1.0
+        A[k, model.jnt_dofadr[j1] - first_column] = -1.0
         b[k] = q[model.jnt_qposadr[j1]] - q[model.jnt_qposadr[j2]]

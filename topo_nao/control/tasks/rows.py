@@ -98,20 +98,38 @@ class DoubleSidedLimit(mink.Limit):
 
     Subclasses implement :meth:`fill_rows`, which writes a frame's rows into arrays it is
     given (the controller's preallocated problem) and returns how many of them are active,
-    and get :meth:`compute_rows` (fresh arrays) and mink's one-sided form from it."""
+    and get :meth:`compute_rows` (fresh arrays) and mink's one-sided form from it.
+
+    :attr:`columns` (first, end) are the dofs the rows are written over: C of
+    :meth:`fill_rows` is (num_rows, end − first), the columns of the dofs that can move
+    (the controller's; the other dofs' Δq is 0, their columns are never formed). None:
+    every dof. :meth:`compute_rows` always returns rows over every dof (zero outside)."""
 
     num_rows: int
+    columns: tuple[int, int] | None = None
+
+    def column_range(self, nv: int) -> tuple[int, int]:
+        """(first, end) of :attr:`columns`, (0, nv) when None."""
+        return (0, nv) if self.columns is None else self.columns
 
     def fill_rows(self, configuration: mink.Configuration, dt: float, C: np.ndarray,
                   lower: np.ndarray, upper: np.ndarray) -> int:
-        """Write every entry of this frame's rows: C (num_rows, nv), lower, upper (num_rows,);
-        returns the number of active rows (the others have infinite bounds)."""
+        """Write every entry of this frame's rows: C (num_rows, end − first) over
+        :attr:`columns`, lower, upper (num_rows,); returns the number of active rows (the
+        others have infinite bounds)."""
         raise NotImplementedError
 
     def compute_rows(self, configuration: mink.Configuration, dt: float) -> Rows:
-        C = np.empty((self.num_rows, configuration.model.nv))
+        """This frame's rows over every dof (nv) in fresh arrays (zero outside :attr:`columns`)."""
+        nv = configuration.model.nv
+        first, end = self.column_range(nv)
+        C = np.empty((self.num_rows, end - first))
         lower, upper = np.empty(self.num_rows), np.empty(self.num_rows)
         self.fill_rows(configuration, dt, C, lower, upper)
+        if end - first != nv:
+            full = np.zeros((self.num_rows, nv))
+            full[:, first:end] = C
+            C = full
         return Rows(C, lower, upper)
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:

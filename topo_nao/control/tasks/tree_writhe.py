@@ -207,10 +207,11 @@ def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, co
     segments' skeleton points, ``jacobians`` (N, 3, nv), ``moves`` (N,) whether a point's
     robot moves (the others' zero Jacobians are skipped: the same sum), ``columns``
     (first, end) the only dofs those Jacobians depend on (the rest of the row is zero).
-    Summed endpoint by endpoint, axis by axis (each element's terms in that order; the
-    three axes of an endpoint in one pass over the row)."""
-    nv = jacobians.shape[2]
+    ``row`` is over every dof (nv,) or over those columns alone (end − first,): the same
+    values. Summed endpoint by endpoint, axis by axis (each element's terms in that order;
+    the three axes of an endpoint in one pass over the row)."""
     lo, hi = columns
+    base = 0 if row.shape[0] == jacobians.shape[2] else lo  # the dof of row[0]
     s1, s2 = (l2, l1) if swapped else (l1, l2)
     if not ready[s1, s2]:  # the stored pair's first segment: robot2's when swapped
         if swapped:
@@ -218,7 +219,7 @@ def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, co
         else:
             tree_pair_gradient(points, nodes[0], nodes[1], nodes[2], nodes[3], grad[s1, s2])
         ready[s1, s2] = True
-    for v in range(nv):
+    for v in range(row.shape[0]):
         row[v] = 0.0
     for a in range(4):
         node = nodes[a]
@@ -230,10 +231,10 @@ def _entry_row(grad, ready, points, l1, l2, swapped, nodes, jacobians, moves, co
             w0, w1, w2 = grad[l1, l2, a, 0], grad[l1, l2, a, 1], grad[l1, l2, a, 2]
         jx, jy, jz = jacobians[node, 0], jacobians[node, 1], jacobians[node, 2]
         for v in range(lo, hi):
-            row[v] = ((row[v] + w0 * jx[v]) + w1 * jy[v]) + w2 * jz[v]
+            row[v - base] = ((row[v - base] + w0 * jx[v]) + w1 * jy[v]) + w2 * jz[v]
     if sign != 1.0:
         for v in range(lo, hi):
-            row[v] *= sign
+            row[v - base] *= sign
 
 
 @njit(cache=True)

@@ -67,33 +67,66 @@ class WritheTask(mink.Task):
         """mink's objective (H (nv, nv), c (nv,)) from :meth:`compute_error` and
         :meth:`compute_jacobian`, computed the same way, with one up-to-date check of the
         shared writhe state instead of one per part."""
+        if self.lm_damping != 0.0:  # mink's Levenberg-Marquardt term: its generic assembly
+            if self.target is None:
+                raise mink.TargetNotSet(self.__class__.__name__)
+            self.tree_writhe.update(configuration.data)
+            return super().compute_qp_objective(configuration)
+        WJ, we = self._weighted_rows(configuration, self.tree_writhe.model.nv)
+        # as mink's generic assembly: H = (W J)ᵀ (W J), c = −(W e)ᵀ (W J), e weighted by −gain
+        return mink.Objective(WJ.T @ WJ, -we @ WJ)
+
+    def add_objective(self, configuration: mink.Configuration, H: np.ndarray, g: np.ndarray,
+                      columns: tuple[int, int] | None = None) -> None:
+        """H += the objective's H_t, g += its c_t over the dofs ``columns`` (first, end)
+        (H (end − first, end − first), g (end − first,); None: every dof): the values of
+        :meth:`compute_qp_objective` restricted to those dofs, formed over them alone. The
+        columns must hold the moving robots' dofs (the tree writhe's ``moving_columns``)."""
+        nv = self.tree_writhe.model.nv
+        first, end = (0, nv) if columns is None else columns
+        if self.lm_damping != 0.0 or (end - first != nv and tuple(self.tree_writhe.moving_columns) != (first, end)):
+            Ht, gt = self.compute_qp_objective(configuration)
+            H += Ht[first:end, first:end]
+            g += gt[first:end]
+            return
+        WJ, we = self._weighted_rows(configuration, end - first)
+        H += WJ.T @ WJ
+        g += -we @ WJ
+
+    def _weighted_rows(self, configuration: mink.Configuration, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """(W J (K+1, width), W e (K+1,)) of this frame (:func:`_weighted_writhe_rows`):
+        over every dof (width nv) or over the tree writhe's moving columns alone."""
         if self.target is None:
             raise mink.TargetNotSet(self.__class__.__name__)
         tw = self.tree_writhe
         tw.update(configuration.data)
-        if self.lm_damping != 0.0:  # mink's Levenberg-Marquardt term: its generic assembly
-            return super().compute_qp_objective(configuration)
         l1, l2, signs, flat1, flat2, flat_signs, nodes = tw._pair_index(*self.pair)  # noqa: SLF001
         gli, grad, ready, swapped = tw._oriented(self.pair[0], self.pair[2])  # noqa: SLF001
         n = len(flat1)
-        if self._weighted is None or self._weighted[0].shape != (n + 1, tw.model.nv):
-            self._weighted = (np.empty((n + 1, tw.model.nv)), np.empty(n + 1))
+        if self._weighted is None or self._weighted[0].shape != (n + 1, width):
+            self._weighted = (np.empty((n + 1, width)), np.empty(n + 1))
         WJ, we = self._weighted
         _weighted_writhe_rows(gli, grad, ready, tw.skeleton.points, swapped, flat1, flat2, flat_signs[:, 0], nodes,
                               tw.skeleton.jacobians,
                               tw.moving_nodes, tw.moving_columns, self.target.reshape(-1), self.cost,
                               float(self.gain), WJ, we)
-        # as mink's generic assembly: H = (W J)ᵀ (W J), c = −(W e)ᵀ (W J), e weighted by −gain
-        return mink.Objective(WJ.T @ WJ, -we @ WJ)
-
+        return WJ, we
 
     def writhe_gradient(self) -> np.ndarray:
         """∇w (nv,): the gradient of the pair's total writhe (the column sums of ∂vec(T)/∂q)
-        at the configuration of the latest :meth:`compute_qp_objective`, read from its
-        weighted rows; computed afresh when they are not at hand (no objective yet, a zero
-        writhe_cost, mink's generic assembly)."""
+        at the configuration of the latest objective, read from its weighted rows (zero
+        outside the moving columns when those rows were formed over them alone); computed
+        afresh when they are not at hand (no objective yet, a zero writhe_cost, mink's
+        generic assembly)."""
         if self._weighted is not None and self.cost[-1] != 0.0 and self.lm_damping == 0.0:
-            return self._weighted[0][-1] / self.cost[-1]
+            row = self._weighted[0][-1] / self.cost[-1]
+            nv = self.tree_writhe.model.nv
+            if len(row) == nv:
+                return row
+            first, end = self.tree_writhe.moving_columns
+            full = np.zeros(nv)
+            full[first:end] = row
+            return full
         return self.tree_writhe.path_pair_jacobian(*self.pair).sum(axis=0)
 
 
