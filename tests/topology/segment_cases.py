@@ -17,11 +17,15 @@ def segment_distance_lower_bound(p1, p2, p3, p4):
     return float(np.min(np.linalg.norm(a[:, None] - b[None], axis=-1)))
 
 def relative_volume(p1, p2, p3, p4):
-    """|(r34 x r12).r13| / (|r12||r34||r13|): distance from the degenerate set (ref §1.2)."""
+    """|(r34 x r12).r13| / (|r12||r34| max(|r13|, |r14|, |r23|, |r24|)): distance from the
+    degenerate set (ref §1.2). The triple product is the same with any of the four vectors
+    from one segment's ends to the other's; scaled by the longest, a pair whose ends (nearly)
+    meet is near the set, as it is (scaled by |r13| alone, p3 at p1 up to rounding reads as
+    far from it: the GLI there is singular, and the chain reversed, which scales by |r23|,
+    reads as degenerate)."""
     r12, r34, r13 = p2 - p1, p4 - p3, p3 - p1
-    scale = np.linalg.norm(r12, axis=-1) * np.linalg.norm(r34, axis=-1) * np.linalg.norm(
-        r13, axis=-1
-    )
+    reach = np.maximum.reduce([np.linalg.norm(v, axis=-1) for v in (r13, p4 - p1, p3 - p2, p4 - p2)])
+    scale = np.linalg.norm(r12, axis=-1) * np.linalg.norm(r34, axis=-1) * reach
     return np.abs(np.einsum("...k,...k", np.cross(r34, r12), r13)) / np.maximum(scale, 1e-300)
 
 def quaternion_matrix(q):
