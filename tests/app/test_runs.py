@@ -240,8 +240,12 @@ def test_robots_placed_inside_each_other_are_invalid_input(tmp_path):
     assert "place them further apart: b's root 0.178 m or more from a's (now 0.160 m" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert not (tmp_path / "out").exists()
-    proc = topo_nao_here("validate", str(path))
-    assert proc.returncode == 2 and "overlap by 18.9 mm" in proc.stderr
+    proc = topo_nao_here("validate", "--scene", str(path))
+    assert proc.returncode == 2 and proc.stderr.startswith(f"{path}: robots: a and b overlap by 18.9 mm"), proc.stderr
+    assert proc.stdout == "" and len(proc.stderr.splitlines()) == 1
+    proc = topo_nao_here("validate", str(path))  # the file alone is valid: its placement needs the scene
+    assert proc.returncode == 0 and proc.stderr == ""
+    assert proc.stdout.endswith("; placement checked when the scene is built (validate --scene))\n"), proc.stdout
 
 
 # ----------------------------------------------------------------------------- the docs' tables

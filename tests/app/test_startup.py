@@ -1,5 +1,6 @@
-"""Start-up of the command line: ``--help``, ``--version`` and ``list`` load no simulator,
-no IK library and no JIT compiler (MuJoCo, mink, numba, ProxSuite), each checked in a fresh
+"""Start-up of the command line: ``--help``, ``--version``, ``list`` and ``validate`` (without
+``--scene``) load no simulator, no IK library and no JIT compiler (MuJoCo, mink, numba,
+ProxSuite), each checked in a fresh
 interpreter; the probe itself is shown to see them when a command does load them. The
 times are measured by ``topo-nao bench`` (``sections.startup``), not here."""
 
@@ -41,6 +42,32 @@ def loaded_after(*argv: str) -> dict:
 def test_light_commands_import_no_simulator(argv):
     got = loaded_after(*argv)
     assert got["code"] in (0, None) and got["modules"] == [], got
+
+
+@pytest.mark.parametrize("argv", [("validate", "holding"), ("validate", "mutual-hold", "strands", "sweep-robust-holding")],
+                         ids=" ".join)
+def test_validate_imports_no_simulator(argv):
+    """Every field, name and reference of the files checked (the names from the MJCF text)
+    without building a scene; ``--scene`` builds it (the control)."""
+    got = loaded_after(*argv)
+    assert got["code"] == 0 and got["modules"] == [], got
+    got = loaded_after("validate", "--scene", argv[1])
+    assert got["code"] == 0 and {"mujoco", "mink", "numba"} <= set(got["modules"]), got
+
+
+def test_a_bad_field_is_one_line_and_exit_2_without_the_simulator(tmp_path):
+    """A wrong joint name (checked against the robot file's names) and a value out of the
+    joint's range: one line each, exit 2, nothing heavy imported."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("duration: 1\nrobots: {a: {joints: {LElbowRol: 0.1, HeadYaw: 3.0}}, b: {x: 0.3}}\n")
+    proc = subprocess.run([sys.executable, "-c", PROBE, json.dumps(["validate", str(bad)])], capture_output=True,
+                          text=True, timeout=120)
+    got = json.loads(next(line for line in proc.stdout.splitlines() if line.startswith("LOADED ")).removeprefix("LOADED "))
+    assert got == {"code": 2, "modules": []}, (got, proc.stderr)
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"{bad}: robots.a.joints.LElbowRol: unknown joint of model nao; joints: "), lines
+    assert lines[1] == f"{bad}: robots.a.joints.HeadYaw: 3.0 is out of range; allowed: >= -2.0857 and <= 2.0857", lines
 
 
 def test_the_probe_sees_a_command_that_loads_them(tmp_path):

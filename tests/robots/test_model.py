@@ -79,6 +79,40 @@ def test_keyframes_live_in_the_robot_files_and_every_scene_includes_the_one_worl
     assert scene.opt.timestep == 0.002 and scene.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 
+def test_the_names_read_from_the_mjcf_text_are_mujocos_own(tmp_path) -> None:
+    """The joint, body and keyframe names and joint ranges a scenario file is checked
+    against (read from the MJCF text, without MuJoCo) equal MuJoCo's compiled model's, for
+    every kind; a joint limited only through its default class, or unlimited, reads so."""
+    from topo_nao.robots import catalog  # noqa: PLC0415
+
+    types = {mujoco.mjtJoint.mjJNT_FREE: "free", mujoco.mjtJoint.mjJNT_BALL: "ball",
+             mujoco.mjtJoint.mjJNT_SLIDE: "slide", mujoco.mjtJoint.mjJNT_HINGE: "hinge"}
+
+    def compiled(m: mujoco.MjModel) -> tuple:
+        joints = {m.joint(j).name: types[mujoco.mjtJoint(int(m.jnt_type[j]))] for j in range(m.njnt)}
+        limited = {m.joint(j).name: (float(m.jnt_range[j, 0]), float(m.jnt_range[j, 1]))
+                   for j in range(m.njnt) if m.jnt_limited[j] and joints[m.joint(j).name] in ("hinge", "slide")}
+        return joints, limited, {m.body(b).name for b in range(1, m.nbody)}, {m.key(k).name for k in range(m.nkey)}
+
+    for kind in catalog.ROBOT_FILES:
+        names = catalog.mjcf_names(kind)
+        assert compiled(mujoco.MjModel.from_xml_path(str(catalog.robot_file(kind)))) == (
+            names.joints, names.limited, set(names.bodies), set(names.keyframes)), kind
+    assert len(catalog.joint_ranges("nao")) == 26 and not catalog.joint_ranges("strand")  # strand: ball joints
+    probe = tmp_path / "probe.xml"  # defaults, childclass, autolimits and an unlimited hinge
+    probe.write_text("""<mujoco><compiler angle="radian"/>
+      <default><joint range="-1 1"/><default class="c"><joint limited="false"/></default>
+        <default class="s"><joint type="slide" range="0 0.5"/></default></default>
+      <worldbody><body name="b1" childclass="c"><joint name="free1" type="hinge"/><geom size=".1"/>
+        <body name="b2"><joint name="lim" class="main"/><joint name="sl" class="s" limited="true"/><geom size=".1"/>
+        </body></body></worldbody>
+      <keyframe><key name="k0"/></keyframe></mujoco>""", encoding="utf-8")
+    names = catalog.MjcfNames.read(probe)
+    assert compiled(mujoco.MjModel.from_xml_path(str(probe))) == (
+        names.joints, names.limited, set(names.bodies), set(names.keyframes))
+    assert names.limited == {"lim": (-1.0, 1.0), "sl": (0.0, 0.5)}  # free1: class c says unlimited
+
+
 def test_compiler_uses_radians(nao) -> None:
     # The MJCF default is degrees: a missing <compiler angle="radian"/> turns 2.0857 into 2°.
     assert nao.joint("HeadYaw").range[1] == pytest.approx(2.0857)

@@ -266,7 +266,15 @@ def test_too_many_robots_says_how_many():
 
 def test_validate_and_list_know_the_sweeps_and_batch_knows_a_scenario(tmp_path):
     code, out, err = call("validate", "sweep-holding")
-    assert code == 0 and out.startswith("sweep-holding: ok (sweep sweep-holding, base holding.yaml, 12 run(s))"), err
+    assert code == 0 and out == ("sweep-holding: ok (sweep sweep-holding, base holding.yaml, 12 run(s); "
+                                 "placement checked when the scene is built (validate --scene))\n"), err
+    close = tmp_path / "close.yaml"  # b 16 cm in front turned 0.2 rad: its heel inside a's toes
+    close.write_text("base: holding\ngrid: {robots.b.x: [0.16, 0.3], robots.b.yaw: [0.2]}\n")
+    code, out, err = call("validate", "--scene", close)
+    assert code == 0 and out == f"{close}: ok (sweep close, base holding.yaml, 2 run(s); 1 of 2 placement(s) valid)\n"
+    assert len(err.splitlines()) == 1 and err.startswith(f"{close}: warning: run 0 (robots.b.x=0.16, robots.b.yaw=0.2): "
+                                                         "robots: a and b overlap by "), err
+    assert err.rstrip().endswith("(batch records this run as invalid)"), err
     code, out, _ = call("list")
     scenarios, sweeps = out.split("\nsweeps (topo-nao batch NAME):\n")
     assert "holding " in scenarios and "sweep-holding" not in scenarios and "sweep-holding" in sweeps
@@ -290,7 +298,7 @@ def test_error_lines_name_the_path_as_given(tmp_path, monkeypatch):
     code, _, err = call("validate", "sub/sw.yaml")
     assert code == 2 and err == "sub/sw.yaml: seed: -1 is out of range; allowed: >= 0 and <= 4294967295\n"
     (tmp_path / "sub" / "overlap.yaml").write_text("duration: 1\nrobots: {a: {}, b: {x: 0.16, yaw: 0.2}}\n")
-    code, _, err = call("validate", "sub/overlap.yaml")
+    code, _, err = call("validate", "--scene", "sub/overlap.yaml")
     assert code == 2 and err.startswith("sub/overlap.yaml: robots: a and b overlap by 18.9 mm"), err
 
 

@@ -18,9 +18,8 @@ checks that the two agree.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Final
-
-import numpy as np
 
 NAO: Final = "nao"
 """The model kind of a Nao (``RobotConfig.model``)."""
@@ -152,9 +151,19 @@ HEAD_PITCH_LIMITS_DEG: Final[tuple[tuple[float, float, float], ...]] = (
 head (interpolate linearly between rows). :func:`head_pitch_range` interpolates it,
 `topo_nao.control.head_limit` enforces it in the controller and `topo_nao.export.trajectory` checks it."""
 
-_HEAD_YAW_ROWS = np.radians([row[0] for row in HEAD_PITCH_LIMITS_DEG])
-_HEAD_PITCH_MIN = np.radians([row[1] for row in HEAD_PITCH_LIMITS_DEG])
-_HEAD_PITCH_MAX = np.radians([row[2] for row in HEAD_PITCH_LIMITS_DEG])
+_HEAD_ROW_NAMES: Final = ("_HEAD_YAW_ROWS", "_HEAD_PITCH_MIN", "_HEAD_PITCH_MAX")
+"""The columns of `HEAD_PITCH_LIMITS_DEG` in radians, shape (7,) each: module attributes made
+on first use (:func:`_head_rows`), so that importing this module loads no NumPy (the scenario
+checks of ``topo-nao validate`` import it)."""
+
+
+@lru_cache(maxsize=None)
+def _head_rows() -> dict:
+    """``_HEAD_YAW_ROWS``, ``_HEAD_PITCH_MIN``, ``_HEAD_PITCH_MAX`` [rad] (``np.radians`` of
+    the table's columns)."""
+    import numpy as np  # noqa: PLC0415
+
+    return {name: np.radians([row[i] for row in HEAD_PITCH_LIMITS_DEG]) for i, name in enumerate(_HEAD_ROW_NAMES)}
 
 
 def head_pitch_range(head_yaw):
@@ -163,13 +172,17 @@ def head_pitch_range(head_yaw):
     Linear in |HeadYaw| between the rows of `HEAD_PITCH_LIMITS_DEG`, held beyond the last
     row. Returns (pitch_min, pitch_max), each of ``head_yaw``'s shape (floats for a scalar).
     """
+    rows = _head_rows()
+    yaws, pitch_min, pitch_max = (rows[name] for name in _HEAD_ROW_NAMES)
     if isinstance(head_yaw, (float, int)) and not isinstance(head_yaw, bool):
         y = abs(float(head_yaw))
         interp = _compiled_interp_one()
-        return interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN), interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
+        return interp(y, yaws, pitch_min), interp(y, yaws, pitch_max)
+    import numpy as np  # noqa: PLC0415
+
     y = np.abs(np.asarray(head_yaw, dtype=float))
-    lo = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MIN)
-    hi = np.interp(y, _HEAD_YAW_ROWS, _HEAD_PITCH_MAX)
+    lo = np.interp(y, yaws, pitch_min)
+    hi = np.interp(y, yaws, pitch_max)
     if lo.ndim == 0:
         return float(lo), float(hi)
     return lo, hi
@@ -215,19 +228,24 @@ def _compiled_interp_one():
 
 def __getattr__(name: str):
     """``interp_one``: the compiled kernel (``from topo_nao.robots.nao_limits import
-    interp_one`` in the controller's kernels), made when first asked for."""
+    interp_one`` in the controller's kernels), and the head limit's rows in radians
+    (:data:`_HEAD_ROW_NAMES`), made when first asked for."""
     if name == "interp_one":
         return _compiled_interp_one()
+    if name in _HEAD_ROW_NAMES:
+        return _head_rows()[name]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def head_yaw_breakpoints() -> tuple[float, ...]:
     """HeadYaw values [rad] where the HeadPitch range changes slope: 0 and ± every row."""
-    return _HEAD_YAW_BREAKPOINTS
+    return _head_yaw_breakpoints()
 
 
-_HEAD_YAW_BREAKPOINTS: Final[tuple[float, ...]] = tuple(sorted(
-    [-float(y) for y in _HEAD_YAW_ROWS[1:]] + [0.0] + [float(y) for y in _HEAD_YAW_ROWS[1:]]))
+@lru_cache(maxsize=None)
+def _head_yaw_breakpoints() -> tuple[float, ...]:
+    yaws = _head_rows()["_HEAD_YAW_ROWS"]
+    return tuple(sorted([-float(y) for y in yaws[1:]] + [0.0] + [float(y) for y in yaws[1:]]))
 
 
 def head_pitch_range_over(yaw_lo: float, yaw_hi: float) -> tuple[float, float]:

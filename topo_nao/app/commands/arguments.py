@@ -93,11 +93,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the built-in scenarios and sweeps")
 
     validate = sub.add_parser("validate", help="check scenario and sweep files without running them",
-                              description="Check scenario files (and build their scenes: robots placed inside "
-                              "each other are found here) and sweep files (with every run's scenario) without "
-                              "running them. Exit codes: 0 all valid, 2 a file is invalid, 3 an internal error.")
+                              description="Check scenario files and sweep files (with every run's scenario) "
+                              "without running them: every field, name, path and reference, without building "
+                              "a scene. Robots placed inside each other are found when the scene is built: by "
+                              "run and batch, or here with --scene. Exit codes: 0 all valid, 2 a file is "
+                              "invalid, 3 an internal error.")
     validate.add_argument("scenarios", metavar="FILE", nargs="+",
                           help="a scenario or sweep file, or a built-in name (holding, sweep-holding)")
+    validate.add_argument("--scene", action="store_true",
+                          help="also build each scenario's scenes (a sweep's: every run's) and check the "
+                          "robots' placement: a scenario whose robots start inside each other is invalid "
+                          "(exit 2); a sweep's run that does is one warning line (batch records it invalid)")
 
     schema = sub.add_parser("schema", help="print the JSON Schema of scenario (or sweep) files",
                             description="Print the JSON Schema of scenario files (--sweep: of sweep files), "

@@ -59,37 +59,64 @@ def _is_sweep(arg: str) -> bool:
     return is_sweep_data(load_yaml(Path(arg), arg))
 
 
-def _validate_sweep(arg: str) -> tuple[str, list[str]]:
-    """The ok line of a valid sweep file (every run's scenario validated) and no warnings."""
+PLACEMENT_NOT_CHECKED = "placement checked when the scene is built (validate --scene)"
+"""What the ok line of ``validate`` without ``--scene`` says of the robots' placement."""
+
+
+def _validate_sweep(arg: str, scene: bool) -> tuple[str, list[str]]:
+    """The ok line of a valid sweep file (every run's scenario validated) and its warnings;
+    with ``scene``, every run's scene built: a run whose robots start inside each other is
+    one warning line (``batch`` records it as an invalid run, the sweep stays valid)."""
     from topo_nao.sweep import expand_sweep, load_sweep
 
     sweep = load_sweep(arg)
     runs = expand_sweep(sweep)
-    return f"{arg}: ok (sweep {sweep.name}, base {sweep.base.name}, {len(runs)} run(s))", []
-
-
-def _validate_scenario(arg: str) -> tuple[str, list[str]]:
-    """The ok line of a valid scenario (its scenes built) and its timing warnings."""
-    from topo_nao.scenario import load_scenario
-    from topo_nao.scenario.timing import timing_warnings
+    head = f"{arg}: ok (sweep {sweep.name}, base {sweep.base.name}, {len(runs)} run(s)"
+    if not scene:
+        return f"{head}; {PLACEMENT_NOT_CHECKED})", []
+    from topo_nao.scenario import parse_scenario
     from topo_nao.sim.simulation import Simulation
 
+    warnings, invalid = [], 0
+    for run in runs:
+        try:
+            Simulation(parse_scenario(run.data, file=run.label))  # as the run's worker builds it
+        except ScenarioError as exc:
+            invalid += 1
+            warnings.extend(f"{problem} (batch records this run as invalid)" for problem in exc.problems)
+    placed = f"{len(runs) - invalid} of {len(runs)} placement(s) valid" if invalid else "every placement valid"
+    return f"{head}; {placed})", warnings
+
+
+def _validate_scenario(arg: str, scene: bool) -> tuple[str, list[str]]:
+    """The ok line of a valid scenario and its timing warnings; with ``scene``, its scenes
+    built (and its variants'): robots placed inside each other are an invalid file."""
+    from topo_nao.scenario import load_scenario
+    from topo_nao.scenario.timing import timing_warnings
+
     sc = load_scenario(arg)
-    Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
-    for variant in sc.variants:
-        Simulation(variant.scenario)
+    if scene:
+        from topo_nao.sim.simulation import Simulation
+
+        Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
+        for variant in sc.variants:
+            Simulation(variant.scenario)
     judged = ("" if any(k not in ("tracking_start", "hold_window") for k in sc.success)
               else "; no success criteria: nothing judged, exit 1")
     extra = f", {len(sc.variants)} variant(s)" if sc.variants else ""
-    return (f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){extra}{judged})",
+    placed = "; scene built, placement valid" if scene else f"; {PLACEMENT_NOT_CHECKED}"
+    return (f"{arg}: ok ({sc.name}, {sc.mode}, {sc.duration:g} s, {len(sc.pairs)} pair(s){extra}{judged}{placed})",
             timing_warnings(sc))
 
 
 def validate(args) -> int:
+    """``topo-nao validate``: every field, name and reference of each file, without MuJoCo,
+    mink or numba; with ``--scene`` also its scenes (the robots' placement)."""
     bad = broken = 0
+    scene = getattr(args, "scene", False)
     for arg in args.scenarios:
         try:
-            line, warnings = _validate_sweep(arg) if _is_sweep(arg) else _validate_scenario(arg)
+            line, warnings = _validate_sweep(arg, scene) if _is_sweep(arg) else _validate_scenario(arg, scene)
         except ScenarioError as exc:
             bad += 1
             for problem in exc.problems:
