@@ -96,8 +96,9 @@ def offscreen_gl():
         pytest.skip(f"no OpenGL context for offscreen rendering (MUJOCO_GL={gl}): {reason}")
 
 
-LONGEST_FIRST = ("tests/bench/test_bench.py", "tests/app/test_runs.py", "tests/sweep/test_sweep.py",
-                 "tests/sweep/test_robust_sweeps.py", "tests/experiments/test_paper.py", "tests/scenario/test_schema.py",
+LONGEST_FIRST = ("tests/bench/test_bench.py", "tests/app/test_runs.py", "tests/sweep/test_robust_sweeps.py",
+                 "tests/sweep/test_sweep_stops.py", "tests/sweep/test_sweep_workers.py", "tests/sweep/test_sweep.py",
+                 "tests/experiments/test_paper.py", "tests/scenario/test_schema.py",
                  "tests/test_module_boundaries.py", "tests/naoqi/test_serve.py", "tests/envs/test_topology_env.py",
                  "tests/test_examples.py")
 """The files that take longest (``--durations=0``), in that order: xdist hands out files in the

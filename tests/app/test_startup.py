@@ -44,14 +44,12 @@ def test_light_commands_import_no_simulator(argv):
     assert got["code"] in (0, None) and got["modules"] == [], got
 
 
-@pytest.mark.parametrize("argv", [("validate", "holding"), ("validate", "mutual-hold", "strands", "sweep-robust-holding")],
-                         ids=" ".join)
-def test_validate_imports_no_simulator(argv):
+def test_validate_imports_no_simulator():
     """Every field, name and reference of the files checked (the names from the MJCF text)
     without building a scene; ``--scene`` builds it (the control)."""
-    got = loaded_after(*argv)
+    got = loaded_after("validate", "holding", "mutual-hold", "strands", "sweep-robust-holding")
     assert got["code"] == 0 and got["modules"] == [], got
-    got = loaded_after("validate", "--scene", argv[1])
+    got = loaded_after("validate", "--scene", "strands")
     assert got["code"] == 0 and {"mujoco", "mink", "numba"} <= set(got["modules"]), got
 
 

@@ -8,6 +8,7 @@ import json
 import math
 import os
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,11 +43,38 @@ def _number_or_skipped(value) -> bool:
 # ----------------------------------------------------------------------------- the whole bench
 
 
-SMALLER = {"startup": partial(bench.bench_startup, repeats=2),
+LEFT_TO_COMPILE = "distance"
+"""The module (control/tasks/distance.py, the distance rows: ~8 s of the ~30 s of a cold
+compile here) whose kernels the suite's first-run measurement compiles: enough that the
+cold run stays well above the warm one."""
+
+
+def _cache_without_one_kernel(cache) -> None:
+    """Copy every kernel topo_nao has in numba's in-tree cache (``__pycache__``) except those
+    of the module :data:`LEFT_TO_COMPILE` into ``cache``, where numba looks with ``NUMBA_CACHE_DIR``
+    (``<folder>_<sha1 of the folder>`` per source folder, numba's ``get_suitable_cache_subpath``)."""
+    import shutil
+
+    from numba.core.caching import _CacheLocator
+
+    package = Path(bench.__file__).resolve().parents[1]
+    for index in package.rglob("__pycache__/*.nbi"):
+        if index.name.startswith(LEFT_TO_COMPILE + "."):
+            continue
+        source_dir = index.parent.parent
+        target = cache / _CacheLocator.get_suitable_cache_subpath(str(source_dir / "x.py"))
+        target.mkdir(parents=True, exist_ok=True)
+        stem = index.name.removesuffix(".nbi")
+        for file in index.parent.glob(stem + ".*"):
+            shutil.copy2(file, target / file.name)
+
+
+SMALLER = {"startup": partial(bench.bench_startup, repeats=2, seed_cache=_cache_without_one_kernel),
            "sweep": partial(bench.bench_sweep, runs=2, alone_repeats=1),
            "physics": partial(bench.bench_physics, repeats=1)}
 """The sections of ``--quick`` whose counts the suite makes smaller (these tests check what the
-bench writes, not how fast anything is): two processes of each kind at start-up, a sweep of 2
+bench writes, not how fast anything is): two processes of each kind at start-up and a first
+run whose numba cache lacks one module's kernels (:func:`_cache_without_one_kernel`), a sweep of 2
 runs beside 1 run alone, one run of each kind of physics. Budgets, durations and every
 other section are ``--quick``'s (RRT-Connect's two trials too: at 2 s the constrained
 whole-body problem is solved in some trials and not others, and a solved one is checked)."""
@@ -127,13 +155,14 @@ def test_quick_bench_scaling_section(quick_result, tmp_path):
 
 @pytest.mark.slow
 def test_quick_bench_startup_section(quick_result):
-    """sections.startup: fresh processes; the first run on an empty numba cache compiles
-    kernels (a warm cache would report none), and the warm tiny run costs more than the
+    """sections.startup: fresh processes; the first run on a numba cache without one module's
+    kernels compiles them (a warm cache would report none), and the warm tiny run costs more than the
     interpreter's start and less than the cold run."""
     result, stdout = quick_result
     st = result["sections"]["startup"]
     assert st["repeats"] == 2 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
     assert st["first_run_kernels"] > 0 and 0 < st["first_run_compile_s"] < st["first_run_wall_s"]
+    assert st["first_run_kernels"] < 10  # the seeded cache was found: only the distance rows' kernels compiled
     assert st["python_start_s"] < st["tiny_run_s"] < st["first_run_wall_s"]
     for name in ("cli_help_s", "first_run_compile_s", "tiny_run_s"):
         assert result["targets"][name]["value"] == st[name], name

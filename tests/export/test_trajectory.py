@@ -95,7 +95,7 @@ def test_the_checks_are_pure():
     from pathlib import Path
 
     package = Path(__file__).resolve().parents[2] / "topo_nao"
-    allowed = {"__future__", "collections", "dataclasses", "typing", "math", "numpy", "numba", "topo_nao"}
+    allowed = {"__future__", "collections", "dataclasses", "functools", "typing", "math", "numpy", "numba", "topo_nao"}
     for name in ("export/trajectory.py", "robots/nao_limits.py"):
         tree = ast.parse((package / name).read_text())
         imports = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}

@@ -1,20 +1,19 @@
-"""Headless sweeps (topo_nao/sweep/): sweep files, expansion, the local and Ray backends,
-faults (crash, hang, kill, worker death), --resume, summaries, Ctrl-C and CLI exit codes.
+"""Headless sweeps (topo_nao/sweep/): sweep files, expansion, the local backend with a crash
+and a hang, --resume, summaries and CLI exit codes. Stops (kills, Ctrl-C, SIGTERM/SIGHUP):
+test_sweep_stops.py; Ray and reused workers: test_sweep_workers.py (files of their own, so
+that the suite's two workers share the sweeps' minutes).
 
-Runs are the holding scenario cut to 0.6 s with recording off; faults are injected with the
-TOPO_NAO_BATCH_FAULT test hook, so no simulator code is touched.
+Runs are the holding scenario cut to 0.6 s with recording off (quick_sweeps.py); faults are
+injected with the TOPO_NAO_BATCH_FAULT test hook, so no simulator code is touched.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
 import subprocess
 import sys
-import time
-from pathlib import Path
 
 import pytest
 import yaml
@@ -37,75 +36,7 @@ from topo_nao.app.cli import main
 from topo_nao.errors import ScenarioError
 from topo_nao.scenario import builtin_scenarios
 
-from cli_inputs import call  # noqa: E402
-
-
-CLI = [sys.executable, "-m", "topo_nao.app.cli"]
-
-
-def batch_here(*args: str) -> subprocess.CompletedProcess:
-    """``topo-nao batch ARGS`` through cli.main in this process: its exit code, stdout and
-    stderr lines (the runs are in worker processes as always). The progress lines and the
-    signal tests need the command as a process of its own."""
-    code, out, err = call("batch", *args)
-    return subprocess.CompletedProcess(["topo-nao", "batch", *args], code, out, err)
-
-BASE = """\
-name: base
-duration: 1.0
-robots:
-  a: {x: 0.0}
-  b: {x: 0.17, controlled: false}
-pairs:
-  - name: hold
-    paths: [a/l_hand-r_hand, b/head-l_foot]
-    schedule:
-      - {time: 0.0, from_current: true}
-      - {time: 1.0, writhe: -0.4, center: [0.5, 0.3], density: 0.6}
-"""
-
-# Four 0.6 s runs of holding, the hold judged over all of it (31 frames, a window must hold 25):
-# max_foot_slip_m 1.0 always passes, 0.0 always misses; every
-# other criterion relaxed so that the outcome does not depend on the controller's tuning.
-QUICK = """\
-base: holding
-seed: 0
-timeout: {timeout}
-overrides:
-  duration: 0.6
-  recording: {{enabled: false}}
-  success: {{hold_window: [0.0, null], writhe_min_abs: 0.0, writhe_error_max: 10.0, max_penetration_m: 1.0,
-             center_error_max: 10.0, density_error_max: 10.0, contact_fraction_min: 0.0,
-             contact_force_min: 0.0}}
-grid:
-  robots.b.x: [0.16, 0.18]
-  success.max_foot_slip_m: [1.0, 0.0]
-"""
-
-
-def write(path: Path, text: str) -> Path:
-    path.write_text(text)
-    return path
-
-
-def rows_of(out: Path) -> list[dict]:
-    with open(out / "summary.csv", newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def worker_pids(fragment: str) -> list[int]:
-    """Live sweep worker processes whose command line mentions ``fragment``."""
-    pids = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
-            try:
-                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-                state = next(line for line in (proc / "status").read_text().splitlines() if line.startswith("State"))
-            except (OSError, StopIteration):
-                continue
-            if "topo_nao.sweep.worker" in cmd and fragment in cmd and "zombie" not in state:
-                pids.append(int(proc.name))
-    return pids
+from quick_sweeps import BASE, CLI, QUICK, batch_here, rows_of, worker_pids, write  # noqa: E402
 
 
 # ----------------------------------------------------------------------------- sweep files
@@ -367,87 +298,6 @@ def test_resume_reruns_only_missing(local_sweep):
         run_sweep(load_sweep(changed), out, resume=True, progress=False)
 
 
-@pytest.mark.slow
-def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
-    sweep = load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=30)))
-    monkeypatch.setenv(FAULT_ENV, "0:kill,1:error,2:exit,3:die")
-    result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
-    assert result.exit_code == 1
-    assert [(r["reason"], r["detail"]) for r in rows_of(tmp_path / "out")] == [
-        ("crashed", "SIGKILL"),
-        ("error", "RuntimeError: injected fault (TOPO_NAO_BATCH_FAULT)"),
-        ("crashed", "exit code 7"),
-        ("crashed", "SIGKILL"),  # no Ray worker locally: the run's process dies
-    ]
-    assert result.summary["success_rate"] == 0.0 and result.summary["failures"] == {"crashed": 3, "error": 1}
-    assert "RuntimeError: injected fault" in next((tmp_path / "out" / "runs").glob("001-*")).joinpath("run.log").read_text()
-
-
-def _ctrl_c_reaches_it() -> None:
-    """SIGINT as in a terminal's foreground job: a suite started in the background by a shell
-    (`pytest &`) ignores SIGINT, and its children would inherit that."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-@pytest.mark.slow
-def test_ctrl_c_stops_cleanly(tmp_path):
-    sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
-    out = tmp_path / "out"
-    env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
-    proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_ctrl_c_reaches_it)
-    deadline = time.monotonic() + 60
-    while len(worker_pids(str(out))) < 2 and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert len(worker_pids(str(out))) == 2
-    proc.send_signal(signal.SIGINT)
-    # ~4 s here at load 6 (most of it the summary's plot); generous for a loaded CI machine
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 3, stderr
-    assert not worker_pids(str(out))
-    summary = json.loads((out / "summary.json").read_text())
-    assert (summary["complete"], summary["interrupted"], summary["not_run"], summary["finished"]) == (False, 2, 2, 0)
-    assert [r["status"] for r in rows_of(out)] == ["interrupted", "interrupted", "not run", "not run"]
-    assert "2 interrupted, 2 not run" in stdout
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
-def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum):
-    """A sweep stopped by SIGTERM or SIGHUP passes SIGTERM on to its workers (they exit by
-    themselves, 3, saying why, instead of being killed), writes its summary (exit 3), and
-    ``--resume`` then runs what was left."""
-    sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
-    out = tmp_path / "out"
-    env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
-    proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    deadline = time.monotonic() + 60
-    while len(worker_pids(str(out))) < 2 and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert len(worker_pids(str(out))) == 2
-    logs = [next((out / "runs").glob(f"00{i}-*")) / "run.log" for i in (0, 1)]
-    while not all("hanging" in log.read_text() for log in logs) and time.monotonic() < deadline:
-        time.sleep(0.1)  # the workers are past their imports, in the injected hang
-    proc.send_signal(signum)
-    stdout, stderr = proc.communicate(timeout=120)
-    name = signal.Signals(signum).name
-    assert proc.returncode == 3, stderr
-    assert not worker_pids(str(out))
-    summary = json.loads((out / "summary.json").read_text())
-    assert (summary["complete"], summary["interrupted"], summary["not_run"]) == (False, 2, 2)
-    assert [r["status"] for r in rows_of(out)] == ["interrupted", "interrupted", "not run", "not run"]
-    for log in logs:
-        assert "topo-nao: stopped by SIGTERM" in log.read_text()  # the worker's own exit, not a SIGKILL
-    assert all(r["detail"] == f"stopped by {name}" for r in rows_of(out)[:2])
-    # resumed on one worker (one process start fewer; what is left is run either way)
-    resumed = subprocess.run([*CLI, "batch", str(sweep), "--workers", "1", "--out", str(out), "--resume"],
-                             capture_output=True, text=True, timeout=300)
-    summary = json.loads((out / "summary.json").read_text())
-    assert resumed.returncode == 1 and summary["complete"] and summary["finished"] == 4, resumed.stderr
-
-
 # ----------------------------------------------------------------------------- CLI
 
 
@@ -479,31 +329,6 @@ def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
     assert [r["name"] for r in rows_of(tmp_path / "ok")] == ["000-base"]
 
 
-# ----------------------------------------------------------------------------- Ray backend
-
-
-@pytest.mark.slow
-def test_ray_local_instance_retries_dead_workers(tmp_path, monkeypatch):
-    pytest.importorskip("ray")
-    text = QUICK.format(timeout=60).replace("seed: 0", "seed: 0\nretries: 1").split("grid:")[0]
-    text += "grid:\n  robots.b.x: [0.16, 0.17, 0.18]\n"
-    sweep = load_sweep(write(tmp_path / "ray.yaml", text))
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    monkeypatch.setenv(FAULT_ENV, "1:die_once,2:die")
-    result = run_sweep(sweep, tmp_path / "out", backend="ray", workers=2, progress=False)
-    assert result.exit_code == 1
-    rows = rows_of(tmp_path / "out")
-    assert [(r["status"], r["reason"], r["detail"]) for r in rows] == [
-        ("ok", "", ""),
-        ("ok", "", ""),  # its worker died once; the retry ran it
-        ("failed", "crashed", "Ray worker died (1 retries)"),
-    ]
-    assert result.summary["backend"] == "ray" and result.summary["success_rate"] == 2 / 3
-    for row in rows[:2]:  # outputs come back from the task into the sweep directory
-        run = tmp_path / "out" / "runs" / row["name"]
-        assert is_done(run) and (run / "scenario.yaml").is_file() and (run / "run.log").is_file()
-
-
 def test_plot_handles_random_categorical_and_no_parameters():
     import random
 
@@ -524,53 +349,3 @@ def test_worker_refuses_bad_arguments_with_exit_2(tmp_path, capsys):
     assert worker_main([str(tmp_path), str(tmp_path)]) == 2
     assert "unrecognized arguments" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing ran, nothing written
-
-
-# ----------------------------------------------------------------------------- reused workers
-
-
-def _outputs(run_dir: Path) -> dict:
-    """A run's outputs without what measures time: timeseries.csv and joints.csv without
-    the *_ms columns, metrics.json without timings, wall time and versions."""
-    volatile = {"timing_ms", "wall_s", "realtime_factor", "versions", "timings_ms", "wall_time_s"}
-
-    def table(name: str) -> list[list[str]]:
-        with open(run_dir / name, newline="") as f:
-            rows = list(csv.reader(f))
-        keep = [i for i, col in enumerate(rows[0]) if not col.endswith("_ms")]
-        return [[row[i] for i in keep] for row in rows]
-
-    def strip(x):
-        if isinstance(x, dict):
-            return {k: strip(v) for k, v in x.items() if k not in volatile and not k.startswith("timing")}
-        return [strip(v) for v in x] if isinstance(x, list) else x
-
-    return {"timeseries": table("timeseries.csv"), "joints": table("joints.csv"),
-            "metrics": strip(json.loads((run_dir / "metrics.json").read_text()))}
-
-
-@pytest.mark.slow
-def test_a_reused_worker_gives_the_outputs_of_a_fresh_process(tmp_path):
-    """One worker runs all four runs of the quick sweep, one after another; each run's outputs
-    are bit for bit those of the same run alone in a fresh process (``python -m
-    topo_nao.sweep.worker RUN_DIR``), and the same simulation run again in the worker (run 1
-    repeats run 0 with another criterion) gives the same series. Control: the comparison
-    tells two placements apart."""
-    result = run_sweep(load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=120))), tmp_path / "out",
-                       workers=1, progress=False)
-    assert result.exit_code == 1 and result.summary["finished"] == 4
-    runs = sorted((tmp_path / "out" / "runs").iterdir())
-    heads = [(run / "run.log").read_text().splitlines()[0].split() for run in runs]
-    assert len({head[2] for head in heads}) == 1, heads  # "worker: process PID, run K in this process"
-    assert [head[4] for head in heads] == ["1", "2", "3", "4"], heads
-    reused = {run.name: _outputs(run) for run in runs}
-    for run in (runs[0], runs[2], runs[3]):
-        fresh = tmp_path / "fresh" / run.name
-        fresh.mkdir(parents=True)
-        (fresh / "params.json").write_bytes((run / "params.json").read_bytes())
-        subprocess.run([sys.executable, "-m", "topo_nao.sweep.worker", str(fresh)], capture_output=True,
-                       timeout=300)
-        assert _outputs(fresh) == reused[run.name], run.name
-    zero, one, two = (reused[run.name] for run in runs[:3])
-    assert one["timeseries"] == zero["timeseries"] and one["joints"] == zero["joints"]
-    assert two["timeseries"] != zero["timeseries"]  # control: another placement, other series

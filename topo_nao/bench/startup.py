@@ -10,7 +10,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,8 @@ def _median(samples: Sequence[float]) -> float:
     return round(float(np.median(samples)), 4)
 
 
-def bench_startup(quick: bool = False, *, repeats: int | None = None) -> dict:
+def bench_startup(quick: bool = False, *, repeats: int | None = None,
+                  seed_cache: Callable[[Path], None] | None = None) -> dict:
     """Start-up times [s], medians of fresh processes.
 
     ``python_start_s`` (the interpreter alone), ``cli_help_s`` (``topo-nao --help``) and
@@ -45,6 +46,10 @@ def bench_startup(quick: bool = False, *, repeats: int | None = None) -> dict:
     is the compile time its CompileNotice reports (every kernel the run uses, compiled and
     cached), ``first_run_wall_s`` the whole process; then ``tiny_run_s``, the same run warm
     (the cache just filled), ``repeats`` times (default 5; 3 with ``quick``).
+
+    ``seed_cache(folder)``, if given, fills the cold run's ``NUMBA_CACHE_DIR`` before it
+    starts (the test suite leaves a single kernel out: the same measurement and keys, one
+    kernel's compile instead of every one's).
     """
     repeats = repeats or (3 if quick else 5)
     python, help_, list_ = [], [], []
@@ -56,7 +61,10 @@ def bench_startup(quick: bool = False, *, repeats: int | None = None) -> dict:
                  "repeats": repeats}
     out["cli_help_vs_python_start"] = round(out["cli_help_s"] / out["python_start_s"], 2)
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-startup-") as tmp:
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba-cache")}
+        cache = Path(tmp) / "numba-cache"
+        if seed_cache is not None:
+            seed_cache(cache)
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
         cold_s, proc = wall_s([*CLI, *TINY_RUN, "--out", str(Path(tmp) / "cold")], env=env)
         found = COMPILED.search(proc.stderr)
         if proc.returncode not in (0, 1):

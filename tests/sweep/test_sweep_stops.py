@@ -1,0 +1,98 @@
+"""Sweeps stopped or broken from outside: workers killed, failing or exiting, Ctrl-C, and
+SIGTERM/SIGHUP passed on to the workers with --resume finishing the rest (the quick sweep
+of quick_sweeps.py; faults through the TOPO_NAO_BATCH_FAULT test hook)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+from topo_nao.sweep import FAULT_ENV, load_sweep, run_sweep
+
+from quick_sweeps import CLI, QUICK, rows_of, worker_pids, write  # noqa: E402
+
+
+@pytest.mark.slow
+def test_killed_failing_and_exiting_workers(tmp_path, monkeypatch):
+    sweep = load_sweep(write(tmp_path / "quick.yaml", QUICK.format(timeout=30)))
+    monkeypatch.setenv(FAULT_ENV, "0:kill,1:error,2:exit,3:die")
+    result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    assert result.exit_code == 1
+    assert [(r["reason"], r["detail"]) for r in rows_of(tmp_path / "out")] == [
+        ("crashed", "SIGKILL"),
+        ("error", "RuntimeError: injected fault (TOPO_NAO_BATCH_FAULT)"),
+        ("crashed", "exit code 7"),
+        ("crashed", "SIGKILL"),  # no Ray worker locally: the run's process dies
+    ]
+    assert result.summary["success_rate"] == 0.0 and result.summary["failures"] == {"crashed": 3, "error": 1}
+    assert "RuntimeError: injected fault" in next((tmp_path / "out" / "runs").glob("001-*")).joinpath("run.log").read_text()
+
+
+def _ctrl_c_reaches_it() -> None:
+    """SIGINT as in a terminal's foreground job: a suite started in the background by a shell
+    (`pytest &`) ignores SIGINT, and its children would inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly(tmp_path):
+    sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
+    out = tmp_path / "out"
+    env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
+    proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_ctrl_c_reaches_it)
+    deadline = time.monotonic() + 60
+    while len(worker_pids(str(out))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(worker_pids(str(out))) == 2
+    proc.send_signal(signal.SIGINT)
+    # ~4 s here at load 6 (most of it the summary's plot); generous for a loaded CI machine
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 3, stderr
+    assert not worker_pids(str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["complete"], summary["interrupted"], summary["not_run"], summary["finished"]) == (False, 2, 2, 0)
+    assert [r["status"] for r in rows_of(out)] == ["interrupted", "interrupted", "not run", "not run"]
+    assert "2 interrupted, 2 not run" in stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum):
+    """A sweep stopped by SIGTERM or SIGHUP passes SIGTERM on to its workers (they exit by
+    themselves, 3, saying why, instead of being killed), writes its summary (exit 3), and
+    ``--resume`` then runs what was left."""
+    sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
+    out = tmp_path / "out"
+    env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
+    proc = subprocess.Popen([*CLI, "batch", str(sweep), "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 60
+    while len(worker_pids(str(out))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(worker_pids(str(out))) == 2
+    logs = [next((out / "runs").glob(f"00{i}-*")) / "run.log" for i in (0, 1)]
+    while not all("hanging" in log.read_text() for log in logs) and time.monotonic() < deadline:
+        time.sleep(0.1)  # the workers are past their imports, in the injected hang
+    proc.send_signal(signum)
+    stdout, stderr = proc.communicate(timeout=120)
+    name = signal.Signals(signum).name
+    assert proc.returncode == 3, stderr
+    assert not worker_pids(str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["complete"], summary["interrupted"], summary["not_run"]) == (False, 2, 2)
+    assert [r["status"] for r in rows_of(out)] == ["interrupted", "interrupted", "not run", "not run"]
+    for log in logs:
+        assert "topo-nao: stopped by SIGTERM" in log.read_text()  # the worker's own exit, not a SIGKILL
+    assert all(r["detail"] == f"stopped by {name}" for r in rows_of(out)[:2])
+    # resumed on one worker (one process start fewer; what is left is run either way)
+    resumed = subprocess.run([*CLI, "batch", str(sweep), "--workers", "1", "--out", str(out), "--resume"],
+                             capture_output=True, text=True, timeout=300)
+    summary = json.loads((out / "summary.json").read_text())
+    assert resumed.returncode == 1 and summary["complete"] and summary["finished"] == 4, resumed.stderr
