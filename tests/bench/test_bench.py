@@ -164,9 +164,11 @@ def test_quick_bench_startup_section(quick_result):
     assert st["first_run_kernels"] > 0 and 0 < st["first_run_compile_s"] < st["first_run_wall_s"]
     assert st["first_run_kernels"] < 10  # the seeded cache was found: only the distance rows' kernels compiled
     assert st["python_start_s"] < st["tiny_run_s"] < st["first_run_wall_s"]
-    for name in ("cli_help_s", "first_run_compile_s", "tiny_run_s"):
+    assert st["cli_help_s"] < st["validate_s"] < st["tiny_run_s"]  # validate: the file alone, no scene
+    for name in ("cli_help_s", "validate_s", "first_run_compile_s", "tiny_run_s"):
         assert result["targets"][name]["value"] == st[name], name
     assert "| Start-up: `topo-nao --help`" in stdout and "| First run on an empty numba cache" in stdout
+    assert "| Start-up: `topo-nao validate holding`" in stdout
 
 
 @pytest.mark.slow

@@ -17,6 +17,7 @@ TARGETS = {
     "observers_ms_per_frame": ("<=", 0.12),
     "recording_ms_per_frame": ("<=", 0.1),
     "cli_help_s": ("<=", 0.3),
+    "validate_s": ("<=", 0.3),
     "first_run_compile_s": ("<=", 10.0),
     "tiny_run_s": ("<=", 1.2),
     "sweep_vs_process_per_run": (">=", 2.0),
@@ -111,6 +112,7 @@ def compose(sections: dict) -> dict:
               "observers_ms_per_frame": _num(sections.get("observers", {}), "per_frame_ms", "observe"),
               "recording_ms_per_frame": _num(phys, "recording_ms_per_frame"),
               "cli_help_s": _num(sections.get("startup", {}), "cli_help_s"),
+              "validate_s": _num(sections.get("startup", {}), "validate_s"),
               "first_run_compile_s": _num(sections.get("startup", {}), "first_run_compile_s"),
               "tiny_run_s": _num(sections.get("startup", {}), "tiny_run_s"),
               "sweep_vs_process_per_run": _num(sections.get("sweep", {}), "vs_process_per_run")}
@@ -245,6 +247,8 @@ def format_table(result: dict) -> str:
                      f"{_f(_num(st, 'cli_help_s'), '{:.2f}')} / {_f(_num(st, 'list_s'), '{:.2f}')} s",
                      f"python -c pass: {_f(_num(st, 'python_start_s'), '{:.2f}')} s",
                      _f(_num(st, "cli_help_vs_python_start"), "{:.1f}"), met("cli_help_s")))
+        rows.append(("Start-up: `topo-nao validate holding` (no scene built; median)",
+                     _f(_num(st, "validate_s"), "{:.2f}", " s"), "–", "–", met("validate_s")))
         rows.append(("First run on an empty numba cache: compile (kernels) / whole process",
                      f"{_f(_num(st, 'first_run_compile_s'), '{:.1f}')} s ({_f(_num(st, 'first_run_kernels'), '{:.0f}')}) / "
                      f"{_f(_num(st, 'first_run_wall_s'), '{:.1f}')} s", "–", "–", met("first_run_compile_s")))

@@ -1,4 +1,4 @@
-"""Start-up: the command line's answer to ``--help`` and ``list``, the first run on an empty
+"""Start-up: the command line's answer to ``--help``, ``list`` and ``validate``, the first run on an empty
 numba cache (its compile time) and a tiny warm run, each in a fresh process, beside the
 interpreter's own start (``python -c pass``) measured in the same loop."""
 
@@ -21,6 +21,9 @@ CLI = (sys.executable, "-m", "topo_nao.app.cli")
 TINY_RUN = ("run", "holding", "--duration", "0.1", "--no-recording")
 """The tiny run: 0.1 s (two control frames) of holding, no recording."""
 
+VALIDATE = ("validate", "holding")
+"""A file checked without building its scene (no MuJoCo, mink or numba)."""
+
 COMPILED = re.compile(r"compiled (\d+) numba kernel\(s\) in ([0-9.]+) s")
 """The line `topo-nao run` prints after compiling (app/progress.py, CompileNotice)."""
 
@@ -40,8 +43,9 @@ def bench_startup(quick: bool = False, *, repeats: int | None = None,
                   seed_cache: Callable[[Path], None] | None = None) -> dict:
     """Start-up times [s], medians of fresh processes.
 
-    ``python_start_s`` (the interpreter alone), ``cli_help_s`` (``topo-nao --help``) and
-    ``list_s`` (``topo-nao list``) are measured in turns, ``repeats`` each. Then the tiny run
+    ``python_start_s`` (the interpreter alone), ``cli_help_s`` (``topo-nao --help``),
+    ``list_s`` (``topo-nao list``) and ``validate_s`` (:data:`VALIDATE`) are measured in
+    turns, ``repeats`` each. Then the tiny run
     (:data:`TINY_RUN`) once with ``NUMBA_CACHE_DIR`` an empty folder: ``first_run_compile_s``
     is the compile time its CompileNotice reports (every kernel the run uses, compiled and
     cached), ``first_run_wall_s`` the whole process; then ``tiny_run_s``, the same run warm
@@ -52,13 +56,14 @@ def bench_startup(quick: bool = False, *, repeats: int | None = None,
     kernel's compile instead of every one's).
     """
     repeats = repeats or (3 if quick else 5)
-    python, help_, list_ = [], [], []
-    for _ in range(repeats):  # in turns: a change of machine load hits all three
+    python, help_, list_, validate = [], [], [], []
+    for _ in range(repeats):  # in turns: a change of machine load hits all four
         python.append(wall_s([sys.executable, "-c", "pass"])[0])
         help_.append(wall_s([*CLI, "--help"])[0])
         list_.append(wall_s([*CLI, "list"])[0])
+        validate.append(wall_s([*CLI, *VALIDATE])[0])
     out: dict = {"python_start_s": _median(python), "cli_help_s": _median(help_), "list_s": _median(list_),
-                 "repeats": repeats}
+                 "validate_s": _median(validate), "repeats": repeats}
     out["cli_help_vs_python_start"] = round(out["cli_help_s"] / out["python_start_s"], 2)
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-startup-") as tmp:
         cache = Path(tmp) / "numba-cache"
