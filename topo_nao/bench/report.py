@@ -247,8 +247,9 @@ def format_table(result: dict) -> str:
                      f"{_f(_num(st, 'cli_help_s'), '{:.2f}')} / {_f(_num(st, 'list_s'), '{:.2f}')} s",
                      f"python -c pass: {_f(_num(st, 'python_start_s'), '{:.2f}')} s",
                      _f(_num(st, "cli_help_vs_python_start"), "{:.1f}"), met("cli_help_s")))
-        rows.append(("Start-up: `topo-nao validate holding` (no scene built; median)",
-                     _f(_num(st, "validate_s"), "{:.2f}", " s"), "–", "–", met("validate_s")))
+        if "validate_s" in st:  # (bench results stored before it was measured lack it)
+            rows.append(("Start-up: `topo-nao validate holding` (no scene built; median)",
+                         _f(_num(st, "validate_s"), "{:.2f}", " s"), "–", "–", met("validate_s")))
         rows.append(("First run on an empty numba cache: compile (kernels) / whole process",
                      f"{_f(_num(st, 'first_run_compile_s'), '{:.1f}')} s ({_f(_num(st, 'first_run_kernels'), '{:.0f}')}) / "
                      f"{_f(_num(st, 'first_run_wall_s'), '{:.1f}')} s", "–", "–", met("first_run_compile_s")))
