@@ -46,9 +46,14 @@ def test_light_commands_import_no_simulator(argv):
 
 def test_validate_imports_no_simulator():
     """Every field, name and reference of the files checked (the names from the MJCF text)
-    without building a scene; ``--scene`` builds it (the control)."""
+    without building a scene."""
     got = loaded_after("validate", "holding", "mutual-hold", "strands", "sweep-robust-holding")
     assert got["code"] == 0 and got["modules"] == [], got
+
+
+@pytest.mark.slow  # a scene built in a process of its own
+def test_the_probe_sees_validate_build_the_scene():
+    """Control: ``validate --scene`` builds the scene, and the probe sees what that loads."""
     got = loaded_after("validate", "--scene", "strands")
     assert got["code"] == 0 and {"mujoco", "mink", "numba"} <= set(got["modules"]), got
 
@@ -68,6 +73,7 @@ def test_a_bad_field_is_one_line_and_exit_2_without_the_simulator(tmp_path):
     assert lines[1] == f"{bad}: robots.a.joints.HeadYaw: 3.0 is out of range; allowed: >= -2.0857 and <= 2.0857", lines
 
 
+@pytest.mark.slow  # a run in a process of its own
 def test_the_probe_sees_a_command_that_loads_them(tmp_path):
     """Control: a run loads every one of them, and the probe says so."""
     got = loaded_after("run", "holding", "--duration", "0.02", "--no-recording", "--quiet", "--out",

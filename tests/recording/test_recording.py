@@ -396,6 +396,7 @@ def test_transform_columns_are_the_sdks_own_encoding():
         assert mine.as_arrow_array().equals(theirs.as_arrow_array())
 
 
+@pytest.mark.slow  # a recorded run in a process of its own
 def test_a_recorded_run_imports_no_pyarrow_compute(tmp_path):
     """The recorder builds its columns without ``pyarrow.compute`` (~0.15 s to import: a
     tenth of a short run); the control: the SDK's own tensor column imports it."""
