@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from topo_nao import bench
 from topo_nao.bench import scaling
 from topo_nao.bench.holding import KinematicHolding
 from topo_nao.bench.planners import feet_constraint, ompl_modules, topological_goal
+from topo_nao.bench.rrt import QUICK_BUDGETS
 from topo_nao.bench.validity import robot_joints
 from topo_nao.observe.penetration import PenetrationMeter
 
@@ -43,15 +45,15 @@ def _number_or_skipped(value) -> bool:
 # ----------------------------------------------------------------------------- the whole bench
 
 
-LEFT_TO_COMPILE = "distance"
-"""The module (control/tasks/distance.py, the distance rows: ~8 s of the ~30 s of a cold
-compile here) whose kernels the suite's first-run measurement compiles: enough that the
+LEFT_TO_COMPILE = ("skeleton", "head_limit")
+"""The modules (robots/skeleton.py, control/head_limit.py: 4 kernels, ~3 s of the ~30 s of a
+cold compile here) whose kernels the suite's first-run measurement compiles: enough that the
 cold run stays well above the warm one."""
 
 
-def _cache_without_one_kernel(cache) -> None:
+def _cache_without_some_kernels(cache) -> None:
     """Copy every kernel topo_nao has in numba's in-tree cache (``__pycache__``) except those
-    of the module :data:`LEFT_TO_COMPILE` into ``cache``, where numba looks with ``NUMBA_CACHE_DIR``
+    of the modules :data:`LEFT_TO_COMPILE` into ``cache``, where numba looks with ``NUMBA_CACHE_DIR``
     (``<folder>_<sha1 of the folder>`` per source folder, numba's ``get_suitable_cache_subpath``)."""
     import shutil
 
@@ -59,7 +61,7 @@ def _cache_without_one_kernel(cache) -> None:
 
     package = Path(bench.__file__).resolve().parents[1]
     for index in package.rglob("__pycache__/*.nbi"):
-        if index.name.startswith(LEFT_TO_COMPILE + "."):
+        if index.name.split(".")[0] in LEFT_TO_COMPILE:
             continue
         source_dir = index.parent.parent
         target = cache / _CacheLocator.get_suitable_cache_subpath(str(source_dir / "x.py"))
@@ -69,14 +71,17 @@ def _cache_without_one_kernel(cache) -> None:
             shutil.copy2(file, target / file.name)
 
 
-SMALLER = {"startup": partial(bench.bench_startup, repeats=2, seed_cache=_cache_without_one_kernel),
+SMALLER = {"startup": partial(bench.bench_startup, repeats=1, seed_cache=_cache_without_some_kernels),
            "sweep": partial(bench.bench_sweep, runs=2, alone_repeats=1),
-           "physics": partial(bench.bench_physics, repeats=1)}
+           "physics": partial(bench.bench_physics, repeats=1),
+           "rrtconnect": partial(bench.bench_rrtconnect, budgets=replace(
+               QUICK_BUDGETS, events=2, body_trials=1, body_budget_s=0.5))}
 """The sections of ``--quick`` whose counts the suite makes smaller (these tests check what the
-bench writes, not how fast anything is): two processes of each kind at start-up and a first
-run whose numba cache lacks one module's kernels (:func:`_cache_without_one_kernel`), a sweep of 2
-runs beside 1 run alone, one run of each kind of physics. Budgets, durations and every
-other section are ``--quick``'s (RRT-Connect's two trials too: at 2 s the constrained
+bench writes, not how fast anything is): one process of each kind at start-up and a first
+run whose numba cache lacks two modules' kernels (:func:`_cache_without_some_kernels`), a sweep of 2
+runs beside 1 run alone, one run of each kind of physics, and of RRT-Connect 2 re-planning
+events and one 0.5 s trial of the whole and the upper body. Every other budget and section
+is ``--quick``'s (RRT-Connect's two constrained trials too: at 2 s the constrained
 whole-body problem is solved in some trials and not others, and a solved one is checked)."""
 
 
@@ -160,9 +165,9 @@ def test_quick_bench_startup_section(quick_result):
     interpreter's start and less than the cold run."""
     result, stdout = quick_result
     st = result["sections"]["startup"]
-    assert st["repeats"] == 2 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
+    assert st["repeats"] == 1 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
     assert st["first_run_kernels"] > 0 and 0 < st["first_run_compile_s"] < st["first_run_wall_s"]
-    assert st["first_run_kernels"] < 10  # the seeded cache was found: only the distance rows' kernels compiled
+    assert st["first_run_kernels"] < 10  # the seeded cache was found: only the two modules' kernels compiled
     assert st["python_start_s"] < st["tiny_run_s"] < st["first_run_wall_s"]
     assert st["cli_help_s"] < st["validate_s"] < st["tiny_run_s"]  # validate: the file alone, no scene
     for name in ("cli_help_s", "validate_s", "first_run_compile_s", "tiny_run_s"):

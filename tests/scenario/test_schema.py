@@ -537,9 +537,17 @@ def _sweep_outcome(data, tmp_path):
             "runs": [(r.name, r.params, r.data) for r in runs]}
 
 
+def _few_draws(data: dict, samples: int = 3) -> dict:
+    """A built-in sweep's raw data with at most ``samples`` random draws (the field checks
+    below expand it twice per field: every run of its grid, 3 draws each, instead of up to 80)."""
+    if isinstance(data.get("random"), dict) and isinstance(data["random"].get("samples"), int):
+        return {**data, "random": {**data["random"], "samples": min(samples, data["random"]["samples"])}}
+    return data
+
+
 @pytest.mark.parametrize("name", sorted(SWEEPS))
 def test_every_field_of_every_builtin_sweep_absent_or_null(name, tmp_path, base_read_once):
-    data = SWEEPS[name]
+    data = _few_draws(SWEEPS[name])
     original = _sweep_outcome(data, tmp_path)
     assert isinstance(original, dict)
     for path in _keys(data):
@@ -569,7 +577,7 @@ def test_every_section_and_entry_of_every_builtin_sweep_given_as_null_or_a_scala
     override's disturbances[0]), given as null or a string: a sweep that validates or a
     refusal naming it, never an exception (overrides.disturbances: [null] under a grid on
     disturbances[0].force raised TypeError)."""
-    data = SWEEPS[name]
+    data = _few_draws(SWEEPS[name])
     for path in _sections(data):
         if path[0] == "grid" and len(path) > 2:
             continue  # a grid's values (each run's value of the field: the runs' checks)

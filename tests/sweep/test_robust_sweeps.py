@@ -1,6 +1,6 @@
 """The robustness sweeps of the holds (issue 20: the four, and the neck hold's reach
-envelope) and the partner's control (b alone), each run as a 3-run version: the same sweep
-file with 3 draws and a shorter duration, through the same runner; what summary.json and summary.csv then say about falls, their
+envelope) and the partner's control (b alone), each run as a 2-run version: the same sweep
+file with 2 runs and a shorter duration, through the same runner; what summary.json and summary.csv then say about falls, their
 cause, invalid draws and contact forces. The full sweeps are for the docs (docs/holding.md)
 and whoever checks them."""
 
@@ -18,25 +18,26 @@ from topo_nao.sweep.schema import resolve_sweep_path
 
 SHORTER = {"sweep-robust-partner": 6.0, "sweep-robust-partner-alone": 6.0, "sweep-robust-holding": 6.0,
            "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0, "sweep-robust-neck-reach": 11.0}
-"""Each sweep's duration in its 3-run version [s]: the hold window and the push kept in."""
+"""Each sweep's duration in its 2-run version [s]: the hold window and the push kept in."""
 
 
-def _three_runs(name: str, tmp_path):
+def _two_runs(name: str, tmp_path):
     data = yaml.safe_load(resolve_sweep_path(name).read_text())
     data["base"] = str(builtin_scenarios()[data["base"]])
-    data["random"]["samples"] = 3 if "grid" not in data else 2
+    data["random"]["samples"] = 2 if "grid" not in data else 1  # mutual-hold: 1 draw × its 2 pushed robots
     data["overrides"]["duration"] = SHORTER[name]
-    path = tmp_path / f"{name}-3.yaml"
+    path = tmp_path / f"{name}-2.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return run_sweep(load_sweep(path), tmp_path / "out", workers=2, progress=False)
+    # one worker: both runs in one process, one start-up (the suite's other worker has the other core)
+    return run_sweep(load_sweep(path), tmp_path / "out", workers=1, progress=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SHORTER))
-def test_a_three_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
-    result = _three_runs(name, tmp_path)
+def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
+    result = _two_runs(name, tmp_path)
     s = result.summary
-    assert s["runs"] == 3 if name != "sweep-robust-mutual-hold" else s["runs"] == 4
+    assert s["runs"] == 2
     assert s["finished"] + s["invalid"] == s["runs"] and s["not_run"] == 0
     rows = list(csv.DictReader((result.out_dir / "summary.csv").open()))
     counted = [r for r in rows if r["status"] in ("ok", "failed")]
@@ -68,7 +69,7 @@ def _metrics(fell: tuple[str, ...], frozen_fell: bool | None, p95: float, peak: 
 
 
 def test_the_summary_counts_falls_and_tells_apart_those_the_controller_caused(tmp_path):
-    """The 3-run sweeps above end with nobody falling, so this checks the bookkeeping with
+    """The 2-run sweeps above end with nobody falling, so this checks the bookkeeping with
     falls: from metrics.json entries (KeyMetrics.read, as summary_rows reads them) a run that
     fell while its frozen peer stood is controller-caused, one whose peer fell too is a fall
     but not caused, an invalid draw is neither; without frozen peers the cause is None; the

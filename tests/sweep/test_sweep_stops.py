@@ -14,7 +14,7 @@ import pytest
 
 from topo_nao.sweep import FAULT_ENV, load_sweep, run_sweep
 
-from quick_sweeps import CLI, QUICK, rows_of, worker_pids, write  # noqa: E402
+from quick_sweeps import CLI, QUICK, batch_here, rows_of, worker_pids, write  # noqa: E402
 
 
 @pytest.mark.slow
@@ -67,7 +67,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
 def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum):
     """A sweep stopped by SIGTERM or SIGHUP passes SIGTERM on to its workers (they exit by
     themselves, 3, saying why, instead of being killed), writes its summary (exit 3), and
-    ``--resume`` then runs what was left."""
+    ``--resume`` then runs what was left (after SIGTERM)."""
     sweep = write(tmp_path / "quick.yaml", QUICK.format(timeout=60))
     out = tmp_path / "out"
     env = {**os.environ, FAULT_ENV: "0:hang,1:hang"}
@@ -91,8 +91,10 @@ def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum
     for log in logs:
         assert "topo-nao: stopped by SIGTERM" in log.read_text()  # the worker's own exit, not a SIGKILL
     assert all(r["detail"] == f"stopped by {name}" for r in rows_of(out)[:2])
-    # resumed on one worker (one process start fewer; what is left is run either way)
-    resumed = subprocess.run([*CLI, "batch", str(sweep), "--workers", "1", "--out", str(out), "--resume"],
-                             capture_output=True, text=True, timeout=300)
+    if signum != signal.SIGTERM:
+        return  # the stop is the same either way from here: resumed once, after SIGTERM
+    # resumed on one worker (one process start fewer; what is left is run either way), through
+    # cli.main in this process (the runs are in a worker process as always)
+    resumed = batch_here(str(sweep), "--workers", "1", "--out", str(out), "--resume")
     summary = json.loads((out / "summary.json").read_text())
     assert resumed.returncode == 1 and summary["complete"] and summary["finished"] == 4, resumed.stderr

@@ -4,6 +4,7 @@ body with balance, against the topology controller on the same problems."""
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -16,7 +17,36 @@ from topo_nao.bench.validity import (ARM_JOINTS, BASE_BOUNDS, FloatingBaseChecke
                                      RobotValidityChecker, robot_joints)
 
 
-def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
+@dataclass(frozen=True)
+class RrtBudgets:
+    """Trials and time budgets [s] of the RRT-Connect section (:data:`QUICK_BUDGETS` for
+    ``--quick``, :data:`FULL_BUDGETS` otherwise)."""
+
+    reach_trials: int
+    reach_budget_s: float
+    events: int
+    """Re-planning events, ``event_dt`` [s] apart, each with a ``replan_budget_s`` budget."""
+    replan_budget_s: float
+    event_dt: float
+    body_trials: int
+    """Trials of the whole body (torso fixed) and of the upper body."""
+    body_budget_s: float
+    constrained_trials: int
+    """Trials of the whole body on the feet-planted manifold (projected and atlas)."""
+    constrained_budget_s: float
+    hold_time_s: float
+    """How long the kinematic holding run goes before its final posture is the reach goal."""
+
+
+QUICK_BUDGETS = RrtBudgets(reach_trials=3, reach_budget_s=2.0, events=6, replan_budget_s=1.0, event_dt=0.25,
+                           body_trials=2, body_budget_s=2.0, constrained_trials=2, constrained_budget_s=2.0,
+                           hold_time_s=4.0)
+FULL_BUDGETS = RrtBudgets(reach_trials=10, reach_budget_s=5.0, events=16, replan_budget_s=2.0, event_dt=0.25,
+                          body_trials=5, body_budget_s=10.0, constrained_trials=5, constrained_budget_s=10.0,
+                          hold_time_s=6.0)
+
+
+def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBudgets | None = None) -> dict:
     """RRT-Connect (OMPL) against the topology controller on three problems.
 
     Validity (all problems): robot a's geoms clear of robot b's (``mj_geomDistance`` > 0),
@@ -51,6 +81,9 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
        that the legs can move as they do under the controller; validity as above.
        ``whole_body_constrained_atlas``: the same on an AtlasStateSpace.
 
+    ``budgets`` (default :data:`QUICK_BUDGETS` with ``quick``, else :data:`FULL_BUDGETS`)
+    sets the trials and time budgets.
+
     Returns:
         {"reach", "replan", "whole_body", "whole_body_constrained",
         "whole_body_constrained_atlas", "upper_body"} each with
@@ -63,10 +96,11 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         return {"skipped": f"ompl not importable: {exc!r}"}
     from importlib import metadata  # noqa: PLC0415
 
-    reach_trials, reach_budget = (3, 2.0) if quick else (10, 5.0)
-    events, replan_budget, event_dt = (6, 1.0, 0.25) if quick else (16, 2.0, 0.25)
-    wb_trials, wb_budget = (2, 2.0) if quick else (5, 10.0)
-    hold_time = 4.0 if quick else 6.0
+    b = budgets or (QUICK_BUDGETS if quick else FULL_BUDGETS)
+    reach_trials, reach_budget = b.reach_trials, b.reach_budget_s
+    events, replan_budget, event_dt = b.events, b.replan_budget_s, b.event_dt
+    wb_trials, wb_budget = b.body_trials, b.body_budget_s
+    hold_time = b.hold_time_s
     rng = np.random.default_rng(2010)
     out: dict = {"ompl": metadata.version("ompl"), "planner": "RRTConnect (OMPL defaults: range 20% of the "
                  "space extent, motion checks at 1% resolution)",
@@ -149,11 +183,12 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4) -> dict:
         "meets), CoM projection >= com_margin inside the support polygon")
     out["upper_body"]["simplification"] = "legs held at the stand posture (out of the space); balance still checked"
     out["whole_body_constrained"] = bench_whole_body_constrained(
-        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, wb_trials, wb_budget)
+        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, b.constrained_trials,
+        b.constrained_budget_s)
     out["whole_body_constrained"]["controller"] = controller_wb
     out["whole_body_constrained_atlas"] = bench_whole_body_constrained(
-        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, wb_trials, wb_budget,
-        atlas=True)
+        m, run.qpos0, run.sim.scenario.constraints.com_margin, probe, threshold, rng, b.constrained_trials,
+        b.constrained_budget_s, atlas=True)
     out["whole_body_constrained_atlas"]["controller"] = controller_wb
 
     # b. Re-planning while the partner moves (the built-in partner-moves scenario).
