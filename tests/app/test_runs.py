@@ -151,6 +151,8 @@ def test_list_and_help():
     scenarios, sweeps = proc.stdout.split("\nsweeps (topo-nao batch NAME):\n")
     assert [line.split()[0] for line in scenarios.splitlines() if line] == list(builtin_scenarios())
     assert [line.split()[0] for line in sweeps.splitlines()] == list(builtin_sweeps())
+    starts = {len(line) - len(line.split(maxsplit=1)[1]) for line in (scenarios + "\n" + sweeps).splitlines() if line}
+    assert len(starts) == 1  # every description starts in the same column
     help_text = topo_nao_here("--help").stdout
     assert "l_hand-r_hand" in help_text and "run" in help_text and "validate" in help_text
 

@@ -27,11 +27,13 @@ def list_builtins(args=None) -> int:
         except (OSError, UnicodeDecodeError, ScenarioError, AttributeError, IndexError):
             return ""
 
-    for name, path in builtin_scenarios().items():  # one per line, name first (scripts read it)
-        print(f"{name:<16} {description(path)}")
+    scenarios, sweeps = builtin_scenarios(), builtin_sweeps()
+    width = max(map(len, [*scenarios, *sweeps]), default=0)  # the descriptions start in one column
+    for name, path in scenarios.items():  # one per line, name first (scripts read it)
+        print(f"{name:<{width}}  {description(path)}")
     print("\nsweeps (topo-nao batch NAME):")
-    for name, path in builtin_sweeps().items():
-        print(f"{name:<16} {description(path)}")
+    for name, path in sweeps.items():
+        print(f"{name:<{width}}  {description(path)}")
     return EXIT_SUCCESS
 
 
