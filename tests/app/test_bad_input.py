@@ -69,6 +69,20 @@ def test_bad_flags_and_names_are_one_line_exit_2(argv):
     assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in out + err, err
 
 
+@pytest.mark.parametrize("command", ["export", "render", "plot"])
+def test_a_scenario_name_where_a_run_directory_belongs_says_what_is_asked(command, tmp_path, monkeypatch):
+    """``topo-nao export holding`` (a built-in's name, not a run's folder): one line naming the
+    argument and saying what a run directory is; a folder without scenario.yaml is asked about."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call(command, "holding")
+    assert code == 2 and err.strip() == ("holding: (directory): missing (a run's directory: `topo-nao run` "
+                                         "writes one under runs/, or where --out says)"), err
+    (tmp_path / "empty").mkdir()
+    code, out, err = call(command, str(tmp_path / "empty"))
+    assert code == 2 and err.strip() == f"{tmp_path / 'empty' / 'scenario.yaml'}: (file): missing (is " \
+                                        f"{tmp_path / 'empty'} a run directory?)", err
+
+
 LAUGHS = "".join(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * 9)}]\n" for k in range(1, 8))
 
 

@@ -54,10 +54,19 @@ def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
     return header, rows
 
 
+def check_run_dir(run_dir: Path) -> None:
+    """Raise InputError unless ``run_dir`` is a folder holding a ``scenario.yaml``: what a
+    command that reads a run's outputs (export, render, plot) says of anything else."""
+    if not run_dir.is_dir():
+        raise InputError([f"{run_dir}: (directory): missing (a run's directory: `topo-nao run` writes one "
+                          "under runs/, or where --out says)"])
+    if not (run_dir / "scenario.yaml").is_file():
+        raise InputError([f"{run_dir / 'scenario.yaml'}: (file): missing (is {run_dir} a run directory?)"])
+
+
 def _scenario_robots(run_dir: Path) -> dict[str, dict]:
+    check_run_dir(run_dir)
     path = run_dir / "scenario.yaml"
-    if not path.is_file():
-        raise InputError([f"{path}: (file): missing (is {run_dir} a run directory?)"])
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -76,8 +85,6 @@ def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Tr
         InputError: not a run directory, no such robot, not a Nao, a corrupt joints.csv.
     """
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise InputError([f"{run_dir}: (directory): missing"])
     robots = _scenario_robots(run_dir)
     if robot not in robots:
         raise InputError([f"{run_dir / 'scenario.yaml'}: robots: no robot {robot!r}; robots: {', '.join(robots)}"])

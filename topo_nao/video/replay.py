@@ -46,15 +46,12 @@ class RunReplay:
             InputError: the directory or one of its files missing or unreadable, or
                 joints.csv lacking a column of the scenario's model.
         """
-        from topo_nao.export.formats import read_joints_csv
+        from topo_nao.export.formats import check_run_dir, read_joints_csv
         from topo_nao.scenario import load_scenario
         from topo_nao.robots.scene import build_scene
 
         run_dir = Path(run_dir)
-        if not run_dir.is_dir():
-            raise InputError([f"{run_dir}: (directory): missing"])
-        if not (run_dir / "scenario.yaml").is_file():
-            raise InputError([f"{run_dir / 'scenario.yaml'}: (file): missing (is {run_dir} a run directory?)"])
+        check_run_dir(run_dir)
         try:
             scenario = load_scenario(run_dir / "scenario.yaml")
         except ScenarioError as exc:
