@@ -78,7 +78,7 @@ def test_peer_runs_are_validated_one_line_per_problem():
         "i.yaml: comparison.peers.bad_value.overrides.constraints.sigma: 5.0 is out of range; allowed: > 0.0 and <= 0.5",
         "i.yaml: comparison.peers.bad_field.overrides.constraints.zmpp: unknown key; allowed: sigma, sigma_all_pairs, "
         "com_margin, angular_momentum_max, collision_distance, feet_fixed, writhe_bound, robot_distance, "
-        "self_distance, zmp, zmp_margin, tilt_max",
+        "self_distance, zmp, zmp_margin, tilt_max; did you mean zmp?",
         "i.yaml: comparison.peers.bad_index.overrides.pairs[3].weight: cannot be set on this scenario (a list index "
         "out of range, or a path through a value that is not a mapping)"]
     data = _interpolation(peers={"js": {"line": "raw"}})

@@ -97,6 +97,22 @@ def test_unknown_keyframe_joint_and_criterion():
     assert lines[0] == "holding.yaml: robots.a.keyframe: unknown keyframe 'sit' of model nao; available: ['crouch', 'stand']"
     assert lines[1].startswith("holding.yaml: robots.a.joints.LElbow: unknown joint of model nao; joints: HeadPitch")
     assert lines[2].startswith("holding.yaml: success.writhe_error: unknown key; allowed: upright")
+    assert lines[2].endswith("; did you mean writhe_error_max?")  # a near miss of one name
+
+
+def test_a_near_miss_of_a_key_is_named_and_a_far_one_is_not():
+    """``did_you_mean``: the one allowed name a typo is close to (difflib's ratio >= 0.8), and
+    nothing for a key like none of them, or for a key that is no text."""
+    from topo_nao.scenario.reader import did_you_mean
+
+    assert did_you_mean("timeot", ["seed", "timeout", "retries"]) == "; did you mean timeout?"
+    assert did_you_mean("colour", ["model", "x", "y", "yaw"]) == ""
+    assert did_you_mean(3, ["a", "b"]) == ""
+    lines = problems(with_(robots={"a": {"colour": "red"}, "b": {}}, constraints={"zmpp": True}))
+    assert any(line.startswith("holding.yaml: robots.a.colour: unknown key; allowed: model,") and "did you mean" not in line
+               for line in lines), lines
+    assert any(line.startswith("holding.yaml: constraints.zmpp: unknown key;") and line.endswith("; did you mean zmp?")
+               for line in lines), lines
 
 
 def test_control_dt_must_be_a_multiple_of_physics_dt():

@@ -73,9 +73,11 @@ random:
     with pytest.raises(ScenarioError) as err:
         load_sweep(sweep)
     assert err.value.problems == [f"{sweep}: {line}" for line in (
-        "timeot: unknown key; allowed: name, description, base, seed, timeout, retries, overrides, grid, random",
+        "timeot: unknown key; allowed: name, description, base, seed, timeout, retries, overrides, grid, random; "
+        "did you mean timeout?",
         "seed: -1 is out of range; allowed: >= 0 and <= 4294967295",
-        "overrides.recording.enable: unknown field 'enable' of recording; fields: enabled, every, tree_tangles",
+        "overrides.recording.enable: unknown field 'enable' of recording; fields: enabled, every, tree_tangles; "
+        "did you mean enabled?",
         "grid.robots.b.x: expected a non-empty list of values, got float 0.2",
         "grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
         "joints, controlled, motion_cost, proportions, skeleton_subdivide, place",

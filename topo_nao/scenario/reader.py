@@ -18,6 +18,7 @@ the same way in every message.
 from __future__ import annotations
 
 import copy
+import difflib
 import re
 import types
 import typing
@@ -104,6 +105,15 @@ def describe(exc: ValidationError, root: type) -> list[tuple[str, str]]:
     return out
 
 
+def did_you_mean(key: object, allowed: Sequence[object]) -> str:
+    """``"; did you mean NAME?"`` for a key that is a near miss of one allowed name (a typo:
+    ``timeot`` for ``timeout``), else ``""``."""
+    if not isinstance(key, str):
+        return ""
+    close = difflib.get_close_matches(key, [str(a) for a in allowed], n=1, cutoff=0.8)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 def _describe(error: dict, root: type) -> tuple[str, str]:
     kind, loc, value = error["type"], tuple(error["loc"]), error.get("input")
     steps = _walk(root, loc)
@@ -117,7 +127,8 @@ def _describe(error: dict, root: type) -> tuple[str, str]:
         return path, "missing (required)"
     if kind == "extra_forbidden":
         parent = steps[-2].type if len(steps) >= 2 else root
-        return path, f"unknown key; allowed: {', '.join(declared_keys(parent) or [])}"
+        allowed = declared_keys(parent) or []
+        return path, f"unknown key; allowed: {', '.join(allowed)}{did_you_mean(loc[-1] if loc else None, allowed)}"
     if last.kind == "key":
         return _describe_key(kind, last, value, path)
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
@@ -154,7 +165,8 @@ def _describe(error: dict, root: type) -> tuple[str, str]:
 def _describe_key(kind: str, step: "_Step", key: Any, path: str) -> tuple[str, str]:
     """A problem with a mapping's key (a robot name, a proportion's part)."""
     if kind == "literal_error":
-        return path, f"unknown key; allowed: {', '.join(map(str, _literal_args(step)))}"
+        allowed = [str(a) for a in _literal_args(step)]
+        return path, f"unknown key; allowed: {', '.join(allowed)}{did_you_mean(key, allowed)}"
     if kind in ("string_pattern_mismatch", "string_too_long"):
         return path, f"{show_value(key)} {_explain(step)}"
     return path, f"expected {_expected(step)} as a key, got {show_value(key)}"

@@ -32,6 +32,7 @@ from topo_nao.scenario import (
     show_value,
 )
 from topo_nao.scenario.files import builtin_scenarios, builtin_sweeps, is_sweep_data, load_yaml, shown_name
+from topo_nao.scenario.reader import did_you_mean
 
 DEFAULT_TIMEOUT = SweepFile.model_fields["timeout"].default
 DEFAULT_RETRIES = SweepFile.model_fields["retries"].default
@@ -72,7 +73,7 @@ def check_field_path(tokens: tuple[Token, ...], base: Any, base_name: str) -> st
         if allowed is not None and tok not in allowed:
             where = format_field_path(parent) or "the top level"
             if allowed:
-                return f"unknown field {tok!r} of {where}; fields: {', '.join(allowed)}"
+                return f"unknown field {tok!r} of {where}; fields: {', '.join(allowed)}{did_you_mean(tok, allowed)}"
             return f"{here} is not a field of the scenario schema ({where} has no fields)"
         node = None
     return None
