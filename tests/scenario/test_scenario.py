@@ -210,3 +210,20 @@ def test_variants_replace_robot_fields_and_report_under_their_name():
     ])
     assert problems(with_(variants={"v": {"robots": {"a": {"proportions": {"legs": 9}}}}})) == [
         "holding.yaml: variants.v.robots.a.proportions.legs: 9 is out of range; allowed: >= 0.5 and <= 2.0"]
+
+
+def test_load_scenario_overrides_take_field_paths_as_a_sweep_s_do():
+    """``load_scenario(name, overrides)``: a top-level key replaces the entry, a field path sets
+    one field and leaves its neighbours (``robots.b.x`` was taken as a top-level key and
+    refused with the top level's keys); a path past a list's end is one line naming it."""
+    base = load_scenario("holding")
+    sc = load_scenario("holding", {"robots.b.x": 0.2, "pairs[0].weight": 2.0, "duration": 3.0})
+    assert (sc.robots[1].x, sc.robots[1].y, sc.robots[1].controlled) == (0.2, base.robots[1].y, False)
+    assert sc.pairs[0].weight == 2.0 and sc.pairs[0].paths == base.pairs[0].paths and sc.duration == 3.0
+    with pytest.raises(ScenarioError) as err:
+        load_scenario("holding", {"robots.b.xx": 0.2})
+    assert err.value.problems[0].startswith("holding.yaml: robots.b.xx: unknown key; allowed: model, x, y")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario("holding", {"pairs[3].weight": 1.0})
+    assert err.value.problems == ["holding.yaml: pairs[3].weight: no such field in holding.yaml to override "
+                                  "(a list index past the list's end, or a name where a list takes an index)"]

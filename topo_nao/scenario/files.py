@@ -74,10 +74,13 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
 
     Args:
         arg: path or built-in name.
-        overrides: top-level keys replacing the file's (e.g. from command-line flags).
+        overrides: as a sweep's ``overrides``: a top-level key replaces the file's entry
+            (``{"duration": 2.0}``, the command line's flags), a field path sets that field
+            alone (``{"robots.b.x": 0.2, "pairs[0].weight": 2.0}``).
 
     Raises:
-        ScenarioError: the file is missing or invalid (or a sweep).
+        ScenarioError: the file is missing or invalid (or a sweep), or an override's path
+            runs through a list index the file does not have.
     """
     from topo_nao.scenario.parse import parse_scenario
 
@@ -88,5 +91,26 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
         raise ScenarioError([f"{label}: a sweep (it names a base scenario), not a scenario; run it with "
                              f"topo-nao batch {shown_path(arg)}"])
     if overrides and isinstance(data, dict):
-        data = {**data, **overrides}
+        data = _with_overrides(data, overrides, label)
     return parse_scenario(data, file=label, source=path.resolve())
+
+
+def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dict:
+    """A copy of a scenario's raw data with each override set (:func:`load_scenario`); a key
+    that is no field path is kept as a key, for the validation to name."""
+    import copy
+
+    from topo_nao.scenario.reader import parse_field_path, set_field
+
+    out = copy.deepcopy(data)
+    for key, value in overrides.items():
+        tokens = parse_field_path(key)
+        if tokens is None:
+            out[key] = value
+            continue
+        try:
+            set_field(out, tokens, value)
+        except (IndexError, KeyError, TypeError, AttributeError):
+            raise ScenarioError([f"{label}: {key}: no such field in {label} to override (a list index past the "
+                                 "list's end, or a name where a list takes an index)"]) from None
+    return out
