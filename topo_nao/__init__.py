@@ -7,7 +7,7 @@ The public API (imported lazily: ``import topo_nao`` loads neither MuJoCo nor nu
 
 Scenarios
     `load_scenario` (a built-in name or a YAML path, with overrides such as
-    ``{"duration": 2.0}``), `parse_scenario` (a scenario built in code from a dict of the
+    ``{"duration": 2.0, "robots.b.x": 0.2}``), `parse_scenario` (a scenario built in code from a dict of the
     YAML form, docs/scenarios.md), `builtin_scenarios`, `Scenario`.
 Running
     `run_scenario` (build, run and write a run directory: the CLI's ``topo-nao run``),
@@ -27,6 +27,10 @@ Real robots
     `check_trajectory` and `Trajectory` (the Nao V3.3 limits of a joint trajectory;
     ``topo-nao export`` writes one for NAOqi), `robot_trajectory` (one Nao's trajectory of a
     run directory).
+Errors
+    `ScenarioError` (a scenario or sweep that does not validate, or a run directory that
+    cannot be read: ``problems``, one line each, naming the file and the field),
+    `TopoNaoError` (the base of every error topo-nao raises on purpose).
 
 See examples/ for three short scripts that use it.
 """
@@ -61,6 +65,8 @@ _EXPORTS = {
     "check_trajectory": "topo_nao.export.trajectory",
     "Trajectory": "topo_nao.export.trajectory",
     "robot_trajectory": "topo_nao.export.formats",
+    "ScenarioError": "topo_nao.errors",
+    "TopoNaoError": "topo_nao.errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]
