@@ -14,12 +14,38 @@ the run as failed, ``error``).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NoReturn
 
 EXIT_SUCCESS = 0
 EXIT_MISSED = 1
 EXIT_INVALID = 2
 EXIT_ABORTED = 3
 EXIT_ERROR = 4
+
+
+def exit_without_teardown(code: int) -> NoReturn:
+    """End this process with exit status ``code`` as ``sys.exit`` would, without the
+    interpreter's teardown: the atexit callbacks run (logging, temporary folders, what the
+    libraries registered) and the standard streams are flushed, then ``os._exit``. Freeing
+    the modules a run has imported (about a thousand: MuJoCo, numba and LLVM, rerun and
+    pyarrow) took ~0.5 s of every ``topo-nao run`` and sweep worker here, and nothing needs it
+    once the command's outputs are written. While a thread other than the main one and the
+    daemons still runs, the usual exit (which waits for it) is taken instead."""
+    import atexit
+    import os
+    import sys
+    import threading
+
+    main = threading.main_thread()
+    if any(t.is_alive() and not t.daemon and t is not main for t in threading.enumerate()):
+        sys.exit(code)
+    atexit._run_exitfuncs()  # noqa: SLF001 - CPython's runner of the callbacks sys.exit would run
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (topo-nao list | head), a closed stream
+            pass
+    os._exit(int(code))
 
 
 def one_line(text: str) -> str:

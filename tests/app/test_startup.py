@@ -107,3 +107,37 @@ def test_list_reads_each_description_as_the_whole_file_s_parse_gives_it(tmp_path
     text = "name: x\nrobots:\n  description: not this\ndescription: >\n  first part\n\n  second\nmode: dynamic\n"
     assert parse_yaml_text(_top_level_entry(text, "description"), "x") == {"description": "first part\nsecond\n"}
     assert _top_level_entry("name: x\n  description: no\n", "description") is None
+
+
+EXIT_PROBE = """\
+import atexit, sys, threading, time
+from topo_nao.errors import exit_without_teardown
+atexit.register(lambda: print("atexit ran", flush=True))
+if sys.argv[1] == "thread":  # a thread still working: the usual exit waits for it
+    threading.Thread(target=lambda: (time.sleep(0.3), print("thread done", flush=True))).start()
+print("written, not flushed", end="")
+exit_without_teardown(int(sys.argv[2]))
+print("never")
+"""
+
+
+@pytest.mark.parametrize("mode", ["alone", "thread"])
+def test_exit_without_teardown_keeps_the_status_the_atexit_callbacks_and_the_output(mode):
+    """``exit_without_teardown``: the exit status given, the atexit callbacks run, what was
+    printed and still buffered reaches the pipe; with a non-daemon thread still running it
+    waits for the thread as ``sys.exit`` does."""
+    proc = subprocess.run([sys.executable, "-c", EXIT_PROBE, mode, "3"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stdout.startswith("written, not flushed") and "atexit ran" in proc.stdout and "never" not in proc.stdout
+    assert ("thread done" in proc.stdout) == (mode == "thread")
+
+
+def test_the_command_as_a_process_prints_what_it_does_in_process():
+    """``python -m topo_nao.app.cli list`` (the process ends without teardown) writes to a
+    pipe every line that ``main(["list"])`` prints in this process, and exits 0."""
+    from cli_inputs import call  # noqa: PLC0415 - tests/ is on the path once the session runs
+
+    proc = subprocess.run([sys.executable, "-m", "topo_nao.app.cli", "list"], capture_output=True, text=True,
+                          timeout=60)
+    code, stdout, _ = call("list")
+    assert proc.returncode == code == 0 and proc.stdout == stdout and proc.stdout.count("\n") > 10

@@ -14,10 +14,12 @@ from __future__ import annotations
 import os
 import sys
 import traceback
+from typing import NoReturn
 
 from topo_nao.app.commands.arguments import build_parser
 from topo_nao.app.commands.terminal import TRACEBACK_ENV, internal_error
-from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_SUCCESS, RunAborted, ScenarioError, TopoNaoError, one_line
+from topo_nao.errors import (EXIT_ABORTED, EXIT_INVALID, EXIT_SUCCESS, RunAborted, ScenarioError, TopoNaoError,
+                             exit_without_teardown, one_line)
 
 
 def _offscreen_gl() -> None:
@@ -97,5 +99,13 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ABORTED
 
 
+def entry() -> NoReturn:
+    """The ``topo-nao`` command (and ``python -m topo_nao.app.cli``): :func:`main` on the
+    process's arguments, then its exit status, without the interpreter's teardown
+    (:func:`~topo_nao.errors.exit_without_teardown`). Call :func:`main` to run a command
+    in a process of your own."""
+    exit_without_teardown(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -43,7 +43,7 @@ import time
 import traceback
 from pathlib import Path
 
-from topo_nao.errors import EXIT_ABORTED, EXIT_ERROR, EXIT_INVALID, EXIT_SUCCESS
+from topo_nao.errors import EXIT_ABORTED, EXIT_ERROR, EXIT_INVALID, EXIT_SUCCESS, exit_without_teardown
 
 FAULTS = ("crash", "kill", "exit", "error", "hang")
 
@@ -206,4 +206,4 @@ def _run(run_dir: Path, fault: str | None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_without_teardown(main())  # the imports' teardown is ~0.5 s a worker, and the sweep waits for it
