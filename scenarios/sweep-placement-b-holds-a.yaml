@@ -1,6 +1,6 @@
 name: sweep-placement-b-holds-a
 description: >-
-  b-holds-a over a random spread of its placement (issue 24): b placed 15-19 cm behind a
+  b-holds-a over a random spread of its placement: b placed 15-19 cm behind a
   (distance ±2 cm), its bearing ±0.1 rad off straight behind (±1.7 cm sideways) and its
   heading ±0.1 rad; 16 draws (those that put the feet inside each other are invalid and not counted). Results: docs/holding.md.
 base: b-holds-a

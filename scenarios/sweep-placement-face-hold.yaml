@@ -1,6 +1,6 @@
 name: sweep-placement-face-hold
 description: >-
-  face-hold over a random spread of b's placement (issue 24): 21-25 cm in front of a
+  face-hold over a random spread of b's placement: 21-25 cm in front of a
   (distance ±2 cm), its bearing ±0.1 rad (±2.3 cm sideways) and its heading ±0.1 rad off
   facing a (a yaw of pi ± 0.1); 16 draws (those that put the feet inside each other are invalid and not counted). Results:
   docs/holding.md.

@@ -1,6 +1,6 @@
 name: sweep-placement-one-arm-hold
 description: >-
-  one-arm-hold over a random spread of b's placement (issue 24): 15-19 cm in front of a
+  one-arm-hold over a random spread of b's placement: 15-19 cm in front of a
   (distance ±2 cm), its bearing ±0.1 rad (±1.7 cm sideways) and its heading ±0.1 rad; 16
   draws (those that put the feet inside each other are invalid and not counted). Results: docs/holding.md.
 base: one-arm-hold

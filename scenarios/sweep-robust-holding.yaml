@@ -1,6 +1,6 @@
 name: sweep-robust-holding
 description: >-
-  holding over a random spread of the partner (issue 20): b placed ±2 cm in x and y
+  holding over a random spread of the partner: b placed ±2 cm in x and y
   around its built-in place and turned ±0.15 rad, scaled 0.9-1.1, and a's torso pushed
   once for 0.2 s at 5 s (2 s into the hold), each horizontal component of the push in
   ±7 N (so at most 10 N). Draws that put the robots' feet inside each other are rejected

@@ -1,6 +1,6 @@
 name: sweep-robust-mutual-hold
 description: >-
-  mutual-hold over a random spread of the partner (issue 20): b placed ±2 cm in x and y
+  mutual-hold over a random spread of the partner: b placed ±2 cm in x and y
   around its built-in place and turned ±0.15 rad about its facing, scaled 0.9-1.1, and
   one 0.2 s push at 5 s (2 s into the hold) on the torso of either robot (the grid: a's,
   then b's, each with the same 28 draws), each horizontal component in ±7 N (so at most

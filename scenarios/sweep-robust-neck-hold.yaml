@@ -1,6 +1,6 @@
 name: sweep-robust-neck-hold
 description: >-
-  neck-hold over the robust spread of holding (issue 20): b placed ±2 cm in x and y
+  neck-hold over the robust spread of holding: b placed ±2 cm in x and y
   around its built-in place and turned ±0.15 rad, scaled 0.9-1.1, and a's torso pushed
   once for 0.2 s at 10 s (1 s into the hold window), each horizontal component in ±7 N.
   The farther and larger partners are out of the neck's reach: the criterion is then

@@ -1,7 +1,7 @@
 name: sweep-robust-partner
 description: >-
   partner-moves over a random spread of b's motion and placement, each run with its frozen
-  peer (issue 20): each group of b's joints that move together scaled by its own factor
+  peer: each group of b's joints that move together scaled by its own factor
   (motion_scale) - the crouch of both legs (hip, knee and ankle with their bias, so the
   trunk stays upright) in 0.8-1.0, each side's sway and each arm in 0.8-1.2 - and b placed
   ±2 cm in x and y and turned ±0.1 rad. The crouch stops at the built-in's: its ankles are
