@@ -153,6 +153,13 @@ def test_list_and_help():
     assert [line.split()[0] for line in sweeps.splitlines()] == list(builtin_sweeps())
     starts = {len(line) - len(line.split(maxsplit=1)[1]) for line in (scenarios + "\n" + sweeps).splitlines() if line}
     assert len(starts) == 1  # every description starts in the same column
+    from topo_nao.app.commands.scenarios import list_entry  # noqa: PLC0415
+    long = "word " * 30
+    assert list_entry("name", long.strip(), 6, None) == "name    " + long.strip()  # piped: one line
+    wrapped = list_entry("name", long.strip(), 6, 40).splitlines()  # a 40-column terminal
+    assert len(wrapped) > 1 and all(len(line) <= 40 for line in wrapped)
+    assert all(line.startswith(" " * 8) and line[8] != " " for line in wrapped[1:])
+    assert " ".join(" ".join(line.split()) for line in wrapped) == "name " + long.strip()  # nothing lost
     help_text = topo_nao_here("--help").stdout
     assert "l_hand-r_hand" in help_text and "run" in help_text and "validate" in help_text
 

@@ -4,7 +4,9 @@ files, which run nothing.
 
 from __future__ import annotations
 
+import shutil
 import sys
+import textwrap
 from pathlib import Path
 
 from topo_nao.app.commands.terminal import internal_error
@@ -29,12 +31,23 @@ def list_builtins(args=None) -> int:
 
     scenarios, sweeps = builtin_scenarios(), builtin_sweeps()
     width = max(map(len, [*scenarios, *sweeps]), default=0)  # the descriptions start in one column
+    columns = shutil.get_terminal_size().columns if sys.stdout.isatty() else None
     for name, path in scenarios.items():  # one per line, name first (scripts read it)
-        print(f"{name:<{width}}  {description(path)}")
+        print(list_entry(name, description(path), width, columns))
     print("\nsweeps (topo-nao batch NAME):")
     for name, path in sweeps.items():
-        print(f"{name:<{width}}  {description(path)}")
+        print(list_entry(name, description(path), width, columns))
     return EXIT_SUCCESS
+
+
+def list_entry(name: str, description: str, width: int, columns: int | None) -> str:
+    """One entry of ``topo-nao list``: the name padded to ``width``, then the description; in
+    a terminal ``columns`` wide, the description wrapped under itself (piped: one line)."""
+    head = f"{name:<{width}}  "
+    if columns is None or columns - len(head) < 20 or len(head) + len(description) <= columns:
+        return head + description
+    lines = textwrap.wrap(description, columns - len(head), break_on_hyphens=False) or [""]
+    return head + ("\n" + " " * len(head)).join(lines)
 
 
 def _top_level_entry(text: str, key: str) -> str | None:
