@@ -7,6 +7,7 @@ times are measured by ``topo-nao bench`` (``sections.startup``), not here."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -112,7 +113,7 @@ def test_list_reads_each_description_as_the_whole_file_s_parse_gives_it(tmp_path
 EXIT_PROBE = """\
 import atexit, sys, threading, time
 from topo_nao.errors import exit_without_teardown
-atexit.register(lambda: print("atexit ran", flush=True))
+atexit.register(lambda: print("atexit ran", file=sys.stderr, flush=True))  # stdout is left to the exit
 if sys.argv[1] == "thread":  # a thread still working: the usual exit waits for it
     threading.Thread(target=lambda: (time.sleep(0.3), print("thread done", flush=True))).start()
 print("written, not flushed", end="")
@@ -126,9 +127,12 @@ def test_exit_without_teardown_keeps_the_status_the_atexit_callbacks_and_the_out
     """``exit_without_teardown``: the exit status given, the atexit callbacks run, what was
     printed and still buffered reaches the pipe; with a non-daemon thread still running it
     waits for the thread as ``sys.exit`` does."""
-    proc = subprocess.run([sys.executable, "-c", EXIT_PROBE, mode, "3"], capture_output=True, text=True, timeout=60)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # stdout block-buffered, as piped
+    proc = subprocess.run([sys.executable, "-c", EXIT_PROBE, mode, "3"], capture_output=True, text=True, timeout=60,
+                          env=env)
     assert proc.returncode == 3, proc.stderr
-    assert proc.stdout.startswith("written, not flushed") and "atexit ran" in proc.stdout and "never" not in proc.stdout
+    assert proc.stdout.startswith("written, not flushed") and "never" not in proc.stdout
+    assert "atexit ran" in proc.stderr
     assert ("thread done" in proc.stdout) == (mode == "thread")
 
 
