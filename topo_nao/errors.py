@@ -13,6 +13,7 @@ the run as failed, ``error``).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import NoReturn
 
@@ -46,6 +47,18 @@ def exit_without_teardown(code: int) -> NoReturn:
         except (OSError, ValueError):  # a closed pipe (topo-nao list | head), a closed stream
             pass
     os._exit(int(code))
+
+
+def did_you_mean(name: object, allowed: Iterable[object]) -> str:
+    """``"; did you mean NAME?"`` for a key or name that is a near miss of one allowed name (a
+    typo: ``timeot`` for ``timeout``, ``holdng`` for ``holding``; difflib's ratio >= 0.8),
+    else ``""``."""
+    if not isinstance(name, str):
+        return ""
+    import difflib
+
+    close = difflib.get_close_matches(name, [str(a) for a in allowed], n=1, cutoff=0.8)
+    return f"; did you mean {close[0]}?" if close else ""
 
 
 def one_line(text: str) -> str:

@@ -142,7 +142,11 @@ def test_bad_input_exits_2_with_one_line_per_problem(tmp_path):
     proc = topo_nao_here("run", "holding", "--duration", "-1")
     assert proc.returncode == 2 and "expected a positive number of seconds" in proc.stderr
     proc = topo_nao_here("run", "no-such")
-    assert proc.returncode == 2 and "not a built-in scenario" in proc.stderr
+    assert proc.returncode == 2 and "not a built-in scenario" in proc.stderr and "did you mean" not in proc.stderr
+    proc = topo_nao_here("run", "holdng")  # a near miss of a built-in's name is named
+    assert proc.returncode == 2 and proc.stderr.strip().endswith("partner-moves, strands; did you mean holding?")
+    proc = topo_nao_here("batch", "sweep-holdng")
+    assert proc.returncode == 2 and proc.stderr.strip().endswith("; did you mean sweep-holding?")
 
 
 def test_list_and_help():

@@ -103,7 +103,7 @@ def test_unknown_keyframe_joint_and_criterion():
 def test_a_near_miss_of_a_key_is_named_and_a_far_one_is_not():
     """``did_you_mean``: the one allowed name a typo is close to (difflib's ratio >= 0.8), and
     nothing for a key like none of them, or for a key that is no text."""
-    from topo_nao.scenario.reader import did_you_mean
+    from topo_nao.errors import did_you_mean
 
     assert did_you_mean("timeot", ["seed", "timeout", "retries"]) == "; did you mean timeout?"
     assert did_you_mean("colour", ["model", "x", "y", "yaw"]) == ""

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.scenario.safe_yaml import load_yaml  # one reader of YAML files: UTF-8, size, depth, aliases, duplicate keys
-from topo_nao.errors import ScenarioError
+from topo_nao.errors import ScenarioError, did_you_mean
 from topo_nao.files import is_file, shown_path
 
 
@@ -55,8 +55,10 @@ def resolve_scenario_path(arg: str) -> Path:
     if _builtin(arg, builtin_sweeps()) is not None:
         raise ScenarioError([f"{shown_path(arg)}: a built-in sweep, not a scenario; run it with topo-nao batch "
                              f"{shown_path(arg)}"])
+    stem = path.name.removesuffix(".yaml")
+    guess = did_you_mean(stem, builtin_scenarios()) if path.parent == Path(".") else ""
     raise ScenarioError([f"{shown_path(arg)}: no such file, and not a built-in scenario; built-ins: "
-                         f"{', '.join(builtin_scenarios())}"])
+                         f"{', '.join(builtin_scenarios())}{guess}"])
 
 
 def shown_name(arg: str | Path, path: Path) -> str:

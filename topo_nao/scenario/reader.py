@@ -18,7 +18,6 @@ the same way in every message.
 from __future__ import annotations
 
 import copy
-import difflib
 import re
 import types
 import typing
@@ -28,6 +27,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
+from topo_nao.errors import did_you_mean
 from topo_nao.scenario.schema.fields import Expect, Explain, _field_adapter
 
 
@@ -103,15 +103,6 @@ def describe(exc: ValidationError, root: type) -> list[tuple[str, str]]:
         if item not in out:
             out.append(item)
     return out
-
-
-def did_you_mean(key: object, allowed: Sequence[object]) -> str:
-    """``"; did you mean NAME?"`` for a key that is a near miss of one allowed name (a typo:
-    ``timeot`` for ``timeout``), else ``""``."""
-    if not isinstance(key, str):
-        return ""
-    close = difflib.get_close_matches(key, [str(a) for a in allowed], n=1, cutoff=0.8)
-    return f"; did you mean {close[0]}?" if close else ""
 
 
 def _describe(error: dict, root: type) -> tuple[str, str]:

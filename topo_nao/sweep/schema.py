@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from topo_nao.errors import ScenarioError, one_line
+from topo_nao.errors import ScenarioError, did_you_mean, one_line
 from topo_nao.files import is_file, plain_name, shown_path
 from topo_nao.scenario import (
     MAX_RUNS,
@@ -32,7 +32,6 @@ from topo_nao.scenario import (
     show_value,
 )
 from topo_nao.scenario.files import builtin_scenarios, builtin_sweeps, is_sweep_data, load_yaml, shown_name
-from topo_nao.scenario.reader import did_you_mean
 
 DEFAULT_TIMEOUT = SweepFile.model_fields["timeout"].default
 DEFAULT_RETRIES = SweepFile.model_fields["retries"].default
@@ -149,7 +148,7 @@ def resolve_sweep_path(arg: str | Path) -> Path:
         raise ScenarioError([f"{shown_path(arg)}: a built-in scenario, not a sweep; run it with topo-nao run "
                              f"{shown_path(arg)}"])
     raise ScenarioError([f"{shown_path(arg)}: no such file, and not a built-in sweep; built-ins: "
-                         f"{', '.join(sweeps) or 'none'}"])
+                         f"{', '.join(sweeps) or 'none'}{did_you_mean(stem, sweeps) if path.parent == Path('.') else ''}"])
 
 
 def load_sweep(arg: str | Path) -> Sweep:
