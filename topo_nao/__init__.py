@@ -32,7 +32,7 @@ Errors
     cannot be read: ``problems``, one line each, naming the file and the field),
     `TopoNaoError` (the base of every error topo-nao raises on purpose).
 
-See examples/ for three short scripts that use it.
+See examples/ for four short scripts that use it (docs/api.md, "Examples").
 """
 
 from __future__ import annotations
