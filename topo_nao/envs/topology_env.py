@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from topo_nao.video import offscreen  # noqa: F401  first: MuJoCo's GL backend (egl with no display)
 
-import copy
 import dataclasses
 import math
 import os
@@ -187,13 +186,14 @@ class TopologyEnv(gym.Env):
 
     def _scenario_with(self, params: Mapping[str, float]):
         """The base scenario with ``params`` (field path → value) and the duration set."""
-        from topo_nao.scenario import parse_field_path, parse_scenario, set_field
+        from topo_nao.scenario import parse_scenario
+        from topo_nao.scenario.reader import FieldPathError, with_fields
 
         if self._data is None:
             return dataclasses.replace(self._base, duration=self.duration)
         from topo_nao.observe.criteria import REGISTRY
 
-        data = copy.deepcopy(self._data)
+        data = dict(self._data)  # top-level entries replaced below; with_fields copies the rest
         data["duration"] = self.duration
         # an episode is the run alone: no comparison peers, no variants, no criteria judging peers
         data.pop("comparison", None)
@@ -201,11 +201,11 @@ class TopologyEnv(gym.Env):
         if isinstance(data.get("success"), dict):
             data["success"] = {k: v for k, v in data["success"].items()
                                if not REGISTRY.get(k) or not REGISTRY[k].description.startswith("comparison:")}
-        for key, value in params.items():
-            try:
-                set_field(data, parse_field_path(key), value)
-            except (IndexError, TypeError, KeyError) as exc:
-                raise ScenarioError([f"{self._label}: ranges.{key}: cannot be set ({exc})"]) from None
+        try:
+            data = with_fields(data, params.items())
+        except FieldPathError as exc:
+            raise ScenarioError([f"{self._label}: ranges.{exc.path}: cannot be set on this scenario (a list index "
+                                 "out of range, or a path through a value that is not a mapping)"]) from None
         return parse_scenario(data, file=self._label)
 
     def _build(self, scenario) -> None:

@@ -98,21 +98,11 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
 
 
 def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dict:
-    """A copy of a scenario's raw data with each override set (:func:`load_scenario`); a key
-    that is no field path is kept as a key, for the validation to name."""
-    import copy
+    """A copy of a scenario's raw data with each override set (:func:`load_scenario`)."""
+    from topo_nao.scenario.reader import FieldPathError, with_fields
 
-    from topo_nao.scenario.reader import parse_field_path, set_field
-
-    out = copy.deepcopy(data)
-    for key, value in overrides.items():
-        tokens = parse_field_path(key)
-        if tokens is None:
-            out[key] = value
-            continue
-        try:
-            set_field(out, tokens, value)
-        except (IndexError, KeyError, TypeError, AttributeError):
-            raise ScenarioError([f"{label}: {key}: no such field in {label} to override (a list index past the "
-                                 "list's end, or a name where a list takes an index)"]) from None
-    return out
+    try:
+        return with_fields(data, overrides.items())
+    except FieldPathError as exc:
+        raise ScenarioError([f"{label}: {exc.path}: no such field in {label} to override (a list index past the "
+                             "list's end, or a name where a list takes an index)"]) from None

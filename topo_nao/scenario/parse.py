@@ -10,7 +10,6 @@ whole scenario it makes."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
@@ -21,7 +20,7 @@ from topo_nao.scenario.assembled import PeerRun, Scenario, Variant
 from topo_nao.scenario.comparison import check_frozen, check_joint_space, check_peers
 from topo_nao.scenario.motion import check_disturbances, check_motion_scale, check_partner_motion, check_targets
 from topo_nao.scenario.pair_config import check_pairs
-from topo_nao.scenario.reader import Problems, parse_field_path, read, set_field
+from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robot_name, check_robots
 from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
@@ -175,12 +174,10 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
     out = []
     for peer_name, line, overrides in specs:
         where = f"comparison.peers.{peer_name}.overrides"
-        peer_data = copy.deepcopy({k: v for k, v in data.items() if k != "comparison"})
         try:
-            for path_text, value in overrides:
-                set_field(peer_data, parse_field_path(path_text), value)
-        except (IndexError, KeyError, TypeError, AttributeError):
-            problems.error(f"{where}.{path_text}", "cannot be set on this scenario (a list index out of range, or a "
+            peer_data = with_fields({k: v for k, v in data.items() if k != "comparison"}, overrides)
+        except FieldPathError as exc:
+            problems.error(f"{where}.{exc.path}", "cannot be set on this scenario (a list index out of range, or a "
                            "path through a value that is not a mapping)")
             continue
         try:

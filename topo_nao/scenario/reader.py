@@ -21,7 +21,7 @@ import copy
 import re
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ValidationError
@@ -443,3 +443,33 @@ def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
             node[tok] = [] if isinstance(nxt, int) else {}
         node = node[tok]
     node[tokens[-1]] = copy.deepcopy(value)
+
+
+class FieldPathError(Exception):
+    """A field path that raw data cannot take (a list index past the list's end, a name where
+    a list takes an index); ``path`` is the path as written."""
+
+    def __init__(self, path: str):
+        super().__init__(path)
+        self.path = path
+
+
+def with_fields(data: Mapping, fields: Iterable[tuple[str, Any]]) -> dict:
+    """A deep copy of raw data with each ``(field path, value)`` set (:func:`set_field`), as a
+    sweep's overrides, a peer's overrides and :func:`load_scenario`'s set them; a key that is
+    no field path is set as a top-level key, for the validation to name.
+
+    Raises:
+        FieldPathError: the first path the data cannot take.
+    """
+    out = copy.deepcopy(dict(data))
+    for text, value in fields:
+        tokens = parse_field_path(text)
+        if tokens is None:
+            out[text] = copy.deepcopy(value)
+            continue
+        try:
+            set_field(out, tokens, value)
+        except (IndexError, KeyError, TypeError, AttributeError):
+            raise FieldPathError(text) from None
+    return out
