@@ -4,7 +4,6 @@ validated), the plan written to ``sweep.json`` and what a resumed sweep must sha
 
 from __future__ import annotations
 
-import copy
 import itertools
 import json
 import re
@@ -15,7 +14,8 @@ from typing import Any
 
 from topo_nao.errors import ScenarioError, one_line
 from topo_nao.scenario import parse_scenario
-from topo_nao.sweep.schema import RunSpec, Sweep, format_value, parse_field_path, set_field
+from topo_nao.scenario.reader import with_fields
+from topo_nao.sweep.schema import RunSpec, Sweep, format_value
 
 
 def _short_keys(paths: Sequence[str]) -> dict[str, str]:
@@ -59,15 +59,11 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
     width = max(3, len(str(len(combos) - 1)))
     short = _short_keys(sweep.varied)
 
-    base = copy.deepcopy(sweep.base_data)
-    for path, value in sweep.overrides:
-        set_field(base, parse_field_path(path), value)
+    base = with_fields(sweep.base_data, sweep.overrides)
     label = sweep.label or str(sweep.file)
     # the base with the overrides, as the first run sees it: a problem of the overrides is
     # reported once, as theirs; one of a varied field, below with the runs that have it
-    first = copy.deepcopy(base)
-    for path, value in combos[0].items():
-        set_field(first, parse_field_path(path), value)
+    first = with_fields(base, combos[0].items())
     try:
         parse_scenario(first, file="")
     except ScenarioError as exc:
@@ -85,9 +81,7 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
     runs: list[RunSpec] = []
     problems: dict[str, list[int]] = {}
     for index, params in enumerate(combos):
-        data = copy.deepcopy(base)
-        for path, value in params.items():
-            set_field(data, parse_field_path(path), value)
+        data = with_fields(base, params.items())
         try:
             parse_scenario(data, file="")
         except ScenarioError as exc:
