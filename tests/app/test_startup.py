@@ -6,6 +6,7 @@ times are measured by ``topo-nao bench`` (``sections.startup``), not here."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -145,3 +146,24 @@ def test_the_command_as_a_process_prints_what_it_does_in_process():
                           timeout=60)
     code, stdout, _ = call("list")
     assert proc.returncode == code == 0 and proc.stdout == stdout and proc.stdout.count("\n") > 10
+
+
+
+class _ClosedAfterOneLine(io.StringIO):
+    """A stdout whose reader stops after the first line (``| head -1``): later writes fail."""
+
+    def write(self, text: str) -> int:
+        if "\n" in self.getvalue():
+            raise BrokenPipeError(32, "Broken pipe")
+        return super().write(text)
+
+
+@pytest.mark.parametrize("argv, code", [(["list"], 0), (["schema"], 0), (["validate", "holding", "holding"], 3)])
+def test_a_reader_that_stops_early_ends_a_listing_with_0_and_another_command_with_3(argv, code, monkeypatch):
+    """``topo-nao list | head -1``: the listing did its job (exit 0); a command whose
+    outcome is more than its output (``validate``, its reader gone before the verdict)
+    cannot say it finished: exit 3."""
+    from topo_nao.app.cli import main  # noqa: PLC0415
+
+    monkeypatch.setattr(sys, "stdout", _ClosedAfterOneLine())
+    assert main(argv) == code

@@ -46,6 +46,10 @@ def _dispatch(args) -> int:
     return command(args) if command is not None else 0
 
 
+OUTPUT_ONLY_COMMANDS = frozenset({"list", "schema"})
+"""The commands whose whole outcome is what they print: exit 0 when their reader stops early."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; the one place where every outcome becomes its exit code
     (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2."""
@@ -87,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout = open(os.devnull, "w")
         except OSError:
             pass
-        return EXIT_ABORTED
+        # a listing whose reader stopped early did its job (`topo-nao list | head -1`); a
+        # command whose outcome is more than its output cannot say it finished
+        return EXIT_SUCCESS if args.command in OUTPUT_ONLY_COMMANDS else EXIT_ABORTED
     except MemoryError:
         print("topo-nao: internal error: out of memory", file=sys.stderr)
         return EXIT_ABORTED
