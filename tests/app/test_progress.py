@@ -107,3 +107,34 @@ def test_compile_notice_says_when_numba_compiles_and_is_silent_on_a_cache_hit():
     with CompileNotice(stream=out) as notice:
         kernel(2.0)  # compiled already: nothing to say
     assert notice.kernels == 0 and out.getvalue() == ""
+
+
+class _Event:
+    def __init__(self, data=None) -> None:
+        self.data = data
+
+
+def test_compile_notice_counts_a_helper_s_kernels_and_the_wall_time_of_the_spans_together():
+    """A compile (1 s), then the helper's span (9 s) with a compile inside it: 1 + 1 + the
+    helper's 3 kernels, in 10 s (the union of the spans, not their sum), said once."""
+    clock, out = Clock(), io.StringIO()
+    notice = CompileNotice(stream=out, clock=clock, helper_event="test:helper")
+    notice.on_start(_Event())
+    clock.now += 1.0
+    notice.on_end(_Event())
+    helper = _Event({"kernels": 0})
+    notice.on_helper_start(helper)
+    clock.now += 1.0
+    notice.on_start(_Event())
+    notice.on_start(_Event())  # a callee, compiled inside its caller: not a kernel of its own
+    clock.now += 2.0
+    notice.on_end(_Event())
+    notice.on_end(_Event())
+    clock.now += 6.0
+    helper.data["kernels"] = 3
+    notice.on_helper_end(helper)
+    notice.__exit__(None, None, None)
+    assert (notice.kernels, notice.helper_kernels, notice.seconds) == (5, 3, 10.0)
+    lines = out.getvalue().replace("\033[K", "").split("\r")[1:]
+    assert len(lines) == 2 and lines[0].startswith("compiling numba kernels")
+    assert lines[1] == "compiled 5 numba kernel(s) in 10.0 s, 3 of them in a second process\n"

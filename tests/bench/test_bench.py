@@ -23,6 +23,7 @@ from topo_nao.bench.validity import robot_joints
 from topo_nao.observe.penetration import PenetrationMeter
 
 from cli_inputs import call  # noqa: E402
+from numba_cache import seed_cache_without  # noqa: E402
 
 
 ARM = [f"a/{j}" for j in bench.ARM_JOINTS]
@@ -52,23 +53,9 @@ cold run stays well above the warm one."""
 
 
 def _cache_without_some_kernels(cache) -> None:
-    """Copy every kernel topo_nao has in numba's in-tree cache (``__pycache__``) except those
-    of the modules :data:`LEFT_TO_COMPILE` into ``cache``, where numba looks with ``NUMBA_CACHE_DIR``
-    (``<folder>_<sha1 of the folder>`` per source folder, numba's ``get_suitable_cache_subpath``)."""
-    import shutil
-
-    from numba.core.caching import _CacheLocator
-
-    package = Path(bench.__file__).resolve().parents[1]
-    for index in package.rglob("__pycache__/*.nbi"):
-        if index.name.split(".")[0] in LEFT_TO_COMPILE:
-            continue
-        source_dir = index.parent.parent
-        target = cache / _CacheLocator.get_suitable_cache_subpath(str(source_dir / "x.py"))
-        target.mkdir(parents=True, exist_ok=True)
-        stem = index.name.removesuffix(".nbi")
-        for file in index.parent.glob(stem + ".*"):
-            shutil.copy2(file, target / file.name)
+    """A numba cache with every kernel topo_nao has in numba's in-tree cache but those of the
+    modules :data:`LEFT_TO_COMPILE`."""
+    seed_cache_without(cache, LEFT_TO_COMPILE)
 
 
 SMALLER = {"startup": partial(bench.bench_startup, repeats=1, seed_cache=_cache_without_some_kernels),

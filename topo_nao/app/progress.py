@@ -103,53 +103,94 @@ class CompileNotice:
     one line at the first compile (``compiling numba kernels …``) and one at the end with
     how many and how long. Nothing when every kernel comes from numba's cache.
 
-    Listens to numba's event API (``numba.core.event``, kind ``"numba:compile"``, which
-    fires only for a real compile, not for a cache load)."""
+    Listens to numba's event API (``numba.core.event``): kind ``"numba:compile"``, which
+    fires only for a real compile, not for a cache load, and ``helper_event``, the kind of
+    the event around a compile helper (``topo_nao.sim.warm_up.HELPER_EVENT``: a second
+    process compiling half of a run's kernels on a cold cache), whose kernels it counts too.
+    ``seconds`` is the wall time spent compiling: the union of the spans, the helper's included."""
 
-    def __init__(self, stream=sys.stderr, clock: Callable[[], float] = time.perf_counter):
+    def __init__(self, stream=sys.stderr, clock: Callable[[], float] = time.perf_counter,
+                 helper_event: str | None = None):
         self.stream = stream
         self.clock = clock
+        self.helper_event = helper_event
         self.kernels = 0
+        self.helper_kernels = 0
         self.seconds = 0.0
-        self._depth = 0
+        self._depth = 0  # open spans: compiles and the helper's
+        self._compile_depth = 0  # open numba compiles (a kernel's callees are compiled inside it)
+        self._announced = False
         self._started = 0.0
-        self._listener = None
+        self._listeners: list = []
 
-    def on_start(self, event) -> None:
+    def _open(self) -> None:
         if self._depth == 0:
-            if self.kernels == 0:
+            if not self._announced:
                 self.stream.write("\rcompiling numba kernels (the first run after an install or an edit; "
                                   "cached in __pycache__ for later runs) ...\033[K\n")
                 self.stream.flush()
+                self._announced = True
             self._started = self.clock()
-            self.kernels += 1
         self._depth += 1
 
-    def on_end(self, event) -> None:
+    def _close(self) -> None:
         self._depth -= 1
         if self._depth == 0:
             self.seconds += self.clock() - self._started
+
+    def on_start(self, event) -> None:
+        """A kernel's compile starts (``numba:compile``)."""
+        self._open()
+        if self._compile_depth == 0:
+            self.kernels += 1
+        self._compile_depth += 1
+
+    def on_end(self, event) -> None:
+        self._compile_depth -= 1
+        self._close()
+
+    def on_helper_start(self, event) -> None:
+        """The compile helper starts (its event's data: ``{"kernels": n}``, set at its end)."""
+        self._open()
+
+    def on_helper_end(self, event) -> None:
+        n = int((event.data or {}).get("kernels", 0))
+        self.kernels += n
+        self.helper_kernels += n
+        self._close()
 
     def __enter__(self) -> "CompileNotice":
         from numba.core import event
 
         notice = self
 
-        class _Listener(event.Listener):
+        class _Compiles(event.Listener):
             def on_start(self, ev):
                 notice.on_start(ev)
 
             def on_end(self, ev):
                 notice.on_end(ev)
 
-        self._listener = _Listener()
-        event.register("numba:compile", self._listener)
+        class _Helper(event.Listener):
+            def on_start(self, ev):
+                notice.on_helper_start(ev)
+
+            def on_end(self, ev):
+                notice.on_helper_end(ev)
+
+        self._listeners = [("numba:compile", _Compiles())]
+        if self.helper_event is not None:
+            self._listeners.append((self.helper_event, _Helper()))
+        for kind, listener in self._listeners:
+            event.register(kind, listener)
         return self
 
     def __exit__(self, *exc) -> None:
         from numba.core import event
 
-        event.unregister("numba:compile", self._listener)
+        for kind, listener in self._listeners:
+            event.unregister(kind, listener)
         if self.kernels:
-            self.stream.write(f"\rcompiled {self.kernels} numba kernel(s) in {self.seconds:.1f} s\033[K\n")
+            helper = f", {self.helper_kernels} of them in a second process" if self.helper_kernels else ""
+            self.stream.write(f"\rcompiled {self.kernels} numba kernel(s) in {self.seconds:.1f} s{helper}\033[K\n")
             self.stream.flush()

@@ -203,3 +203,11 @@ def _tighten_kernel(q, yaw_qpos, pitch_qpos, dy, dp, m, lower, upper, xp, fmin, 
             plo, phi = _py_max(plo, lo_k), _py_min(phi, hi_k)
     lower[dp] = _py_max(lower[dp], _py_min(plo + m - p, 0.0))
     upper[dp] = _py_min(upper[dp], _py_max(phi - m - p, 0.0))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_tighten_kernel` with the argument types
+    :meth:`HeadPitchBox.tighten` passes (q (nq,), the bounds (nv,), float64; ints; a float)."""
+    box = object.__new__(HeadPitchBox)
+    box.yaw_qpos, box.pitch_qpos, box.yaw_dof, box.pitch_dof, box.margin = 0, 1, 0, 1, MARGIN_RAD
+    box.tighten(np.zeros(2), np.full(2, -0.1), np.full(2, 0.1))

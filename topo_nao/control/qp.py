@@ -345,3 +345,13 @@ class FrameSolver:
         delta_q = np.zeros(self.nv)
         delta_q[self.active_dofs] = x
         return QpSolution(delta_q, True, "DAQP_SOLVED" if exitflag == 1 else f"DAQP_EXIT_{exitflag}", iterations)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_finite_arrays` and :func:`_all_finite`
+    with the argument types a frame passes (1-d float64 arrays; an absent block as the
+    empty :data:`_ABSENT`)."""
+    a = np.zeros(2)
+    _finite_problem(np.eye(2), a, None, None, np.zeros((1, 2)), a[:1], a[:1], a, a)
+    _finite_problem(np.eye(2), a, np.zeros((1, 2)), a[:1], None, None, None, a, a)
+    _all_finite(a)

@@ -205,3 +205,20 @@ class StepContacts:
             cop = np.array([mx / fz, my / fz]) if fz > 1e-6 else None
             floor[name] = FloorSupport(float(fz / k), cop)
         return pairs, floor
+
+
+_WARM_UP_MODEL = """<mujoco><worldbody>
+  <geom type="plane" size="1 1 .1"/>
+  <body name="a" pos="0 0 .009"><freejoint/><geom type="box" size=".05 .05 .01"/></body>
+  <body name="b" pos="0 0 .028"><freejoint/><geom type="capsule" size=".01 .05"/></body>
+</worldbody></mujoco>"""
+"""A box on the floor under a capsule: contacts between two "robots" and with the floor."""
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`_sample_contacts` with the argument types
+    a run passes (MjData's strided contact arrays)."""
+    model = mujoco.MjModel.from_xml_string(_WARM_UP_MODEL)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    StepContacts(model, ["a", "b"], [[1], [2]]).sample(data)

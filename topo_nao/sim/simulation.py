@@ -25,16 +25,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from topo_nao import topology
-from topo_nao.control import tasks
 from topo_nao.control.controller import FrameResult, TopologyController
 from topo_nao.control.diagnosis import StallDiagnosis
 from topo_nao.observe import results
 from topo_nao.observe.contact import PairContact, StepContacts
 from topo_nao.observe.meters import HoldBalance
-from topo_nao.observe.meters import warm_up as metrics_warm_up
-from topo_nao.observe.history import warm_up as history_warm_up
-from topo_nao.observe.series import warm_up as series_warm_up
 from topo_nao.observe.observer import ControlFrame, RunObserver
 from topo_nao.observe.records import Recorder
 from topo_nao.observe.results import STATE_RESET_WARNINGS
@@ -49,6 +44,7 @@ from topo_nao.sim.drives import Drive, DriveScene, ScriptedPartner, Servos
 from topo_nao.sim.initial_overlap import check_initial_overlap
 from topo_nao.sim.schedules import CoordinateSchedule, JointLine, Pushes
 from topo_nao.sim.stop_signals import StopAtFrameBoundary
+from topo_nao.sim.warm_up import warm_up_run_kernels
 from topo_nao.scenario.timing import timing_warnings
 from topo_nao.topology import TopologyCoordinates
 
@@ -79,11 +75,7 @@ class Simulation:
 
     def __init__(self, scenario: Scenario, drives: Sequence[Drive] = (), records: bool = True):
         self.scenario = sc = scenario
-        topology.warm_up(run_only=True)  # compile (or load) the numba kernels before anything is timed
-        tasks.warm_up()
-        metrics_warm_up()
-        series_warm_up()
-        history_warm_up()
+        warm_up_run_kernels()  # compile (or load) the numba kernels before anything is timed
         self.model = build_scene(sc.robots, timestep=sc.physics_dt)
         self.data = mujoco.MjData(self.model)
         poses = {r.name: ({**keyframe_joint_values(r.model, r.keyframe), **r.joints} if r.joints else r.keyframe)

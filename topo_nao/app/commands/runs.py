@@ -16,6 +16,7 @@ def run(args) -> int:
     from topo_nao.app.progress import CompileNotice
     from topo_nao.app.run import run_scenario
     from topo_nao.scenario import load_scenario
+    from topo_nao.sim.warm_up import HELPER_EVENT
 
     overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
                  if v is not None}
@@ -27,7 +28,7 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario, overrides)
     say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     try:
-        with nullcontext() if args.quiet else CompileNotice():
+        with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
             result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
                                   viewer=args.viewer, log=say, progress=False if args.quiet else None)
     except RunAborted as exc:  # an internal error: main() says it on stderr

@@ -73,7 +73,7 @@ __all__ = [
     "RobotDistanceLimit", "RowSlots", "SoftRows", "no_soft_rows",
     "Rows", "SupportPolygonLimit", "TiltLimit", "TreeWrithe", "WritheBoundLimit", "WritheTask", "ZmpLimit", "coupling_rows",
     "fill_distance_rows", "joint_box", "point_polygon_margin", "polygon_halfplanes", "self_collision_pairs",
-    "support_polygon", "warm_up",
+    "support_polygon", "warm_up", "warm_up_distance", "warm_up_rows",
 ]
 
 
@@ -87,20 +87,40 @@ _WARM_UP_MODEL = """<mujoco><worldbody>
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels of this package, so that the first
     control frame is not the one paying for it: each kernel is run once on a two-body model
-    with the argument types the controller passes."""
+    with the argument types the controller passes (:func:`warm_up_rows`, then
+    :func:`warm_up_distance`)."""
+    warm_up_rows()
+    warm_up_distance()
+
+
+def _warm_up_configuration():
+    """The two-body model of :data:`_WARM_UP_MODEL` and a mink Configuration at its qpos0."""
     import mink  # noqa: PLC0415
     import mujoco  # noqa: PLC0415
 
-    _hull_kernel(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((6, 2)))
     model = mujoco.MjModel.from_xml_string(_WARM_UP_MODEL)
     cfg = mink.Configuration(model)
     cfg.update(model.qpos0)
+    return model, cfg
+
+
+def warm_up_distance() -> None:
+    """:func:`warm_up` of the distance rows alone (a :class:`RobotDistanceLimit` with a
+    contact hold, then without): about half of this package's compile time on a cold cache."""
+    model, cfg = _warm_up_configuration()
     hold = ContactApproach(model, [0], max_depth=0.01, onto=[(0, 1)])
     limit = RobotDistanceLimit(model, [0], [1], num_rows=2, hold=hold)
     rows = (np.empty((2, model.nv)), np.empty(2), np.empty(2))
     limit.fill_clearance_rows(cfg, 0.02, *rows, hold.depth(0.0))
     hold.onto = None
     limit.fill_clearance_rows(cfg, 0.02, *rows, hold.depth(0.0))
+
+
+def warm_up_rows() -> None:
+    """:func:`warm_up` of every kernel but the distance rows': the support polygon, the
+    joint box, the writhe rows, the skeleton, the inertia and the site Jacobians."""
+    _hull_kernel(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((6, 2)))
+    model, cfg = _warm_up_configuration()
     SupportPolygonLimit(model, 1, [0]).compute_rows(cfg, 0.02)
     joint_box(model, cfg.q, 0.02, np.ones(model.nv), np.ones(model.nv, dtype=bool), np.zeros((model.nv, 2)),
               np.zeros(model.nv, dtype=bool))

@@ -1,0 +1,81 @@
+"""The run's numba warm-up (topo_nao/sim/warm_up.py): on a cold cache a second process
+compiles the helper's units and this one loads them from numba's cache; without the helper
+(``TOPO_NAO_COMPILE_HELPER=0``) this process compiles them itself; a warm cache starts no
+helper. Each case runs in a fresh process on a numba cache seeded with every topo_nao kernel
+but those of the probe's module and of the head limit (a helper unit): seconds, not the
+~20 s of a cold cache."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from topo_nao.sim import warm_up
+
+from numba_cache import seed_cache_without  # noqa: E402 - tests/ is on the path once the session runs
+
+LEFT_OUT = ("series", "head_limit")
+"""The modules whose kernels the seeded cache lacks: the probe's (observe/series.py) and one
+helper unit's (control/head_limit.py)."""
+
+PROBE_RUN = r"""
+import json, sys
+from numba.core import event
+from topo_nao.sim import warm_up
+compiled, helper = [], []
+class Compiles(event.Listener):
+    def on_start(self, ev): compiled.append(ev.data["dispatcher"].py_func.__module__)
+    def on_end(self, ev): pass
+class Helper(event.Listener):
+    def on_start(self, ev): pass
+    def on_end(self, ev): helper.append(ev.data["kernels"])
+event.register("numba:compile", Compiles())
+event.register(warm_up.HELPER_EVENT, Helper())
+warm_up.warm_up_run_kernels()
+print(json.dumps({"compiled": sorted(set(compiled)), "helper": helper}))
+"""
+
+
+def _warm_up_in_a_process(cache: Path, **env: str) -> dict:
+    proc = subprocess.run([sys.executable, "-c", PROBE_RUN], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(cache), **env})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def in_tree_cache() -> None:
+    """Every kernel a run uses in numba's in-tree cache (what the seeded caches copy)."""
+    warm_up.warm_up_run_kernels()
+
+
+@pytest.mark.parametrize("helper", [True, False])
+def test_a_cold_probe_hands_the_helper_units_to_a_second_process(helper, in_tree_cache, tmp_path):
+    if helper and not warm_up._helper_allowed():
+        pytest.skip("fewer than two cores: no helper process is started")
+    seed_cache_without(tmp_path, LEFT_OUT)
+    out = _warm_up_in_a_process(tmp_path, **({} if helper else {warm_up.HELPER_ENV: "0"}))
+    assert "topo_nao.observe.series" in out["compiled"]  # the probe: compiled here either way
+    if helper:  # the head limit compiled in the helper, loaded here from the cache it filled
+        assert len(out["helper"]) == 1 and out["helper"][0] >= 1
+        assert "topo_nao.control.head_limit" not in out["compiled"]
+    else:
+        assert out["helper"] == [] and "topo_nao.control.head_limit" in out["compiled"]
+    # what either way filled: a second process compiles nothing and starts no helper
+    assert _warm_up_in_a_process(tmp_path) == {"compiled": [], "helper": []}
+
+
+def test_the_helper_process_names_an_unknown_unit_and_exits_2():
+    proc = subprocess.run([sys.executable, "-m", "topo_nao.sim.warm_up", "distance", "nonsense"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "unknown warm-up unit(s): nonsense" in proc.stderr
+
+
+def test_the_units_are_every_warm_up_and_the_helper_s_are_among_them():
+    assert warm_up.PROBE == next(iter(warm_up.UNITS)) and warm_up.PROBE not in warm_up.HELPER_UNITS
+    assert set(warm_up.HELPER_UNITS) < set(warm_up.UNITS)

@@ -1,0 +1,189 @@
+"""Compiling a run's numba kernels before its first frame — on a cold cache, in two processes.
+
+Every :class:`~topo_nao.sim.simulation.Simulation` starts with :func:`warm_up_run_kernels`:
+each kernel a run uses is called once with the run's argument types, so that no frame pays
+for a compile. After an install or an edit numba compiles them (about twenty seconds on one
+core of this project's 2-core CI machine); afterwards it loads them from its cache (about
+0.1 s). numba compiles in the calling process alone, one kernel after another, so on a cold
+cache half of the kernels (:data:`HELPER_UNITS`, about half of the compile time) are
+compiled by a second process, ``python -m topo_nao.sim.warm_up UNIT ...``, while this one
+compiles the rest; once the helper has written them to numba's cache, this process loads
+them from there. Whether the cache is cold is read off the first, smallest unit
+(:data:`PROBE`): a helper starts only when that unit compiled something. Where fewer than
+two cores are free, or ``TOPO_NAO_COMPILE_HELPER=0``, or the helper fails, this process
+compiles everything itself, as before; the kernels are the same either way.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+
+HELPER_ENV = "TOPO_NAO_COMPILE_HELPER"
+"""``0``: no helper process; this process compiles every kernel itself."""
+
+HELPER_EVENT = "topo_nao:compile_helper"
+"""The numba event (:mod:`numba.core.event`) around the helper's compile, from its start
+to its end; its data's ``kernels`` is how many kernels the helper compiled (set at the end).
+:class:`~topo_nao.app.progress.CompileNotice` counts them and the time."""
+
+
+def _topology() -> None:
+    from topo_nao import topology
+
+    topology.warm_up(run_only=True)
+
+
+def _rows() -> None:
+    from topo_nao.control import tasks
+
+    tasks.warm_up_rows()
+
+
+def _distance() -> None:
+    from topo_nao.control import tasks
+
+    tasks.warm_up_distance()
+
+
+def _head_limit() -> None:
+    from topo_nao.control import head_limit
+
+    head_limit.warm_up()
+
+
+def _diagnosis() -> None:
+    from topo_nao.control import diagnosis
+
+    diagnosis.warm_up()
+
+
+def _qp() -> None:
+    from topo_nao.control import qp
+
+    qp.warm_up()
+
+
+def _contacts() -> None:
+    from topo_nao.observe import contact
+
+    contact.warm_up()
+
+
+def _meters() -> None:
+    from topo_nao.observe import meters
+
+    meters.warm_up()
+
+
+def _series() -> None:
+    from topo_nao.observe import series
+
+    series.warm_up()
+
+
+def _history() -> None:
+    from topo_nao.observe import history
+
+    history.warm_up()
+
+
+UNITS: dict[str, Callable[[], None]] = {
+    "series": _series, "topology": _topology, "rows": _rows, "history": _history, "diagnosis": _diagnosis,
+    "qp": _qp, "contacts": _contacts, "distance": _distance, "meters": _meters, "head_limit": _head_limit,
+}
+"""The run's kernels in units, each one module's warm-up, in the order this process runs them."""
+
+PROBE = "series"
+"""The first unit (one small kernel, ~0.1 s to compile): a compile there means a cold cache."""
+
+HELPER_UNITS = ("distance", "meters", "head_limit")
+"""The units a helper compiles on a cold cache: measured on a cold cache here, about half of
+the compile time (the distance rows ~9 s, the balance and penetration meters ~6 s, the head
+limit ~3 s, against ~19 s for the others and the helper's own start-up of ~1 s)."""
+
+
+def _compiling(fn: Callable[[], None]) -> int:
+    """Run ``fn``; returns how many kernels numba compiled meanwhile (not loads from its cache)."""
+    from numba.core import event
+
+    counted = [0, 0]  # kernels compiled, depth
+
+    class _Count(event.Listener):
+        def on_start(self, ev):
+            counted[0] += counted[1] == 0
+            counted[1] += 1
+
+        def on_end(self, ev):
+            counted[1] -= 1
+
+    listener = _Count()
+    event.register("numba:compile", listener)
+    try:
+        fn()
+    finally:
+        event.unregister("numba:compile", listener)
+    return counted[0]
+
+
+def _helper_allowed() -> bool:
+    if os.environ.get(HELPER_ENV, "1").strip() == "0":
+        return False
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return cores >= 2
+
+
+def _start_helper() -> subprocess.Popen | None:
+    """The helper process compiling :data:`HELPER_UNITS` (None when it cannot start)."""
+    try:
+        return subprocess.Popen([sys.executable, "-m", "topo_nao.sim.warm_up", *HELPER_UNITS],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                text=True)
+    except OSError:
+        return None
+
+
+def warm_up_run_kernels() -> None:
+    """Compile (or load from numba's cache) every kernel a run uses (module docstring):
+    :data:`UNITS` in order, :data:`HELPER_UNITS` in a helper process when the cache is cold."""
+    from numba.core import event
+
+    helper = _start_helper() if _compiling(UNITS[PROBE]) and _helper_allowed() else None
+    if helper is None:
+        for name, unit in UNITS.items():
+            if name != PROBE:
+                unit()
+        return
+    data = {"kernels": 0}
+    with event.trigger_event(HELPER_EVENT, data=data):
+        try:
+            for name, unit in UNITS.items():
+                if name != PROBE and name not in HELPER_UNITS:
+                    unit()
+        finally:
+            out, _ = helper.communicate()
+        if helper.returncode == 0 and out.strip().isdigit():
+            data["kernels"] = int(out.strip())
+        for name in HELPER_UNITS:  # from the cache the helper filled (compiled here if it failed)
+            UNITS[name]()
+
+
+def _helper_main(names: list[str]) -> int:
+    """The helper process: compile the named units; print how many kernels that compiled."""
+    unknown = [n for n in names if n not in UNITS]
+    if unknown:
+        print(f"unknown warm-up unit(s): {', '.join(unknown)}; known: {', '.join(UNITS)}", file=sys.stderr)
+        return 2
+    print(sum(_compiling(UNITS[n]) for n in names))
+    return 0
+
+
+if __name__ == "__main__":
+    from topo_nao.errors import exit_without_teardown
+
+    exit_without_teardown(_helper_main(sys.argv[1:]))
