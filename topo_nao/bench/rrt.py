@@ -97,10 +97,6 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
     from importlib import metadata  # noqa: PLC0415
 
     b = budgets or (QUICK_BUDGETS if quick else FULL_BUDGETS)
-    reach_trials, reach_budget = b.reach_trials, b.reach_budget_s
-    events, replan_budget, event_dt = b.events, b.replan_budget_s, b.event_dt
-    wb_trials, wb_budget = b.body_trials, b.body_budget_s
-    hold_time = b.hold_time_s
     rng = np.random.default_rng(2010)
     out: dict = {"ompl": metadata.version("ompl"), "planner": "RRTConnect (OMPL defaults: range 20% of the "
                  "space extent, motion checks at 1% resolution)",
@@ -110,7 +106,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
 
     run = KinematicHolding()
     m = run.model
-    run.run_until(hold_time)
+    run.run_until(b.hold_time_s)
     q_hold = run.data.qpos.copy()
     ws, ms = np.array(run.writhe), np.array(run.frame_ms)
     w_final = ws[-1]
@@ -127,11 +123,11 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
                    "goal_moved_out_of_collision": bool(goal is not None and not np.array_equal(
                        goal, clip_into(checker, checker.values(q_hold)))),
                    "controller": {"reach_ms": round(controller_reach_ms, 3), "frames": k_reach,
-                                  "writhe_final": round(float(w_final), 4), "hold_time_s": hold_time,
+                                  "writhe_final": round(float(w_final), 4), "hold_time_s": b.hold_time_s,
                                   "note": "deterministic: one run"}}
     if goal is not None and reach["start_valid"]:
-        trials = [plan_rrtconnect(checker, start, goal, reach_budget) for _ in range(reach_trials)]
-        reach.update(summarise_trials(trials, reach_budget))
+        trials = [plan_rrtconnect(checker, start, goal, b.reach_budget_s) for _ in range(b.reach_trials)]
+        reach.update(summarise_trials(trials, b.reach_budget_s))
         reach["validity_checks_median"] = int(np.median([t["checks"] for t in trials]))
     else:
         reach.update({"skipped": "start or goal posture in collision"})
@@ -157,7 +153,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
         entry: dict = {"dof": len(joints), "threshold_abs_writhe": threshold, "start_valid": bool(wb.is_valid(start)),
                        "start_writhe": round(probe(wb.configure(start)), 4)}
         trials, samples, hits = [], 0, 0
-        for _ in range(wb_trials):
+        for _ in range(b.body_trials):
             deadline = [0.0]
             goals = []
 
@@ -166,11 +162,11 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
                 goals.append(g)
                 return g
 
-            deadline[0] = time.perf_counter() + wb_budget
-            trials.append(plan_rrtconnect(wb, start, None, wb_budget, goal_region=region))
+            deadline[0] = time.perf_counter() + b.body_budget_s
+            trials.append(plan_rrtconnect(wb, start, None, b.body_budget_s, goal_region=region))
             samples += goals[0].samples
             hits += goals[0].hits
-        entry.update(summarise_trials(trials, wb_budget))
+        entry.update(summarise_trials(trials, b.body_budget_s))
         uniform = [wb.is_valid(rng.uniform(wb.lower, wb.upper)) for _ in range(300 if quick else 3000)]
         entry["uniform_samples_valid_fraction"] = round(float(np.mean(uniform)), 5)
         entry["goal_samples"] = samples
@@ -192,7 +188,7 @@ def bench_rrtconnect(quick: bool = False, threshold: float = 0.4, budgets: RrtBu
     out["whole_body_constrained_atlas"]["controller"] = controller_wb
 
     # b. Re-planning while the partner moves (the built-in partner-moves scenario).
-    out["replan"] = _bench_replan(checker, probe, threshold, rng, quick, events, event_dt, replan_budget)
+    out["replan"] = _bench_replan(checker, probe, threshold, rng, quick, b.events, b.event_dt, b.replan_budget_s)
     return out
 
 
