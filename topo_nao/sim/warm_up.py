@@ -165,8 +165,11 @@ def warm_up_run_kernels() -> None:
             for name, unit in UNITS.items():
                 if name != PROBE and name not in HELPER_UNITS:
                     unit()
-        finally:
             out, _ = helper.communicate()
+        except BaseException:  # a stop (Ctrl-C, SIGTERM) or an error here: the helper goes too
+            helper.kill()
+            helper.communicate()
+            raise
         if helper.returncode == 0 and out.strip().isdigit():
             data["kernels"] = int(out.strip())
         for name in HELPER_UNITS:  # from the cache the helper filled (compiled here if it failed)
