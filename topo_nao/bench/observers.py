@@ -48,8 +48,7 @@ def bench_observers(quick: bool = False) -> dict:
     time_method(sim.controller, "solve", acc, "controller")
     time_method(observer.observed, "update", acc, "observed_writhe")
     time_method(observer.depths, "depths", acc, "penetration")
-    for m in observer.balance.values():
-        time_method(m, "measure", acc, "balance")
+    time_method(observer.balance_meters, "measure", acc, "balance")
     for m in observer.neck_meters.values():
         time_method(m, "measure", acc, "neck")
     time_method(sim.step_contacts, "sample", acc, "contact_meters")

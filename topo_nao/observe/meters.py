@@ -143,6 +143,59 @@ class NaoBalanceMeter:
         return math.nan if zmp is None else point_polygon_margin(zmp, hull)
 
 
+class NaoBalanceMeters:
+    """Several Naos' :class:`NaoBalanceMeter` measured in one compiled call a frame
+    (:func:`_balance_kernels`: each robot's :func:`_balance_kernel` in turn, the same
+    numbers as each meter's own :meth:`NaoBalanceMeter.measure`, which this updates
+    likewise: its lowest height, largest tilt and slip, and whether it fell).
+
+    Args:
+        meters: robot name → its meter (of one model), in the order of the samples.
+    """
+
+    def __init__(self, meters: Mapping[str, NaoBalanceMeter]):
+        self.meters = dict(meters)
+        group = list(self.meters.values())
+        self.model = group[0].model if group else None
+        ngeom = self.model.ngeom if group else 0
+        self._kind = np.array([m._kind for m in group], dtype=np.int8).reshape(len(group), ngeom)
+        self._torso = np.array([m.torso for m in group], dtype=np.int64)
+        self._feet = np.array([m._feet for m in group], dtype=np.int64).reshape(len(group), 2)
+        self._initial_feet = np.array([m.initial_feet for m in group], dtype=float).reshape(len(group), 2, 2)
+        self._soles = np.array([m._soles for m in group], dtype=np.int64).reshape(len(group), 2)
+        self._half = np.array([m._half for m in group], dtype=float).reshape(len(group), 2, 3)
+        self._fall_height = [FALL_HEIGHT_FRACTION * m.initial_height for m in group]
+        self._force = np.zeros(6)
+        self._out = np.zeros((len(group), 5))
+        self._views = DataViews()
+
+    def measure(self, data: mujoco.MjData, dynamic: bool, contacts: tuple | None = None) -> dict[str, BalanceSample]:
+        """Each robot's :meth:`NaoBalanceMeter.measure` of this frame (robot → sample), in one
+        compiled call; ``contacts`` as there."""
+        if not self.meters:
+            return {}
+        if contacts is None:
+            c = data.contact
+            contacts = (c.geom, c.frame, c.pos)
+        m, d, xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat = self._views.of(self.model, data, _BALANCE_ARRAYS)
+        _balance_kernels(m, d, data.ncon if dynamic else 0, *contacts, self._kind, xpos, xmat, site_xpos, subtree_com,
+                         geom_xpos, geom_xmat, self._torso, self._feet, self._initial_feet, self._soles, self._half,
+                         self._force, self._out)
+        out = {}
+        for (robot, meter), fall_height, (height, tilt, slip, com, zmp) in zip(
+                self.meters.items(), self._fall_height, self._out.tolist()):
+            if height < meter.min_height:
+                meter.min_height = height
+            if tilt > meter.max_tilt:
+                meter.max_tilt = tilt
+            if slip > meter.max_slip:
+                meter.max_slip = slip
+            fell = height < fall_height or tilt > FALL_TILT_RAD
+            meter.fell |= fell
+            out[robot] = BalanceSample(height, tilt, slip, com, zmp, float(fell))
+        return out
+
+
 @njit(cache=True)
 def _floor_pressure_centre(m, d, n, geom, frame, pos, kind, force, out):  # pragma: no cover - compiled
     """The centre of pressure (2,) [m] into ``out`` of a robot's floor contacts among the
@@ -201,6 +254,17 @@ def _balance_kernel(m, d, n, geom, frame, pos, kind, xpos, xmat, site_xpos, subt
     margins = _support_margins(sole_xpos, sole_xmat, half, points[:k])
     out[3] = margins[0]
     out[4] = margins[1] if k == 2 else math.nan
+
+
+@njit(cache=True)
+def _balance_kernels(m, d, n, geom, frame, pos, kind, xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat,
+                     torso, feet, initial_feet, soles, half, force, out):  # pragma: no cover - compiled
+    """:func:`_balance_kernel` of R robots in turn, into ``out`` (R, 5): ``kind`` (R, ngeom),
+    ``torso`` (R,), ``feet`` (R, 2), ``initial_feet`` (R, 2, 2), ``soles`` (R, 2), ``half``
+    (R, 2, 3) each robot's; the rest shared."""
+    for r in range(out.shape[0]):
+        _balance_kernel(m, d, n, geom, frame, pos, kind[r], xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat,
+                        torso[r], feet[r], initial_feet[r], soles[r], half[r], force, out[r])
 
 
 @njit(cache=True)
@@ -410,4 +474,5 @@ def warm_up() -> None:
     meter._force, meter._out, meter._views = np.zeros(6), np.zeros(5), DataViews()
     meter.measure(data, True)
     meter.zmp_point(data)
+    NaoBalanceMeters({"a": meter}).measure(data, True)
     _count_at_range(data.qpos, np.zeros(1, dtype=np.int64), np.zeros(1), np.ones(1), np.zeros(1))

@@ -26,7 +26,7 @@ import numpy as np
 
 from topo_nao import topology
 from topo_nao.observe.contact import PairContact
-from topo_nao.observe.meters import BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, ReachMeter
+from topo_nao.observe.meters import BALANCE_SERIES_KEYS, BalanceSample, NaoBalanceMeter, NaoBalanceMeters, ReachMeter
 from topo_nao.observe.neck import NeckHoldMeter
 from topo_nao.observe.penetration import PenetrationGroups, PenetrationMeter
 from topo_nao.observe.history import DISTURBANCE_SETTLE_S, RunMetrics
@@ -191,6 +191,8 @@ class RunObserver:
         naos = [r for r in sc.robots if is_nao(r.model)]
         self.penetration = [PenetrationMeter(model, a, b) for a, b in self.robot_pairs]
         self.balance = {r.name: NaoBalanceMeter(model, r.name, data) for r in naos}
+        self.balance_meters = NaoBalanceMeters(self.balance)
+        """Those meters measured in one compiled call a frame."""
         self.self_penetration = {
             r.name: PenetrationMeter(model, pairs=self_collision_pairs(
                 model, data, robot_geoms(model, r.name).tolist(), SELF_CLEARANCE_M)) for r in naos}
@@ -242,7 +244,7 @@ class RunObserver:
                 penetration = depth
         c = d.contact
         contacts_now = (c.geom, c.frame, c.pos)
-        balance = {r: meter.measure(d, self.dynamic, contacts_now) for r, meter in self.balance.items()}
+        balance = self.balance_meters.measure(d, self.dynamic, contacts_now)
         self_penetration = dict(zip(self.self_penetration, depths[len(self.penetration):]))
         worst = self.max_self_penetration
         for r, depth in self_penetration.items():
