@@ -396,6 +396,28 @@ def test_transform_columns_are_the_sdks_own_encoding():
         assert mine.as_arrow_array().equals(theirs.as_arrow_array())
 
 
+def test_scalar_and_strip_columns_are_the_sdks_own_encoding():
+    """The scalar and line-strip columns built straight in arrow hold what
+    ``rr.Scalars.columns`` and ``rr.LineStrips3D.columns(...).partition`` encode for the same
+    values (NaN scalars included), row for row."""
+    from topo_nao.recording.columns import ScalarColumns
+
+    columns = ScalarColumns()
+    values = np.array([0.25, math.nan, -3.0, 1e-9, math.nan])
+    (ours,), (sdk,) = columns.scalars(values.copy()), list(rr.Scalars.columns(scalars=values))
+    assert ours.component_descriptor() == sdk.component_descriptor()
+    mine, theirs = ours.as_arrow_array(), sdk.as_arrow_array()
+    assert mine.type == theirs.type and mine.offsets.equals(theirs.offsets)
+    assert mine.values.null_count == theirs.values.null_count == 0
+    np.testing.assert_array_equal(mine.values.to_numpy(), theirs.values.to_numpy())  # NaN where NaN
+    segments = np.random.default_rng(2).normal(size=(3, 5, 2, 3))
+    (ours,) = columns.strips(segments)
+    (sdk,) = list(rr.LineStrips3D.columns(strips=segments.astype(np.float32).reshape(15, 2, 3)).partition(np.full(3, 5)))
+    assert ours.component_descriptor() == sdk.component_descriptor()
+    assert ours.as_arrow_array().type == sdk.as_arrow_array().type
+    assert ours.as_arrow_array().equals(sdk.as_arrow_array())
+
+
 @pytest.mark.slow  # a recorded run in a process of its own
 def test_a_recorded_run_imports_no_pyarrow_compute(tmp_path):
     """The recorder builds its columns without ``pyarrow.compute`` (~0.15 s to import: a

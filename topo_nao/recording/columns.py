@@ -125,11 +125,44 @@ class TransformColumns:
                 for descriptor, arrow_type, values in zip(self._descriptors, self._types, (translation, quaternion))]
 
 
-def _strips(segments: np.ndarray) -> rr.ComponentColumnList:
-    """Line strips of two points per segment; ``segments`` (n, E, 2, 3): E strips a row."""
-    n, n_edges = segments.shape[:2]
-    points = np.array(segments, dtype=np.float32).reshape(n * n_edges, 2, 3)  # a copy
-    return rr.LineStrips3D.columns(strips=points).partition(np.full(n, n_edges))
+class ScalarColumns:
+    """Columns of ``rr.Scalars`` and ``rr.LineStrips3D`` built straight in their arrow types
+    (the SDK's ``Scalars.columns`` spends ~0.1 ms a call in its converters, once per scalar
+    and window, and ``LineStrips3D.columns`` a Python step per strip: 36 a frame); the
+    SDK's own columns where its types cannot be read."""
+
+    def __init__(self) -> None:
+        try:
+            from rerun.components import LineStrip3DBatch, ScalarBatch  # noqa: PLC0415
+
+            self._scalar = (rr.Scalars.descriptor_scalars(), ScalarBatch._ARROW_DATATYPE)  # noqa: SLF001
+            strip = LineStrip3DBatch._ARROW_DATATYPE  # noqa: SLF001
+            self._strip = (rr.LineStrips3D.descriptor_strips(), strip, strip.value_type)
+        except (ImportError, AttributeError):
+            self._scalar = self._strip = None
+
+    def scalars(self, values: np.ndarray) -> list:
+        """One scalar per row of ``values`` (n,), float64 (wrapped, not copied: hand over a copy)."""
+        if self._scalar is None:
+            return rr.Scalars.columns(scalars=values)
+        descriptor, arrow_type = self._scalar
+        return [rr.ComponentColumn(descriptor, _ArrowBatch(pa.array(np.asarray(values, dtype=np.float64),
+                                                                    type=arrow_type)))]
+
+    def strips(self, segments: np.ndarray) -> list:
+        """Line strips of two points per segment; ``segments`` (n, E, 2, 3): E strips a row
+        (stored as float32, a copy)."""
+        n, n_edges = segments.shape[:2]
+        points = np.array(segments, dtype=np.float32).reshape(n * n_edges, 2, 3)  # a copy
+        if self._strip is None:
+            return rr.LineStrips3D.columns(strips=points).partition(np.full(n, n_edges))
+        descriptor, strip_type, point_type = self._strip
+        strips = pa.ListArray.from_arrays(
+            pa.array(np.arange(0, 2 * n * n_edges + 1, 2, dtype=np.int32)),
+            pa.FixedSizeListArray.from_arrays(pa.array(points.ravel()), type=point_type), type=strip_type,
+        )
+        return [rr.ComponentColumn(descriptor, _ArrowBatch(strips),
+                                   offsets=np.arange(0, n * n_edges + 1, n_edges, dtype=np.int32))]
 
 
 def _symmetric_ranges(writhe: np.ndarray, desired: np.ndarray) -> np.ndarray:
@@ -176,6 +209,7 @@ class FrameWindow:
         self._scalars: dict[str, np.ndarray] = {}
         self._tensor_column = TensorColumn()
         self._transforms = TransformColumns()
+        self._columns = ScalarColumns()
 
     @property
     def full(self) -> bool:
@@ -254,7 +288,7 @@ class FrameWindow:
             if len(edges) == 0:
                 continue
             segments = self._skeleton[:n][:, edges]  # (n, E, 2, 3)
-            sends.append(ColumnSend(entity_path("world", robot, "skeleton"), times, _strips(segments)))
+            sends.append(ColumnSend(entity_path("world", robot, "skeleton"), times, self._columns.strips(segments)))
         for i, info in enumerate(scene.pairs):
             base = ("topology", info.name)
             writhe, desired = self._writhe[i][:n], self._desired[i][:n]
@@ -264,7 +298,7 @@ class FrameWindow:
                                                                           tensor.value_ranges(ranges)]))
             for c, coordinate in enumerate(COORDINATE_NAMES):
                 sends.append(ColumnSend(entity_path(*base, coordinate), times,
-                                        rr.Scalars.columns(scalars=self._coords[:n, i, c].copy())))  # fmt: skip
+                                        self._columns.scalars(self._coords[:n, i, c].copy())))  # fmt: skip
         for what, store in (("paths", self._tangles), ("segments", self._segments)):
             for key, (values, present) in store.items():
                 rows = np.flatnonzero(present[:n])
@@ -274,5 +308,5 @@ class FrameWindow:
                            rr.TimeColumn("frame", sequence=frame[rows])]
                 sends.append(ColumnSend(entity_path("tangles", key, what), indexes, [tensor.tensors(values[rows])]))
         for name, column in self._scalars.items():
-            sends.append(ColumnSend(scalar_entity(name), times, rr.Scalars.columns(scalars=column[:n].copy())))
+            sends.append(ColumnSend(scalar_entity(name), times, self._columns.scalars(column[:n].copy())))
         return sends
