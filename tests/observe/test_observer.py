@@ -3,6 +3,7 @@ record, the tables, the recorder's frames and the typed summary."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,8 @@ import pytest
 
 from topo_nao import topology
 from topo_nao.observe.meters import BALANCE_SERIES_KEYS
-from topo_nao.observe.observer import ControlFrame, RunObserver, RunSummary
+from topo_nao.observe.observer import ControlFrame, FrameObservation, RunObserver, RunSummary
+from topo_nao.observe.records import PairFrame
 from topo_nao.observe.summary import RobotSummary
 from topo_nao.scenario import load_scenario
 from topo_nao.sim.simulation import Simulation
@@ -76,6 +78,29 @@ def test_the_recorder_logs_the_observer_s_values(holding_run):
                 v = record.scalars[f"{key}/{robot}"]
                 assert row[f"{robot}/{key}"] == v or (math.isnan(v) and math.isnan(row[f"{robot}/{key}"]))
         assert set(record.tangles) == {"a-b"} and record.tangles["a-b"].shape[0] == len(frames.scene.path_names["a"])
+
+
+def test_an_observation_is_what_its_dataclasses_make(holding_run):
+    """The observation and its pair frames (made without their generated ``__init__``) hold
+    every field of their frozen dataclasses and nothing else, as their constructors make them;
+    its scalars are named and ordered as written out in full here."""
+    sim, _, _ = holding_run
+    obs = sim.last_observation
+    for item, cls in ((obs, FrameObservation), *((p, PairFrame) for p in obs.pairs)):
+        names = [f.name for f in dataclasses.fields(cls)]
+        assert list(vars(item)) == names
+        again = dataclasses.replace(item)  # cls(**fields)
+        assert all(getattr(again, n) is getattr(item, n) for n in names)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            item.name = "x"
+    expected = {"penetration_m": obs.penetration_m, **{f"timing_ms/{k}": v for k, v in obs.timings_ms.items()},
+                **{f"contact_force_n/{key}": c.force_n for key, c in obs.contacts.items()}}
+    for robot, sample in obs.balance.items():
+        expected |= {f"{key}/{robot}": v for key, v in sample._asdict().items()}
+        expected[f"self_penetration_m/{robot}"] = obs.self_penetration_m[robot]
+    scalars = obs.scalars()
+    assert list(scalars) == list(expected)
+    assert all(scalars[k] is v or scalars[k] == v for k, v in expected.items())
 
 
 def test_the_summary_is_typed_and_metrics_json_is_made_from_it(holding_run):

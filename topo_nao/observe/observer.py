@@ -47,6 +47,15 @@ SELF_CLEARANCE_M = 0.001
 """Own geom pairs closer than this [m] at the start (around joints) are not judged."""
 
 
+def _frozen(cls, fields: dict):
+    """``cls(**fields)`` of a frozen dataclass without a ``__post_init__`` (``fields``: every
+    field by name), without the generated ``__init__``'s ``object.__setattr__`` per field: the
+    observer makes one observation and one pair frame per pair every control frame."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 @dataclass(frozen=True)
 class ControlFrame:
     """What the simulation hands the observer for one control frame: after the solve,
@@ -115,13 +124,24 @@ class FrameObservation:
     def scalars(self) -> dict[str, float]:
         """The named per-frame values a recorder plots: ``penetration_m``,
         ``timing_ms/<part>``, ``contact_force_n/<a-b>`` and ``<key>/<robot>`` per Nao."""
-        out = {"penetration_m": self.penetration_m, **{f"timing_ms/{k}": v for k, v in self.timings_ms.items()},
-               **{f"contact_force_n/{key}": c.force_n for key, c in self.contacts.items()}}
-        for robot, sample in self.balance.items():
-            for key, v in sample._asdict().items():
-                out[f"{key}/{robot}"] = v
-            out[f"self_penetration_m/{robot}"] = self.self_penetration_m[robot]
-        return out
+        timings, contacts, balance = self.timings_ms, self.contacts, self.balance
+        key = (tuple(timings), tuple(contacts), tuple(balance))
+        names = _SCALAR_NAMES.get(key)
+        if names is None:  # the names of a run's frames, made once
+            names = ["penetration_m", *(f"timing_ms/{k}" for k in timings),
+                     *(f"contact_force_n/{pair}" for pair in contacts)]
+            for robot, sample in balance.items():
+                names += [*(f"{field}/{robot}" for field in sample._fields), f"self_penetration_m/{robot}"]
+            names = _SCALAR_NAMES[key] = tuple(names)
+        values = [self.penetration_m, *timings.values(), *(c.force_n for c in contacts.values())]
+        for robot, sample in balance.items():
+            values += sample
+            values.append(self.self_penetration_m[robot])
+        return dict(zip(names, values))
+
+
+_SCALAR_NAMES: dict[tuple, tuple[str, ...]] = {}
+"""The names :meth:`FrameObservation.scalars` gives, per (timing keys, contact keys, robots)."""
 
 
 @dataclass(frozen=True)
@@ -221,6 +241,8 @@ class RunObserver:
                                    only_paths=None if self.records else tuple(path[1:] for path in self._pair_paths))
         self.observed.update(data, force=True)
         self._path_signs = self._tangle_selectors()
+        self._pair_blocks = self._path_pair_blocks() if self.records else None
+        """Per controlled pair, (rows, columns, signs) of its writhe matrix in its robot pair's matrix."""
         frames = round(sc.duration / sc.control_dt)
         self.series = Table(self._series_columns(), frames + 2) if self.records else None
         self.joints = JointLog(model, names, self.dynamic, frames + 1) if self.records else None
@@ -234,9 +256,18 @@ class RunObserver:
         result = frame.result
         ow.update(d, force=True)
         pairs = []
+        blocks = self._pair_blocks
         for (name, r1, p1, r2, p2), planned in zip(self._pair_paths, result.pairs):
-            T = ow.path_pair_matrix(r1, p1, r2, p2)
-            pairs.append(PairFrame(name, topology.topology_coordinates(T), planned.target, T, planned.desired_matrix))
+            if blocks is None:  # the path pairs' own entries alone
+                T = ow.path_pair_matrix(r1, p1, r2, p2)
+                actual = topology.topology_coordinates(T)
+            else:  # the path pair's block of the robot pair's matrix: ow.path_pair_matrix's entries, bit for bit
+                rows, cols, signs = blocks[name]
+                T = np.empty(signs.shape)
+                actual = topology.block_coordinates(np.ascontiguousarray(ow.robot_pair_matrix(r1, r2)), rows, cols,
+                                                    signs, T)
+            pairs.append(_frozen(PairFrame, {"name": name, "actual": actual, "target": planned.target,
+                                             "writhe_matrix": T, "desired_matrix": planned.desired_matrix}))
         depths = self.depths.depths(d).tolist()  # robot pairs', then each Nao's own
         penetration = 0.0
         for depth in depths[:len(self.penetration)]:
@@ -256,11 +287,12 @@ class RunObserver:
         keys = self._pair_keys
         contacts = {keys.get(pair) or robot_pair_key(*pair): value for pair, value in frame.contacts.items()}
         if not self.records:  # the frame's values alone
-            return FrameObservation(
-                frame=frame.index, time=t, pairs=tuple(pairs), penetration_m=penetration, balance=balance,
-                self_penetration_m=self_penetration, timings_ms=timings, contacts=contacts, necks={}, tangles={},
-                segment_writhe={}, push_force_n=frame.push_force_n, solved=result.solved, qp_status=result.status,
-                disturbances=frame.disturbances)
+            return _frozen(FrameObservation, {
+                "frame": frame.index, "time": t, "pairs": tuple(pairs), "penetration_m": penetration,
+                "balance": balance, "self_penetration_m": self_penetration, "timings_ms": timings,
+                "contacts": contacts, "necks": {}, "tangles": {}, "segment_writhe": {},
+                "push_force_n": frame.push_force_n, "solved": result.solved, "qp_status": result.status,
+                "disturbances": frame.disturbances})
         if self.reach and self._window[0] - 1e-9 <= t <= self._window[1] + 1e-9:
             for r, meter in self.reach.items():
                 level = max((y.level for key, y in frame.yields.items() if r in key), default=0.0)
@@ -272,12 +304,11 @@ class RunObserver:
             key = self._pair_keys[(a, b)]
             segments[key] = G = ow.robot_pair_matrix(a, b)
             tangles[key] = signs[a].T @ G @ signs[b]
-        obs = FrameObservation(
-            frame=frame.index, time=t, pairs=tuple(pairs), penetration_m=penetration, balance=balance,
-            self_penetration_m=self_penetration,
-            timings_ms=timings, contacts=contacts, necks=necks, tangles=tangles, segment_writhe=segments,
-            push_force_n=frame.push_force_n, solved=result.solved, qp_status=result.status,
-            disturbances=frame.disturbances)
+        obs = _frozen(FrameObservation, {
+            "frame": frame.index, "time": t, "pairs": tuple(pairs), "penetration_m": penetration, "balance": balance,
+            "self_penetration_m": self_penetration, "timings_ms": timings, "contacts": contacts, "necks": necks,
+            "tangles": tangles, "segment_writhe": segments, "push_force_n": frame.push_force_n,
+            "solved": result.solved, "qp_status": result.status, "disturbances": frame.disturbances})
         self.metrics.observe(t, {p.name: p.actual for p in pairs}, {p.name: p.target for p in pairs}, penetration,
                              timings, result.solved, balance, contacts=contacts, necks=necks)
         self.metrics.observe_tangles(tangles)
@@ -431,6 +462,20 @@ class RunObserver:
         """The intervals [s] a hold's force is not judged in: each scripted disturbance,
         from its start to :data:`~topo_nao.observe.history.DISTURBANCE_SETTLE_S` after its end."""
         return [(d.start, d.start + d.duration + DISTURBANCE_SETTLE_S) for d in self.scenario.disturbances]
+
+    def _path_pair_blocks(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per controlled pair, its path segments' rows and columns (n1,), (n2,) in the robot
+        pair's all-segments matrix (``robot_pair_matrix(r1, r2)``: each robot's tree edges) and
+        the products of their orientation signs (n1, n2): T = signs ∘ G[rows][:, cols]
+        (``TreeWrithe.path_pair_matrix``)."""
+        sk = self.observed.skeleton
+        out = {}
+        for name, r1, p1, r2, p2 in self._pair_paths:
+            (e1, s1), (e2, s2) = sk.path_edges(r1, p1), sk.path_edges(r2, p2)
+            rows = np.ascontiguousarray(e1 - sk.robot_edges(r1)[0], dtype=np.int64)
+            cols = np.ascontiguousarray(e2 - sk.robot_edges(r2)[0], dtype=np.int64)
+            out[name] = (rows, cols, np.outer(s1, s2))
+        return out
 
     def _tangle_selectors(self) -> dict[str, np.ndarray]:
         """Per robot, the (E, P) matrix of each canonical path's edge signs, so that the

@@ -42,6 +42,7 @@ import numpy as np
 
 from topo_nao.topology.coordinates import (
     TopologyCoordinates,
+    block_coordinates,
     interaction_mass,
     interpolate_coordinates,
     topology_coordinates,
@@ -75,6 +76,7 @@ __all__ = [
     "TopologyCoordinates",
     "accumulate_point_gradient",
     "accumulate_segment_gradient",
+    "block_coordinates",
     "desired_writhe_matrix",
     "desired_writhe_matrix_info",
     "gli",
@@ -103,7 +105,9 @@ def warm_up(run_only: bool = False) -> None:
     if run_only:
         p = np.arange(9.0).reshape(3, 3) ** 1.5
         edges = np.array([[0, 1], [1, 2]], dtype=np.int64)
-        topology_coordinates(tree_gli_matrix(p, edges, edges))
+        G = tree_gli_matrix(p, edges, edges)
+        topology_coordinates(G)
+        block_coordinates(G, np.array([0, 1]), np.array([1, 0]), np.ones((2, 2)), np.empty((2, 2)))
         _desired_kernel(3, 2, 0.5, 0.5, 0.1, 0.5, 0.5, 0.1, 1e-12, 5)
         return
     rng = np.random.default_rng(0)
@@ -117,4 +121,5 @@ def warm_up(run_only: bool = False) -> None:
     edges = np.array([[0, 1], [1, 2]], dtype=np.int64)
     tree_gli_matrix(p, edges, edges)
     topology_coordinates(T)
+    block_coordinates(T, np.array([0, 1]), np.array([1, 0]), np.ones((2, 2)), np.empty((2, 2)))
     _desired_kernel(3, 2, 0.5, 0.5, 0.1, 0.5, 0.5, 0.1, 1e-12, 5)

@@ -141,6 +141,31 @@ def topology_coordinates(T) -> TopologyCoordinates:
     return TopologyCoordinates(writhe=w, center=(c1, c2), density=d)
 
 
+@_jit
+def _block_measure_kernel(M, rows, cols, signs, out):
+    """out (n1, n2) = signs ∘ M[rows][:, cols], then :func:`_measure_kernel` of it."""
+    for i in range(rows.shape[0]):
+        for j in range(cols.shape[0]):
+            out[i, j] = signs[i, j] * M[rows[i], cols[j]]
+    return _measure_kernel(out)
+
+
+def block_coordinates(M: np.ndarray, rows: np.ndarray, cols: np.ndarray, signs: np.ndarray,
+                      out: np.ndarray) -> TopologyCoordinates:
+    """The writhe matrix T = signs ∘ M[rows][:, cols] of a block of a larger matrix M (a
+    path pair's entries of two trees' all-segments GLI matrix, each with its orientation
+    sign) into ``out`` (n1, n2), and :func:`topology_coordinates` of it, in one compiled
+    pass: the same numbers, bit for bit, as ``topology_coordinates(signs * M[np.ix_(rows,
+    cols)])``.
+
+    Args:
+        M: (N1, N2) float64. rows, cols: int64 indices (n1,), (n2,). signs: (n1, n2)
+            float64. out: (n1, n2) float64, C-contiguous, overwritten.
+    """
+    w, _, c1, c2, d = _block_measure_kernel(M, rows, cols, signs, out)
+    return TopologyCoordinates(writhe=w, center=(c1, c2), density=d)
+
+
 def interpolate_coordinates(
     a: TopologyCoordinates, b: TopologyCoordinates, s: float
 ) -> TopologyCoordinates:
