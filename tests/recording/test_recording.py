@@ -123,7 +123,8 @@ def _robot_geoms(model: mujoco.MjModel) -> list[int]:
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory, scene, frames):
-    """A recording of all frames, flushed every 16 frames (3 flushes + the close remainder)."""
+    """A recording of all frames, flushed every 16 frames (3 flushes + the close remainder:
+    each window waits for 16 // 8 = 2 frames more)."""
     path = tmp_path_factory.mktemp("rec") / "recording.rrd"
     with RerunRecorder(path, recording_id="test", flush_every=16) as recorder:
         recorder.start(scene)
@@ -154,6 +155,26 @@ def test_one_time_point_per_frame(recorded, frames):
         assert _column(chunks, entity, "frame") == list(range(N_FRAMES)), entity
     sim_time = _column(chunks, "topology/hold/writhe", "sim_time")
     assert [t.total_seconds() for t in sim_time] == pytest.approx([f.time for f in frames])
+
+
+@pytest.mark.parametrize("n_frames, windows", [(16, 1), (17, 1), (18, 2), (33, 2), (34, 3)])
+def test_a_run_s_last_few_frames_go_with_the_window_before_them(tmp_path, scene, frames, n_frames, windows):
+    """Windows of 16 frames (flush_every): a window is sent once 16 // 8 = 2 frames more are
+    in, so that a run's last frame (fewer than 2) is sent with the window before it rather
+    than alone; every frame is in the file once, in order, whatever the windows."""
+    path = tmp_path / "r.rrd"
+    with RerunRecorder(path, flush_every=16) as recorder:
+        recorder.start(scene)
+        for frame in frames[:n_frames]:
+            recorder.log_frame(frame)
+    chunks = _read(path)
+    for entity in ("world/a/torso", "topology/hold/writhe", "metrics/zmp_margin_m/b", "topology/hold/writhe_matrix",
+                   entity_path("tangles", "a-b", "paths")):
+        assert len([c for c in chunks["/" + entity] if not c[0]]) == windows, entity
+        assert _column(chunks, entity, "frame") == list(range(n_frames)), entity
+    logged = _column(chunks, "metrics/zmp_margin_m/b", "Scalars:scalars")
+    assert [v[0] for v in logged] == pytest.approx([f.scalars["zmp_margin_m/b"] for f in frames[:n_frames]],
+                                                   nan_ok=True)
 
 
 def test_scalars_read_back_as_logged(recorded, frames):

@@ -29,7 +29,8 @@ control-frame index). NaN scalars (a value undefined in that frame, or a name mi
 from a frame that another frame of the same flush has) are logged as NaN: a gap in the
 plot, and every scalar entity has one row per logged frame.
 
-Frames are buffered in preallocated arrays and sent every ``flush_every`` frames and at
+Frames are buffered in preallocated arrays and sent ``flush_every`` at a time (a window
+waits for ``flush_every // 8`` more frames, so that a run's last few go with it) and at
 :meth:`RerunRecorder.close` with ``send_columns``, one chunk per entity and flush: poses,
 skeletons and scalars through the SDK's ``columns``, tensors as one arrow column in the
 SDK's own layout (``columns.TensorColumn``: the SDK converts tensors only one by one, at

@@ -252,6 +252,30 @@ class FrameWindow:
         """(values (size, r, c) float32, present (size,) bool) for one key."""
         return np.zeros((self.size, *np.shape(matrix)), dtype=np.float32), np.zeros(self.size, dtype=bool)
 
+    def drop(self, k: int) -> None:
+        """Drop the first ``k`` rows: the rows after them move to the front (the buffers stay
+        allocated; what they leave is emptied as by :meth:`reset`)."""
+        n = self.count
+        if k >= n:
+            self.reset()
+            return
+        rest = n - k
+        buffers = [self._time, self._frame, self._xpos, self._xquat, self._skeleton, self._coords, *self._writhe,
+                   *self._desired, *(b for store in (self._tangles, self._segments) for pair in store.values()
+                                     for b in pair), *self._scalars.values()]
+        for buffer in buffers:
+            buffer[:rest] = buffer[k:n]
+        self.count = rest
+        self._coords[rest:n] = np.nan
+        for i in range(len(self._writhe)):
+            self._writhe[i][rest:n] = np.nan
+            self._desired[i][rest:n] = np.nan
+        for store in (self._tangles, self._segments):
+            for _, present in store.values():
+                present[rest:n] = False
+        for column in self._scalars.values():
+            column[rest:n] = np.nan
+
     def reset(self) -> None:
         """Empty the window (the buffers stay allocated)."""
         self.count = 0
@@ -265,10 +289,10 @@ class FrameWindow:
         for column in self._scalars.values():
             column.fill(np.nan)
 
-    def sends(self) -> list[ColumnSend]:
-        """What the buffered rows send, built without side effects: one :class:`ColumnSend`
-        per entity. Every array in them is a fresh copy."""
-        n = self.count
+    def sends(self, count: int | None = None) -> list[ColumnSend]:
+        """What the buffered rows (the first ``count``; default all) send, built without side
+        effects: one :class:`ColumnSend` per entity. Every array in them is a fresh copy."""
+        n = self.count if count is None else min(count, self.count)
         scene = self.scene
         time, frame = self._time[:n].copy(), self._frame[:n].copy()
         times = [rr.TimeColumn("sim_time", duration=time), rr.TimeColumn("frame", sequence=frame)]

@@ -25,7 +25,11 @@ class RerunRecorder:
         path: the ``.rrd`` file to write (its folder must exist).
         application_id: Rerun application id (the viewer keeps one blueprint per id).
         recording_id: Rerun recording id; None: a random one.
-        flush_every: frames buffered before they are sent to the file (≥ 1).
+        flush_every: frames sent to the file at a time (≥ 1): a window of them is sent once
+            ``flush_every // 8`` more frames are in (those start the next window), so that
+            a run's last frames, fewer than that, go with the window before them (each
+            window costs one ``send_columns`` per entity whatever its length: a run of
+            200·k + 1 frames would otherwise send its last frame alone).
 
     The file is opened by :meth:`start` (``rec.save`` with the default blueprint of the
     scene) and completed by :meth:`close`, which sends what is buffered and writes the
@@ -46,6 +50,8 @@ class RerunRecorder:
             raise ValueError(f"flush_every must be >= 1 frames, got {flush_every!r}")
         self.path = Path(path)
         self.flush_every = int(flush_every)
+        self._slack = self.flush_every // 8
+        """Frames a full window waits for before it is sent (they stay for the next one)."""
         self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
         self._started = False
         self._closed = False
@@ -77,16 +83,17 @@ class RerunRecorder:
         log_styles(self._rec, scene)
 
     def log_frame(self, frame: FrameRecord) -> None:
-        """Copy the frame into the buffers; send them when ``flush_every`` frames are in."""
+        """Copy the frame into the buffers; send the first ``flush_every`` of them once the
+        ``flush_every // 8`` frames after them are in too."""
         if not self._started or self._closed:
             raise RuntimeError("RerunRecorder.log_frame() needs start() first and no close()")
         if self._window is None:
-            self._window = FrameWindow(self._scene, self._bodies, frame, self.flush_every)
+            self._window = FrameWindow(self._scene, self._bodies, frame, self.flush_every + self._slack)
         self._window.add(frame)
         if frame.disturbances:
             self._log_disturbances(frame)
-        if self._window.full:
-            self.flush()
+        if self._window.full:  # flush_every frames and the slack after them: send the former
+            self.flush(self.flush_every)
 
     def _log_disturbances(self, frame: FrameRecord) -> None:
         """Arrows of the active pushes (rare: logged directly, not buffered); an arrow is
@@ -137,8 +144,9 @@ class RerunRecorder:
             return robot, rest
         return None, name
 
-    def flush(self) -> None:
-        """Send the buffered frames (one ``send_columns`` chunk per entity, tensors included).
+    def flush(self, count: int | None = None) -> None:
+        """Send the buffered frames (the first ``count``; default all), one ``send_columns``
+        chunk per entity, tensors included.
 
         What is sent is built first (no side effect: an interrupt there leaves the window
         to close()), then the window is emptied, then it is sent; an interrupt during the
@@ -149,7 +157,7 @@ class RerunRecorder:
         window = self._window
         if window is None or window.count == 0:
             return
-        sends = window.sends()
-        window.reset()
+        sends = window.sends(count)
+        window.drop(window.count if count is None else count)
         for send in sends:
             send.send(self._rec)
