@@ -76,6 +76,7 @@ def test_the_helper_process_names_an_unknown_unit_and_exits_2():
     assert proc.returncode == 2 and "unknown warm-up unit(s): nonsense" in proc.stderr
 
 
-def test_the_units_are_every_warm_up_and_the_helper_s_are_among_them():
-    assert warm_up.PROBE == next(iter(warm_up.UNITS)) and warm_up.PROBE not in warm_up.HELPER_UNITS
+def test_every_unit_has_its_function_and_the_probe_runs_first_in_this_process():
+    assert set(warm_up.unit_functions()) == set(warm_up.UNITS)
+    assert warm_up.PROBE == warm_up.UNITS[0] and warm_up.PROBE not in warm_up.HELPER_UNITS
     assert set(warm_up.HELPER_UNITS) < set(warm_up.UNITS)

@@ -20,6 +20,7 @@ import os
 import subprocess
 import sys
 from collections.abc import Callable
+from functools import partial
 
 HELPER_ENV = "TOPO_NAO_COMPILE_HELPER"
 """``0``: no helper process; this process compiles every kernel itself."""
@@ -30,71 +31,27 @@ to its end; its data's ``kernels`` is how many kernels the helper compiled (set 
 :class:`~topo_nao.app.progress.CompileNotice` counts them and the time."""
 
 
-def _topology() -> None:
+UNITS = ("series", "topology", "rows", "history", "diagnosis", "qp", "contacts", "distance", "meters", "head_limit")
+"""The run's kernels in units, each one module's warm-up (:func:`unit_functions`), in the
+order this process runs them."""
+
+
+def unit_functions() -> dict[str, Callable[[], None]]:
+    """Each of :data:`UNITS`' warm-up function (the modules are imported here, not before)."""
     from topo_nao import topology
+    from topo_nao.control import diagnosis, head_limit, qp, tasks
+    from topo_nao.observe import contact, history, meters, series
 
-    topology.warm_up(run_only=True)
-
-
-def _rows() -> None:
-    from topo_nao.control import tasks
-
-    tasks.warm_up_rows()
-
-
-def _distance() -> None:
-    from topo_nao.control import tasks
-
-    tasks.warm_up_distance()
+    return {"series": series.warm_up, "topology": partial(topology.warm_up, run_only=True),
+            "rows": tasks.warm_up_rows, "history": history.warm_up, "diagnosis": diagnosis.warm_up,
+            "qp": qp.warm_up, "contacts": contact.warm_up, "distance": tasks.warm_up_distance,
+            "meters": meters.warm_up, "head_limit": head_limit.warm_up}
 
 
-def _head_limit() -> None:
-    from topo_nao.control import head_limit
+def run_unit(name: str) -> None:
+    """Run one of :data:`UNITS`."""
+    unit_functions()[name]()
 
-    head_limit.warm_up()
-
-
-def _diagnosis() -> None:
-    from topo_nao.control import diagnosis
-
-    diagnosis.warm_up()
-
-
-def _qp() -> None:
-    from topo_nao.control import qp
-
-    qp.warm_up()
-
-
-def _contacts() -> None:
-    from topo_nao.observe import contact
-
-    contact.warm_up()
-
-
-def _meters() -> None:
-    from topo_nao.observe import meters
-
-    meters.warm_up()
-
-
-def _series() -> None:
-    from topo_nao.observe import series
-
-    series.warm_up()
-
-
-def _history() -> None:
-    from topo_nao.observe import history
-
-    history.warm_up()
-
-
-UNITS: dict[str, Callable[[], None]] = {
-    "series": _series, "topology": _topology, "rows": _rows, "history": _history, "diagnosis": _diagnosis,
-    "qp": _qp, "contacts": _contacts, "distance": _distance, "meters": _meters, "head_limit": _head_limit,
-}
-"""The run's kernels in units, each one module's warm-up, in the order this process runs them."""
 
 PROBE = "series"
 """The first unit (one small kernel, ~0.1 s to compile): a compile there means a cold cache."""
@@ -105,8 +62,9 @@ the compile time (the distance rows ~9 s, the balance and penetration meters ~6 
 limit ~3 s, against ~19 s for the others and the helper's own start-up of ~1 s)."""
 
 
-def _compiling(fn: Callable[[], None]) -> int:
-    """Run ``fn``; returns how many kernels numba compiled meanwhile (not loads from its cache)."""
+def _compiling(name: str) -> int:
+    """Run the unit ``name``; returns how many kernels numba compiled meanwhile (not loads
+    from its cache)."""
     from numba.core import event
 
     counted = [0, 0]  # kernels compiled, depth
@@ -122,7 +80,7 @@ def _compiling(fn: Callable[[], None]) -> int:
     listener = _Count()
     event.register("numba:compile", listener)
     try:
-        fn()
+        run_unit(name)
     finally:
         event.unregister("numba:compile", listener)
     return counted[0]
@@ -153,18 +111,18 @@ def warm_up_run_kernels() -> None:
     :data:`UNITS` in order, :data:`HELPER_UNITS` in a helper process when the cache is cold."""
     from numba.core import event
 
-    helper = _start_helper() if _compiling(UNITS[PROBE]) and _helper_allowed() else None
+    helper = _start_helper() if _compiling(PROBE) and _helper_allowed() else None
     if helper is None:
-        for name, unit in UNITS.items():
+        for name in UNITS:
             if name != PROBE:
-                unit()
+                run_unit(name)
         return
     data = {"kernels": 0}
     with event.trigger_event(HELPER_EVENT, data=data):
         try:
-            for name, unit in UNITS.items():
+            for name in UNITS:
                 if name != PROBE and name not in HELPER_UNITS:
-                    unit()
+                    run_unit(name)
             out, _ = helper.communicate()
         except BaseException:  # a stop (Ctrl-C, SIGTERM) or an error here: the helper goes too
             helper.kill()
@@ -173,7 +131,7 @@ def warm_up_run_kernels() -> None:
         if helper.returncode == 0 and out.strip().isdigit():
             data["kernels"] = int(out.strip())
         for name in HELPER_UNITS:  # from the cache the helper filled (compiled here if it failed)
-            UNITS[name]()
+            run_unit(name)
 
 
 def _helper_main(names: list[str]) -> int:
@@ -182,7 +140,7 @@ def _helper_main(names: list[str]) -> int:
     if unknown:
         print(f"unknown warm-up unit(s): {', '.join(unknown)}; known: {', '.join(UNITS)}", file=sys.stderr)
         return 2
-    print(sum(_compiling(UNITS[n]) for n in names))
+    print(sum(_compiling(n) for n in names))
     return 0
 
 
