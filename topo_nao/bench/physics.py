@@ -21,8 +21,12 @@ def bench_physics(quick: bool = False, *, repeats: int = 3) -> dict:
     (8 s; 4 s with ``quick``) written to a temporary directory, with and without the Rerun
     recording (metrics ``realtime_factor``: simulated time over the loop's wall time),
     ``repeats`` (three) of each, interleaved: one short run's factor spreads by ±25 % on this machine;
-    ``recording_ms_per_frame``, the median over the pairs of a recorded run's wall time per
-    control frame over that of the unrecorded run before it (#23: ≤ 0.1 ms).
+    ``recording_ms_per_frame``, the median over the pairs of a recorded run's frame loop
+    (metrics ``wall_s``: the recorder's close is in it, its start — the scene's static
+    geometry, logged before the first frame — is not) per control frame over that of the
+    unrecorded run before it (#23: ≤ 0.1 ms); ``recording_whole_ms_per_frame``, the same
+    for the whole ``run_scenario`` call (the recorder's start included: what a recording
+    costs a run of this length).
     """
     from topo_nao.scenario import load_scenario  # noqa: PLC0415
     from topo_nao.app.run import run_scenario  # noqa: PLC0415
@@ -49,19 +53,25 @@ def bench_physics(quick: bool = False, *, repeats: int = 3) -> dict:
         for i in range(repeats):  # interleaved, so that a change of machine load hits both
             for key, recording in (("without_recording", False), ("with_recording", True)):
                 run_dir = Path(tmp) / f"{key}-{i}"
-                mt = run_scenario(load_scenario("holding", overrides), run_dir, recording=recording,
-                                  progress=False, log=lambda *a, **k: None).metrics
+                scenario = load_scenario("holding", overrides)
+                t0 = time.perf_counter()
+                mt = run_scenario(scenario, run_dir, recording=recording, progress=False,
+                                  log=lambda *a, **k: None).metrics
+                whole_s = time.perf_counter() - t0
+                frames = max(1, mt["frames"])
                 entry = {"realtime_factor": mt["realtime_factor"], "wall_s": mt["wall_s"],
                          "duration_s": mt["duration_s"], "status": mt["status"], "success": mt["success"],
-                         "frame_ms": mt["wall_s"] / max(1, mt["frames"]) * 1e3}
+                         "frame_ms": mt["wall_s"] / frames * 1e3, "whole_ms": whole_s / frames * 1e3}
                 rrd = run_dir / "recording.rrd"
                 if rrd.exists():
                     entry["recording_bytes"] = rrd.stat().st_size
                 runs[key].append(entry)
     # the recording's cost per control frame: each recorded run against the unrecorded one
-    # before it (the same moment's load), its start (blueprint, meshes) and close included
-    extra = [w["frame_ms"] - wo["frame_ms"] for wo, w in zip(runs["without_recording"], runs["with_recording"])]
-    out["recording_ms_per_frame"] = round(float(np.median(extra)), 4)
+    # before it (the same moment's load): in the frame loop (its close included), and over
+    # the whole run (its start too: the blueprint and the meshes of the static geometry)
+    pairs = list(zip(runs["without_recording"], runs["with_recording"]))
+    out["recording_ms_per_frame"] = round(float(np.median([w["frame_ms"] - wo["frame_ms"] for wo, w in pairs])), 4)
+    out["recording_whole_ms_per_frame"] = round(float(np.median([w["whole_ms"] - wo["whole_ms"] for wo, w in pairs])), 4)
     for key, entries in runs.items():
         factors = [e["realtime_factor"] for e in entries]
         out[key] = {"realtime_factor": round(float(np.median(factors)), 3), "runs": len(entries),

@@ -209,8 +209,11 @@ def format_table(result: dict) -> str:
                  f"{_f(_num(phys, 'without_recording', 'realtime_factor'), '{:.1f}')}× without recording, "
                  f"{_f(_num(phys, 'with_recording', 'realtime_factor'), '{:.1f}')}× with",
                  "–", "–", f"{met('realtime_factor_without_recording')}; {met('realtime_factor_with_recording')}"))
+    whole = _num(phys, "recording_whole_ms_per_frame")  # absent from benches before it was measured
     rows.append(("… the recording per control frame (each recorded run over the unrecorded one before it)",
-                 _f(_num(phys, "recording_ms_per_frame"), "{:.3f}", " ms"), "–", "–", met("recording_ms_per_frame")))
+                 _f(_num(phys, "recording_ms_per_frame"), "{:.3f}", " ms")
+                 + ("" if whole is None else f"; {_f(whole, '{:.3f}', ' ms')} with its start (static geometry)"),
+                 "–", "–", met("recording_ms_per_frame")))
     ob = s.get("observers", {})
     if "per_frame_ms" in ob:
         pf = ob["per_frame_ms"]
