@@ -1,7 +1,7 @@
 """The run's numba warm-up (topo_nao/sim/warm_up.py): on a cold cache a second process
 compiles the helper's units and this one loads them from numba's cache; without the helper
 (``TOPO_NAO_COMPILE_HELPER=0``) this process compiles them itself; a warm cache starts no
-helper. Each case runs in a fresh process on a numba cache seeded with every topo_nao kernel
+helper; a run on the helper's kernels gives the same bits. Each case runs in a fresh process on a numba cache seeded with every topo_nao kernel
 but those of the probe's module and of the head limit (a helper unit): seconds, not the
 ~20 s of a cold cache."""
 
@@ -54,8 +54,27 @@ def in_tree_cache() -> None:
     warm_up.warm_up_run_kernels()
 
 
+def _short_run(out: Path, **env: str) -> tuple[bytes, list[str]]:
+    """joints.csv and timeseries.csv less its wall-clock column of a 0.4 s holding run in a
+    fresh process."""
+    proc = subprocess.run([sys.executable, "-m", "topo_nao.app.cli", "run", "holding", "--duration", "0.4",
+                           "--no-recording", "--quiet", "--out", str(out)], capture_output=True, text=True,
+                           timeout=300, env={**os.environ, **env})
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]  # 1: too short a run to judge the hold
+    header, *rows = (out / "timeseries.csv").read_text().splitlines()
+    wall = header.split(",").index("control_ms")
+    series = [",".join(v for i, v in enumerate(line.split(",")) if i != wall) for line in [header, *rows]]
+    return (out / "joints.csv").read_bytes(), series
+
+
+@pytest.fixture(scope="module")
+def reference_run(in_tree_cache, tmp_path_factory) -> tuple[bytes, list[str]]:
+    """The short run on numba's in-tree cache, its kernels compiled in one process."""
+    return _short_run(tmp_path_factory.mktemp("reference") / "run")
+
+
 @pytest.mark.parametrize("helper", [True, False])
-def test_a_cold_probe_hands_the_helper_units_to_a_second_process(helper, in_tree_cache, tmp_path):
+def test_a_cold_probe_hands_the_helper_units_to_a_second_process(helper, reference_run, tmp_path):
     if helper and not warm_up._helper_allowed():
         pytest.skip("fewer than two cores: no helper process is started")
     seed_cache_without(tmp_path, LEFT_OUT)
@@ -66,8 +85,10 @@ def test_a_cold_probe_hands_the_helper_units_to_a_second_process(helper, in_tree
         assert "topo_nao.control.head_limit" not in out["compiled"]
     else:
         assert out["helper"] == [] and "topo_nao.control.head_limit" in out["compiled"]
-    # what either way filled: a second process compiles nothing and starts no helper
+    # what either way filled: a second process compiles nothing and starts no helper, and a
+    # run on those kernels gives the bits of one on kernels compiled in a single process
     assert _warm_up_in_a_process(tmp_path) == {"compiled": [], "helper": []}
+    assert _short_run(tmp_path / "run", NUMBA_CACHE_DIR=str(tmp_path)) == reference_run
 
 
 def test_the_helper_process_names_an_unknown_unit_and_exits_2():
