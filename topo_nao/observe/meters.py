@@ -111,7 +111,11 @@ class NaoBalanceMeter:
         _balance_kernel(m, d, data.ncon if dynamic else 0, *contacts, self._kind, xpos, xmat, site_xpos, subtree_com,
                         geom_xpos, geom_xmat, self.torso, self._feet, self.initial_feet, self._soles, self._half,
                         self._force, out)
-        height, tilt, slip = float(out[0]), float(out[1]), float(out[2])
+        return self.sample(float(out[0]), float(out[1]), float(out[2]), float(out[3]), float(out[4]))
+
+    def sample(self, height: float, tilt: float, slip: float, com: float, zmp: float) -> BalanceSample:
+        """The frame's :class:`BalanceSample` of the kernel's values (height [m], tilt [rad],
+        slip, CoM and ZMP margins [m]), this meter's extremes and fall updated with them."""
         if height < self.min_height:
             self.min_height = height
         if tilt > self.max_tilt:
@@ -120,7 +124,7 @@ class NaoBalanceMeter:
             self.max_slip = slip
         fell = height < FALL_HEIGHT_FRACTION * self.initial_height or tilt > FALL_TILT_RAD
         self.fell |= fell
-        return BalanceSample(height, tilt, slip, float(out[3]), float(out[4]), float(fell))
+        return BalanceSample(height, tilt, slip, com, zmp, float(fell))
 
     def zmp_point(self, data: mujoco.MjData) -> np.ndarray | None:
         """The ZMP [m] (2,): centre of pressure of the robot's floor contact forces (from
@@ -164,7 +168,6 @@ class NaoBalanceMeters:
         self._initial_feet = np.array([m.initial_feet for m in group], dtype=float).reshape(len(group), 2, 2)
         self._soles = np.array([m._soles for m in group], dtype=np.int64).reshape(len(group), 2)
         self._half = np.array([m._half for m in group], dtype=float).reshape(len(group), 2, 3)
-        self._fall_height = [FALL_HEIGHT_FRACTION * m.initial_height for m in group]
         self._force = np.zeros(6)
         self._out = np.zeros((len(group), 5))
         self._views = DataViews()
@@ -181,19 +184,7 @@ class NaoBalanceMeters:
         _balance_kernels(m, d, data.ncon if dynamic else 0, *contacts, self._kind, xpos, xmat, site_xpos, subtree_com,
                          geom_xpos, geom_xmat, self._torso, self._feet, self._initial_feet, self._soles, self._half,
                          self._force, self._out)
-        out = {}
-        for (robot, meter), fall_height, (height, tilt, slip, com, zmp) in zip(
-                self.meters.items(), self._fall_height, self._out.tolist()):
-            if height < meter.min_height:
-                meter.min_height = height
-            if tilt > meter.max_tilt:
-                meter.max_tilt = tilt
-            if slip > meter.max_slip:
-                meter.max_slip = slip
-            fell = height < fall_height or tilt > FALL_TILT_RAD
-            meter.fell |= fell
-            out[robot] = BalanceSample(height, tilt, slip, com, zmp, float(fell))
-        return out
+        return {robot: meter.sample(*values) for (robot, meter), values in zip(self.meters.items(), self._out.tolist())}
 
 
 @njit(cache=True)
