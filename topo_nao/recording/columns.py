@@ -266,28 +266,24 @@ class FrameWindow:
         for buffer in buffers:
             buffer[:rest] = buffer[k:n]
         self.count = rest
-        self._coords[rest:n] = np.nan
-        for i in range(len(self._writhe)):
-            self._writhe[i][rest:n] = np.nan
-            self._desired[i][rest:n] = np.nan
-        for store in (self._tangles, self._segments):
-            for _, present in store.values():
-                present[rest:n] = False
-        for column in self._scalars.values():
-            column[rest:n] = np.nan
+        self._empty(rest, n)
 
     def reset(self) -> None:
         """Empty the window (the buffers stay allocated)."""
         self.count = 0
-        self._coords.fill(np.nan)
+        self._empty(0, self.size)
+
+    def _empty(self, start: int, stop: int) -> None:
+        """Rows ``start`` … ``stop`` − 1 as an empty window's: NaN values, nothing present."""
+        self._coords[start:stop] = np.nan
         for i in range(len(self._writhe)):
-            self._writhe[i].fill(np.nan)
-            self._desired[i].fill(np.nan)
+            self._writhe[i][start:stop] = np.nan
+            self._desired[i][start:stop] = np.nan
         for store in (self._tangles, self._segments):
             for _, present in store.values():
-                present.fill(False)
+                present[start:stop] = False
         for column in self._scalars.values():
-            column.fill(np.nan)
+            column[start:stop] = np.nan
 
     def sends(self, count: int | None = None) -> list[ColumnSend]:
         """What the buffered rows (the first ``count``; default all) send, built without side
