@@ -101,3 +101,13 @@ def test_every_unit_has_its_function_and_the_probe_runs_first_in_this_process():
     assert set(warm_up.unit_functions()) == set(warm_up.UNITS)
     assert warm_up.PROBE == warm_up.UNITS[0] and warm_up.PROBE not in warm_up.HELPER_UNITS
     assert set(warm_up.HELPER_UNITS) < set(warm_up.UNITS)
+
+
+def test_a_switch_that_is_neither_0_nor_1_is_one_line_and_exit_2_with_nothing_written(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "topo_nao.app.cli", "run", "holding", "--duration", "0.1",
+                           "--no-recording", "--out", str(out)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, warm_up.HELPER_ENV: "off"})
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and not out.exists()
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "topo-nao: TOPO_NAO_COMPILE_HELPER: 'off' is neither 0 (no compile helper) nor 1 (the default)")

@@ -86,8 +86,20 @@ def _compiling(name: str) -> int:
     return counted[0]
 
 
+def _helper_wanted() -> bool:
+    """:data:`HELPER_ENV` unset or ``1``: a helper may start; ``0``: never. Any other value
+    raises TopoNaoError (exit 2), whether or not the cache is cold."""
+    value = os.environ.get(HELPER_ENV, "1").strip()
+    if value not in ("0", "1"):
+        from topo_nao.errors import TopoNaoError
+
+        raise TopoNaoError(f"{HELPER_ENV}: {value!r} is neither 0 (no compile helper) nor 1 (the default)")
+    return value == "1"
+
+
 def _helper_allowed() -> bool:
-    if os.environ.get(HELPER_ENV, "1").strip() == "0":
+    """A helper may start: :func:`_helper_wanted` and two cores or more for this process."""
+    if not _helper_wanted():
         return False
     try:
         cores = len(os.sched_getaffinity(0))
@@ -111,6 +123,7 @@ def warm_up_run_kernels() -> None:
     :data:`UNITS` in order, :data:`HELPER_UNITS` in a helper process when the cache is cold."""
     from numba.core import event
 
+    _helper_wanted()  # a bad value of the switch fails on a warm cache too
     helper = _start_helper() if _compiling(PROBE) and _helper_allowed() else None
     if helper is None:
         for name in UNITS:
