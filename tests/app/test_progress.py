@@ -7,7 +7,7 @@ import io
 
 import pytest
 
-from topo_nao.app.progress import CompileNotice, ProgressBar, ProgressLine, bar
+from topo_nao.app.progress import CompileNotice, ProgressBar, ProgressLine, bar, numba_cache_place
 from topo_nao.sweep.outcomes import RunOutcome
 from topo_nao.sweep.runner import SweepProgress
 
@@ -107,6 +107,24 @@ def test_compile_notice_says_when_numba_compiles_and_is_silent_on_a_cache_hit():
     with CompileNotice(stream=out) as notice:
         kernel(2.0)  # compiled already: nothing to say
     assert notice.kernels == 0 and out.getvalue() == ""
+
+
+def test_compile_notice_names_the_cache_numba_writes_to(monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/tmp/kernels")
+    assert numba_cache_place() == "/tmp/kernels"
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    assert numba_cache_place() == "__pycache__"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/tmp/kernels")
+    import numba
+
+    @numba.njit(cache=False)
+    def kernel(x):
+        return x - 1.0
+
+    out = io.StringIO()
+    with CompileNotice(stream=out):
+        kernel(1.0)
+    assert "cached in /tmp/kernels for later runs" in out.getvalue()
 
 
 class _Event:

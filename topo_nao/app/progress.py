@@ -9,6 +9,7 @@ first frame reads as what it is, not as an estimate of the run's time.
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -98,6 +99,13 @@ class ProgressBar:
                   force=True, end=done >= total)
 
 
+def numba_cache_place() -> str:
+    """Where numba caches compiled kernels, as a user would look for it: the folder named
+    by ``NUMBA_CACHE_DIR`` when it is set, else ``__pycache__`` beside the package's modules."""
+    folder = os.environ.get("NUMBA_CACHE_DIR", "").strip()
+    return folder or "__pycache__"
+
+
 class CompileNotice:
     """While active (a ``with`` block), says on ``stream`` when numba compiles a kernel:
     one line at the first compile (``compiling numba kernels …``) and one at the end with
@@ -127,7 +135,7 @@ class CompileNotice:
         if self._depth == 0:
             if not self._announced:
                 self.stream.write("\rcompiling numba kernels (the first run after an install or an edit; "
-                                  "cached in __pycache__ for later runs) ...\033[K\n")
+                                  f"cached in {numba_cache_place()} for later runs) ...\033[K\n")
                 self.stream.flush()
                 self._announced = True
             self._started = self.clock()
