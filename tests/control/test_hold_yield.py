@@ -39,13 +39,16 @@ def test_a_contact_that_takes_the_margin_is_capped_to_what_the_margin_allows():
     assert state.force_cap_n == 0.0 and state.level == 1.0 and state.open
 
 
-def test_a_holder_anchored_by_its_partner_stops_chasing_but_keeps_its_squeeze():
-    """A pushed holder whose hold anchors it: the contact helps (harm < 0), so nothing caps
-    the squeeze; but without the partner it would be at its edge, so the level rises (the
-    holder does not chase its partner meanwhile)."""
+def test_a_robot_the_contact_holds_up_is_not_let_go():
+    """A pushed holder whose hold anchors it, or a partner leaning on the arms: the contact
+    helps (harm < 0) a robot that would be at its edge without it. Nothing caps the squeeze
+    and the level stays 0: the hold keeps holding it up. Only the margin the contact takes
+    counts: the same robot with the contact taking 10 mm of it yields."""
     law = HoldYield(yield_margin=0.025, open_margin=0.01)
     state = law.update({"a": _reading(0.012, 0.002)}, force_n=4.5, dt=DT)
-    assert state.force_cap_n == math.inf and state.level == 1.0 and not state.open
+    assert state.force_cap_n == math.inf and state.level == 0.0 and not state.open
+    state = law.update({"a": _reading(0.012, 0.022)}, force_n=4.5, dt=DT)
+    assert state.level == pytest.approx(13 / 15) and state.force_cap_n < 4.5
 
 
 def test_the_level_falls_back_slowly_and_the_cap_rises_slowly():

@@ -13,18 +13,15 @@ from scenario_data import holding as _holding  # noqa: E402
 
 @pytest.mark.slow
 @pytest.mark.parametrize("force", [
-    pytest.param([-12.0, 0.0, 0.0], id="front", marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 20, open: pushed backward, a tips onto its heel edge; with the yield a returns upright "
-        "(ZMP margin 60-79 mm from 6.2 s) but the hold misses its writhe (error 0.153, |w| 0.297), its "
-        "contact (fraction 0.62: the capped squeeze re-closes slowly) and a's tilt (0.155 rad, the push's); "
-        "without it (hold_yield: false) every criterion is met with a resting on its heel edge, ZMP margin "
-        "0 mm, for the rest of the run (docs/holding.md)"))),
+    pytest.param([-12.0, 0.0, 0.0], id="front"),
     pytest.param([12.0, 0.0, 0.0], id="back"),
     pytest.param([0.0, -12.0, 0.0], id="left"),
     pytest.param([0.0, 12.0, 0.0], id="right")])
 def test_the_hold_survives_a_12_n_push_from_every_direction(force):
     """12 N for 0.2 s on a's torso, 5 s into holding (2 s into the established hold): both
-    robots stay up and every criterion of holding is met over the hold window."""
+    robots stay up and every criterion of holding is met over the hold window. From the
+    front, a tips onto its heel edge and the hold, which now holds it up, keeps it (the
+    yield counts only the margin a contact takes; docs/holding.md)."""
     data = _holding(recording={"enabled": False},
                     disturbances=[{"body": "a/torso", "force": force, "start": 5.0, "duration": 0.2}])
     sim = Simulation(parse_scenario(data, file="push.yaml"))

@@ -8,10 +8,10 @@ partner's contact; ``harm = free margin − margin`` is what the contact takes (
 the contact helps, as a hold that anchors a pushed holder does). :class:`HoldYield` turns
 those readings into the hold's :class:`YieldState`:
 
-- a level y ∈ [0, 1] that rises as a robot's worst margin (with or without the contact)
-  falls from ``yield_margin`` to ``open_margin``, weighted by how much the contact shifts
-  that robot's ZMP (full from :data:`SHIFT_REFERENCE_M`): a partner near its edge by its
-  own motion is no reason to let go;
+- a level y ∈ [0, 1] that rises as a robot's margin falls from ``yield_margin`` to
+  ``open_margin``, weighted by how much of it the contact takes (full from
+  :data:`SHIFT_REFERENCE_M`): a partner near its edge by its own motion is no reason to
+  let go, nor is one the contact holds up (a partner leaning on the arms);
 - a force cap, the largest normal force that keeps each robot the contact harms
   ``yield_margin`` inside its polygon (the shift grows with the force, so
   cap = f · (free margin − yield_margin) / harm), recovering at :data:`CAP_RECOVERY_N_PER_S`;
@@ -39,8 +39,8 @@ HARM_TOLERANCE_M = 0.002
 (the estimate's noise)."""
 
 SHIFT_REFERENCE_M = 0.005
-"""A contact that shifts a robot's ZMP by this much [m] (or more) counts fully toward the
-yield: a robot near its edge by its own motion, the contact shifting it by a millimetre,
+"""A contact that takes this much [m] of a robot's ZMP margin (or more) counts fully toward
+the yield: a robot near its edge by its own motion, the contact taking a millimetre of it,
 is no reason to stop holding."""
 
 MIN_FORCE_N = 0.3
@@ -68,12 +68,6 @@ class BalanceReading:
     harm_m: float
     zmp: np.ndarray
     free_zmp: np.ndarray
-
-    @property
-    def worst_margin_m(self) -> float:
-        """The smaller of the margins with and without the contact: a holder leaning on
-        its partner is as close to falling as if the partner stepped away."""
-        return min(self.margin_m, self.free_margin_m)
 
 
 @dataclass(frozen=True)
@@ -117,8 +111,10 @@ class HoldYield:
         span = max(self.yield_margin - self.open_margin, 1e-6)
         wanted, limiting, cap, opening = 0.0, "", math.inf, False
         for name, r in readings.items():
-            level = min(1.0, max(0.0, (self.yield_margin - r.worst_margin_m) / span))
-            level *= min(1.0, abs(r.harm_m) / SHIFT_REFERENCE_M)
+            # only a contact that takes a robot's margin raises the level: one that holds a
+            # robot up (harm < 0, a partner leaning on the arms) is no reason to let go of it
+            level = min(1.0, max(0.0, (self.yield_margin - r.margin_m) / span))
+            level *= min(1.0, max(0.0, r.harm_m) / SHIFT_REFERENCE_M)
             if level > wanted:
                 wanted, limiting = level, name
             if r.harm_m > HARM_TOLERANCE_M and r.margin_m < self.yield_margin and force_n > MIN_FORCE_N:

@@ -1,6 +1,7 @@
 """The arm admittance of contact holds in dynamic mode (docs/holding.md, "The squeeze"):
-above a hold's force band, its holders' arm servo targets move toward the measured arm
-joints, so the hold stops pressing where the partner pushed the arm.
+above a hold's force band, its holders' arm servo targets move toward the targets that
+would hold the measured arm joints against gravity alone (q + τ_bias / k_p), so the hold
+stops pressing where the partner pushed the arm, and the arm's own weight stays carried.
 
 The share per frame is :func:`~topo_nao.control.squeeze.admittance` of the frame's mean
 normal force [N] and the band's top (under the yield's force cap); the targets stay inside
@@ -40,11 +41,18 @@ class ArmAdmittance:
         joints = [index.split_scoped(model.joint(j).name) for j in model.actuator_trnid[:, 0]]
         self.ctrl_range = servos.ctrl_range
         self.servos: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.dofadr: dict[tuple[str, str], np.ndarray] = {}
+        """Per robot pair, the dof address of each of its arm servos' joints."""
+        self.stiffness: dict[tuple[str, str], np.ndarray] = {}
+        """Per robot pair, each arm servo's stiffness k_p [N m/rad] (its actuator's gain)."""
         for key, robots in holders.items():
             acts = np.array([i for i, (robot, joint) in enumerate(joints) if robot in robots and joint in NAO_ARM_JOINTS
                              and servos.controlled[i]], dtype=np.int64)
             if len(acts):
                 self.servos[key] = (acts, servos.qposadr[acts], np.array([joints[i][0] for i in acts]))
+                self.dofadr[key] = model.jnt_dofadr[model.actuator_trnid[acts, 0]]
+                gain = model.actuator_gainprm[acts, 0]
+                self.stiffness[key] = np.where(gain > 0.0, gain, np.inf)  # not a position servo: no bias term
 
     def comply(self, data: mujoco.MjData, t: float, holds: Mapping[tuple[str, str], ContactHold],
                forces: Mapping[tuple[str, str], float], yields: Mapping, owned: frozenset[str]) -> None:
@@ -64,4 +72,7 @@ class ArmAdmittance:
             if beta > 0.0:
                 moving = np.array([r not in owned for r in robots], dtype=bool)
                 a, q = acts[moving], adr[moving]
-                ctrl[a] = np.clip(ctrl[a] + beta * (qpos[q] - ctrl[a]), lo[a], hi[a])
+                # toward the target that holds the measured pose against gravity (and the
+                # other bias forces) alone: the servo error left is the contact's, not the arm's weight
+                settled = qpos[q] + data.qfrc_bias[self.dofadr[key][moving]] / self.stiffness[key][moving]
+                ctrl[a] = np.clip(ctrl[a] + beta * (settled - ctrl[a]), lo[a], hi[a])
