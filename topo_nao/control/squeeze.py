@@ -13,7 +13,8 @@ a quarter of the gain inside the band (settle, do not chase the middle) and
 surface, so a partner pressing into the arms moves them. The band's top comes down to the
 force cap of the hold's yield (:mod:`topo_nao.control.hold_yield`), and an opening hold may
 plan down to −:data:`OPEN_DEPTH_M`. Above the band the holder's arm servo targets also
-move toward the measured arm joints (:func:`admittance`, applied by the simulation).
+move toward the targets that hold the measured arm against gravity (:func:`admittance`,
+applied by the simulation, :mod:`topo_nao.sim.arm_admittance`).
 """
 
 from __future__ import annotations
@@ -42,11 +43,11 @@ faster than it closes (an admittance on the contact normal)."""
 
 
 def admittance(force: float, top: float) -> float:
-    """The share β ∈ [0, 1] by which a holder's arm servo targets move toward the measured
-    arm joints this frame, for the frame's mean normal force [N] and the band's top [N]:
+    """The share β ∈ [0, 1] by which a holder's arm servo targets move this frame toward
+    the targets that hold the measured arm joints against gravity, for the frame's mean normal force [N] and the band's top [N]:
     β = max(0, (f − f_top) / f). Above its band the hold stops pressing where the
     partner pushed the arm; it follows the partner instead of springing back against it.
-    The servo error is the force (f ∝ the error), and moving the targets by β of the error
+    The servo error beyond gravity's is the force (f ∝ that error), and moving the targets by β of the error
     scales it by 1 − β = f_top / f: the force comes back to the band's top, not below it (a
     larger share overshoots to under the band, the squeeze closes again, and the force
     alternates frame by frame)."""

@@ -57,7 +57,8 @@ class ArmAdmittance:
     def comply(self, data: mujoco.MjData, t: float, holds: Mapping[tuple[str, str], ContactHold],
                forces: Mapping[tuple[str, str], float], yields: Mapping, owned: frozenset[str]) -> None:
         """Move the arm servo targets (``data.ctrl``) of each hold that is on at ``t`` [s]
-        toward the measured joints by the admittance of its frame's mean normal force
+        toward the targets that hold the measured joints against the bias forces
+        (q + qfrc_bias / k_p) by the admittance of its frame's mean normal force
         (``forces``, robot pair → [N]) and its band's top under the yield's cap (``yields``,
         robot pair → YieldState); never the targets of the ``owned`` robots (a drive sets
         them, such as the frozen peer's after its freeze)."""
