@@ -44,13 +44,13 @@ faster than it closes (an admittance on the contact normal)."""
 
 def admittance(force: float, top: float) -> float:
     """The share β ∈ [0, 1] by which a holder's arm servo targets move this frame toward
-    the targets that hold the measured arm joints against gravity, for the frame's mean normal force [N] and the band's top [N]:
-    β = max(0, (f − f_top) / f). Above its band the hold stops pressing where the
-    partner pushed the arm; it follows the partner instead of springing back against it.
-    The servo error beyond gravity's is the force (f ∝ that error), and moving the targets by β of the error
-    scales it by 1 − β = f_top / f: the force comes back to the band's top, not below it (a
-    larger share overshoots to under the band, the squeeze closes again, and the force
-    alternates frame by frame)."""
+    the targets that hold the measured arm joints against gravity, for the frame's mean
+    normal force [N] and the band's top [N]: β = max(0, (f − f_top) / f). Above its band
+    the hold stops pressing where the partner pushed the arm; it follows the partner
+    instead of springing back against it. The servo error beyond gravity's is the force
+    (f ∝ that error), and moving the targets by β of it scales it by 1 − β = f_top / f:
+    the force comes back to the band's top, not below it (a larger share overshoots to
+    under the band, the squeeze closes again, and the force alternates frame by frame)."""
     if force <= top:
         return 0.0
     return 1.0 if top <= 0.0 else (force - top) / force
