@@ -31,11 +31,12 @@ def test_a_full_share_holds_the_measured_arm_where_it_is_and_the_measured_pose_a
     model, data = sim.model, sim.data
     mujoco.mj_forward(model, data)  # the stand keyframe, at rest: qfrc_bias is the arms' gravity
     admittance = sim.arm_admittance
-    (key, (acts, adr, _)), = admittance.servos.items()
+    (key, arm), = admittance.servos.items()
+    acts, adr = arm.actuators, arm.qposadr
     hold = sim.controller.holds[key]
     t = hold.squeeze.start + 1.0
     force = 1e6  # far above the band: a share of 1 − top / f
-    expected = data.qpos[adr] + data.qfrc_bias[admittance.dofadr[key]] / admittance.stiffness[key]
+    expected = data.qpos[adr] + data.qfrc_bias[arm.dofadr] / arm.stiffness
     before = data.ctrl[acts].copy()
     admittance.comply(data, t, sim.controller.holds, {key: force}, {}, frozenset())
     lo, hi = admittance.ctrl_range[acts, 0], admittance.ctrl_range[acts, 1]

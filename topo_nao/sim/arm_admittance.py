@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -23,12 +24,27 @@ from topo_nao.scenario import Scenario
 from topo_nao.sim.drives import Servos
 
 
+class ArmServos(NamedTuple):
+    """The holders' controlled arm servos of one robot pair's contact hold.
+
+    Attributes:
+        actuators: actuator ids (k,). qposadr, dofadr: their joints' qpos and dof addresses
+        (k,). robots: the robot of each (k,). stiffness: each servo's k_p [N m/rad] (its
+        actuator's gain; inf where that is not a position servo's: no bias term).
+    """
+
+    actuators: np.ndarray
+    qposadr: np.ndarray
+    dofadr: np.ndarray
+    robots: np.ndarray
+    stiffness: np.ndarray
+
+
 class ArmAdmittance:
     """The holders' arm servos of each contact hold of a scenario.
 
     Attributes:
-        servos: per robot pair with a contact hold (in scene order), (actuator ids, qpos
-            addresses, robot of each) of its holders' controlled arm joints.
+        servos: per robot pair with a contact hold (in scene order), its :class:`ArmServos`.
     """
 
     def __init__(self, model: mujoco.MjModel, scenario: Scenario, servos: Servos):
@@ -40,19 +56,14 @@ class ArmAdmittance:
                 holders.setdefault(key, set()).add(p.paths[0].robot)
         joints = [index.split_scoped(model.joint(j).name) for j in model.actuator_trnid[:, 0]]
         self.ctrl_range = servos.ctrl_range
-        self.servos: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self.dofadr: dict[tuple[str, str], np.ndarray] = {}
-        """Per robot pair, the dof address of each of its arm servos' joints."""
-        self.stiffness: dict[tuple[str, str], np.ndarray] = {}
-        """Per robot pair, each arm servo's stiffness k_p [N m/rad] (its actuator's gain)."""
+        self.servos: dict[tuple[str, str], ArmServos] = {}
         for key, robots in holders.items():
             acts = np.array([i for i, (robot, joint) in enumerate(joints) if robot in robots and joint in NAO_ARM_JOINTS
                              and servos.controlled[i]], dtype=np.int64)
             if len(acts):
-                self.servos[key] = (acts, servos.qposadr[acts], np.array([joints[i][0] for i in acts]))
-                self.dofadr[key] = model.jnt_dofadr[model.actuator_trnid[acts, 0]]
                 gain = model.actuator_gainprm[acts, 0]
-                self.stiffness[key] = np.where(gain > 0.0, gain, np.inf)  # not a position servo: no bias term
+                self.servos[key] = ArmServos(acts, servos.qposadr[acts], model.jnt_dofadr[model.actuator_trnid[acts, 0]],
+                                             np.array([joints[i][0] for i in acts]), np.where(gain > 0.0, gain, np.inf))
 
     def comply(self, data: mujoco.MjData, t: float, holds: Mapping[tuple[str, str], ContactHold],
                forces: Mapping[tuple[str, str], float], yields: Mapping, owned: frozenset[str]) -> None:
@@ -63,7 +74,7 @@ class ArmAdmittance:
         robot pair → YieldState); never the targets of the ``owned`` robots (a drive sets
         them, such as the frozen peer's after its freeze)."""
         ctrl, qpos, lo, hi = data.ctrl, data.qpos, self.ctrl_range[:, 0], self.ctrl_range[:, 1]
-        for key, (acts, adr, robots) in self.servos.items():
+        for key, arm in self.servos.items():
             hold = holds[key]
             if not hold.squeeze.active(t):
                 continue
@@ -71,9 +82,9 @@ class ArmAdmittance:
             top = hold.squeeze.band(state.force_cap_n if state is not None else math.inf)[1]
             beta = admittance(forces[key], top)
             if beta > 0.0:
-                moving = np.array([r not in owned for r in robots], dtype=bool)
-                a, q = acts[moving], adr[moving]
+                moving = np.array([r not in owned for r in arm.robots], dtype=bool)
+                a = arm.actuators[moving]
                 # toward the target that holds the measured pose against gravity (and the
                 # other bias forces) alone: the servo error left is the contact's, not the arm's weight
-                settled = qpos[q] + data.qfrc_bias[self.dofadr[key][moving]] / self.stiffness[key][moving]
+                settled = qpos[arm.qposadr[moving]] + data.qfrc_bias[arm.dofadr[moving]] / arm.stiffness[moving]
                 ctrl[a] = np.clip(ctrl[a] + beta * (settled - ctrl[a]), lo[a], hi[a])
