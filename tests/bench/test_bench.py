@@ -194,6 +194,10 @@ def test_quick_bench_observers_section(quick_result):
     plain, solving = ob["diagnosis_ms_plain_and_solving_frame"]
     assert 0 < plain < solving and plain <= ob["diagnosis_ms_per_window_frame"] <= solving
     assert 0 < ob["diagnosis_fraction_of_control"] < 0.5
+    # the physics of 1 in 5 frames replayed alone: the same steps as in the run, bit for bit
+    ph = ob["physics_in_run_vs_alone"]
+    assert ph["same_physics"] is True and ph["frames"] >= 5
+    assert min(ph["in_run_ms"], ph["alone_hot_ms"], ph["alone_after_cache_sweep_ms"], ph["alone_mj_step_only_ms"]) > 0
 
 
 def test_fit_exponent_recovers_a_power_law():

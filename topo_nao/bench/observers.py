@@ -6,6 +6,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from topo_nao.bench.timing import time_method
 
 
@@ -28,7 +30,8 @@ def bench_observers(quick: bool = False) -> dict:
         frame (medians: on a loaded host a preemption inside a 0.02 ms call inflates its mean far
         more than a 3 ms frame's);
         ``write_outputs_ms`` (the CSVs and metrics.json, once);
-        ``realtime_factor``.
+        ``realtime_factor``; ``physics_in_run_vs_alone`` (:func:`_replay_physics`: the
+        physics steps of 1 in 5 frames replayed alone against their time in the run).
     """
     import tempfile as _tempfile  # noqa: PLC0415
 
@@ -52,6 +55,7 @@ def bench_observers(quick: bool = False) -> dict:
     for m in observer.neck_meters.values():
         time_method(m, "measure", acc, "neck")
     time_method(sim.step_contacts, "sample", acc, "contact_meters")
+    captured = _capture_physics(sim)
     diagnosis_calls: list[float] = []  # each call's time: its median against the frame's
     add = sim.diagnosis.add
 
@@ -71,8 +75,6 @@ def bench_observers(quick: bool = False) -> dict:
     inner = ("penetration", "balance", "neck", "observed_writhe")
     per["rest"] = round(per.get("observe", 0.0) - sum(per.get(k, 0.0) for k in inner), 4)
     frame_ms = wall / n * 1e3
-    import numpy as np  # noqa: PLC0415
-
     from topo_nao.control.diagnosis import STEP_EVERY  # noqa: PLC0415
 
     calls = np.array(diagnosis_calls) * 1e3
@@ -92,4 +94,101 @@ def bench_observers(quick: bool = False) -> dict:
         "diagnosis_fraction_of_control": round(diagnosis_ms / control_ms, 4) if diagnosis_ms and control_ms else None,
         "write_outputs_ms": round(write_ms, 2),
         "realtime_factor": round(metrics["realtime_factor"], 3) if metrics["realtime_factor"] else None,
+        "physics_in_run_vs_alone": _replay_physics(sim, captured),
     }
+
+
+CAPTURE_EVERY = 5
+"""Every how many frames :func:`_capture_physics` keeps a frame's physics for the replay."""
+
+CACHE_SWEEP_BYTES = 8 << 20
+"""The buffer written between a replayed frame's state and its physics steps, to evict the
+caches as a frame's controller and observers do (8 MB: larger than this host's L2 caches)."""
+
+
+def _capture_physics(sim) -> dict:
+    """Shadow ``sim.advance`` and ``sim.observer.observe`` (outside their timers) so that every
+    :data:`CAPTURE_EVERY`-th frame keeps its physics — the state MuJoCo steps from
+    (``mjSTATE_INTEGRATION`` before the frame's servo targets are set, the targets after) —
+    and every frame its observed physics time (``timings_ms.physics``, the steps that led to
+    it). Returns ``{"frames": [(k, state, ctrl, qpos after)], "physics_ms": {frame: ms}}``,
+    filled as the run goes."""
+    import mujoco  # noqa: PLC0415
+
+    m, d = sim.model, sim.data
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    size = mujoco.mj_stateSize(m, spec)
+    captured: dict = {"frames": [], "physics_ms": {}}
+    advance, observe = sim.advance, sim.observer.observe
+
+    def capturing(result):
+        k = sim.last_observation.frame
+        if k % CAPTURE_EVERY or sim.pushes is not None:
+            return advance(result)
+        state = np.empty(size)
+        mujoco.mj_getState(m, d, state, spec)
+        out = advance(result)
+        captured["frames"].append((k, state, d.ctrl.copy(), d.qpos.copy()))
+        return out
+
+    def observing(frame):
+        obs = observe(frame)
+        captured["physics_ms"][obs.frame] = obs.timings_ms["physics"]
+        return obs
+
+    sim.advance, sim.observer.observe = capturing, observing
+    return captured
+
+
+def _replay_physics(sim, captured: dict) -> dict | None:
+    """The physics of captured frames (:func:`_capture_physics`) replayed alone: each frame's
+    state and servo targets set on a copy of the model's data, then its physics steps with the
+    contact sampling between them, as the run does them (``Simulation``'s substep loop), timed
+    twice in alternation: right after the previous replay (MuJoCo's data hot in the caches)
+    and after writing :data:`CACHE_SWEEP_BYTES` (cold, as after a frame's controller and
+    observers), and as MuJoCo's steps alone (one ``mj_step`` call of all of them, no sampling).
+    Against the run's own time of the same frames' steps (the observations'
+    ``timings_ms.physics``): what the rest of a frame costs the physics (#23).
+    ``same_physics``: every replay ended on the run's own next state, bit for bit. None
+    without captured frames."""
+    import mujoco  # noqa: PLC0415
+
+    if not captured["frames"]:
+        return None
+    m = sim.model
+    d = mujoco.MjData(m)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    sampler = sim.step_contacts
+    sweep = np.zeros(CACHE_SWEEP_BYTES // 8)
+    in_run = captured["physics_ms"]
+    hot, cold, bare, run = [], [], [], []
+    same = True
+    for k, state, ctrl, qpos_after in captured["frames"]:
+        if k + 1 not in in_run:
+            continue
+        for kind, out in (("hot", hot), ("cold", cold), ("bare", bare)):
+            mujoco.mj_setState(m, d, state, spec)
+            d.ctrl[:] = ctrl
+            if kind == "cold":
+                sweep += 1.0
+            sampler.reset()
+            t0 = time.perf_counter()
+            if kind == "bare":  # MuJoCo's steps alone, as sections.physics' mj_step rate times them
+                mujoco.mj_step(m, d, nstep=sim.substeps)
+            else:
+                for _ in range(sim.substeps):
+                    mujoco.mj_step(m, d)
+                    sampler.sample(d)
+            out.append((time.perf_counter() - t0) * 1e3)
+            same &= bool(np.array_equal(d.qpos, qpos_after))
+        run.append(in_run[k + 1])  # frame k + 1 observes the physics of advance k
+    if not run:
+        return None
+    med = {key: float(np.median(v)) for key, v in (("in_run", run), ("hot", hot), ("cold", cold), ("bare", bare))}
+
+    def over(a, b):
+        return round(med[a] / med[b], 3) if med[b] else None
+    return {"frames": len(run), "same_physics": same, "in_run_ms": round(med["in_run"], 4), "alone_hot_ms": round(med["hot"], 4),
+            "alone_after_cache_sweep_ms": round(med["cold"], 4), "alone_mj_step_only_ms": round(med["bare"], 4),
+            "in_run_over_alone_hot": over("in_run", "hot"), "after_cache_sweep_over_alone_hot": over("cold", "hot"),
+            "in_run_over_mj_step_only": over("in_run", "bare")}

@@ -221,6 +221,16 @@ def format_table(result: dict) -> str:
                      f"{_f(pf.get('observe'), '{:.3f}')} / {_f(pf.get('physics'), '{:.3f}')} ms "
                      f"(controller {_f(pf.get('controller'), '{:.3f}')} ms)", "–",
                      _f(ratio(pf.get("observe"), pf.get("physics")), "{:.2f}"), met("observers_ms_per_frame")))
+        ph = ob.get("physics_in_run_vs_alone") or {}
+        if ph:
+            rows.append(("… physics of every 5th frame: in the run / replayed alone (after an 8 MB cache sweep) "
+                         "/ mj_step only",
+                         f"{_f(ph.get('in_run_ms'), '{:.3f}')} ms",
+                         f"alone {_f(ph.get('alone_hot_ms'), '{:.3f}')} "
+                         f"({_f(ph.get('alone_after_cache_sweep_ms'), '{:.3f}')}) / "
+                         f"mj_step only {_f(ph.get('alone_mj_step_only_ms'), '{:.3f}')} ms",
+                         f"{_f(ph.get('in_run_over_alone_hot'), '{:.2f}')} "
+                         f"({_f(ph.get('in_run_over_mj_step_only'), '{:.2f}')})", "–"))
         if ob.get("diagnosis_fraction_of_control") is not None:
             rows.append(("Stall diagnosis per hold-window frame (holding run) vs the controller's frame",
                          f"{_f(ob.get('diagnosis_ms_per_window_frame'), '{:.3f}')} ms",
