@@ -201,6 +201,39 @@ def test_out_that_is_a_file_or_cannot_be_made_is_exit_2(tmp_path):
     assert code == 2 and err.startswith(f"topo-nao: {existing}: --out: exists and is not a directory"), err
 
 
+def test_an_empty_out_is_exit_2_and_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for argv in (("run", "holding", "--duration", "0.1"), ("batch", "sweep-holding"), ("dry-run", "holding")):
+        code, _, err = call(*argv, "--out", "")
+        assert code == 2 and len(err.splitlines()) == 1 and "--out: expected a directory, got an empty path" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_into_an_earlier_runs_directory_replaces_its_outputs(tmp_path):
+    """A run written where another was leaves none of the earlier run's files (its recording,
+    variants, plot) beside its own, says so, and leaves other files alone; a sweep's
+    directory is refused for a run, and a run's directory for a sweep."""
+    out = tmp_path / "run"
+    code, _, _ = call("run", "morphology", "--duration", "0.3", "--out", out)
+    assert code in (0, 1) and (out / "recording.rrd").is_file() and (out / "variants").is_dir()
+    write(out / "figure.png", "an old figure")
+    write(out / "notes.txt", "the user's own")
+    code, _, err = call("run", "strands", "--duration", "0.3", "--no-recording", "--out", out)
+    assert code in (0, 1), err
+    assert sorted(p.name for p in out.iterdir()) == ["joints.csv", "metrics.json", "notes.txt", "scenario.yaml",
+                                                     "timeseries.csv"]
+    assert "replaced the previous run's" in err and "recording.rrd" in err and "variants" in err
+    assert json.loads((out / "metrics.json").read_text())["scenario"] == "strands"
+    code, _, err = call("batch", "sweep-holding", "--out", out, "--quiet")
+    assert code == 2 and "holds a run's outputs" in err, err
+    assert not (out / "sweep.json").exists()
+    (tmp_path / "sweep").mkdir()
+    sweep_dir = write(tmp_path / "sweep" / "sweep.json", "{}").parent
+    code, _, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", sweep_dir)
+    assert code == 2 and len(err.splitlines()) == 1 and f"{sweep_dir}: --out: holds a sweep" in err, err
+    assert sorted(p.name for p in sweep_dir.iterdir()) == ["sweep.json"]
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_while_results_are_written_waits_for_them(signum):
     previous = signal.getsignal(signum)

@@ -48,6 +48,55 @@ def check_out_dir(path: Path, flag: str = "--out") -> None:
         raise OutputError(f"{shown}: {flag}: cannot be used: {getattr(exc, 'strerror', None) or exc}") from None
 
 
+RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", "recording.rrd", "error.log",
+               "variants", "figure.png", "video.mp4")
+"""What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
+``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
+
+SWEEP_MARK = "sweep.json"
+"""The file that makes a directory a sweep's (its plan)."""
+
+
+def holds_run(path: Path) -> bool:
+    """Whether ``path`` holds a run's outputs (its metrics.json or scenario.yaml)."""
+    return (Path(path) / "metrics.json").exists() or (Path(path) / "scenario.yaml").exists()
+
+
+def check_run_dir(path: Path, flag: str = "--out") -> None:
+    """:func:`check_out_dir`, and not a sweep's directory (a run's files there would mix
+    with the sweep's)."""
+    check_out_dir(path, flag)
+    if (Path(path) / SWEEP_MARK).exists():
+        raise OutputError(f"{shown_path(Path(path))}: {flag}: holds a sweep; choose another directory for a run")
+
+
+def replace_previous_run(path: Path) -> list[str]:
+    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` only, nothing else),
+    so that a run written there is not mixed with the files of the one before it (a
+    recording, variants or a figure the new run does not write). Returns the names removed.
+
+    Raises:
+        OutputError: one of them cannot be removed.
+    """
+    import shutil  # noqa: PLC0415
+
+    removed = []
+    for name in RUN_OUTPUTS:
+        target = Path(path) / name
+        try:
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            else:
+                continue
+        except OSError as exc:
+            raise OutputError(f"{shown_path(target)}: cannot remove the previous run's file: "
+                              f"{exc.strerror or exc}") from None
+        removed.append(name)
+    return removed
+
+
 def make_dir(path: Path, flag: str = "--out") -> Path:
     """Create ``path`` (and its parents) if needed; an OSError becomes an OutputError."""
     path = Path(path)

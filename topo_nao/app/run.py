@@ -15,8 +15,9 @@ from pathlib import Path
 from topo_nao.errors import RunAborted, one_line
 from topo_nao.observe.records import FrameRecord, Recorder, SceneInfo
 from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
-from topo_nao.app.outputs import check_out_dir, make_dir, timestamped_dir, write_error_log
-from topo_nao.files import write_atomic
+from topo_nao.app.outputs import (check_run_dir, make_dir, replace_previous_run, timestamped_dir,
+                                  write_error_log)
+from topo_nao.files import shown_path, write_atomic
 from topo_nao.app.peers import frozen_comparison, run_peers, run_variants
 from topo_nao.app.progress import ProgressBar
 from topo_nao.scenario import Scenario
@@ -57,10 +58,16 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
     if out_dir is not None:
-        check_out_dir(out_dir)  # an unusable --out fails before the scene is built
+        check_run_dir(out_dir)  # an unusable --out fails before the scene is built
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
-    out_dir = make_dir(out_dir) if out_dir is not None else default_run_dir(scenario)
+    if out_dir is not None:
+        out_dir = make_dir(out_dir)
+        removed = replace_previous_run(out_dir)
+        if removed:
+            log(f"topo-nao: {shown_path(out_dir)}: replaced the previous run's {', '.join(removed)}")
+    else:
+        out_dir = default_run_dir(scenario)
     try:
         return _run_in(sim, scenario, out_dir, variant_sims, recording=recording, viewer=viewer,
                        progress=progress, log=log)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from topo_nao.errors import BatchError, OutputError, RunAborted, one_line
 from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
-from topo_nao.app.outputs import check_out_dir, make_dir, timestamped_dir, write_error_log
+from topo_nao.app.outputs import check_out_dir, holds_run, make_dir, timestamped_dir, write_error_log
 from topo_nao.files import write_json
 from topo_nao.app.progress import ProgressLine, bar
 from topo_nao.sim.stop_signals import STOP_SIGNALS, reason_of, stop_deferred, stops_as_interrupt
@@ -122,6 +122,9 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     if out_dir is not None:
         out_dir = Path(out_dir)
         check_out_dir(out_dir)
+        if holds_run(out_dir):
+            raise BatchError(f"{out_dir}: holds a run's outputs (metrics.json, scenario.yaml); choose another --out "
+                             "for the sweep")
         plan_file = out_dir / "sweep.json"
         if plan_file.exists() or plan_file.is_symlink():
             if not resume:

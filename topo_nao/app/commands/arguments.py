@@ -42,6 +42,14 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _directory(text: str) -> Path:
+    """An argparse type: a directory path; an empty one (which would mean the current
+    directory) is refused."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a directory, got an empty path")
+    return Path(text)
+
+
 def _bounded_float(what: str, high: float, bounds: str):
     """An argparse type: a finite number in (0, high], else one line "expected <what>" (not a
     number) or "expected <bounds>" (out of range), each with what was given."""
@@ -79,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "directory (scenario.yaml, metrics.json, timeseries.csv, recording.rrd).",
                          epilog=paths_help)
     run.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a built-in name (holding, holding.yaml)")
-    run.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<timestamp>)")
+    run.add_argument("--out", type=_directory, help="run directory (default runs/<scenario>-<timestamp>)")
     run.add_argument("--mode", choices=["dynamic", "kinematic"], help="override the scenario's mode")
     run.add_argument("--duration", type=_positive_float, help="override the simulated duration [s]")
     run.add_argument("--seed", type=_non_negative_int, help="override the seed")
@@ -124,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="local process pool (default) or Ray (needs topo-nao[ray])")
     batch.add_argument("--ray-address", metavar="ADDR",
                        help="Ray cluster address (default $RAY_ADDRESS; neither: a local Ray instance)")
-    batch.add_argument("--out", type=Path, help="sweep directory (default runs/<sweep>-<timestamp>)")
+    batch.add_argument("--out", type=_directory, help="sweep directory (default runs/<sweep>-<timestamp>)")
     batch.add_argument("--resume", action="store_true",
                        help="finish the sweep in --out: skip runs whose metrics.json exists")
     batch.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -191,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "starting with the first command")
     serve.add_argument("--duration", type=_positive_float, help="stop after this simulated time [s] "
                        "(default: run until stopped)")
-    serve.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-serve-<timestamp>)")
+    serve.add_argument("--out", type=_directory, help="run directory (default runs/<scenario>-serve-<timestamp>)")
     serve.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
 
     play = sub.add_parser("play", help="play an exported trajectory on a NAOqi robot (a Nao, or serve)",
@@ -218,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     dry.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a built-in name")
     dry.add_argument("--motion", action="append", dest="motions", metavar="ROBOT=FILE", required=True,
                      help="a robot and its trajectory file (repeat for several)")
-    dry.add_argument("--out", type=Path, help="run directory (default runs/<scenario>-<timestamp>)")
+    dry.add_argument("--out", type=_directory, help="run directory (default runs/<scenario>-<timestamp>)")
     dry.add_argument("--interpolation", choices=["cubic", "linear"], default="cubic",
                      help="curve between keys (default cubic, as the served robot; see docs/naoqi.md)")
     dry.add_argument("--quiet", action="store_true", help="print nothing but errors")
