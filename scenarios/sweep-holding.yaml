@@ -3,8 +3,7 @@ description: >-
   The holding scenario with robot b placed 18-30 cm in front of a and turned by up to
   ±0.2 rad (4 x 3 runs of 5 s, recording off; the hold target is reached at 3 s and the
   hold judged over 4-5 s, 51 control frames): the hold is reached out to about 26 cm,
-  beyond that the arms fall short of the target. Closer placements turned by 0.2 rad start
-  with the feet inside each other, which topo-nao rejects as an invalid placement.
+  beyond that the arms fall short of the target.
 base: holding
 seed: 0
 timeout: 120

@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import subprocess
+import socket
 import sys
 
 import pytest
@@ -329,6 +330,22 @@ def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
     assert proc.returncode == 0, proc.stderr
     assert "1/1 runs succeeded (success rate 100%)" in proc.stdout
     assert [r["name"] for r in rows_of(tmp_path / "ok")] == ["000-base"]
+
+
+def test_a_ray_address_where_nothing_listens_is_one_line_at_once(tmp_path, capsys):
+    """Ray's own connect retries for minutes, printing its logs; topo-nao tries the port first."""
+    pytest.importorskip("ray")
+    good = write(tmp_path / "one.yaml", QUICK.format(timeout=60).split("grid:")[0])
+    with socket.socket() as closed:  # a port just freed: nothing listens there
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+    assert main(["batch", str(good), "--backend", "ray", "--ray-address", f"127.0.0.1:{port}",
+                 "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot connect to Ray at 127.0.0.1:{port}: nothing answers there" in err and len(err.splitlines()) == 1
+    assert main(["batch", str(good), "--backend", "ray", "--ray-address", "headnode", "--out", str(tmp_path / "r")]) == 2
+    assert "expected host:port, ray://host:port, auto or local" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
 
 
 def test_plot_handles_random_categorical_and_no_parameters():

@@ -23,6 +23,31 @@ _RAY_WORKER: list[WorkerProcess] = []
 and so this one for later runs)."""
 
 
+CONNECT_TIMEOUT_S = 5.0
+"""How long [s] :func:`_unreachable` waits for a Ray head's port to answer."""
+
+
+def _unreachable(address: str | None) -> str | None:
+    """Why nothing answers at a Ray address of the form ``host:port`` or
+    ``ray://host:port`` (a TCP connection tried for :data:`CONNECT_TIMEOUT_S`), or None
+    when something does, or for ``auto``, ``local``, None and other ``scheme://`` addresses,
+    which Ray resolves itself.
+    Ray's own connect retries for minutes, printing its logs, where nobody listens."""
+    if not address or address in ("auto", "local") or ("://" in address and not address.startswith("ray://")):
+        return None  # Ray's own kinds of address
+    import socket  # noqa: PLC0415
+
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        return "expected host:port, ray://host:port, auto or local"
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S):
+            return None
+    except OSError as exc:
+        return f"nothing answers there ({exc.strerror or type(exc).__name__})"
+
+
 def _ray_task(params: dict, timeout: float, fault: str | None, marker: str) -> dict:
     """One run inside a Ray task: in a temporary folder on the worker's node, in the reused
     worker process of this Ray worker (so the timeout can kill it); returns the outputs' bytes."""
@@ -88,6 +113,9 @@ class RayBackend:
                                       configure_logging=False)
         if address is None and workers:
             kwargs["num_cpus"] = workers
+        unreachable = _unreachable(address)
+        if unreachable is not None:
+            raise BatchError(f"--ray-address/RAY_ADDRESS: cannot connect to Ray at {address}: {unreachable}")
         try:
             ray.init(address=address, **kwargs)
         except Exception as exc:  # noqa: BLE001 - Ray raises several kinds
