@@ -114,6 +114,13 @@ class OutputError(TopoNaoError):
     raised before anything is written (exit 2)."""
 
 
+class WriteFailed(TopoNaoError):
+    """An output file checked beforehand still could not be written once its work was done
+    (a full disk, a folder removed meanwhile): one line, exit 3; no half-written file kept."""
+
+    exit_code = EXIT_ABORTED
+
+
 class BatchError(TopoNaoError):
     """A sweep cannot start: its directory, backend or environment is unusable."""
 

@@ -1,8 +1,9 @@
 """Files and names, for every package: writes that no reader sees half of
 (:func:`write_atomic`), the JSON form of results (:func:`jsonable`, :func:`json_default`,
-:func:`write_json`), and the names that may become file or directory names
+:func:`write_json`), the names that may become file or directory names
 (:func:`is_plain_name`, :func:`plain_name`) or be shown in a one-line message
-(:func:`shown_path`)."""
+(:func:`shown_path`), and what keeps a path from being written as a file
+(:func:`folder_problem`, :func:`check_out_file`)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from topo_nao.errors import one_line
+from topo_nao.errors import OutputError, one_line
 
 PLAIN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 """A name that may become a file or directory name: letters, digits, '.', '_', '-', not
@@ -32,6 +33,41 @@ def is_file(path: Path) -> bool:
         return Path(path).is_file()
     except (OSError, ValueError):
         return False
+
+
+def folder_problem(folder: Path) -> str | None:
+    """Why files cannot be written into ``folder`` (missing folders are made): its nearest
+    existing ancestor (itself, if it exists) is a file or is not writable; None if they can.
+
+    Raises:
+        OSError, ValueError: the path cannot even be looked at (a name too long, a NUL).
+    """
+    probe = Path(folder)
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        return f"{shown_path(probe)} is a file, not a directory"
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        return f"{shown_path(probe)} is not writable"
+    return None
+
+
+def check_out_file(path: Path, flag: str) -> None:
+    """Fail before any work if ``path`` cannot be written as a file: it is a directory, or
+    the folder it goes in cannot be made or written (:func:`folder_problem`). An existing
+    file is overwritten. What the file's suffix may be is the caller's check.
+
+    Raises:
+        OutputError: ``"<path>: <flag>: <problem>"`` (exit 2).
+    """
+    path = Path(path)
+    shown = shown_path(path)
+    try:
+        problem = "is a directory; name a file" if path.is_dir() else folder_problem(path.parent)
+    except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
+        problem = f"cannot be used: {getattr(exc, 'strerror', None) or exc}"
+    if problem is not None:
+        raise OutputError(one_line(f"{shown}: {flag}: {problem}"))
 
 
 def is_plain_name(name: object) -> bool:

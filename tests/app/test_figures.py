@@ -92,3 +92,49 @@ def test_no_gl_context_is_one_line(run_dir, monkeypatch):
     film, _ = figures.film_from_run(run_dir)
     with pytest.raises(figures.RenderError, match=r"cannot render offscreen .*\(RuntimeError: Failed to initialize OpenGL\); without"):
         film.render([(0.0, figures.FRONT)])
+
+
+@pytest.mark.parametrize("name, problem", [
+    ("afile/x.png", "{tmp}/afile is a file, not a directory"),
+    ("fig.jpg", "unknown figure format '.jpg'; one of .png"),
+    ("f.svg", "unknown figure format '.svg'; one of .png"),
+    ("f", "unknown figure format '(no suffix)'; one of .png"),
+    ("adir", "is a directory; name a file"),
+    ("adir.png", "is a directory; name a file"),
+    ("readonly/x.png", "{tmp}/readonly is not writable"),
+])
+def test_an_unusable_out_is_refused_before_the_run_is_read(tmp_path, monkeypatch, name, problem):
+    """Exit 2, one line naming the path and --out, before anything is read or rendered."""
+    import topo_nao.app.figures as figures
+
+    def read(*args, **kwargs):
+        raise AssertionError("the run was read")
+
+    monkeypatch.setattr(figures, "film_from_run", read)
+    (tmp_path / "afile").write_text("keep")
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "adir.png").mkdir()
+    (tmp_path / "readonly").mkdir()
+    access = os.access  # (root writes into a read-only folder: its mode is what is checked)
+    monkeypatch.setattr(os, "access", lambda p, mode: access(p, mode) and os.path.basename(p) != "readonly")
+    out = tmp_path / name
+    code, stdout, err = call("plot", tmp_path / "run", "--out", out)
+    assert code == 2 and err.strip() == f"topo-nao: {out}: --out: {problem.format(tmp=tmp_path)}", err
+    assert (tmp_path / "afile").read_text() == "keep" and list((tmp_path / "adir").iterdir()) == []
+
+
+@pytest.mark.slow
+def test_a_figure_that_cannot_be_written_once_drawn_is_one_line_not_an_internal_error(run_dir, tmp_path, monkeypatch):
+    import errno
+    from types import SimpleNamespace
+
+    import topo_nao.app.figures as figures
+
+    def full(path):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(figures, "run_figure", lambda *args, **kwargs: SimpleNamespace(save=full))  # drawn
+    png = tmp_path / "fig.png"
+    code, stdout, err = call("plot", run_dir, "--out", png)
+    assert code == 3 and err.strip() == f"topo-nao: {png}: figure not written: No space left on device", err
+    assert stdout == "" and not png.exists()

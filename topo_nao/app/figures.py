@@ -32,11 +32,13 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from topo_nao.app import plotting  # noqa: E402
+from topo_nao.errors import OutputError, WriteFailed, one_line  # noqa: E402
+from topo_nao.files import check_out_file, shown_path  # noqa: E402
 from topo_nao.robots import index  # noqa: E402
 from topo_nao.robots.nao_limits import is_nao  # noqa: E402
 
-__all__ = ["RenderError", "View", "Film", "Canvas", "FRONT", "BEHIND", "COLORS", "film_from_run", "plot_run",
-           "run_figure", "plot_coordinates", "style", "save"]
+__all__ = ["RenderError", "View", "Film", "Canvas", "FRONT", "BEHIND", "COLORS", "FIGURE_FORMATS", "film_from_run",
+           "check_figure_path", "plot_run", "run_figure", "plot_coordinates", "style", "save"]
 
 IMG_H, IMG_W = 240, 320  # one snapshot [px]
 DPI = 100
@@ -427,11 +429,31 @@ def run_figure(film: Film, title: str, times: list[float], views: tuple[View, Vi
     return cv
 
 
+FIGURE_FORMATS = (".png",)
+"""The suffixes `plot_run` writes (`save`'s palette PNG)."""
+
+
+def check_figure_path(path: Path, flag: str = "--out") -> None:
+    """Raise before anything is read or rendered if ``path`` cannot be written as a figure:
+    a suffix not in :data:`FIGURE_FORMATS`, a directory, or a folder that cannot be made or
+    written.
+
+    Raises:
+        OutputError: one line ``<path>: <flag>: <problem>`` (exit 2).
+    """
+    check_out_file(path, flag)
+    suffix = Path(path).suffix.lower()
+    if suffix not in FIGURE_FORMATS:
+        raise OutputError(one_line(f"{shown_path(path)}: {flag}: unknown figure format {suffix or '(no suffix)'!r}; "
+                                   f"one of {', '.join(FIGURE_FORMATS)}"))
+
+
 def plot_run(run_dir: Path, out: Path) -> int:
     """Draw `run_figure` of a run directory to ``out`` (PNG); returns its size [bytes].
 
     Raises:
-        InputError: the run directory's files are missing or unreadable.
+        InputError: the run directory's files are missing or unreadable. WriteFailed:
+        ``out`` could not be written once drawn (a full disk, a folder removed meanwhile).
     """
     film, scenario = film_from_run(run_dir)
     strands = any(not is_nao(r.model) for r in scenario.robots)
@@ -439,5 +461,8 @@ def plot_run(run_dir: Path, out: Path) -> int:
     description = (scenario.description or "").strip().splitlines()
     title = f"{scenario.name} ({scenario.mode})" + (f": {description[0]}" if description else "")
     cv = run_figure(film, title, snapshot_times(end), snapshot_views(film.scene.robots, strands))
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    return cv.save(Path(out))
+    try:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        return cv.save(Path(out))
+    except OSError as exc:  # Pillow removes what it wrote of the file
+        raise WriteFailed(one_line(f"{shown_path(out)}: figure not written: {exc.strerror or exc}")) from None

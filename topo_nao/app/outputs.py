@@ -16,7 +16,7 @@ from datetime import datetime
 from pathlib import Path
 
 from topo_nao.errors import OutputError, one_line
-from topo_nao.files import is_plain_name, shown_path
+from topo_nao.files import folder_problem, is_plain_name, shown_path
 
 MAX_SUFFIX = 10_000
 """Most ``-k`` suffixes tried for one timestamped name."""
@@ -35,15 +35,9 @@ def check_out_dir(path: Path, flag: str = "--out") -> None:
     try:
         if path.exists() and not path.is_dir():
             raise OutputError(f"{shown}: {flag}: exists and is not a directory")
-        probe = path
-        while not probe.exists():
-            if probe.parent == probe:
-                break
-            probe = probe.parent
-        if probe.exists() and not probe.is_dir():
-            raise OutputError(f"{shown}: {flag}: {shown_path(probe)} is a file, not a directory")
-        if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
-            raise OutputError(f"{shown}: {flag}: {shown_path(probe)} is not writable")
+        problem = folder_problem(path)
+        if problem is not None:
+            raise OutputError(f"{shown}: {flag}: {problem}")
     except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
         raise OutputError(f"{shown}: {flag}: cannot be used: {getattr(exc, 'strerror', None) or exc}") from None
 

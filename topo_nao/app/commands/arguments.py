@@ -149,9 +149,10 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Draw a run's figure (snapshots rendered offscreen, its topology "
                           "coordinates against their targets, penetration, contact when recorded) from "
                           "its run directory. Without a display set MUJOCO_GL=egl (the default here) or osmesa. "
-                          "Exit codes: 0 written, 2 invalid input, 3 no OpenGL context for rendering.")
+                          "Exit codes: 0 written, 2 invalid input, 3 no OpenGL context for rendering, or the figure "
+                          "could not be written once drawn (a full disk).")
     plot.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
-    plot.add_argument("--out", type=Path, metavar="PNG", help="output file (default RUN_DIR/figure.png)")
+    plot.add_argument("--out", type=Path, metavar="PNG", help="output file, .png (default RUN_DIR/figure.png)")
 
     render = sub.add_parser("render", help="film a run into a video (MP4, WebM or GIF)",
                             description="Film a run from its run directory (joints.csv holds every control "

@@ -10,9 +10,11 @@ from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_SUCCESS, one_line
 
 
 def plot(args) -> int:
-    from topo_nao.app.figures import RenderError, plot_run
+    from topo_nao.app.figures import RenderError, check_figure_path, plot_run
 
     out = args.out or args.run_dir / "figure.png"
+    if args.out is not None or args.run_dir.is_dir():  # (no run directory: plot_run says so)
+        check_figure_path(out, "--out")  # before the run is read and rendered
     try:
         plot_run(args.run_dir, out)
     except RenderError as exc:
