@@ -132,6 +132,85 @@ def test_missing_extra_is_one_line(monkeypatch, tmp_path):
     check_video_path(tmp_path / "v.gif", (640, 480))  # a GIF needs only Pillow
 
 
+@pytest.mark.parametrize("flag", ["render", "run"])
+def test_an_unusable_video_path_is_refused_before_anything_runs(flag, tmp_path, monkeypatch):
+    """``render --out`` and ``run --video``: exit 2, one line naming the path and the flag,
+    before the run directory is read (render) or the scenario run (run)."""
+    import topo_nao.video.render as render
+
+    class NotRead:
+        @staticmethod
+        def read(*args, **kwargs):
+            raise AssertionError("the run directory was read")
+
+    monkeypatch.setattr(render, "RunReplay", NotRead)
+    (tmp_path / "afile").write_text("keep")
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "adir.gif").mkdir()
+    (tmp_path / "readonly").mkdir()
+    access = os.access  # (root writes into a read-only folder: its mode is what is checked)
+    monkeypatch.setattr(os, "access", lambda p, mode: access(p, mode) and os.path.basename(p) != "readonly")
+    option = "--out" if flag == "render" else "--video"
+    for name, problem in (("afile/x.gif", f"{tmp_path}/afile is a file, not a directory"),
+                          ("adir", "is a directory; name a file"), ("adir.gif", "is a directory; name a file"),
+                          ("readonly/x.gif", f"{tmp_path}/readonly is not writable"),
+                          ("x.svg", "unknown video format '.svg'; one of .mp4, .webm, .gif")):
+        out = tmp_path / name
+        argv = (("render", tmp_path / "run", "--out", out) if flag == "render"
+                else ("run", "holding", "--duration", 0.1, "--no-recording", "--out", tmp_path / "run", "--video", out))
+        code, stdout, err = call(*argv)
+        assert code == 2 and err.strip() == f"topo-nao: {out}: {option}: {problem}", (name, err)
+        assert not (tmp_path / "run").exists()  # nothing ran
+    assert (tmp_path / "afile").read_text() == "keep"
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_a_video_whose_folder_goes_while_it_is_written_is_one_line_and_leaves_no_file(suffix, tmp_path):
+    from topo_nao.errors import EXIT_ABORTED, TopoNaoError
+    from topo_nao.video.encode import VideoWriter
+
+    if suffix == ".mp4":
+        extra("imageio.v2", "the video extra (pip install 'topo-nao[video]')")
+    path = tmp_path / "sub" / f"v{suffix}"
+    writer = VideoWriter(path, 10, (32, 32))
+    (tmp_path / "sub").rmdir()  # made by the writer, removed before ffmpeg or Pillow writes
+    with pytest.raises(TopoNaoError, match=rf"^{path}: video not written: ") as failed:
+        for _ in range(3):
+            writer.append(np.zeros((32, 32, 3), np.uint8))
+        writer.close()
+    assert failed.value.exit_code == EXIT_ABORTED  # one line, exit 3 (not "internal error")
+    assert writer.close() == 0 and not path.exists()
+
+
+@pytest.mark.slow
+def test_a_video_that_cannot_be_written_after_the_run_keeps_the_run(offscreen_gl, tmp_path, monkeypatch):
+    """``run --video`` (and ``render``) whose video fails at write time (a full disk): one
+    line saying so, exit 3, the run's directory and summary kept."""
+    import errno
+    import json
+
+    from PIL import Image
+
+    save = Image.Image.save
+
+    def full(self, fp, *args, **kwargs):
+        if str(fp).endswith(".gif"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return save(self, fp, *args, **kwargs)
+
+    monkeypatch.setattr(Image.Image, "save", full)
+    out, video = tmp_path / "run", tmp_path / "v.gif"
+    code, stdout, err = call("run", "holding", "--duration", 0.1, "--no-recording", "--out", out, "--video", video)
+    metrics = json.loads((out / "metrics.json").read_text())
+    own = 0 if metrics["success"] else 1
+    assert code == 3 and err.strip() == (f"topo-nao run: {video}: video not written: No space left on device; the run's "
+                                         f"outputs are kept in {out} (its own exit code: {own})"), err
+    assert f"run directory: {out}" in stdout and not video.exists()
+    code, stdout, err = call("render", out, "--out", video, "--size", "64x48")
+    assert code == 3 and err.strip() == f"topo-nao: {video}: video not written: No space left on device", err
+    assert stdout == "" and not video.exists()
+
+
 def test_frame_times():
     from topo_nao.video.render import frame_indices
 

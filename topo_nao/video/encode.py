@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from topo_nao.errors import TopoNaoError, one_line
+from topo_nao.errors import TopoNaoError, WriteFailed, one_line
+from topo_nao.files import check_out_file, shown_path
 
 FORMATS = {".mp4": "H.264 (libx264)", ".webm": "VP9 (libvpx-vp9)", ".gif": "GIF (Pillow)"}
 """The file suffixes `open_writer` writes, and how."""
@@ -29,18 +30,18 @@ class MissingExtra(TopoNaoError):
 
 def check_video_path(path: Path, size: tuple[int, int], flag: str = "--out") -> None:
     """Raise before any rendering if ``path`` cannot be written as a video of ``size``
-    (width, height) [px]: an unknown suffix, an odd size for MP4/WebM (their yuv420p
-    chroma is subsampled by two) or the video extra missing.
+    (width, height) [px]: a directory, a folder that cannot be made or written, an unknown
+    suffix, an odd size for MP4/WebM (their yuv420p chroma is subsampled by two) or the
+    video extra missing.
 
     Raises:
         TopoNaoError: one line ``<path>: <flag>: <problem>`` (exit 2).
     """
+    check_out_file(path, flag)
     suffix = Path(path).suffix.lower()
     if suffix not in FORMATS:
         raise TopoNaoError(one_line(f"{path}: {flag}: unknown video format {suffix or '(no suffix)'!r}; "
                                     f"one of {', '.join(FORMATS)}"))
-    if Path(path).is_dir():
-        raise TopoNaoError(one_line(f"{path}: {flag}: is a directory; name a file"))
     if suffix in _FFMPEG:
         w, h = size
         if w % 2 or h % 2:
@@ -71,25 +72,34 @@ class VideoWriter:
     Args:
         path: .mp4, .webm or .gif (see :data:`FORMATS`). fps: frames per second.
         size: (width, height) [px] every frame must have.
+        flag: the option that named ``path``, for the messages.
+
+    Raises:
+        WriteFailed: (from any method) the file could not be written; what was written of
+            it is removed.
     """
 
-    def __init__(self, path: Path, fps: float, size: tuple[int, int]):
+    def __init__(self, path: Path, fps: float, size: tuple[int, int], flag: str = "--out"):
         self.path = Path(path)
         self.fps = float(fps)
         self.size = size
         self.frames = 0
         suffix = self.path.suffix.lower()
-        check_video_path(self.path, size)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        check_video_path(self.path, size, flag)
         self._gif: list = [] if suffix == ".gif" else None
         self._palette = None
         self._ffmpeg = None
-        if suffix in _FFMPEG:
-            imageio = ffmpeg_writer_module(self.path)
-            codec, params = _FFMPEG[suffix]
-            self._ffmpeg = imageio.get_writer(self.path, format="FFMPEG", mode="I", fps=self.fps, codec=codec,
-                                              pixelformat="yuv420p", macro_block_size=1,
-                                              output_params=params, ffmpeg_log_level="error")
+        self._broken = False  # a write failed: nothing more to finish
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if suffix in _FFMPEG:
+                imageio = ffmpeg_writer_module(self.path)
+                codec, params = _FFMPEG[suffix]
+                self._ffmpeg = imageio.get_writer(self.path, format="FFMPEG", mode="I", fps=self.fps, codec=codec,
+                                                  pixelformat="yuv420p", macro_block_size=1,
+                                                  output_params=params, ffmpeg_log_level="error")
+        except OSError as exc:
+            raise self._failed(exc) from None
 
     def append(self, frame: np.ndarray) -> None:
         """Add one RGB frame (height, width, 3) uint8."""
@@ -97,10 +107,29 @@ class VideoWriter:
         if (w, h) != tuple(self.size):
             raise ValueError(f"frame of {w}x{h} px for a video of {self.size[0]}x{self.size[1]}")
         if self._ffmpeg is not None:
-            self._ffmpeg.append_data(frame)
+            try:
+                self._ffmpeg.append_data(frame)
+            except OSError as exc:  # ffmpeg stopped: it cannot write the file
+                raise self._failed(exc) from None
         else:
             self._gif.append(self._gif_frame(frame))
         self.frames += 1
+
+    def _failed(self, exc: OSError) -> WriteFailed:
+        """The one-line error for ``exc``, once the half-written file is removed."""
+        self._broken = True
+        if self._ffmpeg is not None:
+            try:
+                self._ffmpeg.close()
+            except (OSError, RuntimeError):
+                pass
+            self._ffmpeg = None
+        try:
+            self.path.unlink(missing_ok=True)
+        except OSError:
+            pass
+        reason = (getattr(exc, "strerror", None) or str(exc) or type(exc).__name__).splitlines()[0]
+        return WriteFailed(one_line(f"{shown_path(self.path)}: video not written: {reason}"))
 
     def _gif_frame(self, frame: np.ndarray):
         """The frame in one palette for the whole GIF (the first frame's colours, median
@@ -114,12 +143,20 @@ class VideoWriter:
         return img.quantize(palette=self._palette, dither=Image.Dither.NONE)
 
     def close(self) -> int:
-        """Finish the file; returns its size [bytes]."""
-        if self._ffmpeg is not None:
-            self._ffmpeg.close()
-        elif self._gif:
-            first, *rest = self._gif
-            # GIF delays are in hundredths of a second
-            first.save(self.path, save_all=True, append_images=rest, duration=round(1000 / self.fps),
-                       loop=0, disposal=1)
-        return self.path.stat().st_size if self.path.exists() else 0
+        """Finish the file; returns its size [bytes] (0 after a failed write)."""
+        if self._broken:
+            return 0
+        try:
+            if self._ffmpeg is not None:
+                self._ffmpeg.close()
+                self._ffmpeg = None
+            elif self._gif:
+                first, *rest = self._gif
+                # GIF delays are in hundredths of a second
+                first.save(self.path, save_all=True, append_images=rest, duration=round(1000 / self.fps),
+                           loop=0, disposal=1)
+            if self.frames and not self.path.is_file():  # ffmpeg says why on stderr, and exits without a file
+                raise FileNotFoundError("the encoder wrote no file")
+            return self.path.stat().st_size if self.path.exists() else 0
+        except OSError as exc:
+            raise self._failed(exc) from None

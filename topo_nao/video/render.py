@@ -91,7 +91,8 @@ def frame_indices(times: np.ndarray, fps: float) -> np.ndarray:
 
 
 def render_run(run_dir: Path, out: Path | None = None, *, view: View | None = None, fps: float = DEFAULT_FPS,
-               size: tuple[int, int] = DEFAULT_SIZE, overlay: bool = False, progress=None) -> Rendered:
+               size: tuple[int, int] = DEFAULT_SIZE, overlay: bool = False, progress=None,
+               flag: str = "--out") -> Rendered:
     """Film a run directory.
 
     Args:
@@ -103,16 +104,19 @@ def render_run(run_dir: Path, out: Path | None = None, *, view: View | None = No
         overlay: draw the time, the pairs' (w, c, d) against their targets and the contact
             force onto each frame.
         progress: called with (frames done, frames) after each frame.
+        flag: the option that named ``out``, for the messages.
 
     Raises:
         InputError: the run directory cannot be read. TopoNaoError: a bad output path,
         size or fps; MissingExtra: MP4/WebM without the video extra; RenderError: no GL
-        context.
+        context; WriteFailed: the video could not be written once rendered.
     """
+    default = out is None
     out = Path(out) if out is not None else Path(run_dir) / "video.mp4"
     if not (math.isfinite(fps) and 0 < fps <= 240):
         raise TopoNaoError(f"--fps: expected 0 < fps <= 240, got {fps:g}")
-    check_video_path(out, size)  # before the run directory is read and anything rendered
+    if not default or Path(run_dir).is_dir():  # (no run directory: that is what is reported, below)
+        check_video_path(out, size, flag)  # before the run directory is read and anything rendered
     replay = RunReplay.read(run_dir)
     width, height = size
     model = tinted_model(replay.model, replay.robots, fast=True)
@@ -135,7 +139,7 @@ def render_run(run_dir: Path, out: Path | None = None, *, view: View | None = No
         from topo_nao.video.overlay import Overlay
 
         drawer = Overlay(replay, size)
-    writer = VideoWriter(out, fps, size)
+    writer = VideoWriter(out, fps, size, flag)
     with open_renderer(model, height, width) as renderer:
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         try:

@@ -160,7 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "frame nearest t = k / fps. MP4 and WebM need the video extra (pip install "
                             "'topo-nao[video]': imageio, imageio-ffmpeg); GIF needs nothing extra. Without a "
                             "display set MUJOCO_GL=egl (the default here) or osmesa. "
-                            "Exit codes: 0 written, 2 invalid input (or the extra missing), 3 no OpenGL context.")
+                            "Exit codes: 0 written, 2 invalid input (or the extra missing), 3 no OpenGL context, or the "
+                            "video could not be written once rendered (a full disk).")
     render.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
     render.add_argument("--out", type=Path, metavar="FILE", help="FILE.mp4, .webm or .gif (default RUN_DIR/video.mp4)")
     render.add_argument("--camera", metavar="NAME",

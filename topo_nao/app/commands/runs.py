@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from topo_nao.app.commands.terminal import result_lines
-from topo_nao.errors import RunAborted
+from topo_nao.errors import EXIT_ABORTED, RunAborted, TopoNaoError, one_line
 
 
 def run(args) -> int:
@@ -44,7 +44,12 @@ def run(args) -> int:
     if args.video is not None and (result.out_dir / "joints.csv").is_file():
         from topo_nao.video.render import render_run
 
-        video = render_run(result.out_dir, args.video)
+        try:
+            video = render_run(result.out_dir, args.video, flag="--video")
+        except TopoNaoError as exc:  # the path was checked before the run; now a full disk, no GL context...
+            print(one_line(f"topo-nao run: {exc}; the run's outputs are kept in {result.out_dir} (its own exit "
+                           f"code: {result.exit_code})"), file=sys.stderr)
+            return EXIT_ABORTED
         if not args.quiet:
             print(f"video: {video.path} ({video.frames} frames, {video.bytes / 1e3:.0f} kB)")
     return result.exit_code
