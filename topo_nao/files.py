@@ -2,8 +2,8 @@
 (:func:`write_atomic`), the JSON form of results (:func:`jsonable`, :func:`json_default`,
 :func:`write_json`), the names that may become file or directory names
 (:func:`is_plain_name`, :func:`plain_name`) or be shown in a one-line message
-(:func:`shown_path`), and what keeps a path from being written as a file
-(:func:`folder_problem`, :func:`check_out_file`)."""
+(:func:`shown_path`), and what keeps a path from being read or written as a file
+(:func:`not_a_file`, :func:`folder_problem`, :func:`check_out_file`)."""
 
 from __future__ import annotations
 
@@ -33,6 +33,17 @@ def is_file(path: Path) -> bool:
         return Path(path).is_file()
     except (OSError, ValueError):
         return False
+
+
+def not_a_file(path: Path, what: str = "file") -> str | None:
+    """Why ``path`` cannot be read as a ``what`` (a file): ``"missing"`` or ``"is a directory,
+    not a <what>"``; None where it is a file."""
+    if is_file(path):
+        return None
+    try:
+        return f"is a directory, not a {what}" if Path(path).is_dir() else "missing"
+    except (OSError, ValueError):
+        return "missing"
 
 
 def folder_problem(folder: Path) -> str | None:

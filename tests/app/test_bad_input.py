@@ -201,6 +201,21 @@ def test_out_that_is_a_file_or_cannot_be_made_is_exit_2(tmp_path):
     assert code == 2 and err.startswith(f"topo-nao: {existing}: --out: exists and is not a directory"), err
 
 
+def test_a_directory_where_a_scenario_or_sweep_file_belongs_is_named_as_one(tmp_path, monkeypatch):
+    """Not "no such file": the directory is there, and is not a file; a built-in's name
+    still means the built-in when a directory of that name is here."""
+    for name in ("scenarios", "somedir.yaml", "holding"):
+        (tmp_path / name).mkdir()
+    monkeypatch.chdir(tmp_path)
+    for argv, line in ((("run", "scenarios"), "scenarios: is a directory, not a scenario file"),
+                       (("validate", "somedir.yaml/"), "somedir.yaml/: is a directory, not a scenario file"),
+                       (("batch", "scenarios"), "scenarios: is a directory, not a sweep file")):
+        code, out, err = call(*argv)
+        assert code == 2 and err.strip() == line, (argv, err)
+    assert call("validate", "holding")[0] == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["holding", "scenarios", "somedir.yaml"]  # nothing written
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_while_results_are_written_waits_for_them(signum):
     previous = signal.getsignal(signum)

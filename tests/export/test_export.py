@@ -183,6 +183,21 @@ def test_bad_inputs_exit_2_with_one_line(holding, tmp_path):
         assert len(proc.stderr.strip().splitlines()) == 1 and text in proc.stderr, (args, proc.stderr)
 
 
+def test_a_directory_where_a_file_belongs_and_a_file_where_a_run_directory_belongs_are_named(tmp_path):
+    """Not "missing": what is there is named (``--check DIR``, a run whose scenario.yaml is a
+    directory, a file given as the run directory)."""
+    (tmp_path / "run" / "scenario.yaml").mkdir(parents=True)
+    (tmp_path / "afile").write_text("")
+    for args, line in ((["export", "--check", tmp_path], f"{tmp_path}: --check: is a directory, not a trajectory file"),
+                       (["export", tmp_path / "run"], f"{tmp_path / 'run' / 'scenario.yaml'}: (file): is a directory, "
+                                                      f"not a file (is {tmp_path / 'run'} a run directory?)"),
+                       (["export", tmp_path / "afile"], f"{tmp_path / 'afile'}: (directory): is a file, not a "
+                                                        "directory (a run's directory: `topo-nao run` writes one "
+                                                        "under runs/, or where --out says)")):
+        proc = topo_nao(*args)
+        assert proc.returncode == 2 and proc.stderr.strip() == line, (args, proc.stderr)
+
+
 def test_strand_runs_have_nothing_to_export(tmp_path):
     out = tmp_path / "strands"
     assert topo_nao("run", "strands", "--duration", "0.1", "--no-recording", "--quiet", "--out", out).returncode in (0, 1)

@@ -64,7 +64,8 @@ def test_dry_run_of_holding_holds_and_b_closer_breaks_the_force_limit(export, tm
 
 @pytest.mark.parametrize("args, message", [
     (["holding", "--motion", "a"], "expected ROBOT=FILE"),
-    (["holding", "--motion", "a=missing.json"], "missing.json: (file): missing"),
+    (["holding", "--motion", "a=missing.json"], "missing.json: --motion a: missing"),
+    (["holding", "--motion", "a=DIR"], "DIR: --motion a: is a directory, not a trajectory file"),
     (["holding", "--motion", "z=TRAJ"], "no robot 'z'"),
     (["strands", "--motion", "a=TRAJ"], "not a Nao"),
     (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "names a robot twice"),
@@ -74,6 +75,6 @@ def test_bad_dry_runs_are_one_line(args, message, tmp_path, capsys):
 
     traj = tmp_path / "t.json"
     traj.write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[1.0]]}))
-    assert main(["dry-run", *[a.replace("TRAJ", str(traj)) for a in args]]) == 2
+    assert main(["dry-run", *[a.replace("TRAJ", str(traj)).replace("DIR", str(tmp_path)) for a in args]]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) >= 1 and message in err[-1], err
+    assert len(err) >= 1 and message.replace("DIR", str(tmp_path)) in err[-1], err

@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from topo_nao.errors import InputError
-from topo_nao.files import write_atomic
+from topo_nao.files import is_file, not_a_file, write_atomic
 from topo_nao.robots import index
 from topo_nao.robots.nao_limits import NAO, is_nao
 from topo_nao.export.trajectory import NAOQI_MOTORS, Trajectory, TrajectoryError, from_frames, from_naoqi
@@ -33,8 +33,9 @@ def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
     Raises:
         InputError: missing, empty, or rows that are not numbers of the header's width.
     """
-    if not path.is_file():
-        raise InputError([f"{path}: (file): missing (written by `topo-nao run` into every run directory)"])
+    problem = not_a_file(path)
+    if problem is not None:
+        raise InputError([f"{path}: (file): {problem} (written by `topo-nao run` into every run directory)"])
     text = path.read_text()
     lines = text.splitlines()
     if len(lines) < 2:
@@ -58,10 +59,12 @@ def check_run_dir(run_dir: Path) -> None:
     """Raise InputError unless ``run_dir`` is a folder holding a ``scenario.yaml``: what a
     command that reads a run's outputs (export, render, plot) says of anything else."""
     if not run_dir.is_dir():
-        raise InputError([f"{run_dir}: (directory): missing (a run's directory: `topo-nao run` writes one "
+        problem = "is a file, not a directory" if is_file(run_dir) else "missing"
+        raise InputError([f"{run_dir}: (directory): {problem} (a run's directory: `topo-nao run` writes one "
                           "under runs/, or where --out says)"])
-    if not (run_dir / "scenario.yaml").is_file():
-        raise InputError([f"{run_dir / 'scenario.yaml'}: (file): missing (is {run_dir} a run directory?)"])
+    problem = not_a_file(run_dir / "scenario.yaml")
+    if problem is not None:
+        raise InputError([f"{run_dir / 'scenario.yaml'}: (file): {problem} (is {run_dir} a run directory?)"])
 
 
 def _scenario_robots(run_dir: Path) -> dict[str, dict]:
@@ -132,16 +135,18 @@ def write_trajectory(traj: Trajectory, path: Path, fmt: str = "naoqi") -> None:
     write_atomic(Path(path), trajectory_text(traj, fmt))
 
 
-def read_trajectory(path: Path) -> Trajectory:
+def read_trajectory(path: Path, field: str = "(file)") -> Trajectory:
     """A NAOqi JSON (``.json``) or CSV trajectory file (``trajectory_text``'s formats; a
-    CSV row at t = 0 is the start pose).
+    CSV row at t = 0 is the start pose); ``field`` names where the path came from in the
+    message of a missing file or a directory (a flag: ``--check``).
 
     Raises:
-        InputError: missing, unreadable, or not a trajectory.
+        InputError: missing, a directory, unreadable, or not a trajectory.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError([f"{path}: (file): missing"])
+    problem = not_a_file(path, "trajectory file")
+    if problem is not None:
+        raise InputError([f"{path}: {field}: {problem}"])
     text = path.read_text(errors="replace")
     try:
         if path.suffix.lower() == ".csv":

@@ -55,7 +55,7 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
     robots = [r for r, _ in pairs]
     trajectories = {}
     for robot, path in pairs:
-        traj = read_trajectory(path)
+        traj = read_trajectory(path, f"--motion {robot}")
         violations = check_trajectory(traj)
         if violations:
             log(f"topo-nao dry-run: warning: {path}: {violations[0]} (the replay clips to the limits, as a Nao would)")

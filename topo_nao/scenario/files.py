@@ -12,7 +12,7 @@ from typing import Any
 
 from topo_nao.scenario.safe_yaml import load_yaml  # one reader of YAML files: UTF-8, size, depth, aliases, duplicate keys
 from topo_nao.errors import ScenarioError, did_you_mean
-from topo_nao.files import is_file, shown_path
+from topo_nao.files import is_file, not_a_file, shown_path
 
 
 def scenario_dir() -> Path:
@@ -44,7 +44,8 @@ def resolve_scenario_path(arg: str) -> Path:
     """An existing path as given, else the built-in of that name (``holding``, ``holding.yaml``).
 
     Raises:
-        ScenarioError: neither exists (a built-in sweep's name says so); lists the built-in names.
+        ScenarioError: neither exists (a built-in sweep's name says so; a directory is named
+            as one); lists the built-in names.
     """
     path = Path(arg)
     if is_file(path):
@@ -52,6 +53,8 @@ def resolve_scenario_path(arg: str) -> Path:
     builtin = _builtin(arg, builtin_scenarios())
     if builtin is not None:
         return builtin
+    if not_a_file(path, "scenario file") != "missing":
+        raise ScenarioError([f"{shown_path(arg)}: {not_a_file(path, 'scenario file')}"])
     if _builtin(arg, builtin_sweeps()) is not None:
         raise ScenarioError([f"{shown_path(arg)}: a built-in sweep, not a scenario; run it with topo-nao batch "
                              f"{shown_path(arg)}"])

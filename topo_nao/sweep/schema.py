@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import ScenarioError, did_you_mean, one_line
-from topo_nao.files import is_file, plain_name, shown_path
+from topo_nao.files import is_file, not_a_file, plain_name, shown_path
 from topo_nao.scenario import (
     MAX_RUNS,
     Problems,
@@ -135,7 +135,8 @@ def resolve_sweep_path(arg: str | Path) -> Path:
     """An existing path as given, else a built-in sweep (``sweep-holding``).
 
     Raises:
-        ScenarioError: neither (a built-in scenario's name says so); lists the built-in sweeps.
+        ScenarioError: neither (a built-in scenario's name says so; a directory is named as
+            one); lists the built-in sweeps.
     """
     path = Path(arg)
     if is_file(path):
@@ -144,6 +145,8 @@ def resolve_sweep_path(arg: str | Path) -> Path:
     sweeps = builtin_sweeps()
     if path.parent == Path(".") and stem in sweeps:
         return sweeps[stem]
+    if not_a_file(path, "sweep file") != "missing":
+        raise ScenarioError([f"{shown_path(arg)}: {not_a_file(path, 'sweep file')}"])
     if path.parent == Path(".") and stem in builtin_scenarios():
         raise ScenarioError([f"{shown_path(arg)}: a built-in scenario, not a sweep; run it with topo-nao run "
                              f"{shown_path(arg)}"])

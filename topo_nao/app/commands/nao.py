@@ -20,7 +20,7 @@ def export(args) -> int:
         if args.run_dir is not None:
             print("topo-nao export: give RUN_DIR or --check FILE, not both", file=sys.stderr)
             return EXIT_INVALID
-        traj = read_trajectory(args.check)
+        traj = read_trajectory(args.check, "--check")
         violations = check_trajectory(traj)
         if violations:
             print(f"{args.check}: {violations[0]}{_more(violations)}", file=sys.stderr)
