@@ -216,6 +216,19 @@ def test_a_directory_where_a_scenario_or_sweep_file_belongs_is_named_as_one(tmp_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["holding", "scenarios", "somedir.yaml"]  # nothing written
 
 
+def test_resume_without_out_is_refused_before_the_sweep_starts(tmp_path, monkeypatch):
+    import topo_nao.sweep.runner
+
+    def started(*args, **kwargs):
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(topo_nao.sweep.runner, "expand_sweep", started)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call("batch", "sweep-holding", "--resume", "--quiet")
+    assert code == 2 and err.strip() == "topo-nao: --resume: needs --out, the sweep's directory to finish", err
+    assert list(tmp_path.iterdir()) == []  # no fresh sweep in runs/
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_while_results_are_written_waits_for_them(signum):
     previous = signal.getsignal(signum)

@@ -112,9 +112,11 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
 
     Raises:
         ScenarioError: a built scenario is invalid (nothing has run).
-        BatchError: the directory holds another sweep, the backend is unavailable, or
-            the fault hook is malformed.
+        BatchError: the directory holds another sweep, ``resume`` without ``out_dir``, the
+            backend is unavailable, or the fault hook is malformed.
     """
+    if resume and out_dir is None:
+        raise BatchError("--resume: needs --out, the sweep's directory to finish")
     start = time.monotonic()
     runs = expand_sweep(sweep)
     faults = parse_faults(os.environ.get(FAULT_ENV))
