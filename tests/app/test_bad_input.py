@@ -229,6 +229,13 @@ def test_resume_without_out_is_refused_before_the_sweep_starts(tmp_path, monkeyp
     assert list(tmp_path.iterdir()) == []  # no fresh sweep in runs/
 
 
+@pytest.mark.parametrize("value, shown", [("-1", "-1"), ("0", "0"), ("-0", "0"), ("x", "'x'"), ("1.5", "'1.5'")])
+def test_every_refused_worker_count_says_a_positive_integer_is_expected(value, shown):
+    code, out, err = call("batch", "sweep-holding", f"--workers={value}")
+    assert code == 2 and err.strip() == (f"topo-nao batch: error: argument --workers: expected a positive integer, "
+                                         f"got {shown} (see topo-nao batch --help)"), err
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_while_results_are_written_waits_for_them(signum):
     previous = signal.getsignal(signum)
