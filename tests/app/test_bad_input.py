@@ -234,6 +234,41 @@ def test_a_run_into_an_earlier_runs_directory_replaces_its_outputs(tmp_path):
     assert sorted(p.name for p in sweep_dir.iterdir()) == ["sweep.json"]
 
 
+def test_a_directory_where_a_scenario_or_sweep_file_belongs_is_named_as_one(tmp_path, monkeypatch):
+    """Not "no such file": the directory is there, and is not a file; a built-in's name
+    still means the built-in when a directory of that name is here."""
+    for name in ("scenarios", "somedir.yaml", "holding"):
+        (tmp_path / name).mkdir()
+    monkeypatch.chdir(tmp_path)
+    for argv, line in ((("run", "scenarios"), "scenarios: is a directory, not a scenario file"),
+                       (("validate", "somedir.yaml/"), "somedir.yaml/: is a directory, not a scenario file"),
+                       (("batch", "scenarios"), "scenarios: is a directory, not a sweep file")):
+        code, out, err = call(*argv)
+        assert code == 2 and err.strip() == line, (argv, err)
+    assert call("validate", "holding")[0] == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["holding", "scenarios", "somedir.yaml"]  # nothing written
+
+
+def test_resume_without_out_is_refused_before_the_sweep_starts(tmp_path, monkeypatch):
+    import topo_nao.sweep.runner
+
+    def started(*args, **kwargs):
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(topo_nao.sweep.runner, "expand_sweep", started)
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call("batch", "sweep-holding", "--resume", "--quiet")
+    assert code == 2 and err.strip() == "topo-nao: --resume: needs --out, the sweep's directory to finish", err
+    assert list(tmp_path.iterdir()) == []  # no fresh sweep in runs/
+
+
+@pytest.mark.parametrize("value, shown", [("-1", "-1"), ("0", "0"), ("-0", "0"), ("x", "'x'"), ("1.5", "'1.5'")])
+def test_every_refused_worker_count_says_a_positive_integer_is_expected(value, shown):
+    code, out, err = call("batch", "sweep-holding", f"--workers={value}")
+    assert code == 2 and err.strip() == (f"topo-nao batch: error: argument --workers: expected a positive integer, "
+                                         f"got {shown} (see topo-nao batch --help)"), err
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"])
 def test_a_stop_while_results_are_written_waits_for_them(signum):
     previous = signal.getsignal(signum)

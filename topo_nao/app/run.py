@@ -15,7 +15,7 @@ from pathlib import Path
 from topo_nao.errors import RunAborted, one_line
 from topo_nao.observe.records import FrameRecord, Recorder, SceneInfo
 from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
-from topo_nao.app.outputs import (check_run_dir, make_dir, replace_previous_run, timestamped_dir,
+from topo_nao.app.outputs import (check_run_out_dir, make_dir, replace_previous_run, timestamped_dir,
                                   write_error_log)
 from topo_nao.files import shown_path, write_atomic
 from topo_nao.app.peers import frozen_comparison, run_peers, run_variants
@@ -58,7 +58,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
     if out_dir is not None:
-        check_run_dir(out_dir)  # an unusable --out fails before the scene is built
+        check_run_out_dir(out_dir)  # an unusable --out fails before the scene is built
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
     if out_dir is not None:

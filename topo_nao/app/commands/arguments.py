@@ -157,9 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Draw a run's figure (snapshots rendered offscreen, its topology "
                           "coordinates against their targets, penetration, contact when recorded) from "
                           "its run directory. Without a display set MUJOCO_GL=egl (the default here) or osmesa. "
-                          "Exit codes: 0 written, 2 invalid input, 3 no OpenGL context for rendering.")
+                          "Exit codes: 0 written, 2 invalid input, 3 no OpenGL context for rendering, or the figure "
+                          "could not be written once drawn (a full disk).")
     plot.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
-    plot.add_argument("--out", type=Path, metavar="PNG", help="output file (default RUN_DIR/figure.png)")
+    plot.add_argument("--out", type=Path, metavar="PNG", help="output file, .png (default RUN_DIR/figure.png)")
 
     render = sub.add_parser("render", help="film a run into a video (MP4, WebM or GIF)",
                             description="Film a run from its run directory (joints.csv holds every control "
@@ -167,7 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "frame nearest t = k / fps. MP4 and WebM need the video extra (pip install "
                             "'topo-nao[video]': imageio, imageio-ffmpeg); GIF needs nothing extra. Without a "
                             "display set MUJOCO_GL=egl (the default here) or osmesa. "
-                            "Exit codes: 0 written, 2 invalid input (or the extra missing), 3 no OpenGL context.")
+                            "Exit codes: 0 written, 2 invalid input (or the extra missing), 3 no OpenGL context, or the "
+                            "video could not be written once rendered (a full disk).")
     render.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a run directory of `topo-nao run`")
     render.add_argument("--out", type=Path, metavar="FILE", help="FILE.mp4, .webm or .gif (default RUN_DIR/video.mp4)")
     render.add_argument("--camera", metavar="NAME",
@@ -249,7 +251,10 @@ def _speed(text: str) -> float | None:
 
 
 def _positive_int(text: str) -> int:
-    value = _non_negative_int(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
