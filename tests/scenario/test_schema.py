@@ -780,3 +780,31 @@ def test_the_declaration_is_cheap_to_import_and_help_and_list_need_no_pydantic()
                 f"print('pydantic' in sys.modules)")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
         assert out == "False\n", (argv, out)
+
+
+# ----------------------------------------------------------------------------- strands, criteria, variants, numbers
+
+
+@pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("1E3", 1e3), ("-2.5e-4", -2.5e-4), ("1e0", 1.0),
+                                         ("+1.5E+2", 150.0), (".5e1", 5.0), ("1.0e1", 10.0)])
+def test_a_number_in_yaml_1_2_float_syntax_is_a_number(text, value):
+    from topo_nao.scenario.safe_yaml import parse_yaml_text
+
+    assert parse_yaml_text(f"x: {text}\ny: '{text}'\n", "n.yaml") == {"x": value, "y": text}
+
+
+def test_scientific_notation_is_read_where_a_number_is_expected_and_quoted_stays_a_string(tmp_path):
+    path = tmp_path / "sci.yaml"
+    path.write_text("name: '1e-3'\nduration: 1e0\nphysics_dt: 1e-3\nrobots: {a: {x: 1E-1}}\n"
+                    "success: {max_penetration_m: 5e-3}\n")
+    code, out, err = call("validate", path)
+    assert code == 0 and out.startswith(f"{path}: ok (1e-3, dynamic, 1 s"), err
+    sc = load_scenario(path)
+    assert (sc.name, sc.duration, sc.physics_dt, sc.robot("a").x) == ("1e-3", 1.0, 1e-3, 0.1)
+    assert load_yaml_text(sc.to_yaml())["name"] == "1e-3"  # written back quoted
+
+
+def load_yaml_text(text):
+    from topo_nao.scenario.safe_yaml import parse_yaml_text
+
+    return parse_yaml_text(text, "scenario.yaml")

@@ -179,15 +179,15 @@ class Scenario:
     def to_yaml(self) -> str:
         """:meth:`to_dict` as YAML, headed by a comment naming the ``place`` each placed
         robot's x, y and yaw come from (what a run writes to ``scenario.yaml``)."""
-        import yaml
+        from topo_nao.scenario.safe_yaml import dump_yaml
 
         def place(p: Placement) -> str:  # as a file may write it back (facing: true excludes yaw)
             fields = p.model_dump(mode="json", exclude={"yaw"} if p.facing else None)
-            return yaml.safe_dump(fields, default_flow_style=True, sort_keys=False).strip()
+            return dump_yaml(fields, default_flow_style=True, sort_keys=False).strip()
 
         notes = "".join(f"# robots.{name}.place: {place(p)} (resolved into its x, y and yaw below)\n"
                         for name, p in self.placements.items())
-        return notes + yaml.safe_dump(self.to_dict(), sort_keys=False)
+        return notes + dump_yaml(self.to_dict(), sort_keys=False)
 
     def _comparison_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -9,11 +9,14 @@ On top of PyYAML's safe loader:
   expand the document beyond :data:`MAX_NODES` nodes (the "billion laughs"); both are
   counted while composing, in time linear in the file;
 - a mapping that gives one key twice is refused (PyYAML keeps the last silently);
-- integers too long to convert are refused.
+- integers too long to convert are refused;
+- numbers in YAML 1.2's float syntax with an exponent (``1e-3``, ``1E3``, ``-2.5e-4``), which
+  YAML 1.1 reads as strings, are numbers (:data:`FLOAT_12`); quoted, they stay strings.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +38,9 @@ MAX_NODES = 200_000
 """Most nodes a document may have once every alias is expanded."""
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+
+FLOAT_12 = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$")
+"""YAML 1.2 (core schema) floats with an exponent: those YAML 1.1's resolver misses."""
 
 
 class _LimitedLoader(yaml.SafeLoader):
@@ -78,6 +84,21 @@ class _LimitedLoader(yaml.SafeLoader):
         self._total += n
         if self._total > MAX_NODES:
             raise ComposerError(None, None, f"more than {MAX_NODES} values once aliases are expanded", mark)
+
+
+_LimitedLoader.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_12, list("-+0123456789."))
+
+
+class _Dumper(yaml.SafeDumper):
+    """SafeDumper that quotes the strings :class:`_LimitedLoader` would read as numbers."""
+
+
+_Dumper.add_implicit_resolver("tag:yaml.org,2002:float", FLOAT_12, list("-+0123456789."))
+
+
+def dump_yaml(data: Any, **options: Any) -> str:
+    """``yaml.safe_dump`` whose text :func:`parse_yaml_text` reads back as the same data."""
+    return yaml.dump(data, Dumper=_Dumper, **options)
 
 
 def _check_duplicate_keys(node: MappingNode) -> None:
