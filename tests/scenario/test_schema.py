@@ -785,6 +785,16 @@ def test_the_declaration_is_cheap_to_import_and_help_and_list_need_no_pydantic()
 # ----------------------------------------------------------------------------- strands, criteria, variants, numbers
 
 
+
+def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
+    path = tmp_path / "ov.yaml"
+    path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"
+                    "variants:\n  big: {robots: {b: {x: 0.05}}}\nsuccess: {upright: true}\n")
+    code, _, err = call("validate", "--scene", path)
+    assert code == 2 and err.startswith(f"{path}: variants.big.robots: a and b overlap by ") and \
+        len(err.splitlines()) == 1, err
+
+
 @pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("1E3", 1e3), ("-2.5e-4", -2.5e-4), ("1e0", 1.0),
                                          ("+1.5E+2", 150.0), (".5e1", 5.0), ("1.0e1", 10.0)])
 def test_a_number_in_yaml_1_2_float_syntax_is_a_number(text, value):

@@ -135,6 +135,9 @@ class Scenario:
     ``partner_motion`` entries (1 for groups not listed)."""
     file: str | None = None
     """The file as the user named it (messages about the scene start with it)."""
+    where: str = ""
+    """Where the file holds this scenario, as problem lines name it: ``""`` (the file's
+    own), ``variants.<name>.`` for a variant's."""
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)

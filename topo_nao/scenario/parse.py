@@ -164,7 +164,7 @@ def _variants(problems: Problems, entries, variant_robots: Mapping[str, dict], d
             for line in exc.problems:
                 problems.lines.append(f"{file}: variants.{name}.{line.removeprefix(f'{file}: ')}")
             continue
-        out.append(Variant(name, entries[name].description, scenario))
+        out.append(Variant(name, entries[name].description, dataclasses.replace(scenario, where=f"variants.{name}.")))
     return tuple(out)
 
 

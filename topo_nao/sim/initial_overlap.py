@@ -17,10 +17,11 @@ INITIAL_OVERLAP_M = 0.001
 
 
 def check_initial_overlap(model: mujoco.MjModel, data: mujoco.MjData, pairs: Sequence[tuple[str, str]],
-                          file: str, placed: set[str] = frozenset()) -> None:
+                          file: str, placed: set[str] = frozenset(), where: str = "") -> None:
     """Robots that start inside each other are an invalid placement, not a run to judge.
     The line says how far apart their roots must be to clear it (:func:`clearing_distance`;
-    for a robot of ``placed``, the one placed with ``robots.<r>.place``, its ``distance``).
+    for a robot of ``placed``, the one placed with ``robots.<r>.place``, its ``distance``);
+    its field paths start with ``where`` (``variants.<name>.`` for a variant's scene).
 
     Raises:
         ScenarioError: naming the scenario file, the robots, the geoms and the depth.
@@ -32,10 +33,10 @@ def check_initial_overlap(model: mujoco.MjModel, data: mujoco.MjData, pairs: Seq
             g1, g2 = (model.geom(g).name for g in pair)
             ref, moved = (b, a) if a in placed and b not in placed else (a, b)
             now, clear = clearing_distance(model, data, ref, moved)
-            hint = (f"robots.{moved}.place.distance: {clear:.3f} or more clears it" if moved in placed else
+            hint = (f"{where}robots.{moved}.place.distance: {clear:.3f} or more clears it" if moved in placed else
                     f"{moved}'s root {clear:.3f} m or more from {ref}'s (now {now:.3f} m, along the line between "
                     "them) clears it")
-            problems.append(f"{file}: robots: {a} and {b} overlap by {-dist * 1e3:.1f} mm at the start "
+            problems.append(f"{file}: {where}robots: {a} and {b} overlap by {-dist * 1e3:.1f} mm at the start "
                             f"({g1} and {g2} intersect); place them further apart: {hint}")
     if problems:
         raise ScenarioError(problems)

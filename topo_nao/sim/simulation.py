@@ -95,7 +95,8 @@ class Simulation:
         self.frames = round(sc.duration / sc.control_dt)
         self.robot_pairs = robot_pairs([r.name for r in sc.robots])
         check_initial_overlap(self.model, self.data, self.robot_pairs,
-                              sc.file or (sc.source.name if sc.source else f"{sc.name}.yaml"), placed=set(sc.placements))
+                              sc.file or (sc.source.name if sc.source else f"{sc.name}.yaml"), placed=set(sc.placements),
+                              where=sc.where)
         names = [r.name for r in sc.robots]
         self.step_contacts = StepContacts(self.model, names, [robot_geoms(self.model, n) for n in names])
         """The contact forces of every physics step of a frame (observe.contact), averaged per frame."""
