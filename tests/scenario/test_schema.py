@@ -78,6 +78,11 @@ def test_declaration_agrees_with_the_models():
     assert robots.MODEL_KINDS == tuple(TREES)
     assert robots.RobotBody.model_fields["model"].annotation.__args__ == tuple(TREES)
     assert bounds.MAX_SUBDIVIDE == MAX_SUBDIVIDE and robots.PROPORTION_KEYS == tuple(PROPORTION_PARTS)
+    from topo_nao.robots.catalog import DEFAULT_KEYFRAME, body_names
+    from topo_nao.scenario.schema.pairs import HOLD_BODIES
+
+    assert robots.DEFAULT_KEYFRAMES == DEFAULT_KEYFRAME
+    assert set(HOLD_BODIES) == set(TREES) and all(set(b) <= body_names(k) for k, b in HOLD_BODIES.items())
     for name in ["a", "run-1", "a.b", "a.", "a..b", "..", ".a", "-a", "x" * 64, "x" * 65, "a/b", "a b", "ä", "a._-"]:
         assert (bool(re.fullmatch(bounds.PLAIN_NAME_PATTERN, name)) and len(name) <= 64) == is_plain_name(name), name
 
@@ -374,10 +379,20 @@ def _names_field(line: str, path: tuple) -> bool:
 def _documented_default(data, path, info, file):
     if path in DYNAMIC_DEFAULTS:
         return DYNAMIC_DEFAULTS[path](data, file)
+    from topo_nao.scenario.schema.pairs import HOLD_BODIES
+    from topo_nao.scenario.schema.robots import DEFAULT_KEYFRAMES
+
     if path[0] == "pairs" and path[2:] == ("name",):
         return f"pair{path[1]}"
+    if path[0] == "pairs" and path[2:] == ("contact", "bodies"):  # the holder's model's
+        holder = data["pairs"][path[1]]["paths"][0].split("/")[0]
+        return HOLD_BODIES[(data["robots"][holder] or {}).get("model", "nao")]
     if path[0] == "variants" and len(path) == 5 and path[2] == "robots":  # not replaced: the base robot's
-        return data["robots"][path[3]].get(path[4], info.get_default(call_default_factory=True))
+        base = data["robots"][path[3]] or {}
+        return base.get(path[4], DEFAULT_KEYFRAMES[base.get("model", "nao")] if path[4] == "keyframe"
+                        else info.get_default(call_default_factory=True))
+    if path[0] == "robots" and path[2:] == ("keyframe",):  # the model's
+        return DEFAULT_KEYFRAMES[(data["robots"][path[1]] or {}).get("model", "nao")]
     return info.get_default(call_default_factory=True)
 
 
@@ -784,6 +799,36 @@ def test_the_declaration_is_cheap_to_import_and_help_and_list_need_no_pydantic()
 
 # ----------------------------------------------------------------------------- strands, criteria, variants, numbers
 
+STRANDS = {"duration": 2.0, "mode": "kinematic",
+           "robots": {"a": {"model": "strand"}, "b": {"model": "strand", "x": 0.08, "yaw": 1.5708}},
+           "pairs": [{"paths": ["a/base-tip", "b/base-tip"],
+                      "schedule": [{"time": 0.0, "writhe": 0.3, "center": [0.5, 0.5], "density": 0.0}]}]}
+
+
+def test_a_strand_takes_its_models_defaults_not_a_naos():
+    """A strand not given a keyframe starts straight; a contact hold on strands not given
+    bodies holds with the holder's links; a Nao keeps stand and its arms."""
+    from topo_nao.scenario.schema.pairs import NAO_ARM_BODIES
+
+    data = copy.deepcopy(STRANDS)
+    data["pairs"][0]["contact"] = {"start": 1.0}
+    sc = parse_scenario(data, file="st.yaml")
+    assert sc.robot("a").keyframe == sc.robot("b").keyframe == "straight"
+    assert sc.pairs[0].contact.bodies == tuple(f"link{i}" for i in range(1, 9))
+    assert sc.to_dict()["robots"]["a"]["keyframe"] == "straight"
+    holding = parse_scenario(_holding(pairs__0__contact={"start": 3.0}), file="h.yaml")
+    assert holding.robot("a").keyframe == "stand" and holding.pairs[0].contact.bodies == NAO_ARM_BODIES
+    data["robots"]["a"]["keyframe"] = "stand"  # written: still refused
+    assert problems_of(data, "st.yaml") == ["st.yaml: robots.a.keyframe: unknown keyframe 'stand' of model strand; "
+                                            "available: ['bent', 'straight']"]
+
+
+def test_an_unknown_joint_of_a_strand_is_told_that_none_takes_a_value():
+    data = copy.deepcopy(STRANDS)
+    data["robots"]["a"]["joints"] = {"j0": 0.1}
+    assert problems_of(data, "st.yaml") == ["st.yaml: robots.a.joints.j0: unknown joint of model strand; none takes "
+                                            "a value (its joints are ball joints: set the posture with keyframe)"]
+    assert "joints: HeadPitch, HeadYaw, LAnklePitch" in problems_of(_holding(robots__a__joints={"Neck": 0.1}))[0]
 
 
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):

@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 from topo_nao.scenario.assembled import PairConfig, PathRef
 from topo_nao.scenario.reader import Problems
 from topo_nao.scenario.robot_config import check_robot_name
-from topo_nao.scenario.schema.pairs import ContactConfig, PairEntry
+from topo_nao.scenario.schema.pairs import HOLD_BODIES, ContactConfig, PairEntry
 from topo_nao.scenario.schema.robots import RobotConfig
 
 
@@ -32,6 +32,8 @@ def check_pairs(problems: Problems, entries: Sequence[PairEntry | None], robots:
             if robot_distance is False:
                 problems.error(f"{path}.contact", "a contact hold needs the robot-robot distance rows it closes; "
                                "remove constraints.robot_distance: false or the contact block")
+            if None not in paths and contact.bodies is None:  # the holder's model gives the default
+                contact = contact.model_copy(update={"bodies": HOLD_BODIES[robots[paths[0].robot].model]})
             if not _check_contact(problems, contact, f"{path}.contact", paths, robots):
                 contact = None
         if None in paths or None in entry.schedule or (entry.contact is not None and contact is None):
@@ -76,7 +78,7 @@ def _check_contact(problems: Problems, contact: ContactConfig, path: str, paths:
         problems.error(path, f"the holder {holder.name!r} (the first path's robot) must be controlled")
         ok = False
     for key, robot in (("bodies", holder), ("onto", partner), ("clear", partner)):
-        ok &= _check_bodies(problems, getattr(contact, key), f"{path}.{key}", robot)
+        ok &= _check_bodies(problems, getattr(contact, key) or (), f"{path}.{key}", robot)
     return ok
 
 

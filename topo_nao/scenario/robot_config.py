@@ -94,8 +94,8 @@ def _placements(problems: Problems, bodies: Mapping[str, RobotEntry], given: tup
 
 
 def check_joint_values(problems: Problems, values: Mapping[str, float], path: str, model: str | None) -> dict[str, float]:
-    """A mapping joint name → value [rad] of a model's 1-dof joints (unknown names
-    listed), each within the model's joint range.
+    """A mapping joint name → value [rad] of a model's 1-dof joints (an unknown name is
+    told the joints that take a value), each within the model's joint range.
 
     Coupled joints (:data:`COUPLED_JOINTS`, the Nao's LHipYawPitch and RHipYawPitch, one
     motor): a value given for one of them is set for both; both given with different
@@ -112,7 +112,9 @@ def check_joint_values(problems: Problems, values: Mapping[str, float], path: st
     for name, value in values.items():
         where = f"{path}.{name}"
         if name not in valid:
-            problems.error(where, f"unknown joint of model {model}; joints: {', '.join(sorted(valid))}")
+            problems.error(where, f"unknown joint of model {model}; " + (
+                f"joints: {', '.join(sorted(ranges))}" if ranges else
+                "none takes a value (its joints are ball joints: set the posture with keyframe)"))
             continue
         if name not in ranges:
             problems.error(where, f"a ball joint of model {model}; only hinge joints take a value "

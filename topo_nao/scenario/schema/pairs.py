@@ -33,7 +33,14 @@ from topo_nao.scenario.schema.fields import (
 
 NAO_ARM_BODIES = ("LBicep", "LElbow", "LForeArm", "LWrist", "LGripper",
                   "RBicep", "RElbow", "RForeArm", "RWrist", "RGripper")
-"""A Nao's arm bodies below the shoulders: the default holding bodies of a contact hold."""
+"""A Nao's arm bodies below the shoulders: a Nao's default holding bodies of a contact hold."""
+
+STRAND_LINKS = tuple(f"link{i}" for i in range(1, 9))
+"""A strand's links, its bodies with geoms: a strand's default holding bodies (it wraps with its whole chain)."""
+
+HOLD_BODIES = {"nao": NAO_ARM_BODIES, "strand": STRAND_LINKS}
+"""Model kind → the holding bodies of a contact hold that gives no ``bodies``
+(tests/scenario/test_schema.py checks them against the models)."""
 
 
 class CoordinateKeyframe(Declared):
@@ -79,8 +86,9 @@ class ContactConfig(Declared):
     the pair's first path) closes the geoms of ``bodies`` onto the partner (the robot of the
     second path) and keeps the total normal force between the two robots inside ``force``."""
 
-    bodies: tuple[Text, ...] = F(NAO_ARM_BODIES, "the holder's bodies that may touch the partner (default: "
-                                 "its arms below the shoulders)", min_length=1, max_length=MAX_LIST)
+    bodies: tuple[Text, ...] | None = F(None, "the holder's bodies that may touch the partner (not given: a "
+                                        "nao's arms below the shoulders, a strand's links link1 to link8)",
+                                        min_length=1, max_length=MAX_LIST)
     onto: Annotated[tuple[Text, ...], Expect("a list of the partner's body names")] = F((), "the partner's bodies to close onto (empty: whichever is closest), "
                                "e.g. [Head]", max_length=MAX_LIST)
     clear: Annotated[tuple[Text, ...], Expect("a list of the partner's body names")] = F(

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from topo_nao.scenario.schema.bounds import (
     ANGLE_RAD,
@@ -29,6 +29,10 @@ from topo_nao.scenario.schema.fields import (
 
 MODEL_KINDS = ("nao", "strand")
 """Robot model kinds (topo_nao.robots.skeleton.TREES; tests/scenario/test_schema.py keeps them equal)."""
+
+DEFAULT_KEYFRAMES = {"nao": "stand", "strand": "straight"}
+"""Model kind → the keyframe a robot takes when it gives none (topo_nao.robots.catalog.DEFAULT_KEYFRAME;
+tests/scenario/test_schema.py keeps them equal)."""
 
 PROPORTION_KEYS = ("arms", "legs", "trunk", "head")
 """The parts ``robots.<r>.proportions`` names (topo_nao.robots.nao_limits.PROPORTION_PARTS, which
@@ -65,8 +69,8 @@ class RobotBody(Declared):
     y: Number = F(0.0, "root placement along the world's y axis", unit="m", **PLACEMENT_M)
     yaw: Number = F(0.0, "heading about +z (0 faces +x)", unit="rad", **ANGLE_RAD)
     scale: Number = F(1.0, "uniform body scale (lengths ∝ s, masses ∝ s³)", ge=0.5, le=2.0)
-    keyframe: Text = F("stand", "initial posture, a keyframe of the model (nao: stand, crouch; strand: "
-                       "straight, bent)")
+    keyframe: Text | None = F(None, "initial posture, a keyframe of the model (nao: stand, crouch; strand: "
+                              "straight, bent); not given: the model's, stand for a nao, straight for a strand")
     joints: JointValues = F({}, "joint name → value overriding the keyframe (hinge joints, each within its "
                             "range; the Nao's LHipYawPitch and RHipYawPitch are one motor)", unit="rad")
     controlled: Flag = F(True, "moved by the topology controller (false: holds its pose or follows "
@@ -78,6 +82,14 @@ class RobotBody(Declared):
         "(unlisted parts: 1)")
     skeleton_subdivide: Integer = F(1, "every skeleton segment split into this many (k× segments per path)",
                                     ge=1, le=MAX_SUBDIVIDE)
+
+    @model_validator(mode="after")
+    def _model_keyframe(self):
+        """A keyframe not given is the model's (:data:`DEFAULT_KEYFRAMES`); None: a robot a
+        tolerant reading dropped."""
+        if self is not None and self.keyframe is None:
+            object.__setattr__(self, "keyframe", DEFAULT_KEYFRAMES[self.model])
+        return self
 
 
 class RobotEntry(RobotBody):
