@@ -11,6 +11,10 @@ import pytest
 
 import topo_nao
 from topo_nao.app.run import run_scenario
+from topo_nao.observe.criteria import DYNAMIC_ONLY
+
+KINEMATIC = {"mode": "kinematic", **{f"success.{name}": None for name in DYNAMIC_ONLY}}
+"""holding run kinematic: without the criteria only a dynamic run judges."""
 
 
 def test_import_is_light_and_every_name_resolves_with_a_docstring():
@@ -61,7 +65,7 @@ def _stepped_equals_ran(scenario, tmp_path):
 
 
 def test_own_targets_steer_the_writhe():
-    scenario = topo_nao.load_scenario("holding", {"duration": 1.0, "mode": "kinematic"})
+    scenario = topo_nao.load_scenario("holding", {"duration": 1.0, **KINEMATIC})
     pulled, held = topo_nao.Simulation(scenario), topo_nao.Simulation(scenario)
     start = pulled.coordinates()["hold"]
     for _ in range(25):
@@ -92,7 +96,7 @@ def test_api_page_names_every_public_name():
 
 
 def test_a_target_for_an_unknown_pair_is_refused():
-    sim = topo_nao.Simulation(topo_nao.load_scenario("holding", {"duration": 0.1, "mode": "kinematic"}))
+    sim = topo_nao.Simulation(topo_nao.load_scenario("holding", {"duration": 0.1, **KINEMATIC}))
     with pytest.raises(ValueError, match="no pair 'grip'"):
         sim.step({"grip": topo_nao.TopologyCoordinates(0.0, (0.5, 0.5), 0.0)})
 

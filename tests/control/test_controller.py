@@ -8,6 +8,7 @@ import proxsuite
 import pytest
 
 from topo_nao.control.controller import TopologyController
+from topo_nao.observe.criteria import DYNAMIC_ONLY
 from topo_nao.scenario import (
     ConstraintConfig,
     ControllerConfig,
@@ -138,7 +139,8 @@ def test_one_frame_reduces_error_and_satisfies_its_rows(model):
 def test_kinematic_convergence_to_a_hold():
     """From upright postures, repeated frames reach the holding target's writhe within 0.05
     with no robot–robot penetration and the feet unmoved."""
-    sc = load_scenario("holding", {"mode": "kinematic", "duration": 6.0, "recording": {"enabled": False}})
+    sc = load_scenario("holding", {"mode": "kinematic", "duration": 6.0, "recording": {"enabled": False},
+                                   **{f"success.{name}": None for name in DYNAMIC_ONLY}})
     sim = Simulation(sc)
     status, _ = sim.run()
     metrics = sim.results(status, 1.0)

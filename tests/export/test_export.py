@@ -71,8 +71,17 @@ def test_joints_csv_has_every_joint_commanded_and_measured(holding):
 
 
 def test_kinematic_run_commands_are_the_configuration(tmp_path):
+    import yaml
+
+    from topo_nao.observe.criteria import DYNAMIC_ONLY
+    from topo_nao.scenario import builtin_scenarios, load_yaml
+
+    data = load_yaml(builtin_scenarios()["holding"])  # without the criteria only a dynamic run judges
+    data["success"] = {k: v for k, v in data["success"].items() if k not in DYNAMIC_ONLY}
+    scenario = tmp_path / "holding.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     out = tmp_path / "run"
-    assert topo_nao("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording", "--quiet",
+    assert topo_nao("run", scenario, "--mode", "kinematic", "--duration", "0.2", "--no-recording", "--quiet",
                     "--out", out).returncode in (0, 1)
     header, rows = _joints(out)
     for name in ("LShoulderPitch", "HeadPitch", "RHipYawPitch"):

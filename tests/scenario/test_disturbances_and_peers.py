@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from topo_nao.errors import ScenarioError
+from topo_nao.observe.criteria import DYNAMIC_ONLY
 from topo_nao.scenario import ConstraintConfig, builtin_scenarios, load_scenario, parse_scenario
 
 from scenario_data import holding as _holding  # noqa: E402
@@ -36,7 +37,9 @@ def test_disturbances_are_validated_one_line_per_problem():
         assert sum(text in p for p in problems) == 1, (text, problems)
     assert len(problems) == len(expected)
     with pytest.raises(ScenarioError) as info:
-        parse_scenario(_holding(disturbances=[PUSH], mode="kinematic"), file="push.yaml")
+        data = _holding(disturbances=[PUSH], mode="kinematic")
+        data["success"] = {k: v for k, v in data["success"].items() if k not in DYNAMIC_ONLY}  # refused too
+        parse_scenario(data, file="push.yaml")
     assert info.value.problems == ["push.yaml: disturbances: pushes need physics: mode is 'kinematic', use mode: dynamic"]
 
 

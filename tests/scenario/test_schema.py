@@ -831,6 +831,31 @@ def test_an_unknown_joint_of_a_strand_is_told_that_none_takes_a_value():
     assert "joints: HeadPitch, HeadYaw, LAnklePitch" in problems_of(_holding(robots__a__joints={"Neck": 0.1}))[0]
 
 
+def test_a_criterion_the_scene_cannot_judge_is_refused(tmp_path):
+    """neck_hold needs a pair on two Naos, holder_tilt_max_rad a controlled Nao, the contact
+    criteria a dynamic run; each refused where the scene lacks it, and only there."""
+    data = copy.deepcopy(STRANDS)
+    data["success"] = {"neck_hold": True, "holder_tilt_max_rad": 0.1, "writhe_error_max": 0.1}
+    path = tmp_path / "st.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, _, err = call("validate", path)
+    assert code == 2 and err.splitlines() == [
+        f"{path}: success.neck_hold: cannot be judged in this scene: it judges a holder Nao's forearms around a "
+        "partner Nao's neck, and no entry of pairs has its two paths on two Naos; remove it (success.neck_hold: null in "
+        "overrides)",
+        f"{path}: success.holder_tilt_max_rad: cannot be judged in this scene: it judges the controlled Naos, and "
+        "the scene has none; remove it (success.holder_tilt_max_rad: null in overrides)"]
+    contact = ["contact_fraction_min", "contact_force_min", "contact_force_max", "contact_p95_force_max",
+               "contact_peak_force_max"]
+    lines = problems_of(_holding(mode="kinematic"), "holding.yaml")
+    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in contact]
+    assert lines[0] == ("holding.yaml: success.contact_fraction_min: cannot be judged in kinematic mode: a kinematic "
+                        "run has no contacts nor forces (its contact figures are all 0); use mode: dynamic or remove "
+                        "it (success.contact_fraction_min: null in overrides)")
+    load_scenario("holding", {"mode": "kinematic", **{f"success.{c}": None for c in contact}})
+    parse_scenario(_holding(), file="holding.yaml")  # dynamic, two Naos: every criterion judged
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

@@ -87,10 +87,12 @@ class KinematicHolding:
     solves: one per iteration) and writhe are taken."""
 
     def __init__(self):
+        from topo_nao.observe.criteria import DYNAMIC_ONLY  # noqa: PLC0415
         from topo_nao.scenario import load_scenario  # noqa: PLC0415
         from topo_nao.sim.simulation import Simulation  # noqa: PLC0415
 
-        self.sim = Simulation(load_scenario("holding", {"mode": "kinematic"}))
+        kinematic = {"mode": "kinematic", **{f"success.{name}": None for name in DYNAMIC_ONLY}}  # judged by forces
+        self.sim = Simulation(load_scenario("holding", kinematic))
         self.model, self.data = self.sim.model, self.sim.data
         self.qpos0 = self.data.qpos.copy()
         self.times: list[float] = []

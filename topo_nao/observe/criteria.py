@@ -37,6 +37,17 @@ HOLD_ASPECTS = ("writhe", "center", "density", "contact")
 pair's ``not_judged`` (a writhe met with the arm only resting on the partner is a hold
 whose center, density and contact nobody looked at)."""
 
+NEEDS = {
+    "dynamic": ("dynamic mode only", "a kinematic run has no contacts nor forces (its contact figures are all 0)"),
+    "nao": ("a scene with a Nao only", "it judges Naos, and the scene has none"),
+    "controlled_nao": ("a scene with a controlled Nao only", "it judges the controlled Naos, and the scene has none"),
+    "nao_pair": ("a pair on two Naos only", "it judges a holder Nao's forearms around a partner Nao's neck, and no "
+                 "entry of pairs has its two paths on two Naos"),
+}
+"""What a criterion may need of the scene (:attr:`Criterion.needs`) → (where it applies,
+why it cannot be judged elsewhere): validation refuses it where the scene lacks it
+(``scenario/parse.py``)."""
+
 PEER_PENETRATION_LOST_M = 0.01
 """A frozen peer whose penetration exceeds this [m] has lost the hold (it went through)."""
 
@@ -89,6 +100,7 @@ class Criterion:
             ``measure value unit op threshold`` (flags, times).
         judges: which part of a pair's hold it judges (one of :data:`HOLD_ASPECTS`, or
             ``""``): what ``metrics.json`` ``pairs[k].not_judged`` leaves out.
+        needs: what the scene must have for it to be judged (keys of :data:`NEEDS`).
     """
 
     name: str
@@ -101,6 +113,7 @@ class Criterion:
     op: str = "≤"
     show: Callable[[Any, Any], str] | None = None
     judges: str = ""
+    needs: tuple[str, ...] = ()
 
     def shown(self, value: Any, threshold: Any) -> str:
         """What the criterion measured, against its threshold, in words."""
@@ -198,20 +211,22 @@ def _registry(*criteria: Criterion) -> dict[str, Criterion]:
 
 REGISTRY: dict[str, Criterion] = _registry(
     Criterion("upright", "true: no robot falls (torso 25 % below its start, or tilted more than 0.35 rad)",
-              "flag", _upright, show=_show_upright),
+              "flag", _upright, show=_show_upright, needs=("nao",)),
     Criterion("holder_tilt_max_rad", "largest torso tilt [rad] over the hold window allowed, every controlled "
               "Nao and every Nao that holds with contact, whoever moves it (a holder reaches with its arms, it "
               "does not lean on its partner)",
               judge=lambda t, j: _at_most(max((r["window_max_tilt_rad"] for r in j.metrics.get("robots", {}).values()
                                                if (r.get("controlled") or r.get("holds"))
                                                and r.get("window_max_tilt_rad") is not None),
-                                              default=math.nan), t), window=True, measure="largest tilt", unit="rad"),
+                                              default=math.nan), t), window=True, measure="largest tilt", unit="rad",
+              needs=("controlled_nao",)),
     Criterion("max_foot_slip_m", "largest horizontal foot displacement [m] allowed, every Nao",
-              judge=lambda t, j: _at_most(j.robots("max_foot_slip_m"), t), measure="largest", unit="m"),
+              judge=lambda t, j: _at_most(j.robots("max_foot_slip_m"), t), measure="largest", unit="m", needs=("nao",)),
     Criterion("max_penetration_m", "largest robot–robot penetration depth [m] allowed",
               judge=lambda t, j: _at_most(j.metrics["max_penetration_m"], t), measure="largest", unit="m"),
     Criterion("max_self_penetration_m", "largest penetration [m] of a Nao's limbs into its own body allowed",
-              judge=lambda t, j: _at_most(j.robots("max_self_penetration_m"), t), measure="largest", unit="m"),
+              judge=lambda t, j: _at_most(j.robots("max_self_penetration_m"), t), measure="largest", unit="m",
+              needs=("nao",)),
     Criterion("hold_window", "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule "
               "keyframe + 1 s to the end; t1 null: the end)", "window"),
     Criterion("writhe_error_max", "largest |w − w_target| over the hold window allowed, every pair",
@@ -227,22 +242,24 @@ REGISTRY: dict[str, Criterion] = _registry(
               op="≥", judges="writhe"),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
               "of every pair with a contact block, at least", judge=_contact("fraction", min, _at_least),
-              window=True, measure="share of frames", op="≥", judges="contact"),
+              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic",)),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
-              judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact"),
+              judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact",
+              needs=("dynamic",)),
     Criterion("contact_force_max", "mean normal force [N] between them over the hold window, at most",
-              judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact"),
+              judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact",
+              needs=("dynamic",)),
     Criterion("contact_p95_force_max", "95th percentile of the per-frame mean normal force [N] between them "
               "over the hold window (leaving out each push and 0.5 s after it), at most (a band's top + 1 N)",
               judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N",
-              judges="contact"),
+              judges="contact", needs=("dynamic",)),
     Criterion("contact_peak_force_max", "largest per-frame mean normal force [N] between them over the hold "
               "window (leaving out each push and 0.5 s after it), at most (2 × a band's top)",
               judge=_contact("frame_peak_force_n", max, _at_most), window=True, measure="largest frame mean",
-              unit="N", judges="contact"),
+              unit="N", judges="contact", needs=("dynamic",)),
     Criterion("neck_hold", "true: every pair's holder has its forearms around the partner's neck over the "
               "whole hold window (see docs/scenarios.md for the geometry)", "flag", _neck_hold, window=True,
-              show=_show_neck),
+              show=_show_neck, needs=("nao_pair",)),
     Criterion("max_writhe_jump", "largest per-frame |Δw| of a controlled pair allowed (a pass-through "
               "jumps by ≈ 1)", judge=lambda t, j: _at_most(max(
                   (p["max_writhe_jump"] for p in j.metrics.get("pairs", []) if "max_writhe_jump" in p),
@@ -266,6 +283,10 @@ REGISTRY: dict[str, Criterion] = _registry(
               "freeze, at most", judge=_controlled, measure="largest writhe error after the freeze"),
 )
 """Every criterion a scenario's ``success`` block may set, by name."""
+
+DYNAMIC_ONLY = tuple(name for name, c in REGISTRY.items() if "dynamic" in c.needs)
+"""The criteria only a dynamic run judges (the contact criteria): a scenario run kinematic
+leaves them out (overrides ``success.<name>: None``)."""
 
 
 def evaluate(success: Mapping[str, Any], judged: Judged) -> dict[str, dict]:

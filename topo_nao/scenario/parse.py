@@ -62,6 +62,8 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode)
     check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt)
     success = _success(problems, doc.success, data.get("success"), doc.duration, doc.control_dt)
+    check_judgeable(problems, success, doc.mode, robots if len(robots) == len(given) else None,
+                    pairs if doc.pairs is not None and len(pairs) == len(doc.pairs) else None)
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
     frozen = check_frozen(problems, comparison.frozen if comparison else None, robots, given, doc.mode, doc.duration)
@@ -110,6 +112,31 @@ def _success(problems: Problems, success, raw: Any, duration: float | None, cont
             problems.error("success.hold_window", f"{list(window)} holds {frames} control frame(s) of this run; a "
                            f"hold is judged over at least {MIN_WINDOW_FRAMES} ({MIN_WINDOW_FRAMES * control_dt:g} s)")
     return out
+
+
+def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | None,
+                    robots: Mapping[str, Any] | None, pairs: list | None) -> None:
+    """Each criterion of ``success`` the scene cannot judge (what its ``needs`` asks,
+    observe.criteria.NEEDS, it lacks) is refused; None: a part that is invalid, whose
+    needs are not checked."""
+    from topo_nao.observe.criteria import NEEDS, REGISTRY
+    from topo_nao.robots.nao_limits import is_nao
+
+    has = {"dynamic": None if mode is None else mode != "kinematic"}
+    if robots is not None:
+        has["nao"] = any(is_nao(r.model) for r in robots.values())
+        has["controlled_nao"] = any(is_nao(r.model) and r.controlled for r in robots.values())
+        if pairs is not None:
+            has["nao_pair"] = any(p.paths[0].robot != p.paths[1].robot and is_nao(robots[p.paths[0].robot].model)
+                                  and is_nao(robots[p.paths[1].robot].model) for p in pairs)
+    for name in success:
+        for need in REGISTRY[name].needs if name in REGISTRY else ():
+            if has.get(need) is False:
+                where = "in kinematic mode" if need == "dynamic" else "in this scene"
+                fix = "use mode: dynamic or remove it" if need == "dynamic" else "remove it"
+                problems.error(f"success.{name}", f"cannot be judged {where}: {NEEDS[need][1]}; {fix} "
+                               f"(success.{name}: null in overrides)")
+                break
 
 
 def _variant_robots(problems: Problems, entries, data: Mapping, robots, given: tuple) -> dict[str, dict]:

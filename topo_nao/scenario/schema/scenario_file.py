@@ -10,7 +10,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model
 
-from topo_nao.observe.criteria import REGISTRY
+from topo_nao.observe.criteria import NEEDS, REGISTRY
 from topo_nao.scenario.schema.bounds import (
     GAIN,
     MAX_DURATION,
@@ -241,7 +241,7 @@ class Comparison(Declared):
 
 def _criterion_field(name: str) -> tuple[Any, Any]:
     criterion = REGISTRY[name]
-    doc = criterion.description
+    doc = criterion.description + "".join(f" ({NEEDS[need][0]})" for need in criterion.needs)
     if criterion.kind == "flag":
         return Flag | None, F(None, doc)
     if criterion.kind == "time":
