@@ -433,3 +433,18 @@ def test_fuzz_short_runs(tmp_path_factory, data):
         assert not new and all(line.startswith(f"{path}:") for line in err.splitlines()), err
     else:
         assert json.loads((out / "metrics.json").read_text())["status"] in ("completed", "diverged", "aborted")
+
+
+def test_mode_kinematic_on_the_command_line_leaves_out_the_force_criteria_and_says_so(tmp_path):
+    """A scenario file that asks for the contact forces in kinematic mode is invalid (the
+    validate test), but `--mode kinematic` asks to run a dynamic scenario without its
+    physics: its force criteria go with the physics, named on stderr and in scenario.yaml."""
+    out = tmp_path / "kin"
+    code, _, err = call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording", "--out", out)
+    assert code in (0, 1), err
+    assert "--mode kinematic: leaves out success.contact_fraction_min, success.contact_force_min" in err, err
+    written = load_yaml(out / "scenario.yaml")
+    assert written["mode"] == "kinematic"
+    assert not any(k.startswith("contact_") for k, v in written["success"].items() if v is not None)
+    code, _, err = call("run", "partner-moves", "--mode", "kinematic", "--duration", "5", "--out", tmp_path / "pm")
+    assert code == 2 and "a frozen peer needs the physics" in err, err  # the comparison is the experiment itself

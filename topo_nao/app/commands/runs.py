@@ -25,8 +25,10 @@ def run(args) -> int:
         from topo_nao.video.render import DEFAULT_SIZE
 
         check_video_path(args.video, DEFAULT_SIZE, "--video")
-    scenario = load_scenario(args.scenario, overrides)
     say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
+    if args.mode == "kinematic":  # the criteria a kinematic run cannot judge leave with the physics, said here
+        overrides |= _kinematic_leaves_out(load_scenario, args.scenario, overrides, say)
+    scenario = load_scenario(args.scenario, overrides)
     try:
         with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
             result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
@@ -53,6 +55,20 @@ def run(args) -> int:
         if not args.quiet:
             print(f"video: {video.path} ({video.frames} frames, {video.bytes / 1e3:.0f} kB)")
     return result.exit_code
+
+
+def _kinematic_leaves_out(load_scenario, name: str, overrides: dict, say) -> dict:
+    """The overrides (``success.<criterion>: None``) that take out of scenario ``name`` the
+    criteria only a dynamic run judges (the contact forces), when ``--mode kinematic`` asks for
+    a run without physics; says which. Empty when the scenario sets none of them."""
+    from topo_nao.observe.criteria import DYNAMIC_ONLY
+
+    base = load_scenario(name, {k: v for k, v in overrides.items() if k != "mode"})
+    names = [c for c in DYNAMIC_ONLY if base.success.get(c) is not None]
+    if names:
+        say(f"topo-nao: --mode kinematic: leaves out {', '.join(f'success.{c}' for c in names)} "
+            "(a kinematic run has no contact forces)")
+    return {f"success.{c}": None for c in names}
 
 
 def batch(args) -> int:
