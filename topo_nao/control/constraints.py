@@ -31,7 +31,6 @@ from topo_nao.control.tasks import (
 )
 from topo_nao.control.tasks.frames import FrameRows
 from topo_nao.control.tasks.joints import coupling_rows_into
-from topo_nao.control.tasks.rows import clip
 
 
 @dataclass
@@ -193,6 +192,6 @@ class JointBox:
         step = self.stance_speed * dt
         for legs, start in self.stances:
             if t >= start - 1e-9:
-                lower[legs] = clip(lower[legs], -step, 0.0)
-                upper[legs] = clip(upper[legs], 0.0, step)
+                lower[legs] = np.clip(lower[legs], -step, 0.0)
+                upper[legs] = np.clip(upper[legs], 0.0, step)
         return lower, upper

@@ -195,11 +195,8 @@ def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
     return indices
 
 
-_PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-
-
 def _solved(info, x: np.ndarray) -> bool:
-    return info.status == _PROXQP_SOLVED and _all_finite(x)
+    return info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and _all_finite(x)
 
 
 class FrameSolver:

@@ -23,9 +23,10 @@ import math
 from collections.abc import Mapping
 from typing import NamedTuple
 
+import numpy as np
+
 from topo_nao.control.hold_yield import BalanceReading, HoldYield, YieldState
 from topo_nao.control.tasks import ContactApproach, HoldDepth
-from topo_nao.control.tasks.rows import clip
 
 RETREAT_DEPTH_M = 0.005
 """How far [m] the regulator may plan the holding geoms *off* the partner's surface (a
@@ -102,7 +103,7 @@ class SqueezeRegulator:
         elif force > high:
             error *= OVER_FORCE_GAIN
         floor = -(OPEN_DEPTH_M if open_hold else self.retreat_depth)
-        self.depth = float(clip(self.depth + self.gain * error * dt, floor, self.max_depth))
+        self.depth = float(np.clip(self.depth + self.gain * error * dt, floor, self.max_depth))
         return self.depth
 
 

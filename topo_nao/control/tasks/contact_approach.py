@@ -13,7 +13,6 @@ from numba import njit
 
 from topo_nao.control.tasks.distance import (HoldDepth, SoftRows, _pair_distances, fill_distance_rows,
                                              no_soft_rows)
-from topo_nao.control.tasks.rows import clip
 from topo_nao.robots.native import data_pointer, model_pointer
 
 
@@ -92,8 +91,7 @@ class ContactApproach:
         [m], rows (k,); ``hold`` None: the hold has not closed, nothing changes. One compiled
         pass (:func:`_relax_holding_rows`)."""
         k = len(distances)
-        keep = np.empty(k, dtype=bool)
-        keep.fill(True)
+        keep = np.ones(k, dtype=bool)
         if hold is None:
             return keep, no_soft_rows(C.shape[1])
         allowed = min(hold.depth + hold.slack, self.max_depth)
@@ -129,7 +127,7 @@ class ContactApproach:
         if len(picked):
             fill_distance_rows(model, data, self.onto[picked], fromto[picked], dist[picked], moving,
                                np.arange(len(picked)), 0.0, C, np.zeros(len(picked)), first)
-        wanted = clip(-hold.depth - dist[picked], -self.step, self.step)
+        wanted = np.clip(-hold.depth - dist[picked], -self.step, self.step)
         return SoftRows(C, wanted)
 
 

@@ -9,12 +9,6 @@ import numpy as np
 from numba import njit
 
 
-clip = getattr(getattr(np, "_core", None), "umath", np).clip
-"""``np.clip(a, low, high)`` as the ufunc it calls (the same values, bit for bit, NaN
-included), without its Python wrappers, which cost a microsecond or two a call on the
-frame's small arrays and scalars (numpy 1.x: ``np.clip`` itself)."""
-
-
 class Rows(NamedTuple):
     """Double-sided linear rows ``lower ≤ C Δq ≤ upper``; inactive rows have ±inf bounds.
 
