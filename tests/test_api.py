@@ -55,6 +55,8 @@ def _stepped_equals_ran(scenario, tmp_path):
     results = list(sim.iter_frames())
     n = round(scenario.duration / scenario.control_dt)
     assert len(results) == sim.frames == n and sim.frame == n and sim.time == pytest.approx(scenario.duration)
+    with pytest.raises(RuntimeError, match=f"its {n} frames .* are done; finish"):
+        sim.step()  # past the scenario's duration
     stepped = sim.finish(tmp_path / "stepped")
     ran = run_scenario(scenario, tmp_path / "ran", recording=False, progress=False).metrics
     assert stepped["frames"] == ran["frames"] == n + 1

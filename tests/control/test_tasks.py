@@ -95,6 +95,41 @@ def test_com_rows_match_finite_differences_and_polygon_margin(scene):
     np.testing.assert_allclose(rows.C[active] @ dv, normals @ (com1 - com0), atol=1e-10, rtol=1e-3)
 
 
+def test_support_halfplanes_of_non_finite_soles_stay_inside_their_buffers(scene):
+    """A hull of NaN corners pops nothing (every comparison is false): the kernel then
+    returns 2 × 8 − 2 edges for two soles, which must fit the limit's buffers (numba writes
+    past an array's end without a word; with 4 rows per sole it did)."""
+    from topo_nao.control.tasks.balance import _support_halfplanes
+
+    model, q0 = scene
+    cfg = mink.Configuration(model)
+    cfg.update(q0)
+    soles = [model.geom("a/l_sole").id, model.geom("a/r_sole").id]
+    limit = SupportPolygonLimit(model, model.body("a/torso").id, soles, margin=0.01)
+    xpos = cfg.data.geom_xpos.copy()
+    xpos[soles] = np.nan
+    m = _support_halfplanes(xpos, cfg.data.geom_xmat, model.geom_size, limit._soles, limit.margin,
+                            limit._hull_key, limit._hull_size, limit._normals, limit._offsets)
+    assert 0 < m <= len(limit._normals) and m <= len(limit._offsets)
+
+
+def test_a_non_finite_or_misshapen_configuration_is_a_value_error_not_a_crash(scene):
+    from topo_nao.scenario import load_scenario
+    from topo_nao.sim.simulation import Simulation
+
+    sim = Simulation(load_scenario("holding", {"duration": 0.2}))
+    q = sim.planned_configuration().copy()
+    goal = {"hold": sim.schedules["hold"](0.0)}
+    q[7] = np.nan
+    with pytest.raises(ValueError, match=r"qpos is not finite at 1 entry \(first: 7, nan\)"):
+        sim.controller.solve(q, goal, 0.0)
+    with pytest.raises(ValueError, match=r"qpos of shape \(3,\); expected"):
+        sim.controller.solve(np.zeros(3), goal, 0.0)
+    with pytest.raises(ValueError, match="not finite"):
+        sim.controller.measure(q)
+    assert sim.controller.solve(sim.planned_configuration(), goal, 0.0).solved  # and it goes on
+
+
 def test_polygon_margin_of_a_square():
     square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])  # counter-clockwise
     assert point_polygon_margin(np.array([0.5, 0.5]), square) == pytest.approx(0.5)

@@ -75,6 +75,30 @@ def test_a_joint_action_moves_its_servo_target_by_its_velocity_limit():
     assert np.array_equal(env.sim.data.ctrl[others], before[others])  # nothing else moved (b is passive)
 
 
+def test_a_nan_action_is_refused_and_the_episode_goes_on():
+    """A NaN action used to reach the servo targets and the compiled rows (a segfault);
+    ±inf saturates like every value outside the space."""
+    env = TopologyEnv("holding", duration=0.2)
+    env.reset(seed=0)
+    before = env.sim.data.ctrl.copy()
+    action = np.zeros(env.action_space.shape, np.float32)
+    action[3] = np.nan
+    with pytest.raises(ValueError, match=r"action is NaN at entries \[3\]"):
+        env.step(action)
+    assert np.array_equal(env.sim.data.ctrl, before)  # nothing moved
+    action[3] = np.inf
+    env.step(action)
+    k = env.actuators[3]
+    assert env.sim.data.ctrl[k] == pytest.approx(min(before[k] + env.max_increment[3],
+                                                     env.sim.servos.ctrl_range[k, 1]), abs=1e-6)
+    targets = TopologyEnv("holding", duration=0.2, action="targets")
+    targets.reset(seed=0)
+    bad = targets.action_space.sample()
+    bad[0] = np.nan
+    with pytest.raises(ValueError, match="action is NaN"):
+        targets.step(bad)
+
+
 def test_random_actions_fall_and_the_fall_costs_the_steps_left():
     env = TopologyEnv("holding", duration=2.0)
     env.reset(seed=0)
@@ -176,8 +200,10 @@ def test_a_step_returns_the_same_without_the_run_record(tmp_path):
     with pytest.raises(RuntimeError, match="keep_run=True"):
         lean.sim.finish(tmp_path / "lean")
     metrics = full.sim.finish(tmp_path / "full")
-    assert metrics["frames"] == lean.frames + 2  # the reset's frame, the steps' and finish's
-    assert (tmp_path / "full" / "timeseries.csv").is_file()
+    assert metrics["frames"] == lean.frames + 1  # the reset's frame and each step's: finish adds none
+    times = [float(r.split(",")[0]) for r in (tmp_path / "full" / "timeseries.csv").read_text().splitlines()[1:]]
+    assert len(times) == lean.frames + 1 and all(b > a for a, b in zip(times, times[1:]))  # no frame twice
+    assert full.sim.finish()["frames"] == lean.frames + 1  # nor a second finish
     with pytest.raises(ValueError, match="keep_run: 'no'; True or False"):  # not read as truthy
         TopologyEnv("holding", keep_run="no")
 

@@ -191,9 +191,21 @@ class TopologyController:
 
     # ------------------------------------------------------------------ per frame
 
+    def _configuration_of(self, qpos) -> np.ndarray:
+        """``qpos`` as the model's configuration (nq,) floats; a ValueError for another shape
+        or a non-finite entry (the compiled rows assume finite poses)."""
+        q = np.asarray(qpos, dtype=float)
+        if q.shape != (self.model.nq,):
+            raise ValueError(f"qpos of shape {q.shape}; expected ({self.model.nq},), the model's configuration")
+        if not np.isfinite(q).all():
+            bad = np.flatnonzero(~np.isfinite(q))
+            raise ValueError(f"qpos is not finite at {len(bad)} entr{'y' if len(bad) == 1 else 'ies'} "
+                             f"(first: {int(bad[0])}, {q[bad[0]]})")
+        return q
+
     def measure(self, qpos: np.ndarray) -> dict[str, PairState]:
         """Topology coordinates of every controlled pair at ``qpos`` (no solve)."""
-        self.configuration.update(np.asarray(qpos, dtype=float))
+        self.configuration.update(self._configuration_of(qpos))
         self.tree_writhe.update(self.configuration.data, force=True)
         out = {}
         for pair, task in zip(self.pairs, self.objective.writhe_tasks):
@@ -238,7 +250,7 @@ class TopologyController:
         ``timings`` (optional) receives ``skeleton``, ``topology``, ``writhe`` and ``qp_build`` [ms]."""
         t0 = time.perf_counter()
         cfg = self.configuration
-        cfg.update(np.asarray(qpos, dtype=float))
+        cfg.update(self._configuration_of(qpos))
         self.tree_writhe.update(cfg.data, force=True)
         t1 = time.perf_counter()
 

@@ -398,6 +398,8 @@ class TopologyEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action of shape {a.shape}; expected {self.action_space.shape}")
+        if np.isnan(a).any():  # ±inf saturates, as every value outside the space is clipped
+            raise ValueError(f"action is NaN at entries {np.flatnonzero(np.isnan(a)).tolist()[:8]}")
         if self.action_mode == "joints":
             self.drive.set_action(a)  # written by the drive in place of the controller's Δq
             result = self._result

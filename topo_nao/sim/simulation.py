@@ -136,6 +136,7 @@ class Simulation:
         self.stop_reason: str | None = None
         self.mujoco_messages: list[str] = []
         self._next_frame = 0
+        self._observed_frame = -1  # the last frame _solve_and_observe recorded
         self.last_observation = None  # the observer's FrameObservation of the latest frame
         self._last_physics_ms = 0.0
         self._created = time.perf_counter()
@@ -194,6 +195,7 @@ class Simulation:
         configuration toward the schedules' targets (``targets`` replacing some), then
         hand the frame to the observer (and what it observed to the recorders)."""
         k = self._next_frame
+        self._observed_frame = k
         t = k * self.scenario.control_dt
         if self.dynamic:  # the mean force of the physics steps since the last frame, and the balance
             balance = (self.hold_balance.read(self.data, self.floor, self.contacts)
@@ -266,12 +268,16 @@ class Simulation:
 
         Raises:
             ValueError: a target for a pair the scenario does not have.
-            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning).
+            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning), or
+                the scenario's frames are done.
         """
         sc = self.scenario
         unknown = set(targets or {}) - set(self.schedules)
         if unknown:
             raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
+        if self._next_frame >= self.frames:
+            raise RuntimeError(f"{sc.name}: its {self.frames} frames ({sc.duration:g} s) are done; finish() the run "
+                               "(a longer run: the scenario's duration)")
         result = self._solve_and_observe(targets)
         self.advance(result)
         why = self.divergence()
@@ -298,8 +304,10 @@ class Simulation:
         content for the frames so far (status ``completed``), judged against the scenario's
         success criteria; written with the run directory's other files (scenario.yaml,
         timeseries.csv, joints.csv) when ``out_dir`` is given. ``targets`` as in `step`
-        (the final frame's, for a run that steered some pairs itself). Call it once, at the end."""
-        self._solve_and_observe(targets)  # the final state, as `run` ends
+        (the final frame's, for a run that steered some pairs itself). Call it at the end; the
+        final state is recorded once, however often it is called."""
+        if self._observed_frame != self._next_frame:  # the final state, as `run` ends (once:
+            self._solve_and_observe(targets)         # a Gymnasium step has observed it already)
         metrics = self.results("completed", time.perf_counter() - self._created)
         if out_dir is not None:
             self.write_outputs(Path(out_dir), metrics)

@@ -92,7 +92,7 @@ def support_polygon(model: mujoco.MjModel, data: mujoco.MjData, sole_geoms: list
 @njit(cache=True)
 def _support_halfplanes(geom_xpos, geom_xmat, geom_size, soles, margin, key, size, normals, offsets):  # pragma: no cover
     """:func:`support_polygon` and :func:`polygon_halfplanes` in one compiled pass, into
-    ``normals`` (≥ 4k, 2) and ``offsets`` (≥ 4k,) for the k sole box geoms ``soles``;
+    ``normals`` (≥ 8k, 2) and ``offsets`` (≥ 8k,) for the k sole box geoms ``soles``;
     returns the number of edges m (−1: degenerate corners, use the Python functions).
     The feet rarely move: while no sole centre moved more than 1e-5 m from ``key``
     (k, 3), the last half-planes (``size[0]`` of them) stand; otherwise ``key`` and
@@ -184,8 +184,10 @@ class SupportPolygonLimit(DoubleSidedLimit):
         self._soles = np.array(self.sole_geoms, dtype=np.int64)
         # the sole positions the half-planes were computed for (NaN: never), and those
         self._hull_key = np.full((len(self._soles), 3), np.nan)
-        self._normals = np.zeros((4 * len(self._soles), 2))
-        self._offsets = np.zeros(4 * len(self._soles))
+        # room for every edge the hull kernel can return (2 × the corners: a hull of
+        # non-finite corners pops nothing), so that no input writes past them
+        self._normals = np.zeros((8 * len(self._soles), 2))
+        self._offsets = np.zeros(8 * len(self._soles))
         self._hull_size = np.zeros(1, dtype=np.int64)
 
     @property
