@@ -103,7 +103,8 @@ def test_bad_requests_are_one_line_before_anything_runs(holding_run, tmp_path, c
                         (("--camera", "drone"), "unknown camera 'drone'; one of front"),
                         (("--camera", "top", "--azimuth", "10"), "not both"),
                         (("--distance", "-1"), "--distance"),
-                        (("--fps", "0"), "0 < fps")):
+                        (("--fps", "0"), "0 < fps"),
+                        (("--fps", "60", "--out", tmp_path / "v.gif"), "a GIF shows at most 50 frames a second")):
         code = _exit_code(main, ["render", str(holding_run), *map(str, args)])
         err = capsys.readouterr().err
         assert code == 2, (args, err)
@@ -180,6 +181,31 @@ def test_a_video_whose_folder_goes_while_it_is_written_is_one_line_and_leaves_no
         writer.close()
     assert failed.value.exit_code == EXIT_ABORTED  # one line, exit 3 (not "internal error")
     assert writer.close() == 0 and not path.exists()
+
+
+@pytest.mark.parametrize("fps", [10.0, 25.0, 30.0, 24.0, 15.0, 50.0, 7.5])
+def test_a_gif_lasts_its_time_at_any_fps_it_takes(fps, tmp_path):
+    """GIF delays are whole hundredths of a second: 30 fps used to store 30 ms a frame (a
+    video 10 % short); the delays carry the rounding, so the frames end within 5 ms of k / fps."""
+    from PIL import Image
+
+    from topo_nao.video.encode import VideoWriter
+
+    path, n = tmp_path / "v.gif", 40
+    writer = VideoWriter(path, fps, (16, 16))
+    for k in range(n):  # every frame different (a white pixel moving over black): none merged
+        frame = np.zeros((16, 16, 3), np.uint8)
+        frame[k // 16, k % 16] = 255
+        writer.append(frame)
+    writer.close()
+    with Image.open(path) as gif:
+        delays = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            delays.append(gif.info["duration"])
+    assert len(delays) == n and min(delays) >= 20
+    ends = np.cumsum(delays)
+    assert np.max(np.abs(ends - 1000.0 * np.arange(1, n + 1) / fps)) <= 5.0
 
 
 @pytest.mark.slow

@@ -28,11 +28,24 @@ class MissingExtra(TopoNaoError):
     """An optional dependency is not installed (exit 2, one line saying what to install)."""
 
 
-def check_video_path(path: Path, size: tuple[int, int], flag: str = "--out") -> None:
+GIF_MAX_FPS = 50.0
+"""The most frames a second a GIF shows: its delays are whole hundredths of a second, and
+players stretch a delay under 2 of them (to 10, mostly)."""
+
+
+def gif_delays_ms(frames: int, fps: float) -> list[int]:
+    """Each frame's delay [ms] in a GIF at ``fps``: whole hundredths of a second whose
+    running sum stays within half a hundredth of k / fps (30 fps: 30, 40, 30, 30, 40, …
+    ms), so that the video lasts its time."""
+    cs = [round((k + 1) * 100.0 / fps) - round(k * 100.0 / fps) for k in range(frames)]
+    return [10 * c for c in cs]
+
+
+def check_video_path(path: Path, size: tuple[int, int], flag: str = "--out", fps: float | None = None) -> None:
     """Raise before any rendering if ``path`` cannot be written as a video of ``size``
-    (width, height) [px]: a directory, a folder that cannot be made or written, an unknown
-    suffix, an odd size for MP4/WebM (their yuv420p chroma is subsampled by two) or the
-    video extra missing.
+    (width, height) [px] at ``fps``: a directory, a folder that cannot be made or written, an
+    unknown suffix, an odd size for MP4/WebM (their yuv420p chroma is subsampled by two), a
+    GIF faster than :data:`GIF_MAX_FPS`, or the video extra missing.
 
     Raises:
         TopoNaoError: one line ``<path>: <flag>: <problem>`` (exit 2).
@@ -42,6 +55,10 @@ def check_video_path(path: Path, size: tuple[int, int], flag: str = "--out") -> 
     if suffix not in FORMATS:
         raise TopoNaoError(one_line(f"{path}: {flag}: unknown video format {suffix or '(no suffix)'!r}; "
                                     f"one of {', '.join(FORMATS)}"))
+    if suffix == ".gif" and fps is not None and fps > GIF_MAX_FPS:
+        raise TopoNaoError(one_line(f"{path}: --fps: {fps:g}: a GIF shows at most {GIF_MAX_FPS:g} frames a second "
+                                    "(its delays are whole hundredths of a second); use --fps 50 or less, "
+                                    "or .mp4 or .webm"))
     if suffix in _FFMPEG:
         w, h = size
         if w % 2 or h % 2:
@@ -85,7 +102,7 @@ class VideoWriter:
         self.size = size
         self.frames = 0
         suffix = self.path.suffix.lower()
-        check_video_path(self.path, size, flag)
+        check_video_path(self.path, size, flag, self.fps)
         self._gif: list = [] if suffix == ".gif" else None
         self._palette = None
         self._ffmpeg = None
@@ -152,8 +169,9 @@ class VideoWriter:
                 self._ffmpeg = None
             elif self._gif:
                 first, *rest = self._gif
-                # GIF delays are in hundredths of a second
-                first.save(self.path, save_all=True, append_images=rest, duration=round(1000 / self.fps),
+                # GIF delays are whole hundredths of a second: carried from frame to frame
+                first.save(self.path, save_all=True, append_images=rest, duration=gif_delays_ms(len(self._gif),
+                                                                                               self.fps),
                            loop=0, disposal=1)
             if self.frames and not self.path.is_file():  # ffmpeg says why on stderr, and exits without a file
                 raise FileNotFoundError("the encoder wrote no file")

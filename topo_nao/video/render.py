@@ -116,7 +116,7 @@ def render_run(run_dir: Path, out: Path | None = None, *, view: View | None = No
     if not (math.isfinite(fps) and 0 < fps <= 240):
         raise TopoNaoError(f"--fps: expected 0 < fps <= 240, got {fps:g}")
     if not default or Path(run_dir).is_dir():  # (no run directory: that is what is reported, below)
-        check_video_path(out, size, flag)  # before the run directory is read and anything rendered
+        check_video_path(out, size, flag, fps)  # before the run directory is read and anything rendered
     replay = RunReplay.read(run_dir)
     width, height = size
     model = tinted_model(replay.model, replay.robots, fast=True)

@@ -22,9 +22,9 @@ def run(args) -> int:
                  if v is not None}
     if args.video is not None:  # an unusable video path or a missing extra fails before the run
         from topo_nao.video.encode import check_video_path
-        from topo_nao.video.render import DEFAULT_SIZE
+        from topo_nao.video.render import DEFAULT_FPS, DEFAULT_SIZE
 
-        check_video_path(args.video, DEFAULT_SIZE, "--video")
+        check_video_path(args.video, DEFAULT_SIZE, "--video", DEFAULT_FPS)
     say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     if args.mode == "kinematic":  # the criteria a kinematic run cannot judge leave with the physics, said here
         overrides |= _kinematic_leaves_out(load_scenario, args.scenario, overrides, say)
