@@ -1,6 +1,6 @@
 name: sweep-push
 description: >-
-  Pushes on a's torso during the hold: 0.2 s of 6-20 N from the front (force -x, a pushed
+  Pushes on a's torso during the hold: 0.2 s of 6-16 N (in 2 N steps) from the front (force -x, a pushed
   backwards, away from b), the back (+x), the left (-y) and the right (+y), 5 s into
   `holding` (the hold target is reached at 3 s), with and without eq. 9's ZMP rows
   (6 magnitudes x 4 directions x 2 = 48 runs of 8 s, recording off). The largest push

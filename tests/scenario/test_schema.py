@@ -854,6 +854,17 @@ def test_a_criterion_the_scene_cannot_judge_is_refused(tmp_path):
                         "it (success.contact_fraction_min: null in overrides)")
     load_scenario("holding", {"mode": "kinematic", **{f"success.{c}": None for c in contact}})
     parse_scenario(_holding(), file="holding.yaml")  # dynamic, two Naos: every criterion judged
+    # no pair: the coordinates' criteria and the contact's; a pair without a contact block: the contact's
+    pair_criteria = ["writhe_min_abs", "writhe_error_max", "center_error_max", "density_error_max"]
+    lines = problems_of(_holding(pairs=[]), "holding.yaml")
+    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in pair_criteria + contact]
+    assert lines[0].endswith("cannot be judged in this scene: it judges the controlled pairs' coordinates, and pairs "
+                             "is empty; remove it (success.writhe_min_abs: null in overrides)")
+    data = _holding()
+    del data["pairs"][0]["contact"]
+    lines = problems_of(data, "holding.yaml")
+    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in contact]
+    assert "no entry of pairs has one" in lines[0]
 
 
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):

@@ -346,6 +346,9 @@ def test_a_ray_address_where_nothing_listens_is_one_line_at_once(tmp_path, capsy
     assert main(["batch", str(good), "--backend", "ray", "--ray-address", "headnode", "--out", str(tmp_path / "r")]) == 2
     assert "expected host:port, ray://host:port, auto or local" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+    assert main(["batch", str(good), "--ray-address", "127.0.0.1:6379", "--out", str(tmp_path / "r")]) == 2
+    assert "--ray-address: 127.0.0.1:6379: needs --backend ray" in capsys.readouterr().err  # not ignored
+    assert not (tmp_path / "r").exists()
 
 
 def test_plot_handles_random_categorical_and_no_parameters():

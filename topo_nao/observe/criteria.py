@@ -43,6 +43,9 @@ NEEDS = {
     "controlled_nao": ("a scene with a controlled Nao only", "it judges the controlled Naos, and the scene has none"),
     "nao_pair": ("a pair on two Naos only", "it judges a holder Nao's forearms around a partner Nao's neck, and no "
                  "entry of pairs has its two paths on two Naos"),
+    "pair": ("a scenario with a pair only", "it judges the controlled pairs' coordinates, and pairs is empty"),
+    "contact_pair": ("a pair with a contact block only", "it judges the contact of the pairs with a contact block, "
+                     "and no entry of pairs has one"),
 }
 """What a criterion may need of the scene (:attr:`Criterion.needs`) → (where it applies,
 why it cannot be judged elsewhere): validation refuses it where the scene lacks it
@@ -230,46 +233,47 @@ REGISTRY: dict[str, Criterion] = _registry(
     Criterion("hold_window", "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule "
               "keyframe + 1 s to the end; t1 null: the end)", "window"),
     Criterion("writhe_error_max", "largest |w − w_target| over the hold window allowed, every pair",
-              judge=lambda t, j: _at_most(j.worst("writhe_error_max"), t), window=True, measure="largest", judges="writhe"),
+              judge=lambda t, j: _at_most(j.worst("writhe_error_max"), t), window=True, measure="largest", judges="writhe",
+              needs=("pair",)),
     Criterion("center_error_max", "largest |c − c_target| (max of both components) over the hold window "
               "allowed, every pair", judge=lambda t, j: _at_most(j.worst("center_error_max"), t), window=True,
-              measure="largest", judges="center"),
+              measure="largest", judges="center", needs=("pair",)),
     Criterion("density_error_max", "largest |d − d_target| [rad] over the hold window allowed, every pair",
               judge=lambda t, j: _at_most(j.worst("density_error_max"), t), window=True, measure="largest",
-              unit="rad", judges="density"),
+              unit="rad", judges="density", needs=("pair",)),
     Criterion("writhe_min_abs", "smallest |w| over the hold window required, every pair",
               judge=lambda t, j: _at_least(j.worst("min_abs_writhe", min), t), window=True, measure="smallest |w|",
-              op="≥", judges="writhe"),
+              op="≥", judges="writhe", needs=("pair",)),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
               "of every pair with a contact block, at least", judge=_contact("fraction", min, _at_least),
-              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic",)),
+              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "contact_pair")),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
               judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact",
-              needs=("dynamic",)),
+              needs=("dynamic", "contact_pair")),
     Criterion("contact_force_max", "mean normal force [N] between them over the hold window, at most",
               judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact",
-              needs=("dynamic",)),
+              needs=("dynamic", "contact_pair")),
     Criterion("contact_p95_force_max", "95th percentile of the per-frame mean normal force [N] between them "
               "over the hold window (leaving out each push and 0.5 s after it), at most (a band's top + 1 N)",
               judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N",
-              judges="contact", needs=("dynamic",)),
+              judges="contact", needs=("dynamic", "contact_pair")),
     Criterion("contact_peak_force_max", "largest per-frame mean normal force [N] between them over the hold "
               "window (leaving out each push and 0.5 s after it), at most (2 × a band's top)",
               judge=_contact("frame_peak_force_n", max, _at_most), window=True, measure="largest frame mean",
-              unit="N", judges="contact", needs=("dynamic",)),
+              unit="N", judges="contact", needs=("dynamic", "contact_pair")),
     Criterion("neck_hold", "true: every pair's holder has its forearms around the partner's neck over the "
               "whole hold window (see docs/scenarios.md for the geometry)", "flag", _neck_hold, window=True,
               show=_show_neck, needs=("nao_pair",)),
     Criterion("max_writhe_jump", "largest per-frame |Δw| of a controlled pair allowed (a pass-through "
               "jumps by ≈ 1)", judge=lambda t, j: _at_most(max(
                   (p["max_writhe_jump"] for p in j.metrics.get("pairs", []) if "max_writhe_jump" in p),
-                  default=math.nan), t), measure="largest |Δw|"),
+                  default=math.nan), t), measure="largest |Δw|", needs=("pair",)),
     Criterion("max_tangle_jump", "largest per-frame |Δw| allowed over all path pairs of the two robots",
               judge=lambda t, j: _at_most(j.metrics["max_tangle_jump"], t), measure="largest |Δw|"),
     Criterion("no_fallback_after", "no QP fallback after this time [s]", "time", _no_fallback_after,
               show=_show_fallback),
     Criterion("tracking_writhe_error_max", "|w − w_target| allowed at every frame after tracking_start",
-              judge=_tracking, measure="largest", judges="writhe"),
+              judge=_tracking, measure="largest", judges="writhe", needs=("pair",)),
     Criterion("tracking_start", "time [s] from which tracking_writhe_error_max applies", "time"),
     Criterion("joint_space_min_penetration_m", "comparison: the joint-space run must penetrate at least "
               "this [m]", judge=_joint_space("max_penetration_m"), measure="joint-space peer's largest", unit="m",

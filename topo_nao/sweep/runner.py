@@ -112,11 +112,14 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
 
     Raises:
         ScenarioError: a built scenario is invalid (nothing has run).
-        BatchError: the directory holds another sweep, ``resume`` without ``out_dir``, the
-            backend is unavailable, or the fault hook is malformed.
+        BatchError: the directory holds another sweep, ``resume`` without ``out_dir``, a Ray
+            address without the Ray backend, the backend is unavailable, or the fault hook is
+            malformed.
     """
     if resume and out_dir is None:
         raise BatchError("--resume: needs --out, the sweep's directory to finish")
+    if ray_address is not None and backend != "ray":
+        raise BatchError(f"--ray-address: {ray_address}: needs --backend ray (the {backend} backend has no address)")
     start = time.monotonic()
     runs = expand_sweep(sweep)
     faults = parse_faults(os.environ.get(FAULT_ENV))
