@@ -55,8 +55,6 @@ def _stepped_equals_ran(scenario, tmp_path):
     results = list(sim.iter_frames())
     n = round(scenario.duration / scenario.control_dt)
     assert len(results) == sim.frames == n and sim.frame == n and sim.time == pytest.approx(scenario.duration)
-    with pytest.raises(RuntimeError, match=f"its {n} frames .* are done; finish"):
-        sim.step()  # past the scenario's duration
     stepped = sim.finish(tmp_path / "stepped")
     ran = run_scenario(scenario, tmp_path / "ran", recording=False, progress=False).metrics
     assert stepped["frames"] == ran["frames"] == n + 1
@@ -111,3 +109,22 @@ def test_the_package_lists_only_its_api():
 
     assert dir(topo_nao) == sorted(topo_nao.__all__)
     assert not {"importlib", "annotations", "solver_build", "scenario"} & set(dir(topo_nao))
+
+
+def test_misused_calls_say_what_they_expect():
+    """The API's entry points answer a wrong kind of argument with a TypeError that says what
+    they take, not an AttributeError from deep inside."""
+    with pytest.raises(TypeError, match=r"Simulation needs a Scenario, got str 'holding': topo_nao.load_scenario"):
+        topo_nao.Simulation("holding")
+    with pytest.raises(TypeError, match="Simulation needs a Scenario"):
+        run_scenario("holding")
+    with pytest.raises(TypeError, match=r"overrides: expected a mapping of field paths to values"):
+        topo_nao.load_scenario("holding", [1, 2])
+    scenario = topo_nao.load_scenario("holding", {"duration": 0.1})
+    with pytest.raises(TypeError, match=r"drives: a object is not a topo_nao.sim.drives.Drive"):
+        topo_nao.Simulation(scenario, drives=[object()])
+    sim = topo_nao.Simulation(scenario, drives=None)  # None: no drives
+    with pytest.raises(TypeError, match=r"targets\['hold'\]: expected TopologyCoordinates\(writhe, center, density\), "
+                                        "got tuple"):
+        sim.step({"hold": (-0.4, (0.5, 0.3), 0.6)})
+    sim.step()  # and it goes on

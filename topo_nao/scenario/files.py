@@ -89,6 +89,9 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
     """
     from topo_nao.scenario.parse import parse_scenario
 
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"overrides: expected a mapping of field paths to values ({{'duration': 2.0}}), got "
+                        f"{type(overrides).__name__}")
     path = resolve_scenario_path(str(arg))
     label = shown_name(arg, path)
     data = load_yaml(path, label)

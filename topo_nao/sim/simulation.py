@@ -74,6 +74,9 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, drives: Sequence[Drive] = (), records: bool = True):
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"Simulation needs a Scenario, got {type(scenario).__name__} {scenario!r:.60}: "
+                            "topo_nao.load_scenario(name or path) makes one")
         self.scenario = sc = scenario
         warm_up_run_kernels()  # compile (or load) the numba kernels before anything is timed
         self.model = build_scene(sc.robots, timestep=sc.physics_dt)
@@ -116,7 +119,12 @@ class Simulation:
         self.servos = Servos.of(self.model, sc)
         self.arm_admittance = ArmAdmittance(self.model, sc, self.servos) if self.dynamic else None
         """The contact holds' arm admittance (sim.arm_admittance; None in kinematic mode)."""
-        self.drives: tuple[Drive, ...] = (*drives, ScriptedPartner())
+        methods = ("bind", "owns", "before_solve", "command")  # the Drive protocol's
+        bad = [d for d in (drives or ()) if not all(callable(getattr(d, m, None)) for m in methods)]
+        if bad:
+            raise TypeError(f"drives: a {type(bad[0]).__name__} is not a topo_nao.sim.drives.Drive "
+                            f"(it needs {', '.join(methods)})")
+        self.drives: tuple[Drive, ...] = (*(drives or ()), ScriptedPartner())
         """The drives, in the order they command (the scripted partners last)."""
         scene = DriveScene(self.model, sc, self.qpos0, self.servos, self.controller)
         for drive in self.drives:
@@ -268,16 +276,19 @@ class Simulation:
 
         Raises:
             ValueError: a target for a pair the scenario does not have.
-            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning), or
-                the scenario's frames are done.
+            RuntimeError: the state diverged (non-finite, or MuJoCo's instability warning).
+
+        Stepping may go on past the scenario's duration (an open-ended loop, as ``topo-nao
+        serve`` runs); `iter_frames` stops at it.
         """
         sc = self.scenario
         unknown = set(targets or {}) - set(self.schedules)
         if unknown:
             raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
-        if self._next_frame >= self.frames:
-            raise RuntimeError(f"{sc.name}: its {self.frames} frames ({sc.duration:g} s) are done; finish() the run "
-                               "(a longer run: the scenario's duration)")
+        for name, target in (targets or {}).items():
+            if not isinstance(target, TopologyCoordinates):
+                raise TypeError(f"targets[{name!r}]: expected TopologyCoordinates(writhe, center, density), got "
+                                f"{type(target).__name__}")
         result = self._solve_and_observe(targets)
         self.advance(result)
         why = self.divergence()
