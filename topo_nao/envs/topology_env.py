@@ -204,8 +204,8 @@ class TopologyEnv(gym.Env):
         try:
             data = with_fields(data, params.items())
         except FieldPathError as exc:
-            raise ScenarioError([f"{self._label}: ranges.{exc.path}: cannot be set on this scenario (a list index "
-                                 "out of range, or a path through a value that is not a mapping)"]) from None
+            raise ScenarioError([f"{self._label}: ranges.{exc.path}: " + (exc.reason or "cannot be set on this scenario "
+                                 "(a list index out of range, or a path through a value that is not a mapping)")]) from None
         return parse_scenario(data, file=self._label)
 
     def _build(self, scenario) -> None:

@@ -207,8 +207,8 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
         try:
             peer_data = with_fields({k: v for k, v in data.items() if k != "comparison"}, overrides)
         except FieldPathError as exc:
-            problems.error(f"{where}.{exc.path}", "cannot be set on this scenario (a list index out of range, or a "
-                           "path through a value that is not a mapping)")
+            problems.error(f"{where}.{exc.path}", exc.reason or "cannot be set on this scenario (a list index out of "
+                           "range, or a path through a value that is not a mapping)")
             continue
         try:
             scenario = parse_scenario(peer_data, file=file, source=source)

@@ -447,11 +447,17 @@ def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
 
 class FieldPathError(Exception):
     """A field path that raw data cannot take (a list index past the list's end, a name where
-    a list takes an index); ``path`` is the path as written."""
+    a list takes an index); ``path`` is the path as written, ``reason`` what is wrong with it
+    when it is not a field path at all (None: it is one, and the data cannot take it)."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, reason: str | None = None):
         super().__init__(path)
         self.path = path
+        self.reason = reason
+
+
+MALFORMED_PATH = "not a field path: names joined by '.', a list entry written [k] with k ≥ 0 (pairs[0].weight)"
+"""FieldPathError's reason for a key that looks like a path (a '.' or a '[') and is not one."""
 
 
 def with_fields(data: Mapping, fields: Iterable[tuple[str, Any]]) -> dict:
@@ -466,6 +472,8 @@ def with_fields(data: Mapping, fields: Iterable[tuple[str, Any]]) -> dict:
     for text, value in fields:
         tokens = parse_field_path(text)
         if tokens is None:
+            if isinstance(text, str) and ("." in text or "[" in text):  # meant as a path: say how one is written
+                raise FieldPathError(text, MALFORMED_PATH)
             out[text] = copy.deepcopy(value)
             continue
         try:
