@@ -207,6 +207,18 @@ def test_a_directory_where_a_file_belongs_and_a_file_where_a_run_directory_belon
         assert proc.returncode == 2 and proc.stderr.strip() == line, (args, proc.stderr)
 
 
+def test_check_applies_the_served_time_bound(tmp_path):
+    """``export --check`` refuses a key past 3600 s (exit 1, one line naming the joint and
+    the bound), as ``serve`` refuses the call, instead of calling it inside every limit."""
+    late = tmp_path / "late.json"
+    late.write_text(json.dumps({"names": ["HeadYaw", "HeadPitch"], "angleLists": [[0.1], [0.0]],
+                                "timeLists": [[100000.0], [1.0]], "isAbsolute": True}))
+    proc = topo_nao("export", "--check", late)
+    assert proc.returncode == 1 and proc.stdout == "", (proc.stdout, proc.stderr)
+    assert proc.stderr.strip() == (f"{late}: HeadYaw at t = 100000.000 s: key time 100000 is outside (0, 3600] s "
+                                   "(the longest motion topo-nao serve accepts in one call)")
+
+
 def test_strand_runs_have_nothing_to_export(tmp_path):
     out = tmp_path / "strands"
     assert topo_nao("run", "strands", "--duration", "0.1", "--no-recording", "--quiet", "--out", out).returncode in (0, 1)

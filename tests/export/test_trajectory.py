@@ -68,6 +68,24 @@ def test_violations_come_earliest_first_with_a_one_line_reason():
     assert isinstance(found[0], Violation)
 
 
+def test_key_times_past_the_served_bound_are_refused():
+    """A key past MAX_MOTION_S (3600 s) is a ``times`` violation, as ``serve`` refuses the
+    call (one bound for both: nao_limits.MAX_MOTION_S); 3600 s itself is accepted."""
+    late = from_naoqi({"names": ["HeadYaw", "HeadPitch"], "angleLists": [[0.1, 0.0], [0.0]],
+                       "timeLists": [[1.0, 100000.0], [3600.0]]})
+    found = check_trajectory(late)
+    assert [(v.kind, v.joint, v.time) for v in found] == [("times", "HeadYaw", 100000.0)]
+    assert str(found[0]) == ("HeadYaw at t = 100000.000 s: key time 100000 is outside (0, 3600] s (the longest "
+                             "motion topo-nao serve accepts in one call)")
+    assert check_trajectory(from_naoqi({"names": ["HeadYaw"], "angleLists": [[0.0]], "timeLists": [[3600.0]]})) == []
+    inverted = from_naoqi({"names": ["HeadYaw"], "angleLists": [[0.0, 0.0]], "timeLists": [[5000.0, 4000.0]]})
+    assert "outside (0, 3600] s" in str(check_trajectory(inverted)[0])  # the first bad key: 5000 s
+    from topo_nao.naoqi import arguments
+    from topo_nao.robots import nao_limits
+
+    assert arguments.MAX_TIME_S is nao_limits.MAX_MOTION_S == 3600.0  # what serve's calls are checked against
+
+
 def test_tolerance():
     edge = from_naoqi({"names": ["HeadYaw"], "angleLists": [[2.0857 + 5e-5]], "timeLists": [[1.0]]})
     assert check_trajectory(edge) == [] and check_trajectory(edge, tolerance=0.0)

@@ -69,12 +69,26 @@ def test_dry_run_of_holding_holds_and_b_closer_breaks_the_force_limit(export, tm
     (["holding", "--motion", "z=TRAJ"], "no robot 'z'"),
     (["strands", "--motion", "a=TRAJ"], "not a Nao"),
     (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "names a robot twice"),
+    (["holding", "--motion", "a=LATE"], "LATE: --motion a: HeadYaw at t = 100000.000 s: key time 100000 is outside "
+                                        "(0, 3600] s (the longest motion topo-nao serve accepts in one call); "
+                                        "nothing replayed"),
+    (["holding", "--motion", "a=BACKWARDS"], "BACKWARDS: --motion a: HeadYaw at t = 1.000 s: key times must "
+                                             "increase strictly from > 0 s; nothing replayed"),
 ])
 def test_bad_dry_runs_are_one_line(args, message, tmp_path, capsys):
     from topo_nao.app.cli import main
 
     traj = tmp_path / "t.json"
     traj.write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[1.0]]}))
-    assert main(["dry-run", *[a.replace("TRAJ", str(traj)).replace("DIR", str(tmp_path)) for a in args]]) == 2
+    files = {"TRAJ": traj, "LATE": tmp_path / "late.json", "BACKWARDS": tmp_path / "backwards.json", "DIR": tmp_path}
+    files["LATE"].write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[100000.0]]}))
+    files["BACKWARDS"].write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1, 0.2]],
+                                              "timeLists": [[2.0, 1.0]]}))
+
+    def put(text: str) -> str:
+        for key, path in files.items():
+            text = text.replace(key, str(path))
+        return text
+    assert main(["dry-run", *[put(a) for a in args]]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) >= 1 and message.replace("DIR", str(tmp_path)) in err[-1], err
+    assert len(err) >= 1 and put(message) in err[-1], err

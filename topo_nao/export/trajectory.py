@@ -6,7 +6,8 @@ strictly increasing from > 0 (the robot's pose at 0 is where it starts), and the
 [rad; LHand/RHand: 0 closed – 1 open] at those times. Each joint has its own times, as in
 NAOqi. `check_trajectory` returns every violation of the V3.3 limits, earliest first:
 
-- ``times``: key times not strictly increasing from > 0, or angles not finite;
+- ``times``: key times not strictly increasing from > 0 or past `MAX_MOTION_S` (3600 s, the
+  bound ``topo-nao serve`` puts on one call's key times), or angles not finite;
 - ``range``: the joint range (`nao_limits.JOINT_RANGE`);
 - ``velocity``: the speed between consecutive keys (and from ``start`` at t = 0 to the
   first key, when given) above the joint's maximum (`nao_limits.JOINT_VMAX`). NAOqi
@@ -30,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES, JOINT_RANGE, JOINT_VMAX, NAO_COUPLED, head_pitch_range
+from topo_nao.robots.nao_limits import (ACTUATED_JOINT_NAMES, JOINT_RANGE, JOINT_VMAX, MAX_MOTION_S, NAO_COUPLED,
+                                       head_pitch_range)
 
 TOLERANCE_RAD = 1e-4
 """Default slack of every check [rad]."""
@@ -189,11 +191,14 @@ def check_trajectory(traj: Trajectory, tolerance: float = TOLERANCE_RAD) -> list
 
     for j, name in enumerate(traj.names):
         t, q = traj.times[j], traj.angles[j]
-        bad_t = np.flatnonzero(~np.isfinite(t) | (np.diff(np.concatenate([[0.0], t])) <= 0))
+        bad_t = np.flatnonzero(~np.isfinite(t) | (np.diff(np.concatenate([[0.0], t])) <= 0) | (t > MAX_MOTION_S))
         if len(bad_t):
             k = bad_t[0]
+            late = bool(np.isfinite(t[k]) and t[k] > MAX_MOTION_S and (k == 0 or t[k] > t[k - 1]))
             add(0, j, Violation("times", name, float(t[k]), float(t[k]),
-                                "key times must increase strictly from > 0 s"))
+                                f"key time {t[k]:g} is outside (0, {MAX_MOTION_S:g}] s (the longest motion "
+                                "topo-nao serve accepts in one call)" if late
+                                else "key times must increase strictly from > 0 s"))
             continue  # its other checks need valid times
         bad_q = np.flatnonzero(~np.isfinite(q))
         if len(bad_q):

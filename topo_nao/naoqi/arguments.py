@@ -29,11 +29,13 @@ import numpy as np
 from topo_nao.naoqi import names as naoqi_names
 
 MAX_ABS_ANGLE = 100.0
+from topo_nao.robots.nao_limits import MAX_MOTION_S
 """Largest |angle| [rad] (or |change|) accepted before clipping to the joint range; a
 larger finite value is a client's mistake, answered with an error."""
 
-MAX_TIME_S = 3600.0
-"""Latest key time [s] of one call (a motion task may last an hour)."""
+MAX_TIME_S = MAX_MOTION_S
+"""Latest key time [s] of one call, and longest motion (a motion task may last an hour):
+`topo_nao.robots.nao_limits.MAX_MOTION_S`, which trajectory files are checked against too."""
 
 MAX_KEYS = 100_000
 """Most keys (summed over joints) one call may give: every motor for 80 s at 20 ms. With

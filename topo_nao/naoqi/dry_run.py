@@ -6,8 +6,11 @@ cycle through the served robot's limits, joined linearly between physics steps, 
 t = 0) — no topology feedback, no contact regulation, as on a Nao; the other robots keep
 their scenario roles. The run directory and its metrics and criteria are the usual ones,
 so the question "does the hold survive without the controller?" has the same answer
-format as a run. A kinematic scenario is replayed in physics (mode dynamic): a dry run is
-about the real robot.
+format as a run. A file that breaks a joint limit is replayed with a warning (the limits
+clip it, as on a Nao); one whose key times are refused by the check (``export --check``'s
+``times``: not increasing from > 0, past the 3600 s that ``serve`` accepts, or an angle
+that is not a number) is invalid input, nothing replayed. A kinematic scenario is
+replayed in physics (mode dynamic): a dry run is about the real robot.
 """
 
 from __future__ import annotations
@@ -40,7 +43,9 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
     ``scenario_arg`` (a file or built-in name); returns the run's `RunResult`.
 
     Raises:
-        InputError / ScenarioError: a bad --motion, file or scenario; a robot named twice.
+        InputError / ScenarioError: a bad --motion, file or scenario (a trajectory whose
+            key times `check_trajectory` refuses: not increasing from > 0, past
+            `MAX_MOTION_S`, or a non-finite angle); a robot named twice.
     """
     from topo_nao.export.formats import read_trajectory
     from topo_nao.app.run import run_scenario
@@ -57,6 +62,9 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
     for robot, path in pairs:
         traj = read_trajectory(path, f"--motion {robot}")
         violations = check_trajectory(traj)
+        timing = [v for v in violations if v.kind == "times"]
+        if timing:  # no curve to replay (and serve would refuse the call)
+            raise InputError([f"{path}: --motion {robot}: {timing[0]}; nothing replayed"])
         if violations:
             log(f"topo-nao dry-run: warning: {path}: {violations[0]} (the replay clips to the limits, as a Nao would)")
         trajectories[robot] = traj

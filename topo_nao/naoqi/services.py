@@ -29,8 +29,8 @@ import numpy as np
 from topo_nao.robots.nao_limits import JOINT_RANGE, JOINT_VMAX
 from topo_nao.naoqi import require_qi
 from topo_nao.naoqi import names as naoqi_names
-from topo_nao.naoqi.arguments import (MAX_ABS_ANGLE, CallError, boolean, joint_names, keys_per_joint, number, text,
-                                      values_per_joint)
+from topo_nao.naoqi.arguments import (MAX_ABS_ANGLE, MAX_TIME_S, CallError, boolean, joint_names, keys_per_joint,
+                                      number, text, values_per_joint)
 from topo_nao.naoqi.hub import WRITHE_BOUND, Hub
 from topo_nao.naoqi.motion import MOTOR_INDEX, MOTORS, Completion, MotionState
 from topo_nao.topology import TopologyCoordinates
@@ -346,7 +346,7 @@ class TopoNao:
             if not isinstance(center, (list, tuple)):
                 raise CallError(m, "center: expected [x, y], each in [0, 1]")
             d = number(m, "density", density, -math.pi / 2, math.pi / 2)
-            t = number(m, "duration", duration, 0.0, 3600.0)
+            t = number(m, "duration", duration, 0.0, MAX_TIME_S)
             self.served.hub.set_target(m, pair, TopologyCoordinates(w, (float(c[0]), float(c[1])), d), t)
         return _serve(self.served, "TopoNao", "setTarget", body)
 

@@ -263,3 +263,10 @@ leg, right leg)."""
 ACTUATED_JOINT_NAMES: Final[tuple[str, ...]] = tuple(n for n in JOINT_NAMES if n != NAO_COUPLED[1])
 """The 25 actuated joints, in actuator order (the follower of :data:`NAO_COUPLED` has no
 actuator)."""
+
+MAX_MOTION_S: Final = 3600.0
+"""Longest motion [s] of the NAOqi tooling — not a V3.3 limit (Aldebaran documents none):
+the latest key time of one ``angleInterpolation`` call and the longest
+``angleInterpolationWithSpeed`` that ``topo-nao serve`` accepts, and the latest key time of
+a trajectory file that ``export --check``, ``play`` and ``dry-run`` accept (one definition
+for all of them)."""
