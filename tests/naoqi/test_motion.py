@@ -5,6 +5,7 @@ invariant; the qi tests are in naoqi/test_serve.py."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +14,8 @@ from hypothesis import strategies as st
 
 from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES, JOINT_RANGE, JOINT_VMAX, head_pitch_range
 from topo_nao.naoqi import names as naoqi_names
-from topo_nao.naoqi.arguments import MAX_KEYS, CallError, joint_names, keys_per_joint, number, values_per_joint
+from topo_nao.naoqi.arguments import (MAX_KEYS, MAX_TIME_S, CallError, joint_names, keys_per_joint, number,
+                                      values_per_joint)
 from topo_nao.naoqi.hub import Hub
 from topo_nao.naoqi.interpolation import KeyCurve
 from topo_nao.naoqi.motion import CYCLE_S, MAX_TASKS, MOTOR_INDEX, MOTORS, Completion, MotionState
@@ -162,6 +164,27 @@ def test_second_task_on_the_same_joint_waits_another_joint_does_not():
     assert commands[4][yaw] > 0.2  # it started from 0.4 rad, where the first ended
     _run(state, CYCLE_S, 0.8)
     assert second.done.is_set()
+
+
+def test_a_speed_fraction_too_slow_for_the_time_bound_is_refused():
+    """angleInterpolationWithSpeed (and goToPosture) at a fraction so small that a joint's
+    whole range would take longer than MAX_TIME_S is refused before anything is booked
+    (1e-9 on HeadYaw would book it for years); the least fraction the message names is
+    accepted and its longest move stays within the bound."""
+    state = _state()
+    with pytest.raises(CallError) as info:
+        state.interpolate_with_speed(["HeadYaw"], np.array([0.2]), 1e-9, Completion())
+    assert info.value.problem.startswith("maxSpeedFraction: 1e-09 is too slow: HeadYaw's whole range")
+    assert "at most 3600 s" in info.value.problem and not state.tasks
+    least = float(re.search(r"give at least ([0-9.e-]+)", info.value.problem).group(1))
+    lo, hi = JOINT_RANGE["HeadYaw"]
+    assert least == pytest.approx(1.5 * (hi - lo) / (JOINT_VMAX["HeadYaw"] * MAX_TIME_S), rel=0.05)
+    with pytest.raises(CallError, match="too slow"):
+        state.interpolate_with_speed(MOTORS, np.zeros(len(MOTORS)), least / 2, Completion())
+    state.command[MOTOR_INDEX["HeadYaw"]] = lo
+    done = state.interpolate_with_speed(["HeadYaw"], np.array([hi]), least, Completion())  # the whole range
+    _run(state, CYCLE_S)
+    assert state.tasks[0].done is done and state.tasks[0].end <= MAX_TIME_S
 
 
 def test_reactive_commands_move_at_the_fraction_of_the_maximum_speed():

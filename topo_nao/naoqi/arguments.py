@@ -8,7 +8,9 @@ raise `CallError` naming the argument and the problem; nothing else is accepted:
 
 - a number is an ``int`` or ``float`` (not ``bool``), finite, and within the bounds of the
   argument (angles: |value| ≤ `MAX_ABS_ANGLE`, then clipped to the joint's range by the
-  motion; times: (0, `MAX_TIME_S`]; stiffness: [0, 1]; speed fractions: (0, 1]);
+  motion; times: (0, `MAX_TIME_S`]; stiffness: [0, 1]; speed fractions: (0, 1], and not
+  so small that a joint's whole range would take longer than `MAX_TIME_S`, checked by
+  `topo_nao.naoqi.motion`);
 - one number given for several joints is used for each (``setStiffnesses("Body", 1.0)``);
 - a flat list for one joint is its keys, for several joints one value (one key) each;
 - a list of lists has one list per joint (after expanding chains and groups);
@@ -27,9 +29,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from topo_nao.naoqi import names as naoqi_names
+from topo_nao.robots.nao_limits import MAX_MOTION_S
 
 MAX_ABS_ANGLE = 100.0
-from topo_nao.robots.nao_limits import MAX_MOTION_S
 """Largest |angle| [rad] (or |change|) accepted before clipping to the joint range; a
 larger finite value is a client's mistake, answered with an error."""
 

@@ -30,6 +30,7 @@ What is modelled, after Aldebaran's documentation (docs/naoqi.md has the list an
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -38,7 +39,7 @@ import numpy as np
 
 from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES, JOINT_RANGE, JOINT_VMAX, head_pitch_range
 from topo_nao.naoqi import names as naoqi_names
-from topo_nao.naoqi.arguments import CallError
+from topo_nao.naoqi.arguments import MAX_TIME_S, CallError
 from topo_nao.naoqi.interpolation import KeyCurve
 
 CYCLE_S = 0.02
@@ -175,7 +176,21 @@ class MotionState:
         return self._add(self.speed_task(joints, targets, fraction, done, result, then))
 
     def speed_task(self, joints, targets, fraction, done, result=None, then=None) -> _Task:
+        """The task of `interpolate_with_speed` (not added).
+
+        Raises:
+            CallError: a fraction at which some joint's whole range would take longer than
+                MAX_TIME_S (the bound of every motion; the distance is only known when
+                the task starts, so the longest move is what is checked).
+        """
         motors, chosen = _priority(joints, list(targets))
+        longest = speed_duration(LOWER[motors], UPPER[motors], fraction * self.vmax[motors])
+        if longest > MAX_TIME_S:
+            span = 1.5 * (UPPER[motors] - LOWER[motors]) / self.vmax[motors]
+            joint = MOTORS[motors[int(np.argmax(span))]]
+            raise CallError("", f"maxSpeedFraction: {fraction:g} is too slow: {joint}'s whole range would take "
+                                f"{longest:.4g} s, and a motion lasts at most {MAX_TIME_S:g} s "
+                                f"(give at least {_round_up(float(np.max(span)) / MAX_TIME_S)} for these joints)")
         goal = np.clip(np.array(chosen, dtype=float), LOWER[motors], UPPER[motors])
 
         def build(state: MotionState) -> list[KeyCurve]:
@@ -333,6 +348,12 @@ class MotionState:
             tasks, self.tasks = self.tasks, []
         for task in tasks:
             task.done.fail(message)
+
+
+def _round_up(x: float) -> float:
+    """``x`` > 0 rounded up to two significant digits."""
+    scale = 10.0 ** (math.floor(math.log10(x)) - 1)
+    return round(math.ceil(x / scale) * scale, 12)
 
 
 def speed_duration(start: np.ndarray, goal: np.ndarray, speed: np.ndarray) -> float:
