@@ -105,7 +105,8 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
     """A qi client plays holding's export of a onto the served a while b stands (its
     scenario role): the served run's hold-window writhe is within 0.05 of the closed-loop
     run's, contact ≥ 80 % of the window, nobody falls, and the served servo targets are the
-    closed loop's, frame by frame (time starts with the motion); getAngles after the motion
+    closed loop's, frame by frame (time starts with the motion; getCoordinates before it
+    reads the initial state's, as the run's t = 0 row, not NaN); getAngles after the motion
     gives the last keys (commanded) and the joints near them (measured); getLimits is the
     V3.3 table; wrong calls are answered with client-visible errors and the server goes on."""
     closed, file = holding_export
@@ -129,8 +130,10 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
         with pytest.raises(RuntimeError, match=r"ALMemory::getData: key: 'Device/SubDeviceList/Foo"):
             session.service("ALMemory").getData("Device/SubDeviceList/Foo/Position/Sensor/Value")
         assert motion.robotIsWakeUp() is True
-        # the export, as a NAOqi client plays it
         topo, memory_service = session.service("TopoNao"), session.service("ALMemory")
+        initial = topo.getCoordinates("hold")  # the initial state's, before any frame
+        assert topo.getTime() == 0.0
+        # the export, as a NAOqi client plays it
         motion.angleInterpolation(traj["names"], traj["angleLists"], traj["timeLists"], True)
         finished_at = topo.getTime()
         commanded = np.array(motion.getAngles(traj["names"], False))
@@ -145,6 +148,10 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
     assert np.max(np.abs(measured - commanded)) < 0.1  # the servos' lag
     assert memory == pytest.approx(last[traj["names"].index("LShoulderPitch")], abs=1e-6)
     assert 8.0 <= finished_at < 8.5  # time started with the motion (--speed max), which lasted 8 s
+    first = (out / "timeseries.csv").read_text().splitlines()[:2]
+    row = dict(zip(first[0].split(","), first[1].split(",")))
+    assert float(row["time"]) == 0.0
+    assert initial == pytest.approx([float(row[f"hold/{c}"]) for c in ("w", "c1", "c2", "d")], abs=1e-6)
     metrics = json.loads((out / "metrics.json").read_text())
     served_cmd, closed_cmd = _commands(out, traj["names"]), _commands(closed.out, traj["names"])
     assert np.max(np.abs(served_cmd[:len(closed_cmd)] - closed_cmd)) < 1e-6  # the closed loop's commands, frame by frame

@@ -3,7 +3,8 @@
 The ``TopoNao`` service (`topo_nao.naoqi.services`) reads and writes a `Hub` from qi's
 threads; the serve loop (`topo_nao.naoqi.server`) updates it once per control frame:
 
-- the measured topology coordinates of every pair (``getCoordinates``);
+- the measured topology coordinates of every pair (``getCoordinates``), those of the
+  initial state until the first frame;
 - client targets (``setTarget``): from the pair's current target at the call to the new
   one, linear over ``duration`` [s] of simulated time, replacing its schedule;
 - metrics (``getMetrics``): a request waits for the loop, which computes the run's metrics
@@ -108,6 +109,14 @@ class Hub:
                 c = p.actual
                 self.coordinates[p.name] = (float(c.writhe), float(c.center[0]), float(c.center[1]), float(c.density))
                 self.current_target[p.name] = p.target
+
+    def initial(self, coordinates: Mapping[str, TopologyCoordinates]) -> None:
+        """The pairs' coordinates in the initial state, read until the first frame is
+        observed (with ``--speed max`` until the first command)."""
+        with self.lock:
+            for name, c in coordinates.items():
+                self.coordinates.setdefault(name, (float(c.writhe), float(c.center[0]), float(c.center[1]),
+                                                   float(c.density)))
 
     def metrics_due(self, t: float) -> bool:
         """Whether the loop should compute the metrics now (someone waits, and the last

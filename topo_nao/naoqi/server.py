@@ -148,6 +148,7 @@ class Server:
         self.sim = Simulation(self.served, drives=self.drives)
         controlled = {r.name for r in self.served.robots if r.controlled}
         self.hub = Hub({p.name: bool({p.paths[0].robot, p.paths[1].robot} & controlled) for p in self.served.pairs})
+        self.hub.initial(self.sim.coordinates())  # what getCoordinates reads before the first frame
         from topo_nao.naoqi.services import ServedRobot
 
         self.robots = [ServedRobot(d.robot, d.motion, self.hub, d.base_force[:, 1].copy(), postures) for d in self.drives]
