@@ -200,6 +200,30 @@ def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys):
     assert code == 1 and "HeadPitch" in err and "nothing played" in err
 
 
+def test_topo_nao_and_motion_services_name_the_refused_argument():
+    """The service bodies (in process, no endpoint): a short center list is named as such;
+    a speed fraction too slow for the 3600 s bound is refused and books nothing."""
+    from topo_nao.naoqi.hub import Hub
+    from topo_nao.naoqi.motion import MOTORS, MotionState
+    from topo_nao.naoqi.services import ALMotion, ALRobotPosture, ServedRobot, TopoNao
+
+    postures = {"Stand": np.zeros(len(MOTORS)), "Crouch": np.zeros(len(MOTORS))}
+    state = MotionState(np.zeros(len(MOTORS)), np.zeros(26), postures)
+    robot = ServedRobot("a", state, Hub({"hold": True}), np.ones(len(MOTORS)), postures)
+    topo = TopoNao(robot)
+    assert topo.setTarget("hold", -0.4, [0.5], 0.6, 1.0).error() == \
+        "TopoNao::setTarget: center: expected 2 values [x, y], got 1"
+    assert topo.setTarget("hold", -0.4, [0.5, 0.3, 0.1], 0.6, 1.0).error().endswith("expected 2 values [x, y], got 3")
+    assert topo.setTarget("hold", -0.4, 0.5, 0.6, 1.0).error().startswith("TopoNao::setTarget: center: expected [x, y]")
+    assert topo.setTarget("hold", -0.4, [0.5, 2.0], 0.6, 1.0).error().endswith("center[1]: 2 is outside [0, 1]")
+    assert topo.setTarget("hold", -0.4, [0.5, 0.3], 0.6, 1.0) is None and "hold" in robot.hub.client_targets
+    slow = ALMotion(robot).angleInterpolationWithSpeed("HeadYaw", 0.2, 1e-9).error()
+    assert slow.startswith("ALMotion::angleInterpolationWithSpeed: maxSpeedFraction: 1e-09 is too slow: HeadYaw")
+    assert ALRobotPosture(robot).goToPosture("Stand", 1e-5).error().startswith(
+        "ALRobotPosture::goToPosture: maxSpeedFraction: 1e-05 is too slow")
+    assert not state.tasks and robot.errors == 6
+
+
 def _docs_client() -> str:
     """The five-line client of docs/naoqi.md (the python block after its marker)."""
     text = DOCS.read_text()

@@ -342,9 +342,11 @@ class TopoNao:
         def body():
             m = "setTarget"
             w = number(m, "writhe", writhe, -WRITHE_BOUND, WRITHE_BOUND)
-            c = values_per_joint(m, "center", center, 2, 0.0, 1.0)
             if not isinstance(center, (list, tuple)):
-                raise CallError(m, "center: expected [x, y], each in [0, 1]")
+                raise CallError(m, f"center: expected [x, y], each in [0, 1], got {center!r:.60}")
+            if len(center) != 2:
+                raise CallError(m, f"center: expected 2 values [x, y], got {len(center)}")
+            c = [number(m, f"center[{k}]", v, 0.0, 1.0) for k, v in enumerate(center)]
             d = number(m, "density", density, -math.pi / 2, math.pi / 2)
             t = number(m, "duration", duration, 0.0, MAX_TIME_S)
             self.served.hub.set_target(m, pair, TopologyCoordinates(w, (float(c[0]), float(c[1])), d), t)
