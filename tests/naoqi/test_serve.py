@@ -183,10 +183,14 @@ def test_qi_missing_is_one_line(monkeypatch, capsys):
     assert len(err) == 1 and "pip install 'topo-nao[naoqi]'" in err[0]
 
 
-def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys):
-    """Exit 2 with one line for a missing file and an endpoint nobody listens on; exit 1
+def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys, monkeypatch):
+    """Exit 2 with one line for a missing file, an endpoint nobody listens on (after trying
+    again for CONNECT_WAIT_S, said on stdout once) and an unknown host (at once); exit 1
     for a trajectory that breaks a limit (nothing sent)."""
     from topo_nao.app.cli import main
+    from topo_nao.naoqi import play as play_module
+
+    monkeypatch.setattr(play_module, "CONNECT_WAIT_S", 1.0)
 
     def play(*args: str) -> tuple[int, str]:
         code = main(["play", *args])
@@ -194,10 +198,48 @@ def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys):
 
     code, err = play(str(tmp_path / "nope.json"), "--url", "tcp://127.0.0.1:1")
     assert code == 2 and len(err.splitlines()) == 1 and "missing" in err
-    code, err = play(str(_head_file(tmp_path / "head.json")), "--url", "tcp://127.0.0.1:1")
-    assert code == 2 and len(err.splitlines()) == 1 and "cannot reach" in err
+    began = time.monotonic()
+    code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", "tcp://127.0.0.1:1"])
+    waited, (out, err) = time.monotonic() - began, capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "cannot reach ALMotion (Connect error: 111: Connection refused; tried for 1 s)" in err
+    assert 0.7 <= waited < 5.0 and out.count("nothing answers yet") == 1
+    began = time.monotonic()
+    code, err = play(str(_head_file(tmp_path / "head.json")), "--url", "tcp://nonexistent.invalid:9559")
+    assert code == 2 and len(err.splitlines()) == 1 and "cannot reach" in err and "tried for" not in err
+    assert time.monotonic() - began < 0.7  # not an endpoint starting: no retry
     code, err = play(str(_head_file(tmp_path / "bad.json", beyond=True)), "--url", "tcp://127.0.0.1:1")
     assert code == 1 and "HeadPitch" in err and "nothing played" in err
+
+
+def test_play_waits_for_a_serve_started_just_before(tmp_path, capsys):
+    """docs/naoqi.md's first session starts ``serve ... &`` and ``play`` at once: play tries
+    again while the served endpoint is not listening yet, then plays (exit 0)."""
+    import socket
+
+    from topo_nao.app.cli import main
+
+    with socket.socket() as s:  # a free port for the serve to come
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    url = f"tcp://127.0.0.1:{port}"
+    proc = subprocess.Popen([*CLI, "serve", "holding", "--robot", "a", "--listen", url, "--speed", "10",
+                             "--out", str(tmp_path / "served")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", url])
+        out, err = capsys.readouterr()
+        assert code == 0, err
+        assert "nothing answers yet" in out and "played on" in out  # it did start before serve listened
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    from topo_nao.app.commands.arguments import build_parser
+    from topo_nao.naoqi.play import CONNECT_WAIT_S
+
+    wait = f"up to {CONNECT_WAIT_S:g} s"  # what docs/naoqi.md and play --help say
+    play_help = build_parser()._subparsers._group_actions[0].choices["play"].format_help()
+    assert wait in " ".join(DOCS.read_text().split()) and wait in " ".join(play_help.split()), wait
 
 
 def test_topo_nao_and_motion_services_name_the_refused_argument():

@@ -2,11 +2,13 @@
 simulated robot, ``topo-nao serve``), over qi.
 
 In order: the file is read and checked against every Nao V3.3 limit (as ``export
---check``; a violation is exit 1, nothing sent); the endpoint is connected (exit 2 with
-one line when it cannot be); the trajectory's joints are stiffened (stiffnessInterpolation
-to 1 over `STIFFEN_S` where they are not already at 1); the robot's measured pose is
-compared with the trajectory's start (``start``, else each joint's first key): farther
-than ``tolerance`` on some joint is exit 1 naming the joint and the gap, unless
+--check``; a violation is exit 1, nothing sent); the endpoint is connected, tried again
+for up to `CONNECT_WAIT_S` while nothing listens there yet or ALMotion is not registered
+yet (exit 2 with one line when it cannot be); the trajectory's joints are stiffened
+(stiffnessInterpolation to 1 over `STIFFEN_S` where they are not already at 1); the
+robot's measured pose is compared with the trajectory's start (``start``, else each
+joint's first key): farther than ``tolerance`` on some joint is exit 1 naming the joint
+and the gap, unless
 ``move_to_start`` (angleInterpolationWithSpeed there at `START_SPEED` of the maximum
 speed) or ``force`` (no check); then ``angleInterpolation`` plays it (blocking); with
 ``restore_stiffness`` the stiffness read before is set back after.
@@ -14,6 +16,7 @@ speed) or ``force`` (no check); then ``angleInterpolation`` plays it (blocking);
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +35,17 @@ START_SPEED = 0.1
 
 STIFFEN_S = 0.5
 """Time [s] over which play raises the joints' stiffness to 1."""
+
+CONNECT_WAIT_S = 20.0
+"""Longest time [s] play tries again to connect while nothing listens at the URL yet or its
+ALMotion is not registered yet (a ``topo-nao serve`` started just before takes a few
+seconds to listen, more on a loaded host)."""
+
+CONNECT_RETRY_S = 0.25
+"""Time [s] between two tries."""
+
+_NOT_YET = ("Connection refused", "Cannot find service")
+"""qi's errors (connect, service) of an endpoint that is not up yet; others are final."""
 
 
 class PlayError(TopoNaoError):
@@ -55,13 +69,50 @@ class PlayReport:
     end_gap_rad: float
 
 
+def connect(url: str, wait: float | None = None, log=print):
+    """(session, ALMotion) of the endpoint ``url``, trying again every `CONNECT_RETRY_S`
+    for up to ``wait`` seconds (default `CONNECT_WAIT_S`) while nothing listens there yet
+    (connection refused) or ALMotion is not registered yet (a ``serve`` starting); any
+    other failure (e.g. an unknown host) at once.
+
+    Raises:
+        PlayError: exit 2, one line with qi's reason (and how long it was tried).
+    """
+    wait = CONNECT_WAIT_S if wait is None else wait
+    qi = require_qi()
+    qi.logging.setLevel(qi.logging.ERROR)  # its log goes to stdout
+    deadline = time.monotonic() + wait
+    said = False
+    while True:
+        session = qi.Session()
+        try:
+            session.connect(url)
+            return session, session.service("ALMotion")
+        except RuntimeError as exc:
+            reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+            try:
+                session.close()
+            except RuntimeError:
+                pass
+        waiting = any(text in reason for text in _NOT_YET)
+        if not waiting or time.monotonic() + CONNECT_RETRY_S > deadline:
+            tried = f"; tried for {wait:g} s" if waiting and wait > 0 else ""
+            raise PlayError(f"{url}: --url: cannot reach ALMotion ({reason}{tried})", 2)
+        if not said:
+            log(f"{url}: nothing answers yet ({reason}); trying again for up to {wait:g} s")
+            said = True
+        time.sleep(CONNECT_RETRY_S)
+
+
 def play(file: Path, url: str, move_to_start: bool = False, force: bool = False,
-         tolerance: float = START_TOLERANCE_RAD, restore_stiffness: bool = False, log=print) -> PlayReport:
+         tolerance: float = START_TOLERANCE_RAD, restore_stiffness: bool = False, log=print,
+         connect_wait: float | None = None) -> PlayReport:
     """Play ``file`` on the NAOqi endpoint ``url`` (see the module).
 
     Raises:
         InputError: an unreadable trajectory file (exit 2).
-        PlayError: a broken limit or a start gap (1), an unreachable endpoint (2), a call
+        PlayError: a broken limit or a start gap (1), an endpoint unreachable (within
+            ``connect_wait`` seconds, default `CONNECT_WAIT_S`: `connect`) (2), a call
             answered with an error (3).
     """
     from topo_nao.export.formats import read_trajectory
@@ -72,14 +123,7 @@ def play(file: Path, url: str, move_to_start: bool = False, force: bool = False,
     if violations:
         more = f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
         raise PlayError(f"{file}: {violations[0]}{more}; nothing played", EXIT_MISSED)
-    qi = require_qi()
-    qi.logging.setLevel(qi.logging.ERROR)  # its log goes to stdout
-    session = qi.Session()
-    try:
-        session.connect(url)
-        motion = session.service("ALMotion")
-    except RuntimeError as exc:
-        raise PlayError(f"{url}: --url: cannot reach ALMotion ({str(exc).splitlines()[0][:160]})", 2) from None
+    session, motion = connect(url, connect_wait, log)
     names = list(traj.names)
     start = traj.start if traj.start is not None else np.array([a[0] for a in traj.angles])
     duration = max(float(t[-1]) for t in traj.times)

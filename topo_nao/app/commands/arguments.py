@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     play = sub.add_parser("play", help="play an exported trajectory on a NAOqi robot (a Nao, or serve)",
                           description="Check a trajectory file against the Nao V3.3 limits, connect to a NAOqi "
-                          "endpoint over qi, stiffen the joints, check the robot is at the trajectory's start "
+                          "endpoint over qi (trying again for up to 20 s while nothing listens there yet, as when "
+                          "`topo-nao serve` was just started), stiffen the joints, check the robot is at the trajectory's start "
                           "pose, and play it with ALMotion.angleInterpolation. Exit codes: 0 played, 1 a limit "
                           "is broken or the robot is not at the start (nothing played), 2 invalid input or an "
                           "endpoint that cannot be reached, 3 the robot answered a call with an error.")
