@@ -105,7 +105,8 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
     """A qi client plays holding's export of a onto the served a while b stands (its
     scenario role): the served run's hold-window writhe is within 0.05 of the closed-loop
     run's, contact ≥ 80 % of the window, nobody falls, and the served servo targets are the
-    closed loop's, frame by frame (time starts with the motion); getAngles after the motion
+    closed loop's, frame by frame (time starts with the motion; getCoordinates before it
+    reads the initial state's, as the run's t = 0 row, not NaN); getAngles after the motion
     gives the last keys (commanded) and the joints near them (measured); getLimits is the
     V3.3 table; wrong calls are answered with client-visible errors and the server goes on."""
     closed, file = holding_export
@@ -129,8 +130,10 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
         with pytest.raises(RuntimeError, match=r"ALMemory::getData: key: 'Device/SubDeviceList/Foo"):
             session.service("ALMemory").getData("Device/SubDeviceList/Foo/Position/Sensor/Value")
         assert motion.robotIsWakeUp() is True
-        # the export, as a NAOqi client plays it
         topo, memory_service = session.service("TopoNao"), session.service("ALMemory")
+        initial = topo.getCoordinates("hold")  # the initial state's, before any frame
+        assert topo.getTime() == 0.0
+        # the export, as a NAOqi client plays it
         motion.angleInterpolation(traj["names"], traj["angleLists"], traj["timeLists"], True)
         finished_at = topo.getTime()
         commanded = np.array(motion.getAngles(traj["names"], False))
@@ -145,6 +148,10 @@ def test_served_holding_plays_its_export_and_holds(holding_export, tmp_path):
     assert np.max(np.abs(measured - commanded)) < 0.1  # the servos' lag
     assert memory == pytest.approx(last[traj["names"].index("LShoulderPitch")], abs=1e-6)
     assert 8.0 <= finished_at < 8.5  # time started with the motion (--speed max), which lasted 8 s
+    first = (out / "timeseries.csv").read_text().splitlines()[:2]
+    row = dict(zip(first[0].split(","), first[1].split(",")))
+    assert float(row["time"]) == 0.0
+    assert initial == pytest.approx([float(row[f"hold/{c}"]) for c in ("w", "c1", "c2", "d")], abs=1e-6)
     metrics = json.loads((out / "metrics.json").read_text())
     served_cmd, closed_cmd = _commands(out, traj["names"]), _commands(closed.out, traj["names"])
     assert np.max(np.abs(served_cmd[:len(closed_cmd)] - closed_cmd)) < 1e-6  # the closed loop's commands, frame by frame
@@ -176,10 +183,14 @@ def test_qi_missing_is_one_line(monkeypatch, capsys):
     assert len(err) == 1 and "pip install 'topo-nao[naoqi]'" in err[0]
 
 
-def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys):
-    """Exit 2 with one line for a missing file and an endpoint nobody listens on; exit 1
+def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys, monkeypatch):
+    """Exit 2 with one line for a missing file, an endpoint nobody listens on (after trying
+    again for CONNECT_WAIT_S, said on stdout once) and an unknown host (at once); exit 1
     for a trajectory that breaks a limit (nothing sent)."""
     from topo_nao.app.cli import main
+    from topo_nao.naoqi import play as play_module
+
+    monkeypatch.setattr(play_module, "CONNECT_WAIT_S", 1.0)
 
     def play(*args: str) -> tuple[int, str]:
         code = main(["play", *args])
@@ -187,10 +198,72 @@ def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys):
 
     code, err = play(str(tmp_path / "nope.json"), "--url", "tcp://127.0.0.1:1")
     assert code == 2 and len(err.splitlines()) == 1 and "missing" in err
-    code, err = play(str(_head_file(tmp_path / "head.json")), "--url", "tcp://127.0.0.1:1")
-    assert code == 2 and len(err.splitlines()) == 1 and "cannot reach" in err
+    began = time.monotonic()
+    code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", "tcp://127.0.0.1:1"])
+    waited, (out, err) = time.monotonic() - began, capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "cannot reach ALMotion (Connect error: 111: Connection refused; tried for 1 s)" in err
+    assert 0.7 <= waited < 5.0 and out.count("nothing answers yet") == 1
+    began = time.monotonic()
+    code, err = play(str(_head_file(tmp_path / "head.json")), "--url", "tcp://nonexistent.invalid:9559")
+    assert code == 2 and len(err.splitlines()) == 1 and "cannot reach" in err and "tried for" not in err
+    assert time.monotonic() - began < 0.7  # not an endpoint starting: no retry
     code, err = play(str(_head_file(tmp_path / "bad.json", beyond=True)), "--url", "tcp://127.0.0.1:1")
     assert code == 1 and "HeadPitch" in err and "nothing played" in err
+
+
+def test_play_waits_for_a_serve_started_just_before(tmp_path, capsys):
+    """docs/naoqi.md's first session starts ``serve ... &`` and ``play`` at once: play tries
+    again while the served endpoint is not listening yet, then plays (exit 0)."""
+    import socket
+
+    from topo_nao.app.cli import main
+
+    with socket.socket() as s:  # a free port for the serve to come
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    url = f"tcp://127.0.0.1:{port}"
+    proc = subprocess.Popen([*CLI, "serve", "holding", "--robot", "a", "--listen", url, "--speed", "10",
+                             "--out", str(tmp_path / "served")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", url])
+        out, err = capsys.readouterr()
+        assert code == 0, err
+        assert "nothing answers yet" in out and "played on" in out  # it did start before serve listened
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    from topo_nao.app.commands.arguments import build_parser
+    from topo_nao.naoqi.play import CONNECT_WAIT_S
+
+    wait = f"up to {CONNECT_WAIT_S:g} s"  # what docs/naoqi.md and play --help say
+    play_help = build_parser()._subparsers._group_actions[0].choices["play"].format_help()
+    assert wait in " ".join(DOCS.read_text().split()) and wait in " ".join(play_help.split()), wait
+
+
+def test_topo_nao_and_motion_services_name_the_refused_argument():
+    """The service bodies (in process, no endpoint): a short center list is named as such;
+    a speed fraction too slow for the 3600 s bound is refused and books nothing."""
+    from topo_nao.naoqi.hub import Hub
+    from topo_nao.naoqi.motion import MOTORS, MotionState
+    from topo_nao.naoqi.services import ALMotion, ALRobotPosture, ServedRobot, TopoNao
+
+    postures = {"Stand": np.zeros(len(MOTORS)), "Crouch": np.zeros(len(MOTORS))}
+    state = MotionState(np.zeros(len(MOTORS)), np.zeros(26), postures)
+    robot = ServedRobot("a", state, Hub({"hold": True}), np.ones(len(MOTORS)), postures)
+    topo = TopoNao(robot)
+    assert topo.setTarget("hold", -0.4, [0.5], 0.6, 1.0).error() == \
+        "TopoNao::setTarget: center: expected 2 values [x, y], got 1"
+    assert topo.setTarget("hold", -0.4, [0.5, 0.3, 0.1], 0.6, 1.0).error().endswith("expected 2 values [x, y], got 3")
+    assert topo.setTarget("hold", -0.4, 0.5, 0.6, 1.0).error().startswith("TopoNao::setTarget: center: expected [x, y]")
+    assert topo.setTarget("hold", -0.4, [0.5, 2.0], 0.6, 1.0).error().endswith("center[1]: 2 is outside [0, 1]")
+    assert topo.setTarget("hold", -0.4, [0.5, 0.3], 0.6, 1.0) is None and "hold" in robot.hub.client_targets
+    slow = ALMotion(robot).angleInterpolationWithSpeed("HeadYaw", 0.2, 1e-9).error()
+    assert slow.startswith("ALMotion::angleInterpolationWithSpeed: maxSpeedFraction: 1e-09 is too slow: HeadYaw")
+    assert ALRobotPosture(robot).goToPosture("Stand", 1e-5).error().startswith(
+        "ALRobotPosture::goToPosture: maxSpeedFraction: 1e-05 is too slow")
+    assert not state.tasks and robot.errors == 6
 
 
 def _docs_client() -> str:
