@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mink
 import mujoco
 import numpy as np
@@ -113,7 +115,7 @@ def test_support_halfplanes_of_non_finite_soles_stay_inside_their_buffers(scene)
     assert 0 < m <= len(limit._normals) and m <= len(limit._offsets)
 
 
-def test_a_non_finite_or_misshapen_configuration_is_a_value_error_not_a_crash(scene):
+def test_a_non_finite_configuration_falls_back_and_a_misshapen_one_is_a_value_error(scene):
     from topo_nao.scenario import load_scenario
     from topo_nao.sim.simulation import Simulation
 
@@ -121,8 +123,10 @@ def test_a_non_finite_or_misshapen_configuration_is_a_value_error_not_a_crash(sc
     q = sim.planned_configuration().copy()
     goal = {"hold": sim.schedules["hold"](0.0)}
     q[7] = np.nan
-    with pytest.raises(ValueError, match=r"qpos is not finite at 1 entry \(first: 7, nan\)"):
-        sim.controller.solve(q, goal, 0.0)
+    fallback = sim.controller.solve(q, goal, 0.0)  # a frame that falls back, counted, its rows never built
+    assert not fallback.solved and fallback.status == "fallback: non-finite configuration"
+    assert np.all(fallback.delta_q == 0.0) and sim.controller.fallback_count == 1
+    assert math.isnan(fallback.pairs[0].actual.writhe) and fallback.pairs[0].target == goal["hold"]
     with pytest.raises(ValueError, match=r"qpos of shape \(3,\); expected"):
         sim.controller.solve(np.zeros(3), goal, 0.0)
     with pytest.raises(ValueError, match="not finite"):

@@ -854,17 +854,15 @@ def test_a_criterion_the_scene_cannot_judge_is_refused(tmp_path):
                         "it (success.contact_fraction_min: null in overrides)")
     load_scenario("holding", {"mode": "kinematic", **{f"success.{c}": None for c in contact}})
     parse_scenario(_holding(), file="holding.yaml")  # dynamic, two Naos: every criterion judged
-    # no pair: the coordinates' criteria and the contact's; a pair without a contact block: the contact's
+    # no pair: the coordinates' criteria (the contact's still judge the robots' contact: it is 0, and they fail)
     pair_criteria = ["writhe_min_abs", "writhe_error_max", "center_error_max", "density_error_max"]
     lines = problems_of(_holding(pairs=[]), "holding.yaml")
-    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in pair_criteria + contact]
+    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in pair_criteria]
     assert lines[0].endswith("cannot be judged in this scene: it judges the controlled pairs' coordinates, and pairs "
                              "is empty; remove it (success.writhe_min_abs: null in overrides)")
     data = _holding()
-    del data["pairs"][0]["contact"]
-    lines = problems_of(data, "holding.yaml")
-    assert [line.split(": ")[1] for line in lines] == [f"success.{c}" for c in contact]
-    assert "no entry of pairs has one" in lines[0]
+    del data["pairs"][0]["contact"]  # without a contact block the contact criteria judge every robot pair
+    parse_scenario(data, file="holding.yaml")
 
 
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):

@@ -33,6 +33,7 @@ A hold with contact closes to the depth its squeeze sets from the measured force
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -203,6 +204,20 @@ class TopologyController:
                              f"(first: {int(bad[0])}, {q[bad[0]]})")
         return q
 
+    def _non_finite_frame(self, targets: Mapping[str, TopologyCoordinates]) -> FrameResult:
+        """The fallback frame of a non-finite configuration (Δq = 0, counted), built without
+        the rows: the pairs' measured coordinates NaN, their targets as asked."""
+        self.qp.fallback_count += 1
+        pairs = []
+        for k, pair in enumerate(self.pairs):
+            target = targets[pair.name]
+            Td = self.desired_matrix(k, target)
+            nan = TopologyCoordinates(math.nan, (math.nan, math.nan), math.nan)
+            pairs.append(PairState(pair.name, nan, target, np.full(Td.shape, math.nan), Td, math.nan))
+        zeros = dict.fromkeys(("skeleton", "topology", "writhe", "qp_build", "qp_solve", "qp", "control"), 0.0)
+        return FrameResult(np.zeros(self.model.nv), False, "fallback: non-finite configuration", 0, tuple(pairs),
+                           zeros)
+
     def measure(self, qpos: np.ndarray) -> dict[str, PairState]:
         """Topology coordinates of every controlled pair at ``qpos`` (no solve)."""
         self.configuration.update(self._configuration_of(qpos))
@@ -295,6 +310,9 @@ class TopologyController:
             t: time [s] (activates position targets).
             holds, yields: the contact holds' depths and yields this frame (:meth:`hold_depths`).
         """
+        q = np.asarray(qpos, dtype=float)
+        if q.shape == (self.model.nq,) and not np.isfinite(q).all():
+            return self._non_finite_frame(targets)  # as a frame whose QP data are not finite
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
         problem = self.build(qpos, targets, t, holds, timings, yields)

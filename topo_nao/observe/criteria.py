@@ -44,8 +44,8 @@ NEEDS = {
     "nao_pair": ("a pair on two Naos only", "it judges a holder Nao's forearms around a partner Nao's neck, and no "
                  "entry of pairs has its two paths on two Naos"),
     "pair": ("a scenario with a pair only", "it judges the controlled pairs' coordinates, and pairs is empty"),
-    "contact_pair": ("a pair with a contact block only", "it judges the contact of the pairs with a contact block, "
-                     "and no entry of pairs has one"),
+    "robot_pair": ("a scene with two robots or more only", "it judges the contact between robots, and the scene "
+                   "has one"),
 }
 """What a criterion may need of the scene (:attr:`Criterion.needs`) → (where it applies,
 why it cannot be judged elsewhere): validation refuses it where the scene lacks it
@@ -246,21 +246,21 @@ REGISTRY: dict[str, Criterion] = _registry(
               op="≥", judges="writhe", needs=("pair",)),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
               "of every pair with a contact block, at least", judge=_contact("fraction", min, _at_least),
-              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "contact_pair")),
+              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "robot_pair")),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
               judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact",
-              needs=("dynamic", "contact_pair")),
+              needs=("dynamic", "robot_pair")),
     Criterion("contact_force_max", "mean normal force [N] between them over the hold window, at most",
               judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact",
-              needs=("dynamic", "contact_pair")),
+              needs=("dynamic", "robot_pair")),
     Criterion("contact_p95_force_max", "95th percentile of the per-frame mean normal force [N] between them "
               "over the hold window (leaving out each push and 0.5 s after it), at most (a band's top + 1 N)",
               judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N",
-              judges="contact", needs=("dynamic", "contact_pair")),
+              judges="contact", needs=("dynamic", "robot_pair")),
     Criterion("contact_peak_force_max", "largest per-frame mean normal force [N] between them over the hold "
               "window (leaving out each push and 0.5 s after it), at most (2 × a band's top)",
               judge=_contact("frame_peak_force_n", max, _at_most), window=True, measure="largest frame mean",
-              unit="N", judges="contact", needs=("dynamic", "contact_pair")),
+              unit="N", judges="contact", needs=("dynamic", "robot_pair")),
     Criterion("neck_hold", "true: every pair's holder has its forearms around the partner's neck over the "
               "whole hold window (see docs/scenarios.md for the geometry)", "flag", _neck_hold, window=True,
               show=_show_neck, needs=("nao_pair",)),

@@ -125,8 +125,8 @@ def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | 
     has = {"dynamic": None if mode is None else mode != "kinematic"}
     if pairs is not None:
         has["pair"] = len(pairs) > 0
-        has["contact_pair"] = any(p.contact is not None for p in pairs)
     if robots is not None:
+        has["robot_pair"] = len(robots) >= 2
         has["nao"] = any(is_nao(r.model) for r in robots.values())
         has["controlled_nao"] = any(is_nao(r.model) and r.controlled for r in robots.values())
         if pairs is not None:
