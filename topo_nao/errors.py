@@ -51,13 +51,15 @@ def exit_without_teardown(code: int) -> NoReturn:
 
 def did_you_mean(name: object, allowed: Iterable[object]) -> str:
     """``"; did you mean NAME?"`` for a key or name that is a near miss of one allowed name (a
-    typo: ``timeot`` for ``timeout``, ``holdng`` for ``holding``; difflib's ratio >= 0.8),
-    else ``""``."""
+    typo: ``timeot`` for ``timeout``, ``holdng`` for ``holding``; difflib's ratio >= 0.8, or
+    >= 0.6 for names of up to 4 characters, where one wrong letter already costs 0.25:
+    ``legz`` for ``legs``), else ``""``."""
     if not isinstance(name, str):
         return ""
     import difflib
 
-    close = difflib.get_close_matches(name, [str(a) for a in allowed], n=1, cutoff=0.8)
+    cutoff = 0.6 if len(name) <= 4 else 0.8
+    close = difflib.get_close_matches(name, [str(a) for a in allowed], n=1, cutoff=cutoff)
     return f"; did you mean {close[0]}?" if close else ""
 
 

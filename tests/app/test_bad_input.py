@@ -63,6 +63,7 @@ def test_unexpected_exception_before_a_run_is_exit_3_one_line(tmp_path, monkeypa
     ("run", "holding", "--mode", "fast"), ("batch", "sweep-holding", "--workers", "0"), ("frobnicate",), ("run",),
     ("run", "no-such-scenario"), ("batch", "no-such-sweep"), ("validate", "a\nb.yaml"), ("validate", "x" * 5000),
     ("batch", "x" * 5000), ("run", "holding", "--out", "x" * 5000), ("bench", "--json", "/proc"),
+    ("bench", "--quick", "--plot", "p.txt"), ("bench", "--quick", "--plot", "/dev/null/x.png"),
 ])
 def test_bad_flags_and_names_are_one_line_exit_2(argv):
     code, out, err = call(*argv)
@@ -224,6 +225,7 @@ def test_a_run_into_an_earlier_runs_directory_replaces_its_outputs(tmp_path):
                                                      "timeseries.csv"]
     assert "replaced the previous run's" in err and "recording.rrd" in err and "variants" in err
     assert json.loads((out / "metrics.json").read_text())["scenario"] == "strands"
+    assert load_yaml(out / "scenario.yaml")["recording"]["enabled"] is False  # --no-recording, as run
     code, _, err = call("batch", "sweep-holding", "--out", out, "--quiet")
     assert code == 2 and "holds a run's outputs" in err, err
     assert not (out / "sweep.json").exists()

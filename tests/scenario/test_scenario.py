@@ -108,6 +108,9 @@ def test_a_near_miss_of_a_key_is_named_and_a_far_one_is_not():
     assert did_you_mean("timeot", ["seed", "timeout", "retries"]) == "; did you mean timeout?"
     assert did_you_mean("colour", ["model", "x", "y", "yaw"]) == ""
     assert did_you_mean(3, ["a", "b"]) == ""
+    # a short key: one wrong letter is a quarter of it (ratio 0.75)
+    assert did_you_mean("legz", ["arms", "legs", "trunk", "head"]) == "; did you mean legs?"
+    assert did_you_mean("foo", ["arms", "legs", "trunk", "head"]) == ""
     lines = problems(with_(robots={"a": {"colour": "red"}, "b": {}}, constraints={"zmpp": True}))
     assert any(line.startswith("holding.yaml: robots.a.colour: unknown key; allowed: model,") and "did you mean" not in line
                for line in lines), lines

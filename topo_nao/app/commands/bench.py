@@ -7,6 +7,10 @@ import sys
 from topo_nao.errors import EXIT_ABORTED, EXIT_SUCCESS, OutputError, one_line
 
 
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+"""The suffixes ``--plot`` takes (matplotlib writes each)."""
+
+
 def bench(args) -> int:
     from topo_nao.bench import format_table, run_bench
     from topo_nao.app.outputs import check_out_dir
@@ -15,10 +19,15 @@ def bench(args) -> int:
         if args.json.is_dir():
             raise OutputError(one_line(f"{args.json}: --json: is a directory; name a file"))
         check_out_dir(args.json.parent, "--json")
-    if args.plot is not None:
-        if args.plot.is_dir():
-            raise OutputError(one_line(f"{args.plot}: --plot: is a directory; name a file"))
-        check_out_dir(args.plot.parent, "--plot")
+    plot = args.plot if args.plot is not None else (
+        args.json.with_name(args.json.stem + "_scaling.png") if args.json is not None else None)
+    if plot is not None:
+        if plot.is_dir():
+            raise OutputError(one_line(f"{plot}: --plot: is a directory; name a file"))
+        if plot.suffix.lower() not in PLOT_FORMATS:
+            raise OutputError(one_line(f"{plot}: --plot: unknown figure format {plot.suffix or '(no suffix)'!r}; "
+                                       f"one of {', '.join(PLOT_FORMATS)}"))
+        check_out_dir(plot.parent, "--plot")
     result = run_bench(quick=args.quick, json_path=args.json, plot_path=args.plot)
     print(format_table(result))
     m = result["machine"]
@@ -27,6 +36,10 @@ def bench(args) -> int:
     errors = [name for name, sec in result["sections"].items() if isinstance(sec, dict) and "error" in sec]
     for name in errors:
         print(f"topo-nao bench: section {name} failed: {result['sections'][name]['error']}", file=sys.stderr)
+    drawn = result["sections"].get("scaling", {}).get("plot")
+    if isinstance(drawn, dict) and "error" in drawn:  # checked before: a full disk, a folder removed meanwhile
+        print(one_line(f"topo-nao bench: {plot}: --plot: not written: {drawn['error']}"), file=sys.stderr)
+        errors.append("plot")
     if args.json:
         print(f"json: {args.json}")
     return EXIT_ABORTED if errors else EXIT_SUCCESS
