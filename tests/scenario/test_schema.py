@@ -897,3 +897,15 @@ def load_yaml_text(text):
     from topo_nao.scenario.safe_yaml import parse_yaml_text
 
     return parse_yaml_text(text, "scenario.yaml")
+
+
+def test_a_bad_motion_group_is_one_line_with_the_declared_message():
+    """`group` is a group name or "": one pattern, so one message (a union gave two, with
+    pydantic's internals in the field path and an empty list of allowed values)."""
+    data = copy.deepcopy(SCENARIOS["partner-moves"])
+    data["partner_motion"]["b"][1]["group"] = "9 bad"
+    lines = problems_of(data, "partner-moves.yaml")
+    assert lines == ["partner-moves.yaml: partner_motion.b[1].group: '9 bad' is not a group name: letters, digits and _, "
+                     "starting with a letter (at most 32), or '' for none"], lines
+    data["partner_motion"]["b"][1]["group"] = ""
+    parse_scenario(data, file="partner-moves.yaml")  # none: valid

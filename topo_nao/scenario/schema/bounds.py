@@ -106,6 +106,10 @@ VariantName = _text(VARIANT_NAME.pattern, "is not a variant name: lowercase lett
                     "(at most 32)")
 PeerName = _text(PEER_NAME.pattern, "is not a run name: letters, digits and _")
 GroupName = _text(GROUP_NAME.pattern, "is not a group name: letters, digits and _, starting with a letter (at most 32)")
+GroupNameOrNone = _text(r"^(?:[A-Za-z][A-Za-z0-9_]{0,31})?$", "is not a group name: letters, digits and _, starting "
+                        "with a letter (at most 32), or '' for none")
+"""A motion's ``group``: a :data:`GroupName` or ``""`` (one pattern, so that a bad name gets one
+message, not one per alternative of a union)."""
 PathText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<path>' such as 'a/l_hand-r_hand'",
                  "'<robot>/<path>' such as 'a/l_hand-r_hand'")
 SiteText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<site>' such as 'a/l_hand'", "'<robot>/<site>' such as 'a/l_hand'")

@@ -29,6 +29,7 @@ from topo_nao.scenario.schema.bounds import (
     BodyText,
     FieldPath,
     GroupName,
+    GroupNameOrNone,
     JointValues,
     MotionFactor,
     PeerName,
@@ -176,7 +177,7 @@ class JointSine(Declared):
     start: Number = F(0.0, "when the motion starts", unit="s", **TIME_S)
     ramp: Number = F(1.0, "time over which it fades in from start", unit="s", **TIME_S)
     bias: Number = F(0.0, "offset of the swing", unit="rad", ge=-3.0, le=3.0)
-    group: GroupName | Literal[""] = F("", "names the joints that move together (a leg's crouch, an arm's swing): "
+    group: GroupNameOrNone = F("", "names the joints that move together (a leg's crouch, an arm's swing): "
                                        "motion_scale multiplies a whole group's amplitude and bias")
 
 
