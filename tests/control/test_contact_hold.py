@@ -229,3 +229,20 @@ def test_a_neck_hold_s_approach_rows_ask_at_most_the_step():
     wanted = rows.wanted
     far = wanted[wanted <= -0.004 + 1e-15]
     assert len(far) >= 1  # a forearm still closing at full speed when the hold closes
+
+
+@pytest.mark.slow
+def test_a_force_band_beyond_the_squeezes_depth_is_named_as_what_limited_the_hold(holding_runs):
+    """A band the squeeze cannot reach within contact.max_depth (15-20 N) misses its force
+    criterion, and the warning says the squeeze sat at its full depth (before, it named only
+    an elbow at its range); the control, the built-in's band, does not."""
+    data = _holding(6.0, contact={"start": 3.0, "force": [15.0, 20.0]})
+    data["success"]["contact_force_min"] = 15.0
+    sim = Simulation(parse_scenario(data, file="holding.yaml"))
+    status, wall = sim.run()
+    metrics = sim.results(status, wall)
+    assert not metrics["criteria"]["contact_force_min"]["passed"]
+    assert metrics["robots"]["a"]["reach_limits"]["squeeze_at_max_depth"] >= 0.5
+    assert any("its squeeze at contact.max_depth" in w for w in metrics["warnings"]), metrics["warnings"]
+    _, control = holding_runs["contact"]
+    assert control["robots"]["a"]["reach_limits"]["squeeze_at_max_depth"] < 0.2

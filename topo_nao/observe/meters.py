@@ -331,8 +331,9 @@ limited a holder's reach."""
 class ReachMeter:
     """What bounds a holder Nao's reach, frame by frame: its arm joints at the ends of
     their ranges, its torso at the tilt bound of the holds (``constraints.tilt_max``), its
-    CoM at the support polygon's margin (``constraints.com_margin``), and its hold yielding
-    to balance; :meth:`shares` gives each one's share of the frames observed.
+    CoM at the support polygon's margin (``constraints.com_margin``), its hold yielding
+    to balance, and its hold's squeeze at its full depth (``contact.max_depth``);
+    :meth:`shares` gives each one's share of the frames observed.
 
     Args:
         model: the scene. robot: the holder. tilt_max, com_margin: the scenario's bounds.
@@ -351,24 +352,27 @@ class ReachMeter:
         self._arm = np.zeros(len(ids))
         self._low = self._range[:, 0] + ARM_RANGE_TOL_RAD  # at its range: q ≤ low or q ≥ high
         self._high = self._range[:, 1] - ARM_RANGE_TOL_RAD
-        self._tilt = self._com = self._yield = 0
+        self._tilt = self._com = self._yield = self._cap = 0
 
-    def measure(self, data: mujoco.MjData, balance: BalanceSample, yielding: float) -> None:
-        """Count one frame: the holder's balance (NaoBalanceMeter.measure) and its holds'
-        largest yield level."""
+    def measure(self, data: mujoco.MjData, balance: BalanceSample, yielding: float,
+                squeeze_at_cap: bool = False) -> None:
+        """Count one frame: the holder's balance (NaoBalanceMeter.measure), its holds'
+        largest yield level, and whether a hold's squeeze plans its full depth."""
         _count_at_range(data.qpos, self._adr, self._low, self._high, self._arm)
         self._tilt += balance.tilt_rad >= 0.9 * self.tilt_max
         self._com += balance.com_margin_m <= self.com_margin + 0.003
         self._yield += yielding >= 0.5
+        self._cap += bool(squeeze_at_cap)
         self.frames += 1
 
     def shares(self) -> dict:
         """``arm_joints_at_range`` (joint → share, those of at least 5 %), ``torso_at_tilt_bound``,
-        ``com_at_margin``, ``hold_yielding``: shares of the frames counted."""
+        ``com_at_margin``, ``hold_yielding``, ``squeeze_at_max_depth``: shares of the frames counted."""
         n = max(self.frames, 1)
         arms = {j: round(float(c / n), 3) for j, c in zip(self.joints, self._arm) if c / n >= 0.05}
         return {"arm_joints_at_range": arms, "torso_at_tilt_bound": round(self._tilt / n, 3),
-                "com_at_margin": round(self._com / n, 3), "hold_yielding": round(self._yield / n, 3)}
+                "com_at_margin": round(self._com / n, 3), "hold_yielding": round(self._yield / n, 3),
+                "squeeze_at_max_depth": round(self._cap / n, 3)}
 
 
 @njit(cache=True)

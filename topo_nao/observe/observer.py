@@ -73,6 +73,8 @@ class ControlFrame:
             force (3,) [N], zero while it is not active), for drawing.
         yields: per robot pair with a contact hold, its yield this frame
             (:class:`~topo_nao.control.hold_yield.YieldState`).
+        squeeze_at_cap: the robot pairs whose hold's squeeze plans its full depth this
+            frame (``contact.max_depth``: the force it asks for is out of its reach).
     """
 
     index: int
@@ -83,6 +85,7 @@ class ControlFrame:
     push_force_n: float | None = None
     disturbances: tuple = ()
     yields: Mapping = field(default_factory=dict)
+    squeeze_at_cap: frozenset = frozenset()
 
 
 @dataclass(frozen=True)
@@ -296,7 +299,7 @@ class RunObserver:
         if self.reach and self._window[0] - 1e-9 <= t <= self._window[1] + 1e-9:
             for r, meter in self.reach.items():
                 level = max((y.level for key, y in frame.yields.items() if r in key), default=0.0)
-                meter.measure(d, balance[r], level)
+                meter.measure(d, balance[r], level, any(r in key for key in frame.squeeze_at_cap))
         necks = {name: meter.measure(d) for name, meter in self.neck_meters.items()}
         segments, tangles = {}, {}
         signs = self._path_signs

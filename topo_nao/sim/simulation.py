@@ -224,13 +224,20 @@ class Simulation:
         pushes = self.pushes
         observed = self.observer.observe(ControlFrame(
             k, t, result, self._last_physics_ms, self.contacts, push_force_n=pushes.magnitude(t) if pushes else None,
-            disturbances=pushes.arrows(self.data, t) if pushes else (), yields=self.hold_yields))
+            disturbances=pushes.arrows(self.data, t) if pushes else (), yields=self.hold_yields,
+            squeeze_at_cap=self._squeeze_at_cap()))
         self.last_observation = observed
         if recorders:
             record = self.observer.frame_record(observed)
             for r in recorders:
                 r.log_frame(record)
         return result
+
+    def _squeeze_at_cap(self) -> frozenset:
+        """The robot pairs whose hold plans its squeeze's full depth this frame."""
+        holds = self.controller.holds
+        return frozenset(key for key, depth in (self.hold_depths or {}).items()
+                         if depth is not None and key in holds and depth.depth >= holds[key].squeeze.max_depth - 1e-12)
 
     def begin_frame(self, targets: Mapping[str, TopologyCoordinates] | None = None) -> FrameResult:
         """The first half of `step`, for a loop that must see the frame before it advances
