@@ -507,12 +507,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="a `topo-nao batch` output of a built-in sweep, stored in docs/data/")
     parser.add_argument("--bench", type=Path, help="a `topo-nao bench --quick --json` file, stored in docs/data/")
     args = parser.parse_args(argv)
-    for sweep_dir in args.sweep:
-        print(f"stored {store_sweep(sweep_dir).relative_to(ROOT)}")
-    if args.bench:
-        print(f"stored {store_bench(args.bench).relative_to(ROOT)}")
+    missing = [f"{flag} {path}: missing" for flag, paths in (("--runs", [args.runs] if args.runs else []),
+                                                              ("--sweep", args.sweep), ("--bench", [args.bench] if args.bench else []))
+               for path in paths if not path.exists()]
+    if missing:  # before anything is stored: the data and the pages must not part ways
+        for line in missing:
+            print(line, file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
-        runs = read_runs(args.runs) if args.runs else make_runs(Path(tmp))
+        runs = read_runs(args.runs) if args.runs else make_runs(Path(tmp))  # (fails before anything is stored)
+        for sweep_dir in args.sweep:
+            print(f"stored {store_sweep(sweep_dir).relative_to(ROOT)}")
+        if args.bench:
+            print(f"stored {store_bench(args.bench).relative_to(ROOT)}")
         tables = {**render_run_tables(runs), **render_stored_tables()}
     if args.check:
         problems = differences(tables)

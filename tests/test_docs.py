@@ -394,3 +394,16 @@ def test_docs_scripts_import_the_current_modules(script):
     proc = subprocess.run([sys.executable, str(ROOT / "docs" / script), "--help"], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0 and "usage:" in proc.stdout, proc.stderr
+
+
+def test_make_tables_stores_nothing_when_its_runs_cannot_be_read(tmp_path):
+    """`--runs DIR --bench FILE` with DIR lacking the runs stopped only after storing FILE:
+    the stored data and the pages then told different stories."""
+    mt = _make_tables()
+    stored = (ROOT / "docs" / "data" / "bench-quick.json").read_bytes()
+    other = tmp_path / "bench.json"
+    other.write_text("{}")
+    with pytest.raises(SystemExit, match="no run of"):
+        mt.main(["--runs", str(tmp_path), "--bench", str(other)])
+    assert (ROOT / "docs" / "data" / "bench-quick.json").read_bytes() == stored
+    assert mt.main(["--bench", str(tmp_path / "none.json")]) == 2  # a missing file: said, nothing stored
