@@ -185,7 +185,11 @@ def test_bad_inputs_exit_2_with_one_line(holding, tmp_path):
              (["export", "--check", tmp_path / "unknown.json"], "names: 'Tail' is not a Nao V3.3 joint"),
              (["export", "--check", tmp_path / "none.json"], "missing"),
              (["export", holding, "--out", tmp_path], "--out: is a directory; name a file"),
-             (["export", holding, "--out", tmp_path / "bad.json" / "a.json"], "--out: exists and is not a directory")]
+             (["export", holding, "--out", tmp_path / "bad.json" / "a.json"], "--out: exists and is not a directory"),
+             (["export", holding, "--out", holding / "joints.csv"], "--out: is the run's own joints.csv"),
+             (["export", holding, "--out", holding / "metrics.json"], "--out: is the run's own metrics.json"),
+             (["export", holding, "--out", tmp_path / "t.json", "--format", "csv"], "a csv trajectory is written as .csv"),
+             (["export", holding, "--out", tmp_path / "t.txt"], "a trajectory file ends in .json (naoqi) or .csv")]
     for args, text in cases:
         proc = topo_nao(*args)
         assert proc.returncode == 2, (args, proc.stderr)
@@ -226,3 +230,24 @@ def test_strand_runs_have_nothing_to_export(tmp_path):
     assert "a/base/x/meas" not in header and any(k.endswith("/qw/meas") for k in header)
     proc = topo_nao("export", out)
     assert proc.returncode == 2 and "not a Nao" in proc.stderr
+
+
+def test_the_out_suffix_sets_the_format_and_the_file_reads_back(holding, tmp_path):
+    """`--out x.csv` without --format wrote NAOqi JSON into x.csv, which --check and play then
+    could not read (they read a file by its suffix); the run's own files stay untouched."""
+    before = (holding / "joints.csv").read_bytes()
+    for name in ("t.csv", "t.json"):
+        proc = topo_nao("export", holding, "--out", tmp_path / name)
+        assert proc.returncode == 0, proc.stderr
+        check = topo_nao("export", "--check", tmp_path / name)
+        assert check.returncode == 0 and "inside every Nao V3.3 limit" in check.stdout, check.stderr
+    assert (tmp_path / "t.csv").read_text().startswith("time,") and (tmp_path / "t.json").read_text().startswith("{")
+    assert (holding / "joints.csv").read_bytes() == before
+
+
+def test_a_run_replacing_an_earlier_one_removes_its_exported_trajectories(tmp_path):
+    out = tmp_path / "run"
+    assert topo_nao("run", "holding", "--duration", "0.3", "--no-recording", "--out", out).returncode in (0, 1)
+    assert topo_nao("export", out, "--robot", "a").returncode == 0 and (out / "trajectory-a.json").is_file()
+    proc = topo_nao("run", "holding", "--duration", "0.3", "--no-recording", "--out", out)
+    assert not (out / "trajectory-a.json").exists() and "trajectory-a.json" in proc.stderr

@@ -47,6 +47,9 @@ RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", 
 """What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
 ``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
 
+DERIVED_OUTPUTS = ("trajectory-*.json", "trajectory-*.csv")
+"""The default outputs of ``export`` in a run directory (one per robot), made from its run."""
+
 SWEEP_MARK = "sweep.json"
 """The file that makes a directory a sweep's (its plan)."""
 
@@ -65,7 +68,8 @@ def check_run_out_dir(path: Path, flag: str = "--out") -> None:
 
 
 def replace_previous_run(path: Path) -> list[str]:
-    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` only, nothing else),
+    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` and
+    :data:`DERIVED_OUTPUTS` only, nothing else),
     so that a run written there is not mixed with the files of the one before it (a
     recording, variants or a figure the new run does not write). Returns the names removed.
 
@@ -75,7 +79,8 @@ def replace_previous_run(path: Path) -> list[str]:
     import shutil  # noqa: PLC0415
 
     removed = []
-    for name in RUN_OUTPUTS:
+    derived = sorted(p.name for pattern in DERIVED_OUTPUTS for p in Path(path).glob(pattern))
+    for name in (*RUN_OUTPUTS, *derived):
         target = Path(path) / name
         try:
             if target.is_dir() and not target.is_symlink():

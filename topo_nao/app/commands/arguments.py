@@ -146,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "(the first violation is named; nothing written), 2 invalid input.")
     export.add_argument("run_dir", metavar="RUN_DIR", nargs="?", type=Path, help="a run directory of `topo-nao run`")
     export.add_argument("--robot", default="a", help="which robot (default a)")
-    export.add_argument("--format", choices=["naoqi", "csv"], default="naoqi", help="NAOqi JSON (default) or CSV")
+    export.add_argument("--format", choices=["naoqi", "csv"], default=None,
+                        help="NAOqi JSON or CSV (default: by --out's suffix, .csv or .json; without --out, naoqi)")
     export.add_argument("--out", type=Path, metavar="FILE",
                         help="output file (default RUN_DIR/trajectory-<robot>.json or .csv)")
     export.add_argument("--force", action="store_true", help="write even if a limit is broken (exit 0, warning)")

@@ -6,13 +6,14 @@ robot) and ``dry-run`` (trajectories replayed open loop in a scene).
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from topo_nao.app.commands.terminal import result_lines
 from topo_nao.errors import EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
 
 
 def export(args) -> int:
-    from topo_nao.app.outputs import make_dir
+    from topo_nao.app.outputs import RUN_OUTPUTS, make_dir
     from topo_nao.export.formats import read_trajectory, robot_trajectory, write_trajectory
     from topo_nao.export.trajectory import check_trajectory
 
@@ -30,21 +31,42 @@ def export(args) -> int:
     if args.run_dir is None:
         print("topo-nao export: RUN_DIR (or --check FILE) is required", file=sys.stderr)
         return EXIT_INVALID
+    fmt = _export_format(args.format, args.out)
     traj = robot_trajectory(args.run_dir, args.robot)
     violations = check_trajectory(traj)
-    out = args.out or args.run_dir / f"trajectory-{args.robot}.{'json' if args.format == 'naoqi' else 'csv'}"
+    out = args.out or args.run_dir / f"trajectory-{args.robot}.{FORMAT_SUFFIX[fmt]}"
     if out.is_dir():
         raise OutputError(one_line(f"{out}: --out: is a directory; name a file"))
+    if out.resolve().parent == Path(args.run_dir).resolve() and out.name in RUN_OUTPUTS:
+        raise OutputError(one_line(f"{out}: --out: is the run's own {out.name}; name another file"))
     make_dir(out.parent)  # missing folders are made; one that cannot be is exit 2, one line
     if violations:
         print(f"{args.run_dir}: robot {args.robot}: {violations[0]}{_more(violations)}", file=sys.stderr)
         if not args.force:
             print("topo-nao export: nothing written (--force writes it anyway)", file=sys.stderr)
             return EXIT_MISSED
-    write_trajectory(traj, out, args.format)
+    write_trajectory(traj, out, fmt)
     note = f", {len(violations)} limit violation(s) kept by --force" if violations else ", inside every Nao V3.3 limit"
     print(f"{out}: robot {args.robot} ({_extent(traj)}){note}")
     return EXIT_SUCCESS
+
+
+FORMAT_SUFFIX = {"naoqi": "json", "csv": "csv"}
+"""The suffix of each export format's files (what ``export --check`` and ``play`` read them by)."""
+
+
+def _export_format(given: str | None, out: Path | None) -> str:
+    """``--format``, or the one ``--out``'s suffix names (naoqi without either); a format the
+    suffix contradicts is refused, since the file is read back by its suffix."""
+    if out is not None and out.is_dir():
+        raise OutputError(one_line(f"{out}: --out: is a directory; name a file"))
+    by_suffix = {f".{suffix}": fmt for fmt, suffix in FORMAT_SUFFIX.items()}.get(out.suffix.lower()) if out else None
+    if out is not None and by_suffix is None:
+        raise OutputError(one_line(f"{out}: --out: a trajectory file ends in .json (naoqi) or .csv"))
+    if given is not None and by_suffix is not None and given != by_suffix:
+        raise OutputError(one_line(f"{out}: --out: a {given} trajectory is written as .{FORMAT_SUFFIX[given]} "
+                                   f"(export --check and play read a file by its suffix)"))
+    return given or by_suffix or "naoqi"
 
 
 def _more(violations: list) -> str:
