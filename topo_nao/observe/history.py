@@ -197,7 +197,7 @@ class RunMetrics:
         ``exclude`` ([start, end] [s] each: a push and the :data:`DISTURBANCE_SETTLE_S` after
         it)."""
         series = self.contacts.get(key)
-        if not series:
+        if not series or not self.frames_in_window(t0, t1):  # no frame in it: nothing to tell (no stand-in frame)
             return ContactSummary(force_excluded_s=tuple(exclude))
         sel = self.window(t0, t1)
         count = np.array([series[i][0] for i in sel])
