@@ -120,3 +120,13 @@ def test_the_checks_are_pure():
         imports |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         assert {m.split(".")[0] for m in imports} <= allowed, (name, imports)
         assert {m for m in imports if m.startswith("topo_nao")} <= {"topo_nao.robots.nao_limits"}, (name, imports)
+
+
+def test_a_hands_violation_is_in_naoqis_hand_units_not_radians():
+    """LHand and RHand move in NAOqi's 0–1 units: a violation said '1.5000 rad'."""
+    hand = check_trajectory(from_naoqi({"names": ["LHand"], "angleLists": [[1.5]], "timeLists": [[1.0]]}))
+    assert [str(v) for v in hand] == ["LHand at t = 1.000 s: 1.5000 breaks the range limit ([0.0000, 1.0000], NAOqi's "
+                                      "0–1 hand units)"]
+    head = check_trajectory(from_naoqi({"names": ["HeadYaw"], "angleLists": [[2.5]], "timeLists": [[1.0]]}))
+    assert str(head[0]).startswith("HeadYaw at t = 1.000 s: 2.5000 rad breaks the range limit (")
+    assert str(head[0]).endswith(" rad)")

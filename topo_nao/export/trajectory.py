@@ -71,6 +71,9 @@ class Trajectory:
         return out
 
 
+HANDS = ("LHand", "RHand")
+"""The joints NAOqi drives in its own 0–1 units (open to closed), not radians."""
+
 @dataclass(frozen=True)
 class Violation:
     """One broken limit: ``kind`` (times, range, velocity, head, coupling), the joint, the
@@ -85,8 +88,9 @@ class Violation:
     def __str__(self) -> str:
         if self.kind == "times":
             return f"{self.joint} at t = {self.time:.3f} s: {self.limit}"
-        unit = "rad/s" if self.kind == "velocity" else "rad"
-        return f"{self.joint} at t = {self.time:.3f} s: {self.value:.4f} {unit} breaks the {self.kind} limit ({self.limit})"
+        velocity = self.kind == "velocity"
+        unit = ("/s" if velocity else "") if self.joint in HANDS else (" rad/s" if velocity else " rad")
+        return f"{self.joint} at t = {self.time:.3f} s: {self.value:.4f}{unit} breaks the {self.kind} limit ({self.limit})"
 
 
 class TrajectoryError(ValueError):
@@ -212,14 +216,16 @@ def check_trajectory(traj: Trajectory, tolerance: float = TOLERANCE_RAD) -> list
         out = np.flatnonzero(~np.isfinite(qq) | (qq < lo - tolerance) | (qq > hi + tolerance))
         if len(out):
             k = out[0]
-            add(1, j, Violation("range", name, float(tt[k]), float(qq[k]), f"[{lo:.4f}, {hi:.4f}] rad"))
+            unit = ", NAOqi's 0–1 hand units" if name in HANDS else " rad"
+            add(1, j, Violation("range", name, float(tt[k]), float(qq[k]), f"[{lo:.4f}, {hi:.4f}]{unit}"))
         if len(tt) > 1:
             dt = np.diff(tt)
             fast = np.flatnonzero(np.abs(np.diff(qq)) > JOINT_VMAX[name] * dt + tolerance)
             if len(fast):
                 k = fast[0]
                 add(2, j, Violation("velocity", name, float(tt[k + 1]), float(np.diff(qq)[k] / dt[k]),
-                                    f"|speed| <= {JOINT_VMAX[name]:.3f} rad/s"))
+                                    f"|speed| <= {JOINT_VMAX[name]:.3f}"
+                                    f"{' /s, in 0–1 hand units' if name in HANDS else ' rad/s'}"))
     valid = {v.joint for _, _, _, v in found if v.kind == "times"}
 
     if "HeadPitch" in index and "HeadPitch" not in valid and "HeadYaw" not in valid:
