@@ -454,3 +454,14 @@ def test_a_recorded_run_imports_no_pyarrow_compute(tmp_path):
             "rr.Tensor.columns(data=np.zeros((1, 1), np.float32)); print(before, 'pyarrow.compute' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True"]
+
+
+def test_sim_time_is_logged_in_whole_rounded_nanoseconds():
+    """Rerun truncates float seconds: frame 205 at 0.02 s a frame was logged at 4.099999999 s."""
+    from topo_nao.recording.columns import sim_time_ns
+
+    times = 0.02 * np.arange(2000)
+    as_float = rr.TimeColumn("sim_time", duration=times).as_arrow_array().to_numpy()
+    assert as_float[205] == 4_099_999_999  # what float seconds give
+    ours = rr.TimeColumn("sim_time", duration=sim_time_ns(times)).as_arrow_array().to_numpy()
+    assert np.array_equal(ours, 20_000_000 * np.arange(2000))

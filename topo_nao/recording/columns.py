@@ -23,6 +23,12 @@ from topo_nao.observe.records import FrameRecord, SceneInfo
 from topo_nao.recording.paths import COORDINATE_NAMES, entity_path, scalar_entity
 
 
+def sim_time_ns(seconds) -> np.ndarray:
+    """Times [s] as whole nanoseconds (timedelta64[ns]) for Rerun's ``sim_time`` timeline,
+    rounded: Rerun truncates float seconds, so 4.1 s (0.02 × 205) was logged at 4.099999999 s."""
+    return np.round(np.asarray(seconds, dtype=float) * 1e9).astype("timedelta64[ns]")
+
+
 @dataclass(frozen=True, slots=True)
 class ColumnSend:
     """One ``send_columns`` chunk: ``columns`` of an entity at the rows of ``indexes``."""
@@ -290,7 +296,7 @@ class FrameWindow:
         effects: one :class:`ColumnSend` per entity. Every array in them is a fresh copy."""
         n = self.count if count is None else min(count, self.count)
         scene = self.scene
-        time, frame = self._time[:n].copy(), self._frame[:n].copy()
+        time, frame = sim_time_ns(self._time[:n]), self._frame[:n].copy()
         times = [rr.TimeColumn("sim_time", duration=time), rr.TimeColumn("frame", sequence=frame)]
         sends: list[ColumnSend] = []
         tensor = self._tensor_column

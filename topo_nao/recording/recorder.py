@@ -10,7 +10,7 @@ import rerun as rr
 
 from topo_nao.observe.records import FrameRecord, SceneInfo
 from topo_nao.recording.blueprint import build_blueprint
-from topo_nao.recording.columns import FrameWindow
+from topo_nao.recording.columns import FrameWindow, sim_time_ns
 from topo_nao.recording.geometry import log_geoms, log_styles, log_world
 from topo_nao.recording.paths import entity_path
 
@@ -103,7 +103,7 @@ class RerunRecorder:
             active = bool(np.any(force))
             if not active and k not in self._pushing:
                 continue
-            rec.set_time("sim_time", duration=frame.time)
+            rec.set_time("sim_time", duration=sim_time_ns(frame.time))
             rec.set_time("frame", sequence=frame.frame)
             entity = entity_path("world", "disturbances", str(k))
             if active:
