@@ -36,7 +36,7 @@ def _film(t, w, target):
     film.coords = {"hold": {"w": list(w), "target_w": list(target), **{k: list(0.5 + 0 * t) for k in
                    ("c1", "c2", "target_c1", "target_c2")}, "d": list(0 * t), "target_d": list(0 * t)}}
     film.scenario = SimpleNamespace(success={"writhe_error_max": 0.1, "writhe_min_abs": 0.3, "center_error_max": 0.05},
-                                    hold_window=lambda: (2.0, 4.0), pairs=[])
+                                    hold_window=lambda until=None: (2.0, 4.0), pairs=[])
     return film
 
 
@@ -116,3 +116,17 @@ def test_every_panel_of_a_sweeps_success_plot_is_titled_with_its_unit(monkeypatc
     assert [ax.get_xlabel() for ax in panels] == ["b's x position [m]", "b's x position [m]", "b's heading (yaw) [rad]"]
     assert panels[0].get_ylabel() == "b's heading (yaw) [rad]"
     assert {ax.get_ylabel() for ax in panels[1:]} == {"success rate (share of runs)"}
+
+
+def test_a_run_stopped_early_is_drawn_to_where_it_got(tmp_path):
+    """The hold window shaded and the squeeze band end at the run's last frame, as its metrics
+    judge it (a run stopped at 53 s of 300 shaded to 300 s; a 2 s holding run drew its band
+    from 3 s back to 2 s)."""
+    from topo_nao.app.figures import judged_window
+    from topo_nao.scenario import load_scenario
+
+    scenario = load_scenario("holding")  # hold window 4-8 s
+    assert judged_window(scenario, np.array([0.0, 10.0])) == (4.0, 8.0)
+    assert judged_window(scenario, np.array([0.0, 5.5])) == (4.0, 5.5)
+    assert judged_window(scenario, np.array([0.0, 3.1])) == (4.0, 4.0)
+    assert scenario.hold_window() == (4.0, 8.0)  # the planned window itself unchanged

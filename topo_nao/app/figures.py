@@ -198,6 +198,14 @@ class Canvas:
         return save(self.fig, path)
 
 
+def judged_window(scenario, times: np.ndarray) -> tuple[float, float] | None:
+    """The scenario's hold window [s] as the run's metrics judge it (up to the run's last
+    frame, ``times`` [s], for a run stopped early); None without a scenario."""
+    if scenario is None:
+        return None
+    return scenario.hold_window(float(times[-1]) if len(times) else None)
+
+
 def plot_coordinates(axes, film: Film, pairs: list[str] | None = None, keys=plotting.COORDINATE_KEYS,
                      labels: dict[str, str] | None = None, scenario=None) -> None:
     """Actual (solid) and target (dashed) coordinates, one panel per key, titled in words
@@ -206,9 +214,9 @@ def plot_coordinates(axes, film: Film, pairs: list[str] | None = None, keys=plot
     thinner on top of a wide first one, so that coinciding pairs stay visible."""
     scenario = scenario if scenario is not None else film.scenario
     success = dict(scenario.success) if scenario is not None else {}
-    window = scenario.hold_window() if scenario is not None else None
-    paths = {p.name: tuple(str(x) for x in p.paths) for p in scenario.pairs} if scenario is not None else {}
     t = film.t()
+    window = judged_window(scenario, t)
+    paths = {p.name: tuple(str(x) for x in p.paths) for p in scenario.pairs} if scenario is not None else {}
     names = pairs or list(film.coords)
     for ax in axes:
         plotting.shade_hold_window(ax, window)
@@ -365,15 +373,15 @@ def plot_contact(ax, film: Film, scenario=None) -> None:
     from the hold's start), the hold window and the contact criteria's bounds."""
     scenario = scenario if scenario is not None else film.scenario
     success = dict(scenario.success) if scenario is not None else {}
-    window = scenario.hold_window() if scenario is not None else None
     t = film.t()
+    window = judged_window(scenario, t)
     end = float(t[-1]) if len(t) else 0.0
     plotting.shade_hold_window(ax, window)
     for k, key in enumerate(contact_columns(film.scalars)):
         words, _, _ = plotting.series_words(key)
         ax.plot(t, film.scalar(key), color=COLORS[k % len(COLORS)], lw=1.2, label=words)
     for pair in (scenario.pairs if scenario is not None else ()):
-        if pair.contact is not None:
+        if pair.contact is not None and pair.contact.start < end:  # (a run that ended before its hold: none)
             lo, hi = pair.contact.force
             span = [pair.contact.start, end]
             ax.plot(span, [lo, lo], "--", color="0.35", lw=1.0, label=f"squeeze target {lo:g}–{hi:g} N")

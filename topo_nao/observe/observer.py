@@ -430,9 +430,8 @@ class RunObserver:
     def summary(self) -> RunSummary:
         """The run so far, summarised over its frames and the scenario's hold window."""
         m = self._record()
-        t0, t1 = self.scenario.hold_window()
-        if m.times:  # a run stopped early (Ctrl-C, a divergence) is judged up to where it got
-            t1 = max(t0, min(t1, float(m.times[-1])))
+        # a run stopped early (Ctrl-C, a divergence) is judged up to where it got
+        t0, t1 = self.scenario.hold_window(float(m.times[-1]) if m.times else None)
         robots = {}
         holders = {p.paths[0].robot for p in self.scenario.pairs if p.contact is not None}
         for r in self.scenario.robots:

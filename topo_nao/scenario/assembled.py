@@ -203,16 +203,18 @@ class Scenario:
             out["peers"] = {p.name: {"line": p.line, "overrides": {k: v for k, v in p.overrides}} for p in self.peers}
         return out
 
-    def hold_window(self) -> tuple[float, float]:
+    def hold_window(self, until: float | None = None) -> tuple[float, float]:
         """The window [t0, t1] [s] the hold criteria judge: ``success.hold_window``, or from
         the last schedule keyframe + HOLD_SETTLE_S to the end (the last frame alone if
-        that is past the end)."""
+        that is past the end). ``until``: the time [s] a run got to; a run stopped before the
+        end is judged up to there (t1 no later, and no earlier than t0)."""
         given = self.success.get("hold_window")
         if given is not None:
-            t0, t1 = given
-            return float(t0), float(self.duration if t1 is None else t1)
-        last = max((k.time for p in self.pairs for k in p.schedule), default=0.0)
-        return min(last + HOLD_SETTLE_S, self.duration), self.duration
+            t0, t1 = float(given[0]), float(self.duration if given[1] is None else given[1])
+        else:
+            last = max((k.time for p in self.pairs for k in p.schedule), default=0.0)
+            t0, t1 = min(last + HOLD_SETTLE_S, self.duration), float(self.duration)
+        return (t0, t1) if until is None else (t0, max(t0, min(t1, float(until))))
 
 
 def _keyframe_keys(k: CoordinateKeyframe) -> set[str]:
