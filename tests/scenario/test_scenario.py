@@ -230,3 +230,18 @@ def test_load_scenario_overrides_take_field_paths_as_a_sweep_s_do():
         load_scenario("holding", {"pairs[3].weight": 1.0})
     assert err.value.problems == ["holding.yaml: pairs[3].weight: no such field in holding.yaml to override "
                                   "(a list index past the list's end, or a name where a list takes an index)"]
+
+
+def test_an_override_path_says_what_is_wrong_with_it():
+    """load_scenario's overrides: a key that looks like a field path and is not one, or one
+    through a robot the file does not have, said "unknown key; allowed: name, description, …"
+    (the top-level keys) or "robots: 3 entries; at most 2"."""
+    from topo_nao.errors import ScenarioError
+    from topo_nao.scenario import load_scenario
+
+    for key in ("pairs.5.name", "pairs[-1].weight", "pairs[x].weight"):
+        with pytest.raises(ScenarioError, match=r"not a field path: names joined by '\.', a list entry written \[k\]"):
+            load_scenario("holding", {key: 1})
+    with pytest.raises(ScenarioError, match=r"robots\.c\.x: no robot 'c' in holding\.yaml \(robots: a, b\)"):
+        load_scenario("holding", {"robots.c.x": 0.2})
+    assert load_scenario("holding", {"robots.b.x": 0.2, "pairs[0].weight": 2.0}).robots[1].x == 0.2

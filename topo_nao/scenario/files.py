@@ -105,8 +105,15 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
 
 def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dict:
     """A copy of a scenario's raw data with each override set (:func:`load_scenario`)."""
-    from topo_nao.scenario.reader import FieldPathError, with_fields
+    from topo_nao.scenario.reader import FieldPathError, parse_field_path, with_fields
 
+    robots = data.get("robots") if isinstance(data.get("robots"), dict) else {}
+    for key in overrides:
+        tokens = parse_field_path(key)
+        if tokens and len(tokens) > 2 and tokens[0] == "robots" and tokens[1] not in robots:
+            raise ScenarioError([f"{label}: {key}: no robot {tokens[1]!r} in {label} (robots: "
+                                 f"{', '.join(map(str, robots)) or 'none'}); a field path sets a field of a robot the "
+                                 "file has"])
     try:
         return with_fields(data, overrides.items())
     except FieldPathError as exc:
