@@ -63,10 +63,11 @@ def folder_problem(folder: Path) -> str | None:
     return None
 
 
-def check_out_file(path: Path, flag: str) -> None:
-    """Fail before any work if ``path`` cannot be written as a file: it is a directory, or
-    the folder it goes in cannot be made or written (:func:`folder_problem`). An existing
-    file is overwritten. What the file's suffix may be is the caller's check.
+def check_out_file(path: Path, flag: str, suffixes=(), kind: str = "file") -> None:
+    """Fail before any work if ``path`` cannot be written as a file: it is a directory, the
+    folder it goes in cannot be made or written (:func:`folder_problem`), or its suffix is
+    not one of ``suffixes`` (lowercase, e.g. ``(".png",)``; empty: any), which are the
+    formats of a ``kind`` ("figure", "video"). An existing file is overwritten.
 
     Raises:
         OutputError: ``"<path>: <flag>: <problem>"`` (exit 2).
@@ -77,6 +78,9 @@ def check_out_file(path: Path, flag: str) -> None:
         problem = "is a directory; name a file" if path.is_dir() else folder_problem(path.parent)
     except (OSError, ValueError) as exc:  # e.g. a name too long for the file system
         problem = f"cannot be used: {getattr(exc, 'strerror', None) or exc}"
+    suffix = path.suffix.lower()
+    if problem is None and suffixes and suffix not in suffixes:
+        problem = f"unknown {kind} format {suffix or '(no suffix)'!r}; one of {', '.join(suffixes)}"
     if problem is not None:
         raise OutputError(one_line(f"{shown}: {flag}: {problem}"))
 

@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from topo_nao.app import plotting  # noqa: E402
-from topo_nao.errors import OutputError, WriteFailed, one_line  # noqa: E402
+from topo_nao.errors import WriteFailed, one_line  # noqa: E402
 from topo_nao.files import check_out_file, shown_path  # noqa: E402
 from topo_nao.robots import index  # noqa: E402
 from topo_nao.robots.nao_limits import is_nao  # noqa: E402
@@ -449,11 +449,7 @@ def check_figure_path(path: Path, flag: str = "--out") -> None:
     Raises:
         OutputError: one line ``<path>: <flag>: <problem>`` (exit 2).
     """
-    check_out_file(path, flag)
-    suffix = Path(path).suffix.lower()
-    if suffix not in FIGURE_FORMATS:
-        raise OutputError(one_line(f"{shown_path(path)}: {flag}: unknown figure format {suffix or '(no suffix)'!r}; "
-                                   f"one of {', '.join(FIGURE_FORMATS)}"))
+    check_out_file(path, flag, FIGURE_FORMATS, "figure")
 
 
 def plot_run(run_dir: Path, out: Path) -> int:

@@ -50,11 +50,8 @@ def check_video_path(path: Path, size: tuple[int, int], flag: str = "--out", fps
     Raises:
         TopoNaoError: one line ``<path>: <flag>: <problem>`` (exit 2).
     """
-    check_out_file(path, flag)
+    check_out_file(path, flag, tuple(FORMATS), "video")
     suffix = Path(path).suffix.lower()
-    if suffix not in FORMATS:
-        raise TopoNaoError(one_line(f"{path}: {flag}: unknown video format {suffix or '(no suffix)'!r}; "
-                                    f"one of {', '.join(FORMATS)}"))
     if suffix == ".gif" and fps is not None and fps > GIF_MAX_FPS:
         raise TopoNaoError(one_line(f"{path}: --fps: {fps:g}: a GIF shows at most {GIF_MAX_FPS:g} frames a second "
                                     "(its delays are whole hundredths of a second); use --fps 50 or less, "

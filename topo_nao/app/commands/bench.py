@@ -14,6 +14,7 @@ PLOT_FORMATS = (".png", ".pdf", ".svg")
 def bench(args) -> int:
     from topo_nao.bench import format_table, run_bench
     from topo_nao.app.outputs import check_out_dir
+    from topo_nao.files import check_out_file
 
     if args.json is not None:  # before minutes of timing: the path must be writable
         if args.json.is_dir():
@@ -22,12 +23,7 @@ def bench(args) -> int:
     plot = args.plot if args.plot is not None else (
         args.json.with_name(args.json.stem + "_scaling.png") if args.json is not None else None)
     if plot is not None:
-        if plot.is_dir():
-            raise OutputError(one_line(f"{plot}: --plot: is a directory; name a file"))
-        if plot.suffix.lower() not in PLOT_FORMATS:
-            raise OutputError(one_line(f"{plot}: --plot: unknown figure format {plot.suffix or '(no suffix)'!r}; "
-                                       f"one of {', '.join(PLOT_FORMATS)}"))
-        check_out_dir(plot.parent, "--plot")
+        check_out_file(plot, "--plot", PLOT_FORMATS, "figure")
     result = run_bench(quick=args.quick, json_path=args.json, plot_path=args.plot)
     print(format_table(result))
     m = result["machine"]
