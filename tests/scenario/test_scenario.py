@@ -182,7 +182,7 @@ def test_proportions_and_subdivision_are_validated_one_line_each():
     assert problems(with_(robots={"a": {"proportions": [1.3]}, "b": {}})) == [
         "holding.yaml: robots.a.proportions: expected a mapping with keys ['arms', 'legs', 'trunk', 'head'], "
         "got a list of 1"]
-    strands = {"duration": 1.0, "robots": {"a": {"model": "strand", "keyframe": "straight",
+    strands = {"duration": 1.0, "mode": "kinematic", "robots": {"a": {"model": "strand", "keyframe": "straight",
                                                  "proportions": {"arms": 1.2}}}}
     assert problems(strands) == ["holding.yaml: robots.a.proportions: proportions apply to a nao only, "
                                  "not to model strand"]

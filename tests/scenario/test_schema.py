@@ -865,6 +865,24 @@ def test_a_criterion_the_scene_cannot_judge_is_refused(tmp_path):
     parse_scenario(data, file="holding.yaml")
 
 
+def test_a_controlled_strand_in_a_dynamic_run_is_refused_not_run_limp():
+    """A strand's ball joints have no servos: in MuJoCo physics its Δq never reaches it (the
+    built-in strands, run dynamic, stalled at w 0.02 of 0.8 with a diagnosis naming the joint
+    rows). Refused for each controlled strand; a passive one (controlled: false) is physics."""
+    data = copy.deepcopy(STRANDS)
+    data["mode"] = "dynamic"
+    lines = problems_of(data, "st.yaml")
+    assert [line.split(": ")[1] for line in lines] == ["robots.a", "robots.b"]
+    assert lines[0] == ("st.yaml: robots.a: a controlled strand cannot run in mode dynamic: its ball joints have no "
+                        "servos, so the controller's increments would never move it; use mode: kinematic (or "
+                        "controlled: false for a passive chain)")
+    data["robots"]["b"]["controlled"] = False
+    assert [line.split(": ")[1] for line in problems_of(data, "st.yaml")] == ["robots.a"]
+    with pytest.raises(ScenarioError, match="robots.a: a controlled strand cannot run in mode dynamic"):
+        load_scenario("strands", {"mode": "dynamic"})
+    load_scenario("strands")  # kinematic, as built
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

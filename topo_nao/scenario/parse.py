@@ -53,6 +53,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
             not any(rb.controlled for rb in robots.values()):
         problems.error("robots", "no robot is controlled; the topology controller needs at least one robot with "
                        "controlled: true")
+    check_servos(problems, robots, doc.mode)
     constraints = doc.constraints
     pairs = check_pairs(problems, doc.pairs or [], robots, given,
                         constraints.robot_distance if constraints is not None else None)
@@ -112,6 +113,18 @@ def _success(problems: Problems, success, raw: Any, duration: float | None, cont
             problems.error("success.hold_window", f"{list(window)} holds {frames} control frame(s) of this run; a "
                            f"hold is judged over at least {MIN_WINDOW_FRAMES} ({MIN_WINDOW_FRAMES * control_dt:g} s)")
     return out
+
+
+def check_servos(problems: Problems, robots: Mapping[str, Any], mode: str | None) -> None:
+    """A controlled robot in a dynamic run moves by its servos: a strand has none (ball
+    joints, no actuators), so its Δq would never reach the physics — refused, not run limp."""
+    if mode != "dynamic":
+        return
+    for name, robot in robots.items():
+        if robot.controlled and robot.model == "strand":
+            problems.error(f"robots.{name}", "a controlled strand cannot run in mode dynamic: its ball joints have "
+                           "no servos, so the controller's increments would never move it; use mode: kinematic "
+                           "(or controlled: false for a passive chain)")
 
 
 def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | None,
