@@ -892,6 +892,21 @@ def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
         len(err.splitlines()) == 1, err
 
 
+def test_an_overlap_in_a_peer_is_named_under_the_peer_and_refused_before_the_main_run(tmp_path):
+    """A peer's overrides that put the robots inside each other: validate --scene builds the
+    peer's scene too, and a run is refused (exit 2, nothing written) before its main run
+    (was: the main run written, then 'aborted: ScenarioError ... robots: ...', exit 3)."""
+    path = tmp_path / "pe.yaml"
+    path.write_text("duration: 1.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"
+                    "comparison:\n  peers:\n    close: {overrides: {robots.b.x: 0.05}}\nsuccess: {upright: true}\n")
+    code, _, err = call("validate", "--scene", path)
+    assert code == 2 and err.startswith(f"{path}: comparison.peers.close.overrides: robots: a and b overlap by ") and \
+        len(err.splitlines()) == 1, err
+    out = tmp_path / "run"
+    code, _, err = call("run", path, "--no-recording", "--out", out)
+    assert code == 2 and "comparison.peers.close.overrides: robots: a and b overlap" in err and not out.exists(), err
+
+
 @pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("1E3", 1e3), ("-2.5e-4", -2.5e-4), ("1e0", 1.0),
                                          ("+1.5E+2", 150.0), (".5e1", 5.0), ("1.0e1", 10.0)])
 def test_a_number_in_yaml_1_2_float_syntax_is_a_number(text, value):

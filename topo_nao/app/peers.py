@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from topo_nao.scenario import JointSpaceComparison, Scenario
+from topo_nao.scenario import JointSpaceComparison, PeerRun, Scenario
 from topo_nao.sim.drives import FrozenRobot, RawJointLine, TrackedJointLine
 from topo_nao.sim.simulation import Simulation
 
@@ -56,19 +56,32 @@ def comparison_entry(sim: Simulation, metrics: dict, line: JointSpaceComparison 
     return entry
 
 
-def run_peers(scenario: Scenario, main: Simulation | None, main_metrics: dict) -> dict:
-    """Run the scenario's peer runs (``comparison.peers``, each in this process, without
-    recording) and return ``comparison``: ``{<peer>: entry, …, <main label>: entry}`` with
-    :func:`comparison_entry` of each (and each peer's ``line`` and ``overrides``).
-
-    A peer is the main scenario with its overrides applied (an ablation, a frozen
-    partner, …), run as the main run is, or along ``comparison.joint_space``'s line
-    (``raw``: set on the configuration; ``tracked``: through the controller's QP)."""
-    out = {}
+def peer_simulations(scenario: Scenario) -> list[tuple[PeerRun, Simulation]]:
+    """Each peer run of ``comparison.peers`` with its Simulation, built before the main run
+    starts (a peer whose robots start inside each other is bad input, exit 2, before
+    anything runs — as a variant's is): the controller, or the joint-space line of
+    ``comparison.joint_space`` as its drive (``raw``: set on the configuration;
+    ``tracked``: through the controller's QP)."""
+    out = []
     for peer in scenario.peers:
         js = scenario.comparison if peer.line != "none" else None
         drives = [] if js is None else [RawJointLine(js) if peer.line == "raw" else TrackedJointLine(js)]
-        sim = Simulation(peer.scenario, drives)
+        out.append((peer, Simulation(peer.scenario, drives)))
+    return out
+
+
+def run_peers(scenario: Scenario, main: Simulation | None, main_metrics: dict,
+              peer_sims: list[tuple[PeerRun, Simulation]] | None = None) -> dict:
+    """Run the scenario's peer runs (``comparison.peers``, each in this process, without
+    recording; ``peer_sims``: their :func:`peer_simulations`, built here when None) and
+    return ``comparison``: ``{<peer>: entry, …, <main label>: entry}`` with
+    :func:`comparison_entry` of each (and each peer's ``line`` and ``overrides``).
+
+    A peer is the main scenario with its overrides applied (an ablation, a frozen
+    partner, …), run as the main run is, or along ``comparison.joint_space``'s line."""
+    out = {}
+    for peer, sim in peer_simulations(scenario) if peer_sims is None else peer_sims:
+        js = scenario.comparison if peer.line != "none" else None
         status, wall = sim.run()
         entry = comparison_entry(sim, sim.results(status, wall), js)
         if js is None and scenario.comparison is not None:

@@ -18,7 +18,7 @@ from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.app.outputs import (check_run_out_dir, make_dir, replace_previous_run, timestamped_dir,
                                   write_error_log)
 from topo_nao.files import shown_path, write_atomic
-from topo_nao.app.peers import frozen_comparison, run_peers, run_variants
+from topo_nao.app.peers import frozen_comparison, peer_simulations, run_peers, run_variants
 from topo_nao.app.progress import ProgressBar
 from topo_nao.scenario import Scenario
 from topo_nao.sim.simulation import Simulation
@@ -61,6 +61,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         check_run_out_dir(out_dir)  # an unusable --out fails before the scene is built
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
+    peer_sims = peer_simulations(scenario)  # and invalid peers
     if out_dir is not None:
         out_dir = make_dir(out_dir)
         removed = replace_previous_run(out_dir)
@@ -69,7 +70,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     else:
         out_dir = default_run_dir(scenario)
     try:
-        return _run_in(sim, scenario, out_dir, variant_sims, recording=recording, viewer=viewer,
+        return _run_in(sim, scenario, out_dir, variant_sims, peer_sims, recording=recording, viewer=viewer,
                        progress=progress, log=log)
     except KeyboardInterrupt as stop:  # Ctrl-C, SIGTERM or SIGHUP outside the frame loop (which stops by itself)
         _write_aborted(sim, out_dir, reason_of(stop))
@@ -104,7 +105,7 @@ def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
         pass
 
 
-def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, *, recording, viewer,
+def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list, *, recording, viewer,
             progress, log) -> RunResult:
     """run_scenario's body once the run directory exists."""
     recorders: list[Recorder] = []
@@ -131,7 +132,7 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
     if status == "completed" and (scenario.peers or scenario.frozen is not None):
         comparison = {}
         if scenario.peers:
-            comparison |= run_peers(scenario, sim, metrics)
+            comparison |= run_peers(scenario, sim, metrics, peer_sims)
         if scenario.frozen is not None:
             comparison |= frozen_comparison(scenario, sim)
         interrupted = [name for name, entry in comparison.items() if entry.get("status") == "aborted"]

@@ -137,7 +137,8 @@ class Scenario:
     """The file as the user named it (messages about the scene start with it)."""
     where: str = ""
     """Where the file holds this scenario, as problem lines name it: ``""`` (the file's
-    own), ``variants.<name>.`` for a variant's."""
+    own), ``variants.<name>.`` for a variant's, ``comparison.peers.<name>.overrides: `` for
+    a peer's."""
 
     def robot(self, name: str) -> RobotConfig:
         return next(r for r in self.robots if r.name == name)

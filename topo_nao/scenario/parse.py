@@ -232,7 +232,7 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
                 problems.lines.append(f"{file}: {where}.{path}: {what}" if path in keys or not what
                                       else f"{file}: {where}: {path}: {what} (the scenario with these overrides)")
             continue
-        out.append(PeerRun(peer_name, line, tuple(overrides), scenario))
+        out.append(PeerRun(peer_name, line, tuple(overrides), dataclasses.replace(scenario, where=f"{where}: ")))
     return tuple(out)
 
 

@@ -105,7 +105,7 @@ def _validate_sweep(arg: str, scene: bool) -> tuple[str, list[str]]:
 
 def _validate_scenario(arg: str, scene: bool) -> tuple[str, list[str]]:
     """The ok line of a valid scenario and its timing warnings; with ``scene``, its scenes
-    built (and its variants'): robots placed inside each other are an invalid file."""
+    built (and its variants' and peers'): robots placed inside each other are an invalid file."""
     from topo_nao.scenario import load_scenario
     from topo_nao.scenario.timing import timing_warnings
 
@@ -116,6 +116,8 @@ def _validate_scenario(arg: str, scene: bool) -> tuple[str, list[str]]:
         Simulation(sc)  # builds the scene: catches what only the model can tell (overlaps)
         for variant in sc.variants:
             Simulation(variant.scenario)
+        for peer in sc.peers:  # each peer's scene as well (the line drives change no placement)
+            Simulation(peer.scenario)
     judged = ("" if any(k not in ("tracking_start", "hold_window") for k in sc.success)
               else "; no success criteria: nothing judged, exit 1")
     extra = f", {len(sc.variants)} variant(s)" if sc.variants else ""
