@@ -84,6 +84,7 @@ def test_the_compiled_family_count_agrees_with_rows_at_bound():
     ({"writhe_min_abs": 0.3, "center_error_max": 0.1, "density_error_max": 0.2, "contact_fraction_min": 0.8}, (), []),
     ({"writhe_error_max": 0.1, "contact_force_min": 0.3}, ("a-c",), ["center", "density", "contact"]),
     ({"upright": True, "max_penetration_m": 0.003}, (), list(HOLD_ASPECTS)),
+    ({"frozen_min_writhe_error": 0.19, "controlled_writhe_error_max": 0.1}, (), ["center", "density", "contact"]),
 ])
 def test_not_judged_lists_what_no_criterion_judges(success, contact_keys, expected):
     assert not_judged(success, "a-b", contact_keys) == expected

@@ -69,14 +69,14 @@ def test_peer_runs_are_validated_one_line_per_problem():
     }
     with pytest.raises(ScenarioError) as info:
         parse_scenario(_interpolation(peers=peers), file="i.yaml")
-    problems = info.value.problems
+    problems = [line for line in info.value.problems if ": success." not in line]  # (no peer joint_space: below)
     assert problems[:2] == [
         "i.yaml: comparison.peers.bad_line.line: 'curved' is not allowed; allowed: none, raw, tracked",
         "i.yaml: comparison.peers.topology: a peer needs a name other than the main run's ('topology')"]
     # the overrides are judged on the scenario they make, one line each, naming the peer
     with pytest.raises(ScenarioError) as info:
-        parse_scenario(_interpolation(peers={k: v for k, v in peers.items() if k.startswith("bad_") and k != "bad_line"}),
-                       file="i.yaml")
+        parse_scenario(_interpolation(peers={k: v for k, v in peers.items() if k.startswith("bad_") and k != "bad_line"}
+                                      | {"joint_space": {"line": "raw"}}), file="i.yaml")
     assert info.value.problems == [
         "i.yaml: comparison.peers.bad_value.overrides.constraints.sigma: 5.0 is out of range; allowed: > 0.0 and <= 0.5",
         "i.yaml: comparison.peers.bad_field.overrides.constraints.zmpp: unknown key; allowed: sigma, sigma_all_pairs, "
@@ -84,14 +84,14 @@ def test_peer_runs_are_validated_one_line_per_problem():
         "self_distance, zmp, zmp_margin, tilt_max; did you mean zmp?",
         "i.yaml: comparison.peers.bad_index.overrides.pairs[3].weight: cannot be set on this scenario (a list index "
         "out of range, or a path through a value that is not a mapping)"]
-    data = _interpolation(peers={"js": {"line": "raw"}})
+    data = _interpolation(peers={"joint_space": {"line": "raw"}})
     del data["comparison"]["joint_space"]
     with pytest.raises(ScenarioError) as info:
         parse_scenario(data, file="i.yaml")
-    assert info.value.problems == ["i.yaml: comparison.peers.js.line: 'raw' needs comparison.joint_space "
+    assert info.value.problems == ["i.yaml: comparison.peers.joint_space.line: 'raw' needs comparison.joint_space "
                                    "(the line's end posture)"]
     # a joint_space given but invalid is its own line, not also one per peer that needs it
-    data = _interpolation(peers={"js": {"line": "raw"}})
+    data = _interpolation(peers={"joint_space": {"line": "raw"}})
     data["comparison"]["joint_space"]["end"] = data["comparison"]["joint_space"]["start"]
     with pytest.raises(ScenarioError) as info:
         parse_scenario(data, file="i.yaml")

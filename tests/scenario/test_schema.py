@@ -883,6 +883,39 @@ def test_a_controlled_strand_in_a_dynamic_run_is_refused_not_run_limp():
     load_scenario("strands")  # kinematic, as built
 
 
+def test_a_comparison_criterion_without_its_comparison_is_refused():
+    """frozen_min_writhe_error and controlled_writhe_error_max judge the frozen peer, the
+    joint_space_* criteria the peer joint_space: without them each was accepted and then
+    missed as 'nothing to judge'. A peer run is not judged by them (interpolation's peers)."""
+    data = copy.deepcopy(SCENARIOS["partner-moves"])
+    del data["comparison"]
+    data["success"]["joint_space_min_penetration_m"] = 0.001
+    lines = problems_of(data, "pm.yaml")
+    assert [line.split(": ")[1] for line in lines] == [
+        "success.frozen_min_writhe_error", "success.controlled_writhe_error_max", "success.joint_space_min_penetration_m"]
+    assert lines[0] == ("pm.yaml: success.frozen_min_writhe_error: cannot be judged in this scene: it judges the run "
+                        "against its frozen peer (comparison.frozen), and the scenario has none; add comparison.frozen "
+                        "or remove it (success.frozen_min_writhe_error: null in overrides)")
+    assert lines[2].endswith("it judges the peer run joint_space (comparison.peers.joint_space, or "
+                             "comparison.joint_space's default peer), and the scenario has none; add "
+                             "comparison.joint_space or remove it (success.joint_space_min_penetration_m: null in "
+                             "overrides)")
+    interpolation = load_scenario("interpolation")  # its peers run without the criteria that judge them
+    assert "joint_space_min_penetration_m" in interpolation.success
+    assert all("joint_space_min_penetration_m" not in p.scenario.success for p in interpolation.peers)
+    with pytest.raises(ScenarioError, match="success.joint_space_min_tangle_jump: cannot be judged"):
+        load_scenario("interpolation", {"comparison.peers": {"tracked": {"line": "tracked"}}})
+
+
+def test_a_tracking_start_at_the_end_and_an_empty_open_window_are_refused_in_yaml_words():
+    data = _holding(success={"tracking_writhe_error_max": 0.1, "tracking_start": 8.0})
+    assert problems_of(data, "h.yaml") == ["h.yaml: success.tracking_start: 8 s is at or after the end of the run "
+                                           "(8 s): tracking_writhe_error_max would judge no frame"]
+    parse_scenario(_holding(success={"tracking_writhe_error_max": 0.1, "tracking_start": 7.9}), file="h.yaml")
+    assert problems_of(_holding(success={"writhe_error_max": 0.1, "hold_window": [9.0, None]}), "h.yaml") == [
+        "h.yaml: success.hold_window: [9, null]: the window is empty (t0 must be before the end, 8 s)"]
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

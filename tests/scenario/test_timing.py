@@ -69,3 +69,10 @@ def test_an_explicit_window_of_fewer_than_25_frames_is_refused():
         "holding.yaml: success.hold_window: [4.0, 4.46] holds 24 control frame(s) of this run; a hold is judged "
         "over at least 25 (0.5 s)"]
     assert hold_window_frames(load_scenario("holding", {"success": {"hold_window": [4.0, 4.48]}})) == 25
+
+
+def test_a_hold_window_past_the_end_is_said_and_judged_to_the_end():
+    sc = load_scenario("holding", {"success.hold_window": [4.0, 10.0]})
+    assert timing_warnings(sc) == ["success.hold_window ends at 10 s, after the end of the run (8 s): the hold is "
+                                   "judged to the end, over [4, 8] s"]
+    assert not timing_warnings(load_scenario("holding", {"success.hold_window": [4.0, 8.0]}))

@@ -46,6 +46,11 @@ NEEDS = {
     "pair": ("a scenario with a pair only", "it judges the controlled pairs' coordinates, and pairs is empty"),
     "robot_pair": ("a scene with two robots or more only", "it judges the contact between robots, and the scene "
                    "has one"),
+    "frozen": ("a scenario with comparison.frozen only", "it judges the run against its frozen peer "
+               "(comparison.frozen), and the scenario has none"),
+    "joint_space_peer": ("a scenario with the peer joint_space only", "it judges the peer run joint_space "
+                         "(comparison.peers.joint_space, or comparison.joint_space's default peer), and the "
+                         "scenario has none"),
 }
 """What a criterion may need of the scene (:attr:`Criterion.needs`) → (where it applies,
 why it cannot be judged elsewhere): validation refuses it where the scene lacks it
@@ -277,16 +282,22 @@ REGISTRY: dict[str, Criterion] = _registry(
     Criterion("tracking_start", "time [s] from which tracking_writhe_error_max applies", "time"),
     Criterion("joint_space_min_penetration_m", "comparison: the joint-space run must penetrate at least "
               "this [m]", judge=_joint_space("max_penetration_m"), measure="joint-space peer's largest", unit="m",
-              op="≥"),
+              op="≥", needs=("joint_space_peer",)),
     Criterion("joint_space_min_tangle_jump", "comparison: the joint-space run must jump at least this in "
-              "writhe", judge=_joint_space("max_tangle_jump"), measure="joint-space peer's largest |Δw|", op="≥"),
+              "writhe", judge=_joint_space("max_tangle_jump"), measure="joint-space peer's largest |Δw|", op="≥",
+              needs=("joint_space_peer",)),
     Criterion("frozen_min_writhe_error", "comparison: the frozen peer's largest writhe error after the "
               "freeze must be at least this (or the peer fell, or penetrated more than 1 cm)",
-              judge=_frozen_lost, measure="frozen peer's largest writhe error", op="≥"),
+              judge=_frozen_lost, measure="frozen peer's largest writhe error", op="≥", needs=("frozen",)),
     Criterion("controlled_writhe_error_max", "comparison: the main run's largest writhe error after the "
-              "freeze, at most", judge=_controlled, measure="largest writhe error after the freeze"),
+              "freeze, at most", judge=_controlled, measure="largest writhe error after the freeze", judges="writhe",
+              needs=("frozen",)),
 )
 """Every criterion a scenario's ``success`` block may set, by name."""
+
+COMPARISON_CRITERIA = tuple(name for name, c in REGISTRY.items() if {"frozen", "joint_space_peer"} & set(c.needs))
+"""The criteria that judge a run against its peers (the frozen peer, the joint-space line):
+a peer run, made from the scenario without its comparison, is not judged by them."""
 
 DYNAMIC_ONLY = tuple(name for name, c in REGISTRY.items() if "dynamic" in c.needs)
 """The criteria only a dynamic run judges (the contact criteria): a scenario run kinematic

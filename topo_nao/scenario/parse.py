@@ -63,15 +63,19 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode)
     check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt)
     success = _success(problems, doc.success, data.get("success"), doc.duration, doc.control_dt)
-    check_judgeable(problems, success, doc.mode, robots if len(robots) == len(given) else None,
-                    pairs if doc.pairs is not None and len(pairs) == len(doc.pairs) else None)
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
     frozen = check_frozen(problems, comparison.frozen if comparison else None, robots, given, doc.mode, doc.duration)
     raw_comparison = data.get("comparison")
+    raw_comparison = raw_comparison if isinstance(raw_comparison, Mapping) else {}
     peer_specs, main_label = check_peers(problems, comparison, comparison.joint_space if comparison else None,
-                                         isinstance(raw_comparison, Mapping) and
                                          raw_comparison.get("joint_space") is not None)
+    raw_peers = raw_comparison.get("peers")  # the peers' names as written (an invalid peer keeps its name)
+    check_judgeable(problems, success, doc.mode, robots if len(robots) == len(given) else None,
+                    pairs if doc.pairs is not None and len(pairs) == len(doc.pairs) else None,
+                    frozen=raw_comparison.get("frozen") is not None,
+                    peers=set(raw_peers) if isinstance(raw_peers, Mapping) else
+                    {"joint_space"} if raw_comparison.get("joint_space") is not None else set())
     variant_robots = _variant_robots(problems, doc.variants, data, robots, given)
     if problems:
         raise ScenarioError(problems.by_section(list(ScenarioFile.model_fields)))
@@ -100,13 +104,17 @@ def _success(problems: Problems, success, raw: Any, duration: float | None, cont
         return {}
     order = list(raw) if isinstance(raw, Mapping) else []
     out = {k: getattr(success, k) for k in order if k in type(success).model_fields and getattr(success, k) is not None}
+    start = out.get("tracking_start")
+    if start is not None and duration is not None and start >= duration:
+        problems.error("success.tracking_start", f"{start:g} s is at or after the end of the run ({duration:g} s): "
+                       "tracking_writhe_error_max would judge no frame")
     window = out.get("hold_window")
     if window is None or duration is None:
         return out
     t1 = duration if window[1] is None else window[1]
     if window[1] is None and window[0] >= duration:
-        problems.error("success.hold_window", f"{list(window)}: the window is empty (t0 must be before the end, "
-                       f"{duration:g} s)")
+        problems.error("success.hold_window", f"[{window[0]:g}, null]: the window is empty (t0 must be before the "
+                       f"end, {duration:g} s)")
     elif control_dt is not None and window[0] < t1:
         frames = frames_in(window[0], t1, duration, control_dt)
         if frames < MIN_WINDOW_FRAMES:
@@ -128,14 +136,17 @@ def check_servos(problems: Problems, robots: Mapping[str, Any], mode: str | None
 
 
 def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | None,
-                    robots: Mapping[str, Any] | None, pairs: list | None) -> None:
+                    robots: Mapping[str, Any] | None, pairs: list | None, frozen: bool | None = None,
+                    peers: set[str] | None = None) -> None:
     """Each criterion of ``success`` the scene cannot judge (what its ``needs`` asks,
-    observe.criteria.NEEDS, it lacks) is refused; None: a part that is invalid, whose
-    needs are not checked."""
+    observe.criteria.NEEDS, it lacks) is refused; ``frozen``: the scenario has a
+    ``comparison.frozen``; ``peers``: its peer runs' names. None: a part that is invalid,
+    whose needs are not checked."""
     from topo_nao.observe.criteria import NEEDS, REGISTRY
     from topo_nao.robots.nao_limits import is_nao
 
-    has = {"dynamic": None if mode is None else mode != "kinematic"}
+    has = {"dynamic": None if mode is None else mode != "kinematic", "frozen": frozen,
+           "joint_space_peer": None if peers is None else "joint_space" in peers}
     if pairs is not None:
         has["pair"] = len(pairs) > 0
     if robots is not None:
@@ -149,7 +160,8 @@ def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | 
         for need in REGISTRY[name].needs if name in REGISTRY else ():
             if has.get(need) is False:
                 where = "in kinematic mode" if need == "dynamic" else "in this scene"
-                fix = "use mode: dynamic or remove it" if need == "dynamic" else "remove it"
+                fix = {"dynamic": "use mode: dynamic or remove it", "frozen": "add comparison.frozen or remove it",
+                       "joint_space_peer": "add comparison.joint_space or remove it"}.get(need, "remove it")
                 problems.error(f"success.{name}", f"cannot be judged {where}: {NEEDS[need][1]}; {fix} "
                                f"(success.{name}: null in overrides)")
                 break
@@ -213,12 +225,18 @@ def _variants(problems: Problems, entries, variant_robots: Mapping[str, dict], d
 
 def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | None) -> tuple[PeerRun, ...]:
     """Each peer: the main scenario with its overrides applied, validated as a whole;
-    a problem is reported under ``comparison.peers.<peer>.overrides``."""
+    a problem is reported under ``comparison.peers.<peer>.overrides``. The criteria that
+    judge a run against its peers (``observe.criteria.COMPARISON_CRITERIA``) are not the
+    peer's."""
+    from topo_nao.observe.criteria import COMPARISON_CRITERIA
+
     out = []
     for peer_name, line, overrides in specs:
         where = f"comparison.peers.{peer_name}.overrides"
         try:
             peer_data = with_fields({k: v for k, v in data.items() if k != "comparison"}, overrides)
+            if isinstance(peer_data.get("success"), Mapping):  # a peer has no peers to be judged against
+                peer_data["success"] = {k: v for k, v in peer_data["success"].items() if k not in COMPARISON_CRITERIA}
         except FieldPathError as exc:
             problems.error(f"{where}.{exc.path}", exc.reason or "cannot be set on this scenario (a list index out of "
                            "range, or a path through a value that is not a mapping)")

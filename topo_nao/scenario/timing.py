@@ -62,6 +62,10 @@ def timing_warnings(scenario: Scenario) -> list[str]:
         n = frames_in(t0, t1, sc.duration, sc.control_dt)
         if n < MIN_WINDOW_FRAMES:
             out.append(short_window_line(t0, t1, n, sc.control_dt))
+        given = sc.success.get("hold_window")
+        if given is not None and given[1] is not None and given[1] > end + _EPS:
+            out.append(f"success.hold_window ends at {given[1]:g} s, after the end of the run ({end:g} s): the hold "
+                       f"is judged to the end, over [{t0:g}, {end:g}] s")
 
     def late(field: str, start: float) -> None:
         if start >= end - _EPS:
