@@ -35,7 +35,7 @@ from topo_nao.sweep import (
 )
 from topo_nao.app.cli import main
 from topo_nao.errors import ScenarioError
-from topo_nao.scenario import builtin_scenarios
+from topo_nao.scenario import builtin_scenarios, load_scenario
 
 from quick_sweeps import BASE, CLI, QUICK, batch_here, rows_of, worker_pids, write  # noqa: E402
 
@@ -46,10 +46,26 @@ from quick_sweeps import BASE, CLI, QUICK, batch_here, rows_of, worker_pids, wri
 def test_field_paths_parse_and_format():
     assert parse_field_path("robots.b.x") == ("robots", "b", "x")
     assert parse_field_path("pairs[0].schedule[1].center[0]") == ("pairs", 0, "schedule", 1, "center", 0)
-    for bad in ("", "robots..x", "pairs[a]", "1robots", "robots.b x", None, 3):
+    for bad in ("", "robots..x", "pairs[a]", "pairs.5.name", "5[0]", "robots.b x", None, 3):
         assert parse_field_path(bad) is None
+    # names as the files write them: a variant b-small, long-arms, 2x (was "not a field path")
+    assert parse_field_path("variants.b-small.robots.b.scale") == ("variants", "b-small", "robots", "b", "scale")
+    assert parse_field_path("variants.2x") == ("variants", "2x")
     for text in ("robots.b.x", "pairs[0].weight", "pairs[0].schedule[1].writhe"):
         assert format_field_path(parse_field_path(text)) == text
+
+
+def test_null_in_overrides_removes_a_named_entry_as_it_removes_a_field():
+    """variants.b-small: null in overrides was the variant with every default ('robots:
+    missing (required)'), and the name was no field path at all."""
+    names = [v.name for v in load_scenario("morphology").variants]
+    assert "b-small" in names
+    assert [v.name for v in load_scenario("morphology", {"variants.b-small": None}).variants] == \
+        [n for n in names if n != "b-small"]
+    assert load_scenario("morphology", {"variants.long-arms.robots.a.proportions.arms": 1.3}).variants
+    peers = [p.name for p in load_scenario("interpolation", {"comparison.peers.topology_paper": None}).peers]
+    assert peers == ["joint_space", "joint_space_constrained"]
+    assert load_scenario("holding", {"robots.b.x": None}).robot("b").x == 0.0  # a field: not given
 
 
 def test_sweep_file_problems_one_line_each(tmp_path):

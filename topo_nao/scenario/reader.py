@@ -406,7 +406,11 @@ def show_value(value: Any) -> str:
 Token = str | int
 """One step of a field path: a key or a list index."""
 
-_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+_SEGMENT = re.compile(r"^((?!\d+(?:\[|$))[A-Za-z0-9_][A-Za-z0-9_-]*)((?:\[\d+\])*)$")
+"""One part of a field path: a name as the file's keys are written (letters, digits, ``_``,
+``-``: a variant ``b-small``, ``2x``; not digits alone, a list entry is written ``[k]``),
+then any ``[k]``. A name with a ``.`` in it (a variant may have one) cannot be one part:
+set that entry as a whole (``variants: {...}``)."""
 
 
 def parse_field_path(text: Any) -> tuple[Token, ...] | None:
@@ -435,13 +439,17 @@ def format_field_path(tokens: Sequence[Token]) -> str:
 def set_field(data: dict, tokens: Sequence[Token], value: Any) -> None:
     """Set raw data at a field path to a copy of ``value``, a mapping (or list, before an
     index) made where the path meets nothing or a scalar; list indices must exist
-    (IndexError otherwise)."""
+    (IndexError otherwise). ``None`` at a name removes it: a field is then not given, a
+    named entry (``variants.b-small``, ``robots.b``) is gone; in a list it stays a value."""
     node: Any = data
     for tok, nxt in zip(tokens, tokens[1:]):
         here = node[tok] if isinstance(tok, int) else node.get(tok)
         if not isinstance(here, (dict, list)):
             node[tok] = [] if isinstance(nxt, int) else {}
         node = node[tok]
+    if value is None and isinstance(node, dict):
+        node.pop(tokens[-1], None)
+        return
     node[tokens[-1]] = copy.deepcopy(value)
 
 
