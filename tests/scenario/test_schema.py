@@ -940,6 +940,18 @@ def test_an_overlap_in_a_peer_is_named_under_the_peer_and_refused_before_the_mai
     assert code == 2 and "comparison.peers.close.overrides: robots: a and b overlap" in err and not out.exists(), err
 
 
+def test_a_field_path_key_in_a_flow_mapping_is_told_to_be_quoted():
+    """The docs once wrote grid: {disturbances[0].force: [...]}, which YAML cannot read."""
+    from topo_nao.scenario.safe_yaml import parse_yaml_text
+
+    with pytest.raises(ScenarioError) as info:
+        parse_yaml_text("grid: {disturbances[0].force: [[1, 0, 0]]}\n", "s.yaml")
+    assert info.value.problems == ["s.yaml: line 1, column 20: invalid YAML: expected ',' or '}', but got '[' (a key "
+                                   "with [k] in a {...} mapping must be quoted: {\"disturbances[0].force\": ...})"]
+    assert parse_yaml_text('grid: {"disturbances[0].force": [[1, 0, 0]]}\n', "s.yaml") == \
+        {"grid": {"disturbances[0].force": [[1, 0, 0]]}}
+
+
 @pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("1E3", 1e3), ("-2.5e-4", -2.5e-4), ("1e0", 1.0),
                                          ("+1.5E+2", 150.0), (".5e1", 5.0), ("1.0e1", 10.0)])
 def test_a_number_in_yaml_1_2_float_syntax_is_a_number(text, value):

@@ -153,6 +153,8 @@ def parse_yaml_text(text: str, label: str) -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
         problem = getattr(exc, "problem", None) or str(exc)
+        if "expected ',' or '}', but got '['" in problem:  # a field path as a key of a {...} mapping
+            problem += " (a key with [k] in a {...} mapping must be quoted: {\"disturbances[0].force\": ...})"
         raise ScenarioError([f"{label}: {where}: invalid YAML: {problem}"]) from None
     except (ValueError, OverflowError) as exc:  # e.g. an integer of more than 4300 digits
         what = ("an integer has more than 4300 digits" if "integer string conversion" in str(exc)
