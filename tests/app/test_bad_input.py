@@ -449,4 +449,15 @@ def test_mode_kinematic_on_the_command_line_leaves_out_the_force_criteria_and_sa
     assert written["mode"] == "kinematic"
     assert not any(k.startswith("contact_") for k, v in written["success"].items() if v is not None)
     code, _, err = call("run", "partner-moves", "--mode", "kinematic", "--duration", "5", "--out", tmp_path / "pm")
-    assert code == 2 and "a frozen peer needs the physics" in err, err  # the comparison is the experiment itself
+    assert code == 2 and err.strip() == ("--mode kinematic: partner-moves.yaml has comparison.frozen (a frozen peer's "
+                                         "servos), which only MuJoCo physics carries out; run it in its own mode "
+                                         "(dynamic)"), err  # the comparison is the experiment itself, named by the flag
+    code, _, err = call("run", "sweep-push", "--mode", "kinematic", "--out", tmp_path / "sp")
+    assert code == 2 and "a built-in sweep" in err, err
+    pushed = tmp_path / "pushed.yaml"
+    data = copy.deepcopy(HOLDING)
+    data["disturbances"] = [{"body": "a/torso", "force": [5.0, 0.0, 0.0], "start": 1.0, "duration": 0.2}]
+    pushed.write_text(_dump(data))
+    code, _, err = call("run", pushed, "--mode", "kinematic", "--out", tmp_path / "pu")
+    assert code == 2 and err.strip().startswith(f"--mode kinematic: {pushed} has disturbances (pushes), which only "
+                                                "MuJoCo physics carries out"), err  # was: 'use mode: dynamic'

@@ -245,3 +245,7 @@ def test_an_override_path_says_what_is_wrong_with_it():
     with pytest.raises(ScenarioError, match=r"robots\.c\.x: no robot 'c' in holding\.yaml \(robots: a, b\)"):
         load_scenario("holding", {"robots.c.x": 0.2})
     assert load_scenario("holding", {"robots.b.x": 0.2, "pairs[0].weight": 2.0}).robots[1].x == 0.2
+    with pytest.raises(ScenarioError) as info:  # was 'holding.yaml: unknown key', no path
+        load_scenario("holding", {"": 1.0})
+    assert info.value.problems == ["holding.yaml: '': not a field path: names joined by '.', a list entry written "
+                                   "[k] with k ≥ 0 (pairs[0].weight)"]

@@ -117,6 +117,6 @@ def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dic
     try:
         return with_fields(data, overrides.items())
     except FieldPathError as exc:
-        raise ScenarioError([f"{label}: {exc.path}: " + (exc.reason or f"no such field in {label} to override (a list "
+        raise ScenarioError([f"{label}: {exc.path or repr(exc.path)}: " + (exc.reason or f"no such field in {label} to override (a list "
                                                          "index past the list's end, or a name where a list takes "
                                                          "an index)")]) from None

@@ -480,7 +480,7 @@ def with_fields(data: Mapping, fields: Iterable[tuple[str, Any]]) -> dict:
     for text, value in fields:
         tokens = parse_field_path(text)
         if tokens is None:
-            if isinstance(text, str) and ("." in text or "[" in text):  # meant as a path: say how one is written
+            if isinstance(text, str) and ("." in text or "[" in text or not text.strip()):  # meant as a path
                 raise FieldPathError(text, MALFORMED_PATH)
             out[text] = copy.deepcopy(value)
             continue

@@ -66,6 +66,14 @@ def _kinematic_leaves_out(load_scenario, name: str, overrides: dict, say) -> dic
     from topo_nao.observe.criteria import DYNAMIC_ONLY
 
     base = load_scenario(name, {k: v for k, v in overrides.items() if k != "mode"})
+    physics = [what for what, present in (("disturbances (pushes)", bool(base.disturbances)),
+                                          ("comparison.frozen (a frozen peer's servos)", base.frozen is not None))
+               if present]
+    if physics:  # the scenario is about what the physics does: refused, naming the flag
+        from topo_nao.errors import ScenarioError  # noqa: PLC0415
+
+        raise ScenarioError([f"--mode kinematic: {base.file or base.name} has {' and '.join(physics)}, which only "
+                             "MuJoCo physics carries out; run it in its own mode (dynamic)"])
     names = [c for c in DYNAMIC_ONLY if base.success.get(c) is not None]
     if names:
         say(f"topo-nao: --mode kinematic: leaves out {', '.join(f'success.{c}' for c in names)} "
