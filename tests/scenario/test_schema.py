@@ -916,6 +916,20 @@ def test_a_tracking_start_at_the_end_and_an_empty_open_window_are_refused_in_yam
         "h.yaml: success.hold_window: [9, null]: the window is empty (t0 must be before the end, 8 s)"]
 
 
+def test_validate_names_the_variants_and_peers_problems_in_the_same_pass_as_the_files():
+    """Variants' and peers' problems came only once the file's own were fixed (a second
+    validate); now in one pass, the file's own problems not repeated under each of them."""
+    data = _holding(**{"controller__damping": -1.0})
+    data["variants"] = {"big": {"robots": {"b": {"scale": 3.0}}}, "ok": {"robots": {"b": {"scale": 1.1}}},
+                        "v2": {"robots": {"b": {"controlled": True}}}}
+    data["comparison"] = {"peers": {"bad": {"overrides": {"robots.b.controlled": 3}}}}
+    lines = problems_of(data, "h.yaml")
+    assert sorted(line.split(": ")[1] for line in lines) == sorted([
+        "controller.damping", "variants.big.robots.b.scale", "comparison.peers.bad.overrides.robots.b.controlled"]), \
+        lines
+    assert sum("controller.damping" in line for line in lines) == 1  # not once more per variant and peer
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

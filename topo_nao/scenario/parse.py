@@ -77,6 +77,10 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
                     peers=set(raw_peers) if isinstance(raw_peers, Mapping) else
                     {"joint_space"} if raw_comparison.get("joint_space") is not None else set())
     variant_robots = _variant_robots(problems, doc.variants, data, robots, given)
+    # the file's own problems (and its peers'): its peers and variants, whole scenarios made from
+    # it and checked in the same pass, repeat them; only what is new in one is that one's line
+    peers = _peers(problems, peer_specs, data, file, source, frozenset(problems.lines))
+    variants = _variants(problems, doc.variants, variant_robots, data, file, source, frozenset(problems.lines))
     if problems:
         raise ScenarioError(problems.by_section(list(ScenarioFile.model_fields)))
 
@@ -90,10 +94,6 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
         disturbances=tuple(disturbances), main_label=main_label, placements=placements, motion_scale=motion_scale,
         file=file if file not in ("<scenario>", "") else None,
     )
-    variants = _variants(problems, doc.variants, variant_robots, data, file, source)
-    peers = _peers(problems, peer_specs, data, file, source)
-    if problems:
-        raise ScenarioError(problems.by_section(list(ScenarioFile.model_fields)))
     return dataclasses.replace(scenario, variants=variants, peers=peers)
 
 
@@ -205,10 +205,10 @@ def _variant_robots(problems: Problems, entries, data: Mapping, robots, given: t
 
 
 def _variants(problems: Problems, entries, variant_robots: Mapping[str, dict], data: Mapping, file: str,
-              source: Path | None) -> tuple[Variant, ...]:
+              source: Path | None, known: frozenset[str] = frozenset()) -> tuple[Variant, ...]:
     """``variants``: each variant is the whole scenario with its robots
     (:func:`_variant_robots`), validated as one (its problems reported under
-    ``variants.<name>``)."""
+    ``variants.<name>``, but those of ``known``, the file's own)."""
     out = []
     for name, robots in variant_robots.items():
         merged = {k: v for k, v in data.items() if k != "variants"}
@@ -217,13 +217,16 @@ def _variants(problems: Problems, entries, variant_robots: Mapping[str, dict], d
             scenario = parse_scenario(merged, file=file, source=source)
         except ScenarioError as exc:
             for line in exc.problems:
-                problems.lines.append(f"{file}: variants.{name}.{line.removeprefix(f'{file}: ')}")
+                ours = f"{file}: variants.{name}.{line.removeprefix(f'{file}: ')}"
+                if line not in known and ours not in problems.lines:
+                    problems.lines.append(ours)
             continue
         out.append(Variant(name, entries[name].description, dataclasses.replace(scenario, where=f"variants.{name}.")))
     return tuple(out)
 
 
-def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | None) -> tuple[PeerRun, ...]:
+def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | None,
+           known: frozenset[str] = frozenset()) -> tuple[PeerRun, ...]:
     """Each peer: the main scenario with its overrides applied, validated as a whole;
     a problem is reported under ``comparison.peers.<peer>.overrides``. The criteria that
     judge a run against its peers (``observe.criteria.COMPARISON_CRITERIA``) are not the
@@ -246,6 +249,8 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
         except ScenarioError as exc:
             keys = {k for k, _ in overrides}
             for problem in exc.problems:
+                if problem in known:  # the file's own problem, not the peer's
+                    continue
                 path, _, what = problem.removeprefix(f"{file}: ").partition(": ")
                 problems.lines.append(f"{file}: {where}.{path}: {what}" if path in keys or not what
                                       else f"{file}: {where}: {path}: {what} (the scenario with these overrides)")
