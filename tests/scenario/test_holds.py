@@ -57,3 +57,33 @@ def test_default_hold_window_starts_after_the_last_keyframe():
     data["success"]["hold_window"] = [5.0, None]
     assert parse_scenario(data, file="holding.yaml").hold_window() == (5.0, 8.0)
     assert math.isclose(parse_scenario(_holding(3.5), file="holding.yaml").hold_window()[0], 3.5)
+
+
+def test_the_contact_holds_of_one_robot_pair_share_one_squeeze(tmp_path):
+    """The controller runs one squeeze and one approach per robot pair, from the first
+    hold's force, max_depth and approach_speed: a later hold of the same two robots that
+    gives others is refused (was: accepted, its values ignored); start and clearance may
+    differ (the earliest start and the largest clearance apply)."""
+    from topo_nao.scenario import builtin_scenarios, load_yaml
+    from cli_inputs import call, write
+
+    data = load_yaml(builtin_scenarios()["mutual-hold"])
+    data["pairs"][0]["contact"] = {"start": 3.0, "force": [0.5, 1.0]}
+    data["pairs"][1]["contact"] = {"start": 3.0, "force": [4.0, 5.0], "max_depth": 0.03, "approach_speed": 0.2}
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(data, file="mutual-hold.yaml")
+    assert err.value.problems == [
+        "mutual-hold.yaml: pairs[1].contact.force: [4.0, 5.0] differs from pairs[0].contact.force [0.5, 1.0]: the "
+        "contact holds of one robot pair share one squeeze (the normal force between a and b); give them the same band",
+        "mutual-hold.yaml: pairs[1].contact.max_depth: 0.03 differs from pairs[0].contact.max_depth 0.02: the contact "
+        "holds of one robot pair share one squeeze (the normal force between a and b); give them the same depth",
+        "mutual-hold.yaml: pairs[1].contact.approach_speed: 0.2 differs from pairs[0].contact.approach_speed 0.1: the "
+        "contact holds of one robot pair share one approach (the distance rows between a and b); give them the same "
+        "speed"]
+    path = write(tmp_path / "m.yaml", data)
+    code, out, stderr = call("validate", path)
+    assert code == 2 and stderr.splitlines()[0].startswith(f"{path}: pairs[1].contact.force: [4.0, 5.0] differs"), stderr
+    # the same band, another start and a clearance: valid, combined as the controller does
+    data["pairs"][1]["contact"] = {"start": 4.0, "force": [0.5, 1.0], "clear": ["Head"], "clearance": 0.01}
+    sc = parse_scenario(data, file="mutual-hold.yaml")
+    assert [p.contact.start for p in sc.pairs] == [3.0, 4.0]

@@ -1,6 +1,6 @@
 """The checks of ``pairs`` that need the robots and their models: each path's robot and
-its name in the robot's skeleton, a contact hold's holder, partner and body names; unique
-pair names. The schedule's own rules (coordinates, order) are declared with it."""
+its name in the robot's skeleton, a contact hold's holder, partner and body names, the
+contact holds of one robot pair agreeing on their shared squeeze; unique pair names. The schedule's own rules (coordinates, order) are declared with it."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ def check_pairs(problems: Problems, entries: Sequence[PairEntry | None], robots:
     """The valid pairs of ``entries`` (None where a pair was invalid), checked against the
     robots; ``robot_distance``: constraints.robot_distance (None: invalid, not checked)."""
     out: list[PairConfig] = []
+    holds: dict[frozenset, tuple] = {}  # robot pair → its first contact hold (k, block, its two robots)
     for k, entry in enumerate(entries):
         if entry is None:
             continue
@@ -36,6 +37,12 @@ def check_pairs(problems: Problems, entries: Sequence[PairEntry | None], robots:
                 contact = contact.model_copy(update={"bodies": HOLD_BODIES[robots[paths[0].robot].model]})
             if not _check_contact(problems, contact, f"{path}.contact", paths, robots):
                 contact = None
+        if contact is not None and None not in paths:
+            robot_pair = frozenset((paths[0].robot, paths[1].robot))
+            if robot_pair in holds:
+                _check_shared_squeeze(problems, contact, path, *holds[robot_pair])
+            else:
+                holds[robot_pair] = (k, contact, (paths[0].robot, paths[1].robot))
         if None in paths or None in entry.schedule or (entry.contact is not None and contact is None):
             continue
         out.append(PairConfig(name=entry.name or f"pair{k}", paths=(paths[0], paths[1]), weight=entry.weight,
@@ -80,6 +87,29 @@ def _check_contact(problems: Problems, contact: ContactConfig, path: str, paths:
     for key, robot in (("bodies", holder), ("onto", partner), ("clear", partner)):
         ok &= _check_bodies(problems, getattr(contact, key) or (), f"{path}.{key}", robot)
     return ok
+
+
+SHARED_BY_A_ROBOT_PAIR = {"force": ("squeeze", "the normal force", "band"),
+                          "max_depth": ("squeeze", "the normal force", "depth"),
+                          "approach_speed": ("approach", "the distance rows", "speed")}
+"""The fields of a contact block the holds of one robot pair share (the controller builds
+one squeeze and one approach per robot pair, control/assembly.py): field → (what they
+share, what it acts on between the two robots, what the problem line asks to agree)."""
+
+
+def _check_shared_squeeze(problems: Problems, contact: ContactConfig, path: str, first: int,
+                          earlier: ContactConfig, robots: tuple[str, str]) -> None:
+    """A contact hold on the two ``robots`` that an earlier pair ``first`` already holds
+    with contact (``earlier``): the regulated normal force is the one between the two robots, so both blocks
+    give the same force band, max_depth and approach_speed (start and clearance may differ:
+    the earliest start and the largest clearance apply)."""
+    for key, (shared, acting, what) in SHARED_BY_A_ROBOT_PAIR.items():
+        mine, theirs = getattr(contact, key), getattr(earlier, key)
+        if mine != theirs:
+            show = (lambda v: list(v)) if key == "force" else (lambda v: v)
+            problems.error(f"{path}.contact.{key}", f"{show(mine)} differs from pairs[{first}].contact.{key} "
+                           f"{show(theirs)}: the contact holds of one robot pair share one {shared} ({acting} "
+                           f"between {robots[0]} and {robots[1]}); give them the same {what}")
 
 
 def _check_bodies(problems: Problems, names: Sequence[str], path: str, robot: RobotConfig) -> bool:

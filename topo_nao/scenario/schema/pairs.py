@@ -84,7 +84,11 @@ class CoordinateKeyframe(Declared):
 class ContactConfig(Declared):
     """``pairs[k].contact``: a hold with contact. From ``start`` on, the holder (the robot of
     the pair's first path) closes the geoms of ``bodies`` onto the partner (the robot of the
-    second path) and keeps the total normal force between the two robots inside ``force``."""
+    second path) and keeps the total normal force between the two robots inside ``force``.
+    The holds of one robot pair (a mutual hold: a holds b and b holds a) share one squeeze:
+    their blocks give the same ``force``, ``max_depth`` and ``approach_speed`` (a later one
+    that differs is refused); ``start`` and ``clearance`` may differ, the earliest start and
+    the largest clearance given apply to both."""
 
     bodies: tuple[Text, ...] | None = F(None, "the holder's bodies that may touch the partner (not given: a "
                                         "nao's arms below the shoulders, a strand's links link1 to link8)",
