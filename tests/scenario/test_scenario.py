@@ -129,6 +129,21 @@ def test_partner_motion_needs_an_uncontrolled_robot():
         "holding.yaml: partner_motion.b: this robot is topology-controlled; scripted motion needs controlled: false"]
 
 
+def test_a_position_target_needs_a_controlled_robot():
+    """A target on a robot the controller does not move was accepted and never followed."""
+    target = {"site": "b/l_hand_tip", "position": [0.1, 0.0, 0.3]}
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False}}, targets=[target])
+    assert problems(data) == [
+        "holding.yaml: targets[0].site: robot 'b' is not controlled; a position target moves a controlled robot's "
+        "site (the controller does not move this one)"]
+    # a variant that stops the controller moving b is the scenario it makes, refused under its name
+    data = with_(targets=[target], variants={"still": {"robots": {"b": {"controlled": False}}}})
+    assert problems(data) == [
+        "holding.yaml: variants.still.targets[0].site: robot 'b' is not controlled; a position target moves a "
+        "controlled robot's site (the controller does not move this one)"]
+    assert parse_scenario(with_(targets=[target]), file="holding.yaml").targets[0].site == "b/l_hand_tip"
+
+
 def test_invalid_yaml_and_missing_file(tmp_path: Path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("robots: [1,\n")

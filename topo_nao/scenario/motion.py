@@ -1,6 +1,7 @@
 """The checks, against the robots and their models, of what moves or acts over a run
-besides the controller: ``targets`` (a robot's site), ``partner_motion`` (joints of robots
-that are not controlled) and ``disturbances`` (a robot's body; dynamic mode)."""
+besides the controller: ``targets`` (a controlled robot's site), ``partner_motion``
+(joints of robots that are not controlled) and ``disturbances`` (a robot's body; dynamic
+mode)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from topo_nao.scenario.schema.scenario_file import Disturbance, JointSine, Posit
 
 def check_targets(problems: Problems, entries: Sequence[PositionTarget | None], robots: Mapping[str, RobotConfig],
                   given: tuple) -> list[PositionTarget]:
+    """The valid position targets: a site of a controlled robot's skeleton (a robot the
+    controller does not move would never follow one)."""
     from topo_nao.robots.trees import TREES
 
     out = []
@@ -28,6 +31,10 @@ def check_targets(problems: Problems, entries: Sequence[PositionTarget | None], 
         nodes = TREES[robot.model].nodes
         if site not in nodes:
             problems.error(where, f"unknown site {site!r}; sites: {', '.join(nodes)}")
+            continue
+        if not robot.controlled:
+            problems.error(where, f"robot {robot.name!r} is not controlled; a position target moves a controlled "
+                           "robot's site (the controller does not move this one)")
             continue
         out.append(target)
     return out

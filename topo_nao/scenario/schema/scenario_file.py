@@ -146,9 +146,11 @@ class RecordingConfig(Declared):
 
 
 class PositionTarget(Declared):
-    """``targets[k]``: a soft task moving a site toward a world point."""
+    """``targets[k]``: a soft task moving a controlled robot's site toward a world point (a
+    target on a robot with ``controlled: false`` is refused: the controller does not move
+    that robot, so nothing would follow it)."""
 
-    site: SiteText = F(doc="'<robot>/<site>', a skeleton node of the robot (l_hand_tip, ...)")
+    site: SiteText = F(doc="'<robot>/<site>', a skeleton node of a controlled robot (l_hand_tip, ...)")
     position: tuple[Position, Position, Position] = F(doc="target point in the world [x, y, z]", unit="m")
     weight: Number = F(1.0, "task weight", unit="1/m", **WEIGHT)
     start: Number = F(0.0, "active from", unit="s", **TIME_S)
