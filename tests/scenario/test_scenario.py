@@ -144,6 +144,24 @@ def test_a_position_target_needs_a_controlled_robot():
     assert parse_scenario(with_(targets=[target]), file="holding.yaml").targets[0].site == "b/l_hand_tip"
 
 
+def test_a_pair_needs_a_controlled_robot_among_its_paths():
+    """A pair whose paths are all on robots the controller does not move was accepted and
+    its coordinates never moved toward the schedule."""
+    still = {"a": {}, "b": {"x": 0.17, "controlled": False}}
+    data = with_(robots=still, pairs__0__paths=["b/l_hand-r_hand", "b/head-l_foot"])
+    assert problems(data) == [
+        "holding.yaml: pairs[0].paths: both paths are on robot 'b', which is not controlled; the controller moves a "
+        "pair's coordinates through a controlled robot's path"]
+    data = with_(robots={"a": {"controlled": False}, "b": {"x": 0.17, "controlled": False}})
+    assert problems(data) == [
+        "holding.yaml: robots: no robot is controlled; the topology controller needs at least one robot with "
+        "controlled: true",
+        "holding.yaml: pairs[0].paths: neither of the paths' robots ('a', 'b') is controlled; the controller moves a "
+        "pair's coordinates through a controlled robot's path"]
+    # one controlled robot among the two is enough (the built-in holds: b still)
+    assert parse_scenario(with_(robots=still), file="holding.yaml").pairs[0].name == "pair0"
+
+
 def test_invalid_yaml_and_missing_file(tmp_path: Path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("robots: [1,\n")

@@ -1,6 +1,8 @@
 """The checks of ``pairs`` that need the robots and their models: each path's robot and
-its name in the robot's skeleton, a contact hold's holder, partner and body names, the
-contact holds of one robot pair agreeing on their shared squeeze; unique pair names. The schedule's own rules (coordinates, order) are declared with it."""
+its name in the robot's skeleton, a controlled robot among the two, a contact hold's
+holder, partner and body names, the contact holds of one robot pair agreeing on their
+shared squeeze; unique pair names. The schedule's own rules (coordinates, order) are
+declared with it."""
 
 from __future__ import annotations
 
@@ -27,6 +29,13 @@ def check_pairs(problems: Problems, entries: Sequence[PairEntry | None], robots:
         if None not in paths and paths[0].robot == paths[1].robot and \
                 set(paths[0].path.split("-")) == set(paths[1].path.split("-")):
             problems.error(f"{path}.paths", "a path cannot be paired with itself")
+            paths = [None, None]
+        if None not in paths and not any(robots[p.robot].controlled for p in paths):
+            owners = dict.fromkeys(p.robot for p in paths)
+            whose = (f"both paths are on robot {paths[0].robot!r}, which is not controlled" if len(owners) == 1
+                     else f"neither of the paths' robots ({', '.join(map(repr, owners))}) is controlled")
+            problems.error(f"{path}.paths", f"{whose}; the controller moves a pair's coordinates through a "
+                           "controlled robot's path")
             paths = [None, None]
         contact = entry.contact
         if contact is not None:

@@ -126,7 +126,8 @@ class ContactConfig(Declared):
 
 class PairEntry(Declared):
     """``pairs[k]``: a controlled path pair, the writhe matrix of ``paths[0]`` against
-    ``paths[1]``."""
+    ``paths[1]``; at least one of the two paths is on a controlled robot (the controller
+    moves the coordinates through it)."""
 
     name: PlainName | None = F(None, "label in metrics and recordings (default: pair<k>, k its index)")
     paths: Annotated[tuple[PathText, PathText], Expect("a list of two '<robot>/<path>'")] = F(doc="the two paths '<robot>/<path>' (usually of two robots); rows of "
