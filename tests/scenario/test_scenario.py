@@ -162,6 +162,23 @@ def test_a_pair_needs_a_controlled_robot_among_its_paths():
     assert parse_scenario(with_(robots=still), file="holding.yaml").pairs[0].name == "pair0"
 
 
+def test_a_motion_cost_needs_a_controlled_robot():
+    """motion_cost weighs a controlled robot's step: given for a robot with controlled:
+    false it was accepted and did nothing. Not given (or null) it is the default, and the
+    scenario as run (scenario.yaml) writes none for that robot, so it validates again."""
+    message = ("robots.b.motion_cost: the robot is not controlled (controlled: false): motion_cost weighs a "
+               "controlled robot's step in the QP; remove it")
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False, "motion_cost": 2.0}})
+    assert problems(data) == [f"holding.yaml: {message}"]
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "motion_cost": 2.0}},
+                 variants={"still": {"robots": {"b": {"controlled": False}}}})
+    assert problems(data) == [f"holding.yaml: variants.still.{message}"]
+    sc = parse_scenario(with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False, "motion_cost": None}}),
+                        file="holding.yaml")
+    assert sc.robot("b").motion_cost == 1.0 and "motion_cost" not in sc.to_dict()["robots"]["b"]
+    assert parse_scenario(sc.to_dict(), file="holding.yaml").to_dict() == sc.to_dict()
+
+
 def test_invalid_yaml_and_missing_file(tmp_path: Path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("robots: [1,\n")

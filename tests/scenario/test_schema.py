@@ -164,6 +164,7 @@ BAD_WITHOUT_THE_MODEL = {
     "seed": _holding(seed=2**40),
     "x": _holding(robots__b__x=1e6),
     "motion_cost": _holding(robots__a__motion_cost=1e300),
+    "motion_cost of a robot not controlled": _holding(robots__b__motion_cost=2.0),
     "gain": _holding(controller={"writhe_weight": 1e300}),
     "position": _holding(targets=[{"site": "a/l_hand", "position": [0, 0, 1e9]}]),
     "every": _holding(recording={"every": 10**9}),
@@ -441,7 +442,10 @@ def _check_absent_field(data, path, file="holding.yaml"):
 def _derived(path, changed) -> bool:
     """What else a field's default may change in the scenario as run: a pair's name its
     peers' and variants' copies, a variant's robot field its variant, a robot's placement
-    relative to another (``place``) its resolved x, y and yaw."""
+    relative to another (``place``) its resolved x, y and yaw, a robot's ``controlled`` its
+    ``motion_cost`` (written for a controlled robot only)."""
+    if path[0] == "robots" and path[2:] == ("controlled",) and changed == path[:2] + ("motion_cost",):
+        return True
     if "place" in path:
         robot = path[:path.index("place")]
         if changed[:-1] == robot and changed[-1] in ("x", "y", "yaw"):

@@ -145,7 +145,8 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data with every default filled in (YAML-ready); robots
-        placed with ``place`` are written with their resolved x, y and yaw."""
+        placed with ``place`` are written with their resolved x, y and yaw, a robot with
+        ``controlled: false`` without the ``motion_cost`` it may not give."""
         return {
             "name": self.name,
             "description": self.description,
@@ -154,7 +155,8 @@ class Scenario:
             "physics_dt": self.physics_dt,
             "control_dt": self.control_dt,
             "seed": self.seed,
-            "robots": {r.name: r.model_dump(mode="json", exclude={"name"}) for r in self.robots},
+            "robots": {r.name: r.model_dump(mode="json", exclude={"name"} if r.controlled else {"name", "motion_cost"})
+                       for r in self.robots},
             "pairs": [
                 {
                     "name": p.name,

@@ -75,7 +75,8 @@ class RobotBody(Declared):
                             "range; the Nao's LHipYawPitch and RHipYawPitch are one motor)", unit="rad")
     controlled: Flag = F(True, "moved by the topology controller (false: holds its pose or follows "
                          "partner_motion)")
-    motion_cost: Number = F(1.0, "weight of this robot's step in the QP (larger: it moves less)", ge=1e-3, le=1e3)
+    motion_cost: Number = F(1.0, "weight of this robot's step in the QP (larger: it moves less); not given for "
+                            "a robot with controlled: false", ge=1e-3, le=1e3)
     proportions: Values(Literal[PROPORTION_KEYS],
                         Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.5, le=2.0)]) = F(
         {}, "nao only: part → size factor in [0.5, 2] on top of scale, for arms, legs, trunk, head "
@@ -98,16 +99,22 @@ class RobotEntry(RobotBody):
     place: Placement | None = F(None, "placement relative to another robot, instead of x, y and yaw")
 
     essential = ("model", "controlled")
-    model_config = dict(json_schema_extra={
-        "if": {"properties": {"place": {"type": "object"}}, "required": ["place"]},
-        "then": {"properties": {"x": {"type": "null"}, "y": {"type": "null"}, "yaw": {"type": "null"}}}})
+    model_config = dict(json_schema_extra={"allOf": [
+        {"if": {"properties": {"place": {"type": "object"}}, "required": ["place"]},
+         "then": {"properties": {"x": {"type": "null"}, "y": {"type": "null"}, "yaw": {"type": "null"}}}},
+        {"if": {"properties": {"controlled": {"const": False}}, "required": ["controlled"]},
+         "then": {"properties": {"motion_cost": {"type": "null"}}}}]})
 
     @classmethod
     def rules(cls, raw):
+        out = []
         given = [k for k in ("x", "y", "yaw") if k in raw]
         if "place" in raw and given:
-            return [rule(("place",), f"excludes x, y and yaw ({', '.join(given)} given too); give one or the other")]
-        return []
+            out.append(rule(("place",), f"excludes x, y and yaw ({', '.join(given)} given too); give one or the other"))
+        if raw.get("controlled") is False and "motion_cost" in raw:  # a motion_cost given, not its default
+            out.append(rule(("motion_cost",), "the robot is not controlled (controlled: false): motion_cost weighs "
+                            "a controlled robot's step in the QP; remove it", raw["motion_cost"]))
+        return out
 
 
 _ROBOT_POSITIONAL = ("name", "model", "x", "y", "yaw", "scale", "keyframe", "joints", "controlled", "motion_cost",
