@@ -133,7 +133,7 @@ def test_merge_keys_are_not_duplicates(tmp_path):
      "robots.a.joints.RHipYawPitch: 0.1 differs from LHipYawPitch (-0.1); one motor drives both"),
     (dict(robots__a__motion_cost=1e300), "robots.a.motion_cost: 1e+300 is out of range"),
     (dict(controller={"writhe_weight": 1e300}), "controller.writhe_weight: 1e+300 is out of range"),
-    (dict(targets=[{"site": "a/l_hand", "position": [0, 0, 1e9]}]), "targets[0].position[2]: 1000000000.0 is out of range"),
+    (dict(targets=[{"site": "a/l_hand_tip", "position": [0, 0, 1e9]}]), "targets[0].position[2]: 1000000000.0 is out of range"),
     (dict(recording={"every": 10**9}), "recording.every: 1000000000 is out of range"),
     (dict(pairs=HOLDING["pairs"] * 17), "pairs: 17 entries; at most 16"),
     (dict(pairs__0__schedule=[{"time": 0.0, "from_current": True}] * 1001), "pairs[0].schedule: 1001 entries; at most 1000"),

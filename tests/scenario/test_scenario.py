@@ -179,6 +179,17 @@ def test_a_motion_cost_needs_a_controlled_robot():
     assert parse_scenario(sc.to_dict(), file="holding.yaml").to_dict() == sc.to_dict()
 
 
+def test_the_site_form_names_a_real_site():
+    """The form's example was 'a/l_hand', which is no site (the hand's is l_hand_tip): the
+    example the message gives is a target that validates."""
+    bad = with_(targets=[{"site": "l_hand_tip", "position": [0.1, 0.0, 0.3]}])
+    assert problems(bad) == ["holding.yaml: targets[0].site: 'l_hand_tip' is not '<robot>/<site>' such as "
+                             "'a/l_hand_tip'"]
+    example = problems(bad)[0].rsplit("such as ", 1)[1].strip("'")
+    sc = parse_scenario(with_(targets=[{"site": example, "position": [0.1, 0.0, 0.3]}]), file="holding.yaml")
+    assert sc.targets[0].site == "a/l_hand_tip"
+
+
 def test_invalid_yaml_and_missing_file(tmp_path: Path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("robots: [1,\n")

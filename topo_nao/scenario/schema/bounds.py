@@ -112,7 +112,8 @@ GroupNameOrNone = _text(r"^(?:[A-Za-z][A-Za-z0-9_]{0,31})?$", "is not a group na
 message, not one per alternative of a union)."""
 PathText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<path>' such as 'a/l_hand-r_hand'",
                  "'<robot>/<path>' such as 'a/l_hand-r_hand'")
-SiteText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<site>' such as 'a/l_hand'", "'<robot>/<site>' such as 'a/l_hand'")
+SiteText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<site>' such as 'a/l_hand_tip'",
+                 "'<robot>/<site>' such as 'a/l_hand_tip'")
 BodyText = _text(r"^[^/]+/[^/]+$", "is not '<robot>/<body>' such as 'a/torso'", "'<robot>/<body>' such as 'a/torso'")
 FieldPath = Annotated[str, Strict(), Expect("a field path (robots.b.x, pairs[0].weight)")]
 
