@@ -40,3 +40,21 @@ def test_the_controlled_bound_fails_on_a_hold_that_drifts_as_far_as_a_frozen_one
     assert kept["frozen_min_writhe_error"]["passed"] and kept["controlled_writhe_error_max"]["passed"]
     drifted = _judge(success, frozen=_peer(0.22), controlled=_peer(0.22))
     assert not drifted["controlled_writhe_error_max"]["passed"]
+
+
+def test_the_contact_criteria_judge_the_robot_pairs_that_hold_or_every_one_when_none_holds():
+    """What docs/scenarios.md says (from the criterion's description) is what the judge
+    does: the robot pairs of the pairs with a contact block, every robot pair when no pair
+    has one (was documented as "every pair with a contact block" only)."""
+    from topo_nao.observe.criteria import REGISTRY
+
+    success = {"contact_fraction_min": 0.5}
+    metrics = {"contact": {"a-b": {"fraction": 0.9}, "a-c": {"fraction": 0.1}}}
+
+    def share(contact_keys):
+        return evaluate(success, Judged(metrics, success, None, contact_keys))["contact_fraction_min"]["value"]
+
+    assert share(("a-b",)) == 0.9 and share(()) == 0.1
+    assert REGISTRY["contact_fraction_min"].description == (
+        "share of the hold window's frames with contact between the robots of every pair with a contact block "
+        "(every robot pair when no pair has one), at least")

@@ -245,7 +245,8 @@ REGISTRY: dict[str, Criterion] = _registry(
               judge=lambda t, j: _at_least(j.worst("min_abs_writhe", min), t), window=True, measure="smallest |w|",
               op="≥", judges="writhe", needs=("pair",)),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
-              "of every pair with a contact block, at least", judge=_contact("fraction", min, _at_least),
+              "of every pair with a contact block (every robot pair when no pair has one), at least",
+              judge=_contact("fraction", min, _at_least),
               window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "robot_pair")),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
               judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact",
