@@ -129,6 +129,67 @@ def test_partner_motion_needs_an_uncontrolled_robot():
         "holding.yaml: partner_motion.b: this robot is topology-controlled; scripted motion needs controlled: false"]
 
 
+def test_a_position_target_needs_a_controlled_robot():
+    """A target on a robot the controller does not move was accepted and never followed."""
+    target = {"site": "b/l_hand_tip", "position": [0.1, 0.0, 0.3]}
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False}}, targets=[target])
+    assert problems(data) == [
+        "holding.yaml: targets[0].site: robot 'b' is not controlled; a position target moves a controlled robot's "
+        "site (the controller does not move this one)"]
+    # a variant that stops the controller moving b is the scenario it makes, refused under its name
+    data = with_(targets=[target], variants={"still": {"robots": {"b": {"controlled": False}}}})
+    assert problems(data) == [
+        "holding.yaml: variants.still.targets[0].site: robot 'b' is not controlled; a position target moves a "
+        "controlled robot's site (the controller does not move this one)"]
+    assert parse_scenario(with_(targets=[target]), file="holding.yaml").targets[0].site == "b/l_hand_tip"
+
+
+def test_a_pair_needs_a_controlled_robot_among_its_paths():
+    """A pair whose paths are all on robots the controller does not move was accepted and
+    its coordinates never moved toward the schedule."""
+    still = {"a": {}, "b": {"x": 0.17, "controlled": False}}
+    data = with_(robots=still, pairs__0__paths=["b/l_hand-r_hand", "b/head-l_foot"])
+    assert problems(data) == [
+        "holding.yaml: pairs[0].paths: both paths are on robot 'b', which is not controlled; the controller moves a "
+        "pair's coordinates through a controlled robot's path"]
+    data = with_(robots={"a": {"controlled": False}, "b": {"x": 0.17, "controlled": False}})
+    assert problems(data) == [
+        "holding.yaml: robots: no robot is controlled; the topology controller needs at least one robot with "
+        "controlled: true",
+        "holding.yaml: pairs[0].paths: neither of the paths' robots ('a', 'b') is controlled; the controller moves a "
+        "pair's coordinates through a controlled robot's path"]
+    # one controlled robot among the two is enough (the built-in holds: b still)
+    assert parse_scenario(with_(robots=still), file="holding.yaml").pairs[0].name == "pair0"
+
+
+def test_a_motion_cost_needs_a_controlled_robot():
+    """motion_cost weighs a controlled robot's step: given for a robot with controlled:
+    false it was accepted and did nothing. Not given (or null) it is the default, and the
+    scenario as run (scenario.yaml) writes none for that robot, so it validates again."""
+    message = ("robots.b.motion_cost: the robot is not controlled (controlled: false): motion_cost weighs a "
+               "controlled robot's step in the QP; remove it")
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False, "motion_cost": 2.0}})
+    assert problems(data) == [f"holding.yaml: {message}"]
+    data = with_(robots={"a": {}, "b": {"x": 0.17, "motion_cost": 2.0}},
+                 variants={"still": {"robots": {"b": {"controlled": False}}}})
+    assert problems(data) == [f"holding.yaml: variants.still.{message}"]
+    sc = parse_scenario(with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False, "motion_cost": None}}),
+                        file="holding.yaml")
+    assert sc.robot("b").motion_cost == 1.0 and "motion_cost" not in sc.to_dict()["robots"]["b"]
+    assert parse_scenario(sc.to_dict(), file="holding.yaml").to_dict() == sc.to_dict()
+
+
+def test_the_site_form_names_a_real_site():
+    """The form's example was 'a/l_hand', which is no site (the hand's is l_hand_tip): the
+    example the message gives is a target that validates."""
+    bad = with_(targets=[{"site": "l_hand_tip", "position": [0.1, 0.0, 0.3]}])
+    assert problems(bad) == ["holding.yaml: targets[0].site: 'l_hand_tip' is not '<robot>/<site>' such as "
+                             "'a/l_hand_tip'"]
+    example = problems(bad)[0].rsplit("such as ", 1)[1].strip("'")
+    sc = parse_scenario(with_(targets=[{"site": example, "position": [0.1, 0.0, 0.3]}]), file="holding.yaml")
+    assert sc.targets[0].site == "a/l_hand_tip"
+
+
 def test_invalid_yaml_and_missing_file(tmp_path: Path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("robots: [1,\n")

@@ -84,7 +84,11 @@ class CoordinateKeyframe(Declared):
 class ContactConfig(Declared):
     """``pairs[k].contact``: a hold with contact. From ``start`` on, the holder (the robot of
     the pair's first path) closes the geoms of ``bodies`` onto the partner (the robot of the
-    second path) and keeps the total normal force between the two robots inside ``force``."""
+    second path) and keeps the total normal force between the two robots inside ``force``.
+    The holds of one robot pair (a mutual hold: a holds b and b holds a) share one squeeze:
+    their blocks give the same ``force``, ``max_depth`` and ``approach_speed`` (a later one
+    that differs is refused); ``start`` and ``clearance`` may differ, the earliest start and
+    the largest clearance given apply to both."""
 
     bodies: tuple[Text, ...] | None = F(None, "the holder's bodies that may touch the partner (not given: a "
                                         "nao's arms below the shoulders, a strand's links link1 to link8)",
@@ -122,7 +126,8 @@ class ContactConfig(Declared):
 
 class PairEntry(Declared):
     """``pairs[k]``: a controlled path pair, the writhe matrix of ``paths[0]`` against
-    ``paths[1]``."""
+    ``paths[1]``; at least one of the two paths is on a controlled robot (the controller
+    moves the coordinates through it)."""
 
     name: PlainName | None = F(None, "label in metrics and recordings (default: pair<k>, k its index)")
     paths: Annotated[tuple[PathText, PathText], Expect("a list of two '<robot>/<path>'")] = F(doc="the two paths '<robot>/<path>' (usually of two robots); rows of "
