@@ -177,6 +177,9 @@ def test_a_motion_cost_needs_a_controlled_robot():
                         file="holding.yaml")
     assert sc.robot("b").motion_cost == 1.0 and "motion_cost" not in sc.to_dict()["robots"]["b"]
     assert parse_scenario(sc.to_dict(), file="holding.yaml").to_dict() == sc.to_dict()
+    # the default itself changes nothing: run directories written before this rule carry it
+    parse_scenario(with_(robots={"a": {}, "b": {"x": 0.17, "controlled": False, "motion_cost": 1.0}}),
+                   file="holding.yaml")
 
 
 def test_the_site_form_names_a_real_site():

@@ -75,8 +75,8 @@ class RobotBody(Declared):
                             "range; the Nao's LHipYawPitch and RHipYawPitch are one motor)", unit="rad")
     controlled: Flag = F(True, "moved by the topology controller (false: holds its pose or follows "
                          "partner_motion)")
-    motion_cost: Number = F(1.0, "weight of this robot's step in the QP (larger: it moves less); not given for "
-                            "a robot with controlled: false", ge=1e-3, le=1e3)
+    motion_cost: Number = F(1.0, "weight of this robot's step in the QP (larger: it moves less); only the "
+                            "default for a robot with controlled: false", ge=1e-3, le=1e3)
     proportions: Values(Literal[PROPORTION_KEYS],
                         Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.5, le=2.0)]) = F(
         {}, "nao only: part → size factor in [0.5, 2] on top of scale, for arms, legs, trunk, head "
@@ -103,7 +103,7 @@ class RobotEntry(RobotBody):
         {"if": {"properties": {"place": {"type": "object"}}, "required": ["place"]},
          "then": {"properties": {"x": {"type": "null"}, "y": {"type": "null"}, "yaw": {"type": "null"}}}},
         {"if": {"properties": {"controlled": {"const": False}}, "required": ["controlled"]},
-         "then": {"properties": {"motion_cost": {"type": "null"}}}}]})
+         "then": {"properties": {"motion_cost": {"anyOf": [{"type": "null"}, {"const": 1.0}]}}}}]})
 
     @classmethod
     def rules(cls, raw):
@@ -111,9 +111,11 @@ class RobotEntry(RobotBody):
         given = [k for k in ("x", "y", "yaw") if k in raw]
         if "place" in raw and given:
             out.append(rule(("place",), f"excludes x, y and yaw ({', '.join(given)} given too); give one or the other"))
-        if raw.get("controlled") is False and "motion_cost" in raw:  # a motion_cost given, not its default
+        cost = raw.get("motion_cost")
+        if raw.get("controlled") is False and cost is not None and cost != 1.0:  # given, not the default
+            # (the default, which run directories written before this rule carry, changes nothing)
             out.append(rule(("motion_cost",), "the robot is not controlled (controlled: false): motion_cost weighs "
-                            "a controlled robot's step in the QP; remove it", raw["motion_cost"]))
+                            "a controlled robot's step in the QP; remove it", cost))
         return out
 
 
