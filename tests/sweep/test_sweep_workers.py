@@ -90,3 +90,23 @@ def test_a_reused_worker_gives_the_outputs_of_a_fresh_process(tmp_path):
     zero, one, two = (reused[run.name] for run in runs[:3])
     assert one["timeseries"] == zero["timeseries"] and one["joints"] == zero["joints"]
     assert two["timeseries"] != zero["timeseries"]  # control: another placement, other series
+
+
+# ----------------------------------------------------------------------------- throughput
+
+
+def test_throughput_is_per_worker_that_ran_not_per_worker_asked_for(tmp_path, monkeypatch):
+    """--workers 1000 on a 2-run sweep starts 2 worker processes: runs_per_core_minute divides
+    by those 2 (summary.json ``workers``; ``workers_requested`` keeps the 1000). The runs fail
+    at once (the fault hook) so that the sweep is a few seconds of process start-up."""
+    from topo_nao.sweep.report import SweepResult, summary_lines
+
+    text = QUICK.format(timeout=60).split("grid:")[0] + "grid:\n  robots.b.x: [0.16, 0.18]\n"
+    monkeypatch.setenv(FAULT_ENV, "0:error,1:error")
+    result = run_sweep(load_sweep(write(tmp_path / "two.yaml", text)), tmp_path / "out", workers=1000,
+                       progress=False)
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["finished"] == 2 and s["failures"] == {"error": 2}
+    assert s["runs_per_core_minute"] == pytest.approx(2 / (s["wall_s"] / 60) / 2)
+    assert (s["workers"], s["workers_requested"]) == (2, 1000)
+    assert "(local, 2 workers of 1000 asked for, " in summary_lines(result)[0]

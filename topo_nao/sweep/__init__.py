@@ -51,7 +51,8 @@ core, each running many runs one after another (imports, compiled kernels and mo
 loaded once; a run gives the same outputs, bit for bit, as alone in a fresh process). A
 crash, a hang (killed at the timeout) or a killed worker still fails only that run: its
 worker is replaced for the next. ``summary.json``'s ``runs_per_core_minute`` (runs finished
-now, failed ones included, per minute of wall time per worker) is the sweep's throughput;
+now, failed ones included, per minute of wall time per worker that ran: ``workers``, at
+most one per run to run; ``workers_requested`` is what was asked for) is the sweep's throughput;
 the terminal summary prints it. Failure reasons:
 ``criteria missed``, ``not judged`` (no criteria), ``diverged``, ``aborted``, ``crashed`` (signal or exit code),
 ``timeout``, ``invalid scenario``, ``error`` (an exception in the run); runs stopped by

@@ -183,6 +183,9 @@ class LocalBackend:
         self.retired: list[WorkerProcess] = []
         self.started = 0
         """Worker processes started so far."""
+        self.used = 0
+        """The most runs that ran at once: the worker processes the sweep really used
+        (``workers`` or, with fewer runs than that, one per run; a replaced worker is not one more)."""
 
     def _hand_over(self, task: RunTask) -> WorkerProcess:
         """A worker running ``task``: an idle one, else a new one."""
@@ -206,6 +209,7 @@ class LocalBackend:
                     task = pending.pop()
                     task.prepare()
                     self.running[task.spec.index] = (self._hand_over(task), task)
+                self.used = max(self.used, len(self.running))
                 for index, (worker, task) in list(self.running.items()):
                     code = worker.finished()
                     elapsed = time.monotonic() - worker.started

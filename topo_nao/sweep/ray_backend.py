@@ -121,11 +121,19 @@ class RayBackend:
         except Exception as exc:  # noqa: BLE001 - Ray raises several kinds
             raise BatchError(f"--ray-address/RAY_ADDRESS: cannot connect to Ray at {address}: {exc}") from None
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.cpus = max(cpus, 1)
         self.workers = workers or cpus
         log(f"ray: {'connected to ' + address if address else 'local instance'}, {cpus} CPUs, "
             f"{self.workers} runs in flight")
         self.task = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_ray_task)
         self.inflight: dict[Any, tuple[RunTask, float]] = {}
+        self.peak = 0
+
+    @property
+    def used(self) -> int:
+        """The most runs that ran at once: the tasks in flight, at most one per CPU of the
+        cluster (Ray queues the others)."""
+        return min(self.peak, self.cpus)
 
     def _receive(self, task: RunTask, start: float, ref) -> RunOutcome:
         index = task.spec.index
@@ -158,6 +166,7 @@ class RayBackend:
                 params = json.loads((task.run_dir / "params.json").read_text())
                 ref = self.task.remote(params, self.timeout, task.fault, str(task.run_dir / ".ray-fault-died"))
                 self.inflight[ref] = (task, time.monotonic())
+            self.peak = max(self.peak, len(self.inflight))
             ready, _ = self.ray.wait(list(self.inflight), num_returns=1, timeout=0.2)
             for ref in ready:
                 task, start = self.inflight.pop(ref)

@@ -181,15 +181,17 @@ def _median(values: Iterable[Any]) -> float | None:
 
 def runs_per_core_minute(finished: int, wall_s: float, workers: int) -> float | None:
     """The sweep's throughput: runs finished in this invocation (ok or failed; resumed ones
-    left out) per minute of wall time per worker; None without wall time."""
+    left out) per minute of wall time per worker that ran (``workers``: the worker processes
+    the sweep used, not those asked for); None without wall time or workers."""
     if wall_s <= 0 or workers < 1:
         return None
     return finished / (wall_s / 60.0) / workers
 
 
 def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend: str, workers: int,
-              interrupted: bool) -> dict:
-    """The content of summary.json."""
+              interrupted: bool, workers_requested: int | None = None) -> dict:
+    """The content of summary.json. ``workers``: the worker processes that ran (at most one
+    per run to run); ``workers_requested``: what ``--workers`` asked for (default ``workers``)."""
     counts = Counter(r.status for r in rows)
     finished = counts["ok"] + counts["failed"]
     by_parameter = {}
@@ -234,6 +236,7 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         "wall_s": wall_s,
         "backend": backend,
         "workers": workers,
+        "workers_requested": workers if workers_requested is None else workers_requested,
         "runs_per_core_minute": runs_per_core_minute(sum(1 for r in rows if r.finished and not r.resumed),
                                                      wall_s, workers),
         "complete": not interrupted and counts["not run"] == 0 and counts["interrupted"] == 0,
@@ -393,6 +396,8 @@ def summary_lines(result: SweepResult) -> list[str]:
              + (f", {s['interrupted']} interrupted, {s['not_run']} not run" if not s["complete"] else "")
              + (f", {s['resumed']} from an earlier invocation" if s["resumed"] else "")
              + f"; wall {s['wall_s']:.1f} s ({s['backend']}, {s['workers']} workers"
+             + (f" of {s['workers_requested']} asked for" if s.get("workers_requested", s["workers"]) != s["workers"]
+                else "")
              + (f", {s['runs_per_core_minute']:.1f} runs per core-minute)" if s.get("runs_per_core_minute") else ")")]
     for reason, n in s["failures"].items():
         lines.append(f"  {reason}: {n}")

@@ -219,8 +219,8 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
     wall = time.monotonic() - start
 
     rows = summary_rows(plan, runs_dir, outcomes, resumed)
-    summary = summarise(plan, rows, wall_s=wall, backend=engine.name, workers=engine.workers,
-                        interrupted=interrupted)
+    summary = summarise(plan, rows, wall_s=wall, backend=engine.name, workers=engine.used,
+                        workers_requested=engine.workers, interrupted=interrupted)
     with stop_deferred():  # a stop signal now waits until the summary is written
         write_summary(out_dir, plan, rows, summary)
     if interrupted:
