@@ -94,3 +94,48 @@ def test_the_summary_counts_falls_and_tells_apart_those_the_controller_caused(tm
                         metrics=KeyMetrics.read(_metrics(("b",), None, 0.0, 0.0)))]
     s = summarise(plan, alone, wall_s=1.0, backend="local", workers=1, interrupted=False)
     assert (s["falls"], s["controller_caused_falls"]) == (1, None)
+
+
+def _write_runs(tmp_path, runs: dict[str, dict | None]):
+    """A sweep directory's plan and runs/<name>/metrics.json from ``runs`` (name → metrics, None:
+    no metrics.json), each classified as the runner classifies it: the rows summary.csv gets."""
+    from topo_nao.sweep.outcomes import classify
+    from topo_nao.sweep.report import summary_rows
+
+    plan = {"name": "s", "sweep": "s.yaml", "base": "holding", "seed": 0, "varied": ["robots.b.x"], "grid": [],
+            "runs": [{"index": k, "name": name, "params": {"robots.b.x": 0.17}} for k, name in enumerate(runs)]}
+    outcomes = {}
+    for k, (name, metrics) in enumerate(runs.items()):
+        run_dir = tmp_path / "runs" / name
+        run_dir.mkdir(parents=True)
+        if metrics is not None:
+            (run_dir / "metrics.json").write_text(json.dumps(metrics))
+        outcomes[k] = classify(k, run_dir, 1 if metrics is None or not metrics.get("success") else 0)
+    return plan, summary_rows(plan, tmp_path / "runs", outcomes)
+
+
+def test_a_run_whose_variant_fell_is_a_fall_named_with_its_variant(tmp_path):
+    """A run succeeds only if its variants do: one whose variant's robot fell (metrics.json
+    variants.<name>.robots.<r>.fell, as variants/<name>/metrics.json has it) is counted in falls,
+    named in fallen_runs, and summary.csv's fell says which (``tips:a``); controller_caused_falls
+    still compares the main run with its frozen peer (a variant's fall is not the controller's
+    against that peer)."""
+    from topo_nao.sweep.report import summarise, write_summary
+
+    def with_variant(fell: tuple[str, ...], variant_fell: tuple[str, ...]) -> dict:
+        m = _metrics(fell, False, 3.0, 4.0)
+        m["success"] = False
+        m["criteria"] = {"variant tips": {"value": False, "threshold": True, "passed": False}}
+        m["variants"] = {"tips": {"status": "completed", "success": False,
+                                  "robots": {r: {"fell": r in variant_fell} for r in "ab"}}}
+        return m
+
+    plan, rows = _write_runs(tmp_path, {"000-tips": with_variant((), ("a",)), "001-both": with_variant(("b",), ("a",)),
+                                        "002-none": with_variant((), ())})
+    s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert (s["falls"], s["fallen_runs"]) == (2, ["000-tips", "001-both"])
+    assert s["controller_caused_falls"] == 1  # 001-both: its main run fell, its frozen peer stood
+    write_summary(tmp_path, plan, rows, s)
+    table = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    assert [(r["fell"], r["controller_caused_fall"]) for r in table] == [
+        ("tips:a", "false"), ("b,tips:a", "true"), ("", "false")]

@@ -33,7 +33,9 @@ class KeyMetrics:
         sim_status: the run's ``status`` (``completed``, ``diverged``, ``aborted``).
         writhe_error_max: largest final writhe error over the pairs.
         max_penetration_m: deepest penetration [m]; max_foot_slip_m: largest foot slip over the robots [m].
-        fell: the robots that fell, comma-separated ("" none).
+        fell: the robots that fell, comma-separated ("" none): the main run's by name, a
+            variant's as ``<variant>:<robot>`` (``tips:a``; a run succeeds only if its variants do).
+        main_fell: the robots that fell in the main run alone (what its frozen peer is compared with).
         qp_fallback: frames whose QP fell back; control_ms_median: median control time [ms].
         realtime_factor: simulated over wall time.
         pairs: (pair name, final writhe, writhe error) of each pair, in file order.
@@ -47,6 +49,7 @@ class KeyMetrics:
     max_penetration_m: float | None = None
     max_foot_slip_m: float | None = None
     fell: str = ""
+    main_fell: str = ""
     qp_fallback: Any = None
     control_ms_median: float | None = None
     realtime_factor: float | None = None
@@ -58,7 +61,7 @@ class KeyMetrics:
     @property
     def controller_caused_fall(self) -> bool | None:
         """A robot fell in the run while its frozen peer stayed up (None: no frozen peer)."""
-        return None if self.frozen_fell is None else bool(self.fell) and not self.frozen_fell
+        return None if self.frozen_fell is None else bool(self.main_fell) and not self.frozen_fell
 
     @classmethod
     def read(cls, metrics: dict) -> KeyMetrics:
@@ -72,12 +75,18 @@ class KeyMetrics:
         forces = {k: [c.get(k) for c in contact.values() if isinstance(c, dict) and isinstance(c.get(k), (int, float))]
                   for k in ("p95_force_n", "frame_peak_force_n")}
         slips = [r.get("max_foot_slip_m") for r in robots.values() if r.get("max_foot_slip_m") is not None]
+        main_fell = [name for name, r in robots.items() if r.get("fell")]
+        variants = metrics.get("variants") if isinstance(metrics.get("variants"), dict) else {}
+        variant_fell = [f"{v}:{name}" for v, entry in variants.items() if isinstance(entry, dict)
+                        and isinstance(entry.get("robots"), dict)
+                        for name, r in entry["robots"].items() if isinstance(r, dict) and r.get("fell")]
         return cls(
             sim_status=metrics.get("status", ""),
             writhe_error_max=max(errors) if errors else None,
             max_penetration_m=metrics.get("max_penetration_m"),
             max_foot_slip_m=max(slips) if slips else None,
-            fell=",".join(name for name, r in robots.items() if r.get("fell")),
+            fell=",".join(main_fell + variant_fell),
+            main_fell=",".join(main_fell),
             qp_fallback=_get(metrics, "qp", "fallback"),
             control_ms_median=_get(metrics, "timing_ms", "control", "median"),
             realtime_factor=metrics.get("realtime_factor"),
