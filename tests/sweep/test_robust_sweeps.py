@@ -139,3 +139,30 @@ def test_a_run_whose_variant_fell_is_a_fall_named_with_its_variant(tmp_path):
     table = list(csv.DictReader((tmp_path / "summary.csv").open()))
     assert [(r["fell"], r["controller_caused_fall"]) for r in table] == [
         ("tips:a", "false"), ("b,tips:a", "true"), ("", "false")]
+
+
+def test_the_medians_leave_out_runs_that_did_not_complete(tmp_path):
+    """A diverged run's figures (a foot slip of 377 m, forces of its exploding state) are not a
+    hold's: the medians and contact_forces are over the completed runs alone, and summary.json
+    and the terminal say how many were left out. A crashed run (no metrics.json) is left out
+    too."""
+    from topo_nao.sweep.report import SweepResult, summarise, summary_lines
+
+    def run(slip: float, p95: float, status: str = "completed") -> dict:
+        m = _metrics((), None, p95, p95 + 1.0)
+        m["robots"]["a"]["max_foot_slip_m"] = slip
+        m.update(status=status, success=False, criteria={"upright": {"value": True, "threshold": True, "passed": True},
+                                                         "max_foot_slip_m": {"value": slip, "passed": slip < 0.01}})
+        return m
+
+    plan, rows = _write_runs(tmp_path, {"000-a": run(0.001, 3.0), "001-b": run(377.0, 900.0, "diverged"),
+                                        "002-c": run(0.003, 4.0), "003-d": None})
+    assert [(r.status, r.reason) for r in rows] == [("failed", "criteria missed"), ("failed", "diverged"),
+                                                    ("failed", "criteria missed"), ("failed", "crashed")]
+    s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert s["medians"]["max_foot_slip_m"] == pytest.approx(0.002)
+    assert s["contact_forces"]["p95_force_n"] == {"median": 3.5, "max": 4.0}
+    assert (s["medians_runs"], s["medians_left_out"]) == (2, 2)
+    lines = summary_lines(SweepResult(s, 1, tmp_path))
+    assert "  medians and contact forces leave out 2 runs that did not complete (diverged, aborted, crashed, " \
+           "timed out)" in lines

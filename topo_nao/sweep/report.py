@@ -21,7 +21,8 @@ from topo_nao.sweep.outcomes import RunOutcome, read_metrics
 
 MEDIAN_METRICS = ("writhe_error_max", "max_penetration_m", "max_foot_slip_m", "control_ms_median",
                   "realtime_factor", "wall_s")
-"""Columns whose median over the finished runs summary.json reports."""
+"""Columns whose median over the completed runs summary.json reports (a diverged or aborted
+run's figures, e.g. a foot slip of hundreds of metres, and a crashed one's are left out)."""
 
 
 @dataclass(frozen=True)
@@ -140,6 +141,12 @@ class SummaryRow:
         """True ok, False failed, None neither (interrupted, not run)."""
         return (self.status == "ok") if self.finished else None
 
+    @property
+    def completed(self) -> bool:
+        """Whether the run's simulation completed (metrics.json ``status: completed``): only
+        such runs' figures go into the summary's medians and contact forces."""
+        return self.metrics is not None and self.metrics.sim_status == "completed"
+
     def value(self, column: str) -> Any:
         """A metric column of :data:`MEDIAN_METRICS` (None where the run has no metrics)."""
         if column == "wall_s":
@@ -213,9 +220,10 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
                 s["ok"] += r.status == "ok"
         by_parameter[p] = [{**s, "success_rate": s["ok"] / s["runs"]} for s in stats.values()]
     counted = [r for r in rows if r.finished]
-    measured = [r.metrics for r in counted if r.metrics is not None]
+    completed = [r for r in counted if r.completed]
+    measured = [r.metrics for r in completed]
     fallen = [r for r in counted if r.metrics is not None and r.metrics.fell]
-    with_peer = [m for m in measured if m.frozen_fell is not None]
+    with_peer = [r.metrics for r in counted if r.metrics is not None and r.metrics.frozen_fell is not None]
     return {
         "name": plan["name"],
         "sweep": plan["sweep"],
@@ -240,7 +248,9 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         "success_rate": counts["ok"] / finished if finished else None,
         "failures": dict(Counter(r.reason for r in rows if r.status == "failed").most_common()),
         "invalid_draws": {r.name: r.detail for r in rows if r.status == "invalid"},
-        "medians": {m: _median(r.value(m) for r in rows if r.finished) for m in MEDIAN_METRICS},
+        "medians": {m: _median(r.value(m) for r in completed) for m in MEDIAN_METRICS},
+        "medians_runs": len(completed),
+        "medians_left_out": len(counted) - len(completed),
         "by_parameter": by_parameter,
         "wall_s": wall_s,
         "backend": backend,
@@ -415,8 +425,12 @@ def summary_lines(result: SweepResult) -> list[str]:
                                                                               f"stayed up): {caused}")
                  + (f" — {', '.join(s['fallen_runs'])}" if s.get("fallen_runs") else ""))
     forces = s.get("contact_forces") or {}
+    left_out = s.get("medians_left_out") or 0
     if any(v.get("max") is not None for v in forces.values()):
-        lines.append("  contact force over the runs: " + "; ".join(
+        lines.append(f"  contact force over the {s.get('medians_runs', 'finished')} completed runs: " + "; ".join(
             f"{key} median {_fmt(v['median'])} N, largest {_fmt(v['max'])} N" for key, v in forces.items()))
+    if left_out:
+        lines.append(f"  medians and contact forces leave out {left_out} run{'s' if left_out != 1 else ''} "
+                     "that did not complete (diverged, aborted, crashed, timed out)")
     lines.append(f"sweep directory: {result.out_dir} (summary.csv, summary.json, success.png)")
     return lines
