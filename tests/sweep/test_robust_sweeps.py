@@ -164,5 +164,77 @@ def test_the_medians_leave_out_runs_that_did_not_complete(tmp_path):
     assert s["contact_forces"]["p95_force_n"] == {"median": 3.5, "max": 4.0}
     assert (s["medians_runs"], s["medians_left_out"]) == (2, 2)
     lines = summary_lines(SweepResult(s, 1, tmp_path))
-    assert "  medians and contact forces leave out 2 runs that did not complete (diverged, aborted, crashed, " \
+    assert "  medians and contact forces leave out 2 runs: 2 that did not complete (diverged, aborted, crashed, " \
            "timed out)" in lines
+
+
+SHORT_WINDOW = ("the hold window 4-4.4 s holds 21 control frame(s), fewer than 25 (0.5 s): its hold criteria are "
+                "not judged and the run cannot succeed (lengthen the run, or set success.hold_window)")
+
+
+def _judged(p95: float, window_frames: int | None = None, success: bool | None = True) -> dict:
+    """A completed run's metrics.json: its criteria passed (success True), one missed (False),
+    none set (None); with ``window_frames`` a hold window too short to judge its window criteria."""
+    m = _metrics((), None, p95, p95 + 1.0)
+    m.update(success=success, judged=success is not None, hold_window_frames=window_frames or 51, warnings=[],
+             criteria={} if success is None else {
+                 "upright": {"value": True, "threshold": True, "passed": True},
+                 "max_foot_slip_m": {"value": 0.001, "threshold": 0.01, "passed": bool(success)}})
+    if window_frames is not None:
+        m["success"] = False
+        m["warnings"] = [SHORT_WINDOW]
+        m["criteria"]["writhe_error_max"] = {"value": None, "threshold": 0.1, "passed": False, "judged": False,
+                                             "note": f"not judged (window of {window_frames} frames)"}
+    return m
+
+
+def test_a_run_whose_hold_window_is_too_short_is_not_judged_not_missed(tmp_path):
+    """A run whose window criteria could not be judged ('not judged (window of 21 frames)', with
+    its warning) has not missed them: it is 'not judged' (reason 'hold window too short'),
+    outside the success rate, its window figures outside the contact forces and medians, and
+    the terminal gives its warning once for all such runs. A run that missed a judged criterion
+    as well is 'criteria missed', naming only the judged ones it missed."""
+    from topo_nao.sweep.report import SweepResult, summarise, summary_lines, write_summary
+
+    missed_too = _judged(5.0, window_frames=21, success=False)
+    plan, rows = _write_runs(tmp_path, {"000-short": _judged(50.0, window_frames=21),
+                                        "001-short": _judged(60.0, window_frames=21),
+                                        "002-ok": _judged(3.0), "003-missed": _judged(4.0, success=False),
+                                        "004-both": missed_too})
+    assert [(r.status, r.reason, r.detail, r.success) for r in rows] == [
+        ("not judged", "hold window too short", "window of 21 frames: writhe_error_max", None),
+        ("not judged", "hold window too short", "window of 21 frames: writhe_error_max", None),
+        ("ok", "", "", True), ("failed", "criteria missed", "max_foot_slip_m", False),
+        ("failed", "criteria missed", "max_foot_slip_m", False)]
+    s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert (s["finished"], s["ok"], s["failed"], s["not_judged"]) == (3, 1, 2, 2)
+    assert s["success_rate"] == pytest.approx(1 / 3)
+    assert s["failures"] == {"criteria missed": 2} and s["not_judged_reasons"] == {"hold window too short": 2}
+    assert s["contact_forces"]["p95_force_n"] == {"median": 3.5, "max": 4.0}  # the judged windows' only
+    assert s["medians_left_out_why"] == {"not completed": 0, "hold window too short": 3}
+    write_summary(tmp_path, plan, rows, s)
+    table = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    assert [(r["status"], r["success"], r["reason"]) for r in table[:3]] == [
+        ("not judged", "", "hold window too short"), ("not judged", "", "hold window too short"), ("ok", "true", "")]
+    lines = summary_lines(SweepResult(s, 1, tmp_path))
+    assert lines[0].startswith("s: 1/3 runs succeeded (success rate 33%), 2 failed, 2 not judged (not counted); ")
+    assert "  not judged (hold window too short): 2" in lines
+    warnings = [line for line in lines if SHORT_WINDOW in line]
+    assert warnings == [f"  warning (3 runs: 000-short, 001-short, 004-both): {SHORT_WINDOW}"]
+
+
+def test_a_sweep_that_judges_nothing_has_no_success_rate(tmp_path):
+    """Runs without criteria (``overrides: {success: null}``: success null, judged false) are
+    not judged, not failed: success null in summary.csv, the success rate null (n/a)."""
+    from topo_nao.sweep.report import SweepResult, summarise, summary_lines, write_summary
+
+    plan, rows = _write_runs(tmp_path, {"000-a": _judged(3.0, success=None), "001-b": _judged(4.0, success=None)})
+    s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert s["success_rate"] is None and (s["ok"], s["failed"], s["not_judged"]) == (0, 0, 2)
+    assert s["not_judged_reasons"] == {"no success criteria": 2} and s["failures"] == {}
+    assert s["contact_forces"]["p95_force_n"] == {"median": 3.5, "max": 4.0}  # measured, only not judged
+    write_summary(tmp_path, plan, rows, s)
+    assert [(r["status"], r["success"]) for r in csv.DictReader((tmp_path / "summary.csv").open())] == [
+        ("not judged", ""), ("not judged", "")]
+    line = summary_lines(SweepResult(s, 1, tmp_path))[0]
+    assert line.startswith("s: 0/0 runs succeeded (success rate n/a), 0 failed, 2 not judged (not counted); "), line

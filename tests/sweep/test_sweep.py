@@ -387,3 +387,25 @@ def test_worker_refuses_bad_arguments_with_exit_2(tmp_path, capsys):
     assert worker_main([str(tmp_path), str(tmp_path)]) == 2
     assert "unrecognized arguments" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())  # nothing ran, nothing written
+
+
+@pytest.mark.slow
+def test_a_run_too_short_for_its_hold_window_is_not_judged_and_the_sweep_exits_1(tmp_path):
+    """Two short runs on one worker, their hold window from 1 s to the end: one of 1.6 s
+    (31 frames: judged, ok), one of 1.3 s (16 frames, fewer than 25: not judged): batch reports the second 'not judged' (hold
+    window too short), not 'criteria missed'; the success rate is over the judged run alone,
+    the run's warning is printed once, and the sweep exits 1 (not every run met its criteria)."""
+    text = QUICK.format(timeout=120).split("grid:")[0].replace("hold_window: [0.0, null], ", "max_foot_slip_m: 1.0, ")
+    # the default window: from 1 s after the last keyframe (at 0 s here) to the end
+    text = text.replace("  duration: 0.6\n", "  pairs[0].schedule: [{time: 0.0, from_current: true}]\n")
+    text += "grid:\n  duration: [1.6, 1.3]\n"
+    proc = batch_here(write(tmp_path / "short.yaml", text).as_posix(), "--workers", "1", "--out",
+                      str(tmp_path / "out"), "--quiet")
+    assert proc.returncode == 1, proc.stderr
+    rows = rows_of(tmp_path / "out")
+    assert [(r["status"], r["success"], r["reason"]) for r in rows] == [
+        ("ok", "true", ""), ("not judged", "", "hold window too short")]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["success_rate"] == 1.0 and summary["not_judged"] == 1
+    assert proc.stdout.count("fewer than 25") == 1, proc.stdout
+    assert "1/1 runs succeeded (success rate 100%), 0 failed, 1 not judged (not counted)" in proc.stdout

@@ -54,10 +54,13 @@ worker is replaced for the next. ``summary.json``'s ``runs_per_core_minute`` (ru
 now, failed ones included, per minute of wall time per worker that ran: ``workers``, at
 most one per run to run; ``workers_requested`` is what was asked for) is the sweep's throughput;
 the terminal summary prints it. Failure reasons:
-``criteria missed``, ``not judged`` (no criteria), ``diverged``, ``aborted``, ``crashed`` (signal or exit code),
-``timeout``, ``invalid scenario``, ``error`` (an exception in the run); runs stopped by
-Ctrl-C are ``interrupted`` and runs never started ``not run`` (neither counts in the
-success rate).
+``criteria missed``, ``diverged``, ``aborted``, ``crashed`` (signal or exit code),
+``timeout``, ``invalid scenario``, ``error`` (an exception in the run). A run that completed
+with nothing to decide its outcome is ``not judged`` (``no success criteria``, or ``hold
+window too short``: every criterion it could judge passed, the window's could not be);
+runs stopped by Ctrl-C are ``interrupted`` and runs never started ``not run`` (none of these
+counts in the success rate, which is None when no run was judged; the medians are over the
+completed runs with a window long enough to judge).
 
 Test hook: ``TOPO_NAO_BATCH_FAULT="2:crash,3:hang"`` injects a fault into the runs of those
 indices: ``crash`` (SIGSEGV), ``kill`` (SIGKILL), ``exit`` (exit code 7), ``error`` (an

@@ -40,11 +40,15 @@ class RunOutcome:
 
     Attributes:
         index: the run's index.
-        status: ``ok``, ``failed``, ``invalid`` (the run's scenario was rejected when it was
-            built, e.g. robots placed inside each other: a draw that is no run, counted
-            apart from the success rate), ``interrupted`` (stopped by Ctrl-C) or ``not run``.
+        status: ``ok``, ``failed``, ``not judged`` (the run completed but nothing decided
+            whether it met its criteria: it sets none, or its hold window was too short to
+            judge them; counted apart from the success rate), ``invalid`` (the run's scenario
+            was rejected when it was built, e.g. robots placed inside each other: a draw that
+            is no run, counted apart from the success rate), ``interrupted`` (stopped by
+            Ctrl-C) or ``not run``.
         reason: failure category ("" when ok): ``criteria missed``, ``diverged``,
-            ``aborted``, ``crashed``, ``timeout``, ``invalid scenario``, ``error``.
+            ``aborted``, ``crashed``, ``timeout``, ``invalid scenario``, ``error``; a run not
+            judged: ``no success criteria`` or ``hold window too short``.
         detail: the specifics (missed criteria, signal, exception, ...).
         exit_code: the worker process's exit status (negative: killed by that signal).
         wall_s: wall time of the run's process [s].
@@ -85,6 +89,29 @@ def is_done(run_dir: Path) -> bool:
     return metrics is not None and metrics.get("status") != "aborted"
 
 
+def judged_and_missed(metrics: dict) -> tuple[list[str], list[str]]:
+    """The criteria of a completed run's metrics.json that were judged and missed, and those
+    not judged (a hold window too short: ``judged: false``). A variant's criterion counts as
+    not judged when its variant completed and missed only criteria it could not judge."""
+    criteria = metrics.get("criteria") if isinstance(metrics.get("criteria"), dict) else {}
+    variants = metrics.get("variants") if isinstance(metrics.get("variants"), dict) else {}
+    missed, unjudged = [], []
+    for name, c in criteria.items():
+        if isinstance(c, dict) and c.get("passed"):
+            continue
+        if isinstance(c, dict) and c.get("judged") is False:
+            unjudged.append(str(name))
+            continue
+        variant = variants.get(str(name).removeprefix("variant ")) if str(name).startswith("variant ") else None
+        if isinstance(variant, dict) and variant.get("status") == "completed":
+            inner_missed, inner_unjudged = judged_and_missed(variant)
+            if not inner_missed and inner_unjudged:
+                unjudged.append(str(name))
+                continue
+        missed.append(str(name))
+    return missed, unjudged
+
+
 def _signal_name(number: int) -> str:
     try:
         return signal.Signals(number).name
@@ -102,11 +129,15 @@ def classify(index: int, run_dir: Path, exit_code: int | None, *, timed_out: boo
             return RunOutcome(index, "ok", **common)
         status = metrics.get("status")
         if status == "completed" and metrics.get("success") is None:
-            return RunOutcome(index, "failed", "not judged", "the scenario sets no success criteria", **common)
+            return RunOutcome(index, "not judged", "no success criteria",
+                              "the scenario sets none (success: null)", **common)
         if status == "completed":
-            criteria = metrics.get("criteria")
-            missed = [str(k) for k, c in (criteria.items() if isinstance(criteria, dict) else ())
-                      if not (isinstance(c, dict) and c.get("passed"))]
+            missed, unjudged = judged_and_missed(metrics)
+            if not missed and unjudged:  # every criterion judged passed; the others could not be judged
+                frames = metrics.get("hold_window_frames")
+                return RunOutcome(index, "not judged", "hold window too short",
+                                  (f"window of {frames} frames: " if isinstance(frames, int) else "")
+                                  + ",".join(unjudged), **common)
             return RunOutcome(index, "failed", "criteria missed", ",".join(missed), **common)
         return RunOutcome(index, "failed", str(status or "aborted"), one_line(str(metrics.get("reason") or ""))[:200],
                           **common)

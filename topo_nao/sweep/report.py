@@ -43,6 +43,8 @@ class KeyMetrics:
         frozen_fell: whether a robot fell in the run's frozen peer (None: no frozen peer).
         p95_force_n, frame_peak_force_n: the largest over the robot pairs of the contact
             entries' p95 and largest per-frame mean normal force [N] (None: no contact entry).
+        window_warning: the run's warning that its hold window was too short to judge its
+            criteria ("" when it was long enough); such a run's window figures are no hold's.
     """
 
     sim_status: str
@@ -58,6 +60,7 @@ class KeyMetrics:
     frozen_fell: bool | None = None
     p95_force_n: float | None = None
     frame_peak_force_n: float | None = None
+    window_warning: str = ""
 
     @property
     def controller_caused_fall(self) -> bool | None:
@@ -76,6 +79,10 @@ class KeyMetrics:
         forces = {k: [c.get(k) for c in contact.values() if isinstance(c, dict) and isinstance(c.get(k), (int, float))]
                   for k in ("p95_force_n", "frame_peak_force_n")}
         slips = [r.get("max_foot_slip_m") for r in robots.values() if r.get("max_foot_slip_m") is not None]
+        criteria = metrics.get("criteria") if isinstance(metrics.get("criteria"), dict) else {}
+        short = any(isinstance(c, dict) and c.get("judged") is False for c in criteria.values())
+        warnings = [str(w) for w in metrics.get("warnings") or [] if "hold window" in str(w)] \
+            if isinstance(metrics.get("warnings"), list) else []
         main_fell = [name for name, r in robots.items() if r.get("fell")]
         variants = metrics.get("variants") if isinstance(metrics.get("variants"), dict) else {}
         variant_fell = [f"{v}:{name}" for v, entry in variants.items() if isinstance(entry, dict)
@@ -96,6 +103,7 @@ class KeyMetrics:
             frozen_fell=bool(frozen.get("fell")) if isinstance(frozen, dict) else None,
             p95_force_n=max(forces["p95_force_n"]) if forces["p95_force_n"] else None,
             frame_peak_force_n=max(forces["frame_peak_force_n"]) if forces["frame_peak_force_n"] else None,
+            window_warning=(warnings[0] if warnings else "the hold window was too short to judge") if short else "",
         )
 
 
@@ -114,7 +122,7 @@ class SummaryRow:
 
     Attributes:
         index, name: the run's index and folder name; params: its varied field paths → values.
-        status: ``ok``, ``failed``, ``invalid``, ``interrupted`` or ``not run``; reason, detail, exit_code,
+        status: ``ok``, ``failed``, ``not judged``, ``invalid``, ``interrupted`` or ``not run``; reason, detail, exit_code,
             wall_s [s]: as :class:`~topo_nao.sweep.outcomes.RunOutcome`.
         metrics: from the run's metrics.json; None where it has none (crash, timeout, not run).
         resumed: finished in an earlier invocation (``--resume``).
@@ -133,19 +141,29 @@ class SummaryRow:
 
     @property
     def finished(self) -> bool:
-        """Whether the run counts in the success rate (ok or failed)."""
+        """Whether the run counts in the success rate (ok or failed; a run not judged does not)."""
         return self.status in ("ok", "failed")
 
     @property
+    def ran(self) -> bool:
+        """Whether the run ran to an outcome: ok, failed or not judged."""
+        return self.finished or self.status == "not judged"
+
+    @property
     def success(self) -> bool | None:
-        """True ok, False failed, None neither (interrupted, not run)."""
+        """True ok, False failed, None neither (not judged, invalid, interrupted, not run)."""
         return (self.status == "ok") if self.finished else None
 
     @property
     def completed(self) -> bool:
-        """Whether the run's simulation completed (metrics.json ``status: completed``): only
-        such runs' figures go into the summary's medians and contact forces."""
+        """Whether the run's simulation completed (metrics.json ``status: completed``)."""
         return self.metrics is not None and self.metrics.sim_status == "completed"
+
+    @property
+    def measured(self) -> bool:
+        """Whether the run's figures go into the summary's medians and contact forces: it
+        completed, and its hold window was long enough to judge."""
+        return self.completed and not self.metrics.window_warning
 
     def value(self, column: str) -> Any:
         """A metric column of :data:`MEDIAN_METRICS` (None where the run has no metrics)."""
@@ -219,11 +237,12 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
                 s["runs"] += 1
                 s["ok"] += r.status == "ok"
         by_parameter[p] = [{**s, "success_rate": s["ok"] / s["runs"]} for s in stats.values()]
-    counted = [r for r in rows if r.finished]
-    completed = [r for r in counted if r.completed]
+    ran = [r for r in rows if r.ran]
+    completed = [r for r in ran if r.measured]
     measured = [r.metrics for r in completed]
-    fallen = [r for r in counted if r.metrics is not None and r.metrics.fell]
-    with_peer = [r.metrics for r in counted if r.metrics is not None and r.metrics.frozen_fell is not None]
+    fallen = [r for r in ran if r.metrics is not None and r.metrics.fell]
+    with_peer = [r.metrics for r in ran if r.metrics is not None and r.metrics.frozen_fell is not None]
+    short = [r for r in ran if r.completed and r.metrics.window_warning]
     return {
         "name": plan["name"],
         "sweep": plan["sweep"],
@@ -237,6 +256,10 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         "invalid": counts["invalid"],
         "interrupted": counts["interrupted"],
         "not_run": counts["not run"],
+        "not_judged": counts["not judged"],
+        "not_judged_reasons": dict(Counter(r.reason for r in rows if r.status == "not judged").most_common()),
+        "hold_window_warning": {"runs": [r.name for r in short], "warning": short[0].metrics.window_warning}
+        if short else None,
         "falls": len(fallen),
         "fallen_runs": [r.name for r in fallen],
         "controller_caused_falls": sum(bool(m.controller_caused_fall) for m in with_peer) if with_peer else None,
@@ -250,13 +273,14 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         "invalid_draws": {r.name: r.detail for r in rows if r.status == "invalid"},
         "medians": {m: _median(r.value(m) for r in completed) for m in MEDIAN_METRICS},
         "medians_runs": len(completed),
-        "medians_left_out": len(counted) - len(completed),
+        "medians_left_out": len(ran) - len(completed),
+        "medians_left_out_why": {"not completed": sum(not r.completed for r in ran), "hold window too short": len(short)},
         "by_parameter": by_parameter,
         "wall_s": wall_s,
         "backend": backend,
         "workers": workers,
         "workers_requested": workers if workers_requested is None else workers_requested,
-        "runs_per_core_minute": runs_per_core_minute(sum(1 for r in rows if r.finished and not r.resumed),
+        "runs_per_core_minute": runs_per_core_minute(sum(1 for r in rows if r.ran and not r.resumed),
                                                      wall_s, workers),
         "complete": not interrupted and counts["not run"] == 0 and counts["interrupted"] == 0,
         "plot": "success.png",
@@ -354,7 +378,7 @@ def plot_success(plan: dict, rows: Sequence[Mapping[str, Any]]) -> bytes:
             fig.legend(handles=[Line2D([], [], marker="o", ls="", color=c, label=k)
                                 for k, c in (("ok", _COLOURS["ok"]), ("criteria missed", _COLOURS["criteria missed"]),
                                              ("crashed/timeout/error", _COLOURS["failed"]),
-                                             ("invalid draw / not run", _COLOURS["other"]))],
+                                             ("not judged / invalid draw / not run", _COLOURS["other"]))],
                        fontsize=8, loc="lower center", ncol=4, frameon=False)
         else:
             values = [r[panel] for r in finished]
@@ -411,15 +435,23 @@ def summary_lines(result: SweepResult) -> list[str]:
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.0f}%"
     lines = [f"{s['name']}: {s['ok']}/{s['finished']} runs succeeded (success rate {rate}), "
              f"{s['failed']} failed"
+             + (f", {s['not_judged']} not judged (not counted)" if s.get("not_judged") else "")
              + (f", {s['invalid']} invalid draws not counted" if s.get("invalid") else "")
              + (f", {s['interrupted']} interrupted, {s['not_run']} not run" if not s["complete"] else "")
              + (f", {s['resumed']} from an earlier invocation" if s["resumed"] else "")
-             + f"; wall {s['wall_s']:.1f} s ({s['backend']}, {s['workers']} workers"
+             + f"; wall {s['wall_s']:.1f} s ({s['backend']}, {s['workers']} worker{'s' if s['workers'] != 1 else ''}"
              + (f" of {s['workers_requested']} asked for" if s.get("workers_requested", s["workers"]) != s["workers"]
                 else "")
              + (f", {s['runs_per_core_minute']:.1f} runs per core-minute)" if s.get("runs_per_core_minute") else ")")]
     for reason, n in s["failures"].items():
         lines.append(f"  {reason}: {n}")
+    for reason, n in (s.get("not_judged_reasons") or {}).items():
+        lines.append(f"  not judged ({reason}): {n}")
+    window = s.get("hold_window_warning")
+    if window:
+        names = window["runs"]
+        lines.append(f"  warning ({len(names)} run{'s' if len(names) != 1 else ''}: {', '.join(names[:5])}"
+                     f"{', …' if len(names) > 5 else ''}): {window['warning']}")
     caused = s.get("controller_caused_falls")
     lines.append(f"  falls: {s.get('falls', 0)}" + ("" if caused is None else f", controller-caused (its frozen peer "
                                                                               f"stayed up): {caused}")
@@ -427,10 +459,14 @@ def summary_lines(result: SweepResult) -> list[str]:
     forces = s.get("contact_forces") or {}
     left_out = s.get("medians_left_out") or 0
     if any(v.get("max") is not None for v in forces.values()):
-        lines.append(f"  contact force over the {s.get('medians_runs', 'finished')} completed runs: " + "; ".join(
+        n = s.get("medians_runs")
+        lines.append(f"  contact force over {n} run{'s' if n != 1 else ''}: " + "; ".join(
             f"{key} median {_fmt(v['median'])} N, largest {_fmt(v['max'])} N" for key, v in forces.items()))
     if left_out:
-        lines.append(f"  medians and contact forces leave out {left_out} run{'s' if left_out != 1 else ''} "
-                     "that did not complete (diverged, aborted, crashed, timed out)")
+        why = s.get("medians_left_out_why") or {}
+        parts = [f"{n} that did not complete (diverged, aborted, crashed, timed out)" if k == "not completed"
+                 else f"{n} whose hold window was too short to judge" for k, n in why.items() if n]
+        lines.append(f"  medians and contact forces leave out {left_out} run{'s' if left_out != 1 else ''}: "
+                     + ", ".join(parts))
     lines.append(f"sweep directory: {result.out_dir} (summary.csv, summary.json, success.png)")
     return lines

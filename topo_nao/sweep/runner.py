@@ -57,7 +57,8 @@ class SweepProgress:
             self.tick(force=True)
         else:
             what = "ok" if outcome.status == "ok" else (
-                f"invalid draw ({outcome.failure})" if outcome.status == "invalid" else outcome.failure)
+                f"invalid draw ({outcome.failure})" if outcome.status == "invalid" else
+                f"not judged ({outcome.failure})" if outcome.status == "not judged" else outcome.failure)
             finished = self.skipped + self.done
             elapsed = time.monotonic() - self.line.start
             eta = elapsed / self.done * (self.total - finished)
@@ -108,7 +109,7 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
 
     Returns:
         SweepResult; exit code 0 every counted run succeeded (invalid draws are not
-        counted), 1 some run failed or none counted, 3 interrupted.
+        counted), 1 some run failed, was not judged or none counted, 3 interrupted.
 
     Raises:
         ScenarioError: a built scenario is invalid (nothing has run).
@@ -227,7 +228,8 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
         code = EXIT_ABORTED
     else:
         counted = summary["finished"]
-        code = EXIT_SUCCESS if counted and summary["ok"] == counted and summary["complete"] else EXIT_MISSED
+        code = EXIT_SUCCESS if (counted and summary["ok"] == counted and summary["complete"]
+                                and not summary["not_judged"]) else EXIT_MISSED
     return SweepResult(summary, code, out_dir)
 
 
