@@ -89,11 +89,15 @@ def test_the_summary_counts_falls_and_tells_apart_those_the_controller_caused(tm
     assert [(r.columns()["fell"], r.columns()["controller_caused_fall"]) for r in rows[:3]] == [
         ("b", True), ("a,b", False), ("", False)]
     line = next(x for x in summary_lines(SweepResult(s, 1, tmp_path)) if x.startswith("  falls"))
-    assert line == "  falls: 2, controller-caused (its frozen peer stayed up): 1 — 000-a, 001-b"
+    # the runs that fell, then apart the controller-caused ones (not read as the controller-caused ones)
+    assert line == "  falls: 2 (runs that fell: 000-a, 001-b); controller-caused (the frozen peer stayed up): 1 (000-a)"
+    assert s["controller_caused_runs"] == ["000-a"]
     alone = [SummaryRow(0, "000-a", {"robots.b.x": 0.17}, "failed",
                         metrics=KeyMetrics.read(_metrics(("b",), None, 0.0, 0.0)))]
     s = summarise(plan, alone, wall_s=1.0, backend="local", workers=1, interrupted=False)
-    assert (s["falls"], s["controller_caused_falls"]) == (1, None)
+    assert (s["falls"], s["controller_caused_falls"], s["controller_caused_runs"]) == (1, None, None)
+    line = next(x for x in summary_lines(SweepResult(s, 1, tmp_path)) if x.startswith("  falls"))
+    assert line == "  falls: 1 (runs that fell: 000-a)"
 
 
 def _write_runs(tmp_path, runs: dict[str, dict | None]):

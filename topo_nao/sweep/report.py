@@ -241,7 +241,7 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
     completed = [r for r in ran if r.measured]
     measured = [r.metrics for r in completed]
     fallen = [r for r in ran if r.metrics is not None and r.metrics.fell]
-    with_peer = [r.metrics for r in ran if r.metrics is not None and r.metrics.frozen_fell is not None]
+    with_peer = [r for r in ran if r.metrics is not None and r.metrics.frozen_fell is not None]
     short = [r for r in ran if r.completed and r.metrics.window_warning]
     return {
         "name": plan["name"],
@@ -262,7 +262,8 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         if short else None,
         "falls": len(fallen),
         "fallen_runs": [r.name for r in fallen],
-        "controller_caused_falls": sum(bool(m.controller_caused_fall) for m in with_peer) if with_peer else None,
+        "controller_caused_falls": sum(bool(r.metrics.controller_caused_fall) for r in with_peer) if with_peer else None,
+        "controller_caused_runs": [r.name for r in with_peer if r.metrics.controller_caused_fall] if with_peer else None,
         "contact_forces": {key: {"median": _median(getattr(m, key) for m in measured),
                                  "max": max((getattr(m, key) for m in measured if getattr(m, key) is not None),
                                             default=None)}
@@ -453,9 +454,11 @@ def summary_lines(result: SweepResult) -> list[str]:
         lines.append(f"  warning ({len(names)} run{'s' if len(names) != 1 else ''}: {', '.join(names[:5])}"
                      f"{', …' if len(names) > 5 else ''}): {window['warning']}")
     caused = s.get("controller_caused_falls")
-    lines.append(f"  falls: {s.get('falls', 0)}" + ("" if caused is None else f", controller-caused (its frozen peer "
-                                                                              f"stayed up): {caused}")
-                 + (f" — {', '.join(s['fallen_runs'])}" if s.get("fallen_runs") else ""))
+    caused_runs = s.get("controller_caused_runs") or []
+    lines.append(f"  falls: {s.get('falls', 0)}"
+                 + (f" (runs that fell: {', '.join(s['fallen_runs'])})" if s.get("fallen_runs") else "")
+                 + ("" if caused is None else f"; controller-caused (the frozen peer stayed up): {caused}"
+                    + (f" ({', '.join(caused_runs)})" if caused_runs else "")))
     forces = s.get("contact_forces") or {}
     left_out = s.get("medians_left_out") or 0
     if any(v.get("max") is not None for v in forces.values()):
