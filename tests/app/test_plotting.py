@@ -26,6 +26,10 @@ def test_series_and_fields_in_words():
     assert plotting.field_words("robots.b.x") == "b's x position [m]"
     assert plotting.field_words("robots.a.yaw") == "a's heading (yaw) [rad]"
     assert plotting.field_words("pairs[0].weight") == "pairs[0].weight"  # unknown: the path itself
+    # a vector's components keep their axis (success.png of a sweep over force[0] and force[1])
+    assert [plotting.field_words(f"disturbances[0].force[{k}]") for k in range(3)] == [
+        "push force x (disturbances[0]) [N]", "push force y (disturbances[0]) [N]", "push force z (disturbances[0]) [N]"]
+    assert plotting.field_words("disturbances[0].force") == "push force (disturbances[0]) [N]"
 
 
 def _film(t, w, target):

@@ -153,15 +153,24 @@ _FIELD_UNITS = {"x": ("x position", "m"), "y": ("y position", "m"), "yaw": ("hea
                 "collision_distance": ("collision distance", "m"), "com_margin": ("CoM margin", "m")}
 
 
+_COMPONENTS = ("x", "y", "z")
+"""The words of a vector field's component by index (``force[1]``: y)."""
+
+
 def field_words(path: str) -> str:
     """A scenario field path in words with its unit (``robots.b.x`` → ``b's x position
-    [m]``); unknown fields keep their path, with the unit where the last name tells it."""
+    [m]``, ``disturbances[0].force[1]`` → ``push force y (disturbances[0]) [N]``: a
+    component keeps its axis); unknown fields keep their path."""
     parts = path.split(".")
-    last = re.sub(r"\[\d+\]$", "", parts[-1])
+    index = re.search(r"\[(\d+)\]$", parts[-1])
+    last = parts[-1][:index.start()] if index else parts[-1]
     words = _FIELD_UNITS.get(last)
     if words is None:
         return path
     text, unit = words
+    if index:
+        k = int(index.group(1))
+        text = f"{text} {_COMPONENTS[k] if k < len(_COMPONENTS) else f'[{k}]'}"
     if len(parts) >= 3 and parts[0] == "robots":
         text = f"{parts[1]}'s {text}"
     elif len(parts) >= 2:
