@@ -113,6 +113,19 @@ def test_resume_refuses_a_different_or_corrupt_sweep(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]  # nothing run, nothing written
 
 
+def test_resume_into_a_directory_without_a_sweep_is_refused(tmp_path):
+    """--resume --out DIR finishes the sweep in DIR: where DIR does not exist, or holds no
+    sweep.json, there is none to finish, and the command says so (exit 2) instead of starting
+    a fresh sweep there."""
+    path = sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n")
+    (tmp_path / "empty").mkdir()
+    for out, why in ((tmp_path / "none", "no such directory"), (tmp_path / "empty", "no sweep.json")):
+        code, _, err = call("batch", path, "--out", out, "--resume", "--quiet")
+        assert (code, err.strip()) == (2, f"topo-nao: {out}: no sweep to resume there ({why}); without --resume "
+                                          "the sweep starts afresh"), err
+    assert not (tmp_path / "none").exists() and not any((tmp_path / "empty").iterdir())  # nothing written
+
+
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 

@@ -113,7 +113,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
 
     Raises:
         ScenarioError: a built scenario is invalid (nothing has run).
-        BatchError: the directory holds another sweep, ``resume`` without ``out_dir``, a Ray
+        BatchError: the directory holds another sweep, ``resume`` without ``out_dir`` or into
+            a directory that holds no sweep (no ``sweep.json``), a Ray
             address without the Ray backend, the backend is unavailable, or the fault hook is
             malformed.
     """
@@ -132,6 +133,9 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
             raise BatchError(f"{out_dir}: holds a run's outputs (metrics.json, scenario.yaml); choose another --out "
                              "for the sweep")
         plan_file = out_dir / "sweep.json"
+        if resume and not (plan_file.exists() or plan_file.is_symlink()):
+            why = "no sweep.json" if out_dir.is_dir() else "no such directory"
+            raise BatchError(f"{out_dir}: no sweep to resume there ({why}); without --resume the sweep starts afresh")
         if plan_file.exists() or plan_file.is_symlink():
             if not resume:
                 raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
