@@ -148,3 +148,20 @@ def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
     else:
         assert len(runs) >= 1
     assert {p.name for p in root.iterdir()} == {"fuzzed-sweep.yaml"}
+
+
+def test_a_real_range_on_an_integer_boolean_or_list_field_is_one_line_not_one_per_draw(tmp_path):
+    """A random range draws real numbers: on an integer (seed, skeleton_subdivide), boolean
+    (constraints.zmp) or list field every draw is refused, each with its own value; validate
+    gives one line per range, naming it and what the field takes, not one per run."""
+    text = ("overrides: {disturbances: [{body: a/torso, force: [0.0, 0.0, 0.0], start: 4.2, duration: 0.2}]}\n"
+            "random:\n  samples: 40\n  ranges:\n    seed: [0, 10]\n    robots.a.skeleton_subdivide: [1, 3]\n"
+            "    constraints.zmp: [0, 1]\n    'disturbances[0].force': [0, 1]\n    robots.b.x: [0.18, 0.2]\n")
+    file = sweep_file(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        expand_sweep(load_sweep(file))
+    takes = "a range draws real numbers; this field takes"
+    assert sorted(info.value.problems) == sorted(
+        f"{file}: random.ranges.{path}: {takes} {what} (use grid) (every run)"
+        for path, what in (("seed", "an integer"), ("robots.a.skeleton_subdivide", "an integer"),
+                           ("constraints.zmp", "true or false"), ("disturbances[0].force", "a list of 3 numbers")))

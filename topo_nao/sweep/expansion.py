@@ -80,21 +80,32 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
 
     runs: list[RunSpec] = []
     problems: dict[str, list[int]] = {}
+    ranged = {path for path, _, _ in sweep.ranges}
     for index, params in enumerate(combos):
         data = with_fields(base, params.items())
         try:
             parse_scenario(data, file="")
         except ScenarioError as exc:
             for line in exc.problems:
-                problems.setdefault(line.removeprefix(": "), []).append(index)
+                problem = line.removeprefix(": ")
+                path, _, what = problem.partition(": ")
+                drawn = _REAL_DRAW.match(what) if path in ranged else None
+                if drawn:  # the same for every draw but for the value: one line for the range
+                    problem = f"{path}: {_RANGE_TYPE}{drawn.group(1)}"
+                problems.setdefault(problem, []).append(index)
         runs.append(RunSpec(index, _run_name(index, width, params, short), params, data))
     if problems:
         grid = {path for path, _ in sweep.grid}
         lines = []
         for problem, indices in problems.items():
             path, _, what = problem.partition(": ")
-            which = f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
-                f", … ({len(indices)} runs)" if len(indices) > 5 else "")
+            which = "every run" if len(indices) == len(combos) and len(indices) > 1 else \
+                f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
+                    f", … ({len(indices)} runs)" if len(indices) > 5 else "")
+            if what.startswith(_RANGE_TYPE):
+                lines.append(f"{label}: random.ranges.{path}: a range draws real numbers; this field takes "
+                             f"{what.removeprefix(_RANGE_TYPE)} (use grid) ({which})")
+                continue
             varied = _under(path, params)
             if varied is not None:
                 section = "grid" if varied in grid else "random.ranges"
@@ -104,6 +115,12 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
                 lines.append(f"{label}: {path}: {what} ({which}{'; ' + example if example else ''})")
         raise ScenarioError(lines)
     return runs
+
+
+_REAL_DRAW = re.compile(r"expected (.+?), got float [-+0-9.eE]+$")
+"""A drawn real number where the field takes another type (``expected an integer, got float 2.27``)."""
+_RANGE_TYPE = "\0range draws reals; takes "
+"""Marks the grouped problem of a range whose draws the field's type refuses."""
 
 
 def _under(path: str, roots) -> str | None:
