@@ -417,3 +417,15 @@ def test_quick_bench_env_section(quick_result):
     assert env["ratio_vs_run_step"] == pytest.approx(env["env_step_ms"]["median"] / env["run_step_ms"]["median"], rel=1e-2)
     assert result["targets"]["env_step_vs_run_step"]["target"] == "<= 1.3"
     assert "Gymnasium step" in stdout
+
+
+@pytest.mark.slow
+def test_the_sweep_section_counts_its_runs_as_finished_though_too_short_to_judge(tmp_path):
+    """The bench's sweep runs holding for 1 s, short of its hold window: the sweep reports
+    those runs 'not judged' (not in summary.json's finished, the success rate's count), but
+    they ran, and the section's finished and rate count both of them, per the one worker."""
+    from topo_nao.bench.sweeps import bench_sweep
+
+    sw = bench_sweep(runs=2, alone_repeats=1)
+    assert (sw["runs"], sw["finished"], sw["workers"]) == (2, 2, 1), sw
+    assert sw["runs_per_core_minute"] == pytest.approx(2 / (sw["sweep_wall_s"] / 60), rel=1e-3, abs=0.006)

@@ -46,7 +46,10 @@ def bench_sweep(quick: bool = False, *, runs: int | None = None, alone_repeats: 
     alone_rate = 60.0 / per_run_alone
     rate = summary.get("runs_per_core_minute")
     return {
-        "runs": summary["runs"], "finished": summary["finished"], "workers": summary["workers"],
+        # finished: the runs that ran to an outcome, as the rate counts them; the bench's 1 s runs are
+        # too short for holding's hold window, so they are 'not judged', outside summary.json's finished
+        "runs": summary["runs"], "finished": summary["finished"] + summary.get("not_judged", 0),
+        "workers": summary["workers"],
         "run_duration_s": SWEEP_DURATION_S, "sweep_wall_s": round(summary["wall_s"], 3),
         "command_wall_s": round(wall, 3), "runs_per_core_minute": None if rate is None else round(rate, 2),
         "process_per_run": {"run_wall_s": round(per_run_alone, 3), "runs": alone_repeats,
