@@ -79,7 +79,7 @@ def test_resume_survives_corrupt_run_files(tmp_path):
     out = tmp_path / "out"
     first = run_sweep(sweep, out, workers=1, progress=False)
     run_dir = next((out / "runs").iterdir())
-    assert first.summary["finished"] == 1
+    assert first.summary["not_judged"] == 1  # 0.1 s: too short for the hold window (summary: "not judged")
     (run_dir / "metrics.json").write_text(json.dumps({"status": "completed", "success": False, "criteria": [1], "pairs": {"a": 1},
                                                       "robots": [], "qp": 5, "timing_ms": "x"}))
     (run_dir / "result.json").write_text("[]")
