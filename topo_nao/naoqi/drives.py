@@ -24,12 +24,9 @@ from topo_nao.errors import ScenarioError
 from topo_nao.naoqi import names as naoqi_names
 from topo_nao.naoqi.interpolation import KeyCurve
 from topo_nao.naoqi.motion import MOTORS, VMAX, MotionState, limit_command
+from topo_nao.observe.criteria import COMPARISON_CRITERIA
 from topo_nao.scenario import Scenario
 from topo_nao.sim.drives import DriveScene
-
-COMPARISON_CRITERIA = ("joint_space_min_penetration_m", "joint_space_min_tangle_jump", "frozen_min_writhe_error",
-                       "controlled_writhe_error_max")
-"""Criteria judged on comparison peers, which an open-loop or served run does not have."""
 
 
 def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: float | None = None) -> Scenario:
@@ -40,8 +37,26 @@ def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: 
     Raises:
         ScenarioError: a kinematic scenario, an unknown robot, a robot that is not a Nao.
     """
+    check_driven_robots(scenario, robots, file, needs_physics=True)
+    driven = set(robots)
+    return dataclasses.replace(
+        scenario,
+        robots=tuple(r.model_copy(update={"controlled": False}) if r.name in driven else r for r in scenario.robots),
+        partner_motion={k: v for k, v in scenario.partner_motion.items() if k not in driven},
+        success={k: v for k, v in scenario.success.items() if k not in COMPARISON_CRITERIA},
+        duration=scenario.duration if duration is None else float(duration),
+        comparison=None, frozen=None, peers=(), variants=(), main_label="topology")
+
+
+def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_physics: bool = True) -> None:
+    """:func:`driven_scenario`'s checks: each of ``robots`` a Nao of the scenario, none named
+    twice, and (``needs_physics``) the scenario dynamic.
+
+    Raises:
+        ScenarioError: one line per problem.
+    """
     problems = []
-    if scenario.mode != "dynamic":
+    if needs_physics and scenario.mode != "dynamic":
         problems.append(f"{file}: mode: {scenario.mode!r}; a driven robot needs physics (mode: dynamic)")
     names = [r.name for r in scenario.robots]
     for r in robots:
@@ -53,14 +68,6 @@ def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: 
         problems.append(f"{file}: robots: {robots} names a robot twice")
     if problems:
         raise ScenarioError(problems)
-    driven = set(robots)
-    return dataclasses.replace(
-        scenario,
-        robots=tuple(r.model_copy(update={"controlled": False}) if r.name in driven else r for r in scenario.robots),
-        partner_motion={k: v for k, v in scenario.partner_motion.items() if k not in driven},
-        success={k: v for k, v in scenario.success.items() if k not in COMPARISON_CRITERIA},
-        duration=scenario.duration if duration is None else float(duration),
-        comparison=None, frozen=None, peers=(), variants=(), main_label="topology")
 
 
 class NaoServoDrive:

@@ -19,7 +19,7 @@ import re
 from pathlib import Path
 
 from topo_nao.errors import InputError
-from topo_nao.naoqi.drives import TrajectoryDrive, driven_scenario
+from topo_nao.naoqi.drives import TrajectoryDrive, check_driven_robots, driven_scenario
 from topo_nao.naoqi.interpolation import INTERPOLATIONS
 
 _MOTION = re.compile(r"^([a-z][a-z0-9_]{0,15})=(.+)$")
@@ -71,6 +71,7 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
     scenario = load_scenario(scenario_arg)
     file = scenario.source.name if scenario.source else str(scenario_arg)
     if scenario.mode != "dynamic":
+        check_driven_robots(scenario, robots, file, needs_physics=False)  # its robots first: Naos, named once
         log(f"topo-nao dry-run: {file} is {scenario.mode}; replayed in physics (mode dynamic)")
         scenario = load_scenario(scenario_arg, {"mode": "dynamic"})
     served = driven_scenario(scenario, robots, file)
