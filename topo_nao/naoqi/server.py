@@ -30,7 +30,6 @@ import json
 import os
 import re
 import sys
-import threading
 import time
 from pathlib import Path
 

@@ -21,7 +21,7 @@ from topo_nao.scenario.comparison import check_frozen, check_joint_space, check_
 from topo_nao.scenario.motion import check_disturbances, check_motion_scale, check_partner_motion, check_targets
 from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
-from topo_nao.scenario.robot_config import check_robot_name, check_robots
+from topo_nao.scenario.robot_config import check_robots
 from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
