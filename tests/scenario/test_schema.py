@@ -934,6 +934,22 @@ def test_validate_names_the_variants_and_peers_problems_in_the_same_pass_as_the_
     assert sum("controller.damping" in line for line in lines) == 1  # not once more per variant and peer
 
 
+def test_time_steps_at_their_limits_are_allowed_and_a_fractional_frame_count_refused():
+    """1000 substeps and 50000 frames exactly were refused ('is 1000 …; at most 1000': a
+    floating-point ratio compared without tolerance); a duration of 1.5 control frames ran
+    2 frames, past the duration, while its warnings spoke of the duration asked."""
+    from topo_nao.scenario import MAX_FRAMES, MAX_SUBSTEPS
+
+    parse_scenario(_holding(physics_dt=7.0e-05, control_dt=0.07, duration=4.2), file="h.yaml")
+    assert MAX_SUBSTEPS == 1000 and abs(0.07 / 7.0e-05 - 1000) > 0  # the floating-point case
+    parse_scenario(_holding(physics_dt=0.0002, control_dt=0.072, duration=3600.0, success={}), file="h.yaml")
+    assert MAX_FRAMES == 50000 and 3600.0 / 0.072 > 50000
+    assert problems_of(_holding(duration=0.9, control_dt=0.6), "h.yaml") == [
+        "h.yaml: duration: 0.9 s is 1.5 control frames of 0.6 s; a run simulates whole frames: give a whole "
+        "multiple of control_dt (0.6 or 1.2)"]
+    parse_scenario(_holding(duration=8.0), file="h.yaml")  # 399.99999999999994 frames in floating point
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

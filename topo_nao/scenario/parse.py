@@ -11,6 +11,7 @@ whole scenario it makes."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -261,13 +262,14 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
 
 def check_time_steps(problems: Problems, duration: float | None, physics_dt: float | None,
                      control_dt: float | None) -> None:
-    """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; at least one
-    control frame, at most MAX_FRAMES, and at most MAX_PHYSICS_STEPS physics steps (None:
-    a value that is invalid, not checked)."""
+    """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; duration a
+    whole number of control frames, at least one, at most MAX_FRAMES, and at most
+    MAX_PHYSICS_STEPS physics steps (each limit itself allowed; None: a value that is
+    invalid, not checked)."""
     substeps = None
     if physics_dt and control_dt:
         ratio = control_dt / physics_dt
-        if ratio > MAX_SUBSTEPS:
+        if ratio > MAX_SUBSTEPS * (1 + 1e-9):  # exactly MAX_SUBSTEPS, in floating point, is allowed
             problems.error("control_dt", f"{control_dt:g} is {ratio:.4g} physics steps of {physics_dt:g}; "
                            f"at most {MAX_SUBSTEPS} per control frame")
         elif ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
@@ -279,9 +281,14 @@ def check_time_steps(problems: Problems, duration: float | None, physics_dt: flo
             problems.error("duration", f"{duration} is shorter than one control step ({control_dt})")
             return
         frames = duration / control_dt
-        if frames > MAX_FRAMES:
+        if abs(frames - round(frames)) > 1e-6 * max(1.0, frames):  # a run simulates whole control frames
+            whole = max(1, math.floor(frames))
+            problems.error("duration", f"{duration:g} s is {frames:.4g} control frames of {control_dt:g} s; a run "
+                           f"simulates whole frames: give a whole multiple of control_dt ({whole * control_dt:g} or "
+                           f"{(whole + 1) * control_dt:g})")
+        elif frames > MAX_FRAMES * (1 + 1e-9):
             problems.error("duration", f"{duration:g} s at control_dt {control_dt:g} s is {frames:.0f} control "
                            f"frames; at most {MAX_FRAMES} (a longer duration needs a longer control_dt)")
-        elif substeps is not None and frames * substeps > MAX_PHYSICS_STEPS:
+        elif substeps is not None and frames * substeps > MAX_PHYSICS_STEPS * (1 + 1e-9):
             problems.error("duration", f"{duration:g} s at physics_dt {physics_dt:g} s is {frames * substeps:.0f} "
                            f"physics steps; at most {MAX_PHYSICS_STEPS}")

@@ -293,7 +293,8 @@ class ScenarioFile(Declared):
     description: Text = F("", "one line shown by topo-nao list")
     mode: Literal["dynamic", "kinematic"] = F("dynamic", "dynamic: MuJoCo physics; kinematic: Δq integrated, "
                                               "no physics")
-    duration: Number = F(doc="simulated time", unit="s", gt=0.0, le=MAX_DURATION)
+    duration: Number = F(doc="simulated time, a whole number of control frames (control_dt)", unit="s", gt=0.0,
+                         le=MAX_DURATION)
     physics_dt: Number = F(0.002, "MuJoCo step", unit="s", ge=MIN_PHYSICS_DT, le=0.05)
     control_dt: Number = F(0.02, "the controller's period, a whole multiple of physics_dt (at most "
                            f"{MAX_SUBSTEPS} steps)", unit="s", ge=MIN_PHYSICS_DT, le=1.0)
