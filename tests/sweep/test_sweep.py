@@ -117,7 +117,8 @@ def test_missing_base_and_invalid_base(tmp_path):
     write(tmp_path / "broken.yaml", "duration: 1\nrobots: {a: {x: q}}\n")
     with pytest.raises(ScenarioError) as err:
         load_sweep(write(tmp_path / "s.yaml", "base: broken.yaml\n"))
-    assert err.value.problems == ["broken.yaml: robots.a.x: expected a number, got 'q'"]
+    assert err.value.problems == [f"{tmp_path / 'broken.yaml'} (base of {tmp_path / 's.yaml'}): robots.a.x: expected a number, "
+                                  "got 'q'"]
     with pytest.raises(ScenarioError) as err:
         load_sweep(tmp_path / "missing.yaml")
     assert err.value.problems == [f"{tmp_path / 'missing.yaml'}: no such file, and not a built-in sweep; built-ins: sweep-holding, "

@@ -141,7 +141,7 @@ def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
     try:
         runs = expand_sweep(load_sweep(path))
     except ScenarioError as exc:
-        assert exc.problems and all(line.startswith(("fuzzed-sweep.yaml", f"{path}:", "holding.yaml:"))
+        assert exc.problems and all(line.startswith(("fuzzed-sweep.yaml", f"{path}:", "holding.yaml (base of "))
                                     and "\n" not in line for line in exc.problems), exc.problems
     except TopoNaoError as exc:
         assert "\n" not in str(exc)
@@ -165,3 +165,29 @@ def test_a_real_range_on_an_integer_boolean_or_list_field_is_one_line_not_one_pe
         f"{file}: random.ranges.{path}: {takes} {what} (use grid) (every run)"
         for path, what in (("seed", "an integer"), ("robots.a.skeleton_subdivide", "an integer"),
                            ("constraints.zmp", "true or false"), ("disturbances[0].force", "a list of 3 numbers")))
+
+
+def test_a_sweep_as_the_base_is_one_line_of_the_sweeps_base(tmp_path, monkeypatch):
+    """A sweep whose base is a sweep (another, itself or a built-in one) is one line naming
+    the base as found from here, not the base's lines read as a scenario's."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    write(tmp_path / "mine" / "sweep1.yaml", "base: holding\noverrides: {duration: 2.0}\n")
+    cases = (("sweep-sweepbase.yaml", "base: sweep1.yaml\n", "mine/sweep1.yaml is a sweep"),
+             ("self.yaml", "base: self.yaml\n", "mine/self.yaml is a sweep"),
+             ("builtin.yaml", "base: sweep-holding\n", "'sweep-holding' is a built-in sweep"))
+    for name, text, what in cases:
+        write(tmp_path / "mine" / name, text)
+        code, _, err = call("validate", f"mine/{name}")
+        assert (code, err) == (2, f"mine/{name}: base: {what}, not a scenario; a sweep's base is a scenario file "
+                                  "or a built-in name\n"), err
+
+
+def test_the_problems_of_a_sweeps_base_name_it_from_here_and_the_sweep(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    write(tmp_path / "mine" / "typo1.yaml", holding(robots__b__bogus=1))
+    write(tmp_path / "mine" / "sweep.yaml", "base: typo1.yaml\n")
+    code, _, err = call("validate", "mine/sweep.yaml")
+    assert code == 2 and err.startswith("mine/typo1.yaml (base of mine/sweep.yaml): robots.b.bogus: unknown key"), err
+    assert len(err.splitlines()) == 1, err

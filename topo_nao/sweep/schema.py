@@ -198,21 +198,34 @@ def _flatten_overrides(problems: Problems, node: Mapping, prefix: tuple[Token, .
 
 def _base(problems: Problems, base_arg: str, file: Path, label: str) -> tuple[Path | None, Any, str]:
     """The base scenario (path, raw data, its name in messages): a file next to the sweep
-    file, else a built-in; its problems reported under its own name."""
+    file, else a built-in; its problems reported under its path as found from here (a
+    built-in's file name), with the sweep it is the base of. A sweep named as the base is
+    one line of the sweep's ``base``."""
     candidate = file.parent / base_arg
     if is_file(candidate):
         path, name = candidate, base_arg
+        shown = shown_path(candidate)
     else:
         try:
             path = resolve_scenario_path(base_arg)
         except ScenarioError:
-            problems.error("base", f"{show_value(base_arg)} is neither a file next to the sweep file nor a built-in "
-                           f"scenario; built-ins: {', '.join(builtin_scenarios())}")
+            if Path(base_arg).parent == Path(".") and Path(base_arg).name.removesuffix(".yaml") in builtin_sweeps():
+                problems.error("base", f"{show_value(base_arg)} is a built-in sweep, not a scenario; a sweep's base is "
+                               "a scenario file or a built-in name")
+            else:
+                problems.error("base", f"{show_value(base_arg)} is neither a file next to the sweep file nor a "
+                               f"built-in scenario; built-ins: {', '.join(builtin_scenarios())}")
             return None, None, "the base scenario"
         name = path.name
+        shown = shown_name(base_arg, path)
+    where = f"{shown} (base of {label})"
     try:
-        data = load_yaml(path, name)
-        parse_scenario(data, file=name)
+        data = load_yaml(path, where)
+        if is_sweep_data(data):
+            problems.error("base", f"{shown} is a sweep, not a scenario; a sweep's base is a scenario file or a "
+                           "built-in name")
+            return path, None, name
+        parse_scenario(data, file=where)
     except ScenarioError as exc:
         problems.lines.extend(exc.problems)
         return path, None, name
