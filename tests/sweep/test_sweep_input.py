@@ -191,3 +191,24 @@ def test_the_problems_of_a_sweeps_base_name_it_from_here_and_the_sweep(tmp_path,
     code, _, err = call("validate", "mine/sweep.yaml")
     assert code == 2 and err.startswith("mine/typo1.yaml (base of mine/sweep.yaml): robots.b.bogus: unknown key"), err
     assert len(err.splitlines()) == 1, err
+
+
+def test_a_problem_a_varied_field_causes_names_its_grid_or_random_key(tmp_path):
+    """The base with the overrides alone is valid, so a problem of a run comes from its varied
+    values: the line names the grid or random key whose values cause it (the one that alone
+    does, of several), not 'base holding.yaml with the overrides'; a random key's problem that
+    differs by the drawn value alone is one line."""
+    cases = (("grid: {robots.b.place.distance: [0.2, 0.22]}\n",
+              ["grid.robots.b.place.distance: robots.b.place.relative_to: missing (required) (every run)",
+               "grid.robots.b.place.distance: robots.b.place: excludes x, y and yaw (x, y, yaw given too); give one or "
+               "the other (every run)"]),
+             ("random: {samples: 50, ranges: {physics_dt: [0.001, 0.002]}}\n",
+              ["random.ranges.physics_dt: control_dt: 0.02 must be a whole multiple of physics_dt (0.0016369616873214542) "
+               "(every run)"]),
+             ("grid: {physics_dt: [0.001, 0.0015]}\nrandom: {samples: 2, ranges: {robots.b.x: [0.18, 0.2]}}\n",
+              ["grid.physics_dt: control_dt: 0.02 must be a whole multiple of physics_dt (0.0015) (runs 2, 3)"]))
+    for text, lines in cases:
+        file = sweep_file(tmp_path, "overrides: {duration: 5.0}\n" + text)
+        with pytest.raises(ScenarioError) as info:
+            expand_sweep(load_sweep(file))
+        assert info.value.problems == [f"{file}: {line}" for line in lines]

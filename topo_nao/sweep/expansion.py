@@ -46,8 +46,10 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
     ranges in file order.
 
     Raises:
-        ScenarioError: a built scenario is invalid; one line per distinct problem,
-            ``"<sweep file> (<runs>): <field path>: <what>"``.
+        ScenarioError: a built scenario is invalid; one line per distinct problem: one the
+            base with the overrides has, as theirs (``overrides.<path>: <what>``); one a
+            varied field causes, naming its key and the runs that have it
+            (``grid.physics_dt: control_dt: <what> (runs 2, 3)``).
     """
     import numpy as np
 
@@ -61,22 +63,21 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
 
     base = with_fields(sweep.base_data, sweep.overrides)
     label = sweep.label or str(sweep.file)
-    # the base with the overrides, as the first run sees it: a problem of the overrides is
-    # reported once, as theirs; one of a varied field, below with the runs that have it
-    first = with_fields(base, combos[0].items())
-    try:
-        parse_scenario(first, file="")
-    except ScenarioError as exc:
-        overridden = {path for path, _ in sweep.overrides}
-        lines = []
-        for line in exc.problems:
-            path, _, what = line.removeprefix(": ").partition(": ")
-            if _under(path, combos[0]):
-                continue
-            lines.append(f"{label}: overrides.{path}: {what}" if _under(path, overridden)
-                         else f"{label}: {path}: {what} (base {sweep.base.name} with the overrides)")
-        if lines:
-            raise ScenarioError(lines) from None
+    # A problem the base with the overrides alone has, and the first run too, is the
+    # overrides' (or the base's): reported once, as theirs. Any other problem of a run
+    # comes from its varied values: reported with the runs that have it, naming the grid
+    # or random key whose values cause it.
+    alone = set(_problems(base))
+    overridden = {path for path, _ in sweep.overrides}
+    lines = []
+    for problem in _problems(with_fields(base, combos[0].items())):
+        path, _, what = problem.partition(": ")
+        if _under(path, combos[0]) or problem not in alone:
+            continue
+        lines.append(f"{label}: overrides.{path}: {what}" if _under(path, overridden)
+                     else f"{label}: {path}: {what} (base {sweep.base.name} with the overrides)")
+    if lines:
+        raise ScenarioError(lines) from None
 
     runs: list[RunSpec] = []
     problems: dict[str, list[int]] = {}
@@ -95,26 +96,76 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
                 problems.setdefault(problem, []).append(index)
         runs.append(RunSpec(index, _run_name(index, width, params, short), params, data))
     if problems:
-        grid = {path for path, _ in sweep.grid}
-        lines = []
-        for problem, indices in problems.items():
-            path, _, what = problem.partition(": ")
-            which = "every run" if len(indices) == len(combos) and len(indices) > 1 else \
-                f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
-                    f", … ({len(indices)} runs)" if len(indices) > 5 else "")
-            if what.startswith(_RANGE_TYPE):
-                lines.append(f"{label}: random.ranges.{path}: a range draws real numbers; this field takes "
-                             f"{what.removeprefix(_RANGE_TYPE)} (use grid) ({which})")
-                continue
-            varied = _under(path, params)
-            if varied is not None:
-                section = "grid" if varied in grid else "random.ranges"
-                lines.append(f"{label}: {section}.{path}: {what} ({which})")
-            else:
-                example = runs[indices[0]].label.partition(" (")[2].rstrip(")")
-                lines.append(f"{label}: {path}: {what} ({which}{'; ' + example if example else ''})")
-        raise ScenarioError(lines)
+        raise ScenarioError(_problem_lines(sweep, label, base, alone, combos, runs, problems))
     return runs
+
+
+def _problems(data: dict) -> list[str]:
+    """The problems (``"<field path>: <what>"``) of a scenario's raw data, in order; none if valid."""
+    try:
+        parse_scenario(data, file="")
+    except ScenarioError as exc:
+        return list(dict.fromkeys(line.removeprefix(": ") for line in exc.problems))
+    return []
+
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _problem_lines(sweep: Sweep, label: str, base: dict, alone: set[str], combos: list[dict],
+                   runs: list[RunSpec], problems: dict[str, list[int]]) -> list[str]:
+    """The lines of the runs' problems: one per problem and the grid or random key(s) that
+    cause it (a problem of a random key's draws that differs only by the drawn numbers is
+    one line), with the runs that have it."""
+    grid = {path for path, _ in sweep.grid}
+    ranged = {path for path, _, _ in sweep.ranges}
+    section = {p: ("grid" if p in grid else "random.ranges") for p in sweep.varied}
+    cache: dict[tuple[str, str], list[str]] = {}
+
+    def alone_with(key: str, value: Any) -> list[str]:
+        """The problems of the base with the overrides and ``key`` set to ``value`` alone."""
+        text = json.dumps(value, sort_keys=True, default=repr)
+        if (key, text) not in cache:
+            try:
+                cache[key, text] = _problems(with_fields(base, [(key, value)]))
+            except Exception:  # noqa: BLE001 - a path only the other keys make valid: not this key alone
+                cache[key, text] = []
+        return cache[key, text]
+
+    grouped: dict[tuple, tuple[str, list[int]]] = {}
+    for problem, indices in problems.items():
+        path, _, what = problem.partition(": ")
+        params = combos[indices[0]]
+        if what.startswith(_RANGE_TYPE):
+            text = (f"random.ranges.{path}: a range draws real numbers; this field takes "
+                    f"{what.removeprefix(_RANGE_TYPE)} (use grid)")
+            grouped.setdefault((text,), (text, []))[1].extend(indices)
+            continue
+        varied = _under(path, params)
+        if varied is not None:
+            keys, text = [varied], f"{section[varied]}.{path}: {what}"
+        elif problem in alone:  # the base with the overrides has it too: the varied values leave it
+            example = runs[indices[0]].label.partition(" (")[2].rstrip(")")
+            text = f"{path}: {what} (base {sweep.base.name} with the overrides; {{which}}{'; ' + example if example else ''})"
+            grouped.setdefault((text,), (text, []))[1].extend(indices)
+            continue
+        else:
+            keys = [k for k in params if problem in alone_with(k, params[k])] if len(params) > 1 else list(params)
+            keys = keys or list(params)  # none alone: their combination
+            text = f"{' and '.join(f'{section[k]}.{k}' for k in keys)}: {path}: {what}"
+        random_only = all(k in ranged for k in keys)  # drawn numbers differ from run to run
+        group = (tuple(keys), path, _NUMBER.sub("#", what) if random_only else what)
+        grouped.setdefault(group, (text, []))[1].extend(indices)
+
+    lines = []
+    for text, indices in grouped.values():
+        indices = sorted(set(indices))
+        which = "every run" if len(indices) == len(combos) and len(indices) > 1 else \
+            f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
+                f", … ({len(indices)} runs)" if len(indices) > 5 else "")
+        lines.append(f"{label}: {text.replace('{which}', which)}" if "{which}" in text
+                     else f"{label}: {text} ({which})")
+    return lines
 
 
 _REAL_DRAW = re.compile(r"expected (.+?), got float [-+0-9.eE]+$")
