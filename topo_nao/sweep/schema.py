@@ -183,7 +183,10 @@ def _path_of(problems: Problems, key: Any, where: str) -> tuple[Token, ...] | No
 
 
 def _flatten_overrides(problems: Problems, node: Mapping, prefix: tuple[Token, ...], where: str,
-                       out: list[tuple[tuple[Token, ...], str, Any]]) -> None:
+                       out: list[tuple[tuple[Token, ...], str, Any, bool]]) -> None:
+    """The overrides' fields, each (path, where, value, whether a mapping given holds it):
+    a mapping's entries each a field (``robots.b.place: {distance: 0.17}`` sets
+    ``robots.b.place.distance``)."""
     for key, value in node.items():
         here = f"{where}.{key}"
         tokens = _path_of(problems, key, here)
@@ -193,7 +196,7 @@ def _flatten_overrides(problems: Problems, node: Mapping, prefix: tuple[Token, .
         if isinstance(value, Mapping) and value:
             _flatten_overrides(problems, value, tokens, here, out)
         else:
-            out.append((tokens, here, value))
+            out.append((tokens, here, value, bool(prefix)))
 
 
 def _base(problems: Problems, base_arg: str, file: Path, label: str) -> tuple[Path | None, Any, str]:
@@ -249,17 +252,22 @@ def parse_sweep(data: Any, file: Path, label: str | None = None) -> Sweep:
 
     used: dict[tuple[Token, ...], str] = {}
     varied_used: dict[tuple[Token, ...], str] = {}
+    # fields an override sets inside a mapping it gives (robots.b.place: {relative_to: a,
+    # distance: 0.17}): as for a list it gives, a grid or range may vary one of them
+    in_mapping: set[tuple[Token, ...]] = set()
     # The base with the overrides applied so far: grid and random paths are checked
     # against it, so an override that shrinks a list cannot leave an index dangling.
     effective = copy.deepcopy(base_data) if isinstance(base_data, dict) else None
 
     def check(tokens: tuple[Token, ...], where: str, varied: bool = True) -> bool:
-        if tokens in used:
+        if tokens in used and not (varied and tokens in in_mapping and tokens not in varied_used):
             problems.error(where, f"{format_field_path(tokens)} is also set by {used[tokens]}")
             return False
         if varied:
             for other, other_where in used.items():
                 inner, outer = (other, tokens) if len(other) > len(tokens) else (tokens, other)
+                if other == tokens and tokens in in_mapping and other not in varied_used:
+                    continue  # the override gives the mapping, the varied value replaces one field of it
                 if inner[:len(outer)] == outer and (other in varied_used or outer == tokens):
                     problems.error(where, f"{format_field_path(tokens)} overlaps {format_field_path(other)} "
                                    f"({other_where}); one would replace the other")
@@ -276,9 +284,11 @@ def parse_sweep(data: Any, file: Path, label: str | None = None) -> Sweep:
         return True
 
     overrides: list[tuple[str, Any]] = []
-    flat: list[tuple[tuple[Token, ...], str, Any]] = []
+    flat: list[tuple[tuple[Token, ...], str, Any, bool]] = []
     _flatten_overrides(problems, doc.overrides or {}, (), "overrides", flat)
-    for tokens, where, value in flat:
+    for tokens, where, value, nested in flat:
+        if nested:
+            in_mapping.add(tokens)
         if check(tokens, where, varied=False):
             overrides.append((format_field_path(tokens), value))
             if effective is not None:
