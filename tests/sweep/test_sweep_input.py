@@ -212,3 +212,22 @@ def test_a_problem_a_varied_field_causes_names_its_grid_or_random_key(tmp_path):
         with pytest.raises(ScenarioError) as info:
             expand_sweep(load_sweep(file))
         assert info.value.problems == [f"{file}: {line}" for line in lines]
+
+
+def test_resume_names_the_field_of_the_base_that_differs_and_goes_on_over_a_new_description(tmp_path):
+    text = "base: myhold.yaml\noverrides: {duration: 5.0, recording: {enabled: false}}\ngrid: {robots.b.x: [0.18]}\n"
+    base = write(tmp_path / "myhold.yaml", holding())
+    path = write(tmp_path / "sw.yaml", text)
+    first = load_sweep(path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sweep.json").write_text(json.dumps(plan_of(first, expand_sweep(first))))
+    write(base, holding(description="edited: the description alone"))
+    again = load_sweep(path)
+    assert plan_difference(json.loads((out / "sweep.json").read_text()), plan_of(again, expand_sweep(again)),
+                           out / "sweep.json") is None
+    write(base, holding(robots__a__x=0.01))
+    code, _, err = call("batch", path, "--out", out, "--resume", "--quiet")
+    assert (code, err) == (2, f"topo-nao: {out / 'sweep.json'}: holds a different sweep: the base scenario's content "
+                              f"differs: robots.a.x is 0.0 there, 0.01 now ({base.resolve()}); choose another --out\n"), err
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]

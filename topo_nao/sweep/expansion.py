@@ -193,6 +193,7 @@ def plan_of(sweep: Sweep, runs: Sequence[RunSpec]) -> dict:
         "sweep": str(sweep.file.resolve()),
         "base": str(sweep.base.resolve()),
         "base_sha256": hashlib.sha256(base_text.encode()).hexdigest(),
+        "base_data": sweep.base_data,  # a resume names the field of the base that differs
         "seed": sweep.seed,
         "timeout": sweep.timeout,
         "overrides": [[p, v] for p, v in sweep.overrides],
@@ -214,6 +215,43 @@ PLAN_KEYS = {
 changes a run), with the words that name a difference."""
 
 
+BASE_NOTES = ("description",)
+"""Fields of the base scenario that change no run: a resume over a base edited in these alone goes on."""
+
+
+def _base_difference(old: Any, new: Any) -> str | None:
+    """The first field in which the base data of two plans differ (BASE_NOTES aside), as
+    ``robots.b.x is 0.17 there, 0.2 now``; "" where they differ in BASE_NOTES alone; None
+    where the old plan holds no copy of its base (an older topo-nao)."""
+    if not isinstance(old, dict) or not isinstance(new, dict):
+        return None
+
+    def first(a: Any, b: Any, path: str) -> str | None:
+        if a == b:
+            return None
+        if isinstance(a, dict) and isinstance(b, dict):
+            for key in [*a, *(k for k in b if k not in a)]:
+                if not path and key in BASE_NOTES:
+                    continue
+                here = first(a.get(key, _ABSENT), b.get(key, _ABSENT), f"{path}.{key}" if path else str(key))
+                if here is not None:
+                    return here
+            return None
+        if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+            for k, (x, y) in enumerate(zip(a, b)):
+                here = first(x, y, f"{path}[{k}]")
+                if here is not None:
+                    return here
+            return None
+        shown = ["absent" if v is _ABSENT else json.dumps(v)[:80] for v in (a, b)]
+        return f"{path or 'the whole file'} is {shown[0]} there, {shown[1]} now"
+
+    return first(old, new, "") or ""
+
+
+_ABSENT = object()
+
+
 def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
     """Why the plan in ``plan_file`` (``old``, parsed JSON) is not ``new``; None if equal
     in every PLAN_KEYS entry."""
@@ -225,6 +263,10 @@ def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
                     "the same sweep; choose another --out")
         if old[key] == new[key]:
             continue
+        if key == "base_sha256":
+            field = _base_difference(old.get("base_data"), new.get("base_data"))
+            if field == "":  # the bases differ in their description alone: no run changes
+                continue
         detail = ""
         if key == "runs":
             if len(old[key]) != len(new[key]):
@@ -238,7 +280,9 @@ def plan_difference(old: Any, new: dict, plan_file: Path) -> str | None:
         elif key != "base_sha256":
             detail = f": {json.dumps(old[key])[:120]} there, {json.dumps(new[key])[:120]} now"
         else:
-            detail = f" ({old.get('base', '?')} there, {new['base']} now)"
+            where = new["base"] if old.get("base") == new["base"] else f"{old.get('base', '?')} there, {new['base']} now"
+            detail = (f": {field} ({where})" if field is not None else
+                      f" ({where}; this sweep.json predates the copy of the base that would name the field)")
         return one_line(f"{plan_file}: holds a different sweep: {words}{detail}; choose another --out")
     return None
 
