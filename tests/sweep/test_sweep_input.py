@@ -231,3 +231,47 @@ def test_resume_names_the_field_of_the_base_that_differs_and_goes_on_over_a_new_
     assert (code, err) == (2, f"topo-nao: {out / 'sweep.json'}: holds a different sweep: the base scenario's content "
                               f"differs: robots.a.x is 0.0 there, 0.01 now ({base.resolve()}); choose another --out\n"), err
     assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]
+
+
+def test_a_second_sweep_in_a_directory_where_one_runs_is_refused(tmp_path, monkeypatch):
+    """A sweep holds an exclusive lock on DIR/.lock while it runs: a second batch --out DIR
+    (fresh or --resume) is refused, exit 2, naming the process; nothing of it runs or is
+    written. The lock goes with the process that held it (a crash leaves none)."""
+    import fcntl
+    import os
+    import subprocess
+    import sys
+
+    import topo_nao.sweep.runner as runner
+
+    def ran(*args, **kwargs):
+        raise AssertionError("the second sweep ran")
+
+    monkeypatch.setattr(runner, "_run_sweep_in", ran)
+    probe, lock = getattr(runner, "_running_there", None), getattr(runner, "_lock", None)
+    path = sweep_file(tmp_path, "overrides: {duration: 5.0, recording: {enabled: false}}\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, b"4242\n")
+    line = f"topo-nao: {out}: a sweep is running there (process 4242); wait for it to end, or choose another --out\n"
+    try:
+        for extra in ((), ("--resume",)):
+            code, _, err = call("batch", path, "--out", out, "--quiet", "--workers", "1", *extra)
+            assert (code, err) == (2, line), err
+        monkeypatch.setattr(runner, "_running_there", lambda out_dir: None, raising=False)  # the check under the lock
+        code, _, err = call("batch", path, "--out", out, "--quiet", "--workers", "1")
+        assert (code, err) == (2, line), err
+    finally:
+        os.close(fd)
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR); "
+                               "fcntl.flock(fd, fcntl.LOCK_EX); print(flush=True); time.sleep(60)", str(out / ".lock")],
+                              stdout=subprocess.PIPE, text=True)
+    holder.stdout.readline()
+    assert probe(out) is not None
+    holder.kill()
+    holder.wait()
+    assert probe(out) is None  # not stale after the holder's crash
+    os.close(lock(out))

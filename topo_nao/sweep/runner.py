@@ -4,6 +4,7 @@ backend, shows progress, stops cleanly on Ctrl-C, SIGTERM or SIGHUP and writes t
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -113,7 +114,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
 
     Raises:
         ScenarioError: a built scenario is invalid (nothing has run).
-        BatchError: the directory holds another sweep, ``resume`` without ``out_dir`` or into
+        BatchError: the directory holds another sweep, another process runs a sweep there
+            (its lock, :data:`LOCK_FILE`, held), ``resume`` without ``out_dir`` or into
             a directory that holds no sweep (no ``sweep.json``), a Ray
             address without the Ray backend, the backend is unavailable, or the fault hook is
             malformed.
@@ -129,24 +131,10 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     if out_dir is not None:
         out_dir = Path(out_dir)
         check_out_dir(out_dir)
-        if holds_run(out_dir):
-            raise BatchError(f"{out_dir}: holds a run's outputs (metrics.json, scenario.yaml); choose another --out "
-                             "for the sweep")
-        plan_file = out_dir / "sweep.json"
-        if resume and not (plan_file.exists() or plan_file.is_symlink()):
-            why = "no sweep.json" if out_dir.is_dir() else "no such directory"
-            raise BatchError(f"{out_dir}: no sweep to resume there ({why}); without --resume the sweep starts afresh")
-        if plan_file.exists() or plan_file.is_symlink():
-            if not resume:
-                raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
-            try:
-                old = json.loads(plan_file.read_text(encoding="utf-8"))
-            except (OSError, ValueError) as exc:
-                raise BatchError(one_line(f"{plan_file}: cannot be read as a sweep plan ({type(exc).__name__}: "
-                                          f"{str(exc)[:100]}); choose another --out")) from None
-            why = plan_difference(old, plan, plan_file)
-            if why is not None:
-                raise BatchError(why)
+        running = _running_there(out_dir)
+        if running is not None:
+            raise BatchError(running)
+        _check_plan(out_dir, plan, resume)
     if backend == "ray":  # before anything is written: a failure here leaves no directory behind
         engine: LocalBackend | RayBackend = RayBackend(workers, sweep.timeout, sweep.retries, ray_address, log)
     elif backend == "local":
@@ -159,6 +147,13 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
         if isinstance(engine, RayBackend):
             engine.close()
         raise
+    try:  # one sweep at a time in a directory: held until this returns (or the process ends)
+        lock = _lock(out_dir)
+        _check_plan(out_dir, plan, resume)  # again, under the lock: another may have begun meanwhile
+    except BaseException:
+        if isinstance(engine, RayBackend):
+            engine.close()
+        raise
     try:
         return _run_sweep_in(sweep, runs, plan, out_dir, engine, faults, resume, progress, log, start)
     except KeyboardInterrupt:
@@ -166,6 +161,88 @@ def run_sweep(sweep: Sweep, out_dir: Path | None = None, *, backend: str = "loca
     except Exception as exc:  # noqa: BLE001 - any failure once the directory exists: exit 3, traceback kept
         logged = write_error_log(out_dir, exc) is not None
         raise RunAborted(one_line(f"{type(exc).__name__}: {exc}")[:300], out_dir, logged) from exc
+    finally:
+        os.close(lock)
+
+
+LOCK_FILE = ".lock"
+"""In a sweep's directory: an exclusive ``flock`` on it, held by the process running the
+sweep (its id written in it); the system releases it when that process ends, crashed or not."""
+
+
+def _running_there(out_dir: Path) -> str | None:
+    """Why no sweep may start in ``out_dir`` now (another process holds its lock), or
+    None; creates nothing."""
+    try:
+        fd = os.open(out_dir / LOCK_FILE, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return _running_line(out_dir, fd)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def _running_line(out_dir: Path, fd: int) -> str:
+    try:
+        pid = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+    except OSError:
+        pid = ""
+    who = f"process {pid}" if pid.isdigit() else "another process"
+    return f"{out_dir}: a sweep is running there ({who}); wait for it to end, or choose another --out"
+
+
+def _lock(out_dir: Path) -> int:
+    """Take the lock of the sweep directory ``out_dir`` (:data:`LOCK_FILE`): its descriptor.
+
+    Raises:
+        BatchError: another process holds it. OutputError: it cannot be opened.
+    """
+    try:
+        fd = os.open(out_dir / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise OutputError(one_line(f"{out_dir / LOCK_FILE}: cannot open the sweep's lock: {exc.strerror or exc}")) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        line = _running_line(out_dir, fd)
+        os.close(fd)
+        raise BatchError(line) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def _check_plan(out_dir: Path, plan: dict, resume: bool) -> None:
+    """That ``out_dir`` may take the sweep of ``plan``: it holds no run's outputs, and a
+    sweep there (its ``sweep.json``) is this one, resumed, or none, not resumed.
+
+    Raises:
+        BatchError: it may not.
+    """
+    if holds_run(out_dir):
+        raise BatchError(f"{out_dir}: holds a run's outputs (metrics.json, scenario.yaml); choose another --out "
+                         "for the sweep")
+    plan_file = out_dir / "sweep.json"
+    if resume and not (plan_file.exists() or plan_file.is_symlink()):
+        why = "no sweep.json" if out_dir.is_dir() else "no such directory"
+        raise BatchError(f"{out_dir}: no sweep to resume there ({why}); without --resume the sweep starts afresh")
+    if plan_file.exists() or plan_file.is_symlink():
+        if not resume:
+            raise BatchError(f"{out_dir}: already holds a sweep; pass --resume to finish it, or choose another --out")
+        try:
+            old = json.loads(plan_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise BatchError(one_line(f"{plan_file}: cannot be read as a sweep plan ({type(exc).__name__}: "
+                                      f"{str(exc)[:100]}); choose another --out")) from None
+        why = plan_difference(old, plan, plan_file)
+        if why is not None:
+            raise BatchError(why)
 
 
 def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, engine, faults: dict[int, str],
