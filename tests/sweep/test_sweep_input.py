@@ -275,3 +275,21 @@ def test_a_second_sweep_in_a_directory_where_one_runs_is_refused(tmp_path, monke
     holder.wait()
     assert probe(out) is None  # not stale after the holder's crash
     os.close(lock(out))
+
+
+def test_validate_a_sweep_prints_each_distinct_timing_warning_of_its_runs_once(tmp_path):
+    """A sweep whose overrides or grid shorten the run below holding's contact (3 s): validate
+    says so, each warning once with the runs it applies to (those differing by a number
+    alone in one line), still exit 0."""
+    for text, which in (("overrides: {duration: 2.0}\ngrid: {robots.b.x: [0.17, 0.18]}\n", ["all 2 runs"] * 3),
+                        ("grid: {duration: [2.0, 3.5, 5.0]}\n",
+                         ["2 of 3 runs: 0, 1; as run 0 has it", "1 of 3 runs: 0", "1 of 3 runs: 0"])):
+        path = sweep_file(tmp_path, text)
+        code, out, err = call("validate", path)
+        assert code == 0 and out.startswith(f"{path}: ok (sweep sw, base holding.yaml"), out
+        assert err.splitlines() == [f"{path}: warning: {line}" for line in (
+            "the hold window 2-2 s holds 1 control frame(s), fewer than 25 (0.5 s): its hold criteria are not judged "
+            f"and the run cannot succeed (lengthen the run, or set success.hold_window) ({which[0]})",
+            f"pairs[0].contact starts at 3 s, at or after the end of the run (2 s): it does nothing ({which[1]})",
+            "pairs[0].schedule[1] is at 3 s, after the end of the run (2 s): its target is never reached "
+            f"({which[2]})")], err

@@ -38,8 +38,10 @@ def _run_name(index: int, width: int, params: Mapping[str, Any], short: Mapping[
     return f"{index:0{width}d}-{text}"
 
 
-def expand_sweep(sweep: Sweep) -> list[RunSpec]:
-    """Every run of the sweep, in index order, each scenario validated.
+def expand_sweep(sweep: Sweep, warnings: dict[str, list[int]] | None = None) -> list[RunSpec]:
+    """Every run of the sweep, in index order, each scenario validated; with ``warnings``,
+    each run's timing warnings (:func:`~topo_nao.scenario.timing.timing_warnings`) added
+    to it, warning → the indices of the runs that have it.
 
     Order: the grid's cartesian product (first key slowest), each point combined with
     every random draw. Draws: ``default_rng(seed).uniform(low, high)`` for each sample,
@@ -85,7 +87,12 @@ def expand_sweep(sweep: Sweep) -> list[RunSpec]:
     for index, params in enumerate(combos):
         data = with_fields(base, params.items())
         try:
-            parse_scenario(data, file="")
+            scenario = parse_scenario(data, file="")
+            if warnings is not None:
+                from topo_nao.scenario.timing import timing_warnings
+
+                for warning in timing_warnings(scenario):
+                    warnings.setdefault(warning, []).append(index)
         except ScenarioError as exc:
             for line in exc.problems:
                 problem = line.removeprefix(": ")
@@ -109,7 +116,27 @@ def _problems(data: dict) -> list[str]:
     return []
 
 
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+_NUMBER = re.compile(r"(?<![\[\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+"""A number in a problem or warning (not an index, not part of a name)."""
+
+
+def warning_lines(warnings: dict[str, list[int]], runs: int) -> list[str]:
+    """The runs' warnings (:func:`expand_sweep`'s ``warnings``), each distinct one once with
+    how many of the ``runs`` it applies to; those that differ by their numbers alone (a
+    duration drawn from a range) are one line, shown as its first run has it."""
+    grouped: dict[str, tuple[str, set[str], list[int]]] = {}
+    for text, indices in warnings.items():
+        entry = grouped.setdefault(_NUMBER.sub("#", text), (text, set(), []))
+        entry[1].add(text)
+        entry[2].extend(indices)
+    lines = []
+    for text, texts, indices in grouped.values():
+        indices = sorted(indices)
+        shown = ", ".join(map(str, indices[:5])) + (", …" if len(indices) > 5 else "")
+        which = (f"all {runs} runs" if len(indices) == runs and runs > 1 else
+                 "the run" if runs == 1 else f"{len(indices)} of {runs} runs: {shown}")
+        lines.append(f"{text} ({which}{f'; as run {indices[0]} has it' if len(texts) > 1 else ''})")
+    return lines
 
 
 def _problem_lines(sweep: Sweep, label: str, base: dict, alone: set[str], combos: list[dict],

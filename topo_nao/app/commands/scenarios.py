@@ -79,20 +79,23 @@ PLACEMENT_NOT_CHECKED = "placement checked when the scene is built (validate --s
 
 
 def _validate_sweep(arg: str, scene: bool) -> tuple[str, list[str]]:
-    """The ok line of a valid sweep file (every run's scenario validated) and its warnings;
-    with ``scene``, every run's scene built: a run whose robots start inside each other is
+    """The ok line of a valid sweep file (every run's scenario validated) and its warnings:
+    each distinct timing warning of its runs once, with how many runs it applies to; with ``scene``, every run's scene built: a run whose robots start inside each other is
     one warning line (``batch`` records it as an invalid run, the sweep stays valid)."""
     from topo_nao.sweep import expand_sweep, load_sweep
+    from topo_nao.sweep.expansion import warning_lines
 
     sweep = load_sweep(arg)
-    runs = expand_sweep(sweep)
+    timing: dict[str, list[int]] = {}
+    runs = expand_sweep(sweep, warnings=timing)
     head = f"{arg}: ok (sweep {sweep.name}, base {sweep.base.name}, {len(runs)} run(s)"
+    timing_lines = warning_lines(timing, len(runs))
     if not scene:
-        return f"{head}; {PLACEMENT_NOT_CHECKED})", []
+        return f"{head}; {PLACEMENT_NOT_CHECKED})", timing_lines
     from topo_nao.scenario import parse_scenario
     from topo_nao.sim.simulation import Simulation
 
-    warnings, invalid = [], 0
+    warnings, invalid = list(timing_lines), 0
     for run in runs:
         try:
             Simulation(parse_scenario(run.data, file=run.label))  # as the run's worker builds it
