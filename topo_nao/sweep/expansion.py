@@ -159,22 +159,23 @@ def _problem_lines(sweep: Sweep, label: str, base: dict, alone: set[str], combos
                 cache[key, text] = []
         return cache[key, text]
 
-    grouped: dict[tuple, tuple[str, list[int]]] = {}
+    grouped: dict[tuple, tuple[str, list[int], str, str]] = {}  # key → line, runs, said before and after them
     for problem, indices in problems.items():
         path, _, what = problem.partition(": ")
         params = combos[indices[0]]
         if what.startswith(_RANGE_TYPE):
             text = (f"random.ranges.{path}: a range draws real numbers; this field takes "
                     f"{what.removeprefix(_RANGE_TYPE)} (use grid)")
-            grouped.setdefault((text,), (text, []))[1].extend(indices)
+            grouped.setdefault((text,), (text, [], "", ""))[1].extend(indices)
             continue
         varied = _under(path, params)
         if varied is not None:
             keys, text = [varied], f"{section[varied]}.{path}: {what}"
         elif problem in alone:  # the base with the overrides has it too: the varied values leave it
             example = runs[indices[0]].label.partition(" (")[2].rstrip(")")
-            text = f"{path}: {what} (base {sweep.base.name} with the overrides; {{which}}{'; ' + example if example else ''})"
-            grouped.setdefault((text,), (text, []))[1].extend(indices)
+            text = f"{path}: {what}"
+            grouped.setdefault((text,), (text, [], f"base {sweep.base.name} with the overrides; ",
+                                         f"; {example}" if example else ""))[1].extend(indices)
             continue
         else:
             keys = [k for k in params if problem in alone_with(k, params[k])] if len(params) > 1 else list(params)
@@ -182,16 +183,15 @@ def _problem_lines(sweep: Sweep, label: str, base: dict, alone: set[str], combos
             text = f"{' and '.join(f'{section[k]}.{k}' for k in keys)}: {path}: {what}"
         random_only = all(k in ranged for k in keys)  # drawn numbers differ from run to run
         group = (tuple(keys), path, _NUMBER.sub("#", what) if random_only else what)
-        grouped.setdefault(group, (text, []))[1].extend(indices)
+        grouped.setdefault(group, (text, [], "", ""))[1].extend(indices)
 
     lines = []
-    for text, indices in grouped.values():
+    for text, indices, before, after in grouped.values():
         indices = sorted(set(indices))
         which = "every run" if len(indices) == len(combos) and len(indices) > 1 else \
             f"run{'s' if len(indices) > 1 else ''} " + ", ".join(map(str, indices[:5])) + (
                 f", … ({len(indices)} runs)" if len(indices) > 5 else "")
-        lines.append(f"{label}: {text.replace('{which}', which)}" if "{which}" in text
-                     else f"{label}: {text} ({which})")
+        lines.append(f"{label}: {text} ({before}{which}{after})")
     return lines
 
 
