@@ -141,7 +141,7 @@ def test_fuzz_mutated_builtin_sweep(tmp_path_factory, data):
     try:
         runs = expand_sweep(load_sweep(path))
     except ScenarioError as exc:
-        assert exc.problems and all(line.startswith(("fuzzed-sweep.yaml", f"{path}:", "holding.yaml:"))
+        assert exc.problems and all(line.startswith(("fuzzed-sweep.yaml", f"{path}:", "holding.yaml (base of "))
                                     and "\n" not in line for line in exc.problems), exc.problems
     except TopoNaoError as exc:
         assert "\n" not in str(exc)
@@ -165,3 +165,131 @@ def test_a_real_range_on_an_integer_boolean_or_list_field_is_one_line_not_one_pe
         f"{file}: random.ranges.{path}: {takes} {what} (use grid) (every run)"
         for path, what in (("seed", "an integer"), ("robots.a.skeleton_subdivide", "an integer"),
                            ("constraints.zmp", "true or false"), ("disturbances[0].force", "a list of 3 numbers")))
+
+
+def test_a_sweep_as_the_base_is_one_line_of_the_sweeps_base(tmp_path, monkeypatch):
+    """A sweep whose base is a sweep (another, itself or a built-in one) is one line naming
+    the base as found from here, not the base's lines read as a scenario's."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    write(tmp_path / "mine" / "sweep1.yaml", "base: holding\noverrides: {duration: 2.0}\n")
+    cases = (("sweep-sweepbase.yaml", "base: sweep1.yaml\n", "mine/sweep1.yaml is a sweep"),
+             ("self.yaml", "base: self.yaml\n", "mine/self.yaml is a sweep"),
+             ("builtin.yaml", "base: sweep-holding\n", "'sweep-holding' is a built-in sweep"))
+    for name, text, what in cases:
+        write(tmp_path / "mine" / name, text)
+        code, _, err = call("validate", f"mine/{name}")
+        assert (code, err) == (2, f"mine/{name}: base: {what}, not a scenario; a sweep's base is a scenario file "
+                                  "or a built-in name\n"), err
+
+
+def test_the_problems_of_a_sweeps_base_name_it_from_here_and_the_sweep(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    write(tmp_path / "mine" / "typo1.yaml", holding(robots__b__bogus=1))
+    write(tmp_path / "mine" / "sweep.yaml", "base: typo1.yaml\n")
+    code, _, err = call("validate", "mine/sweep.yaml")
+    assert code == 2 and err.startswith("mine/typo1.yaml (base of mine/sweep.yaml): robots.b.bogus: unknown key"), err
+    assert len(err.splitlines()) == 1, err
+
+
+def test_a_problem_a_varied_field_causes_names_its_grid_or_random_key(tmp_path):
+    """The base with the overrides alone is valid, so a problem of a run comes from its varied
+    values: the line names the grid or random key whose values cause it (the one that alone
+    does, of several), not 'base holding.yaml with the overrides'; a random key's problem that
+    differs by the drawn value alone is one line."""
+    cases = (("grid: {robots.b.place.distance: [0.2, 0.22]}\n",
+              ["grid.robots.b.place.distance: robots.b.place.relative_to: missing (required) (every run)",
+               "grid.robots.b.place.distance: robots.b.place: excludes x, y and yaw (x, y, yaw given too); give one or "
+               "the other (every run)"]),
+             ("random: {samples: 50, ranges: {physics_dt: [0.001, 0.002]}}\n",
+              ["random.ranges.physics_dt: control_dt: 0.02 must be a whole multiple of physics_dt (0.0016369616873214542) "
+               "(every run)"]),
+             ("grid: {physics_dt: [0.001, 0.0015]}\nrandom: {samples: 2, ranges: {robots.b.x: [0.18, 0.2]}}\n",
+              ["grid.physics_dt: control_dt: 0.02 must be a whole multiple of physics_dt (0.0015) (runs 2, 3)"]))
+    for text, lines in cases:
+        file = sweep_file(tmp_path, "overrides: {duration: 5.0}\n" + text)
+        with pytest.raises(ScenarioError) as info:
+            expand_sweep(load_sweep(file))
+        assert info.value.problems == [f"{file}: {line}" for line in lines]
+
+
+def test_resume_names_the_field_of_the_base_that_differs_and_goes_on_over_a_new_description(tmp_path):
+    text = "base: myhold.yaml\noverrides: {duration: 5.0, recording: {enabled: false}}\ngrid: {robots.b.x: [0.18]}\n"
+    base = write(tmp_path / "myhold.yaml", holding())
+    path = write(tmp_path / "sw.yaml", text)
+    first = load_sweep(path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sweep.json").write_text(json.dumps(plan_of(first, expand_sweep(first))))
+    write(base, holding(description="edited: the description alone"))
+    again = load_sweep(path)
+    assert plan_difference(json.loads((out / "sweep.json").read_text()), plan_of(again, expand_sweep(again)),
+                           out / "sweep.json") is None
+    write(base, holding(robots__a__x=0.01))
+    code, _, err = call("batch", path, "--out", out, "--resume", "--quiet")
+    assert (code, err) == (2, f"topo-nao: {out / 'sweep.json'}: holds a different sweep: the base scenario's content "
+                              f"differs: robots.a.x is 0.0 there, 0.01 now ({base.resolve()}); choose another --out\n"), err
+    assert sorted(p.name for p in out.iterdir()) == ["sweep.json"]
+
+
+def test_a_second_sweep_in_a_directory_where_one_runs_is_refused(tmp_path, monkeypatch):
+    """A sweep holds an exclusive lock on DIR/.lock while it runs: a second batch --out DIR
+    (fresh or --resume) is refused, exit 2, naming the process; nothing of it runs or is
+    written. The lock goes with the process that held it (a crash leaves none)."""
+    import fcntl
+    import os
+    import subprocess
+    import sys
+
+    import topo_nao.sweep.runner as runner
+
+    def ran(*args, **kwargs):
+        raise AssertionError("the second sweep ran")
+
+    monkeypatch.setattr(runner, "_run_sweep_in", ran)
+    probe, lock = getattr(runner, "_running_there", None), getattr(runner, "_lock", None)
+    path = sweep_file(tmp_path, "overrides: {duration: 5.0, recording: {enabled: false}}\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    os.write(fd, b"4242\n")
+    line = f"topo-nao: {out}: a sweep is running there (process 4242); wait for it to end, or choose another --out\n"
+    try:
+        for extra in ((), ("--resume",)):
+            code, _, err = call("batch", path, "--out", out, "--quiet", "--workers", "1", *extra)
+            assert (code, err) == (2, line), err
+        monkeypatch.setattr(runner, "_running_there", lambda out_dir: None, raising=False)  # the check under the lock
+        code, _, err = call("batch", path, "--out", out, "--quiet", "--workers", "1")
+        assert (code, err) == (2, line), err
+    finally:
+        os.close(fd)
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], os.O_RDWR); "
+                               "fcntl.flock(fd, fcntl.LOCK_EX); print(flush=True); time.sleep(60)", str(out / ".lock")],
+                              stdout=subprocess.PIPE, text=True)
+    holder.stdout.readline()
+    assert probe(out) is not None
+    holder.kill()
+    holder.wait()
+    assert probe(out) is None  # not stale after the holder's crash
+    os.close(lock(out))
+
+
+def test_validate_a_sweep_prints_each_distinct_timing_warning_of_its_runs_once(tmp_path):
+    """A sweep whose overrides or grid shorten the run below holding's contact (3 s): validate
+    says so, each warning once with the runs it applies to (those differing by a number
+    alone in one line), still exit 0."""
+    for text, which in (("overrides: {duration: 2.0}\ngrid: {robots.b.x: [0.17, 0.18]}\n", ["all 2 runs"] * 3),
+                        ("grid: {duration: [2.0, 3.5, 5.0]}\n",
+                         ["2 of 3 runs: 0, 1; as run 0 has it", "1 of 3 runs: 0", "1 of 3 runs: 0"])):
+        path = sweep_file(tmp_path, text)
+        code, out, err = call("validate", path)
+        assert code == 0 and out.startswith(f"{path}: ok (sweep sw, base holding.yaml"), out
+        assert err.splitlines() == [f"{path}: warning: {line}" for line in (
+            "the hold window 2-2 s holds 1 control frame(s), fewer than 25 (0.5 s): its hold criteria are not judged "
+            f"and the run cannot succeed (lengthen the run, or set success.hold_window) ({which[0]})",
+            f"pairs[0].contact starts at 3 s, at or after the end of the run (2 s): it does nothing ({which[1]})",
+            "pairs[0].schedule[1] is at 3 s, after the end of the run (2 s): its target is never reached "
+            f"({which[2]})")], err

@@ -183,7 +183,10 @@ def _path_of(problems: Problems, key: Any, where: str) -> tuple[Token, ...] | No
 
 
 def _flatten_overrides(problems: Problems, node: Mapping, prefix: tuple[Token, ...], where: str,
-                       out: list[tuple[tuple[Token, ...], str, Any]]) -> None:
+                       out: list[tuple[tuple[Token, ...], str, Any, bool]]) -> None:
+    """The overrides' fields, each (path, where, value, whether a mapping given holds it):
+    a mapping's entries each a field (``robots.b.place: {distance: 0.17}`` sets
+    ``robots.b.place.distance``)."""
     for key, value in node.items():
         here = f"{where}.{key}"
         tokens = _path_of(problems, key, here)
@@ -193,26 +196,39 @@ def _flatten_overrides(problems: Problems, node: Mapping, prefix: tuple[Token, .
         if isinstance(value, Mapping) and value:
             _flatten_overrides(problems, value, tokens, here, out)
         else:
-            out.append((tokens, here, value))
+            out.append((tokens, here, value, bool(prefix)))
 
 
 def _base(problems: Problems, base_arg: str, file: Path, label: str) -> tuple[Path | None, Any, str]:
     """The base scenario (path, raw data, its name in messages): a file next to the sweep
-    file, else a built-in; its problems reported under its own name."""
+    file, else a built-in; its problems reported under its path as found from here (a
+    built-in's file name), with the sweep it is the base of. A sweep named as the base is
+    one line of the sweep's ``base``."""
     candidate = file.parent / base_arg
     if is_file(candidate):
         path, name = candidate, base_arg
+        shown = shown_path(candidate)
     else:
         try:
             path = resolve_scenario_path(base_arg)
         except ScenarioError:
-            problems.error("base", f"{show_value(base_arg)} is neither a file next to the sweep file nor a built-in "
-                           f"scenario; built-ins: {', '.join(builtin_scenarios())}")
+            if Path(base_arg).parent == Path(".") and Path(base_arg).name.removesuffix(".yaml") in builtin_sweeps():
+                problems.error("base", f"{show_value(base_arg)} is a built-in sweep, not a scenario; a sweep's base is "
+                               "a scenario file or a built-in name")
+            else:
+                problems.error("base", f"{show_value(base_arg)} is neither a file next to the sweep file nor a "
+                               f"built-in scenario; built-ins: {', '.join(builtin_scenarios())}")
             return None, None, "the base scenario"
         name = path.name
+        shown = shown_name(base_arg, path)
+    where = f"{shown} (base of {label})"
     try:
-        data = load_yaml(path, name)
-        parse_scenario(data, file=name)
+        data = load_yaml(path, where)
+        if is_sweep_data(data):
+            problems.error("base", f"{shown} is a sweep, not a scenario; a sweep's base is a scenario file or a "
+                           "built-in name")
+            return path, None, name
+        parse_scenario(data, file=where)
     except ScenarioError as exc:
         problems.lines.extend(exc.problems)
         return path, None, name
@@ -236,17 +252,22 @@ def parse_sweep(data: Any, file: Path, label: str | None = None) -> Sweep:
 
     used: dict[tuple[Token, ...], str] = {}
     varied_used: dict[tuple[Token, ...], str] = {}
+    # fields an override sets inside a mapping it gives (robots.b.place: {relative_to: a,
+    # distance: 0.17}): as for a list it gives, a grid or range may vary one of them
+    in_mapping: set[tuple[Token, ...]] = set()
     # The base with the overrides applied so far: grid and random paths are checked
     # against it, so an override that shrinks a list cannot leave an index dangling.
     effective = copy.deepcopy(base_data) if isinstance(base_data, dict) else None
 
     def check(tokens: tuple[Token, ...], where: str, varied: bool = True) -> bool:
-        if tokens in used:
+        if tokens in used and not (varied and tokens in in_mapping and tokens not in varied_used):
             problems.error(where, f"{format_field_path(tokens)} is also set by {used[tokens]}")
             return False
         if varied:
             for other, other_where in used.items():
                 inner, outer = (other, tokens) if len(other) > len(tokens) else (tokens, other)
+                if other == tokens and tokens in in_mapping and other not in varied_used:
+                    continue  # the override gives the mapping, the varied value replaces one field of it
                 if inner[:len(outer)] == outer and (other in varied_used or outer == tokens):
                     problems.error(where, f"{format_field_path(tokens)} overlaps {format_field_path(other)} "
                                    f"({other_where}); one would replace the other")
@@ -263,9 +284,11 @@ def parse_sweep(data: Any, file: Path, label: str | None = None) -> Sweep:
         return True
 
     overrides: list[tuple[str, Any]] = []
-    flat: list[tuple[tuple[Token, ...], str, Any]] = []
+    flat: list[tuple[tuple[Token, ...], str, Any, bool]] = []
     _flatten_overrides(problems, doc.overrides or {}, (), "overrides", flat)
-    for tokens, where, value in flat:
+    for tokens, where, value, nested in flat:
+        if nested:
+            in_mapping.add(tokens)
         if check(tokens, where, varied=False):
             overrides.append((format_field_path(tokens), value))
             if effective is not None:
