@@ -167,10 +167,14 @@ def test_mutual_hold_acts_for_both_robots():
 
 
 def test_density_error_is_folded():
-    from topo_nao.envs.topology_env import _fold
+    """The reward's density term and the run's metrics take |d − d*| modulo π (one function)."""
+    from topo_nao.topology import density_error
 
-    assert _fold(math.pi - 0.1) == pytest.approx(-0.1)
-    assert _fold(0.3) == pytest.approx(0.3)
+    assert density_error(math.pi - 0.1, 0.0) == pytest.approx(0.1)
+    assert density_error(0.3, 0.0) == pytest.approx(0.3)
+    assert density_error(-math.pi / 2, math.pi / 2) == 0.0  # the same density, read at either end
+    assert density_error(np.array([1.56, -1.57]), 1.5707963267948966).tolist() == pytest.approx([0.0108, 0.0008],
+                                                                                              abs=1e-4)
 
 
 def _same(x, y) -> bool:

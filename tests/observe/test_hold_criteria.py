@@ -74,3 +74,22 @@ def test_every_criterion_says_what_it_measures():
     for criterion in REGISTRY.values():  # every judged criterion reads as words, not as 'x (threshold y)'
         if criterion.judge is not None:
             assert criterion.show is not None or criterion.measure, criterion.name
+
+
+def test_a_density_reached_at_the_end_of_its_range_is_no_error():
+    """The density is defined modulo π (folded into (−π/2, π/2]): a twist of the strands to
+    d* = π/2 reads −1.57 once reached, which was judged 3.14 off (density_error_max 0.15)."""
+    from pathlib import Path
+
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+    import tempfile
+
+    key = {"time": 1.0, "writhe": 0.8, "center": [0.5, 0.5], "density": float(np.pi / 2)}
+    with tempfile.TemporaryDirectory() as tmp:
+        metrics = run_scenario(load_scenario("strands", {"duration": 3.0, "pairs[0].schedule[1]": key}),
+                               Path(tmp) / "r", recording=False, progress=False, log=lambda *a, **k: None).metrics
+    pair = metrics["pairs"][0]
+    assert pair["final"]["density"] < 0 < pair["target"]["density"]  # read at the other end of the range
+    assert pair["window"]["density_error_max"] < 0.15 and pair["density_error"] < 0.15
+    assert metrics["criteria"]["density_error_max"]["passed"]

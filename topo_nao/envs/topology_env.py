@@ -85,11 +85,6 @@ _BALANCE_FIELDS = tuple(BalanceSample._fields.index(k) for k in BALANCE_KEYS)
 """Where each of :data:`BALANCE_KEYS` lies in a `BalanceSample`."""
 
 
-def _fold(angle: float) -> float:
-    """An angle difference [rad] folded into [−π/2, π/2] (the density is defined modulo π)."""
-    return angle - math.pi * math.floor(angle / math.pi + 0.5)
-
-
 class TopologyEnv(gym.Env):
     """A topo-nao scenario as a Gymnasium environment.
 
@@ -344,12 +339,14 @@ class TopologyEnv(gym.Env):
         - ``fall``: −1 for each step the episode had left, at the step a robot falls (or the
           physics diverges), else 0.
         """
+        from topo_nao.topology import density_error  # noqa: PLC0415 - the simulation has imported it
+
         obs = self.sim.last_observation
         topo = 0.0
         for p in obs.pairs:
             a, t = p.actual, p.target
             topo += (abs(a.writhe - t.writhe) + abs(a.center[0] - t.center[0]) + abs(a.center[1] - t.center[1])
-                     + DENSITY_WEIGHT * abs(_fold(a.density - t.density)))
+                     + DENSITY_WEIGHT * density_error(a.density, t.density))
         pen_mm = 1e3 * (obs.penetration_m + sum(obs.self_penetration_m[r] for r in self.naos))
         force = 0.0
         for key, (start, lo, hi) in self.bands.items():

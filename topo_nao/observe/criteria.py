@@ -243,7 +243,8 @@ REGISTRY: dict[str, Criterion] = _registry(
     Criterion("center_error_max", "largest |c − c_target| (max of both components) over the hold window "
               "allowed, every pair", judge=lambda t, j: _at_most(j.worst("center_error_max"), t), window=True,
               measure="largest", judges="center", needs=("pair",)),
-    Criterion("density_error_max", "largest |d − d_target| [rad] over the hold window allowed, every pair",
+    Criterion("density_error_max", "largest |d − d_target| [rad] (modulo π, as the density is defined: at most π/2) over "
+              "the hold window allowed, every pair",
               judge=lambda t, j: _at_most(j.worst("density_error_max"), t), window=True, measure="largest",
               unit="rad", judges="density", needs=("pair",)),
     Criterion("writhe_min_abs", "smallest |w| over the hold window required, every pair",

@@ -14,7 +14,7 @@ from numba import njit
 
 from topo_nao.observe.meters import BalanceSample
 from topo_nao.observe.summary import ContactSummary, NeckSummary, PairSummary, QpCounts, TimingStats, WindowErrors
-from topo_nao.topology import TopologyCoordinates
+from topo_nao.topology import TopologyCoordinates, density_error
 
 WRITHE_JUMP = 0.5
 """A per-frame |Δw| above this is the signature of a limb passing through another."""
@@ -152,7 +152,7 @@ class RunMetrics:
             pair, target=target, final=final,
             writhe_error=float(abs(final.writhe - target.writhe)),
             center_error=float(max(abs(final.center[0] - target.center[0]), abs(final.center[1] - target.center[1]))),
-            density_error=float(abs(final.density - target.density)),
+            density_error=density_error(final.density, target.density),
             max_writhe_jump=float(np.max(np.abs(np.diff(w)))) if len(w) > 1 else 0.0,
             max_abs_writhe=float(np.max(np.abs(w))),
             writhe_error_series_max=float(np.max(np.abs(w - tw))),
@@ -187,7 +187,7 @@ class RunMetrics:
         return WindowErrors((float(self.times[sel[0]]), float(self.times[sel[-1]])),
                             writhe_error_max=float(np.max(np.abs(w - tw))),
                             center_error_max=float(np.max(np.abs(center - tc))),
-                            density_error_max=float(np.max(np.abs(density - td))),
+                            density_error_max=float(np.max(density_error(density, td))),
                             min_abs_writhe=float(np.min(np.abs(w))))
 
     def contact_summary(self, key: str, t0: float, t1: float = math.inf,

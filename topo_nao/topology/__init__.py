@@ -43,6 +43,7 @@ import numpy as np
 from topo_nao.topology.coordinates import (
     TopologyCoordinates,
     block_coordinates,
+    density_error,
     interaction_mass,
     interpolate_coordinates,
     topology_coordinates,
@@ -77,6 +78,7 @@ __all__ = [
     "accumulate_point_gradient",
     "accumulate_segment_gradient",
     "block_coordinates",
+    "density_error",
     "desired_writhe_matrix",
     "desired_writhe_matrix_info",
     "gli",

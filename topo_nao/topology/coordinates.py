@@ -52,6 +52,14 @@ def _fold_density(d):
     return d
 
 
+def density_error(density, target):
+    """|d − d*| [rad] of densities (floats or arrays), taken modulo π as the density is
+    defined: at most π/2 (a density reached at +π/2 that reads −π/2 is no error)."""
+    diff = np.asarray(density, dtype=float) - np.asarray(target, dtype=float)
+    folded = np.abs(diff - np.pi * np.floor(diff / np.pi + 0.5))
+    return float(folded) if folded.ndim == 0 else folded
+
+
 @_jit
 def _measure_kernel(T):
     """(w, M, c1, c2, d) of a writhe matrix T (n1, n2), ref §3."""
