@@ -950,6 +950,23 @@ def test_time_steps_at_their_limits_are_allowed_and_a_fractional_frame_count_ref
     parse_scenario(_holding(duration=8.0), file="h.yaml")  # 399.99999999999994 frames in floating point
 
 
+def test_a_motion_faster_than_the_frames_and_a_push_shorter_than_a_step_are_refused():
+    """A scripted sine of period 0.001 s, set once a 0.02 s frame, never moved the joint
+    (its runs were bit-identical to no motion); a 0.1 ms push acted for no step or for a
+    whole 2 ms one (20 times its impulse)."""
+    data = copy.deepcopy(SCENARIOS["partner-moves"])
+    data["partner_motion"]["b"][0]["period"] = 0.001
+    data["disturbances"] = [{"body": "a/torso", "force": [1000.0, 0.0, 0.0], "start": 1.0, "duration": 0.0001}]
+    assert problems_of(data, "pm.yaml") == [
+        "pm.yaml: partner_motion.b[0].period: 0.001 s is shorter than two control frames (0.04 s): the scripted "
+        "target is set once a frame, so a faster sine aliases (a period that divides control_dt never moves the joint)",
+        "pm.yaml: disturbances[0].duration: 0.0001 s is shorter than one physics step (0.002 s): a push acts for "
+        "whole steps (this one for a whole step or none, by where it starts); give at least physics_dt"]
+    data["partner_motion"]["b"][0]["period"] = 0.04
+    data["disturbances"][0]["duration"] = 0.002
+    parse_scenario(data, file="pm.yaml")
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

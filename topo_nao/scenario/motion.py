@@ -41,9 +41,13 @@ def check_targets(problems: Problems, entries: Sequence[PositionTarget | None], 
 
 
 def check_partner_motion(problems: Problems, entries: Mapping[str, Sequence[JointSine | None]],
-                         robots: Mapping[str, RobotConfig], given: tuple) -> dict[str, tuple[JointSine, ...]]:
+                         robots: Mapping[str, RobotConfig], given: tuple,
+                         control_dt: float | None = None) -> dict[str, tuple[JointSine, ...]]:
     """Robot → its scripted joint motions: robots that are not controlled, hinge joints of
-    their model, not a joint that follows another (the Nao's RHipYawPitch)."""
+    their model, not a joint that follows another (the Nao's RHipYawPitch), each period at
+    least two control frames (``control_dt`` [s]; None: not checked): the target is set
+    once a frame, and a faster sine aliases (one whose period divides control_dt never
+    moves the joint)."""
     from topo_nao.robots.catalog import joint_names, joint_ranges
     from topo_nao.robots.nao_limits import COUPLED_JOINTS
 
@@ -61,6 +65,10 @@ def check_partner_motion(problems: Problems, entries: Mapping[str, Sequence[Join
         for i, motion in enumerate(motions):
             if motion is None:
                 continue
+            if control_dt and motion.period < 2 * control_dt * (1 - 1e-9):
+                problems.error(f"{path}[{i}].period", f"{motion.period:g} s is shorter than two control frames "
+                               f"({2 * control_dt:g} s): the scripted target is set once a frame, so a faster sine "
+                               "aliases (a period that divides control_dt never moves the joint)")
             where = f"{path}[{i}].joint"
             if motion.joint not in valid:
                 problems.error(where, f"unknown joint {motion.joint!r}; joints: {', '.join(sorted(valid))}")
@@ -101,7 +109,10 @@ def check_motion_scale(problems: Problems, entries: Mapping[str, Mapping[str, fl
 
 
 def check_disturbances(problems: Problems, entries: Sequence[Disturbance | None], robots: Mapping[str, RobotConfig],
-                       given: tuple, mode: str | None) -> list[Disturbance]:
+                       given: tuple, mode: str | None, physics_dt: float | None = None) -> list[Disturbance]:
+    """The pushes: dynamic mode only, a body of a robot of the scene, each lasting at least
+    one physics step (``physics_dt`` [s]; None: not checked): a push acts for whole steps,
+    so a shorter one acted for a whole step or for none, by where it started."""
     from topo_nao.robots.catalog import body_names
 
     if entries and mode == "kinematic":
@@ -110,6 +121,10 @@ def check_disturbances(problems: Problems, entries: Sequence[Disturbance | None]
     for k, push in enumerate(entries):
         if push is None:
             continue
+        if physics_dt and push.duration < physics_dt * (1 - 1e-9):
+            problems.error(f"disturbances[{k}].duration", f"{push.duration:g} s is shorter than one physics step "
+                           f"({physics_dt:g} s): a push acts for whole steps (this one for a whole step or none, by "
+                           "where it starts); give at least physics_dt")
         where = f"disturbances[{k}].body"
         robot_name, body = push.body.split("/")
         robot = check_robot_name(problems, robot_name, where, robots, given)

@@ -59,9 +59,9 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     pairs = check_pairs(problems, doc.pairs or [], robots, given,
                         constraints.robot_distance if constraints is not None else None)
     targets = check_targets(problems, doc.targets or [], robots, given)
-    partner_motion = check_partner_motion(problems, doc.partner_motion or {}, robots, given)
+    partner_motion = check_partner_motion(problems, doc.partner_motion or {}, robots, given, doc.control_dt)
     motion_scale = check_motion_scale(problems, doc.motion_scale or {}, partner_motion, data.get("partner_motion"))
-    disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode)
+    disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode, doc.physics_dt)
     check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt)
     success = _success(problems, doc.success, data.get("success"), doc.duration, doc.control_dt)
     comparison = doc.comparison

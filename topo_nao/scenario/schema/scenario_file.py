@@ -174,7 +174,7 @@ class JointSine(Declared):
 
     joint: Text = F(doc="a hinge joint of the robot (not the Nao's RHipYawPitch: it follows LHipYawPitch)")
     amplitude: Number = F(doc="of the swing", unit="rad", ge=-3.0, le=3.0)
-    period: Number = F(doc="of the swing", unit="s", ge=1e-3, le=MAX_DURATION)
+    period: Number = F(doc="of the swing, at least two control frames", unit="s", ge=1e-3, le=MAX_DURATION)
     phase: Number = F(0.0, "of the sine", unit="rad", ge=-100.0, le=100.0)
     start: Number = F(0.0, "when the motion starts", unit="s", **TIME_S)
     ramp: Number = F(1.0, "time over which it fades in from start", unit="s", **TIME_S)
@@ -190,7 +190,7 @@ class Disturbance(Declared):
     body: BodyText = F(doc="'<robot>/<body>', a body of the robot's MJCF (a/torso, a/Head, ...)")
     force: Vector3 = F(doc="world frame, at the body's centre of mass", unit="N")
     start: Number = F(doc="when the push starts", unit="s", **TIME_S)
-    duration: Number = F(doc="how long it lasts", unit="s", gt=0.0, le=MAX_DURATION)
+    duration: Number = F(doc="how long it lasts, at least one physics step", unit="s", gt=0.0, le=MAX_DURATION)
     torque: Vector3 = F((0.0, 0.0, 0.0), "world frame", unit="N m")
 
 
