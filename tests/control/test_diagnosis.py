@@ -143,3 +143,15 @@ def test_a_hold_blocked_by_the_partners_body_says_so(tmp_path):
     assert diagnosis["active_share"]["robot_distance"] > 0.9 and diagnosis["blocked_share"] > 0.5
     [line] = [line for line in proc.stdout.splitlines() if line.startswith("  warning: pair hold")]
     assert "robot–robot distance rows active on" in line and "blocked by b's body on" in line, line
+
+
+def test_a_window_the_qp_mostly_failed_on_is_said_as_such():
+    """With every frame of the window a QP fallback the rows' shares are all 0: the line said
+    'no hard row active of the window's frames' (writhe_weight 1e6 on holding)."""
+    diagnosis = {"writhe": -0.05, "target_writhe": -0.45, "writhe_error_trend_per_s": 0.0, "frames": 51,
+                 "unsolved_frames": 51, "active_share": {"sigma": 0.0}, "held_back": 0, "held_back_share": 0.0,
+                 "partner": "b", "blocked_share": 0.0}
+    assert stall_words(diagnosis) == ("writhe stalled at -0.05 (target -0.45): the QP failed on 51 of the window's 51 "
+                                      "frames (each fell back to Δq = 0: the controller did not move the robots "
+                                      "there)")
+    assert stall_words({**diagnosis, "unsolved_frames": 10}).endswith("no hard row active of the window's frames")

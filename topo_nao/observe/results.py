@@ -202,6 +202,10 @@ def stall_words(diagnosis: Mapping) -> str:
     shares = sorted(((s, f) for f, s in diagnosis["active_share"].items() if s > 0), key=lambda x: -x[0])
     rows = ", ".join(f"{FAMILY_WORDS[f]} {'on' if f == 'contact' else 'rows active on'} {100 * s:.0f} %"
                      for s, f in shares[:3]) or "no hard row active"
+    frames, unsolved = diagnosis.get("frames") or 0, diagnosis.get("unsolved_frames") or 0
+    if frames and unsolved >= 0.5 * frames:  # the rows say nothing of frames the QP did not solve
+        return (f"writhe {how} at {w:+.2f} (target {target:+.2f}): the QP failed on {unsolved} of the window's "
+                f"{frames} frames (each fell back to Δq = 0: the controller did not move the robots there)")
     words = f"writhe {how} at {w:+.2f} (target {target:+.2f}): {rows} of the window's frames"
     if diagnosis["held_back"]:
         words += (f"; the objective's own step would reduce the error on {100 * diagnosis['held_back_share']:.0f} %, "
@@ -236,7 +240,7 @@ def reach_words(name: str, robot: Mapping) -> str:
             why.append(f"{words} on {100 * limits[key]:.0f} %")
     stance = "stayed upright" if not robot.get("fell") else "fell"
     return (f"what limited {name}'s reach: "
-            f"{', '.join(why) or 'no joint range, tilt or balance bound (the posture the objective chose)'}; "
+            f"{', '.join(why) or 'no arm joint at the end of its range, no tilt or balance bound'}; "
             f"{name} {stance}")
 
 
