@@ -315,3 +315,23 @@ def test_docs_tables_follow_the_runs(session_runs):
     assert after["builtins"] != before["builtins"] and after["experiments"] != before["experiments"]
     assert after["frozen-peer"] != before["frozen-peer"]
     assert after["fig8-routes"] == before["fig8-routes"]  # interpolation unchanged
+
+
+
+@pytest.mark.slow
+def test_a_missed_variant_line_names_the_criteria_it_missed(tmp_path):
+    """The terminal said '[MISS] variant tips: missed its criteria' (which ones were in
+    metrics.json only). Built from a morphology run's metrics.json, one variant marked missed."""
+    from topo_nao.app.commands.terminal import summary_lines
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+
+    result = run_scenario(load_scenario("morphology", {"duration": 5.0}), tmp_path / "m", recording=False,
+                          progress=False, log=lambda *a, **k: None)
+    metrics = json.loads((result.out_dir / "metrics.json").read_text())
+    own = metrics["variants"]["b-small"]["criteria"]
+    own["upright"]["passed"] = own["writhe_error_max"]["passed"] = False
+    metrics["criteria"]["variant b-small"]["passed"] = False
+    lines = summary_lines(metrics)
+    assert "  [MISS] variant b-small: missed upright, writhe_error_max" in lines, lines
+    assert "  [ok  ] variant long-arms: met its criteria" in lines, lines

@@ -50,8 +50,11 @@ def summary_lines(metrics: dict) -> list[str]:
             shown = c["note"]
         elif criterion is not None:
             shown = criterion.shown(c["value"], c["threshold"])
-        else:  # a variant's own outcome
-            shown = "met its criteria" if c["passed"] else "missed its criteria"
+        else:  # a variant's own outcome: which of its criteria it missed
+            own = (metrics.get("variants") or {}).get(name.removeprefix("variant "), {}).get("criteria") or {}
+            missed = [k for k, v in own.items() if not v.get("passed", True)]
+            shown = ("met its criteria" if c["passed"] else
+                     f"missed {', '.join(missed)}" if missed else "missed its criteria")
         lines.append(f"  [{mark}] {name}: {shown}")
     return lines
 
