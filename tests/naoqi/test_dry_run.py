@@ -52,6 +52,10 @@ def test_dry_run_of_holding_holds_and_b_closer_breaks_the_force_limit(export, tm
     assert not any(r["fell"] for r in m["robots"].values())
     assert np.max(np.abs(_cmd(out) - _cmd(closed.out))) < 1e-6  # the trajectory's keys, cycle by cycle
     assert "controlled: false" in (out / "scenario.yaml").read_text()
+    # its record is drawn like any run's (plot, render read it: every robot driven or still,
+    # no robot controlled, which no scenario to run may be; was exit 2 'no robot is controlled')
+    assert main(["plot", str(out), "--out", str(tmp_path / "open.png")]) == 0
+    assert main(["validate", str(out / "scenario.yaml")]) == 2  # not a scenario to run as it stands
     # the control: b 1 cm closer; the open-loop arms close as far as before and squeeze too hard
     data = yaml.safe_load((ROOT / "scenarios" / "holding.yaml").read_text())
     data["robots"]["b"]["x"] = 0.16

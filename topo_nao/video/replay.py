@@ -52,10 +52,7 @@ class RunReplay:
 
         run_dir = Path(run_dir)
         check_run_dir(run_dir)
-        try:
-            scenario = load_scenario(run_dir / "scenario.yaml")
-        except ScenarioError as exc:
-            raise InputError(exc.problems) from None
+        scenario = _recorded_scenario(run_dir / "scenario.yaml")
         model = build_scene(scenario.robots, timestep=scenario.physics_dt)
         header, rows = read_joints_csv(run_dir / "joints.csv")
         series_header, series = read_joints_csv(run_dir / "timeseries.csv")
@@ -107,3 +104,33 @@ def qpos_columns(model: mujoco.MjModel, header: list[str], file: Path) -> tuple[
             cols.append(column_of[key])
             adrs.append(adr + k)
     return cols, adrs
+
+
+def _recorded_scenario(path: Path):
+    """The scenario a run directory's ``scenario.yaml`` records, for drawing it. A run whose
+    robots were driven from outside (``dry-run``, ``serve``) records them ``controlled:
+    false``, which no scenario to run may have for all its robots; what a replay needs of it
+    (the bodies, their placement, the pairs) is read with every robot controlled and no
+    scripted motion instead (nothing is simulated). Any other problem is the file's.
+
+    Raises:
+        InputError: the file's own problems.
+    """
+    from topo_nao.scenario import load_scenario, load_yaml
+
+    try:
+        return load_scenario(path)
+    except ScenarioError as exc:
+        problems = exc.problems
+    try:
+        data = load_yaml(path)
+    except ScenarioError:
+        raise InputError(problems) from None
+    robots = data.get("robots") if isinstance(data, dict) else None
+    if isinstance(robots, dict):
+        drawn = {f"robots.{name}.controlled": True for name in robots} | {"partner_motion": None}
+        try:
+            return load_scenario(path, drawn)
+        except ScenarioError:
+            pass
+    raise InputError(problems) from None
