@@ -154,4 +154,24 @@ def test_a_window_the_qp_mostly_failed_on_is_said_as_such():
     assert stall_words(diagnosis) == ("writhe stalled at -0.05 (target -0.45): the QP failed on 51 of the window's 51 "
                                       "frames (each fell back to Δq = 0: the controller did not move the robots "
                                       "there)")
-    assert stall_words({**diagnosis, "unsolved_frames": 10}).endswith("no hard row active of the window's frames")
+    assert stall_words({**diagnosis, "unsolved_frames": 10}).endswith("no hard row active on any of the window's "
+                                                                      "frames")
+
+
+def test_a_hold_whose_holder_is_driven_from_outside_does_not_blame_the_rows():
+    """A served run whose client never moved a (serve holding, no client) said 'writhe stalled
+    …: no hard row active of the window's frames', the controller's rows of a robot it does
+    not move."""
+    from topo_nao.observe.results import stall_warnings
+
+    diagnosis = {"holder": "a", "partner": "b", "writhe": -0.23, "target_writhe": -0.45, "frames": 100,
+                 "unsolved_frames": 0, "writhe_error_trend_per_s": 0.0, "active_share": {}, "held_back": 0,
+                 "held_back_share": 0.0, "blocked_share": 0.0}
+    metrics = {"criteria": {"writhe_error_max": {"value": 0.22, "threshold": 0.1, "passed": False}},
+               "pairs": [{"name": "hold", "diagnosis": diagnosis}],
+               "robots": {"a": {"controlled": False, "reach_limits": None}, "b": {"controlled": False}}}
+    assert stall_warnings(metrics) == ["pair hold missed writhe_error_max 0.22 (allowed 0.1): its holder a is not "
+                                       "topology-controlled (driven from outside, or still): the controller's rows did "
+                                       "not move it"]
+    metrics["robots"]["a"]["controlled"] = True
+    assert stall_warnings(metrics)[0].endswith("no hard row active on any of the window's frames")

@@ -178,8 +178,13 @@ def stall_warnings(metrics: Mapping) -> list[str]:
         diagnosis = pair.get("diagnosis")
         if diagnosis is None:
             continue
-        line = f"pair {pair['name']} missed {'; '.join(missed)}: {stall_words(diagnosis)}"
         holder = diagnosis["holder"]
+        if metrics["robots"].get(holder, {}).get("controlled") is False:  # driven from outside, or still
+            out.append(f"pair {pair['name']} missed {'; '.join(missed)}: its holder {holder} is not topology-"
+                       "controlled (driven from outside, or still): the controller's rows did not move it")
+            told.add(holder)
+            continue
+        line = f"pair {pair['name']} missed {'; '.join(missed)}: {stall_words(diagnosis)}"
         if holder not in told and metrics["robots"].get(holder, {}).get("reach_limits") is not None:
             told.add(holder)
             line += f"; {reach_words(holder, metrics['robots'][holder])}"
@@ -201,7 +206,7 @@ def stall_words(diagnosis: Mapping) -> str:
     how = "stalled" if trend is None or abs(trend) < STALLED_TREND else ("still falling" if trend < 0 else "growing")
     shares = sorted(((s, f) for f, s in diagnosis["active_share"].items() if s > 0), key=lambda x: -x[0])
     rows = ", ".join(f"{FAMILY_WORDS[f]} {'on' if f == 'contact' else 'rows active on'} {100 * s:.0f} %"
-                     for s, f in shares[:3]) or "no hard row active"
+                     for s, f in shares[:3]) or "no hard row active on any"
     frames, unsolved = diagnosis.get("frames") or 0, diagnosis.get("unsolved_frames") or 0
     if frames and unsolved >= 0.5 * frames:  # the rows say nothing of frames the QP did not solve
         return (f"writhe {how} at {w:+.2f} (target {target:+.2f}): the QP failed on {unsolved} of the window's "
