@@ -72,7 +72,7 @@ def test_dry_run_of_holding_holds_and_b_closer_breaks_the_force_limit(export, tm
     (["holding", "--motion", "a=DIR"], "DIR: --motion a: is a directory, not a trajectory file"),
     (["holding", "--motion", "z=TRAJ"], "no robot 'z'"),
     (["strands", "--motion", "a=TRAJ"], "not a Nao"),
-    (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "names a robot twice"),
+    (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "robots: a named more than once"),
     (["holding", "--motion", "a=LATE"], "LATE: --motion a: HeadYaw at t = 100000.000 s: key time 100000 is outside "
                                         "(0, 3600] s (the longest motion topo-nao serve accepts in one call); "
                                         "nothing replayed"),

@@ -65,7 +65,9 @@ def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_
         elif scenario.robot(r).model != "nao":
             problems.append(f"{file}: robots.{r}.model: {scenario.robot(r).model!r}, not a Nao")
     if len(set(robots)) != len(robots):
-        problems.append(f"{file}: robots: {robots} names a robot twice")
+        twice = sorted({r for r in robots if robots.count(r) > 1})
+        problems.append(f"{file}: robots: {', '.join(twice)} named more than once (each robot is driven by one "
+                        "--motion or --robot)")
     if problems:
         raise ScenarioError(problems)
 

@@ -76,7 +76,8 @@ def _more(violations: list) -> str:
 def _extent(traj) -> str:
     keys = max(len(t) for t in traj.times)
     end = max(float(t[-1]) for t in traj.times)
-    return f"{len(traj.names)} joints, {keys} keys, up to t = {end:.2f} s"
+    joints = len(traj.names)
+    return f"{joints} joint{'' if joints == 1 else 's'}, {keys} key{'' if keys == 1 else 's'}, up to t = {end:.2f} s"
 
 
 def serve(args) -> int:
