@@ -223,6 +223,13 @@ def test_check_applies_the_served_time_bound(tmp_path):
                                    "(the longest motion topo-nao serve accepts in one call)")
 
 
+def test_check_counts_in_words(tmp_path):
+    one = tmp_path / "one.json"
+    one.write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[1.0]], "isAbsolute": True}))
+    proc = topo_nao("export", "--check", one)
+    assert proc.returncode == 0 and "1 joint, 1 key, up to t = 1.00 s" in proc.stdout, (proc.stdout, proc.stderr)
+
+
 def test_strand_runs_have_nothing_to_export(tmp_path):
     out = tmp_path / "strands"
     assert topo_nao("run", "strands", "--duration", "0.1", "--no-recording", "--quiet", "--out", out).returncode in (0, 1)
