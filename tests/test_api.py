@@ -128,3 +128,26 @@ def test_misused_calls_say_what_they_expect():
                                         "got tuple"):
         sim.step({"hold": (-0.4, (0.5, 0.3), 0.6)})
     sim.step()  # and it goes on
+
+
+def test_targets_are_checked_by_every_entry_point():
+    """begin_frame and finish took a target for an unknown pair and ignored it, and a tuple
+    target reached the controller (an AttributeError); TopologyController.solve raised a
+    bare KeyError for a missing pair and ignored an unknown one. One check refuses them all."""
+
+    sim = topo_nao.Simulation(topo_nao.load_scenario("holding", {"duration": 0.1, **KINEMATIC}))
+    target = topo_nao.TopologyCoordinates(-0.3, (0.5, 0.3), 0.6)
+    for call in (sim.begin_frame, sim.step, lambda t: sim.finish(targets=t)):
+        with pytest.raises(ValueError, match=r"^targets: no pair 'nope' in scenario holding; pairs: hold$"):
+            call({"nope": target})
+        with pytest.raises(TypeError, match=r"^targets\['hold'\]: expected TopologyCoordinates\(writhe, center, "
+                                            r"density\), got tuple$"):
+            call({"hold": (-0.3, (0.5, 0.3), 0.6)})
+    assert sim.frame == 0 and sim.observer.frames == 0  # nothing solved, observed or advanced
+    q = sim.planned_configuration()
+    with pytest.raises(ValueError, match=r"^targets: no target for pair 'hold'; the controller solves every pair, "
+                                         r"give one each: hold$"):
+        sim.controller.solve(q, {})
+    with pytest.raises(ValueError, match=r"^targets: no pair 'x' in the controller; pairs: hold$"):
+        sim.controller.solve(q, {"hold": target, "x": target})
+    assert sim.controller.solve(q, {"hold": target}).solved

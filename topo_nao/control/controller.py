@@ -56,6 +56,36 @@ if TYPE_CHECKING:
     from topo_nao.scenario import ConstraintConfig, ControllerConfig, PairConfig, PositionTarget, RobotConfig
 
 
+def check_pair_targets(targets: Mapping[str, TopologyCoordinates] | None, pairs: Sequence[str], where: str,
+                       every: bool = False) -> None:
+    """Refuse targets that name a pair ``where`` (``scenario holding``) does not have, that
+    are not :class:`~topo_nao.topology.TopologyCoordinates`, or (``every``) that leave a pair
+    out: the one check of :meth:`TopologyController.solve` (every pair) and of the
+    simulation's ``step``, ``begin_frame`` and ``finish`` (some pairs; the others follow
+    their schedules).
+
+    Raises:
+        TypeError: ``targets`` is not a mapping, or a target is not TopologyCoordinates.
+        ValueError: an unknown pair (``every``: or a missing one), with the pairs there are.
+    """
+    if targets is not None and not isinstance(targets, Mapping):
+        raise TypeError(f"targets: expected a mapping of pair name to TopologyCoordinates, got "
+                        f"{type(targets).__name__}")
+    targets = targets or {}
+    unknown = [name for name in targets if name not in pairs]
+    if unknown:
+        raise ValueError(f"targets: no pair {unknown[0]!r} in {where}; pairs: {', '.join(pairs) or 'none'}")
+    if every:
+        missing = [name for name in pairs if name not in targets]
+        if missing:
+            raise ValueError(f"targets: no target for pair {missing[0]!r}; {where} solves every pair, give one "
+                             f"each: {', '.join(pairs)}")
+    for name, target in targets.items():
+        if not isinstance(target, TopologyCoordinates):
+            raise TypeError(f"targets[{name!r}]: expected TopologyCoordinates(writhe, center, density), got "
+                            f"{type(target).__name__}")
+
+
 @dataclass(frozen=True)
 class PairState:
     """One controlled pair in one frame: measured and target coordinates and matrices.
@@ -155,6 +185,7 @@ class TopologyController:
         self._desired_cache: dict[str, tuple[TopologyCoordinates, np.ndarray]] = {}
         self.last_problem: FrameProblem | None = None
         """The problem of the latest :meth:`solve` (what the stall diagnosis reads, control/diagnosis.py)."""
+        self._pair_names = tuple(p.name for p in self.pairs)
 
     def set_columns(self, columns: tuple[int, int] | None) -> None:
         """Form the frame's rows over the dofs ``columns`` (first, end) from now on (None:
@@ -309,7 +340,13 @@ class TopologyController:
             targets: pair name → target topology coordinates.
             t: time [s] (activates position targets).
             holds, yields: the contact holds' depths and yields this frame (:meth:`hold_depths`).
+
+        Raises:
+            ValueError: ``targets`` leaves out a pair or names one the scene does not have;
+                ``qpos`` of another shape.
+            TypeError: a target that is not TopologyCoordinates.
         """
+        check_pair_targets(targets, self._pair_names, "the controller", every=True)
         q = np.asarray(qpos, dtype=float)
         if q.shape == (self.model.nq,) and not np.isfinite(q).all():
             return self._non_finite_frame(targets)  # as a frame whose QP data are not finite

@@ -25,7 +25,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from topo_nao.control.controller import FrameResult, TopologyController
+from topo_nao.control.controller import FrameResult, TopologyController, check_pair_targets
 from topo_nao.control.diagnosis import StallDiagnosis
 from topo_nao.observe import results
 from topo_nao.observe.contact import PairContact, StepContacts
@@ -93,6 +93,7 @@ class Simulation:
             self.model, sc.robots, sc.pairs, sc.constraints, sc.controller, sc.control_dt, qpos0,
             targets=sc.targets, feet_feedback=not self.dynamic)
         self.schedules = {p.name: CoordinateSchedule(p.schedule) for p in sc.pairs}
+        self._pair_names = tuple(self.schedules)
         self.pushes = Pushes(self.model, sc.disturbances) if sc.disturbances else None
         self.substeps = max(1, round(sc.control_dt / sc.physics_dt))
         self.frames = round(sc.duration / sc.control_dt)
@@ -244,8 +245,15 @@ class Simulation:
         (the Gymnasium environment, :mod:`topo_nao.envs`, reads its observation and the
         controller's step here, then sets its drive's action): solve at the current state
         toward the schedules' targets (``targets`` replacing some), observe and record the
-        frame (`last_observation`); then `advance` with the result returned (or another)."""
+        frame (`last_observation`); then `advance` with the result returned (or another).
+        ``targets`` as in `step` (refused the same way)."""
+        self._check_targets(targets)
         return self._solve_and_observe(targets)
+
+    def _check_targets(self, targets: Mapping[str, TopologyCoordinates] | None) -> None:
+        """`step`'s, `begin_frame`'s and `finish`'s targets: pairs of the scenario, each
+        TopologyCoordinates (:func:`~topo_nao.control.controller.check_pair_targets`)."""
+        check_pair_targets(targets, self._pair_names, f"scenario {self.scenario.name}")
 
     def _comply(self, t: float) -> None:
         """The arm admittance of the contact holds (:mod:`topo_nao.sim.arm_admittance`), with
@@ -289,13 +297,7 @@ class Simulation:
         serve`` runs); `iter_frames` stops at it.
         """
         sc = self.scenario
-        unknown = set(targets or {}) - set(self.schedules)
-        if unknown:
-            raise ValueError(f"no pair {sorted(unknown)[0]!r} in scenario {sc.name}; pairs: {', '.join(self.schedules)}")
-        for name, target in (targets or {}).items():
-            if not isinstance(target, TopologyCoordinates):
-                raise TypeError(f"targets[{name!r}]: expected TopologyCoordinates(writhe, center, density), got "
-                                f"{type(target).__name__}")
+        self._check_targets(targets)
         result = self._solve_and_observe(targets)
         self.advance(result)
         why = self.divergence()
@@ -323,7 +325,11 @@ class Simulation:
         success criteria; written with the run directory's other files (scenario.yaml,
         timeseries.csv, joints.csv) when ``out_dir`` is given. ``targets`` as in `step`
         (the final frame's, for a run that steered some pairs itself). Call it at the end; the
-        final state is recorded once, however often it is called."""
+        final state is recorded once, however often it is called.
+
+        Raises:
+            ValueError, TypeError: ``targets`` as `step` refuses them."""
+        self._check_targets(targets)
         if self._observed_frame != self._next_frame:  # the final state, as `run` ends (once:
             self._solve_and_observe(targets)         # a Gymnasium step has observed it already)
         metrics = self.results("completed", time.perf_counter() - self._created)
