@@ -258,3 +258,13 @@ def test_a_run_replacing_an_earlier_one_removes_its_exported_trajectories(tmp_pa
     assert topo_nao("export", out, "--robot", "a").returncode == 0 and (out / "trajectory-a.json").is_file()
     proc = topo_nao("run", "holding", "--duration", "0.3", "--no-recording", "--out", out)
     assert not (out / "trajectory-a.json").exists() and "trajectory-a.json" in proc.stderr
+
+
+def test_a_trajectory_source_other_than_cmd_or_meas_is_refused(tmp_path):
+    """source="foo" used to read as a missing joints.csv column ("(header): no column
+    'a/HeadYaw/foo'"); the argument itself is named now, before the run is read."""
+    from topo_nao.export.formats import robot_trajectory
+
+    with pytest.raises(ValueError, match=r"^source: 'foo'; one of cmd, meas \(the servo targets or the measured "
+                                         r"angles\)$"):
+        robot_trajectory(tmp_path, "a", source="foo")

@@ -80,13 +80,21 @@ def _scenario_robots(run_dir: Path) -> dict[str, dict]:
     return robots
 
 
+SOURCES = ("cmd", "meas")
+"""What a trajectory of a run is made of: the commanded servo targets or the measured angles
+(joints.csv's ``<robot>/<joint>/cmd`` and ``/meas`` columns)."""
+
+
 def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Trajectory:
     """The trajectory of one Nao of a run: its 25 motors' ``cmd`` (servo targets) or
     ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``.
 
     Raises:
+        ValueError: ``source`` is neither ``cmd`` nor ``meas``.
         InputError: not a run directory, no such robot, not a Nao, a corrupt joints.csv.
     """
+    if source not in SOURCES:
+        raise ValueError(f"source: {source!r}; one of {', '.join(SOURCES)} (the servo targets or the measured angles)")
     run_dir = Path(run_dir)
     robots = _scenario_robots(run_dir)
     if robot not in robots:
