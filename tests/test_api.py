@@ -151,3 +151,32 @@ def test_targets_are_checked_by_every_entry_point():
     with pytest.raises(ValueError, match=r"^targets: no pair 'x' in the controller; pairs: hold$"):
         sim.controller.solve(q, {"hold": target, "x": target})
     assert sim.controller.solve(q, {"hold": target}).solved
+
+
+def test_run_scenario_records_what_it_did_as_the_command_line_does(tmp_path):
+    """run_scenario(recording=False) wrote no recording.rrd but a scenario.yaml saying
+    ``recording: enabled: true``; the keyword now sets the run's recording.enabled, so the
+    API's run and ``topo-nao run --no-recording`` of the same scenario write the same files."""
+    from cli_inputs import call
+
+    scenario = topo_nao.load_scenario("holding", {"duration": 0.1})
+    assert scenario.recording.enabled
+    result = run_scenario(scenario, tmp_path / "api", recording=False, progress=False, log=lambda *a: None)
+    code, _, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--quiet", "--out", tmp_path / "cli")
+    assert code == result.exit_code, err
+    assert not (tmp_path / "api" / "recording.rrd").exists()
+    api, cli = ((tmp_path / d / "scenario.yaml").read_text() for d in ("api", "cli"))
+    assert "enabled: false" in api and api == cli
+    assert (tmp_path / "api" / "joints.csv").read_bytes() == (tmp_path / "cli" / "joints.csv").read_bytes()
+
+    def series(run: str) -> list[list[str]]:  # timeseries.csv without its timings [ms]
+        rows = [line.split(",") for line in (tmp_path / run / "timeseries.csv").read_text().splitlines()]
+        keep = [k for k, name in enumerate(rows[0]) if not name.endswith("_ms")]
+        return [[row[k] for k in keep] for row in rows]
+
+    assert series("api") == series("cli")
+    assert result.metrics["criteria"] == __import__("json").loads((tmp_path / "cli" / "metrics.json").read_text())[
+        "criteria"]
+    with pytest.raises(TypeError, match=r"^recording: 'no'; True, False or None"):
+        run_scenario(scenario, tmp_path / "x", recording="no")
+

@@ -5,6 +5,7 @@ with what was recorded kept (``metrics.json`` aborted, ``error.log``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -46,7 +47,9 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     Args:
         scenario: validated scenario.
         out_dir: run directory (default ``runs/<scenario>-<timestamp>``).
-        recording: write recording.rrd (default: the scenario's recording.enabled).
+        recording: write recording.rrd (default: the scenario's recording.enabled); given,
+            it becomes the run's ``recording.enabled``, so that its scenario.yaml says what
+            was done (as ``topo-nao run --no-recording`` writes it).
         viewer: open the MuJoCo passive viewer (needs a display).
         progress: show a progress bar (default: when stderr is a terminal and the run is
             longer than a couple of seconds).
@@ -57,8 +60,12 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     Returns:
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
     """
+    if recording is not None and not isinstance(recording, bool):
+        raise TypeError(f"recording: {recording!r}; True, False or None (the scenario's recording.enabled)")
     if out_dir is not None:
         check_run_out_dir(out_dir)  # an unusable --out fails before the scene is built
+    if recording is not None and isinstance(scenario, Scenario):
+        scenario = _with_recording(scenario, recording)
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
     peer_sims = peer_simulations(scenario)  # and invalid peers
@@ -80,6 +87,22 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         reason = one_line(f"{type(exc).__name__}: {exc}")[:300]
         _write_aborted(sim, out_dir, f"internal error: {reason}")
         raise RunAborted(reason, out_dir, logged) from exc
+
+
+def _with_recording(scenario: Scenario, enabled: bool) -> Scenario:
+    """``scenario`` (its variants and peers too) with ``recording.enabled`` set: what the
+    command line's ``--no-recording`` override makes of the file."""
+    if scenario.recording.enabled == enabled and all(v.scenario.recording.enabled == enabled
+                                                     for v in (*scenario.variants, *scenario.peers)):
+        return scenario
+
+    def recorded(sc: Scenario) -> Scenario:
+        return dataclasses.replace(sc, recording=sc.recording.model_copy(update={"enabled": enabled}))
+
+    return dataclasses.replace(
+        recorded(scenario),
+        variants=tuple(dataclasses.replace(v, scenario=recorded(v.scenario)) for v in scenario.variants),
+        peers=tuple(dataclasses.replace(p, scenario=recorded(p.scenario)) for p in scenario.peers))
 
 
 def _read_metrics(out_dir: Path) -> dict:
