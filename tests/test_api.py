@@ -180,3 +180,14 @@ def test_run_scenario_records_what_it_did_as_the_command_line_does(tmp_path):
     with pytest.raises(TypeError, match=r"^recording: 'no'; True, False or None"):
         run_scenario(scenario, tmp_path / "x", recording="no")
 
+
+def test_run_scenario_names_its_own_argument(tmp_path):
+    """An unusable out_dir was named --out, the command line's flag; the API names out_dir."""
+    from topo_nao.errors import OutputError
+
+    existing = tmp_path / "file"
+    existing.write_text("keep me")
+    scenario = topo_nao.load_scenario("holding", {"duration": 0.1})
+    with pytest.raises(OutputError, match=r": out_dir: exists and is not a directory$"):
+        run_scenario(scenario, existing)
+    assert existing.read_text() == "keep me"

@@ -41,7 +41,8 @@ def default_run_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: bool | None = None,
-                 viewer: bool = False, progress: bool | None = None, log=print, drives=()) -> RunResult:
+                 viewer: bool = False, progress: bool | None = None, log=print, drives=(),
+                 out_name: str = "out_dir") -> RunResult:
     """Build, run and write out one scenario.
 
     Args:
@@ -56,6 +57,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         log: where to print one-line notes (stderr-like callable).
         drives: robots' servos set from outside (:class:`~topo_nao.sim.simulation.Simulation`'s
             ``drives``; ``topo-nao dry-run`` replays trajectories with them).
+        out_name: how messages about ``out_dir`` name it (the command line: ``--out``).
 
     Returns:
         RunResult; exit code 0 success, 1 criteria missed, 3 diverged or aborted.
@@ -63,14 +65,14 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     if recording is not None and not isinstance(recording, bool):
         raise TypeError(f"recording: {recording!r}; True, False or None (the scenario's recording.enabled)")
     if out_dir is not None:
-        check_run_out_dir(out_dir)  # an unusable --out fails before the scene is built
+        check_run_out_dir(out_dir, out_name)  # an unusable --out fails before the scene is built
     if recording is not None and isinstance(scenario, Scenario):
         scenario = _with_recording(scenario, recording)
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
     peer_sims = peer_simulations(scenario)  # and invalid peers
     if out_dir is not None:
-        out_dir = make_dir(out_dir)
+        out_dir = make_dir(out_dir, out_name)
         removed = replace_previous_run(out_dir)
         if removed:
             log(f"topo-nao: {shown_path(out_dir)}: replaced the previous run's {', '.join(removed)}")

@@ -81,4 +81,5 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
             log(f"topo-nao dry-run: note: robot {robot}'s trajectory runs to {end:.2f} s, the scenario to "
                 f"{served.duration:g} s; its end is not played")
     drives = [TrajectoryDrive(r, trajectories[r], interpolation) for r in robots]
-    return run_scenario(served, out_dir, recording=False, log=log, progress=progress, drives=drives)
+    return run_scenario(served, out_dir, recording=False, log=log, progress=progress, drives=drives,
+                        out_name="--out")

@@ -34,7 +34,8 @@ def run(args) -> int:
     try:
         with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
             result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
-                                  viewer=args.viewer, log=say, progress=False if args.quiet else None)
+                                  viewer=args.viewer, log=say, progress=False if args.quiet else None,
+                                  out_name="--out")
     except RunAborted as exc:  # an internal error: main() says it on stderr
         if args.quiet:
             print(exc.out_dir)
