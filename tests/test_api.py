@@ -191,3 +191,18 @@ def test_run_scenario_names_its_own_argument(tmp_path):
     with pytest.raises(OutputError, match=r": out_dir: exists and is not a directory$"):
         run_scenario(scenario, existing)
     assert existing.read_text() == "keep me"
+
+
+def test_a_robot_config_built_in_code_with_a_bad_field_is_a_scenario_error():
+    """RobotConfig("a", scale=-1.0) raised pydantic's ValidationError, not a TopoNaoError;
+    it raises a ScenarioError now (a ValueError too, as pydantic's was), one line per field."""
+    from topo_nao.errors import ScenarioError
+
+    with pytest.raises(ScenarioError) as info:
+        topo_nao.RobotConfig("a", scale=-1.0, model="robot9")
+    assert info.value.problems == ["RobotConfig: model: 'robot9' is not allowed; allowed: nao, strand",
+                                   "RobotConfig: scale: -1.0 is out of range; allowed: >= 0.5 and <= 2.0"]
+    assert isinstance(info.value, ValueError)
+    with pytest.raises(ScenarioError, match=r"^RobotConfig: name: missing \(required\)$"):
+        topo_nao.RobotConfig(x=0.1)
+    assert topo_nao.RobotConfig("b", x=0.17).x == 0.17

@@ -396,11 +396,12 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
 
 
 SCENARIO = PACKAGE / "scenario"
-SCENARIO_ORDER = ["safe_yaml", "schema.fields", "schema.bounds", "schema.robots", "schema.pairs", "schema.scenario_file",
-                  "schema.sweep_file", "assembled", "reader", "robot_config", "pair_config", "motion", "comparison",
-                  "timing", "parse", "files", "reference"]
+SCENARIO_ORDER = ["safe_yaml", "schema.fields", "reader", "schema.bounds", "schema.robots", "schema.pairs",
+                  "schema.scenario_file", "schema.sweep_file", "assembled", "robot_config", "pair_config", "motion",
+                  "comparison", "timing", "parse", "files", "reference"]
 """The scenario package's modules (``schema.x``: ``scenario/schema/x.py``), each importing only those before it
-(``schema/__init__.py`` imports nothing)."""
+(``schema/__init__.py`` imports nothing; ``reader`` needs only the field types, and a RobotConfig built in code
+words its problems with it)."""
 SCENARIO_MAY_USE = {"topo_nao", "topo_nao.observe.criteria", "topo_nao.errors", "topo_nao.files",
                     "topo_nao.robots.trees", "topo_nao.robots.catalog", "topo_nao.robots.nao_limits"}
 """What the scenario schema may build on: no simulation, controller, meters or sweep."""

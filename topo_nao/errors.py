@@ -99,6 +99,12 @@ class ScenarioError(TopoNaoError):
         super().__init__("\n".join(self.problems))
 
 
+class ConfigError(ScenarioError, ValueError):
+    """A scenario's part built in code (``RobotConfig("a", scale=-1.0)``) with an invalid
+    field: the same one-line problems, ``"RobotConfig: scale: ..."``; a ValueError too, as
+    pydantic's ValidationError it stands for was."""
+
+
 class ModelError(TopoNaoError):
     """A model, robot, site or path name does not exist."""
 

@@ -8,9 +8,9 @@ one module per section group, see its ``__init__``); docs/scenarios.md's field r
 the JSON Schema (``topo-nao schema``) are generated from it.
 
 Modules, each importing only those before it: ``safe_yaml`` (YAML read safely), ``schema/``
-(the declared sections and files), ``assembled`` (the :class:`Scenario` a run uses),
-``reader`` (validation against the declaration, one line per problem; field paths),
-``robot_config`` (robots: the model checks, placement), ``pair_config`` (pairs' paths and
+(the declared sections and files; ``reader``, validation against the declaration, one line
+per problem, and field paths, needs only its ``fields``, and a ``RobotConfig`` built in code
+words its problems with it), ``assembled`` (the :class:`Scenario` a run uses), ``robot_config`` (robots: the model checks, placement), ``pair_config`` (pairs' paths and
 contact bodies), ``motion`` (targets' sites, partner motion, pushes), ``comparison``
 (joint-space line, frozen peer, peers), ``parse`` (the whole file: data → Scenario),
 ``files`` (built-ins, loading) and ``reference`` (the JSON Schema and the field reference).

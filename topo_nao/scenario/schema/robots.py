@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from topo_nao.scenario.schema.bounds import (
     ANGLE_RAD,
@@ -133,14 +133,25 @@ class RobotConfig(RobotBody):
     def __init__(self, /, *args: Any, **fields: Any):
         """``RobotConfig("a", x=0.17)``: the name, and the other fields in the order of the
         dataclass this was, may be given by position (a robot built in code; a file's robots
-        are read as RobotEntry, so this never runs inside a file's validation)."""
+        are read as RobotEntry, so this never runs inside a file's validation). An invalid
+        field raises a :class:`~topo_nao.errors.ConfigError` (a ScenarioError and a
+        ValueError), one line per field
+        (``"RobotConfig: scale: -1.0 is out of range; allowed: >= 0.5 and <= 2.0"``), as a
+        file's robots are reported."""
         for key, value in zip(_ROBOT_POSITIONAL, args, strict=False):
             if key in fields:
                 raise TypeError(f"RobotConfig got two values for {key!r}")
             fields[key] = value
         if len(args) > len(_ROBOT_POSITIONAL):
             raise TypeError(f"RobotConfig takes at most {len(_ROBOT_POSITIONAL)} positional arguments")
-        super().__init__(**fields)
+        try:
+            super().__init__(**fields)
+        except ValidationError as exc:
+            from topo_nao.errors import ConfigError  # noqa: PLC0415 - the error path only
+            from topo_nao.scenario.reader import describe  # noqa: PLC0415 - the reader imports the schema
+
+            raise ConfigError([f"RobotConfig: {path}: {message}" if path else f"RobotConfig: {message}"
+                                 for path, message in describe(exc, RobotConfig)]) from None
 
     def skeleton_tree(self):
         """This robot's skeleton tree (its model's, subdivided when asked)."""
