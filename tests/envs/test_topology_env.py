@@ -227,3 +227,10 @@ def test_a_diverged_state_stays_inside_the_observation_space():
     obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
     assert terminated and info["diverged"].startswith("MuJoCo mjWARN_BADQPOS (x1)")
     assert env.observation_space.contains(obs)
+
+
+def test_a_range_into_a_robot_the_scenario_lacks_says_so():
+    """ranges={"robots.c.x": ...} said "robots: 3 entries; at most 2"; now load_scenario's message."""
+    with pytest.raises(ScenarioError, match=r"^holding.yaml: ranges.robots.c.x: no robot 'c' in holding.yaml "
+                                            r"\(robots: a, b\); a field path sets a field of a robot the file has$"):
+        TopologyEnv("holding", ranges={"robots.c.x": [0, 1]})

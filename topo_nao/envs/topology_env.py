@@ -118,6 +118,7 @@ class TopologyEnv(gym.Env):
                  reward_weights: Mapping[str, float] | None = None, render_mode: str | None = None,
                  render_size: tuple[int, int] = (640, 480), keep_run: bool = False):
         from topo_nao.scenario import Scenario, load_scenario, load_yaml, parse_field_path, resolve_scenario_path
+        from topo_nao.scenario.files import check_robot_paths
 
         if action not in ACTIONS:
             raise ValueError(f"action: {action!r}; one of {', '.join(ACTIONS)}")
@@ -162,6 +163,7 @@ class TopologyEnv(gym.Env):
             raise ScenarioError(problems)
         if self.ranges and self._data is None:
             raise ValueError("ranges need a scenario given by name or file (its YAML data is drawn into)")
+        check_robot_paths(self._data or {}, [key for _, key, _, _ in self.ranges], self._label, "ranges.")
         for value in (0, 1):  # both ends of every range must make a valid scenario
             self._scenario_with({key: (lo, hi)[value] for _, key, lo, hi in self.ranges})
         controlled = [r.name for r in base.robots if r.controlled]

@@ -103,17 +103,30 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
     return parse_scenario(data, file=label, source=path.resolve())
 
 
-def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dict:
-    """A copy of a scenario's raw data with each override set (:func:`load_scenario`)."""
-    from topo_nao.scenario.reader import FieldPathError, parse_field_path, with_fields
+def check_robot_paths(data: Mapping, paths, label: str, where: str = "") -> None:
+    """Refuse a field path into a robot the scenario's data does not have (``robots.c.x``):
+    setting it would add a robot, reported as too many robots or a robot without a model.
+    ``where`` prefixes the path in the message (``ranges.``: the Gymnasium environment's).
 
-    robots = data.get("robots") if isinstance(data.get("robots"), dict) else {}
-    for key in overrides:
+    Raises:
+        ScenarioError: ``"<label>: <where><path>: no robot 'c' in <label> (robots: a, b); ..."``.
+    """
+    from topo_nao.scenario.reader import parse_field_path
+
+    robots = data.get("robots") if isinstance(data.get("robots"), Mapping) else {}
+    for key in paths:
         tokens = parse_field_path(key)
         if tokens and len(tokens) > 2 and tokens[0] == "robots" and tokens[1] not in robots:
-            raise ScenarioError([f"{label}: {key}: no robot {tokens[1]!r} in {label} (robots: "
+            raise ScenarioError([f"{label}: {where}{key}: no robot {tokens[1]!r} in {label} (robots: "
                                  f"{', '.join(map(str, robots)) or 'none'}); a field path sets a field of a robot the "
                                  "file has"])
+
+
+def _with_overrides(data: dict, overrides: Mapping[str, Any], label: str) -> dict:
+    """A copy of a scenario's raw data with each override set (:func:`load_scenario`)."""
+    from topo_nao.scenario.reader import FieldPathError, with_fields
+
+    check_robot_paths(data, overrides, label)
     try:
         return with_fields(data, overrides.items())
     except FieldPathError as exc:
