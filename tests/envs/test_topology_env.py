@@ -234,3 +234,24 @@ def test_a_range_into_a_robot_the_scenario_lacks_says_so():
     with pytest.raises(ScenarioError, match=r"^holding.yaml: ranges.robots.c.x: no robot 'c' in holding.yaml "
                                             r"\(robots: a, b\); a field path sets a field of a robot the file has$"):
         TopologyEnv("holding", ranges={"robots.c.x": [0, 1]})
+
+
+def test_the_robots_are_each_a_controlled_robot_once():
+    """robots=["a", "a"] was accepted (the first copy's 25 entries ignored), robots=[] said
+    "'(none)' is not a controlled robot", and action="targets" with robots=["a"] still steered
+    both of mutual-hold's pairs."""
+    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: 'a' named twice; each robot once "
+                                            r"\(controlled: a\)$"):
+        TopologyEnv("holding", robots=["a", "a"], duration=0.1)
+    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: empty; name the robots the actions drive "
+                                            r"\(controlled: a\), or leave robots out for all of them$"):
+        TopologyEnv("holding", robots=[], duration=0.1)
+    with pytest.raises(ScenarioError, match=r"^mutual-hold.yaml: robots: a: with action='targets' an action steers "
+                                            r"every controlled pair, so it drives every controlled robot \(a, b\); "
+                                            r"leave robots out or name them all$"):
+        TopologyEnv("mutual-hold", robots=["a"], action="targets", duration=0.1)
+    env = TopologyEnv("mutual-hold", robots=["b", "a"], action="targets", duration=0.1)  # all of them, in any order
+    assert env.robots == ("b", "a") and env.action_names[0] == "b/HeadYaw"
+    assert TopologyEnv("holding", robots="a", duration=0.1).robots == ("a",)  # one name, not its letters
+    with pytest.raises(TypeError, match=r"^robots: expected a list of robot names"):
+        TopologyEnv("holding", robots=[1], duration=0.1)

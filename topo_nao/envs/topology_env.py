@@ -91,7 +91,8 @@ class TopologyEnv(gym.Env):
     Args:
         scenario: a built-in name (``holding``), a scenario file, or a `Scenario`.
         robots: the robots the actions drive (default: the scenario's controlled robots);
-            each must be controlled in the scenario.
+            each controlled in the scenario, named once; with ``action="targets"`` (an
+            action steers every controlled pair) all of the controlled robots.
         action: ``joints`` (default) or ``targets`` (see :data:`ACTIONS`).
         ranges: field path → [low, high]: each reset draws every field uniformly from its
             range (in file order) from the environment's seeded generator, as a sweep's
@@ -166,18 +167,42 @@ class TopologyEnv(gym.Env):
         check_robot_paths(self._data or {}, [key for _, key, _, _ in self.ranges], self._label, "ranges.")
         for value in (0, 1):  # both ends of every range must make a valid scenario
             self._scenario_with({key: (lo, hi)[value] for _, key, lo, hi in self.ranges})
-        controlled = [r.name for r in base.robots if r.controlled]
-        self.robots = tuple(robots) if robots is not None else tuple(controlled)
-        bad = [r for r in self.robots if r not in controlled]
-        if bad or not self.robots:
-            raise ScenarioError([f"{self._label}: robots: {bad[0] if bad else '(none)'!r} is not a controlled "
-                                 f"robot of the scenario; controlled: {', '.join(controlled) or 'none'}"])
+        self.robots = self._robots(robots, [r.name for r in base.robots if r.controlled])
         self.sim = None
         self._renderer = self._viewer = None
         self._build(base)  # the spaces come from the base scenario's shapes
         self.observation_space = self._observation_space()
         self.action_space = self._action_space()
         self._vector_bounds()
+
+    def _robots(self, robots: Sequence[str] | str | None, controlled: list[str]) -> tuple[str, ...]:
+        """The robots the actions drive: each a controlled robot of the scenario, once; with
+        ``action="targets"`` every controlled robot (an action steers every controlled pair)."""
+        listed = f"controlled: {', '.join(controlled) or 'none'}"
+        if robots is None:
+            return tuple(controlled)
+        if isinstance(robots, str):
+            robots = (robots,)
+        if not isinstance(robots, Sequence) or not all(isinstance(r, str) for r in robots):
+            raise TypeError(f"robots: expected a list of robot names (['a']), got {robots!r:.80}")
+        robots = tuple(robots)
+        problems = []
+        if not robots:
+            problems.append(f"{self._label}: robots: empty; name the robots the actions drive ({listed}), or leave "
+                            "robots out for all of them")
+        bad = [r for r in robots if r not in controlled]
+        if bad:
+            problems.append(f"{self._label}: robots: {bad[0]!r} is not a controlled robot of the scenario; {listed}")
+        twice = [r for k, r in enumerate(robots) if r in robots[:k]]
+        if twice:
+            problems.append(f"{self._label}: robots: {twice[0]!r} named twice; each robot once ({listed})")
+        if not problems and self.action_mode == "targets" and set(robots) != set(controlled):
+            problems.append(f"{self._label}: robots: {', '.join(robots)}: with action='targets' an action steers "
+                            f"every controlled pair, so it drives every controlled robot ({', '.join(controlled)}); "
+                            "leave robots out or name them all")
+        if problems:
+            raise ScenarioError(problems)
+        return robots
 
     # ------------------------------------------------------------------ scenario and simulation
 
