@@ -255,3 +255,20 @@ def test_the_robots_are_each_a_controlled_robot_once():
     assert TopologyEnv("holding", robots="a", duration=0.1).robots == ("a",)  # one name, not its letters
     with pytest.raises(TypeError, match=r"^robots: expected a list of robot names"):
         TopologyEnv("holding", robots=[1], duration=0.1)
+
+
+def test_arguments_are_checked_when_the_environment_is_made():
+    """A reward weight "x" failed at the first step, NaN made every reward NaN, duration="abc"
+    raised float()'s ValueError and render_size=(0, 0) a ZeroDivisionError at render()."""
+    with pytest.raises(TypeError, match=r"^reward_weights\['topology'\]: 'x'; a finite number$"):
+        TopologyEnv("holding", reward_weights={"topology": "x"})
+    with pytest.raises(ValueError, match=r"^reward_weights\['fall'\]: nan; a finite number$"):
+        TopologyEnv("holding", reward_weights={"fall": float("nan")})
+    with pytest.raises(TypeError, match=r"^duration: 'abc'; a number of seconds \(None: the scenario's\)$"):
+        TopologyEnv("holding", duration="abc")
+    for size in ((0, 0), (640,), (640.0, 480), "640x480"):
+        with pytest.raises(ValueError, match=r"^render_size: .*; \(width, height\), two whole numbers of pixels, at "
+                                             r"least 1$"):
+            TopologyEnv("holding", render_mode="rgb_array", render_size=size)
+    env = TopologyEnv("holding", duration=0.1, reward_weights={"topology": 2}, render_size=[64, 48])
+    assert env.weights["topology"] == 2 and env.render_size == (64, 48)

@@ -18,6 +18,7 @@ from topo_nao.video import offscreen  # noqa: F401  first: MuJoCo's GL backend (
 
 import dataclasses
 import math
+import numbers
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -77,6 +78,32 @@ def _scene_of(sim):
     return DriveScene(sim.model, sim.scenario, sim.qpos0, sim.servos, sim.controller)
 
 
+def _render_size(size: Any) -> tuple[int, int]:
+    """``render_size`` checked: (width, height), two whole numbers of pixels, at least 1."""
+    ok = (isinstance(size, Sequence) and not isinstance(size, str) and len(size) == 2
+          and all(isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 1 for v in size))
+    if not ok:
+        raise ValueError(f"render_size: {size!r:.60}; (width, height), two whole numbers of pixels, at least 1")
+    return int(size[0]), int(size[1])
+
+
+def _reward_weights(weights: Any) -> dict[str, float]:
+    """``reward_weights`` checked: known terms, each weight a finite number."""
+    if weights is not None and not isinstance(weights, Mapping):
+        raise TypeError(f"reward_weights: expected a mapping of term to weight ({{'topology': 1.0}}), got "
+                        f"{type(weights).__name__}")
+    out = {**REWARD_WEIGHTS, **(weights or {})}
+    unknown = set(out) - set(REWARD_WEIGHTS)
+    if unknown:
+        raise ValueError(f"reward_weights: unknown term {sorted(unknown)[0]!r}; terms: {', '.join(REWARD_WEIGHTS)}")
+    for term, weight in out.items():
+        if isinstance(weight, bool) or not isinstance(weight, numbers.Real):
+            raise TypeError(f"reward_weights[{term!r}]: {weight!r:.60}; a finite number")
+        if not math.isfinite(weight):
+            raise ValueError(f"reward_weights[{term!r}]: {weight!r}; a finite number")
+    return out
+
+
 def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -99,7 +126,7 @@ class TopologyEnv(gym.Env):
             ``random.ranges`` (``{"robots.b.x": [0.17, 0.2], "robots.a.scale": [0.9, 1.1]}``);
             a draw that places the robots inside each other is drawn again (up to 20 times).
         duration: episode length [s] (default the scenario's; truncation).
-        reward_weights: weights of the reward terms (default :data:`REWARD_WEIGHTS`).
+        reward_weights: weights of the reward terms (default :data:`REWARD_WEIGHTS`), finite.
         render_mode: ``rgb_array`` (offscreen, the video's front camera) or ``human``
             (MuJoCo's viewer; offered only where a display exists).
         render_size: (width, height) [px] of ``rgb_array`` frames (default 640×480).
@@ -110,6 +137,7 @@ class TopologyEnv(gym.Env):
 
     Raises:
         ScenarioError: an invalid scenario, range or robot (one line per problem).
+        ValueError, TypeError: another argument of the wrong value or type, named.
     """
 
     metadata = {"render_modes": ["rgb_array"] + (["human"] if _has_display() else []), "render_fps": 50}
@@ -129,6 +157,10 @@ class TopologyEnv(gym.Env):
             raise ValueError(f"render_mode: {render_mode!r}; one of {', '.join(self.metadata['render_modes'])}")
         if not isinstance(keep_run, bool):
             raise ValueError(f"keep_run: {keep_run!r}; True or False")
+        self.render_size = _render_size(render_size)
+        self.weights = _reward_weights(reward_weights)
+        if duration is not None and (isinstance(duration, bool) or not isinstance(duration, numbers.Real)):
+            raise TypeError(f"duration: {duration!r}; a number of seconds (None: the scenario's)")
         if isinstance(scenario, Scenario):
             self._label = f"{scenario.name}.yaml"
             self._data = None  # no YAML data to draw ranges into
@@ -141,13 +173,8 @@ class TopologyEnv(gym.Env):
         self._base = base
         self.action_mode = action
         self.render_mode = render_mode
-        self.render_size = tuple(render_size)
         self.keep_run = keep_run
         self.duration = float(duration) if duration is not None else base.duration
-        self.weights = {**REWARD_WEIGHTS, **(reward_weights or {})}
-        unknown = set(self.weights) - set(REWARD_WEIGHTS)
-        if unknown:
-            raise ValueError(f"reward_weights: unknown term {sorted(unknown)[0]!r}; terms: {', '.join(REWARD_WEIGHTS)}")
         self.ranges: list[tuple[tuple, str, float, float]] = []
         problems = []
         for key, bounds in (ranges or {}).items():
