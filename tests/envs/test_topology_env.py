@@ -229,6 +229,35 @@ def test_a_diverged_state_stays_inside_the_observation_space():
     assert env.observation_space.contains(obs)
 
 
+def test_a_scenario_object_makes_the_episode_its_name_makes():
+    """A Scenario given skipped the duration's checks (1.01 s accepted, 0.01 s ended the
+    episode at its first step, -1 a Box error, 5000 s past the limit accepted), kept its peers
+    and their criteria, and took no ranges. It is read as its YAML data now, as a file is."""
+    from topo_nao.observe.criteria import COMPARISON_CRITERIA
+    from topo_nao.scenario import load_scenario
+
+    holding = load_scenario("holding")
+    for duration in (1.01, 0.01, -1, 5000):
+        with pytest.raises(ScenarioError) as by_name:
+            TopologyEnv("holding", duration=duration)
+        with pytest.raises(ScenarioError) as by_object:
+            TopologyEnv(holding, duration=duration)
+        assert by_object.value.problems == by_name.value.problems
+        assert by_object.value.problems[0].startswith("holding.yaml: duration: ")
+    given = load_scenario("partner-moves")
+    assert given.frozen is not None and set(COMPARISON_CRITERIA) & set(given.success)
+    for env in (TopologyEnv(given, duration=0.1), TopologyEnv("partner-moves", duration=0.1)):
+        env.reset(seed=0)
+        sc = env.scenario
+        assert sc.frozen is None and sc.comparison is None and sc.peers == () and sc.variants == ()
+        assert not set(COMPARISON_CRITERIA) & set(sc.success)
+    ranges = {"robots.b.x": [0.17, 0.2], "robots.a.scale": [0.95, 1.05]}
+    named, made = TopologyEnv("holding", duration=0.1, ranges=ranges), TopologyEnv(holding, duration=0.1, ranges=ranges)
+    (obs_n, info_n), (obs_m, info_m) = named.reset(seed=5), made.reset(seed=5)
+    assert info_n["params"] == info_m["params"] and _same(obs_n, obs_m)
+    assert made.scenario.robot("b").x == info_m["params"]["robots.b.x"]
+
+
 def test_a_range_into_a_robot_the_scenario_lacks_says_so():
     """ranges={"robots.c.x": ...} said "robots: 3 entries; at most 2"; now load_scenario's message."""
     with pytest.raises(ScenarioError, match=r"^holding.yaml: ranges.robots.c.x: no robot 'c' in holding.yaml "

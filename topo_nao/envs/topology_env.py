@@ -78,6 +78,10 @@ def _scene_of(sim):
     return DriveScene(sim.model, sim.scenario, sim.qpos0, sim.servos, sim.controller)
 
 
+def _pose(robot) -> tuple[float, float, float]:
+    return robot.x, robot.y, robot.yaw
+
+
 def _render_size(size: Any) -> tuple[int, int]:
     """``render_size`` checked: (width, height), two whole numbers of pixels, at least 1."""
     ok = (isinstance(size, Sequence) and not isinstance(size, str) and len(size) == 2
@@ -116,7 +120,8 @@ class TopologyEnv(gym.Env):
     """A topo-nao scenario as a Gymnasium environment.
 
     Args:
-        scenario: a built-in name (``holding``), a scenario file, or a `Scenario`.
+        scenario: a built-in name (``holding``), a scenario file, or a `Scenario` (read as
+            its YAML data, ``Scenario.to_dict()``: the same episodes as its file makes).
         robots: the robots the actions drive (default: the scenario's controlled robots);
             each controlled in the scenario, named once; with ``action="targets"`` (an
             action steers every controlled pair) all of the controlled robots.
@@ -125,7 +130,8 @@ class TopologyEnv(gym.Env):
             range (in file order) from the environment's seeded generator, as a sweep's
             ``random.ranges`` (``{"robots.b.x": [0.17, 0.2], "robots.a.scale": [0.9, 1.1]}``);
             a draw that places the robots inside each other is drawn again (up to 20 times).
-        duration: episode length [s] (default the scenario's; truncation).
+        duration: episode length [s] (default the scenario's; truncation), checked as a
+            file's duration.
         reward_weights: weights of the reward terms (default :data:`REWARD_WEIGHTS`), finite.
         render_mode: ``rgb_array`` (offscreen, the video's front camera) or ``human``
             (MuJoCo's viewer; offered only where a display exists).
@@ -136,7 +142,7 @@ class TopologyEnv(gym.Env):
             observation, reward and info).
 
     Raises:
-        ScenarioError: an invalid scenario, range or robot (one line per problem).
+        ScenarioError: an invalid scenario, duration, range or robot (one line per problem).
         ValueError, TypeError: another argument of the wrong value or type, named.
     """
 
@@ -162,13 +168,17 @@ class TopologyEnv(gym.Env):
         if duration is not None and (isinstance(duration, bool) or not isinstance(duration, numbers.Real)):
             raise TypeError(f"duration: {duration!r}; a number of seconds (None: the scenario's)")
         if isinstance(scenario, Scenario):
-            self._label = f"{scenario.name}.yaml"
-            self._data = None  # no YAML data to draw ranges into
+            # the scenario as its YAML data: validated, and drawn into, as a file's (an episode
+            # is the run alone either way, _scenario_with)
+            self._label = Path(scenario.file).name if scenario.file else f"{scenario.name}.yaml"
+            self._data = scenario.to_dict()
+            self._source, self._given = scenario.source, True
             base = scenario
         else:
             path = resolve_scenario_path(str(scenario)) if not Path(str(scenario)).is_file() else Path(scenario)
             self._label = path.name
             self._data = load_yaml(path)
+            self._source, self._given = None, False
             base = load_scenario(path)
         self._base = base
         self.action_mode = action
@@ -189,9 +199,7 @@ class TopologyEnv(gym.Env):
                 self.ranges.append((tokens, key, float(bounds[0]), float(bounds[1])))
         if problems:
             raise ScenarioError(problems)
-        if self.ranges and self._data is None:
-            raise ValueError("ranges need a scenario given by name or file (its YAML data is drawn into)")
-        check_robot_paths(self._data or {}, [key for _, key, _, _ in self.ranges], self._label, "ranges.")
+        check_robot_paths(self._data, [key for _, key, _, _ in self.ranges], self._label, "ranges.")
         for value in (0, 1):  # both ends of every range must make a valid scenario
             self._scenario_with({key: (lo, hi)[value] for _, key, lo, hi in self.ranges})
         self.robots = self._robots(robots, [r.name for r in base.robots if r.controlled])
@@ -234,13 +242,11 @@ class TopologyEnv(gym.Env):
     # ------------------------------------------------------------------ scenario and simulation
 
     def _scenario_with(self, params: Mapping[str, float]):
-        """The base scenario with ``params`` (field path → value) and the duration set."""
+        """The base scenario with ``params`` (field path → value) and the duration set, as an
+        episode runs it: without comparison peers, variants and the criteria judging peers."""
+        from topo_nao.observe.criteria import COMPARISON_CRITERIA
         from topo_nao.scenario import parse_scenario
         from topo_nao.scenario.reader import FieldPathError, with_fields
-
-        if self._data is None:
-            return dataclasses.replace(self._base, duration=self.duration)
-        from topo_nao.observe.criteria import REGISTRY
 
         data = dict(self._data)  # top-level entries replaced below; with_fields copies the rest
         data["duration"] = self.duration
@@ -248,14 +254,20 @@ class TopologyEnv(gym.Env):
         data.pop("comparison", None)
         data.pop("variants", None)
         if isinstance(data.get("success"), dict):
-            data["success"] = {k: v for k, v in data["success"].items()
-                               if not REGISTRY.get(k) or not REGISTRY[k].description.startswith("comparison:")}
+            data["success"] = {k: v for k, v in data["success"].items() if k not in COMPARISON_CRITERIA}
         try:
             data = with_fields(data, params.items())
         except FieldPathError as exc:
             raise ScenarioError([f"{self._label}: ranges.{exc.path}: " + (exc.reason or "cannot be set on this scenario "
                                  "(a list index out of range, or a path through a value that is not a mapping)")]) from None
-        return parse_scenario(data, file=self._label)
+        scenario = parse_scenario(data, file=self._label, source=self._source)
+        if self._given and self._base.placements:
+            # a Scenario given: its data hold the placed robots' x, y and yaw, not their place;
+            # the place stays noted where the draw left the robot where it was
+            kept = {name: p for name, p in self._base.placements.items()
+                    if _pose(scenario.robot(name)) == _pose(self._base.robot(name))}
+            scenario = dataclasses.replace(scenario, placements=kept)
+        return scenario
 
     def _build(self, scenario) -> None:
         from topo_nao.envs.action_drive import JointIncrementDrive
