@@ -229,6 +229,27 @@ def test_a_diverged_state_stays_inside_the_observation_space():
     assert env.observation_space.contains(obs)
 
 
+def test_the_robots_are_each_a_controlled_robot_once():
+    """robots=["a", "a"] was accepted (the first copy's 25 entries ignored), robots=[] said
+    "'(none)' is not a controlled robot", and action="targets" with robots=["a"] still steered
+    both of mutual-hold's pairs."""
+    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: 'a' named twice; each robot once "
+                                            r"\(controlled: a\)$"):
+        TopologyEnv("holding", robots=["a", "a"], duration=0.1)
+    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: empty; name the robots the actions drive "
+                                            r"\(controlled: a\), or leave robots out for all of them$"):
+        TopologyEnv("holding", robots=[], duration=0.1)
+    with pytest.raises(ScenarioError, match=r"^mutual-hold.yaml: robots: a: with action='targets' an action steers "
+                                            r"every controlled pair, so it drives every controlled robot \(a, b\); "
+                                            r"leave robots out or name them all$"):
+        TopologyEnv("mutual-hold", robots=["a"], action="targets", duration=0.1)
+    env = TopologyEnv("mutual-hold", robots=["b", "a"], action="targets", duration=0.1)  # all of them, in any order
+    assert env.robots == ("b", "a") and env.action_names[0] == "b/HeadYaw"
+    assert TopologyEnv("holding", robots="a", duration=0.1).robots == ("a",)  # one name, not its letters
+    with pytest.raises(TypeError, match=r"^robots: expected a list of robot names"):
+        TopologyEnv("holding", robots=[1], duration=0.1)
+
+
 def test_a_scenario_object_makes_the_episode_its_name_makes():
     """A Scenario given skipped the duration's checks (1.01 s accepted, 0.01 s ended the
     episode at its first step, -1 a Box error, 5000 s past the limit accepted), kept its peers
@@ -265,25 +286,16 @@ def test_a_range_into_a_robot_the_scenario_lacks_says_so():
         TopologyEnv("holding", ranges={"robots.c.x": [0, 1]})
 
 
-def test_the_robots_are_each_a_controlled_robot_once():
-    """robots=["a", "a"] was accepted (the first copy's 25 entries ignored), robots=[] said
-    "'(none)' is not a controlled robot", and action="targets" with robots=["a"] still steered
-    both of mutual-hold's pairs."""
-    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: 'a' named twice; each robot once "
-                                            r"\(controlled: a\)$"):
-        TopologyEnv("holding", robots=["a", "a"], duration=0.1)
-    with pytest.raises(ScenarioError, match=r"^holding.yaml: robots: empty; name the robots the actions drive "
-                                            r"\(controlled: a\), or leave robots out for all of them$"):
-        TopologyEnv("holding", robots=[], duration=0.1)
-    with pytest.raises(ScenarioError, match=r"^mutual-hold.yaml: robots: a: with action='targets' an action steers "
-                                            r"every controlled pair, so it drives every controlled robot \(a, b\); "
-                                            r"leave robots out or name them all$"):
-        TopologyEnv("mutual-hold", robots=["a"], action="targets", duration=0.1)
-    env = TopologyEnv("mutual-hold", robots=["b", "a"], action="targets", duration=0.1)  # all of them, in any order
-    assert env.robots == ("b", "a") and env.action_names[0] == "b/HeadYaw"
-    assert TopologyEnv("holding", robots="a", duration=0.1).robots == ("a",)  # one name, not its letters
-    with pytest.raises(TypeError, match=r"^robots: expected a list of robot names"):
-        TopologyEnv("holding", robots=[1], duration=0.1)
+def test_the_episode_before_the_first_reset_is_a_reset_one():
+    """Stepped before reset(), an environment ran the base scenario (holding: 8 s, 400 frames)
+    whatever its duration; its first scene is built as reset builds it."""
+    env = TopologyEnv("holding", duration=0.1)
+    assert env.frames == 5 and env.scenario.duration == 0.1
+    flags = [env.step(np.zeros(env.action_space.shape, np.float32))[2:4] for _ in range(5)]
+    assert flags[-1] == (False, True)
+    fresh = TopologyEnv("holding", duration=0.1)
+    before = fresh._observation()
+    assert _same(before, fresh.reset()[0])
 
 
 def test_arguments_are_checked_when_the_environment_is_made():

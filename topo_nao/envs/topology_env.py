@@ -144,6 +144,9 @@ class TopologyEnv(gym.Env):
     Raises:
         ScenarioError: an invalid scenario, duration, range or robot (one line per problem).
         ValueError, TypeError: another argument of the wrong value or type, named.
+
+    Before the first :meth:`reset` the environment holds the episode reset builds without a
+    draw (the scenario's own values, ``duration``).
     """
 
     metadata = {"render_modes": ["rgb_array"] + (["human"] if _has_display() else []), "render_fps": 50}
@@ -200,12 +203,13 @@ class TopologyEnv(gym.Env):
         if problems:
             raise ScenarioError(problems)
         check_robot_paths(self._data, [key for _, key, _, _ in self.ranges], self._label, "ranges.")
-        for value in (0, 1):  # both ends of every range must make a valid scenario
+        first = self._scenario_with({})  # the duration checked as a file's; reset builds the same
+        for value in (0, 1) if self.ranges else ():  # both ends of every range must make a valid scenario
             self._scenario_with({key: (lo, hi)[value] for _, key, lo, hi in self.ranges})
         self.robots = self._robots(robots, [r.name for r in base.robots if r.controlled])
         self.sim = None
         self._renderer = self._viewer = None
-        self._build(base)  # the spaces come from the base scenario's shapes
+        self._build(first)  # the spaces come from the base scenario's shapes
         self.observation_space = self._observation_space()
         self.action_space = self._action_space()
         self._vector_bounds()
