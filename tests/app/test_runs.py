@@ -335,3 +335,20 @@ def test_a_missed_variant_line_names_the_criteria_it_missed(tmp_path):
     lines = summary_lines(metrics)
     assert "  [MISS] variant b-small: missed upright, writhe_error_max" in lines, lines
     assert "  [ok  ] variant long-arms: met its criteria" in lines, lines
+
+
+def test_a_kinematic_runs_later_iterations_are_counted(tmp_path):
+    """controller.iterations 2 (strands): the QP's counts covered only each frame's first
+    solve, so a fallback in a later iteration went uncounted; qp.later_iterations counts them
+    (a dynamic run, one solve a frame, has none)."""
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+
+    metrics = run_scenario(load_scenario("strands", {"duration": 0.5}), tmp_path / "s", recording=False,
+                           progress=False, log=lambda *a, **k: None).metrics
+    later = metrics["qp"]["later_iterations"]
+    assert load_scenario("strands").controller.iterations == 2
+    assert later["solved"] + later["fallback"] == metrics["frames"] - 1 and later["solved"] > 0
+    dynamic = run_scenario(load_scenario("holding", {"duration": 0.2}), tmp_path / "h", recording=False,
+                           progress=False, log=lambda *a, **k: None).metrics
+    assert "later_iterations" not in dynamic["qp"]

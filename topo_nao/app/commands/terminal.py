@@ -30,8 +30,12 @@ def summary_lines(metrics: dict) -> list[str]:
             f, t = p["final"], p["target"]
             lines.append(f"  pair {p['name']}: w {f['writhe']:+.3f} (target {t['writhe']:+.3f}), "
                          f"c ({f['center'][0]:.2f}, {f['center'][1]:.2f}), d {f['density']:+.2f}")
-    lines.append(f"  max penetration {metrics['max_penetration_m'] * 1e3:.1f} mm, QP fallbacks {metrics['qp']['fallback']}, "
-                 f"control frame median {metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
+    later = metrics["qp"].get("later_iterations")  # kinematic, controller.iterations > 1
+    extra = "" if not later else f" (and {later['fallback']} of the {sum(later.values())} later iterations)"
+    per = "" if not later else " (a frame's first solve)"
+    lines.append(f"  max penetration {metrics['max_penetration_m'] * 1e3:.1f} mm, QP fallbacks {metrics['qp']['fallback']}"
+                 f"{extra}, control frame median{per} "
+                 f"{metrics['timing_ms'].get('control', {}).get('median', float('nan')):.2f} ms")
     window = metrics.get("hold_window_s")
     for key, c in (metrics.get("contact") or {}).items():
         if c.get("fraction"):
