@@ -130,3 +130,15 @@ def test_a_hands_violation_is_in_naoqis_hand_units_not_radians():
     head = check_trajectory(from_naoqi({"names": ["HeadYaw"], "angleLists": [[2.5]], "timeLists": [[1.0]]}))
     assert str(head[0]).startswith("HeadYaw at t = 1.000 s: 2.5000 rad breaks the range limit (")
     assert str(head[0]).endswith(" rad)")
+
+
+def test_an_unknown_key_of_a_trajectory_file_is_refused():
+    """A misspelt optional key ('Start', 'isabsolute') was dropped without a word."""
+    from topo_nao.export.trajectory import TrajectoryError
+
+    base = {"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[1.0]]}
+    with pytest.raises(TrajectoryError, match=r"Start: unknown key; keys: names, angleLists, timeLists, isAbsolute, start"):
+        from_naoqi({**base, "Start": [0.0]})
+    with pytest.raises(TrajectoryError, match="isAbsolute: only absolute angles"):
+        from_naoqi({**base, "isAbsolute": False})
+    assert from_naoqi({**base, "start": [0.0], "isAbsolute": True}).start.tolist() == [0.0]

@@ -119,6 +119,11 @@ def from_frames(names: Sequence[str], times: np.ndarray, frames: np.ndarray) -> 
                       tuple(frames[1:, j].copy() for j in range(len(names))), frames[0].copy())
 
 
+TRAJECTORY_KEYS = ("names", "angleLists", "timeLists", "isAbsolute", "start")
+"""The keys of a NAOqi trajectory file (`Trajectory.to_naoqi`): isAbsolute (true when absent)
+and start (the pose at t = 0) optional."""
+
+
 def from_naoqi(data: Mapping) -> Trajectory:
     """Read the dict of a NAOqi trajectory file (`Trajectory.to_naoqi`'s keys).
 
@@ -126,10 +131,14 @@ def from_naoqi(data: Mapping) -> Trajectory:
     ``timeLists`` entry (a list of numbers) serves every joint.
 
     Raises:
-        TrajectoryError: a missing key, an unknown or repeated joint, lengths that differ.
+        TrajectoryError: a missing or unknown key, an unknown or repeated joint, lengths that
+            differ.
     """
     if not isinstance(data, Mapping):
         raise TrajectoryError("(top level)", "expected an object with names, angleLists, timeLists")
+    unknown_keys = [k for k in data if k not in TRAJECTORY_KEYS]
+    if unknown_keys:  # a misspelt start or isAbsolute would be dropped without a word
+        raise TrajectoryError(str(unknown_keys[0]), f"unknown key; keys: {', '.join(TRAJECTORY_KEYS)}")
     for key in ("names", "angleLists", "timeLists"):
         if key not in data:
             raise TrajectoryError(key, "missing")
@@ -162,7 +171,8 @@ def from_naoqi(data: Mapping) -> Trajectory:
         if len(start) != len(names):
             raise TrajectoryError("start", f"{len(start)} angles for {len(names)} names")
     if data.get("isAbsolute", True) is not True:
-        raise TrajectoryError("isAbsolute", "only absolute angles (true) are checked")
+        raise TrajectoryError("isAbsolute", "only absolute angles (true) are read: a relative trajectory's angles "
+                              "depend on the pose it starts from")
     return Trajectory(tuple(names), tuple(times), tuple(angles), start)
 
 
