@@ -461,3 +461,10 @@ def test_mode_kinematic_on_the_command_line_leaves_out_the_force_criteria_and_sa
     code, _, err = call("run", pushed, "--mode", "kinematic", "--out", tmp_path / "pu")
     assert code == 2 and err.strip().startswith(f"--mode kinematic: {pushed} has disturbances (pushes), which only "
                                                 "MuJoCo physics carries out"), err  # was: 'use mode: dynamic'
+
+
+@pytest.mark.parametrize("speed", ["fast", "0"])
+def test_serve_speed_words_its_bounds_alike_for_a_word_and_a_number(speed):
+    """'--speed fast' said 'a positive number or max', '--speed 0' '(0, 1000]': one wording."""
+    code, _, err = call("serve", "holding", "--robot", "a", "--speed", speed)
+    assert code == 2 and "argument --speed: expected a number in (0, 1000] or max, got" in err, err

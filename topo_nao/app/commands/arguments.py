@@ -78,7 +78,7 @@ def _bounded_float(what: str, high: float, bounds: str):
 _positive_float = _bounded_float("a number of seconds", math.inf, "a positive number of seconds")
 _positive_float_fps = _bounded_float("frames per second", 240.0, "0 < fps <= 240")
 _positive_angle = _bounded_float("an angle in radians", math.pi, "an angle in (0, pi] rad")
-_speed_number = _bounded_float("a positive number or max", 1000.0, "a number in (0, 1000] or max")
+_speed_number = _bounded_float("a number in (0, 1000] or max", 1000.0, "a number in (0, 1000] or max")
 
 
 def build_parser() -> argparse.ArgumentParser:
