@@ -90,7 +90,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/naoqi-dry-runs"))
     parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "img" / "naoqi-dry-run.png")
-    parser.add_argument("--only", nargs="*", help="built-ins to run (default all, then the perturbed scenes)")
+    parser.add_argument("--only", nargs="*", choices=list(BUILTINS), metavar="NAME",
+                        help=f"built-ins to run (default all, then the perturbed scenes): {', '.join(BUILTINS)}")
     args = parser.parse_args(argv)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
