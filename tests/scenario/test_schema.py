@@ -967,6 +967,20 @@ def test_a_motion_faster_than_the_frames_and_a_push_shorter_than_a_step_are_refu
     parse_scenario(data, file="pm.yaml")
 
 
+def test_weights_the_qp_cannot_take_are_refused():
+    """Measured on holding (2 s): a position target of weight 1e4 made the QP fall back on
+    100 of 101 frames (1e3: none), upright_weight 1e4 on 81 and a fell, writhe_weight 1e5 on
+    19 and a fell (1e4: none); each field is capped a decade below."""
+    target = {"site": "a/l_hand_tip", "position": [0.15, 0.1, 0.25], "weight": 1e4}
+    data = _holding(targets=[target], controller={"upright_weight": 1e4, "writhe_weight": 1e5})
+    assert problems_of(data, "h.yaml") == [
+        "h.yaml: controller.writhe_weight: 100000.0 is out of range; allowed: >= 0.0 and <= 10000.0",
+        "h.yaml: controller.upright_weight: 10000.0 is out of range; allowed: >= 0.0 and <= 1000.0",
+        "h.yaml: targets[0].weight: 10000.0 is out of range; allowed: > 0.0 and <= 1000.0"]
+    parse_scenario(_holding(targets=[{**target, "weight": 1e3}], controller={"upright_weight": 1e3,
+                                                                              "writhe_weight": 1e4}), file="h.yaml")
+
+
 def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
     path = tmp_path / "ov.yaml"
     path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"

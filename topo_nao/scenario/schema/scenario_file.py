@@ -103,7 +103,8 @@ class ControllerConfig(Declared):
     """``controller``: weights and rates of the topology controller."""
 
     writhe_gain: Number = F(0.5, "fraction of the writhe-matrix error asked for per frame", gt=0.0, le=1.0)
-    writhe_weight: Number = F(30.0, "weight of each writhe-matrix entry's error (times each pair's weight)", **GAIN)
+    writhe_weight: Number = F(30.0, "weight of each writhe-matrix entry's error (times each pair's weight); at most "
+                              "1e4: at 1e5 the holder falls (holding, measured)", ge=0.0, le=1e4)
     writhe_sum_weight: Number = F(10.0, "weight of the total writhe's error (paper eq. 2; times each pair's "
                                   "weight)", **GAIN)
     posture_weight: Number = F(0.05, "weight pulling the joints toward the initial posture", unit="1/rad", **GAIN)
@@ -115,7 +116,8 @@ class ControllerConfig(Declared):
                               "0.05 stops the arms' targets swinging from frame to frame but, measured, makes a "
                               "holder too slow to yield to a partner at its toe edge (docs/holding.md)",
                               unit="kg m²", ge=0.0, le=1.0)
-    upright_weight: Number = F(1.0, "weight keeping each controlled Nao's torso orientation", unit="1/rad", **GAIN)
+    upright_weight: Number = F(1.0, "weight keeping each controlled Nao's torso orientation; at most 1000: at 1e4 "
+                               "the QP fails on most frames (holding, measured)", unit="1/rad", ge=0.0, le=1e3)
     leg_posture_weight: Number = F(3.0, "posture weight of the Nao's leg joints (the legs carry the balance)",
                                    unit="1/rad", **GAIN)
     hold_yield: Flag = F(True, "contact holds yield to both robots' balance (docs/holding.md): below yield_margin "
@@ -153,7 +155,8 @@ class PositionTarget(Declared):
 
     site: SiteText = F(doc="'<robot>/<site>', a skeleton node of a controlled robot (l_hand_tip, ...)")
     position: tuple[Position, Position, Position] = F(doc="target point in the world [x, y, z]", unit="m")
-    weight: Number = F(1.0, "task weight", unit="1/m", **WEIGHT)
+    weight: Number = F(1.0, "task weight; at most 1000: at 1e4 the QP fails on every frame (holding, measured)",
+                       unit="1/m", gt=0.0, le=1e3)
     start: Number = F(0.0, "active from", unit="s", **TIME_S)
     end: Number | None = F(None, "active until (absent or null: the end)", unit="s", **TIME_S)
 
