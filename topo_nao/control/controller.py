@@ -186,6 +186,7 @@ class TopologyController:
         self.last_problem: FrameProblem | None = None
         """The problem of the latest :meth:`solve` (what the stall diagnosis reads, control/diagnosis.py)."""
         self._pair_names = tuple(p.name for p in self.pairs)
+        self._pair_set = frozenset(self._pair_names)
 
     def set_columns(self, columns: tuple[int, int] | None) -> None:
         """Form the frame's rows over the dofs ``columns`` (first, end) from now on (None:
@@ -294,9 +295,13 @@ class TopologyController:
         writhe by its level: their gain is ``writhe_gain`` · (1 − y)).
 
         ``timings`` (optional) receives ``skeleton``, ``topology``, ``writhe`` and ``qp_build`` [ms]."""
+        return self._build(self._configuration_of(qpos), targets, t, holds, timings, yields)
+
+    def _build(self, q: np.ndarray, targets, t, holds, timings, yields) -> FrameProblem:
+        """:meth:`build` at a configuration already checked (:meth:`_configuration_of`)."""
         t0 = time.perf_counter()
         cfg = self.configuration
-        cfg.update(self._configuration_of(qpos))
+        cfg.update(q)
         self.tree_writhe.update(cfg.data, force=True)
         t1 = time.perf_counter()
 
@@ -346,13 +351,17 @@ class TopologyController:
                 ``qpos`` of another shape.
             TypeError: a target that is not TopologyCoordinates.
         """
-        check_pair_targets(targets, self._pair_names, "the controller", every=True)
+        if not (type(targets) is dict and targets.keys() == self._pair_set  # the frame's own targets: no more
+                and all(type(v) is TopologyCoordinates for v in targets.values())):
+            check_pair_targets(targets, self._pair_names, "the controller", every=True)
         q = np.asarray(qpos, dtype=float)
-        if q.shape == (self.model.nq,) and not np.isfinite(q).all():
+        if q.shape != (self.model.nq,):
+            self._configuration_of(q)  # its message
+        if not np.isfinite(q).all():
             return self._non_finite_frame(targets)  # as a frame whose QP data are not finite
         t0 = time.perf_counter()
         timings: dict[str, float] = {}
-        problem = self.build(qpos, targets, t, holds, timings, yields)
+        problem = self._build(q, targets, t, holds, timings, yields)  # q checked once, here
         self.last_problem = problem
         t_build = time.perf_counter()
         solution = self.solve_problem(problem)
