@@ -981,28 +981,22 @@ def test_weights_the_qp_cannot_take_are_refused():
                                                                               "writhe_weight": 1e4}), file="h.yaml")
 
 
-def test_an_overlap_in_a_variant_is_named_under_the_variant(tmp_path):
+@pytest.mark.parametrize("block, where", [
+    ("variants:\n  big: {robots: {b: {x: 0.05}}}\n", "variants.big.robots"),
+    ("comparison:\n  peers:\n    close: {overrides: {robots.b.x: 0.05}}\n", "comparison.peers.close.overrides: robots"),
+])
+def test_an_overlap_in_a_variant_or_peer_is_named_under_it_and_refused_before_the_main_run(block, where, tmp_path):
+    """A variant's or a peer's robots inside each other: validate --scene builds its scene, and
+    a run is refused (exit 2, nothing written) before its main run (a peer's was: the main run
+    written, then 'aborted: ScenarioError ... robots: ...', exit 3)."""
     path = tmp_path / "ov.yaml"
-    path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"
-                    "variants:\n  big: {robots: {b: {x: 0.05}}}\nsuccess: {upright: true}\n")
+    path.write_text("duration: 2.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n" + block +
+                    "success: {upright: true}\n")
     code, _, err = call("validate", "--scene", path)
-    assert code == 2 and err.startswith(f"{path}: variants.big.robots: a and b overlap by ") and \
-        len(err.splitlines()) == 1, err
-
-
-def test_an_overlap_in_a_peer_is_named_under_the_peer_and_refused_before_the_main_run(tmp_path):
-    """A peer's overrides that put the robots inside each other: validate --scene builds the
-    peer's scene too, and a run is refused (exit 2, nothing written) before its main run
-    (was: the main run written, then 'aborted: ScenarioError ... robots: ...', exit 3)."""
-    path = tmp_path / "pe.yaml"
-    path.write_text("duration: 1.0\nrobots:\n  a: {}\n  b: {x: 0.3, controlled: false}\n"
-                    "comparison:\n  peers:\n    close: {overrides: {robots.b.x: 0.05}}\nsuccess: {upright: true}\n")
-    code, _, err = call("validate", "--scene", path)
-    assert code == 2 and err.startswith(f"{path}: comparison.peers.close.overrides: robots: a and b overlap by ") and \
-        len(err.splitlines()) == 1, err
+    assert code == 2 and err.startswith(f"{path}: {where}: a and b overlap by ") and len(err.splitlines()) == 1, err
     out = tmp_path / "run"
     code, _, err = call("run", path, "--no-recording", "--out", out)
-    assert code == 2 and "comparison.peers.close.overrides: robots: a and b overlap" in err and not out.exists(), err
+    assert code == 2 and f"{where}: a and b overlap" in err and not out.exists(), err
 
 
 def test_a_field_path_key_in_a_flow_mapping_is_told_to_be_quoted():
