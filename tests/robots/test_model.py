@@ -94,10 +94,15 @@ def test_the_names_read_from_the_mjcf_text_are_mujocos_own(tmp_path) -> None:
                    for j in range(m.njnt) if m.jnt_limited[j] and joints[m.joint(j).name] in ("hinge", "slide")}
         return joints, limited, {m.body(b).name for b in range(1, m.nbody)}, {m.key(k).name for k in range(m.nkey)}
 
+    def actuated(m: mujoco.MjModel) -> set:
+        return {m.joint(m.actuator_trnid[a, 0]).name for a in range(m.nu)}
+
     for kind in catalog.ROBOT_FILES:
         names = catalog.mjcf_names(kind)
-        assert compiled(mujoco.MjModel.from_xml_path(str(catalog.robot_file(kind)))) == (
-            names.joints, names.limited, set(names.bodies), set(names.keyframes)), kind
+        model = mujoco.MjModel.from_xml_path(str(catalog.robot_file(kind)))
+        assert compiled(model) == (names.joints, names.limited, set(names.bodies), set(names.keyframes)), kind
+        assert actuated(model) == set(names.actuated) and catalog.has_servos(kind) == (model.nu > 0), kind
+    assert catalog.has_servos("nao") and not catalog.has_servos("strand")
     assert len(catalog.joint_ranges("nao")) == 26 and not catalog.joint_ranges("strand")  # strand: ball joints
     probe = tmp_path / "probe.xml"  # defaults, childclass, autolimits and an unlimited hinge
     probe.write_text("""<mujoco><compiler angle="radian"/>

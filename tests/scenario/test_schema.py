@@ -877,7 +877,7 @@ def test_a_controlled_strand_in_a_dynamic_run_is_refused_not_run_limp():
     data["mode"] = "dynamic"
     lines = problems_of(data, "st.yaml")
     assert [line.split(": ")[1] for line in lines] == ["robots.a", "robots.b"]
-    assert lines[0] == ("st.yaml: robots.a: a controlled strand cannot run in mode dynamic: its ball joints have no "
+    assert lines[0] == ("st.yaml: robots.a: a controlled strand cannot run in mode dynamic: its joints have no "
                         "servos, so the controller's increments would never move it; use mode: kinematic (or "
                         "controlled: false for a passive chain)")
     data["robots"]["b"]["controlled"] = False

@@ -54,7 +54,11 @@ NEEDS = {
 }
 """What a criterion may need of the scene (:attr:`Criterion.needs`) → (where it applies,
 why it cannot be judged elsewhere): validation refuses it where the scene lacks it
-(``scenario/parse.py``)."""
+(``scenario/parse.py``), with :data:`NEEDS_FIX`'s advice."""
+
+NEEDS_FIX = {"dynamic": "use mode: dynamic or remove it", "frozen": "add comparison.frozen or remove it",
+             "joint_space_peer": "add comparison.joint_space or remove it"}
+"""What a scenario lacking a need can do besides removing the criterion (others: remove it)."""
 
 PEER_PENETRATION_LOST_M = 0.01
 """A frozen peer whose penetration exceeds this [m] has lost the hold (it went through)."""

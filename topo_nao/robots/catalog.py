@@ -70,12 +70,14 @@ class MjcfNames:
         limited: hinge/slide joint name → (low, high) [rad or m] of a limited joint.
         bodies: the body names (the world excluded).
         keyframes: the keyframe names.
+        actuated: the joints an ``<actuator>`` element drives (its ``joint`` attribute).
     """
 
     joints: dict[str, str]
     limited: dict[str, tuple[float, float]]
     bodies: frozenset[str]
     keyframes: frozenset[str]
+    actuated: frozenset[str] = frozenset()
 
     @classmethod
     def read(cls, path: Path) -> "MjcfNames":
@@ -143,7 +145,8 @@ class MjcfNames:
         for world in root.findall("worldbody"):
             walk_bodies(world, "main")
         keys = frozenset(key.get("name", "") for frame in root.findall("keyframe") for key in frame.findall("key"))
-        return cls(joints, limited, frozenset(bodies), keys)
+        actuated = frozenset(a.get("joint") for block in root.findall("actuator") for a in block if a.get("joint"))
+        return cls(joints, limited, frozenset(bodies), keys, actuated)
 
 
 @lru_cache(maxsize=None)
@@ -155,6 +158,12 @@ def mjcf_names(kind: str) -> MjcfNames:
 def joint_names(kind: str) -> set[str]:
     """Names of the robot's joints (hinges and balls; the free root joint excluded)."""
     return {name for name, kind_ in mjcf_names(kind).joints.items() if kind_ != "free"}
+
+
+def has_servos(kind: str) -> bool:
+    """Whether the robot's MJCF drives any joint by an actuator (a Nao's 25 servos; a strand's
+    ball joints have none): only such a robot moves in MuJoCo physics when controlled."""
+    return bool(mjcf_names(kind).actuated)
 
 
 def body_names(kind: str) -> set[str]:

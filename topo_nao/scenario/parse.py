@@ -125,14 +125,16 @@ def _success(problems: Problems, success, raw: Any, duration: float | None, cont
 
 
 def check_servos(problems: Problems, robots: Mapping[str, Any], mode: str | None) -> None:
-    """A controlled robot in a dynamic run moves by its servos: a strand has none (ball
-    joints, no actuators), so its Δq would never reach the physics — refused, not run limp."""
+    """A controlled robot in a dynamic run moves by its servos: a model without actuators
+    (a strand's ball joints) would never feel the controller's Δq — refused, not run limp."""
+    from topo_nao.robots.catalog import has_servos
+
     if mode != "dynamic":
         return
     for name, robot in robots.items():
-        if robot.controlled and robot.model == "strand":
-            problems.error(f"robots.{name}", "a controlled strand cannot run in mode dynamic: its ball joints have "
-                           "no servos, so the controller's increments would never move it; use mode: kinematic "
+        if robot.controlled and not has_servos(robot.model):
+            problems.error(f"robots.{name}", f"a controlled {robot.model} cannot run in mode dynamic: its joints "
+                           "have no servos, so the controller's increments would never move it; use mode: kinematic "
                            "(or controlled: false for a passive chain)")
 
 
@@ -143,7 +145,7 @@ def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | 
     observe.criteria.NEEDS, it lacks) is refused; ``frozen``: the scenario has a
     ``comparison.frozen``; ``peers``: its peer runs' names. None: a part that is invalid,
     whose needs are not checked."""
-    from topo_nao.observe.criteria import NEEDS, REGISTRY
+    from topo_nao.observe.criteria import NEEDS, NEEDS_FIX, REGISTRY
     from topo_nao.robots.nao_limits import is_nao
 
     has = {"dynamic": None if mode is None else mode != "kinematic", "frozen": frozen,
@@ -161,8 +163,7 @@ def check_judgeable(problems: Problems, success: Mapping[str, Any], mode: str | 
         for need in REGISTRY[name].needs if name in REGISTRY else ():
             if has.get(need) is False:
                 where = "in kinematic mode" if need == "dynamic" else "in this scene"
-                fix = {"dynamic": "use mode: dynamic or remove it", "frozen": "add comparison.frozen or remove it",
-                       "joint_space_peer": "add comparison.joint_space or remove it"}.get(need, "remove it")
+                fix = NEEDS_FIX.get(need, "remove it")
                 problems.error(f"success.{name}", f"cannot be judged {where}: {NEEDS[need][1]}; {fix} "
                                f"(success.{name}: null in overrides)")
                 break
