@@ -71,16 +71,16 @@ def peer_simulations(scenario: Scenario) -> list[tuple[PeerRun, Simulation]]:
 
 
 def run_peers(scenario: Scenario, main: Simulation | None, main_metrics: dict,
-              peer_sims: list[tuple[PeerRun, Simulation]] | None = None) -> dict:
+              peer_sims: list[tuple[PeerRun, Simulation]]) -> dict:
     """Run the scenario's peer runs (``comparison.peers``, each in this process, without
-    recording; ``peer_sims``: their :func:`peer_simulations`, built here when None) and
+    recording; ``peer_sims``: their :func:`peer_simulations`, built before the main run) and
     return ``comparison``: ``{<peer>: entry, …, <main label>: entry}`` with
     :func:`comparison_entry` of each (and each peer's ``line`` and ``overrides``).
 
     A peer is the main scenario with its overrides applied (an ablation, a frozen
     partner, …), run as the main run is, or along ``comparison.joint_space``'s line."""
     out = {}
-    for peer, sim in peer_simulations(scenario) if peer_sims is None else peer_sims:
+    for peer, sim in peer_sims:
         js = scenario.comparison if peer.line != "none" else None
         status, wall = sim.run()
         entry = comparison_entry(sim, sim.results(status, wall), js)

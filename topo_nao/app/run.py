@@ -66,7 +66,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
         raise TypeError(f"recording: {recording!r}; True, False or None (the scenario's recording.enabled)")
     if out_dir is not None:
         check_run_out_dir(out_dir, out_name)  # an unusable --out fails before the scene is built
-    if recording is not None and isinstance(scenario, Scenario):
+    if recording is not None:  # the run's scenario.yaml says what was done
         scenario = _with_recording(scenario, recording)
     sim = Simulation(scenario, drives=drives)  # invalid placements raise before anything is written
     variant_sims = [(v, Simulation(v.scenario)) for v in scenario.variants]  # invalid variants raise here too
@@ -79,7 +79,7 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
     else:
         out_dir = default_run_dir(scenario)
     try:
-        return _run_in(sim, scenario, out_dir, variant_sims, peer_sims, recording=recording, viewer=viewer,
+        return _run_in(sim, scenario, out_dir, variant_sims, peer_sims, viewer=viewer,
                        progress=progress, log=log)
     except KeyboardInterrupt as stop:  # Ctrl-C, SIGTERM or SIGHUP outside the frame loop (which stops by itself)
         _write_aborted(sim, out_dir, reason_of(stop))
@@ -92,8 +92,8 @@ def run_scenario(scenario: Scenario, out_dir: Path | None = None, *, recording: 
 
 
 def _with_recording(scenario: Scenario, enabled: bool) -> Scenario:
-    """``scenario`` (its variants and peers too) with ``recording.enabled`` set: what the
-    command line's ``--no-recording`` override makes of the file."""
+    """``scenario`` (its variants and peers too) with ``recording.enabled`` set (``run
+    --no-recording`` passes False)."""
     if scenario.recording.enabled == enabled and all(v.scenario.recording.enabled == enabled
                                                      for v in (*scenario.variants, *scenario.peers)):
         return scenario
@@ -130,11 +130,11 @@ def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
         pass
 
 
-def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list, *, recording, viewer,
+def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list, *, viewer,
             progress, log) -> RunResult:
     """run_scenario's body once the run directory exists."""
     recorders: list[Recorder] = []
-    if recording if recording is not None else scenario.recording.enabled:
+    if scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
         recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every))
     bar = None

@@ -20,8 +20,6 @@ def run(args) -> int:
 
     overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
                  if v is not None}
-    if args.no_recording:  # in the scenario, so that the run's scenario.yaml says so
-        overrides["recording.enabled"] = False
     if args.video is not None:  # an unusable video path or a missing extra fails before the run
         from topo_nao.video.encode import check_video_path
         from topo_nao.video.render import DEFAULT_FPS, DEFAULT_SIZE
