@@ -313,3 +313,19 @@ def test_arguments_are_checked_when_the_environment_is_made():
             TopologyEnv("holding", render_mode="rgb_array", render_size=size)
     env = TopologyEnv("holding", duration=0.1, reward_weights={"topology": 2}, render_size=[64, 48])
     assert env.weights["topology"] == 2 and env.render_size == (64, 48)
+
+
+def test_a_scenario_object_keeps_its_placed_robots_place():
+    """A Scenario given was read with its placed robot's resolved x, y and yaw: a range on
+    ``robots.b.place.distance`` was refused, and one on ``robots.a.x`` moved a but left b
+    where it stood (the same ranges on the file move b with a). It is read by its place now."""
+    from topo_nao.scenario import load_scenario
+
+    for ranges in ({"robots.b.place.distance": [0.21, 0.25]}, {"robots.a.x": [-0.02, 0.02]}):
+        named = TopologyEnv("face-hold", duration=0.1, ranges=ranges)
+        made = TopologyEnv(load_scenario("face-hold"), duration=0.1, ranges=ranges)
+        (obs_n, info_n), (obs_m, info_m) = named.reset(seed=2), made.reset(seed=2)
+        assert info_n["params"] == info_m["params"] and _same(obs_n, obs_m)
+        a, b = made.scenario.robot("a"), made.scenario.robot("b")
+        distance = info_m["params"].get("robots.b.place.distance", 0.23)
+        assert b.x == pytest.approx(a.x + distance, abs=1e-12)  # b stays placed relative to a

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from topo_nao.video import offscreen  # noqa: F401  first: MuJoCo's GL backend (egl with no display)
 
-import dataclasses
 import math
 import numbers
 import os
@@ -76,10 +75,6 @@ def _scene_of(sim):
     from topo_nao.sim.drives import DriveScene
 
     return DriveScene(sim.model, sim.scenario, sim.qpos0, sim.servos, sim.controller)
-
-
-def _pose(robot) -> tuple[float, float, float]:
-    return robot.x, robot.y, robot.yaw
 
 
 def _render_size(size: Any) -> tuple[int, int]:
@@ -171,10 +166,10 @@ class TopologyEnv(gym.Env):
         if duration is not None and (isinstance(duration, bool) or not isinstance(duration, numbers.Real)):
             raise TypeError(f"duration: {duration!r}; a number of seconds (None: the scenario's)")
         if isinstance(scenario, Scenario):
-            # the scenario as its YAML data: validated, and drawn into, as a file's (an episode
-            # is the run alone either way, _scenario_with)
+            # the scenario as its YAML data, placed robots by their place: validated, and drawn
+            # into, as a file's (an episode is the run alone either way, _scenario_with)
             self._label = Path(scenario.file).name if scenario.file else f"{scenario.name}.yaml"
-            self._data = scenario.to_dict()
+            self._data = scenario.to_dict(places=True)
             self._source, self._given = scenario.source, True
             base = scenario
         else:
@@ -264,14 +259,7 @@ class TopologyEnv(gym.Env):
         except FieldPathError as exc:
             raise ScenarioError([f"{self._label}: ranges.{exc.path}: " + (exc.reason or "cannot be set on this scenario "
                                  "(a list index out of range, or a path through a value that is not a mapping)")]) from None
-        scenario = parse_scenario(data, file=self._label, source=self._source)
-        if self._given and self._base.placements:
-            # a Scenario given: its data hold the placed robots' x, y and yaw, not their place;
-            # the place stays noted where the draw left the robot where it was
-            kept = {name: p for name, p in self._base.placements.items()
-                    if _pose(scenario.robot(name)) == _pose(self._base.robot(name))}
-            scenario = dataclasses.replace(scenario, placements=kept)
-        return scenario
+        return parse_scenario(data, file=self._label, source=self._source)
 
     def _build(self, scenario) -> None:
         from topo_nao.envs.action_drive import JointIncrementDrive
