@@ -106,7 +106,7 @@ def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum
 @pytest.mark.slow
 def test_a_ray_sweep_stopped_by_sigterm_says_so(tmp_path):
     """Ray's waits turn the interrupt a SIGTERM raises into a plain KeyboardInterrupt; the
-    interrupted runs still say ``stopped by SIGTERM``, not Ctrl-C."""
+    interrupted runs still say ``stopped by SIGTERM``, not Ctrl-C, and keep their outputs."""
     pytest.importorskip("ray")
     text = QUICK.format(timeout=60).split("grid:")[0] + "grid:\n  robots.b.x: [0.16, 0.18]\n"
     sweep = write(tmp_path / "two.yaml", text)
@@ -122,6 +122,11 @@ def test_a_ray_sweep_stopped_by_sigterm_says_so(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 3, stderr
     assert [(r["status"], r["detail"]) for r in rows_of(out)] == [("interrupted", "stopped by SIGTERM")] * 2
+    # the tasks were cancelled gently: each stopped its run as a local worker does and sent its
+    # outputs back (a forced cancel lost them: no run.log)
+    for i in (0, 1):
+        log = next((out / "runs").glob(f"00{i}-*")) / "run.log"
+        assert "topo-nao: stopped by SIGTERM" in log.read_text()
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ from typing import Any
 from topo_nao.errors import BatchError, one_line
 from topo_nao.files import write_atomic, write_json
 from topo_nao.sim.stop_signals import STOP_SIGNALS, stops_named
-from topo_nao.sweep.local_backend import RUN_OUTPUTS, RUNS_PER_WORKER, RunTask, WorkerProcess
+from topo_nao.sweep.local_backend import RUN_OUTPUTS, RUNS_PER_WORKER, STOP_GRACE_S, RunTask, WorkerProcess
 from topo_nao.sweep.outcomes import RunOutcome, classify
 
 _RAY_WORKER: list[WorkerProcess] = []
@@ -123,28 +123,55 @@ def _ray_task(params: dict, timeout: float, fault: str | None, marker: str) -> d
                 worker.kill()
             worker = WorkerProcess(run_dir.parent)
             worker.start(run_dir, fault)
-        code = worker.finished()
-        timed_out = False
-        while code is None:
-            if worker.exit_code() is not None:
-                code = worker.finished()
-                code = worker.exit_code() if code is None else code
-                break
-            if time.monotonic() - start > timeout:
-                timed_out = True
-                worker.kill()
-                code = worker.exit_code()
-                break
-            time.sleep(0.02)
-            code = worker.finished()
-        if worker.exit_code() is None and not timed_out and worker.runs < RUNS_PER_WORKER:
+        stopped = False
+        try:
+            code, timed_out = _await_run(worker, start, timeout)
+        except KeyboardInterrupt:  # ray.cancel(force=False), the sweep stopped: the run ends its
+            stopped = True         # frame and writes its outputs (status aborted), as locally
+            code, timed_out = _stop_run(worker), False
+        if worker.exit_code() is None and not (timed_out or stopped) and worker.runs < RUNS_PER_WORKER:
             _RAY_WORKER.append(worker)
         else:
             worker.kill()
         wall = time.monotonic() - start
         files = _run_files(run_dir)
     return {"exit_code": code, "timed_out": timed_out, "wall_s": wall, "files": files,
-            "node": os.uname().nodename}
+            "node": os.uname().nodename, "stopped": stopped}
+
+
+def _await_run(worker: WorkerProcess, start: float, timeout: float) -> tuple[int | None, bool]:
+    """The worker's run awaited: its exit status and whether it was killed at ``timeout`` [s]
+    from ``start`` (monotonic)."""
+    code = worker.finished()
+    while code is None:
+        if worker.exit_code() is not None:
+            code = worker.finished()
+            return (worker.exit_code() if code is None else code), False
+        if time.monotonic() - start > timeout:
+            worker.kill()
+            return worker.exit_code(), True
+        time.sleep(0.02)
+        code = worker.finished()
+    return code, False
+
+
+def _stop_run(worker: WorkerProcess) -> int | None:
+    """Stop the worker's run as a stopped local sweep does (SIGTERM, killed after
+    :data:`STOP_GRACE_S`); its exit status."""
+    worker.signal(signal.SIGTERM)
+    worker.close()
+    if not worker.wait(STOP_GRACE_S):
+        worker.kill()
+    code = worker.finished()
+    return worker.exit_code() if code is None else code
+
+
+def _write_files(run_dir: Path, files: dict[str, bytes]) -> None:
+    """A task's returned outputs written into the run's folder, ``metrics.json`` last."""
+    for name, data in sorted(files.items(), key=lambda item: item[0] == "metrics.json"):
+        path = run_dir / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, data)
 
 
 class RayBackend:
@@ -205,10 +232,7 @@ class RayBackend:
         except self.ray.exceptions.RayError as exc:
             return RunOutcome(index, "failed", "error", _first_line(exc),
                               wall_s=time.monotonic() - start)
-        for name, data in sorted(out["files"].items(), key=lambda item: item[0] == "metrics.json"):  # it last
-            path = task.run_dir / name
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write_atomic(path, data)
+        _write_files(task.run_dir, out["files"])
         return classify(index, task.run_dir, out["exit_code"], timed_out=out["timed_out"],
                         timeout=self.timeout, wall_s=out["wall_s"])
 
@@ -242,8 +266,27 @@ class RayBackend:
                                         f"after {now - start:.0f} s (Ray task never returned)", wall_s=now - start))
                 tick()
 
-    def stop(self) -> list[int]:
+    def stop(self, grace: float = STOP_GRACE_S) -> list[int]:
+        """Stop the runs in flight; their indices. Each task is cancelled gently (Ray raises
+        KeyboardInterrupt in it): it stops its run as a stopped local sweep does and returns
+        the outputs, ``status: aborted``, which are written into the run's folder; a task not
+        back within ``grace`` seconds and some slack is cancelled by force (its outputs lost)."""
         stopped = [task.spec.index for task, _ in self.inflight.values()]
+        for ref in self.inflight:
+            try:
+                self.ray.cancel(ref, force=False)
+            except Exception:  # noqa: BLE001 - already finished or gone
+                pass
+        deadline = time.monotonic() + grace + 10.0
+        while self.inflight and time.monotonic() < deadline:
+            ready, _ = self.ray.wait(list(self.inflight), num_returns=1, timeout=0.2)
+            for ref in ready:
+                task, _ = self.inflight.pop(ref)
+                try:
+                    out = self.ray.get(ref)
+                except self.ray.exceptions.RayError:  # cancelled before it started, or its worker died
+                    continue
+                _write_files(task.run_dir, out["files"])
         for ref in self.inflight:
             try:
                 self.ray.cancel(ref, force=True)
