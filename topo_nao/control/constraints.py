@@ -64,6 +64,10 @@ class Equalities:
     couplings: list[tuple[int, int]]
     frame_rows: dict[int, FrameRows]
     columns: tuple[int, int] | None = None
+    foot_gains: dict[int, float | None] | None = None
+    """Per foot task (by id), how its rows are formed instead of the default: a gain k asks
+    J Δq = −k e (its pose error fed back by k), None drops its rows (A = 0, b = 0: the foot is
+    left to the objective, a stepping Nao's swing foot; :mod:`topo_nao.sim.footsteps`)."""
 
     @property
     def num_rows(self) -> int:
@@ -80,8 +84,17 @@ class Equalities:
         first, end = (0, model.nv) if self.columns is None else self.columns
         columns = None if end - first == model.nv else (first, end)
         A, b = np.empty((n_eq, end - first)), np.empty(n_eq)
+        gains = self.foot_gains
         for k, task in enumerate(self.feet_tasks):
             error = self.frame_rows[id(task)].error_and_jacobian_into(cfg, A[6 * k:6 * k + 6], columns)
+            if gains and id(task) in gains:
+                gain = gains[id(task)]
+                if gain is None:
+                    A[6 * k:6 * k + 6] = 0.0
+                    b[6 * k:6 * k + 6] = 0.0
+                else:
+                    b[6 * k:6 * k + 6] = -gain * error
+                continue
             b[6 * k:6 * k + 6] = -error if feet_feedback else 0.0
         if self.couplings:
             n = 6 * len(self.feet_tasks)

@@ -186,6 +186,14 @@ class NaoBalanceMeters:
                          self._force, self._out)
         return {robot: meter.sample(*values) for (robot, meter), values in zip(self.meters.items(), self._out.tolist())}
 
+    def set_reference(self, robot: str, feet_xy: np.ndarray) -> None:
+        """Measure the robot's foot slip from ``feet_xy`` (2, 2) [m] (its l_sole and r_sole
+        sites' ground positions) from now on, not from where the feet started: a stepping
+        Nao's planned footholds (a swinging foot's own position: it counts no slip)."""
+        k = list(self.meters).index(robot)
+        self._initial_feet[k] = feet_xy
+        self.meters[robot].initial_feet[:] = feet_xy
+
 
 @njit(cache=True)
 def _floor_pressure_centre(m, d, n, geom, frame, pos, kind, force, out):  # pragma: no cover - compiled

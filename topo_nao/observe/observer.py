@@ -34,7 +34,7 @@ from topo_nao.observe.summary import ContactSummary, PairSummary, QpCounts, Robo
 from topo_nao.observe.records import FrameRecord, PairFrame, PairInfo, SceneInfo
 from topo_nao.robots import index
 from topo_nao.robots.index import robot_geoms, robot_pair_key, robot_pairs
-from topo_nao.robots.nao_limits import is_nao
+from topo_nao.robots.nao_limits import NAO_FEET, is_nao
 from topo_nao.observe.series import JointLog, Table
 from topo_nao.control.tasks import TreeWrithe, self_collision_pairs
 from topo_nao.topology import TopologyCoordinates
@@ -217,6 +217,11 @@ class RunObserver:
         self.balance = {r.name: NaoBalanceMeter(model, r.name, data) for r in naos}
         self.balance_meters = NaoBalanceMeters(self.balance)
         """Those meters measured in one compiled call a frame."""
+        self.footholds: dict[str, np.ndarray] = {}
+        """A stepping Nao's planned footholds (robot → (2, 2) l_sole, r_sole ground positions
+        [m], :meth:`set_footholds`); metrics.json ``robots.<r>.footholds`` compares its feet
+        with them."""
+        self._start_feet = {name: meter.initial_feet.copy() for name, meter in self.balance.items()}
         self.self_penetration = {
             r.name: PenetrationMeter(model, pairs=self_collision_pairs(
                 model, data, robot_geoms(model, r.name).tolist(), SELF_CLEARANCE_M)) for r in naos}
@@ -251,6 +256,35 @@ class RunObserver:
         frames = round(sc.duration / sc.control_dt)
         self.series = Table(self._series_columns(), frames + 2) if self.records else None
         self.joints = JointLog(model, names, self.dynamic, frames + 1) if self.records else None
+
+    def set_footholds(self, robot: str, planned: np.ndarray, swinging: tuple[bool, bool] = (False, False)) -> None:
+        """A stepping Nao's planned footholds (2, 2) [m] (l_sole, r_sole) from this frame on:
+        its foot slip is measured from them, not from where its feet started; a foot in the
+        air (``swinging``) counts no slip (its reference is where it is)."""
+        planned = np.array(planned, dtype=float).reshape(2, 2)
+        self.footholds[robot] = planned.copy()
+        meter = self.balance[robot]
+        reference = planned.copy()
+        for k, up in enumerate(swinging):
+            if up:
+                reference[k] = self.data.site_xpos[meter.feet[k], :2]
+        self.balance_meters.set_reference(robot, reference)
+
+    def _foothold_summary(self, robot: str) -> dict | None:
+        """metrics.json ``robots.<r>.footholds`` of a stepping Nao: per sole site, its planned
+        foothold, where it is, how far from the plan, and how far the plan moved it."""
+        planned = self.footholds.get(robot)
+        if planned is None:
+            return None
+        meter = self.balance[robot]
+        out = {}
+        for k, site in enumerate(NAO_FEET):
+            final = self.data.site_xpos[meter.feet[k], :2]
+            out[site] = {"planned_m": [round(float(v), 6) for v in planned[k]],
+                         "final_m": [round(float(v), 6) for v in final],
+                         "offset_m": float(np.linalg.norm(final - planned[k])),
+                         "stepped_m": float(np.linalg.norm(planned[k] - self._start_feet[robot][k]))}
+        return out
 
     # ------------------------------------------------------------------ per frame
 
@@ -450,7 +484,8 @@ class RunObserver:
                 min_zmp_margin_m=float(np.min(zmp)) if zmp else None, measured=True,
                 window_max_tilt_rad=m.window_max_tilt(r.name, t0, t1), controlled=r.controlled,
                 holds=r.name in holders,
-                reach_limits=self.reach[r.name].shares() if r.name in self.reach else None)
+                reach_limits=self.reach[r.name].shares() if r.name in self.reach else None,
+                footholds=self._foothold_summary(r.name))
         max_penetration, penetration_frames = m.penetration_summary()
         return RunSummary(
             frames=m.frames, pair_names=tuple(m.pair_names),

@@ -172,6 +172,10 @@ class RobotSummary:
     controlled: bool = False
     holds: bool = False
     reach_limits: dict | None = None
+    footholds: dict | None = None
+    """A stepping Nao (``robots.<r>.steps``): per sole site, its planned foothold after the
+    steps (``planned_m``), where the foot is at the end (``final_m``), the distance between them
+    (``offset_m``) and how far the steps moved the foothold (``stepped_m``)."""
 
     def as_dict(self) -> dict:
         if not self.measured:
@@ -180,4 +184,5 @@ class RobotSummary:
                 "max_tilt_rad": self.max_tilt_rad, "window_max_tilt_rad": self.window_max_tilt_rad,
                 "max_foot_slip_m": self.max_foot_slip_m, "max_self_penetration_m": self.max_self_penetration_m,
                 "min_com_margin_m": self.min_com_margin_m, "min_zmp_margin_m": self.min_zmp_margin_m,
-                **({"reach_limits": self.reach_limits} if self.reach_limits is not None else {})}
+                **({"reach_limits": self.reach_limits} if self.reach_limits is not None else {}),
+                **({"footholds": self.footholds} if self.footholds is not None else {})}

@@ -207,6 +207,8 @@ class Scenario:
     def _robot_dict(self, robot: RobotConfig, places: bool) -> dict[str, Any]:
         """One robot of :meth:`to_dict`."""
         leave_out = {"name"} if robot.controlled else {"name", "motion_cost"}
+        if not robot.steps:  # the files written before steps existed
+            leave_out = leave_out | {"steps"}
         placement = self.placements.get(robot.name) if places else None
         if placement is None:
             return robot.model_dump(mode="json", exclude=leave_out)

@@ -42,6 +42,7 @@ from topo_nao.robots.scene import build_scene, initial_state
 from topo_nao.scenario import JointSpaceComparison, Scenario
 from topo_nao.sim.arm_admittance import ArmAdmittance
 from topo_nao.sim.drives import Drive, DriveScene, ScriptedPartner, Servos
+from topo_nao.sim.footsteps import Footsteps
 from topo_nao.sim.initial_overlap import check_initial_overlap
 from topo_nao.sim.schedules import CoordinateSchedule, JointLine, Pushes
 from topo_nao.sim.stop_signals import StopAtFrameBoundary
@@ -131,6 +132,8 @@ class Simulation:
         scene = DriveScene(self.model, sc, self.qpos0, self.servos, self.controller)
         for drive in self.drives:
             drive.bind(scene)
+        self.footsteps = Footsteps(self.model, self.data, sc, self.controller, self.servos)
+        """The scripted footsteps of the robots with ``steps`` (sim.footsteps; false without)."""
         self._controlled = frozenset(r.name for r in sc.robots if r.controlled)
         self._moving_servos: dict[frozenset[str], np.ndarray] = {}
         """Owned robots → which servos (nu,) bool Δq moves (`_apply_dynamic`)."""
@@ -225,7 +228,16 @@ class Simulation:
             drive.before_solve((k + 1) * self.scenario.control_dt)
         goal = self._targets(t)
         goal.update(targets or {})
-        result = self.controller.solve(self.planned_configuration(), goal, t, self.hold_depths, self.hold_yields)
+        planned = self.planned_configuration()
+        footsteps = self.footsteps
+        if footsteps:  # a stepping robot's legs planned kinematically (sim.footsteps)
+            footsteps.before_solve((k + 1) * self.scenario.control_dt, planned)
+            planned = footsteps.plan(planned)
+            for robot, (held, up) in footsteps.footholds(self.data).items():
+                self.observer.set_footholds(robot, held, up)
+        result = self.controller.solve(planned, goal, t, self.hold_depths, self.hold_yields)
+        if footsteps:
+            footsteps.solved(result.delta_q)
         t0, t1 = self._diagnosis_window
         if self.observer.records and t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
             self.diagnosis.add(t, result, {key: c.count > 0 for key, c in self.contacts.items()})
@@ -362,6 +374,8 @@ class Simulation:
         if moving.any():  # Δq moves the servos of the controlled robots no drive owns
             dq = result.delta_q[servos.dof]
             ctrl[moving] += dq[moving]
+        if self.footsteps:
+            self.footsteps.command(t_next, d)
         for drive in self.drives:
             drive.command(t_next, d, True)
         np.clip(ctrl, servos.ctrl_range[:, 0], servos.ctrl_range[:, 1], out=ctrl)

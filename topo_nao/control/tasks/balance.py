@@ -190,6 +190,18 @@ class SupportPolygonLimit(DoubleSidedLimit):
         self._offsets = np.zeros(8 * len(self._soles))
         self._hull_size = np.zeros(1, dtype=np.int64)
 
+    def set_soles(self, sole_geoms: list[int], margin: float) -> None:
+        """The polygon of these sole geoms (one repeated: a single foot's) shrunk by
+        ``margin`` [m] from the next frame (a stepping Nao on its stance foot)."""
+        soles = np.array(sole_geoms, dtype=np.int64)
+        if soles.shape != self._soles.shape:
+            raise ValueError(f"{len(soles)} sole geoms; this limit has {len(self._soles)}")
+        if not np.array_equal(soles, self._soles) or float(margin) != self.margin:
+            self._soles = soles
+            self.sole_geoms = soles.tolist()
+            self._hull_key[:] = np.nan
+            self.margin = float(margin)
+
     @property
     def halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
         """The shrunk support polygon of the last frame: outward unit normals (m, 2) and

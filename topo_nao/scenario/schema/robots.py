@@ -11,6 +11,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from topo_nao.scenario.schema.bounds import (
     ANGLE_RAD,
+    MAX_DURATION,
     MAX_SUBDIVIDE,
     PLACEMENT_M,
     JointValues,
@@ -61,6 +62,29 @@ class Placement(Declared):
         return []
 
 
+STEP_FORWARD_MAX_M = 0.03
+"""The longest scripted step [m] (topo_nao.control.footsteps.MAX_FORWARD_M, which owns it;
+tests/scenario/test_footsteps.py keeps them equal): 3 cm measured safe (tilt 0.059 rad)."""
+
+MAX_STEPS = 20
+"""The most scripted steps of one robot."""
+
+
+class Footstep(Declared):
+    """``robots.<r>.steps[k]``: one scripted step of a controlled Nao (dynamic mode): the
+    weight shifts onto the other foot, this foot lifts, moves forward and is put down, the
+    weight comes onto both feet (topo_nao.control.footsteps gives the timing, docs/holding.md
+    the measurements)."""
+
+    foot: Literal["left", "right"] = F(doc="the foot that steps (the other one carries the robot meanwhile)")
+    forward: Number = F(doc="how far the foot moves forward, along its own x axis (0: a step on the spot)",
+                        unit="m", ge=0.0, le=STEP_FORWARD_MAX_M)
+    lift: Number = F(0.012, "how high the foot lifts (measured: 1.0–1.5 cm all work)", unit="m", ge=0.008, le=0.015)
+    start: Number | None = F(None, "when the weight shift of this step starts (absent: right after the previous "
+                             "step, the first step at 0.2 s; a later start after the robot stood again begins a "
+                             "new sequence)", unit="s", ge=0.0, le=MAX_DURATION)
+
+
 class RobotBody(Declared):
     """What a robot is, in a file and in a scene: model, placement, posture, body."""
 
@@ -83,6 +107,8 @@ class RobotBody(Declared):
         "(unlisted parts: 1)")
     skeleton_subdivide: Integer = F(1, "every skeleton segment split into this many (k× segments per path)",
                                     ge=1, le=MAX_SUBDIVIDE)
+    steps: tuple[Footstep, ...] = F((), "a controlled Nao's scripted footsteps, in order (dynamic mode; "
+                                    "docs/scenarios.md \"Footsteps\")", max_length=MAX_STEPS)
 
     @model_validator(mode="after")
     def _model_keyframe(self):
