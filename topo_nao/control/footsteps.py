@@ -149,8 +149,8 @@ def step_starts(steps: Sequence[Step]) -> list[tuple[float, bool]]:
     return out
 
 
-def timeline_problems(steps: Sequence[Step], duration: float) -> list[tuple[int, str]]:
-    """(step index, problem) of a robot's steps: one that starts before the previous step
+def timeline_problems(steps: Sequence[Step], duration: float) -> list[tuple[int, str | None, str]]:
+    """(step index, its field at fault or None, problem) of a robot's steps: one that starts before the previous step
     ends, a new sequence that starts before the previous one has handed back, a sequence that
     is not over (handed back) by the end of the run (``duration`` [s])."""
     out = []
@@ -160,10 +160,10 @@ def timeline_problems(steps: Sequence[Step], duration: float) -> list[tuple[int,
         if k and step.start is not None:
             given = float(step.start)
             if given < prev_end - 1e-6:
-                out.append((k, f"starts at {given:g} s, before steps[{k - 1}] ends ({prev_end:g} s): steps do not "
+                out.append((k, "start", f"starts at {given:g} s, before steps[{k - 1}] ends ({prev_end:g} s): steps do not "
                                f"overlap (give start {prev_end:g} or none to step on at once)"))
             elif first and given < prev_release - 1e-6:
-                out.append((k, f"starts at {given:g} s, while the robot is still coming back to stand after "
+                out.append((k, "start", f"starts at {given:g} s, while the robot is still coming back to stand after "
                                f"steps[{k - 1}] (until {prev_release:g} s: {sequence_tail():g} s after its end); give "
                                f"start {prev_end:g} (or none) to step on at once, or at least {prev_release:g}"))
         end = start + step_duration(first)
@@ -171,7 +171,7 @@ def timeline_problems(steps: Sequence[Step], duration: float) -> list[tuple[int,
     if steps:
         last_end = prev_release
         if last_end > duration + 1e-9:
-            out.append((len(steps) - 1, f"the robot stands again and hands back at {last_end:g} s, after the end of "
+            out.append((len(steps) - 1, None, f"the robot stands again and hands back at {last_end:g} s, after the end of "
                                         f"the run ({duration:g} s): a step needs {step_duration(True):g} s from the "
                                         f"middle ({step_duration(False):g} s more for each next one) and "
                                         f"{sequence_tail():g} s to come back; make duration at least {last_end:g}"))

@@ -23,6 +23,7 @@ from topo_nao.scenario.motion import check_disturbances, check_motion_scale, che
 from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robots
+from topo_nao.scenario.steps import check_steps
 from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
@@ -67,6 +68,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
     frozen = check_frozen(problems, comparison.frozen if comparison else None, robots, given, doc.mode, doc.duration)
+    check_steps(problems, robots, doc.mode, doc.duration, constraints, pairs, frozen)
     raw_comparison = data.get("comparison")
     raw_comparison = raw_comparison if isinstance(raw_comparison, Mapping) else {}
     peer_specs, main_label = check_peers(problems, comparison, comparison.joint_space if comparison else None,

@@ -42,6 +42,8 @@ def check_robots(problems: Problems, entries: Mapping[str, RobotEntry | None]) -
             continue
         x, y, yaw = poses[name]
         fields = entry.model_dump(exclude={"place", "x", "y", "yaw"})
+        if any(step is None for step in fields["steps"]):  # a bad step (reported): none of them is checked further
+            fields["steps"] = []
         robots[name] = RobotConfig(name=name, x=x, y=y, yaw=yaw, **fields)
     placed = {name: entry.place for name, entry in bodies.items() if entry.place is not None and name in robots}
     return robots, placed

@@ -320,10 +320,11 @@ class Footsteps:
                     mujoco.mj_integratePos(self.model, q, delta_q, 1.0)
                 st.q_plan = q.copy()
 
-    def command(self, t: float, data: mujoco.MjData) -> None:
-        """The leg servos' targets: the plan plus the gravity feed-forward."""
+    def command(self, t: float, data: mujoco.MjData, owned=frozenset()) -> None:
+        """The leg servos' targets: the plan plus the gravity feed-forward (not of a robot a
+        drive owns: its servos follow the drive, a frozen or joint-space peer's)."""
         for st in self.steppers:
-            if not st.active or st.q_plan is None:
+            if not st.active or st.q_plan is None or st.robot in owned:
                 continue
             target = st.q_plan[st.actuator_adr]
             scale = fs.fade_in(st.phases, t)

@@ -375,7 +375,7 @@ class Simulation:
             dq = result.delta_q[servos.dof]
             ctrl[moving] += dq[moving]
         if self.footsteps:
-            self.footsteps.command(t_next, d)
+            self.footsteps.command(t_next, d, owned)
         for drive in self.drives:
             drive.command(t_next, d, True)
         np.clip(ctrl, servos.ctrl_range[:, 0], servos.ctrl_range[:, 1], out=ctrl)

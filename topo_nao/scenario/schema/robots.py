@@ -71,7 +71,7 @@ MAX_STEPS = 20
 
 
 class Footstep(Declared):
-    """``robots.<r>.steps[k]``: one scripted step of a controlled Nao (dynamic mode): the
+    """``robots.<r>.steps[i]``: one scripted step of a controlled Nao (dynamic mode): the
     weight shifts onto the other foot, this foot lifts, moves forward and is put down, the
     weight comes onto both feet (topo_nao.control.footsteps gives the timing, docs/holding.md
     the measurements)."""
@@ -107,7 +107,7 @@ class RobotBody(Declared):
         "(unlisted parts: 1)")
     skeleton_subdivide: Integer = F(1, "every skeleton segment split into this many (k× segments per path)",
                                     ge=1, le=MAX_SUBDIVIDE)
-    steps: tuple[Footstep, ...] = F((), "a controlled Nao's scripted footsteps, in order (dynamic mode; "
+    steps: list[Footstep] = F([], "a controlled Nao's scripted footsteps, in order (dynamic mode; "
                                     "docs/scenarios.md \"Footsteps\")", max_length=MAX_STEPS)
 
     @model_validator(mode="after")
