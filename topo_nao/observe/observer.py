@@ -222,6 +222,8 @@ class RunObserver:
         [m], :meth:`set_footholds`); metrics.json ``robots.<r>.footholds`` compares its feet
         with them."""
         self._start_feet = {name: meter.initial_feet.copy() for name, meter in self.balance.items()}
+        self._start_height = {name: data.site_xpos[meter.feet, 2].copy() for name, meter in self.balance.items()}
+        self._lifts: dict[str, list[float]] = {}
         self.self_penetration = {
             r.name: PenetrationMeter(model, pairs=self_collision_pairs(
                 model, data, robot_geoms(model, r.name).tolist(), SELF_CLEARANCE_M)) for r in naos}
@@ -265,9 +267,12 @@ class RunObserver:
         self.footholds[robot] = planned.copy()
         meter = self.balance[robot]
         reference = planned.copy()
+        lifts = self._lifts.setdefault(robot, [0.0, 0.0])
         for k, up in enumerate(swinging):
             if up:
-                reference[k] = self.data.site_xpos[meter.feet[k], :2]
+                site = self.data.site_xpos[meter.feet[k]]
+                reference[k] = site[:2]
+                lifts[k] = max(lifts[k], float(site[2] - self._start_height[robot][k]))
         self.balance_meters.set_reference(robot, reference)
 
     def _foothold_summary(self, robot: str) -> dict | None:
@@ -283,7 +288,8 @@ class RunObserver:
             out[site] = {"planned_m": [round(float(v), 6) for v in planned[k]],
                          "final_m": [round(float(v), 6) for v in final],
                          "offset_m": float(np.linalg.norm(final - planned[k])),
-                         "stepped_m": float(np.linalg.norm(planned[k] - self._start_feet[robot][k]))}
+                         "stepped_m": float(np.linalg.norm(planned[k] - self._start_feet[robot][k])),
+                         "max_lift_m": self._lifts.get(robot, [0.0, 0.0])[k]}
         return out
 
     # ------------------------------------------------------------------ per frame

@@ -115,6 +115,14 @@ class Footsteps:
             TopologyController. servos: the scene's Servos.
     """
 
+    kinematic_base = True
+    """Plan the stepping robot's floating base kinematically (False: from the measured base,
+    the project's dynamic planning, with the feet rows' feedback 1 — the control of
+    tests/sim/test_footsteps.py: measured, it tilts 0.53 rad)."""
+    feed_forward = True
+    """Add the gravity torques over the servos' stiffness to the leg targets (False: the
+    control: measured, the servos' sag eats a third of the lift)."""
+
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario, controller, servos):
         self.model, self.controller = model, controller
         self.steppers: list[_Stepper] = []
@@ -210,7 +218,7 @@ class Footsteps:
         st.com_task.set_target(st.com_target)
         gains = self.controller.equalities.foot_gains
         for k, task in enumerate(st.feet):
-            gains[id(task)] = FEET_GAIN
+            gains[id(task)] = FEET_GAIN if self.kinematic_base else 1.0
         swing = SIDES[phase.swing] if phase.swing is not None and phase.kind in fs.SWING else None
         extra = self.controller.objective.extra_tasks
         for k, task in enumerate(st.swing_tasks):
@@ -306,7 +314,8 @@ class Footsteps:
         for st in self.steppers:
             if st.active:
                 a, b = st.base_adr
-                q[a:b] = st.q_plan[a:b]
+                if self.kinematic_base:
+                    q[a:b] = st.q_plan[a:b]
                 q[st.leg_adr] = st.q_plan[st.leg_adr]
         return q
 
@@ -331,7 +340,7 @@ class Footsteps:
             phase = st.phase
             if phase is not None and phase.kind == "release":
                 scale *= 1.0 - fs.min_jerk(phase.progress(t))
-            if scale > 0.0:
+            if scale > 0.0 and self.feed_forward:
                 target = target + scale * self._feed_forward(st, phase) / st.kp
             data.ctrl[st.actuators] = target
 

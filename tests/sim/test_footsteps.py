@@ -1,0 +1,81 @@
+"""Scripted footsteps of a controlled Nao (``robots.<r>.steps``) in dynamic runs: robot a
+alone (b 1 m away, not controlled) takes two 2 cm steps and stands; the controls — the same
+steps planned from the measured base (the project's dynamic planning), or without the gravity
+feed-forward — fall or miss (docs/holding.md, "Scripted footsteps")."""
+
+from __future__ import annotations
+
+import pytest
+
+from topo_nao.scenario import parse_scenario
+from topo_nao.sim import footsteps as sim_footsteps
+from topo_nao.sim.simulation import Simulation
+
+pytestmark = pytest.mark.slow
+
+TWO_STEPS = [{"foot": "right", "forward": 0.02}, {"foot": "left", "forward": 0.02}]
+
+
+def alone(steps=TWO_STEPS, duration=9.6, **changes) -> dict:
+    """a alone (b 1 m away, not controlled, no contact): the stepping scene."""
+    data = {
+        "name": "step-alone", "mode": "dynamic", "duration": duration,
+        "robots": {"a": {"x": 0.0, "y": 0.0, "yaw": 0.0, "steps": steps},
+                   "b": {"x": 1.0, "y": 0.0, "yaw": 0.0, "controlled": False}},
+        "pairs": [{"name": "hold", "paths": ["a/l_hand-r_hand", "b/head-l_foot"],
+                   "schedule": [{"time": 0.0, "from_current": True}]}],
+        "recording": {"enabled": False},
+        "success": {"upright": True, "holder_tilt_max_rad": 0.07, "hold_window": [0.0, None],
+                    "max_foot_slip_m": 0.008, "no_fallback_after": 0.0},
+    }
+    data.update(changes)
+    return data
+
+
+def run(data) -> dict:
+    sim = Simulation(parse_scenario(data, file="steps.yaml"))
+    status, _ = sim.run()
+    assert status == "completed"
+    return sim.finish()
+
+
+@pytest.fixture(scope="module")
+def stepped():
+    return run(alone())
+
+
+def test_two_steps_forward_meet_upright_tilt_and_slip_against_the_footholds(stepped):
+    m = stepped
+    assert m["success"], m["criteria"]
+    a = m["robots"]["a"]
+    assert not a["fell"] and a["max_tilt_rad"] < 0.07 and m["qp"]["fallback"] == 0
+    # the slip is judged from the planned footholds: the 2 cm steps themselves are not slip
+    assert a["max_foot_slip_m"] < 0.008
+    holds = a["footholds"]
+    for site in ("l_sole", "r_sole"):
+        assert holds[site]["stepped_m"] == pytest.approx(0.02, abs=0.002)   # the plan put it 2 cm on
+        assert holds[site]["offset_m"] < 0.006                               # and the foot is there
+        assert holds[site]["final_m"][0] == pytest.approx(0.05, abs=0.003)   # both feet ~2 cm forward
+        assert 0.0105 < holds[site]["max_lift_m"] < 0.02                     # lifted 1.2 cm (and the sole's tilt)
+
+
+def test_without_steps_the_same_scene_has_no_footholds_and_stands_still():
+    m = run(alone(steps=[], duration=1.0))
+    assert "footholds" not in m["robots"]["a"] and m["success"]
+
+
+def test_the_control_planned_from_the_measured_base_falls_or_misses(monkeypatch):
+    monkeypatch.setattr(sim_footsteps.Footsteps, "kinematic_base", False)
+    m = run(alone())
+    a = m["robots"]["a"]
+    assert not m["success"]
+    assert a["fell"] or a["max_tilt_rad"] > 0.07 or a["max_foot_slip_m"] > 0.008  # measured: falls, tilt 0.56
+
+
+def test_the_control_without_the_gravity_feed_forward_lifts_the_feet_too_little(monkeypatch, stepped):
+    monkeypatch.setattr(sim_footsteps.Footsteps, "feed_forward", False)
+    m = run(alone())
+    low = [m["robots"]["a"]["footholds"][s]["max_lift_m"] for s in ("l_sole", "r_sole")]
+    high = [stepped["robots"]["a"]["footholds"][s]["max_lift_m"] for s in ("l_sole", "r_sole")]
+    assert max(low) < 0.0100 < min(high), (low, high)  # measured: 8.4 / 7.9 mm against 16.6 / 13.6
+    assert not m["success"] and not m["criteria"]["max_foot_slip_m"]["passed"]  # measured: 10.2 mm
