@@ -1,5 +1,6 @@
 """Scripted footsteps of controlled Naos (``robots.<r>.steps``): the simulation's side of
-:mod:`topo_nao.control.footsteps` — reading the scene, steering the controller's tasks and
+:mod:`topo_nao.scenario.steps` (the timeline) and :mod:`topo_nao.control.footsteps` (the
+gravity torques) — reading the scene, steering the controller's tasks and
 rows, planning the stepping robot's legs kinematically and writing its leg servos' targets.
 
 Each frame, in the loop's order (:class:`~topo_nao.sim.simulation.Simulation`):
@@ -30,10 +31,11 @@ import mink
 import mujoco
 import numpy as np
 
-from topo_nao.control import footsteps as fs
+from topo_nao.control.footsteps import gravity_torques, load_share
 from topo_nao.control.tasks import SupportPolygonLimit
 from topo_nao.robots import index
 from topo_nao.robots.nao_limits import NAO_FEET, NAO_LEG_JOINTS, NAO_SOLE_GEOMS
+from topo_nao.scenario import steps as fs
 
 COM_COST = 300.0
 """The CoM task's cost, x y z [1/m]."""
@@ -352,10 +354,10 @@ class Footsteps:
         args = (d.xipos, st.mass, d.xanchor[st.anchors], d.xaxis[st.anchors], st.in_subtree)
         g = m.opt.gravity
         if phase is not None and phase.kind in fs.SWING:
-            return fs.gravity_torques(*args, st.on_chain[phase.stance], g)
-        w = fs.load_share(d.subtree_com[st.polygon.root_body], d.site_xpos[st.sites[0]], d.site_xpos[st.sites[1]])
-        return w * fs.gravity_torques(*args, st.on_chain["left"], g) + \
-            (1.0 - w) * fs.gravity_torques(*args, st.on_chain["right"], g)
+            return gravity_torques(*args, st.on_chain[phase.stance], g)
+        w = load_share(d.subtree_com[st.polygon.root_body], d.site_xpos[st.sites[0]], d.site_xpos[st.sites[1]])
+        return w * gravity_torques(*args, st.on_chain["left"], g) + \
+            (1.0 - w) * gravity_torques(*args, st.on_chain["right"], g)
 
     def footholds(self, data: mujoco.MjData) -> dict[str, tuple[np.ndarray, tuple[bool, bool]]]:
         """Robot → (its planned footholds (2, 2) [m], l_sole and r_sole; which foot is in the

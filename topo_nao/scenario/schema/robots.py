@@ -63,8 +63,7 @@ class Placement(Declared):
 
 
 STEP_FORWARD_MAX_M = 0.03
-"""The longest scripted step [m] (topo_nao.control.footsteps.MAX_FORWARD_M, which owns it;
-tests/scenario/test_footsteps.py keeps them equal): 3 cm measured safe (tilt 0.059 rad)."""
+"""The longest scripted step [m]: 3 cm measured safe (tilt 0.059 rad, docs/holding.md)."""
 
 MAX_STEPS = 20
 """The most scripted steps of one robot."""
@@ -73,7 +72,7 @@ MAX_STEPS = 20
 class Footstep(Declared):
     """``robots.<r>.steps[i]``: one scripted step of a controlled Nao (dynamic mode): the
     weight shifts onto the other foot, this foot lifts, moves forward and is put down, the
-    weight comes onto both feet (topo_nao.control.footsteps gives the timing, docs/holding.md
+    weight comes onto both feet (topo_nao.scenario.steps gives the timing, docs/holding.md
     the measurements)."""
 
     foot: Literal["left", "right"] = F(doc="the foot that steps (the other one carries the robot meanwhile)")
