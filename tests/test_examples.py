@@ -173,3 +173,31 @@ def test_the_table_of_typical_targets_is_the_built_ins_own():
         assert _number(w) == last["writhe"] and _number(d) == last["density"], name
         assert [float(x) for x in c.strip("()").split(",")] == last["center"], name
         assert [float(x) for x in force.split("–")] == pair["contact"]["force"], name
+
+
+STEPPING = EXAMPLES / "partner-steps.yaml"
+"""partner-moves with b at 19 cm, a stepping 2 x 2 cm toward b before the hold (docs/holding.md,
+"Scripted footsteps")."""
+
+
+def test_the_stepping_example_validates_and_steps_before_its_hold():
+    sc = load_scenario(STEPPING)
+    assert sc.name == "partner-steps" and [(s.foot, s.forward) for s in sc.robot("a").steps] == [
+        ("right", 0.02), ("left", 0.02)]
+    assert sc.robot("b").x == 0.19 and sc.pairs[0].contact.start >= 9.0  # a hands back at 9.0 s
+
+
+@pytest.mark.slow
+def test_the_stepping_example_holds_b_at_19_cm_and_without_the_steps_misses(tmp_path):
+    from topo_nao.sim.simulation import Simulation
+
+    proc = subprocess.CompletedProcess((), *call("run", str(STEPPING), "--no-recording", "--out", str(tmp_path / "s")))
+    metrics = json.loads((tmp_path / "s" / "metrics.json").read_text())
+    failed = {k: v for k, v in metrics["criteria"].items() if not v["passed"]}
+    assert proc.returncode == 0 and metrics["success"], failed  # measured: writhe error 0.088, slip 3.1 mm
+    holds = metrics["robots"]["a"]["footholds"]
+    assert all(abs(holds[s]["stepped_m"] - 0.02) < 0.002 for s in holds)
+    sim = Simulation(load_scenario(STEPPING, {"robots.a.steps": [], "recording.enabled": False}))
+    sim.run()
+    control = sim.finish()
+    assert not control["success"] and not control["criteria"]["writhe_error_max"]["passed"]  # measured: 0.109

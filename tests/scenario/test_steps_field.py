@@ -51,6 +51,7 @@ def test_steps_are_read_with_their_defaults_and_written_back():
     ({"robots.b.steps": TWO}, "s.yaml: robots.b.steps: the robot is not controlled (controlled: false)"),
     ({"mode": "kinematic"}, "s.yaml: robots.a.steps: steps need physics (mode is 'kinematic'"),
     ({"constraints": {"feet_fixed": False}}, "s.yaml: robots.a.steps: steps need constraints.feet_fixed: true"),
+    ({"controller": {"upright_weight": 0.0}}, "s.yaml: robots.a.steps: steps need controller.upright_weight > 0"),
     ({"steps": [{"foot": "right", "forward": 0.05}]}, "s.yaml: robots.a.steps[0].forward: 0.05 is out of range; "
                                                        "allowed: >= 0.0 and <= 0.03"),
     ({"steps": [{"foot": "right", "forward": -0.01}]}, "s.yaml: robots.a.steps[0].forward: -0.01 is out of range"),

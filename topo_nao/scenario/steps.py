@@ -277,9 +277,9 @@ def stepping_ends(robot: RobotConfig) -> float | None:
 
 
 def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str | None, duration: float | None,
-                constraints, pairs: Sequence, frozen) -> None:
+                constraints, pairs: Sequence, frozen, controller=None) -> None:
     """Each robot's ``steps`` (module docstring); ``pairs``: the valid pairs, ``frozen``: the
-    comparison's frozen peer (None)."""
+    comparison's frozen peer (None), ``controller``: the controller section (None: invalid)."""
     from topo_nao.robots.nao_limits import is_nao
 
     for name, robot in robots.items():
@@ -300,6 +300,9 @@ def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str
         if constraints is not None and not constraints.feet_fixed:
             problems.error(path, "steps need constraints.feet_fixed: true (the feet rows hold the stance foot and "
                            "put the stepping foot down)")
+        if controller is not None and controller.upright_weight <= 0.0:
+            problems.error(path, "steps need controller.upright_weight > 0: the stepping plan keeps the torso upright "
+                           "with 30 times that weight (measured: at 1 times it tilts 0.33 rad)")
         steps = step_plan(robot)
         if duration is not None:
             for k, fault, problem in timeline_problems(steps, duration):
