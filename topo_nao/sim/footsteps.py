@@ -302,11 +302,11 @@ class Footsteps:
         return sites.mean(axis=0) + st.com_offset
 
     def _com_points(self, st: _Stepper, phase: fs.Phase) -> tuple[np.ndarray, np.ndarray]:
-        """The CoM targets over the left and the right sole: the middle moved sideways to the
-        sole box's centre (along the line between the feet)."""
+        """The CoM targets over the left and the right sole: the middle moved sideways (along
+        the feet's mean y axis, the robot's left) to the level of the sole box's centre; a
+        foot ahead of the other does not pull the target forward or back."""
         middle = self._middle(st)
-        sites = np.array([f.translation()[:2] for f in st.footholds])
-        across = sites[0] - sites[1]
+        across = sum(f.rotation().as_matrix()[:2, 1] for f in st.footholds)
         across /= np.linalg.norm(across)
         return tuple(middle + float((self._sole_centre(st, k) - middle) @ across) * across for k in range(2))
 
