@@ -97,7 +97,7 @@ random:
         "did you mean enabled?",
         "grid.robots.b.x: expected a non-empty list of values, got float 0.2",
         "grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
-        "joints, controlled, motion_cost, proportions, skeleton_subdivide, place",
+        "joints, controlled, motion_cost, proportions, skeleton_subdivide, steps, place",
         "grid.robots.c.x: unknown robot 'c' in base.yaml; robots: a, b",
         "grid.pairs[3].weight: index 3 is out of range; pairs has 1 entry in base.yaml",
         "grid.robots..x: not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight",
