@@ -11,9 +11,11 @@ Each frame, in the loop's order (:class:`~topo_nao.sim.simulation.Simulation`):
    plan's foot at touch-down), the support polygon (the stance sole in single support), the
    torso-upright weight (×UPRIGHT_FACTOR while stepping); a new sequence starts its kinematic
    plan from the planned configuration; the end of a sequence hands the planning back;
-2. ``plan(q)``: the configuration the controller plans from, with the stepping robot's
-   floating base and leg joints at the kinematic plan's (not the measured base);
-3. ``solved(result)``: the plan moves on by the frame's Δq (q_plan ← q_plan ⊕ Δq);
+2. ``plan(q)``: the configuration the controller plans from
+   (:meth:`~topo_nao.sim.simulation.Simulation.planned_configuration`), with the stepping
+   robot's floating base and leg joints at the kinematic plan's (not the measured base);
+3. ``solved(delta_q)``, as the loop applies a frame's result: the plan moves on by its Δq
+   (q_plan ← q_plan ⊕ Δq, from the configuration the controller last solved at);
 4. ``command(t_next, data)``: the leg servos' targets, the plan's joints plus the static
    gravity torques of the plan's pose over the servos' stiffness
    (:func:`~topo_nao.control.footsteps.gravity_torques`; in double support the two
@@ -359,7 +361,7 @@ class Footsteps:
         return w * gravity_torques(*args, st.on_chain["left"], g) + \
             (1.0 - w) * gravity_torques(*args, st.on_chain["right"], g)
 
-    def footholds(self, data: mujoco.MjData) -> dict[str, tuple[np.ndarray, tuple[bool, bool]]]:
+    def footholds(self) -> dict[str, tuple[np.ndarray, tuple[bool, bool]]]:
         """Robot → (its planned footholds (2, 2) [m], l_sole and r_sole; which foot is in the
         air), for the observer's foot slip."""
         out = {}

@@ -177,8 +177,14 @@ class Simulation:
         controlled robots' actuated joints at their servo targets — planning from the
         targets rather than from the lagging measured joints keeps the servo lag out of
         the loop (no integrator windup), while floating bases and scripted partners are
-        as measured.
+        as measured; a robot that steps (``robots.<r>.steps``) has its floating base and
+        leg joints at its kinematic plan's while it steps (:mod:`topo_nao.sim.footsteps`).
         """
+        q = self._servo_planned_configuration()
+        return self.footsteps.plan(q) if self.footsteps else q
+
+    def _servo_planned_configuration(self) -> np.ndarray:
+        """:meth:`planned_configuration` without the footsteps' plan."""
         q = self.data.qpos.copy()
         if self.dynamic:
             sel = self.servos.controlled
@@ -228,16 +234,12 @@ class Simulation:
             drive.before_solve((k + 1) * self.scenario.control_dt)
         goal = self._targets(t)
         goal.update(targets or {})
-        planned = self.planned_configuration()
         footsteps = self.footsteps
-        if footsteps:  # a stepping robot's legs planned kinematically (sim.footsteps)
-            footsteps.before_solve((k + 1) * self.scenario.control_dt, planned)
-            planned = footsteps.plan(planned)
-            for robot, (held, up) in footsteps.footholds(self.data).items():
+        if footsteps:  # a stepping robot's phase, tasks and rows (sim.footsteps), its slip from its footholds
+            footsteps.before_solve((k + 1) * self.scenario.control_dt, self._servo_planned_configuration())
+            for robot, (held, up) in footsteps.footholds().items():
                 self.observer.set_footholds(robot, held, up)
-        result = self.controller.solve(planned, goal, t, self.hold_depths, self.hold_yields)
-        if footsteps:
-            footsteps.solved(result.delta_q)
+        result = self.controller.solve(self.planned_configuration(), goal, t, self.hold_depths, self.hold_yields)
         t0, t1 = self._diagnosis_window
         if self.observer.records and t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
             self.diagnosis.add(t, result, {key: c.count > 0 for key, c in self.contacts.items()})
@@ -289,6 +291,8 @@ class Simulation:
         sc = self.scenario
         t = self._next_frame * sc.control_dt
         t_next = (self._next_frame + 1) * sc.control_dt
+        if self.footsteps:  # the stepping robots' plans move on by the Δq applied (from the last solve's configuration)
+            self.footsteps.solved(result.delta_q)
         if self.dynamic:
             self._last_physics_ms = self._apply_dynamic(result, t_next)
         else:
