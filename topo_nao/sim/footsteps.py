@@ -190,19 +190,16 @@ class Footsteps:
             self._before(st, t, planned)
 
     def _before(self, st: _Stepper, t: float, planned: np.ndarray) -> None:
-        phase = fs.phase_at(st.phases, t)
-        lead = next((p for p in st.phases if p.kind == "lead" and p.t0 - 1e-9 <= t < p.t1 - 1e-9), None)
+        phase = fs.phase_at(st.phases, t)  # a sequence's lead lies in its first shift
         if not st.active:
-            if lead is None and (phase is None or phase.kind == "release"):
+            if phase is None or phase.kind == "release":
                 return
-            self._start(st, planned, (lead or phase).sequence)
-        if phase is None and lead is None:  # past the release: hand back
+            self._start(st, planned, phase.sequence)
+        if phase is None:  # past the release: hand back
             self._hand_back(st)
             return
         changed = phase is not st.phase
         st.phase = phase
-        if phase is None:  # the lead before the first shift
-            phase = fs.Phase(t, t, "stand", sequence=st.sequence)
         if st.pending_landing is not None and phase.kind not in fs.SWING:
             self._land(st)
         L, R = self._com_points(st, phase)
