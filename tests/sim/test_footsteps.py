@@ -5,6 +5,7 @@ feed-forward — fall or miss (docs/holding.md, "Scripted footsteps")."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from topo_nao.scenario import parse_scenario
@@ -32,16 +33,32 @@ def alone(steps=TWO_STEPS, duration=9.6, **changes) -> dict:
     return data
 
 
-def run(data) -> dict:
+def simulate(data) -> Simulation:
     sim = Simulation(parse_scenario(data, file="steps.yaml"))
     status, _ = sim.run()
     assert status == "completed"
-    return sim.finish()
+    return sim
+
+
+def run(data) -> dict:
+    return simulate(data).finish()
 
 
 @pytest.fixture(scope="module")
-def stepped():
-    return run(alone())
+def stepped_sim():
+    """The two steps, and the controller's tasks and rows as the scenario made them."""
+    sim = Simulation(parse_scenario(alone(), file="steps.yaml"))
+    c = sim.controller
+    before = ([t.cost.copy() for t in c.objective.upright_tasks], list(c.objective.extra_tasks),
+              [(l.sole_geoms[:], l.margin) for l in c.inequalities.balance_limits if hasattr(l, "sole_geoms")])
+    status, _ = sim.run()
+    assert status == "completed"
+    return sim, before
+
+
+@pytest.fixture(scope="module")
+def stepped(stepped_sim):
+    return stepped_sim[0].finish()
 
 
 def test_two_steps_forward_meet_upright_tilt_and_slip_against_the_footholds(stepped):
@@ -79,3 +96,18 @@ def test_the_control_without_the_gravity_feed_forward_lifts_the_feet_too_little(
     high = [stepped["robots"]["a"]["footholds"][s]["max_lift_m"] for s in ("l_sole", "r_sole")]
     assert max(low) < 0.0100 < min(high), (low, high)  # measured: 8.4 / 7.9 mm against 16.9 / 13.6
     assert not m["success"] and not m["criteria"]["max_foot_slip_m"]["passed"]  # measured: 7.1 mm
+
+
+def test_after_the_hand_back_the_controller_is_as_the_scenario_made_it(stepped_sim):
+    """From 9.0 s a is planned from its measured base again, with the scenario's weights,
+    rows and polygon: no task, gain or polygon of the steps is left behind."""
+    sim, (upright, extra, polygons) = stepped_sim
+    c = sim.controller
+    assert not sim.footsteps.steppers[0].active
+    for task, cost in zip(c.objective.upright_tasks, upright):
+        assert (task.cost == cost).all()
+    assert c.objective.extra_tasks == extra == []
+    assert not c.equalities.foot_gains
+    assert [(l.sole_geoms, l.margin) for l in c.inequalities.balance_limits if hasattr(l, "sole_geoms")] == polygons
+    q = sim.planned_configuration()
+    np.testing.assert_array_equal(q[:7], sim.data.qpos[:7])  # a's floating base: the measured one
