@@ -1,8 +1,8 @@
 # partner-moves (scenarios/partner-moves.yaml) with b 19 cm in front of a: out of a's reach, so a
 # steps 2 x 2 cm toward b first (robots.a.steps, docs/scenarios.md "Footsteps"), and the hold's
 # timeline starts 8.5 s later. Run: topo-nao run examples/partner-steps.yaml
-# Measured: every criterion met (writhe error 0.080, centre 0.077, density 0.115, holder tilt 0.123,
-# foot slip from the planned footholds 6.2 mm, no fallback); with robots.a.steps: [] (the control)
+# Measured: every criterion met (writhe error 0.089, centre 0.079, density 0.121, holder tilt 0.129,
+# foot slip from the planned footholds 2.8 mm, no fallback); with robots.a.steps: [] (the control)
 # it misses writhe_error_max (0.109). tests/test_examples.py runs both.
 name: partner-steps
 description: partner-moves with b 19 cm in front of a, out of its reach (the robust partner sweep misses from 18 cm); a first steps 2 x 2 cm toward b (robots.a.steps), then holds b as it crouches, nods, sways and swings its arms; without the steps the hold misses its writhe.

@@ -194,7 +194,7 @@ def test_the_stepping_example_holds_b_at_19_cm_and_without_the_steps_misses(tmp_
     proc = subprocess.CompletedProcess((), *call("run", str(STEPPING), "--no-recording", "--out", str(tmp_path / "s")))
     metrics = json.loads((tmp_path / "s" / "metrics.json").read_text())
     failed = {k: v for k, v in metrics["criteria"].items() if not v["passed"]}
-    assert proc.returncode == 0 and metrics["success"], failed  # measured: writhe error 0.080, slip 6.2 mm
+    assert proc.returncode == 0 and metrics["success"], failed  # measured: writhe error 0.089, slip 2.8 mm
     holds = metrics["robots"]["a"]["footholds"]
     assert all(abs(holds[s]["stepped_m"] - 0.02) < 0.002 for s in holds)
     sim = Simulation(load_scenario(STEPPING, {"robots.a.steps": [], "recording.enabled": False}))

@@ -27,7 +27,7 @@ def alone(steps=TWO_STEPS, duration=9.6, **changes) -> dict:
                    "schedule": [{"time": 0.0, "from_current": True}]}],
         "recording": {"enabled": False},
         "success": {"upright": True, "holder_tilt_max_rad": 0.07, "hold_window": [0.0, None],
-                    "max_foot_slip_m": 0.005, "no_fallback_after": 0.0},
+                    "max_foot_slip_m": 0.004, "no_fallback_after": 0.0},
     }
     data.update(changes)
     return data
@@ -67,7 +67,7 @@ def test_two_steps_forward_meet_upright_tilt_and_slip_against_the_footholds(step
     a = m["robots"]["a"]
     assert not a["fell"] and a["max_tilt_rad"] < 0.07 and m["qp"]["fallback"] == 0
     # the slip is judged from the planned footholds: the 2 cm steps themselves are not slip
-    assert a["max_foot_slip_m"] < 0.005  # measured: 3.8 mm, the right foot settling after its landing
+    assert a["max_foot_slip_m"] < 0.004  # measured: 2.9 mm, the right foot settling after its landing
     holds = a["footholds"]
     for site in ("l_sole", "r_sole"):
         assert holds[site]["stepped_m"] == pytest.approx(0.02, abs=0.002)   # the plan put it 2 cm on
@@ -86,7 +86,7 @@ def test_the_control_planned_from_the_measured_base_falls_or_misses(monkeypatch)
     m = run(alone())
     a = m["robots"]["a"]
     assert not m["success"]
-    assert a["fell"] or a["max_tilt_rad"] > 0.07 or a["max_foot_slip_m"] > 0.005  # measured: tilt 0.25, feet 2 cm off
+    assert a["fell"] or a["max_tilt_rad"] > 0.07 or a["max_foot_slip_m"] > 0.004  # measured: falls (tilt 1.1)
 
 
 def test_the_control_without_the_gravity_feed_forward_lifts_the_feet_too_little(monkeypatch, stepped):
@@ -94,8 +94,8 @@ def test_the_control_without_the_gravity_feed_forward_lifts_the_feet_too_little(
     m = run(alone())
     low = [m["robots"]["a"]["footholds"][s]["max_lift_m"] for s in ("l_sole", "r_sole")]
     high = [stepped["robots"]["a"]["footholds"][s]["max_lift_m"] for s in ("l_sole", "r_sole")]
-    assert max(low) < 0.0100 < min(high), (low, high)  # measured: 8.4 / 7.9 mm against 16.9 / 13.6
-    assert not m["success"] and not m["criteria"]["max_foot_slip_m"]["passed"]  # measured: 7.1 mm
+    assert max(low) < 0.0100 < min(high), (low, high)  # measured: 8.5 / 7.9 mm against 13.5 / 13.6
+    assert not m["success"] and not m["criteria"]["max_foot_slip_m"]["passed"]  # measured: 5.5 mm
 
 
 def test_after_the_hand_back_the_controller_is_as_the_scenario_made_it(stepped_sim):
