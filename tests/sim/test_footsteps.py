@@ -111,3 +111,19 @@ def test_after_the_hand_back_the_controller_is_as_the_scenario_made_it(stepped_s
     assert [(l.sole_geoms, l.margin) for l in c.inequalities.balance_limits if hasattr(l, "sole_geoms")] == polygons
     q = sim.planned_configuration()
     np.testing.assert_array_equal(q[:7], sim.data.qpos[:7])  # a's floating base: the measured one
+
+
+def test_two_robots_step_at_once_each_along_its_own_heading():
+    """b controlled too, turned to face a (yaw π), stepping left then right: each robot's
+    steps go along its own feet's x axis, b's toward −x (measured: tilts 0.050 / 0.054,
+    slips 2.8 / 2.0 mm)."""
+    data = alone()
+    data["robots"]["b"] = {"x": 1.0, "y": 0.0, "yaw": 3.14159,
+                           "steps": [{"foot": "left", "forward": 0.02}, {"foot": "right", "forward": 0.02}]}
+    m = run(data)
+    assert m["success"], m["criteria"]
+    for robot, x in (("a", 0.05), ("b", 0.95)):
+        holds = m["robots"][robot]["footholds"]
+        for site in ("l_sole", "r_sole"):
+            assert holds[site]["planned_m"][0] == pytest.approx(x, abs=0.002), (robot, site)
+            assert holds[site]["offset_m"] < 0.004
