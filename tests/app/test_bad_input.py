@@ -507,6 +507,44 @@ def test_mode_kinematic_on_the_command_line_leaves_out_the_force_criteria_and_sa
                                                 "MuJoCo physics carries out"), err  # was: 'use mode: dynamic'
 
 
+def test_mode_kinematic_names_the_kinematic_refusal_first(tmp_path):
+    """`run partner-moves --mode kinematic --duration 1` said first that the frozen peer's
+    start (3.5 s) is not before the shortened run's end: moot, as a kinematic run has no
+    frozen peer at all. The real cause, the refusal naming the flag, is the first line."""
+    code, _, err = call("run", "partner-moves", "--mode", "kinematic", "--duration", "1", "--out", tmp_path / "pm")
+    assert code == 2 and "Traceback" not in err, err
+    assert err.splitlines()[0].startswith("--mode kinematic: partner-moves.yaml has comparison.frozen"), err
+
+
+def test_mode_kinematic_validates_the_scenario_once(tmp_path, monkeypatch):
+    """`--mode kinematic` validated the scenario twice (once in its own mode, to find what
+    the physics carries, then again): once now, as a plain load of the same scenario."""
+    import topo_nao.app.run as app_run
+    import topo_nao.scenario.parse as parse
+    from topo_nao.scenario import load_scenario
+
+    real, seen = parse.parse_scenario, []
+
+    def counting(*a, **k):
+        seen.append(k.get("file"))
+        return real(*a, **k)
+
+    def no_run(scenario, *a, **k):
+        seen.append(("ran", scenario.mode, tuple(scenario.success)))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(parse, "parse_scenario", counting)
+    from topo_nao.observe.criteria import DYNAMIC_ONLY
+
+    load_scenario("holding", {"mode": "kinematic", "duration": 0.2} | {f"success.{c}": None for c in DYNAMIC_ONLY})
+    once, seen[:] = len(seen), []
+    monkeypatch.setattr(app_run, "run_scenario", no_run)
+    call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--out", tmp_path / "kin")
+    ran = [s for s in seen if isinstance(s, tuple)]
+    assert ran and ran[0][1] == "kinematic" and not any(c.startswith("contact_") for c in ran[0][2]), seen
+    assert len(seen) - len(ran) == once, seen
+
+
 @pytest.mark.parametrize("speed", ["fast", "0"])
 def test_serve_speed_words_its_bounds_alike_for_a_word_and_a_number(speed):
     """'--speed fast' said 'a positive number or max', '--speed 0' '(0, 1000]': one wording."""

@@ -94,6 +94,19 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
     """
     from topo_nao.scenario.parse import parse_scenario
 
+    data, label, path = scenario_data(arg, overrides)
+    return parse_scenario(data, file=label, source=path.resolve())
+
+
+def scenario_data(arg: str | Path, overrides: Mapping[str, Any] | None = None) -> tuple[Any, str, Path]:
+    """A scenario file's raw content with ``overrides`` set (:func:`load_scenario`), not yet
+    validated; with the label its problem lines start with and the file's path. What
+    ``run --mode kinematic`` reads before the one validation (``app.commands.runs``).
+
+    Raises:
+        ScenarioError: the file is missing, not YAML, a sweep, or an override's path runs
+            through a list index the file does not have.
+    """
     if overrides is not None and not isinstance(overrides, Mapping):
         raise TypeError(f"overrides: expected a mapping of field paths to values ({{'duration': 2.0}}), got "
                         f"{type(overrides).__name__}")
@@ -105,7 +118,7 @@ def load_scenario(arg: str | Path, overrides: Mapping[str, Any] | None = None):
                              f"topo-nao batch {shown_path(arg)}"])
     if overrides and isinstance(data, dict):
         data = _with_overrides(data, overrides, label)
-    return parse_scenario(data, file=label, source=path.resolve())
+    return data, label, path
 
 
 def check_robot_paths(data: Mapping, paths, label: str, where: str = "") -> None:

@@ -29,8 +29,9 @@ def run(args) -> int:
     say = (lambda *a, **k: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     with _flags_named(overrides):
         if args.mode == "kinematic":  # the criteria a kinematic run cannot judge leave with the physics, said here
-            overrides |= _kinematic_leaves_out(load_scenario, args.scenario, overrides, say)
-        scenario = load_scenario(args.scenario, overrides)
+            scenario = _load_kinematic(args.scenario, overrides, say)
+        else:
+            scenario = load_scenario(args.scenario, overrides)
     try:
         with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
             result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
@@ -88,26 +89,37 @@ def _flags_named(flags: dict):
         raise ScenarioError(lines) from None
 
 
-def _kinematic_leaves_out(load_scenario, name: str, overrides: dict, say) -> dict:
-    """The overrides (``success.<criterion>: None``) that take out of scenario ``name`` the
-    criteria only a dynamic run judges (the contact forces), when ``--mode kinematic`` asks for
-    a run without physics; says which. Empty when the scenario sets none of them."""
+def _load_kinematic(name: str, overrides: dict, say):
+    """Scenario ``name`` for ``--mode kinematic`` (a run without physics), validated once: a
+    scenario with pushes or a frozen peer is refused first, naming the flag (what it is about
+    is what the physics does; its other problems, such as a freeze after a shortened run's
+    end, are moot without it); the criteria only a dynamic run judges (the contact forces)
+    leave with the physics (``success.<criterion>: null``), said on stderr."""
+    from collections.abc import Mapping
+
+    from topo_nao.errors import ScenarioError  # noqa: PLC0415
     from topo_nao.observe.criteria import DYNAMIC_ONLY
+    from topo_nao.scenario.files import _with_overrides, scenario_data
+    from topo_nao.scenario.parse import parse_scenario
 
-    base = load_scenario(name, {k: v for k, v in overrides.items() if k != "mode"})
-    physics = [what for what, present in (("disturbances (pushes)", bool(base.disturbances)),
-                                          ("comparison.frozen (a frozen peer's servos)", base.frozen is not None))
-               if present]
+    data, label, path = scenario_data(name, {k: v for k, v in overrides.items() if k != "mode"})
+    if not isinstance(data, dict) or data.get("mode") == "kinematic":  # the file's own problems, its own mode
+        return parse_scenario(data, file=label, source=path.resolve())
+    raw = data
+    comparison, success = raw.get("comparison"), raw.get("success")
+    physics = [what for what, present in (
+        ("disturbances (pushes)", isinstance(raw.get("disturbances"), list) and len(raw["disturbances"]) > 0),
+        ("comparison.frozen (a frozen peer's servos)",
+         isinstance(comparison, Mapping) and comparison.get("frozen") is not None)) if present]
     if physics:  # the scenario is about what the physics does: refused, naming the flag
-        from topo_nao.errors import ScenarioError  # noqa: PLC0415
-
-        raise ScenarioError([f"--mode kinematic: {base.file or base.name} has {' and '.join(physics)}, which only "
+        raise ScenarioError([f"--mode kinematic: {label} has {' and '.join(physics)}, which only "
                              "MuJoCo physics carries out; run it in its own mode (dynamic)"])
-    names = [c for c in DYNAMIC_ONLY if base.success.get(c) is not None]
+    names = [c for c in DYNAMIC_ONLY if isinstance(success, Mapping) and success.get(c) is not None]
     if names:
         say(f"topo-nao: --mode kinematic: leaves out {', '.join(f'success.{c}' for c in names)} "
             "(a kinematic run has no contact forces)")
-    return {f"success.{c}": None for c in names}
+    data = _with_overrides(data, {"mode": "kinematic"} | {f"success.{c}": None for c in names}, label)
+    return parse_scenario(data, file=label, source=path.resolve())
 
 
 def batch(args) -> int:
