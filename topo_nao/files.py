@@ -144,3 +144,43 @@ def json_default(x: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """``data`` as indented JSON (numpy scalars as numbers), atomically."""
     write_atomic(path, json.dumps(data, indent=2, default=json_default) + "\n")
+
+
+RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", "recording.rrd", "error.log",
+               "variants", "figure.png", "video.mp4")
+"""What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
+``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
+
+DERIVED_OUTPUTS = ("trajectory-*.json", "trajectory-*.csv")
+"""The default outputs of ``export`` in a run directory (one per robot), made from its run."""
+
+
+def replace_previous_run(path: Path) -> list[str]:
+    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` and
+    :data:`DERIVED_OUTPUTS` only, nothing else),
+    so that a run written there is not mixed with the files of the one before it (a
+    recording, variants, an error.log or a figure the new run does not write; ``run_scenario``,
+    ``Simulation.finish`` and a sweep's backends, before a run starts, call it). Returns the
+    names removed.
+
+    Raises:
+        OutputError: one of them cannot be removed.
+    """
+    import shutil  # noqa: PLC0415
+
+    removed = []
+    derived = sorted(p.name for pattern in DERIVED_OUTPUTS for p in Path(path).glob(pattern))
+    for name in (*RUN_OUTPUTS, *derived):
+        target = Path(path) / name
+        try:
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            else:
+                continue
+        except OSError as exc:
+            raise OutputError(f"{shown_path(target)}: cannot remove the previous run's file: "
+                              f"{exc.strerror or exc}") from None
+        removed.append(name)
+    return removed

@@ -298,3 +298,28 @@ def test_validate_a_sweep_prints_each_distinct_timing_warning_of_its_runs_once(t
             f"pairs[0].contact starts at 3 s, at or after the end of the run (2 s): it does nothing ({which[1]})",
             "pairs[0].schedule[1] is at 3 s, after the end of the run (2 s): its target is never reached "
             f"({which[2]})")], err
+
+
+@pytest.mark.slow
+def test_a_resumed_run_that_crashes_before_it_starts_keeps_no_earlier_outputs(tmp_path, monkeypatch):
+    """A run's folder was cleared of an earlier invocation's `variants/`, `error.log` or
+    figure only when the run itself started (run_scenario): a rerun that crashed before then
+    (here SIGSEGV before the scenario runs, as a worker that dies on start) left them beside its
+    own failure. The backend now clears them before it hands the run over."""
+    from topo_nao.sweep import FAULT_ENV
+
+    path = sweep_file(tmp_path, "overrides: {duration: 0.1, recording: {enabled: false}}\n")
+    out = tmp_path / "out"
+    monkeypatch.setenv(FAULT_ENV, "0:crash")
+    code, _, err = call("batch", path, "--out", out, "--quiet", "--workers", "1")
+    assert code == 1, err
+    (run_dir,) = (out / "runs").iterdir()
+    (run_dir / "variants" / "wide").mkdir(parents=True)
+    (run_dir / "variants" / "wide" / "metrics.json").write_text('{"status": "completed", "success": true}')
+    (run_dir / "error.log").write_text("Traceback of an earlier invocation\n")
+    (run_dir / "figure.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    code, stdout, err = call("batch", path, "--out", out, "--resume", "--quiet", "--workers", "1")
+    assert code == 1 and "Traceback" not in stdout + err, err
+    left = {p.name for p in run_dir.iterdir()}
+    assert not left & {"variants", "error.log", "figure.png"}, left
+    assert {"params.json", "run.log"} <= left, left

@@ -21,7 +21,9 @@ from topo_nao.observe.criteria import (MIN_WINDOW_FRAMES, PUSHES_COVER_WINDOW, S
                                       missed_hold_criteria, not_judged)
 from topo_nao.observe.meters import REACH_SHARE
 from topo_nao.observe.observer import RunSummary
-from topo_nao.files import jsonable, shown_path, write_atomic
+# RUN_OUTPUTS, DERIVED_OUTPUTS and replace_previous_run live in topo_nao.files (a sweep's parent clears a
+# run's folder with them before the run starts, without the simulator's imports); kept importable from here
+from topo_nao.files import DERIVED_OUTPUTS, RUN_OUTPUTS, jsonable, replace_previous_run, shown_path, write_atomic  # noqa: F401
 from topo_nao.observe.series import csv_text
 from topo_nao.robots.index import robot_pair_key
 from topo_nao.control.solver_build import proxsuite_build
@@ -261,45 +263,6 @@ def reach_words(name: str, robot: Mapping) -> str:
     return (f"what limited {name}'s reach: "
             f"{', '.join(why) or 'no arm joint at the end of its range, no tilt or balance bound'}; "
             f"{name} {stance}")
-
-
-RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", "recording.rrd", "error.log",
-               "variants", "figure.png", "video.mp4")
-"""What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
-``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
-
-DERIVED_OUTPUTS = ("trajectory-*.json", "trajectory-*.csv")
-"""The default outputs of ``export`` in a run directory (one per robot), made from its run."""
-
-
-def replace_previous_run(path: Path) -> list[str]:
-    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` and
-    :data:`DERIVED_OUTPUTS` only, nothing else),
-    so that a run written there is not mixed with the files of the one before it (a
-    recording, variants or a figure the new run does not write; ``run_scenario`` and
-    ``Simulation.finish`` call it). Returns the names removed.
-
-    Raises:
-        OutputError: one of them cannot be removed.
-    """
-    import shutil  # noqa: PLC0415
-
-    removed = []
-    derived = sorted(p.name for pattern in DERIVED_OUTPUTS for p in Path(path).glob(pattern))
-    for name in (*RUN_OUTPUTS, *derived):
-        target = Path(path) / name
-        try:
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            elif target.exists() or target.is_symlink():
-                target.unlink()
-            else:
-                continue
-        except OSError as exc:
-            raise OutputError(f"{shown_path(target)}: cannot remove the previous run's file: "
-                              f"{exc.strerror or exc}") from None
-        removed.append(name)
-    return removed
 
 
 def write_run_dir(out_dir: Path, scenario: Scenario, series: tuple[list[str], np.ndarray],

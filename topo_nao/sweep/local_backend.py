@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from topo_nao.files import write_json
+from topo_nao.files import replace_previous_run, write_json
 from topo_nao.sweep.outcomes import RunOutcome, classify
 from topo_nao.sweep.schema import RunSpec
 
@@ -143,8 +143,12 @@ def _kill(process: subprocess.Popen) -> None:
 
 
 def _prepare_run_dir(run_dir: Path, spec: RunSpec, label: str) -> None:
-    """A clean folder holding only params.json and an empty run.log (a rerun starts from nothing)."""
+    """A clean folder holding only params.json and an empty run.log (a rerun starts from nothing:
+    an earlier invocation's ``variants/``, ``error.log``, figure … go too, here, before the
+    run starts, not when its worker starts it — a run that crashes or is refused before then
+    kept them beside its own failure)."""
     run_dir.mkdir(parents=True, exist_ok=True)
+    replace_previous_run(run_dir)
     for name in (*RUN_OUTPUTS, "metrics.json", "result.json", ".ray-fault-died"):
         (run_dir / name).unlink(missing_ok=True)
     for tmp in run_dir.glob(".*.tmp"):

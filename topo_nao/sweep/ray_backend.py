@@ -214,8 +214,6 @@ class RayBackend:
 
     def run(self, tasks: Iterable[RunTask], done: Callable[[RunOutcome], None],
             tick: Callable[[], None] = lambda: None) -> None:
-        from topo_nao.observe.results import replace_previous_run  # noqa: PLC0415 - the simulator's imports
-
         pending = list(tasks)[::-1]
         # A task waits at most for all its attempts to time out, plus start-up slack.
         deadline = self.timeout * (self.retries + 1) + 120.0
@@ -223,8 +221,7 @@ class RayBackend:
             while pending or self.inflight:
                 while pending and len(self.inflight) < self.workers:
                     task = pending.pop()
-                    task.prepare()
-                    replace_previous_run(task.run_dir)  # an earlier run's variants, error.log: not mixed in
+                    task.prepare()  # an earlier run's variants, error.log: gone (replace_previous_run)
                     params = json.loads((task.run_dir / "params.json").read_text())
                     ref = self.task.remote(params, self.timeout, task.fault, str(task.run_dir / ".ray-fault-died"))
                     self.inflight[ref] = (task, time.monotonic())
