@@ -44,7 +44,7 @@ def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
     fallen = [r["name"] for r in counted if r["fell"]]
     assert s["falls"] == len(fallen) and s["fallen_runs"] == fallen  # the runs that fell, named
     assert s["invalid"] == sum(r["status"] == "invalid" for r in rows)
-    assert s["success_rate"] == (s["ok"] / s["finished"] if s["finished"] else None)
+    assert s["success_rate"] == (s["ok"] / s["judged"] if s["judged"] else None)
     if name == "sweep-robust-partner":  # every run has its frozen peer: falls it did not cause are told apart
         assert all(r["frozen_fell"] in ("true", "false") for r in counted)
         caused = sum(r["controller_caused_fall"] == "true" for r in counted)
@@ -192,6 +192,22 @@ def _judged(p95: float, window_frames: int | None = None, success: bool | None =
     return m
 
 
+def test_finished_counts_the_runs_that_completed_unjudged(tmp_path):
+    """summary.json `finished` (the runs that ran to an outcome, failed ones included, as
+    runs_per_core_minute counts them) was ok + failed: 0 for a sweep whose every run
+    completed with no criteria. It counts them now; `judged` is the success rate's runs."""
+    from topo_nao.sweep.report import summarise, summary_lines, SweepResult
+
+    unjudged = _judged(3.0, success=None)
+    plan, rows = _write_runs(tmp_path, {"000-a": unjudged, "001-b": unjudged})
+    assert [(r.status, r.reason) for r in rows] == [("not judged", "no success criteria")] * 2
+    s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
+    assert (s["runs"], s["finished"], s["not_judged"], s["success_rate"]) == (2, 2, 2, None)
+    assert s["judged"] == 0
+    assert summary_lines(SweepResult(s, 1, tmp_path))[0].startswith(f"{plan['name']}: 0/0 runs succeeded (success "
+                                                                     "rate n/a), 0 failed, 2 not judged")
+
+
 def test_a_run_whose_hold_window_is_too_short_is_not_judged_not_missed(tmp_path):
     """A run whose window criteria could not be judged ('not judged (window of 21 frames)', with
     its warning) has not missed them: it is 'not judged' (reason 'hold window too short'),
@@ -211,7 +227,7 @@ def test_a_run_whose_hold_window_is_too_short_is_not_judged_not_missed(tmp_path)
         ("ok", "", "", True), ("failed", "criteria missed", "max_foot_slip_m", False),
         ("failed", "criteria missed", "max_foot_slip_m", False)]
     s = summarise(plan, rows, wall_s=1.0, backend="local", workers=1, interrupted=False)
-    assert (s["finished"], s["ok"], s["failed"], s["not_judged"]) == (3, 1, 2, 2)
+    assert (s["finished"], s["judged"], s["ok"], s["failed"], s["not_judged"]) == (5, 3, 1, 2, 2)
     assert s["success_rate"] == pytest.approx(1 / 3)
     assert s["failures"] == {"criteria missed": 2} and s["not_judged_reasons"] == {"hold window too short": 2}
     assert s["contact_forces"]["p95_force_n"] == {"median": 3.5, "max": 4.0}  # the judged windows' only

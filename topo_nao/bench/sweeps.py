@@ -46,9 +46,9 @@ def bench_sweep(quick: bool = False, *, runs: int | None = None, alone_repeats: 
     alone_rate = 60.0 / per_run_alone
     rate = summary.get("runs_per_core_minute")
     return {
-        # finished: the runs that ran to an outcome, as the rate counts them; the bench's 1 s runs are
-        # too short for holding's hold window, so they are 'not judged', outside summary.json's finished
-        "runs": summary["runs"], "finished": summary["finished"] + summary.get("not_judged", 0),
+        # finished: the runs that ran to an outcome, as the rate counts them (the bench's 1 s runs are
+        # too short for holding's hold window: 'not judged', and finished all the same)
+        "runs": summary["runs"], "finished": summary["finished"],
         "workers": summary["workers"],
         "run_duration_s": SWEEP_DURATION_S, "sweep_wall_s": round(summary["wall_s"], 3),
         "command_wall_s": round(wall, 3), "runs_per_core_minute": None if rate is None else round(rate, 2),

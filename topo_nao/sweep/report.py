@@ -230,7 +230,8 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
     """The content of summary.json. ``workers``: the worker processes that ran (at most one
     per run to run); ``workers_requested``: what ``--workers`` asked for (default ``workers``)."""
     counts = Counter(r.status for r in rows)
-    finished = counts["ok"] + counts["failed"]
+    judged = counts["ok"] + counts["failed"]  # the success rate's runs
+    finished = judged + counts["not judged"]  # the runs that ran to an outcome, judged or not
     by_parameter = {}
     for p in plan["grid"]:
         stats: dict[str, dict] = {}
@@ -254,6 +255,7 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
         "varied": plan["varied"],
         "runs": len(rows),
         "finished": finished,
+        "judged": judged,
         "ok": counts["ok"],
         "failed": counts["failed"],
         "invalid": counts["invalid"],
@@ -273,7 +275,7 @@ def summarise(plan: dict, rows: Sequence[SummaryRow], *, wall_s: float, backend:
                            for key in ("p95_force_n", "frame_peak_force_n")},
         "contact_forces_runs": sum(1 for m in measured if m.p95_force_n is not None),
         "resumed": sum(1 for r in rows if r.resumed),
-        "success_rate": counts["ok"] / finished if finished else None,
+        "success_rate": counts["ok"] / judged if judged else None,
         "failures": dict(Counter(r.reason for r in rows if r.status == "failed").most_common()),
         "invalid_draws": {r.name: r.detail for r in rows if r.status == "invalid"},
         "medians": {m: _median(r.value(m) for r in completed) for m in MEDIAN_METRICS},
@@ -438,7 +440,7 @@ def summary_lines(result: SweepResult) -> list[str]:
     """What ``topo-nao batch`` prints at the end."""
     s = result.summary
     rate = "n/a" if s["success_rate"] is None else f"{100 * s['success_rate']:.0f}%"
-    lines = [f"{s['name']}: {s['ok']}/{s['finished']} runs succeeded (success rate {rate}), "
+    lines = [f"{s['name']}: {s['ok']}/{s['judged']} runs succeeded (success rate {rate}), "
              f"{s['failed']} failed"
              + (f", {s['not_judged']} not judged (not counted)" if s.get("not_judged") else "")
              + (f", {s['invalid']} invalid draws not counted" if s.get("invalid") else "")

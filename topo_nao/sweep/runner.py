@@ -320,7 +320,7 @@ def _run_sweep_in(sweep: Sweep, runs: list[RunSpec], plan: dict, out_dir: Path, 
     if interrupted:
         code = EXIT_ABORTED
     else:
-        counted = summary["finished"]
+        counted = summary["judged"]
         code = EXIT_SUCCESS if (counted and summary["ok"] == counted and summary["complete"]
                                 and not summary["not_judged"]) else EXIT_MISSED
     return SweepResult(summary, code, out_dir)
