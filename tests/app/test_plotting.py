@@ -138,7 +138,7 @@ def test_a_run_stopped_early_is_drawn_to_where_it_got(tmp_path):
 
 def test_a_kinematic_runs_figure_draws_no_contact_force(monkeypatch):
     """A kinematic run has no contacts nor forces (its timeseries.csv's contact columns are
-    0): its figure has no contact-force panel, rather than a 0 N line read as measured."""
+    nan; they were 0): its figure has no contact-force panel, rather than a 0 N line read as measured."""
     from topo_nao.app import figures
 
     t = np.linspace(0, 4, 201)

@@ -367,6 +367,11 @@ def test_a_kinematic_runs_contact_figures_are_not_measured(tmp_path):
     assert metrics["mode"] == "kinematic" and list(metrics["contact"]) == ["a-b"]
     assert metrics["contact"]["a-b"] == dict.fromkeys(
         ("fraction", "mean_force_n", "p95_force_n", "frame_peak_force_n", "max_force_n"))
+    # timeseries.csv's contact columns say the same (nan: not measured; they read 0)
+    rows = list(csv.DictReader((tmp_path / "s" / "timeseries.csv").open()))
+    columns = [c for c in rows[0] if c.startswith("contact/a-b/")]
+    assert columns == ["contact/a-b/count", "contact/a-b/force_n", "contact/a-b/max_sample_n"]
+    assert {r[c] for r in rows for c in columns} == {"nan"}
 
 
 def test_a_fallback_in_a_kinematic_frames_later_solve_fails_no_fallback_after(tmp_path, monkeypatch):

@@ -334,3 +334,22 @@ def test_fitted_camera_sees_every_corner(name):
     used = np.maximum(np.abs(corners @ up) / (depth * tan), np.abs(corners @ right) / (depth * tan * aspect))
     assert used.max() < 1.0  # inside the picture ...
     assert used.max() > 0.85  # ... and not much further than needed
+
+
+def test_a_kinematic_runs_overlay_has_no_contact_force(tmp_path):
+    """A kinematic run measures no contact force (metrics.json null, timeseries.csv nan): the
+    overlay said 'contact force a–b: 0.0 N' and charted a 0 N line, read as measured. It has
+    neither now, also for a run written when the columns were zeros."""
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+    from topo_nao.video.overlay import Overlay
+    from topo_nao.video.replay import RunReplay
+
+    out = tmp_path / "s"
+    run_scenario(load_scenario("strands", {"duration": 0.3}), out, recording=False, progress=False,
+                 log=lambda *a, **k: None)
+    overlay = Overlay(RunReplay.read(out), (320, 240))
+    assert not overlay.forces and not any("contact force" in text for text, _ in overlay.lines(0))
+    replay = RunReplay.read(out)  # an earlier run's zeros: not measured either, in kinematic mode
+    replay.series[:, [replay.series_header.index(c) for c in replay.series_header if c.startswith("contact/")]] = 0.0
+    assert not Overlay(replay, (320, 240)).forces

@@ -393,8 +393,11 @@ class RunObserver:
                 center = c.center
                 values += (c.writhe, center[0], center[1], c.density)
         values.append(obs.penetration_m)
-        for c in obs.contacts.values():
-            values += (c.count, c.force_n, c.max_sample_n)
+        if self.dynamic:
+            for c in obs.contacts.values():
+                values += (c.count, c.force_n, c.max_sample_n)
+        else:  # kinematic: no contacts nor forces measured, NaN (nan in the CSV), as metrics.json's null
+            values += (math.nan,) * (3 * len(obs.contacts))
         if obs.push_force_n is not None:
             values.append(obs.push_force_n)
         values += (obs.timings_ms["control"], int(obs.solved))
@@ -409,7 +412,7 @@ class RunObserver:
         per pair ``<pair>/{w,c1,c2,d}`` and ``<pair>/target_{w,c1,c2,d}``;
         ``penetration_m``; per robot pair ``contact/<a>-<b>/{count,force_n,max_sample_n}``
         (the most contacts at a physics step of the frame, the frame's mean and largest
-        single-step normal force [N]);
+        single-step normal force [N]; NaN in kinematic mode: not measured);
         ``push_force_n`` (with disturbances); ``control_ms``; ``qp_solved`` (0/1); per Nao
         ``<robot>/<key>`` for :data:`~topo_nao.observe.meters.BALANCE_SERIES_KEYS`."""
         self._record()
@@ -417,10 +420,11 @@ class RunObserver:
 
     def series_dicts(self) -> list[dict[str, float]]:
         """The time series as one dict per frame (column → value; counts and ``qp_solved``
-        as int)."""
+        as int, a count not measured, kinematic mode's, NaN)."""
         cols, rows = self.series_table()
         ints = {i for i, c in enumerate(cols) if c == "qp_solved" or (c.startswith("contact/") and c.endswith("/count"))}
-        return [{c: (int(v) if i in ints else float(v)) for i, (c, v) in enumerate(zip(cols, row))} for row in rows]
+        return [{c: (int(v) if i in ints and v == v else float(v)) for i, (c, v) in enumerate(zip(cols, row))}
+                for row in rows]
 
     def joint_table(self) -> tuple[list[str], np.ndarray]:
         """joints.csv as (column names, rows (frames logged, columns)); see `JointLog`."""

@@ -52,8 +52,12 @@ class Overlay:
         self.coords = {p: {k: replay.column(f"{p}/{k}") for k in
                            ("w", "c1", "c2", "d", "target_w", "target_c1", "target_c2", "target_d")}
                        for p in self.pairs}
+        # the contact forces measured: none in a kinematic run (NaN columns; a run written before
+        # they were, zeros), so no contact line nor chart rather than a 0 N read as measured
+        measured = getattr(replay.scenario, "mode", "dynamic") != "kinematic"
         self.forces = {c.split("/")[1]: replay.column(c) for c in replay.series_header
-                       if c.startswith("contact/") and c.endswith("/force_n")}
+                       if measured and c.startswith("contact/") and c.endswith("/force_n")
+                       and not np.isnan(replay.column(c)).all()}
         self.bands = {}
         for pair in replay.scenario.pairs:
             if pair.contact is not None:
