@@ -96,6 +96,38 @@ def plain_name(text: str, fallback: str = "run") -> str:
     return out if is_plain_name(out) else fallback
 
 
+_BEYOND_ASCII = r"[^\x00-\xa0\u1680\u180e\u2000-\u200f\u2028-\u202f\u205f-\u206f\u3000\ufeff]"
+"""A character beyond ASCII that is not a space, a control or a format character: the letters
+of other scripts (``ä``, ``拥``) and their marks and signs. Written so that Python's ``re``,
+pydantic's regex engine and JSON Schema's ECMA-262 read it alike (no ``\\p{L}``)."""
+
+RUN_NAME = re.compile(rf"^(?:[A-Za-z0-9]|{_BEYOND_ASCII})(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|"
+                      rf"\.(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|$))*$")
+"""A run's or sweep's name (:func:`is_run_name`): :data:`PLAIN_NAME`'s rule with any
+character of :data:`_BEYOND_ASCII` where it takes a letter or digit."""
+
+
+def is_run_name(name: object) -> bool:
+    """Whether ``name`` may name a run's or a sweep's directory: a plain name
+    (:func:`is_plain_name`) that may also hold characters beyond ASCII but spaces
+    (``hält-ü``, ``拥抱``), at most 64 characters, no ``..``."""
+    return (isinstance(name, str) and len(name) <= 64 and RUN_NAME.fullmatch(name) is not None
+            and not any("\ud800" <= ch <= "\udfff" for ch in name))  # a file name's undecodable bytes
+
+
+def run_name(text: str, fallback: str = "run") -> str:
+    """``text`` (a file's stem) made a run name (:func:`is_run_name`): its letters and digits
+    of any script kept (NFC), other characters (spaces, punctuation of ASCII) replaced by
+    ``_``, cut to 64 characters; as :func:`plain_name` for ASCII text. ``fallback`` when
+    nothing is left."""
+    import unicodedata  # noqa: PLC0415
+
+    text = unicodedata.normalize("NFC", text)
+    out = "".join(ch if RUN_NAME.fullmatch(f"a{ch}") and not "\ud800" <= ch <= "\udfff" else "_"
+                  for ch in text).replace("..", "_")[:64].lstrip(".-")
+    return out if is_run_name(out) else fallback
+
+
 def temporary_path(path: Path, suffix: str = "") -> Path:
     """The hidden file beside ``path`` that its content is written to before the rename that
     puts it in place: ``.<name>.tmp``, then ``suffix`` (for a writer that picks its format by

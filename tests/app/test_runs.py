@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -400,3 +401,28 @@ def test_a_fallback_in_a_kinematic_frames_later_solve_fails_no_fallback_after(tm
     assert metrics["qp"]["fallback"] == 0 and metrics["qp"]["later_iterations"]["fallback"] > 0
     judged = metrics["criteria"]["no_fallback_after"]
     assert judged["passed"] is False and judged["value"] == pytest.approx(metrics["duration_s"] - 0.02)
+
+
+@pytest.mark.parametrize("stem", ["hält-ü", "拥抱"])
+def test_a_non_ascii_file_name_names_its_run_and_sweep_readably(stem, tmp_path, monkeypatch):
+    """A scenario file named in letters outside ASCII gave `runs/scenario-<timestamp>`
+    (拥抱) or `runs/h_lt-_-<timestamp>` (hält-ü), and a sweep's folder `sw__`: its letters
+    are kept now, the name naming the folder, metrics.json's `scenario`, and a name its
+    scenario.yaml validates with again."""
+    from topo_nao.app.outputs import timestamped_dir
+    from topo_nao.scenario import load_scenario, load_yaml
+    from topo_nao.sweep import load_sweep
+
+    data = load_yaml(builtin_scenarios()["holding"])
+    del data["name"]
+    (tmp_path / f"{stem}.yaml").write_text(yaml.safe_dump(data, allow_unicode=True), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call("run", f"{stem}.yaml", "--duration", "0.1", "--no-recording", "--quiet")
+    run_dir = Path(out.strip())
+    assert code in (0, 1) and run_dir.parent == Path("runs") and run_dir.name.startswith(f"{stem}-2"), (out, err)
+    assert json.loads((run_dir / "metrics.json").read_text())["scenario"] == stem
+    assert load_scenario(run_dir / "scenario.yaml").name == stem
+    sweep = tmp_path / f"sw{stem}.yaml"
+    sweep.write_text(f"base: {stem}.yaml\noverrides: {{duration: 0.1}}\n", encoding="utf-8")
+    assert load_sweep(sweep).name == f"sw{stem}"
+    assert timestamped_dir(load_sweep(sweep).name, tmp_path / "sweeps").name.startswith(f"sw{stem}-2")

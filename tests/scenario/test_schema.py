@@ -87,6 +87,25 @@ def test_declaration_agrees_with_the_models():
         assert (bool(re.fullmatch(bounds.PLAIN_NAME_PATTERN, name)) and len(name) <= 64) == is_plain_name(name), name
 
 
+@settings(max_examples=int(300 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED)
+@given(st.text(alphabet="ab.-_/ 0Zäü拥抱\u0308²\u3000，", max_size=70))
+def test_run_name_pattern_is_outputs_rule(name):
+    """A scenario's or sweep's name (letters of any script) as the declaration reads it
+    (pydantic's regex engine) and as the run directory's check does."""
+    from pydantic import TypeAdapter, ValidationError
+
+    from topo_nao.files import is_run_name, run_name
+    from topo_nao.scenario.schema.bounds import RunName
+
+    try:
+        TypeAdapter(RunName).validate_python(name)
+        declared = True
+    except ValidationError:
+        declared = False
+    assert declared == is_run_name(name), name
+    assert is_run_name(run_name(name, "x"))
+
+
 @settings(max_examples=int(200 * FUZZ_SCALE), deadline=None, derandomize=FUZZ_FIXED)
 @given(st.text(alphabet="ab.-_/ 0Z", max_size=70))
 def test_plain_name_pattern_is_outputs_rule(name):

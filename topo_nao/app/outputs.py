@@ -16,7 +16,7 @@ from datetime import datetime
 from pathlib import Path
 
 from topo_nao.errors import OutputError, one_line
-from topo_nao.files import folder_problem, is_plain_name, shown_path
+from topo_nao.files import folder_problem, is_run_name, shown_path
 
 MAX_SUFFIX = 10_000
 """Most ``-k`` suffixes tried for one timestamped name."""
@@ -81,7 +81,7 @@ def timestamped_dir(name: str, root: Path = Path("runs")) -> Path:
     Raises:
         OutputError: ``name`` is not a plain name, or ``root`` cannot be written.
     """
-    if not is_plain_name(name):
+    if not is_run_name(name):
         raise OutputError(one_line(f"{name!r}: not a plain name (letters, digits, '.', '_', '-'); "
                                    "it cannot name a directory"))
     root = make_dir(Path(root), "output root")

@@ -10,6 +10,7 @@ Pure matplotlib on axes handed in; imports nothing of MuJoCo. The words for a ru
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -31,6 +32,11 @@ COORDINATE_TITLES = {
 COORDINATE_CRITERIA = {"w": "writhe_error_max", "c1": "center_error_max", "c2": "center_error_max",
                        "d": "density_error_max"}
 """The hold criterion that judges each coordinate's error over the hold window."""
+
+# A run's or sweep's name may be in any script (拥抱, from its file's name): a title drawn in
+# DejaVu Sans shows a glyph the font lacks as a box; matplotlib's warning, one per glyph on
+# stderr, is not the user's to act on.
+warnings.filterwarnings("ignore", message=r"Glyph \d+ .*missing from font", category=UserWarning)
 
 
 def panel(ax, title: str, xlabel: str = TIME_LABEL, ylabel: str | None = None) -> None:

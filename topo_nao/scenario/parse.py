@@ -42,7 +42,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     Raises:
         ScenarioError: with one line per problem.
     """
-    from topo_nao.files import plain_name
+    from topo_nao.files import run_name
 
     problems = Problems(file)
     doc = read(ScenarioFile, data, problems)
@@ -85,7 +85,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     if problems:
         raise ScenarioError(problems.by_section(list(ScenarioFile.model_fields)))
 
-    stem = plain_name(Path(file).stem, "scenario") if file not in ("<scenario>", "") else "scenario"
+    stem = run_name(Path(file).stem, "scenario") if file not in ("<scenario>", "") else "scenario"
     scenario = Scenario(
         name=doc.name or stem, description=doc.description, mode=doc.mode, duration=doc.duration,
         physics_dt=doc.physics_dt, control_dt=doc.control_dt, seed=doc.seed,

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from topo_nao.errors import ScenarioError, did_you_mean, one_line
-from topo_nao.files import is_file, not_a_file, plain_name, shown_path
+from topo_nao.files import is_file, not_a_file, run_name, shown_path
 from topo_nao.scenario import (
     MAX_RUNS,
     Problems,
@@ -327,7 +327,7 @@ def parse_sweep(data: Any, file: Path, label: str | None = None) -> Sweep:
             problems.error("grid" if grid else "random.samples", f"{total} runs; at most {MAX_RUNS} per sweep")
     if problems:
         raise ScenarioError(problems.by_section(list(SweepFile.model_fields)))
-    return Sweep(name=doc.name or plain_name(file.stem, "sweep"), file=file, base=base_path, base_data=base_data,
+    return Sweep(name=doc.name or run_name(file.stem, "sweep"), file=file, base=base_path, base_data=base_data,
                  seed=doc.seed, timeout=doc.timeout, retries=doc.retries, overrides=tuple(overrides),
                  grid=tuple(grid), samples=samples, ranges=tuple(ranges), label=label)
 

@@ -12,6 +12,7 @@ from typing import Annotated, Any
 
 from pydantic import Field, Strict, StringConstraints
 
+from topo_nao.files import RUN_NAME
 from topo_nao.scenario.schema.fields import Expect, Explain, Number, Text, Values
 
 # ----------------------------------------------------------------------------- limits
@@ -87,6 +88,10 @@ MAX_MOTION_SCALE = 3.0
 PLAIN_NAME_PATTERN = r"^[A-Za-z0-9](?:[A-Za-z0-9_-]|\.(?:[A-Za-z0-9_-]|$))*$"
 """topo_nao.files.is_plain_name as a pattern (tests/scenario/test_schema.py keeps them equal)."""
 
+RUN_NAME_PATTERN = RUN_NAME.pattern
+"""topo_nao.files.is_run_name as a pattern: a plain name that may hold characters beyond ASCII
+but spaces (tests/scenario/test_schema.py keeps the two equal)."""
+
 ROBOT_NAME = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 VARIANT_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,31}$")
 PEER_NAME = re.compile(r"^[A-Za-z0-9_]+$")
@@ -100,6 +105,10 @@ def _text(pattern: str, explain: str, expect: str | None = None, max_length: int
 
 PlainName = _text(PLAIN_NAME_PATTERN, "is not a plain name: use letters, digits, '.', '_' or '-' "
                   "(starting with a letter or digit, at most 64 characters)", max_length=64)
+RunName = _text(RUN_NAME_PATTERN, "is not a plain name: use letters and digits (of any script), '.', '_' or '-', "
+                "no spaces (starting with a letter or digit, at most 64 characters)", max_length=64)
+"""A scenario's or sweep's ``name``, which names its directory (the default, the file's name,
+keeps a non-ASCII name readable: ``hält-ü``, ``拥抱``)."""
 RobotName = _text(ROBOT_NAME.pattern, "is not a robot name: lowercase letters, digits and _, starting with a "
                   "letter (at most 16)")
 VariantName = _text(VARIANT_NAME.pattern, "is not a variant name: lowercase letters, digits, '_', '.', '-' "

@@ -33,7 +33,7 @@ from topo_nao.scenario.schema.bounds import (
     JointValues,
     MotionFactor,
     PeerName,
-    PlainName,
+    RunName,
     Position,
     RobotName,
     SiteText,
@@ -303,7 +303,8 @@ class VariantEntry(Declared):
 class ScenarioFile(Declared):
     """A scenario file: one YAML mapping (docs/scenarios.md)."""
 
-    name: PlainName | None = F(None, "names the run directory (default: the file's name, made plain)")
+    name: RunName | None = F(None, "names the run directory (default: the file's name, made plain; letters of any "
+                             "script kept)")
     description: Text = F("", "one line shown by topo-nao list")
     mode: Literal["dynamic", "kinematic"] = F("dynamic", "dynamic: MuJoCo physics; kinematic: Δq integrated, "
                                               "no physics")

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, Field
 
-from topo_nao.scenario.schema.bounds import MAX_RUNS, MAX_SEED, FieldPath, PlainName
+from topo_nao.scenario.schema.bounds import MAX_RUNS, MAX_SEED, FieldPath, RunName
 from topo_nao.scenario.schema.fields import Declared, Expect, F, Integer, NamedEntries, Number, Text, band
 
 
@@ -27,7 +27,8 @@ class RandomDraws(Declared):
 class SweepFile(Declared):
     """A sweep file (``topo-nao batch``): a base scenario and what to vary."""
 
-    name: PlainName | None = F(None, "names the sweep directory (default: the file's name, made plain)")
+    name: RunName | None = F(None, "names the sweep directory (default: the file's name, made plain; letters of "
+                             "any script kept)")
     description: Text = F("", "what the sweep shows")
     base: Text = F(doc="the base scenario: a built-in name, or a path relative to the sweep file")
     seed: Integer = F(0, "seed of the random draws", ge=0, le=MAX_SEED)
