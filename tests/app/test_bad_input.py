@@ -607,3 +607,21 @@ def test_a_mujoco_gl_value_mujoco_refuses_is_invalid_input(tmp_path):
                           capture_output=True, text=True, timeout=120, env={**os.environ, "MUJOCO_GL": "bogus"})
     assert proc.returncode == 2 and proc.stderr.startswith("topo-nao: MUJOCO_GL: 'bogus' is not a value MuJoCo takes")
     assert len(proc.stderr.splitlines()) == 1 and not out.exists()
+
+
+def test_a_physics_step_too_coarse_to_stand_is_refused_saying_why(tmp_path):
+    """physics_dt up to 0.05 s was taken in dynamic mode, though at 0.03 s two standing Naos'
+    feet slip and at 0.05 s they fall (measured: MAX_STABLE_PHYSICS_DT's docstring): refused
+    above 0.025 s in one line naming the file and the field and why; 0.025 itself, and a
+    coarse step in kinematic mode (no physics), are taken."""
+    from topo_nao.scenario import load_scenario
+
+    coarse = write(tmp_path / "coarse.yaml", holding(physics_dt=0.03, control_dt=0.03, duration=0.12))
+    code, _, err = call("validate", coarse)
+    lines = assert_exit_2(code, err, str(coarse))
+    assert len(lines) == 1 and lines[0].startswith(f"{coarse}: physics_dt: 0.03 s is coarser than 0.025 s, the "
+                                                   "largest step at which two Naos stand still"), lines
+    fine = write(tmp_path / "fine.yaml", holding(physics_dt=0.025, control_dt=0.025, duration=0.1))
+    assert load_scenario(fine).physics_dt == 0.025
+    strands = load_scenario("strands", {"physics_dt": 0.04, "control_dt": 0.04, "duration": 0.4})
+    assert strands.mode == "kinematic" and strands.physics_dt == 0.04

@@ -23,7 +23,7 @@ from topo_nao.scenario.motion import check_disturbances, check_motion_scale, che
 from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robots
-from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
+from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_STABLE_PHYSICS_DT, MAX_SUBSTEPS
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
 
@@ -62,7 +62,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     partner_motion = check_partner_motion(problems, doc.partner_motion or {}, robots, given, doc.control_dt)
     motion_scale = check_motion_scale(problems, doc.motion_scale or {}, partner_motion, data.get("partner_motion"))
     disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode, doc.physics_dt)
-    check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt)
+    check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt, doc.mode)
     success = _success(problems, doc.success, data.get("success"), doc.duration, doc.control_dt)
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
@@ -276,11 +276,15 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
 
 
 def check_time_steps(problems: Problems, duration: float | None, physics_dt: float | None,
-                     control_dt: float | None) -> None:
-    """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; duration a
-    whole number of control frames, at least one, at most MAX_FRAMES, and at most
-    MAX_PHYSICS_STEPS physics steps (each limit itself allowed; None: a value that is
-    invalid, not checked)."""
+                     control_dt: float | None, mode: str | None = None) -> None:
+    """physics_dt at most MAX_STABLE_PHYSICS_DT in dynamic mode; control_dt a whole multiple
+    of physics_dt, at most MAX_SUBSTEPS of them; duration a whole number of control frames,
+    at least one, at most MAX_FRAMES, and at most MAX_PHYSICS_STEPS physics steps (each
+    limit itself allowed; None: a value that is invalid, not checked)."""
+    if mode == "dynamic" and physics_dt and physics_dt > MAX_STABLE_PHYSICS_DT * (1 + 1e-9):
+        problems.error("physics_dt", f"{physics_dt:g} s is coarser than {MAX_STABLE_PHYSICS_DT:g} s, the largest "
+                       "step at which two Naos stand still in their stand keyframe (at 0.03 s their feet slip, at "
+                       "0.05 s they fall); give a smaller step (the default 0.002) or mode: kinematic")
     substeps = None
     if physics_dt and control_dt:
         ratio = control_dt / physics_dt

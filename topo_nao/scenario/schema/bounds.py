@@ -29,6 +29,15 @@ MAX_DURATION = 3600.0
 MIN_PHYSICS_DT = 1e-5
 """Smallest MuJoCo step [s]."""
 
+MAX_STABLE_PHYSICS_DT = 0.025
+"""Largest MuJoCo step [s] of a dynamic run: measured on the easiest scene there is, two Naos
+(holding's placement) in their stand keyframe, servos holding it, 3 s: up to 0.029 s they
+stand with their feet still (torso 1.7 mm lower, soles 0.3 mm off at most; 0.025 s: 1.2 mm
+and 0.23 mm), at 0.03 s the soles slip 5 mm and the torsos tilt 0.08 rad, at 0.04 s 76 mm
+and 0.39 rad, at 0.05 s both fall. A coarser step is refused in dynamic mode (no hold can
+work where standing does not); kinematic mode has no physics and keeps the field's own
+bound."""
+
 MAX_SUBSTEPS = 1000
 """Most physics steps per control frame (control_dt / physics_dt)."""
 

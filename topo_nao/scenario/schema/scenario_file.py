@@ -310,8 +310,9 @@ class ScenarioFile(Declared):
                                               "no physics")
     duration: Number = F(doc="simulated time, a whole number of control frames (control_dt)", unit="s", gt=0.0,
                          le=MAX_DURATION)
-    physics_dt: Number = F(0.002, "MuJoCo step (dynamic mode; in kinematic mode it does nothing, but control_dt "
-                           "must still be a whole multiple of it: the same file may run with --mode dynamic)",
+    physics_dt: Number = F(0.002, "MuJoCo step (dynamic mode, at most 0.025: the Naos do not stand still at a "
+                           "coarser one; in kinematic mode it does nothing, but control_dt must still be a whole "
+                           "multiple of it: the same file may run with --mode dynamic)",
                            unit="s", ge=MIN_PHYSICS_DT, le=0.05)
     control_dt: Number = F(0.02, "the controller's period, a whole multiple of physics_dt (at most "
                            f"{MAX_SUBSTEPS} steps), in kinematic mode too", unit="s", ge=MIN_PHYSICS_DT, le=1.0)
