@@ -625,3 +625,25 @@ def test_a_physics_step_too_coarse_to_stand_is_refused_saying_why(tmp_path):
     assert load_scenario(fine).physics_dt == 0.025
     strands = load_scenario("strands", {"physics_dt": 0.04, "control_dt": 0.04, "duration": 0.4})
     assert strands.mode == "kinematic" and strands.physics_dt == 0.04
+
+
+def test_pair_weights_whose_products_break_the_qp_are_refused(tmp_path):
+    """A pair's weight multiplies controller.writhe_weight and writhe_sum_weight in the QP:
+    each valid alone, pairs[0].weight 1e6 with writhe_sum_weight 1e6 (1e12) made holding's QP
+    fall back on every frame, and the default writhe_weight 30 with a pair's weight 1e6 on 63
+    of 101. Refused now, naming the pair's weight; products at the bounds are taken."""
+    from topo_nao.scenario import load_scenario
+
+    bad = write(tmp_path / "heavy.yaml", holding(pairs__0__weight=1e6, controller={"writhe_sum_weight": 1e6}))
+    code, _, err = call("validate", bad)
+    lines = assert_exit_2(code, err, str(bad))
+    assert lines == [
+        f"{bad}: pairs[0].weight: 1e6 × controller.writhe_weight 30 = 3e7 weighs each writhe-matrix entry's error "
+        "past 1e4, where the frame's QP fails (holding, measured: 3e4 fell back on 12 frames of 101 and the holder "
+        "fell); lower either",
+        f"{bad}: pairs[0].weight: 1e6 × controller.writhe_sum_weight 1e6 = 1e12 weighs the total writhe's error "
+        "past 1e6, where the frame's QP fails (holding, measured: 1e7 fell back on 32 frames of 101, 1e12 on every "
+        "frame); lower either"], lines
+    edge = load_scenario("holding", {"pairs[0].weight": 100.0, "controller.writhe_weight": 100.0,
+                                     "controller.writhe_sum_weight": 1e4})
+    assert edge.pairs[0].weight == 100.0  # 1e4 and 1e6: at the bounds, taken

@@ -23,7 +23,8 @@ from topo_nao.scenario.motion import check_disturbances, check_motion_scale, che
 from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robots
-from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_STABLE_PHYSICS_DT, MAX_SUBSTEPS
+from topo_nao.scenario.schema.bounds import (MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_STABLE_PHYSICS_DT, MAX_SUBSTEPS,
+                                             MAX_WRITHE_SUM_WEIGHT, MAX_WRITHE_WEIGHT)
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
 
@@ -58,6 +59,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     constraints = doc.constraints
     pairs = check_pairs(problems, doc.pairs or [], robots, given,
                         constraints.robot_distance if constraints is not None else None)
+    check_weight_products(problems, doc.pairs or [], doc.controller)
     targets = check_targets(problems, doc.targets or [], robots, given)
     partner_motion = check_partner_motion(problems, doc.partner_motion or {}, robots, given, doc.control_dt)
     motion_scale = check_motion_scale(problems, doc.motion_scale or {}, partner_motion, data.get("partner_motion"))
@@ -273,6 +275,35 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
             continue
         out.append(PeerRun(peer_name, line, tuple(overrides), dataclasses.replace(scenario, where=f"{where}: ")))
     return tuple(out)
+
+
+def _g(x: float) -> str:
+    """A weight as the docs write it: 30, 1e4, 3e7."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
+
+
+def check_weight_products(problems: Problems, pairs: list, controller) -> None:
+    """Each pair's weight times the controller's writhe weights, the weights its terms have in
+    the QP (c_p² and c_w², docs/design.md), within the bounds each of those weights has alone
+    (bounds.MAX_WRITHE_WEIGHT, MAX_WRITHE_SUM_WEIGHT): each factor valid, their product can
+    still make the frame's QP fail (a pair's weight 1e6 × writhe_sum_weight 1e6: every frame
+    fell back). None (an invalid part): not checked."""
+    if controller is None:
+        return
+    terms = (("writhe_weight", MAX_WRITHE_WEIGHT, "each writhe-matrix entry's error",
+              "3e4 fell back on 12 frames of 101 and the holder fell"),
+             ("writhe_sum_weight", MAX_WRITHE_SUM_WEIGHT, "the total writhe's error",
+              "1e7 fell back on 32 frames of 101, 1e12 on every frame"))
+    for k, pair in enumerate(pairs):
+        if pair is None:
+            continue
+        for field, cap, what, measured in terms:
+            factor = getattr(controller, field)
+            product = pair.weight * factor
+            if product > cap * (1 + 1e-9):
+                problems.error(f"pairs[{k}].weight", f"{_g(pair.weight)} × controller.{field} {_g(factor)} = "
+                               f"{_g(product)} weighs {what} past {_g(cap)}, where the frame's QP fails (holding, measured: "
+                               f"{measured}); lower either")
 
 
 def check_time_steps(problems: Problems, duration: float | None, physics_dt: float | None,

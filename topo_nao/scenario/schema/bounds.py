@@ -67,6 +67,18 @@ WEIGHT = dict(gt=0.0, le=1e6)
 GAIN = dict(ge=0.0, le=1e6)
 """A non-negative weight (0 switches the term off)."""
 
+MAX_WRITHE_WEIGHT = 1e4
+"""Largest weight of a writhe-matrix entry's error, ``controller.writhe_weight`` × a pair's
+``weight`` (c_p², docs/design.md), each factor's bound too: measured on holding (2 s), 1e4
+runs with no fallback, 3e4 (a pair's weight 1000) falls back on 12 frames of 101 and the
+holder falls, 1e5 the holder falls, 1e10 falls back on 63 frames."""
+
+MAX_WRITHE_SUM_WEIGHT = 1e6
+"""Largest weight of a pair's total writhe error, ``controller.writhe_sum_weight`` × the pair's
+``weight`` (c_w²), also ``writhe_sum_weight``'s own bound: measured on holding (2 s), 1e6 runs
+with no fallback, 1e7 falls back on 32 frames of 101, 1e8 on 68, 1e12 (both at 1e6, each
+valid alone) on every frame."""
+
 THRESHOLD = dict(ge=0.0, le=1e6)
 """A success criterion's threshold."""
 

@@ -132,7 +132,9 @@ class PairEntry(Declared):
     name: PlainName | None = F(None, "label in metrics and recordings (default: pair<k>, k its index)")
     paths: Annotated[tuple[PathText, PathText], Expect("a list of two '<robot>/<path>'")] = F(doc="the two paths '<robot>/<path>' (usually of two robots); rows of "
                                          "the writhe matrix belong to the first")
-    weight: Number = F(1.0, "weight of this pair's writhe-matrix error in the QP objective", **WEIGHT)
+    weight: Number = F(1.0, "weight of this pair's writhe-matrix error in the QP objective; times "
+                       "controller.writhe_weight at most 1e4 and times controller.writhe_sum_weight at most 1e6 "
+                       "(past them the QP fails, measured)", **WEIGHT)
     schedule: list[CoordinateKeyframe] = F(doc="keyframes of target coordinates, times increasing, linear in "
                                            "between, the last one held", min_length=1, max_length=MAX_LIST)
     contact: ContactConfig | None = F(None, "a hold with contact (the first path's robot holds the second's); "

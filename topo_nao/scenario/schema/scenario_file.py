@@ -22,6 +22,8 @@ from topo_nao.scenario.schema.bounds import (
     MAX_SEED,
     MAX_SUBSTEPS,
     MAX_TARGETS,
+    MAX_WRITHE_SUM_WEIGHT,
+    MAX_WRITHE_WEIGHT,
     MIN_PHYSICS_DT,
     THRESHOLD,
     TIME_S,
@@ -110,10 +112,12 @@ class ControllerConfig(Declared):
     """``controller``: weights and rates of the topology controller."""
 
     writhe_gain: Number = F(0.5, "fraction of the writhe-matrix error asked for per frame", gt=0.0, le=1.0)
-    writhe_weight: Number = F(30.0, "weight of each writhe-matrix entry's error (times each pair's weight); at most "
-                              "1e4: at 1e5 the holder falls (holding, measured)", ge=0.0, le=1e4)
+    writhe_weight: Number = F(30.0, "weight of each writhe-matrix entry's error (times each pair's weight, the "
+                              "product also at most 1e4); at most 1e4: at 1e5 the holder falls (holding, measured)",
+                              ge=0.0, le=MAX_WRITHE_WEIGHT)
     writhe_sum_weight: Number = F(10.0, "weight of the total writhe's error (paper eq. 2; times each pair's "
-                                  "weight)", **GAIN)
+                                  "weight, the product also at most 1e6: at 1e7 the QP fails on a third of the "
+                                  "frames, holding, measured)", ge=0.0, le=MAX_WRITHE_SUM_WEIGHT)
     posture_weight: Number = F(0.05, "weight pulling the joints toward the initial posture", unit="1/rad", **GAIN)
     damping: Number = F(3.0, "weight of the step ‖Δq‖² (times each robot's motion_cost)", **WEIGHT)
     iterations: Integer = F(1, "QP solves per control frame in kinematic mode (dynamic uses one); metrics.json "
