@@ -132,30 +132,72 @@ class _Event:
         self.data = data
 
 
+def _kernel_event(name: str) -> _Event:
+    """A numba:compile event of a kernel named ``name`` (its dispatcher's function)."""
+    import types
+
+    return _Event({"dispatcher": types.SimpleNamespace(py_func=types.SimpleNamespace(__module__="m", __qualname__=name))})
+
+
 def test_compile_notice_counts_a_helper_s_kernels_and_the_wall_time_of_the_spans_together():
     """A compile (1 s), then the helper's span (9 s) with a compile inside it: 1 + 1 + the
     helper's 3 kernels, in 10 s (the union of the spans, not their sum), said once."""
     clock, out = Clock(), io.StringIO()
     notice = CompileNotice(stream=out, clock=clock, helper_event="test:helper")
-    notice.on_start(_Event())
+    notice.on_start(_kernel_event("k1"))
     clock.now += 1.0
-    notice.on_end(_Event())
-    helper = _Event({"kernels": 0})
+    notice.on_end(_kernel_event("k1"))
+    helper = _Event({"kernels": []})
     notice.on_helper_start(helper)
     clock.now += 1.0
-    notice.on_start(_Event())
-    notice.on_start(_Event())  # a callee, compiled inside its caller: not a kernel of its own
+    notice.on_start(_kernel_event("k2"))
+    notice.on_start(_kernel_event("callee"))  # a callee, compiled inside its caller: not a kernel of its own
     clock.now += 2.0
-    notice.on_end(_Event())
-    notice.on_end(_Event())
+    notice.on_end(_kernel_event("callee"))
+    notice.on_end(_kernel_event("k2"))
     clock.now += 6.0
-    helper.data["kernels"] = 3
+    helper.data["kernels"] = ["m.h1", "m.h2", "m.h3"]
     notice.on_helper_end(helper)
     notice.__exit__(None, None, None)
     assert (notice.kernels, notice.helper_kernels, notice.seconds) == (5, 3, 10.0)
     lines = out.getvalue().replace("\033[K", "").split("\r")[1:]
     assert len(lines) == 2 and lines[0].startswith("compiling numba kernels")
     assert lines[1] == "compiled 5 numba kernel(s) in 10.0 s, 3 of them in a second process\n"
+
+
+def test_a_compile_a_stop_breaks_off_is_not_counted():
+    """Ctrl-C in the middle of a kernel's compile: the notice counted it at its start, so
+    'compiled 1 numba kernel(s) … before the stop' named a kernel that never compiled (and
+    the next run compiles). It counts finished compiles: 0 here, and says the stop."""
+    import numba
+    from numba.core import event
+
+    @numba.njit(cache=False)
+    def kernel(x):
+        return x + 3.0
+
+    class Stop(event.Listener):  # the stop lands as the compile starts
+        def on_start(self, ev):
+            raise KeyboardInterrupt
+
+        def on_end(self, ev):
+            pass
+
+    out, stop = io.StringIO(), Stop()
+    with pytest.raises(KeyboardInterrupt):
+        with CompileNotice(stream=out) as notice:
+            event.register("numba:compile", stop)
+            try:
+                kernel(1.0)
+            finally:
+                event.unregister("numba:compile", stop)
+    assert notice.kernels == 0
+    last = out.getvalue().replace("\033[K", "").split("\r")[-1]
+    assert last.startswith("compiled 0 numba kernel(s) in ") and "before the stop" in last, out.getvalue()
+    out = io.StringIO()
+    with CompileNotice(stream=out) as notice:
+        kernel(1.0)  # not compiled before: compiled now, once
+    assert notice.kernels == 1
 
 
 def test_a_compile_stopped_by_ctrl_c_says_the_rest_compile_later():
@@ -174,3 +216,37 @@ def test_a_compile_stopped_by_ctrl_c_says_the_rest_compile_later():
             raise KeyboardInterrupt
     last = out.getvalue().replace("\033[K", "").split("\r")[-1]
     assert last.startswith("compiled 1 numba kernel(s) in ") and "before the stop (the others compile at the next run)" in last
+
+
+def test_run_says_the_compile_phase_alone(tmp_path, monkeypatch):
+    """`topo-nao run` held the compile notice over the whole run: a run stopped by Ctrl-C
+    (which ends it with its outputs, exit 3, no exception) that compiled a kernel after the
+    stop got 'compiled 1 numba kernel(s)', not a warm-up's compile and not said as stopped.
+    The notice covers the warm-up only now."""
+    import numba
+
+    import topo_nao.app.run as app_run
+    from cli_inputs import call
+    from topo_nao.app import progress
+
+    @numba.njit(cache=False)
+    def late(x):
+        return x * 2.0
+
+    def stopped_run(scenario, out_dir, **kwargs):
+        late(1.0)  # compiled after the (pretend) stop, while the outputs are written
+        out_dir.mkdir(parents=True, exist_ok=True)
+        return app_run.RunResult({"status": "aborted", "reason": "interrupted (Ctrl-C)", "success": False}, 3,
+                                 out_dir)
+
+    said = io.StringIO()
+
+    class Notice(CompileNotice):
+        def __init__(self, **kwargs):
+            super().__init__(stream=said, **kwargs)
+
+    monkeypatch.setattr(app_run, "run_scenario", stopped_run)
+    monkeypatch.setattr(progress, "CompileNotice", Notice)
+    code, _, err = call("run", "holding", "--duration", "0.2", "--out", tmp_path / "r")
+    assert code == 3, err
+    assert "compiled 1 numba kernel" not in said.getvalue(), said.getvalue()

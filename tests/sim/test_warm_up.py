@@ -81,7 +81,7 @@ def test_a_cold_probe_hands_the_helper_units_to_a_second_process(helper, referen
     out = _warm_up_in_a_process(tmp_path, **({} if helper else {warm_up.HELPER_ENV: "0"}))
     assert "topo_nao.observe.series" in out["compiled"]  # the probe: compiled here either way
     if helper:  # the head limit compiled in the helper, loaded here from the cache it filled
-        assert len(out["helper"]) == 1 and out["helper"][0] >= 1
+        assert len(out["helper"]) == 1 and any(n.startswith("topo_nao.control.head_limit.") for n in out["helper"][0])
         assert "topo_nao.control.head_limit" not in out["compiled"]
     else:
         assert out["helper"] == [] and "topo_nao.control.head_limit" in out["compiled"]
@@ -111,3 +111,45 @@ def test_a_switch_that_is_neither_0_nor_1_is_one_line_and_exit_2_with_nothing_wr
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and not out.exists()
     assert proc.stderr.strip().splitlines()[-1] == (
         "topo-nao: TOPO_NAO_COMPILE_HELPER: 'off' is neither 0 (no compile helper) nor 1 (the default)")
+
+
+NOTICE_RUN = r"""
+import json, os, subprocess, sys
+from numba.core import event
+from topo_nao.app.progress import CompileNotice
+from topo_nao.sim import warm_up
+here, depth = set(), [0]
+class Compiles(event.Listener):
+    def on_start(self, ev):
+        if depth[0] == 0:
+            d = ev.data["dispatcher"]; here.add(d.py_func.__module__ + "." + d.py_func.__qualname__)
+        depth[0] += 1
+    def on_end(self, ev): depth[0] -= 1
+event.register("numba:compile", Compiles())
+def helper_elsewhere():  # its kernels go to a cache this process does not read: compiled here again
+    return subprocess.Popen([sys.executable, "-m", "topo_nao.sim.warm_up", *warm_up.HELPER_UNITS],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            env={**os.environ, "NUMBA_CACHE_DIR": sys.argv[1]})
+warm_up._start_helper = helper_elsewhere
+with CompileNotice(stream=open(os.devnull, "w"), helper_event=warm_up.HELPER_EVENT) as notice:
+    warm_up.warm_up_run_kernels()
+print(json.dumps({"kernels": notice.kernels, "helper": notice.helper_kernels, "here": sorted(here)}))
+"""
+
+
+def test_a_kernel_compiled_in_the_helper_and_here_again_counts_once(in_tree_cache, tmp_path):
+    """The compile notice added the helper's count to this process's: a helper unit's kernel
+    that this process compiled again (the helper's not in the cache it reads) counted twice,
+    '11 of them in a second process' on top of the same 11 compiled here. Counted by name now:
+    once, and not as the helper's."""
+    if not warm_up._helper_allowed():
+        pytest.skip("fewer than two cores: no helper process is started")
+    mine, elsewhere = tmp_path / "mine", tmp_path / "elsewhere"
+    seed_cache_without(mine, LEFT_OUT)
+    seed_cache_without(elsewhere, LEFT_OUT)
+    proc = subprocess.run([sys.executable, "-c", NOTICE_RUN, str(elsewhere)], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "NUMBA_CACHE_DIR": str(mine)})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert any(n.startswith("topo_nao.control.head_limit.") for n in out["here"]), out  # compiled here again
+    assert (out["kernels"], out["helper"]) == (len(out["here"]), 0), out

@@ -106,30 +106,78 @@ def numba_cache_place() -> str:
     return folder or "__pycache__"
 
 
+def kernel_name(dispatcher) -> str:
+    """A numba kernel's name, ``<module>.<qualified name>``, the same in every process."""
+    func = getattr(dispatcher, "py_func", None)
+    return f"{func.__module__}.{func.__qualname__}" if func is not None else repr(dispatcher)
+
+
+class KernelCount:
+    """The kernels numba compiles (not loads from its cache), fed its ``numba:compile`` events
+    (:meth:`start`, :meth:`end`): the names of the top-level ones whose compile finished
+    (:attr:`names`). A kernel's callees,
+    compiled inside it, are not kernels of their own; a compile that failed or that a stop
+    (Ctrl-C) broke off compiled nothing; a kernel compiled for a second signature is the same
+    kernel. :class:`CompileNotice`'s count (``sim.warm_up._compiling``, a floor below, counts
+    the same way: the helper's names are the notice's to add). ``on_start``/``on_end``: called at every
+    compile's start and end, nested ones too (the notice's spans)."""
+
+    def __init__(self, on_start=None, on_end=None):
+        self.names: set[str] = set()
+        self._depth = 0
+        self._hooks = (on_start, on_end)
+
+    def start(self, ev) -> None:
+        self._depth += 1
+        if self._hooks[0] is not None:
+            self._hooks[0]()
+
+    def end(self, ev) -> None:
+        self._depth -= 1
+        # numba's Event.is_failed is inverted (True without an exception): read the details
+        failed = getattr(ev, "_exc_details", None) is not None
+        if self._depth == 0 and not failed:
+            self.names.add(kernel_name((ev.data or {}).get("dispatcher")))
+        if self._hooks[1] is not None:
+            self._hooks[1]()
+
+
 class CompileNotice:
     """While active (a ``with`` block), says on ``stream`` when numba compiles a kernel:
     one line at the first compile (``compiling numba kernels …``) and one at the end with
     how many and how long. Nothing when every kernel comes from numba's cache.
 
     Listens to numba's event API (``numba.core.event``): kind ``"numba:compile"``, which
-    fires only for a real compile, not for a cache load, and ``helper_event``, the kind of
-    the event around a compile helper (``topo_nao.sim.warm_up.HELPER_EVENT``: a second
-    process compiling half of a run's kernels on a cold cache), whose kernels it counts too.
-    ``seconds`` is the wall time spent compiling: the union of the spans, the helper's included."""
+    fires only for a real compile, not for a cache load, counted by
+    :class:`KernelCount` (a kernel whose compile a stop broke off is
+    not compiled), and ``helper_event``, the kind of the event around a compile helper
+    (``topo_nao.sim.warm_up.HELPER_EVENT``: a second process compiling half of a run's
+    kernels on a cold cache), whose kernels it counts too, by name: one compiled in both
+    processes (the helper's not found in the cache) counts once. ``seconds`` is the wall
+    time spent compiling: the union of the spans, the helper's included."""
 
-    def __init__(self, stream=sys.stderr, clock: Callable[[], float] = time.perf_counter,
+    def __init__(self, stream=None, clock: Callable[[], float] = time.perf_counter,
                  helper_event: str | None = None):
-        self.stream = stream
+        self.stream = stream if stream is not None else sys.stderr  # the stderr of now (redirected or not)
         self.clock = clock
         self.helper_event = helper_event
-        self.kernels = 0
-        self.helper_kernels = 0
+        self.count = KernelCount(on_start=self._open, on_end=self._close)
+        self.helper_names: set[str] = set()
         self.seconds = 0.0
         self._depth = 0  # open spans: compiles and the helper's
-        self._compile_depth = 0  # open numba compiles (a kernel's callees are compiled inside it)
         self._announced = False
         self._started = 0.0
         self._listeners: list = []
+
+    @property
+    def kernels(self) -> int:
+        """The kernels compiled: here and in the helper, each once."""
+        return len(self.count.names | self.helper_names)
+
+    @property
+    def helper_kernels(self) -> int:
+        """Those of them compiled in the helper alone."""
+        return len(self.helper_names - self.count.names)
 
     def _open(self) -> None:
         if self._depth == 0:
@@ -148,23 +196,19 @@ class CompileNotice:
 
     def on_start(self, event) -> None:
         """A kernel's compile starts (``numba:compile``)."""
-        self._open()
-        if self._compile_depth == 0:
-            self.kernels += 1
-        self._compile_depth += 1
+        self.count.start(event)
 
     def on_end(self, event) -> None:
-        self._compile_depth -= 1
-        self._close()
+        """It ends: a kernel when it is no callee and did not fail (a stop broke it off)."""
+        self.count.end(event)
 
     def on_helper_start(self, event) -> None:
-        """The compile helper starts (its event's data: ``{"kernels": n}``, set at its end)."""
+        """The compile helper starts (its event's data: ``{"kernels": [names]}``, set at its end)."""
         self._open()
 
     def on_helper_end(self, event) -> None:
-        n = int((event.data or {}).get("kernels", 0))
-        self.kernels += n
-        self.helper_kernels += n
+        names = (event.data or {}).get("kernels") or []
+        self.helper_names.update(n for n in names if isinstance(n, str))
         self._close()
 
     def __enter__(self) -> "CompileNotice":
@@ -198,9 +242,10 @@ class CompileNotice:
 
         for kind, listener in self._listeners:
             event.unregister(kind, listener)
-        if self.kernels:
+        self._listeners = []
+        stopped = bool(exc) and isinstance(exc[0], type) and issubclass(exc[0], KeyboardInterrupt)
+        if self.kernels or (stopped and self._announced):  # a stop in the first compile: 0 compiled, said
             helper = f", {self.helper_kernels} of them in a second process" if self.helper_kernels else ""
-            stopped = exc and isinstance(exc[0], type) and issubclass(exc[0], KeyboardInterrupt)
             tail = " before the stop (the others compile at the next run)" if stopped else ""
             self.stream.write(f"\rcompiled {self.kernels} numba kernel(s) in {self.seconds:.1f} s{helper}{tail}\033[K\n")
             self.stream.flush()

@@ -16,6 +16,7 @@ compiles everything itself, as before; the kernels are the same either way.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -27,7 +28,8 @@ HELPER_ENV = "TOPO_NAO_COMPILE_HELPER"
 
 HELPER_EVENT = "topo_nao:compile_helper"
 """The numba event (:mod:`numba.core.event`) around the helper's compile, from its start
-to its end; its data's ``kernels`` is how many kernels the helper compiled (set at the end).
+to its end; its data's ``kernels`` lists the names of the kernels the helper compiled (set
+at the end; ``<module>.<qualified name>`` each).
 :class:`~topo_nao.app.progress.CompileNotice` counts them and the time."""
 
 
@@ -62,20 +64,25 @@ the compile time (the distance rows ~9 s, the balance and penetration meters ~6 
 limit ~3 s, against ~19 s for the others and the helper's own start-up of ~1 s)."""
 
 
-def _compiling(name: str) -> int:
-    """Run the unit ``name``; returns how many kernels numba compiled meanwhile (not loads
-    from its cache)."""
+def _compiling(name: str) -> set[str]:
+    """Run the unit ``name``; the kernels numba compiled meanwhile (not loads from its cache),
+    by name: the top-level compiles that finished, as
+    :class:`~topo_nao.app.progress.KernelCount` counts them for the compile notice (this
+    floor cannot import it; the helper's names are what the notice adds to its own)."""
     from numba.core import event
 
-    counted = [0, 0]  # kernels compiled, depth
+    names: set[str] = set()
+    depth = [0]
 
     class _Count(event.Listener):
         def on_start(self, ev):
-            counted[0] += counted[1] == 0
-            counted[1] += 1
+            depth[0] += 1
 
         def on_end(self, ev):
-            counted[1] -= 1
+            depth[0] -= 1
+            if depth[0] == 0 and getattr(ev, "_exc_details", None) is None:  # finished, not broken off
+                func = ev.data["dispatcher"].py_func
+                names.add(f"{func.__module__}.{func.__qualname__}")
 
     listener = _Count()
     event.register("numba:compile", listener)
@@ -83,7 +90,7 @@ def _compiling(name: str) -> int:
         run_unit(name)
     finally:
         event.unregister("numba:compile", listener)
-    return counted[0]
+    return names
 
 
 def _helper_wanted() -> bool:
@@ -130,7 +137,7 @@ def warm_up_run_kernels() -> None:
             if name != PROBE:
                 run_unit(name)
         return
-    data = {"kernels": 0}
+    data: dict = {"kernels": []}
     with event.trigger_event(HELPER_EVENT, data=data):
         try:
             for name in UNITS:
@@ -141,19 +148,24 @@ def warm_up_run_kernels() -> None:
             helper.kill()
             helper.communicate()
             raise
-        if helper.returncode == 0 and out.strip().isdigit():
-            data["kernels"] = int(out.strip())
+        try:
+            names = json.loads(out) if helper.returncode == 0 else []
+        except ValueError:
+            names = []
+        if isinstance(names, list) and all(isinstance(n, str) for n in names):
+            data["kernels"] = names
         for name in HELPER_UNITS:  # from the cache the helper filled (compiled here if it failed)
             run_unit(name)
 
 
 def _helper_main(names: list[str]) -> int:
-    """The helper process: compile the named units; print how many kernels that compiled."""
+    """The helper process: compile the named units; print the names of the kernels that
+    compiled (a JSON list), so that one this process compiles again counts once."""
     unknown = [n for n in names if n not in UNITS]
     if unknown:
         print(f"unknown warm-up unit(s): {', '.join(unknown)}; known: {', '.join(UNITS)}", file=sys.stderr)
         return 2
-    print(sum(_compiling(n) for n in names))
+    print(json.dumps(sorted(set().union(*(_compiling(n) for n in names)))))
     return 0
 
 

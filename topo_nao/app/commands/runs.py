@@ -17,7 +17,8 @@ def run(args) -> int:
     from topo_nao.app.progress import CompileNotice
     from topo_nao.app.run import run_scenario
     from topo_nao.scenario import load_scenario
-    from topo_nao.sim.warm_up import HELPER_EVENT
+    from topo_nao.app.outputs import check_run_out_dir
+    from topo_nao.sim.warm_up import HELPER_EVENT, warm_up_run_kernels
 
     overrides = {k: v for k, v in (("mode", args.mode), ("duration", args.duration), ("seed", args.seed))
                  if v is not None}
@@ -32,11 +33,16 @@ def run(args) -> int:
             scenario = _load_kinematic(args.scenario, overrides, say)
         else:
             scenario = load_scenario(args.scenario, overrides)
+    if args.out is not None:  # an unusable --out fails before a cold cache's compile, not after it
+        check_run_out_dir(args.out, "--out")
+    # the compile phase alone is said: a stop there is said as one; none after it is counted
+    # (a stop in the run ends it with its outputs, and nothing compiled then was the warm-up's)
+    with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
+        warm_up_run_kernels()
     try:
-        with nullcontext() if args.quiet else CompileNotice(helper_event=HELPER_EVENT):
-            result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
-                                  viewer=args.viewer, log=say, progress=False if args.quiet else None,
-                                  out_name="--out")
+        result = run_scenario(scenario, args.out, recording=False if args.no_recording else None,
+                              viewer=args.viewer, log=say, progress=False if args.quiet else None,
+                              out_name="--out")
     except RunAborted as exc:  # an internal error: main() says it on stderr
         if args.quiet:
             print(exc.out_dir)
