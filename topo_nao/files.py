@@ -96,6 +96,38 @@ def plain_name(text: str, fallback: str = "run") -> str:
     return out if is_plain_name(out) else fallback
 
 
+_BEYOND_ASCII = r"[^\x00-\xa0\u1680\u180e\u2000-\u200f\u2028-\u202f\u205f-\u206f\u3000\ufeff]"
+"""A character beyond ASCII that is not a space, a control or a format character: the letters
+of other scripts (``ä``, ``拥``) and their marks and signs. Written so that Python's ``re``,
+pydantic's regex engine and JSON Schema's ECMA-262 read it alike (no ``\\p{L}``)."""
+
+RUN_NAME = re.compile(rf"^(?:[A-Za-z0-9]|{_BEYOND_ASCII})(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|"
+                      rf"\.(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|$))*$")
+"""A run's or sweep's name (:func:`is_run_name`): :data:`PLAIN_NAME`'s rule with any
+character of :data:`_BEYOND_ASCII` where it takes a letter or digit."""
+
+
+def is_run_name(name: object) -> bool:
+    """Whether ``name`` may name a run's or a sweep's directory: a plain name
+    (:func:`is_plain_name`) that may also hold characters beyond ASCII but spaces
+    (``hält-ü``, ``拥抱``), at most 64 characters, no ``..``."""
+    return (isinstance(name, str) and len(name) <= 64 and RUN_NAME.fullmatch(name) is not None
+            and not any("\ud800" <= ch <= "\udfff" for ch in name))  # a file name's undecodable bytes
+
+
+def run_name(text: str, fallback: str = "run") -> str:
+    """``text`` (a file's stem) made a run name (:func:`is_run_name`): its letters and digits
+    of any script kept (NFC), other characters (spaces, punctuation of ASCII) replaced by
+    ``_``, cut to 64 characters; as :func:`plain_name` for ASCII text. ``fallback`` when
+    nothing is left."""
+    import unicodedata  # noqa: PLC0415
+
+    text = unicodedata.normalize("NFC", text)
+    out = "".join(ch if RUN_NAME.fullmatch(f"a{ch}") and not "\ud800" <= ch <= "\udfff" else "_"
+                  for ch in text).replace("..", "_")[:64].lstrip(".-")
+    return out if is_run_name(out) else fallback
+
+
 def temporary_path(path: Path, suffix: str = "") -> Path:
     """The hidden file beside ``path`` that its content is written to before the rename that
     puts it in place: ``.<name>.tmp``, then ``suffix`` (for a writer that picks its format by
@@ -144,3 +176,43 @@ def json_default(x: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """``data`` as indented JSON (numpy scalars as numbers), atomically."""
     write_atomic(path, json.dumps(data, indent=2, default=json_default) + "\n")
+
+
+RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", "recording.rrd", "error.log",
+               "variants", "figure.png", "video.mp4")
+"""What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
+``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
+
+DERIVED_OUTPUTS = ("trajectory-*.json", "trajectory-*.csv")
+"""The default outputs of ``export`` in a run directory (one per robot), made from its run."""
+
+
+def replace_previous_run(path: Path) -> list[str]:
+    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` and
+    :data:`DERIVED_OUTPUTS` only, nothing else),
+    so that a run written there is not mixed with the files of the one before it (a
+    recording, variants, an error.log or a figure the new run does not write; ``run_scenario``,
+    ``Simulation.finish`` and a sweep's backends, before a run starts, call it). Returns the
+    names removed.
+
+    Raises:
+        OutputError: one of them cannot be removed.
+    """
+    import shutil  # noqa: PLC0415
+
+    removed = []
+    derived = sorted(p.name for pattern in DERIVED_OUTPUTS for p in Path(path).glob(pattern))
+    for name in (*RUN_OUTPUTS, *derived):
+        target = Path(path) / name
+        try:
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            else:
+                continue
+        except OSError as exc:
+            raise OutputError(f"{shown_path(target)}: cannot remove the previous run's file: "
+                              f"{exc.strerror or exc}") from None
+        removed.append(name)
+    return removed

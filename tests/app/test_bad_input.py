@@ -507,6 +507,44 @@ def test_mode_kinematic_on_the_command_line_leaves_out_the_force_criteria_and_sa
                                                 "MuJoCo physics carries out"), err  # was: 'use mode: dynamic'
 
 
+def test_mode_kinematic_names_the_kinematic_refusal_first(tmp_path):
+    """`run partner-moves --mode kinematic --duration 1` said first that the frozen peer's
+    start (3.5 s) is not before the shortened run's end: moot, as a kinematic run has no
+    frozen peer at all. The real cause, the refusal naming the flag, is the first line."""
+    code, _, err = call("run", "partner-moves", "--mode", "kinematic", "--duration", "1", "--out", tmp_path / "pm")
+    assert code == 2 and "Traceback" not in err, err
+    assert err.splitlines()[0].startswith("--mode kinematic: partner-moves.yaml has comparison.frozen"), err
+
+
+def test_mode_kinematic_validates_the_scenario_once(tmp_path, monkeypatch):
+    """`--mode kinematic` validated the scenario twice (once in its own mode, to find what
+    the physics carries, then again): once now, as a plain load of the same scenario."""
+    import topo_nao.app.run as app_run
+    import topo_nao.scenario.parse as parse
+    from topo_nao.scenario import load_scenario
+
+    real, seen = parse.parse_scenario, []
+
+    def counting(*a, **k):
+        seen.append(k.get("file"))
+        return real(*a, **k)
+
+    def no_run(scenario, *a, **k):
+        seen.append(("ran", scenario.mode, tuple(scenario.success)))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(parse, "parse_scenario", counting)
+    from topo_nao.observe.criteria import DYNAMIC_ONLY
+
+    load_scenario("holding", {"mode": "kinematic", "duration": 0.2} | {f"success.{c}": None for c in DYNAMIC_ONLY})
+    once, seen[:] = len(seen), []
+    monkeypatch.setattr(app_run, "run_scenario", no_run)
+    call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--out", tmp_path / "kin")
+    ran = [s for s in seen if isinstance(s, tuple)]
+    assert ran and ran[0][1] == "kinematic" and not any(c.startswith("contact_") for c in ran[0][2]), seen
+    assert len(seen) - len(ran) == once, seen
+
+
 @pytest.mark.parametrize("speed", ["fast", "0"])
 def test_serve_speed_words_its_bounds_alike_for_a_word_and_a_number(speed):
     """'--speed fast' said 'a positive number or max', '--speed 0' '(0, 1000]': one wording."""
@@ -569,3 +607,43 @@ def test_a_mujoco_gl_value_mujoco_refuses_is_invalid_input(tmp_path):
                           capture_output=True, text=True, timeout=120, env={**os.environ, "MUJOCO_GL": "bogus"})
     assert proc.returncode == 2 and proc.stderr.startswith("topo-nao: MUJOCO_GL: 'bogus' is not a value MuJoCo takes")
     assert len(proc.stderr.splitlines()) == 1 and not out.exists()
+
+
+def test_a_physics_step_too_coarse_to_stand_is_refused_saying_why(tmp_path):
+    """physics_dt up to 0.05 s was taken in dynamic mode, though at 0.03 s two standing Naos'
+    feet slip and at 0.05 s they fall (measured: MAX_STABLE_PHYSICS_DT's docstring): refused
+    above 0.025 s in one line naming the file and the field and why; 0.025 itself, and a
+    coarse step in kinematic mode (no physics), are taken."""
+    from topo_nao.scenario import load_scenario
+
+    coarse = write(tmp_path / "coarse.yaml", holding(physics_dt=0.03, control_dt=0.03, duration=0.12))
+    code, _, err = call("validate", coarse)
+    lines = assert_exit_2(code, err, str(coarse))
+    assert len(lines) == 1 and lines[0].startswith(f"{coarse}: physics_dt: 0.03 s is coarser than 0.025 s, the "
+                                                   "largest step at which two Naos stand still"), lines
+    fine = write(tmp_path / "fine.yaml", holding(physics_dt=0.025, control_dt=0.025, duration=0.1))
+    assert load_scenario(fine).physics_dt == 0.025
+    strands = load_scenario("strands", {"physics_dt": 0.04, "control_dt": 0.04, "duration": 0.4})
+    assert strands.mode == "kinematic" and strands.physics_dt == 0.04
+
+
+def test_pair_weights_whose_products_break_the_qp_are_refused(tmp_path):
+    """A pair's weight multiplies controller.writhe_weight and writhe_sum_weight in the QP:
+    each valid alone, pairs[0].weight 1e6 with writhe_sum_weight 1e6 (1e12) made holding's QP
+    fall back on every frame, and the default writhe_weight 30 with a pair's weight 1e6 on 63
+    of 101. Refused now, naming the pair's weight; products at the bounds are taken."""
+    from topo_nao.scenario import load_scenario
+
+    bad = write(tmp_path / "heavy.yaml", holding(pairs__0__weight=1e6, controller={"writhe_sum_weight": 1e6}))
+    code, _, err = call("validate", bad)
+    lines = assert_exit_2(code, err, str(bad))
+    assert lines == [
+        f"{bad}: pairs[0].weight: 1e6 × controller.writhe_weight 30 = 3e7 weighs each writhe-matrix entry's error "
+        "past 1e4, where the frame's QP fails (holding, measured: 3e4 fell back on 12 frames of 101 and the holder "
+        "fell); lower either",
+        f"{bad}: pairs[0].weight: 1e6 × controller.writhe_sum_weight 1e6 = 1e12 weighs the total writhe's error "
+        "past 1e6, where the frame's QP fails (holding, measured: 1e7 fell back on 32 frames of 101, 1e12 on every "
+        "frame); lower either"], lines
+    edge = load_scenario("holding", {"pairs[0].weight": 100.0, "controller.writhe_weight": 100.0,
+                                     "controller.writhe_sum_weight": 1e4})
+    assert edge.pairs[0].weight == 100.0  # 1e4 and 1e6: at the bounds, taken
