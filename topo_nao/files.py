@@ -1,7 +1,7 @@
 """Files and names, for every package: writes that no reader sees half of
 (:func:`write_atomic`, :func:`temporary_path`), the JSON form of results (:func:`jsonable`, :func:`json_default`,
 :func:`write_json`), the names that may become file or directory names
-(:func:`is_plain_name`, :func:`plain_name`) or be shown in a one-line message
+(:func:`is_plain_name`, :func:`run_name`) or be shown in a one-line message
 (:func:`shown_path`), and what keeps a path from being read or written as a file
 (:func:`not_a_file`, :func:`folder_problem`, :func:`check_out_file`)."""
 
@@ -90,12 +90,6 @@ def is_plain_name(name: object) -> bool:
     return isinstance(name, str) and bool(PLAIN_NAME.match(name)) and ".." not in name
 
 
-def plain_name(text: str, fallback: str = "run") -> str:
-    """``text`` made plain: other characters replaced by ``_``, cut to 64 characters."""
-    out = re.sub(r"[^A-Za-z0-9._-]", "_", text).replace("..", "_")[:64].lstrip(".-")
-    return out if is_plain_name(out) else fallback
-
-
 _BEYOND_ASCII = r"[^\x00-\xa0\u1680\u180e\u2000-\u200f\u2028-\u202f\u205f-\u206f\u3000\ufeff]"
 """A character beyond ASCII that is not a space, a control or a format character: the letters
 of other scripts (``ä``, ``拥``) and their marks and signs. Written so that Python's ``re``,
@@ -118,7 +112,7 @@ def is_run_name(name: object) -> bool:
 def run_name(text: str, fallback: str = "run") -> str:
     """``text`` (a file's stem) made a run name (:func:`is_run_name`): its letters and digits
     of any script kept (NFC), other characters (spaces, punctuation of ASCII) replaced by
-    ``_``, cut to 64 characters; as :func:`plain_name` for ASCII text. ``fallback`` when
+    ``_``, cut to 64 characters (ASCII text: only letters, digits, ``.``, ``_`` and ``-`` kept). ``fallback`` when
     nothing is left."""
     import unicodedata  # noqa: PLC0415
 
