@@ -171,3 +171,35 @@ def test_a_reader_that_stops_early_ends_a_listing_with_0_and_another_command_wit
     err = capsys.readouterr().err
     assert err == ("" if code == 0 else f"topo-nao {argv[0]}: its output was cut (the reader of stdout stopped); "
                    "what it wrote to files is kept\n")
+
+
+class _ClosedPipe(io.StringIO):
+    """A stream whose reader is gone (``2>&1 | head -0``): every write fails."""
+
+    def write(self, text: str) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+@pytest.mark.parametrize("argv, code", [(["export", "/nonexistent"], 3), (["validate", "missing-file.yaml"], 3),
+                                        (["run", "--bogus"], 3), (["validate"], 3), (["list"], 0)])
+def test_a_closed_stderr_ends_with_3_as_any_cut_output(argv, code, monkeypatch):
+    """``topo-nao export /nonexistent 2>&1 | head -0``: the error line meets the closed pipe;
+    the command cannot say what went wrong, so it ends with 3 as any command whose output is
+    cut (it ended with 1, the print in main's handler raising); a listing cut while listing 0."""
+    from topo_nao.app.cli import main  # noqa: PLC0415
+
+    monkeypatch.setattr(sys, "stdout", _ClosedPipe())
+    monkeypatch.setattr(sys, "stderr", _ClosedPipe())
+    assert main(argv) == code
+
+
+def test_a_closed_stderr_in_a_process_ends_with_3():
+    """The same through the process's own exit (``entry``): a pipe whose read end is closed."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "topo_nao.app.cli", "export", "/nonexistent"], stdout=write,
+                              stderr=write, timeout=60)
+    finally:
+        os.close(write)
+    assert proc.returncode == 3

@@ -50,10 +50,36 @@ OUTPUT_ONLY_COMMANDS = frozenset({"list", "schema"})
 """The commands whose whole outcome is what they print: exit 0 when their reader stops early."""
 
 
+def _silence_stdout() -> None:
+    """Send what is still printed to stdout nowhere (its reader is gone)."""
+    try:
+        sys.stdout = open(os.devnull, "w")
+    except OSError:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; the one place where every outcome becomes its exit code
-    (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2."""
+    (module docstring). argparse's own exits (--help, bad flags) are SystemExit 0 / 2.
+
+    A command whose output is cut (README "Exit codes") ends with 3, whichever stream its
+    reader closed and whichever line met it: a listing cut while it lists ends with 0, but a
+    command that cannot print its own verdict or error line (``topo-nao export BAD 2>&1 |
+    head -0``) ends with 3, since nothing could say what went wrong."""
     argv = sys.argv[1:] if argv is None else argv
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # a line on stderr (an error, a usage message) met a closed pipe
+        _silence_stdout()
+        try:
+            sys.stderr = open(os.devnull, "w")
+        except OSError:
+            pass
+        return EXIT_ABORTED
+
+
+def _main(argv: list[str]) -> int:
+    """:func:`main`, but for a message that could not be printed."""
     if argv[:1] in (["plot"], ["render"]) or (argv[:1] == ["run"] and any(a == "--video" or a.startswith("--video=")
                                                                           for a in argv)):
         _offscreen_gl()
@@ -87,10 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"topo-nao: {reason_of(stop)}", file=sys.stderr)
         return EXIT_ABORTED
     except BrokenPipeError:  # stdout closed early (| head): nothing more to say
-        try:
-            sys.stdout = open(os.devnull, "w")
-        except OSError:
-            pass
+        _silence_stdout()
         # a listing whose reader stopped early did its job (`topo-nao list | head -1`); a
         # command whose outcome is more than its output cannot say it finished
         if args.command in OUTPUT_ONLY_COMMANDS:
