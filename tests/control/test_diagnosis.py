@@ -175,3 +175,19 @@ def test_a_hold_whose_holder_is_driven_from_outside_does_not_blame_the_rows():
                                        "not move it"]
     metrics["robots"]["a"]["controlled"] = True
     assert stall_warnings(metrics)[0].endswith("no hard row active on any of the window's frames")
+
+
+def test_the_stall_words_name_the_errors_direction_not_the_writhes():
+    """The trend is of |w − w*|: with w* = +0.30 and w falling 0.26 → 0.18 the error grows,
+    and the line said 'writhe growing at +0.18' (the writhe was falling); it says the error's
+    direction now, and an error that shrinks is not said to be a falling writhe."""
+    diagnosis = {"writhe": 0.184, "target_writhe": 0.30, "writhe_error_trend_per_s": 0.18, "frames": 51,
+                 "unsolved_frames": 0, "active_share": {"joint_box": 1.0}, "held_back": 0, "held_back_share": 0.0,
+                 "partner": "b", "blocked_share": 0.0}
+    growing = stall_words(diagnosis)
+    assert growing.startswith("writhe at +0.18 (target +0.30), its error growing by 0.18/s: joint range"), growing
+    assert "writhe growing" not in growing and "falling" not in growing
+    shrinking = stall_words({**diagnosis, "writhe_error_trend_per_s": -0.05})
+    assert shrinking.startswith("writhe at +0.18 (target +0.30), its error still shrinking by 0.05/s:"), shrinking
+    assert "writhe still falling" not in shrinking
+    assert stall_words({**diagnosis, "writhe_error_trend_per_s": 0.001}).startswith("writhe stalled at +0.18")

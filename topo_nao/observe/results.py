@@ -212,20 +212,24 @@ def stall_warnings(metrics: Mapping) -> list[str]:
 def stall_words(diagnosis: Mapping) -> str:
     """A pair's diagnosis (its metrics.json entry) in words, e.g. ``writhe stalled at +0.01
     (target +0.30): self distance rows active on 100 %, ... of the window's frames; the
-    objective's own step would reduce the error on 100 %, blocked by b's body on 0 %``."""
+    objective's own step would reduce the error on 100 %, blocked by b's body on 0 %``.
+    Not stalled, the words say how the error |w − w*| moves (``writhe at +0.18 (target
+    +0.30), its error growing by 0.18/s``): the trend is the error's, not the writhe's."""
     w, target = diagnosis["writhe"], diagnosis["target_writhe"]
     if w is None:
         return "no frame in the hold window to diagnose"
-    trend = diagnosis["writhe_error_trend_per_s"]
-    how = "stalled" if trend is None or abs(trend) < STALLED_TREND else ("still falling" if trend < 0 else "growing")
+    trend = diagnosis["writhe_error_trend_per_s"]  # of |w − w*|: the error's direction, not the writhe's
+    at = f"at {w:+.2f} (target {target:+.2f})"
+    how = (f"stalled {at}" if trend is None or abs(trend) < STALLED_TREND else
+           f"{at}, its error {'still shrinking' if trend < 0 else 'growing'} by {abs(trend):.2f}/s")
     shares = sorted(((s, f) for f, s in diagnosis["active_share"].items() if s > 0), key=lambda x: -x[0])
     rows = ", ".join(f"{FAMILY_WORDS[f]} {'on' if f == 'contact' else 'rows active on'} {100 * s:.0f} %"
                      for s, f in shares[:3]) or "no hard row active on any"
     frames, unsolved = diagnosis.get("frames") or 0, diagnosis.get("unsolved_frames") or 0
     if frames and unsolved >= 0.5 * frames:  # the rows say nothing of frames the QP did not solve
-        return (f"writhe {how} at {w:+.2f} (target {target:+.2f}): the QP failed on {unsolved} of the window's "
+        return (f"writhe {how}: the QP failed on {unsolved} of the window's "
                 f"{frames} frames (each fell back to Δq = 0: the controller did not move the robots there)")
-    words = f"writhe {how} at {w:+.2f} (target {target:+.2f}): {rows} of the window's frames"
+    words = f"writhe {how}: {rows} of the window's frames"
     if diagnosis["held_back"]:
         words += (f"; the objective's own step would reduce the error on {100 * diagnosis['held_back_share']:.0f} %, "
                   f"blocked by {diagnosis['partner']}'s body on {100 * diagnosis['blocked_share']:.0f} %")
