@@ -319,3 +319,16 @@ def test_an_aborted_run_exports_with_a_warning_that_it_stops_early(status, reaso
     complete = tmp_path / "complete"
     assert call("run", "holding", "--duration", 0.1, "--no-recording", "--quiet", "--out", complete)[0] in (0, 1)
     assert topo_nao("export", complete).stderr == ""  # a completed run: no warning
+
+
+def test_a_robot_the_run_lacks_is_blamed_on_the_flag(tmp_path):
+    """``export RUN --robot c`` said ``RUN/scenario.yaml: robots: no robot 'c'``, as if the
+    run's file were wrong; the flag is: one line naming --robot, the run and its robots."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "scenario.yaml").write_text("robots:\n  a: {x: 0.0}\n  b: {x: 0.2}\n  s: {model: strand}\n")
+    proc = topo_nao("export", run, "--robot", "c")
+    assert proc.returncode == 2 and proc.stderr == f"--robot: no robot 'c' in {run} (robots: a, b, s)\n"
+    proc = topo_nao("export", run, "--robot", "s")
+    assert proc.returncode == 2
+    assert proc.stderr == f"--robot: robot 's' of {run} is a 'strand', not a Nao: nothing to export\n"

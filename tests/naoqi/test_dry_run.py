@@ -72,7 +72,7 @@ def test_dry_run_of_holding_holds_and_b_closer_breaks_the_force_limit(export, tm
     (["holding", "--motion", "a=DIR"], "DIR: --motion a: is a directory, not a trajectory file"),
     (["holding", "--motion", "z=TRAJ"], "no robot 'z'"),
     (["strands", "--motion", "a=TRAJ"], "not a Nao"),
-    (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "robots: a named more than once"),
+    (["holding", "--motion", "a=TRAJ", "--motion", "a=TRAJ"], "--motion: a named more than once"),
     (["holding", "--motion", "a=LATE"], "LATE: --motion a: HeadYaw at t = 100000.000 s: key time 100000 is outside "
                                         "(0, 3600] s (the longest motion topo-nao serve accepts in one call); "
                                         "nothing replayed"),
@@ -96,3 +96,16 @@ def test_bad_dry_runs_are_one_line(args, message, tmp_path, capsys):
     assert main(["dry-run", *[put(a) for a in args]]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) >= 1 and put(message) in err[-1], err
+
+
+def test_a_bad_motion_robot_is_blamed_on_the_flag(tmp_path, capsys):
+    """``dry-run holding --motion c=F`` said ``holding.yaml: robots: no robot 'c'``: the file is
+    right, the flag names a robot it lacks."""
+    from topo_nao.app.cli import main
+
+    traj = tmp_path / "t.json"
+    traj.write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[1.0]]}))
+    assert main(["dry-run", "holding", "--motion", f"c={traj}"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == "--motion: no robot 'c' in holding.yaml (robots: a, b)"
+    assert main(["dry-run", "strands", "--motion", f"a={traj}"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == "--motion: robot 'a' of strands.yaml is a 'strand', not a Nao"

@@ -104,22 +104,25 @@ SOURCES = ("cmd", "meas")
 (joints.csv's ``<robot>/<joint>/cmd`` and ``/meas`` columns)."""
 
 
-def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Trajectory:
+def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd", given_as: str = "robot") -> Trajectory:
     """The trajectory of one Nao of a run: its 25 motors' ``cmd`` (servo targets) or
     ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``.
+    ``given_as`` names where ``robot`` came from in the messages (``--robot`` for
+    ``topo-nao export``): a robot the run does not have is its fault, not the run's.
 
     Raises:
         ValueError: ``source`` is neither ``cmd`` nor ``meas``.
-        InputError: not a run directory, no such robot, not a Nao, a corrupt joints.csv.
+        InputError: not a run directory, no such robot (``"<given_as>: no robot 'c' in RUN
+            (robots: a, b)"``), not a Nao, a corrupt joints.csv.
     """
     if source not in SOURCES:
         raise ValueError(f"source: {source!r}; one of {', '.join(SOURCES)} (the servo targets or the measured angles)")
     run_dir = Path(run_dir)
     robots = _scenario_robots(run_dir)
     if robot not in robots:
-        raise InputError([f"{run_dir / 'scenario.yaml'}: robots: no robot {robot!r}; robots: {', '.join(robots)}"])
+        raise InputError([f"{given_as}: no robot {robot!r} in {run_dir} (robots: {', '.join(robots)})"])
     if not is_nao((robots[robot] or {}).get("model", NAO)):
-        raise InputError([f"{run_dir / 'scenario.yaml'}: robots.{robot}.model: {robots[robot]['model']!r}, "
+        raise InputError([f"{given_as}: robot {robot!r} of {run_dir} is a {robots[robot]['model']!r}, "
                           "not a Nao: nothing to export"])
     path = run_dir / "joints.csv"
     header, rows = read_joints_csv(path)

@@ -29,15 +29,17 @@ from topo_nao.scenario import Scenario
 from topo_nao.sim.drives import DriveScene
 
 
-def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: float | None = None) -> Scenario:
+def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: float | None = None,
+                    given_as: str = "robots") -> Scenario:
     """``scenario`` with ``robots`` driven from outside: not topology controlled (the rule
     that a scenario controls some robot does not apply), no scripted motion, and without
     comparisons, peers and variants (and their criteria); ``duration`` [s] when given.
+    ``given_as``: where the names came from (:func:`check_driven_robots`).
 
     Raises:
         ScenarioError: a kinematic scenario, an unknown robot, a robot that is not a Nao.
     """
-    check_driven_robots(scenario, robots, file, needs_physics=True)
+    check_driven_robots(scenario, robots, file, needs_physics=True, given_as=given_as)
     driven = set(robots)
     return dataclasses.replace(
         scenario,
@@ -48,12 +50,16 @@ def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: 
         comparison=None, frozen=None, peers=(), variants=(), main_label="topology")
 
 
-def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_physics: bool = True) -> None:
+def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_physics: bool = True,
+                        given_as: str = "robots") -> None:
     """:func:`driven_scenario`'s checks: each of ``robots`` a Nao of the scenario, none named
-    twice, and (``needs_physics``) the scenario dynamic.
+    twice, and (``needs_physics``) the scenario dynamic. A bad name is blamed on
+    ``given_as``, where the names came from (``--robot`` of serve, ``--motion`` of
+    dry-run; the argument ``robots`` in code), not on the scenario file.
 
     Raises:
-        ScenarioError: one line per problem.
+        ScenarioError: one line per problem (``"--motion: no robot 'c' in short.yaml
+            (robots: a, b)"``).
     """
     problems = []
     if needs_physics and scenario.mode != "dynamic":
@@ -61,12 +67,12 @@ def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_
     names = [r.name for r in scenario.robots]
     for r in robots:
         if r not in names:
-            problems.append(f"{file}: robots: no robot {r!r}; robots: {', '.join(names)}")
+            problems.append(f"{given_as}: no robot {r!r} in {file} (robots: {', '.join(names)})")
         elif scenario.robot(r).model != "nao":
-            problems.append(f"{file}: robots.{r}.model: {scenario.robot(r).model!r}, not a Nao")
+            problems.append(f"{given_as}: robot {r!r} of {file} is a {scenario.robot(r).model!r}, not a Nao")
     if len(set(robots)) != len(robots):
         twice = sorted({r for r in robots if robots.count(r) > 1})
-        problems.append(f"{file}: robots: {', '.join(twice)} named more than once (each robot is driven by one "
+        problems.append(f"{given_as}: {', '.join(twice)} named more than once (each robot is driven by one "
                         "--motion or --robot)")
     if problems:
         raise ScenarioError(problems)

@@ -71,10 +71,10 @@ def dry_run(scenario_arg: str, motions: list[str], out_dir: Path | None = None, 
     scenario = load_scenario(scenario_arg)
     file = scenario.source.name if scenario.source else str(scenario_arg)
     if scenario.mode != "dynamic":
-        check_driven_robots(scenario, robots, file, needs_physics=False)  # its robots first: Naos, named once
+        check_driven_robots(scenario, robots, file, needs_physics=False, given_as="--motion")  # Naos, once
         log(f"topo-nao dry-run: {file} is {scenario.mode}; replayed in physics (mode dynamic)")
         scenario = load_scenario(scenario_arg, {"mode": "dynamic"})
-    served = driven_scenario(scenario, robots, file)
+    served = driven_scenario(scenario, robots, file, given_as="--motion")
     for robot, traj in trajectories.items():
         end = max(float(t[-1]) for t in traj.times)
         if end > served.duration + 1e-9:

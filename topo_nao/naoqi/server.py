@@ -129,10 +129,11 @@ class Server:
             as the user named it (for messages). speed: real-time factor, None for max.
         duration: simulated duration [s], None until stopped. out_dir: run directory
             (default ``runs/<scenario>-serve-<timestamp>``). log: one-line notes (stderr).
+        given_as: where ``robots`` came from, named by a bad one's message (``--robot``).
     """
 
     def __init__(self, scenario: Scenario, robots: list[str], file: str, speed: float | None = 1.0,
-                 duration: float | None = None, out_dir: Path | None = None, log=None):
+                 duration: float | None = None, out_dir: Path | None = None, log=None, given_as: str = "robots"):
         from topo_nao.sim.simulation import Simulation
 
         self.qi = require_qi()
@@ -141,7 +142,7 @@ class Server:
         self.speed = speed
         self.duration = duration
         part = PART_S if duration is None else min(duration, PART_S)
-        self.served = driven_scenario(scenario, robots, file, part)
+        self.served = driven_scenario(scenario, robots, file, part, given_as)
         postures = posture_targets()
         self.drives = [ClientDrive(r, postures) for r in robots]
         self.sim = Simulation(self.served, drives=self.drives)

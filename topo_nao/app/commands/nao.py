@@ -40,7 +40,7 @@ def export(args) -> int:
         return EXIT_INVALID
     args.robot = args.robot if args.robot is not None else "a"
     fmt = _export_format(args.format, args.out)
-    traj = robot_trajectory(args.run_dir, args.robot)
+    traj = robot_trajectory(args.run_dir, args.robot, given_as="--robot")
     ended = run_ended_early(args.run_dir)
     if ended is not None:  # a file for a real robot: a truncated motion is said, whatever else is
         print(one_line(f"warning: {args.run_dir}: the run {ended}: its trajectory stops there, short of the "
@@ -107,7 +107,8 @@ def serve(args) -> int:
         from topo_nao.app.outputs import check_out_dir
 
         check_out_dir(args.out)
-    server = Server(scenario, robots, file, speed=args.speed, duration=args.duration, out_dir=args.out)
+    server = Server(scenario, robots, file, speed=args.speed, duration=args.duration, out_dir=args.out,
+                    given_as="--robot")
     server.listen(args.listen)
     result = server.run(viewer=args.viewer)
     for line in result_lines(result.metrics):
