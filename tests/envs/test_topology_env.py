@@ -329,3 +329,25 @@ def test_a_scenario_object_keeps_its_placed_robots_place():
         a, b = made.scenario.robot("a"), made.scenario.robot("b")
         distance = info_m["params"].get("robots.b.place.distance", 0.23)
         assert b.x == pytest.approx(a.x + distance, abs=1e-12)  # b stays placed relative to a
+
+
+def test_a_target_the_schema_allows_is_observed_and_asked_for_as_it_is(tmp_path):
+    """A keyframe ``writhe: 3.0`` (the schema allows [−50, 50]) was observed clipped to 2.0
+    while the reward measured against 3.0, and in ``targets`` mode could not be asked for:
+    the target bounds are the keyframe's now."""
+    import yaml
+
+    from topo_nao.scenario.files import builtin_scenarios
+
+    data = yaml.safe_load(builtin_scenarios()["strands"].read_text())
+    data["pairs"][0]["schedule"] = [{"time": 0.0, "writhe": 3.0, "center": [0.5, 0.5], "density": 0.0}]
+    path = tmp_path / "far.yaml"
+    path.write_text(yaml.safe_dump(data))
+    env = TopologyEnv(str(path), duration=0.1, action="targets")
+    env.reset(seed=0)
+    assert env.controller_action()[0] == 3.0  # the scheduled target, not clipped
+    obs, _, _, _, info = env.step(env.controller_action())
+    assert obs["targets"][0, 0] == 3.0 and env.observation_space.contains(obs)
+    w = env.sim.last_observation.pairs[0].actual.writhe
+    assert env.reward_terms(False)["topology"] <= -abs(w - 3.0) + 1e-6  # the reward's target is the one observed
+    assert env.action_space.high[0] >= 50.0 and env.observation_space["targets"].low[0, 0] <= -50.0

@@ -30,6 +30,7 @@ from gymnasium import spaces
 from topo_nao.errors import ScenarioError
 from topo_nao.observe.meters import BalanceSample
 from topo_nao.robots import index
+from topo_nao.scenario.schema.bounds import TARGET_DENSITY_RAD, TARGET_WRITHE
 
 ACTIONS = ("joints", "targets")
 """What an action is: ``joints`` (default), an increment of each servo target in
@@ -48,12 +49,16 @@ FORCE_PER_N = 0.1
 FALL_PER_STEP_LEFT = 1.0
 """Penalty of a fall: this for each step the episode had left (a fall never pays)."""
 
-TARGET_BOUNDS = {"w": (-2.0, 2.0), "c1": (0.0, 1.0), "c2": (0.0, 1.0), "d": (-math.pi / 2, math.pi / 2)}
+TARGET_BOUNDS = {"w": (TARGET_WRITHE["ge"], TARGET_WRITHE["le"]), "c1": (0.0, 1.0), "c2": (0.0, 1.0),
+                 "d": (TARGET_DENSITY_RAD["ge"], TARGET_DENSITY_RAD["le"])}
 """Bounds of the target coordinates: an action in ``targets`` mode and the ``targets``
-observation (the density is an angle in (−π/2, π/2])."""
-WRITHE_BOUND = 50.0
+observation. They are those of a scenario's keyframe (the schema's, `TARGET_WRITHE`:
+w ∈ [−50, 50]; the density an angle in (−π/2, π/2]), so that every target a valid scenario
+schedules is observed as it is (a ``writhe: 3.0`` was clipped to 2 while the reward used 3)
+and can be asked for."""
+WRITHE_BOUND = TARGET_WRITHE["le"]
 """|w| bound of the ``coordinates`` observation (|T_ij| ≤ ½, so |w| ≤ n1·n2 / 2; no
-scenario here comes near)."""
+scenario here comes near): a target's."""
 JOINT_MARGIN = 0.2
 """[rad] the ``joint_pos`` bounds extend each joint's range by (MuJoCo's limits are soft);
 positions are clipped to them."""

@@ -51,6 +51,13 @@ PLACEMENT_M = dict(ge=-10.0, le=10.0)
 ANGLE_RAD = dict(ge=-2 * math.pi, le=2 * math.pi)
 """A heading or bearing [rad]."""
 
+TARGET_WRITHE = dict(ge=-50.0, le=50.0)
+"""A keyframe's target writhe (crossings): |T_ij| ≤ ½, so |w| ≤ n1·n2 / 2; no scenario here
+comes near (the Gymnasium environment's ``targets`` and ``coordinates`` take it too)."""
+
+TARGET_DENSITY_RAD = dict(ge=-math.pi / 2, le=math.pi / 2)
+"""A keyframe's target density [rad] (an angle in (−π/2, π/2])."""
+
 WEIGHT = dict(gt=0.0, le=1e6)
 """A positive weight of a QP term."""
 

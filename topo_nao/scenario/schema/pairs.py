@@ -5,13 +5,14 @@ target coordinates (:class:`CoordinateKeyframe`) and its hold with contact
 
 from __future__ import annotations
 
-import math
 from typing import Annotated
 
 from pydantic import AfterValidator
 
 from topo_nao.scenario.schema.bounds import (
     MAX_LIST,
+    TARGET_DENSITY_RAD,
+    TARGET_WRITHE,
     TIME_S,
     WEIGHT,
     Fraction,
@@ -54,10 +55,10 @@ class CoordinateKeyframe(Declared):
 
     time: Number = F(doc="when the target is reached", unit="s", **TIME_S)
     writhe: Number | None = F(None, "target writhe (crossings; its sign follows the paths' directions)",
-                              ge=-50.0, le=50.0)
+                              **TARGET_WRITHE)
     center: tuple[Fraction, Fraction] | None = F(None, "target center in normalised chain coordinates, "
                                                  "each in [0, 1] ((0.5, 0.5): the middle of both paths)")
-    density: Number | None = F(None, "target density", unit="rad", ge=-math.pi / 2, le=math.pi / 2)
+    density: Number | None = F(None, "target density", unit="rad", **TARGET_DENSITY_RAD)
     from_current: Flag = F(False, "true: the coordinates measured when this time is first reached (then no "
                            "writhe, center, density)")
 
