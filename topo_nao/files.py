@@ -47,8 +47,11 @@ def not_a_file(path: Path, what: str = "file") -> str | None:
 
 
 def folder_problem(folder: Path) -> str | None:
-    """Why files cannot be written into ``folder`` (missing folders are made): its nearest
-    existing ancestor (itself, if it exists) is a file or is not writable; None if they can.
+    """Why files cannot be written into ``folder`` (missing folders are made, as every
+    command's output flag does): its nearest existing ancestor (itself, if it exists) is a
+    file, is not writable, or refuses a file made in it (a hidden empty file, removed at once:
+    permissions say nothing of ``/proc``, a read-only mount or a root user's view); None if
+    files can be written there.
 
     Raises:
         OSError, ValueError: the path cannot even be looked at (a name too long, a NUL).
@@ -60,6 +63,18 @@ def folder_problem(folder: Path) -> str | None:
         return f"{shown_path(probe)} is a file, not a directory"
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         return f"{shown_path(probe)} is not writable"
+    if probe.exists():
+        import tempfile
+
+        try:
+            fd, name = tempfile.mkstemp(prefix=".topo-nao-write-test-", dir=probe)
+        except OSError as exc:
+            return f"{shown_path(probe)} is not writable (a file made there was refused: {exc.strerror or exc})"
+        os.close(fd)
+        try:
+            os.unlink(name)
+        except OSError:
+            pass
     return None
 
 

@@ -185,6 +185,34 @@ def test_an_unusable_video_path_is_refused_before_anything_runs(flag, tmp_path, 
     assert (tmp_path / "afile").read_text() == "keep"
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+@pytest.mark.parametrize("flag", ["render", "run", "schema"])
+def test_a_folder_that_refuses_a_file_is_refused_before_anything_runs(flag, tmp_path, monkeypatch):
+    """``render --out /proc/x.mp4``: /proc's mode lets root write, but no file can be made
+    there. It rendered every frame, then said ffmpeg's lines and 'the encoder wrote no file'
+    (exit 3; ``run --video``: 'Broken pipe'); a file made in the folder is tried first now:
+    exit 2, one line naming the flag, nothing run or read."""
+    import topo_nao.video.render as render
+
+    class NotRead:
+        @staticmethod
+        def read(*args, **kwargs):
+            raise AssertionError("the run directory was read")
+
+    monkeypatch.setattr(render, "RunReplay", NotRead)
+    from pathlib import Path
+
+    out = Path("/proc") / ("x.json" if flag == "schema" else "x.mp4")
+    option = {"render": "--out", "run": "--video", "schema": "--out"}[flag]
+    argv = {"render": ("render", tmp_path / "run", "--out", out),
+            "run": ("run", "holding", "--duration", 0.1, "--no-recording", "--out", tmp_path / "run", "--video", out),
+            "schema": ("schema", "--out", out)}[flag]
+    code, stdout, err = call(*argv)
+    shown = out.parent if flag == "schema" else out  # schema names the folder it would make
+    assert code == 2 and err.startswith(f"topo-nao: {shown}: {option}: /proc is not writable"), err
+    assert len(err.strip().splitlines()) == 1 and stdout == "" and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_a_video_whose_folder_goes_while_it_is_written_is_one_line_and_leaves_no_file(suffix, tmp_path):
     from topo_nao.errors import EXIT_ABORTED, TopoNaoError
