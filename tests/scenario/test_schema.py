@@ -1194,3 +1194,28 @@ def test_scenario_yaml_writes_a_variant_as_a_file_does_so_overrides_reach_it():
     written["robots"]["a"]["x"] = 0.05  # what a sweep's override of robots.a.x does
     moved = parse_scenario(written, file="p.yaml")
     assert moved.variants[0].scenario.robot("b").x == pytest.approx(0.28) == moved.robot("b").x
+
+
+@pytest.mark.parametrize("name, value, what", [
+    ("contact_fraction_min", 80, "allowed: >= 0.0 and <= 1.0 (a share of the hold window's frames, 0–1)"),
+    ("center_error_max", 1.5, "allowed: >= 0.0 and <= 1.0 (a center error, 0–1, as c lies in [0, 1]²)"),
+    ("density_error_max", 2.0, "(a density error [rad] modulo π, 0–π/2)"),
+    ("holder_tilt_max_rad", 4.0, "(a torso tilt from upright [rad], 0–π)"),
+    ("writhe_min_abs", 60, "allowed: >= 0.0 and <= 50.0 (a writhe |w|, 0–50)"),
+    ("frozen_min_writhe_error", 101, "allowed: >= 0.0 and <= 100.0 (a writhe error |w − w*|, 0–100, as w and w* "
+                                     "lie within ±50)"),
+    ("joint_space_min_tangle_jump", 500, "(a writhe change |Δw| in one frame, 0–100, as w lies within ±50)"),
+    ("contact_force_min", -1, "allowed: >= 0.0 and <= 1000000.0 (a force [N])"),
+])
+def test_a_criterion_outside_what_it_judges_is_refused_saying_what_it_is(name, value, what):
+    """``contact_fraction_min: 80`` validated (every threshold took [0, 1e6]) though a share
+    is at most 1, so the run could never pass: each criterion has the range of what it
+    judges, in validate's line (saying what the quantity is) and the JSON Schema alike."""
+    data = copy.deepcopy(SCENARIOS["holding"])
+    data["success"][name] = value
+    problems = problems_of(data)
+    [line] = [p for p in problems if p.startswith(f"s.yaml: success.{name}: ")]
+    assert line.startswith(f"s.yaml: success.{name}: {value} is out of range; allowed: ") and line.endswith(what), line
+    assert not SCENARIO_SCHEMA.is_valid(data)
+    data["success"][name] = 0.5 if name != "holder_tilt_max_rad" else 0.2  # inside: valid
+    assert SCENARIO_SCHEMA.is_valid(data)

@@ -47,7 +47,7 @@ overrides:
   duration: 0.6
   recording: {{enabled: false}}
   success: {{hold_window: [0.0, null], writhe_min_abs: 0.0, writhe_error_max: 10.0, max_penetration_m: 1.0,
-             center_error_max: 10.0, density_error_max: 10.0, contact_fraction_min: 0.0,
+             center_error_max: 1.0, density_error_max: 1.57, contact_fraction_min: 0.0,
              contact_force_min: 0.0}}
 grid:
   robots.b.x: [0.16, 0.18]

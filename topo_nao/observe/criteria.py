@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from typing import Any
 
 KINDS = ("flag", "threshold", "time", "window")
-"""How a criterion's value is written: ``flag`` true/false; ``threshold`` a number ≥ 0 in
-the criterion's unit; ``time`` [s]; ``window`` [t0, t1] [s] (t1 null: the end)."""
+"""How a criterion's value is written: ``flag`` true/false; ``threshold`` a number in the
+criterion's unit, within its ``bounds`` (the range of what it judges: a share 0–1, ...);
+``time`` [s]; ``window`` [t0, t1] [s] (t1 null: the end)."""
 
 MIN_WINDOW_FRAMES = 25
 """Fewest control frames a hold window must hold for its criteria to be judged (0.5 s at 50 Hz)."""
@@ -59,6 +60,19 @@ why it cannot be judged elsewhere): validation refuses it where the scene lacks 
 NEEDS_FIX = {"dynamic": "use mode: dynamic or remove it", "frozen": "add comparison.frozen or remove it",
              "joint_space_peer": "add comparison.joint_space or remove it"}
 """What a scenario lacking a need can do besides removing the criterion (others: remove it)."""
+
+WRITHE_LIMIT = 50.0
+"""|w| bound of a writhe a scenario targets (a keyframe's writhe; |T_ij| ≤ ½, so |w| ≤ n1·n2 / 2,
+and no scenario comes near): a writhe error is at most twice it."""
+
+ANY_AMOUNT = (0.0, 1e6)
+"""The range of a threshold whose quantity has no bound of its own (a force, a length)."""
+
+SHARE = (0.0, 1.0, "a share of the hold window's frames, 0–1")
+WRITHE_ERROR = (0.0, 2 * WRITHE_LIMIT, "a writhe error |w − w*|, 0–100, as w and w* lie within ±50")
+WRITHE_JUMP = (0.0, 2 * WRITHE_LIMIT, "a writhe change |Δw| in one frame, 0–100, as w lies within ±50")
+"""(low, high, what) of the thresholds with a range of their own: the share of frames, the
+writhe error and jump (one outside can never pass, or never fail)."""
 
 PEER_PENETRATION_LOST_M = 0.01
 """A frozen peer whose penetration exceeds this [m] has lost the hold (it went through)."""
@@ -113,6 +127,10 @@ class Criterion:
         judges: which part of a pair's hold it judges (one of :data:`HOLD_ASPECTS`, or
             ``""``): what ``metrics.json`` ``pairs[k].not_judged`` leaves out.
         needs: what the scene must have for it to be judged (keys of :data:`NEEDS`).
+        bounds: (low, high) of a ``threshold``: the values the quantity it judges can take
+            (a share 0–1, a center error 0–1, a density error 0–π/2, ...); validation
+            refuses one outside, naming ``what`` the quantity is.
+        what: the quantity in words, with its range (``a share of the hold window's frames, 0–1``).
     """
 
     name: str
@@ -126,6 +144,8 @@ class Criterion:
     show: Callable[[Any, Any], str] | None = None
     judges: str = ""
     needs: tuple[str, ...] = ()
+    bounds: tuple[float, float] = ANY_AMOUNT
+    what: str = ""
 
     def shown(self, value: Any, threshold: Any) -> str:
         """What the criterion measured, against its threshold, in words."""
@@ -251,73 +271,93 @@ REGISTRY: dict[str, Criterion] = _registry(
                                                if (r.get("controlled") or r.get("holds"))
                                                and r.get("window_max_tilt_rad") is not None),
                                               default=math.nan), t), window=True, measure="largest tilt", unit="rad",
-              needs=("controlled_nao",)),
+              needs=("controlled_nao",),
+              bounds=(0.0, math.pi), what="a torso tilt from upright [rad], 0–π"),
     Criterion("max_foot_slip_m", "largest horizontal foot displacement [m] allowed, every Nao",
-              judge=lambda t, j: _at_most(j.robots("max_foot_slip_m"), t), measure="largest", unit="m", needs=("nao",)),
+              judge=lambda t, j: _at_most(j.robots("max_foot_slip_m"), t), measure="largest", unit="m", needs=("nao",),
+              what="a distance [m]"),
     Criterion("max_penetration_m", "largest robot–robot penetration depth [m] allowed",
-              judge=lambda t, j: _at_most(j.metrics["max_penetration_m"], t), measure="largest", unit="m"),
+              judge=lambda t, j: _at_most(j.metrics["max_penetration_m"], t), measure="largest", unit="m",
+              what="a penetration depth [m]"),
     Criterion("max_self_penetration_m", "largest penetration [m] of a Nao's limbs into its own body allowed",
               judge=lambda t, j: _at_most(j.robots("max_self_penetration_m"), t), measure="largest", unit="m",
-              needs=("nao",)),
+              needs=("nao",),
+              what="a penetration depth [m]"),
     Criterion("hold_window", "[t0, t1] [s]: the window the hold criteria judge (default: the last schedule "
               "keyframe + 1 s to the end; t1 null: the end)", "window"),
     Criterion("writhe_error_max", "largest |w − w_target| over the hold window allowed, every pair",
               judge=lambda t, j: _at_most(j.worst("writhe_error_max"), t), window=True, measure="largest", judges="writhe",
-              needs=("pair",)),
+              needs=("pair",),
+              bounds=WRITHE_ERROR[:2], what=WRITHE_ERROR[2]),
     Criterion("center_error_max", "largest |c − c_target| (max of both components) over the hold window "
               "allowed, every pair", judge=lambda t, j: _at_most(j.worst("center_error_max"), t), window=True,
-              measure="largest", judges="center", needs=("pair",)),
+              measure="largest", judges="center", needs=("pair",),
+              bounds=(0.0, 1.0), what="a center error, 0–1, as c lies in [0, 1]²"),
     Criterion("density_error_max", "largest |d − d_target| [rad] (modulo π, as the density is defined: at most π/2) over "
               "the hold window allowed, every pair",
               judge=lambda t, j: _at_most(j.worst("density_error_max"), t), window=True, measure="largest",
-              unit="rad", judges="density", needs=("pair",)),
+              unit="rad", judges="density", needs=("pair",),
+              bounds=(0.0, math.pi / 2), what="a density error [rad] modulo π, 0–π/2"),
     Criterion("writhe_min_abs", "smallest |w| over the hold window required, every pair",
               judge=lambda t, j: _at_least(j.worst("min_abs_writhe", min), t), window=True, measure="smallest |w|",
-              op="≥", judges="writhe", needs=("pair",)),
+              op="≥", judges="writhe", needs=("pair",),
+              bounds=(0.0, WRITHE_LIMIT), what="a writhe |w|, 0–50"),
     Criterion("contact_fraction_min", "share of the hold window's frames with contact between the robots "
               "of every pair with a contact block (every robot pair when no pair has one), at least",
               judge=_contact("fraction", min, _at_least),
-              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "robot_pair")),
+              window=True, measure="share of frames", op="≥", judges="contact", needs=("dynamic", "robot_pair"),
+              bounds=SHARE[:2], what=SHARE[2]),
     Criterion("contact_force_min", "mean normal force [N] between them over the hold window, at least",
               judge=_contact("mean_force_n", min, _at_least), window=True, measure="mean", unit="N", op="≥", judges="contact",
-              needs=("dynamic", "robot_pair")),
+              needs=("dynamic", "robot_pair"),
+              what="a force [N]"),
     Criterion("contact_force_max", "mean normal force [N] between them over the hold window, at most",
               judge=_contact("mean_force_n", max, _at_most), window=True, measure="mean", unit="N", judges="contact",
-              needs=("dynamic", "robot_pair")),
+              needs=("dynamic", "robot_pair"),
+              what="a force [N]"),
     Criterion("contact_p95_force_max", "95th percentile of the per-frame mean normal force [N] between them "
               "over the hold window (leaving out each push and 0.5 s after it), at most (a band's top + 1 N)",
               judge=_contact("p95_force_n", max, _at_most), window=True, measure="p95 of frame means", unit="N",
-              judges="contact", needs=("dynamic", "robot_pair")),
+              judges="contact", needs=("dynamic", "robot_pair"),
+              what="a force [N]"),
     Criterion("contact_peak_force_max", "largest per-frame mean normal force [N] between them over the hold "
               "window (leaving out each push and 0.5 s after it), at most (2 × a band's top)",
               judge=_contact("frame_peak_force_n", max, _at_most), window=True, measure="largest frame mean",
-              unit="N", judges="contact", needs=("dynamic", "robot_pair")),
+              unit="N", judges="contact", needs=("dynamic", "robot_pair"),
+              what="a force [N]"),
     Criterion("neck_hold", "true: every pair's holder has its forearms around the partner's neck over the "
               "whole hold window (see docs/scenarios.md for the geometry)", "flag", _neck_hold, window=True,
               show=_show_neck, needs=("nao_pair",)),
     Criterion("max_writhe_jump", "largest per-frame |Δw| of a controlled pair allowed (a pass-through "
               "jumps by ≈ 1)", judge=lambda t, j: _at_most(max(
                   (p["max_writhe_jump"] for p in j.metrics.get("pairs", []) if "max_writhe_jump" in p),
-                  default=math.nan), t), measure="largest |Δw|", needs=("pair",)),
+                  default=math.nan), t), measure="largest |Δw|", needs=("pair",),
+              bounds=WRITHE_JUMP[:2], what=WRITHE_JUMP[2]),
     Criterion("max_tangle_jump", "largest per-frame |Δw| allowed over all path pairs of the two robots",
-              judge=lambda t, j: _at_most(j.metrics["max_tangle_jump"], t), measure="largest |Δw|"),
+              judge=lambda t, j: _at_most(j.metrics["max_tangle_jump"], t), measure="largest |Δw|",
+              bounds=WRITHE_JUMP[:2], what=WRITHE_JUMP[2]),
     Criterion("no_fallback_after", "no QP fallback after this time [s]", "time", _no_fallback_after,
               show=_show_fallback),
     Criterion("tracking_writhe_error_max", "|w − w_target| allowed at every frame after tracking_start",
-              judge=_tracking, measure="largest", judges="writhe", needs=("pair",)),
+              judge=_tracking, measure="largest", judges="writhe", needs=("pair",),
+              bounds=WRITHE_ERROR[:2], what=WRITHE_ERROR[2]),
     Criterion("tracking_start", "time [s] from which tracking_writhe_error_max applies", "time"),
     Criterion("joint_space_min_penetration_m", "comparison: the joint-space run must penetrate at least "
               "this [m]", judge=_joint_space("max_penetration_m"), measure="joint-space peer's largest", unit="m",
-              op="≥", needs=("joint_space_peer",)),
+              op="≥", needs=("joint_space_peer",),
+              what="a penetration depth [m]"),
     Criterion("joint_space_min_tangle_jump", "comparison: the joint-space run must jump at least this in "
               "writhe", judge=_joint_space("max_tangle_jump"), measure="joint-space peer's largest |Δw|", op="≥",
-              needs=("joint_space_peer",)),
+              needs=("joint_space_peer",),
+              bounds=WRITHE_JUMP[:2], what=WRITHE_JUMP[2]),
     Criterion("frozen_min_writhe_error", "comparison: the frozen peer's largest writhe error after the "
               "freeze must be at least this (or the peer fell, or penetrated more than 1 cm)",
-              judge=_frozen_lost, measure="frozen peer's largest writhe error", op="≥", needs=("frozen",)),
+              judge=_frozen_lost, measure="frozen peer's largest writhe error", op="≥", needs=("frozen",),
+              bounds=WRITHE_ERROR[:2], what=WRITHE_ERROR[2]),
     Criterion("controlled_writhe_error_max", "comparison: the main run's largest writhe error after the "
               "freeze, at most", judge=_controlled, measure="largest writhe error after the freeze", judges="writhe",
-              needs=("frozen",)),
+              needs=("frozen",),
+              bounds=WRITHE_ERROR[:2], what=WRITHE_ERROR[2]),
 )
 """Every criterion a scenario's ``success`` block may set, by name."""
 

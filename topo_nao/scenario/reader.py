@@ -28,7 +28,7 @@ from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
 from topo_nao.errors import did_you_mean
-from topo_nao.scenario.schema.fields import Expect, Explain, _field_adapter
+from topo_nao.scenario.schema.fields import Expect, Explain, Quantity, _field_adapter
 
 
 class Problems:
@@ -128,7 +128,8 @@ def _describe(error: dict, root: type) -> tuple[str, str]:
                                            (f"< {high}" if high_open else f"<= {high}") if high is not None else "") if s)
         if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 2**53:
             return path, f"{_show_int(value)} is too large; allowed: {allowed}"
-        return path, f"{value} is out of range; allowed: {allowed}"
+        what = next((m.what for m in last.meta if isinstance(m, Quantity)), None)
+        return path, f"{value} is out of range; allowed: {allowed}" + (f" ({what})" if what else "")
     if kind == "finite_number":
         return path, f"expected a finite number, got {value}"
     if kind == "literal_error":

@@ -12,6 +12,7 @@ from typing import Annotated, Any
 
 from pydantic import Field, Strict, StringConstraints
 
+from topo_nao.observe.criteria import ANY_AMOUNT, WRITHE_LIMIT
 from topo_nao.scenario.schema.fields import Expect, Explain, Number, Text, Values
 
 # ----------------------------------------------------------------------------- limits
@@ -51,7 +52,7 @@ PLACEMENT_M = dict(ge=-10.0, le=10.0)
 ANGLE_RAD = dict(ge=-2 * math.pi, le=2 * math.pi)
 """A heading or bearing [rad]."""
 
-TARGET_WRITHE = dict(ge=-50.0, le=50.0)
+TARGET_WRITHE = dict(ge=-WRITHE_LIMIT, le=WRITHE_LIMIT)
 """A keyframe's target writhe (crossings): |T_ij| ≤ ½, so |w| ≤ n1·n2 / 2; no scenario here
 comes near (the Gymnasium environment's ``targets`` and ``coordinates`` take it too)."""
 
@@ -64,8 +65,9 @@ WEIGHT = dict(gt=0.0, le=1e6)
 GAIN = dict(ge=0.0, le=1e6)
 """A non-negative weight (0 switches the term off)."""
 
-THRESHOLD = dict(ge=0.0, le=1e6)
-"""A success criterion's threshold."""
+THRESHOLD = dict(ge=ANY_AMOUNT[0], le=ANY_AMOUNT[1])
+"""A success criterion's threshold whose quantity has no range of its own (a force, a
+length; the others: each criterion's ``bounds`` in ``observe/criteria.py``)."""
 
 FORCE_N = dict(ge=-1e4, le=1e4)
 """A push's force [N] or torque [N m] component."""

@@ -64,6 +64,15 @@ class Expect:
         self.what = what
 
 
+class Quantity:
+    """Field metadata for a number: what the quantity is, with its range, which a value out
+    of range is told (``80 is out of range; allowed: ... (a share of the hold window's
+    frames, 0–1)``)."""
+
+    def __init__(self, what: str):
+        self.what = what
+
+
 class Explain:
     """Field metadata for a constrained string: the problem line when a value does not
     fit (``<value> <message>``)."""

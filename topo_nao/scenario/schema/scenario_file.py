@@ -23,7 +23,6 @@ from topo_nao.scenario.schema.bounds import (
     MAX_SUBSTEPS,
     MAX_TARGETS,
     MIN_PHYSICS_DT,
-    THRESHOLD,
     TIME_S,
     WEIGHT,
     BodyText,
@@ -45,6 +44,7 @@ from topo_nao.scenario.schema.fields import (
     Declared,
     Entry,
     Expect,
+    Quantity,
     F,
     Flag,
     NamedEntries,
@@ -266,7 +266,9 @@ def _criterion_field(name: str) -> tuple[Any, Any]:
     if criterion.kind == "window":
         return Annotated[tuple[Time, Time | None], Expect("[t0, t1] in seconds (t1 may be null: the end)")] | None, \
             F(None, doc, unit="s")
-    return Number | None, F(None, doc, **THRESHOLD)
+    low, high = criterion.bounds  # the quantity's own range (a share 0–1, ...): outside it never passes or fails
+    tp = Annotated[Number | None, Quantity(criterion.what)] if criterion.what else Number | None
+    return tp, F(None, doc, ge=low, le=high)
 
 
 class _SuccessRules(Declared):
