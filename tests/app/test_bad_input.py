@@ -569,3 +569,14 @@ def test_a_mujoco_gl_value_mujoco_refuses_is_invalid_input(tmp_path):
                           capture_output=True, text=True, timeout=120, env={**os.environ, "MUJOCO_GL": "bogus"})
     assert proc.returncode == 2 and proc.stderr.startswith("topo-nao: MUJOCO_GL: 'bogus' is not a value MuJoCo takes")
     assert len(proc.stderr.splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("argv, command", [(("dry-run", "holding", "--motion", "a=t.json", "--duration", "3"), "dry-run"),
+                                           (("list", "extra"), "list"), (("--bogus",), None)])
+def test_an_argument_no_option_takes_points_to_the_commands_help(argv, command):
+    """``dry-run … --duration 3`` (dry-run has no --duration) said ``(see topo-nao --help)``,
+    the top level's help, where every other bad flag names ``topo-nao <cmd> --help``."""
+    code, out, err = call(*argv)
+    prog = "topo-nao" + (f" {command}" if command else "")
+    assert code == 2 and err.startswith(f"{prog}: error: unrecognized arguments: ") and err.endswith(
+        f" (see {prog} --help)\n"), err

@@ -37,6 +37,18 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(one_line(f"{self.prog}: error: {message} (see {self.prog} --help)") + "\n")
         sys.exit(EXIT_INVALID)
 
+    def parse_args(self, args=None, namespace=None):
+        """argparse's, but an argument no parser took is refused by the command's own parser
+        (``topo-nao dry-run: error: unrecognized arguments: --duration 3 (see topo-nao
+        dry-run --help)``): argparse left it to the top level, which said ``see topo-nao
+        --help``, where the command's options are not listed."""
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:
+            commands = next((a.choices for a in self._actions if isinstance(a, argparse._SubParsersAction)), {})
+            parser = commands.get(getattr(namespace, "command", None), self)
+            parser.error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace
+
 
 def _int_at_least(low: int, words: str):
     """An argparse type: an integer ≥ ``low``, else one line "expected <words>, got …"."""
