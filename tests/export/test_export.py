@@ -332,3 +332,15 @@ def test_a_robot_the_run_lacks_is_blamed_on_the_flag(tmp_path):
     proc = topo_nao("export", run, "--robot", "s")
     assert proc.returncode == 2
     assert proc.stderr == f"--robot: robot 's' of {run} is a 'strand', not a Nao: nothing to export\n"
+
+
+def test_a_bad_value_in_joints_csv_is_quoted_with_its_column(tmp_path):
+    """``joints.csv: line 5: not a number in '0.06,…'`` quoted the row's start, not the bad
+    value (a row of 50+ columns): the line names the column and the value."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "scenario.yaml").write_text("robots:\n  a: {x: 0.0}\n")
+    (run / "joints.csv").write_text("time,a/HeadYaw/cmd,a/HeadPitch/cmd\n0.0,0.06,0.1\n0.02,0.06,0.1x\n")
+    proc = topo_nao("export", run)
+    assert proc.returncode == 2
+    assert proc.stderr == f"{run / 'joints.csv'}: line 3: column 'a/HeadPitch/cmd': '0.1x' is not a number\n"

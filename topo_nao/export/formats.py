@@ -28,6 +28,14 @@ from topo_nao.export.trajectory import NAOQI_MOTORS, Trajectory, TrajectoryError
 FORMATS = ("naoqi", "csv")
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
     """(column names, rows (frames, columns)) of a run's joints.csv.
 
@@ -52,7 +60,9 @@ def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
         try:
             rows[k] = [float(c) for c in cells]
         except ValueError:
-            raise InputError([f"{path}: line {k + 2}: not a number in {line[:60]!r}"]) from None
+            column = next(i for i, c in enumerate(cells) if not _is_float(c))
+            raise InputError([f"{path}: line {k + 2}: column {header[column][:80]!r}: {cells[column][:60]!r} is not "
+                              "a number"]) from None
     return header, rows
 
 
