@@ -395,3 +395,15 @@ def test_a_fallback_in_a_kinematic_frames_later_solve_fails_no_fallback_after(tm
     assert metrics["qp"]["fallback"] == 0 and metrics["qp"]["later_iterations"]["fallback"] > 0
     judged = metrics["criteria"]["no_fallback_after"]
     assert judged["passed"] is False and judged["value"] == pytest.approx(metrics["duration_s"] - 0.02)
+
+
+def test_a_kinematic_run_says_why_its_contact_is_not_judged(tmp_path):
+    """``run holding --mode kinematic`` takes the file's contact criteria out; the summary
+    said 'not judged: contact (no criterion sets them)' although the file set five: it says
+    the mode has nothing to judge the contact by (the aspects left unset as before)."""
+    code, out, err = call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording",
+                          "--out", str(tmp_path / "kin"))
+    assert "leaves out success.contact_fraction_min" in err
+    assert "  pair hold: not judged: contact (a kinematic run has no contact forces to judge it by)" in \
+        out.splitlines(), out
+    assert "no criterion sets them" not in out

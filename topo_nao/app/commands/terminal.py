@@ -20,7 +20,7 @@ def summary_lines(metrics: dict) -> list[str]:
              f"(realtime x{metrics['realtime_factor'] or 0:.1f})"]
     for p in metrics["pairs"]:
         if p.get("not_judged") and metrics["criteria"]:
-            lines.append(f"  pair {p['name']}: not judged: {', '.join(p['not_judged'])} (no criterion sets them)")
+            lines.append(f"  pair {p['name']}: not judged: {not_judged_words(p['not_judged'], metrics.get('mode'))}")
     if metrics.get("reason"):
         lines.append(f"  reason: {metrics['reason']}")
     for warning in metrics.get("warnings", []):
@@ -64,6 +64,19 @@ def summary_lines(metrics: dict) -> list[str]:
                      f"missed {', '.join(missed)}" if missed else "missed its criteria")
         lines.append(f"  [{mark}] {name}: {shown}")
     return lines
+
+
+def not_judged_words(aspects: list[str], mode: str | None) -> str:
+    """What of a pair's hold nothing judged, and why: no criterion sets them, or (a kinematic
+    run: the contact) the mode has nothing to judge them by. ``--mode kinematic`` takes a
+    file's contact criteria out: the line said 'contact (no criterion sets them)' although
+    the file set one."""
+    unjudgeable = ["contact"] if mode == "kinematic" and "contact" in aspects else []
+    unset = [a for a in aspects if a not in unjudgeable]
+    parts = [f"{', '.join(unset)} (no criterion sets them)"] if unset else []
+    if unjudgeable:
+        parts.append("contact (a kinematic run has no contact forces to judge it by)")
+    return "; ".join(parts)
 
 
 def result_lines(metrics: dict) -> list[str]:
