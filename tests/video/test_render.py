@@ -208,8 +208,7 @@ def test_a_folder_that_refuses_a_file_is_refused_before_anything_runs(flag, tmp_
             "run": ("run", "holding", "--duration", 0.1, "--no-recording", "--out", tmp_path / "run", "--video", out),
             "schema": ("schema", "--out", out)}[flag]
     code, stdout, err = call(*argv)
-    shown = out.parent if flag == "schema" else out  # schema names the folder it would make
-    assert code == 2 and err.startswith(f"topo-nao: {shown}: {option}: /proc is not writable"), err
+    assert code == 2 and err.startswith(f"topo-nao: {out}: {option}: /proc is not writable"), err
     assert len(err.strip().splitlines()) == 1 and stdout == "" and not (tmp_path / "run").exists()
 
 

@@ -162,8 +162,9 @@ def schema(args) -> int:
     if args.out is None:
         sys.stdout.write(text)
         return EXIT_SUCCESS
-    if args.out.is_dir():
-        raise OutputError(one_line(f"{args.out}: --out: is a directory; name a file"))
+    from topo_nao.files import check_out_file
+
+    check_out_file(args.out, "--out")  # a directory, a folder that refuses a file: exit 2, naming the file
     make_dir(args.out.parent)  # missing folders are made (as export --out); one that cannot be is exit 2
     try:
         args.out.write_text(text, encoding="utf-8")
