@@ -647,3 +647,14 @@ def test_pair_weights_whose_products_break_the_qp_are_refused(tmp_path):
     edge = load_scenario("holding", {"pairs[0].weight": 100.0, "controller.writhe_weight": 100.0,
                                      "controller.writhe_sum_weight": 1e4})
     assert edge.pairs[0].weight == 100.0  # 1e4 and 1e6: at the bounds, taken
+
+
+@pytest.mark.parametrize("argv, command", [(("dry-run", "holding", "--motion", "a=t.json", "--duration", "3"), "dry-run"),
+                                           (("list", "extra"), "list"), (("--bogus",), None)])
+def test_an_argument_no_option_takes_points_to_the_commands_help(argv, command):
+    """``dry-run … --duration 3`` (dry-run has no --duration) said ``(see topo-nao --help)``,
+    the top level's help, where every other bad flag names ``topo-nao <cmd> --help``."""
+    code, out, err = call(*argv)
+    prog = "topo-nao" + (f" {command}" if command else "")
+    assert code == 2 and err.startswith(f"{prog}: error: unrecognized arguments: ") and err.endswith(
+        f" (see {prog} --help)\n"), err

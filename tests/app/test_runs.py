@@ -426,3 +426,15 @@ def test_a_non_ascii_file_name_names_its_run_and_sweep_readably(stem, tmp_path, 
     sweep.write_text(f"base: {stem}.yaml\noverrides: {{duration: 0.1}}\n", encoding="utf-8")
     assert load_sweep(sweep).name == f"sw{stem}"
     assert timestamped_dir(load_sweep(sweep).name, tmp_path / "sweeps").name.startswith(f"sw{stem}-2")
+
+
+def test_a_kinematic_run_says_why_its_contact_is_not_judged(tmp_path):
+    """``run holding --mode kinematic`` takes the file's contact criteria out; the summary
+    said 'not judged: contact (no criterion sets them)' although the file set five: it says
+    the mode has nothing to judge the contact by (the aspects left unset as before)."""
+    code, out, err = call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording",
+                          "--out", str(tmp_path / "kin"))
+    assert "leaves out success.contact_fraction_min" in err
+    assert "  pair hold: not judged: contact (a kinematic run has no contact forces to judge it by)" in \
+        out.splitlines(), out
+    assert "no criterion sets them" not in out

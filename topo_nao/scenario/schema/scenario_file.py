@@ -25,7 +25,6 @@ from topo_nao.scenario.schema.bounds import (
     MAX_WRITHE_SUM_WEIGHT,
     MAX_WRITHE_WEIGHT,
     MIN_PHYSICS_DT,
-    THRESHOLD,
     TIME_S,
     WEIGHT,
     BodyText,
@@ -47,6 +46,7 @@ from topo_nao.scenario.schema.fields import (
     Declared,
     Entry,
     Expect,
+    Quantity,
     F,
     Flag,
     NamedEntries,
@@ -270,7 +270,9 @@ def _criterion_field(name: str) -> tuple[Any, Any]:
     if criterion.kind == "window":
         return Annotated[tuple[Time, Time | None], Expect("[t0, t1] in seconds (t1 may be null: the end)")] | None, \
             F(None, doc, unit="s")
-    return Number | None, F(None, doc, **THRESHOLD)
+    low, high = criterion.bounds  # the quantity's own range (a share 0–1, ...): outside it never passes or fails
+    tp = Annotated[Number | None, Quantity(criterion.what)] if criterion.what else Number | None
+    return tp, F(None, doc, ge=low, le=high)
 
 
 class _SuccessRules(Declared):
