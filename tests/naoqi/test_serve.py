@@ -508,3 +508,21 @@ def test_serve_refuses_a_bad_url_and_a_taken_port(capsys):
         other.close()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot listen" in err[0] and "in use" in err[0]
+
+
+def test_serve_duration_is_whole_control_frames(tmp_path, capsys):
+    """``serve --duration`` is checked as ``run --duration`` is (the same check): a duration
+    that is not a whole number of control frames, or shorter than one, is exit 2 with one
+    line naming --duration, before anything is served or written."""
+    from topo_nao.app.cli import main
+
+    for duration, said in (("0.55", "27.5 control frames"), ("0.01", "shorter than one control step")):
+        out = tmp_path / f"served-{duration}"
+        code = main(["serve", "holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1000", "--duration", duration,
+                     "--out", str(out)])
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("--duration: ") and said in err[0], captured
+        assert "robot a:" not in captured.out and not out.exists()
+        assert main(["run", "holding", "--duration", duration, "--no-recording", "--out", str(out)]) == 2
+        assert capsys.readouterr().err.strip() == err[0]  # run says the same line

@@ -275,6 +275,20 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
     return tuple(out)
 
 
+def whole_frames_problem(duration: float, control_dt: float) -> str | None:
+    """Why ``duration`` [s] is not a run's duration at ``control_dt`` (shorter than one
+    control frame, or not a whole number of them: a run simulates whole frames), or None.
+    The one check of a scenario's ``duration``, ``run --duration`` and ``serve --duration``."""
+    if duration < control_dt:
+        return f"{duration} is shorter than one control step ({control_dt})"
+    frames = duration / control_dt
+    if abs(frames - round(frames)) > 1e-6 * max(1.0, frames):
+        whole = max(1, math.floor(frames))
+        return (f"{duration:g} s is {frames:.4g} control frames of {control_dt:g} s; a run simulates whole frames: "
+                f"give a whole multiple of control_dt ({whole * control_dt:g} or {(whole + 1) * control_dt:g})")
+    return None
+
+
 def check_time_steps(problems: Problems, duration: float | None, physics_dt: float | None,
                      control_dt: float | None) -> None:
     """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; duration a
@@ -292,16 +306,12 @@ def check_time_steps(problems: Problems, duration: float | None, physics_dt: flo
         else:
             substeps = max(1, round(ratio))
     if duration and control_dt:
-        if duration < control_dt:
-            problems.error("duration", f"{duration} is shorter than one control step ({control_dt})")
+        problem = whole_frames_problem(duration, control_dt)
+        if problem is not None:
+            problems.error("duration", problem)
             return
         frames = duration / control_dt
-        if abs(frames - round(frames)) > 1e-6 * max(1.0, frames):  # a run simulates whole control frames
-            whole = max(1, math.floor(frames))
-            problems.error("duration", f"{duration:g} s is {frames:.4g} control frames of {control_dt:g} s; a run "
-                           f"simulates whole frames: give a whole multiple of control_dt ({whole * control_dt:g} or "
-                           f"{(whole + 1) * control_dt:g})")
-        elif frames > MAX_FRAMES * (1 + 1e-9):
+        if frames > MAX_FRAMES * (1 + 1e-9):
             problems.error("duration", f"{duration:g} s at control_dt {control_dt:g} s is {frames:.0f} control "
                            f"frames; at most {MAX_FRAMES} (a longer duration needs a longer control_dt)")
         elif substeps is not None and frames * substeps > MAX_PHYSICS_STEPS * (1 + 1e-9):

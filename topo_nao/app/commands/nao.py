@@ -101,6 +101,13 @@ def serve(args) -> int:
 
     parse_listen(args.listen)
     scenario = load_scenario(args.scenario)
+    if args.duration is not None:  # whole control frames, as `run --duration` (the same check)
+        from topo_nao.errors import ScenarioError
+        from topo_nao.scenario.parse import whole_frames_problem
+
+        problem = whole_frames_problem(args.duration, scenario.control_dt)
+        if problem is not None:
+            raise ScenarioError([f"--duration: {problem}"])
     robots = args.robots or [scenario.robots[0].name]
     file = scenario.source.name if scenario.source else args.scenario
     if args.out is not None:
