@@ -526,3 +526,19 @@ def test_serve_duration_is_whole_control_frames(tmp_path, capsys):
         assert "robot a:" not in captured.out and not out.exists()
         assert main(["run", "holding", "--duration", duration, "--no-recording", "--out", str(out)]) == 2
         assert capsys.readouterr().err.strip() == err[0]  # run says the same line
+
+
+def test_serve_stopped_before_its_duration_says_so_on_stderr(tmp_path):
+    """SIGTERM before --duration: exit 3 and, as ``run`` (README, exit codes), one line on
+    stderr with the status, the reason of metrics.json and where the outputs are kept."""
+    out = tmp_path / "served"
+    with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
+                "--out", str(out)) as (proc, _):
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+        stderr = proc.stderr.read()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert proc.returncode == 3 and metrics["status"] == "aborted", stderr
+    assert stderr.strip().splitlines()[-1:] == [
+        f"topo-nao: serve aborted: {metrics['reason']}; what was recorded is kept in {out}"], stderr

@@ -8,8 +8,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from topo_nao.app.commands.terminal import result_lines
-from topo_nao.errors import EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
+from topo_nao.app.commands.terminal import aborted_line, result_lines
+from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
 
 
 def export(args) -> int:
@@ -122,6 +122,8 @@ def serve(args) -> int:
     for robot, entry in result.metrics.get("served", {}).items():
         print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error")
     print(f"run directory: {result.out_dir}" + (f" ({len(result.parts)} parts)" if result.parts else ""))
+    if result.exit_code == EXIT_ABORTED:  # diverged or stopped before --duration: the exit code's one line
+        print(aborted_line("serve", result.metrics, result.out_dir), file=sys.stderr)
     return result.exit_code
 
 

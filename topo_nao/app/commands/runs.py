@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 
-from topo_nao.app.commands.terminal import result_lines
+from topo_nao.app.commands.terminal import aborted_line, result_lines
 from topo_nao.errors import EXIT_ABORTED, RunAborted, TopoNaoError, one_line
 
 
@@ -47,9 +47,7 @@ def run(args) -> int:
             print(line)
         print(f"run directory: {result.out_dir}")
     if result.exit_code == EXIT_ABORTED:  # diverged or interrupted: the exit code's one line on stderr
-        reason = (result.metrics or {}).get("reason") or "aborted"
-        print(one_line(f"topo-nao: run {(result.metrics or {}).get('status', 'aborted')}: {reason}; what was "
-                       f"recorded is kept in {result.out_dir}"), file=sys.stderr)
+        print(aborted_line("run", result.metrics, result.out_dir), file=sys.stderr)
     if args.video is not None and (result.out_dir / "joints.csv").is_file():
         from topo_nao.video.render import render_run
 

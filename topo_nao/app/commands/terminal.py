@@ -13,6 +13,16 @@ from topo_nao.errors import one_line
 
 TRACEBACK_ENV = "TOPO_NAO_TRACEBACK"
 
+def aborted_line(command: str, metrics: dict | None, out_dir) -> str:
+    """The one stderr line of exit 3 for a run that started and stopped early (diverged,
+    stopped by a signal): ``topo-nao: run aborted: stopped by SIGTERM; what was recorded is
+    kept in DIR`` (``command``: ``run``, ``serve``)."""
+    metrics = metrics or {}
+    reason = metrics.get("reason") or "aborted"
+    return one_line(f"topo-nao: {command} {metrics.get('status', 'aborted')}: {reason}; what was recorded is kept "
+                    f"in {out_dir}")
+
+
 def summary_lines(metrics: dict) -> list[str]:
     success = "none (no criteria)" if metrics["success"] is None else metrics["success"]
     lines = [f"status {metrics['status']}, success {success}, "
