@@ -590,9 +590,9 @@ def test_private_names_of_a_library_in_one_module(library: str):
 
 
 NAOQI = PACKAGE / "naoqi"
-NAOQI_ORDER = ("names", "arguments", "interpolation", "motion", "hub", "drives", "dry_run", "services", "server", "play")
+NAOQI_ORDER = ("names", "endpoints", "arguments", "interpolation", "motion", "hub", "drives", "dry_run", "services", "server", "play")
 """The naoqi package's modules, each importing only those before it."""
-NAOQI_PURE = {"names", "arguments", "interpolation", "motion", "hub"}
+NAOQI_PURE = {"names", "endpoints", "arguments", "interpolation", "motion", "hub"}
 """Modules that import neither qi nor MuJoCo (the checks and ALMotion's state, tested alone)."""
 NAOQI_QI = {"services", "server", "play"}
 """The only modules that use qi (the optional extra)."""

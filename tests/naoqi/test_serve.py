@@ -542,3 +542,21 @@ def test_serve_stopped_before_its_duration_says_so_on_stderr(tmp_path):
     assert proc.returncode == 3 and metrics["status"] == "aborted", stderr
     assert stderr.strip().splitlines()[-1:] == [
         f"topo-nao: serve aborted: {metrics['reason']}; what was recorded is kept in {out}"], stderr
+
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:99999", "tcp://127.0.0.1", "127.0.0.1:9559", "tcp://127.0.0.1:0"])
+def test_play_checks_its_url_at_once_as_serve_checks_listen(url, tmp_path, capsys):
+    """``play --url`` that is not tcp://HOST:PORT with a port in 1-65535 is exit 2 at once
+    (no 20 s of retries), one line naming --url: the check of ``serve --listen`` (one
+    function), port 0 aside (a port to listen on, not to connect to)."""
+    from topo_nao.app.cli import main
+
+    began = time.monotonic()
+    code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", url])
+    waited, (out, err) = time.monotonic() - began, capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and ": --url: " in lines[0] and "cannot reach" not in lines[0], err
+    assert waited < 2.0 and "nothing answers yet" not in out
+    if not url.endswith(":0"):  # serve --listen refuses it with the same words
+        assert main(["serve", "holding", "--listen", url]) == 2
+        assert capsys.readouterr().err.strip() == lines[0].replace("--url", "--listen")

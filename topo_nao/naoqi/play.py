@@ -1,7 +1,8 @@
 """``topo-nao play``: an exported trajectory on any NAOqi 2.x endpoint (a Nao, Choregraphe's
 simulated robot, ``topo-nao serve``), over qi.
 
-In order: the file is read and checked against every Nao V3.3 limit (as ``export
+In order: the URL is checked (`topo_nao.naoqi.endpoints.parse_url`, serve's ``--listen`` check; exit 2
+at once); the file is read and checked against every Nao V3.3 limit (as ``export
 --check``; a violation is exit 1, nothing sent); the endpoint is connected, tried again
 for up to `CONNECT_WAIT_S` while nothing listens there yet or ALMotion is not registered
 yet (exit 2 with one line when it cannot be); the trajectory's joints are stiffened
@@ -117,7 +118,9 @@ def play(file: Path, url: str, move_to_start: bool = False, force: bool = False,
     """
     from topo_nao.export.formats import read_trajectory
     from topo_nao.export.trajectory import check_trajectory
+    from topo_nao.naoqi.endpoints import parse_url
 
+    parse_url(url, "--url")  # serve --listen's check, at once (not 20 s of connection refused)
     traj = read_trajectory(file)
     violations = check_trajectory(traj)
     if violations:

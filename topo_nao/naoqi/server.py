@@ -25,10 +25,8 @@ span), else the one part is ``OUT`` itself.
 from __future__ import annotations
 
 import dataclasses
-import ipaddress
 import json
 import os
-import re
 import sys
 import time
 from pathlib import Path
@@ -36,17 +34,15 @@ from pathlib import Path
 import numpy as np
 
 from topo_nao.app.outputs import make_dir, timestamped_dir, write_error_log
-from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS, RunAborted, TopoNaoError, one_line
+from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS, RunAborted, one_line
 from topo_nao.naoqi import require_qi
 from topo_nao.naoqi.drives import ClientDrive, driven_scenario
+from topo_nao.naoqi.endpoints import DEFAULT_LISTEN, EndpointError, is_loopback, parse_url
 from topo_nao.naoqi.hub import Hub
 from topo_nao.robots.catalog import keyframe_joint_values
 from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES
 from topo_nao.scenario import Scenario
 from topo_nao.sim.stop_signals import StopAtFrameBoundary, reason_of, stop_deferred
-
-DEFAULT_LISTEN = "tcp://127.0.0.1:9559"
-"""Where the first served robot listens by default (NAOqi's port, the loopback address)."""
 
 PART_S = 120.0
 """Longest span [s] of simulated time one part's tables cover (6000 frames of 20 ms)."""
@@ -59,36 +55,18 @@ GUARD_FRAMES = 25
 service directory lets any client unregister a service (no authentication), and one that
 was is registered again."""
 
-_URL = re.compile(r"^tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]{1,253}):([0-9]{1,5})$")
-
-
-class ServeError(TopoNaoError):
-    """An endpoint that cannot be used (bad URL, port taken): exit 2, one line."""
+ServeError = EndpointError
+"""An endpoint that cannot be used (bad URL, port taken): exit 2, one line."""
 
 
 def parse_listen(url: str) -> tuple[str, int]:
-    """(host, port) of ``tcp://HOST:PORT`` (an IPv6 host in brackets).
+    """(host, port) of ``tcp://HOST:PORT`` (an IPv6 host in brackets; port 0: any free port):
+    `topo_nao.naoqi.endpoints.parse_url`, play's check of ``--url`` too.
 
     Raises:
         ServeError: not such a URL, or a port outside 0-65535.
     """
-    m = _URL.match(url or "")
-    if m is None:
-        raise ServeError(f"{one_line(str(url))[:80]}: --listen: expected tcp://HOST:PORT (e.g. {DEFAULT_LISTEN})")
-    port = int(m.group(2))
-    if port > 65535:
-        raise ServeError(f"{url}: --listen: port {port} is outside 0-65535")
-    return m.group(1), port
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False
+    return parse_url(url, "--listen", any_port=True)
 
 
 def endpoint_urls(url: str, count: int) -> list[str]:
