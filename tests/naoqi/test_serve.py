@@ -560,3 +560,23 @@ def test_play_checks_its_url_at_once_as_serve_checks_listen(url, tmp_path, capsy
     if not url.endswith(":0"):  # serve --listen refuses it with the same words
         assert main(["serve", "holding", "--listen", url]) == 2
         assert capsys.readouterr().err.strip() == lines[0].replace("--url", "--listen")
+
+
+def test_a_stopped_serve_gives_one_time_for_its_stop(tmp_path):
+    """The reason of a serve stopped by SIGTERM names the time of the last frame recorded,
+    the time its summary ("... s simulated"), joints.csv and ``export`` give: one time, not
+    the last frame's beside the next frame's."""
+    out = tmp_path / "served"
+    with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
+                "--out", str(out)) as (proc, _):
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+        stdout = "".join(proc.lines)
+    metrics = json.loads((out / "metrics.json").read_text())
+    last = np.loadtxt(out / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 0]
+    assert metrics["duration_s"] == pytest.approx(last)
+    assert metrics["reason"] == f"stopped by SIGTERM after the frame at t = {last:.2f} s"
+    assert f"status aborted, success False, {last:.2f} s simulated" in stdout
+    code, _, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
+    assert f"aborted at t = {last:.2f} s (stopped by SIGTERM after the frame at t = {last:.2f} s)" in err, err

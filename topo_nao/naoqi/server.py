@@ -239,8 +239,11 @@ class Server:
                 if self.speed is not None:
                     wall0, lagged = self._pace(wall0, sim0, stop)
                     lag += lagged
-            if stop.requested and total is not None:
-                status, reason = "aborted", f"{stop.reason} at t = {sim.time:.2f} s"
+            if stop.requested and total is not None:  # the time of the last frame recorded (the
+                # state had moved on to the next frame's, which is not recorded: `run` stops the same way)
+                status, reason = "aborted", (f"{stop.reason} after the frame at t = "
+                                             f"{(sim.frame - 1) * self.served.control_dt:.2f} s" if sim.frame
+                                             else f"{stop.reason} before the first frame")
             if lag:
                 self.log(f"topo-nao serve: the host fell behind real time {lag} time(s) (over {LAG_NOTE_S:g} s each)")
         except KeyboardInterrupt as exc:  # a second stop signal
