@@ -28,6 +28,7 @@ qi = pytest.importorskip("qi", reason="libqi's Python bindings (qi) are not inst
 from topo_nao.robots.nao_limits import JOINT_RANGE, JOINT_VMAX  # noqa: E402
 from topo_nao.naoqi import names as naoqi_names  # noqa: E402
 from cli_inputs import call  # noqa: E402
+from topo_nao.scenario.timing import MIN_WINDOW_FRAMES  # noqa: E402
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "naoqi.md"
@@ -448,7 +449,9 @@ def test_hostile_clients_never_stop_stall_or_corrupt_the_run(tmp_path):
 
 def test_parts_bound_the_tables(monkeypatch, tmp_path):
     """A run longer than a part writes each part as a run directory of its own, each with
-    at most a part's frames, contiguous in time (memory bounded however long it runs); a
+    at most a part's frames and the next part's first (memory bounded however long it runs),
+    contiguous in time; a last part too short to judge (under MIN_WINDOW_FRAMES frames) is
+    not written: the part before goes on to the end (a run in one part is OUT itself); a
     non-loopback --listen is warned about; TopoNao.setTarget steers the controlled robot's pair."""
     from topo_nao.naoqi import server as server_module
     from topo_nao.scenario import load_scenario
@@ -464,11 +467,17 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
     session.service("TopoNao").setTarget("hold", -0.2, [0.5, 0.5], 0.3, 0.5)
     result = srv.run()
     session.close()
-    assert [p.name for p in result.parts] == ["part-001", "part-002", "part-003"]
-    times = []
+    # 0-0.5 s, then 0.5-1.0 s carried on to 1.2 s (1.0-1.2 s: 11 frames, too short to judge)
+    assert [p.name for p in result.parts] == ["part-001", "part-002"] and result.simulated_s == pytest.approx(1.2)
+    assert sorted(p.name for p in (tmp_path / "parts").iterdir()) == ["part-001", "part-002"]
+    times, last = [], None
     for part in result.parts:
         rows = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
-        assert len(rows) <= round(0.5 / 0.02) + 1
+        assert len(rows) <= round(0.5 / 0.02) + MIN_WINDOW_FRAMES
+        if last is not None:  # the frame that ends a part starts the next
+            assert np.array_equal(rows[0], last)
+            rows = rows[1:]
+        last = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1]
         times.extend(rows[:, 0])
         metrics = json.loads((part / "metrics.json").read_text())
         assert metrics["status"] == "completed"
@@ -476,6 +485,61 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.2)
     target = result.metrics["pairs"][0]["target"]
     assert target["writhe"] == pytest.approx(-0.2) and target["center"] == pytest.approx([0.5, 0.5])
+    one = server_module.Server(load_scenario("holding"), ["a"], "holding.yaml", speed=1000, duration=0.6,
+                               out_dir=tmp_path / "one", log=notes.append)
+    one.listen("tcp://127.0.0.1:0")
+    result = one.run()  # 0-0.5 s, 0.5-0.6 s too short: one part of 0.6 s, OUT itself
+    assert result.parts == [] and result.out_dir == tmp_path / "one" and not (tmp_path / "one" / "part-001").exists()
+    metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert metrics["frames"] == 31 and "part" not in metrics
+    assert "duration: 0.6" in (tmp_path / "one" / "scenario.yaml").read_text()
+
+
+def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
+    """Every part of a long serve is a consistent run directory on the served run's clock:
+    its scenario.yaml's duration is the part's end and (after the first) its hold window
+    the part's span, as metrics.json's hold_window_s and ``part``, joints.csv's times and
+    the warnings say; render, plot and export work on each (export's keys from the part's
+    first frame, so playing it starts at once); the summary describes the whole serve."""
+    import yaml
+
+    from topo_nao.app.cli import main
+    from topo_nao.naoqi import server as server_module
+
+    monkeypatch.setattr(server_module, "PART_S", 0.5)
+    out = tmp_path / "long"
+    code = main(["serve", "holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1000", "--duration", "1.6",
+                 "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 1, stdout  # a driven holder misses the hold
+    assert "served run: status completed, 1.60 s simulated in 3 parts, success False" in stdout
+    assert "the last part's summary (part-003, 1.00-1.60 s):" in stdout
+    assert f"run directory: {out} (3 parts, part-001 to part-003)" in stdout
+    spans = [(0.0, 0.5), (0.5, 1.0), (1.0, 1.6)]
+    for k, (t0, t1) in enumerate(spans, start=1):
+        part = out / f"part-{k:03d}"
+        scenario = yaml.safe_load((part / "scenario.yaml").read_text())
+        metrics = json.loads((part / "metrics.json").read_text())
+        rows = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert scenario["duration"] == pytest.approx(t1) and metrics["part"] == {"number": k, "start_s": t0,
+                                                                                 "end_s": pytest.approx(t1)}
+        assert rows[0, 0] == pytest.approx(t0) and rows[-1, 0] == pytest.approx(t1)
+        assert metrics["frames"] == len(rows) and metrics["duration_s"] == pytest.approx(t1 - t0)
+        if k > 1:
+            assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
+            assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)
+            assert not [w for w in metrics.get("warnings", []) if "hold window" in w], metrics["warnings"]
+    assert main(["render", str(out / "part-002"), "--out", str(tmp_path / "p2.gif"), "--size", "80x60", "--fps",
+                 "10"]) == 0
+    assert "(6 frames" in capsys.readouterr().out  # 0.5-1.0 s at 10 fps, from the part's start
+    assert main(["plot", str(out / "part-003"), "--out", str(tmp_path / "p3.png")]) == 0
+    assert main(["export", str(out / "part-002"), "--robot", "a", "--out", str(tmp_path / "p2.json")]) == 0
+    capsys.readouterr()
+    traj = json.loads((tmp_path / "p2.json").read_text())
+    header = (out / "part-002" / "joints.csv").read_text().splitlines()[0].split(",")
+    rows = np.loadtxt(out / "part-002" / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert traj["timeLists"][0][0] == 0.02 and traj["timeLists"][0][-1] == pytest.approx(0.5)
+    assert traj["start"][traj["names"].index("HeadYaw")] == rows[0, header.index("a/HeadYaw/cmd")]
 
 
 def test_listen_urls_and_loopback():

@@ -335,9 +335,10 @@ def snapshot_views(robots: tuple[str, ...], strands: bool) -> tuple[View, View]:
     return FRONT, BEHIND
 
 
-def snapshot_times(end: float) -> list[float]:
-    """Four snapshot times [s]: the start, a third, two thirds and the end of a run."""
-    return [0.0, round(end / 3, 2), round(2 * end / 3, 2), round(end, 2)]
+def snapshot_times(end: float, start: float = 0.0) -> list[float]:
+    """Four snapshot times [s]: the start, a third, two thirds and the end of a run (from
+    ``start``: a part of a served run starts later)."""
+    return [start, round(start + (end - start) / 3, 2), round(start + 2 * (end - start) / 3, 2), round(end, 2)]
 
 
 def contact_columns(scalars: dict) -> list[str]:
@@ -354,7 +355,7 @@ def plot_penetration(ax, film: Film, scenario=None) -> None:
     scenario = scenario if scenario is not None else film.scenario
     success = dict(scenario.success) if scenario is not None else {}
     t = film.t()
-    end = float(t[-1]) if len(t) else 0.0
+    start, end = (float(t[0]), float(t[-1])) if len(t) else (0.0, 0.0)  # start: 0, or a served part's
     if "penetration_m" in film.scalars:
         ax.plot(t, 1e3 * film.scalar("penetration_m"), color="tab:red", lw=1.4, label="robot–robot")
     for k, robot in enumerate(_robots_with(film, "self_penetration_m")):
@@ -362,10 +363,10 @@ def plot_penetration(ax, film: Film, scenario=None) -> None:
                 alpha=0.8, label=f"{robot}'s limbs into its own body")
     if "max_penetration_m" in success:
         thr = 1e3 * float(success["max_penetration_m"])
-        plotting.bound(ax, thr, (0.0, end), f"criterion: robot–robot ≤ {thr:g} mm")
+        plotting.bound(ax, thr, (start, end), f"criterion: robot–robot ≤ {thr:g} mm")
     if "max_self_penetration_m" in success:
         thr = 1e3 * float(success["max_self_penetration_m"])
-        plotting.bound(ax, thr, (0.0, end), f"criterion: own body ≤ {thr:g} mm", ls="-.")
+        plotting.bound(ax, thr, (start, end), f"criterion: own body ≤ {thr:g} mm", ls="-.")
     plotting.panel(ax, "penetration depth [mm]")
     plotting.legend(ax)
 
@@ -385,7 +386,7 @@ def plot_contact(ax, film: Film, scenario=None) -> None:
     for pair in (scenario.pairs if scenario is not None else ()):
         if pair.contact is not None and pair.contact.start < end:  # (a run that ended before its hold: none)
             lo, hi = pair.contact.force
-            span = [pair.contact.start, end]
+            span = [max(pair.contact.start, float(t[0])), end]  # from the run's first frame on (a served part's)
             ax.plot(span, [lo, lo], "--", color="0.35", lw=1.0, label=f"squeeze target {lo:g}–{hi:g} N")
             ax.plot(span, [hi, hi], "--", color="0.35", lw=1.0)
     if window is not None:
@@ -407,7 +408,7 @@ def plot_balance(ax, film: Film, scenario=None) -> None:
                 label=f"{robot}'s feet")
     if "max_foot_slip_m" in success and len(t):
         thr = 1e3 * float(success["max_foot_slip_m"])
-        plotting.bound(ax, thr, (0.0, float(t[-1])), f"criterion: ≤ {thr:g} mm")
+        plotting.bound(ax, thr, (float(t[0]), float(t[-1])), f"criterion: ≤ {thr:g} mm")
     plotting.panel(ax, "foot slip on the floor [mm]")
     plotting.legend(ax)
 
@@ -491,7 +492,8 @@ def plot_run(run_dir: Path, out: Path) -> int:
     description = (scenario.description or "").strip().splitlines()
     stopped = _stopped_note(Path(run_dir), end)
     title = f"{scenario.name} ({scenario.mode}{stopped})" + (f": {description[0]}" if description else "")
-    cv = run_figure(film, title, snapshot_times(end), snapshot_views(film.scene.robots, strands))
+    start = film.times[0] if film.times else 0.0  # 0, or where a part of a served run starts
+    cv = run_figure(film, title, snapshot_times(end, start), snapshot_views(film.scene.robots, strands))
     try:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         return cv.save(Path(out))

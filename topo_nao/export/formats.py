@@ -94,6 +94,9 @@ def run_ended_early(run_dir: Path) -> str | None:
     if not isinstance(status, str) or status == "completed":
         return None
     t = metrics.get("duration_s")
+    start = (metrics.get("part") or {}).get("start_s", 0.0) if isinstance(metrics.get("part"), dict) else 0.0
+    if isinstance(t, (int, float)) and isinstance(start, (int, float)) and not isinstance(t, bool):
+        t += start  # a part of a served run: its times are the served run's, from its start
     at = f" at t = {t:.2f} s" if isinstance(t, (int, float)) and not isinstance(t, bool) else ""
     reason = metrics.get("reason")
     return f"{status}{at}" + (f" ({reason})" if isinstance(reason, str) and reason and reason != status else "")
@@ -106,7 +109,8 @@ SOURCES = ("cmd", "meas")
 
 def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Trajectory:
     """The trajectory of one Nao of a run: its 25 motors' ``cmd`` (servo targets) or
-    ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``.
+    ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``, timed
+    from frame 0 (a part of a served run, whose times start later, plays from its start).
 
     Raises:
         ValueError: ``source`` is neither ``cmd`` nor ``meas``.
@@ -129,8 +133,11 @@ def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Tr
         if key not in header:
             raise InputError([f"{path}: (header): no column {key!r}"])
         cols.append(header.index(key))
+    times = rows[:, 0]
+    if len(times) and times[0] != 0.0:  # a part of a served run starts later: its keys from its first frame
+        times = np.round(times - times[0], 9)
     try:
-        return from_frames(NAOQI_MOTORS, rows[:, 0], rows[:, cols])
+        return from_frames(NAOQI_MOTORS, times, rows[:, cols])
     except TrajectoryError as exc:
         raise InputError([f"{path}: {exc}"]) from None
 

@@ -19,7 +19,10 @@ The run ends at ``duration`` or on a stop signal (Ctrl-C, SIGTERM, SIGHUP:
 run directory as ``topo-nao run`` does (no recording). Memory is
 bounded: the run's tables cover at most `PART_S` of simulated time; a longer run writes
 each part as a run directory of its own, ``OUT/part-001``, … (each judged over its own
-span), else the one part is ``OUT`` itself.
+span), else the one part is ``OUT`` itself. A part's times are the served run's (from its
+start): its scenario.yaml is the served scenario up to the part's end, with the part's span
+as hold window after the first (`Server._part_scenario`); the frame that ends a part starts
+the next; a last part too short to judge is not written, the one before goes on to the end.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -42,6 +46,7 @@ from topo_nao.naoqi.hub import Hub
 from topo_nao.robots.catalog import keyframe_joint_values
 from topo_nao.robots.nao_limits import ACTUATED_JOINT_NAMES
 from topo_nao.scenario import Scenario
+from topo_nao.scenario.timing import MIN_WINDOW_FRAMES
 from topo_nao.sim.stop_signals import StopAtFrameBoundary, reason_of, stop_deferred
 
 PART_S = 120.0
@@ -91,12 +96,17 @@ def posture_targets() -> dict[str, np.ndarray]:
 
 @dataclasses.dataclass
 class ServeResult:
-    """Outcome of a served run: its (last part's) metrics, exit code, run directory, parts."""
+    """Outcome of a served run: its (last part's) metrics, exit code (0 when every part met
+    the criteria), (last part's) run directory, parts."""
 
     metrics: dict
     exit_code: int
     out_dir: Path
     parts: list[Path]
+    outcomes: list[dict] = dataclasses.field(default_factory=list)
+    """Per part (none for a run in one part): its number, span [s], status and success."""
+    simulated_s: float = 0.0
+    """Simulated time [s] of the whole served run (its last frame recorded)."""
 
 
 class Server:
@@ -118,8 +128,10 @@ class Server:
         self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
         self.speed = speed
         self.duration = duration
-        part = PART_S if duration is None else min(duration, PART_S)
-        self.served = driven_scenario(scenario, robots, file, part)
+        self._part_frames = max(MIN_WINDOW_FRAMES, round(PART_S / scenario.control_dt))
+        """Frames of simulated time [s] one part covers (its last frame is the next part's first)."""
+        part = self._part_frames * scenario.control_dt
+        self.served = driven_scenario(scenario, robots, file, part if duration is None else min(duration, part))
         postures = posture_targets()
         self.drives = [ClientDrive(r, postures) for r in robots]
         self.sim = Simulation(self.served, drives=self.drives)
@@ -133,6 +145,15 @@ class Server:
         self.sessions: list = []
         self.endpoints: list[str] = []
         self.parts: list[Path] = []
+        self.outcomes: list[dict] = []
+        """The metrics of the parts written, in order."""
+        self._first = 0
+        """The frame the current part starts at."""
+        self._part_wall0: float | None = None
+        self._grace_wall0 = 0.0
+        self._grace = None
+        """The part before the current one (its record), while the current one holds fewer
+        than MIN_WINDOW_FRAMES frames: a run ending then carries it on to the end instead."""
         self.reregistered = 0
 
     def listen(self, url: str = DEFAULT_LISTEN) -> list[str]:
@@ -203,7 +224,7 @@ class Server:
         out_dir = make_dir(self.out_dir) if self.out_dir is not None else timestamped_dir(f"{self.served.name}-serve")
         self.out_dir = out_dir
         total = None if self.duration is None else round(self.duration / self.served.control_dt)
-        part_frames = round(min(PART_S, self.duration or PART_S) / self.served.control_dt)
+        part_frames = self._part_frames
         stop = StopAtFrameBoundary()  # SIGINT, SIGTERM, SIGHUP: stop after the frame
         status, reason = "completed", None
         handle = self._viewer() if viewer else None
@@ -215,16 +236,20 @@ class Server:
                         hub.answer_metrics(sim.time, json.dumps({"status": "waiting for the first command",
                                                                  "duration_s": 0.0, "frames": 0}))
             wall0, sim0, lag = time.perf_counter(), sim.time, 0
+            self._part_wall0 = wall0  # the wall time each part took starts here (wall0 paces, shifted by lags)
             while not stop.requested and (total is None or sim.frame < total):
-                if sim.frame and sim.frame % part_frames == 0:
-                    self._new_part(out_dir)
                 targets = hub.targets_at(sim.time)
-                try:
-                    result = sim.step(targets or None)
-                except RuntimeError:
-                    why = sim.divergence()
-                    if why is None:
-                        raise
+                result = sim.begin_frame(targets or None)  # this frame solved and recorded
+                if self._grace is not None:  # the part before, while this one is too short to judge
+                    if sim.frame - self._first + 1 < MIN_WINDOW_FRAMES:
+                        sim.observe_into(self._grace)
+                    else:
+                        self._grace = None
+                if sim.frame - self._first == part_frames:  # it ends this part and starts the next
+                    self._new_part(out_dir)
+                sim.advance(result)
+                why = sim.divergence()
+                if why is not None:
                     status, reason = "diverged", f"{why} (t = {sim.time:.3f} s)"
                     break
                 hub.observe(sim.time, result.pairs)
@@ -283,46 +308,121 @@ class Server:
 
         return mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
 
-    def _new_part(self, out_dir: Path) -> None:
-        """Write the part that is full and start the next (a fresh observer; its hold
-        window is the new part's span)."""
-        from topo_nao.observe.observer import RunObserver
+    def _part_scenario(self, t0: float, t1: float) -> Scenario:
+        """The scenario a part's record is judged against and its scenario.yaml says: the
+        served scenario up to the part's end ``t1`` (its ``duration``: times are the served
+        run's, from its start), and a hold window its span makes sense of: the first part's
+        the scenario's own, every later part its whole span [t0, t1]."""
+        t0, t1 = round(float(t0), 9), round(float(t1), 9)  # frame · control_dt, without its last bits
+        if t0 <= 0.0:
+            return dataclasses.replace(self.served, duration=t1)
+        return dataclasses.replace(self.served, duration=t1, success={**self.served.success, "hold_window": (t0, t1)})
 
+    def _part_dir(self, out_dir: Path, number: int) -> Path:
+        return out_dir / f"part-{number:03d}"
+
+    def _new_part(self, out_dir: Path) -> None:
+        """Write the part that this frame (observed) ends, and start the next from it: the
+        frame is the last of the one and the first of the other. The part written is kept
+        (`_grace`) until the next one holds MIN_WINDOW_FRAMES frames, to be carried on to the
+        end instead when the run ends before."""
         sim = self.sim
-        part = out_dir / f"part-{len(self.parts) + 1:03d}"
+        dt = self.served.control_dt
+        number = len(self.parts) + 1
+        part = self._part_dir(out_dir, number)
+        now = time.perf_counter()
         with stop_deferred():
-            sim.write_outputs(part, sim.results("completed", 0.0))
+            metrics = self._part_metrics(sim.results("completed", now - self._part_wall0), number, self._first * dt,
+                                         sim.frame * dt)
+            sim.write_outputs(part, metrics)
+        self._grace_wall0, self._part_wall0 = self._part_wall0, now
         self.parts.append(part)
-        t0 = sim.time
-        sim.scenario = dataclasses.replace(self.served, success={**self.served.success, "hold_window": (t0, t0 + PART_S)})
-        sim.observer = RunObserver(sim.model, sim.data, sim.scenario)
+        self.outcomes.append(metrics)
+        t0 = sim.frame * dt
+        t1 = t0 + self._part_frames * dt
+        if self.duration is not None:
+            t1 = min(t1, round(self.duration / dt) * dt)
+        self._grace = sim.new_record(self._part_scenario(t0, t1), frames=self._part_frames)
+        self._first = sim.frame
+
+    def _part_metrics(self, metrics: dict, number: int, t0: float, t1: float) -> dict:
+        """A part's metrics.json: with ``part`` (its number and span [s], on the served run's
+        clock) when the run has parts."""
+        metrics["part"] = {"number": number, "start_s": round(t0, 9), "end_s": round(t1, 9)}
+        return metrics
 
     def _finish(self, out_dir: Path, status: str, reason: str | None, wall: float) -> ServeResult:
         sim = self.sim
-        if status == "completed":
+        dt = self.served.control_dt
+        completed = status == "completed"
+        last = sim.frame if completed else max(sim.frame - 1, 0)  # the last frame recorded (finish: the final state)
+        number = len(self.parts) + 1
+        if self._grace is not None and last - self._first + 1 < MIN_WINDOW_FRAMES:
+            # the last part would be too short to judge (and to draw): the part before goes on to the end
+            written = self.parts.pop()
+            previous = self.outcomes.pop()["part"]
+            number, t0 = previous["number"], previous["start_s"]
+            sim.resume_record(self._grace, self._part_scenario(t0, last * dt))
+            self._part_wall0 = self._grace_wall0
+            if not self.parts:  # the first part goes on to the end: the one part, OUT itself
+                shutil.rmtree(written, ignore_errors=True)
+        else:
+            t0 = self._first * dt
+            if completed and abs(last * dt - sim.scenario.duration) > 1e-9:  # ended before the end planned
+                shortened = self._part_scenario(t0, last * dt)
+                if self._window_fits(shortened):
+                    sim.extend_record(shortened)
+        if self._part_wall0 is not None:  # the wall time of this part (of the run, in one part)
+            wall = time.perf_counter() - self._part_wall0
+        if completed:
             metrics = sim.finish(targets=self.hub.targets_at(sim.time) or None)  # the final state, as `run` ends
+            metrics["wall_s"] = wall
+            metrics["realtime_factor"] = metrics["duration_s"] / wall if wall > 0 else None
         else:
             metrics = sim.results(status, wall, reason=reason)
         metrics["served"] = {r.name: {"endpoint": e, "calls": r.calls, "errors": r.errors}
                              for r, e in zip(self.robots, self.endpoints or [""] * len(self.robots))}
         where = out_dir
         if self.parts:
-            where = out_dir / f"part-{len(self.parts) + 1:03d}"
+            where = self._part_dir(out_dir, number)
+            self._part_metrics(metrics, number, t0, last * dt)
             self.parts.append(where)
+            self.outcomes.append(metrics)
         with stop_deferred():
             sim.write_outputs(where, metrics)
         if status != "completed":
             code = EXIT_ABORTED
+        elif all(m["success"] for m in self.outcomes or [metrics]):  # every part met the criteria
+            code = EXIT_SUCCESS
         else:
-            code = EXIT_SUCCESS if metrics["success"] else EXIT_MISSED
-        return ServeResult(metrics, code, where, list(self.parts))
+            code = EXIT_MISSED
+        return ServeResult(metrics, code, where, list(self.parts), [self._outcome(m) for m in self.outcomes],
+                           last * dt)
+
+    @staticmethod
+    def _outcome(metrics: dict) -> dict:
+        part = metrics.get("part", {})
+        return {"number": part.get("number"), "start_s": part.get("start_s"), "end_s": part.get("end_s"),
+                "status": metrics["status"], "success": metrics["success"]}
+
+    def _window_fits(self, scenario: Scenario) -> bool:
+        """Whether ``scenario``'s hold window, when the scenario sets one, holds the frames a
+        scenario file's must (else the part keeps the end planned, as an aborted run does)."""
+        given = scenario.success.get("hold_window")
+        if given is None:
+            return True
+        from topo_nao.scenario.timing import frames_in
+
+        t1 = scenario.duration if given[1] is None else given[1]
+        return given[0] < t1 and frames_in(given[0], t1, scenario.duration, scenario.control_dt) >= MIN_WINDOW_FRAMES
 
     def _abort(self, out_dir: Path, exc: BaseException) -> None:
         logged = write_error_log(out_dir, exc) is not None
         reason = one_line(f"{type(exc).__name__}: {exc}")[:300]
+        where = self._part_dir(out_dir, len(self.parts) + 1) if self.parts else out_dir
         try:
             with stop_deferred():
-                self.sim.write_outputs(out_dir, self.sim.results("aborted", 0.0, reason=f"internal error: {reason}"))
+                self.sim.write_outputs(where, self.sim.results("aborted", 0.0, reason=f"internal error: {reason}"))
         except BaseException:  # noqa: BLE001 - the outputs themselves may be what fails
             pass
         raise RunAborted(reason, out_dir, logged) from exc

@@ -200,9 +200,12 @@ class RunObserver:
             contacts; ``necks``, ``tangles`` and ``segment_writhe`` empty), the same values
             as with the record; `summary` and the tables then raise (a Gymnasium step,
             :mod:`topo_nao.envs`, which returns those values alone).
+        frames: the frames to preallocate the tables for (default: the scenario's duration's;
+            a record of part of a run, ``topo-nao serve``'s, gives the part's).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, records: bool = True):
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, records: bool = True,
+                 frames: int | None = None):
         sc = scenario
         self.model, self.data = model, data
         self.scenario = sc
@@ -248,9 +251,16 @@ class RunObserver:
         self._path_signs = self._tangle_selectors()
         self._pair_blocks = self._path_pair_blocks() if self.records else None
         """Per controlled pair, (rows, columns, signs) of its writhe matrix in its robot pair's matrix."""
-        frames = round(sc.duration / sc.control_dt)
+        frames = round(sc.duration / sc.control_dt) if frames is None else int(frames)
         self.series = Table(self._series_columns(), frames + 2) if self.records else None
         self.joints = JointLog(model, names, self.dynamic, frames + 1) if self.records else None
+
+    def extend(self, scenario: Scenario) -> None:
+        """Judge the record against ``scenario`` from now on: the same scene and robots, an
+        end (duration) and hold window of its own (a record a loop carried on past, or ended
+        before, the end it was started for: ``topo-nao serve``'s last part)."""
+        self.scenario = scenario
+        self._window = scenario.hold_window()
 
     # ------------------------------------------------------------------ per frame
 

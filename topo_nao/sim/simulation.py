@@ -18,6 +18,7 @@ into its run directory; results are written atomically.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -51,6 +52,18 @@ from topo_nao.topology import TopologyCoordinates
 
 _RESET_WARNING_IDS = np.array([int(mujoco.mjtWarning.__members__[name]) for name in STATE_RESET_WARNINGS])
 """Indices of :data:`~topo_nao.observe.results.STATE_RESET_WARNINGS` in MjData's warning counters."""
+
+
+
+@dataclasses.dataclass(frozen=True)
+class RunRecord:
+    """A run's record (`Simulation.new_record`): the scenario it is judged against, its
+    observer (meters, tables), stall diagnosis and the diagnosis's hold window [s]."""
+
+    scenario: Scenario
+    observer: RunObserver
+    diagnosis: StallDiagnosis
+    window: tuple[float, float]
 
 
 class Simulation:
@@ -154,6 +167,8 @@ class Simulation:
         self._next_frame = 0
         self._observed_frame = -1  # the last frame _solve_and_observe recorded
         self.last_observation = None  # the observer's FrameObservation of the latest frame
+        self.last_frame: ControlFrame | None = None
+        """What the observer was handed of the latest frame (`observe_into` hands it on)."""
         self._last_physics_ms = 0.0
         self._created = time.perf_counter()
 
@@ -230,10 +245,11 @@ class Simulation:
         if self.observer.records and t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
             self.diagnosis.add(t, result, {key: c.count > 0 for key, c in self.contacts.items()})
         pushes = self.pushes
-        observed = self.observer.observe(ControlFrame(
+        self.last_frame = frame = ControlFrame(
             k, t, result, self._last_physics_ms, self.contacts, push_force_n=pushes.magnitude(t) if pushes else None,
             disturbances=pushes.arrows(self.data, t) if pushes else (), yields=self.hold_yields,
-            squeeze_at_cap=self._squeeze_at_cap()))
+            squeeze_at_cap=self._squeeze_at_cap())
+        observed = self.observer.observe(frame)
         self.last_observation = observed
         if recorders:
             record = self.observer.frame_record(observed)
@@ -348,6 +364,47 @@ class Simulation:
             results.replace_previous_run(Path(out_dir))  # not mixed with an earlier run's files
             self.write_outputs(Path(out_dir), metrics)
         return metrics
+
+    # ------------------------------------------------------------------ records in parts
+
+    def new_record(self, scenario: Scenario, frames: int | None = None) -> RunRecord:
+        """Start a fresh record of the run from the frame last observed, judged against
+        ``scenario`` (this scene and robots; an end and hold window of its own): a new
+        observer (its meters start from the current state; ``frames`` rows preallocated, as
+        `RunObserver`) that observes that frame again as its first, and a new stall diagnosis.
+        For a loop that writes its record in parts (``topo-nao serve``; call it between
+        `begin_frame` and `advance`). Returns the record it replaces (`observe_into`,
+        `resume_record`)."""
+        old = RunRecord(self.scenario, self.observer, self.diagnosis, self._diagnosis_window)
+        self.scenario = scenario
+        self.observer = RunObserver(self.model, self.data, scenario, frames=frames)
+        self.diagnosis = StallDiagnosis(self.controller)
+        self._diagnosis_window = scenario.hold_window()
+        self.observe_into(RunRecord(scenario, self.observer, self.diagnosis, self._diagnosis_window))
+        return old
+
+    def observe_into(self, record: RunRecord) -> None:
+        """Hand the frame last observed to another record's observer (and diagnosis) too."""
+        frame = self.last_frame
+        if frame is None:
+            return
+        t0, t1 = record.window
+        if t0 - 1e-9 <= frame.time <= t1 + 1e-9:
+            record.diagnosis.add(frame.time, frame.result, {key: c.count > 0 for key, c in frame.contacts.items()})
+        record.observer.observe(frame)
+
+    def resume_record(self, record: RunRecord, scenario: Scenario | None = None) -> None:
+        """Make ``record`` the run's record again (the current one is dropped), judged from
+        now on against ``scenario`` when given (`RunObserver.extend`): a part carried on to
+        the end when the part after it would be too short to judge."""
+        scenario = scenario or record.scenario
+        record.observer.extend(scenario)
+        self.scenario, self.observer, self.diagnosis = scenario, record.observer, record.diagnosis
+        self._diagnosis_window = scenario.hold_window()
+
+    def extend_record(self, scenario: Scenario) -> None:
+        """Judge the current record against ``scenario`` (its end and hold window) from now on."""
+        self.resume_record(RunRecord(self.scenario, self.observer, self.diagnosis, self._diagnosis_window), scenario)
 
     # ------------------------------------------------------------------ advancing the state
 

@@ -2,7 +2,8 @@
 offscreen renderer and written as MP4, WebM or GIF.
 
 Frame k of a video at ``fps`` shows the control frame nearest t = k / fps [s], from t = 0
-to the run's last frame: ``floor(t_end · fps) + 1`` frames. The camera is fixed for the
+to the run's last frame: ``floor(t_end · fps) + 1`` frames (a part of a served run, whose
+times start later, from its first frame). The camera is fixed for the
 whole video: a named one (:data:`~topo_nao.video.offscreen.CAMERAS`) or a free one
 (azimuth, elevation, distance), aimed at the middle of the box that holds both robots over
 the whole run and, unless a distance is given, just far enough for that box to fit.
@@ -80,10 +81,11 @@ def camera_view(camera: str | None = None, azimuth: float | None = None, elevati
 
 
 def frame_indices(times: np.ndarray, fps: float) -> np.ndarray:
-    """For each video frame k (t = k / fps, 0 ≤ t ≤ the last time), the nearest row of
-    ``times`` (frames,) [s]."""
-    n = math.floor(float(times[-1]) * fps + 1e-9) + 1
-    wanted = np.arange(n) / fps
+    """For each video frame k (t = t_0 + k / fps, t_0 ≤ t ≤ the last time, t_0 the first
+    row's: 0, or a served run's part's start), the nearest row of ``times`` (frames,) [s]."""
+    start = float(times[0])  # 0, or where a part of a served run starts
+    n = math.floor((float(times[-1]) - start) * fps + 1e-9) + 1
+    wanted = start + np.arange(n) / fps
     right = np.clip(np.searchsorted(times, wanted), 1, len(times) - 1)
     left = right - 1
     return np.where(np.abs(times[right] - wanted) < np.abs(wanted - times[left]), right, left) if len(times) > 1 \

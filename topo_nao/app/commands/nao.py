@@ -117,14 +117,35 @@ def serve(args) -> int:
     server = Server(scenario, robots, file, speed=args.speed, duration=args.duration, out_dir=args.out)
     server.listen(args.listen)
     result = server.run(viewer=args.viewer)
+    if result.outcomes:  # in parts: the whole served run, each part, then the last part's summary
+        for line in _parts_lines(result):
+            print(line)
     for line in result_lines(result.metrics):
         print(line)
     for robot, entry in result.metrics.get("served", {}).items():
         print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error")
-    print(f"run directory: {result.out_dir}" + (f" ({len(result.parts)} parts)" if result.parts else ""))
+    where = server.out_dir if result.parts else result.out_dir  # in parts: the folder of them all
+    print(f"run directory: {where}" + (f" ({len(result.parts)} parts, {result.parts[0].name} to "
+                                      f"{result.parts[-1].name})" if result.parts else ""))
     if result.exit_code == EXIT_ABORTED:  # diverged or stopped before --duration: the exit code's one line
-        print(aborted_line("serve", result.metrics, result.out_dir), file=sys.stderr)
+        print(aborted_line("serve", result.metrics, where), file=sys.stderr)
     return result.exit_code
+
+
+def _parts_lines(result) -> list[str]:
+    """A served run in parts: its status and simulated time, whether every part met the
+    criteria, one line per part, then the heading of the last part's summary."""
+    outcomes = result.outcomes
+    judged = [o["success"] for o in outcomes]
+    success = False if False in judged else (None if None in judged else True)
+    missed = [f"part-{o['number']:03d}" for o in outcomes if o["success"] is False]
+    last = outcomes[-1]
+    lines = [f"served run: status {last['status']}, {result.simulated_s:.2f} s simulated in {len(outcomes)} parts, "
+             f"success {success}" + (f" (missed in {', '.join(missed)})" if missed else "")]
+    lines += [f"  part-{o['number']:03d}: {o['start_s']:.2f}-{o['end_s']:.2f} s, status {o['status']}, success "
+              f"{o['success']}" for o in outcomes]
+    lines.append(f"the last part's summary (part-{last['number']:03d}, {last['start_s']:.2f}-{last['end_s']:.2f} s):")
+    return lines
 
 
 def play(args) -> int:
