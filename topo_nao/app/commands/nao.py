@@ -8,8 +8,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from topo_nao.app.commands.terminal import result_lines
-from topo_nao.errors import EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
+from topo_nao.app.commands.terminal import aborted_line, result_lines
+from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_MISSED, EXIT_SUCCESS, OutputError, one_line
 
 
 def export(args) -> int:
@@ -101,6 +101,13 @@ def serve(args) -> int:
 
     parse_listen(args.listen)
     scenario = load_scenario(args.scenario)
+    if args.duration is not None:  # whole control frames, as `run --duration` (the same check)
+        from topo_nao.errors import ScenarioError
+        from topo_nao.scenario.parse import whole_frames_problem
+
+        problem = whole_frames_problem(args.duration, scenario.control_dt)
+        if problem is not None:
+            raise ScenarioError([f"--duration: {problem}"])
     robots = args.robots or [scenario.robots[0].name]
     file = scenario.source.name if scenario.source else args.scenario
     if args.out is not None:
@@ -111,12 +118,35 @@ def serve(args) -> int:
                     given_as="--robot")
     server.listen(args.listen)
     result = server.run(viewer=args.viewer)
+    if result.outcomes:  # in parts: the whole served run, each part, then the last part's summary
+        for line in _parts_lines(result):
+            print(line)
     for line in result_lines(result.metrics):
         print(line)
     for robot, entry in result.metrics.get("served", {}).items():
         print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error")
-    print(f"run directory: {result.out_dir}" + (f" ({len(result.parts)} parts)" if result.parts else ""))
+    where = server.out_dir if result.parts else result.out_dir  # in parts: the folder of them all
+    print(f"run directory: {where}" + (f" ({len(result.parts)} parts, {result.parts[0].name} to "
+                                      f"{result.parts[-1].name})" if result.parts else ""))
+    if result.exit_code == EXIT_ABORTED:  # diverged or stopped before --duration: the exit code's one line
+        print(aborted_line("serve", result.metrics, where), file=sys.stderr)
     return result.exit_code
+
+
+def _parts_lines(result) -> list[str]:
+    """A served run in parts: its status and simulated time, whether every part met the
+    criteria, one line per part, then the heading of the last part's summary."""
+    outcomes = result.outcomes
+    judged = [o["success"] for o in outcomes]
+    success = False if False in judged else (None if None in judged else True)
+    missed = [f"part-{o['number']:03d}" for o in outcomes if o["success"] is False]
+    last = outcomes[-1]
+    lines = [f"served run: status {last['status']}, {result.simulated_s:.2f} s simulated in {len(outcomes)} parts, "
+             f"success {success}" + (f" (missed in {', '.join(missed)})" if missed else "")]
+    lines += [f"  part-{o['number']:03d}: {o['start_s']:.2f}-{o['end_s']:.2f} s, status {o['status']}, success "
+              f"{o['success']}" for o in outcomes]
+    lines.append(f"the last part's summary (part-{last['number']:03d}, {last['start_s']:.2f}-{last['end_s']:.2f} s):")
+    return lines
 
 
 def play(args) -> int:
