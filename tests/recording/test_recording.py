@@ -308,6 +308,28 @@ def test_close_after_interrupt_keeps_frames(tmp_path, scene, frames):
     recorder.close()  # idempotent
 
 
+def test_close_without_waiting_then_close_completes_the_file(tmp_path, scene, frames):
+    """close(wait=False) sends what is buffered and leaves the file's writer to finish (a
+    run writes its results meanwhile): logging is refused from then on; close() then waits
+    and writes the footer, and the file holds what a plain close() writes."""
+    waited, later = tmp_path / "waited.rrd", tmp_path / "later.rrd"
+    for path, waits in ((waited, (True,)), (later, (False, False, True))):
+        recorder = RerunRecorder(path, recording_id="same", flush_every=16)
+        recorder.start(scene)
+        for frame in frames:
+            recorder.log_frame(frame)
+        for wait in waits:
+            recorder.close(wait=wait)
+            with pytest.raises(RuntimeError, match="close"):
+                recorder.log_frame(frames[0])
+    RrdReader(later).store()  # the footer is there
+    a, b = _read(waited), _read(later)
+    assert set(a) == set(b)
+    for entity in ("topology/hold/writhe", "world/a/torso", "metrics/zmp_margin_m/b", "topology/hold/writhe_matrix"):
+        for column in ("frame", "Scalars:scalars", "Transform3D:translation", "Tensor:data"):
+            np.testing.assert_equal(_column(a, entity, column), _column(b, entity, column), err_msg=f"{entity} {column}")
+
+
 def test_close_without_frames_or_start(tmp_path, scene):
     started = tmp_path / "started.rrd"
     recorder = RerunRecorder(started)

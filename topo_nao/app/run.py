@@ -11,10 +11,11 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 
 from topo_nao.errors import RunAborted, one_line
-from topo_nao.observe.records import FrameRecord, Recorder, SceneInfo
+from topo_nao.observe.records import FrameRecord, SceneInfo
 from topo_nao.observe.results import replace_previous_run
 from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.app.outputs import check_run_out_dir, make_dir, timestamped_dir, write_error_log
@@ -24,6 +25,9 @@ from topo_nao.app.progress import ProgressBar
 from topo_nao.scenario import Scenario
 from topo_nao.sim.simulation import Simulation
 from topo_nao.sim.stop_signals import reason_of, stop_deferred
+
+if TYPE_CHECKING:
+    from topo_nao.recording import RerunRecorder
 
 
 @dataclass(frozen=True)
@@ -133,7 +137,7 @@ def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
 def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list, *, viewer,
             progress, log) -> RunResult:
     """run_scenario's body once the run directory exists."""
-    recorders: list[Recorder] = []
+    recorders: list[_EveryNth] = []
     if scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
         recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every))
@@ -147,6 +151,18 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
         else:
             import mujoco.viewer
             handle = mujoco.viewer.launch_passive(sim.model, sim.data)
+    try:
+        return _run_recorded(sim, scenario, out_dir, variant_sims, peer_sims, recorders, bar, handle, log)
+    finally:  # the recording's file is complete once the run returns, whatever happened (idempotent)
+        for r in recorders:
+            r.finish()
+
+
+def _run_recorded(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list,
+                  recorders: list, bar, handle, log) -> RunResult:
+    """The run, its peers and variants and its results; the recorders' files are finished
+    after the results are written (their writers encode meanwhile), and by the caller
+    whatever happens."""
     try:
         status, wall = sim.run(recorders, bar, handle)
     finally:
@@ -174,6 +190,8 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
     try:
         with stop_deferred():  # a stop signal now waits until every result file is written
             sim.write_outputs(out_dir, metrics)
+            for r in recorders:  # the recording's writer has encoded meanwhile: its wait is what is left
+                r.finish()
     except KeyboardInterrupt as stop:  # it came while they were written: they are whole, and kept
         log(f"topo-nao: {reason_of(stop)} after the run's results were written (they are complete)")
     if status != "completed":
@@ -184,9 +202,11 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
 
 
 class _EveryNth:
-    """Forwards every n-th frame (and always the last) to a recorder."""
+    """Forwards every n-th frame (and always the last) to a recorder. Its ``close`` (at the
+    end of the frame loop) sends what is buffered without waiting for the file's writer;
+    ``finish`` (once the run's results are written) waits and completes the file."""
 
-    def __init__(self, recorder: Recorder, every: int):
+    def __init__(self, recorder: RerunRecorder, every: int):
         self.recorder = recorder
         self.every = max(1, every)
         self._last = None
@@ -204,4 +224,8 @@ class _EveryNth:
     def close(self) -> None:
         if self._last is not None:
             self.recorder.log_frame(self._last)
+            self._last = None
+        self.recorder.close(wait=False)
+
+    def finish(self) -> None:
         self.recorder.close()

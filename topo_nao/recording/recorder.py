@@ -55,6 +55,7 @@ class RerunRecorder:
         self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
         self._started = False
         self._closed = False
+        self._finished = False
         self._scene: SceneInfo | None = None
         self._window: FrameWindow | None = None
         self._pushing: set[int] = set()
@@ -115,18 +116,37 @@ class RerunRecorder:
                 rec.log(entity, rr.Clear(recursive=False))
                 self._pushing.discard(k)
 
-    def close(self) -> None:
-        """Send what is buffered, write the file's footer and close it. Idempotent."""
-        if self._closed:
+    def close(self, *, wait: bool = True) -> None:
+        """Send what is buffered, write the file's footer and close it. Idempotent.
+
+        ``wait=False`` only sends what is buffered and returns: the SDK's file writer (its own
+        thread) goes on encoding the chunks, ~13 ms for a 4 s run's window, most of a short
+        run's recording cost, while the caller does other work (the run writes its results
+        meanwhile); the file is complete only once ``close()`` (``wait=True``, the default)
+        has been called, which then waits for the writer and writes the footer. Logging
+        after either is refused."""
+        if not self._closed:
+            try:
+                if not self._started:
+                    self._rec.save(self.path)  # never started: still leave a valid (empty) file
+                else:
+                    self.flush()
+            except BaseException:
+                self._closed = True
+                self._finish()
+                raise
+            self._closed = True
+        if wait:
+            self._finish()
+
+    def _finish(self) -> None:
+        """Wait for the file writer, write the footer and close the file (once)."""
+        if self._finished:
             return
+        self._finished = True
         try:
-            if not self._started:
-                self._rec.save(self.path)  # never started: still leave a valid (empty) file
-            else:
-                self.flush()
             self._rec.flush()
         finally:
-            self._closed = True
             self._rec.disconnect()
 
     def __enter__(self) -> RerunRecorder:
