@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import defaultdict
 
@@ -330,6 +331,36 @@ def test_close_without_waiting_then_close_completes_the_file(tmp_path, scene, fr
             np.testing.assert_equal(_column(a, entity, column), _column(b, entity, column), err_msg=f"{entity} {column}")
 
 
+def test_scalar_names_that_come_and_go_read_back_in_their_rows(tmp_path, scene, frames):
+    """A scalar missing from some frames is NaN there, one that appears later is NaN before
+    it, and a frame's dict in another order lands in the same columns (the window keeps
+    the columns of a run's usual names as one slice)."""
+    shuffled = []
+    for frame in frames[:20]:
+        scalars = dict(frame.scalars)
+        k = frame.frame
+        if k % 4 == 1:
+            del scalars["penetration_m"]
+        if k >= 7:
+            scalars["late"] = float(k)
+        if k % 3 == 2:
+            scalars = dict(reversed(list(scalars.items())))
+        shuffled.append(dataclasses.replace(frame, scalars=scalars))
+    path = tmp_path / "r.rrd"
+    with RerunRecorder(path, flush_every=8) as recorder:  # windows of 8: names change within and across them
+        recorder.start(scene)
+        for frame in shuffled:
+            recorder.log_frame(frame)
+    chunks = _read(path)
+    def logged(entity):
+        return [v[0] for v in _column(chunks, entity, "Scalars:scalars")]
+    expected = [math.nan if k % 4 == 1 else 0.001 * k for k in range(20)]
+    assert logged("metrics/penetration_m") == pytest.approx(expected, nan_ok=True)
+    assert logged("metrics/late") == pytest.approx([math.nan] * 7 + [float(k) for k in range(7, 20)], nan_ok=True)
+    assert logged("timing/control") == pytest.approx([1.0 + 0.01 * k for k in range(20)])
+    assert _column(chunks, "metrics/late", "frame") == list(range(20))
+
+
 def test_close_without_frames_or_start(tmp_path, scene):
     started = tmp_path / "started.rrd"
     recorder = RerunRecorder(started)
@@ -437,6 +468,22 @@ def test_transform_columns_are_the_sdks_own_encoding():
     assert [c.component_descriptor() for c in ours] == [c.component_descriptor() for c in sdk]
     for mine, theirs in zip(ours, sdk):
         assert mine.as_arrow_array().equals(theirs.as_arrow_array())
+
+
+def test_pose_columns_of_many_bodies_are_each_body_s_own():
+    """``TransformColumns.bodies`` (one arrow array per component for all bodies, a slice
+    each) gives every body the columns ``columns`` builds for it alone."""
+    from topo_nao.recording.columns import TransformColumns
+
+    rng = np.random.default_rng(3)
+    translation = rng.normal(size=(5, 7, 3)).astype(np.float32)
+    quaternion = rng.normal(size=(5, 7, 4)).astype(np.float32)
+    columns = TransformColumns()
+    for k, body in enumerate(columns.bodies(translation, quaternion)):
+        alone = columns.columns(translation[k].copy(), quaternion[k].copy())
+        assert [c.component_descriptor() for c in body] == [c.component_descriptor() for c in alone]
+        for mine, theirs in zip(body, alone):
+            assert mine.as_arrow_array().equals(theirs.as_arrow_array()), k
 
 
 def test_scalar_and_strip_columns_are_the_sdks_own_encoding():

@@ -326,11 +326,11 @@ class RunObserver:
         skeleton's poses now (call it before the state advances)."""
         d = self.data
         tangles, segments = (obs.tangles, obs.segment_writhe) if self.scenario.recording.tree_tangles else ({}, {})
-        return FrameRecord(
-            frame=obs.frame, time=obs.time, body_xpos=d.xpos.copy(), body_xquat=d.xquat.copy(),
-            skeleton_points=self.observed.skeleton.points.copy(), pairs=obs.pairs, tangles=tangles,
-            segment_writhe=segments, scalars=obs.scalars(), qp_status=obs.qp_status,
-            disturbances=obs.disturbances)
+        return _frozen(FrameRecord, {
+            "frame": obs.frame, "time": obs.time, "body_xpos": d.xpos.copy(), "body_xquat": d.xquat.copy(),
+            "skeleton_points": self.observed.skeleton.points.copy(), "pairs": obs.pairs, "tangles": tangles,
+            "segment_writhe": segments, "scalars": obs.scalars(), "qp_status": obs.qp_status,
+            "disturbances": obs.disturbances})
 
     def scene_info(self) -> SceneInfo:
         """The static description a recorder starts with."""

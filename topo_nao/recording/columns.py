@@ -124,11 +124,19 @@ class TransformColumns:
     def columns(self, translation: np.ndarray, quaternion: np.ndarray) -> list:
         """One pose per row: translation (n, 3) [m], quaternion (n, 4) xyzw, float32 (the
         arrays are wrapped, not copied: hand over copies)."""
+        return self.bodies(translation[None], quaternion[None])[0]
+
+    def bodies(self, translation: np.ndarray, quaternion: np.ndarray) -> list[list]:
+        """:meth:`columns` of many bodies at once: translation (B, n, 3), quaternion (B, n,
+        4), C-contiguous float32 (wrapped, not copied): each body's columns are slices of one
+        arrow array per component (two arrays built for all bodies, not two per body)."""
         if self._types is None:
-            return rr.Transform3D.columns(translation=translation, quaternion=quaternion)
-        return [rr.ComponentColumn(descriptor, _ArrowBatch(pa.FixedSizeListArray.from_arrays(
-                    pa.array(np.ravel(values)), type=arrow_type)))
-                for descriptor, arrow_type, values in zip(self._descriptors, self._types, (translation, quaternion))]
+            return [rr.Transform3D.columns(translation=t, quaternion=q) for t, q in zip(translation, quaternion)]
+        n_bodies, n = translation.shape[:2]
+        whole = [pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1)), type=arrow_type)
+                 for arrow_type, values in zip(self._types, (translation, quaternion))]
+        return [[rr.ComponentColumn(descriptor, _ArrowBatch(array.slice(k * n, n)))
+                 for descriptor, array in zip(self._descriptors, whole)] for k in range(n_bodies)]
 
 
 class ScalarColumns:
@@ -213,6 +221,7 @@ class FrameWindow:
         self._tangles: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._segments: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._scalars: dict[str, np.ndarray] = {}
+        self._scalar_entities: dict[str, str] = {}
         self._tensor_column = TensorColumn()
         self._transforms = TransformColumns()
         self._columns = ScalarColumns()
@@ -306,8 +315,8 @@ class FrameWindow:
         xquat = np.ascontiguousarray(
             self._xquat[:n, bodies][:, :, [1, 2, 3, 0]].transpose(1, 0, 2), dtype=np.float32
         )  # wxyz (MuJoCo) → xyzw (Rerun)
-        for k, (entity, _) in enumerate(self.bodies):
-            sends.append(ColumnSend(entity, times, self._transforms.columns(xpos[k], xquat[k])))
+        for (entity, _), columns in zip(self.bodies, self._transforms.bodies(xpos, xquat)):
+            sends.append(ColumnSend(entity, times, columns))
         for robot in scene.robots:
             start, _ = scene.skeleton_slices[robot]
             edges = np.asarray(scene.skeleton_edges[robot], dtype=np.int64) + start
@@ -333,6 +342,10 @@ class FrameWindow:
                 indexes = [rr.TimeColumn("sim_time", duration=time[rows]),
                            rr.TimeColumn("frame", sequence=frame[rows])]
                 sends.append(ColumnSend(entity_path("tangles", key, what), indexes, [tensor.tensors(values[rows])]))
+        entities = self._scalar_entities
         for name, column in self._scalars.items():
-            sends.append(ColumnSend(scalar_entity(name), times, self._columns.scalars(column[:n].copy())))
+            entity = entities.get(name)
+            if entity is None:
+                entity = entities[name] = scalar_entity(name)
+            sends.append(ColumnSend(entity, times, self._columns.scalars(column[:n].copy())))
         return sends
