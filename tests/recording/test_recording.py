@@ -534,3 +534,56 @@ def test_sim_time_is_logged_in_whole_rounded_nanoseconds():
     assert as_float[205] == 4_099_999_999  # what float seconds give
     ours = rr.TimeColumn("sim_time", duration=sim_time_ns(times)).as_arrow_array().to_numpy()
     assert np.array_equal(ours, 20_000_000 * np.arange(2000))
+
+
+def test_every_nth_frame_makes_records_only_for_the_frames_it_logs():
+    """``recording.every: n``'s recorder is asked before a frame's record is made: frames
+    off its grid get none (only their poses are kept); when the run stops off the grid its
+    last frame's record is made at the close from those poses, equal to the record made in
+    the frame itself."""
+    from topo_nao.app.run import _EveryNth
+    from topo_nao.observe.observer import RunObserver
+    from topo_nao.scenario import load_scenario
+    from topo_nao.sim.simulation import Simulation
+
+    class Keep:
+        def __init__(self):
+            self.frames = []
+
+        def start(self, scene):
+            pass
+
+        def log_frame(self, frame):
+            self.frames.append(frame)
+
+        def close(self, wait=True):
+            pass
+
+    made = []
+    original = RunObserver.frame_record
+
+    def counted(self, obs, poses=None):
+        made.append(obs.frame)
+        return original(self, obs, poses)
+
+    def run(recorder, last_frame):
+        made.clear()
+        sim = Simulation(load_scenario("holding", {"duration": 0.2}))  # frames 0 … 10
+        sim.run([recorder if last_frame == "plain" else _EveryNth(recorder, 4, sim.observer, last_frame)])
+        return list(made)
+
+    every, grid_only, plain = Keep(), Keep(), Keep()
+    RunObserver.frame_record = counted
+    try:
+        assert run(every, 10**9) == [0, 4, 8, 10]  # as a run stopped at frame 10: its record made at the close
+        assert run(grid_only, 10) == [0, 4, 8, 10]  # the run's last frame, known: made in the frame
+        assert run(plain, "plain") == list(range(11))
+    finally:
+        RunObserver.frame_record = original
+    assert [f.frame for f in every.frames] == [0, 4, 8, 10] == [f.frame for f in grid_only.frames]
+    by_frame = {f.frame: f for f in plain.frames}
+    for recorded in (*every.frames, *grid_only.frames):
+        same = by_frame[recorded.frame]
+        for name in ("body_xpos", "body_xquat", "skeleton_points"):
+            np.testing.assert_array_equal(getattr(recorded, name), getattr(same, name))
+        assert recorded.scalars.keys() == same.scalars.keys() and recorded.time == same.time

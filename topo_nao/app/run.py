@@ -27,6 +27,7 @@ from topo_nao.sim.simulation import Simulation
 from topo_nao.sim.stop_signals import reason_of, stop_deferred
 
 if TYPE_CHECKING:
+    from topo_nao.observe.observer import FrameObservation, RunObserver
     from topo_nao.recording import RerunRecorder
 
 
@@ -140,7 +141,8 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
     recorders: list[_EveryNth] = []
     if scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
-        recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every))
+        recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every,
+                                   sim.observer, sim.frames))  # frames 0 … sim.frames
     bar = None
     if progress or (progress is None and sys.stderr.isatty() and scenario.duration > 2.0):
         bar = ProgressBar(scenario.name)
@@ -204,24 +206,45 @@ def _run_recorded(sim: Simulation, scenario: Scenario, out_dir: Path, variant_si
 class _EveryNth:
     """Forwards every n-th frame (and always the last) to a recorder. Its ``close`` (at the
     end of the frame loop) sends what is buffered without waiting for the file's writer;
-    ``finish`` (once the run's results are written) waits and completes the file."""
+    ``finish`` (once the run's results are written) waits and completes the file.
 
-    def __init__(self, recorder: RerunRecorder, every: int):
+    The simulation asks :meth:`wants` before it makes a frame's record: a frame off the
+    grid gets none, only its poses are kept (:meth:`skip`), so that the record of a run's
+    last frame can still be made at the close when the run stopped off the grid (aborted,
+    diverged); ``last_frame``, the run's last frame if it completes, is always wanted."""
+
+    def __init__(self, recorder: RerunRecorder, every: int, observer: RunObserver | None = None,
+                 last_frame: int | None = None):
         self.recorder = recorder
         self.every = max(1, every)
-        self._last = None
+        self.observer = observer
+        self.last_frame = last_frame
+        self._last: FrameRecord | None = None
+        self._skipped: tuple | None = None
 
     def start(self, scene: SceneInfo) -> None:
         self.recorder.start(scene)
 
+    def wants(self, frame: int) -> bool:
+        """Whether the frame is logged (a record is made for it): every n-th and the last."""
+        return self.observer is None or frame % self.every == 0 or frame == self.last_frame
+
+    def skip(self, observation: FrameObservation, poses: tuple) -> None:
+        """A frame not wanted: its observation and poses, should it be the run's last."""
+        self._skipped, self._last = (observation, poses), None
+
     def log_frame(self, frame: FrameRecord) -> None:
-        if frame.frame % self.every == 0:
+        self._skipped = None
+        if frame.frame % self.every == 0 or frame.frame == self.last_frame:
             self.recorder.log_frame(frame)
             self._last = None
         else:
             self._last = frame
 
     def close(self) -> None:
+        if self._skipped is not None:  # the run stopped off the grid: its last frame's record, now
+            self._last = self.observer.frame_record(*self._skipped)
+            self._skipped = None
         if self._last is not None:
             self.recorder.log_frame(self._last)
             self._last = None

@@ -321,16 +321,23 @@ class RunObserver:
         self._log_series(obs)
         return obs
 
-    def frame_record(self, obs: FrameObservation) -> FrameRecord:
+    def frame_record(self, obs: FrameObservation, poses: tuple | None = None) -> FrameRecord:
         """What a recorder logs of an observed frame: its values and the bodies' and
-        skeleton's poses now (call it before the state advances)."""
-        d = self.data
+        skeleton's poses now (call it before the state advances), or ``poses``, what
+        :meth:`frame_poses` gave at that frame (the record is then made later)."""
+        xpos, xquat, skeleton = self.frame_poses() if poses is None else poses
         tangles, segments = (obs.tangles, obs.segment_writhe) if self.scenario.recording.tree_tangles else ({}, {})
         return _frozen(FrameRecord, {
-            "frame": obs.frame, "time": obs.time, "body_xpos": d.xpos.copy(), "body_xquat": d.xquat.copy(),
-            "skeleton_points": self.observed.skeleton.points.copy(), "pairs": obs.pairs, "tangles": tangles,
+            "frame": obs.frame, "time": obs.time, "body_xpos": xpos, "body_xquat": xquat,
+            "skeleton_points": skeleton, "pairs": obs.pairs, "tangles": tangles,
             "segment_writhe": segments, "scalars": obs.scalars(), "qp_status": obs.qp_status,
             "disturbances": obs.disturbances})
+
+    def frame_poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of what a :meth:`frame_record` takes of the state now: the bodies' xpos,
+        xquat and the skeleton's points."""
+        d = self.data
+        return d.xpos.copy(), d.xquat.copy(), self.observed.skeleton.points.copy()
 
     def scene_info(self) -> SceneInfo:
         """The static description a recorder starts with."""

@@ -100,7 +100,14 @@ class FrameRecord:
 
 
 class Recorder(Protocol):
-    """Receives a run's scene once and its frames; writes them somewhere."""
+    """Receives a run's scene once and its frames; writes them somewhere.
+
+    A recorder that logs only some frames may also have ``wants(frame: int) -> bool`` and
+    ``skip(observation, poses)``: the simulation then makes no record of a frame it does not
+    want and hands it that frame's observation and poses instead
+    (:meth:`~topo_nao.observe.observer.RunObserver.frame_poses`), from which
+    :meth:`~topo_nao.observe.observer.RunObserver.frame_record` can still make the record
+    later (``topo_nao.app.run``'s every-n-th recorder, for a run that stops off its grid)."""
 
     def start(self, scene: SceneInfo) -> None:
         """Called once before the first frame (static geometry goes here)."""

@@ -236,9 +236,15 @@ class Simulation:
             squeeze_at_cap=self._squeeze_at_cap()))
         self.last_observation = observed
         if recorders:
-            record = self.observer.frame_record(observed)
+            record = None
             for r in recorders:
-                r.log_frame(record)
+                wants = getattr(r, "wants", None)  # a recorder that logs only some frames
+                if wants is None or wants(k):
+                    if record is None:
+                        record = self.observer.frame_record(observed)
+                    r.log_frame(record)
+                else:  # its record is made only if it asks for it at its close (a run's last frame)
+                    r.skip(observed, self.observer.frame_poses())
         return result
 
     def _squeeze_at_cap(self) -> frozenset:
