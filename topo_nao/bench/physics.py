@@ -23,10 +23,12 @@ def bench_physics(quick: bool = False, *, repeats: int = 3) -> dict:
     recording (metrics ``realtime_factor``: simulated time over the loop's wall time),
     ``repeats`` (three) of each, interleaved: one short run's factor spreads by ±25 % on this machine;
     ``recording_ms_per_frame``, the median over the pairs of a recorded run's frame loop
-    (metrics ``wall_s``: the recorder's close is in it, its start — the scene's static
-    geometry, logged before the first frame — is not) per control frame over that of the
-    unrecorded run before it (#23: ≤ 0.1 ms); ``recording_whole_ms_per_frame``, the same
-    for the whole ``run_scenario`` call (the recorder's start included: what a recording
+    (metrics ``wall_s``: the recorder's close, which sends the buffered frames, is in it;
+    its start — the scene's static geometry, logged before the first frame — is not, nor
+    the wait for the SDK's file writer, done once the results are written) per control
+    frame over that of the unrecorded run before it (#23: ≤ 0.1 ms);
+    ``recording_whole_ms_per_frame``, the same for the whole ``run_scenario`` call (the
+    recorder's start and what is left of the writer's wait included: what a recording
     costs a run of this length).
     """
     from topo_nao.scenario import load_scenario  # noqa: PLC0415

@@ -31,7 +31,9 @@ plot, and every scalar entity has one row per logged frame.
 
 Frames are buffered in preallocated arrays and sent ``flush_every`` at a time (a window
 waits for ``flush_every // 8`` more frames, so that a run's last few go with it) and at
-:meth:`RerunRecorder.close` with ``send_columns``, one chunk per entity and flush: poses,
+:meth:`RerunRecorder.close` with ``send_columns``, one chunk per entity and flush (the SDK's
+file writer encodes them on its own thread: ``close(wait=False)`` returns once they are
+sent, and a run waits for the writer only after writing its results): poses,
 skeletons and scalars through the SDK's ``columns``, tensors as one arrow column in the
 SDK's own layout (``columns.TensorColumn``: the SDK converts tensors only one by one, at
 ~0.3–0.9 ms each). Tensors are stored as

@@ -33,7 +33,8 @@ class RerunRecorder:
 
     The file is opened by :meth:`start` (``rec.save`` with the default blueprint of the
     scene) and completed by :meth:`close`, which sends what is buffered and writes the
-    footer; call it in a ``finally`` (or use the recorder as a context manager) so that an
+    footer (``close(wait=False)`` first: send, and wait for the file's writer later); call
+    it in a ``finally`` (or use the recorder as a context manager) so that an
     interrupted run keeps everything logged so far. Frames flushed before a crash that
     skips :meth:`close` stay readable too (the file then lacks its footer).
     """
