@@ -587,3 +587,27 @@ def test_every_nth_frame_makes_records_only_for_the_frames_it_logs():
         for name in ("body_xpos", "body_xquat", "skeleton_points"):
             np.testing.assert_array_equal(getattr(recorded, name), getattr(same, name))
         assert recorded.scalars.keys() == same.scalars.keys() and recorded.time == same.time
+
+
+def test_a_run_waits_for_its_recording_after_writing_its_results(tmp_path, monkeypatch):
+    """run_scenario's recorder sends its frames at the end of the frame loop and waits for
+    the file's writer only once the results are written: at that wait metrics.json and the
+    tables are there, and when run_scenario returns the .rrd is complete (its footer
+    read) with every frame."""
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+
+    out = tmp_path / "run"
+    seen = []
+    finish = RerunRecorder._finish
+
+    def watched(self):
+        seen.append(sorted(p.name for p in out.iterdir()))
+        finish(self)
+
+    monkeypatch.setattr(RerunRecorder, "_finish", watched)
+    result = run_scenario(load_scenario("holding", {"duration": 0.2}), out, recording=True, progress=False,
+                          log=lambda *a, **k: None)
+    assert seen and {"metrics.json", "timeseries.csv", "joints.csv"} <= set(seen[0])  # the first call waits
+    RrdReader(out / "recording.rrd").store()  # the footer is written
+    assert _column(_read(out / "recording.rrd"), "topology/hold/writhe", "frame") == list(range(result.metrics["frames"]))
