@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import defaultdict
 
@@ -308,6 +309,58 @@ def test_close_after_interrupt_keeps_frames(tmp_path, scene, frames):
     recorder.close()  # idempotent
 
 
+def test_close_without_waiting_then_close_completes_the_file(tmp_path, scene, frames):
+    """close(wait=False) sends what is buffered and leaves the file's writer to finish (a
+    run writes its results meanwhile): logging is refused from then on; close() then waits
+    and writes the footer, and the file holds what a plain close() writes."""
+    waited, later = tmp_path / "waited.rrd", tmp_path / "later.rrd"
+    for path, waits in ((waited, (True,)), (later, (False, False, True))):
+        recorder = RerunRecorder(path, recording_id="same", flush_every=16)
+        recorder.start(scene)
+        for frame in frames:
+            recorder.log_frame(frame)
+        for wait in waits:
+            recorder.close(wait=wait)
+            with pytest.raises(RuntimeError, match="close"):
+                recorder.log_frame(frames[0])
+    RrdReader(later).store()  # the footer is there
+    a, b = _read(waited), _read(later)
+    assert set(a) == set(b)
+    for entity in ("topology/hold/writhe", "world/a/torso", "metrics/zmp_margin_m/b", "topology/hold/writhe_matrix"):
+        for column in ("frame", "Scalars:scalars", "Transform3D:translation", "Tensor:data"):
+            np.testing.assert_equal(_column(a, entity, column), _column(b, entity, column), err_msg=f"{entity} {column}")
+
+
+def test_scalar_names_that_come_and_go_read_back_in_their_rows(tmp_path, scene, frames):
+    """A scalar missing from some frames is NaN there, one that appears later is NaN before
+    it, and a frame's dict in another order lands in the same columns (the window keeps
+    the columns of a run's usual names as one slice)."""
+    shuffled = []
+    for frame in frames[:20]:
+        scalars = dict(frame.scalars)
+        k = frame.frame
+        if k % 4 == 1:
+            del scalars["penetration_m"]
+        if k >= 7:
+            scalars["late"] = float(k)
+        if k % 3 == 2:
+            scalars = dict(reversed(list(scalars.items())))
+        shuffled.append(dataclasses.replace(frame, scalars=scalars))
+    path = tmp_path / "r.rrd"
+    with RerunRecorder(path, flush_every=8) as recorder:  # windows of 8: names change within and across them
+        recorder.start(scene)
+        for frame in shuffled:
+            recorder.log_frame(frame)
+    chunks = _read(path)
+    def logged(entity):
+        return [v[0] for v in _column(chunks, entity, "Scalars:scalars")]
+    expected = [math.nan if k % 4 == 1 else 0.001 * k for k in range(20)]
+    assert logged("metrics/penetration_m") == pytest.approx(expected, nan_ok=True)
+    assert logged("metrics/late") == pytest.approx([math.nan] * 7 + [float(k) for k in range(7, 20)], nan_ok=True)
+    assert logged("timing/control") == pytest.approx([1.0 + 0.01 * k for k in range(20)])
+    assert _column(chunks, "metrics/late", "frame") == list(range(20))
+
+
 def test_close_without_frames_or_start(tmp_path, scene):
     started = tmp_path / "started.rrd"
     recorder = RerunRecorder(started)
@@ -417,6 +470,22 @@ def test_transform_columns_are_the_sdks_own_encoding():
         assert mine.as_arrow_array().equals(theirs.as_arrow_array())
 
 
+def test_pose_columns_of_many_bodies_are_each_body_s_own():
+    """``TransformColumns.bodies`` (one arrow array per component for all bodies, a slice
+    each) gives every body the columns ``columns`` builds for it alone."""
+    from topo_nao.recording.columns import TransformColumns
+
+    rng = np.random.default_rng(3)
+    translation = rng.normal(size=(5, 7, 3)).astype(np.float32)
+    quaternion = rng.normal(size=(5, 7, 4)).astype(np.float32)
+    columns = TransformColumns()
+    for k, body in enumerate(columns.bodies(translation, quaternion)):
+        alone = columns.columns(translation[k].copy(), quaternion[k].copy())
+        assert [c.component_descriptor() for c in body] == [c.component_descriptor() for c in alone]
+        for mine, theirs in zip(body, alone):
+            assert mine.as_arrow_array().equals(theirs.as_arrow_array()), k
+
+
 def test_scalar_and_strip_columns_are_the_sdks_own_encoding():
     """The scalar and line-strip columns built straight in arrow hold what
     ``rr.Scalars.columns`` and ``rr.LineStrips3D.columns(...).partition`` encode for the same
@@ -465,3 +534,80 @@ def test_sim_time_is_logged_in_whole_rounded_nanoseconds():
     assert as_float[205] == 4_099_999_999  # what float seconds give
     ours = rr.TimeColumn("sim_time", duration=sim_time_ns(times)).as_arrow_array().to_numpy()
     assert np.array_equal(ours, 20_000_000 * np.arange(2000))
+
+
+def test_every_nth_frame_makes_records_only_for_the_frames_it_logs():
+    """``recording.every: n``'s recorder is asked before a frame's record is made: frames
+    off its grid get none (only their poses are kept); when the run stops off the grid its
+    last frame's record is made at the close from those poses, equal to the record made in
+    the frame itself."""
+    from topo_nao.app.run import _EveryNth
+    from topo_nao.observe.observer import RunObserver
+    from topo_nao.scenario import load_scenario
+    from topo_nao.sim.simulation import Simulation
+
+    class Keep:
+        def __init__(self):
+            self.frames = []
+
+        def start(self, scene):
+            pass
+
+        def log_frame(self, frame):
+            self.frames.append(frame)
+
+        def close(self, wait=True):
+            pass
+
+    made = []
+    original = RunObserver.frame_record
+
+    def counted(self, obs, poses=None):
+        made.append(obs.frame)
+        return original(self, obs, poses)
+
+    def run(recorder, last_frame):
+        made.clear()
+        sim = Simulation(load_scenario("holding", {"duration": 0.2}))  # frames 0 … 10
+        sim.run([recorder if last_frame == "plain" else _EveryNth(recorder, 4, sim.observer, last_frame)])
+        return list(made)
+
+    every, grid_only, plain = Keep(), Keep(), Keep()
+    RunObserver.frame_record = counted
+    try:
+        assert run(every, 10**9) == [0, 4, 8, 10]  # as a run stopped at frame 10: its record made at the close
+        assert run(grid_only, 10) == [0, 4, 8, 10]  # the run's last frame, known: made in the frame
+        assert run(plain, "plain") == list(range(11))
+    finally:
+        RunObserver.frame_record = original
+    assert [f.frame for f in every.frames] == [0, 4, 8, 10] == [f.frame for f in grid_only.frames]
+    by_frame = {f.frame: f for f in plain.frames}
+    for recorded in (*every.frames, *grid_only.frames):
+        same = by_frame[recorded.frame]
+        for name in ("body_xpos", "body_xquat", "skeleton_points"):
+            np.testing.assert_array_equal(getattr(recorded, name), getattr(same, name))
+        assert recorded.scalars.keys() == same.scalars.keys() and recorded.time == same.time
+
+
+def test_a_run_waits_for_its_recording_after_writing_its_results(tmp_path, monkeypatch):
+    """run_scenario's recorder sends its frames at the end of the frame loop and waits for
+    the file's writer only once the results are written: at that wait metrics.json and the
+    tables are there, and when run_scenario returns the .rrd is complete (its footer
+    read) with every frame."""
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+
+    out = tmp_path / "run"
+    seen = []
+    finish = RerunRecorder._finish
+
+    def watched(self):
+        seen.append(sorted(p.name for p in out.iterdir()))
+        finish(self)
+
+    monkeypatch.setattr(RerunRecorder, "_finish", watched)
+    result = run_scenario(load_scenario("holding", {"duration": 0.2}), out, recording=True, progress=False,
+                          log=lambda *a, **k: None)
+    assert seen and {"metrics.json", "timeseries.csv", "joints.csv"} <= set(seen[0])  # the first call waits
+    RrdReader(out / "recording.rrd").store()  # the footer is written
+    assert _column(_read(out / "recording.rrd"), "topology/hold/writhe", "frame") == list(range(result.metrics["frames"]))
