@@ -1,7 +1,7 @@
 """Files and names, for every package: writes that no reader sees half of
 (:func:`write_atomic`, :func:`temporary_path`), the JSON form of results (:func:`jsonable`, :func:`json_default`,
 :func:`write_json`), the names that may become file or directory names
-(:func:`is_plain_name`, :func:`plain_name`) or be shown in a one-line message
+(:func:`is_plain_name`, :func:`run_name`) or be shown in a one-line message
 (:func:`shown_path`), and what keeps a path from being read or written as a file
 (:func:`not_a_file`, :func:`folder_problem`, :func:`check_out_file`)."""
 
@@ -47,8 +47,11 @@ def not_a_file(path: Path, what: str = "file") -> str | None:
 
 
 def folder_problem(folder: Path) -> str | None:
-    """Why files cannot be written into ``folder`` (missing folders are made): its nearest
-    existing ancestor (itself, if it exists) is a file or is not writable; None if they can.
+    """Why files cannot be written into ``folder`` (missing folders are made, as every
+    command's output flag does): its nearest existing ancestor (itself, if it exists) is a
+    file, is not writable, or refuses a file made in it (a hidden empty file, removed at once:
+    permissions say nothing of ``/proc``, a read-only mount or a root user's view); None if
+    files can be written there.
 
     Raises:
         OSError, ValueError: the path cannot even be looked at (a name too long, a NUL).
@@ -60,6 +63,18 @@ def folder_problem(folder: Path) -> str | None:
         return f"{shown_path(probe)} is a file, not a directory"
     if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
         return f"{shown_path(probe)} is not writable"
+    if probe.exists():
+        import tempfile
+
+        try:
+            fd, name = tempfile.mkstemp(prefix=".topo-nao-write-test-", dir=probe)
+        except OSError as exc:
+            return f"{shown_path(probe)} is not writable (a file made there was refused: {exc.strerror or exc})"
+        os.close(fd)
+        try:
+            os.unlink(name)
+        except OSError:
+            pass
     return None
 
 
@@ -90,10 +105,36 @@ def is_plain_name(name: object) -> bool:
     return isinstance(name, str) and bool(PLAIN_NAME.match(name)) and ".." not in name
 
 
-def plain_name(text: str, fallback: str = "run") -> str:
-    """``text`` made plain: other characters replaced by ``_``, cut to 64 characters."""
-    out = re.sub(r"[^A-Za-z0-9._-]", "_", text).replace("..", "_")[:64].lstrip(".-")
-    return out if is_plain_name(out) else fallback
+_BEYOND_ASCII = r"[^\x00-\xa0\u1680\u180e\u2000-\u200f\u2028-\u202f\u205f-\u206f\u3000\ufeff]"
+"""A character beyond ASCII that is not a space, a control or a format character: the letters
+of other scripts (``ä``, ``拥``) and their marks and signs. Written so that Python's ``re``,
+pydantic's regex engine and JSON Schema's ECMA-262 read it alike (no ``\\p{L}``)."""
+
+RUN_NAME = re.compile(rf"^(?:[A-Za-z0-9]|{_BEYOND_ASCII})(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|"
+                      rf"\.(?:[A-Za-z0-9_-]|{_BEYOND_ASCII}|$))*$")
+"""A run's or sweep's name (:func:`is_run_name`): :data:`PLAIN_NAME`'s rule with any
+character of :data:`_BEYOND_ASCII` where it takes a letter or digit."""
+
+
+def is_run_name(name: object) -> bool:
+    """Whether ``name`` may name a run's or a sweep's directory: a plain name
+    (:func:`is_plain_name`) that may also hold characters beyond ASCII but spaces
+    (``hält-ü``, ``拥抱``), at most 64 characters, no ``..``."""
+    return (isinstance(name, str) and len(name) <= 64 and RUN_NAME.fullmatch(name) is not None
+            and not any("\ud800" <= ch <= "\udfff" for ch in name))  # a file name's undecodable bytes
+
+
+def run_name(text: str, fallback: str = "run") -> str:
+    """``text`` (a file's stem) made a run name (:func:`is_run_name`): its letters and digits
+    of any script kept (NFC), other characters (spaces, punctuation of ASCII) replaced by
+    ``_``, cut to 64 characters (ASCII text: only letters, digits, ``.``, ``_`` and ``-`` kept). ``fallback`` when
+    nothing is left."""
+    import unicodedata  # noqa: PLC0415
+
+    text = unicodedata.normalize("NFC", text)
+    out = "".join(ch if RUN_NAME.fullmatch(f"a{ch}") and not "\ud800" <= ch <= "\udfff" else "_"
+                  for ch in text).replace("..", "_")[:64].lstrip(".-")
+    return out if is_run_name(out) else fallback
 
 
 def temporary_path(path: Path, suffix: str = "") -> Path:
@@ -144,3 +185,43 @@ def json_default(x: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """``data`` as indented JSON (numpy scalars as numbers), atomically."""
     write_atomic(path, json.dumps(data, indent=2, default=json_default) + "\n")
+
+
+RUN_OUTPUTS = ("scenario.yaml", "metrics.json", "timeseries.csv", "joints.csv", "recording.rrd", "error.log",
+               "variants", "figure.png", "video.mp4")
+"""What topo-nao writes into a run directory: a run's files (``variants`` a folder of runs),
+``error.log`` beside a failed run, and the default outputs of ``plot`` and ``render``."""
+
+DERIVED_OUTPUTS = ("trajectory-*.json", "trajectory-*.csv")
+"""The default outputs of ``export`` in a run directory (one per robot), made from its run."""
+
+
+def replace_previous_run(path: Path) -> list[str]:
+    """Remove what an earlier run left in ``path`` (:data:`RUN_OUTPUTS` and
+    :data:`DERIVED_OUTPUTS` only, nothing else),
+    so that a run written there is not mixed with the files of the one before it (a
+    recording, variants, an error.log or a figure the new run does not write; ``run_scenario``,
+    ``Simulation.finish`` and a sweep's backends, before a run starts, call it). Returns the
+    names removed.
+
+    Raises:
+        OutputError: one of them cannot be removed.
+    """
+    import shutil  # noqa: PLC0415
+
+    removed = []
+    derived = sorted(p.name for pattern in DERIVED_OUTPUTS for p in Path(path).glob(pattern))
+    for name in (*RUN_OUTPUTS, *derived):
+        target = Path(path) / name
+        try:
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+            else:
+                continue
+        except OSError as exc:
+            raise OutputError(f"{shown_path(target)}: cannot remove the previous run's file: "
+                              f"{exc.strerror or exc}") from None
+        removed.append(name)
+    return removed

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -367,6 +368,11 @@ def test_a_kinematic_runs_contact_figures_are_not_measured(tmp_path):
     assert metrics["mode"] == "kinematic" and list(metrics["contact"]) == ["a-b"]
     assert metrics["contact"]["a-b"] == dict.fromkeys(
         ("fraction", "mean_force_n", "p95_force_n", "frame_peak_force_n", "max_force_n"))
+    # timeseries.csv's contact columns say the same (nan: not measured; they read 0)
+    rows = list(csv.DictReader((tmp_path / "s" / "timeseries.csv").open()))
+    columns = [c for c in rows[0] if c.startswith("contact/a-b/")]
+    assert columns == ["contact/a-b/count", "contact/a-b/force_n", "contact/a-b/max_sample_n"]
+    assert {r[c] for r in rows for c in columns} == {"nan"}
 
 
 def test_a_fallback_in_a_kinematic_frames_later_solve_fails_no_fallback_after(tmp_path, monkeypatch):
@@ -395,3 +401,40 @@ def test_a_fallback_in_a_kinematic_frames_later_solve_fails_no_fallback_after(tm
     assert metrics["qp"]["fallback"] == 0 and metrics["qp"]["later_iterations"]["fallback"] > 0
     judged = metrics["criteria"]["no_fallback_after"]
     assert judged["passed"] is False and judged["value"] == pytest.approx(metrics["duration_s"] - 0.02)
+
+
+@pytest.mark.parametrize("stem", ["hält-ü", "拥抱"])
+def test_a_non_ascii_file_name_names_its_run_and_sweep_readably(stem, tmp_path, monkeypatch):
+    """A scenario file named in letters outside ASCII gave `runs/scenario-<timestamp>`
+    (拥抱) or `runs/h_lt-_-<timestamp>` (hält-ü), and a sweep's folder `sw__`: its letters
+    are kept now, the name naming the folder, metrics.json's `scenario`, and a name its
+    scenario.yaml validates with again."""
+    from topo_nao.app.outputs import timestamped_dir
+    from topo_nao.scenario import load_scenario, load_yaml
+    from topo_nao.sweep import load_sweep
+
+    data = load_yaml(builtin_scenarios()["holding"])
+    del data["name"]
+    (tmp_path / f"{stem}.yaml").write_text(yaml.safe_dump(data, allow_unicode=True), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call("run", f"{stem}.yaml", "--duration", "0.1", "--no-recording", "--quiet")
+    run_dir = Path(out.strip())
+    assert code in (0, 1) and run_dir.parent == Path("runs") and run_dir.name.startswith(f"{stem}-2"), (out, err)
+    assert json.loads((run_dir / "metrics.json").read_text())["scenario"] == stem
+    assert load_scenario(run_dir / "scenario.yaml").name == stem
+    sweep = tmp_path / f"sw{stem}.yaml"
+    sweep.write_text(f"base: {stem}.yaml\noverrides: {{duration: 0.1}}\n", encoding="utf-8")
+    assert load_sweep(sweep).name == f"sw{stem}"
+    assert timestamped_dir(load_sweep(sweep).name, tmp_path / "sweeps").name.startswith(f"sw{stem}-2")
+
+
+def test_a_kinematic_run_says_why_its_contact_is_not_judged(tmp_path):
+    """``run holding --mode kinematic`` takes the file's contact criteria out; the summary
+    said 'not judged: contact (no criterion sets them)' although the file set five: it says
+    the mode has nothing to judge the contact by (the aspects left unset as before)."""
+    code, out, err = call("run", "holding", "--mode", "kinematic", "--duration", "0.2", "--no-recording",
+                          "--out", str(tmp_path / "kin"))
+    assert "leaves out success.contact_fraction_min" in err
+    assert "  pair hold: not judged: contact (a kinematic run has no contact forces to judge it by)" in \
+        out.splitlines(), out
+    assert "no criterion sets them" not in out

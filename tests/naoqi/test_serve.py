@@ -28,6 +28,7 @@ qi = pytest.importorskip("qi", reason="libqi's Python bindings (qi) are not inst
 from topo_nao.robots.nao_limits import JOINT_RANGE, JOINT_VMAX  # noqa: E402
 from topo_nao.naoqi import names as naoqi_names  # noqa: E402
 from cli_inputs import call  # noqa: E402
+from topo_nao.scenario.timing import MIN_WINDOW_FRAMES  # noqa: E402
 
 CLI = [sys.executable, "-m", "topo_nao.app.cli"]
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "naoqi.md"
@@ -448,7 +449,9 @@ def test_hostile_clients_never_stop_stall_or_corrupt_the_run(tmp_path):
 
 def test_parts_bound_the_tables(monkeypatch, tmp_path):
     """A run longer than a part writes each part as a run directory of its own, each with
-    at most a part's frames, contiguous in time (memory bounded however long it runs); a
+    at most a part's frames and the next part's first (memory bounded however long it runs),
+    contiguous in time; a last part too short to judge (under MIN_WINDOW_FRAMES frames) is
+    not written: the part before goes on to the end (a run in one part is OUT itself); a
     non-loopback --listen is warned about; TopoNao.setTarget steers the controlled robot's pair."""
     from topo_nao.naoqi import server as server_module
     from topo_nao.scenario import load_scenario
@@ -464,11 +467,17 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
     session.service("TopoNao").setTarget("hold", -0.2, [0.5, 0.5], 0.3, 0.5)
     result = srv.run()
     session.close()
-    assert [p.name for p in result.parts] == ["part-001", "part-002", "part-003"]
-    times = []
+    # 0-0.5 s, then 0.5-1.0 s carried on to 1.2 s (1.0-1.2 s: 11 frames, too short to judge)
+    assert [p.name for p in result.parts] == ["part-001", "part-002"] and result.simulated_s == pytest.approx(1.2)
+    assert sorted(p.name for p in (tmp_path / "parts").iterdir()) == ["part-001", "part-002"]
+    times, last = [], None
     for part in result.parts:
         rows = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
-        assert len(rows) <= round(0.5 / 0.02) + 1
+        assert len(rows) <= round(0.5 / 0.02) + MIN_WINDOW_FRAMES
+        if last is not None:  # the frame that ends a part starts the next
+            assert np.array_equal(rows[0], last)
+            rows = rows[1:]
+        last = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1]
         times.extend(rows[:, 0])
         metrics = json.loads((part / "metrics.json").read_text())
         assert metrics["status"] == "completed"
@@ -476,6 +485,61 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.2)
     target = result.metrics["pairs"][0]["target"]
     assert target["writhe"] == pytest.approx(-0.2) and target["center"] == pytest.approx([0.5, 0.5])
+    one = server_module.Server(load_scenario("holding"), ["a"], "holding.yaml", speed=1000, duration=0.6,
+                               out_dir=tmp_path / "one", log=notes.append)
+    one.listen("tcp://127.0.0.1:0")
+    result = one.run()  # 0-0.5 s, 0.5-0.6 s too short: one part of 0.6 s, OUT itself
+    assert result.parts == [] and result.out_dir == tmp_path / "one" and not (tmp_path / "one" / "part-001").exists()
+    metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert metrics["frames"] == 31 and "part" not in metrics
+    assert "duration: 0.6" in (tmp_path / "one" / "scenario.yaml").read_text()
+
+
+def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
+    """Every part of a long serve is a consistent run directory on the served run's clock:
+    its scenario.yaml's duration is the part's end and (after the first) its hold window
+    the part's span, as metrics.json's hold_window_s and ``part``, joints.csv's times and
+    the warnings say; render, plot and export work on each (export's keys from the part's
+    first frame, so playing it starts at once); the summary describes the whole serve."""
+    import yaml
+
+    from topo_nao.app.cli import main
+    from topo_nao.naoqi import server as server_module
+
+    monkeypatch.setattr(server_module, "PART_S", 0.5)
+    out = tmp_path / "long"
+    code = main(["serve", "holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1000", "--duration", "1.6",
+                 "--out", str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 1, stdout  # a driven holder misses the hold
+    assert "served run: status completed, 1.60 s simulated in 3 parts, success False" in stdout
+    assert "the last part's summary (part-003, 1.00-1.60 s):" in stdout
+    assert f"run directory: {out} (3 parts, part-001 to part-003)" in stdout
+    spans = [(0.0, 0.5), (0.5, 1.0), (1.0, 1.6)]
+    for k, (t0, t1) in enumerate(spans, start=1):
+        part = out / f"part-{k:03d}"
+        scenario = yaml.safe_load((part / "scenario.yaml").read_text())
+        metrics = json.loads((part / "metrics.json").read_text())
+        rows = np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert scenario["duration"] == pytest.approx(t1) and metrics["part"] == {"number": k, "start_s": t0,
+                                                                                 "end_s": pytest.approx(t1)}
+        assert rows[0, 0] == pytest.approx(t0) and rows[-1, 0] == pytest.approx(t1)
+        assert metrics["frames"] == len(rows) and metrics["duration_s"] == pytest.approx(t1 - t0)
+        if k > 1:
+            assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
+            assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)
+            assert not [w for w in metrics.get("warnings", []) if "hold window" in w], metrics["warnings"]
+    assert main(["render", str(out / "part-002"), "--out", str(tmp_path / "p2.gif"), "--size", "80x60", "--fps",
+                 "10"]) == 0
+    assert "(6 frames" in capsys.readouterr().out  # 0.5-1.0 s at 10 fps, from the part's start
+    assert main(["plot", str(out / "part-003"), "--out", str(tmp_path / "p3.png")]) == 0
+    assert main(["export", str(out / "part-002"), "--robot", "a", "--out", str(tmp_path / "p2.json")]) == 0
+    capsys.readouterr()
+    traj = json.loads((tmp_path / "p2.json").read_text())
+    header = (out / "part-002" / "joints.csv").read_text().splitlines()[0].split(",")
+    rows = np.loadtxt(out / "part-002" / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert traj["timeLists"][0][0] == 0.02 and traj["timeLists"][0][-1] == pytest.approx(0.5)
+    assert traj["start"][traj["names"].index("HeadYaw")] == rows[0, header.index("a/HeadYaw/cmd")]
 
 
 def test_listen_urls_and_loopback():
@@ -508,3 +572,75 @@ def test_serve_refuses_a_bad_url_and_a_taken_port(capsys):
         other.close()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot listen" in err[0] and "in use" in err[0]
+
+
+def test_serve_duration_is_whole_control_frames(tmp_path, capsys):
+    """``serve --duration`` is checked as ``run --duration`` is (the same check): a duration
+    that is not a whole number of control frames, or shorter than one, is exit 2 with one
+    line naming --duration, before anything is served or written."""
+    from topo_nao.app.cli import main
+
+    for duration, said in (("0.55", "27.5 control frames"), ("0.01", "shorter than one control step")):
+        out = tmp_path / f"served-{duration}"
+        code = main(["serve", "holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1000", "--duration", duration,
+                     "--out", str(out)])
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and err[0].startswith("--duration: ") and said in err[0], captured
+        assert "robot a:" not in captured.out and not out.exists()
+        assert main(["run", "holding", "--duration", duration, "--no-recording", "--out", str(out)]) == 2
+        assert capsys.readouterr().err.strip() == err[0]  # run says the same line
+
+
+def test_serve_stopped_before_its_duration_says_so_on_stderr(tmp_path):
+    """SIGTERM before --duration: exit 3 and, as ``run`` (README, exit codes), one line on
+    stderr with the status, the reason of metrics.json and where the outputs are kept."""
+    out = tmp_path / "served"
+    with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
+                "--out", str(out)) as (proc, _):
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+        stderr = proc.stderr.read()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert proc.returncode == 3 and metrics["status"] == "aborted", stderr
+    assert stderr.strip().splitlines()[-1:] == [
+        f"topo-nao: serve aborted: {metrics['reason']}; what was recorded is kept in {out}"], stderr
+
+
+@pytest.mark.parametrize("url", ["tcp://127.0.0.1:99999", "tcp://127.0.0.1", "127.0.0.1:9559", "tcp://127.0.0.1:0"])
+def test_play_checks_its_url_at_once_as_serve_checks_listen(url, tmp_path, capsys):
+    """``play --url`` that is not tcp://HOST:PORT with a port in 1-65535 is exit 2 at once
+    (no 20 s of retries), one line naming --url: the check of ``serve --listen`` (one
+    function), port 0 aside (a port to listen on, not to connect to)."""
+    from topo_nao.app.cli import main
+
+    began = time.monotonic()
+    code = main(["play", str(_head_file(tmp_path / "head.json")), "--url", url])
+    waited, (out, err) = time.monotonic() - began, capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and ": --url: " in lines[0] and "cannot reach" not in lines[0], err
+    assert waited < 2.0 and "nothing answers yet" not in out
+    if not url.endswith(":0"):  # serve --listen refuses it with the same words
+        assert main(["serve", "holding", "--listen", url]) == 2
+        assert capsys.readouterr().err.strip() == lines[0].replace("--url", "--listen")
+
+
+def test_a_stopped_serve_gives_one_time_for_its_stop(tmp_path):
+    """The reason of a serve stopped by SIGTERM names the time of the last frame recorded,
+    the time its summary ("... s simulated"), joints.csv and ``export`` give: one time, not
+    the last frame's beside the next frame's."""
+    out = tmp_path / "served"
+    with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
+                "--out", str(out)) as (proc, _):
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+        stdout = "".join(proc.lines)
+    metrics = json.loads((out / "metrics.json").read_text())
+    last = np.loadtxt(out / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 0]
+    assert metrics["duration_s"] == pytest.approx(last)
+    assert metrics["reason"] == f"stopped by SIGTERM after the frame at t = {last:.2f} s"
+    assert f"status aborted, success False, {last:.2f} s simulated" in stdout
+    code, _, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
+    assert f"aborted at t = {last:.2f} s (stopped by SIGTERM after the frame at t = {last:.2f} s)" in err, err

@@ -185,6 +185,33 @@ def test_an_unusable_video_path_is_refused_before_anything_runs(flag, tmp_path, 
     assert (tmp_path / "afile").read_text() == "keep"
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+@pytest.mark.parametrize("flag", ["render", "run", "schema"])
+def test_a_folder_that_refuses_a_file_is_refused_before_anything_runs(flag, tmp_path, monkeypatch):
+    """``render --out /proc/x.mp4``: /proc's mode lets root write, but no file can be made
+    there. It rendered every frame, then said ffmpeg's lines and 'the encoder wrote no file'
+    (exit 3; ``run --video``: 'Broken pipe'); a file made in the folder is tried first now:
+    exit 2, one line naming the flag, nothing run or read."""
+    import topo_nao.video.render as render
+
+    class NotRead:
+        @staticmethod
+        def read(*args, **kwargs):
+            raise AssertionError("the run directory was read")
+
+    monkeypatch.setattr(render, "RunReplay", NotRead)
+    from pathlib import Path
+
+    out = Path("/proc") / ("x.json" if flag == "schema" else "x.mp4")
+    option = {"render": "--out", "run": "--video", "schema": "--out"}[flag]
+    argv = {"render": ("render", tmp_path / "run", "--out", out),
+            "run": ("run", "holding", "--duration", 0.1, "--no-recording", "--out", tmp_path / "run", "--video", out),
+            "schema": ("schema", "--out", out)}[flag]
+    code, stdout, err = call(*argv)
+    assert code == 2 and err.startswith(f"topo-nao: {out}: {option}: /proc is not writable"), err
+    assert len(err.strip().splitlines()) == 1 and stdout == "" and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_a_video_whose_folder_goes_while_it_is_written_is_one_line_and_leaves_no_file(suffix, tmp_path):
     from topo_nao.errors import EXIT_ABORTED, TopoNaoError
@@ -334,3 +361,22 @@ def test_fitted_camera_sees_every_corner(name):
     used = np.maximum(np.abs(corners @ up) / (depth * tan), np.abs(corners @ right) / (depth * tan * aspect))
     assert used.max() < 1.0  # inside the picture ...
     assert used.max() > 0.85  # ... and not much further than needed
+
+
+def test_a_kinematic_runs_overlay_has_no_contact_force(tmp_path):
+    """A kinematic run measures no contact force (metrics.json null, timeseries.csv nan): the
+    overlay said 'contact force a–b: 0.0 N' and charted a 0 N line, read as measured. It has
+    neither now, also for a run written when the columns were zeros."""
+    from topo_nao.app.run import run_scenario
+    from topo_nao.scenario import load_scenario
+    from topo_nao.video.overlay import Overlay
+    from topo_nao.video.replay import RunReplay
+
+    out = tmp_path / "s"
+    run_scenario(load_scenario("strands", {"duration": 0.3}), out, recording=False, progress=False,
+                 log=lambda *a, **k: None)
+    overlay = Overlay(RunReplay.read(out), (320, 240))
+    assert not overlay.forces and not any("contact force" in text for text, _ in overlay.lines(0))
+    replay = RunReplay.read(out)  # an earlier run's zeros: not measured either, in kinematic mode
+    replay.series[:, [replay.series_header.index(c) for c in replay.series_header if c.startswith("contact/")]] = 0.0
+    assert not Overlay(replay, (320, 240)).forces

@@ -11,10 +11,11 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 
 from topo_nao.errors import RunAborted, one_line
-from topo_nao.observe.records import FrameRecord, Recorder, SceneInfo
+from topo_nao.observe.records import FrameRecord, SceneInfo
 from topo_nao.observe.results import replace_previous_run
 from topo_nao.errors import EXIT_ABORTED, EXIT_MISSED, EXIT_SUCCESS
 from topo_nao.app.outputs import check_run_out_dir, make_dir, timestamped_dir, write_error_log
@@ -24,6 +25,10 @@ from topo_nao.app.progress import ProgressBar
 from topo_nao.scenario import Scenario
 from topo_nao.sim.simulation import Simulation
 from topo_nao.sim.stop_signals import reason_of, stop_deferred
+
+if TYPE_CHECKING:
+    from topo_nao.observe.observer import FrameObservation, RunObserver
+    from topo_nao.recording import RerunRecorder
 
 
 @dataclass(frozen=True)
@@ -133,10 +138,11 @@ def _write_aborted(sim: Simulation, out_dir: Path, reason: str) -> None:
 def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list, *, viewer,
             progress, log) -> RunResult:
     """run_scenario's body once the run directory exists."""
-    recorders: list[Recorder] = []
+    recorders: list[_EveryNth] = []
     if scenario.recording.enabled:
         from topo_nao.recording import RerunRecorder
-        recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every))
+        recorders.append(_EveryNth(RerunRecorder(out_dir / "recording.rrd"), scenario.recording.every,
+                                   sim.observer, sim.frames))  # frames 0 … sim.frames
     bar = None
     if progress or (progress is None and sys.stderr.isatty() and scenario.duration > 2.0):
         bar = ProgressBar(scenario.name)
@@ -147,6 +153,18 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
         else:
             import mujoco.viewer
             handle = mujoco.viewer.launch_passive(sim.model, sim.data)
+    try:
+        return _run_recorded(sim, scenario, out_dir, variant_sims, peer_sims, recorders, bar, handle, log)
+    finally:  # the recording's file is complete once the run returns, whatever happened (idempotent)
+        for r in recorders:
+            r.finish()
+
+
+def _run_recorded(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: list, peer_sims: list,
+                  recorders: list, bar, handle, log) -> RunResult:
+    """The run, its peers and variants and its results; the recorders' files are finished
+    after the results are written (their writers encode meanwhile), and by the caller
+    whatever happens."""
     try:
         status, wall = sim.run(recorders, bar, handle)
     finally:
@@ -174,6 +192,8 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
     try:
         with stop_deferred():  # a stop signal now waits until every result file is written
             sim.write_outputs(out_dir, metrics)
+            for r in recorders:  # the recording's writer has encoded meanwhile: its wait is what is left
+                r.finish()
     except KeyboardInterrupt as stop:  # it came while they were written: they are whole, and kept
         log(f"topo-nao: {reason_of(stop)} after the run's results were written (they are complete)")
     if status != "completed":
@@ -184,24 +204,51 @@ def _run_in(sim: Simulation, scenario: Scenario, out_dir: Path, variant_sims: li
 
 
 class _EveryNth:
-    """Forwards every n-th frame (and always the last) to a recorder."""
+    """Forwards every n-th frame (and always the last) to a recorder. Its ``close`` (at the
+    end of the frame loop) sends what is buffered without waiting for the file's writer;
+    ``finish`` (once the run's results are written) waits and completes the file.
 
-    def __init__(self, recorder: Recorder, every: int):
+    The simulation asks :meth:`wants` before it makes a frame's record: a frame off the
+    grid gets none, only its poses are kept (:meth:`skip`), so that the record of a run's
+    last frame can still be made at the close when the run stopped off the grid (aborted,
+    diverged); ``last_frame``, the run's last frame if it completes, is always wanted."""
+
+    def __init__(self, recorder: RerunRecorder, every: int, observer: RunObserver | None = None,
+                 last_frame: int | None = None):
         self.recorder = recorder
         self.every = max(1, every)
-        self._last = None
+        self.observer = observer
+        self.last_frame = last_frame
+        self._last: FrameRecord | None = None
+        self._skipped: tuple | None = None
 
     def start(self, scene: SceneInfo) -> None:
         self.recorder.start(scene)
 
+    def wants(self, frame: int) -> bool:
+        """Whether the frame is logged (a record is made for it): every n-th and the last."""
+        return self.observer is None or frame % self.every == 0 or frame == self.last_frame
+
+    def skip(self, observation: FrameObservation, poses: tuple) -> None:
+        """A frame not wanted: its observation and poses, should it be the run's last."""
+        self._skipped, self._last = (observation, poses), None
+
     def log_frame(self, frame: FrameRecord) -> None:
-        if frame.frame % self.every == 0:
+        self._skipped = None
+        if frame.frame % self.every == 0 or frame.frame == self.last_frame:
             self.recorder.log_frame(frame)
             self._last = None
         else:
             self._last = frame
 
     def close(self) -> None:
+        if self._skipped is not None:  # the run stopped off the grid: its last frame's record, now
+            self._last = self.observer.frame_record(*self._skipped)
+            self._skipped = None
         if self._last is not None:
             self.recorder.log_frame(self._last)
+            self._last = None
+        self.recorder.close(wait=False)
+
+    def finish(self) -> None:
         self.recorder.close()

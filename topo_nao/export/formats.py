@@ -28,6 +28,14 @@ from topo_nao.export.trajectory import NAOQI_MOTORS, Trajectory, TrajectoryError
 FORMATS = ("naoqi", "csv")
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
     """(column names, rows (frames, columns)) of a run's joints.csv.
 
@@ -52,7 +60,9 @@ def read_joints_csv(path: Path) -> tuple[list[str], np.ndarray]:
         try:
             rows[k] = [float(c) for c in cells]
         except ValueError:
-            raise InputError([f"{path}: line {k + 2}: not a number in {line[:60]!r}"]) from None
+            column = next(i for i, c in enumerate(cells) if not _is_float(c))
+            raise InputError([f"{path}: line {k + 2}: column {header[column][:80]!r}: {cells[column][:60]!r} is not "
+                              "a number"]) from None
     return header, rows
 
 
@@ -94,6 +104,9 @@ def run_ended_early(run_dir: Path) -> str | None:
     if not isinstance(status, str) or status == "completed":
         return None
     t = metrics.get("duration_s")
+    start = (metrics.get("part") or {}).get("start_s", 0.0) if isinstance(metrics.get("part"), dict) else 0.0
+    if isinstance(t, (int, float)) and isinstance(start, (int, float)) and not isinstance(t, bool):
+        t += start  # a part of a served run: its times are the served run's, from its start
     at = f" at t = {t:.2f} s" if isinstance(t, (int, float)) and not isinstance(t, bool) else ""
     reason = metrics.get("reason")
     return f"{status}{at}" + (f" ({reason})" if isinstance(reason, str) and reason and reason != status else "")
@@ -104,22 +117,26 @@ SOURCES = ("cmd", "meas")
 (joints.csv's ``<robot>/<joint>/cmd`` and ``/meas`` columns)."""
 
 
-def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Trajectory:
+def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd", given_as: str = "robot") -> Trajectory:
     """The trajectory of one Nao of a run: its 25 motors' ``cmd`` (servo targets) or
-    ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``.
+    ``meas`` angles; keys at the control frames from frame 1, frame 0 as ``start``, timed
+    from frame 0 (a part of a served run, whose times start later, plays from its start).
+    ``given_as`` names where ``robot`` came from in the messages (``--robot`` for
+    ``topo-nao export``): a robot the run does not have is its fault, not the run's.
 
     Raises:
         ValueError: ``source`` is neither ``cmd`` nor ``meas``.
-        InputError: not a run directory, no such robot, not a Nao, a corrupt joints.csv.
+        InputError: not a run directory, no such robot (``"<given_as>: no robot 'c' in RUN
+            (robots: a, b)"``), not a Nao, a corrupt joints.csv.
     """
     if source not in SOURCES:
         raise ValueError(f"source: {source!r}; one of {', '.join(SOURCES)} (the servo targets or the measured angles)")
     run_dir = Path(run_dir)
     robots = _scenario_robots(run_dir)
     if robot not in robots:
-        raise InputError([f"{run_dir / 'scenario.yaml'}: robots: no robot {robot!r}; robots: {', '.join(robots)}"])
+        raise InputError([f"{given_as}: no robot {robot!r} in {run_dir} (robots: {', '.join(robots)})"])
     if not is_nao((robots[robot] or {}).get("model", NAO)):
-        raise InputError([f"{run_dir / 'scenario.yaml'}: robots.{robot}.model: {robots[robot]['model']!r}, "
+        raise InputError([f"{given_as}: robot {robot!r} of {run_dir} is a {robots[robot]['model']!r}, "
                           "not a Nao: nothing to export"])
     path = run_dir / "joints.csv"
     header, rows = read_joints_csv(path)
@@ -129,8 +146,11 @@ def robot_trajectory(run_dir: Path, robot: str = "a", source: str = "cmd") -> Tr
         if key not in header:
             raise InputError([f"{path}: (header): no column {key!r}"])
         cols.append(header.index(key))
+    times = rows[:, 0]
+    if len(times) and times[0] != 0.0:  # a part of a served run starts later: its keys from its first frame
+        times = np.round(times - times[0], 9)
     try:
-        return from_frames(NAOQI_MOTORS, rows[:, 0], rows[:, cols])
+        return from_frames(NAOQI_MOTORS, times, rows[:, cols])
     except TrajectoryError as exc:
         raise InputError([f"{path}: {exc}"]) from None
 

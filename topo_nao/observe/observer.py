@@ -200,9 +200,12 @@ class RunObserver:
             contacts; ``necks``, ``tangles`` and ``segment_writhe`` empty), the same values
             as with the record; `summary` and the tables then raise (a Gymnasium step,
             :mod:`topo_nao.envs`, which returns those values alone).
+        frames: the frames to preallocate the tables for (default: the scenario's duration's;
+            a record of part of a run, ``topo-nao serve``'s, gives the part's).
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, records: bool = True):
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario, records: bool = True,
+                 frames: int | None = None):
         sc = scenario
         self.model, self.data = model, data
         self.scenario = sc
@@ -255,9 +258,16 @@ class RunObserver:
         self._path_signs = self._tangle_selectors()
         self._pair_blocks = self._path_pair_blocks() if self.records else None
         """Per controlled pair, (rows, columns, signs) of its writhe matrix in its robot pair's matrix."""
-        frames = round(sc.duration / sc.control_dt)
+        frames = round(sc.duration / sc.control_dt) if frames is None else int(frames)
         self.series = Table(self._series_columns(), frames + 2) if self.records else None
         self.joints = JointLog(model, names, self.dynamic, frames + 1) if self.records else None
+
+    def extend(self, scenario: Scenario) -> None:
+        """Judge the record against ``scenario`` from now on: the same scene and robots, an
+        end (duration) and hold window of its own (a record a loop carried on past, or ended
+        before, the end it was started for: ``topo-nao serve``'s last part)."""
+        self.scenario = scenario
+        self._window = scenario.hold_window()
 
     def set_footholds(self, robot: str, planned: np.ndarray, swinging: tuple[bool, bool] = (False, False)) -> None:
         """A stepping Nao's planned footholds (2, 2) [m] (l_sole, r_sole) from this frame on:
@@ -361,16 +371,23 @@ class RunObserver:
         self._log_series(obs)
         return obs
 
-    def frame_record(self, obs: FrameObservation) -> FrameRecord:
+    def frame_record(self, obs: FrameObservation, poses: tuple | None = None) -> FrameRecord:
         """What a recorder logs of an observed frame: its values and the bodies' and
-        skeleton's poses now (call it before the state advances)."""
-        d = self.data
+        skeleton's poses now (call it before the state advances), or ``poses``, what
+        :meth:`frame_poses` gave at that frame (the record is then made later)."""
+        xpos, xquat, skeleton = self.frame_poses() if poses is None else poses
         tangles, segments = (obs.tangles, obs.segment_writhe) if self.scenario.recording.tree_tangles else ({}, {})
-        return FrameRecord(
-            frame=obs.frame, time=obs.time, body_xpos=d.xpos.copy(), body_xquat=d.xquat.copy(),
-            skeleton_points=self.observed.skeleton.points.copy(), pairs=obs.pairs, tangles=tangles,
-            segment_writhe=segments, scalars=obs.scalars(), qp_status=obs.qp_status,
-            disturbances=obs.disturbances)
+        return _frozen(FrameRecord, {
+            "frame": obs.frame, "time": obs.time, "body_xpos": xpos, "body_xquat": xquat,
+            "skeleton_points": skeleton, "pairs": obs.pairs, "tangles": tangles,
+            "segment_writhe": segments, "scalars": obs.scalars(), "qp_status": obs.qp_status,
+            "disturbances": obs.disturbances})
+
+    def frame_poses(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of what a :meth:`frame_record` takes of the state now: the bodies' xpos,
+        xquat and the skeleton's points."""
+        d = self.data
+        return d.xpos.copy(), d.xquat.copy(), self.observed.skeleton.points.copy()
 
     def scene_info(self) -> SceneInfo:
         """The static description a recorder starts with."""
@@ -433,8 +450,11 @@ class RunObserver:
                 center = c.center
                 values += (c.writhe, center[0], center[1], c.density)
         values.append(obs.penetration_m)
-        for c in obs.contacts.values():
-            values += (c.count, c.force_n, c.max_sample_n)
+        if self.dynamic:
+            for c in obs.contacts.values():
+                values += (c.count, c.force_n, c.max_sample_n)
+        else:  # kinematic: no contacts nor forces measured, NaN (nan in the CSV), as metrics.json's null
+            values += (math.nan,) * (3 * len(obs.contacts))
         if obs.push_force_n is not None:
             values.append(obs.push_force_n)
         values += (obs.timings_ms["control"], int(obs.solved))
@@ -449,7 +469,7 @@ class RunObserver:
         per pair ``<pair>/{w,c1,c2,d}`` and ``<pair>/target_{w,c1,c2,d}``;
         ``penetration_m``; per robot pair ``contact/<a>-<b>/{count,force_n,max_sample_n}``
         (the most contacts at a physics step of the frame, the frame's mean and largest
-        single-step normal force [N]);
+        single-step normal force [N]; NaN in kinematic mode: not measured);
         ``push_force_n`` (with disturbances); ``control_ms``; ``qp_solved`` (0/1); per Nao
         ``<robot>/<key>`` for :data:`~topo_nao.observe.meters.BALANCE_SERIES_KEYS`."""
         self._record()
@@ -457,10 +477,11 @@ class RunObserver:
 
     def series_dicts(self) -> list[dict[str, float]]:
         """The time series as one dict per frame (column → value; counts and ``qp_solved``
-        as int)."""
+        as int, a count not measured, kinematic mode's, NaN)."""
         cols, rows = self.series_table()
         ints = {i for i, c in enumerate(cols) if c == "qp_solved" or (c.startswith("contact/") and c.endswith("/count"))}
-        return [{c: (int(v) if i in ints else float(v)) for i, (c, v) in enumerate(zip(cols, row))} for row in rows]
+        return [{c: (int(v) if i in ints and v == v else float(v)) for i, (c, v) in enumerate(zip(cols, row))}
+                for row in rows]
 
     def joint_table(self) -> tuple[list[str], np.ndarray]:
         """joints.csv as (column names, rows (frames logged, columns)); see `JointLog`."""

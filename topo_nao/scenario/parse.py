@@ -24,7 +24,8 @@ from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robots
 from topo_nao.scenario.steps import check_steps
-from topo_nao.scenario.schema.bounds import MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_SUBSTEPS
+from topo_nao.scenario.schema.bounds import (MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_STABLE_PHYSICS_DT, MAX_SUBSTEPS,
+                                             MAX_WRITHE_SUM_WEIGHT, MAX_WRITHE_WEIGHT)
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
 from topo_nao.scenario.timing import MIN_WINDOW_FRAMES, frames_in
 
@@ -43,7 +44,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     Raises:
         ScenarioError: with one line per problem.
     """
-    from topo_nao.files import plain_name
+    from topo_nao.files import run_name
 
     problems = Problems(file)
     doc = read(ScenarioFile, data, problems)
@@ -59,11 +60,12 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     constraints = doc.constraints
     pairs = check_pairs(problems, doc.pairs or [], robots, given,
                         constraints.robot_distance if constraints is not None else None)
+    check_weight_products(problems, doc.pairs or [], doc.controller)
     targets = check_targets(problems, doc.targets or [], robots, given)
     partner_motion = check_partner_motion(problems, doc.partner_motion or {}, robots, given, doc.control_dt)
     motion_scale = check_motion_scale(problems, doc.motion_scale or {}, partner_motion, data.get("partner_motion"))
     disturbances = check_disturbances(problems, doc.disturbances or [], robots, given, doc.mode, doc.physics_dt)
-    check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt)
+    check_time_steps(problems, doc.duration, doc.physics_dt, doc.control_dt, doc.mode)
     success = _success(problems, doc.success, data.get("success"), doc.duration, doc.control_dt)
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
@@ -87,7 +89,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     if problems:
         raise ScenarioError(problems.by_section(list(ScenarioFile.model_fields)))
 
-    stem = plain_name(Path(file).stem, "scenario") if file not in ("<scenario>", "") else "scenario"
+    stem = run_name(Path(file).stem, "scenario") if file not in ("<scenario>", "") else "scenario"
     scenario = Scenario(
         name=doc.name or stem, description=doc.description, mode=doc.mode, duration=doc.duration,
         physics_dt=doc.physics_dt, control_dt=doc.control_dt, seed=doc.seed,
@@ -277,12 +279,59 @@ def _peers(problems: Problems, specs, data: Mapping, file: str, source: Path | N
     return tuple(out)
 
 
+def _g(x: float) -> str:
+    """A weight as the docs write it: 30, 1e4, 3e7."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
+
+
+def check_weight_products(problems: Problems, pairs: list, controller) -> None:
+    """Each pair's weight times the controller's writhe weights, the weights its terms have in
+    the QP (c_p² and c_w², docs/design.md), within the bounds each of those weights has alone
+    (bounds.MAX_WRITHE_WEIGHT, MAX_WRITHE_SUM_WEIGHT): each factor valid, their product can
+    still make the frame's QP fail (a pair's weight 1e6 × writhe_sum_weight 1e6: every frame
+    fell back). None (an invalid part): not checked."""
+    if controller is None:
+        return
+    terms = (("writhe_weight", MAX_WRITHE_WEIGHT, "each writhe-matrix entry's error",
+              "3e4 fell back on 12 frames of 101 and the holder fell"),
+             ("writhe_sum_weight", MAX_WRITHE_SUM_WEIGHT, "the total writhe's error",
+              "1e7 fell back on 32 frames of 101, 1e12 on every frame"))
+    for k, pair in enumerate(pairs):
+        if pair is None:
+            continue
+        for field, cap, what, measured in terms:
+            factor = getattr(controller, field)
+            product = pair.weight * factor
+            if product > cap * (1 + 1e-9):
+                problems.error(f"pairs[{k}].weight", f"{_g(pair.weight)} × controller.{field} {_g(factor)} = "
+                               f"{_g(product)} weighs {what} past {_g(cap)}, where the frame's QP fails (holding, measured: "
+                               f"{measured}); lower either")
+
+
+def whole_frames_problem(duration: float, control_dt: float) -> str | None:
+    """Why ``duration`` [s] is not a run's duration at ``control_dt`` (shorter than one
+    control frame, or not a whole number of them: a run simulates whole frames), or None.
+    The one check of a scenario's ``duration``, ``run --duration`` and ``serve --duration``."""
+    if duration < control_dt:
+        return f"{duration} is shorter than one control step ({control_dt})"
+    frames = duration / control_dt
+    if abs(frames - round(frames)) > 1e-6 * max(1.0, frames):
+        whole = max(1, math.floor(frames))
+        return (f"{duration:g} s is {frames:.4g} control frames of {control_dt:g} s; a run simulates whole frames: "
+                f"give a whole multiple of control_dt ({whole * control_dt:g} or {(whole + 1) * control_dt:g})")
+    return None
+
+
 def check_time_steps(problems: Problems, duration: float | None, physics_dt: float | None,
-                     control_dt: float | None) -> None:
-    """control_dt a whole multiple of physics_dt, at most MAX_SUBSTEPS of them; duration a
-    whole number of control frames, at least one, at most MAX_FRAMES, and at most
-    MAX_PHYSICS_STEPS physics steps (each limit itself allowed; None: a value that is
-    invalid, not checked)."""
+                     control_dt: float | None, mode: str | None = None) -> None:
+    """physics_dt at most MAX_STABLE_PHYSICS_DT in dynamic mode; control_dt a whole multiple
+    of physics_dt, at most MAX_SUBSTEPS of them; duration a whole number of control frames,
+    at least one, at most MAX_FRAMES, and at most MAX_PHYSICS_STEPS physics steps (each
+    limit itself allowed; None: a value that is invalid, not checked)."""
+    if mode == "dynamic" and physics_dt and physics_dt > MAX_STABLE_PHYSICS_DT * (1 + 1e-9):
+        problems.error("physics_dt", f"{physics_dt:g} s is coarser than {MAX_STABLE_PHYSICS_DT:g} s, the largest "
+                       "step at which two Naos stand still in their stand keyframe (at 0.03 s their feet slip, at "
+                       "0.05 s they fall); give a smaller step (the default 0.002) or mode: kinematic")
     substeps = None
     if physics_dt and control_dt:
         ratio = control_dt / physics_dt
@@ -294,16 +343,12 @@ def check_time_steps(problems: Problems, duration: float | None, physics_dt: flo
         else:
             substeps = max(1, round(ratio))
     if duration and control_dt:
-        if duration < control_dt:
-            problems.error("duration", f"{duration} is shorter than one control step ({control_dt})")
+        problem = whole_frames_problem(duration, control_dt)
+        if problem is not None:
+            problems.error("duration", problem)
             return
         frames = duration / control_dt
-        if abs(frames - round(frames)) > 1e-6 * max(1.0, frames):  # a run simulates whole control frames
-            whole = max(1, math.floor(frames))
-            problems.error("duration", f"{duration:g} s is {frames:.4g} control frames of {control_dt:g} s; a run "
-                           f"simulates whole frames: give a whole multiple of control_dt ({whole * control_dt:g} or "
-                           f"{(whole + 1) * control_dt:g})")
-        elif frames > MAX_FRAMES * (1 + 1e-9):
+        if frames > MAX_FRAMES * (1 + 1e-9):
             problems.error("duration", f"{duration:g} s at control_dt {control_dt:g} s is {frames:.0f} control "
                            f"frames; at most {MAX_FRAMES} (a longer duration needs a longer control_dt)")
         elif substeps is not None and frames * substeps > MAX_PHYSICS_STEPS * (1 + 1e-9):

@@ -5,13 +5,14 @@ target coordinates (:class:`CoordinateKeyframe`) and its hold with contact
 
 from __future__ import annotations
 
-import math
 from typing import Annotated
 
 from pydantic import AfterValidator
 
 from topo_nao.scenario.schema.bounds import (
     MAX_LIST,
+    TARGET_DENSITY_RAD,
+    TARGET_WRITHE,
     TIME_S,
     WEIGHT,
     Fraction,
@@ -54,10 +55,10 @@ class CoordinateKeyframe(Declared):
 
     time: Number = F(doc="when the target is reached", unit="s", **TIME_S)
     writhe: Number | None = F(None, "target writhe (crossings; its sign follows the paths' directions)",
-                              ge=-50.0, le=50.0)
+                              **TARGET_WRITHE)
     center: tuple[Fraction, Fraction] | None = F(None, "target center in normalised chain coordinates, "
                                                  "each in [0, 1] ((0.5, 0.5): the middle of both paths)")
-    density: Number | None = F(None, "target density", unit="rad", ge=-math.pi / 2, le=math.pi / 2)
+    density: Number | None = F(None, "target density", unit="rad", **TARGET_DENSITY_RAD)
     from_current: Flag = F(False, "true: the coordinates measured when this time is first reached (then no "
                            "writhe, center, density)")
 
@@ -132,7 +133,9 @@ class PairEntry(Declared):
     name: PlainName | None = F(None, "label in metrics and recordings (default: pair<k>, k its index)")
     paths: Annotated[tuple[PathText, PathText], Expect("a list of two '<robot>/<path>'")] = F(doc="the two paths '<robot>/<path>' (usually of two robots); rows of "
                                          "the writhe matrix belong to the first")
-    weight: Number = F(1.0, "weight of this pair's writhe-matrix error in the QP objective", **WEIGHT)
+    weight: Number = F(1.0, "weight of this pair's writhe-matrix error in the QP objective; times "
+                       "controller.writhe_weight at most 1e4 and times controller.writhe_sum_weight at most 1e6 "
+                       "(past them the QP fails, measured)", **WEIGHT)
     schedule: list[CoordinateKeyframe] = F(doc="keyframes of target coordinates, times increasing, linear in "
                                            "between, the last one held", min_length=1, max_length=MAX_LIST)
     contact: ContactConfig | None = F(None, "a hold with contact (the first path's robot holds the second's); "
