@@ -31,7 +31,8 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
+
+from topo_nao.compiled import njit
 
 if TYPE_CHECKING:
     from topo_nao.control.controller import FrameResult, TopologyController

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots import index
 from topo_nao.robots.nao_limits import (
     _HEAD_PITCH_MAX,

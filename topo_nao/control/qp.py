@@ -24,8 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 import proxsuite
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.errors import ControllerError
 
 PRECONDITIONER_REFRESH = 5

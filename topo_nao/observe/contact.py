@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots.native import contact_force, data_pointer, model_pointer
 
 

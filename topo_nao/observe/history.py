@@ -10,8 +10,8 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.observe.meters import BalanceSample
 from topo_nao.observe.summary import ContactSummary, NeckSummary, PairSummary, QpCounts, TimingStats, WindowErrors
 from topo_nao.topology import TopologyCoordinates, density_error

@@ -16,8 +16,8 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.control.hold_yield import BalanceReading
 from topo_nao.control.tasks import GRAVITY, point_polygon_margin
 from topo_nao.observe.contact import FloorSupport, PairContact

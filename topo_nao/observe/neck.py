@@ -12,8 +12,8 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots import index
 from topo_nao.robots.native import DataViews
 

@@ -13,8 +13,8 @@ from collections.abc import Sequence
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots.index import robot_geoms
 from topo_nao.robots.native import DataViews, data_pointer, geom_distance, model_pointer
 

@@ -220,7 +220,7 @@ def _compiled_interp_one():
     (the scenario schema does, for ``topo-nao list`` and ``validate``) loads no numba."""
     compiled = _COMPILED.get("interp_one")
     if compiled is None:
-        from numba import njit  # noqa: PLC0415 - deferred: numba costs ~0.4 s to import
+        from topo_nao.compiled import njit  # noqa: PLC0415 - deferred: numba costs ~0.4 s to import
 
         compiled = _COMPILED["interp_one"] = njit(cache=True)(_interp_one)
     return compiled

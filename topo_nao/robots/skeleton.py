@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots.native import data_pointer, jac_site, model_pointer
 from topo_nao.errors import ModelError
 from topo_nao.robots import index

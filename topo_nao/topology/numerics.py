@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from topo_nao.compiled import njit
 
 #: Relative tolerance of the degeneracy test of ref §1.2: a segment pair is degenerate
 #: (coplanar: GLI := 0) when |(r34 × r12)·r13| <= tol · |r12||r34||r13|. A degenerate pair
@@ -35,5 +35,6 @@ FOUR_PI = 4.0 * math.pi
 QUARTER_PI = 0.25 * math.pi
 HALF_PI = 0.5 * math.pi
 
-jit = numba.njit(cache=True, fastmath=False)
-"""The decorator of every topology kernel: compiled once, cached on disk, no fast-math."""
+jit = njit(cache=True, fastmath=False)
+"""The decorator of every topology kernel: compiled once, cached on disk, no fast-math
+(:data:`topo_nao.compiled.njit`: no cfunc wrapper)."""

@@ -7,8 +7,8 @@ import math
 import mink
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.control.tasks.rows import DoubleSidedLimit
 
 

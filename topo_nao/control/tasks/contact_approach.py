@@ -9,8 +9,8 @@ import math
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.control.tasks.distance import (HoldDepth, SoftRows, _pair_distances, fill_distance_rows,
                                              no_soft_rows)
 from topo_nao.robots.native import data_pointer, model_pointer

@@ -16,8 +16,8 @@ from typing import NamedTuple
 import mink
 import mujoco
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.robots.native import data_pointer, geom_distance, jac_body, model_pointer
 from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots, clear_rows
 

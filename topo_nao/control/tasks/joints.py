@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
+
+from topo_nao.compiled import njit
 
 
 def joint_box(model: mujoco.MjModel, q: np.ndarray, dt: float, vmax_by_dof: np.ndarray,

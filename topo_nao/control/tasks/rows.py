@@ -6,7 +6,8 @@ from typing import NamedTuple
 
 import mink
 import numpy as np
-from numba import njit
+
+from topo_nao.compiled import njit
 
 
 class Rows(NamedTuple):

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from topo_nao import topology
+from topo_nao.compiled import njit
 from topo_nao.robots import index
 from topo_nao.robots.index import robot_pairs
 from topo_nao.robots.skeleton import SkeletonPoints

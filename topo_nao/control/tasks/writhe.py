@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import mink
 import numpy as np
-from numba import njit
 
+from topo_nao.compiled import njit
 from topo_nao.control.tasks.rows import DoubleSidedLimit, RowSlots, assign_slots, clear_rows
 from topo_nao.control.tasks.tree_writhe import _NO_SIGNS, TreeWrithe, _entry_jacobian, _entry_row
 
