@@ -212,7 +212,7 @@ def _floor_pressure_centre(m, d, n, geom, frame, pos, kind, force, out):  # prag
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # one compiled caller (_balance_kernels): no library of its own
 def _balance_kernel(m, d, n, geom, frame, pos, kind, xpos, xmat, site_xpos, subtree_com, geom_xpos, geom_xmat,
                     torso, feet, initial_feet, soles, half, force, out):  # pragma: no cover - compiled
     """One frame of NaoBalanceMeter.measure into ``out`` (5,): torso height [m], tilt
@@ -458,7 +458,10 @@ this module once with the argument types of a run (MjData's contact arrays are s
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) this module's kernels before anything is timed,
-    with the argument types the observer passes."""
+    with the argument types the observer passes. ``NaoBalanceMeter.measure`` and
+    ``zmp_point``, which a run does not call (its observer measures every Nao in one
+    :class:`NaoBalanceMeters` call), compile on first use: :func:`_balance_kernel` is inlined
+    into :func:`_balance_kernels` and has no library of its own in a run."""
     _neck_kernel(np.zeros((8, 3)), np.tile(np.eye(3).ravel(), (2, 1)), np.zeros((2, 3)), 0, 0,
                  np.arange(1, 7, dtype=np.int64), 1, np.zeros(3), np.zeros(7))
     eye = np.tile(np.eye(3).ravel(), (2, 1))
@@ -474,7 +477,5 @@ def warm_up() -> None:
     meter._half, meter._feet, meter._soles = model.geom_size[[1, 1]].copy(), np.zeros(2, dtype=np.int64), \
         np.ones(2, dtype=np.int64)
     meter._force, meter._out, meter._views = np.zeros(6), np.zeros(5), DataViews()
-    meter.measure(data, True)
-    meter.zmp_point(data)
     NaoBalanceMeters({"a": meter}).measure(data, True)
     _count_at_range(data.qpos, np.zeros(1, dtype=np.int64), np.zeros(1), np.ones(1), np.zeros(1))

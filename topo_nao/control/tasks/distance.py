@@ -268,7 +268,7 @@ def _spheres_within(xpos, pairs, rsum, threshold, out):  # pragma: no cover - co
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # one caller (_fill_rows_kernel): its copy only, no library of its own
 def _distance_rows(fromto, dist, geom1_pos, geom2_pos, body1_pos, body2_pos, jac, jac1, jac2,
                    move1, move2, rows, min_distance, base, C, lower):  # pragma: no cover - compiled
     """Fill C[rows[i]] = n·(J_p2 − J_p1) and lower[rows[i]] = min(d_min − d, 0) for the k
