@@ -2,8 +2,9 @@
 imports point (docs/design.md "Layout").
 
 * The top level holds the public API (``__init__.py``), the errors and exit codes
-  (``errors.py``) and the file helpers every package uses (``files.py``); everything else
-  lives in a package named by its role.
+  (``errors.py``), the file helpers every package uses (``files.py``) and the numba
+  decorator of every compiled kernel (``compiled.py``); everything else lives in a package
+  named by its role.
 * The packages stand on floors, :data:`FLOORS`, and a module imports (at run time) only
   modules of its own package or of a lower floor: maths (``topology``) at the bottom, then
   the robots, the controller, the observers, the scenario (which validates against all of
@@ -12,7 +13,8 @@ imports point (docs/design.md "Layout").
   (``app/cli.py`` and its commands, ``app/commands/``) on top. Names
   used only in annotations may come from anywhere under ``if TYPE_CHECKING:`` (they never
   run). No module is part of an import circle.
-* The topology package is pure maths: numpy, numba and the standard library only.
+* The topology package is pure maths: numpy, numba (through ``topo_nao.compiled``) and the
+  standard library only.
 * Only the recording package imports rerun, through its public API; pyarrow only in
   ``columns.py``, whose tensor column the SDK cannot batch (checked against the SDK's own
   encoding in ``tests/recording``).
@@ -34,7 +36,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "topo_nao"
-TOP_LEVEL = {"__init__.py", "errors.py", "files.py"}
+TOP_LEVEL = {"__init__.py", "errors.py", "files.py", "compiled.py"}
 """The modules directly under topo_nao/ (issue #22: ``__init__.py`` and at most five others)."""
 
 FLOORS = (
@@ -74,7 +76,9 @@ OBSERVE = PACKAGE / "observe"
 OBSERVE_ORDER = ("criteria", "records", "series", "contact", "penetration", "neck", "meters", "summary", "history", "observer",
                  "results")
 """Observation runs one way: meters → record → observer → summary → results."""
-BASE_MODULES = {"errors.py": set(), "files.py": {"topo_nao.errors"}, "app/progress.py": set(),
+COMPILED = "topo_nao.compiled"
+"""``numba.njit`` as every kernel takes it (no cfunc wrapper): a part of numba, not a room."""
+BASE_MODULES = {"errors.py": set(), "compiled.py": set(), "files.py": {"topo_nao.errors"}, "app/progress.py": set(),
                 "observe/criteria.py": set()}
 """Modules everything may import, and the topo_nao modules each may import itself."""
 
@@ -134,7 +138,8 @@ def topo_nao_imports(path: Path, package: str | None = None, runtime_only: bool 
     ``from topo_nao.sweep.schema import x`` → ``topo_nao.sweep.schema``,
     ``from topo_nao import sweep`` → ``topo_nao.sweep``; relative imports resolved
     against ``package`` (default: the package ``path`` lies in). ``runtime_only``: leave
-    out the imports under ``if TYPE_CHECKING:``."""
+    out the imports under ``if TYPE_CHECKING:``. ``topo_nao.compiled``, the package's numba
+    decorator (:data:`COMPILED`), counts as numba: every room may use it, as it may numba."""
     tree = parsed(path)
     if package is None:
         package = ".".join(path.relative_to(PACKAGE.parent).parts[:-1])
@@ -157,7 +162,7 @@ def topo_nao_imports(path: Path, package: str | None = None, runtime_only: bool 
             names.update(f"{module}.{a.name}" for a in node.names
                          if (PACKAGE.parent / module.replace(".", "/") / a.name).is_dir()
                          or (PACKAGE.parent / module.replace(".", "/") / f"{a.name}.py").is_file())
-    return names
+    return names - {COMPILED}
 
 
 def package_modules() -> list[Path]:
@@ -185,7 +190,7 @@ def floor_of(name: str) -> int:
     return next(k for k, rooms in enumerate(FLOORS) if name in rooms)
 
 
-def test_top_level_holds_only_the_api_the_errors_and_the_file_helpers():
+def test_top_level_holds_only_the_api_the_errors_the_file_helpers_and_the_decorator():
     modules = {p.name for p in PACKAGE.glob("*.py")}
     assert modules == TOP_LEVEL, f"topo_nao/ holds {sorted(modules - TOP_LEVEL)}: put them in the package of their role"
     assert len(TOP_LEVEL - {"__init__.py"}) <= 5
@@ -197,7 +202,7 @@ def test_top_level_holds_only_the_api_the_errors_and_the_file_helpers():
 @pytest.mark.parametrize("path", package_modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_imports_point_down_the_floors(path: Path):
     own = room(module_name(path))
-    if own is None:  # the package root: the lazy public API
+    if own is None or module_name(path) == COMPILED:  # the lazy public API; numba's decorator
         return
     floor = floor_of(own)
     for name in sorted(topo_nao_imports(path, runtime_only=True)):

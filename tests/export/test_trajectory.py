@@ -108,7 +108,8 @@ def test_unreadable_trajectories(data, field):
 def test_the_checks_are_pure():
     """trajectory.py (and the limits it reads) do no I/O and import no simulator: numpy
     (numba for nao_limits' one-float interpolation, as in the topology package), the
-    standard library's typing helpers and topo_nao.robots.nao_limits only."""
+    standard library's typing helpers, topo_nao.robots.nao_limits and topo_nao.compiled (the
+    package's numba decorator) only."""
     import ast
     from pathlib import Path
 
@@ -119,7 +120,7 @@ def test_the_checks_are_pure():
         imports = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
         imports |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         assert {m.split(".")[0] for m in imports} <= allowed, (name, imports)
-        assert {m for m in imports if m.startswith("topo_nao")} <= {"topo_nao.robots.nao_limits"}, (name, imports)
+        assert {m for m in imports if m.startswith("topo_nao")} <= {"topo_nao.robots.nao_limits", "topo_nao.compiled"}, (name, imports)
 
 
 def test_a_hands_violation_is_in_naoqis_hand_units_not_radians():
