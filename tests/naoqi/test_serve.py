@@ -525,6 +525,11 @@ def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
                                                                                  "end_s": pytest.approx(t1)}
         assert rows[0, 0] == pytest.approx(t0) and rows[-1, 0] == pytest.approx(t1)
         assert metrics["frames"] == len(rows) and metrics["duration_s"] == pytest.approx(t1 - t0)
+        # every count is the part's own: the physics steps of its frames' advances (10 a frame
+        # for holding), its QP solves, no MuJoCo warning carried over from a part before
+        substeps = round(scenario["control_dt"] / scenario["physics_dt"])
+        assert metrics["physics_steps"] == (len(rows) - 1) * substeps, (k, metrics["physics_steps"])
+        assert metrics["qp"]["solved"] + metrics["qp"]["fallback"] == len(rows)
         if k > 1:
             assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
             assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)

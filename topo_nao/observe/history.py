@@ -79,6 +79,15 @@ class LaterIterations:
             self.last_fallback_time_s = t
         self._frame_ms[t] = self._frame_ms.get(t, 0.0) + control_ms
 
+    def merge(self, later: LaterIterations) -> None:
+        """Count ``later``'s solves (of frames after this one's) here too."""
+        self.solved += later.solved
+        self.fallback += later.fallback
+        if later.last_fallback_time_s is not None:
+            self.last_fallback_time_s = later.last_fallback_time_s
+        for t, ms in later._frame_ms.items():
+            self._frame_ms[t] = self._frame_ms.get(t, 0.0) + ms
+
     def as_dict(self) -> dict:
         """``solved``, ``fallback``, ``last_fallback_time_s`` and ``control_ms`` (median, p95
         and max over the frames of their later solves' summed time [ms])."""

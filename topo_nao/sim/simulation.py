@@ -59,12 +59,18 @@ _RESET_WARNING_IDS = np.array([int(mujoco.mjtWarning.__members__[name]) for name
 @dataclasses.dataclass(frozen=True)
 class RunRecord:
     """A run's record (`Simulation.new_record`): the scenario it is judged against, its
-    observer (meters, tables), stall diagnosis and the diagnosis's hold window [s]."""
+    observer (meters, tables), stall diagnosis and the diagnosis's hold window [s], and
+    what its metrics count from its own first frame: the simulation's physics steps and
+    MuJoCo warning counts when it started, the MuJoCo messages and later QP solves since."""
 
     scenario: Scenario
     observer: RunObserver
     diagnosis: StallDiagnosis
     window: tuple[float, float]
+    physics_steps0: int = 0
+    warnings0: Mapping[str, int] = dataclasses.field(default_factory=dict)
+    messages: list = dataclasses.field(default_factory=list)
+    later_iterations: LaterIterations = dataclasses.field(default_factory=LaterIterations)
 
 
 class Simulation:
@@ -155,9 +161,14 @@ class Simulation:
         """Why a target stalls: the hold window's frames (control/diagnosis.py)."""
         self._diagnosis_window = sc.hold_window()
         self.physics_steps = 0
+        """Physics steps taken since the start (the current record's metrics count from
+        ``_record_steps0``, the steps when it started: `new_record`)."""
+        self._record_steps0 = 0
+        self._record_warnings0: Mapping[str, int] = {}
+        """MuJoCo's warning counts (cumulative in MjData) when the current record started."""
         self.later_iterations = LaterIterations()
         """Kinematic mode, ``controller.iterations`` > 1: the QP solves after each frame's first
-        (which the frame's record counts)."""
+        (which the frame's record counts), of the current record."""
         self.hold_depths: dict = {}
         """The contact holds' depths of the frame being solved (robot pair → HoldDepth or None)."""
         self.hold_yields: dict = {}
@@ -393,12 +404,18 @@ class Simulation:
         """Start a fresh record of the run from the frame last observed, judged against
         ``scenario`` (this scene and robots; an end and hold window of its own): a new
         observer (its meters start from the current state; ``frames`` rows preallocated, as
-        `RunObserver`) that observes that frame again as its first, and a new stall diagnosis.
+        `RunObserver`) that observes that frame again as its first, and a new stall diagnosis;
+        its metrics' counts (physics steps, MuJoCo warnings and messages, later QP solves)
+        start here (the steps and warnings that led to this frame are the record before's).
         For a loop that writes its record in parts (``topo-nao serve``; call it between
         `begin_frame` and `advance`). Returns the record it replaces (`observe_into`,
         `resume_record`)."""
-        old = RunRecord(self.scenario, self.observer, self.diagnosis, self._diagnosis_window)
+        old = self._record()
         self.scenario = scenario
+        # what the new record's metrics count starts here too: the physics steps, MuJoCo's
+        # warnings and messages, the later QP solves (not the run's from its start)
+        self._record_steps0, self._record_warnings0 = self.physics_steps, self.mujoco_warnings()
+        self.mujoco_messages, self.later_iterations = [], LaterIterations()
         self.observer = RunObserver(self.model, self.data, scenario, frames=frames)
         self.diagnosis = StallDiagnosis(self.controller)
         self._diagnosis_window = scenario.hold_window()
@@ -423,10 +440,23 @@ class Simulation:
         record.observer.extend(scenario)
         self.scenario, self.observer, self.diagnosis = scenario, record.observer, record.diagnosis
         self._diagnosis_window = scenario.hold_window()
+        # its counts go on from its own start, over the dropped record's frames too
+        self._record_steps0, self._record_warnings0 = record.physics_steps0, record.warnings0
+        if record.messages is not self.mujoco_messages:
+            record.messages.extend(self.mujoco_messages[:max(0, 20 - len(record.messages))])
+            self.mujoco_messages = record.messages
+        if record.later_iterations is not self.later_iterations:
+            record.later_iterations.merge(self.later_iterations)
+            self.later_iterations = record.later_iterations
 
     def extend_record(self, scenario: Scenario) -> None:
         """Judge the current record against ``scenario`` (its end and hold window) from now on."""
-        self.resume_record(RunRecord(self.scenario, self.observer, self.diagnosis, self._diagnosis_window), scenario)
+        self.resume_record(self._record(), scenario)
+
+    def _record(self) -> RunRecord:
+        """The current record."""
+        return RunRecord(self.scenario, self.observer, self.diagnosis, self._diagnosis_window, self._record_steps0,
+                         self._record_warnings0, self.mujoco_messages, self.later_iterations)
 
     # ------------------------------------------------------------------ advancing the state
 
@@ -576,10 +606,14 @@ class Simulation:
         :func:`topo_nao.app.peers.run_variants`) are included and judged when given;
         ``reason`` (default: why the run stopped) is set when status is not completed."""
         holds = sorted({robot_pair_key(*k) for k in self.controller.holds})
+        since = self._record_warnings0  # the record's own counts (a record started later: `new_record`)
+        warnings = {name: n - since.get(name, 0) for name, n in self.mujoco_warnings().items()
+                    if n > since.get(name, 0)}
         metrics = results.run_metrics(
-            self.scenario, self.observer.summary(), status=status, wall_s=wall_s, physics_steps=self.physics_steps,
+            self.scenario, self.observer.summary(), status=status, wall_s=wall_s,
+            physics_steps=self.physics_steps - self._record_steps0,
             contact_keys=holds, comparison=comparison, variants=variants, reason=reason or self.stop_reason,
-            mujoco_warnings=self.mujoco_warnings(), mujoco_messages=self.mujoco_messages,
+            mujoco_warnings=warnings, mujoco_messages=self.mujoco_messages,
             scenario_warnings=timing_warnings(self.scenario), diagnosis=self.diagnosis.summary(),
             later_iterations=None if self.dynamic or self.scenario.controller.iterations == 1
             else self.later_iterations.as_dict())  # beside the frames' first solves
