@@ -481,6 +481,11 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
         times.extend(rows[:, 0])
         metrics = json.loads((part / "metrics.json").read_text())
         assert metrics["status"] == "completed"
+        # each part's served entry counts its own calls: the one setTarget came in part-001
+        # (part-002, carried on to the end, counts from its own start)
+        calls = 1 if part.name == "part-001" else 0
+        assert metrics["served"] == {"b": {"endpoint": srv.endpoints[0], "calls": calls, "errors": 0}}, part
+    assert result.served == {"b": {"endpoint": srv.endpoints[0], "calls": 1, "errors": 0}}  # the whole run's
     assert np.allclose(np.diff(times), 0.02)
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.2)
     target = result.metrics["pairs"][0]["target"]
@@ -530,6 +535,7 @@ def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
         substeps = round(scenario["control_dt"] / scenario["physics_dt"])
         assert metrics["physics_steps"] == (len(rows) - 1) * substeps, (k, metrics["physics_steps"])
         assert metrics["qp"]["solved"] + metrics["qp"]["fallback"] == len(rows)
+        assert metrics["served"]["a"]["calls"] == 0 and metrics["served"]["a"]["errors"] == 0
         if k > 1:
             assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
             assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)

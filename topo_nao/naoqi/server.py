@@ -23,6 +23,8 @@ span), else the one part is ``OUT`` itself. A part's times are the served run's 
 start): its scenario.yaml is the served scenario up to the part's end, with the part's span
 as hold window after the first (`Server._part_scenario`); the frame that ends a part starts
 the next; a last part too short to judge is not written, the one before goes on to the end.
+Every count in a part's metrics.json is the part's own (`Simulation.new_record`), its
+``served`` entry too: the calls answered during the part.
 """
 
 from __future__ import annotations
@@ -97,7 +99,7 @@ def posture_targets() -> dict[str, np.ndarray]:
 @dataclasses.dataclass
 class ServeResult:
     """Outcome of a served run: its (last part's) metrics, exit code (0 when every part met
-    the criteria), (last part's) run directory, parts."""
+    the criteria), (last part's) run directory, parts, and the calls over the whole run."""
 
     metrics: dict
     exit_code: int
@@ -107,6 +109,9 @@ class ServeResult:
     """Per part (none for a run in one part): its number, span [s], status and success."""
     simulated_s: float = 0.0
     """Simulated time [s] of the whole served run (its last frame recorded)."""
+    served: dict = dataclasses.field(default_factory=dict)
+    """Per served robot, its endpoint, calls and errors over the whole served run (each
+    part's metrics.json ``served`` counts those of the part)."""
 
 
 class Server:
@@ -156,6 +161,8 @@ class Server:
         self._grace = None
         """The part before the current one (its record), while the current one holds fewer
         than MIN_WINDOW_FRAMES frames: a run ending then carries it on to the end instead."""
+        self._calls0 = self._grace_calls0 = [(0, 0)] * len(self.robots)
+        """Per served robot, its (calls, errors) when the current part (the part before) started."""
         self.reregistered = 0
 
     def listen(self, url: str = DEFAULT_LISTEN) -> list[str]:
@@ -336,8 +343,10 @@ class Server:
         with stop_deferred():
             metrics = self._part_metrics(sim.results("completed", now - self._part_wall0), number, self._first * dt,
                                          sim.frame * dt)
+            metrics["served"] = self._served(since=self._calls0)
             sim.write_outputs(part, metrics)
         self._grace_wall0, self._part_wall0 = self._part_wall0, now
+        self._grace_calls0, self._calls0 = self._calls0, [(r.calls, r.errors) for r in self.robots]
         self.parts.append(part)
         self.outcomes.append(metrics)
         t0 = sim.frame * dt
@@ -365,7 +374,7 @@ class Server:
             previous = self.outcomes.pop()["part"]
             number, t0 = previous["number"], previous["start_s"]
             sim.resume_record(self._grace, self._part_scenario(t0, last * dt))
-            self._part_wall0 = self._grace_wall0
+            self._part_wall0, self._calls0 = self._grace_wall0, self._grace_calls0
             if not self.parts:  # the first part goes on to the end: the one part, OUT itself
                 shutil.rmtree(written, ignore_errors=True)
         else:
@@ -382,8 +391,7 @@ class Server:
             metrics["realtime_factor"] = metrics["duration_s"] / wall if wall > 0 else None
         else:
             metrics = sim.results(status, wall, reason=reason)
-        metrics["served"] = {r.name: {"endpoint": e, "calls": r.calls, "errors": r.errors}
-                             for r, e in zip(self.robots, self.endpoints or [""] * len(self.robots))}
+        metrics["served"] = self._served(since=self._calls0)  # this part's (the run's, in one part)
         where = out_dir
         if self.parts:
             where = self._part_dir(out_dir, number)
@@ -399,7 +407,14 @@ class Server:
         else:
             code = EXIT_MISSED
         return ServeResult(metrics, code, where, list(self.parts), [self._outcome(m) for m in self.outcomes],
-                           last * dt)
+                           last * dt, self._served())
+
+    def _served(self, since: list[tuple[int, int]] | None = None) -> dict:
+        """metrics.json's ``served``: per served robot, its endpoint and the calls answered
+        (and those answered with an error) since ``since`` (a part's start; None: the start)."""
+        since = since or [(0, 0)] * len(self.robots)
+        return {r.name: {"endpoint": e, "calls": r.calls - c0, "errors": r.errors - e0}
+                for r, e, (c0, e0) in zip(self.robots, self.endpoints or [""] * len(self.robots), since)}
 
     @staticmethod
     def _outcome(metrics: dict) -> dict:

@@ -123,8 +123,12 @@ def serve(args) -> int:
             print(line)
     for line in result_lines(result.metrics):
         print(line)
-    for robot, entry in result.metrics.get("served", {}).items():
-        print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error")
+    part = result.metrics.get("served", {})
+    for robot, entry in (result.served or part).items():  # the whole served run's calls (and the last part's)
+        mine = part.get(robot) if result.outcomes else None
+        print(f"  robot {robot} at {entry['endpoint']}: {entry['calls']} calls, {entry['errors']} answered with an error"
+              + (f" (in the served run; in part-{result.outcomes[-1]['number']:03d}: {mine['calls']} calls, "
+                 f"{mine['errors']} with an error)" if mine else ""))
     where = server.out_dir if result.parts else result.out_dir  # in parts: the folder of them all
     print(f"run directory: {where}" + (f" ({len(result.parts)} parts, {result.parts[0].name} to "
                                       f"{result.parts[-1].name})" if result.parts else ""))
