@@ -540,6 +540,12 @@ def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
             assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
             assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)
             assert not [w for w in metrics.get("warnings", []) if "hold window" in w], metrics["warnings"]
+    # a part's scenario.yaml is a record of the scene served (a driven by its client, so no
+    # robot controlled), not a file to run: validate refuses it as it does any served
+    # run's with no robot left controlled (docs/naoqi.md says why it is not made to pass)
+    capsys.readouterr()
+    assert main(["validate", str(out / "part-002" / "scenario.yaml")]) == 2
+    assert "robots: no robot is controlled" in capsys.readouterr().err
     assert main(["render", str(out / "part-002"), "--out", str(tmp_path / "p2.gif"), "--size", "80x60", "--fps",
                  "10"]) == 0
     assert "(6 frames" in capsys.readouterr().out  # 0.5-1.0 s at 10 fps, from the part's start
