@@ -551,7 +551,13 @@ def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
     assert "(6 frames" in capsys.readouterr().out  # 0.5-1.0 s at 10 fps, from the part's start
     assert main(["plot", str(out / "part-003"), "--out", str(tmp_path / "p3.png")]) == 0
     assert main(["export", str(out / "part-002"), "--robot", "a", "--out", str(tmp_path / "p2.json")]) == 0
-    capsys.readouterr()
+    # its messages name the served run's clock beside the file's own (keys from 0)
+    assert "up to t = 0.50 s; the served run's 0.50-1.00 s" in capsys.readouterr().out
+    from topo_nao.export.trajectory import Violation
+
+    late = Violation("range", "HeadYaw", 0.3, 2.2, "[-2.0857, 2.0857] rad")
+    assert late.text(0.5).startswith("HeadYaw at t = 0.300 s (0.800 s on the served run's clock): 2.2000 rad")
+    assert late.text() == str(late) and "served run" not in str(late)
     traj = json.loads((tmp_path / "p2.json").read_text())
     header = (out / "part-002" / "joints.csv").read_text().splitlines()[0].split(",")
     rows = np.loadtxt(out / "part-002" / "joints.csv", delimiter=",", skiprows=1, ndmin=2)

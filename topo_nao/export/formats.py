@@ -112,6 +112,19 @@ def run_ended_early(run_dir: Path) -> str | None:
     return f"{status}{at}" + (f" ({reason})" if isinstance(reason, str) and reason and reason != status else "")
 
 
+def run_clock_start(run_dir: Path) -> float:
+    """Where a run's exported trajectory starts on the run's clock [s]: a part of a served
+    run, whose times are the served run's, its ``part.start_s`` (metrics.json); else 0 (also
+    for a missing or unreadable metrics.json)."""
+    try:
+        metrics = json.loads((Path(run_dir) / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return 0.0
+    part = metrics.get("part") if isinstance(metrics, dict) else None
+    start = part.get("start_s") if isinstance(part, dict) else None
+    return float(start) if isinstance(start, (int, float)) and not isinstance(start, bool) and start > 0 else 0.0
+
+
 SOURCES = ("cmd", "meas")
 """What a trajectory of a run is made of: the commanded servo targets or the measured angles
 (joints.csv's ``<robot>/<joint>/cmd`` and ``/meas`` columns)."""

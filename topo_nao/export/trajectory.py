@@ -86,11 +86,17 @@ class Violation:
     limit: str
 
     def __str__(self) -> str:
+        return self.text()
+
+    def text(self, start: float = 0.0) -> str:
+        """The message; ``start`` [s]: where the trajectory's t = 0 is on the clock of the run
+        it comes from (a part of a served run), named beside the key's own time when not 0."""
+        at = f"t = {self.time:.3f} s" + (f" ({start + self.time:.3f} s on the served run's clock)" if start else "")
         if self.kind == "times":
-            return f"{self.joint} at t = {self.time:.3f} s: {self.limit}"
+            return f"{self.joint} at {at}: {self.limit}"
         velocity = self.kind == "velocity"
         unit = ("/s" if velocity else "") if self.joint in HANDS else (" rad/s" if velocity else " rad")
-        return f"{self.joint} at t = {self.time:.3f} s: {self.value:.4f}{unit} breaks the {self.kind} limit ({self.limit})"
+        return f"{self.joint} at {at}: {self.value:.4f}{unit} breaks the {self.kind} limit ({self.limit})"
 
 
 class TrajectoryError(ValueError):

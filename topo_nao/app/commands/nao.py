@@ -15,7 +15,8 @@ from topo_nao.errors import EXIT_ABORTED, EXIT_INVALID, EXIT_MISSED, EXIT_SUCCES
 def export(args) -> int:
     from topo_nao.app.outputs import make_dir
     from topo_nao.observe.results import RUN_OUTPUTS
-    from topo_nao.export.formats import read_trajectory, robot_trajectory, run_ended_early, write_trajectory
+    from topo_nao.export.formats import (read_trajectory, robot_trajectory, run_clock_start, run_ended_early,
+                                         write_trajectory)
     from topo_nao.export.trajectory import check_trajectory
 
     if args.check is not None:
@@ -41,6 +42,7 @@ def export(args) -> int:
     args.robot = args.robot if args.robot is not None else "a"
     fmt = _export_format(args.format, args.out)
     traj = robot_trajectory(args.run_dir, args.robot, given_as="--robot")
+    start = run_clock_start(args.run_dir)  # a part of a served run: its keys from 0, its files on the run's clock
     ended = run_ended_early(args.run_dir)
     if ended is not None:  # a file for a real robot: a truncated motion is said, whatever else is
         print(one_line(f"warning: {args.run_dir}: the run {ended}: its trajectory stops there, short of the "
@@ -53,13 +55,13 @@ def export(args) -> int:
         raise OutputError(one_line(f"{out}: --out: is the run's own {out.name}; name another file"))
     make_dir(out.parent)  # missing folders are made; one that cannot be is exit 2, one line
     if violations:
-        print(f"{args.run_dir}: robot {args.robot}: {violations[0]}{_more(violations)}", file=sys.stderr)
+        print(f"{args.run_dir}: robot {args.robot}: {violations[0].text(start)}{_more(violations)}", file=sys.stderr)
         if not args.force:
             print("topo-nao export: nothing written (--force writes it anyway)", file=sys.stderr)
             return EXIT_MISSED
     write_trajectory(traj, out, fmt)
     note = f", {len(violations)} limit violation(s) kept by --force" if violations else ", inside every Nao V3.3 limit"
-    print(f"{out}: robot {args.robot} ({_extent(traj)}){note}")
+    print(f"{out}: robot {args.robot} ({_extent(traj, start)}){note}")
     return EXIT_SUCCESS
 
 
@@ -85,11 +87,14 @@ def _more(violations: list) -> str:
     return f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
 
 
-def _extent(traj) -> str:
+def _extent(traj, start: float = 0.0) -> str:
+    """Joints, keys and the last key's time; ``start`` [s]: where t = 0 is on the served
+    run's clock (a part of one), whose span is then named too."""
     keys = max(len(t) for t in traj.times)
     end = max(float(t[-1]) for t in traj.times)
     joints = len(traj.names)
-    return f"{joints} joint{'' if joints == 1 else 's'}, {keys} key{'' if keys == 1 else 's'}, up to t = {end:.2f} s"
+    return (f"{joints} joint{'' if joints == 1 else 's'}, {keys} key{'' if keys == 1 else 's'}, up to t = {end:.2f} s"
+            + (f"; the served run's {start:.2f}-{start + end:.2f} s" if start else ""))
 
 
 def serve(args) -> int:
