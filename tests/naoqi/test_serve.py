@@ -481,6 +481,9 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
         times.extend(rows[:, 0])
         metrics = json.loads((part / "metrics.json").read_text())
         assert metrics["status"] == "completed"
+        # its own physics steps, part-002 carried on to the end counting from its own start
+        frames = len(np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2))
+        assert metrics["frames"] == frames and metrics["physics_steps"] == (frames - 1) * 10, part
         # each part's served entry counts its own calls: the one setTarget came in part-001
         # (part-002, carried on to the end, counts from its own start)
         calls = 1 if part.name == "part-001" else 0
