@@ -481,6 +481,14 @@ def test_parts_bound_the_tables(monkeypatch, tmp_path):
         times.extend(rows[:, 0])
         metrics = json.loads((part / "metrics.json").read_text())
         assert metrics["status"] == "completed"
+        # its own physics steps, part-002 carried on to the end counting from its own start
+        frames = len(np.loadtxt(part / "joints.csv", delimiter=",", skiprows=1, ndmin=2))
+        assert metrics["frames"] == frames and metrics["physics_steps"] == (frames - 1) * 10, part
+        # each part's served entry counts its own calls: the one setTarget came in part-001
+        # (part-002, carried on to the end, counts from its own start)
+        calls = 1 if part.name == "part-001" else 0
+        assert metrics["served"] == {"b": {"endpoint": srv.endpoints[0], "calls": calls, "errors": 0}}, part
+    assert result.served == {"b": {"endpoint": srv.endpoints[0], "calls": 1, "errors": 0}}  # the whole run's
     assert np.allclose(np.diff(times), 0.02)
     assert times[0] == 0.0 and times[-1] == pytest.approx(1.2)
     target = result.metrics["pairs"][0]["target"]
@@ -525,16 +533,34 @@ def test_each_part_is_a_run_directory_of_its_own(monkeypatch, tmp_path, capsys):
                                                                                  "end_s": pytest.approx(t1)}
         assert rows[0, 0] == pytest.approx(t0) and rows[-1, 0] == pytest.approx(t1)
         assert metrics["frames"] == len(rows) and metrics["duration_s"] == pytest.approx(t1 - t0)
+        # every count is the part's own: the physics steps of its frames' advances (10 a frame
+        # for holding), its QP solves, no MuJoCo warning carried over from a part before
+        substeps = round(scenario["control_dt"] / scenario["physics_dt"])
+        assert metrics["physics_steps"] == (len(rows) - 1) * substeps, (k, metrics["physics_steps"])
+        assert metrics["qp"]["solved"] + metrics["qp"]["fallback"] == len(rows)
+        assert metrics["served"]["a"]["calls"] == 0 and metrics["served"]["a"]["errors"] == 0
         if k > 1:
             assert scenario["success"]["hold_window"] == pytest.approx([t0, t1])
             assert metrics["hold_window_s"] == pytest.approx([t0, t1]) and metrics["hold_window_frames"] == len(rows)
             assert not [w for w in metrics.get("warnings", []) if "hold window" in w], metrics["warnings"]
+    # a part's scenario.yaml is a record of the scene served (a driven by its client, so no
+    # robot controlled), not a file to run: validate refuses it as it does any served
+    # run's with no robot left controlled (docs/naoqi.md says why it is not made to pass)
+    capsys.readouterr()
+    assert main(["validate", str(out / "part-002" / "scenario.yaml")]) == 2
+    assert "robots: no robot is controlled" in capsys.readouterr().err
     assert main(["render", str(out / "part-002"), "--out", str(tmp_path / "p2.gif"), "--size", "80x60", "--fps",
                  "10"]) == 0
     assert "(6 frames" in capsys.readouterr().out  # 0.5-1.0 s at 10 fps, from the part's start
     assert main(["plot", str(out / "part-003"), "--out", str(tmp_path / "p3.png")]) == 0
     assert main(["export", str(out / "part-002"), "--robot", "a", "--out", str(tmp_path / "p2.json")]) == 0
-    capsys.readouterr()
+    # its messages name the served run's clock beside the file's own (keys from 0)
+    assert "up to t = 0.50 s; the served run's 0.50-1.00 s" in capsys.readouterr().out
+    from topo_nao.export.trajectory import Violation
+
+    late = Violation("range", "HeadYaw", 0.3, 2.2, "[-2.0857, 2.0857] rad")
+    assert late.text(0.5).startswith("HeadYaw at t = 0.300 s (0.800 s on the served run's clock): 2.2000 rad")
+    assert late.text() == str(late) and "served run" not in str(late)
     traj = json.loads((tmp_path / "p2.json").read_text())
     header = (out / "part-002" / "joints.csv").read_text().splitlines()[0].split(",")
     rows = np.loadtxt(out / "part-002" / "joints.csv", delimiter=",", skiprows=1, ndmin=2)
