@@ -207,8 +207,10 @@ class Scenario:
     def _robot_dict(self, robot: RobotConfig, places: bool) -> dict[str, Any]:
         """One robot of :meth:`to_dict`."""
         leave_out = {"name"} if robot.controlled else {"name", "motion_cost"}
-        if not robot.steps:  # the files written before steps existed
-            leave_out = leave_out | {"steps"}
+        if not robot.steps or robot.approach is not None:  # the files written before steps existed; an
+            leave_out = leave_out | {"steps"}                # approach's steps are made from it
+        if robot.approach is None:  # the files written before approach existed
+            leave_out = leave_out | {"approach"}
         placement = self.placements.get(robot.name) if places else None
         if placement is None:
             return robot.model_dump(mode="json", exclude=leave_out)

@@ -24,6 +24,7 @@ from topo_nao.scenario.pair_config import check_pairs
 from topo_nao.scenario.reader import FieldPathError, Problems, read, with_fields
 from topo_nao.scenario.robot_config import check_robots
 from topo_nao.scenario.steps import check_steps
+from topo_nao.scenario.approach import check_approaches
 from topo_nao.scenario.schema.bounds import (MAX_FRAMES, MAX_PHYSICS_STEPS, MAX_STABLE_PHYSICS_DT, MAX_SUBSTEPS,
                                              MAX_WRITHE_SUM_WEIGHT, MAX_WRITHE_WEIGHT)
 from topo_nao.scenario.schema.scenario_file import ScenarioFile
@@ -52,6 +53,7 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
         raise ScenarioError(problems.lines)
     given = tuple(data["robots"]) if isinstance(data.get("robots"), Mapping) else ()  # the robot names written
     robots, placements = check_robots(problems, doc.robots or {})
+    robots = check_approaches(problems, robots, given)
     if doc.robots is not None and len(robots) == len(doc.robots) == len(given) and \
             not any(rb.controlled for rb in robots.values()):
         problems.error("robots", "no robot is controlled; the topology controller needs at least one robot with "

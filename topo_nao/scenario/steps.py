@@ -283,9 +283,12 @@ def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str
     from topo_nao.robots.nao_limits import is_nao
 
     for name, robot in robots.items():
-        if not robot.steps:
+        approach = getattr(robot, "approach", None)
+        if not robot.steps and approach is None:
             continue
-        path = f"robots.{name}.steps"
+        # an approach (topo_nao.scenario.approach) is checked as its two steps whatever their size
+        # (their timing does not depend on it): a file's validity does not depend on where the partner stands
+        path = f"robots.{name}.approach" if approach is not None else f"robots.{name}.steps"
         if not is_nao(robot.model):
             problems.error(path, f"a {robot.model} has no feet to step with: steps are a Nao's")
             continue
@@ -303,10 +306,14 @@ def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str
         if controller is not None and controller.upright_weight <= 0.0:
             problems.error(path, "steps need controller.upright_weight > 0: the stepping plan keeps the torso upright "
                            "with 30 times that weight (measured: at 1 times it tilts 0.33 rad)")
-        steps = step_plan(robot)
+        steps = step_plan(robot) if approach is None else [
+            Step("right", 0.0, approach.lift, approach.start), Step("left", 0.0, approach.lift)]
         if duration is not None:
             for k, fault, problem in timeline_problems(steps, duration):
-                problems.error(f"{path}[{k}]" + (f".{fault}" if fault else ""), problem)
+                if approach is not None:
+                    problems.error(path, f"its two steps: {problem}")
+                else:
+                    problems.error(f"{path}[{k}]" + (f".{fault}" if fault else ""), problem)
         end = timeline(steps)[-1].t1
         for i, pair in enumerate(pairs):
             contact = getattr(pair, "contact", None)

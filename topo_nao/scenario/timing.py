@@ -51,12 +51,27 @@ def _judges_the_window(scenario: Scenario) -> bool:
     return any(getattr(REGISTRY.get(name), "window", False) for name in scenario.success)
 
 
+def approach_warnings(scenario: Scenario) -> list[str]:
+    """One line per approach (``robots.<r>.approach``) capped at two 3 cm steps."""
+    from topo_nao.scenario.approach import approach_warning, resolve_approach
+
+    out = []
+    for robot in scenario.robots:
+        a = getattr(robot, "approach", None)
+        if a is not None:
+            line = approach_warning(robot.name, resolve_approach(robot, scenario.robot(a.partner)), a.partner,
+                                    a.distance)
+            if line:
+                out.append(line)
+    return out
+
+
 def timing_warnings(scenario: Scenario) -> list[str]:
     """One line per part of the scenario whose time means it will not act or not be judged:
     a hold window too short for the criteria that judge it, and anything timed that starts
     at or after the end of the run."""
     sc, end = scenario, scenario.duration
-    out = []
+    out = approach_warnings(sc)
     if _judges_the_window(sc):
         t0, t1 = sc.hold_window()
         n = frames_in(t0, t1, sc.duration, sc.control_dt)

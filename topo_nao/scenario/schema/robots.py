@@ -84,6 +84,27 @@ class Footstep(Declared):
                              "new sequence)", unit="s", ge=0.0, le=MAX_DURATION)
 
 
+APPROACH_TOLERANCE_M = 0.002
+"""An approach's forward gap at or below this takes no steps (the run is the run without it) [m]."""
+
+
+class Approach(Declared):
+    """``robots.<r>.approach``: steps sized to a partner: the robot steps straight ahead (its
+    heading) until ``partner`` stands ``distance`` in front of it. At build time, from the
+    resolved placements, the forward gap g = (partner's root − this robot's root) along this
+    robot's heading − distance becomes the robot's ``steps``: none where g ≤ 2 mm, else two
+    steps (right, then left) of g each; a gap over two steps' reach (3 cm) is capped at
+    3 cm, and the run's warnings say so (topo_nao.scenario.approach, docs/scenarios.md
+    "Approach")."""
+
+    partner: RobotName = F(doc="the robot stepped toward")
+    distance: Number = F(doc="how far in front (along this robot's heading, root to root) the partner stands "
+                         "after the steps", unit="m", gt=0.0, le=1.0)
+    start: Number | None = F(None, "when the first step's weight shift starts (absent: 0.2 s, as steps)", unit="s",
+                             ge=0.0, le=MAX_DURATION)
+    lift: Number = F(0.012, "how high each foot lifts (as steps' lift)", unit="m", ge=0.008, le=0.015)
+
+
 class RobotBody(Declared):
     """What a robot is, in a file and in a scene: model, placement, posture, body."""
 
@@ -108,6 +129,9 @@ class RobotBody(Declared):
                                     ge=1, le=MAX_SUBDIVIDE)
     steps: list[Footstep] = F([], "a controlled Nao's scripted footsteps, in order (dynamic mode; "
                                     "docs/scenarios.md \"Footsteps\")", max_length=MAX_STEPS)
+    approach: Approach | None = F(None, "a controlled Nao's steps sized to a partner: it steps toward it until "
+                                  "the partner stands distance in front (instead of steps; docs/scenarios.md "
+                                  "\"Approach\")")
 
     @model_validator(mode="after")
     def _model_keyframe(self):
@@ -128,7 +152,9 @@ class RobotEntry(RobotBody):
         {"if": {"properties": {"place": {"type": "object"}}, "required": ["place"]},
          "then": {"properties": {"x": {"type": "null"}, "y": {"type": "null"}, "yaw": {"type": "null"}}}},
         {"if": {"properties": {"controlled": {"const": False}}, "required": ["controlled"]},
-         "then": {"properties": {"motion_cost": {"anyOf": [{"type": "null"}, {"const": 1.0}]}}}}]})
+         "then": {"properties": {"motion_cost": {"anyOf": [{"type": "null"}, {"const": 1.0}]}}}},
+        {"if": {"properties": {"approach": {"type": "object"}}, "required": ["approach"]},
+         "then": {"properties": {"steps": {"type": "null"}}}}]})
 
     @classmethod
     def rules(cls, raw):
@@ -136,6 +162,9 @@ class RobotEntry(RobotBody):
         given = [k for k in ("x", "y", "yaw") if k in raw]
         if "place" in raw and given:
             out.append(rule(("place",), f"excludes x, y and yaw ({', '.join(given)} given too); give one or the other"))
+        if isinstance(raw.get("approach"), dict) and "steps" in raw:
+            out.append(rule(("approach",), "given together with steps: the approach makes the robot's steps; give "
+                            "one or the other"))
         cost = raw.get("motion_cost")
         if raw.get("controlled") is False and cost is not None and cost != 1.0:  # given, not the default
             # (the default, which run directories written before this rule carry, changes nothing)
