@@ -211,8 +211,8 @@ def test_the_validate_command_says_it_in_one_line_and_exits_2(tmp_path):
 @pytest.mark.slow
 def test_an_approach_with_no_gap_is_the_run_without_it_bit_for_bit(tmp_path):
     """b at 17 cm + 1 mm (within the 2 mm tolerance): the run with the approach and the run
-    with it removed give the same timeseries.csv and joints.csv bytes and the same metrics
-    (less wall times, versions, and the approach's own entry)."""
+    with it removed give the same timeseries.csv and joints.csv text and the same metrics
+    (less wall times — control_ms, wall_s, timing_ms —, versions, and the approach's own entry)."""
     data = _base()
     data["robots"]["b"]["x"] = 0.171
     data["duration"] = 16.0
@@ -226,8 +226,8 @@ def test_an_approach_with_no_gap_is_the_run_without_it_bit_for_bit(tmp_path):
         code, out, err = call("run", str(path), "--no-recording", "--quiet", "--out", str(tmp_path / name))
         assert code in (0, 1), (out, err)
         outs[name] = tmp_path / name
-    for f in ("timeseries.csv", "joints.csv"):
-        assert (outs["with"] / f).read_bytes() == (outs["without"] / f).read_bytes(), f
+    for f in ("timeseries.csv", "joints.csv"):  # every column but the control frame's wall time
+        assert _without_wall_time(outs["with"] / f) == _without_wall_time(outs["without"] / f), f
 
     def comparable(m):
         m = json.loads(json.dumps(m))
@@ -243,3 +243,12 @@ def test_an_approach_with_no_gap_is_the_run_without_it_bit_for_bit(tmp_path):
     assert w["robots"]["a"].pop("approach") == {"partner": "b", "distance_m": 0.17, "gap_m": pytest.approx(0.001),
                                                 "capped": False, "steps": [], "gap_left_m": pytest.approx(0.001)}
     assert comparable(w) == comparable(wo)
+
+
+def _without_wall_time(path) -> list[list[str]]:
+    """A CSV's cells as written, less the columns of wall times (``control_ms``)."""
+    import csv
+
+    rows = list(csv.reader(path.open(newline="")))
+    keep = [k for k, name in enumerate(rows[0]) if not name.endswith("_ms")]
+    return [[row[k] for k in keep] for row in rows]
