@@ -398,7 +398,7 @@ def test_topo_nao_import_scanner_resolves_every_form(tmp_path: Path):
 SCENARIO = PACKAGE / "scenario"
 SCENARIO_ORDER = ["safe_yaml", "schema.fields", "reader", "schema.bounds", "schema.robots", "schema.pairs",
                   "schema.scenario_file", "schema.sweep_file", "assembled", "robot_config", "pair_config", "motion",
-                  "comparison", "steps", "timing", "parse", "files", "reference"]
+                  "comparison", "steps", "approach", "timing", "parse", "files", "reference"]
 """The scenario package's modules (``schema.x``: ``scenario/schema/x.py``), each importing only those before it
 (``schema/__init__.py`` imports nothing; ``reader`` needs only the field types, and a RobotConfig built in code
 words its problems with it)."""

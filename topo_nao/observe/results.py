@@ -111,13 +111,6 @@ def run_metrics(scenario: Scenario, summary: RunSummary, *, status: str, wall_s:
         "hold_window_frames": summary.hold_window_frames,
         "contact": {pair: contact.as_dict() for pair, contact in summary.contact.items()},
     }
-    for robot in sc.robots:  # what each approach did (robots.<r>.approach): the gap and the steps
-        a = getattr(robot, "approach", None)
-        if a is not None and robot.name in metrics["robots"]:
-            from topo_nao.scenario.approach import approach_entry, resolve_approach  # noqa: PLC0415
-
-            plan = resolve_approach(robot, sc.robot(a.partner))
-            metrics["robots"][robot.name]["approach"] = approach_entry(plan, a.partner, a.distance)
     if later_iterations is not None:
         metrics["qp"]["later_iterations"] = later_iterations
     if comparison is not None:

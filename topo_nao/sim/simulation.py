@@ -48,6 +48,7 @@ from topo_nao.sim.initial_overlap import check_initial_overlap
 from topo_nao.sim.schedules import CoordinateSchedule, JointLine, Pushes
 from topo_nao.sim.stop_signals import StopAtFrameBoundary
 from topo_nao.sim.warm_up import warm_up_run_kernels
+from topo_nao.scenario.approach import approach_entry, resolve_approach
 from topo_nao.scenario.timing import timing_warnings
 from topo_nao.topology import TopologyCoordinates
 
@@ -583,6 +584,11 @@ class Simulation:
             scenario_warnings=timing_warnings(self.scenario), diagnosis=self.diagnosis.summary(),
             later_iterations=None if self.dynamic or self.scenario.controller.iterations == 1
             else self.later_iterations.as_dict())  # beside the frames' first solves
+        for robot in self.scenario.robots:  # what each approach did (robots.<r>.approach): the gap, the steps
+            a = robot.approach
+            if a is not None and robot.name in metrics["robots"]:
+                plan = resolve_approach(robot, self.scenario.robot(a.partner))
+                metrics["robots"][robot.name]["approach"] = approach_entry(plan, a.partner, a.distance)
         return metrics
 
     def write_outputs(self, out_dir: Path, metrics: dict) -> None:
