@@ -1,5 +1,5 @@
 """The robustness sweeps of the holds (issue 20: the four, and the neck hold's reach
-envelope) and the partner's control (b alone), each run as a 2-run version: the same sweep
+envelope) and the partner's control (b alone), and the approach sweep and its control, each run as a 2-run (the approach sweeps: 3-run) version: the same sweep
 file with 2 runs and a shorter duration, through the same runner; what summary.json and summary.csv then say about falls, their
 cause, invalid draws and contact forces. The full sweeps are for the docs (docs/holding.md)
 and whoever checks them."""
@@ -17,14 +17,22 @@ from topo_nao.sweep import load_sweep, run_sweep
 from topo_nao.sweep.schema import resolve_sweep_path
 
 SHORTER = {"sweep-robust-partner": 6.0, "sweep-robust-partner-alone": 6.0, "sweep-robust-holding": 6.0,
-           "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0, "sweep-robust-neck-reach": 11.0}
-"""Each sweep's duration in its 2-run version [s]: the hold window and the push kept in."""
+           "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0, "sweep-robust-neck-reach": 11.0,
+           "sweep-robust-partner-steps": 16.0, "sweep-robust-partner-steps-control": 16.0}
+"""Each sweep's duration in its short version [s]: the hold window and the push kept in (partner-approach: the
+steps, the freeze at 12 s and a window from 14.5 s)."""
+
+RUNS = {"sweep-robust-partner-steps": 3, "sweep-robust-partner-steps-control": 3}
+"""The runs of a short version (else 2)."""
+
+FROZEN_PEERS = ("sweep-robust-partner", "sweep-robust-partner-steps", "sweep-robust-partner-steps-control")
+"""The sweeps whose every run has its frozen peer."""
 
 
 def _two_runs(name: str, tmp_path):
     data = yaml.safe_load(resolve_sweep_path(name).read_text())
     data["base"] = str(builtin_scenarios()[data["base"]])
-    data["random"]["samples"] = 2 if "grid" not in data else 1  # mutual-hold: 1 draw × its 2 pushed robots
+    data["random"]["samples"] = RUNS.get(name, 2) if "grid" not in data else 1  # mutual-hold: 1 draw × 2 robots
     data["overrides"]["duration"] = SHORTER[name]
     path = tmp_path / f"{name}-2.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -37,7 +45,7 @@ def _two_runs(name: str, tmp_path):
 def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
     result = _two_runs(name, tmp_path)
     s = result.summary
-    assert s["runs"] == 2
+    assert s["runs"] == RUNS.get(name, 2)
     assert s["finished"] + s["invalid"] == s["runs"] and s["not_run"] == 0
     rows = list(csv.DictReader((result.out_dir / "summary.csv").open()))
     counted = [r for r in rows if r["status"] in ("ok", "failed")]
@@ -45,12 +53,22 @@ def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
     assert s["falls"] == len(fallen) and s["fallen_runs"] == fallen  # the runs that fell, named
     assert s["invalid"] == sum(r["status"] == "invalid" for r in rows)
     assert s["success_rate"] == (s["ok"] / s["judged"] if s["judged"] else None)
-    if name == "sweep-robust-partner":  # every run has its frozen peer: falls it did not cause are told apart
+    if name in FROZEN_PEERS:  # every run has its frozen peer: falls it did not cause are told apart
         assert all(r["frozen_fell"] in ("true", "false") for r in counted)
         caused = sum(r["controller_caused_fall"] == "true" for r in counted)
         assert s["controller_caused_falls"] == caused <= s["falls"]
         metrics = [json.loads((result.out_dir / "runs" / r["name"] / "metrics.json").read_text()) for r in counted]
         assert all("frozen_min_writhe_error" not in m["criteria"] for m in metrics)  # removed by the sweep
+        xs = [float(r["robots.b.x"]) for r in counted]
+        if name == "sweep-robust-partner-steps":  # each run's steps sized to its own b (a at the origin, facing +x)
+            for x, m in zip(xs, metrics):
+                approach = m["robots"]["a"]["approach"]
+                assert approach["gap_m"] == pytest.approx(x - 0.17, abs=1e-9)
+                expected = [] if x - 0.17 <= 0.002 else [("right", round(x - 0.17, 6)), ("left", round(x - 0.17, 6))]
+                assert [(st["foot"], st["forward_m"]) for st in approach["steps"]] == expected
+            assert any(m["robots"]["a"]["approach"]["steps"] for m in metrics)  # 3 draws in 17-19.5 cm: some step
+        elif name == "sweep-robust-partner-steps-control":  # the approach removed (robots.a.approach: null)
+            assert all("approach" not in m["robots"]["a"] and not m["robots"]["a"].get("footholds") for m in metrics)
     else:
         assert s["controller_caused_falls"] is None  # no frozen comparison in the base
     forces = [float(r["p95_force_n"]) for r in counted]
