@@ -1,11 +1,14 @@
 # partner-moves (scenarios/partner-moves.yaml) with b 19 cm in front of a: out of a's reach, so a
-# first steps toward b until b stands 17 cm in front (robots.a.approach, docs/scenarios.md
+# first steps toward b until b stands 17.5 cm in front (robots.a.approach, docs/scenarios.md
 # "Approach": the steps sized from the placements), and the hold's timeline starts 8.5 s later.
-# examples/partner-steps.yaml is the same with the steps written out (robots.a.steps).
+# examples/partner-steps.yaml steps 2 x 2 cm, to 17 cm, with the steps written out (robots.a.steps).
+# Why 17.5 cm, not partner-moves's 17: stepping to 17 cm brings a's toes to b's heels; over the
+# robust spread (b turned and to the side) the steps then fell back in the QP at touch-down,
+# slipped 1-4 cm and 5 of 80 draws fell (docs/holding.md, "Approach sweeps").
 # Its robust sweep: sweep-robust-partner-steps (b 17-19.5 cm), its control
 # sweep-robust-partner-steps-control (the approach removed); docs/holding.md.
 name: partner-approach
-description: partner-moves with b 19 cm in front of a, out of its reach (the robust partner sweep misses from 18 cm); a first steps toward b until b stands 17 cm in front (robots.a.approach, partner-moves's own placement), then holds b as it crouches, nods, sways and swings its arms; the same hold frozen after the steps loses it.
+description: partner-moves with b 19 cm in front of a, out of its reach (the robust partner sweep misses from 18 cm); a first steps toward b until b stands 17.5 cm in front (robots.a.approach; partner-moves holds within 18 cm), then holds b as it crouches, nods, sways and swings its arms; the same hold frozen after the steps loses it.
 mode: dynamic
 duration: 24.5   # partner-moves's 14 s, its hold timeline 8.5 s later, and 2 s more to re-form the hold after the steps
 physics_dt: 0.002
@@ -16,10 +19,10 @@ robots:
     y: 0.0
     yaw: 0.0
     keyframe: stand
-    # steps toward b until b stands 17 cm in front (partner-moves's placement): here two 2 cm
-    # steps from 0.2 s, sized from the placements (a sweep over b's placement re-sizes them);
+    # steps toward b until b stands 17.5 cm in front: here two 1.5 cm steps from 0.2 s, sized
+    # from the placements (a sweep over b's placement re-sizes them);
     # a stands again and the planning is handed back at 9.0 s (docs/scenarios.md "Approach")
-    approach: {partner: b, distance: 0.17}
+    approach: {partner: b, distance: 0.175}
   b: {x: 0.19, y: 0.0, yaw: 0.0, keyframe: stand, controlled: false}
 pairs:
   - name: hold
@@ -95,5 +98,5 @@ success:                      # judged over the hold window: from 1 s after the 
   max_self_penetration_m: 0.002
   max_tangle_jump: 0.5
   no_fallback_after: 1.0
-  frozen_min_writhe_error: 0.19   # the peer with a's targets frozen loses the hold (measured 0.203)
-  controlled_writhe_error_max: 0.1  # the run itself stays within 0.1 from the freeze on (measured 0.089)
+  frozen_min_writhe_error: 0.19   # the peer with a's targets frozen loses the hold (measured 0.206)
+  controlled_writhe_error_max: 0.1  # the run itself stays within 0.1 from the freeze on (measured 0.097)

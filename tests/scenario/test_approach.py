@@ -23,7 +23,10 @@ from cli_inputs import call  # noqa: E402
 
 
 def _base() -> dict:
-    return yaml.safe_load(builtin_scenarios()["partner-approach"].read_text())
+    """partner-approach with the approach to 17 cm (the built-in's is 17.5 cm), b at 19 cm."""
+    data = yaml.safe_load(builtin_scenarios()["partner-approach"].read_text())
+    data["robots"]["a"]["approach"]["distance"] = 0.17
+    return data
 
 
 def _parse(change=None, file: str = "ap.yaml"):
@@ -70,14 +73,15 @@ def test_no_steps_within_the_tolerance_two_equal_steps_up_to_3_cm_capped_above()
 # ----------------------------------------------------------------------------- the scenario
 
 
-def test_the_builtin_approaches_b_at_19_cm_to_17_cm_with_two_2_cm_steps():
-    sc = _parse()
+def test_the_builtin_approaches_b_at_19_cm_to_17_5_cm_with_two_1_5_cm_steps():
+    sc = parse_scenario(yaml.safe_load(builtin_scenarios()["partner-approach"].read_text()), file="ap.yaml")
     a = sc.robot("a")
-    assert a.approach.partner == "b" and a.approach.distance == 0.17
-    assert [(s.foot, s.forward, s.lift, s.start) for s in a.steps] == [("right", 0.02, 0.012, None),
-                                                                        ("left", 0.02, 0.012, None)]
-    # the steps of examples/partner-steps.yaml, written out there
+    assert a.approach.partner == "b" and a.approach.distance == 0.175 and sc.robot("b").x == 0.19
+    assert [(s.foot, s.forward, s.lift, s.start) for s in a.steps] == [("right", 0.015, 0.012, None),
+                                                                        ("left", 0.015, 0.012, None)]
     assert timing_warnings(sc) == []
+    # to 17 cm: the steps of examples/partner-steps.yaml, written out there
+    assert [(s.foot, s.forward) for s in _parse().robot("a").steps] == [("right", 0.02), ("left", 0.02)]
 
 
 @pytest.mark.parametrize(("x", "y", "yaw", "forward"), [(0.17, 0.0, 0.0, None), (0.171, 0.0, 0.0, None),
@@ -121,7 +125,7 @@ def test_a_sweep_over_bs_x_resizes_the_steps_run_by_run(tmp_path):
 
     sweep = tmp_path / "s.yaml"
     sweep.write_text(yaml.safe_dump({"base": str(builtin_scenarios()["partner-approach"]), "seed": 0,
-                                     "overrides": {"recording": {"enabled": False}},
+                                     "overrides": {"recording": {"enabled": False}, "robots.a.approach.distance": 0.17},
                                      "grid": {"robots.b.x": [0.165, 0.17, 0.18, 0.19, 0.21]}}))
     runs = expand_sweep(load_sweep(sweep))
     steps = [[s.forward for s in parse_scenario(r.data, file="r.yaml").robot("a").steps] for r in runs]

@@ -63,10 +63,11 @@ def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
         if name == "sweep-robust-partner-steps":  # each run's steps sized to its own b (a at the origin, facing +x)
             for x, m in zip(xs, metrics):
                 approach = m["robots"]["a"]["approach"]
-                assert approach["gap_m"] == pytest.approx(x - 0.17, abs=1e-9)
-                expected = [] if x - 0.17 <= 0.002 else [("right", round(x - 0.17, 6)), ("left", round(x - 0.17, 6))]
+                g = x - approach["distance_m"]
+                assert approach["distance_m"] == 0.175 and approach["gap_m"] == pytest.approx(g, abs=1e-9)
+                expected = [] if g <= 0.002 else [("right", round(g, 6)), ("left", round(g, 6))]
                 assert [(st["foot"], st["forward_m"]) for st in approach["steps"]] == expected
-            assert any(m["robots"]["a"]["approach"]["steps"] for m in metrics)  # 3 draws in 17-19.5 cm: some step
+            assert any(m["robots"]["a"]["approach"]["steps"] for m in metrics)  # 3 draws in 17-19.5 cm: some step (seed 0: 19.3, 17.1, 17.3 cm)
         elif name == "sweep-robust-partner-steps-control":  # the approach removed (robots.a.approach: null)
             assert all("approach" not in m["robots"]["a"] and not m["robots"]["a"].get("footholds") for m in metrics)
     else:
