@@ -256,3 +256,27 @@ def _without_wall_time(path) -> list[list[str]]:
     rows = list(csv.reader(path.open(newline="")))
     keep = [k for k, name in enumerate(rows[0]) if not name.endswith("_ms")]
     return [[row[k] for k in keep] for row in rows]
+
+
+@pytest.mark.slow
+def test_a_capped_approach_steps_3_cm_and_its_run_says_so(tmp_path):
+    """b at 25 cm, to 17 cm: two 3 cm steps; metrics.json says what the approach did and its
+    warnings that it was capped; both feet land 3 cm further forward."""
+    data = _base()
+    data["robots"]["b"]["x"] = 0.25
+    data.update(duration=10.0, recording={"enabled": False})
+    data.pop("comparison")
+    for key in ("frozen_min_writhe_error", "controlled_writhe_error_max"):
+        data["success"].pop(key)
+    path = tmp_path / "capped.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, out, err = call("run", str(path), "--no-recording", "--quiet", "--out", str(tmp_path / "r"))
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    approach = metrics["robots"]["a"]["approach"]
+    assert approach["capped"] and approach["gap_m"] == pytest.approx(0.08) and approach["gap_left_m"] == pytest.approx(0.05)
+    assert [(s["foot"], s["forward_m"]) for s in approach["steps"]] == [("right", 0.03), ("left", 0.03)]
+    assert metrics["warnings"][0] == ("robots.a.approach: the gap to b is 8.0 cm, over two steps' reach: the steps "
+                                      "are capped at 3 cm each and b stands 22.0 cm in front, not 17 cm")
+    holds = metrics["robots"]["a"]["footholds"]
+    assert all(abs(holds[site]["stepped_m"] - 0.03) < 0.003 for site in holds), holds
+    assert not metrics["robots"]["a"]["fell"]
