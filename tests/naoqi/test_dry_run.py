@@ -109,3 +109,22 @@ def test_a_bad_motion_robot_is_blamed_on_the_flag(tmp_path, capsys):
     assert capsys.readouterr().err.splitlines()[-1] == "--motion: no robot 'c' in holding.yaml (robots: a, b)"
     assert main(["dry-run", "strands", "--motion", f"a={traj}"]) == 2
     assert capsys.readouterr().err.splitlines()[-1] == "--motion: robot 'a' of strands.yaml is a 'strand', not a Nao"
+
+
+def test_a_driven_robot_with_steps_is_refused_naming_the_flag(tmp_path, capsys):
+    """``dry-run partner-steps --motion a=F`` (and ``serve`` of a): a driven robot is not
+    controlled but kept its ``steps``, and building the run failed with an internal
+    ``StopIteration`` (exit 3, nothing written). Its steps are the controller's plan: refused
+    in one line naming the flag, before anything is built; a robot without steps is driven
+    as before."""
+    from topo_nao.app.cli import main
+
+    traj = tmp_path / "t.json"
+    traj.write_text(json.dumps({"names": ["HeadYaw"], "angleLists": [[0.1]], "timeLists": [[0.2]]}))
+    file = ROOT / "examples" / "partner-steps.yaml"
+    assert main(["dry-run", str(file), "--motion", f"a={traj}", "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["--motion: robot 'a' of partner-steps.yaml has steps (robots.a.steps): a robot driven from outside "
+                   "does not step, its steps are the topology controller's plan; drive another robot, or remove its "
+                   "steps (its client or trajectory steps it)"], err
+    assert not (tmp_path / "run").exists()

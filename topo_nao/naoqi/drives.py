@@ -53,7 +53,8 @@ def driven_scenario(scenario: Scenario, robots: list[str], file: str, duration: 
 def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_physics: bool = True,
                         given_as: str = "robots") -> None:
     """:func:`driven_scenario`'s checks: each of ``robots`` a Nao of the scenario, none named
-    twice, and (``needs_physics``) the scenario dynamic. A bad name is blamed on
+    twice, none with steps (``robots.<r>.steps``: the controller's plan, which a driven robot
+    does not have), and (``needs_physics``) the scenario dynamic. A bad name is blamed on
     ``given_as``, where the names came from (``--robot`` of serve, ``--motion`` of
     dry-run; the argument ``robots`` in code), not on the scenario file.
 
@@ -70,6 +71,10 @@ def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_
             problems.append(f"{given_as}: no robot {r!r} in {file} (robots: {', '.join(names)})")
         elif scenario.robot(r).model != "nao":
             problems.append(f"{given_as}: robot {r!r} of {file} is a {scenario.robot(r).model!r}, not a Nao")
+        elif scenario.robot(r).steps:
+            problems.append(f"{given_as}: robot {r!r} of {file} has steps (robots.{r}.steps): a robot driven from "
+                            "outside does not step, its steps are the topology controller's plan; drive another "
+                            "robot, or remove its steps (its client or trajectory steps it)")
     if len(set(robots)) != len(robots):
         twice = sorted({r for r in robots if robots.count(r) > 1})
         problems.append(f"{given_as}: {', '.join(twice)} named more than once (each robot is driven by one "
