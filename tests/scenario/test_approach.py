@@ -186,8 +186,8 @@ def test_the_step_checks_apply_to_the_two_steps_whatever_the_gap():
         d.pop("comparison")
         d["success"].pop("frozen_min_writhe_error")
         d["success"].pop("controlled_writhe_error_max")
-    assert ("ap.yaml: robots.a.approach: its two steps: the robot stands again and hands back at 9 s, after the end "
-            "of the run (8 s): a step needs 3 s from the middle (4 s more for each next one) and 1.8 s to come back; "
+    assert ("ap.yaml: duration: robots.a.approach: its two steps: the robot stands again and hands back at 9 s, after "
+            "the end of the run (8 s): a step needs 3 s from the middle (4 s more for each next one) and 1.8 s to come back; "
             "make duration at least 9") in _problems(short)
 
 

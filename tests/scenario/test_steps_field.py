@@ -64,7 +64,7 @@ def test_steps_are_read_with_their_defaults_and_written_back():
      "s.yaml: robots.a.steps[1].start: starts at 2 s, before steps[0] ends (3.2 s): steps do not overlap"),
     ({"steps": [TWO[0], {"foot": "left", "forward": 0.02, "start": 4.0}]},
      "s.yaml: robots.a.steps[1].start: starts at 4 s, while the robot is still coming back to stand"),
-    ({"duration": 8.0}, "s.yaml: robots.a.steps[1]: the robot stands again and hands back at 9 s, after the end of "
+    ({"duration": 8.0}, "s.yaml: duration: robots.a.steps[1]: the robot stands again and hands back at 9 s, after the end of "
                         "the run (8 s)"),
     ({"contact_start": 3.0}, "s.yaml: robots.a.steps: the robot steps until 9 s (its last step, back to standing "
                              "and the hand-back), after pairs[0].contact.start (3 s)"),
@@ -105,3 +105,29 @@ def test_the_declared_bound_is_the_controls_and_the_reference_documents_the_step
     from topo_nao.scenario.reference import DOCS
     text = DOCS.read_text(encoding="utf-8")
     assert "#### `robots.<name>.steps[i]`" in text and "## Footsteps" in text
+
+
+def test_flags_that_cut_or_unphysic_the_steps_are_named(tmp_path):
+    """``run --duration 8`` and ``--mode kinematic`` of a stepping file blamed the file's
+    ``robots.a.steps`` (``s.yaml: robots.a.steps[1]: … after the end of the run (8 s)``): the
+    flag is named, one line, exit 2; ``--duration 8.99`` (not whole frames) is its one line,
+    not that and the steps' too; ``TopologyEnv(duration=5.0)`` names the duration."""
+    from topo_nao.envs.topology_env import TopologyEnv
+
+    file = write(tmp_path / "s.yaml", holding(duration=20.0))
+    code, out, err = call("run", file, "--duration", "8", "--no-recording", "--out", str(tmp_path / "r1"))
+    assert code == 2 and err.strip().splitlines() == [
+        "--duration: robots.a.steps[1]: the robot stands again and hands back at 9 s, after the end of the run (8 s): "
+        "a step needs 3 s from the middle (4 s more for each next one) and 1.8 s to come back; make duration at "
+        "least 9"], err
+    code, out, err = call("run", file, "--duration", "8.99", "--no-recording", "--out", str(tmp_path / "r2"))
+    assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("--duration: 8.99 s is 449.5"), err
+    code, out, err = call("run", file, "--mode", "kinematic", "--no-recording", "--out", str(tmp_path / "r3"))
+    assert code == 2 and err.strip().splitlines() == [
+        f"--mode kinematic: {file} has robots.a.steps (scripted footsteps: a weight shift on the floor), which only "
+        "MuJoCo physics carries out; run it in its own mode (dynamic)"], err
+    assert not any((tmp_path / r).exists() for r in ("r1", "r2", "r3"))
+    with pytest.raises(ScenarioError) as caught:
+        TopologyEnv(file, duration=5.0)
+    assert str(caught.value).startswith("s.yaml: duration: robots.a.steps[1]: the robot stands again and hands "
+                                        "back at 9 s, after the end of the run (5 s)")

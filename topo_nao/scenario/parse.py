@@ -72,7 +72,9 @@ def parse_scenario(data: Any, file: str = "<scenario>", source: Path | None = No
     comparison = doc.comparison
     joint_space = check_joint_space(problems, comparison.joint_space if comparison else None, robots, given)
     frozen = check_frozen(problems, comparison.frozen if comparison else None, robots, given, doc.mode, doc.duration)
-    check_steps(problems, robots, doc.mode, doc.duration, constraints, pairs, frozen, doc.controller)
+    bad_duration = any(line.startswith(f"{file}: duration: ") for line in problems.lines)  # said once: its own line
+    check_steps(problems, robots, doc.mode, None if bad_duration else doc.duration, constraints, pairs, frozen,
+                doc.controller)
     raw_comparison = data.get("comparison")
     raw_comparison = raw_comparison if isinstance(raw_comparison, Mapping) else {}
     peer_specs, main_label = check_peers(problems, comparison, comparison.joint_space if comparison else None,

@@ -276,6 +276,14 @@ def stepping_ends(robot: RobotConfig) -> float | None:
     return timeline(steps)[-1].t1
 
 
+def duration_problems(robots: Sequence[RobotConfig], duration: float) -> list[str]:
+    """A run of ``duration`` [s] that ends before some robot's steps are over (handed back):
+    ``"robots.<r>.steps[k]: <problem>"`` per such robot (what ``serve --duration`` checks, as
+    :func:`check_steps` does a file's duration)."""
+    return [f"robots.{robot.name}.steps[{k}]: {problem}" for robot in robots if robot.steps
+            for k, fault, problem in timeline_problems(step_plan(robot), duration) if fault is None]
+
+
 def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str | None, duration: float | None,
                 constraints, pairs: Sequence, frozen, controller=None) -> None:
     """Each robot's ``steps`` (module docstring); ``pairs``: the valid pairs, ``frozen``: the
@@ -310,10 +318,13 @@ def check_steps(problems: Problems, robots: Mapping[str, RobotConfig], mode: str
             Step("right", 0.0, approach.lift, approach.start), Step("left", 0.0, approach.lift)]
         if duration is not None:
             for k, fault, problem in timeline_problems(steps, duration):
-                if approach is not None:
+                if fault is None:  # past the run's end: the duration's problem (--duration's, given by a flag)
+                    problems.error("duration", f"{path}: its two steps: {problem}" if approach is not None
+                                   else f"{path}[{k}]: {problem}")
+                elif approach is not None:
                     problems.error(path, f"its two steps: {problem}")
                 else:
-                    problems.error(f"{path}[{k}]" + (f".{fault}" if fault else ""), problem)
+                    problems.error(f"{path}[{k}].{fault}", problem)
         end = timeline(steps)[-1].t1
         for i, pair in enumerate(pairs):
             contact = getattr(pair, "contact", None)

@@ -98,7 +98,8 @@ def _load_kinematic(name: str, overrides: dict, say):
     scenario with pushes or a frozen peer is refused first, naming the flag (what it is about
     is what the physics does; its other problems, such as a freeze after a shortened run's
     end, are moot without it); the criteria only a dynamic run judges (the contact forces)
-    leave with the physics (``success.<criterion>: null``), said on stderr."""
+    leave with the physics (``success.<criterion>: null``), said on stderr. Steps
+    (``robots.<r>.steps``) are refused as pushes are."""
     from collections.abc import Mapping
 
     from topo_nao.errors import ScenarioError  # noqa: PLC0415
@@ -114,7 +115,11 @@ def _load_kinematic(name: str, overrides: dict, say):
     physics = [what for what, present in (
         ("disturbances (pushes)", isinstance(raw.get("disturbances"), list) and len(raw["disturbances"]) > 0),
         ("comparison.frozen (a frozen peer's servos)",
-         isinstance(comparison, Mapping) and comparison.get("frozen") is not None)) if present]
+         isinstance(comparison, Mapping) and comparison.get("frozen") is not None),
+        *((f"robots.{r}.{key} (scripted footsteps: a weight shift on the floor)",
+           isinstance(robot, Mapping) and bool(robot.get(key)))
+          for r, robot in (raw.get("robots") if isinstance(raw.get("robots"), Mapping) else {}).items()
+          for key in ("steps", "approach"))) if present]
     if physics:  # the scenario is about what the physics does: refused, naming the flag
         raise ScenarioError([f"--mode kinematic: {label} has {' and '.join(physics)}, which only "
                              "MuJoCo physics carries out; run it in its own mode (dynamic)"])
