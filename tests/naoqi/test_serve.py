@@ -670,3 +670,23 @@ def test_a_stopped_serve_gives_one_time_for_its_stop(tmp_path):
     assert f"status aborted, success False, {last:.2f} s simulated" in stdout
     code, _, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
     assert f"aborted at t = {last:.2f} s (stopped by SIGTERM after the frame at t = {last:.2f} s)" in err, err
+
+
+def test_serve_duration_that_cuts_the_steps_is_refused(tmp_path, capsys):
+    """``serve partner-steps --robot b --duration 1`` was accepted silently (a ended mid-step)
+    where ``run --duration 1`` refuses: the same line naming --duration, exit 2, nothing
+    served or written."""
+    from topo_nao.app.cli import main
+
+    file = str(DOCS.parents[1] / "examples" / "partner-steps.yaml")
+    out = tmp_path / "served"
+    code = main(["serve", file, "--robot", "b", "--listen", "tcp://127.0.0.1:0", "--speed", "1000", "--duration", "1",
+                 "--out", str(out)])
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert code == 2 and err == ["--duration: robots.a.steps[1]: the robot stands again and hands back at 9 s, after "
+                                 "the end of the run (1 s): a step needs 3 s from the middle (4 s more for each next "
+                                 "one) and 1.8 s to come back; make duration at least 9"], captured
+    assert not out.exists()
+    assert main(["run", file, "--duration", "1", "--no-recording", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.strip() == err[0]  # run says the same line

@@ -114,6 +114,13 @@ def serve(args) -> int:
         if problem is not None:
             raise ScenarioError([f"--duration: {problem}"])
     robots = args.robots or [scenario.robots[0].name]
+    if args.duration is not None:  # steps cut by the end: refused as `run --duration` refuses them
+        from topo_nao.errors import ScenarioError
+        from topo_nao.scenario.steps import duration_problems
+
+        cut = duration_problems([r for r in scenario.robots if r.name not in robots], args.duration)
+        if cut:
+            raise ScenarioError([f"--duration: {problem}" for problem in cut])
     file = scenario.source.name if scenario.source else args.scenario
     if args.out is not None:
         from topo_nao.app.outputs import check_out_dir
