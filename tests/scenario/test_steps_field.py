@@ -131,3 +131,22 @@ def test_flags_that_cut_or_unphysic_the_steps_are_named(tmp_path):
         TopologyEnv(file, duration=5.0)
     assert str(caught.value).startswith("s.yaml: duration: robots.a.steps[1]: the robot stands again and hands "
                                         "back at 9 s, after the end of the run (5 s)")
+
+
+def test_the_reference_and_the_criterion_line_say_what_steps_change():
+    """``steps[i].lift``'s row said "measured: 1.0–1.5 cm all work" below its 0.008 bound
+    (0.8 cm was measured too); ``max_foot_slip_m``'s row and the run's criterion line did not
+    say that a stepping Nao's slip is measured from its planned footholds."""
+    from topo_nao.app.commands.terminal import summary_lines
+    from topo_nao.observe.criteria import REGISTRY
+    from topo_nao.scenario.schema.robots import Footstep
+
+    assert "0.8" in Footstep.model_fields["lift"].description
+    assert "planned footholds" in REGISTRY["max_foot_slip_m"].description
+    metrics = {"success": True, "status": "completed", "duration_s": 9.5, "wall_s": 1.0, "realtime_factor": 9.5,
+               "pairs": [], "qp": {"fallback": 0}, "max_penetration_m": 0.0, "timing_ms": {},
+               "criteria": {"max_foot_slip_m": {"value": 0.0018, "threshold": 0.01, "passed": True}},
+               "robots": {"a": {"footholds": {"l_sole": {}}}, "b": {"footholds": None}}}
+    assert summary_lines(metrics)[-1].endswith("(of a from the planned footholds: it steps)")
+    metrics["robots"]["a"]["footholds"] = None  # no steps: the line as before
+    assert summary_lines(metrics)[-1] == "  [ok  ] max_foot_slip_m: largest 0.0018 m ≤ 0.01"

@@ -273,7 +273,8 @@ REGISTRY: dict[str, Criterion] = _registry(
                                               default=math.nan), t), window=True, measure="largest tilt", unit="rad",
               needs=("controlled_nao",),
               bounds=(0.0, math.pi), what="a torso tilt from upright [rad], 0–π"),
-    Criterion("max_foot_slip_m", "largest horizontal foot displacement [m] allowed, every Nao",
+    Criterion("max_foot_slip_m", "largest horizontal foot displacement [m] allowed, every Nao (a stepping Nao's, "
+              "robots.<r>.steps, from its planned footholds)",
               judge=lambda t, j: _at_most(j.robots("max_foot_slip_m"), t), measure="largest", unit="m", needs=("nao",),
               what="a distance [m]"),
     Criterion("max_penetration_m", "largest robot–robot penetration depth [m] allowed",

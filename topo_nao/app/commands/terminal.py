@@ -72,6 +72,11 @@ def summary_lines(metrics: dict) -> list[str]:
             shown = ("met its criteria" if c["passed"] else
                      f"{status}: {variant.get('reason') or status}" if status != "completed" else
                      f"missed {', '.join(missed)}" if missed else "missed its criteria")
+        if name == "max_foot_slip_m":  # a stepping Nao's slip is not from where its feet began
+            stepping = [r for r, entry in (metrics.get("robots") or {}).items() if entry.get("footholds")]
+            if stepping:
+                shown += (f" (of {', '.join(stepping)} from the planned footholds: "
+                          f"{'it steps' if len(stepping) == 1 else 'they step'})")
         lines.append(f"  [{mark}] {name}: {shown}")
     return lines
 

@@ -78,7 +78,8 @@ class Footstep(Declared):
     foot: Literal["left", "right"] = F(doc="the foot that steps (the other one carries the robot meanwhile)")
     forward: Number = F(doc="how far the foot moves forward, along its own x axis (0: a step on the spot)",
                         unit="m", ge=0.0, le=STEP_FORWARD_MAX_M)
-    lift: Number = F(0.012, "how high the foot lifts (measured: 1.0–1.5 cm all work)", unit="m", ge=0.008, le=0.015)
+    lift: Number = F(0.012, "how high the foot lifts (measured: 0.8, 1.2 and 1.5 cm all work)", unit="m", ge=0.008,
+                     le=0.015)
     start: Number | None = F(None, "when the weight shift of this step starts (absent: right after the previous "
                              "step, the first step at 0.2 s; a later start after the robot stood again begins a "
                              "new sequence)", unit="s", ge=0.0, le=MAX_DURATION)
