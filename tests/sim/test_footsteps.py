@@ -127,3 +127,31 @@ def test_two_robots_step_at_once_each_along_its_own_heading():
         for site in ("l_sole", "r_sole"):
             assert holds[site]["planned_m"][0] == pytest.approx(x, abs=0.002), (robot, site)
             assert holds[site]["offset_m"] < 0.004
+
+
+def test_a_stepping_run_exports_inside_the_velocity_limits(tmp_path):
+    """examples/partner-steps.yaml's run could not be exported: the plan keeps to the velocity
+    limits, but the gravity feed-forward added to it moved a's RKneePitch target 6.416 rad/s
+    (limit 6.402) at 1.68 s. The commanded targets are rate-limited: every commanded leg
+    target of the run keeps to the limit (the export's tolerance), and the export passes its checks (measured: tilt,
+    slip and lift of the tests above move by 0.01 mm at most)."""
+    from pathlib import Path
+
+    from cli_inputs import call
+    from topo_nao.export.trajectory import TOLERANCE_RAD
+    from topo_nao.robots.nao_limits import JOINT_VMAX, NAO_LEG_JOINTS
+
+    file = Path(__file__).resolve().parents[2] / "examples" / "partner-steps.yaml"
+    out = tmp_path / "run"
+    code, _, err = call("run", str(file), "--no-recording", "--quiet", "--out", str(out))
+    assert code == 0, err
+    header = (out / "joints.csv").read_text().splitlines()[0].split(",")
+    rows = np.loadtxt(out / "joints.csv", delimiter=",", skiprows=1)
+    dt = float(np.median(np.diff(rows[:, 0])))
+    for k, column in enumerate(header):
+        joint = column.split("/")[1] if column.startswith("a/") and column.endswith("/cmd") else None
+        if joint in NAO_LEG_JOINTS:  # the legs' targets are the steps' (the others the controller's)
+            step = np.abs(np.diff(rows[:, k])).max()
+            assert step <= JOINT_VMAX[joint] * dt + TOLERANCE_RAD, (joint, step / dt)
+    code, out_text, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
+    assert code == 0 and "inside every Nao V3.3 limit" in out_text, err

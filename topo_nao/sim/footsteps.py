@@ -36,7 +36,7 @@ import numpy as np
 from topo_nao.control.footsteps import gravity_torques, load_share
 from topo_nao.control.tasks import SupportPolygonLimit
 from topo_nao.robots import index
-from topo_nao.robots.nao_limits import NAO_FEET, NAO_LEG_JOINTS, NAO_SOLE_GEOMS
+from topo_nao.robots.nao_limits import JOINT_VMAX, NAO_FEET, NAO_LEG_JOINTS, NAO_SOLE_GEOMS
 from topo_nao.scenario import steps as fs
 
 COM_COST = 300.0
@@ -51,6 +51,11 @@ FEET_GAIN = 0.2
 are infeasible, measured)."""
 SINGLE_SUPPORT_MARGIN = 0.02
 """The support polygon's margin on the stance sole alone [m]."""
+VMAX_FRACTION = 0.99
+"""The leg servos' commanded targets move at most this fraction of the joint's Nao V3.3
+velocity limit (``nao_limits.JOINT_VMAX``) per second: the plan keeps to the limit, the
+gravity feed-forward added to it is rate-limited so (measured: without it partner-steps's
+RKneePitch target moved 6.416 rad/s of 6.402, and its run could not be exported)."""
 SIDES = {"left": 0, "right": 1}
 """A step's foot → its index in NAO_FEET / NAO_SOLE_GEOMS (l_sole, r_sole)."""
 
@@ -110,6 +115,8 @@ class _Stepper:
     margin0: float = 0.0
     soles0: np.ndarray | None = None
     pressed: dict = field(default_factory=dict)  # landed foot → (its pressed height, the floor's) [m]
+    max_step: np.ndarray | None = None  # the leg servos' largest target change per control frame [rad]
+    commanded: np.ndarray | None = None  # their targets of the last frame (None: not yet this sequence)
 
 
 class Footsteps:
@@ -133,7 +140,10 @@ class Footsteps:
         self.steppers: list[_Stepper] = []
         for robot in scenario.robots:
             if robot.steps:
-                self.steppers.append(self._stepper(model, data, robot, controller, servos))
+                st = self._stepper(model, data, robot, controller, servos)
+                st.max_step = VMAX_FRACTION * float(scenario.control_dt) * np.array(
+                    [JOINT_VMAX[index.local_name(model.joint(int(j)).name)] for j in st.anchors])
+                self.steppers.append(st)
 
     def __bool__(self) -> bool:
         return bool(self.steppers)
@@ -247,7 +257,7 @@ class Footsteps:
 
     def _start(self, st: _Stepper, planned: np.ndarray, sequence: int) -> None:
         """A sequence begins: the plan from the planned configuration, the tasks on."""
-        st.active, st.sequence, st.phase = True, sequence, None
+        st.active, st.sequence, st.phase, st.commanded = True, sequence, None, None
         st.q_plan = planned.copy()
         st.footholds = [t.transform_target_to_world for t in st.feet]
         sites = np.array([f.translation() for f in st.footholds])
@@ -354,8 +364,9 @@ class Footsteps:
                 st.q_plan = q.copy()
 
     def command(self, t: float, data: mujoco.MjData, owned=frozenset()) -> None:
-        """The leg servos' targets: the plan plus the gravity feed-forward (not of a robot a
-        drive owns: its servos follow the drive, a frozen or joint-space peer's)."""
+        """The leg servos' targets: the plan plus the gravity feed-forward, each moving at most
+        VMAX_FRACTION of its joint's velocity limit (not of a robot a drive owns: its servos
+        follow the drive, a frozen or joint-space peer's)."""
         for st in self.steppers:
             if not st.active or st.q_plan is None or st.robot in owned:
                 continue
@@ -366,7 +377,9 @@ class Footsteps:
                 scale *= 1.0 - fs.min_jerk(phase.progress(t))
             if scale > 0.0 and self.feed_forward:
                 target = target + scale * self._feed_forward(st, phase) / st.kp
-            data.ctrl[st.actuators] = target
+            last = data.ctrl[st.actuators] if st.commanded is None else st.commanded
+            st.commanded = np.clip(target, last - st.max_step, last + st.max_step)  # the velocity limit
+            data.ctrl[st.actuators] = st.commanded
 
     def _feed_forward(self, st: _Stepper, phase: fs.Phase | None) -> np.ndarray:
         """The static torques of the plan's pose (the controller's configuration): on the
