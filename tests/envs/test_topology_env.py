@@ -351,3 +351,37 @@ def test_a_target_the_schema_allows_is_observed_and_asked_for_as_it_is(tmp_path)
     w = env.sim.last_observation.pairs[0].actual.writhe
     assert env.reward_terms(False)["topology"] <= -abs(w - 3.0) + 1e-6  # the reward's target is the one observed
     assert env.action_space.high[0] >= 50.0 and env.observation_space["targets"].low[0, 0] <= -50.0
+
+
+def test_a_stepping_robot_takes_targets_not_joints(tmp_path):
+    """``robots.<r>.steps`` in the env: with ``action="joints"`` (the drive owns the robot) the
+    planned footholds stepped though the policy's robot did not (a zero policy: slip 0.020 m,
+    the 2 cm counted as slip, lift 0), and the controller as the policy stepped without the
+    gravity feed-forward (lifts 7.8 / 8.2 mm against 13.5 in run): refused, one line naming the
+    steps and the action mode. With ``action="targets"`` the controller steps the robot as
+    ``topo-nao run`` does (measured: tilt 0.051, slip 2.2 mm, lifts 13.2 / 13.5 mm)."""
+    import yaml
+
+    data = {"name": "alone", "mode": "dynamic", "duration": 9.5,
+            "robots": {"a": {"x": 0.0, "y": 0.0, "yaw": 0.0, "keyframe": "stand",
+                             "steps": [{"foot": "right", "forward": 0.02}, {"foot": "left", "forward": 0.02}]},
+                       "b": {"x": 1.0, "y": 0.0, "yaw": 0.0, "keyframe": "stand", "controlled": False}},
+            "recording": {"enabled": False}, "success": {"upright": True, "max_foot_slip_m": 0.01}}
+    file = tmp_path / "alone.yaml"
+    file.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError) as caught:
+        TopologyEnv(str(file))
+    assert str(caught.value).startswith("alone.yaml: robots.a.steps: with action='joints' the policy drives a's "
+                                        "servos, and its steps are the controller's plan")
+    env = TopologyEnv(str(file), action="targets", keep_run=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.unwrapped.controller_action())
+        done = terminated or truncated
+    m = env.unwrapped.sim.finish()
+    a = m["robots"]["a"]
+    assert m["success"] and not a["fell"] and a["max_foot_slip_m"] < 0.004
+    for site in ("l_sole", "r_sole"):
+        assert a["footholds"][site]["stepped_m"] == pytest.approx(0.02, abs=0.002)
+        assert a["footholds"][site]["max_lift_m"] > 0.0105  # the feed-forward's lift (without: 8 mm)

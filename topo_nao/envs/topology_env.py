@@ -124,7 +124,8 @@ class TopologyEnv(gym.Env):
             its YAML data, ``Scenario.to_dict()``: the same episodes as its file makes).
         robots: the robots the actions drive (default: the scenario's controlled robots);
             each controlled in the scenario, named once; with ``action="targets"`` (an
-            action steers every controlled pair) all of the controlled robots.
+            action steers every controlled pair) all of the controlled robots; with
+            ``action="joints"`` none that steps (``robots.<r>.steps``: the controller's plan).
         action: ``joints`` (default) or ``targets`` (see :data:`ACTIONS`).
         ranges: field path → [low, high]: each reset draws every field uniformly from its
             range (in file order) from the environment's seeded generator, as a sweep's
@@ -207,6 +208,14 @@ class TopologyEnv(gym.Env):
         for value in (0, 1) if self.ranges else ():  # both ends of every range must make a valid scenario
             self._scenario_with({key: (lo, hi)[value] for _, key, lo, hi in self.ranges})
         self.robots = self._robots(robots, [r.name for r in base.robots if r.controlled])
+        stepping = [r for r in self.robots if action == "joints" and base.robot(r).steps]
+        if stepping:  # the policy owns their servos: the plan's footholds would step without them
+            r = stepping[0]
+            raise ScenarioError([f"{self._label}: robots.{r}.steps: with action='joints' the policy drives {r}'s "
+                                 f"servos, and its steps are the controller's plan (its planned footholds would step "
+                                 f"without it, its slip measured from them); use action='targets' (the controller "
+                                 f"steps {r}, as topo-nao run does), drive the other robots (robots=[...]), or remove "
+                                 "the steps"])
         self.sim = None
         self._renderer = self._viewer = None
         self._build(first)  # the spaces come from the base scenario's shapes
