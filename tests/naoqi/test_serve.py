@@ -690,3 +690,33 @@ def test_serve_duration_that_cuts_the_steps_is_refused(tmp_path, capsys):
     assert not out.exists()
     assert main(["run", file, "--duration", "1", "--no-recording", "--out", str(out)]) == 2
     assert capsys.readouterr().err.strip() == err[0]  # run says the same line
+
+
+def test_a_long_serves_parts_measure_their_own_steps(monkeypatch, tmp_path):
+    """``robots.a.steps`` in a serve of b in parts: a later part's ``stepped_m`` was the
+    previous part's offset (measured from the feet where the part started, not from the
+    plan's footholds then). Each part gives how far its own steps moved each foothold: the
+    right foot's 2 cm in the first part, the left's in the second, none in the third."""
+    from topo_nao.app.cli import main
+    from topo_nao.naoqi import server as server_module
+
+    monkeypatch.setattr(server_module, "PART_S", 4.0)
+    file = tmp_path / "alone.yaml"
+    file.write_text(json.dumps({
+        "name": "alone", "mode": "dynamic", "duration": 9.6,
+        "robots": {"a": {"x": 0.0, "y": 0.0, "yaw": 0.0, "keyframe": "stand",
+                         "steps": [{"foot": "right", "forward": 0.02}, {"foot": "left", "forward": 0.02}]},
+                   "b": {"x": 1.0, "y": 0.0, "yaw": 0.0, "keyframe": "stand"}},
+        "recording": {"enabled": False}, "success": {"upright": True}}))
+    out = tmp_path / "served"
+    code = main(["serve", str(file), "--robot", "b", "--listen", "tcp://127.0.0.1:0", "--speed", "1000",
+                 "--duration", "9.6", "--out", str(out)])
+    assert code in (0, 1) and (out / "part-003").is_dir()
+    moved = []
+    for k in (1, 2, 3):
+        holds = json.loads((out / f"part-{k:03d}" / "metrics.json").read_text())["robots"]["a"]["footholds"]
+        moved.append((holds["r_sole"]["stepped_m"], holds["l_sole"]["stepped_m"]))
+    (r1, l1), (r2, l2), (r3, l3) = moved
+    assert r1 == pytest.approx(0.02, abs=0.002) and l1 < 1e-6, moved
+    assert r2 < 1e-6 and l2 == pytest.approx(0.02, abs=0.002), moved
+    assert r3 < 1e-6 and l3 < 1e-6, moved

@@ -155,3 +155,23 @@ def test_a_stepping_run_exports_inside_the_velocity_limits(tmp_path):
             assert step <= JOINT_VMAX[joint] * dt + TOLERANCE_RAD, (joint, step / dt)
     code, out_text, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
     assert code == 0 and "inside every Nao V3.3 limit" in out_text, err
+
+
+def test_a_robot_that_falls_stops_stepping_and_the_report_says_so():
+    """a pushed 15 N sideways at 2.0 s, its right foot in the air, falls: the plan went on
+    stepping the fallen robot, and the report gave ``stepped_m`` 0.020 for both feet and the
+    left foot's ``max_lift_m`` 0.049 for its step due at 5.5-6.9 s, never taken. The steps
+    stop when the fall is seen: the right foot never landed and the left never lifted, so
+    nothing stepped, and ``stopped_s`` says when (measured: 2.3 s)."""
+    data = alone(duration=9.5, disturbances=[{"body": "a/torso", "force": [0.0, 15.0, 0.0], "start": 2.0,
+                                              "duration": 0.2}])
+    sim = simulate(data)
+    m = sim.finish()
+    a = m["robots"]["a"]
+    assert a["fell"]
+    assert not sim.footsteps.steppers[0].active and sim.controller.objective.extra_tasks == []
+    holds = a["footholds"]
+    for site in ("l_sole", "r_sole"):
+        assert holds[site]["stepped_m"] < 1e-9 and 2.0 < holds[site]["stopped_s"] < 3.0, (site, holds[site])
+    assert holds["l_sole"]["max_lift_m"] == 0.0, holds  # its step was due at 5.5 s
+    assert "stopped_s" not in run(alone())["robots"]["a"]["footholds"]["l_sole"]  # standing: not stopped

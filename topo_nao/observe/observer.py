@@ -227,6 +227,11 @@ class RunObserver:
         self._start_feet = {name: meter.initial_feet.copy() for name, meter in self.balance.items()}
         self._start_height = {name: data.site_xpos[meter.feet, 2].copy() for name, meter in self.balance.items()}
         self._lifts: dict[str, list[float]] = {}
+        self._step_origin: dict[str, np.ndarray] = {}
+        """A stepping Nao's planned footholds at the record's first frame (``stepped_m`` is
+        from them: a served run's later part starts where the previous one's steps ended)."""
+        self.steps_stopped: dict[str, float] = {}
+        """A stepping Nao whose fall stopped its steps → when [s] (``footholds.<site>.stopped_s``)."""
         self.self_penetration = {
             r.name: PenetrationMeter(model, pairs=self_collision_pairs(
                 model, data, robot_geoms(model, r.name).tolist(), SELF_CLEARANCE_M)) for r in naos}
@@ -275,6 +280,7 @@ class RunObserver:
         air (``swinging``) counts no slip (its reference is where it is)."""
         planned = np.array(planned, dtype=float).reshape(2, 2)
         self.footholds[robot] = planned.copy()
+        self._step_origin.setdefault(robot, planned.copy())
         meter = self.balance[robot]
         reference = planned.copy()
         lifts = self._lifts.setdefault(robot, [0.0, 0.0])
@@ -287,7 +293,8 @@ class RunObserver:
 
     def _foothold_summary(self, robot: str) -> dict | None:
         """metrics.json ``robots.<r>.footholds`` of a stepping Nao: per sole site, its planned
-        foothold, where it is, how far from the plan, and how far the plan moved it."""
+        foothold, where it is, how far from the plan, how far the plan moved it over the record
+        (from its first frame's footholds), and when a fall stopped its steps (stopped_s)."""
         planned = self.footholds.get(robot)
         if planned is None:
             return None
@@ -298,8 +305,9 @@ class RunObserver:
             out[site] = {"planned_m": [round(float(v), 6) for v in planned[k]],
                          "final_m": [round(float(v), 6) for v in final],
                          "offset_m": float(np.linalg.norm(final - planned[k])),
-                         "stepped_m": float(np.linalg.norm(planned[k] - self._start_feet[robot][k])),
-                         "max_lift_m": self._lifts.get(robot, [0.0, 0.0])[k]}
+                         "stepped_m": float(np.linalg.norm(planned[k] - self._step_origin[robot][k])),
+                         "max_lift_m": self._lifts.get(robot, [0.0, 0.0])[k],
+                         **({"stopped_s": self.steps_stopped[robot]} if robot in self.steps_stopped else {})}
         return out
 
     # ------------------------------------------------------------------ per frame

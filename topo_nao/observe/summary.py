@@ -175,8 +175,9 @@ class RobotSummary:
     footholds: dict | None = None
     """A stepping Nao (``robots.<r>.steps``): per sole site, its planned foothold after the
     steps (``planned_m``), where the foot is at the end (``final_m``), the distance between them
-    (``offset_m``), how far the steps moved the foothold (``stepped_m``) and the foot's highest
-    lift above where it started while it swung (``max_lift_m``)."""
+    (``offset_m``), how far the steps moved the foothold over the record (``stepped_m``) and the
+    foot's highest lift above where it started while it swung (``max_lift_m``); ``stopped_s``
+    when a fall stopped the robot's steps."""
 
     def as_dict(self) -> dict:
         if not self.measured:

@@ -117,6 +117,7 @@ class _Stepper:
     pressed: dict = field(default_factory=dict)  # landed foot → (its pressed height, the floor's) [m]
     max_step: np.ndarray | None = None  # the leg servos' largest target change per control frame [rad]
     commanded: np.ndarray | None = None  # their targets of the last frame (None: not yet this sequence)
+    stopped_s: float | None = None  # when the robot's fall stopped its steps [s] (None: not stopped)
 
 
 class Footsteps:
@@ -200,7 +201,24 @@ class Footsteps:
         for st in self.steppers:
             self._before(st, t, planned)
 
+    def stop(self, robot: str, t: float) -> None:
+        """``robot`` fell (the observer saw it, the frame before ``t`` [s]): its steps stop
+        — a sequence under way is handed back at once, none is started again; its footholds
+        stay where the plan had put them."""
+        for st in self.steppers:
+            if st.robot == robot and st.stopped_s is None:
+                st.stopped_s = float(t)
+                if st.active:
+                    st.pending_landing = None
+                    self._hand_back(st)
+
+    def stopped(self) -> dict[str, float]:
+        """Robot → when its fall stopped its steps [s], for those stopped."""
+        return {st.robot: st.stopped_s for st in self.steppers if st.stopped_s is not None}
+
     def _before(self, st: _Stepper, t: float, planned: np.ndarray) -> None:
+        if st.stopped_s is not None:  # fallen: no step is planned any more
+            return
         phase = fs.phase_at(st.phases, t)  # a sequence's lead lies in its first shift
         if not st.active:
             if phase is None or phase.kind == "release":

@@ -263,9 +263,13 @@ class Simulation:
         goal.update(targets or {})
         footsteps = self.footsteps
         if footsteps:  # a stepping robot's phase, tasks and rows (sim.footsteps), its slip from its footholds
+            for robot in footsteps.footholds():  # a robot that fell stops stepping (its steps are not taken)
+                if self.observer.balance[robot].fell:
+                    footsteps.stop(robot, t)
             footsteps.before_solve((k + 1) * self.scenario.control_dt, self._servo_planned_configuration())
             for robot, (held, up) in footsteps.footholds().items():
                 self.observer.set_footholds(robot, held, up)
+            self.observer.steps_stopped.update(footsteps.stopped())
         result = self.controller.solve(self.planned_configuration(), goal, t, self.hold_depths, self.hold_yields)
         t0, t1 = self._diagnosis_window
         if self.observer.records and t0 - 1e-9 <= t <= t1 + 1e-9:  # the frames the hold criteria judge
