@@ -33,8 +33,10 @@ def test_unexpected_exception_during_a_run_is_exit_3_with_error_log(tmp_path, mo
     out = tmp_path / "run"
     code, stdout, err = call("run", "holding", "--duration", "0.1", "--no-recording", "--out", out)
     assert code == 3
-    assert "Traceback" not in stdout + err and len(err.splitlines()) == 1, err
-    assert "ZeroDivisionError: injected" in err and str(out / "error.log") in err
+    # on a cold numba cache (CI's first runs) the compile notice comes first: not the error's lines
+    lines = [line for line in err.replace("\r", "\n").splitlines() if line.strip("\x1b[K ") and "numba kernel" not in line]
+    assert "Traceback" not in stdout + err and len(lines) == 1, err
+    assert "ZeroDivisionError: injected" in lines[0] and str(out / "error.log") in lines[0]
     assert "Traceback" in (out / "error.log").read_text() and "ZeroDivisionError" in (out / "error.log").read_text()
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "aborted" and "ZeroDivisionError: injected" in metrics["reason"]

@@ -97,7 +97,7 @@ random:
         "did you mean enabled?",
         "grid.robots.b.x: expected a non-empty list of values, got float 0.2",
         "grid.robots.b.z: unknown field 'z' of robots.b; fields: model, x, y, yaw, scale, keyframe, "
-        "joints, controlled, motion_cost, proportions, skeleton_subdivide, steps, place",
+        "joints, controlled, motion_cost, proportions, skeleton_subdivide, steps, approach, place",
         "grid.robots.c.x: unknown robot 'c' in base.yaml; robots: a, b",
         "grid.pairs[3].weight: index 3 is out of range; pairs has 1 entry in base.yaml",
         "grid.robots..x: not a field path; write names with optional [index], e.g. robots.b.x or pairs[0].weight",
@@ -140,8 +140,8 @@ def test_missing_base_and_invalid_base(tmp_path):
     assert err.value.problems == [f"{tmp_path / 'missing.yaml'}: no such file, and not a built-in sweep; built-ins: sweep-holding, "
                                   "sweep-placement-b-holds-a, sweep-placement-face-hold, sweep-placement-one-arm-hold, "
                                   "sweep-push, sweep-robust-holding, sweep-robust-mutual-hold, sweep-robust-neck-hold, sweep-robust-neck-reach, "
-                                  "sweep-robust-partner-alone, "
-                                  "sweep-robust-partner"]
+                                  "sweep-robust-partner-alone, sweep-robust-partner-steps-control, "
+                                  "sweep-robust-partner-steps, sweep-robust-partner"]
 
 
 def test_built_scenarios_are_validated_before_running(tmp_path):

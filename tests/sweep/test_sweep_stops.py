@@ -103,6 +103,31 @@ def test_scheduler_stop_reaches_the_workers_and_resume_finishes(tmp_path, signum
     assert resumed.returncode == 1 and summary["complete"] and summary["finished"] == 4, resumed.stderr
 
 
+_MARK = "TOPO_NAO_TEST_RAY_MARK"
+
+
+def _ray_run_logs(mark: str) -> list:
+    """The run.log files the sweep workers started under Ray with ``_MARK=mark`` in their
+    environment write to now (their stderr: the run's temporary folder on the node)."""
+    from pathlib import Path
+
+    logs = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            if b"topo_nao.sweep.worker" not in (proc / "cmdline").read_bytes():
+                continue
+            if f"{_MARK}={mark}".encode() not in (proc / "environ").read_bytes().split(b"\0"):
+                continue
+            target = os.readlink(proc / "fd" / "2")
+        except OSError:
+            continue
+        if target.endswith("/run.log"):
+            logs.append(Path(target))
+    return logs
+
+
 @pytest.mark.slow
 def test_a_ray_sweep_stopped_by_sigterm_says_so(tmp_path):
     """Ray's waits turn the interrupt a SIGTERM raises into a plain KeyboardInterrupt; the
@@ -113,11 +138,17 @@ def test_a_ray_sweep_stopped_by_sigterm_says_so(tmp_path):
     out = tmp_path / "out"
     env = {key: value for key, value in os.environ.items() if key != "RAY_ADDRESS"}
     env[FAULT_ENV] = "0:hang,1:hang"
+    env[_MARK] = str(tmp_path)  # inherited by Ray's workers and their run processes: finds them
     proc = subprocess.Popen([*CLI, "batch", str(sweep), "--backend", "ray", "--workers", "2", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     line = proc.stderr.readline()  # "ray: local instance, ...": Ray is up, the runs are sent next
     assert line.startswith("ray: local instance"), line
-    time.sleep(3)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:  # both runs past their imports, in the injected hang
+        logs = _ray_run_logs(str(tmp_path))
+        if len(logs) == 2 and all("hanging" in log.read_text() for log in logs):
+            break
+        time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 3, stderr
