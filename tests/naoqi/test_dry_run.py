@@ -128,3 +128,7 @@ def test_a_driven_robot_with_steps_is_refused_naming_the_flag(tmp_path, capsys):
                    "does not step, its steps are the topology controller's plan; drive another robot, or remove its "
                    "steps (its client or trajectory steps it)"], err
     assert not (tmp_path / "run").exists()
+    # steps sized by an approach are refused naming the field the file has (it said robots.a.steps)
+    assert main(["dry-run", "partner-approach", "--motion", f"a={traj}", "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has steps (robots.a.approach)" in err[0] and "remove its approach" in err[0], err

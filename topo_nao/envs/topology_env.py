@@ -211,11 +211,12 @@ class TopologyEnv(gym.Env):
         stepping = [r for r in self.robots if action == "joints" and base.robot(r).steps]
         if stepping:  # the policy owns their servos: the plan's footholds would step without them
             r = stepping[0]
-            raise ScenarioError([f"{self._label}: robots.{r}.steps: with action='joints' the policy drives {r}'s "
+            field = "approach" if base.robot(r).approach is not None else "steps"  # what the file says
+            raise ScenarioError([f"{self._label}: robots.{r}.{field}: with action='joints' the policy drives {r}'s "
                                  f"servos, and its steps are the controller's plan (its planned footholds would step "
                                  f"without it, its slip measured from them); use action='targets' (the controller "
                                  f"steps {r}, as topo-nao run does), drive the other robots (robots=[...]), or remove "
-                                 "the steps"])
+                                 f"the {field}"])
         self.sim = None
         self._renderer = self._viewer = None
         self._build(first)  # the spaces come from the base scenario's shapes

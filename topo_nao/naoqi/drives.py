@@ -72,9 +72,10 @@ def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_
         elif scenario.robot(r).model != "nao":
             problems.append(f"{given_as}: robot {r!r} of {file} is a {scenario.robot(r).model!r}, not a Nao")
         elif scenario.robot(r).steps:
-            problems.append(f"{given_as}: robot {r!r} of {file} has steps (robots.{r}.steps): a robot driven from "
+            field = "approach" if scenario.robot(r).approach is not None else "steps"  # what the file says
+            problems.append(f"{given_as}: robot {r!r} of {file} has steps (robots.{r}.{field}): a robot driven from "
                             "outside does not step, its steps are the topology controller's plan; drive another "
-                            "robot, or remove its steps (its client or trajectory steps it)")
+                            f"robot, or remove its {field} (its client or trajectory steps it)")
     if len(set(robots)) != len(robots):
         twice = sorted({r for r in robots if robots.count(r) > 1})
         problems.append(f"{given_as}: {', '.join(twice)} named more than once (each robot is driven by one "
