@@ -205,10 +205,10 @@ def test_play_refuses_bad_files_and_unreachable_endpoints(tmp_path, capsys, monk
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert "cannot reach ALMotion (Connect error: 111: Connection refused; tried for 1 s)" in err
     assert 0.7 <= waited < 5.0 and out.count("nothing answers yet") == 1
-    began = time.monotonic()
     code, err = play(str(_head_file(tmp_path / "head.json")), "--url", "tcp://nonexistent.invalid:9559")
+    # not an endpoint starting: no retry (a retried connect says "tried for N s"; a time bound
+    # here read a loaded host's slow DNS answer, 0.92 s, as a retry)
     assert code == 2 and len(err.splitlines()) == 1 and "cannot reach" in err and "tried for" not in err
-    assert time.monotonic() - began < 0.7  # not an endpoint starting: no retry
     code, err = play(str(_head_file(tmp_path / "bad.json", beyond=True)), "--url", "tcp://127.0.0.1:1")
     assert code == 1 and "HeadPitch" in err and "nothing played" in err
 
