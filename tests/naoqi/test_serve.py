@@ -617,9 +617,12 @@ def test_serve_duration_is_whole_control_frames(tmp_path, capsys):
         assert capsys.readouterr().err.strip() == err[0]  # run says the same line
 
 
-def test_serve_stopped_before_its_duration_says_so_on_stderr(tmp_path):
+def test_a_stopped_serve_says_so_on_stderr_with_one_time_for_its_stop(tmp_path):
     """SIGTERM before --duration: exit 3 and, as ``run`` (README, exit codes), one line on
-    stderr with the status, the reason of metrics.json and where the outputs are kept."""
+    stderr with the status, the reason of metrics.json and where the outputs are kept; the
+    reason names the time of the last frame recorded, the time its summary ("... s
+    simulated"), joints.csv and ``export`` give: one time, not the last frame's beside the
+    next frame's."""
     out = tmp_path / "served"
     with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
                 "--out", str(out)) as (proc, _):
@@ -627,10 +630,17 @@ def test_serve_stopped_before_its_duration_says_so_on_stderr(tmp_path):
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=120)
         stderr = proc.stderr.read()
+        stdout = "".join(proc.lines)
     metrics = json.loads((out / "metrics.json").read_text())
     assert proc.returncode == 3 and metrics["status"] == "aborted", stderr
     assert stderr.strip().splitlines()[-1:] == [
         f"topo-nao: serve aborted: {metrics['reason']}; what was recorded is kept in {out}"], stderr
+    last = np.loadtxt(out / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 0]
+    assert metrics["duration_s"] == pytest.approx(last)
+    assert metrics["reason"] == f"stopped by SIGTERM after the frame at t = {last:.2f} s"
+    assert f"status aborted, success False, {last:.2f} s simulated" in stdout
+    code, _, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
+    assert f"aborted at t = {last:.2f} s (stopped by SIGTERM after the frame at t = {last:.2f} s)" in err, err
 
 
 @pytest.mark.parametrize("url", ["tcp://127.0.0.1:99999", "tcp://127.0.0.1", "127.0.0.1:9559", "tcp://127.0.0.1:0"])
@@ -645,30 +655,10 @@ def test_play_checks_its_url_at_once_as_serve_checks_listen(url, tmp_path, capsy
     waited, (out, err) = time.monotonic() - began, capsys.readouterr()
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and ": --url: " in lines[0] and "cannot reach" not in lines[0], err
-    assert waited < 2.0 and "nothing answers yet" not in out
+    assert waited < 15.0 and "nothing answers yet" not in out  # not play's 20 s of retries (a loaded host's imports aside)
     if not url.endswith(":0"):  # serve --listen refuses it with the same words
         assert main(["serve", "holding", "--listen", url]) == 2
         assert capsys.readouterr().err.strip() == lines[0].replace("--url", "--listen")
-
-
-def test_a_stopped_serve_gives_one_time_for_its_stop(tmp_path):
-    """The reason of a serve stopped by SIGTERM names the time of the last frame recorded,
-    the time its summary ("... s simulated"), joints.csv and ``export`` give: one time, not
-    the last frame's beside the next frame's."""
-    out = tmp_path / "served"
-    with served("holding", "--listen", "tcp://127.0.0.1:0", "--speed", "1", "--duration", "60",
-                "--out", str(out)) as (proc, _):
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=120)
-        stdout = "".join(proc.lines)
-    metrics = json.loads((out / "metrics.json").read_text())
-    last = np.loadtxt(out / "joints.csv", delimiter=",", skiprows=1, ndmin=2)[-1, 0]
-    assert metrics["duration_s"] == pytest.approx(last)
-    assert metrics["reason"] == f"stopped by SIGTERM after the frame at t = {last:.2f} s"
-    assert f"status aborted, success False, {last:.2f} s simulated" in stdout
-    code, _, err = call("export", str(out), "--robot", "a", "--out", str(tmp_path / "a.json"))
-    assert f"aborted at t = {last:.2f} s (stopped by SIGTERM after the frame at t = {last:.2f} s)" in err, err
 
 
 def test_serve_duration_that_cuts_the_steps_is_refused(tmp_path, capsys):

@@ -211,7 +211,7 @@ class TopologyEnv(gym.Env):
         stepping = [r for r in self.robots if action == "joints" and base.robot(r).steps]
         if stepping:  # the policy owns their servos: the plan's footholds would step without them
             r = stepping[0]
-            field = "approach" if base.robot(r).approach is not None else "steps"  # what the file says
+            field = base.robot(r).steps_field
             raise ScenarioError([f"{self._label}: robots.{r}.{field}: with action='joints' the policy drives {r}'s "
                                  f"servos, and its steps are the controller's plan (its planned footholds would step "
                                  f"without it, its slip measured from them); use action='targets' (the controller "

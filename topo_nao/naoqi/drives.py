@@ -72,7 +72,7 @@ def check_driven_robots(scenario: Scenario, robots: list[str], file: str, needs_
         elif scenario.robot(r).model != "nao":
             problems.append(f"{given_as}: robot {r!r} of {file} is a {scenario.robot(r).model!r}, not a Nao")
         elif scenario.robot(r).steps:
-            field = "approach" if scenario.robot(r).approach is not None else "steps"  # what the file says
+            field = scenario.robot(r).steps_field
             problems.append(f"{given_as}: robot {r!r} of {file} has steps (robots.{r}.{field}): a robot driven from "
                             "outside does not step, its steps are the topology controller's plan; drive another "
                             f"robot, or remove its {field} (its client or trajectory steps it)")

@@ -208,6 +208,12 @@ class RobotConfig(RobotBody):
             raise ConfigError([f"RobotConfig: {path}: {message}" if path else f"RobotConfig: {message}"
                                  for path, message in describe(exc, RobotConfig)]) from None
 
+    @property
+    def steps_field(self) -> str:
+        """The field a message about this robot's steps names: ``approach`` where the file
+        sized them by one (the steps are made from it), else ``steps``."""
+        return "approach" if self.approach is not None else "steps"
+
     def skeleton_tree(self):
         """This robot's skeleton tree (its model's, subdivided when asked)."""
         from topo_nao.robots.trees import subdivided_tree
