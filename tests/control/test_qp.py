@@ -105,3 +105,49 @@ def test_reduced_problem_keeps_the_finite_sides_of_the_rows(setup):
     dq, solved, _, _ = controller.solve_problem(problem)
     x = dq[controller.active_dofs]
     assert solved and np.all(red["G"] @ x <= red["h"] + 1e-4)  # the controller's Δq satisfies the converted rows
+
+
+
+def _recorded_frame(name: str) -> qp.FrameProblem:
+    """A frame problem saved from a run (tests/data/NAME.npz: its arrays over the moving dofs)."""
+    from pathlib import Path
+    data = np.load(Path(__file__).parent.parent / "data" / f"{name}.npz")
+    return qp.FrameProblem(data["H"], data["g"], data["A"], data["b"], data["C"], data["lower"], data["upper"],
+                           data["box_lower"], data["box_upper"], (), 5.12)
+
+
+def _kkt_residual(problem: qp.FrameProblem, x: np.ndarray, active: float = 1e-7) -> float:
+    """How far x is from a KKT point of the (convex) problem: the least ‖H x + g − Aᵀy − Σ…‖ over
+    multipliers of the right sign (y free; ≥ 0 on the rows and box bounds x meets within
+    ``active``), by non-negative least squares. ≈ 0 proves x optimal."""
+    from scipy.optimize import nnls
+    H, g, A, b, C, lower, upper, lo, hi = problem[:9]
+    Cx, n = C @ x, len(g)
+    at_lower, at_upper = np.abs(Cx - lower) < active, np.abs(Cx - upper) < active
+    eye = np.eye(n)
+    columns = [A.T, -A.T, C[at_lower].T, -C[at_upper].T, eye[:, np.abs(x - lo) < active], -eye[:, np.abs(x - hi) < active]]
+    return nnls(np.hstack(columns), H @ x + g, maxiter=10_000)[1]
+
+
+def test_a_feasible_stepping_frame_is_solved_not_declared_infeasible(monkeypatch):
+    """A stepping Nao's frame (an approach sweep's draw at 5.12 s, its weight shifting onto the
+    right foot): the feet's equalities ask ~3e-5 m, a self-distance row (head 3 mm from chest)
+    sits at its bound, three arm joints at the ends of their ranges. ProxQP declares it primally
+    infeasible, warm and fresh (at the certificate tolerances 1e-8 and 1e-12 alike), but it is
+    feasible: the closest-feasible retry's answer meets every row and is its optimum (a KKT
+    point). Without the retry (the control) the frame falls back, as 17 frames of that run did."""
+    problem = _recorded_frame("stepping-false-infeasible")
+    solution = _solver_for(problem).solve(problem)
+    assert solution.solved and solution.status == "PROXQP_SOLVED (closest-feasible retry)", solution.status
+    x = solution.delta_q
+    assert qp._largest_violation(x, *problem[2:9]) < 1e-7
+    assert _kkt_residual(problem, x) < 1e-6
+    assert _kkt_residual(problem, np.zeros_like(x)) > 1e-3  # the check can fail: Δq = 0 is no optimum
+    monkeypatch.setattr(qp, "CLOSEST_FEASIBLE_RETRY", False)
+    former = _solver_for(problem).solve(problem)
+    assert not former.solved and former.status == "fallback: PROXQP_PRIMAL_INFEASIBLE"
+
+
+def _solver_for(problem: qp.FrameProblem, backend: str | None = None) -> qp.FrameSolver:
+    n = len(problem.g)
+    return qp.FrameSolver(n, np.arange(n), problem.A.shape[0], problem.C.shape[0], backend=backend)

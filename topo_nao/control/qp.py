@@ -54,6 +54,21 @@ ill-conditioned (cond(H) ~ 1e5: the inertia-weighted damping is small on the arm
 answers; 1e-7 costs about one PrimalDualLDLT iteration more and stays within ~1e-5 of
 the exact optimum on the holding frames."""
 
+CLOSEST_FEASIBLE_RETRY = True
+"""A frame that ProxQP declares primally infeasible twice (warm, then fresh) is solved once
+more in ProxSuite's closest-feasible mode (``primal_infeasibility_solving``), and its answer
+taken if it meets every row to :data:`FEASIBILITY_TOLERANCE`. Why: every limit admits Δq = 0,
+so only the equalities (the feet's, ~1e-5 m) can make a frame infeasible, and ProxQP's
+certificate is not proof on these problems: a stepping Nao's frames with its head 3 mm from
+its chest (a self-distance row at its bound) and three arm joints at the ends of their ranges
+were declared infeasible (at the certificate tolerance 1e-8 and at 1e-12) while a solution
+meeting every row exists — DAQP finds it, and the closest-feasible solve finds the same
+optimum (docs/holding.md, "False infeasibility"). False: such frames fall back (the control)."""
+
+FEASIBILITY_TOLERANCE = 1e-6
+"""Largest row violation [m, rad] of a closest-feasible answer that is taken (ten times
+:data:`QP_EPS_ABS`; the recorded frames' answers meet their rows to 1e-7)."""
+
 MAX_QP_ITERATIONS = 50
 """ProxQP's cap on outer iterations per solve; frames need a handful."""
 
@@ -198,8 +213,21 @@ def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
 
 
 _PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_PROXQP_PRIMAL_INFEASIBLE = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
 """ProxQP's status of a solved problem, looked up once (proxsuite's module ``__getattr__``
 costs about a microsecond a frame)."""
+
+
+def _largest_violation(x: np.ndarray, A, b, C, lower, upper, box_lo, box_hi) -> float:
+    """The largest amount by which ``x`` misses a row of A x = b, lower ≤ C x ≤ upper and
+    box_lo ≤ x ≤ box_hi (0 when it meets them all; absent rows: None)."""
+    worst = max(float(np.max(box_lo - x, initial=0.0)), float(np.max(x - box_hi, initial=0.0)))
+    if A is not None and len(b):
+        worst = max(worst, float(np.max(np.abs(A @ x - b))))
+    if C is not None and len(lower):
+        Cx = C @ x
+        worst = max(worst, float(np.max(lower - Cx)), float(np.max(Cx - upper)))
+    return worst
 
 
 def _solved(info, x: np.ndarray) -> bool:
@@ -295,6 +323,13 @@ class FrameSolver:
             self._qp = self._new_solver()
             info, x = self._run_solver(arrays)
             solved = _solved(info, x)
+        status = None
+        if not solved and info.status == _PROXQP_PRIMAL_INFEASIBLE and CLOSEST_FEASIBLE_RETRY:
+            closest = self._closest_feasible(arrays)
+            if closest is not None:
+                (info, x), solved = closest, True
+                status = f"{info.status.name} (closest-feasible retry)"
+                self._qp = self._new_solver()  # the next frame starts from a fresh solver
         if not solved:
             self.fallback_count += 1
             self._qp = self._new_solver()  # the next frame starts from a fresh solver
@@ -302,7 +337,20 @@ class FrameSolver:
         self.solved_count += 1
         delta_q = np.zeros(self.nv)
         delta_q[self._scatter] = x
-        return QpSolution(delta_q, True, info.status.name, int(info.iter))
+        return QpSolution(delta_q, True, status or info.status.name, int(info.iter))
+
+    def _closest_feasible(self, arrays: tuple) -> tuple | None:
+        """(info, x) of the problem solved in ProxSuite's closest-feasible mode when its
+        answer meets every row (equalities, inequalities, box) to :data:`FEASIBILITY_TOLERANCE`;
+        None otherwise (:data:`CLOSEST_FEASIBLE_RETRY`)."""
+        qp = self._new_solver()
+        qp.settings.primal_infeasibility_solving = True
+        qp.init(*arrays)
+        qp.solve()
+        info, x = qp.results.info, qp.results.x
+        if info.status != _PROXQP_SOLVED or not _all_finite(x):
+            return None
+        return (info, x) if _largest_violation(x, *arrays[2:]) <= FEASIBILITY_TOLERANCE else None
 
     def _run_solver(self, arrays: tuple) -> tuple:
         """(info, x) of one ProxQP solve: ``init`` on a fresh solver, else ``update``
