@@ -109,9 +109,9 @@ def test_reduced_problem_keeps_the_finite_sides_of_the_rows(setup):
 
 
 def _recorded_frame(name: str) -> qp.FrameProblem:
-    """A frame problem saved from a run (tests/data/NAME.npz: its arrays over the moving dofs)."""
+    """A frame problem saved from a run (tests/control/data/NAME.npz: its arrays over the moving dofs)."""
     from pathlib import Path
-    data = np.load(Path(__file__).parent.parent / "data" / f"{name}.npz")
+    data = np.load(Path(__file__).parent / "data" / f"{name}.npz")
     return qp.FrameProblem(data["H"], data["g"], data["A"], data["b"], data["C"], data["lower"], data["upper"],
                            data["box_lower"], data["box_upper"], (), 5.12)
 
