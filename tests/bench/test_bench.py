@@ -161,6 +161,47 @@ def test_quick_bench_startup_section(quick_result):
         assert result["targets"][name]["value"] == st[name], name
     assert "| Start-up: `topo-nao --help`" in stdout and "| First run on an empty numba cache" in stdout
     assert "| Start-up: `topo-nao validate holding`" in stdout
+    assert st["pycache_prefix"] == os.environ.get("PYTHONPYCACHEPREFIX")
+
+
+_SOURCES_COMPILED = """
+import importlib._bootstrap_external as external
+compiled = []
+to_code = external.SourceLoader.source_to_code
+def counted(self, data, path, **kw):
+    compiled.append(path)
+    return to_code(self, data, path, **kw)
+external.SourceLoader.source_to_code = counted
+import topo_nao.app.run, topo_nao.app.cli
+print(sum("topo_nao" in str(p) for p in compiled))
+"""
+
+
+@pytest.mark.slow
+def test_the_startup_bench_s_processes_read_bytecode_though_the_host_asks_for_none(tmp_path):
+    """Under ``PYTHONDONTWRITEBYTECODE`` the startup bench's processes
+    (:func:`~topo_nao.bench.startup.bytecode_env`) write their bytecode outside the tree, and
+    the second process that imports what a run imports compiles none of topo-nao's modules
+    from source (each did: ~0.1 s a run); without it their environment is unchanged."""
+    import subprocess
+    import sys
+
+    from topo_nao.bench.startup import bytecode_env
+
+    plain = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")}
+    assert bytecode_env(plain) == plain
+    env = bytecode_env({**plain, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": str(tmp_path)})
+    assert "PYTHONDONTWRITEBYTECODE" not in env and env["PYTHONPYCACHEPREFIX"] == str(tmp_path)
+    assert bytecode_env({**plain, "PYTHONDONTWRITEBYTECODE": "1"})["PYTHONPYCACHEPREFIX"].endswith(
+        f"topo-nao-pycache-{os.getuid()}")
+    counts = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", _SOURCES_COMPILED], env=env, capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr[-500:]
+        counts.append(int(out.stdout))
+    assert counts[0] > 50 and counts[1] == 0, counts
+    assert len([p for p in tmp_path.rglob("*.pyc") if "topo_nao" in p.parts]) == counts[0]  # written there
 
 
 @pytest.mark.slow

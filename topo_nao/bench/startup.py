@@ -1,6 +1,7 @@
 """Start-up: the command line's answer to ``--help``, ``list`` and ``validate``, the first run on an empty
 numba cache (its compile time) and a tiny warm run, each in a fresh process, beside the
-interpreter's own start (``python -c pass``) measured in the same loop."""
+interpreter's own start (``python -c pass``) measured in the same loop. The processes read
+the modules' bytecode as an installed package's are read (:func:`bytecode_env`)."""
 
 from __future__ import annotations
 
@@ -26,6 +27,26 @@ VALIDATE = ("validate", "holding")
 
 COMPILED = re.compile(r"compiled (\d+) numba kernel\(s\) in ([0-9.]+) s")
 """The line `topo-nao run` prints after compiling (app/progress.py, CompileNotice)."""
+
+
+PRIME = ("-c", "import topo_nao.app.cli, topo_nao.app.run, topo_nao.sim.warm_up")
+"""What the commands measured import, imported once before anything is measured, so that
+its bytecode is written (:func:`bytecode_env`)."""
+
+
+def bytecode_env(env: dict | None = None) -> dict:
+    """The environment (default ``os.environ``) of the processes measured: where
+    ``PYTHONDONTWRITEBYTECODE`` is set (a host may set it), without it, and the bytecode
+    written to ``PYTHONPYCACHEPREFIX`` (the test suite's cache outside the tree,
+    ``<tmp>/topo-nao-pycache-<uid>``, unless one is set) rather than beside the sources:
+    otherwise a checkout is never compiled and every process compiled the ~95 modules of
+    topo-nao a run imports from source again (~0.1 s of CPU), which no installed package
+    does (pip writes the bytecode). Elsewhere the environment is unchanged."""
+    env = dict(os.environ if env is None else env)
+    if env.get("PYTHONDONTWRITEBYTECODE"):
+        del env["PYTHONDONTWRITEBYTECODE"]
+        env.setdefault("PYTHONPYCACHEPREFIX", str(Path(tempfile.gettempdir()) / f"topo-nao-pycache-{os.getuid()}"))
+    return env
 
 
 def wall_s(argv: Sequence[str], env: dict | None = None) -> tuple[float, subprocess.CompletedProcess]:
@@ -54,22 +75,29 @@ def bench_startup(quick: bool = False, *, repeats: int | None = None,
     ``seed_cache(folder)``, if given, fills the cold run's ``NUMBA_CACHE_DIR`` before it
     starts (the test suite leaves a single kernel out: the same measurement and keys, one
     kernel's compile instead of every one's).
+
+    Every process runs in :func:`bytecode_env`, whose bytecode an unmeasured import of what
+    the commands import (:data:`PRIME`) writes first where it is missing (the cold run writes
+    the rest: the modules numba imports when it first loads or compiles a kernel).
     """
     repeats = repeats or (3 if quick else 5)
+    base = bytecode_env()
+    wall_s([sys.executable, *PRIME], env=base)
     python, help_, list_, validate = [], [], [], []
     for _ in range(repeats):  # in turns: a change of machine load hits all four
-        python.append(wall_s([sys.executable, "-c", "pass"])[0])
-        help_.append(wall_s([*CLI, "--help"])[0])
-        list_.append(wall_s([*CLI, "list"])[0])
-        validate.append(wall_s([*CLI, *VALIDATE])[0])
+        python.append(wall_s([sys.executable, "-c", "pass"], env=base)[0])
+        help_.append(wall_s([*CLI, "--help"], env=base)[0])
+        list_.append(wall_s([*CLI, "list"], env=base)[0])
+        validate.append(wall_s([*CLI, *VALIDATE], env=base)[0])
     out: dict = {"python_start_s": _median(python), "cli_help_s": _median(help_), "list_s": _median(list_),
-                 "validate_s": _median(validate), "repeats": repeats}
+                 "validate_s": _median(validate), "repeats": repeats,
+                 "pycache_prefix": base.get("PYTHONPYCACHEPREFIX")}
     out["cli_help_vs_python_start"] = round(out["cli_help_s"] / out["python_start_s"], 2)
     with tempfile.TemporaryDirectory(prefix="topo-nao-bench-startup-") as tmp:
         cache = Path(tmp) / "numba-cache"
         if seed_cache is not None:
             seed_cache(cache)
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+        env = {**base, "NUMBA_CACHE_DIR": str(cache)}
         cold_s, proc = wall_s([*CLI, *TINY_RUN, "--out", str(Path(tmp) / "cold")], env=env)
         found = COMPILED.search(proc.stderr)
         if proc.returncode not in (0, 1):
