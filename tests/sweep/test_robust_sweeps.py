@@ -18,14 +18,16 @@ from topo_nao.sweep.schema import resolve_sweep_path
 
 SHORTER = {"sweep-robust-partner": 6.0, "sweep-robust-partner-alone": 6.0, "sweep-robust-holding": 6.0,
            "sweep-robust-mutual-hold": 6.0, "sweep-robust-neck-hold": 11.0, "sweep-robust-neck-reach": 11.0,
-           "sweep-robust-partner-steps": 16.0, "sweep-robust-partner-steps-control": 16.0}
+           "sweep-robust-partner-steps": 16.0, "sweep-robust-partner-steps-control": 16.0,
+           "sweep-robust-partner-approach": 16.0}
 """Each sweep's duration in its short version [s]: the hold window and the push kept in (partner-approach: the
 steps, the freeze at 12 s and a window from 14.5 s)."""
 
-RUNS = {"sweep-robust-partner-steps": 3, "sweep-robust-partner-steps-control": 3}
+RUNS = {"sweep-robust-partner-steps": 3, "sweep-robust-partner-steps-control": 3, "sweep-robust-partner-approach": 3}
 """The runs of a short version (else 2)."""
 
-FROZEN_PEERS = ("sweep-robust-partner", "sweep-robust-partner-steps", "sweep-robust-partner-steps-control")
+FROZEN_PEERS = ("sweep-robust-partner", "sweep-robust-partner-steps", "sweep-robust-partner-steps-control",
+                "sweep-robust-partner-approach")
 """The sweeps whose every run has its frozen peer."""
 
 
@@ -60,14 +62,15 @@ def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
         metrics = [json.loads((result.out_dir / "runs" / r["name"] / "metrics.json").read_text()) for r in counted]
         assert all("frozen_min_writhe_error" not in m["criteria"] for m in metrics)  # removed by the sweep
         xs = [float(r["robots.b.x"]) for r in counted]
-        if name == "sweep-robust-partner-steps":  # each run's steps sized to its own b (a at the origin, facing +x)
+        if name in ("sweep-robust-partner-steps", "sweep-robust-partner-approach"):  # each run's steps sized to its own b (a at the origin, facing +x)
             for x, m in zip(xs, metrics):
                 approach = m["robots"]["a"]["approach"]
                 g = x - approach["distance_m"]
                 assert approach["distance_m"] == 0.175 and approach["gap_m"] == pytest.approx(g, abs=1e-9)
                 expected = [] if g <= 0.002 else [("right", round(g, 6)), ("left", round(g, 6))]
                 assert [(st["foot"], st["forward_m"]) for st in approach["steps"]] == expected
-            assert any(m["robots"]["a"]["approach"]["steps"] for m in metrics)  # 3 draws in 17-19.5 cm: some step (seed 0: 19.3, 17.1, 17.3 cm)
+            # some draw steps (seed 0: the steps sweep's 19.3, 17.1, 17.3 cm; the approach sweep's 18.65 cm, two invalid)
+            assert any(m["robots"]["a"]["approach"]["steps"] for m in metrics)
         elif name == "sweep-robust-partner-steps-control":  # the approach removed (robots.a.approach: null)
             assert all("approach" not in m["robots"]["a"] and not m["robots"]["a"].get("footholds") for m in metrics)
     else:

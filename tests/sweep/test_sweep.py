@@ -140,7 +140,7 @@ def test_missing_base_and_invalid_base(tmp_path):
     assert err.value.problems == [f"{tmp_path / 'missing.yaml'}: no such file, and not a built-in sweep; built-ins: sweep-holding, "
                                   "sweep-placement-b-holds-a, sweep-placement-face-hold, sweep-placement-one-arm-hold, "
                                   "sweep-push, sweep-robust-holding, sweep-robust-mutual-hold, sweep-robust-neck-hold, sweep-robust-neck-reach, "
-                                  "sweep-robust-partner-alone, sweep-robust-partner-steps-control, "
+                                  "sweep-robust-partner-alone, sweep-robust-partner-approach, sweep-robust-partner-steps-control, "
                                   "sweep-robust-partner-steps, sweep-robust-partner"]
 
 
