@@ -213,9 +213,11 @@ def _as_slice(indices: np.ndarray) -> slice | np.ndarray:
 
 
 _PROXQP_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-_PROXQP_PRIMAL_INFEASIBLE = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
 """ProxQP's status of a solved problem, looked up once (proxsuite's module ``__getattr__``
 costs about a microsecond a frame)."""
+
+_PROXQP_PRIMAL_INFEASIBLE = proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
+"""ProxQP's status of a problem it declares primally infeasible (:data:`CLOSEST_FEASIBLE_RETRY`)."""
 
 
 def _largest_violation(x: np.ndarray, A, b, C, lower, upper, box_lo, box_hi) -> float:
@@ -342,7 +344,8 @@ class FrameSolver:
     def _closest_feasible(self, arrays: tuple) -> tuple | None:
         """(info, x) of the problem solved in ProxSuite's closest-feasible mode when its
         answer meets every row (equalities, inequalities, box) to :data:`FEASIBILITY_TOLERANCE`;
-        None otherwise (:data:`CLOSEST_FEASIBLE_RETRY`)."""
+        None otherwise (:data:`CLOSEST_FEASIBLE_RETRY`). The caller replaces its solver after
+        this (``_new_solver`` resets the warm-start bookkeeping)."""
         qp = self._new_solver()
         qp.settings.primal_infeasibility_solving = True
         qp.init(*arrays)
