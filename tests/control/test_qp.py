@@ -1,6 +1,6 @@
 """The frame QP's solve (control.qp): the finite check, the moving dofs as a slice, the ProxQP
-backend option, the other backends on the same frame, and the solver table's problem
-conversion (bench.solvers.reduced_problem)."""
+backend option, the other backends on the same frame, the closest-feasible retry on a recorded
+frame, and the solver table's problem conversion (bench.solvers.reduced_problem)."""
 
 from __future__ import annotations
 
@@ -107,7 +107,6 @@ def test_reduced_problem_keeps_the_finite_sides_of_the_rows(setup):
     assert solved and np.all(red["G"] @ x <= red["h"] + 1e-4)  # the controller's Δq satisfies the converted rows
 
 
-
 def _recorded_frame(name: str) -> qp.FrameProblem:
     """A frame problem saved from a run (tests/control/data/NAME.npz: its arrays over the moving dofs)."""
     from pathlib import Path
@@ -148,6 +147,7 @@ def test_a_feasible_stepping_frame_is_solved_not_declared_infeasible(monkeypatch
     assert not former.solved and former.status == "fallback: PROXQP_PRIMAL_INFEASIBLE"
 
 
-def _solver_for(problem: qp.FrameProblem, backend: str | None = None) -> qp.FrameSolver:
+def _solver_for(problem: qp.FrameProblem) -> qp.FrameSolver:
+    """The default solver of a problem whose every dof moves."""
     n = len(problem.g)
-    return qp.FrameSolver(n, np.arange(n), problem.A.shape[0], problem.C.shape[0], backend=backend)
+    return qp.FrameSolver(n, np.arange(n), problem.A.shape[0], problem.C.shape[0])
