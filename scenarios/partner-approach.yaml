@@ -1,14 +1,14 @@
 # partner-moves (scenarios/partner-moves.yaml) with b 19 cm in front of a: out of a's reach, so a
-# first steps toward b until b stands 17.5 cm in front (robots.a.approach, docs/scenarios.md
-# "Approach": the steps sized from the placements), and the hold's timeline starts 8.5 s later.
-# examples/partner-steps.yaml steps 2 x 2 cm, to 17 cm, with the steps written out (robots.a.steps).
-# Why 17.5 cm, not partner-moves's 17: stepping to 17 cm brings a's toes to b's heels; over the
-# robust spread (b turned and to the side) the steps then fell back in the QP at touch-down,
-# slipped 1-4 cm and 5 of 80 draws fell (docs/holding.md, "Approach sweeps").
-# Its robust sweep: sweep-robust-partner-steps (b 17-19.5 cm), its control
-# sweep-robust-partner-steps-control (the approach removed); docs/holding.md.
+# first steps toward b until b stands 17 cm in front, partner-moves's own distance
+# (robots.a.approach, docs/scenarios.md "Approach": the steps sized from the placements), and the
+# hold's timeline starts 8.5 s later. examples/partner-steps.yaml takes the same two 2 cm steps,
+# written out (robots.a.steps). At 17 cm a's toes come within 5 mm of b's heels: while a steps,
+# its held soles' clearance rows to b are left out (docs/holding.md, "The held soles").
+# Its robust sweeps: sweep-robust-partner-approach (sweep-robust-partner's draws, b 15-19 cm) and
+# sweep-robust-partner-steps (b 17-19.5 cm), its control sweep-robust-partner-steps-control (the
+# approach removed); docs/holding.md.
 name: partner-approach
-description: partner-moves with b 19 cm in front of a, out of its reach (the robust partner sweep misses from 18 cm); a first steps toward b until b stands 17.5 cm in front (robots.a.approach; partner-moves holds within 18 cm), then holds b as it crouches, nods, sways and swings its arms; the same hold frozen after the steps loses it.
+description: partner-moves with b 19 cm in front of a, out of its reach (the robust partner sweep misses from 18 cm); a first steps toward b until b stands 17 cm in front, as in partner-moves (robots.a.approach; partner-moves holds within 17.5 cm), then holds b as it crouches, nods, sways and swings its arms; the same hold frozen after the steps loses it.
 mode: dynamic
 duration: 24.5   # partner-moves's 14 s, its hold timeline 8.5 s later, and 2 s more to re-form the hold after the steps
 physics_dt: 0.002
@@ -19,10 +19,10 @@ robots:
     y: 0.0
     yaw: 0.0
     keyframe: stand
-    # steps toward b until b stands 17.5 cm in front: here two 1.5 cm steps from 0.2 s, sized
+    # steps toward b until b stands 17 cm in front: here two 2 cm steps from 0.2 s, sized
     # from the placements (a sweep over b's placement re-sizes them);
     # a stands again and the planning is handed back at 9.0 s (docs/scenarios.md "Approach")
-    approach: {partner: b, distance: 0.175}
+    approach: {partner: b, distance: 0.17}
   b: {x: 0.19, y: 0.0, yaw: 0.0, keyframe: stand, controlled: false}
 pairs:
   - name: hold

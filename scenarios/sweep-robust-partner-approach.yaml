@@ -3,8 +3,8 @@ description: >-
   sweep-robust-partner's draws (the same seed, ranges and count: b's motion scaled per group
   of joints that move together, b placed ±2 cm around partner-moves's 17 cm in x and y and
   turned ±0.1 rad) with a holder that steps: partner-approach, partner-moves with a first
-  stepping toward b until b stands 17.5 cm in front (robots.a.approach, each draw's steps
-  sized to its own b: none where b stands within 17.7 cm) and the hold's timeline 8.5 s
+  stepping toward b until b stands 17 cm in front (robots.a.approach, each draw's steps
+  sized to its own b: none where b stands within 17.2 cm) and the hold's timeline 8.5 s
   later. Each run with its frozen peer (from 12 s, b's motion start). Draws that put the
   robots' feet inside each other are rejected as invalid and not counted, as in
   sweep-robust-partner; frozen_min_writhe_error is left out, as there. Its control is

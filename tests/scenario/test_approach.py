@@ -23,10 +23,8 @@ from cli_inputs import call  # noqa: E402
 
 
 def _base() -> dict:
-    """partner-approach with the approach to 17 cm (the built-in's is 17.5 cm), b at 19 cm."""
-    data = yaml.safe_load(builtin_scenarios()["partner-approach"].read_text())
-    data["robots"]["a"]["approach"]["distance"] = 0.17
-    return data
+    """partner-approach (its approach to 17 cm), b at 19 cm."""
+    return yaml.safe_load(builtin_scenarios()["partner-approach"].read_text())
 
 
 def _parse(change=None, file: str = "ap.yaml"):
@@ -73,15 +71,17 @@ def test_no_steps_within_the_tolerance_two_equal_steps_up_to_3_cm_capped_above()
 # ----------------------------------------------------------------------------- the scenario
 
 
-def test_the_builtin_approaches_b_at_19_cm_to_17_5_cm_with_two_1_5_cm_steps():
+def test_the_builtin_approaches_b_at_19_cm_to_17_cm_with_the_examples_two_2_cm_steps():
     sc = parse_scenario(yaml.safe_load(builtin_scenarios()["partner-approach"].read_text()), file="ap.yaml")
     a = sc.robot("a")
-    assert a.approach.partner == "b" and a.approach.distance == 0.175 and sc.robot("b").x == 0.19
-    assert [(s.foot, s.forward, s.lift, s.start) for s in a.steps] == [("right", 0.015, 0.012, None),
-                                                                        ("left", 0.015, 0.012, None)]
+    assert a.approach.partner == "b" and a.approach.distance == 0.17 and sc.robot("b").x == 0.19
+    # the steps of examples/partner-steps.yaml, written out there
+    assert [(s.foot, s.forward, s.lift, s.start) for s in a.steps] == [("right", 0.02, 0.012, None),
+                                                                        ("left", 0.02, 0.012, None)]
     assert timing_warnings(sc) == []
-    # to 17 cm: the steps of examples/partner-steps.yaml, written out there
-    assert [(s.foot, s.forward) for s in _parse().robot("a").steps] == [("right", 0.02), ("left", 0.02)]
+    # to 17.5 cm: two 1.5 cm steps
+    half = _parse(lambda d: d["robots"]["a"]["approach"].update(distance=0.175)).robot("a")
+    assert [(s.foot, s.forward) for s in half.steps] == [("right", 0.015), ("left", 0.015)]
 
 
 @pytest.mark.parametrize(("x", "y", "yaw", "forward"), [(0.17, 0.0, 0.0, None), (0.171, 0.0, 0.0, None),

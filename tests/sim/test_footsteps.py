@@ -175,3 +175,25 @@ def test_a_robot_that_falls_stops_stepping_and_the_report_says_so():
         assert holds[site]["stepped_m"] < 1e-9 and 2.0 < holds[site]["stopped_s"] < 3.0, (site, holds[site])
     assert holds["l_sole"]["max_lift_m"] == 0.0, holds  # its step was due at 5.5 s
     assert "stopped_s" not in run(alone())["robots"]["a"]["footholds"]["l_sole"]  # standing: not stopped
+
+
+def test_a_held_soles_clearance_rows_are_left_out_so_a_step_near_the_partners_heels_is_feasible(monkeypatch):
+    """partner-approach with b where a's approach to 17 cm brings a's toes within the 5 mm
+    clearance of b's heels (an approach sweep's draw: b 17.26 cm in front, 5 mm to the side,
+    turned 0.085 rad). With the held soles' clearance rows to b left out, the first second of
+    the steps (the lead and the weight shift from 0.2 s) solves every frame; the control, the
+    rows kept, makes the weight shift's frames infeasible (the stance foot's equality against
+    "not closer" to b's sole) and they fall back (measured: every frame from 0.2 s; a falls)."""
+    import yaml
+    from topo_nao.scenario import builtin_scenarios
+
+    data = yaml.safe_load(builtin_scenarios()["partner-approach"].read_text())
+    data["robots"]["b"].update(x=0.17264, y=0.00516, yaw=0.08543)
+    data["recording"] = {"enabled": False}
+    fallbacks = {}
+    for leave_out in (True, False):
+        monkeypatch.setattr(sim_footsteps.Footsteps, "leave_out_held_soles", leave_out)
+        sim = Simulation(parse_scenario(data, file="ap.yaml"))
+        assert [s.forward for s in sim.scenario.robot("a").steps] == [pytest.approx(0.00264, abs=1e-5)] * 2
+        fallbacks[leave_out] = sum(not sim.step().solved for _ in range(50))
+    assert fallbacks[True] == 0 and fallbacks[False] >= 30, fallbacks

@@ -66,7 +66,7 @@ def test_a_two_run_robust_sweep_reports_falls_causes_and_forces(name, tmp_path):
             for x, m in zip(xs, metrics):
                 approach = m["robots"]["a"]["approach"]
                 g = x - approach["distance_m"]
-                assert approach["distance_m"] == 0.175 and approach["gap_m"] == pytest.approx(g, abs=1e-9)
+                assert approach["distance_m"] == 0.17 and approach["gap_m"] == pytest.approx(g, abs=1e-9)
                 expected = [] if g <= 0.002 else [("right", round(g, 6)), ("left", round(g, 6))]
                 assert [(st["foot"], st["forward_m"]) for st in approach["steps"]] == expected
             # some draw steps (seed 0: the steps sweep's 19.3, 17.1, 17.3 cm; the approach sweep's 18.65 cm, two invalid)

@@ -118,6 +118,19 @@ class _Stepper:
     max_step: np.ndarray | None = None  # the leg servos' largest target change per control frame [rad]
     commanded: np.ndarray | None = None  # their targets of the last frame (None: not yet this sequence)
     stopped_s: float | None = None  # when the robot's fall stopped its steps [s] (None: not stopped)
+    sole_pairs: list = field(default_factory=list)  # (robot–robot distance limit, (K,) bool per sole: its pairs)
+    held: tuple = ()  # the soles (indices into soles) held this frame: their clearance pairs left out
+
+
+def _sole_pairs(limits, soles: list[int]) -> list:
+    """(limit, [(K,) bool per sole: the limit's pairs that hold it]) of each robot–robot
+    distance limit with a pair on one of ``soles`` (geom ids)."""
+    out = []
+    for limit in limits:
+        masks = [np.isin(limit.pairs, sole).any(axis=1) for sole in soles]
+        if any(m.any() for m in masks):
+            out.append((limit, masks))
+    return out
 
 
 class Footsteps:
@@ -135,6 +148,10 @@ class Footsteps:
     feed_forward = True
     """Add the gravity torques over the servos' stiffness to the leg targets (False: the
     control: measured, the servos' sag eats a third of the lift)."""
+    leave_out_held_soles = True
+    """Leave out the robot–robot clearance rows of a stepping robot's held soles (False: the
+    control: with a's toes within the clearance of b's heels the weight shift's frames are
+    infeasible and fall back; tests/sim/test_footsteps.py)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, scenario, controller, servos):
         self.model, self.controller = model, controller
@@ -191,7 +208,8 @@ class Footsteps:
             kp=model.actuator_gainprm[acts, 0].copy(), anchors=joints, in_subtree=in_subtree, on_chain=on_chain,
             mass=np.where(bodies, model.body_mass, 0.0), feet=feet, sites=sites, soles=soles, polygon=polygon,
             upright=upright, com_task=SubtreeComTask(polygon.root_body, [COM_COST] * 3), swing_tasks=swing_tasks,
-            sole_offset=sole_offset, footholds=[t.transform_target_to_world for t in feet])
+            sole_offset=sole_offset, footholds=[t.transform_target_to_world for t in feet],
+            sole_pairs=_sole_pairs(controller.inequalities.robot_distance_limits, soles))
 
     # ------------------------------------------------------------------ per frame
 
@@ -200,6 +218,24 @@ class Footsteps:
         (``planned``: the configuration the loop would plan from, where a sequence starts)."""
         for st in self.steppers:
             self._before(st, t, planned)
+        if self.leave_out_held_soles:
+            self._leave_out_held_soles()
+
+    def _leave_out_held_soles(self) -> None:
+        """The robot–robot clearance pairs of every stepping robot's held soles get no row this
+        frame. A held sole moves as its equality says (the stance rows, b = −0.2 e) and the floor
+        holds it, so a clearance row on it can only conflict with that equality: with a's toes
+        4.7 mm from b's heels (closer than the 5 mm clearance: the row reads "not closer") the
+        stance foot's 40 µm correction toward b made the weight shift's frames infeasible and a
+        fell (docs/holding.md, "The held soles"). A swinging foot keeps its rows."""
+        for limit in {id(limit): limit for st in self.steppers for limit, _ in st.sole_pairs}.values():
+            marked = None
+            for st in self.steppers:
+                for other, masks in st.sole_pairs:
+                    if other is limit and st.active:
+                        for k in st.held:
+                            marked = masks[k].copy() if marked is None else marked | masks[k]
+            limit.leave_out(marked)
 
     def stop(self, robot: str, t: float) -> None:
         """``robot`` fell (the observer saw it, the frame before ``t`` [s]): its steps stop
@@ -267,6 +303,7 @@ class Footsteps:
                 st.pending_landing = k
             elif task in extra:
                 extra.remove(task)
+        st.held = tuple(k for k in range(len(st.soles)) if k != swing)
         if phase.kind in fs.SINGLE_SUPPORT:
             k = SIDES[phase.stance]
             st.polygon.set_soles([st.soles[k], st.soles[k]], SINGLE_SUPPORT_MARGIN)

@@ -136,6 +136,8 @@ class RobotDistanceLimit(DoubleSidedLimit):
         self.recovery = float(recovery)
         rb = model.geom_rbound
         self._rsum = rb[self.pairs[:, 0]] + rb[self.pairs[:, 1]]
+        self._rsum_built = self._rsum.copy()  # the radii sums as built (leave_out restores them)
+        self._left_out = False
         self._near = np.zeros(len(self.pairs), dtype=np.int64)
         self._dist = np.zeros(len(self.pairs))  # work buffers of _distance_frame
         self._fromto = np.zeros((len(self.pairs), 6))
@@ -149,6 +151,19 @@ class RobotDistanceLimit(DoubleSidedLimit):
             # the pairs are ranked by their distance to their own bound: a pair kept clear, to the clearance
             clear = hold.clear[self.pairs[:, 0]] | hold.clear[self.pairs[:, 1]]
             self._rank_offset[clear] = hold.clearance - self.min_distance
+
+    def leave_out(self, pairs: np.ndarray | None) -> None:
+        """From this frame on, the pairs marked in ``pairs`` (bool (K,)) get no row — their
+        bounding spheres never pass the pre-filter — until called again; None: every pair
+        gets its row again. (A stepping Nao's held soles: :mod:`topo_nao.sim.footsteps`.)"""
+        if pairs is None or not pairs.any():
+            if self._left_out:
+                self._rsum[:] = self._rsum_built
+                self._left_out = False
+            return
+        self._rsum[:] = self._rsum_built
+        self._rsum[pairs] = -np.inf
+        self._left_out = True
 
     @classmethod
     def within_robot(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int],
