@@ -1,5 +1,5 @@
 """Scenario data the tests of several packages build: the built-in holding scenario with
-changes, and a short holding run pushed once."""
+changes, a short holding run pushed once, and a recorder that keeps the frames it is given."""
 
 from __future__ import annotations
 
@@ -38,3 +38,19 @@ def pushed_run(force, recorders=()) -> Simulation:
     sim = Simulation(parse_scenario(data, file="push.yaml"))
     sim.run(list(recorders))
     return sim
+
+
+class KeptFrames:
+    """A recorder (topo_nao.recording's protocol) that keeps every frame record it is given."""
+
+    def __init__(self):
+        self.frames = []
+
+    def start(self, scene):
+        pass
+
+    def log_frame(self, frame):
+        self.frames.append(frame)
+
+    def close(self, wait=True):
+        pass

@@ -546,18 +546,7 @@ def test_every_nth_frame_makes_records_only_for_the_frames_it_logs():
     from topo_nao.scenario import load_scenario
     from topo_nao.sim.simulation import Simulation
 
-    class Keep:
-        def __init__(self):
-            self.frames = []
-
-        def start(self, scene):
-            pass
-
-        def log_frame(self, frame):
-            self.frames.append(frame)
-
-        def close(self, wait=True):
-            pass
+    from scenario_data import KeptFrames as Keep
 
     made = []
     original = RunObserver.frame_record

@@ -4,28 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenario_data import pushed_run as _pushed_run  # noqa: E402
-
-
-class _Frames:
-    def __init__(self):
-        self.frames = []
-
-    def start(self, scene):
-        pass
-
-    def log_frame(self, frame):
-        self.frames.append(frame)
-
-    def close(self):
-        pass
+from scenario_data import KeptFrames, pushed_run as _pushed_run  # noqa: E402
 
 
 def test_a_push_acts_over_its_window_through_xfrc_applied():
     """30 N forward on a's torso for 0.1 s (3 N s on 5 kg) moves it forward by centimetres
     against the same run unpushed; the force is on in exactly the frames of its window and
     cleared from xfrc_applied afterwards."""
-    frames = _Frames()
+    frames = KeptFrames()
     pushed = _pushed_run([30.0, 0.0, 0.0], [frames])
     calm = _pushed_run([0.0, 0.0, 0.0])
     torso = pushed.model.body("a/torso").id
