@@ -228,14 +228,14 @@ class Footsteps:
         4.7 mm from b's heels (closer than the 5 mm clearance: the row reads "not closer") the
         stance foot's 40 µm correction toward b made the weight shift's frames infeasible and a
         fell (docs/holding.md, "The held soles"). A swinging foot keeps its rows."""
-        for limit in {id(limit): limit for st in self.steppers for limit, _ in st.sole_pairs}.values():
-            marked = None
-            for st in self.steppers:
-                for other, masks in st.sole_pairs:
-                    if other is limit and st.active:
-                        for k in st.held:
-                            marked = masks[k].copy() if marked is None else marked | masks[k]
-            limit.leave_out(marked)
+        marked: dict[int, list] = {}  # id(limit) → [limit, its pairs left out (None: none)]
+        for st in self.steppers:
+            for limit, masks in st.sole_pairs:
+                entry = marked.setdefault(id(limit), [limit, None])
+                for k in st.held if st.active else ():
+                    entry[1] = masks[k] if entry[1] is None else entry[1] | masks[k]
+        for limit, pairs in marked.values():
+            limit.leave_out(pairs)
 
     def stop(self, robot: str, t: float) -> None:
         """``robot`` fell (the observer saw it, the frame before ``t`` [s]): its steps stop
