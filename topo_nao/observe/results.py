@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from topo_nao import __version__
-from topo_nao.errors import OutputError, one_line
+from topo_nao.errors import one_line
 from topo_nao.control.diagnosis import FAMILY_WORDS, STALLED_TREND
 from topo_nao.observe.criteria import (MIN_WINDOW_FRAMES, PUSHES_COVER_WINDOW, SHORT_WINDOW_NOTE, evaluate_criteria,
                                       missed_hold_criteria, not_judged)
