@@ -152,7 +152,11 @@ def test_quick_bench_startup_section(quick_result):
     interpreter's start and less than the cold run."""
     result, stdout = quick_result
     st = result["sections"]["startup"]
-    assert st["repeats"] == 1 and 0 < st["python_start_s"] < st["cli_help_s"] <= st["list_s"] * 1.5
+    # one sample each: `python -c pass` against `topo-nao --help` is an order of wall times ~0.03 s
+    # apart since the bytecode is read (a loaded CI host read 0.14 s against 0.11 s), so the test
+    # checks that the reported ratio is the two measured times', not their order (the bench's job)
+    assert st["repeats"] == 1 and 0 < st["python_start_s"] and 0 < st["cli_help_s"] <= st["list_s"] * 1.5
+    assert st["cli_help_vs_python_start"] == round(st["cli_help_s"] / st["python_start_s"], 2)
     assert st["first_run_kernels"] > 0 and 0 < st["first_run_compile_s"] < st["first_run_wall_s"]
     assert st["first_run_kernels"] < 10  # the seeded cache was found: only the two modules' kernels compiled
     assert st["python_start_s"] < st["tiny_run_s"] < st["first_run_wall_s"]
